@@ -1,0 +1,312 @@
+//! The validated robot model: what the `robot` stage hands to `dynamics`.
+//!
+//! Everything here is plain data in SI units, already checked (finite numbers,
+//! physical inertias, a tree rooted at the base, one drive per actuated joint)
+//! and reduced: fixed and locked joints are merged into the body of their
+//! nearest actuated ancestor, exactly (mass, COM, inertia), as Pinocchio's
+//! reduced model does. Nothing here knows about symbols or code.
+
+use std::path::PathBuf;
+
+use crate::diagnostic::Diagnostic;
+
+/// A 3-vector.
+pub type Vec3 = [f64; 3];
+/// A 3x3 matrix, row-major: `m[row][column]`.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// A rigid transform of a child frame in its parent frame:
+/// `p_parent = rotation * p_child + translation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Rotation of the child frame in the parent frame (proper, orthonormal).
+    pub rotation: Mat3,
+    /// Origin of the child frame in parent coordinates.
+    pub translation: Vec3,
+}
+
+impl Placement {
+    /// The identity transform.
+    pub const IDENTITY: Placement = Placement {
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        translation: [0.0; 3],
+    };
+}
+
+/// What a joint does to its child.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about `axis` by q (URDF `revolute` and `continuous`).
+    Revolute,
+    /// Translation along `axis` by q.
+    Prismatic,
+}
+
+/// Mass properties of a rigid body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inertia {
+    /// Mass in kg (may be zero for a massless frame link).
+    pub mass: f64,
+    /// Centre of mass in the body frame (m).
+    pub com: Vec3,
+    /// Rotational inertia about the centre of mass, body axes (kg m^2),
+    /// symmetric positive semi-definite.
+    pub inertia: Mat3,
+}
+
+impl Inertia {
+    /// A massless body.
+    pub const ZERO: Inertia = Inertia {
+        mass: 0.0,
+        com: [0.0; 3],
+        inertia: [[0.0; 3]; 3],
+    };
+}
+
+/// Which side of the elastic joint the position sensor is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Measured {
+    /// y = q (link side; the default).
+    #[default]
+    Link,
+    /// y = p (motor side, through the gear).
+    Motor,
+}
+
+/// Drive data of one joint: eqs (2), (3) of the paper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    /// K: joint stiffness (> 0).
+    pub stiffness: f64,
+    /// J: motor inertia reflected through the gear (> 0).
+    pub motor_inertia: f64,
+    /// D: motor damping (>= 0).
+    pub motor_damping: f64,
+    /// T: motor electrical time constant (> 0).
+    pub time_constant: f64,
+    /// G: motor gain (> 0).
+    pub gain: f64,
+    /// Optional bound on |u| used by the controllers.
+    pub voltage_limit: Option<f64>,
+    /// Sensor side.
+    pub measured: Measured,
+}
+
+/// Link-side friction of one joint, part of h(q, q').
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Friction {
+    /// Viscous coefficient: torque `viscous * q'`.
+    pub viscous: f64,
+    /// Coulomb level: torque `coulomb * sign(q')` (not differentiable).
+    pub coulomb: f64,
+}
+
+/// Joint range used for the workspace samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Lower bound (rad or m).
+    pub lower: f64,
+    /// Upper bound (rad or m), `upper >= lower`.
+    pub upper: f64,
+}
+
+/// One actuated joint of the reduced model and the body it moves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    /// The joint's name in the description.
+    pub name: String,
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// Index (into [`Robot::joints`]) of the actuated joint whose body carries
+    /// this joint; `None` when it hangs from the fixed base.
+    pub parent: Option<usize>,
+    /// The joint frame at q = 0 in the frame of the parent body (the parent's
+    /// joint frame, or the base frame), fixed and locked joints in between
+    /// already composed in.
+    pub placement: Placement,
+    /// Unit axis in the joint frame.
+    pub axis: Vec3,
+    /// Range for the workspace samples (URDF `<limit>`, TOML `limits`, or the
+    /// defaults +-pi rad / +-0.5 m).
+    pub limits: Limits,
+    /// Mass properties of everything the joint moves rigidly (its child link
+    /// and all links merged into it), in the joint frame.
+    pub body: Inertia,
+    /// Name of the child link.
+    pub link: String,
+    /// Names of further links merged into this body (fixed or locked joints).
+    pub merged_links: Vec<String>,
+    /// Motor and gear.
+    pub drive: Drive,
+    /// Link-side friction.
+    pub friction: Friction,
+}
+
+/// How the exact-linearization controller treats declared Coulomb friction
+/// (DESIGN.md §2).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum CoulombMode {
+    /// Generation stops with an error naming the joint (the default).
+    #[default]
+    Refuse,
+    /// The controller's model leaves Coulomb friction out.
+    Omit,
+    /// The controller's model uses `coulomb * tanh(q' / epsilon)`.
+    Tanh {
+        /// Velocity scale of the smoothing (> 0).
+        epsilon: f64,
+    },
+}
+
+/// Where a setting came from, for messages of later stages.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Origin {
+    /// The description file.
+    pub file: PathBuf,
+    /// Dotted TOML path of the field, e.g. `design.independent.joint.elbow.observer_poles`.
+    pub field: String,
+    /// 1-based line and column of the value, when known.
+    pub position: Option<(u32, u32)>,
+}
+
+/// A setting with the place it was written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting<T> {
+    /// The value.
+    pub value: T,
+    /// Where it was written.
+    pub at: Origin,
+}
+
+/// A pole set (DESIGN.md §4). The order comes from the key it is written under.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoleSpec {
+    /// Butterworth pattern of the key's order and this radius (rad/s, > 0):
+    /// `p_k = w exp(j(pi/2 + (2k-1) pi/(2N)))`, k = 1..N.
+    Butterworth {
+        /// Radius w.
+        radius: f64,
+    },
+    /// Explicit poles `[re, im]`, conjugates paired, all in the open left half plane.
+    List(Vec<[f64; 2]>),
+}
+
+/// How K_x of one axis is designed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerSpec {
+    /// Pole placement with these 5 poles.
+    Place(PoleSpec),
+    /// LQR with state weights `q` (diagonal, for [q q' p p' m]) and input weight `r`.
+    Lqr {
+        /// Diagonal of Q (>= 0).
+        q: [f64; 5],
+        /// R (> 0).
+        r: f64,
+    },
+}
+
+/// What the description says about one axis of the independent-joint design;
+/// `None` means "use the documented default".
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct AxisSettings {
+    /// M0 of this axis; `None`: the mean of M_ii over the workspace samples.
+    pub m0: Option<Setting<f64>>,
+    /// K_x design.
+    pub controller: Option<Setting<ControllerSpec>>,
+    /// 6 poles of the PI observer.
+    pub observer_poles: Option<Setting<PoleSpec>>,
+    /// 6 poles of the reference observer (55).
+    pub reference_poles: Option<Setting<PoleSpec>>,
+}
+
+/// What to do when the coupled check finds an unstable design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CoupledCheckMode {
+    /// An unstable coupled loop is an error (the default).
+    #[default]
+    Error,
+    /// A loud warning instead.
+    Warn,
+}
+
+/// `[design.exact_linearization]`, resolved per joint.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExactLinearizationSettings {
+    /// Per joint (joint order): the 5 poles, joint override or global; `None`: default.
+    pub poles: Vec<Option<Setting<PoleSpec>>>,
+    /// Treatment of Coulomb friction.
+    pub coulomb: CoulombMode,
+    /// Where `coulomb` was written (None: default).
+    pub coulomb_at: Option<Origin>,
+}
+
+/// `[design.independent]`, resolved per joint.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IndependentSettings {
+    /// Per joint (joint order): global settings with the joint's overrides applied.
+    pub axes: Vec<AxisSettings>,
+    /// Error or warning on an unstable coupled loop.
+    pub coupled_check: CoupledCheckMode,
+}
+
+/// `[design]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSettings {
+    /// Controller sample time Ts in s (> 0; default 0.001).
+    pub sample_time: f64,
+    /// Where `sample_time` was written (None: default).
+    pub sample_time_at: Option<Origin>,
+    /// `[design.exact_linearization]`.
+    pub exact_linearization: ExactLinearizationSettings,
+    /// `[design.independent]`.
+    pub independent: IndependentSettings,
+}
+
+/// A validated, reduced robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    /// `name`: a lowercase identifier equal to the file stem.
+    pub name: String,
+    /// The description file as given (used in messages and the generated header).
+    pub description: PathBuf,
+    /// Every file read to build the model (the TOML, the URDF it imports).
+    pub inputs: Vec<PathBuf>,
+    /// Gravity vector in base coordinates (m/s^2).
+    pub gravity: Vec3,
+    /// The actuated joints in DESIGN.md §2 order (the `actuated` list, else
+    /// file order). A joint's parent may come later in this order.
+    pub joints: Vec<Joint>,
+    /// `[design]` settings.
+    pub design: DesignSettings,
+    /// Things the importer did not use (never silently dropped).
+    pub warnings: Vec<Diagnostic>,
+}
+
+impl Robot {
+    /// Number of actuated joints n.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Joint indices ordered so that every parent precedes its children
+    /// (stable: keeps joint order where the tree allows).
+    pub fn topological_order(&self) -> Vec<usize> {
+        let n = self.joints.len();
+        let mut done = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        while order.len() < n {
+            let before = order.len();
+            for (i, joint) in self.joints.iter().enumerate() {
+                if !done[i] && joint.parent.is_none_or(|p| done[p]) {
+                    done[i] = true;
+                    order.push(i);
+                }
+            }
+            // Validation guarantees a tree; never loop forever on a bad model.
+            if order.len() == before {
+                break;
+            }
+        }
+        order
+    }
+}

@@ -1,0 +1,2 @@
+//! The checked-in generated modules. This file is hand-written.
+#![no_std]

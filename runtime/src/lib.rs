@@ -1,0 +1,2 @@
+//! Runtime support for jointgen-generated controller modules.
+#![no_std]
