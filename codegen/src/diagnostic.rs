@@ -23,7 +23,11 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A diagnostic without a position.
-    pub fn new(file: impl Into<PathBuf>, field: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn new(
+        file: impl Into<PathBuf>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         Diagnostic {
             file: file.into(),
             position: None,
