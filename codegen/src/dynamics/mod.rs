@@ -5,7 +5,20 @@
 //! graphs (M(q), h(q, q'), the time derivatives a4, a5, a6, control (6) and
 //! (8)) and the numbers the design stage needs at the workspace samples
 //! ([`WorkspaceFacts`]). Nothing here does IO or knows about Rust source.
+//!
+//! Everything is built by recursive algorithms on the graph (CRBA for M,
+//! Taylor-mode Newton-Euler jets for h and its time derivatives), never from
+//! closed forms expanded by hand.
 
+pub mod crba;
+pub mod elin;
+pub mod jets;
+pub mod ldl;
+pub mod spatial;
+pub mod tree;
+pub mod workspace;
+
+pub use elin::ExactLinearization;
 /// Numbers the design stage needs from the dynamics, evaluated at the
 /// workspace samples of DESIGN.md §3.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,3 +35,6 @@ pub struct WorkspaceFacts {
     /// Mean of M_ii(q) over the samples, per joint.
     pub m0_workspace: Vec<f64>,
 }
+
+#[cfg(test)]
+pub(crate) mod tests;

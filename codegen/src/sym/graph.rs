@@ -326,6 +326,16 @@ impl Graph {
         self.try_constant(x)
     }
 
+    /// A node as `c * x` with a constant c (1 when the node is not a scaled term).
+    fn coefficient(&self, id: Id) -> (f64, Id) {
+        if let Node::Mul(p, x) = self.node(id)
+            && let Some(c) = self.as_const(p)
+        {
+            return (c, x);
+        }
+        (1.0, id)
+    }
+
     /// The folding and canonicalisation rules. Each rule is an identity of
     /// real arithmetic on finite values.
     fn fold(&mut self, node: Node) -> Folded {
@@ -340,8 +350,8 @@ impl Graph {
                             return To(id);
                         }
                     }
-                    (Some(x), None) if x == 0.0 => return To(b),
-                    (None, Some(y)) if y == 0.0 => return To(a),
+                    (Some(0.0), None) => return To(b),
+                    (None, Some(0.0)) => return To(a),
                     _ => {}
                 }
                 if let Node::Neg(y) = self.node(b) {
@@ -349,6 +359,14 @@ impl Graph {
                 }
                 if let Node::Neg(x) = self.node(a) {
                     return To(self.sub(b, x));
+                }
+                // like terms: c1 x + c2 x = (c1 + c2) x
+                let (ca, xa) = self.coefficient(a);
+                let (cb, xb) = self.coefficient(b);
+                if xa == xb
+                    && let Some(k) = self.konst(ca + cb)
+                {
+                    return To(self.mul(k, xa));
                 }
                 let (a, b) = if a <= b { (a, b) } else { (b, a) };
                 Keep(Node::Add(a, b))
@@ -363,8 +381,8 @@ impl Graph {
                             return To(id);
                         }
                     }
-                    (Some(x), None) if x == 0.0 => return To(self.neg(b)),
-                    (None, Some(y)) if y == 0.0 => return To(a),
+                    (Some(0.0), None) => return To(self.neg(b)),
+                    (None, Some(0.0)) => return To(a),
                     _ => {}
                 }
                 if let Node::Neg(y) = self.node(b) {
@@ -373,6 +391,14 @@ impl Graph {
                 if let Node::Neg(x) = self.node(a) {
                     let s = self.add(x, b);
                     return To(self.neg(s));
+                }
+                // like terms: c1 x - c2 x = (c1 - c2) x
+                let (ca, xa) = self.coefficient(a);
+                let (cb, xb) = self.coefficient(b);
+                if xa == xb
+                    && let Some(k) = self.konst(ca - cb)
+                {
+                    return To(self.mul(k, xa));
                 }
                 Keep(Node::Sub(a, b))
             }
@@ -401,10 +427,10 @@ impl Graph {
                         match self.node(b) {
                             // c1 * (c2 * y) = (c1 c2) * y
                             Node::Mul(p, y) => {
-                                if let Some(z) = c(self, p) {
-                                    if let Some(k) = self.konst(x * z) {
-                                        return To(self.mul(k, y));
-                                    }
+                                if let Some(z) = c(self, p)
+                                    && let Some(k) = self.konst(x * z)
+                                {
+                                    return To(self.mul(k, y));
                                 }
                             }
                             // c * (-y) = (-c) * y
@@ -442,7 +468,7 @@ impl Graph {
                         }
                         return Keep(node);
                     }
-                    (Some(x), None) if x == 0.0 => return To(self.zero()),
+                    (Some(0.0), None) => return To(self.zero()),
                     (None, Some(y)) => {
                         if y == 1.0 {
                             return To(a);
@@ -472,10 +498,10 @@ impl Graph {
                 Keep(node)
             }
             Node::Neg(a) => {
-                if let Some(x) = c(self, a) {
-                    if let Some(id) = self.konst(-x) {
-                        return To(id);
-                    }
+                if let Some(x) = c(self, a)
+                    && let Some(id) = self.konst(-x)
+                {
+                    return To(id);
                 }
                 match self.node(a) {
                     Node::Neg(x) => To(x),
@@ -491,10 +517,10 @@ impl Graph {
                 }
             }
             Node::Sin(a) => {
-                if let Some(x) = c(self, a) {
-                    if let Some(id) = self.konst(libm::sin(x)) {
-                        return To(id);
-                    }
+                if let Some(x) = c(self, a)
+                    && let Some(id) = self.konst(libm::sin(x))
+                {
+                    return To(id);
                 }
                 if let Node::Neg(x) = self.node(a) {
                     let s = self.sin(x);
@@ -503,10 +529,10 @@ impl Graph {
                 Keep(node)
             }
             Node::Cos(a) => {
-                if let Some(x) = c(self, a) {
-                    if let Some(id) = self.konst(libm::cos(x)) {
-                        return To(id);
-                    }
+                if let Some(x) = c(self, a)
+                    && let Some(id) = self.konst(libm::cos(x))
+                {
+                    return To(id);
                 }
                 if let Node::Neg(x) = self.node(a) {
                     return To(self.cos(x));
@@ -514,10 +540,10 @@ impl Graph {
                 Keep(node)
             }
             Node::Tanh(a) => {
-                if let Some(x) = c(self, a) {
-                    if let Some(id) = self.konst(libm::tanh(x)) {
-                        return To(id);
-                    }
+                if let Some(x) = c(self, a)
+                    && let Some(id) = self.konst(libm::tanh(x))
+                {
+                    return To(id);
                 }
                 if let Node::Neg(x) = self.node(a) {
                     let t = self.tanh(x);
@@ -526,12 +552,11 @@ impl Graph {
                 Keep(node)
             }
             Node::Sqrt(a) => {
-                if let Some(x) = c(self, a) {
-                    if x >= 0.0 {
-                        if let Some(id) = self.konst(libm::sqrt(x)) {
-                            return To(id);
-                        }
-                    }
+                if let Some(x) = c(self, a)
+                    && x >= 0.0
+                    && let Some(id) = self.konst(libm::sqrt(x))
+                {
+                    return To(id);
                 }
                 Keep(node)
             }

@@ -78,7 +78,7 @@ fn children_precede_parents() {
 #[test]
 fn derivatives() {
     check_d("(* x y)", "x", "y");
-    check_d("(+ (* x x) y)", "x", "(+ x x)");
+    check_d("(+ (* x x) y)", "x", "(* 2 x)");
     check_d("(sin x)", "x", "(cos x)");
     check_d("(cos x)", "x", "(neg (sin x))");
     check_d("(sin y)", "x", "0");

@@ -1,0 +1,188 @@
+//! Dynamics against the reference data for the planar arms (built by hand
+//! here, independent of the description parser), and internal consistency.
+
+use serde_json::Value;
+
+use super::ExactLinearization;
+use crate::robot::*;
+
+/// A planar arm of the reference README: (joint x-offset, mass, com_x, izz, ixx=iyy).
+fn planar(name: &str, links: &[(f64, f64, f64, f64, f64)], drives: &[[f64; 5]]) -> Robot {
+    let joints = links
+        .iter()
+        .zip(drives)
+        .enumerate()
+        .map(|(i, (&(off, mass, cx, izz, ixy), d))| Joint {
+            name: format!("joint{}", i + 1),
+            kind: JointKind::Revolute,
+            parent: if i == 0 { None } else { Some(i - 1) },
+            placement: Placement {
+                rotation: Placement::IDENTITY.rotation,
+                translation: [off, 0.0, 0.0],
+            },
+            axis: [0.0, 0.0, 1.0],
+            limits: Limits {
+                lower: -std::f64::consts::PI,
+                upper: std::f64::consts::PI,
+            },
+            body: Inertia {
+                mass,
+                com: [cx, 0.0, 0.0],
+                inertia: [[ixy, 0.0, 0.0], [0.0, ixy, 0.0], [0.0, 0.0, izz]],
+            },
+            link: format!("link{}", i + 1),
+            merged_links: vec![],
+            drive: Drive {
+                stiffness: d[0],
+                motor_inertia: d[1],
+                motor_damping: d[2],
+                time_constant: d[3],
+                gain: d[4],
+                voltage_limit: None,
+                measured: Measured::Link,
+            },
+            friction: Friction::default(),
+        })
+        .collect();
+    Robot {
+        name: name.into(),
+        description: format!("{name}.toml").into(),
+        inputs: vec![],
+        gravity: [0.0, -9.81, 0.0],
+        joints,
+        design: DesignSettings {
+            sample_time: 0.001,
+            sample_time_at: None,
+            exact_linearization: ExactLinearizationSettings::default(),
+            independent: IndependentSettings::default(),
+        },
+        warnings: vec![],
+    }
+}
+
+pub(crate) fn reference_robot(name: &str) -> Robot {
+    let l1 = (0.0, 2.0, 0.25, 0.05, 0.03);
+    let l2 = (0.5, 1.0, 0.2, 0.02, 0.012);
+    let l3 = (0.4, 0.5, 0.15, 0.01, 0.006);
+    let d1 = [200.0, 0.08, 0.2, 0.005, 2.0];
+    let d2 = [150.0, 0.04, 0.1, 0.005, 1.5];
+    let d3 = [100.0, 0.02, 0.05, 0.005, 1.0];
+    match name {
+        "spong1" => planar(
+            name,
+            &[(0.0, 1.0, 0.5, 0.1, 0.06)],
+            &[[100.0, 0.05, 0.1, 0.01, 1.0]],
+        ),
+        "planar2" => planar(name, &[l1, l2], &[d1, d2]),
+        "planar3" => planar(name, &[l1, l2, l3], &[d1, d2, d3]),
+        _ => unreachable!(),
+    }
+}
+
+fn flat(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Array(a) => a.iter().flat_map(flat).collect(),
+        Value::Number(x) => vec![x.as_f64().unwrap()],
+        _ => panic!("not numeric"),
+    }
+}
+
+/// max|x - ref| <= rtol * max(max|ref|, 1) (reference README).
+fn close(got: &[f64], want: &[f64], rtol: f64) -> Result<(), String> {
+    assert_eq!(got.len(), want.len());
+    let scale = want.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    let err = got
+        .iter()
+        .zip(want)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    if err <= rtol * scale {
+        Ok(())
+    } else {
+        Err(format!("error {err:e} > {rtol:e} * {scale:e}"))
+    }
+}
+
+fn check_against_reference(name: &str) {
+    let robot = reference_robot(name);
+    let el = ExactLinearization::new(&robot).unwrap();
+    let path = format!("../tests/data/reference/dynamics/ref_{name}.json");
+    let data: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let n = el.n;
+    for (si, s) in data["samples"].as_array().unwrap().iter().enumerate() {
+        let mut vars = flat(&s["x"]);
+        vars.extend(flat(&s["v"]));
+        let quantities: Vec<(&str, Vec<super::super::sym::Id>, f64)> = vec![
+            (
+                "M",
+                el.mass_matrix.iter().flatten().copied().collect(),
+                1e-10,
+            ),
+            ("h", el.bias.clone(), 1e-10),
+            ("qdd", el.qdd.clone(), 1e-10),
+            ("q3", el.q3.clone(), 1e-8),
+            ("q4", el.q4.clone(), 1e-8),
+            ("a4", el.a4.clone(), 1e-8),
+            ("a5", el.a5.clone(), 1e-8),
+            ("a6", el.a6.clone(), 1e-8),
+            ("Bd", el.bd.iter().flatten().copied().collect(), 1e-8),
+            ("u", el.u.clone(), 1e-8),
+        ];
+        for (key, ids, rtol) in quantities {
+            let got = el.graph.eval(&ids, &vars);
+            let want = flat(&s[key]);
+            if let Err(e) = close(&got, &want, rtol) {
+                panic!("{name} sample {si} {key}: {e}\n got {got:?}\nwant {want:?}");
+            }
+        }
+        let _ = n;
+    }
+}
+
+#[test]
+fn spong1_matches_reference() {
+    check_against_reference("spong1");
+}
+
+#[test]
+fn planar2_matches_reference() {
+    check_against_reference("planar2");
+}
+
+#[test]
+fn planar3_matches_reference() {
+    check_against_reference("planar3");
+}
+
+#[test]
+fn report_op_counts() {
+    for name in ["spong1", "planar2", "planar3"] {
+        let robot = reference_robot(name);
+        let el = ExactLinearization::new(&robot).unwrap();
+        let g = &el.graph;
+        let mut a6bd: Vec<_> = el.a6.clone();
+        a6bd.extend(el.bd.iter().flatten());
+        let m: Vec<_> = el.mass_matrix.iter().flatten().copied().collect();
+        eprintln!(
+            "{name}: u {} a6 {} a6+Bd {} M {} h {} graph {}",
+            g.count_ops(&el.u).total(),
+            g.count_ops(&el.a6).total(),
+            g.count_ops(&a6bd).total(),
+            g.count_ops(&m).total(),
+            g.count_ops(&el.bias).total(),
+            g.len()
+        );
+    }
+}
+
+#[test]
+fn dump_spong1() {
+    let robot = reference_robot("spong1");
+    let el = ExactLinearization::new(&robot).unwrap();
+    let g = &el.graph;
+    let live = g.cone(&el.u);
+    for (i, l) in live.iter().enumerate() {
+        if *l {
+            eprintln!("t{i} = {:?}", g.nodes()[i]);
+        }
+    }
+}
