@@ -1,6 +1,674 @@
 //! Robot descriptions in, validated model out: the TOML format of DESIGN.md
-//! §4, URDF import, fixed-joint merging and validation.
+//! §4 (inline links and joints, or a URDF import), validation with located
+//! diagnostics, and the reduction of fixed and locked joints into the
+//! [`Robot`] that the dynamics stage reads.
+//!
+//! The stage does no IO of its own: every file is read through [`Files`]
+//! ([`FsFiles`] in front-ends, [`MemFiles`] in tests and fuzzing). It knows
+//! nothing about symbols, dynamics or design: the positive-definiteness of
+//! M(q) and whether a sample rate realises a pole are checked later.
+//!
+//! The user documentation of the format is docs/description-format.md.
 
 pub mod model;
 
+mod reduce;
+mod schema;
+mod settings;
+mod source;
+mod spatial;
+mod toml_format;
+mod tree;
+mod urdf;
+mod validate;
+mod warnings;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
 pub use model::*;
+pub use reduce::{DEFAULT_PRISMATIC_LIMIT, DEFAULT_REVOLUTE_LIMIT};
+pub use settings::DEFAULT_SAMPLE_TIME;
+pub use source::MAX_FILE_BYTES;
+pub use urdf::MAX_URDF_NODES;
+pub use validate::{INERTIA_TOLERANCE, RESERVED_NAMES};
+
+use crate::diagnostic::{Diagnostic, Diagnostics};
+use crate::error::Error;
+use schema::{Reader, did_you_mean, num};
+use source::Source;
+use toml_format::{Description, FrictionOverride, TreeSource};
+use tree::{KindSpec, Loc, Tree};
+use warnings::Warnings;
+
+/// Where the stage reads files from.
+pub trait Files {
+    /// The bytes of `path` (as given, or joined to a description's folder).
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>>;
+}
+
+/// The file system (`std::fs::read`): the only IO of the stage, passed in by
+/// front-ends.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FsFiles;
+
+impl Files for FsFiles {
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        std::fs::read(path)
+    }
+}
+
+/// Files in memory, for tests and fuzzing: a path not in the map is
+/// `NotFound`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MemFiles(pub BTreeMap<PathBuf, Vec<u8>>);
+
+impl MemFiles {
+    /// No files.
+    pub fn new() -> Self {
+        MemFiles::default()
+    }
+
+    /// With one more file.
+    pub fn with(mut self, path: impl Into<PathBuf>, bytes: impl Into<Vec<u8>>) -> Self {
+        self.0.insert(path.into(), bytes.into());
+        self
+    }
+}
+
+impl Files for MemFiles {
+    fn read(&self, path: &Path) -> std::io::Result<Vec<u8>> {
+        self.0.get(path).cloned().ok_or_else(|| {
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("{} is not among the in-memory files", path.display()),
+            )
+        })
+    }
+}
+
+/// Reads and validates the description at `description` (and the URDF it
+/// imports) through `files`.
+///
+/// # Errors
+/// [`Error::Io`] when the description cannot be read; [`Error::Invalid`]
+/// with every problem found, located, when it (or its URDF) is invalid.
+pub fn load(description: &Path, files: &dyn Files) -> Result<Robot, Error> {
+    let bytes = files.read(description).map_err(|source| Error::Io {
+        path: description.to_path_buf(),
+        source,
+    })?;
+    parse(description, &bytes, files)
+}
+
+/// Validates a description given as bytes; `description` is its path (for
+/// messages, the name check and to find the URDF, relative to its folder).
+///
+/// # Errors
+/// [`Error::Invalid`] with every problem found, located.
+pub fn parse(description: &Path, bytes: &[u8], files: &dyn Files) -> Result<Robot, Error> {
+    let src = Source::decode(description, bytes).map_err(Error::invalid)?;
+    let root = toml::de::DeTable::parse(&src.text).map_err(|e| {
+        let offset = e.span().map(|s| s.start).unwrap_or(0);
+        Error::invalid(src.diag(
+            offset,
+            "",
+            format!("invalid TOML: {}", e.message().trim_end_matches('.')),
+        ))
+    })?;
+    let mut r = Reader::new(&src);
+    let desc = toml_format::read(&mut r, root.get_ref());
+    Build::new(description, &mut r).run(desc, files)
+}
+
+/// The state of one build, from read description to robot.
+struct Build<'r, 's> {
+    description: PathBuf,
+    r: &'r mut Reader<'s>,
+    warnings: Warnings,
+    inputs: Vec<PathBuf>,
+}
+
+impl<'r, 's> Build<'r, 's> {
+    fn new(description: &Path, r: &'r mut Reader<'s>) -> Self {
+        Build {
+            description: description.to_path_buf(),
+            r,
+            warnings: Warnings::default(),
+            inputs: vec![description.to_path_buf()],
+        }
+    }
+
+    fn error(&mut self, d: Diagnostic) {
+        self.r.diags.push(d);
+    }
+
+    fn here(&self, field: &str, message: impl Into<String>) -> Diagnostic {
+        Diagnostic::new(&self.description, field, message)
+    }
+
+    /// The tree of the description; `None` when it could not be read at all.
+    fn tree(&mut self, source: TreeSource, files: &dyn Files) -> Option<(Tree, Loc)> {
+        match source {
+            TreeSource::Inline(t) => Some((t, Loc::file(&self.description))),
+            TreeSource::Missing => None,
+            TreeSource::Urdf(path) => {
+                let folder = self.description.parent().unwrap_or(Path::new(""));
+                let file = folder.join(&path.value);
+                self.inputs.push(file.clone());
+                let bytes = match files.read(&file) {
+                    Ok(b) => b,
+                    Err(e) => {
+                        let d = path
+                            .at
+                            .diag("urdf", format!("cannot read `{}`: {e}", file.display()));
+                        self.error(d);
+                        return None;
+                    }
+                };
+                let usrc = match Source::decode(&file, &bytes) {
+                    Ok(s) => s,
+                    Err(d) => {
+                        self.error(d);
+                        return None;
+                    }
+                };
+                let before = self.r.diags.len();
+                let tree = urdf::read(&usrc, &mut self.r.diags, &mut self.warnings);
+                (tree.root.is_some() || !tree.links.is_empty() || self.r.diags.len() == before)
+                    .then(|| (tree, Loc::file(&file)))
+            }
+        }
+    }
+
+    fn run(mut self, desc: Description<'_, '_>, files: &dyn Files) -> Result<Robot, Error> {
+        // Name.
+        let name = desc.name.clone();
+        if let Some(n) = &name {
+            let stem = self.description.file_stem().and_then(|s| s.to_str());
+            if let Some(problem) = validate::name_problem(&n.value, stem) {
+                let d = n.at.diag("name", problem);
+                self.error(d);
+            }
+        }
+
+        let tree = self.tree(desc.tree, files);
+        let (tree, tree_loc) =
+            tree.unwrap_or_else(|| (Tree::default(), Loc::file(&self.description)));
+        let tree_ok = !tree.links.is_empty() || !tree.joints.is_empty() || tree.implicit_base;
+        validate::physics(&tree, &mut self.r.diags);
+        let topo = if tree_ok {
+            validate::structure(&tree, &tree_loc, &mut self.r.diags)
+        } else {
+            None
+        };
+
+        // Joint order and actuation.
+        let by_name: BTreeMap<&str, usize> = {
+            let mut m = BTreeMap::new();
+            for (i, j) in tree.joints.iter().enumerate() {
+                if !j.name.is_empty() {
+                    m.entry(j.name.as_str()).or_insert(i);
+                }
+            }
+            m
+        };
+        let order = self.actuation(&tree, &by_name, desc.actuated.as_deref(), tree_ok);
+        let mut actuated = vec![false; tree.joints.len()];
+        for &j in &order {
+            if let Some(a) = actuated.get_mut(j) {
+                *a = true;
+            }
+        }
+        let names: Vec<String> = order
+            .iter()
+            .filter_map(|&j| tree.joints.get(j).map(|j| j.name.clone()))
+            .collect();
+        let why_not = |name: &str| -> String {
+            match by_name.get(name) {
+                None => {
+                    let hint = did_you_mean(name, names.iter().map(String::as_str));
+                    format!("there is no joint `{name}`{hint}")
+                }
+                Some(&j) if tree.joints.get(j).is_some_and(|j| j.kind.is_fixed()) => {
+                    format!("joint `{name}` is fixed")
+                }
+                Some(_) => format!(
+                    "joint `{name}` is not actuated (it is locked; list it in `actuated` to drive it)"
+                ),
+            }
+        };
+        let is_actuated = |name: &str| {
+            by_name
+                .get(name)
+                .is_some_and(|&j| actuated.get(j).copied().unwrap_or(false))
+        };
+
+        // Locks and mimics.
+        let lock = self.locks(&tree, &by_name, &actuated, &desc.lock, tree_ok);
+
+        // Drives and friction.
+        let mut drives: BTreeMap<String, Option<Drive>> = BTreeMap::new();
+        for (joint, drive) in &desc.drives {
+            if tree_ok && !is_actuated(&joint.value) {
+                let d = joint.at.diag(
+                    format!("drive.{}", joint.value),
+                    format!(
+                        "a drive is only for actuated joints, but {}",
+                        why_not(&joint.value)
+                    ),
+                );
+                self.error(d);
+            }
+            drives.insert(joint.value.clone(), *drive);
+        }
+        let mut friction_overrides: BTreeMap<String, FrictionOverride> = BTreeMap::new();
+        for (joint, f) in &desc.frictions {
+            if tree_ok && !is_actuated(&joint.value) {
+                let d = joint.at.diag(
+                    format!("friction.{}", joint.value),
+                    format!(
+                        "friction is only for actuated joints, but {}",
+                        why_not(&joint.value)
+                    ),
+                );
+                self.error(d);
+            }
+            friction_overrides.insert(joint.value.clone(), *f);
+        }
+        if tree_ok {
+            for n in &names {
+                if !drives.contains_key(n) {
+                    let d = self.here(
+                        &format!("drive.{n}"),
+                        format!(
+                            "missing: actuated joint `{n}` needs a `[drive.{n}]` table (stiffness, motor_inertia, motor_damping, time_constant, gain)"
+                        ),
+                    );
+                    self.error(d);
+                }
+            }
+        }
+
+        let design = settings::read(self.r, desc.design, &names, &why_not);
+
+        if !self.r.diags.is_empty() {
+            return Err(Error::Invalid(Diagnostics(std::mem::take(
+                &mut self.r.diags,
+            ))));
+        }
+        let Some(topo) = topo else {
+            // Unreachable: a tree that failed `structure` left a diagnostic.
+            return Err(Error::invalid(
+                self.here("", "the description has no valid kinematic tree"),
+            ));
+        };
+
+        let reduction = reduce::reduce(&tree, &topo, &order, &lock);
+        self.unused_after_reduction(&tree, &actuated, &reduction.dropped);
+
+        let mut joints = Vec::with_capacity(reduction.joints.len());
+        for r in reduction.joints {
+            let Some(spec) = tree.joints.get(r.spec) else {
+                continue;
+            };
+            let Some(Some(drive)) = drives.get(&spec.name).copied() else {
+                continue; // unreachable: checked above
+            };
+            let o = friction_overrides
+                .get(&spec.name)
+                .copied()
+                .unwrap_or_default();
+            let friction = Friction {
+                viscous: o.viscous.unwrap_or(spec.friction.viscous),
+                coulomb: o.coulomb.unwrap_or(spec.friction.coulomb),
+            };
+            joints.push(Joint {
+                name: spec.name.clone(),
+                kind: r.kind,
+                parent: r.parent,
+                placement: r.placement,
+                axis: r.axis,
+                limits: r.limits,
+                body: r.body,
+                link: r.link,
+                merged_links: r.merged_links,
+                drive,
+                friction,
+            });
+        }
+        Ok(Robot {
+            name: name.map(|n| n.value).unwrap_or_default(),
+            description: self.description,
+            inputs: self.inputs,
+            gravity: desc.gravity.unwrap_or_default(),
+            joints,
+            design,
+            warnings: self.warnings.finish(),
+        })
+    }
+
+    /// The actuated joints (indices into `tree.joints`) in joint order.
+    fn actuation(
+        &mut self,
+        tree: &Tree,
+        by_name: &BTreeMap<&str, usize>,
+        list: Option<&[tree::At<String>]>,
+        tree_ok: bool,
+    ) -> Vec<usize> {
+        let movable: Vec<usize> = (0..tree.joints.len())
+            .filter(|&j| tree.joints.get(j).is_some_and(|j| !j.kind.is_fixed()))
+            .collect();
+        let Some(list) = list else {
+            if tree_ok && movable.is_empty() && tree.joints.iter().all(|j| !j.poisoned) {
+                let d = self.here(
+                    "",
+                    "the robot has no movable joint (revolute, continuous or prismatic): nothing to control",
+                );
+                self.error(d);
+            }
+            return movable;
+        };
+        if list.is_empty() {
+            let d = self.here("actuated", "must list at least one joint");
+            self.error(d);
+        }
+        let mut order: Vec<usize> = Vec::new();
+        for entry in list {
+            let field = "actuated";
+            match by_name.get(entry.value.as_str()) {
+                None if tree_ok => {
+                    let hint = did_you_mean(
+                        &entry.value,
+                        movable
+                            .iter()
+                            .filter_map(|&j| tree.joints.get(j).map(|j| j.name.as_str())),
+                    );
+                    let d = entry
+                        .at
+                        .diag(field, format!("there is no joint `{}`{hint}", entry.value));
+                    self.error(d);
+                }
+                None => {}
+                Some(&j) if tree.joints.get(j).is_some_and(|j| j.kind.is_fixed()) => {
+                    let d = entry.at.diag(
+                        field,
+                        format!("joint `{}` is fixed and cannot be actuated", entry.value),
+                    );
+                    self.error(d);
+                }
+                Some(&j) if order.contains(&j) => {
+                    let d = entry
+                        .at
+                        .diag(field, format!("joint `{}` is listed twice", entry.value));
+                    self.error(d);
+                }
+                Some(&j) => order.push(j),
+            }
+        }
+        order
+    }
+
+    /// Positions of the joints that are not actuated: `lock`, else a mimic's
+    /// `multiplier * leader + offset`, else 0. Reports bad `lock` entries and
+    /// mimics, and warns about what is not modelled.
+    fn locks(
+        &mut self,
+        tree: &Tree,
+        by_name: &BTreeMap<&str, usize>,
+        actuated: &[bool],
+        entries: &[(tree::At<String>, f64)],
+        tree_ok: bool,
+    ) -> Vec<f64> {
+        let mut value = vec![0.0; tree.joints.len()];
+        let mut explicit: Vec<Option<Loc>> = vec![None; tree.joints.len()];
+        for (joint, q) in entries {
+            let field = format!("lock.{}", joint.value);
+            match by_name.get(joint.value.as_str()) {
+                None if tree_ok => {
+                    let hint = did_you_mean(
+                        &joint.value,
+                        tree.joints
+                            .iter()
+                            .enumerate()
+                            .filter(|(i, j)| {
+                                !j.kind.is_fixed() && !actuated.get(*i).copied().unwrap_or(true)
+                            })
+                            .map(|(_, j)| j.name.as_str()),
+                    );
+                    let d = joint
+                        .at
+                        .diag(field, format!("there is no joint `{}`{hint}", joint.value));
+                    self.error(d);
+                }
+                None => {}
+                Some(&j) if tree.joints.get(j).is_some_and(|j| j.kind.is_fixed()) => {
+                    let d = joint.at.diag(
+                        field,
+                        format!(
+                            "joint `{}` is fixed: it has no position to lock",
+                            joint.value
+                        ),
+                    );
+                    self.error(d);
+                }
+                Some(&j) if actuated.get(j).copied().unwrap_or(false) => {
+                    let d = joint.at.diag(
+                        field,
+                        format!(
+                            "joint `{}` is actuated: only joints that are not actuated are locked",
+                            joint.value
+                        ),
+                    );
+                    self.error(d);
+                }
+                Some(&j) => {
+                    if let Some(v) = value.get_mut(j) {
+                        *v = *q;
+                    }
+                    if let Some(e) = explicit.get_mut(j) {
+                        *e = Some(joint.at.clone());
+                    }
+                }
+            }
+        }
+
+        // Mimics, resolved leader first (chains allowed, cycles not).
+        let mut done: Vec<bool> = (0..tree.joints.len())
+            .map(|j| {
+                let spec = tree.joints.get(j);
+                spec.is_none_or(|s| s.mimic.is_none())
+                    || actuated.get(j).copied().unwrap_or(false)
+                    || explicit.get(j).is_some_and(Option::is_some)
+            })
+            .collect();
+        for (j, spec) in tree.joints.iter().enumerate() {
+            let Some(m) = &spec.mimic else { continue };
+            match by_name.get(m.leader.as_str()) {
+                None => {
+                    let hint = did_you_mean(&m.leader, by_name.keys().copied());
+                    let d = m.at.diag(
+                        &spec.field,
+                        format!(
+                            "<mimic> follows joint `{}`, which does not exist{hint}",
+                            m.leader
+                        ),
+                    );
+                    self.error(d);
+                    set(&mut done, j, true);
+                }
+                Some(&l) if tree.joints.get(l).is_some_and(|l| l.kind.is_fixed()) => {
+                    let d = m.at.diag(
+                        &spec.field,
+                        format!("<mimic> follows joint `{}`, which is fixed", m.leader),
+                    );
+                    self.error(d);
+                    set(&mut done, j, true);
+                }
+                Some(_) if actuated.get(j).copied().unwrap_or(false) => {
+                    self.warnings.add(
+                        &format!("mimic actuated {j}"),
+                        &m.at,
+                        "<mimic>",
+                        &format!(
+                            "joint `{}` is actuated, so its <mimic> of `{}` is not modelled: it moves independently",
+                            spec.name, m.leader
+                        ),
+                        "",
+                        None,
+                    );
+                }
+                Some(_) => {}
+            }
+        }
+        // Fixed-point passes: a mimic is resolved once its leader is.
+        loop {
+            let mut progress = false;
+            for (j, spec) in tree.joints.iter().enumerate() {
+                if done.get(j).copied().unwrap_or(true) {
+                    continue;
+                }
+                let Some(m) = &spec.mimic else { continue };
+                let Some(&l) = by_name.get(m.leader.as_str()) else {
+                    continue;
+                };
+                if !done.get(l).copied().unwrap_or(true) {
+                    continue;
+                }
+                let leader_actuated = actuated.get(l).copied().unwrap_or(false);
+                let ql = if leader_actuated {
+                    0.0
+                } else {
+                    value.get(l).copied().unwrap_or(0.0)
+                };
+                let q = m.multiplier * ql + m.offset;
+                set(&mut value, j, q);
+                set(&mut done, j, true);
+                progress = true;
+                let leader_note = if leader_actuated {
+                    format!("`{}` = 0, its reference position", m.leader)
+                } else {
+                    format!("`{}` locked at {}", m.leader, num(ql))
+                };
+                self.warnings.add(
+                    &format!("mimic {j}"),
+                    &m.at,
+                    "<mimic>",
+                    &format!(
+                        "joint `{}` mimics `{}`: it is locked at {} * {} + {} = {} ({leader_note}); the coupling is not modelled",
+                        spec.name,
+                        m.leader,
+                        num(m.multiplier),
+                        m.leader,
+                        num(m.offset),
+                        num(q)
+                    ),
+                    "",
+                    None,
+                );
+            }
+            if !progress {
+                break;
+            }
+        }
+        for (j, spec) in tree.joints.iter().enumerate() {
+            if !done.get(j).copied().unwrap_or(true)
+                && let Some(m) = &spec.mimic
+            {
+                let d = m.at.diag(
+                    &spec.field,
+                    format!("<mimic> chain through `{}` forms a cycle", m.leader),
+                );
+                self.error(d);
+            }
+        }
+        for (j, spec) in tree.joints.iter().enumerate() {
+            if let (Some(m), Some(Some(at))) = (&spec.mimic, explicit.get(j)) {
+                self.warnings.add(
+                    &format!("mimic locked {j}"),
+                    at,
+                    "<mimic>",
+                    &format!(
+                        "joint `{}` mimics `{}`, but `lock` sets its position; the coupling is not modelled",
+                        spec.name, m.leader
+                    ),
+                    "",
+                    None,
+                );
+            }
+        }
+
+        // Locked outside the limits: allowed, but probably a mistake.
+        for (j, spec) in tree.joints.iter().enumerate() {
+            if spec.kind.is_fixed() || actuated.get(j).copied().unwrap_or(true) {
+                continue;
+            }
+            let q = value.get(j).copied().unwrap_or(0.0);
+            if let Some(l) = &spec.limits
+                && spec.kind != KindSpec::Continuous
+                && (q < l.value.lower || q > l.value.upper)
+            {
+                let at = explicit
+                    .get(j)
+                    .cloned()
+                    .flatten()
+                    .unwrap_or_else(|| spec.at.clone());
+                self.warnings.add(
+                    &format!("lock outside {j}"),
+                    &at,
+                    &format!("lock.{}", spec.name),
+                    &format!(
+                        "joint `{}` is locked at {}, outside its limits [{}, {}]",
+                        spec.name,
+                        num(q),
+                        num(l.value.lower),
+                        num(l.value.upper)
+                    ),
+                    "",
+                    None,
+                );
+            }
+        }
+        value
+    }
+
+    /// Warnings about input the reduction makes irrelevant.
+    fn unused_after_reduction(&mut self, tree: &Tree, actuated: &[bool], dropped: &[usize]) {
+        for (j, spec) in tree.joints.iter().enumerate() {
+            if actuated.get(j).copied().unwrap_or(true) {
+                continue;
+            }
+            if let Some(at) = &spec.friction_at
+                && (spec.friction.viscous != 0.0 || spec.friction.coulomb != 0.0)
+            {
+                self.warnings.add(
+                    "dynamics locked",
+                    at,
+                    "<dynamics>",
+                    "`damping` and `friction` of joints that are not actuated have no effect: the joints do not move (joints {names})",
+                    &spec.name,
+                    None,
+                );
+            }
+        }
+        for link in dropped.iter().filter_map(|&i| tree.links.get(i)) {
+            if link.inertia.mass == 0.0 {
+                continue;
+            }
+            self.warnings.add(
+                "dropped base links",
+                &link.at,
+                "",
+                "the mass properties of links rigidly attached to the base are not used: they do not move (links {names})",
+                &link.name,
+                None,
+            );
+        }
+    }
+}
+
+fn set<T>(v: &mut [T], i: usize, x: T) {
+    if let Some(slot) = v.get_mut(i) {
+        *slot = x;
+    }
+}
