@@ -213,7 +213,10 @@ impl<'r, 's> Build<'r, 's> {
             }
             m
         };
-        let order = self.actuation(&tree, &by_name, desc.actuated.as_deref(), tree_ok);
+        let before = self.r.diags.len();
+        let order = self.actuation(&tree, &by_name, desc.actuated.as_ref(), tree_ok);
+        // With a broken tree or `actuated` list, "not actuated" would be a guess.
+        let checks_ok = tree_ok && self.r.diags.len() == before;
         let mut actuated = vec![false; tree.joints.len()];
         for &j in &order {
             if let Some(a) = actuated.get_mut(j) {
@@ -224,8 +227,11 @@ impl<'r, 's> Build<'r, 's> {
             .iter()
             .filter_map(|&j| tree.joints.get(j).map(|j| j.name.clone()))
             .collect();
-        let why_not = |name: &str| -> String {
-            match by_name.get(name) {
+        let why_not = |name: &str| -> Option<String> {
+            if !checks_ok {
+                return None;
+            }
+            Some(match by_name.get(name) {
                 None => {
                     let hint = did_you_mean(name, names.iter().map(String::as_str));
                     format!("there is no joint `{name}`{hint}")
@@ -236,7 +242,7 @@ impl<'r, 's> Build<'r, 's> {
                 Some(_) => format!(
                     "joint `{name}` is not actuated (it is locked; list it in `actuated` to drive it)"
                 ),
-            }
+            })
         };
         let is_actuated = |name: &str| {
             by_name
@@ -250,13 +256,12 @@ impl<'r, 's> Build<'r, 's> {
         // Drives and friction.
         let mut drives: BTreeMap<String, Option<Drive>> = BTreeMap::new();
         for (joint, drive) in &desc.drives {
-            if tree_ok && !is_actuated(&joint.value) {
+            if !is_actuated(&joint.value)
+                && let Some(why) = why_not(&joint.value)
+            {
                 let d = joint.at.diag(
                     format!("drive.{}", joint.value),
-                    format!(
-                        "a drive is only for actuated joints, but {}",
-                        why_not(&joint.value)
-                    ),
+                    format!("a drive is only for actuated joints, but {why}"),
                 );
                 self.error(d);
             }
@@ -264,13 +269,12 @@ impl<'r, 's> Build<'r, 's> {
         }
         let mut friction_overrides: BTreeMap<String, FrictionOverride> = BTreeMap::new();
         for (joint, f) in &desc.frictions {
-            if tree_ok && !is_actuated(&joint.value) {
+            if !is_actuated(&joint.value)
+                && let Some(why) = why_not(&joint.value)
+            {
                 let d = joint.at.diag(
                     format!("friction.{}", joint.value),
-                    format!(
-                        "friction is only for actuated joints, but {}",
-                        why_not(&joint.value)
-                    ),
+                    format!("friction is only for actuated joints, but {why}"),
                 );
                 self.error(d);
             }
@@ -293,9 +297,24 @@ impl<'r, 's> Build<'r, 's> {
         let design = settings::read(self.r, desc.design, &names, &why_not);
 
         if !self.r.diags.is_empty() {
-            return Err(Error::Invalid(Diagnostics(std::mem::take(
-                &mut self.r.diags,
-            ))));
+            let mut diags: Vec<Diagnostic> = std::mem::take(&mut self.r.diags)
+                .into_iter()
+                .map(entity_style)
+                .collect();
+            // Reading order: the description first, then by file; unlocated last.
+            let description = self.description.clone();
+            diags.sort_by(|a, b| {
+                let key = |d: &Diagnostic| {
+                    (
+                        d.file != description,
+                        d.file.clone(),
+                        d.position.is_none(),
+                        d.position,
+                    )
+                };
+                key(a).cmp(&key(b))
+            });
+            return Err(Error::Invalid(Diagnostics(diags)));
         }
         let Some(topo) = topo else {
             // Unreachable: a tree that failed `structure` left a diagnostic.
@@ -344,7 +363,12 @@ impl<'r, 's> Build<'r, 's> {
             gravity: desc.gravity.unwrap_or_default(),
             joints,
             design,
-            warnings: self.warnings.finish(),
+            warnings: self
+                .warnings
+                .finish()
+                .into_iter()
+                .map(entity_style)
+                .collect(),
         })
     }
 
@@ -353,7 +377,7 @@ impl<'r, 's> Build<'r, 's> {
         &mut self,
         tree: &Tree,
         by_name: &BTreeMap<&str, usize>,
-        list: Option<&[tree::At<String>]>,
+        list: Option<&tree::At<Vec<tree::At<String>>>>,
         tree_ok: bool,
     ) -> Vec<usize> {
         let movable: Vec<usize> = (0..tree.joints.len())
@@ -369,12 +393,12 @@ impl<'r, 's> Build<'r, 's> {
             }
             return movable;
         };
-        if list.is_empty() {
-            let d = self.here("actuated", "must list at least one joint");
+        if list.value.is_empty() {
+            let d = list.at.diag("actuated", "must list at least one joint");
             self.error(d);
         }
         let mut order: Vec<usize> = Vec::new();
-        for entry in list {
+        for entry in &list.value {
             let field = "actuated";
             match by_name.get(entry.value.as_str()) {
                 None if tree_ok => {
@@ -555,12 +579,13 @@ impl<'r, 's> Build<'r, 's> {
                     &m.at,
                     "<mimic>",
                     &format!(
-                        "joint `{}` mimics `{}`: it is locked at {} * {} + {} = {} ({leader_note}); the coupling is not modelled",
+                        "joint `{}` mimics `{}`: it is locked at {} * {} {} {} = {} ({leader_note}); the coupling is not modelled",
                         spec.name,
                         m.leader,
                         num(m.multiplier),
                         m.leader,
-                        num(m.offset),
+                        if m.offset < 0.0 { "-" } else { "+" },
+                        num(m.offset.abs()),
                         num(q)
                     ),
                     "",
@@ -645,7 +670,7 @@ impl<'r, 's> Build<'r, 's> {
                     "dynamics locked",
                     at,
                     "<dynamics>",
-                    "`damping` and `friction` of joints that are not actuated have no effect: the joints do not move (joints {names})",
+                    "`damping` and `friction` of locked joints have no effect: the joints do not move (joints {names})",
                     &spec.name,
                     None,
                 );
@@ -665,6 +690,37 @@ impl<'r, 's> Build<'r, 's> {
             );
         }
     }
+}
+
+/// STYLE.md's form for links and joints: the entity is the field and the
+/// key starts the message (`joint `elbow`: axis must be non-zero, ...`),
+/// where the readers wrote a dotted field (`joint `elbow`.axis`).
+fn entity_style(mut d: Diagnostic) -> Diagnostic {
+    let split = ["link ", "joint "].iter().find_map(|kind| {
+        let rest = d.field.strip_prefix(kind)?;
+        let entity_len = if let Some(name) = rest.strip_prefix('`') {
+            name.find('`')? + 2
+        } else if rest.starts_with('#') {
+            rest.find('.').unwrap_or(rest.len())
+        } else {
+            return None;
+        };
+        let end = kind.len() + entity_len;
+        let subject = d.field.get(end..)?.strip_prefix('.')?;
+        Some((end, subject.to_owned()))
+    });
+    if let Some((end, subject)) = split {
+        let m = &d.message;
+        let colon =
+            m.starts_with("unknown key") || m.starts_with("missing") || m.starts_with(['`', '<']);
+        d.message = if colon {
+            format!("{subject}: {m}")
+        } else {
+            format!("{subject} {m}")
+        };
+        d.field.truncate(end);
+    }
+    d
 }
 
 fn set<T>(v: &mut [T], i: usize, x: T) {

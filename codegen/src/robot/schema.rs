@@ -55,9 +55,21 @@ pub(crate) fn did_you_mean<'a>(
     }
 }
 
-/// Shortest round-trip form of a number for messages.
+/// Shortest round-trip form of a number for messages (`nan` and `inf` as
+/// TOML writes them).
 pub(crate) fn num(x: f64) -> String {
-    format!("{x}")
+    if x.is_nan() {
+        "nan".to_owned()
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A computed number for messages, to 10 significant digits (so rounding
+/// noise such as 0.06199999999999999 reads 0.062).
+pub(crate) fn approx(x: f64) -> String {
+    let rounded: f64 = format!("{x:.9e}").parse().unwrap_or(x);
+    num(rounded)
 }
 
 /// `[a, b, c]` for messages.

@@ -65,12 +65,13 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
 
 /// Reads `[design]` for the actuated `joints` (in joint order).
 /// `not_actuated` says why a name is not an actuated joint (for a
-/// `joint.NAME` table naming something else), e.g. "there is no joint `x`".
+/// `joint.NAME` table naming something else), e.g. "there is no joint `x`";
+/// `None` when that is not known (the joints themselves are in error).
 pub(crate) fn read(
     r: &mut Reader<'_>,
     design: Option<&Value<'_>>,
     joints: &[String],
-    not_actuated: &dyn Fn(&str) -> String,
+    not_actuated: &dyn Fn(&str) -> Option<String>,
 ) -> DesignSettings {
     let mut s = defaults(joints.len());
     let Some(design) = design else {
@@ -102,7 +103,7 @@ fn joint_tables<'v, 'i>(
     section: &'v DeTable<'i>,
     prefix: &str,
     joints: &[String],
-    not_actuated: &dyn Fn(&str) -> String,
+    not_actuated: &dyn Fn(&str) -> Option<String>,
 ) -> Vec<(usize, String, &'v DeTable<'i>)> {
     let mut out = Vec::new();
     let Some(v) = section.get("joint") else {
@@ -121,7 +122,9 @@ fn joint_tables<'v, 'i>(
         match joints.iter().position(|j| j == name) {
             Some(i) => out.push((i, jfield, st)),
             None => {
-                let why = not_actuated(name);
+                let Some(why) = not_actuated(name) else {
+                    continue;
+                };
                 r.err(
                     &sub.span(),
                     &jfield,
@@ -137,7 +140,7 @@ fn read_exact(
     r: &mut Reader<'_>,
     v: &Value<'_>,
     joints: &[String],
-    not_actuated: &dyn Fn(&str) -> String,
+    not_actuated: &dyn Fn(&str) -> Option<String>,
     out: &mut ExactLinearizationSettings,
 ) {
     let prefix = "design.exact_linearization";
@@ -334,7 +337,7 @@ fn read_independent(
     r: &mut Reader<'_>,
     v: &Value<'_>,
     joints: &[String],
-    not_actuated: &dyn Fn(&str) -> String,
+    not_actuated: &dyn Fn(&str) -> Option<String>,
     out: &mut IndependentSettings,
 ) {
     let prefix = "design.independent";

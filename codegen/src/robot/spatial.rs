@@ -143,12 +143,10 @@ pub(crate) fn combine(bodies: &[Inertia]) -> Inertia {
         }
     }
     // Exact symmetry (the sums above are symmetric up to rounding).
-    for i in 0..3 {
-        for j in 0..i {
-            let m = 0.5 * (inertia[i][j] + inertia[j][i]);
-            inertia[i][j] = m;
-            inertia[j][i] = m;
-        }
+    for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+        let m = 0.5 * (inertia[i][j] + inertia[j][i]);
+        inertia[i][j] = m;
+        inertia[j][i] = m;
     }
     Inertia { mass, com, inertia }
 }
@@ -173,18 +171,14 @@ pub(crate) fn symmetric_eigenvalues(m: &Mat3) -> [f64; 3] {
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
             // a <- G^T a G with the rotation G in the (p, q) plane.
-            for k in 0..3 {
-                let akp = a[k][p];
-                let akq = a[k][q];
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
+            for row in a.iter_mut() {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
             }
-            for k in 0..3 {
-                let apk = a[p][k];
-                let aqk = a[q][k];
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
+            let (rp, rq) = (a[p], a[q]);
+            a[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
+            a[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
         }
     }
     let mut e = [a[0][0], a[1][1], a[2][2]];

@@ -65,8 +65,8 @@ pub(crate) struct Description<'v, 'i> {
     pub name: Option<At<String>>,
     pub gravity: Option<Vec3>,
     pub tree: TreeSource,
-    /// `actuated`, when given.
-    pub actuated: Option<Vec<At<String>>>,
+    /// `actuated`, when given (at the list).
+    pub actuated: Option<At<Vec<At<String>>>>,
     /// `lock` entries: joint (at the key) and value.
     pub lock: Vec<(At<String>, f64)>,
     /// `[drive.NAME]` tables: joint (at the key) and the drive, `None` when
@@ -404,7 +404,8 @@ fn read_joint(r: &mut Reader<'_>, t: &DeTable<'_>, span: &Range<usize>, i: usize
         name,
         at,
         field,
-        kind: kind.unwrap_or(KindSpec::Fixed),
+        // Unreadable kinds count as movable so they cause no follow-up errors.
+        kind: kind.unwrap_or(KindSpec::Revolute),
         parent,
         child,
         origin,
@@ -453,7 +454,7 @@ fn read_limits(r: &mut Reader<'_>, v: &Value<'_>, field: &str) -> Option<At<Limi
     })
 }
 
-fn read_actuated(r: &mut Reader<'_>, v: &Value<'_>) -> Option<Vec<At<String>>> {
+fn read_actuated(r: &mut Reader<'_>, v: &Value<'_>) -> Option<At<Vec<At<String>>>> {
     let items = r.array(v, "actuated")?;
     let mut out = Vec::new();
     for (i, item) in items.iter().enumerate() {
@@ -464,7 +465,10 @@ fn read_actuated(r: &mut Reader<'_>, v: &Value<'_>) -> Option<Vec<At<String>>> {
             });
         }
     }
-    Some(out)
+    Some(At {
+        value: out,
+        at: r.loc(&v.span()),
+    })
 }
 
 fn read_lock(r: &mut Reader<'_>, v: &Value<'_>) -> Vec<(At<String>, f64)> {

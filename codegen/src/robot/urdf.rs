@@ -51,7 +51,7 @@ fn xml_error(src: &Source, e: &roxmltree::Error) -> Diagnostic {
             src.diag(
                 offset,
                 "",
-                "DTDs (<!DOCTYPE ...>) are not supported: entity declarations are refused",
+                "document type declarations (<!DOCTYPE ...>) are not supported: entities are never expanded",
             )
         }
         roxmltree::Error::NodesLimitReached => Diagnostic::new(
@@ -270,11 +270,11 @@ impl Urdf<'_> {
         let at = self.attr_loc(node, attr);
         let parts: Vec<&str> = text.split_whitespace().collect();
         let values: Vec<Option<f64>> = parts.iter().map(|p| p.parse::<f64>().ok()).collect();
-        match values.as_slice() {
-            &[Some(a), Some(b), Some(c)] if [a, b, c].iter().all(|x| x.is_finite()) => {
+        match *values.as_slice() {
+            [Some(a), Some(b), Some(c)] if [a, b, c].iter().all(|x| x.is_finite()) => {
                 Some([a, b, c])
             }
-            &[Some(_), Some(_), Some(_)] => {
+            [Some(_), Some(_), Some(_)] => {
                 self.err(
                     &at,
                     field,
@@ -538,7 +538,8 @@ impl Urdf<'_> {
             name,
             at,
             field,
-            kind: kind.unwrap_or(KindSpec::Fixed),
+            // Unreadable types count as movable so they cause no follow-up errors.
+            kind: kind.unwrap_or(KindSpec::Revolute),
             parent,
             child,
             origin,

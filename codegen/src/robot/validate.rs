@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 
 use super::model::{Mat3, Vec3};
-use super::schema::{did_you_mean, nums};
+use super::schema::{approx, did_you_mean, num, nums};
 use super::spatial;
 use super::tree::{Loc, Tree};
 use crate::diagnostic::Diagnostic;
@@ -292,12 +292,12 @@ pub(crate) fn physics(tree: &Tree, diags: &mut Vec<Diagnostic>) {
     for l in tree.links.iter().filter(|l| !l.poisoned) {
         if l.inertia.mass < 0.0 {
             diags.push(l.mass_at.diag(
-                &l.field,
-                format!("mass must be non-negative, found {}", l.inertia.mass),
+                format!("{}.mass", l.field),
+                format!("must be non-negative, found {}", num(l.inertia.mass)),
             ));
         }
         if let Some(message) = inertia_problem(&l.tensor_as_written) {
-            diags.push(l.tensor_at.diag(&l.field, message));
+            diags.push(l.tensor_at.diag(format!("{}.inertia", l.field), message));
         }
     }
     for j in tree.joints.iter().filter(|j| !j.poisoned) {
@@ -306,18 +306,19 @@ pub(crate) fn physics(tree: &Tree, diags: &mut Vec<Diagnostic>) {
         }
         if unit(&j.axis.value).is_none() {
             diags.push(j.axis.at.diag(
-                &j.field,
-                format!("axis must be non-zero, found {}", nums(&j.axis.value)),
+                format!("{}.axis", j.field),
+                format!("must be non-zero, found {}", nums(&j.axis.value)),
             ));
         }
         if let Some(l) = &j.limits
             && l.value.lower > l.value.upper
         {
             diags.push(l.at.diag(
-                &j.field,
+                format!("{}.limits", j.field),
                 format!(
-                    "limits: lower must not exceed upper, found lower = {} > upper = {}",
-                    l.value.lower, l.value.upper
+                    "must have lower <= upper, found lower = {} > upper = {}",
+                    num(l.value.lower),
+                    num(l.value.upper)
                 ),
             ));
         }
@@ -328,8 +329,8 @@ pub(crate) fn physics(tree: &Tree, diags: &mut Vec<Diagnostic>) {
             ] {
                 if x < 0.0 {
                     diags.push(at.diag(
-                        &j.field,
-                        format!("<dynamics> `{what}` must be non-negative, found {x}"),
+                        format!("{}.dynamics", j.field),
+                        format!("`{what}` must be non-negative, found {}", num(x)),
                     ));
                 }
             }
@@ -369,7 +370,8 @@ pub(crate) fn inertia_problem(i: &Mat3) -> Option<String> {
         for (x, n) in moments.iter().zip(names) {
             if *x < -tol {
                 return Some(format!(
-                    "inertia must be positive semi-definite, found {n} = {x}"
+                    "must be positive semi-definite, found {n} = {}",
+                    num(*x)
                 ));
             }
         }
@@ -383,8 +385,9 @@ pub(crate) fn inertia_problem(i: &Mat3) -> Option<String> {
             };
             if a > b + c + tol {
                 return Some(format!(
-                    "inertia violates the triangle inequality: {na} = {a} > {nb} + {nc} = {}",
-                    b + c
+                    "violates the triangle inequality: {na} = {} > {nb} + {nc} = {}",
+                    num(a),
+                    approx(b + c)
                 ));
             }
         }
@@ -392,19 +395,27 @@ pub(crate) fn inertia_problem(i: &Mat3) -> Option<String> {
         let [l0, l1, l2] = moments;
         if l0 < -tol {
             return Some(format!(
-                "inertia must be positive semi-definite, found principal moments {}",
-                nums(&moments)
+                "must be positive semi-definite, found principal moments {}",
+                approx_list(&moments)
             ));
         }
         if l2 > l0 + l1 + tol {
             return Some(format!(
-                "inertia violates the triangle inequality: principal moment {l2} > {l0} + {l1} = {} (principal moments {})",
-                l0 + l1,
-                nums(&moments)
+                "violates the triangle inequality: principal moments {} have {} > {} + {} = {}",
+                approx_list(&moments),
+                approx(l2),
+                approx(l0),
+                approx(l1),
+                approx(l0 + l1)
             ));
         }
     }
     None
+}
+
+fn approx_list(xs: &[f64]) -> String {
+    let parts: Vec<String> = xs.iter().map(|&x| approx(x)).collect();
+    format!("[{}]", parts.join(", "))
 }
 
 /// What is wrong with a robot name, if anything.
@@ -441,7 +452,7 @@ mod tests {
         let m = inertia_problem(&i).unwrap_or_default();
         assert_eq!(
             m,
-            "inertia violates the triangle inequality: izz = 0.5 > ixx + iyy = 0.2"
+            "violates the triangle inequality: izz = 0.5 > ixx + iyy = 0.2"
         );
         assert!(inertia_problem(&[[0.0; 3]; 3]).is_none());
         // A thin rod: izz = 0, ixx = iyy, within tolerance.

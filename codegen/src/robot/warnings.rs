@@ -67,15 +67,24 @@ impl Warnings {
         }
     }
 
-    /// One diagnostic per group.
+    /// One diagnostic per group, in file and then reading order.
     pub fn finish(self) -> Vec<Diagnostic> {
-        self.groups
+        let mut groups = self.groups;
+        // Stable: groups at the same place keep their first-seen order.
+        groups.sort_by(|a, b| {
+            (&a.at.file, a.at.position.is_none(), a.at.position).cmp(&(
+                &b.at.file,
+                b.at.position.is_none(),
+                b.at.position,
+            ))
+        });
+        groups
             .into_iter()
             .map(|g| {
                 let message = g
                     .template
                     .replace("{names}", &list(&g.names))
-                    .replace("{items}", &g.items.join(", "));
+                    .replace("{items}", &list(&g.items));
                 g.at.diag(g.field, message)
             })
             .collect()
