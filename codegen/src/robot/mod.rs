@@ -398,6 +398,7 @@ impl<'r, 's> Build<'r, 's> {
             self.error(d);
         }
         let mut order: Vec<usize> = Vec::new();
+        let mut listed = vec![false; tree.joints.len()];
         for entry in &list.value {
             let field = "actuated";
             match by_name.get(entry.value.as_str()) {
@@ -421,13 +422,16 @@ impl<'r, 's> Build<'r, 's> {
                     );
                     self.error(d);
                 }
-                Some(&j) if order.contains(&j) => {
+                Some(&j) if listed.get(j).copied().unwrap_or(false) => {
                     let d = entry
                         .at
                         .diag(field, format!("joint `{}` is listed twice", entry.value));
                     self.error(d);
                 }
-                Some(&j) => order.push(j),
+                Some(&j) => {
+                    set(&mut listed, j, true);
+                    order.push(j);
+                }
             }
         }
         order
@@ -545,19 +549,30 @@ impl<'r, 's> Build<'r, 's> {
                 Some(_) => {}
             }
         }
-        // Fixed-point passes: a mimic is resolved once its leader is.
-        loop {
-            let mut progress = false;
-            for (j, spec) in tree.joints.iter().enumerate() {
-                if done.get(j).copied().unwrap_or(true) {
-                    continue;
+        // Resolve leader chains, leader first, each joint once (linear).
+        let leader_of = |j: usize| -> Option<usize> {
+            let m = tree.joints.get(j)?.mimic.as_ref()?;
+            by_name.get(m.leader.as_str()).copied()
+        };
+        let mut on_path = vec![false; tree.joints.len()];
+        for start in 0..tree.joints.len() {
+            let mut chain = Vec::new();
+            let mut cur = Some(start);
+            while let Some(c) = cur {
+                if done.get(c).copied().unwrap_or(true) || on_path.get(c).copied().unwrap_or(true) {
+                    break; // resolved, or a cycle (left unresolved, reported below)
                 }
-                let Some(m) = &spec.mimic else { continue };
-                let Some(&l) = by_name.get(m.leader.as_str()) else {
+                set(&mut on_path, c, true);
+                chain.push(c);
+                cur = leader_of(c);
+            }
+            for &j in chain.iter().rev() {
+                let (Some(spec), Some(l)) = (tree.joints.get(j), leader_of(j)) else {
                     continue;
                 };
-                if !done.get(l).copied().unwrap_or(true) {
-                    continue;
+                let Some(m) = &spec.mimic else { continue };
+                if !done.get(l).copied().unwrap_or(false) {
+                    continue; // the leader is on a cycle
                 }
                 let leader_actuated = actuated.get(l).copied().unwrap_or(false);
                 let ql = if leader_actuated {
@@ -568,7 +583,6 @@ impl<'r, 's> Build<'r, 's> {
                 let q = m.multiplier * ql + m.offset;
                 set(&mut value, j, q);
                 set(&mut done, j, true);
-                progress = true;
                 let leader_note = if leader_actuated {
                     format!("`{}` = 0, its reference position", m.leader)
                 } else {
@@ -591,9 +605,6 @@ impl<'r, 's> Build<'r, 's> {
                     "",
                     None,
                 );
-            }
-            if !progress {
-                break;
             }
         }
         for (j, spec) in tree.joints.iter().enumerate() {

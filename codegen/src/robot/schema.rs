@@ -35,14 +35,24 @@ pub(crate) fn suggest<'a>(
     word: &str,
     candidates: impl IntoIterator<Item = &'a str>,
 ) -> Option<&'a str> {
-    let limit = (word.chars().count() / 3).max(1);
+    const MAX_LEN: usize = 256;
+    let n = word.chars().count();
+    let limit = (n / 3).max(1);
+    let candidates: Vec<&str> = candidates.into_iter().take(MAX_CANDIDATES + 1).collect();
+    if candidates.len() > MAX_CANDIDATES || word.len() > MAX_LEN {
+        return None; // pathological input: no suggestion rather than quadratic work
+    }
     candidates
         .into_iter()
+        .filter(|c| c.len() <= MAX_LEN && c.chars().count().abs_diff(n) <= limit)
         .map(|c| (strsim::damerau_levenshtein(word, c), c))
         .filter(|&(d, _)| d <= limit)
         .min_by_key(|&(d, _)| d)
         .map(|(_, c)| c)
 }
+
+/// Most names a did-you-mean compares with.
+const MAX_CANDIDATES: usize = 1000;
 
 /// `" (did you mean `x`?)"` or nothing.
 pub(crate) fn did_you_mean<'a>(

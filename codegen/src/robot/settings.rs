@@ -109,6 +109,11 @@ fn joint_tables<'v, 'i>(
     let Some(v) = section.get("joint") else {
         return out;
     };
+    let index: std::collections::BTreeMap<&str, usize> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.as_str(), i))
+        .collect();
     let field = join(prefix, "joint");
     let Some(t) = r.table(v, &field) else {
         return out;
@@ -119,8 +124,8 @@ fn joint_tables<'v, 'i>(
         let Some(st) = r.table(sub, &jfield) else {
             continue;
         };
-        match joints.iter().position(|j| j == name) {
-            Some(i) => out.push((i, jfield, st)),
+        match index.get(name) {
+            Some(&i) => out.push((i, jfield, st)),
             None => {
                 let Some(why) = not_actuated(name) else {
                     continue;

@@ -22,6 +22,10 @@ pub(crate) struct Source {
     pub text: String,
     /// Byte offset of the start of every line.
     line_starts: Vec<usize>,
+    /// Start of every multi-byte character and the number of extra bytes
+    /// (beyond one per character) up to and including it: columns in
+    /// characters in O(log n), even on a megabyte-long line.
+    multibyte: Vec<(usize, usize)>,
 }
 
 impl Source {
@@ -66,26 +70,38 @@ impl Source {
                 .filter(|&(_, b)| b == b'\n')
                 .map(|(i, _)| i + 1),
         );
+        let mut extra = 0;
+        let mut multibyte = Vec::new();
+        for (i, c) in text.char_indices() {
+            if c.len_utf8() > 1 {
+                extra += c.len_utf8() - 1;
+                multibyte.push((i, extra));
+            }
+        }
         Source {
             file: file.to_path_buf(),
             text,
             line_starts,
+            multibyte,
         }
     }
 
-    /// 1-based line and column (in characters) of a byte offset; offsets
-    /// past the end clamp to the end.
+    /// Extra bytes of the multi-byte characters that start before `offset`.
+    fn extra_before(&self, offset: usize) -> usize {
+        let n = self.multibyte.partition_point(|&(i, _)| i < offset);
+        n.checked_sub(1)
+            .and_then(|k| self.multibyte.get(k))
+            .map_or(0, |&(_, e)| e)
+    }
+
+    /// 1-based line and column (in characters) of a byte offset (a
+    /// character boundary); offsets past the end clamp to the end.
     pub fn position(&self, offset: usize) -> (u32, u32) {
         let offset = offset.min(self.text.len());
         let line = self.line_starts.partition_point(|&s| s <= offset).max(1) - 1;
         let start = self.line_starts.get(line).copied().unwrap_or(0);
-        let column = self
-            .text
-            .get(start..)
-            .unwrap_or_default()
-            .char_indices()
-            .take_while(|&(i, _)| start + i < offset)
-            .count();
+        let bytes = offset - start;
+        let column = bytes.saturating_sub(self.extra_before(offset) - self.extra_before(start));
         (to_u32(line + 1), to_u32(column + 1))
     }
 

@@ -119,7 +119,25 @@ impl Urdf<'_> {
             .add(&key, &at, &format!("<{tag}>"), &template, owner_name, None);
     }
 
-    /// Warns about attributes of `node` outside `known`.
+    /// Warns about child elements of an element that has none in URDF.
+    fn leaf_children(&mut self, node: Node<'_, '_>, owner_name: &str) {
+        let tag = node.tag_name().name();
+        for child in node.children().filter(Node::is_element) {
+            let key = format!("element {tag}/{}", child.tag_name().name());
+            let at = self.loc(child);
+            let template = if owner_name.is_empty() {
+                format!("not used: unknown element in <{tag}>")
+            } else {
+                format!("not used: unknown element in <{tag}> (of {{names}})")
+            };
+            let field = format!("<{}>", child.tag_name().name());
+            self.warnings
+                .add(&key, &at, &field, &template, owner_name, None);
+        }
+    }
+
+    /// Warns about attributes of `node` outside `known` (and, for elements
+    /// that have no children in URDF, about child elements).
     fn unknown_attributes(
         &mut self,
         node: Node<'_, '_>,
@@ -150,6 +168,12 @@ impl Urdf<'_> {
                 owner_name,
                 Some(a.name()),
             );
+        }
+        const LEAVES: &[&str] = &[
+            "origin", "mass", "inertia", "axis", "mimic", "parent", "child",
+        ];
+        if LEAVES.contains(&node.tag_name().name()) {
+            self.leaf_children(node, owner_name);
         }
     }
 
@@ -559,6 +583,7 @@ impl Urdf<'_> {
         field: &str,
         kind: Option<KindSpec>,
     ) -> Option<At<Limits>> {
+        self.leaf_children(l, name);
         for a in l.attributes() {
             match a.name() {
                 "lower" | "upper" => {}
@@ -617,6 +642,7 @@ impl Urdf<'_> {
     }
 
     fn dynamics(&mut self, d: Node<'_, '_>, name: &str, field: &str) -> Friction {
+        self.leaf_children(d, name);
         for a in d.attributes() {
             if matches!(a.name(), "damping" | "friction") {
                 continue;

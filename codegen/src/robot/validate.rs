@@ -205,75 +205,105 @@ pub(crate) fn structure(
         }
     }
 
-    // Reachability from the root (iterative: a long chain must not overflow the stack).
+    // Reachability from the root (iterative: a long chain must not
+    // overflow the stack). Every pass below is linear in the links.
     let mut reached = vec![false; links.len()];
-    let mut stack = vec![root];
-    while let Some(l) = stack.pop() {
-        if let Some(r) = reached.get_mut(l) {
-            if *r {
-                continue;
+    let count = |from: usize, reached: &mut Vec<bool>| -> usize {
+        let mut n = 0;
+        let mut stack = vec![from];
+        while let Some(l) = stack.pop() {
+            match reached.get_mut(l) {
+                Some(r) if !*r => *r = true,
+                _ => continue,
             }
-            *r = true;
-        }
-        for &ji in child_joints.get(l).map(Vec::as_slice).unwrap_or_default() {
-            if let Some(&(_, c)) = joint_links.get(ji) {
-                stack.push(c);
+            n += 1;
+            for &ji in child_joints.get(l).map(Vec::as_slice).unwrap_or_default() {
+                if let Some(&(_, c)) = joint_links.get(ji) {
+                    stack.push(c);
+                }
             }
         }
-    }
-    let mut in_cycle = vec![false; links.len()];
-    for l in 0..links.len() {
-        if reached.get(l).copied().unwrap_or(true) || in_cycle.get(l).copied().unwrap_or(true) {
-            continue;
-        }
-        let link_at = spec
-            .get(l)
+        n
+    };
+    count(root, &mut reached);
+    let place = |l: usize| -> (Loc, String) {
+        spec.get(l)
             .copied()
             .flatten()
             .and_then(|s| tree.links.get(s))
             .map(|s| (s.at.clone(), s.field.clone()))
-            .unwrap_or_else(|| (file_loc.clone(), String::new()));
-        // Walk up the parent joints: a cycle, or a second root.
-        let mut path = vec![l];
-        let mut cur = l;
-        let mut cycle = None;
-        while let Some(Some(pj)) = parent_joint.get(cur) {
-            let Some(&(p, _)) = joint_links.get(*pj) else {
-                break;
+            .unwrap_or_else(|| (file_loc.clone(), String::new()))
+    };
+    let root_name = links.get(root).cloned().unwrap_or_default();
+
+    // Other tops (links that are nobody's child): one message per component.
+    for l in 0..links.len() {
+        if reached.get(l) == Some(&false) && parent_joint.get(l) == Some(&None) {
+            let below = count(l, &mut reached) - 1;
+            let (at, field) = place(l);
+            let more = match below {
+                0 => String::new(),
+                1 => ", nor to the link that hangs from it".to_owned(),
+                n => format!(", nor to the {n} links that hang from it"),
             };
-            if let Some(pos) = path.iter().position(|&x| x == p) {
-                cycle = Some(path.split_off(pos));
-                break;
-            }
-            path.push(p);
-            cur = p;
+            diags.push(at.diag(
+                field,
+                format!("link is not connected to the root `{root_name}`{more}: no chain of joints leads to it"),
+            ));
         }
-        match cycle {
-            Some(c) => {
-                for &x in &c {
-                    if let Some(f) = in_cycle.get_mut(x) {
-                        *f = true;
+    }
+
+    // What is left hangs from a cycle: walk up the parent joints, with each
+    // link visited once (0: not yet, 1: on the current walk, 2: done).
+    let mut state = vec![0u8; links.len()];
+    for l in 0..links.len() {
+        if reached.get(l) != Some(&false) || state.get(l) != Some(&0) {
+            continue;
+        }
+        let mut path = Vec::new();
+        let mut cur = l;
+        loop {
+            match state.get(cur) {
+                Some(0) => {}
+                Some(1) => {
+                    // A new cycle: the part of the path from `cur` on.
+                    let start = path.iter().position(|&x| x == cur).unwrap_or(0);
+                    let cycle = path.get(start..).unwrap_or_default();
+                    let mut names: Vec<&str> = cycle
+                        .iter()
+                        .rev()
+                        .filter_map(|&x| links.get(x).map(String::as_str))
+                        .collect();
+                    if let Some(first) = names.first().copied() {
+                        names.push(first);
                     }
+                    let (at, field) = place(cur);
+                    diags.push(at.diag(
+                        field,
+                        format!("the joints form a cycle: {}", names.join(" -> ")),
+                    ));
+                    break;
                 }
-                let mut names: Vec<&str> = c
-                    .iter()
-                    .rev()
-                    .filter_map(|&x| links.get(x).map(String::as_str))
-                    .collect();
-                if let Some(first) = names.first().copied() {
-                    names.push(first);
-                }
-                diags.push(link_at.0.diag(
-                    &link_at.1,
-                    format!("the joints form a cycle: {}", names.join(" -> ")),
-                ));
+                _ => break,
             }
-            None => {
-                let root_name = links.get(root).map(String::as_str).unwrap_or_default();
-                diags.push(link_at.0.diag(
-                    &link_at.1,
-                    format!("link is not connected to the root `{root_name}` (no chain of joints leads to it)"),
-                ));
+            if let Some(st) = state.get_mut(cur) {
+                *st = 1;
+            }
+            path.push(cur);
+            let parent = parent_joint
+                .get(cur)
+                .copied()
+                .flatten()
+                .and_then(|pj| joint_links.get(pj))
+                .map(|&(p, _)| p);
+            match parent {
+                Some(p) => cur = p,
+                None => break,
+            }
+        }
+        for x in path {
+            if let Some(st) = state.get_mut(x) {
+                *st = 2;
             }
         }
     }

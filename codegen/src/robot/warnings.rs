@@ -5,6 +5,8 @@
 //! Only collection and wording live here; what is worth a warning is decided
 //! by the URDF reader and the reduction.
 
+use std::collections::{BTreeMap, BTreeSet};
+
 use super::tree::Loc;
 use crate::diagnostic::Diagnostic;
 
@@ -12,18 +14,20 @@ use crate::diagnostic::Diagnostic;
 const MAX_NAMES: usize = 10;
 
 struct Group {
-    key: String,
     at: Loc,
     field: String,
     template: String,
     names: Vec<String>,
     items: Vec<String>,
+    /// `names` and `items` as sets (prefixed "n" and "i"), for linear-time grouping.
+    seen: BTreeSet<String>,
 }
 
 /// Warnings in first-seen order, grouped by key.
 #[derive(Default)]
 pub(crate) struct Warnings {
     groups: Vec<Group>,
+    index: BTreeMap<String, usize>,
 }
 
 impl Warnings {
@@ -41,26 +45,27 @@ impl Warnings {
         name: &str,
         item: Option<&str>,
     ) {
-        let index = match self.groups.iter().position(|g| g.key == key) {
-            Some(i) => i,
+        let index = match self.index.get(key) {
+            Some(&i) => i,
             None => {
+                self.index.insert(key.to_owned(), self.groups.len());
                 self.groups.push(Group {
-                    key: key.to_owned(),
                     at: at.clone(),
                     field: field.to_owned(),
                     template: template.to_owned(),
                     names: Vec::new(),
                     items: Vec::new(),
+                    seen: BTreeSet::new(),
                 });
                 self.groups.len() - 1
             }
         };
         if let Some(g) = self.groups.get_mut(index) {
-            if !name.is_empty() && !g.names.iter().any(|n| n == name) {
+            if !name.is_empty() && g.seen.insert(format!("n{name}")) {
                 g.names.push(name.to_owned());
             }
             if let Some(item) = item
-                && !g.items.iter().any(|n| n == item)
+                && g.seen.insert(format!("i{item}"))
             {
                 g.items.push(item.to_owned());
             }
