@@ -194,3 +194,53 @@ proptest! {
         let _ = robot::parse(Path::new("one.toml"), text.as_bytes(), &MemFiles::new());
     }
 }
+
+#[test]
+fn deep_nesting_is_an_error_not_a_stack_overflow() {
+    let toml = format!("name = \"one\"\na = {}", "[".repeat(100_000));
+    let err = robot::parse(Path::new("one.toml"), toml.as_bytes(), &MemFiles::new())
+        .expect_err("deep TOML");
+    assert!(matches!(err, Error::Invalid(_)), "{err:?}");
+
+    let urdf = format!(
+        "<robot name=\"one\">{}{}</robot>",
+        "<a>".repeat(100_000),
+        "</a>".repeat(100_000)
+    );
+    let files = MemFiles::new().with("one.urdf", urdf);
+    // Unknown elements are warnings; the tree without joints is the error.
+    let err =
+        robot::parse(Path::new("one.toml"), PLANAR1.as_bytes(), &files).expect_err("no joints");
+    assert!(matches!(err, Error::Invalid(_)), "{err:?}");
+}
+
+#[test]
+fn a_chain_of_ten_thousand_joints_loads_without_recursion() {
+    // Every structural pass is iterative and linear; this would overflow
+    // the stack or take minutes otherwise.
+    let n = 10_000;
+    let mut urdf = String::from("<robot name=\"long\"><link name=\"l0\"/>");
+    for i in 1..=n {
+        urdf.push_str(&format!(
+            "<link name=\"l{i}\"><inertial><mass value=\"0.1\"/><inertia ixx=\"1e-4\" ixy=\"0\" ixz=\"0\" iyy=\"1e-4\" iyz=\"0\" izz=\"1e-4\"/></inertial></link>\
+             <joint name=\"j{i}\" type=\"{}\"><parent link=\"l{}\"/><child link=\"l{i}\"/><origin xyz=\"0 0 0.01\"/><axis xyz=\"0 1 0\"/></joint>",
+            if i % 100 == 1 { "revolute" } else { "fixed" },
+            i - 1
+        ));
+    }
+    urdf.push_str("</robot>");
+    let mut toml = String::from("name = \"long\"\nurdf = \"long.urdf\"\ngravity = [0, 0, -9.81]\n");
+    for i in (1..=n).filter(|i| i % 100 == 1) {
+        toml.push_str(&format!(
+            "[drive.j{i}]\n{}",
+            "stiffness = 1\nmotor_inertia = 1\nmotor_damping = 0\ntime_constant = 1\ngain = 1\n"
+        ));
+    }
+    let files = MemFiles::new().with("long.urdf", urdf);
+    let r = robot::parse(Path::new("long.toml"), toml.as_bytes(), &files)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(r.dof(), 100);
+    let total: f64 = r.joints.iter().map(|j| j.body.mass).sum();
+    assert!((total - 0.1 * f64::from(n)).abs() < 1e-9, "{total}");
+    assert!(r.joints.iter().skip(1).all(|j| j.merged_links.len() == 99));
+}

@@ -23,7 +23,7 @@
     <parent link="world"/>
     <child link="arm"/>
     <origin xyz="0 0 0.1"/>
-    <axis xyz="0 1 0"/>
+    <axis xyz="0 1 0"><note>tilted</note></axis>
     <limit lower="-1.5" upper="1.5" effort="20" velocity="3"/>
     <dynamics damping="0.05" friction="0.2" stiction="0.3"/>
     <safety_controller soft_lower_limit="-1.4" soft_upper_limit="1.4" k_position="10" k_velocity="1"/>
