@@ -208,10 +208,10 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
         "</a>".repeat(100_000)
     );
     let files = MemFiles::new().with("one.urdf", urdf);
-    // Unknown elements are warnings; the tree without joints is the error.
+    // Unknown elements are warnings; the tree without links is the error.
     let err =
-        robot::parse(Path::new("one.toml"), PLANAR1.as_bytes(), &files).expect_err("no joints");
-    assert!(matches!(err, Error::Invalid(_)), "{err:?}");
+        robot::parse(Path::new("one.toml"), PLANAR1.as_bytes(), &files).expect_err("no links");
+    assert_eq!(err.to_string(), "one.urdf: the URDF has no links");
 }
 
 #[test]

@@ -173,10 +173,12 @@ impl<'r, 's> Build<'r, 's> {
                         return None;
                     }
                 };
-                let before = self.r.diags.len();
-                let tree = urdf::read(&usrc, &mut self.r.diags, &mut self.warnings);
-                (tree.root.is_some() || !tree.links.is_empty() || self.r.diags.len() == before)
-                    .then(|| (tree, Loc::file(&file)))
+                let tree = urdf::read(&usrc, &mut self.r.diags, &mut self.warnings)?;
+                if tree.links.is_empty() {
+                    self.error(Diagnostic::new(&file, "", "the URDF has no links"));
+                    return None;
+                }
+                Some((tree, Loc::file(&file)))
             }
         }
     }
@@ -193,9 +195,10 @@ impl<'r, 's> Build<'r, 's> {
         }
 
         let tree = self.tree(desc.tree, files);
+        // Without a tree, checks that refer to it would only add noise.
+        let tree_ok = tree.is_some();
         let (tree, tree_loc) =
             tree.unwrap_or_else(|| (Tree::default(), Loc::file(&self.description)));
-        let tree_ok = !tree.links.is_empty() || !tree.joints.is_empty() || tree.implicit_base;
         validate::physics(&tree, &mut self.r.diags);
         let topo = if tree_ok {
             validate::structure(&tree, &tree_loc, &mut self.r.diags)

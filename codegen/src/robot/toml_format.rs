@@ -172,7 +172,6 @@ fn read_tree_source(r: &mut Reader<'_>, root: &DeTable<'_>) -> TreeSource {
         }
         None => {
             let mut tree = Tree {
-                root: Some("base".to_owned()),
                 implicit_base: true,
                 ..Tree::default()
             };

@@ -126,9 +126,6 @@ pub(crate) struct JointSpec {
 /// A description's links and joints.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct Tree {
-    /// Name of the fixed root link: `base` for inline descriptions, the
-    /// URDF's root link otherwise (`None` when it could not be determined).
-    pub root: Option<String>,
     pub links: Vec<LinkSpec>,
     pub joints: Vec<JointSpec>,
     /// Whether the root is the implicit `base` of an inline description.

@@ -22,8 +22,13 @@ use crate::diagnostic::Diagnostic;
 /// Most XML nodes (elements, attributes' text, comments) accepted in a URDF.
 pub const MAX_URDF_NODES: u32 = 1_000_000;
 
-/// Reads a URDF. Errors go to `diags`, unused input to `warnings`.
-pub(crate) fn read(src: &Source, diags: &mut Vec<Diagnostic>, warnings: &mut Warnings) -> Tree {
+/// Reads a URDF. Errors go to `diags`, unused input to `warnings`; `None`
+/// when the file is not a URDF at all (not XML, or not a `<robot>`).
+pub(crate) fn read(
+    src: &Source,
+    diags: &mut Vec<Diagnostic>,
+    warnings: &mut Warnings,
+) -> Option<Tree> {
     let options = ParsingOptions {
         allow_dtd: false,
         nodes_limit: MAX_URDF_NODES,
@@ -33,7 +38,7 @@ pub(crate) fn read(src: &Source, diags: &mut Vec<Diagnostic>, warnings: &mut War
         Ok(doc) => doc,
         Err(e) => {
             diags.push(xml_error(src, &e));
-            return Tree::default();
+            return None;
         }
     };
     let mut u = Urdf {
@@ -177,7 +182,7 @@ impl Urdf<'_> {
         }
     }
 
-    fn robot(&mut self, root: Node<'_, '_>) -> Tree {
+    fn robot(&mut self, root: Node<'_, '_>) -> Option<Tree> {
         let mut tree = Tree::default();
         if root.tag_name().name() != "robot" {
             let at = self.loc(root);
@@ -189,7 +194,7 @@ impl Urdf<'_> {
                     root.tag_name().name()
                 ),
             );
-            return tree;
+            return None;
         }
         self.unknown_attributes(root, &["name", "version"], "robot", "");
         for child in root.children().filter(Node::is_element) {
@@ -217,7 +222,7 @@ impl Urdf<'_> {
                 _ => self.unused_element(child, "robot", "", "unknown element"),
             }
         }
-        tree
+        Some(tree)
     }
 
     /// The `name` attribute of a link or joint.
