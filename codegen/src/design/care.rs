@@ -58,13 +58,22 @@ impl std::fmt::Display for CareError {
 pub fn solve_care(a: &Mat, b: &Mat, q: &Mat, r: &Mat) -> Result<CareSolution, CareError> {
     let n = a.rows();
     let m = b.cols();
-    if a.cols() != n || b.rows() != n || q.rows() != n || q.cols() != n || r.rows() != m || r.cols() != m {
+    if a.cols() != n
+        || b.rows() != n
+        || q.rows() != n
+        || q.cols() != n
+        || r.rows() != m
+        || r.cols() != m
+    {
         return Err(CareError::Dimensions);
     }
     let rinv = inverse(r).ok_or(CareError::SingularR)?;
     let g = b.mul(&rinv).mul(&b.t());
     // Hamiltonian.
-    let ham = Mat::blocks(&[&[Some(a), Some(&g.scale(-1.0))], &[Some(&q.scale(-1.0)), Some(&a.t().scale(-1.0))]]);
+    let ham = Mat::blocks(&[
+        &[Some(a), Some(&g.scale(-1.0))],
+        &[Some(&q.scale(-1.0)), Some(&a.t().scale(-1.0))],
+    ]);
     let (sign, sign_iterations) = matrix_sign(&ham).ok_or(CareError::NoStabilizingSolution)?;
     let w11 = sign.block(0, 0, n, n);
     let w12 = sign.block(0, n, n, n);
@@ -82,7 +91,9 @@ pub fn solve_care(a: &Mat, b: &Mat, q: &Mat, r: &Mat) -> Result<CareSolution, Ca
         let k = rinv.mul(&b.t()).mul(&s);
         let ak = a.sub(&b.mul(&k));
         let rhs = q.add(&k.t().mul(r).mul(&k));
-        let Some(next) = solve_lyapunov(&ak, &rhs) else { break };
+        let Some(next) = solve_lyapunov(&ak, &rhs) else {
+            break;
+        };
         let next = symmetrize(&next);
         newton_iterations += 1;
         let change = next.sub(&s).norm_fro();
@@ -136,7 +147,11 @@ pub fn matrix_sign(h: &Mat) -> Option<(Mat, usize)> {
             return None;
         }
         let zinv = lu.solve(&Mat::identity(h.rows()));
-        let c = if scaling { libm::exp(lu.log_abs_det() / dim) } else { 1.0 };
+        let c = if scaling {
+            libm::exp(lu.log_abs_det() / dim)
+        } else {
+            1.0
+        };
         if !(c.is_finite() && c > 0.0) {
             return None;
         }
@@ -178,7 +193,13 @@ mod tests {
     #[test]
     fn scalar_care() {
         // a = 1, b = 1, q = 1, r = 1: 2 s - s^2 + 1 = 0, s = 1 + sqrt 2.
-        let s = solve_care(&Mat::row(&[1.0]), &Mat::row(&[1.0]), &Mat::row(&[1.0]), &Mat::row(&[1.0])).unwrap();
+        let s = solve_care(
+            &Mat::row(&[1.0]),
+            &Mat::row(&[1.0]),
+            &Mat::row(&[1.0]),
+            &Mat::row(&[1.0]),
+        )
+        .unwrap();
         assert!((s.s[(0, 0)] - (1.0 + 2f64.sqrt())).abs() < 1e-14);
     }
 

@@ -141,7 +141,10 @@ pub fn matching_condition(b: &Mat, n: &Mat) -> RankPair {
 pub fn compensability(a: &Mat, b: &Mat, f: &Mat, g: &Mat, n: &Mat) -> RankPair {
     let left = Mat::blocks(&[&[Some(a), Some(b)], &[Some(f), Some(g)]]);
     let zero = Mat::zeros(f.rows(), n.cols());
-    let right = Mat::blocks(&[&[Some(a), Some(b), Some(n)], &[Some(f), Some(g), Some(&zero)]]);
+    let right = Mat::blocks(&[
+        &[Some(a), Some(b), Some(n)],
+        &[Some(f), Some(g), Some(&zero)],
+    ]);
     RankPair {
         left: numerical_rank(&left),
         right: numerical_rank(&right),
@@ -190,7 +193,9 @@ pub fn controllability(a: &Mat, b: &Mat) -> Staircase {
     let mut done = 0;
     let mut block = bm;
     while done < n {
-        let Some((u, s, _v)) = spectral::svd(&block) else { break };
+        let Some((u, s, _v)) = spectral::svd(&block) else {
+            break;
+        };
         let rho = s.iter().filter(|&&x| x > RANK_TOL * norm).count();
         if let Some(min) = s.iter().take(rho).last() {
             margin = margin.min(min / norm);
@@ -311,13 +316,18 @@ impl Pencil {
 
 /// Fixed, well-spread "generic" points (relative to the data scale) for
 /// normal-rank evaluation: deterministic, irrational-looking ratios.
-const GENERIC_POINTS: [(f64, f64); 3] = [(0.537_7, 0.862_2), (-1.307_7, 0.342_6), (0.725_4, -2.063_1)];
+const GENERIC_POINTS: [(f64, f64); 3] =
+    [(0.537_7, 0.862_2), (-1.307_7, 0.342_6), (0.725_4, -2.063_1)];
 
 /// A deterministic pseudo-random matrix (fixed LCG), entries in [-1, 1].
 fn fixed_random(rows: usize, cols: usize, seed: u64) -> Mat {
-    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     Mat::from_fn(rows, cols, |_, _| {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     })
 }
@@ -337,8 +347,16 @@ fn pencil_zeros(p: &Pencil, scale: f64) -> (usize, Vec<C64>) {
     if rho == 0 {
         return (0, Vec::new());
     }
-    let r1 = if rho == r { Mat::identity(r) } else { fixed_random(rho, r, 1) };
-    let r2 = if rho == c { Mat::identity(c) } else { fixed_random(c, rho, 2) };
+    let r1 = if rho == r {
+        Mat::identity(r)
+    } else {
+        fixed_random(rho, r, 1)
+    };
+    let r2 = if rho == c {
+        Mat::identity(c)
+    } else {
+        fixed_random(c, rho, 2)
+    };
     let e = r1.mul(&p.e).mul(&r2);
     let m = r1.mul(&p.m).mul(&r2);
     let mut zeros = Vec::new();

@@ -170,11 +170,20 @@ impl Mat {
     }
 
     fn zip(&self, other: &Mat, f: impl Fn(f64, f64) -> f64) -> Mat {
-        assert_eq!((self.rows, self.cols), (other.rows, other.cols), "dimension mismatch");
+        assert_eq!(
+            (self.rows, self.cols),
+            (other.rows, other.cols),
+            "dimension mismatch"
+        );
         Mat {
             rows: self.rows,
             cols: self.cols,
-            data: self.data.iter().zip(&other.data).map(|(&a, &b)| f(a, b)).collect(),
+            data: self
+                .data
+                .iter()
+                .zip(&other.data)
+                .map(|(&a, &b)| f(a, b))
+                .collect(),
         }
     }
 
@@ -205,7 +214,12 @@ impl Mat {
             .collect();
         let ncols = grid[0].len();
         let widths: Vec<usize> = (0..ncols)
-            .map(|j| grid.iter().find_map(|row| row[j]).expect("empty block column").cols)
+            .map(|j| {
+                grid.iter()
+                    .find_map(|row| row[j])
+                    .expect("empty block column")
+                    .cols
+            })
             .collect();
         let mut out = Mat::zeros(heights.iter().sum(), widths.iter().sum());
         let mut r0 = 0;
@@ -419,7 +433,9 @@ impl Lu {
 
     /// log |det A| (natural logarithm, `libm`), `-inf` when singular.
     pub fn log_abs_det(&self) -> f64 {
-        (0..self.lu.rows).map(|i| libm::log(self.lu[(i, i)].abs())).sum()
+        (0..self.lu.rows)
+            .map(|i| libm::log(self.lu[(i, i)].abs()))
+            .sum()
     }
 
     /// The sign of det A (`0.0` when singular).
@@ -499,7 +515,11 @@ pub fn householder_vector(x: &[f64]) -> Option<(Vec<f64>, f64)> {
         return None;
     }
     let scale = x.iter().fold(0.0f64, |m, &t| m.max(t.abs()));
-    let norm = scale * x.iter().map(|t| (t / scale) * (t / scale)).sum::<f64>().sqrt();
+    let norm = scale
+        * x.iter()
+            .map(|t| (t / scale) * (t / scale))
+            .sum::<f64>()
+            .sqrt();
     let beta = if x[0] >= 0.0 { -norm } else { norm };
     let mut v = x.to_vec();
     v[0] -= beta;

@@ -45,10 +45,17 @@ pub enum PlaceError {
 impl std::fmt::Display for PlaceError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            PlaceError::NotSingleInput => write!(f, "pole placement needs a single input (or output)"),
-            PlaceError::Count { expected, found } => write!(f, "expected {expected} poles, found {found}"),
+            PlaceError::NotSingleInput => {
+                write!(f, "pole placement needs a single input (or output)")
+            }
+            PlaceError::Count { expected, found } => {
+                write!(f, "expected {expected} poles, found {found}")
+            }
             PlaceError::Uncontrollable { controllable } => {
-                write!(f, "the pair is not controllable (controllable subspace of dimension {controllable})")
+                write!(
+                    f,
+                    "the pair is not controllable (controllable subspace of dimension {controllable})"
+                )
             }
             PlaceError::NotFinite => write!(f, "the gain is not finite"),
         }
@@ -129,7 +136,9 @@ pub fn place_poles(a: &Mat, b: &Mat, poles: &PoleSet) -> Result<Mat, PlaceError>
     for i in 0..n - 1 {
         let sub = h[(i + 1, i)];
         if sub.abs() <= HESSENBERG_TOL * hnorm {
-            return Err(PlaceError::Uncontrollable { controllable: i + 1 });
+            return Err(PlaceError::Uncontrollable {
+                controllable: i + 1,
+            });
         }
         denom *= sub;
     }
@@ -140,7 +149,9 @@ pub fn place_poles(a: &Mat, b: &Mat, poles: &PoleSet) -> Result<Mat, PlaceError>
         let vh = v.mul(h);
         let vhh = vh.mul(h);
         let m2 = re * re + im * im;
-        v = Mat::from_fn(1, n, |_, j| vhh[(0, j)] - 2.0 * re * vh[(0, j)] + m2 * v[(0, j)]);
+        v = Mat::from_fn(1, n, |_, j| {
+            vhh[(0, j)] - 2.0 * re * vh[(0, j)] + m2 * v[(0, j)]
+        });
     }
     for &p in &poles.real {
         let vh = v.mul(h);
@@ -172,7 +183,12 @@ pub fn place_observer(a: &Mat, c: &Mat, poles: &PoleSet) -> Result<Mat, PlaceErr
 /// `eig(delta - L_delta c) = (exp(s_i Ts) - 1)/Ts`, `Ld = Ts L_delta`, whose
 /// data are as well scaled as the continuous problem (plain Ackermann on Phi
 /// near z = 1 loses digits).
-pub fn place_observer_discrete(delta: &Mat, c: &Mat, continuous_poles: &PoleSet, ts: f64) -> Result<Mat, PlaceError> {
+pub fn place_observer_discrete(
+    delta: &Mat,
+    c: &Mat,
+    continuous_poles: &PoleSet,
+    ts: f64,
+) -> Result<Mat, PlaceError> {
     let l = place_observer(delta, c, &continuous_poles.to_delta(ts))?;
     Ok(l.scale(ts))
 }
@@ -196,6 +212,9 @@ mod tests {
         let a = Mat::from_rows(&[[-1.0, 0.0], [0.0, -2.0]]);
         let b = Mat::col(&[1.0, 0.0]);
         let p = PoleSet::from_list(&[[-1.0, 0.0], [-2.0, 0.0]], 2).unwrap();
-        assert!(matches!(place_poles(&a, &b, &p), Err(PlaceError::Uncontrollable { .. })));
+        assert!(matches!(
+            place_poles(&a, &b, &p),
+            Err(PlaceError::Uncontrollable { .. })
+        ));
     }
 }

@@ -46,12 +46,23 @@ impl std::fmt::Display for PoleError {
             }
             PoleError::NotFinite => write!(f, "poles must be finite numbers"),
             PoleError::Unpaired(p) => {
-                write!(f, "pole [{}, {}] has no conjugate [{}, {}] in the list", p[0], p[1], p[0], -p[1])
+                write!(
+                    f,
+                    "pole [{}, {}] has no conjugate [{}, {}] in the list",
+                    p[0], p[1], p[0], -p[1]
+                )
             }
             PoleError::Unstable(p) => {
-                write!(f, "pole [{}, {}] is not in the open left half plane (re < 0)", p[0], p[1])
+                write!(
+                    f,
+                    "pole [{}, {}] is not in the open left half plane (re < 0)",
+                    p[0], p[1]
+                )
             }
-            PoleError::Radius(r) => write!(f, "butterworth radius must be positive and finite, found {r}"),
+            PoleError::Radius(r) => write!(
+                f,
+                "butterworth radius must be positive and finite, found {r}"
+            ),
         }
     }
 }
@@ -71,7 +82,8 @@ impl PoleSet {
         // k and N+1-k are conjugates; take the member with im > 0 (k <= N/2).
         for k in 1..=order / 2 {
             let theta = PI / 2.0 + (2 * k - 1) as f64 * PI / (2 * order) as f64;
-            set.pairs.push((radius * libm::cos(theta), radius * libm::sin(theta)));
+            set.pairs
+                .push((radius * libm::cos(theta), radius * libm::sin(theta)));
         }
         if order % 2 == 1 {
             set.real.push(-radius);
@@ -112,8 +124,9 @@ impl PoleSet {
             // The partner: same real part, opposite imaginary part, to a
             // relative 1e-12 (descriptions print rounded decimals).
             let tol = 1e-12 * (p[0].abs() + p[1].abs());
-            let partner = (i + 1..list.len())
-                .find(|&j| !used[j] && (list[j][0] - p[0]).abs() <= tol && (list[j][1] + p[1]).abs() <= tol);
+            let partner = (i + 1..list.len()).find(|&j| {
+                !used[j] && (list[j][0] - p[0]).abs() <= tol && (list[j][1] + p[1]).abs() <= tol
+            });
             match partner {
                 Some(j) => {
                     used[j] = true;
@@ -138,7 +151,9 @@ impl PoleSet {
     /// Largest |s|.
     pub fn max_modulus(&self) -> f64 {
         let r = self.real.iter().fold(0.0f64, |m, p| m.max(p.abs()));
-        self.pairs.iter().fold(r, |m, &(re, im)| m.max(libm::hypot(re, im)))
+        self.pairs
+            .iter()
+            .fold(r, |m, &(re, im)| m.max(libm::hypot(re, im)))
     }
 
     /// The poles as `[re, im]`, pairs as `(re + j im, re - j im)`.
@@ -187,7 +202,11 @@ impl PoleSet {
     /// `Re(e^{aT} e^{jbT} - 1) = expm1(aT) cos(bT) - 2 sin^2(bT/2)`.
     pub fn to_delta(&self, ts: f64) -> PoleSet {
         PoleSet {
-            real: self.real.iter().map(|&p| libm::expm1(p * ts) / ts).collect(),
+            real: self
+                .real
+                .iter()
+                .map(|&p| libm::expm1(p * ts) / ts)
+                .collect(),
             pairs: self
                 .pairs
                 .iter()
@@ -236,9 +255,18 @@ mod tests {
         let s = PoleSet::from_list(&[[-1.0, 2.0], [-3.0, 0.0], [-1.0, -2.0]], 3).unwrap();
         assert_eq!(s.pairs, vec![(-1.0, 2.0)]);
         assert_eq!(s.real, vec![-3.0]);
-        assert!(matches!(PoleSet::from_list(&[[-1.0, 2.0]], 1), Err(PoleError::Unpaired(_))));
-        assert!(matches!(PoleSet::from_list(&[[0.0, 0.0]], 1), Err(PoleError::Unstable(_))));
-        assert!(matches!(PoleSet::from_list(&[[-1.0, 0.0]], 2), Err(PoleError::Count { .. })));
+        assert!(matches!(
+            PoleSet::from_list(&[[-1.0, 2.0]], 1),
+            Err(PoleError::Unpaired(_))
+        ));
+        assert!(matches!(
+            PoleSet::from_list(&[[0.0, 0.0]], 1),
+            Err(PoleError::Unstable(_))
+        ));
+        assert!(matches!(
+            PoleSet::from_list(&[[-1.0, 0.0]], 2),
+            Err(PoleError::Count { .. })
+        ));
     }
 
     #[test]

@@ -42,7 +42,9 @@ pub enum RegulatorError {
 impl std::fmt::Display for RegulatorError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RegulatorError::Dimensions => write!(f, "matrix dimensions do not fit the regulator equations"),
+            RegulatorError::Dimensions => {
+                write!(f, "matrix dimensions do not fit the regulator equations")
+            }
             RegulatorError::Singular => write!(
                 f,
                 "the regulator equations are singular: an eigenvalue of W is a transmission zero from u to z"
@@ -296,11 +298,30 @@ mod tests {
         let f = Mat::row(&[-1.0]);
         let gz = Mat::row(&[0.0]);
         let w = Mat::row(&[0.0]);
-        let sol = solve_regulator_equations(&a, &b, &kx, &f, &gz, &w, &Mat::row(&[0.0]), &Mat::row(&[1.0])).unwrap();
+        let sol = solve_regulator_equations(
+            &a,
+            &b,
+            &kx,
+            &f,
+            &gz,
+            &w,
+            &Mat::row(&[0.0]),
+            &Mat::row(&[1.0]),
+        )
+        .unwrap();
         // X = 1; (-1 - 2) * 1 - Kw = 0 => Kw = -3.
         assert!((sol.x[(0, 0)] - 1.0).abs() < 1e-15);
         assert!((sol.kw[(0, 0)] + 3.0).abs() < 1e-15);
-        let st = solve_regulator_equations_static(&a, &b, &kx, &f, &gz, &Mat::row(&[0.0]), &Mat::row(&[1.0])).unwrap();
+        let st = solve_regulator_equations_static(
+            &a,
+            &b,
+            &kx,
+            &f,
+            &gz,
+            &Mat::row(&[0.0]),
+            &Mat::row(&[1.0]),
+        )
+        .unwrap();
         assert!((st.kw[(0, 0)] + 3.0).abs() < 1e-15);
     }
 

@@ -7,10 +7,10 @@
 //! private-gemm-x86 feature detection), so their last bits may differ
 //! between CPUs: see `docs/design.md`, "Determinism".
 
+use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::ComputeEigenvectors;
 use faer::linalg::svd::ComputeSvdVectors;
-use faer::diag::Diag;
 use faer::{Mat as FMat, Par};
 
 use super::dense::Mat;
@@ -218,14 +218,19 @@ pub fn generalized_eigenvalues(a: &Mat, b: &Mat) -> Option<Vec<(C64, f64)>> {
 
 /// Largest |lambda| over the eigenvalues, `None` if they could not be computed.
 pub fn spectral_radius(m: &Mat) -> Option<f64> {
-    eigenvalues(m).map(|ev| ev.iter().fold(0.0f64, |r, z| r.max(libm::hypot(z.re, z.im))))
+    eigenvalues(m).map(|ev| {
+        ev.iter()
+            .fold(0.0f64, |r, z| r.max(libm::hypot(z.re, z.im)))
+    })
 }
 
 /// Sorts eigenvalues for reports: by real part rounded to 1e-9 relative
 /// to the largest modulus, then imaginary part (the convention of the
 /// reference data), so lists compare and print the same everywhere.
 pub fn sort_eigenvalues(ev: &mut [C64]) {
-    let scale = ev.iter().fold(1.0f64, |m, z| m.max(libm::hypot(z.re, z.im)));
+    let scale = ev
+        .iter()
+        .fold(1.0f64, |m, z| m.max(libm::hypot(z.re, z.im)));
     let key = |z: &C64| libm::round(z.re / scale * 1e9);
     ev.sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.im.total_cmp(&b.im)));
 }
@@ -258,7 +263,11 @@ mod tests {
         let a = Mat::from_rows(&[[1.0, 0.0], [0.0, 1.0]]);
         let b = Mat::from_rows(&[[2.0, 0.0], [0.0, 0.0]]);
         let ev = generalized_eigenvalues(&a, &b).unwrap();
-        let finite: Vec<f64> = ev.iter().filter(|(_, b)| *b != 0.0).map(|(a, b)| a.re / b).collect();
+        let finite: Vec<f64> = ev
+            .iter()
+            .filter(|(_, b)| *b != 0.0)
+            .map(|(a, b)| a.re / b)
+            .collect();
         assert_eq!(finite.len(), 1);
         assert!((finite[0] - 0.5).abs() < 1e-15);
     }

@@ -27,7 +27,9 @@ fn pade_coefficients(m: usize) -> &'static [f64] {
     match m {
         3 => &[120.0, 60.0, 12.0, 1.0],
         5 => &[30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0],
-        7 => &[17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0],
+        7 => &[
+            17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
+        ],
         9 => &[
             17643225600.0,
             8821612800.0,
@@ -115,9 +117,15 @@ pub fn expm(a: &Mat) -> Mat {
     let a4 = a2.mul(&a2);
     let a6 = a4.mul(&a2);
     let u_inner = a6.mul(&lin(&[(b[13], &a6), (b[11], &a4), (b[9], &a2)], n));
-    let u = a1.mul(&u_inner.add(&lin(&[(b[7], &a6), (b[5], &a4), (b[3], &a2), (b[1], &id)], n)));
+    let u = a1.mul(&u_inner.add(&lin(
+        &[(b[7], &a6), (b[5], &a4), (b[3], &a2), (b[1], &id)],
+        n,
+    )));
     let v_inner = a6.mul(&lin(&[(b[12], &a6), (b[10], &a4), (b[8], &a2)], n));
-    let v = v_inner.add(&lin(&[(b[6], &a6), (b[4], &a4), (b[2], &a2), (b[0], &id)], n));
+    let v = v_inner.add(&lin(
+        &[(b[6], &a6), (b[4], &a4), (b[2], &a2), (b[0], &id)],
+        n,
+    ));
     let mut r = pade_solve(&u, &v);
     for _ in 0..s {
         r = r.mul(&r);
@@ -177,7 +185,11 @@ mod tests {
 
     #[test]
     fn zoh_of_integrator() {
-        let z = zoh(&Mat::from_rows(&[[0.0, 1.0], [0.0, 0.0]]), &Mat::col(&[0.0, 1.0]), 0.1);
+        let z = zoh(
+            &Mat::from_rows(&[[0.0, 1.0], [0.0, 0.0]]),
+            &Mat::col(&[0.0, 1.0]),
+            0.1,
+        );
         assert!((z.gamma[(0, 0)] - 0.005).abs() < 1e-17);
         assert!((z.gamma[(1, 0)] - 0.1).abs() < 1e-16);
         assert!((z.delta[(0, 1)] - 1.0).abs() < 1e-15);
