@@ -270,11 +270,9 @@ pub struct Condition22 {
     pub normal_rank_plain: usize,
     /// Normal rank of `[sI - A, B, N; C, 0, 0]`.
     pub normal_rank_extended: usize,
-    /// Invariant zeros of the plain pencil (where its rank drops).
+    /// Finite invariant zeros of the plain pencil (where its rank drops).
     pub zeros_plain: Vec<C64>,
-    /// Invariant zeros of the extended pencil.
-    pub zeros_extended: Vec<C64>,
-    /// A point where the ranks differ: (s, rank plain, rank extended).
+    /// A zero where the ranks differ: (s, rank plain, rank extended).
     pub mismatch: Option<(C64, usize, usize)>,
 }
 
@@ -285,33 +283,35 @@ impl Condition22 {
     }
 }
 
-/// A system pencil `s E - M` (rows x cols).
-struct Pencil {
-    e: Mat,
-    m: Mat,
+/// The system pencil `[sI - A, B; C, D]` evaluated at s.
+fn system_matrix_at(a: &Mat, b: &Mat, c: &Mat, s: C64) -> (usize, usize, Vec<C64>) {
+    let (n, m, p) = (a.rows(), b.cols(), c.rows());
+    let cols = n + m;
+    let mut out = vec![C64::new(0.0, 0.0); (n + p) * cols];
+    for i in 0..n {
+        for j in 0..n {
+            let diag = if i == j { s } else { C64::new(0.0, 0.0) };
+            out[i * cols + j] = diag - C64::new(a[(i, j)], 0.0);
+        }
+        for j in 0..m {
+            out[i * cols + n + j] = C64::new(b[(i, j)], 0.0);
+        }
+    }
+    for i in 0..p {
+        for j in 0..n {
+            out[(n + i) * cols + j] = C64::new(c[(i, j)], 0.0);
+        }
+    }
+    (n + p, cols, out)
 }
 
-impl Pencil {
-    fn at(&self, s: C64) -> Vec<C64> {
-        let (r, c) = (self.m.rows(), self.m.cols());
-        let mut out = Vec::with_capacity(r * c);
-        for i in 0..r {
-            for j in 0..c {
-                out.push(s * self.e[(i, j)] - C64::new(self.m[(i, j)], 0.0));
-            }
-        }
-        out
+fn rank_complex(rows: usize, cols: usize, data: &[C64], tol: f64) -> usize {
+    let sv = spectral::singular_values_complex(rows, cols, data).unwrap_or_default();
+    let top = sv.first().copied().unwrap_or(0.0);
+    if top == 0.0 {
+        return 0;
     }
-
-    fn rank_at(&self, s: C64, tol: f64) -> usize {
-        let (r, c) = (self.m.rows(), self.m.cols());
-        let sv = spectral::singular_values_complex(r, c, &self.at(s)).unwrap_or_default();
-        let top = sv.first().copied().unwrap_or(0.0);
-        if top == 0.0 {
-            return 0;
-        }
-        sv.iter().filter(|&&x| x > tol * top).count()
-    }
+    sv.iter().filter(|&&x| x > tol * top).count()
 }
 
 /// Fixed, well-spread "generic" points (relative to the data scale) for
@@ -319,67 +319,150 @@ impl Pencil {
 const GENERIC_POINTS: [(f64, f64); 3] =
     [(0.537_7, 0.862_2), (-1.307_7, 0.342_6), (0.725_4, -2.063_1)];
 
-/// A deterministic pseudo-random matrix (fixed LCG), entries in [-1, 1].
-fn fixed_random(rows: usize, cols: usize, seed: u64) -> Mat {
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    Mat::from_fn(rows, cols, |_, _| {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    })
-}
-
-/// Normal rank and invariant zeros of a pencil. The pencil is compressed
-/// to a square one of its normal rank by fixed random projections (a
-/// square pencil of full normal rank needs none), its finite generalized
-/// eigenvalues are the candidates, and a candidate is a zero where the
-/// original pencil's rank drops below the normal rank.
-fn pencil_zeros(p: &Pencil, scale: f64) -> (usize, Vec<C64>) {
-    let (r, c) = (p.m.rows(), p.m.cols());
-    let rho = GENERIC_POINTS
+/// Normal rank of `[sI - A, B; C, 0]`: the largest rank at the generic points.
+fn normal_rank(a: &Mat, b: &Mat, c: &Mat, scale: f64) -> usize {
+    GENERIC_POINTS
         .iter()
-        .map(|&(re, im)| p.rank_at(C64::new(re * scale, im * scale), RANK_TOL))
+        .map(|&(re, im)| {
+            let (r, k, data) = system_matrix_at(a, b, c, C64::new(re * scale, im * scale));
+            rank_complex(r, k, &data, RANK_TOL)
+        })
         .max()
-        .unwrap_or(0);
-    if rho == 0 {
-        return (0, Vec::new());
-    }
-    let r1 = if rho == r {
-        Mat::identity(r)
-    } else {
-        fixed_random(rho, r, 1)
-    };
-    let r2 = if rho == c {
-        Mat::identity(c)
-    } else {
-        fixed_random(c, rho, 2)
-    };
-    let e = r1.mul(&p.e).mul(&r2);
-    let m = r1.mul(&p.m).mul(&r2);
-    let mut zeros = Vec::new();
-    for (alpha, beta) in spectral::generalized_eigenvalues(&m, &e).unwrap_or_default() {
-        if beta == 0.0 {
-            continue;
-        }
-        let z = C64::new(alpha.re / beta, alpha.im / beta);
-        if !(z.re.is_finite() && z.im.is_finite()) || libm::hypot(z.re, z.im) > 1e8 * scale {
-            continue;
-        }
-        if p.rank_at(z, ZERO_RANK_TOL) < rho {
-            zeros.push(z);
-        }
-    }
-    (rho, zeros)
+        .unwrap_or(0)
 }
 
-/// (22): `rank [sI - A, B; C, 0] = rank [sI - A, B, N; C, 0, 0]` for all s,
-/// compared through the normal ranks and the ranks of both pencils at the
-/// invariant zeros of either. The data are balanced first (a state
-/// similarity by powers of two, unit-size input and output scaling), which
-/// changes no rank at any s.
+/// One system (A, B, C, D) of the zero computation.
+#[derive(Clone, Debug)]
+struct Sys {
+    a: Mat,
+    b: Mat,
+    c: Mat,
+    d: Mat,
+}
+
+fn rows_of(m: &Mat, r0: usize, r1: usize) -> Mat {
+    m.block(r0, 0, r1 - r0, m.cols())
+}
+
+/// Emami-Naeini and Van Dooren (1982), procedure REDUCE: an orthogonal
+/// reduction that keeps the finite invariant zeros of (A, B, C, D) and ends
+/// with D of full row rank. Outputs whose feed-through vanishes force
+/// `C1 x = 0`; the states they pin are removed and their derivative
+/// equations become new outputs, until D has full row rank.
+fn reduce(mut s: Sys, abs_tol: f64) -> Sys {
+    loop {
+        let (n, p) = (s.a.rows(), s.c.rows());
+        if p == 0 {
+            return s;
+        }
+        // Row compression of D: U^T D = [D2; 0].
+        let (rho, cu, du) = if s.d.cols() == 0 || s.d.max_abs() == 0.0 {
+            (0, s.c.clone(), s.d.clone())
+        } else {
+            let Some((u, sv, _)) = spectral::svd(&s.d) else {
+                return s;
+            };
+            let rho = sv.iter().filter(|&&x| x > abs_tol).count();
+            (rho, u.t().mul(&s.c), u.t().mul(&s.d))
+        };
+        if rho == p {
+            return s;
+        }
+        let c2 = rows_of(&cu, 0, rho);
+        let d2 = rows_of(&du, 0, rho);
+        let c1 = rows_of(&cu, rho, p);
+        if n == 0 {
+            return Sys { c: c2, d: d2, ..s };
+        }
+        // Column compression of C1: C1 V = [0, C~], C~ of full column rank tau.
+        let Some((_, sv, v1)) = spectral::svd(&c1) else {
+            return s;
+        };
+        let tau = sv.iter().filter(|&&x| x > abs_tol).count();
+        if tau == 0 {
+            return Sys { c: c2, d: d2, ..s };
+        }
+        let k = n - tau;
+        let v = Mat::from_fn(n, n, |i, j| {
+            if j < k {
+                v1[(i, tau + j)]
+            } else {
+                v1[(i, j - k)]
+            }
+        });
+        let abar = v.t().mul(&s.a).mul(&v);
+        let bbar = v.t().mul(&s.b);
+        let c2bar = c2.mul(&v);
+        let a11 = abar.block(0, 0, k, k);
+        let a21 = abar.block(k, 0, tau, k);
+        let b1 = bbar.block(0, 0, k, bbar.cols());
+        let b2 = bbar.block(k, 0, tau, bbar.cols());
+        let c21 = c2bar.block(0, 0, rho, k);
+        s = Sys {
+            a: a11,
+            b: b1,
+            c: Mat::blocks(&[&[Some(&a21)], &[Some(&c21)]]),
+            d: Mat::blocks(&[&[Some(&b2)], &[Some(&d2)]]),
+        };
+        if k == 0 {
+            return s;
+        }
+    }
+}
+
+fn transpose(s: &Sys) -> Sys {
+    Sys {
+        a: s.a.t(),
+        b: s.c.t(),
+        c: s.b.t(),
+        d: s.d.t(),
+    }
+}
+
+/// Finite invariant zeros of (A, B, C, 0) by REDUCE on the system and on
+/// its dual (Emami-Naeini and Van Dooren 1982): afterwards D is square and
+/// invertible and the zeros are the eigenvalues of `A - B D^-1 C`. No
+/// infinite zero ever enters an eigenvalue problem, so none can be
+/// mistaken for a huge finite one.
+pub fn invariant_zeros(a: &Mat, b: &Mat, c: &Mat) -> Vec<C64> {
+    let d = Mat::zeros(c.rows(), b.cols());
+    let all = Mat::blocks(&[&[Some(a), Some(b)], &[Some(c), Some(&d)]]);
+    let abs_tol = RANK_TOL * all.norm_fro().max(f64::MIN_POSITIVE);
+    let s = reduce(
+        Sys {
+            a: a.clone(),
+            b: b.clone(),
+            c: c.clone(),
+            d,
+        },
+        abs_tol,
+    );
+    let s = transpose(&reduce(transpose(&s), abs_tol));
+    let nf = s.a.rows();
+    if nf == 0 {
+        return Vec::new();
+    }
+    if s.d.rows() != s.d.cols() {
+        // Normal rank below min(p, m): REDUCE leaves a non-square D; the
+        // zeros are then where the rank drops below the normal rank, which
+        // this routine does not resolve further.
+        return Vec::new();
+    }
+    let lu = super::dense::Lu::new(&s.d);
+    if lu.is_singular() {
+        return Vec::new();
+    }
+    let m = s.a.sub(&s.b.mul(&lu.solve(&s.c)));
+    spectral::eigenvalues(&m).unwrap_or_default()
+}
+
+/// (22): `rank [sI - A, B; C, 0] = rank [sI - A, B, N; C, 0, 0]` for all s.
+/// Since the extended matrix only adds columns, its rank is never smaller;
+/// with equal normal ranks the two can differ only where the plain pencil
+/// drops rank, i.e. at its finite invariant zeros ([`invariant_zeros`]),
+/// where both ranks are compared with [`ZERO_RANK_TOL`]. The data are
+/// balanced first (a state similarity by powers of two, unit-size input
+/// and output scaling), which changes no rank at any s.
 pub fn reverse_linearization_condition(a: &Mat, b: &Mat, c: &Mat, n: &Mat) -> Condition22 {
     let nx = a.rows();
     let d = balance(a);
@@ -387,29 +470,17 @@ pub fn reverse_linearization_condition(a: &Mat, b: &Mat, c: &Mat, n: &Mat) -> Co
     let bb = equilibrate_columns(&Mat::from_fn(nx, b.cols(), |i, j| b[(i, j)] / d[i]));
     let nb = equilibrate_columns(&Mat::from_fn(nx, n.cols(), |i, j| n[(i, j)] / d[i]));
     let cb = equilibrate_columns(&Mat::from_fn(nx, c.rows(), |i, j| c[(j, i)] * d[i])).t();
+    let bn = Mat::blocks(&[&[Some(&bb), Some(&nb)]]);
     let scale = ab.norm_fro().max(1.0);
-    let m_rows = cb.rows();
-    let build = |extra: Option<&Mat>| {
-        let cols = nx + bb.cols() + extra.map_or(0, Mat::cols);
-        let mut e = Mat::zeros(nx + m_rows, cols);
-        let mut m = Mat::zeros(nx + m_rows, cols);
-        e.set_block(0, 0, &Mat::identity(nx));
-        m.set_block(0, 0, &ab);
-        m.set_block(0, nx, &bb.scale(-1.0));
-        if let Some(x) = extra {
-            m.set_block(0, nx + bb.cols(), &x.scale(-1.0));
-        }
-        m.set_block(nx, 0, &cb.scale(-1.0));
-        Pencil { e, m }
-    };
-    let plain = build(None);
-    let ext = build(Some(&nb));
-    let (rho1, z1) = pencil_zeros(&plain, scale);
-    let (rho2, z2) = pencil_zeros(&ext, scale);
+    let rho1 = normal_rank(&ab, &bb, &cb, scale);
+    let rho2 = normal_rank(&ab, &bn, &cb, scale);
+    let zeros = invariant_zeros(&ab, &bb, &cb);
     let mut mismatch = None;
-    for &z in z1.iter().chain(&z2) {
-        let r1 = plain.rank_at(z, ZERO_RANK_TOL);
-        let r2 = ext.rank_at(z, ZERO_RANK_TOL);
+    for &z in &zeros {
+        let (r, k, p1) = system_matrix_at(&ab, &bb, &cb, z);
+        let r1 = rank_complex(r, k, &p1, ZERO_RANK_TOL);
+        let (r, k, p2) = system_matrix_at(&ab, &bn, &cb, z);
+        let r2 = rank_complex(r, k, &p2, ZERO_RANK_TOL);
         if r1 != r2 {
             mismatch = Some((z, r1, r2));
             break;
@@ -418,8 +489,7 @@ pub fn reverse_linearization_condition(a: &Mat, b: &Mat, c: &Mat, n: &Mat) -> Co
     Condition22 {
         normal_rank_plain: rho1,
         normal_rank_extended: rho2,
-        zeros_plain: z1,
-        zeros_extended: z2,
+        zeros_plain: zeros,
         mismatch,
     }
 }
@@ -440,6 +510,18 @@ mod tests {
     }
 
     #[test]
+    fn zeros_of_a_known_transfer_function() {
+        // (s + 3) / ((s + 1)(s + 2)) in controller form: one zero at -3.
+        let a = Mat::from_rows(&[[0.0, 1.0], [-2.0, -3.0]]);
+        let b = Mat::col(&[0.0, 1.0]);
+        let z = invariant_zeros(&a, &b, &Mat::row(&[3.0, 1.0]));
+        assert_eq!(z.len(), 1);
+        assert!((z[0].re + 3.0).abs() < 1e-13 && z[0].im == 0.0);
+        // Relative degree 2: no finite zeros.
+        assert!(invariant_zeros(&a, &b, &Mat::row(&[1.0, 0.0])).is_empty());
+    }
+
+    #[test]
     fn condition22_detects_zero_mismatch() {
         // Plant with a zero at s = -1 from u; N enters elsewhere.
         // x1' = x2, x2' = -x1 - x2 + u + n... choose y = x1 + x2: zero at -1.
@@ -450,7 +532,7 @@ mod tests {
         let n_other = Mat::col(&[1.0, 0.0]);
         assert!(reverse_linearization_condition(&a, &b, &c, &n_same).holds());
         let r = reverse_linearization_condition(&a, &b, &c, &n_other);
-        assert_eq!(r.zeros_plain.len(), 1);
+        assert_eq!(r.zeros_plain.len(), 1, "{:?}", r.zeros_plain);
         assert!((r.zeros_plain[0].re + 1.0).abs() < 1e-10);
         assert!(!r.holds());
     }

@@ -1,0 +1,187 @@
+//! The coupled check of DESIGN.md §3 and the mass-matrix check.
+//!
+//! The per-axis design treats every coupling as an unknown signal n_i. Here
+//! the full model (1)-(3) is linearised at rest at each workspace sample q*:
+//! ```text
+//! M(q*) dq'' + (dh/dq) dq + (dh/dq') dq' + K (dq - dp) = 0
+//! J dp'' + D dp' - K (dq - dp) = dm,      T dm' + dm = G du
+//! ```
+//! (at rest q'' = 0 and the Coriolis terms are quadratic in q', so nothing
+//! else survives), discretised by ZOH at Ts and closed with every axis's
+//! sampled controller: its current-estimator PI observer fed by that axis's
+//! measurement (q_i or p_i) and the applied u_i, and `u_i = -Kx x^ - Kw1
+//! w1^`. The reference feedforward `-Kw2 w2^` is left out: the reference
+//! observer is driven by r alone, so it is a cascade in front of the loop
+//! and changes none of the loop's eigenvalues. The largest spectral radius
+//! |z| over the samples, and where it occurs, is the result.
+//!
+//! Cost: per sample an n x n LU, one exponential of a 6n x 6n matrix and
+//! the eigenvalues of the 11n x 11n loop matrix: O(n^3) with a constant
+//! dominated by the eigenvalues (~25 (11n)^3 flops), so O(S n^3) for S
+//! samples; panda (n = 7, S = 256) is about 3e9 flops.
+
+use super::axis::{SampledController, sampled_loop};
+use super::dense::{Lu, Mat};
+use super::spectral;
+use super::zoh::expm;
+use crate::dynamics::WorkspaceFacts;
+use crate::robot::Measured;
+
+/// Drive data of one joint as the full linear model needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointDrive {
+    /// K.
+    pub k: f64,
+    /// J.
+    pub j: f64,
+    /// D.
+    pub d: f64,
+    /// T.
+    pub t: f64,
+    /// G.
+    pub g: f64,
+    /// Sensor side.
+    pub measured: Measured,
+}
+
+/// Result of the coupled check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoupledResult {
+    /// Largest spectral radius over the samples.
+    pub spectral_radius: f64,
+    /// The sample where it occurs.
+    pub worst_sample: Vec<f64>,
+    /// Its index in the facts.
+    pub worst_index: usize,
+    /// Number of samples evaluated.
+    pub samples: usize,
+}
+
+/// The continuous full linear model at rest: (A, B, Cy) with state
+/// `[q, q', p, p', m]` stacked by kind; `None` if M is singular.
+pub fn linearised_model(
+    mass: &[Vec<f64>],
+    gravity_stiffness: &[Vec<f64>],
+    damping: &[Vec<f64>],
+    drives: &[JointDrive],
+) -> Option<(Mat, Mat, Mat)> {
+    let n = drives.len();
+    let m = Mat::from_fn(n, n, |i, j| mass[i][j]);
+    let kg = Mat::from_fn(n, n, |i, j| gravity_stiffness[i][j]);
+    let dv = Mat::from_fn(n, n, |i, j| damping[i][j]);
+    let kd = Mat::diag(&drives.iter().map(|d| d.k).collect::<Vec<_>>());
+    let lu = Lu::new(&m);
+    if lu.is_singular() {
+        return None;
+    }
+    let minv = |x: &Mat| lu.solve(x);
+    let mut a = Mat::zeros(5 * n, 5 * n);
+    let mut b = Mat::zeros(5 * n, n);
+    let id = Mat::identity(n);
+    a.set_block(0, n, &id);
+    a.set_block(n, 0, &minv(&kg.add(&kd)).scale(-1.0));
+    a.set_block(n, n, &minv(&dv).scale(-1.0));
+    a.set_block(n, 2 * n, &minv(&kd));
+    a.set_block(2 * n, 3 * n, &id);
+    for (i, d) in drives.iter().enumerate() {
+        a[(3 * n + i, i)] = d.k / d.j;
+        a[(3 * n + i, 2 * n + i)] = -d.k / d.j;
+        a[(3 * n + i, 3 * n + i)] = -d.d / d.j;
+        a[(3 * n + i, 4 * n + i)] = 1.0 / d.j;
+        a[(4 * n + i, 4 * n + i)] = -1.0 / d.t;
+        b[(4 * n + i, i)] = d.g / d.t;
+    }
+    let cy = Mat::from_fn(n, 5 * n, |i, j| {
+        let col = match drives[i].measured {
+            Measured::Link => i,
+            Measured::Motor => 2 * n + i,
+        };
+        if j == col { 1.0 } else { 0.0 }
+    });
+    (a.is_finite() && b.is_finite()).then_some((a, b, cy))
+}
+
+/// ZOH of (A, B) without the delta-operator block: (Phi, Gamma).
+pub fn zoh_phi_gamma(a: &Mat, b: &Mat, ts: f64) -> (Mat, Mat) {
+    let (n, m) = (a.rows(), b.cols());
+    let mut big = Mat::zeros(n + m, n + m);
+    big.set_block(0, 0, &a.scale(ts));
+    big.set_block(0, n, &b.scale(ts));
+    let e = expm(&big);
+    (e.block(0, 0, n, n), e.block(0, n, n, m))
+}
+
+/// Spectral radius of the sampled closed loop at one sample.
+pub fn sample_radius(
+    mass: &[Vec<f64>],
+    gravity_stiffness: &[Vec<f64>],
+    damping: &[Vec<f64>],
+    drives: &[JointDrive],
+    ctrls: &[SampledController],
+    ts: f64,
+) -> Option<f64> {
+    let (a, b, cy) = linearised_model(mass, gravity_stiffness, damping, drives)?;
+    let (phi, gamma) = zoh_phi_gamma(&a, &b, ts);
+    spectral::spectral_radius(&sampled_loop(&phi, &gamma, &cy, ctrls))
+}
+
+/// The coupled check over all samples; `None` without samples or when a
+/// sample's loop could not be evaluated (singular M, failed eigenvalues).
+pub fn coupled_check(
+    facts: &WorkspaceFacts,
+    drives: &[JointDrive],
+    ctrls: &[SampledController],
+    ts: f64,
+) -> Option<CoupledResult> {
+    let mut worst: Option<(f64, usize)> = None;
+    for (s, mass) in facts.mass_matrices.iter().enumerate() {
+        let kg = facts.gravity_stiffness.get(s)?;
+        let dv = facts.velocity_damping.get(s)?;
+        let r = sample_radius(mass, kg, dv, drives, ctrls, ts)?;
+        if worst.is_none_or(|(w, _)| r > w) {
+            worst = Some((r, s));
+        }
+    }
+    let (spectral_radius, worst_index) = worst?;
+    Some(CoupledResult {
+        spectral_radius,
+        worst_sample: facts.samples.get(worst_index).cloned().unwrap_or_default(),
+        worst_index,
+        samples: facts.mass_matrices.len(),
+    })
+}
+
+/// Positive definiteness of M(q) at every sample by Cholesky: `Ok(())` or
+/// the sample index and the joints whose pivots degenerate (pivot below
+/// 1e-12 times the largest diagonal entry, or negative).
+pub fn mass_matrix_check(facts: &WorkspaceFacts) -> Result<(), (usize, Vec<usize>)> {
+    for (s, m) in facts.mass_matrices.iter().enumerate() {
+        let n = m.len();
+        let scale = (0..n).fold(0.0f64, |a, i| a.max(m[i][i].abs()));
+        let mut l = vec![vec![0.0; n]; n];
+        let mut bad = Vec::new();
+        for j in 0..n {
+            let mut d = m[j][j];
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            if !(d > 1e-12 * scale) || !d.is_finite() {
+                bad.push(j);
+                continue;
+            }
+            let dj = d.sqrt();
+            l[j][j] = dj;
+            for i in j + 1..n {
+                let mut v = m[i][j];
+                for k in 0..j {
+                    v -= l[i][k] * l[j][k];
+                }
+                l[i][j] = v / dj;
+            }
+        }
+        if !bad.is_empty() {
+            return Err((s, bad));
+        }
+    }
+    Ok(())
+}
