@@ -314,23 +314,6 @@ fn rank_complex(rows: usize, cols: usize, data: &[C64], tol: f64) -> usize {
     sv.iter().filter(|&&x| x > tol * top).count()
 }
 
-/// Fixed, well-spread "generic" points (relative to the data scale) for
-/// normal-rank evaluation: deterministic, irrational-looking ratios.
-const GENERIC_POINTS: [(f64, f64); 3] =
-    [(0.537_7, 0.862_2), (-1.307_7, 0.342_6), (0.725_4, -2.063_1)];
-
-/// Normal rank of `[sI - A, B; C, 0]`: the largest rank at the generic points.
-fn normal_rank(a: &Mat, b: &Mat, c: &Mat, scale: f64) -> usize {
-    GENERIC_POINTS
-        .iter()
-        .map(|&(re, im)| {
-            let (r, k, data) = system_matrix_at(a, b, c, C64::new(re * scale, im * scale));
-            rank_complex(r, k, &data, RANK_TOL)
-        })
-        .max()
-        .unwrap_or(0)
-}
-
 /// One system (A, B, C, D) of the zero computation.
 #[derive(Clone, Debug)]
 struct Sys {
@@ -392,7 +375,11 @@ fn reduce(mut s: Sys, abs_tol: f64) -> Sys {
         });
         let abar = v.t().mul(&s.a).mul(&v);
         let bbar = v.t().mul(&s.b);
-        let c2bar = c2.mul(&v);
+        let c2bar = if rho == 0 {
+            Mat::zeros(0, n)
+        } else {
+            c2.mul(&v)
+        };
         let a11 = abar.block(0, 0, k, k);
         let a21 = abar.block(k, 0, tau, k);
         let b1 = bbar.block(0, 0, k, bbar.cols());
@@ -401,12 +388,17 @@ fn reduce(mut s: Sys, abs_tol: f64) -> Sys {
         s = Sys {
             a: a11,
             b: b1,
-            c: Mat::blocks(&[&[Some(&a21)], &[Some(&c21)]]),
-            d: Mat::blocks(&[&[Some(&b2)], &[Some(&d2)]]),
+            c: if rho == 0 {
+                a21
+            } else {
+                Mat::blocks(&[&[Some(&a21)], &[Some(&c21)]])
+            },
+            d: if rho == 0 {
+                b2
+            } else {
+                Mat::blocks(&[&[Some(&b2)], &[Some(&d2)]])
+            },
         };
-        if k == 0 {
-            return s;
-        }
     }
 }
 
@@ -419,12 +411,8 @@ fn transpose(s: &Sys) -> Sys {
     }
 }
 
-/// Finite invariant zeros of (A, B, C, 0) by REDUCE on the system and on
-/// its dual (Emami-Naeini and Van Dooren 1982): afterwards D is square and
-/// invertible and the zeros are the eigenvalues of `A - B D^-1 C`. No
-/// infinite zero ever enters an eigenvalue problem, so none can be
-/// mistaken for a huge finite one.
-pub fn invariant_zeros(a: &Mat, b: &Mat, c: &Mat) -> Vec<C64> {
+/// REDUCE applied to (A, B, C, 0), with the absolute rank tolerance used.
+fn reduced(a: &Mat, b: &Mat, c: &Mat) -> (Sys, f64) {
     let d = Mat::zeros(c.rows(), b.cols());
     let all = Mat::blocks(&[&[Some(a), Some(b)], &[Some(c), Some(&d)]]);
     let abs_tol = RANK_TOL * all.norm_fro().max(f64::MIN_POSITIVE);
@@ -437,6 +425,24 @@ pub fn invariant_zeros(a: &Mat, b: &Mat, c: &Mat) -> Vec<C64> {
         },
         abs_tol,
     );
+    (s, abs_tol)
+}
+
+/// Normal rank of the transfer matrix C (sI - A)^-1 B: REDUCE preserves it
+/// and ends with D of full row rank, where it is the number of outputs
+/// left (at s -> infinity the reduced transfer matrix tends to that D).
+/// The system pencil's normal rank is n plus this.
+pub fn transfer_normal_rank(a: &Mat, b: &Mat, c: &Mat) -> usize {
+    reduced(a, b, c).0.c.rows()
+}
+
+/// Finite invariant zeros of (A, B, C, 0) by REDUCE on the system and on
+/// its dual (Emami-Naeini and Van Dooren 1982): afterwards D is square and
+/// invertible and the zeros are the eigenvalues of `A - B D^-1 C`. No
+/// infinite zero ever enters an eigenvalue problem, so none can be
+/// mistaken for a huge finite one.
+pub fn invariant_zeros(a: &Mat, b: &Mat, c: &Mat) -> Vec<C64> {
+    let (s, abs_tol) = reduced(a, b, c);
     let s = transpose(&reduce(transpose(&s), abs_tol));
     let nf = s.a.rows();
     if nf == 0 {
@@ -457,7 +463,8 @@ pub fn invariant_zeros(a: &Mat, b: &Mat, c: &Mat) -> Vec<C64> {
 }
 
 /// (22): `rank [sI - A, B; C, 0] = rank [sI - A, B, N; C, 0, 0]` for all s.
-/// Since the extended matrix only adds columns, its rank is never smaller;
+/// Normal ranks come from [`transfer_normal_rank`]. Since the extended
+/// matrix only adds columns, its rank is never smaller;
 /// with equal normal ranks the two can differ only where the plain pencil
 /// drops rank, i.e. at its finite invariant zeros ([`invariant_zeros`]),
 /// where both ranks are compared with [`ZERO_RANK_TOL`]. The data are
@@ -471,9 +478,8 @@ pub fn reverse_linearization_condition(a: &Mat, b: &Mat, c: &Mat, n: &Mat) -> Co
     let nb = equilibrate_columns(&Mat::from_fn(nx, n.cols(), |i, j| n[(i, j)] / d[i]));
     let cb = equilibrate_columns(&Mat::from_fn(nx, c.rows(), |i, j| c[(j, i)] * d[i])).t();
     let bn = Mat::blocks(&[&[Some(&bb), Some(&nb)]]);
-    let scale = ab.norm_fro().max(1.0);
-    let rho1 = normal_rank(&ab, &bb, &cb, scale);
-    let rho2 = normal_rank(&ab, &bn, &cb, scale);
+    let rho1 = nx + transfer_normal_rank(&ab, &bb, &cb);
+    let rho2 = nx + transfer_normal_rank(&ab, &bn, &cb);
     let zeros = invariant_zeros(&ab, &bb, &cb);
     let mut mismatch = None;
     for &z in &zeros {
