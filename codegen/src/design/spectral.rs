@@ -23,7 +23,11 @@ fn to_faer(m: &Mat) -> FMat<f64> {
 }
 
 /// Eigenvalues of a real square matrix; `None` if the QR iteration failed
-/// to converge or the input is not finite.
+/// to converge or the input is not finite. The matrix is balanced first
+/// (diagonal similarity by powers of two, exact): observer and loop
+/// matrices mix entries from 1e-12 to 1e17, and without balancing the
+/// backward error eps ||M|| scatters clustered eigenvalues (a 6-fold
+/// observer pole by 20 %).
 pub fn eigenvalues(m: &Mat) -> Option<Vec<C64>> {
     let n = m.rows();
     if n == 0 {
@@ -32,7 +36,8 @@ pub fn eigenvalues(m: &Mat) -> Option<Vec<C64>> {
     if !m.is_finite() {
         return None;
     }
-    let a = to_faer(m);
+    let d = super::dense::balance(m);
+    let a = FMat::from_fn(n, n, |i, j| m[(i, j)] * d[j] / d[i]);
     let mut re = Diag::<f64>::zeros(n);
     let mut im = Diag::<f64>::zeros(n);
     let par = Par::Seq;
