@@ -6,7 +6,7 @@
 mod design_support;
 
 use design_support::*;
-use jointgen::design::axis::{AxisModel, axis_checks};
+use jointgen::design::axis::AxisModel;
 use jointgen::design::checks::{
     compensability, controllability, extended_observability, invariant_zeros, matching_condition,
     observability, reverse_linearization_condition, structural_ranks, transfer_normal_rank,
@@ -105,8 +105,7 @@ fn observability_26() {
     );
     assert!(!s.holds());
     assert_eq!((s.controllable, s.n), (1, 3));
-    // A velocity measurement cannot see a constant n's effect on position
-    // through the double integrator's position state.
+    // A velocity measurement cannot observe a double integrator's position.
     let di = Mat::from_rows(&[[0.0, 1.0], [0.0, 0.0]]);
     assert!(!observability(&di, &Mat::row(&[0.0, 1.0])).holds());
 }

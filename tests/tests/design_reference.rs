@@ -219,16 +219,16 @@ fn observers_continuous() {
         let ev = to_pairs(&spectral::eigenvalues(&ae.sub(&l.mul(&ce))).expect("eig"));
         let d = eig_distance(&ev, &complex_list(&o["eig_Aobs"]));
         eprintln!("{name} eig(A_e - L C_e) relative error {d:.2e}");
-        // Observer matrices are strongly nonnormal (gains up to 5e7): the
-        // eigenvalue computation itself is good to ~1e-9 relative here.
-        assert!(d < 1e-7);
+        // Observer matrices are strongly nonnormal (gains up to 5e7); after
+        // balancing their eigenvalues come out to ~2e-13 (measured).
+        assert!(d < 1e-10);
         let eig41 = to_pairs(out.eig41.as_ref().expect("eig41"));
         let d = eig_distance(
             &eig41,
             &complex_list(&axis["controllers"]["place"]["eig_41"]),
         );
         eprintln!("{name} eig41 relative error {d:.2e}");
-        assert!(d < 1e-7);
+        assert!(d < 1e-10);
     }
 }
 
@@ -278,13 +278,14 @@ fn zoh_and_discrete_observer() {
         let ev = to_pairs(&spectral::eigenvalues(&dd.phi_e.sub(&ld.mul(&ce))).expect("eig"));
         let dist = eig_distance(&ev, &complex_list(&d["observer_discrete_design"]["eig"]));
         eprintln!("{name} eig(Phi_e - Ld C_e) relative error {dist:.2e}");
-        // Eigenvalues clustered near z = 1 of a nonnormal matrix: ~1e-10.
-        assert!(dist < 1e-8);
+        // Eigenvalues clustered near z = 1 of a nonnormal matrix: measured
+        // ~1e-12 (balanced); 1e-10 leaves a margin.
+        assert!(dist < 1e-10);
         // Le = Phi_e^-1 Ld has the same closed-loop eigenvalues, (I - Le Ce) Phi_e.
         let le = dd.le.clone().expect("Le");
         let cur = Mat::identity(6).sub(&le.mul(&ce)).mul(&dd.phi_e);
         let ev = to_pairs(&spectral::eigenvalues(&cur).expect("eig"));
         let dist = eig_distance(&ev, &complex_list(&d["observer_discrete_design"]["eig"]));
-        assert!(dist < 1e-8, "current estimator eigenvalues {dist:e}");
+        assert!(dist < 1e-10, "current estimator eigenvalues {dist:e}");
     }
 }

@@ -178,7 +178,8 @@ fn tracking_error_left_by_the_continuous_design() {
     let model = axis();
     let out = designed(&model);
     // A ramp, a parabola and a smooth motion, each with a constant coupling.
-    let cases: [(&str, fn(f64) -> f64, f64); 3] = [
+    type Case = (&'static str, fn(f64) -> f64, f64);
+    let cases: [Case; 3] = [
         ("ramp 1 rad/s", |t| t, 1e-7),
         ("parabola 1 rad/s^2", |t| 0.5 * t * t, 5e-5),
         ("0.5 sin(2 t)", |t| 0.5 * (2.0 * t).sin(), 3e-4),

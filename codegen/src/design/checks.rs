@@ -197,8 +197,8 @@ pub fn controllability(a: &Mat, b: &Mat) -> Staircase {
             break;
         };
         let rho = s.iter().filter(|&&x| x > RANK_TOL * norm).count();
-        if let Some(min) = s.iter().take(rho).last() {
-            margin = margin.min(min / norm);
+        if rho > 0 {
+            margin = margin.min(s[rho - 1] / norm);
         }
         if rho == 0 {
             break;

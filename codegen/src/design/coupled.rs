@@ -162,10 +162,10 @@ pub fn mass_matrix_check(facts: &WorkspaceFacts) -> Result<(), (usize, Vec<usize
         let mut bad = Vec::new();
         for j in 0..n {
             let mut d = m[j][j];
-            for k in 0..j {
-                d -= l[j][k] * l[j][k];
+            for x in &l[j][..j] {
+                d -= x * x;
             }
-            if !(d > 1e-12 * scale) || !d.is_finite() {
+            if d.is_nan() || d <= 1e-12 * scale || !d.is_finite() {
                 bad.push(j);
                 continue;
             }
@@ -173,8 +173,8 @@ pub fn mass_matrix_check(facts: &WorkspaceFacts) -> Result<(), (usize, Vec<usize
             l[j][j] = dj;
             for i in j + 1..n {
                 let mut v = m[i][j];
-                for k in 0..j {
-                    v -= l[i][k] * l[j][k];
+                for (a, b) in l[i][..j].iter().zip(&l[j][..j]) {
+                    v -= a * b;
                 }
                 l[i][j] = v / dj;
             }

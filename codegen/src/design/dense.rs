@@ -412,15 +412,15 @@ impl Lu {
             let mut y = b.row_slice(r).to_vec();
             for j in 0..n {
                 let mut s = y[j];
-                for k in 0..j {
-                    s -= y[k] * self.lu[(k, j)];
+                for (k, yk) in y.iter().enumerate().take(j) {
+                    s -= yk * self.lu[(k, j)];
                 }
                 y[j] = s / self.lu[(j, j)];
             }
             for j in (0..n).rev() {
                 let mut s = y[j];
-                for k in j + 1..n {
-                    s -= y[k] * self.lu[(k, j)];
+                for (k, yk) in y.iter().enumerate().skip(j + 1) {
+                    s -= yk * self.lu[(k, j)];
                 }
                 y[j] = s;
             }

@@ -272,7 +272,7 @@ impl Design {
                 )
             })
             .collect();
-        (!diags.is_empty()).then(|| Error::Design(Diagnostics(diags)))
+        (!diags.is_empty()).then_some(Error::Design(Diagnostics(diags)))
     }
 
     /// Like [`Design::fatal`], as a `Result`.

@@ -15,12 +15,15 @@
 
 use super::dense::{Lu, Mat};
 
+// The theta_m of Higham (2005), Table 2.3, as printed.
+#[allow(clippy::excessive_precision)]
 const THETA: [(usize, f64); 4] = [
     (3, 1.495585217958292e-2),
     (5, 2.539398330063230e-1),
     (7, 9.504178996162932e-1),
     (9, 2.097847961257068e0),
 ];
+#[allow(clippy::excessive_precision)]
 const THETA13: f64 = 5.371920351148152e0;
 
 fn pade_coefficients(m: usize) -> &'static [f64] {
@@ -91,7 +94,7 @@ pub fn expm(a: &Mat) -> Mat {
             let mut u = Mat::zeros(n, n);
             let mut v = Mat::zeros(n, n);
             for (k, p) in pows.iter().enumerate() {
-                if 2 * k + 1 <= m {
+                if 2 * k < m {
                     u = u.add(&p.scale(b[2 * k + 1]));
                 }
                 v = v.add(&p.scale(b[2 * k]));
