@@ -148,3 +148,109 @@ fn reverse_linearization_has_the_same_feedback_loop() {
     // The detail prints 6 decimals.
     assert!((a - b).abs() < 1e-6, "{a} vs {b}");
 }
+
+#[test]
+fn default_observer_tolerates_inertia_mismatch() {
+    // Axis A with its link 50 % heavier than M0: the default PI observer
+    // (5 w) keeps the sampled loop stable, one near the resonance (1.2 w,
+    // the reference data's pattern) does not (docs/design.md, "Defaults").
+    use jointgen::design::axis::{
+        AxisModel, AxisSpec, KxDesign, SampledController, design_axis, extended_plant,
+    };
+    use jointgen::design::coupled::{JointDrive, sample_radius};
+    use jointgen::design::dense::Mat;
+    use jointgen::design::poles::PoleSet;
+    use jointgen::design::regulator::AxisParams;
+    use jointgen::design::{DEFAULT_CONTROLLER_FACTOR, DEFAULT_OBSERVER_FACTOR};
+    use jointgen::robot::Measured;
+    let p = AxisParams {
+        m0: 0.35,
+        k: 100.0,
+        j: 0.05,
+        d: 0.1,
+        t: 0.01,
+        g: 1.0,
+    };
+    let model = AxisModel {
+        params: p,
+        measured: Measured::Link,
+    };
+    let w = model.resonance();
+    let radius = |observer_factor: f64| {
+        let spec = AxisSpec {
+            kx: KxDesign::Place(
+                PoleSet::butterworth(5, DEFAULT_CONTROLLER_FACTOR * w).expect("poles"),
+            ),
+            observer: PoleSet::butterworth(6, observer_factor * w).expect("poles"),
+            reference: PoleSet::butterworth(6, w).expect("poles"),
+            ts: 1e-3,
+        };
+        let out = design_axis(&model, &spec).expect("design");
+        let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);
+        let ctrl = SampledController {
+            phi_e: out.discrete.phi_e.clone(),
+            gamma_e: out.discrete.gamma_e.clone(),
+            le: out.discrete.le.clone().expect("Le"),
+            ce: extended_plant(&model).2,
+            ke,
+        };
+        let d = JointDrive {
+            k: p.k,
+            j: p.j,
+            d: p.d,
+            t: p.t,
+            g: p.g,
+            measured: Measured::Link,
+        };
+        sample_radius(
+            &[vec![1.5 * p.m0]],
+            &[vec![0.0]],
+            &[vec![0.0]],
+            &[d],
+            &[ctrl],
+            1e-3,
+        )
+        .expect("radius")
+    };
+    let (fast, slow) = (radius(DEFAULT_OBSERVER_FACTOR), radius(1.2));
+    eprintln!("M = 1.5 M0: observer 5 w -> {fast}, 1.2 w -> {slow}");
+    // Measured 0.9985 and 1.0009: both a decade of margin from rounding.
+    assert!(fast < 0.999 && slow > 1.0005, "{fast} {slow}");
+}
+
+#[test]
+fn one_joint_at_nominal_inertia_reproduces_the_axis_loop() {
+    // With M(q) = M0 and no gravity the full model is the axis model: the
+    // coupled radius must equal the largest |z| of eig41_discrete.
+    use jointgen::dynamics::WorkspaceFacts;
+    let mut robot = two_joint_robot(
+        [
+            drive(100.0, 0.05, 0.1, 0.01, 1.0),
+            drive(100.0, 0.05, 0.1, 0.01, 1.0),
+        ],
+        vec![Default::default(), Default::default()],
+        1e-3,
+        CoupledCheckMode::Error,
+    );
+    robot.joints.truncate(1);
+    robot.design.independent.axes.truncate(1);
+    let facts = WorkspaceFacts {
+        samples: vec![vec![0.0]],
+        mass_matrices: vec![vec![vec![0.35]]],
+        gravity_stiffness: vec![vec![vec![0.0]]],
+        velocity_damping: vec![vec![vec![0.0]]],
+        m0_workspace: vec![0.35],
+    };
+    let d = design(&robot, &facts).expect("design");
+    let nominal = d.axes[0]
+        .eig41_discrete
+        .as_ref()
+        .expect("eig")
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(0.0, f64::max);
+    let coupled = d.coupled.spectral_radius.expect("radius");
+    // Same matrix assembled two ways (the full model's ZOH is computed
+    // separately): agreement to rounding of the eigenvalues.
+    assert!((nominal - coupled).abs() < 1e-12, "{nominal} vs {coupled}");
+}
