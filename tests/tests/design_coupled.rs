@@ -1,0 +1,256 @@
+//! The coupled check (DESIGN.md §3) on planar two-link arms whose workspace
+//! facts are built here from the closed-form M(q) and gravity torque (not
+//! from the dynamics stage: independent evidence).
+
+mod design_support;
+
+use design_support::*;
+use jointgen::design::{Design, Variant, design};
+use jointgen::error::Error;
+use jointgen::robot::{CoupledCheckMode, Drive};
+
+/// planar2's drives (README).
+fn planar2_drives() -> [Drive; 2] {
+    [
+        drive(200.0, 0.08, 0.2, 0.005, 2.0),
+        drive(150.0, 0.04, 0.1, 0.005, 1.5),
+    ]
+}
+
+/// K_x (s+40)^5 on both joints, reference observer 6-fold -400, PI
+/// observers 6-fold at `o1` and `o2`, M0 = [0.6448, 0.0600] (README).
+fn planar2_tuning(o1: f64, o2: f64, mode: CoupledCheckMode) -> Design {
+    let axes = vec![
+        axis_settings(
+            Some(0.6448),
+            repeated(-40.0, 5),
+            repeated(o1, 6),
+            repeated(-400.0, 6),
+        ),
+        axis_settings(
+            Some(0.0600),
+            repeated(-40.0, 5),
+            repeated(o2, 6),
+            repeated(-400.0, 6),
+        ),
+    ];
+    let robot = two_joint_robot(planar2_drives(), axes, 1e-3, mode);
+    // 16 x 16 grid of the +-pi box: 256 samples like the dynamics stage.
+    design(&robot, &PLANAR2.facts(16)).expect("valid input")
+}
+
+fn coupled_row(d: &Design, variant: Variant) -> &jointgen::design::Check {
+    d.checks
+        .iter()
+        .find(|c| c.condition == "coupled" && c.variant == Some(variant))
+        .expect("coupled row")
+}
+
+#[test]
+fn readme_tuning_of_planar2_is_stable() {
+    let d = planar2_tuning(-800.0, -300.0, CoupledCheckMode::Error);
+    let r = d.coupled.spectral_radius.expect("radius");
+    eprintln!(
+        "planar2, README tuning: spectral radius {r} at {:?}",
+        d.coupled.worst_sample
+    );
+    // Stable with a margin well beyond rounding (the slowest sampled mode
+    // decays like exp(-8.8 t)).
+    assert!(r < 0.995, "radius {r}");
+    assert!(coupled_row(&d, Variant::Independent).holds);
+    assert!(d.fatal().is_none());
+    assert!(d.require_stable().is_ok());
+}
+
+#[test]
+fn symmetric_fast_observers_on_planar2_are_flagged() {
+    for o in [-500.0, -300.0, -150.0] {
+        let d = planar2_tuning(o, o, CoupledCheckMode::Error);
+        let r = d.coupled.spectral_radius.expect("radius");
+        eprintln!(
+            "planar2, symmetric observers {o}: spectral radius {r} at {:?}",
+            d.coupled.worst_sample
+        );
+        // Clearly unstable (the README found no stable symmetric tuning).
+        assert!(r > 1.001, "radius {r}");
+        let row = coupled_row(&d, Variant::Independent);
+        assert!(!row.holds && row.fatal);
+        match d.fatal() {
+            Some(Error::Design(diags)) => {
+                assert!(diags.0.iter().any(|g| g.message.contains("coupled") && g.message.contains("destabilise")))
+            }
+            other => panic!("expected a design error, got {other:?}"),
+        }
+        assert!(d.require_stable().is_err());
+    }
+}
+
+#[test]
+fn warn_mode_turns_the_error_into_a_loud_warning() {
+    let d = planar2_tuning(-500.0, -500.0, CoupledCheckMode::Warn);
+    let row = coupled_row(&d, Variant::Independent);
+    assert!(!row.holds && !row.fatal);
+    assert!(d.fatal().is_none());
+    assert!(d.warnings.iter().any(|w| w.message.contains("UNSTABLE")));
+}
+
+#[test]
+fn weakly_coupled_arm_passes_with_default_tuning() {
+    // A light forearm and motor inertias well above the link inertias.
+    let arm = Planar2 {
+        m1: 1.0,
+        c1: 0.2,
+        i1: 0.01,
+        l1: 0.4,
+        m2: 0.2,
+        c2: 0.1,
+        i2: 0.002,
+    };
+    let drives = [
+        drive(400.0, 0.5, 0.5, 0.005, 2.0),
+        drive(300.0, 0.3, 0.3, 0.005, 2.0),
+    ];
+    let robot = two_joint_robot(
+        drives,
+        vec![Default::default(), Default::default()],
+        1e-3,
+        CoupledCheckMode::Error,
+    );
+    let d = design(&robot, &arm.facts(16)).expect("valid input");
+    let r = d.coupled.spectral_radius.expect("radius");
+    eprintln!(
+        "weakly coupled arm, defaults: spectral radius {r} at {:?}",
+        d.coupled.worst_sample
+    );
+    assert!(r < 0.999, "radius {r}");
+    assert!(
+        d.fatal().is_none(),
+        "{}",
+        jointgen::design::render_checks(&d.checks)
+    );
+}
+
+#[test]
+fn reverse_linearization_has_the_same_feedback_loop() {
+    // Same closed-loop poles and integral action fix the single-axis
+    // controller y -> u uniquely, so both variants close the same loop.
+    let d = planar2_tuning(-800.0, -300.0, CoupledCheckMode::Error);
+    let a = d.coupled.spectral_radius.expect("radius");
+    let row = coupled_row(&d, Variant::ReverseLinearization);
+    assert!(row.holds, "{}", row.detail);
+    let b: f64 = row
+        .detail
+        .split("radius of the sampled loop ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .expect("radius in detail");
+    // The detail prints 6 decimals.
+    assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+}
+
+#[test]
+fn default_observer_tolerates_inertia_mismatch() {
+    // Axis A with its link 50 % heavier than M0: the default PI observer
+    // (5 w) keeps the sampled loop stable, one near the resonance (1.2 w,
+    // the reference data's pattern) does not (docs/design.md, "Defaults").
+    use jointgen::design::axis::{
+        AxisModel, AxisSpec, KxDesign, SampledController, design_axis, extended_plant,
+    };
+    use jointgen::design::coupled::{JointDrive, sample_radius};
+    use jointgen::design::dense::Mat;
+    use jointgen::design::poles::PoleSet;
+    use jointgen::design::regulator::AxisParams;
+    use jointgen::design::{DEFAULT_CONTROLLER_FACTOR, DEFAULT_OBSERVER_FACTOR};
+    use jointgen::robot::Measured;
+    let p = AxisParams {
+        m0: 0.35,
+        k: 100.0,
+        j: 0.05,
+        d: 0.1,
+        t: 0.01,
+        g: 1.0,
+    };
+    let model = AxisModel {
+        params: p,
+        measured: Measured::Link,
+    };
+    let w = model.resonance();
+    let radius = |observer_factor: f64| {
+        let spec = AxisSpec {
+            kx: KxDesign::Place(
+                PoleSet::butterworth(5, DEFAULT_CONTROLLER_FACTOR * w).expect("poles"),
+            ),
+            observer: PoleSet::butterworth(6, observer_factor * w).expect("poles"),
+            reference: PoleSet::butterworth(6, w).expect("poles"),
+            ts: 1e-3,
+        };
+        let out = design_axis(&model, &spec).expect("design");
+        let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);
+        let ctrl = SampledController {
+            phi_e: out.discrete.phi_e.clone(),
+            gamma_e: out.discrete.gamma_e.clone(),
+            le: out.discrete.le.clone().expect("Le"),
+            ce: extended_plant(&model).2,
+            ke,
+        };
+        let d = JointDrive {
+            k: p.k,
+            j: p.j,
+            d: p.d,
+            t: p.t,
+            g: p.g,
+            measured: Measured::Link,
+        };
+        sample_radius(
+            &[vec![1.5 * p.m0]],
+            &[vec![0.0]],
+            &[vec![0.0]],
+            &[d],
+            &[ctrl],
+            1e-3,
+        )
+        .expect("radius")
+    };
+    let (fast, slow) = (radius(DEFAULT_OBSERVER_FACTOR), radius(1.2));
+    eprintln!("M = 1.5 M0: observer 5 w -> {fast}, 1.2 w -> {slow}");
+    // Measured 0.9985 and 1.0009: both a decade of margin from rounding.
+    assert!(fast < 0.999 && slow > 1.0005, "{fast} {slow}");
+}
+
+#[test]
+fn one_joint_at_nominal_inertia_reproduces_the_axis_loop() {
+    // With M(q) = M0 and no gravity the full model is the axis model: the
+    // coupled radius must equal the largest |z| of eig41_discrete.
+    use jointgen::dynamics::WorkspaceFacts;
+    let mut robot = two_joint_robot(
+        [
+            drive(100.0, 0.05, 0.1, 0.01, 1.0),
+            drive(100.0, 0.05, 0.1, 0.01, 1.0),
+        ],
+        vec![Default::default(), Default::default()],
+        1e-3,
+        CoupledCheckMode::Error,
+    );
+    robot.joints.truncate(1);
+    robot.design.independent.axes.truncate(1);
+    let facts = WorkspaceFacts {
+        samples: vec![vec![0.0]],
+        mass_matrices: vec![vec![vec![0.35]]],
+        gravity_stiffness: vec![vec![vec![0.0]]],
+        velocity_damping: vec![vec![vec![0.0]]],
+        m0_workspace: vec![0.35],
+    };
+    let d = design(&robot, &facts).expect("design");
+    let nominal = d.axes[0]
+        .eig41_discrete
+        .as_ref()
+        .expect("eig")
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(0.0, f64::max);
+    let coupled = d.coupled.spectral_radius.expect("radius");
+    // Same matrix assembled two ways (the full model's ZOH is computed
+    // separately): agreement to rounding of the eigenvalues.
+    assert!((nominal - coupled).abs() < 1e-12, "{nominal} vs {coupled}");
+}
