@@ -1,1 +1,5 @@
-fn main() {}
+//! The `jointgen` command: see [`jointgen::cli`].
+
+fn main() -> std::process::ExitCode {
+    jointgen::cli::main()
+}

@@ -165,7 +165,9 @@ impl ExactLinearization {
         let gm: Vec<f64> = drives.iter().map(|d| d.gain).collect();
 
         let st = SymTree::constants(&mut g, tree);
+        g.label("M(q): composite rigid body algorithm");
         let mm = mass_matrix(&mut g, &st, &inputs.q);
+        g.label("LDL^T factorisation of M(q)");
         let ldl = Ldl::factor(&mut g, &mm);
         let mut jets = JetRnea::new(&mut g, &st, &inputs.q, &inputs.qd, coulomb);
         let Inputs { q, qd, p, pd, m, v } = inputs.clone();
@@ -194,6 +196,7 @@ impl ExactLinearization {
         };
 
         // stage 0: h and q''
+        g.label("jet order 0: h(q, q') (Newton-Euler) and q'' = M^-1 (K (p - q) - h)");
         let r0 = jets.stage(&mut g);
         let bias = r0.clone();
         let b0 = rhs(&mut g, &p, &q, 1.0, &r0);
@@ -202,6 +205,7 @@ impl ExactLinearization {
         jets.set_top(&mut g, &top);
 
         // stage 1: q'''
+        g.label("jet order 1: q''' = M^-1 (K (p' - q') - R_1)");
         let r1 = jets.stage(&mut g);
         let b1 = rhs(&mut g, &pd, &qd, 1.0, &r1);
         let q3 = ldl.solve(&mut g, &b1);
@@ -220,6 +224,7 @@ impl ExactLinearization {
             .collect();
 
         // stage 2: q''''
+        g.label("jet order 2: q'''' = M^-1 (K (p'' - q'') - 2 R_2)");
         let r2 = jets.stage(&mut g);
         let b2 = rhs(&mut g, &pdd, &qdd, 2.0, &r2);
         let q4 = ldl.solve(&mut g, &b2);
@@ -227,6 +232,7 @@ impl ExactLinearization {
         jets.set_top(&mut g, &top);
 
         // stage 3: a6 and control (6)
+        g.label("jet order 3: M a6 = K (p'''(u = 0) - q''') - 6 R_3");
         let r3 = jets.stage(&mut g);
         // p'''_0 = (-m/T - D p'' + K (q' - p')) / J
         let elv = stiff(&mut g, &qd, &pd);
@@ -243,6 +249,7 @@ impl ExactLinearization {
         let a6 = ldl.solve(&mut g, &b3);
 
         // Bd columns: M^-1 e_j K_j G_j / (J_j T_j)
+        g.label("Bd = M^-1 K J^-1 T^-1 G");
         let zero = g.zero();
         let mut bd = vec![vec![zero; n]; n];
         for j in 0..n {
@@ -255,6 +262,7 @@ impl ExactLinearization {
         }
 
         // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
+        g.label("a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m");
         let kpd: Vec<Id> = (0..n).map(|i| g.scale(k[i], pd[i])).collect();
         let s4 = ldl.solve(&mut g, &kpd);
         let a4: Vec<Id> = (0..n).map(|i| g.sub(q3[i], s4[i])).collect();
@@ -300,6 +308,7 @@ impl ExactLinearization {
             &self.q3,
             &self.q4,
         ];
+        g.label("tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)");
         let v: Vec<Id> = (0..n)
             .map(|i| {
                 let mut acc = reference[5][i];
@@ -311,8 +320,27 @@ impl ExactLinearization {
                 acc
             })
             .collect();
+        self.graph
+            .label("control (6): u = G^-1 T J K^-1 M (v - a6)");
         let u = self.control_for(&v);
         (v, u)
+    }
+
+    /// Variables for the reference jets r, r', .., r^(5) (created on first
+    /// call): `result[d][i]` is the d-th derivative for joint i.
+    pub fn reference_inputs(&mut self) -> [Vec<Id>; 6] {
+        let n = self.n;
+        let g = &mut self.graph;
+        [0, 1, 2, 3, 4, 5].map(|d| (0..n).map(|i| g.var(&format!("r{d}_{i}"))).collect())
+    }
+
+    /// h(q, 0): the gravity torques of the controller model (viscous
+    /// friction vanishes at rest; tanh Coulomb too).
+    pub fn gravity(&mut self) -> Vec<Id> {
+        let zero = self.graph.zero();
+        let map: Vec<(Id, Id)> = self.inputs.qd.iter().map(|&v| (v, zero)).collect();
+        self.graph.label("gravity torques h(q, 0)");
+        self.graph.substitute(&self.bias, &map)
     }
 
     /// Control (6) for an arbitrary v given as nodes:

@@ -14,6 +14,7 @@ pub mod crba;
 pub mod elin;
 pub mod jets;
 pub mod ldl;
+pub mod plant;
 pub mod spatial;
 pub mod tree;
 pub mod workspace;

@@ -106,6 +106,7 @@ pub struct Graph {
     var_names: Vec<String>,
     var_ids: Vec<Id>,
     var_by_name: FxHashMap<String, u32>,
+    labels: Vec<(u32, String)>,
 }
 
 impl std::fmt::Debug for Graph {
@@ -177,6 +178,18 @@ impl Graph {
         self.var_by_name
             .get(name)
             .map(|&index| self.var_ids[index as usize])
+    }
+
+    /// Label the nodes created from now on (until the next label) with a
+    /// phase name; the emitter prints it as a comment where that phase's
+    /// code starts.
+    pub fn label(&mut self, text: &str) {
+        self.labels.push((self.nodes.len() as u32, text.to_owned()));
+    }
+
+    /// The labels: (index of the first node of the phase, text), in order.
+    pub fn labels(&self) -> &[(u32, String)] {
+        &self.labels
     }
 
     /// The constant `x`. Panics never: a non-finite `x` is a caller bug that

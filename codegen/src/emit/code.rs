@@ -1,0 +1,238 @@
+//! Graph outputs to straight-line Rust: one `let` per live operation in
+//! dependency order, temporaries numbered in emission order, sin and cos of
+//! the same argument computed by one `libm::sincos`, constants as shortest
+//! round-trip literals, phase labels of the graph as comments, and guards
+//! (the LDL^T pivots) checked as soon as their values exist.
+
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::quote;
+
+use crate::error::{Error, Result};
+use crate::sym::{Graph, Id, Node};
+
+/// The macro name that marks a comment line in emitted code: the statement
+/// `jointgen_comment!(K);` stands for label K of the graph and becomes a `//`
+/// comment after pretty-printing (prettyplease drops comments, so they
+/// travel as statements).
+pub const COMMENT_MARKER: &str = "jointgen_comment";
+
+/// A positivity check on a node: emitted as
+/// `if pivot <= tolerance * scale { return Err(..) }` right after both exist.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    /// The value that must be large enough (an LDL^T pivot d_j).
+    pub pivot: Id,
+    /// Its scale (M_jj).
+    pub scale: Id,
+    /// The statement returning the error.
+    pub on_fail: TokenStream,
+}
+
+/// The emitted body of one function.
+#[derive(Debug, Clone)]
+pub struct Body {
+    /// The `let` statements and guards.
+    pub statements: TokenStream,
+    /// One expression (an identifier or a literal) per requested output.
+    pub outputs: Vec<TokenStream>,
+    /// Operations emitted (CasADi's count: sincos counts 2).
+    pub ops: usize,
+}
+
+/// A finite `f64` as a Rust literal in shortest round-trip form; a
+/// non-finite constant is a generator error, never emitted.
+pub fn float_literal(x: f64) -> Result<TokenStream> {
+    if !x.is_finite() {
+        return Err(Error::Internal(format!("non-finite constant {x}")));
+    }
+    let text = format!("{:?}", x.abs());
+    let lit: Literal = text
+        .parse()
+        .map_err(|_| Error::Internal(format!("cannot write {x} as a literal")))?;
+    Ok(if x.is_sign_negative() && x != 0.0 {
+        quote!(-#lit)
+    } else {
+        quote!(#lit)
+    })
+}
+
+fn temp(k: usize) -> Ident {
+    Ident::new(&format!("t{k}"), Span::call_site())
+}
+
+/// Emit the cone of `outputs`. `bindings[v]` is the expression reading
+/// variable v (by variable index), `None` for a variable that must not occur.
+/// Label k of the graph is written as comment marker `label_base + k` (an
+/// index into the module's table of labels).
+pub fn straight_line(
+    graph: &Graph,
+    bindings: &[Option<TokenStream>],
+    outputs: &[Id],
+    guards: &[Guard],
+    label_base: usize,
+) -> Result<Body> {
+    let live = graph.cone(outputs);
+    let nodes = graph.nodes();
+    // sin/cos partners: the index of Cos(x) for Sin(x) and vice versa
+    let mut sin_of = rustc_hash::FxHashMap::default();
+    let mut cos_of = rustc_hash::FxHashMap::default();
+    for (i, &l) in live.iter().enumerate() {
+        if !l {
+            continue;
+        }
+        match nodes[i] {
+            Node::Sin(a) => {
+                sin_of.insert(a, i);
+            }
+            Node::Cos(a) => {
+                cos_of.insert(a, i);
+            }
+            _ => {}
+        }
+    }
+    let mut expr: Vec<Option<TokenStream>> = vec![None; live.len()];
+    let mut statements = TokenStream::new();
+    let mut next_temp = 0usize;
+    let mut ops = 0usize;
+    let mut labels = graph
+        .labels()
+        .iter()
+        .map(|(start, _)| start)
+        .enumerate()
+        .peekable();
+    let mut pending_guards: Vec<&Guard> = guards.iter().collect();
+    let mut done = vec![false; live.len()];
+    for i in 0..live.len() {
+        if !live[i] {
+            continue;
+        }
+        let node = nodes[i];
+        if matches!(node, Node::Const(_) | Node::Var(_)) {
+            expr[i] = Some(match node {
+                Node::Const(c) => float_literal(c.get())?,
+                Node::Var(v) => bindings.get(v as usize).cloned().flatten().ok_or_else(|| {
+                    Error::Internal(format!("unbound variable {}", graph.var_name(v)))
+                })?,
+                _ => unreachable!(),
+            });
+            done[i] = true;
+            continue;
+        }
+        if done[i] {
+            continue;
+        }
+        // phase comments
+        let mut comment = None;
+        while let Some((_, start)) = labels.peek() {
+            if (**start as usize) <= i {
+                comment = labels.next().map(|(k, _)| k);
+            } else {
+                break;
+            }
+        }
+        if let Some(k) = comment {
+            // only the label's index travels through the pretty-printer (a
+            // short token never wraps); `restore_comments` puts the text back
+            let m = Ident::new(COMMENT_MARKER, Span::call_site());
+            let lit = Literal::usize_unsuffixed(label_base + k);
+            statements.extend(quote!(#m!(#lit);));
+        }
+        let e = |id: Id| -> Result<TokenStream> {
+            expr[id.index()]
+                .clone()
+                .ok_or_else(|| Error::Internal(format!("node {} used before definition", id.0)))
+        };
+        match node {
+            Node::Sin(a) | Node::Cos(a) if sin_of.contains_key(&a) && cos_of.contains_key(&a) => {
+                let si = sin_of[&a];
+                let ci = cos_of[&a];
+                let ts = temp(next_temp);
+                let tc = temp(next_temp + 1);
+                next_temp += 2;
+                let x = e(a)?;
+                statements.extend(quote!(let (#ts, #tc) = libm::sincos(#x);));
+                expr[si] = Some(quote!(#ts));
+                expr[ci] = Some(quote!(#tc));
+                done[si] = true;
+                done[ci] = true;
+                ops += 2;
+            }
+            _ => {
+                let value = match node {
+                    Node::Add(a, b) => {
+                        let (a, b) = (e(a)?, e(b)?);
+                        quote!(#a + #b)
+                    }
+                    Node::Sub(a, b) => {
+                        let (a, b) = (e(a)?, e(b)?);
+                        quote!(#a - #b)
+                    }
+                    Node::Mul(a, b) => {
+                        let (a, b) = (e(a)?, e(b)?);
+                        quote!(#a * #b)
+                    }
+                    Node::Div(a, b) => {
+                        let (a, b) = (e(a)?, e(b)?);
+                        quote!(#a / #b)
+                    }
+                    Node::Neg(a) => {
+                        let a = e(a)?;
+                        quote!(-#a)
+                    }
+                    Node::Sin(a) => {
+                        let a = e(a)?;
+                        quote!(libm::sin(#a))
+                    }
+                    Node::Cos(a) => {
+                        let a = e(a)?;
+                        quote!(libm::cos(#a))
+                    }
+                    Node::Tanh(a) => {
+                        let a = e(a)?;
+                        quote!(libm::tanh(#a))
+                    }
+                    Node::Sqrt(a) => {
+                        let a = e(a)?;
+                        quote!(libm::sqrt(#a))
+                    }
+                    Node::Const(_) | Node::Var(_) => unreachable!(),
+                };
+                let t = temp(next_temp);
+                next_temp += 1;
+                statements.extend(quote!(let #t = #value;));
+                expr[i] = Some(quote!(#t));
+                done[i] = true;
+                ops += 1;
+            }
+        }
+        // guards whose operands now exist
+        pending_guards.retain(|g| {
+            // a constant pivot was checked at generation time (workspace samples)
+            if graph.as_const(g.pivot).is_some() {
+                return false;
+            }
+            let ready = done.get(g.pivot.index()).copied().unwrap_or(false)
+                && done.get(g.scale.index()).copied().unwrap_or(false);
+            if ready {
+                if let (Some(p), Some(s)) = (&expr[g.pivot.index()], &expr[g.scale.index()]) {
+                    let fail = &g.on_fail;
+                    statements.extend(quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }));
+                }
+            }
+            !ready
+        });
+    }
+    let outputs = outputs
+        .iter()
+        .map(|o| {
+            expr[o.index()]
+                .clone()
+                .ok_or_else(|| Error::Internal("output not emitted".into()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Body {
+        statements,
+        outputs,
+        ops,
+    })
+}

@@ -1,0 +1,210 @@
+//! The pure core: `robot -> dynamics -> design -> emit`, no IO. The CLI and
+//! the build.rs [`Builder`](crate::Builder) are thin front-ends over these
+//! functions.
+
+use std::collections::BTreeMap;
+
+use crate::design::axis::AxisModel;
+use crate::design::dense::{Lu, Mat};
+use crate::design::regulator::AxisParams;
+use crate::design::{self, Design};
+use crate::dynamics::plant::Plant;
+use crate::dynamics::workspace;
+use crate::dynamics::{ExactLinearization, WorkspaceFacts};
+use crate::emit::{self, AxisConstants, AxisLaw, Module, Prepared};
+use crate::error::{Error, Result};
+use crate::robot::{Measured, Robot};
+
+/// What `check` and `design` report: the workspace facts and the design.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// M(q), dh/dq, dh/dq' at the workspace samples.
+    pub facts: WorkspaceFacts,
+    /// The linear design with every check.
+    pub design: Design,
+}
+
+/// Workspace facts (an error where M(q) is not positive definite) and the
+/// design of every axis. Failed checks are rows of `design.checks`; only
+/// input errors are `Err`.
+pub fn analyse(robot: &Robot) -> Result<Analysis> {
+    let facts = workspace::facts(robot)?;
+    let design = design::design(robot, &facts)?;
+    Ok(Analysis { facts, design })
+}
+
+/// Options of [`generate`].
+#[derive(Debug, Clone, Default)]
+#[non_exhaustive]
+pub struct GenerateOptions {
+    /// The description's path as line 1 of the module shows it (relative to
+    /// the crate or workspace root); default: the path as given.
+    pub header_path: Option<String>,
+    /// How the file is regenerated, for line 2 of the module; default:
+    /// `jointgen generate <description>`.
+    pub regenerate: Option<String>,
+}
+
+/// A generated module and what was learnt on the way.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// The module source and its op counts.
+    pub module: Module,
+    /// The design it embeds.
+    pub design: Design,
+}
+
+/// The discrete per-axis laws in the emitter's form.
+fn axis_constants(robot: &Robot, design: &Design) -> Result<Vec<AxisConstants>> {
+    robot
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, joint)| {
+            let g = design
+                .gains
+                .get(i)
+                .and_then(Option::as_ref)
+                .ok_or_else(|| {
+                    Error::Internal(format!(
+                        "no gains for axis `{}` after a passing design",
+                        joint.name
+                    ))
+                })?;
+            let m0 = design
+                .axes
+                .get(i)
+                .map(|a| a.M0)
+                .ok_or_else(|| Error::Internal(format!("no M0 for axis `{}`", joint.name)))?;
+            let d = joint.drive;
+            let model = AxisModel {
+                params: AxisParams {
+                    m0,
+                    k: d.stiffness,
+                    j: d.motor_inertia,
+                    d: d.motor_damping,
+                    t: d.time_constant,
+                    g: d.gain,
+                },
+                measured: d.measured,
+            };
+            // Static equilibrium per unit torque n at q = 0 (control (56)):
+            // p = n / K, m = n, w1 = n, u = n / G.
+            let independent = AxisLaw {
+                kx: g.kx,
+                kw1: g.kw1,
+                kw2: g.kw2,
+                phi_e: g.phi_e,
+                gamma_e: g.gamma_e,
+                le: g.le,
+                phi_r: g.phi_r,
+                lr: g.lr,
+                reset_per_torque: [0.0, 0.0, 1.0 / d.stiffness, 0.0, 1.0, 1.0],
+                reset_u_per_torque: 1.0 / d.gain,
+            };
+            let reverse = match &g.reverse {
+                None => None,
+                Some(r) => Some(AxisLaw {
+                    kx: r.kx,
+                    kw1: 1.0,
+                    kw2: r.kw2,
+                    phi_e: r.phi_e,
+                    gamma_e: r.gamma_e,
+                    le: r.le,
+                    phi_r: g.phi_r,
+                    lr: g.lr,
+                    reset_per_torque: reverse_equilibrium(&model, &joint.name)?,
+                    reset_u_per_torque: 1.0 / d.gain,
+                }),
+            };
+            Ok(AxisConstants {
+                joint: joint.name.clone(),
+                measured_motor: d.measured == Measured::Motor,
+                m0,
+                independent,
+                reverse,
+                voltage_limit: d.voltage_limit.unwrap_or(f64::INFINITY),
+                drive: [
+                    d.stiffness,
+                    d.motor_inertia,
+                    d.motor_damping,
+                    d.time_constant,
+                    d.gain,
+                ],
+            })
+        })
+        .collect()
+}
+
+/// The reverse-linearization estimate at rest per unit static torque n:
+/// the observer on `([[A, B], [0, 0]], [C 0])` converges to x-bar = x - S m
+/// and w^ = T r-bar, where for constant n eqs (20), (21) read
+/// `A (S m) - B (T r-bar) = -N n`, `C (S m) = 0`; x at rest is
+/// [0, 0, n / K, 0, n] (q = 0).
+fn reverse_equilibrium(model: &AxisModel, joint: &str) -> Result<[f64; 6]> {
+    let (a, b, n, c) = (model.a(), model.b(), model.n(), model.c());
+    let lhs = Mat::blocks(&[&[Some(&a), Some(&b.scale(-1.0))], &[Some(&c), None]]);
+    let rhs = Mat::blocks(&[&[Some(&n.scale(-1.0))], &[Some(&Mat::zeros(1, 1))]]);
+    let lu = Lu::new(&lhs);
+    if lu.is_singular() {
+        return Err(Error::Internal(format!(
+            "axis `{joint}`: no steady state of the reverse-linearization estimate"
+        )));
+    }
+    let sol = lu.solve(&rhs);
+    let x_rest = [0.0, 0.0, 1.0 / model.params.k, 0.0, 1.0];
+    let mut out = [0.0; 6];
+    for (k, o) in out.iter_mut().enumerate().take(5) {
+        *o = x_rest[k] - sol[(k, 0)];
+    }
+    out[5] = sol[(5, 0)];
+    Ok(out)
+}
+
+/// Generate the module of one robot.
+pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
+    // the exact-linearization model first: `coulomb = "refuse"` stops here
+    let mut elin = ExactLinearization::new(robot)?;
+    let Analysis { design, .. } = analyse(robot)?;
+    if let Some(e) = design.fatal() {
+        return Err(e);
+    }
+    let reference = elin.reference_inputs();
+    let (tracking_v, tracking_u) = elin.tracking(&design.exact_linearization.k, &reference);
+    let gravity = elin.gravity();
+    let plant = Plant::new(robot);
+    let axes = axis_constants(robot, &design)?;
+    let prepared = Prepared {
+        elin,
+        reference,
+        tracking_v,
+        tracking_u,
+        gravity,
+        plant,
+        axes,
+        elin_gains: design.exact_linearization.k.clone(),
+        elin_poles: design.exact_linearization.poles.clone(),
+    };
+    let header = options
+        .header_path
+        .clone()
+        .unwrap_or_else(|| robot.description.display().to_string());
+    let regenerate = options
+        .regenerate
+        .clone()
+        .unwrap_or_else(|| format!("jointgen generate {header}"));
+    let module = emit::module(robot, &prepared, &header, &regenerate)?;
+    Ok(Generated { module, design })
+}
+
+/// The generated tree of DESIGN.md §6 for a set of robots: `mod.rs` (the
+/// index with the name -> module dispatch) and one `NAME.rs` per robot,
+/// keyed by file name.
+pub fn generate_tree(modules: &[Module]) -> BTreeMap<String, String> {
+    let mut files = BTreeMap::new();
+    for m in modules {
+        files.insert(format!("{}.rs", m.name), m.source.clone());
+    }
+    files.insert("mod.rs".into(), emit::index(modules));
+    files
+}

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The whole test suite, as CI runs it (README: "Run the tests").
+# Needs only the Rust toolchain of rust-toolchain.toml; installs nothing else.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+export CARGO_TERM_COLOR=never
+export INSTA_UPDATE=no       # snapshots are compared, never written, under CI
+export CI="${CI:-1}"
+
+echo "== format and lints"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+
+echo "== tests (dev profile: every crate optimised, debug assertions on)"
+cargo test --workspace
+
+echo "== no_std fixture: every generated module links without std"
+cargo build --manifest-path tests/fixtures/nostd/Cargo.toml --target-dir target/nostd
+
+echo "== the simulate and bench binaries build in release mode"
+cargo build --release -p jointgen-generated --bins
+
+echo "all tests passed"

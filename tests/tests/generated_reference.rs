@@ -1,0 +1,68 @@
+//! The generated code agrees with the reference data (Pinocchio / CasADi /
+//! sympy, ../shared/reference) at every reference state, on every key of
+//! `jointgen eval`, within the reference README's norm-wise tolerances.
+
+use jointgen_generated::robots;
+use jointgen_runtime::{RobotModel, RobotVisitor};
+use jointgen_tests::{
+    normwise_ratio, read_json, reference_path, reference_rtol, rows, state, svec,
+};
+
+struct Compare;
+
+impl RobotVisitor for Compare {
+    type Output = Vec<String>;
+
+    fn visit<const N: usize, R: RobotModel<N>>(self) -> Vec<String> {
+        let data = read_json(&reference_path(&format!("dynamics/ref_{}.json", R::NAME)));
+        let mut failures = Vec::new();
+        let mut worst = std::collections::BTreeMap::<&str, f64>::new();
+        for (k, s) in data["samples"].as_array().unwrap().iter().enumerate() {
+            let x = state::<N>(s);
+            let v = svec::<N>(&s["v"]);
+            let (m, h) = R::dynamics(&x.q, &x.qd).unwrap();
+            let t = R::terms(&x).unwrap();
+            let u = R::control(&x, &v).unwrap();
+            let (a6, bd) = R::a6_bd(&x).unwrap();
+            let got: Vec<(&str, Vec<f64>)> = vec![
+                ("M", rows(&m)),
+                ("h", h.iter().copied().collect()),
+                ("qdd", t.qdd.iter().copied().collect()),
+                ("q3", t.q3.iter().copied().collect()),
+                ("q4", t.q4.iter().copied().collect()),
+                ("a4", t.a4.iter().copied().collect()),
+                ("a5", t.a5.iter().copied().collect()),
+                ("a6", t.a6.iter().copied().collect()),
+                ("a6", a6.iter().copied().collect()),
+                ("Bd", rows(&t.bd)),
+                ("Bd", rows(&bd)),
+                ("u", u.iter().copied().collect()),
+            ];
+            for (key, values) in got {
+                let want = jointgen_tests::flat(&s[key]);
+                let r = normwise_ratio(&values, &want, reference_rtol(key));
+                let w = worst.entry(key).or_insert(0.0);
+                *w = w.max(r);
+                if r > 1.0 {
+                    failures.push(format!(
+                        "{} sample {k} {key}: error {r:.3} x tolerance",
+                        R::NAME
+                    ));
+                }
+            }
+        }
+        eprintln!("{}: worst error / tolerance per key: {worst:?}", R::NAME);
+        failures
+    }
+}
+
+#[test]
+fn generated_code_matches_reference_data() {
+    let mut failures = Vec::new();
+    for name in ["spong1", "planar2", "planar3", "panda"] {
+        let f =
+            robots::dispatch(name, Compare).unwrap_or_else(|| panic!("robot {name} not generated"));
+        failures.extend(f);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
