@@ -72,25 +72,71 @@ enum Command {
     },
 }
 
-/// Run the CLI; returns the process exit code.
+/// Run the CLI on the process arguments; returns the exit code.
 pub fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let mut out = std::io::stdout().lock();
+    let mut err = std::io::stderr().lock();
+    ExitCode::from(run_args(std::env::args_os(), &mut out, &mut err))
+}
+
+/// Run the CLI on `args` (the first is the program name) writing to the
+/// given streams: the whole command line in-process, for tests. Returns the
+/// exit code: 0 ok, 1 bad input or a fatal check, 2 usage.
+pub fn run_args<I, T>(args: I, stdout: &mut dyn Write, stderr: &mut dyn Write) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
-            let _ = e.print();
-            return if e.use_stderr() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::SUCCESS
-            };
+            let text = e.render().to_string();
+            if e.use_stderr() {
+                let _ = stderr.write_all(text.as_bytes());
+                return 2;
+            }
+            let _ = stdout.write_all(text.as_bytes());
+            return 0;
         }
     };
-    match run(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
+    let mut io = Io {
+        out: stdout,
+        err: stderr,
+    };
+    match run(cli.command, &mut io) {
+        Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {}", render_error(&e));
-            ExitCode::from(1)
+            let _ = writeln!(io.err, "error: {}", render_error(&e));
+            1
         }
+    }
+}
+
+/// Where a command prints.
+struct Io<'a> {
+    out: &'a mut dyn Write,
+    err: &'a mut dyn Write,
+}
+
+impl Io<'_> {
+    fn print(&mut self, text: &str) -> Result<()> {
+        self.out
+            .write_all(text.as_bytes())
+            .and_then(|_| self.out.flush())
+            .map_err(|e| Error::Io {
+                path: "<stdout>".into(),
+                source: e,
+            })
+    }
+
+    fn warn(&mut self, warnings: &[Diagnostic]) {
+        for w in warnings {
+            let _ = writeln!(self.err, "warning: {w}");
+        }
+    }
+
+    fn note(&mut self, text: &str) {
+        let _ = writeln!(self.err, "{text}");
     }
 }
 
@@ -106,35 +152,19 @@ pub fn render_error(e: &Error) -> String {
     s
 }
 
-fn load(path: &Path) -> Result<Robot> {
+fn load(path: &Path, io: &mut Io) -> Result<Robot> {
     let robot = robot::load(path, &FsFiles)?;
-    print_warnings(&robot.warnings);
+    io.warn(&robot.warnings);
     Ok(robot)
 }
 
-fn print_warnings(warnings: &[Diagnostic]) {
-    for w in warnings {
-        eprintln!("warning: {w}");
-    }
-}
-
-fn print_stdout(text: &str) -> Result<()> {
-    let mut out = std::io::stdout().lock();
-    out.write_all(text.as_bytes())
-        .and_then(|_| out.flush())
-        .map_err(|e| Error::Io {
-            path: "<stdout>".into(),
-            source: e,
-        })
-}
-
-fn run(command: Command) -> Result<()> {
+fn run(command: Command, io: &mut Io) -> Result<()> {
     match command {
-        Command::Check { robot, json } => check(&robot, json),
-        Command::Eval { robot, state } => eval(&robot, &state),
-        Command::Design { robot, json } => design(&robot, json),
-        Command::Generate { robot, output } => generate(&robot, output.as_deref()),
-        Command::GenerateAll { robots, out } => generate_all(&robots, &out),
+        Command::Check { robot, json } => check(&robot, json, io),
+        Command::Eval { robot, state } => eval(&robot, &state, io),
+        Command::Design { robot, json } => design(&robot, json, io),
+        Command::Generate { robot, output } => generate(&robot, output.as_deref(), io),
+        Command::GenerateAll { robots, out } => generate_all(&robots, &out, io),
     }
 }
 
@@ -176,11 +206,11 @@ fn resonance(robot: &Robot, m0: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-fn check(path: &Path, json: bool) -> Result<()> {
-    let robot = load(path)?;
+fn check(path: &Path, json: bool, io: &mut Io) -> Result<()> {
+    let robot = load(path, io)?;
     let analysis = pipeline::analyse(&robot)?;
     let design = &analysis.design;
-    print_warnings(&design.warnings);
+    io.warn(&design.warnings);
     let (ops_m, ops_h, ops_u) = op_counts(&robot);
     let m0: Vec<f64> = design.axes.iter().map(|a| a.M0).collect();
     let res = resonance(&robot, &m0);
@@ -212,7 +242,7 @@ fn check(path: &Path, json: bool) -> Result<()> {
             "checks": design_json.get("checks").cloned().unwrap_or(Value::Null),
             "coupled": design_json.get("coupled").cloned().unwrap_or(Value::Null),
         });
-        print_stdout(&format!(
+        io.print(&format!(
             "{}\n",
             serde_json::to_string_pretty(&out).unwrap_or_default()
         ))?;
@@ -256,7 +286,7 @@ fn check(path: &Path, json: bool) -> Result<()> {
              Coulomb friction is refused, omitted or smoothed by tanh as [design.exact_linearization] \
              coulomb says.\n",
         );
-        print_stdout(&s)?;
+        io.print(&s)?;
     }
     match design.fatal() {
         Some(e) => Err(e),
@@ -266,19 +296,19 @@ fn check(path: &Path, json: bool) -> Result<()> {
 
 // ---------------------------------------------------------------- design
 
-fn design(path: &Path, json: bool) -> Result<()> {
-    let robot = load(path)?;
+fn design(path: &Path, json: bool, io: &mut Io) -> Result<()> {
+    let robot = load(path, io)?;
     let analysis = pipeline::analyse(&robot)?;
     let design = &analysis.design;
-    print_warnings(&design.warnings);
+    io.warn(&design.warnings);
     if json {
         let v = design.to_json();
-        print_stdout(&format!(
+        io.print(&format!(
             "{}\n",
             serde_json::to_string_pretty(&v).unwrap_or_default()
         ))?;
     } else {
-        print_stdout(&crate::design::render_checks(&design.checks))?;
+        io.print(&crate::design::render_checks(&design.checks))?;
     }
     match design.fatal() {
         Some(e) => Err(e),
@@ -440,8 +470,8 @@ fn read_text(path: &Path) -> Result<String> {
     })
 }
 
-fn eval(path: &Path, state: &Path) -> Result<()> {
-    let robot = load(path)?;
+fn eval(path: &Path, state: &Path, io: &mut Io) -> Result<()> {
+    let robot = load(path, io)?;
     let text = read_text(state)?;
     let (states, is_array) = parse_states(state, &text, robot.dof())?;
     let results = evaluate(&robot, &states)?;
@@ -450,7 +480,7 @@ fn eval(path: &Path, state: &Path) -> Result<()> {
     } else {
         results.into_iter().next().unwrap_or(Value::Null)
     };
-    print_stdout(&format!(
+    io.print(&format!(
         "{}\n",
         serde_json::to_string(&value).unwrap_or_default()
     ))
@@ -458,8 +488,8 @@ fn eval(path: &Path, state: &Path) -> Result<()> {
 
 // ---------------------------------------------------------------- generate
 
-fn generate(path: &Path, output: Option<&Path>) -> Result<()> {
-    let robot = load(path)?;
+fn generate(path: &Path, output: Option<&Path>, io: &mut Io) -> Result<()> {
+    let robot = load(path, io)?;
     let shown = display_path(path);
     let regenerate = match output {
         Some(o) => format!("jointgen generate {shown} -o {}", display_path(o)),
@@ -470,9 +500,9 @@ fn generate(path: &Path, output: Option<&Path>) -> Result<()> {
         regenerate: Some(regenerate),
     };
     let generated = pipeline::generate(&robot, &options)?;
-    print_warnings(&generated.design.warnings);
+    io.warn(&generated.design.warnings);
     match output {
-        None => print_stdout(&generated.module.source),
+        None => io.print(&generated.module.source),
         Some(file) => write_if_changed(file, &generated.module.source).map(|_| ()),
     }
 }
@@ -511,8 +541,16 @@ pub fn descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Generate every module of `robots_dir` in memory: file name -> contents
-/// of the tree under `robots/`. Nothing is written.
+/// of the tree under `robots/`. Nothing is written; warnings are dropped.
 pub fn generate_tree(robots_dir: &Path) -> Result<std::collections::BTreeMap<String, String>> {
+    generate_tree_with_warnings(robots_dir).map(|(files, _)| files)
+}
+
+/// [`generate_tree`] and the warnings met on the way.
+pub fn generate_tree_with_warnings(
+    robots_dir: &Path,
+) -> Result<(std::collections::BTreeMap<String, String>, Vec<Diagnostic>)> {
+    let mut warnings = Vec::new();
     let mut modules = Vec::new();
     let mut errors = Vec::new();
     // line 1 names the description relative to the folder holding robots/
@@ -535,8 +573,8 @@ pub fn generate_tree(robots_dir: &Path) -> Result<std::collections::BTreeMap<Str
         });
         match result {
             Ok((robot, g)) => {
-                print_warnings(&robot.warnings);
-                print_warnings(&g.design.warnings);
+                warnings.extend(robot.warnings.iter().cloned());
+                warnings.extend(g.design.warnings.iter().cloned());
                 modules.push(g.module);
             }
             Err(e) => errors.push(render_error(&e)),
@@ -550,16 +588,17 @@ pub fn generate_tree(robots_dir: &Path) -> Result<std::collections::BTreeMap<Str
                 .collect(),
         )));
     }
-    Ok(pipeline::generate_tree(&modules))
+    Ok((pipeline::generate_tree(&modules), warnings))
 }
 
-fn generate_all(robots_dir: &Path, out: &Path) -> Result<()> {
+fn generate_all(robots_dir: &Path, out: &Path, io: &mut Io) -> Result<()> {
     // everything is generated before anything is written: bad input writes nothing
-    let files = generate_tree(robots_dir)?;
+    let (files, warnings) = generate_tree_with_warnings(robots_dir)?;
+    io.warn(&warnings);
     let dir = out.join("robots");
     for (name, contents) in &files {
         if write_if_changed(&dir.join(name), contents)? {
-            eprintln!("wrote {}", display_path(&dir.join(name)));
+            io.note(&format!("wrote {}", display_path(&dir.join(name))));
         }
     }
     // stale modules: *.rs in the tree without a description
@@ -574,7 +613,7 @@ fn generate_all(robots_dir: &Path, out: &Path) -> Result<()> {
                     path: p.clone(),
                     source: e,
                 })?;
-                eprintln!("removed stale {}", display_path(&p));
+                io.note(&format!("removed stale {}", display_path(&p)));
             }
         }
     }

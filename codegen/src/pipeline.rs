@@ -45,6 +45,25 @@ pub struct GenerateOptions {
     pub regenerate: Option<String>,
 }
 
+impl GenerateOptions {
+    /// The defaults.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Set the description path line 1 shows.
+    pub fn header_path(mut self, path: impl Into<String>) -> Self {
+        self.header_path = Some(path.into());
+        self
+    }
+
+    /// Set the regeneration command line 2 shows.
+    pub fn regenerate(mut self, command: impl Into<String>) -> Self {
+        self.regenerate = Some(command.into());
+        self
+    }
+}
+
 /// A generated module and what was learnt on the way.
 #[derive(Debug, Clone)]
 pub struct Generated {

@@ -68,14 +68,11 @@ impl Move {
         let s = smoothstep5(x);
         let mut out = [0.0; 6];
         let mut scale = self.to - self.from;
-        for (d, o) in out.iter_mut().enumerate() {
-            *o = if d == 0 {
-                self.from + scale * s[0]
-            } else {
-                scale * s[d]
-            };
+        for (o, sd) in out.iter_mut().zip(s) {
+            *o = scale * sd;
             scale /= self.duration;
         }
+        out[0] += self.from;
         out
     }
 }
@@ -95,6 +92,7 @@ pub fn reference<const N: usize>(moves: &[Move; N], t: f64) -> Reference<N> {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 
@@ -104,8 +102,8 @@ mod tests {
         let b = smoothstep5(1.0 - 1e-12);
         assert!(a.iter().all(|x| x.abs() < 1e-12));
         assert!((b[0] - 1.0).abs() < 1e-9);
-        for d in 1..6 {
-            assert!(b[d].abs() < 1e-6, "derivative {d} = {}", b[d]);
+        for (d, bd) in b.iter().enumerate().skip(1) {
+            assert!(bd.abs() < 1e-6, "derivative {d} = {bd}");
         }
     }
 

@@ -17,8 +17,8 @@ struct QuinticChain {
 }
 
 fn v_of<const N: usize>(t: f64) -> SVector<f64, N> {
-    // smooth, different per joint, |v| <= 40 rad/s^5
-    SVector::from_fn(|i, _| 40.0 * (3.0 * t + i as f64).sin() * (1.0 + 0.3 * i as f64).recip())
+    // smooth, different per joint, |v| <= 4 rad/s^5 (a travel of about 1 rad in 0.5 s)
+    SVector::from_fn(|i, _| 4.0 * (3.0 * t + i as f64).sin() * (1.0 + 0.3 * i as f64).recip())
 }
 
 type Aug<const N: usize> = (State<N>, [SVector<f64, N>; 5]);
@@ -49,11 +49,13 @@ impl RobotVisitor for QuinticChain {
         let g = R::gravity(&q).unwrap();
         let k = R::nominal_params().stiffness;
         let p = SVector::<f64, N>::from_fn(|i, _| q[i] + g[i] / k[i]);
+        // p' = q' and m = g: q'' = q''' = 0 at the start, the motion comes from v
+        let qd = SVector::from_fn(|i, _| 0.05 * (i as f64 + 1.0));
         let x0 = State {
             q,
-            qd: SVector::from_fn(|i, _| 0.05 * (i as f64 + 1.0)),
+            qd,
             p,
-            pd: SVector::zeros(),
+            pd: qd,
             m: g,
         };
         let t0 = R::terms(&x0).unwrap();
@@ -82,24 +84,35 @@ impl RobotVisitor for QuinticChain {
 #[test]
 fn control_6_makes_q5_equal_v_on_planar2_and_panda() {
     for name in ["planar2", "panda"] {
-        let (err, travel) = robots::dispatch(
-            name,
-            QuinticChain {
-                duration: 0.5,
-                step: 2.5e-4,
-            },
-        )
-        .unwrap();
-        eprintln!("{name}: max |q - z1| = {err:.3e} rad over a travel of {travel:.3e} rad");
-        // RK4 with h = 2.5e-4 s on dynamics with resonances up to ~200 rad/s:
-        // local error ~ (h w)^5 / 120 per step; over 2000 steps the
-        // discrepancy stays below 1e-8 rad when q^(5) = v holds exactly. A
-        // wrong a6 or Bd (e.g. one coefficient off by 1e-6 relative) shows
-        // up orders of magnitude above that.
-        assert!(travel > 1e-3, "{name}: the motion must be non-trivial");
+        let run = |step| {
+            robots::dispatch(
+                name,
+                QuinticChain {
+                    duration: 0.5,
+                    step,
+                },
+            )
+            .unwrap()
+        };
+        let (coarse, travel) = run(5e-4);
+        let (fine, _) = run(2.5e-4);
+        eprintln!(
+            "{name}: max |q - z1| = {coarse:.3e} (h = 5e-4 s), {fine:.3e} (h = 2.5e-4 s) over a travel of {travel:.3} rad"
+        );
+        assert!(travel > 0.1, "{name}: the motion must be non-trivial");
+        // If q^(5) = v holds, the only difference between q and z1 is the
+        // RK4 error of the two integrations: fourth order in h, so halving h
+        // divides it by about 16 (at least 8 is required here), down to a
+        // rounding floor near 1e-12 rad. A model error (a wrong a6 or Bd)
+        // would not shrink with h.
+        let converges = fine < coarse / 8.0 || fine < 1e-11;
         assert!(
-            err < 1e-8,
-            "{name}: q deviates from the five-fold integral of v by {err:e}"
+            converges,
+            "{name}: the discrepancy does not shrink with the step: {coarse:e} -> {fine:e}"
+        );
+        assert!(
+            fine < 1e-8 * travel,
+            "{name}: q deviates from the five-fold integral of v by {fine:e}"
         );
     }
 }

@@ -24,13 +24,14 @@ impl Ldl {
         let n = m.len();
         let z = g.zero();
         let mut l = vec![vec![z; n]; n];
-        let mut ld = vec![vec![z; n]; n]; // l[j][k] d[k]
+        let mut ld = vec![vec![z; n]; n]; // l[i][j] d[j]
         let mut d = Vec::with_capacity(n);
         let mut dinv = Vec::with_capacity(n);
         for j in 0..n {
+            // ld[j][k] = l[j][k] d[k] is the reduced entry before its division
+            // by d[k], stored when l[j][k] was computed: no multiplication
             let mut terms = Vec::new();
             for k in 0..j {
-                ld[j][k] = g.mul(l[j][k], d[k]);
                 terms.push(g.mul(l[j][k], ld[j][k]));
             }
             let s = g.sum(terms);
@@ -46,6 +47,7 @@ impl Ldl {
                 }
                 let s = g.sum(terms);
                 let r = g.sub(m[i][j], s);
+                ld[i][j] = r;
                 l[i][j] = g.mul(r, inv);
             }
         }

@@ -254,7 +254,10 @@ fn ldl_guards(ldl: &crate::dynamics::ldl::Ldl, m: &[Vec<Id>]) -> Vec<Guard> {
         .map(|(j, &d)| Guard {
             pivot: d,
             scale: m[j][j],
-            on_fail: quote!(return Err(Error::SingularMassMatrix { joint: #j });),
+            on_fail: {
+                let j = Literal::usize_unsuffixed(j);
+                quote!(return Err(Error::SingularMassMatrix { joint: #j });)
+            },
         })
         .collect()
 }
@@ -564,7 +567,8 @@ pub fn module(
 
     let marker_doc = module_docs(robot, prep, &ops);
     let ops_items = {
-        let (c, cf, a, d) = (ops.control, ops.control_full, ops.a6, ops.dynamics);
+        let [c, cf, a, d] =
+            [ops.control, ops.control_full, ops.a6, ops.dynamics].map(Literal::usize_unsuffixed);
         quote!(Ops { control: #c, control_full: #cf, a6: #a, dynamics: #d })
     };
 

@@ -373,6 +373,28 @@ impl Graph {
                 if let Node::Neg(x) = self.node(a) {
                     return To(self.sub(b, x));
                 }
+                // constants collect in front: c1 + (c2 + x) = (c1 + c2) + x,
+                // c1 + (c2 - x) = (c1 + c2) - x
+                let (a, b) = if self.as_const(b).is_some() {
+                    (b, a)
+                } else {
+                    (a, b)
+                };
+                if let Some(x) = c(self, a) {
+                    match self.node(b) {
+                        Node::Add(p, y) if let Some(z) = c(self, p) => {
+                            if let Some(k) = self.konst(x + z) {
+                                return To(self.add(k, y));
+                            }
+                        }
+                        Node::Sub(p, y) if let Some(z) = c(self, p) => {
+                            if let Some(k) = self.konst(x + z) {
+                                return To(self.sub(k, y));
+                            }
+                        }
+                        _ => {}
+                    }
+                }
                 // like terms: c1 x + c2 x = (c1 + c2) x
                 let (ca, xa) = self.coefficient(a);
                 let (cb, xb) = self.coefficient(b);
@@ -404,6 +426,28 @@ impl Graph {
                 if let Node::Neg(x) = self.node(a) {
                     let s = self.add(x, b);
                     return To(self.neg(s));
+                }
+                // x - c = (-c) + x: one canonical form for constant offsets
+                if let Some(y) = c(self, b) {
+                    if let Some(k) = self.konst(-y) {
+                        return To(self.add(k, a));
+                    }
+                }
+                // c1 - (c2 + x) = (c1 - c2) - x, c1 - (c2 - x) = (c1 - c2) + x
+                if let Some(x) = c(self, a) {
+                    match self.node(b) {
+                        Node::Add(p, y) if let Some(z) = c(self, p) => {
+                            if let Some(k) = self.konst(x - z) {
+                                return To(self.sub(k, y));
+                            }
+                        }
+                        Node::Sub(p, y) if let Some(z) = c(self, p) => {
+                            if let Some(k) = self.konst(x - z) {
+                                return To(self.add(k, y));
+                            }
+                        }
+                        _ => {}
+                    }
                 }
                 // like terms: c1 x - c2 x = (c1 - c2) x
                 let (ca, xa) = self.coefficient(a);

@@ -1,0 +1,207 @@
+//! The command line as outside tools call it (DESIGN.md §5, a contract):
+//! exit codes, the JSON keys of `check --json`, `eval` against the
+//! reference data, bad input exits 1 and writes nothing, every corpus file
+//! is reported without a panic.
+
+use std::path::{Path, PathBuf};
+
+use jointgen_tests::{
+    normwise_ratio, read_json, reference_path, reference_rtol, tests_dir, workspace_dir,
+};
+use serde_json::Value;
+
+struct Run {
+    code: u8,
+    stdout: String,
+    stderr: String,
+}
+
+fn jointgen(args: &[&str]) -> Run {
+    let mut out = Vec::new();
+    let mut err = Vec::new();
+    let argv = std::iter::once("jointgen").chain(args.iter().copied());
+    let code = jointgen::cli::run_args(argv, &mut out, &mut err);
+    Run {
+        code,
+        stdout: String::from_utf8_lossy(&out).into_owned(),
+        stderr: String::from_utf8_lossy(&err).into_owned(),
+    }
+}
+
+fn robot(name: &str) -> String {
+    workspace_dir()
+        .join(format!("robots/{name}.toml"))
+        .display()
+        .to_string()
+}
+
+#[test]
+fn version_and_usage() {
+    let v = jointgen(&["--version"]);
+    assert_eq!(v.code, 0);
+    assert!(v.stdout.starts_with("jointgen "), "{}", v.stdout);
+    assert_eq!(jointgen(&["frobnicate"]).code, 2);
+    assert_eq!(
+        jointgen(&["eval", &robot("spong1")]).code,
+        2,
+        "--state is required"
+    );
+}
+
+#[test]
+fn check_json_has_the_contract_keys() {
+    let r = jointgen(&["check", &robot("planar2"), "--json"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    for key in [
+        "robot",
+        "n",
+        "joints",
+        "warnings",
+        "ops",
+        "m0",
+        "resonance",
+        "checks",
+        "coupled",
+    ] {
+        assert!(v.get(key).is_some(), "check --json lacks `{key}`");
+    }
+    for key in ["M", "h", "control"] {
+        assert!(v["ops"][key].as_u64().is_some(), "ops.{key}");
+    }
+    assert_eq!(v["n"], 2);
+    assert_eq!(v["robot"], "planar2");
+}
+
+#[test]
+fn eval_matches_the_reference_data() {
+    for name in ["spong1", "planar2", "planar3", "panda"] {
+        let data = reference_path(&format!("dynamics/ref_{name}.json"));
+        let r = jointgen(&["eval", &robot(name), "--state", data.to_str().unwrap()]);
+        // the reference file has the samples under "samples"; eval reads one
+        // object or an array, so feed it the array
+        assert_eq!(
+            r.code, 1,
+            "{name}: a non-state JSON object is an error, not a guess"
+        );
+        let samples = read_json(&data)["samples"].clone();
+        let tmp = std::env::temp_dir().join(format!("jointgen-eval-{name}.json"));
+        std::fs::write(&tmp, serde_json::to_string(&samples).unwrap()).unwrap();
+        let r = jointgen(&["eval", &robot(name), "--state", tmp.to_str().unwrap()]);
+        assert_eq!(r.code, 0, "{name}: {}", r.stderr);
+        let out: Value = serde_json::from_str(&r.stdout).unwrap();
+        let out = out.as_array().unwrap();
+        assert_eq!(out.len(), samples.as_array().unwrap().len());
+        for (k, (got, want)) in out.iter().zip(samples.as_array().unwrap()).enumerate() {
+            for key in ["M", "h", "qdd", "q3", "q4", "a4", "a5", "a6", "Bd", "u"] {
+                let ratio = normwise_ratio(
+                    &jointgen_tests::flat(&got[key]),
+                    &jointgen_tests::flat(&want[key]),
+                    reference_rtol(key),
+                );
+                assert!(
+                    ratio <= 1.0,
+                    "{name} sample {k} {key}: {ratio:.3} x tolerance"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn eval_without_v_omits_u_and_rejects_wrong_lengths() {
+    let tmp = std::env::temp_dir().join("jointgen-eval-nov.json");
+    std::fs::write(
+        &tmp,
+        r#"{"q":[0.1],"qd":[0.0],"p":[0.1],"pd":[0.0],"m":[0.0],"other":1}"#,
+    )
+    .unwrap();
+    let r = jointgen(&["eval", &robot("spong1"), "--state", tmp.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    assert!(v.is_object() && v.get("u").is_none() && v.get("a6").is_some());
+    std::fs::write(
+        &tmp,
+        r#"{"q":[0.1, 0.2],"qd":[0.0],"p":[0.1],"pd":[0.0],"m":[0.0]}"#,
+    )
+    .unwrap();
+    let r = jointgen(&["eval", &robot("spong1"), "--state", tmp.to_str().unwrap()]);
+    assert_eq!(r.code, 1);
+    assert!(
+        r.stderr.contains("q: expected 1 numbers, found 2"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn bad_input_exits_1_and_writes_nothing() {
+    let out = std::env::temp_dir().join("jointgen-bad-output.rs");
+    let _ = std::fs::remove_file(&out);
+    let bad = tests_dir().join("data/bad");
+    let first = std::fs::read_dir(&bad)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "toml"))
+        .unwrap();
+    let r = jointgen(&[
+        "generate",
+        first.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(!out.exists(), "a bad description wrote {}", out.display());
+}
+
+fn corpus(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_bad_description_exits_1_naming_the_file() {
+    let files = corpus(&tests_dir().join("data/bad"));
+    assert!(
+        files.len() >= 60,
+        "the bad corpus has {} files",
+        files.len()
+    );
+    for f in files {
+        let r = jointgen(&["check", f.to_str().unwrap()]);
+        assert_eq!(r.code, 1, "{}: exit {}\n{}", f.display(), r.code, r.stderr);
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        let stem = name.trim_end_matches(".toml");
+        assert!(r.stderr.starts_with("error: "), "{name}: {}", r.stderr);
+        assert!(
+            r.stderr.contains(stem) || r.stderr.contains(".urdf"),
+            "{name}: the message does not name the file:\n{}",
+            r.stderr
+        );
+        assert!(
+            r.stdout.is_empty(),
+            "{name}: stdout must stay empty on bad input"
+        );
+    }
+}
+
+#[test]
+fn every_unusual_description_checks() {
+    for f in corpus(&tests_dir().join("data/unusual")) {
+        let r = jointgen(&["check", f.to_str().unwrap(), "--json"]);
+        assert!(
+            r.code == 0 || r.stderr.contains("coupled"),
+            "{}: exit {}\n{}",
+            f.display(),
+            r.code,
+            r.stderr
+        );
+    }
+}
