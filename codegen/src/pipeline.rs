@@ -177,6 +177,14 @@ fn reverse_equilibrium(model: &AxisModel, joint: &str) -> Result<[f64; 6]> {
         *o = x_rest[k] - sol[(k, 0)];
     }
     out[5] = sol[(5, 0)];
+    // entries at rounding level of the solve (1e-16 of the largest) are
+    // exact zeros of the equilibrium: print them as 0
+    let scale = out.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for x in &mut out {
+        if x.abs() <= 1e-12 * scale {
+            *x = 0.0;
+        }
+    }
     Ok(out)
 }
 

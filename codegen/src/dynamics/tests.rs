@@ -186,3 +186,54 @@ fn dump_spong1() {
         }
     }
 }
+
+#[test]
+fn report_ops_by_phase() {
+    let robot = crate::robot::load(std::path::Path::new("../robots/panda.toml"), &crate::robot::FsFiles).unwrap();
+    let el = ExactLinearization::new(&robot).unwrap();
+    let g = &el.graph;
+    let live = g.cone(&el.u);
+    let labels = g.labels();
+    let mut counts = vec![0usize; labels.len() + 1];
+    for (i, l) in live.iter().enumerate() {
+        if *l && g.nodes()[i].is_op() {
+            let k = labels.iter().rposition(|(s, _)| (*s as usize) <= i).map_or(0, |k| k + 1);
+            counts[k] += 1;
+        }
+    }
+    eprintln!("before labels: {}", counts[0]);
+    for (k, (_, t)) in labels.iter().enumerate() {
+        eprintln!("{:>6}  {t}", counts[k + 1]);
+    }
+}
+
+#[test]
+fn report_generation_phases() {
+    use std::time::Instant;
+    let robot = crate::robot::load(std::path::Path::new("../robots/panda.toml"), &crate::robot::FsFiles).unwrap();
+    let t = Instant::now();
+    let _el = ExactLinearization::new(&robot).unwrap();
+    eprintln!("elin graph {:?}", t.elapsed());
+    let t = Instant::now();
+    let facts = super::workspace::facts(&robot).unwrap();
+    eprintln!("workspace facts {:?}", t.elapsed());
+    let t = Instant::now();
+    let _d = crate::design::design(&robot, &facts);
+    eprintln!("design {:?}", t.elapsed());
+    let t = Instant::now();
+    let _p = super::plant::Plant::new(&robot);
+    eprintln!("plant graph {:?}", t.elapsed());
+}
+
+#[test]
+fn report_generate_total() {
+    use std::time::Instant;
+    for name in ["spong1", "planar2", "planar3", "panda"] {
+        let path = format!("../robots/{name}.toml");
+        let mut robot = crate::robot::load(std::path::Path::new(&path), &crate::robot::FsFiles).unwrap();
+        robot.design.independent.coupled_check = crate::robot::CoupledCheckMode::Warn;
+        let t = Instant::now();
+        let g = crate::pipeline::generate(&robot, &Default::default()).unwrap();
+        eprintln!("{name}: generate {:?}, {} lines", t.elapsed(), g.module.source.lines().count());
+    }
+}
