@@ -1,0 +1,260 @@
+//! `bench`: ns per call of the generated functions of every robot in
+//! robots/, measured the way ../shared/reference/anchor/ times the
+//! CasADi-generated C (README.md "Performance" has the command):
+//!
+//! - a pool of 256 inputs from the anchor's 64-bit LCG
+//!   (s <- 6364136223846793005 s + 1442695040888963407, seed
+//!   0x9E3779B97F4A7C15, advanced before every draw, r = (s >> 11) 2^-53),
+//!   per pool entry and joint six draws: q ~ U(-1.5, 1.5), q' ~ U(-1, 1),
+//!   p = q + U(-0.01, 0.01), p' ~ U(-1, 1), m ~ U(-10, 10), v ~ U(-5, 5);
+//! - call k uses entry k mod 256; every output element is added to one
+//!   accumulator, which is printed (results are consumed);
+//! - calibration: N = 1000, time N calls; if that took more than 0.05 s,
+//!   N = floor(N target / elapsed) + 1, else N <- 4N (at most 8 rounds);
+//! - 7 repeats of N calls, each timed as a whole with a monotonic clock;
+//!   ns per call = elapsed / N; reported: the median.
+//!
+//! `control_p99_ns` times single calls one by one (100 000 calls, the
+//! median overhead of back-to-back clock reads measured and subtracted) and
+//! reports the 99th percentile. The generated functions live in the library
+//! crate and are not `#[inline]`, so nothing of them is inlined into the
+//! timing loop (the anchor links a separately compiled object, no LTO).
+//!
+//! ```text
+//! cargo run --release -p jointgen-generated --bin bench -- --json [--target S] [ROBOT ...]
+//! ```
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use jointgen_generated::robots;
+use jointgen_generated::runtime::nalgebra::SVector;
+use jointgen_generated::runtime::{IndependentController, Reference, RobotModel, RobotVisitor, State, Variant};
+
+const POOL: usize = 256;
+
+/// The anchor's LCG (README of ../shared/reference/anchor).
+struct Lcg(u64);
+
+impl Lcg {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let r = (self.0 >> 11) as f64 * (1.0 / 9007199254740992.0);
+        lo + (hi - lo) * r
+    }
+}
+
+fn pool<const N: usize>() -> Vec<(State<N>, SVector<f64, N>)> {
+    let mut rng = Lcg(0x9E3779B97F4A7C15);
+    (0..POOL)
+        .map(|_| {
+            let mut x = State::<N>::zeros();
+            let mut v = SVector::<f64, N>::zeros();
+            for i in 0..N {
+                x.q[i] = rng.uniform(-1.5, 1.5);
+                x.qd[i] = rng.uniform(-1.0, 1.0);
+                x.p[i] = x.q[i] + rng.uniform(-0.01, 0.01);
+                x.pd[i] = rng.uniform(-1.0, 1.0);
+                x.m[i] = rng.uniform(-10.0, 10.0);
+                v[i] = rng.uniform(-5.0, 5.0);
+            }
+            (x, v)
+        })
+        .collect()
+}
+
+/// Median ns per call of `f(k)` over 7 repeats, with the anchor's calibration.
+fn time_calls(target: f64, mut f: impl FnMut(usize) -> f64) -> (f64, f64) {
+    let mut acc = 0.0;
+    let mut iters: usize = 1000;
+    for _ in 0..8 {
+        let t0 = Instant::now();
+        for k in 0..iters {
+            acc += f(k);
+        }
+        let dt = t0.elapsed().as_secs_f64();
+        if dt > 0.05 {
+            iters = (iters as f64 * target / dt) as usize + 1;
+            break;
+        }
+        iters *= 4;
+    }
+    let mut ns = [0.0; 7];
+    for r in &mut ns {
+        let t0 = Instant::now();
+        for k in 0..iters {
+            acc += f(k);
+        }
+        *r = t0.elapsed().as_secs_f64() * 1e9 / iters as f64;
+    }
+    ns.sort_by(f64::total_cmp);
+    (ns[3], acc)
+}
+
+/// The 99th percentile of single calls, clock overhead subtracted.
+fn p99_calls(mut f: impl FnMut(usize) -> f64) -> (f64, f64, f64) {
+    const CALLS: usize = 100_000;
+    let mut overhead: Vec<f64> = (0..10_000)
+        .map(|_| {
+            let a = Instant::now();
+            let b = Instant::now();
+            (b - a).as_nanos() as f64
+        })
+        .collect();
+    overhead.sort_by(f64::total_cmp);
+    let clock = overhead[overhead.len() / 2];
+    let mut acc = 0.0;
+    let mut samples: Vec<f64> = (0..CALLS)
+        .map(|k| {
+            let a = Instant::now();
+            acc += f(k);
+            let b = Instant::now();
+            (b - a).as_nanos() as f64 - clock
+        })
+        .collect();
+    samples.sort_by(f64::total_cmp);
+    (samples[CALLS * 99 / 100], clock, acc)
+}
+
+struct Bench {
+    target: f64,
+}
+
+#[derive(Debug)]
+struct Report {
+    control_ns: f64,
+    control_p99_ns: f64,
+    clock_overhead_ns: f64,
+    control_full_ns: f64,
+    a6_ns: f64,
+    dynamics_ns: f64,
+    independent_step_ns: f64,
+    ops_control: usize,
+    ops_control_full: usize,
+    ops_a6: usize,
+    accumulator: f64,
+}
+
+impl RobotVisitor for Bench {
+    type Output = Report;
+
+    fn visit<const N: usize, R: RobotModel<N>>(self) -> Report {
+        let inputs = pool::<N>();
+        let at = |k: usize| &inputs[k % POOL];
+        let sum = |v: &SVector<f64, N>| v.iter().sum::<f64>();
+        let mut acc = 0.0;
+        let (control_ns, a) = time_calls(self.target, |k| {
+            let (x, v) = at(k);
+            R::control(black_box(x), black_box(v)).map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
+        let (control_p99_ns, clock, a) = p99_calls(|k| {
+            let (x, v) = at(k);
+            R::control(black_box(x), black_box(v)).map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
+        let refs: Vec<Reference<N>> = inputs
+            .iter()
+            .map(|(x, v)| Reference { r: [x.q, x.qd, *v, -*v, x.pd, *v] })
+            .collect();
+        let (control_full_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            R::tracking_control(black_box(x), black_box(&refs[k % POOL])).map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
+        let (a6_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            R::a6_bd(black_box(x)).map_or(0.0, |(a6, bd)| sum(&a6) + bd.iter().sum::<f64>())
+        });
+        acc += a;
+        let (dynamics_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            R::dynamics(black_box(&x.q), black_box(&x.qd)).map_or(0.0, |(m, h)| m.iter().sum::<f64>() + sum(&h))
+        });
+        acc += a;
+        // one controller fed pool measurements; reset every pool round so the
+        // open-loop controller state stays in range
+        let mut c = R::controller(Variant::Independent).expect("every robot offers control (56)");
+        let (independent_step_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            if k % POOL == 0 {
+                let _ = c.reset(&x.q, &x.q);
+            }
+            c.step(black_box(&x.q), black_box(&x.p)).map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
+        Report {
+            control_ns,
+            control_p99_ns,
+            clock_overhead_ns: clock,
+            control_full_ns,
+            a6_ns,
+            dynamics_ns,
+            independent_step_ns,
+            ops_control: R::OPS.control,
+            ops_control_full: R::OPS.control_full,
+            ops_a6: R::OPS.a6,
+            accumulator: acc,
+        }
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut json = false;
+    let mut target = 0.3;
+    let mut names: Vec<String> = Vec::new();
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--json" => json = true,
+            "--target" => match args.next().and_then(|t| t.parse().ok()) {
+                Some(t) => target = t,
+                None => {
+                    eprintln!("usage: bench [--json] [--target SECONDS] [ROBOT ...]");
+                    std::process::exit(2);
+                }
+            },
+            "-h" | "--help" => {
+                println!("usage: bench [--json] [--target SECONDS_PER_REPEAT] [ROBOT ...]");
+                return;
+            }
+            name => names.push(name.to_owned()),
+        }
+    }
+    if names.is_empty() {
+        names = robots::ROBOTS.iter().map(|s| s.to_string()).collect();
+    }
+    let mut out = serde_json::Map::new();
+    for name in &names {
+        let Some(r) = robots::dispatch(name, Bench { target }) else {
+            eprintln!("unknown robot `{name}`; known: {}", robots::ROBOTS.join(" "));
+            std::process::exit(2);
+        };
+        eprintln!(
+            "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, {} ops",
+            r.control_ns, r.control_p99_ns, r.control_full_ns, r.a6_ns, r.dynamics_ns, r.independent_step_ns, r.ops_control
+        );
+        out.insert(
+            name.clone(),
+            serde_json::json!({
+                "control_ns": r.control_ns,
+                "control_p99_ns": r.control_p99_ns,
+                "clock_overhead_ns": r.clock_overhead_ns,
+                "control_full_ns": r.control_full_ns,
+                "a6_ns": r.a6_ns,
+                "dynamics_ns": r.dynamics_ns,
+                "independent_step_ns": r.independent_step_ns,
+                "ops_control": r.ops_control,
+                "ops_control_full": r.ops_control_full,
+                "ops_a6": r.ops_a6,
+                "accumulator": r.accumulator,
+            }),
+        );
+    }
+    let v = serde_json::Value::Object(out);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        println!("{v}");
+    }
+}
