@@ -196,17 +196,17 @@ impl ExactLinearization {
         };
 
         // stage 0: h and q''
-        g.label("jet order 0: h(q, q') (Newton-Euler) and q'' = M^-1 (K (p - q) - h)");
         let r0 = jets.stage(&mut g);
         let bias = r0.clone();
+        g.label("q'' = M^-1 (K (p - q) - h)");
         let b0 = rhs(&mut g, &p, &q, 1.0, &r0);
         let qdd = ldl.solve(&mut g, &b0);
         let top = scale_all(&mut g, 0.5, &qdd);
         jets.set_top(&mut g, &top);
 
         // stage 1: q'''
-        g.label("jet order 1: q''' = M^-1 (K (p' - q') - R_1)");
         let r1 = jets.stage(&mut g);
+        g.label("q''' = M^-1 (K (p' - q') - R_1)");
         let b1 = rhs(&mut g, &pd, &qd, 1.0, &r1);
         let q3 = ldl.solve(&mut g, &b1);
         let top = scale_all(&mut g, 1.0 / 6.0, &q3);
@@ -224,16 +224,16 @@ impl ExactLinearization {
             .collect();
 
         // stage 2: q''''
-        g.label("jet order 2: q'''' = M^-1 (K (p'' - q'') - 2 R_2)");
         let r2 = jets.stage(&mut g);
+        g.label("q'''' = M^-1 (K (p'' - q'') - 2 R_2)");
         let b2 = rhs(&mut g, &pdd, &qdd, 2.0, &r2);
         let q4 = ldl.solve(&mut g, &b2);
         let top = scale_all(&mut g, 1.0 / 24.0, &q4);
         jets.set_top(&mut g, &top);
 
         // stage 3: a6 and control (6)
-        g.label("jet order 3: M a6 = K (p'''(u = 0) - q''') - 6 R_3");
         let r3 = jets.stage(&mut g);
+        g.label("M a6 = K (p'''(u = 0) - q''') - 6 R_3");
         // p'''_0 = (-m/T - D p'' + K (q' - p')) / J
         let elv = stiff(&mut g, &qd, &pd);
         let p3_0: Vec<Id> = (0..n)

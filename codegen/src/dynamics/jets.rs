@@ -276,9 +276,16 @@ impl<'t> JetRnea<'t> {
             "set_top missing"
         );
         if k == 0 {
+            g.label("body velocity jets, order 0");
             self.velocities(g, 0);
         }
+        g.label(&format!(
+            "body velocity jets, order {} (q[{}] unknown: 0)",
+            k + 1,
+            k + 2
+        ));
         self.velocities(g, k + 1);
+        g.label(&format!("body forces about the COM, order {k}"));
         let n = self.n();
         // body forces at order k (about the COM, then moved to the origin)
         let mut f_body = vec![zero3(g); n];
@@ -299,6 +306,9 @@ impl<'t> JetRnea<'t> {
             n_body[i] = add3(g, nc, cf);
         }
         // backward pass
+        g.label(&format!(
+            "backward pass, order {k}: subtree forces and joint torques"
+        ));
         let order = self.t.tree.order.clone();
         let mut tau = vec![g.zero(); n];
         for &i in order.iter().rev() {
@@ -393,6 +403,11 @@ impl<'t> JetRnea<'t> {
             debug_assert_eq!(theta.len(), k + 2);
             theta.push(t);
         }
+        g.label(&format!(
+            "velocity jets, order {}: contribution of q[{}] (Jacobian pass)",
+            k + 1,
+            k + 2
+        ));
         let order = self.t.tree.order.clone();
         let mut d_omega = vec![zero3(g); n];
         let mut d_vel = vec![zero3(g); n];
@@ -438,6 +453,10 @@ impl<'t> JetRnea<'t> {
         // orders transport them through the rotation jets, so they must be
         // the full coefficients: add the top's inertial contribution and
         // propagate it to the root with the order-0 rotations.
+        g.label(&format!(
+            "forces, order {k}: contribution of q[{}] (backward pass)",
+            k + 2
+        ));
         let mut d_force = vec![zero3(g); n];
         let mut d_moment = vec![zero3(g); n];
         for &i in order.iter().rev() {

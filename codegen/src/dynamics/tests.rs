@@ -189,7 +189,11 @@ fn dump_spong1() {
 
 #[test]
 fn report_ops_by_phase() {
-    let robot = crate::robot::load(std::path::Path::new("../robots/panda.toml"), &crate::robot::FsFiles).unwrap();
+    let robot = crate::robot::load(
+        std::path::Path::new("../robots/panda.toml"),
+        &crate::robot::FsFiles,
+    )
+    .unwrap();
     let el = ExactLinearization::new(&robot).unwrap();
     let g = &el.graph;
     let live = g.cone(&el.u);
@@ -197,7 +201,10 @@ fn report_ops_by_phase() {
     let mut counts = vec![0usize; labels.len() + 1];
     for (i, l) in live.iter().enumerate() {
         if *l && g.nodes()[i].is_op() {
-            let k = labels.iter().rposition(|(s, _)| (*s as usize) <= i).map_or(0, |k| k + 1);
+            let k = labels
+                .iter()
+                .rposition(|(s, _)| (*s as usize) <= i)
+                .map_or(0, |k| k + 1);
             counts[k] += 1;
         }
     }
@@ -210,7 +217,11 @@ fn report_ops_by_phase() {
 #[test]
 fn report_generation_phases() {
     use std::time::Instant;
-    let robot = crate::robot::load(std::path::Path::new("../robots/panda.toml"), &crate::robot::FsFiles).unwrap();
+    let robot = crate::robot::load(
+        std::path::Path::new("../robots/panda.toml"),
+        &crate::robot::FsFiles,
+    )
+    .unwrap();
     let t = Instant::now();
     let _el = ExactLinearization::new(&robot).unwrap();
     eprintln!("elin graph {:?}", t.elapsed());
@@ -230,10 +241,15 @@ fn report_generate_total() {
     use std::time::Instant;
     for name in ["spong1", "planar2", "planar3", "panda"] {
         let path = format!("../robots/{name}.toml");
-        let mut robot = crate::robot::load(std::path::Path::new(&path), &crate::robot::FsFiles).unwrap();
+        let mut robot =
+            crate::robot::load(std::path::Path::new(&path), &crate::robot::FsFiles).unwrap();
         robot.design.independent.coupled_check = crate::robot::CoupledCheckMode::Warn;
         let t = Instant::now();
         let g = crate::pipeline::generate(&robot, &Default::default()).unwrap();
-        eprintln!("{name}: generate {:?}, {} lines", t.elapsed(), g.module.source.lines().count());
+        eprintln!(
+            "{name}: generate {:?}, {} lines",
+            t.elapsed(),
+            g.module.source.lines().count()
+        );
     }
 }
