@@ -29,7 +29,9 @@ use std::time::Instant;
 
 use jointgen_generated::robots;
 use jointgen_generated::runtime::nalgebra::SVector;
-use jointgen_generated::runtime::{IndependentController, Reference, RobotModel, RobotVisitor, State, Variant};
+use jointgen_generated::runtime::{
+    IndependentController, Reference, RobotModel, RobotVisitor, State, Variant,
+};
 
 const POOL: usize = 256;
 
@@ -38,7 +40,10 @@ struct Lcg(u64);
 
 impl Lcg {
     fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         let r = (self.0 >> 11) as f64 * (1.0 / 9007199254740992.0);
         lo + (hi - lo) * r
     }
@@ -155,7 +160,9 @@ impl RobotVisitor for Bench {
         acc += a;
         let refs: Vec<Reference<N>> = inputs
             .iter()
-            .map(|(x, v)| Reference { r: [x.q, x.qd, *v, -*v, x.pd, *v] })
+            .map(|(x, v)| Reference {
+                r: [x.q, x.qd, *v, -*v, x.pd, *v],
+            })
             .collect();
         let (control_full_ns, a) = time_calls(self.target, |k| {
             let (x, _) = at(k);
@@ -169,7 +176,8 @@ impl RobotVisitor for Bench {
         acc += a;
         let (dynamics_ns, a) = time_calls(self.target, |k| {
             let (x, _) = at(k);
-            R::dynamics(black_box(&x.q), black_box(&x.qd)).map_or(0.0, |(m, h)| m.iter().sum::<f64>() + sum(&h))
+            R::dynamics(black_box(&x.q), black_box(&x.qd))
+                .map_or(0.0, |(m, h)| m.iter().sum::<f64>() + sum(&h))
         });
         acc += a;
         // one controller fed pool measurements; reset every pool round so the
@@ -180,7 +188,8 @@ impl RobotVisitor for Bench {
             if k % POOL == 0 {
                 let _ = c.reset(&x.q, &x.q);
             }
-            c.step(black_box(&x.q), black_box(&x.p)).map_or(0.0, |u| sum(&u))
+            c.step(black_box(&x.q), black_box(&x.p))
+                .map_or(0.0, |u| sum(&u))
         });
         acc += a;
         Report {
@@ -227,12 +236,21 @@ fn main() {
     let mut out = serde_json::Map::new();
     for name in &names {
         let Some(r) = robots::dispatch(name, Bench { target }) else {
-            eprintln!("unknown robot `{name}`; known: {}", robots::ROBOTS.join(" "));
+            eprintln!(
+                "unknown robot `{name}`; known: {}",
+                robots::ROBOTS.join(" ")
+            );
             std::process::exit(2);
         };
         eprintln!(
             "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, {} ops",
-            r.control_ns, r.control_p99_ns, r.control_full_ns, r.a6_ns, r.dynamics_ns, r.independent_step_ns, r.ops_control
+            r.control_ns,
+            r.control_p99_ns,
+            r.control_full_ns,
+            r.a6_ns,
+            r.dynamics_ns,
+            r.independent_step_ns,
+            r.ops_control
         );
         out.insert(
             name.clone(),
