@@ -152,3 +152,55 @@ fn planar2_matches_reference() {
 fn planar3_matches_reference() {
     check_against_reference("planar3");
 }
+
+/// spong1 has a closed form: one link (m = 1, c = 0.5, izz = 0.1) about a
+/// vertical-plane axis, M = izz + m c^2 = 0.35, h = m g c cos q, so every
+/// derivative of the chain can be written by hand.
+#[test]
+fn spong1_matches_its_closed_form() {
+    let robot = reference_robot("spong1");
+    let el = ExactLinearization::new(&robot).unwrap();
+    let (kk, jj, dd, tt, gg) = (100.0, 0.05, 0.1, 0.01, 1.0);
+    let (mm, mgc) = (0.35, 9.81 * 0.5);
+    let mut worst = 0.0f64;
+    for k in 0..50 {
+        let f = k as f64;
+        let (q, qd, p, pd, m, v) = (
+            (0.37 * f).sin() * 1.5,
+            (0.91 * f).cos(),
+            (0.37 * f).sin() * 1.5 + 0.01 * (1.3 * f).sin(),
+            (0.53 * f).sin(),
+            10.0 * (0.29 * f).cos(),
+            5.0 * (0.71 * f).sin(),
+        );
+        let (s, c) = (q.sin(), q.cos());
+        let h = mgc * c;
+        let qdd = (kk * (p - q) - h) / mm;
+        let q3 = (kk * (pd - qd) + mgc * s * qd) / mm;
+        let pdd = (m - dd * pd + kk * (q - p)) / jj;
+        let q4 = (kk * (pdd - qdd) + mgc * (c * qd * qd + s * qdd)) / mm;
+        let p3 = (-m / tt - dd * pdd + kk * (qd - pd)) / jj;
+        let a6 = (kk * (p3 - q3) + mgc * (-s * qd.powi(3) + 3.0 * c * qd * qdd + s * q3)) / mm;
+        let bd = kk * gg / (jj * tt * mm);
+        let u = (v - a6) / bd;
+        let got = el.graph.eval(
+            &[
+                el.mass_matrix[0][0],
+                el.bias[0],
+                el.qdd[0],
+                el.q3[0],
+                el.q4[0],
+                el.a6[0],
+                el.bd[0][0],
+                el.u[0],
+            ],
+            &[q, qd, p, pd, m, v],
+        );
+        for (g, w) in got.iter().zip([mm, h, qdd, q3, q4, a6, bd, u]) {
+            worst = worst.max((g - w).abs() / w.abs().max(1.0));
+        }
+    }
+    // the hand-written chain and the graph round differently: 1e-12 relative
+    // leaves room for the cancellations in a6 (|a6| ~ 1e5 here)
+    assert!(worst < 1e-12, "worst relative deviation {worst:e}");
+}
