@@ -136,14 +136,12 @@ impl Builder {
 
 /// The description path relative to the crate root where possible.
 fn header_path(path: &Path, manifest: Option<&Path>) -> String {
-    if let Some(root) = manifest {
-        if let Ok(abs) = std::fs::canonicalize(path) {
-            if let Ok(root) = std::fs::canonicalize(root) {
-                if let Ok(rel) = abs.strip_prefix(&root) {
-                    return display_path(rel);
-                }
-            }
-        }
+    if let Some(root) = manifest
+        && let Ok(abs) = std::fs::canonicalize(path)
+        && let Ok(root) = std::fs::canonicalize(root)
+        && let Ok(rel) = abs.strip_prefix(&root)
+    {
+        return display_path(rel);
     }
     match path.file_name() {
         Some(f) if path.is_absolute() => f.to_string_lossy().into_owned(),

@@ -69,6 +69,10 @@
 //! -> [`emit`] (Rust source). [`pipeline`] chains them without IO; the CLI
 //! ([`cli`]) and [`Builder`] are the only front-ends that touch files.
 
+// The build.rs examples in the docs show `fn main`: that is what a build
+// script is, not boilerplate to drop.
+#![allow(clippy::needless_doctest_main)]
+
 pub mod builder;
 pub mod cli;
 pub mod design;

@@ -213,11 +213,9 @@ pub fn straight_line(
             }
             let ready = done.get(g.pivot.index()).copied().unwrap_or(false)
                 && done.get(g.scale.index()).copied().unwrap_or(false);
-            if ready {
-                if let (Some(p), Some(s)) = (&expr[g.pivot.index()], &expr[g.scale.index()]) {
-                    let fail = &g.on_fail;
-                    statements.extend(quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }));
-                }
+            if ready && let (Some(p), Some(s)) = (&expr[g.pivot.index()], &expr[g.scale.index()]) {
+                let fail = &g.on_fail;
+                statements.extend(quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }));
             }
             !ready
         });

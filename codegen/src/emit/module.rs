@@ -608,19 +608,18 @@ fn restore_comments(text: &str, labels: &[String]) -> String {
     let mut prev = "";
     for line in text.lines() {
         let trimmed = line.trim_start();
-        if let Some(rest) = trimmed.strip_prefix(&prefix) {
-            if let Some(k) = rest
+        if let Some(rest) = trimmed.strip_prefix(&prefix)
+            && let Some(k) = rest
                 .strip_suffix(");")
                 .and_then(|k| k.parse::<usize>().ok())
-            {
-                let indent = &line[..line.len() - trimmed.len()];
-                out.push_str(indent);
-                out.push_str("// ");
-                out.push_str(labels.get(k).map_or("", String::as_str));
-                out.push('\n');
-                prev = "//";
-                continue;
-            }
+        {
+            let indent = &line[..line.len() - trimmed.len()];
+            out.push_str(indent);
+            out.push_str("// ");
+            out.push_str(labels.get(k).map_or("", String::as_str));
+            out.push('\n');
+            prev = "//";
+            continue;
         }
         let p = prev.trim_start();
         let starts_item = trimmed.starts_with("///") || trimmed.starts_with("impl ");

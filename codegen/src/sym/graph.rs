@@ -428,10 +428,10 @@ impl Graph {
                     return To(self.neg(s));
                 }
                 // x - c = (-c) + x: one canonical form for constant offsets
-                if let Some(y) = c(self, b) {
-                    if let Some(k) = self.konst(-y) {
-                        return To(self.add(k, a));
-                    }
+                if let Some(y) = c(self, b)
+                    && let Some(k) = self.konst(-y)
+                {
+                    return To(self.add(k, a));
                 }
                 // c1 - (c2 + x) = (c1 - c2) - x, c1 - (c2 - x) = (c1 - c2) + x
                 if let Some(x) = c(self, a) {
