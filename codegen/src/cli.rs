@@ -70,6 +70,12 @@ enum Command {
         /// Output folder; the tree goes to OUT/robots/.
         out: PathBuf,
     },
+    /// Search per-axis controller and observer speeds for the largest
+    /// coupled margin; print the [design.independent] tables as TOML.
+    Tune {
+        /// The robot description (TOML).
+        robot: PathBuf,
+    },
 }
 
 /// Run the CLI; returns the process exit code.
@@ -135,6 +141,7 @@ fn run(command: Command) -> Result<()> {
         Command::Design { robot, json } => design(&robot, json),
         Command::Generate { robot, output } => generate(&robot, output.as_deref()),
         Command::GenerateAll { robots, out } => generate_all(&robots, &out),
+        Command::Tune { robot } => tune(&robot),
     }
 }
 
@@ -283,6 +290,33 @@ fn design(path: &Path, json: bool) -> Result<()> {
     match design.fatal() {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+// ---------------------------------------------------------------- tune
+
+fn tune(path: &Path) -> Result<()> {
+    let robot = load(path)?;
+    let facts = crate::dynamics::workspace::facts(&robot)?;
+    let started = std::time::Instant::now();
+    let tuning = crate::design::tune(&robot, &facts)?;
+    print_stdout(&tuning.to_toml())?;
+    eprint!("{}", tuning.summary());
+    eprintln!("tuned in {:.1} s", started.elapsed().as_secs_f64());
+    if tuning.stable {
+        Ok(())
+    } else {
+        Err(Error::Design(
+            Diagnostic::new(
+                path,
+                "design.independent",
+                format!(
+                    "no stable tuning found: the best coupled spectral radius is {:.6} >= 1 (see above for what would make one exist)",
+                    tuning.spectral_radius
+                ),
+            )
+            .into(),
+        ))
     }
 }
 

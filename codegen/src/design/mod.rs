@@ -44,6 +44,7 @@ pub mod poles;
 pub mod regulator;
 pub mod report;
 pub mod spectral;
+pub mod tune;
 pub mod zoh;
 
 use std::f64::consts::FRAC_PI_2;
@@ -56,6 +57,7 @@ pub use report::{
     AxisGains, AxisReport, Check, ControllerKind, CoupledReport, Design, DiscreteReport,
     ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant, render_checks,
 };
+pub use tune::{Tuning, tune};
 
 use self::axis::{AxisModel, AxisOutcome, AxisSpec, KxDesign, SampledController, design_axis};
 use self::coupled::{JointDrive, coupled_check, mass_matrix_check};
