@@ -369,7 +369,7 @@ pub fn tune(robot: &Robot, facts: &WorkspaceFacts) -> Result<Tuning, Error> {
         (
             coupling_lines(robot, facts, &models),
             alone(robot, facts, &models, ts),
-            experiments(robot, facts, &models, ts, &search.order, &x),
+            experiments(robot, facts, &models, ts, problem.shape, &search.order, &x),
         )
     };
     Ok(Tuning {
@@ -429,13 +429,13 @@ const ALONE_EFFORT: Effort = Effort {
     rounds: MAX_ROUNDS,
 };
 
-/// A search with one change (evidence): the structured starts and the
-/// tuning found without the change, a short refinement.
+/// A search with one change (evidence): the best of the structured starts
+/// and the tuning found without the change, refined to steps of 2^1/4.
 const EXPERIMENT_EFFORT: Effort = Effort {
     halton: 0,
-    screen_keep: 3,
+    screen_keep: 1,
     keep: 1,
-    fine: &FINE,
+    fine: &[LN2 / 4.0],
     rounds: 1,
 };
 
@@ -707,12 +707,32 @@ impl Tuning {
             let _ = writeln!(s, "# `jointgen tune` prints on stderr.");
         }
         let _ = writeln!(s, "[design.independent]");
-        if self.warn {
-            let _ = writeln!(
-                s,
-                "# Kept from the description (it gives the reason): an unstable coupled check warns."
-            );
-            let _ = writeln!(s, "coupled_check = \"warn\"");
+        match (self.stable, self.warn) {
+            (true, true) => {
+                let _ = writeln!(
+                    s,
+                    "# (the description's coupled_check = \"warn\" is not needed: this tuning passes)"
+                );
+            }
+            (false, true) => {
+                let _ = writeln!(
+                    s,
+                    "# Kept from the description: no stable tuning exists for it (the evidence"
+                );
+                let _ = writeln!(
+                    s,
+                    "# is in the summary of `jointgen tune`), so the coupled check only warns."
+                );
+                let _ = writeln!(s, "coupled_check = \"warn\"");
+            }
+            (false, false) => {
+                let _ = writeln!(
+                    s,
+                    "# To generate anyway, with a loud warning and the reason in a comment:"
+                );
+                let _ = writeln!(s, "# coupled_check = \"warn\"");
+            }
+            (true, false) => {}
         }
         if self.axes.iter().all(|a| !a.m0_given) {
             let _ = writeln!(s, "# m0: the workspace mean of M_ii (the default).");
@@ -979,12 +999,14 @@ fn axis_facts(facts: &WorkspaceFacts, i: usize) -> WorkspaceFacts {
     }
 }
 
-/// The best rho with changed models or sample time, from the structured
-/// starts and `x` (evidence; a shorter search than the main one).
+/// The best rho with changed models or sample time, in the pole patterns
+/// `shape`, from the structured starts and `x` (evidence; a shorter search
+/// than the main one).
 fn experiment_radius(
     models: &[AxisModel],
     facts: &WorkspaceFacts,
     ts: f64,
+    shape: [Shape; 2],
     order: &[usize],
     x: &[f64],
 ) -> f64 {
@@ -992,10 +1014,7 @@ fn experiment_radius(
         return f64::INFINITY;
     };
     let counters = Counters::default();
-    let problems: Vec<Problem> = SHAPES
-        .iter()
-        .map(|&shape| Problem::new(models, &plants, ts, shape, &counters))
-        .collect();
+    let problems = [Problem::new(models, &plants, ts, shape, &counters)];
     let mut searches: Vec<Search> = problems.iter().map(Search::new).collect();
     for s in &mut searches {
         s.order = order.to_vec();
@@ -1047,6 +1066,7 @@ fn experiments(
     facts: &WorkspaceFacts,
     models: &[AxisModel],
     ts: f64,
+    shape: [Shape; 2],
     order: &[usize],
     x: &[f64],
 ) -> Vec<Experiment> {
@@ -1107,7 +1127,7 @@ fn experiments(
         .into_iter()
         .map(|(change, m, t)| Experiment {
             change,
-            radius: experiment_radius(&m, facts, t, order, x),
+            radius: experiment_radius(&m, facts, t, shape, order, x),
         })
         .collect()
 }
