@@ -741,7 +741,7 @@ fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) ->
         )
     } else {
         format!(
-            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down",
+            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down; `jointgen tune` searches for a stable tuning",
             res.spectral_radius, res.worst_index, res.samples
         )
     }
