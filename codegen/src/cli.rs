@@ -70,6 +70,12 @@ enum Command {
         /// Output folder; the tree goes to OUT/robots/.
         out: PathBuf,
     },
+    /// Search per-axis controller and observer speeds for the largest
+    /// coupled margin; print the [design.independent] tables as TOML.
+    Tune {
+        /// The robot description (TOML).
+        robot: PathBuf,
+    },
 }
 
 /// Run the CLI on the process arguments; returns the exit code.
@@ -165,6 +171,7 @@ fn run(command: Command, io: &mut Io) -> Result<()> {
         Command::Design { robot, json } => design(&robot, json, io),
         Command::Generate { robot, output } => generate(&robot, output.as_deref(), io),
         Command::GenerateAll { robots, out } => generate_all(&robots, &out, io),
+        Command::Tune { robot } => tune(&robot, io),
     }
 }
 
@@ -313,6 +320,36 @@ fn design(path: &Path, json: bool, io: &mut Io) -> Result<()> {
     match design.fatal() {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+// ---------------------------------------------------------------- tune
+
+fn tune(path: &Path, io: &mut Io) -> Result<()> {
+    let robot = load(path, io)?;
+    let facts = crate::dynamics::workspace::facts(&robot)?;
+    let started = std::time::Instant::now();
+    let tuning = crate::design::tune(&robot, &facts)?;
+    io.print(&tuning.to_toml())?;
+    io.note(tuning.summary().trim_end());
+    io.note(&format!(
+        "tuned in {:.1} s",
+        started.elapsed().as_secs_f64()
+    ));
+    if tuning.stable {
+        Ok(())
+    } else {
+        Err(Error::Design(
+            Diagnostic::new(
+                path,
+                "design.independent",
+                format!(
+                    "no stable tuning found: the best coupled spectral radius is {:.6} >= 1 (see above for what would make one exist)",
+                    tuning.spectral_radius
+                ),
+            )
+            .into(),
+        ))
     }
 }
 

@@ -66,3 +66,63 @@ fn generated_code_matches_reference_data() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Stricter than the reference README's norm-wise rule (which scales by the
+/// largest entry, |a6| up to 1e11 on panda, and so hides small components):
+/// every component of every key, relative to itself, with an absolute floor
+/// of 1e-13 of the key's largest entry for components that are zero up to
+/// rounding (e.g. h of a joint whose axis is parallel to gravity).
+struct Elementwise;
+
+impl RobotVisitor for Elementwise {
+    type Output = (f64, Vec<String>);
+
+    fn visit<const N: usize, R: RobotModel<N>>(self) -> (f64, Vec<String>) {
+        let data = read_json(&reference_path(&format!("dynamics/ref_{}.json", R::NAME)));
+        let mut worst = 0.0f64;
+        let mut failures = Vec::new();
+        for (k, s) in data["samples"].as_array().unwrap().iter().enumerate() {
+            let x = state::<N>(s);
+            let v = svec::<N>(&s["v"]);
+            let (m, h) = R::dynamics(&x.q, &x.qd).unwrap();
+            let t = R::terms(&x).unwrap();
+            let u = R::control(&x, &v).unwrap();
+            let got: Vec<(&str, Vec<f64>)> = vec![
+                ("M", rows(&m)),
+                ("h", h.iter().copied().collect()),
+                ("qdd", t.qdd.iter().copied().collect()),
+                ("q3", t.q3.iter().copied().collect()),
+                ("q4", t.q4.iter().copied().collect()),
+                ("a4", t.a4.iter().copied().collect()),
+                ("a5", t.a5.iter().copied().collect()),
+                ("a6", t.a6.iter().copied().collect()),
+                ("Bd", rows(&t.bd)),
+                ("u", u.iter().copied().collect()),
+            ];
+            for (key, values) in got {
+                let want = jointgen_tests::flat(&s[key]);
+                let scale = want.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+                for (i, (a, b)) in values.iter().zip(&want).enumerate() {
+                    let bound = 1e-10 * b.abs() + 1e-13 * scale;
+                    let r = (a - b).abs() / bound.max(f64::MIN_POSITIVE);
+                    worst = worst.max(r);
+                    if !(r <= 1.0) {
+                        failures.push(format!("{} sample {k} {key}[{i}]: {a} vs {b}", R::NAME));
+                    }
+                }
+            }
+        }
+        (worst, failures)
+    }
+}
+
+#[test]
+fn generated_code_matches_reference_data_elementwise() {
+    let mut failures = Vec::new();
+    for name in ["spong1", "planar2", "planar3", "panda"] {
+        let (worst, f) = robots::dispatch(name, Elementwise).unwrap();
+        eprintln!("{name}: worst element-wise error / bound {worst:.3e}");
+        failures.extend(f);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -197,14 +197,13 @@ fn planar3_matches_the_reference_table() {
         ],
         [100.0, 0.02, 0.05, 0.005, 1.0]
     );
-    // Defaults of [design] when nothing is given.
-    assert!(
-        r.design
-            .independent
-            .axes
-            .iter()
-            .all(|a| a.m0.is_none() && a.controller.is_none())
-    );
+    // planar3 ships the per-joint tuning of `jointgen tune` (controller and
+    // observer poles per joint) with m0 left to the workspace mean and the
+    // exact-linearization poles to their default.
+    assert!(r.design.independent.axes.iter().all(|a| a.m0.is_none()
+        && a.controller.is_some()
+        && a.observer_poles.is_some()
+        && a.reference_poles.is_some()));
     assert!(
         r.design
             .exact_linearization

@@ -44,6 +44,7 @@ pub mod poles;
 pub mod regulator;
 pub mod report;
 pub mod spectral;
+pub mod tune;
 pub mod zoh;
 
 use std::f64::consts::FRAC_PI_2;
@@ -56,6 +57,7 @@ pub use report::{
     AxisGains, AxisReport, Check, ControllerKind, CoupledReport, Design, DiscreteReport,
     ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant, render_checks,
 };
+pub use tune::{Tuning, tune};
 
 use self::axis::{AxisModel, AxisOutcome, AxisSpec, KxDesign, SampledController, design_axis};
 use self::coupled::{JointDrive, coupled_check, mass_matrix_check};
@@ -739,7 +741,7 @@ fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) ->
         )
     } else {
         format!(
-            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down",
+            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down; `jointgen tune` searches for a stable tuning",
             res.spectral_radius, res.worst_index, res.samples
         )
     }

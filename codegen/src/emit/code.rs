@@ -91,7 +91,9 @@ pub fn straight_line(
         }
     }
     let mut expr: Vec<Option<TokenStream>> = vec![None; live.len()];
-    let mut statements = TokenStream::new();
+    // the temporary each node is held in, if any (literals and inputs are not)
+    let mut temp_of: Vec<Option<usize>> = vec![None; live.len()];
+    let mut statements: Vec<Stmt> = Vec::new();
     let mut next_temp = 0usize;
     let mut ops = 0usize;
     let mut labels = graph
@@ -135,7 +137,12 @@ pub fn straight_line(
             // short token never wraps); `restore_comments` puts the text back
             let m = Ident::new(COMMENT_MARKER, Span::call_site());
             let lit = Literal::usize_unsuffixed(label_base + k);
-            statements.extend(quote!(#m!(#lit);));
+            statements.push(Stmt {
+                tokens: quote!(#m!(#lit);),
+                defines: Vec::new(),
+                uses: Vec::new(),
+                phase: true,
+            });
         }
         let e = |id: Id| -> Result<TokenStream> {
             expr[id.index()]
@@ -150,9 +157,16 @@ pub fn straight_line(
                 let tc = temp(next_temp + 1);
                 next_temp += 2;
                 let x = e(a)?;
-                statements.extend(quote!(let (#ts, #tc) = libm::sincos(#x);));
+                statements.push(Stmt {
+                    tokens: quote!(let (#ts, #tc) = libm::sincos(#x);),
+                    defines: vec![next_temp - 2, next_temp - 1],
+                    uses: temp_of[a.index()].into_iter().collect(),
+                    phase: false,
+                });
                 expr[si] = Some(quote!(#ts));
                 expr[ci] = Some(quote!(#tc));
+                temp_of[si] = Some(next_temp - 2);
+                temp_of[ci] = Some(next_temp - 1);
                 done[si] = true;
                 done[ci] = true;
                 ops += 2;
@@ -198,8 +212,14 @@ pub fn straight_line(
                     Node::Const(_) | Node::Var(_) => unreachable!(),
                 };
                 let t = temp(next_temp);
+                statements.push(Stmt {
+                    tokens: quote!(let #t = #value;),
+                    defines: vec![next_temp],
+                    uses: node.children().filter_map(|c| temp_of[c.index()]).collect(),
+                    phase: false,
+                });
+                temp_of[i] = Some(next_temp);
                 next_temp += 1;
-                statements.extend(quote!(let #t = #value;));
                 expr[i] = Some(quote!(#t));
                 done[i] = true;
                 ops += 1;
@@ -215,11 +235,20 @@ pub fn straight_line(
                 && done.get(g.scale.index()).copied().unwrap_or(false);
             if ready && let (Some(p), Some(s)) = (&expr[g.pivot.index()], &expr[g.scale.index()]) {
                 let fail = &g.on_fail;
-                statements.extend(quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }));
+                statements.push(Stmt {
+                    tokens: quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }),
+                    defines: Vec::new(),
+                    uses: [g.pivot, g.scale]
+                        .iter()
+                        .filter_map(|n| temp_of[n.index()])
+                        .collect(),
+                    phase: false,
+                });
             }
             !ready
         });
     }
+    let output_temps: Vec<usize> = outputs.iter().filter_map(|o| temp_of[o.index()]).collect();
     let outputs = outputs
         .iter()
         .map(|o| {
@@ -229,8 +258,80 @@ pub fn straight_line(
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(Body {
-        statements,
+        statements: blocks(statements, &output_temps, next_temp),
         outputs,
         ops,
     })
+}
+
+/// One emitted statement and the temporaries it defines and reads.
+struct Stmt {
+    tokens: TokenStream,
+    defines: Vec<usize>,
+    uses: Vec<usize>,
+    /// A phase comment: a good place to start a block.
+    phase: bool,
+}
+
+/// Bodies longer than this are grouped into blocks.
+pub const MAX_FLAT_STATEMENTS: usize = 400;
+/// A block ends at the first phase comment after this many statements, or
+/// at `MAX_FLAT_STATEMENTS`.
+const MIN_BLOCK_STATEMENTS: usize = 120;
+
+/// Lay statements out as written, or, for long bodies, as a sequence of
+/// blocks `let (live-outs) = { ...; (live-outs) };`.
+///
+/// Why: every `let` opens a lexical scope that lasts to the end of its
+/// block, so thousands of consecutive `let`s nest thousands of scopes, and
+/// LLVM's debug-info emitter recurses once per level: a 7-joint control law
+/// overflows rustc's stack whenever debug info (even line tables) is on.
+/// Blocks bound the depth at about `MAX_FLAT_STATEMENTS` plus the number of
+/// blocks, at no run-time cost (they are only scopes).
+fn blocks(statements: Vec<Stmt>, output_temps: &[usize], temps: usize) -> TokenStream {
+    if statements.len() <= MAX_FLAT_STATEMENTS {
+        return statements.into_iter().map(|s| s.tokens).collect();
+    }
+    // cut into blocks
+    let mut groups: Vec<Vec<Stmt>> = vec![Vec::new()];
+    for st in statements {
+        let len = groups.last().map_or(0, Vec::len);
+        if (st.phase && len >= MIN_BLOCK_STATEMENTS) || len >= MAX_FLAT_STATEMENTS {
+            groups.push(Vec::new());
+        }
+        if let Some(g) = groups.last_mut() {
+            g.push(st);
+        }
+    }
+    // the last block that reads each temporary (outputs count as after all)
+    let mut last_use = vec![0usize; temps];
+    for (b, g) in groups.iter().enumerate() {
+        for st in g {
+            for &u in &st.uses {
+                last_use[u] = last_use[u].max(b);
+            }
+        }
+    }
+    for &t in output_temps {
+        last_use[t] = usize::MAX;
+    }
+    let mut out = TokenStream::new();
+    for (b, g) in groups.into_iter().enumerate() {
+        let live: Vec<Ident> = g
+            .iter()
+            .flat_map(|st| st.defines.iter().copied())
+            .filter(|&t| last_use[t] > b)
+            .map(temp)
+            .collect();
+        let body: TokenStream = g.into_iter().map(|s| s.tokens).collect();
+        out.extend(match live.len() {
+            0 => quote!({ #body }),
+            1 => {
+                let t = &live[0];
+                quote!(let #t = { #body #t };)
+            }
+            _ => quote!(let (#(#live),*) = { #body (#(#live),*) };),
+        });
+    }
+    out
 }
