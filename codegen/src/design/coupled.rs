@@ -126,6 +126,45 @@ pub fn sample_radius(
     spectral::spectral_radius(&sampled_loop(&phi, &gamma, &cy, ctrls))
 }
 
+/// The spectral radius at every sample, in sample order. The samples are
+/// independent, so they are spread over the available cores in contiguous
+/// chunks; each radius is computed by the same sequential code whatever the
+/// thread count, and the caller reduces them in sample order, so the result
+/// does not depend on it.
+fn sample_radii(
+    facts: &WorkspaceFacts,
+    drives: &[JointDrive],
+    ctrls: &[SampledController],
+    ts: f64,
+) -> Vec<Option<f64>> {
+    let count = facts.mass_matrices.len();
+    let one = |s: usize| -> Option<f64> {
+        let mass = facts.mass_matrices.get(s)?;
+        let kg = facts.gravity_stiffness.get(s)?;
+        let dv = facts.velocity_damping.get(s)?;
+        sample_radius(mass, kg, dv, drives, ctrls, ts)
+    };
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 8);
+    if threads == 1 || count < 16 {
+        return (0..count).map(one).collect();
+    }
+    let chunk = count.div_ceil(threads);
+    let mut out = vec![None; count];
+    std::thread::scope(|scope| {
+        let one = &one;
+        for (k, part) in out.chunks_mut(chunk).enumerate() {
+            scope.spawn(move || {
+                for (j, slot) in part.iter_mut().enumerate() {
+                    *slot = one(k * chunk + j);
+                }
+            });
+        }
+    });
+    out
+}
+
 /// The coupled check over all samples; `None` without samples or when a
 /// sample's loop could not be evaluated (singular M, failed eigenvalues).
 pub fn coupled_check(
@@ -134,11 +173,10 @@ pub fn coupled_check(
     ctrls: &[SampledController],
     ts: f64,
 ) -> Option<CoupledResult> {
+    let radii = sample_radii(facts, drives, ctrls, ts);
     let mut worst: Option<(f64, usize)> = None;
-    for (s, mass) in facts.mass_matrices.iter().enumerate() {
-        let kg = facts.gravity_stiffness.get(s)?;
-        let dv = facts.velocity_damping.get(s)?;
-        let r = sample_radius(mass, kg, dv, drives, ctrls, ts)?;
+    for (s, r) in radii.into_iter().enumerate() {
+        let r = r?;
         if worst.is_none_or(|(w, _)| r > w) {
             worst = Some((r, s));
         }
