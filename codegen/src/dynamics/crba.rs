@@ -74,6 +74,49 @@ pub fn inertia_about_origin(g: &mut Graph, mass: Id, com: V3, inertia_com: &M3) 
     out
 }
 
+/// `E S E^T` for a symmetric S in the child's frame and E the joint
+/// rotation: for revolute joints `P (Rz S Rz^T) P^T`, with the inner
+/// product in closed form through the double angle (cos 2q = c^2 - s^2,
+/// sin 2q = 2 c s), about 18 operations instead of two generic products.
+pub fn rotate_symmetric(g: &mut Graph, t: &SymTree, i: usize, q: Id, s: &M3) -> M3 {
+    let p = t.rotation[i];
+    let inner = match t.tree.bodies[i].kind {
+        JointKind::Prismatic => *s,
+        JointKind::Revolute => {
+            let c = g.cos(q);
+            let sn = g.sin(q);
+            let cc = g.mul(c, c);
+            let ss = g.mul(sn, sn);
+            let c2 = g.sub(cc, ss);
+            let cs = g.mul(c, sn);
+            let s2 = g.scale(2.0, cs);
+            let (a, b, d, e, f) = (s[0][0], s[1][1], s[0][1], s[0][2], s[1][2]);
+            let apb = g.add(a, b);
+            let half_sum = g.scale(0.5, apb);
+            let amb = g.sub(a, b);
+            let half_diff = g.scale(0.5, amb);
+            let kc = g.mul(half_diff, c2);
+            let ds = g.mul(d, s2);
+            let w = g.sub(kc, ds);
+            let a00 = g.add(half_sum, w);
+            let a11 = g.sub(half_sum, w);
+            let ks = g.mul(half_diff, s2);
+            let dc = g.mul(d, c2);
+            let a01 = g.add(ks, dc);
+            let ce = g.mul(c, e);
+            let sf = g.mul(sn, f);
+            let a02 = g.sub(ce, sf);
+            let se = g.mul(sn, e);
+            let cf = g.mul(c, f);
+            let a12 = g.add(se, cf);
+            [[a00, a01, a02], [a01, a11, a12], [a02, a12, s[2][2]]]
+        }
+    };
+    let pi = mat_mul(g, &p, &inner);
+    let pt = transpose(&p);
+    mat_mul(g, &pi, &pt)
+}
+
 /// M(q) for joint positions `q` (nodes, joint order): `m[i][j]`, symmetric
 /// (the same node above and below the diagonal).
 pub fn mass_matrix(g: &mut Graph, t: &SymTree, q: &[Id]) -> Vec<Vec<Id>> {
@@ -101,9 +144,7 @@ pub fn mass_matrix(g: &mut Graph, t: &SymTree, q: &[Id]) -> Vec<Vec<Id>> {
         let hp = add3(g, eh, mr);
         h[p] = add3(g, h[p], hp);
         // E Io E^T - [r][Eh] - [Eh][r] - m [r]^2
-        let eio = mat_mul(g, &e, &io[i]);
-        let et = transpose(&e);
-        let rot = mat_mul(g, &eio, &et);
+        let rot = rotate_symmetric(g, t, i, q[i], &io[i]);
         let rx = skew(g, r);
         let ehx = skew(g, eh);
         let a = mat_mul(g, &rx, &ehx);
