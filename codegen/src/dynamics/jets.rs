@@ -30,7 +30,7 @@ use crate::sym::{Graph, Id};
 
 use super::spatial::{
     V3, add3, cross, mat_t_vec, mat_vec, rot_z, rot_z_jet, rot_z_t, rot_z_t_jet, scale3, scale3c,
-    zero3,
+    sum3, zero3,
 };
 use super::tree::SymTree;
 
@@ -156,12 +156,11 @@ impl<'t> JetRnea<'t> {
 
     /// `(Rz(delta)^T y)[k]` from the cached y coefficients of joint i.
     fn rot_jet_t(&self, g: &mut Graph, i: usize, y: &[V3], k: usize) -> V3 {
-        let mut acc = y[k];
+        let mut terms = vec![y[k]];
         for j in 1..=k {
-            let term = rot_z_t_jet(g, self.cj[i][j], self.sj[i][j], y[k - j]);
-            acc = add3(g, acc, term);
+            terms.push(rot_z_t_jet(g, self.cj[i][j], self.sj[i][j], y[k - j]));
         }
-        acc
+        sum3(g, &terms)
     }
 
     /// `(E_i(t) x(t))[k]` for a child-frame jet x of joint i (to the parent frame).
@@ -169,11 +168,11 @@ impl<'t> JetRnea<'t> {
         match self.t.tree.bodies[i].kind {
             JointKind::Prismatic => mat_vec(g, &self.t.rotation[i], x[k]),
             JointKind::Revolute => {
-                let mut acc = x[k];
+                let mut terms = vec![x[k]];
                 for j in 1..=k {
-                    let term = rot_z_jet(g, self.cj[i][j], self.sj[i][j], x[k - j]);
-                    acc = add3(g, acc, term);
+                    terms.push(rot_z_jet(g, self.cj[i][j], self.sj[i][j], x[k - j]));
                 }
+                let acc = sum3(g, &terms);
                 let r = rot_z(g, self.c0[i], self.s0[i], acc);
                 mat_vec(g, &self.t.rotation[i], r)
             }
@@ -292,14 +291,14 @@ impl<'t> JetRnea<'t> {
         let mut n_body = vec![zero3(g); n];
         for i in 0..n {
             let bp = self.t.params[i];
-            let mut f = scale3c(g, (k + 1) as f64, self.vcom[i][k + 1]);
-            let mut nc = scale3c(g, (k + 1) as f64, self.kcom[i][k + 1]);
+            let mut fs = vec![scale3c(g, (k + 1) as f64, self.vcom[i][k + 1])];
+            let mut ns = vec![scale3c(g, (k + 1) as f64, self.kcom[i][k + 1])];
             for j in 0..=k {
-                let a = cross(g, self.omega[i][j], self.vcom[i][k - j]);
-                f = add3(g, f, a);
-                let b = cross(g, self.omega[i][j], self.kcom[i][k - j]);
-                nc = add3(g, nc, b);
+                fs.push(cross(g, self.omega[i][j], self.vcom[i][k - j]));
+                ns.push(cross(g, self.omega[i][j], self.kcom[i][k - j]));
             }
+            let f = sum3(g, &fs);
+            let nc = sum3(g, &ns);
             let f = scale3(g, bp.mass, f);
             let cf = cross(g, bp.com, f);
             f_body[i] = f;
@@ -312,28 +311,26 @@ impl<'t> JetRnea<'t> {
         let order = self.t.tree.order.clone();
         let mut tau = vec![g.zero(); n];
         for &i in order.iter().rev() {
-            let mut fi = f_body[i];
-            let mut ni = n_body[i];
+            let mut fs = vec![f_body[i]];
+            let mut ns = vec![n_body[i]];
             for &c in &self.children[i].clone() {
                 let fc = self.to_parent_jet(g, c, &self.force[c].clone(), k);
                 let nc = self.to_parent_jet(g, c, &self.moment[c].clone(), k);
                 // (r(t) x E F)[k]
-                let rxf = match self.t.tree.bodies[c].kind {
-                    JointKind::Revolute => cross(g, self.t.translation[c], fc),
+                match self.t.tree.bodies[c].kind {
+                    JointKind::Revolute => ns.push(cross(g, self.t.translation[c], fc)),
                     JointKind::Prismatic => {
-                        let mut acc = zero3(g);
                         for j in 0..=k {
                             let efj = self.to_parent_jet(g, c, &self.force[c].clone(), k - j);
-                            let x = cross(g, self.trans[c][j], efj);
-                            acc = add3(g, acc, x);
+                            ns.push(cross(g, self.trans[c][j], efj));
                         }
-                        acc
                     }
-                };
-                fi = add3(g, fi, fc);
-                ni = add3(g, ni, nc);
-                ni = add3(g, ni, rxf);
+                }
+                fs.push(fc);
+                ns.push(nc);
             }
+            let fi = sum3(g, &fs);
+            let ni = sum3(g, &ns);
             self.force[i].push(fi);
             self.moment[i].push(ni);
             let drive = match self.t.tree.bodies[i].kind {

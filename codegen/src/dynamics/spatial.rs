@@ -35,6 +35,12 @@ pub fn sub3(g: &mut Graph, a: V3, b: V3) -> V3 {
     [g.sub(a[0], b[0]), g.sub(a[1], b[1]), g.sub(a[2], b[2])]
 }
 
+/// The sum of 3-vectors, component-wise as balanced trees (see
+/// [`Graph::sum`]): short dependency chains in the emitted code.
+pub fn sum3(g: &mut Graph, terms: &[V3]) -> V3 {
+    [0, 1, 2].map(|c| g.sum(terms.iter().map(|t| t[c])))
+}
+
 /// s a for a scalar node s.
 pub fn scale3(g: &mut Graph, s: Id, a: V3) -> V3 {
     [g.mul(s, a[0]), g.mul(s, a[1]), g.mul(s, a[2])]

@@ -289,19 +289,31 @@ impl Graph {
         self.add(ab, c)
     }
 
-    /// The sum of `terms` (0 for none), added left to right.
+    /// The sum of `terms` (0 for none) as a balanced tree: the same number
+    /// of additions as a left-to-right chain, but a critical path of
+    /// log2(n) instead of n, so the emitted straight-line code keeps the
+    /// CPU's adders busy instead of waiting on one long dependency chain
+    /// (and pairwise summation rounds no worse).
     pub fn sum(&mut self, terms: impl IntoIterator<Item = Id>) -> Id {
-        let mut acc: Option<Id> = None;
-        for t in terms {
-            acc = Some(match acc {
-                None => t,
-                Some(a) => self.add(a, t),
-            });
+        let mut level: Vec<Id> = terms
+            .into_iter()
+            .filter(|&t| !self.is_const(t, 0.0))
+            .collect();
+        if level.is_empty() {
+            return self.zero();
         }
-        match acc {
-            Some(a) => a,
-            None => self.zero(),
+        while level.len() > 1 {
+            let mut next = Vec::with_capacity(level.len().div_ceil(2));
+            for pair in level.chunks(2) {
+                next.push(match *pair {
+                    [a, b] => self.add(a, b),
+                    [a] => a,
+                    _ => unreachable!(),
+                });
+            }
+            level = next;
         }
+        level[0]
     }
 
     /// Dot product of two equally long slices.

@@ -118,8 +118,8 @@ pub fn dynamics(
     let t33 = t1 * t30;
     let t34 = t32 + t33;
     let t35 = 0.5 * t34;
-    let t36 = t26 + t31;
-    let t37 = t35 + t36;
+    let t36 = t26 + t35;
+    let t37 = t31 + t36;
     let out = [t3, t5, t5, 0.06000000000000001, t37, t31];
     if !all_finite(&out) {
         return Err(
@@ -180,9 +180,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         t73,
         t78,
         t79,
-        t90,
+        t89,
         t91,
-        t101,
+        t100,
         t102,
         t103,
         t113,
@@ -242,8 +242,8 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t38 = t1 * t35;
         let t39 = t37 + t38;
         let t40 = 0.5 * t39;
-        let t41 = t31 + t36;
-        let t42 = t40 + t41;
+        let t41 = t31 + t40;
+        let t42 = t36 + t41;
         // q'' = M^-1 (K (p - q) - h)
         let t43 = p0 - q0;
         let t44 = 200.0 * t43;
@@ -287,40 +287,40 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t79 = t76 + t77;
         let t80 = qd1 * t60;
         let t81 = qd1 * t59;
-        let t82 = t78 + t80;
-        let t83 = t79 + t81;
-        let t84 = t14 * t73;
-        let t85 = t15 * t56;
-        let t86 = t14 * t56;
-        let t87 = t15 * t73;
-        let t88 = t84 + t85;
-        let t89 = t87 - t86;
-        let t90 = t82 + t88;
-        let t91 = t89 - t83;
+        let t82 = t14 * t73;
+        let t83 = t15 * t56;
+        let t84 = t14 * t56;
+        let t85 = t15 * t73;
+        let t86 = t82 + t83;
+        let t87 = t85 - t84;
+        let t88 = t78 + t80;
+        let t89 = t86 + t88;
+        let t90 = t79 + t81;
+        let t91 = t87 - t90;
         // body forces about the COM, order 1
         let t92 = -0.5 * t71;
-        let t93 = 2.0 * t90;
+        let t93 = 2.0 * t89;
         let t94 = 2.0 * t91;
         let t95 = t16 * t65;
         let t96 = t16 * t62;
-        let t97 = t93 - t95;
-        let t98 = t94 + t96;
-        let t99 = t18 * t61;
-        let t100 = t14 * t61;
-        let t101 = t97 - t99;
-        let t102 = t98 + t100;
+        let t97 = t18 * t61;
+        let t98 = t14 * t61;
+        let t99 = t93 - t95;
+        let t100 = t99 - t97;
+        let t101 = t94 + t96;
+        let t102 = t98 + t101;
         let t103 = 0.2 * t102;
         // backward pass, order 1: subtree forces and joint torques
         let t104 = qd1 * t67;
         let t105 = qd1 * t66;
-        let t106 = t101 - t104;
+        let t106 = t100 - t104;
         let t107 = t102 + t105;
         let t108 = t0 * t106;
         let t109 = t1 * t107;
         let t110 = t108 + t109;
         let t111 = 0.5 * t110;
-        let t112 = t92 + t103;
-        let t113 = t111 + t112;
+        let t112 = t92 + t111;
+        let t113 = t103 + t112;
         (
             t0,
             t1,
@@ -351,9 +351,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
             t73,
             t78,
             t79,
-            t90,
+            t89,
             t91,
-            t101,
+            t100,
             t102,
             t103,
             t113,
@@ -382,9 +382,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         t173,
         t178,
         t179,
-        t198,
+        t196,
         t199,
-        t218,
+        t216,
         t219,
         t238,
     ) = {
@@ -410,14 +410,14 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t131 = t78 + t129;
         let t132 = t130 - t79;
         let t133 = t126 + t127;
-        let t134 = t90 + t129;
+        let t134 = t89 + t129;
         let t135 = 0.2 * t133;
         let t136 = t130 + t135;
         let t137 = t91 + t136;
         // forces, order 1: contribution of q[3] (backward pass)
         let t138 = 2.0 * t129;
         let t139 = 2.0 * t136;
-        let t140 = t101 + t138;
+        let t140 = t100 + t138;
         let t141 = t102 + t139;
         let t142 = q0 - p0;
         let t143 = 200.0 * t142;
@@ -460,65 +460,65 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t179 = t177 - t176;
         let t180 = qd1 * t132;
         let t181 = qd1 * t131;
-        let t182 = t178 + t180;
-        let t183 = t179 - t181;
-        let t184 = t59 * t73;
-        let t185 = t56 * t60;
-        let t186 = t56 * t59;
-        let t187 = t60 * t73;
-        let t188 = t184 + t185;
-        let t189 = t187 - t186;
-        let t190 = t182 + t188;
-        let t191 = t183 + t189;
-        let t192 = t14 * t173;
-        let t193 = t15 * t172;
-        let t194 = t14 * t172;
-        let t195 = t15 * t173;
-        let t196 = t192 + t193;
-        let t197 = t195 - t194;
-        let t198 = t190 + t196;
-        let t199 = t191 + t197;
+        let t182 = t59 * t73;
+        let t183 = t56 * t60;
+        let t184 = t56 * t59;
+        let t185 = t60 * t73;
+        let t186 = t182 + t183;
+        let t187 = t185 - t184;
+        let t188 = t14 * t173;
+        let t189 = t15 * t172;
+        let t190 = t14 * t172;
+        let t191 = t15 * t173;
+        let t192 = t188 + t189;
+        let t193 = t191 - t190;
+        let t194 = t178 + t180;
+        let t195 = t186 + t192;
+        let t196 = t194 + t195;
+        let t197 = t179 - t181;
+        let t198 = t187 + t193;
+        let t199 = t197 + t198;
         // body forces about the COM, order 2
         let t200 = 3.0 * t166;
         let t201 = qd0 * t70;
-        let t202 = t200 + t201;
-        let t203 = t19 * t54;
+        let t202 = t19 * t54;
+        let t203 = t200 + t201;
         let t204 = t202 + t203;
         let t205 = 0.5 * t204;
-        let t206 = 3.0 * t198;
+        let t206 = 3.0 * t196;
         let t207 = 3.0 * t199;
         let t208 = t16 * t137;
         let t209 = t16 * t134;
-        let t210 = t206 - t208;
-        let t211 = t207 + t209;
-        let t212 = t61 * t65;
-        let t213 = t61 * t62;
-        let t214 = t210 - t212;
-        let t215 = t211 + t213;
-        let t216 = t18 * t133;
-        let t217 = t14 * t133;
-        let t218 = t214 - t216;
-        let t219 = t215 + t217;
+        let t210 = t61 * t65;
+        let t211 = t61 * t62;
+        let t212 = t18 * t133;
+        let t213 = t14 * t133;
+        let t214 = t206 - t208;
+        let t215 = t210 + t212;
+        let t216 = t214 - t215;
+        let t217 = t207 + t209;
+        let t218 = t211 + t213;
+        let t219 = t217 + t218;
         let t220 = 0.2 * t219;
         // backward pass, order 2: subtree forces and joint torques
         let t221 = qd1 * t141;
         let t222 = qd1 * t140;
-        let t223 = t218 - t221;
-        let t224 = t219 + t222;
-        let t225 = t66 * t73;
-        let t226 = t56 * t67;
-        let t227 = t56 * t66;
-        let t228 = t67 * t73;
-        let t229 = t225 - t226;
-        let t230 = t227 + t228;
-        let t231 = t223 + t229;
-        let t232 = t224 + t230;
-        let t233 = t0 * t231;
+        let t223 = t66 * t73;
+        let t224 = t56 * t67;
+        let t225 = t56 * t66;
+        let t226 = t67 * t73;
+        let t227 = t223 - t224;
+        let t228 = t225 + t226;
+        let t229 = t216 - t221;
+        let t230 = t227 + t229;
+        let t231 = t219 + t222;
+        let t232 = t228 + t231;
+        let t233 = t0 * t230;
         let t234 = t1 * t232;
         let t235 = t233 + t234;
         let t236 = 0.5 * t235;
-        let t237 = t205 + t220;
-        let t238 = t236 + t237;
+        let t237 = t205 + t236;
+        let t238 = t220 + t237;
         (
             t123,
             t125,
@@ -542,9 +542,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
             t173,
             t178,
             t179,
-            t198,
+            t196,
             t199,
-            t218,
+            t216,
             t219,
             t238,
         )
@@ -574,14 +574,14 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t258 = t178 + t256;
         let t259 = t179 + t257;
         let t260 = t253 + t254;
-        let t261 = t198 + t256;
+        let t261 = t196 + t256;
         let t262 = 0.2 * t260;
         let t263 = t257 + t262;
         let t264 = t199 + t263;
         // forces, order 2: contribution of q[4] (backward pass)
         let t265 = 3.0 * t256;
         let t266 = 3.0 * t263;
-        let t267 = t218 + t265;
+        let t267 = t216 + t265;
         let t268 = t219 + t266;
         // body velocity jets, order 4 (q[5] unknown: 0)
         let t269 = t19 * t160;
@@ -609,87 +609,87 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t291 = t289 - t288;
         let t292 = qd1 * t259;
         let t293 = qd1 * t258;
-        let t294 = t290 + t292;
-        let t295 = t291 - t293;
-        let t296 = t73 * t131;
-        let t297 = t56 * t132;
-        let t298 = t56 * t131;
-        let t299 = t73 * t132;
-        let t300 = t296 + t297;
-        let t301 = t299 - t298;
-        let t302 = t294 + t300;
-        let t303 = t295 + t301;
-        let t304 = t59 * t173;
-        let t305 = t60 * t172;
-        let t306 = t59 * t172;
-        let t307 = t60 * t173;
-        let t308 = t304 + t305;
-        let t309 = t307 - t306;
-        let t310 = t302 + t308;
-        let t311 = t303 + t309;
-        let t312 = t14 * t285;
-        let t313 = t15 * t284;
-        let t314 = t14 * t284;
-        let t315 = t15 * t285;
-        let t316 = t312 + t313;
-        let t317 = t315 - t314;
-        let t318 = t310 + t316;
-        let t319 = t311 + t317;
+        let t294 = t73 * t131;
+        let t295 = t56 * t132;
+        let t296 = t56 * t131;
+        let t297 = t73 * t132;
+        let t298 = t294 + t295;
+        let t299 = t297 - t296;
+        let t300 = t59 * t173;
+        let t301 = t60 * t172;
+        let t302 = t59 * t172;
+        let t303 = t60 * t173;
+        let t304 = t300 + t301;
+        let t305 = t303 - t302;
+        let t306 = t14 * t285;
+        let t307 = t15 * t284;
+        let t308 = t14 * t284;
+        let t309 = t15 * t285;
+        let t310 = t306 + t307;
+        let t311 = t309 - t308;
+        let t312 = t290 + t292;
+        let t313 = t298 + t304;
+        let t314 = t312 + t313;
+        let t315 = t310 + t314;
+        let t316 = t291 - t293;
+        let t317 = t299 + t305;
+        let t318 = t316 + t317;
+        let t319 = t311 + t318;
         // body forces about the COM, order 3
         let t320 = 4.0 * t274;
         let t321 = qd0 * t165;
-        let t322 = t320 + t321;
-        let t323 = t54 * t70;
-        let t324 = t322 + t323;
-        let t325 = t19 * t126;
+        let t322 = t54 * t70;
+        let t323 = t19 * t126;
+        let t324 = t320 + t321;
+        let t325 = t322 + t323;
         let t326 = t324 + t325;
         let t327 = 0.5 * t326;
-        let t328 = 4.0 * t318;
+        let t328 = 4.0 * t315;
         let t329 = 4.0 * t319;
         let t330 = t16 * t264;
         let t331 = t16 * t261;
-        let t332 = t328 - t330;
-        let t333 = t329 + t331;
-        let t334 = t61 * t137;
-        let t335 = t61 * t134;
-        let t336 = t332 - t334;
-        let t337 = t333 + t335;
-        let t338 = t65 * t133;
-        let t339 = t62 * t133;
-        let t340 = t336 - t338;
-        let t341 = t337 + t339;
-        let t342 = t18 * t260;
-        let t343 = t14 * t260;
-        let t344 = t340 - t342;
-        let t345 = t341 + t343;
+        let t332 = t61 * t137;
+        let t333 = t61 * t134;
+        let t334 = t65 * t133;
+        let t335 = t62 * t133;
+        let t336 = t18 * t260;
+        let t337 = t14 * t260;
+        let t338 = t328 - t330;
+        let t339 = t332 + t334;
+        let t340 = t338 - t339;
+        let t341 = t340 - t336;
+        let t342 = t329 + t331;
+        let t343 = t333 + t335;
+        let t344 = t342 + t343;
+        let t345 = t337 + t344;
         let t346 = 0.2 * t345;
         // backward pass, order 3: subtree forces and joint torques
         let t347 = qd1 * t268;
         let t348 = qd1 * t267;
-        let t349 = t344 - t347;
-        let t350 = t345 + t348;
-        let t351 = t73 * t140;
-        let t352 = t56 * t141;
-        let t353 = t56 * t140;
-        let t354 = t73 * t141;
-        let t355 = t351 - t352;
-        let t356 = t353 + t354;
-        let t357 = t349 + t355;
-        let t358 = t350 + t356;
-        let t359 = t66 * t173;
-        let t360 = t67 * t172;
-        let t361 = t66 * t172;
-        let t362 = t67 * t173;
-        let t363 = t359 - t360;
-        let t364 = t361 + t362;
-        let t365 = t357 + t363;
-        let t366 = t358 + t364;
-        let t367 = t0 * t365;
+        let t349 = t73 * t140;
+        let t350 = t56 * t141;
+        let t351 = t56 * t140;
+        let t352 = t73 * t141;
+        let t353 = t349 - t350;
+        let t354 = t351 + t352;
+        let t355 = t66 * t173;
+        let t356 = t67 * t172;
+        let t357 = t66 * t172;
+        let t358 = t67 * t173;
+        let t359 = t355 - t356;
+        let t360 = t357 + t358;
+        let t361 = t341 - t347;
+        let t362 = t353 + t359;
+        let t363 = t361 + t362;
+        let t364 = t345 + t348;
+        let t365 = t354 + t360;
+        let t366 = t364 + t365;
+        let t367 = t0 * t363;
         let t368 = t1 * t366;
         let t369 = t367 + t368;
         let t370 = 0.5 * t369;
-        let t371 = t327 + t346;
-        let t372 = t370 + t371;
+        let t371 = t327 + t370;
+        let t372 = t346 + t371;
         (t345, t372)
     };
     let (t399, t404) = {
@@ -800,9 +800,9 @@ pub fn tracking_control(
         t73,
         t78,
         t79,
-        t90,
+        t89,
         t91,
-        t101,
+        t100,
         t102,
         t103,
         t113,
@@ -862,8 +862,8 @@ pub fn tracking_control(
         let t38 = t1 * t35;
         let t39 = t37 + t38;
         let t40 = 0.5 * t39;
-        let t41 = t31 + t36;
-        let t42 = t40 + t41;
+        let t41 = t31 + t40;
+        let t42 = t36 + t41;
         // q'' = M^-1 (K (p - q) - h)
         let t43 = p0 - q0;
         let t44 = 200.0 * t43;
@@ -907,40 +907,40 @@ pub fn tracking_control(
         let t79 = t76 + t77;
         let t80 = qd1 * t60;
         let t81 = qd1 * t59;
-        let t82 = t78 + t80;
-        let t83 = t79 + t81;
-        let t84 = t14 * t73;
-        let t85 = t15 * t56;
-        let t86 = t14 * t56;
-        let t87 = t15 * t73;
-        let t88 = t84 + t85;
-        let t89 = t87 - t86;
-        let t90 = t82 + t88;
-        let t91 = t89 - t83;
+        let t82 = t14 * t73;
+        let t83 = t15 * t56;
+        let t84 = t14 * t56;
+        let t85 = t15 * t73;
+        let t86 = t82 + t83;
+        let t87 = t85 - t84;
+        let t88 = t78 + t80;
+        let t89 = t86 + t88;
+        let t90 = t79 + t81;
+        let t91 = t87 - t90;
         // body forces about the COM, order 1
         let t92 = -0.5 * t71;
-        let t93 = 2.0 * t90;
+        let t93 = 2.0 * t89;
         let t94 = 2.0 * t91;
         let t95 = t16 * t65;
         let t96 = t16 * t62;
-        let t97 = t93 - t95;
-        let t98 = t94 + t96;
-        let t99 = t18 * t61;
-        let t100 = t14 * t61;
-        let t101 = t97 - t99;
-        let t102 = t98 + t100;
+        let t97 = t18 * t61;
+        let t98 = t14 * t61;
+        let t99 = t93 - t95;
+        let t100 = t99 - t97;
+        let t101 = t94 + t96;
+        let t102 = t98 + t101;
         let t103 = 0.2 * t102;
         // backward pass, order 1: subtree forces and joint torques
         let t104 = qd1 * t67;
         let t105 = qd1 * t66;
-        let t106 = t101 - t104;
+        let t106 = t100 - t104;
         let t107 = t102 + t105;
         let t108 = t0 * t106;
         let t109 = t1 * t107;
         let t110 = t108 + t109;
         let t111 = 0.5 * t110;
-        let t112 = t92 + t103;
-        let t113 = t111 + t112;
+        let t112 = t92 + t111;
+        let t113 = t103 + t112;
         (
             t0,
             t1,
@@ -971,9 +971,9 @@ pub fn tracking_control(
             t73,
             t78,
             t79,
-            t90,
+            t89,
             t91,
-            t101,
+            t100,
             t102,
             t103,
             t113,
@@ -1002,9 +1002,9 @@ pub fn tracking_control(
         t173,
         t178,
         t179,
-        t198,
+        t196,
         t199,
-        t218,
+        t216,
         t219,
         t238,
     ) = {
@@ -1030,14 +1030,14 @@ pub fn tracking_control(
         let t131 = t78 + t129;
         let t132 = t130 - t79;
         let t133 = t126 + t127;
-        let t134 = t90 + t129;
+        let t134 = t89 + t129;
         let t135 = 0.2 * t133;
         let t136 = t130 + t135;
         let t137 = t91 + t136;
         // forces, order 1: contribution of q[3] (backward pass)
         let t138 = 2.0 * t129;
         let t139 = 2.0 * t136;
-        let t140 = t101 + t138;
+        let t140 = t100 + t138;
         let t141 = t102 + t139;
         let t142 = q0 - p0;
         let t143 = 200.0 * t142;
@@ -1080,65 +1080,65 @@ pub fn tracking_control(
         let t179 = t177 - t176;
         let t180 = qd1 * t132;
         let t181 = qd1 * t131;
-        let t182 = t178 + t180;
-        let t183 = t179 - t181;
-        let t184 = t59 * t73;
-        let t185 = t56 * t60;
-        let t186 = t56 * t59;
-        let t187 = t60 * t73;
-        let t188 = t184 + t185;
-        let t189 = t187 - t186;
-        let t190 = t182 + t188;
-        let t191 = t183 + t189;
-        let t192 = t14 * t173;
-        let t193 = t15 * t172;
-        let t194 = t14 * t172;
-        let t195 = t15 * t173;
-        let t196 = t192 + t193;
-        let t197 = t195 - t194;
-        let t198 = t190 + t196;
-        let t199 = t191 + t197;
+        let t182 = t59 * t73;
+        let t183 = t56 * t60;
+        let t184 = t56 * t59;
+        let t185 = t60 * t73;
+        let t186 = t182 + t183;
+        let t187 = t185 - t184;
+        let t188 = t14 * t173;
+        let t189 = t15 * t172;
+        let t190 = t14 * t172;
+        let t191 = t15 * t173;
+        let t192 = t188 + t189;
+        let t193 = t191 - t190;
+        let t194 = t178 + t180;
+        let t195 = t186 + t192;
+        let t196 = t194 + t195;
+        let t197 = t179 - t181;
+        let t198 = t187 + t193;
+        let t199 = t197 + t198;
         // body forces about the COM, order 2
         let t200 = 3.0 * t166;
         let t201 = qd0 * t70;
-        let t202 = t200 + t201;
-        let t203 = t19 * t54;
+        let t202 = t19 * t54;
+        let t203 = t200 + t201;
         let t204 = t202 + t203;
         let t205 = 0.5 * t204;
-        let t206 = 3.0 * t198;
+        let t206 = 3.0 * t196;
         let t207 = 3.0 * t199;
         let t208 = t16 * t137;
         let t209 = t16 * t134;
-        let t210 = t206 - t208;
-        let t211 = t207 + t209;
-        let t212 = t61 * t65;
-        let t213 = t61 * t62;
-        let t214 = t210 - t212;
-        let t215 = t211 + t213;
-        let t216 = t18 * t133;
-        let t217 = t14 * t133;
-        let t218 = t214 - t216;
-        let t219 = t215 + t217;
+        let t210 = t61 * t65;
+        let t211 = t61 * t62;
+        let t212 = t18 * t133;
+        let t213 = t14 * t133;
+        let t214 = t206 - t208;
+        let t215 = t210 + t212;
+        let t216 = t214 - t215;
+        let t217 = t207 + t209;
+        let t218 = t211 + t213;
+        let t219 = t217 + t218;
         let t220 = 0.2 * t219;
         // backward pass, order 2: subtree forces and joint torques
         let t221 = qd1 * t141;
         let t222 = qd1 * t140;
-        let t223 = t218 - t221;
-        let t224 = t219 + t222;
-        let t225 = t66 * t73;
-        let t226 = t56 * t67;
-        let t227 = t56 * t66;
-        let t228 = t67 * t73;
-        let t229 = t225 - t226;
-        let t230 = t227 + t228;
-        let t231 = t223 + t229;
-        let t232 = t224 + t230;
-        let t233 = t0 * t231;
+        let t223 = t66 * t73;
+        let t224 = t56 * t67;
+        let t225 = t56 * t66;
+        let t226 = t67 * t73;
+        let t227 = t223 - t224;
+        let t228 = t225 + t226;
+        let t229 = t216 - t221;
+        let t230 = t227 + t229;
+        let t231 = t219 + t222;
+        let t232 = t228 + t231;
+        let t233 = t0 * t230;
         let t234 = t1 * t232;
         let t235 = t233 + t234;
         let t236 = 0.5 * t235;
-        let t237 = t205 + t220;
-        let t238 = t236 + t237;
+        let t237 = t205 + t236;
+        let t238 = t220 + t237;
         (
             t123,
             t125,
@@ -1162,9 +1162,9 @@ pub fn tracking_control(
             t173,
             t178,
             t179,
-            t198,
+            t196,
             t199,
-            t218,
+            t216,
             t219,
             t238,
         )
@@ -1194,14 +1194,14 @@ pub fn tracking_control(
         let t258 = t178 + t256;
         let t259 = t179 + t257;
         let t260 = t253 + t254;
-        let t261 = t198 + t256;
+        let t261 = t196 + t256;
         let t262 = 0.2 * t260;
         let t263 = t257 + t262;
         let t264 = t199 + t263;
         // forces, order 2: contribution of q[4] (backward pass)
         let t265 = 3.0 * t256;
         let t266 = 3.0 * t263;
-        let t267 = t218 + t265;
+        let t267 = t216 + t265;
         let t268 = t219 + t266;
         // body velocity jets, order 4 (q[5] unknown: 0)
         let t269 = t19 * t160;
@@ -1229,87 +1229,87 @@ pub fn tracking_control(
         let t291 = t289 - t288;
         let t292 = qd1 * t259;
         let t293 = qd1 * t258;
-        let t294 = t290 + t292;
-        let t295 = t291 - t293;
-        let t296 = t73 * t131;
-        let t297 = t56 * t132;
-        let t298 = t56 * t131;
-        let t299 = t73 * t132;
-        let t300 = t296 + t297;
-        let t301 = t299 - t298;
-        let t302 = t294 + t300;
-        let t303 = t295 + t301;
-        let t304 = t59 * t173;
-        let t305 = t60 * t172;
-        let t306 = t59 * t172;
-        let t307 = t60 * t173;
-        let t308 = t304 + t305;
-        let t309 = t307 - t306;
-        let t310 = t302 + t308;
-        let t311 = t303 + t309;
-        let t312 = t14 * t285;
-        let t313 = t15 * t284;
-        let t314 = t14 * t284;
-        let t315 = t15 * t285;
-        let t316 = t312 + t313;
-        let t317 = t315 - t314;
-        let t318 = t310 + t316;
-        let t319 = t311 + t317;
+        let t294 = t73 * t131;
+        let t295 = t56 * t132;
+        let t296 = t56 * t131;
+        let t297 = t73 * t132;
+        let t298 = t294 + t295;
+        let t299 = t297 - t296;
+        let t300 = t59 * t173;
+        let t301 = t60 * t172;
+        let t302 = t59 * t172;
+        let t303 = t60 * t173;
+        let t304 = t300 + t301;
+        let t305 = t303 - t302;
+        let t306 = t14 * t285;
+        let t307 = t15 * t284;
+        let t308 = t14 * t284;
+        let t309 = t15 * t285;
+        let t310 = t306 + t307;
+        let t311 = t309 - t308;
+        let t312 = t290 + t292;
+        let t313 = t298 + t304;
+        let t314 = t312 + t313;
+        let t315 = t310 + t314;
+        let t316 = t291 - t293;
+        let t317 = t299 + t305;
+        let t318 = t316 + t317;
+        let t319 = t311 + t318;
         // body forces about the COM, order 3
         let t320 = 4.0 * t274;
         let t321 = qd0 * t165;
-        let t322 = t320 + t321;
-        let t323 = t54 * t70;
-        let t324 = t322 + t323;
-        let t325 = t19 * t126;
+        let t322 = t54 * t70;
+        let t323 = t19 * t126;
+        let t324 = t320 + t321;
+        let t325 = t322 + t323;
         let t326 = t324 + t325;
         let t327 = 0.5 * t326;
-        let t328 = 4.0 * t318;
+        let t328 = 4.0 * t315;
         let t329 = 4.0 * t319;
         let t330 = t16 * t264;
         let t331 = t16 * t261;
-        let t332 = t328 - t330;
-        let t333 = t329 + t331;
-        let t334 = t61 * t137;
-        let t335 = t61 * t134;
-        let t336 = t332 - t334;
-        let t337 = t333 + t335;
-        let t338 = t65 * t133;
-        let t339 = t62 * t133;
-        let t340 = t336 - t338;
-        let t341 = t337 + t339;
-        let t342 = t18 * t260;
-        let t343 = t14 * t260;
-        let t344 = t340 - t342;
-        let t345 = t341 + t343;
+        let t332 = t61 * t137;
+        let t333 = t61 * t134;
+        let t334 = t65 * t133;
+        let t335 = t62 * t133;
+        let t336 = t18 * t260;
+        let t337 = t14 * t260;
+        let t338 = t328 - t330;
+        let t339 = t332 + t334;
+        let t340 = t338 - t339;
+        let t341 = t340 - t336;
+        let t342 = t329 + t331;
+        let t343 = t333 + t335;
+        let t344 = t342 + t343;
+        let t345 = t337 + t344;
         let t346 = 0.2 * t345;
         // backward pass, order 3: subtree forces and joint torques
         let t347 = qd1 * t268;
         let t348 = qd1 * t267;
-        let t349 = t344 - t347;
-        let t350 = t345 + t348;
-        let t351 = t73 * t140;
-        let t352 = t56 * t141;
-        let t353 = t56 * t140;
-        let t354 = t73 * t141;
-        let t355 = t351 - t352;
-        let t356 = t353 + t354;
-        let t357 = t349 + t355;
-        let t358 = t350 + t356;
-        let t359 = t66 * t173;
-        let t360 = t67 * t172;
-        let t361 = t66 * t172;
-        let t362 = t67 * t173;
-        let t363 = t359 - t360;
-        let t364 = t361 + t362;
-        let t365 = t357 + t363;
-        let t366 = t358 + t364;
-        let t367 = t0 * t365;
+        let t349 = t73 * t140;
+        let t350 = t56 * t141;
+        let t351 = t56 * t140;
+        let t352 = t73 * t141;
+        let t353 = t349 - t350;
+        let t354 = t351 + t352;
+        let t355 = t66 * t173;
+        let t356 = t67 * t172;
+        let t357 = t66 * t172;
+        let t358 = t67 * t173;
+        let t359 = t355 - t356;
+        let t360 = t357 + t358;
+        let t361 = t341 - t347;
+        let t362 = t353 + t359;
+        let t363 = t361 + t362;
+        let t364 = t345 + t348;
+        let t365 = t354 + t360;
+        let t366 = t364 + t365;
+        let t367 = t0 * t363;
         let t368 = t1 * t366;
         let t369 = t367 + t368;
         let t370 = 0.5 * t369;
-        let t371 = t327 + t346;
-        let t372 = t370 + t371;
+        let t371 = t327 + t370;
+        let t372 = t346 + t371;
         (t250, t252, t345, t372)
     };
     let (t429, t434) = {
@@ -1438,9 +1438,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         t73,
         t78,
         t79,
-        t90,
+        t89,
         t91,
-        t101,
+        t100,
         t102,
         t103,
         t113,
@@ -1500,8 +1500,8 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t38 = t1 * t35;
         let t39 = t37 + t38;
         let t40 = 0.5 * t39;
-        let t41 = t31 + t36;
-        let t42 = t40 + t41;
+        let t41 = t31 + t40;
+        let t42 = t36 + t41;
         // q'' = M^-1 (K (p - q) - h)
         let t43 = p0 - q0;
         let t44 = 200.0 * t43;
@@ -1545,40 +1545,40 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t79 = t76 + t77;
         let t80 = qd1 * t60;
         let t81 = qd1 * t59;
-        let t82 = t78 + t80;
-        let t83 = t79 + t81;
-        let t84 = t14 * t73;
-        let t85 = t15 * t56;
-        let t86 = t14 * t56;
-        let t87 = t15 * t73;
-        let t88 = t84 + t85;
-        let t89 = t87 - t86;
-        let t90 = t82 + t88;
-        let t91 = t89 - t83;
+        let t82 = t14 * t73;
+        let t83 = t15 * t56;
+        let t84 = t14 * t56;
+        let t85 = t15 * t73;
+        let t86 = t82 + t83;
+        let t87 = t85 - t84;
+        let t88 = t78 + t80;
+        let t89 = t86 + t88;
+        let t90 = t79 + t81;
+        let t91 = t87 - t90;
         // body forces about the COM, order 1
         let t92 = -0.5 * t71;
-        let t93 = 2.0 * t90;
+        let t93 = 2.0 * t89;
         let t94 = 2.0 * t91;
         let t95 = t16 * t65;
         let t96 = t16 * t62;
-        let t97 = t93 - t95;
-        let t98 = t94 + t96;
-        let t99 = t18 * t61;
-        let t100 = t14 * t61;
-        let t101 = t97 - t99;
-        let t102 = t98 + t100;
+        let t97 = t18 * t61;
+        let t98 = t14 * t61;
+        let t99 = t93 - t95;
+        let t100 = t99 - t97;
+        let t101 = t94 + t96;
+        let t102 = t98 + t101;
         let t103 = 0.2 * t102;
         // backward pass, order 1: subtree forces and joint torques
         let t104 = qd1 * t67;
         let t105 = qd1 * t66;
-        let t106 = t101 - t104;
+        let t106 = t100 - t104;
         let t107 = t102 + t105;
         let t108 = t0 * t106;
         let t109 = t1 * t107;
         let t110 = t108 + t109;
         let t111 = 0.5 * t110;
-        let t112 = t92 + t103;
-        let t113 = t111 + t112;
+        let t112 = t92 + t111;
+        let t113 = t103 + t112;
         (
             t0,
             t1,
@@ -1607,9 +1607,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
             t73,
             t78,
             t79,
-            t90,
+            t89,
             t91,
-            t101,
+            t100,
             t102,
             t103,
             t113,
@@ -1638,9 +1638,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         t173,
         t178,
         t179,
-        t198,
+        t196,
         t199,
-        t218,
+        t216,
         t219,
         t238,
     ) = {
@@ -1666,14 +1666,14 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t131 = t78 + t129;
         let t132 = t130 - t79;
         let t133 = t126 + t127;
-        let t134 = t90 + t129;
+        let t134 = t89 + t129;
         let t135 = 0.2 * t133;
         let t136 = t130 + t135;
         let t137 = t91 + t136;
         // forces, order 1: contribution of q[3] (backward pass)
         let t138 = 2.0 * t129;
         let t139 = 2.0 * t136;
-        let t140 = t101 + t138;
+        let t140 = t100 + t138;
         let t141 = t102 + t139;
         let t142 = q0 - p0;
         let t143 = 200.0 * t142;
@@ -1716,65 +1716,65 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t179 = t177 - t176;
         let t180 = qd1 * t132;
         let t181 = qd1 * t131;
-        let t182 = t178 + t180;
-        let t183 = t179 - t181;
-        let t184 = t59 * t73;
-        let t185 = t56 * t60;
-        let t186 = t56 * t59;
-        let t187 = t60 * t73;
-        let t188 = t184 + t185;
-        let t189 = t187 - t186;
-        let t190 = t182 + t188;
-        let t191 = t183 + t189;
-        let t192 = t14 * t173;
-        let t193 = t15 * t172;
-        let t194 = t14 * t172;
-        let t195 = t15 * t173;
-        let t196 = t192 + t193;
-        let t197 = t195 - t194;
-        let t198 = t190 + t196;
-        let t199 = t191 + t197;
+        let t182 = t59 * t73;
+        let t183 = t56 * t60;
+        let t184 = t56 * t59;
+        let t185 = t60 * t73;
+        let t186 = t182 + t183;
+        let t187 = t185 - t184;
+        let t188 = t14 * t173;
+        let t189 = t15 * t172;
+        let t190 = t14 * t172;
+        let t191 = t15 * t173;
+        let t192 = t188 + t189;
+        let t193 = t191 - t190;
+        let t194 = t178 + t180;
+        let t195 = t186 + t192;
+        let t196 = t194 + t195;
+        let t197 = t179 - t181;
+        let t198 = t187 + t193;
+        let t199 = t197 + t198;
         // body forces about the COM, order 2
         let t200 = 3.0 * t166;
         let t201 = qd0 * t70;
-        let t202 = t200 + t201;
-        let t203 = t19 * t54;
+        let t202 = t19 * t54;
+        let t203 = t200 + t201;
         let t204 = t202 + t203;
         let t205 = 0.5 * t204;
-        let t206 = 3.0 * t198;
+        let t206 = 3.0 * t196;
         let t207 = 3.0 * t199;
         let t208 = t16 * t137;
         let t209 = t16 * t134;
-        let t210 = t206 - t208;
-        let t211 = t207 + t209;
-        let t212 = t61 * t65;
-        let t213 = t61 * t62;
-        let t214 = t210 - t212;
-        let t215 = t211 + t213;
-        let t216 = t18 * t133;
-        let t217 = t14 * t133;
-        let t218 = t214 - t216;
-        let t219 = t215 + t217;
+        let t210 = t61 * t65;
+        let t211 = t61 * t62;
+        let t212 = t18 * t133;
+        let t213 = t14 * t133;
+        let t214 = t206 - t208;
+        let t215 = t210 + t212;
+        let t216 = t214 - t215;
+        let t217 = t207 + t209;
+        let t218 = t211 + t213;
+        let t219 = t217 + t218;
         let t220 = 0.2 * t219;
         // backward pass, order 2: subtree forces and joint torques
         let t221 = qd1 * t141;
         let t222 = qd1 * t140;
-        let t223 = t218 - t221;
-        let t224 = t219 + t222;
-        let t225 = t66 * t73;
-        let t226 = t56 * t67;
-        let t227 = t56 * t66;
-        let t228 = t67 * t73;
-        let t229 = t225 - t226;
-        let t230 = t227 + t228;
-        let t231 = t223 + t229;
-        let t232 = t224 + t230;
-        let t233 = t0 * t231;
+        let t223 = t66 * t73;
+        let t224 = t56 * t67;
+        let t225 = t56 * t66;
+        let t226 = t67 * t73;
+        let t227 = t223 - t224;
+        let t228 = t225 + t226;
+        let t229 = t216 - t221;
+        let t230 = t227 + t229;
+        let t231 = t219 + t222;
+        let t232 = t228 + t231;
+        let t233 = t0 * t230;
         let t234 = t1 * t232;
         let t235 = t233 + t234;
         let t236 = 0.5 * t235;
-        let t237 = t205 + t220;
-        let t238 = t236 + t237;
+        let t237 = t205 + t236;
+        let t238 = t220 + t237;
         (
             t123,
             t125,
@@ -1798,9 +1798,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
             t173,
             t178,
             t179,
-            t198,
+            t196,
             t199,
-            t218,
+            t216,
             t219,
             t238,
         )
@@ -1830,14 +1830,14 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t258 = t178 + t256;
         let t259 = t179 + t257;
         let t260 = t253 + t254;
-        let t261 = t198 + t256;
+        let t261 = t196 + t256;
         let t262 = 0.2 * t260;
         let t263 = t257 + t262;
         let t264 = t199 + t263;
         // forces, order 2: contribution of q[4] (backward pass)
         let t265 = 3.0 * t256;
         let t266 = 3.0 * t263;
-        let t267 = t218 + t265;
+        let t267 = t216 + t265;
         let t268 = t219 + t266;
         // body velocity jets, order 4 (q[5] unknown: 0)
         let t269 = t19 * t160;
@@ -1865,87 +1865,87 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t291 = t289 - t288;
         let t292 = qd1 * t259;
         let t293 = qd1 * t258;
-        let t294 = t290 + t292;
-        let t295 = t291 - t293;
-        let t296 = t73 * t131;
-        let t297 = t56 * t132;
-        let t298 = t56 * t131;
-        let t299 = t73 * t132;
-        let t300 = t296 + t297;
-        let t301 = t299 - t298;
-        let t302 = t294 + t300;
-        let t303 = t295 + t301;
-        let t304 = t59 * t173;
-        let t305 = t60 * t172;
-        let t306 = t59 * t172;
-        let t307 = t60 * t173;
-        let t308 = t304 + t305;
-        let t309 = t307 - t306;
-        let t310 = t302 + t308;
-        let t311 = t303 + t309;
-        let t312 = t14 * t285;
-        let t313 = t15 * t284;
-        let t314 = t14 * t284;
-        let t315 = t15 * t285;
-        let t316 = t312 + t313;
-        let t317 = t315 - t314;
-        let t318 = t310 + t316;
-        let t319 = t311 + t317;
+        let t294 = t73 * t131;
+        let t295 = t56 * t132;
+        let t296 = t56 * t131;
+        let t297 = t73 * t132;
+        let t298 = t294 + t295;
+        let t299 = t297 - t296;
+        let t300 = t59 * t173;
+        let t301 = t60 * t172;
+        let t302 = t59 * t172;
+        let t303 = t60 * t173;
+        let t304 = t300 + t301;
+        let t305 = t303 - t302;
+        let t306 = t14 * t285;
+        let t307 = t15 * t284;
+        let t308 = t14 * t284;
+        let t309 = t15 * t285;
+        let t310 = t306 + t307;
+        let t311 = t309 - t308;
+        let t312 = t290 + t292;
+        let t313 = t298 + t304;
+        let t314 = t312 + t313;
+        let t315 = t310 + t314;
+        let t316 = t291 - t293;
+        let t317 = t299 + t305;
+        let t318 = t316 + t317;
+        let t319 = t311 + t318;
         // body forces about the COM, order 3
         let t320 = 4.0 * t274;
         let t321 = qd0 * t165;
-        let t322 = t320 + t321;
-        let t323 = t54 * t70;
-        let t324 = t322 + t323;
-        let t325 = t19 * t126;
+        let t322 = t54 * t70;
+        let t323 = t19 * t126;
+        let t324 = t320 + t321;
+        let t325 = t322 + t323;
         let t326 = t324 + t325;
         let t327 = 0.5 * t326;
-        let t328 = 4.0 * t318;
+        let t328 = 4.0 * t315;
         let t329 = 4.0 * t319;
         let t330 = t16 * t264;
         let t331 = t16 * t261;
-        let t332 = t328 - t330;
-        let t333 = t329 + t331;
-        let t334 = t61 * t137;
-        let t335 = t61 * t134;
-        let t336 = t332 - t334;
-        let t337 = t333 + t335;
-        let t338 = t65 * t133;
-        let t339 = t62 * t133;
-        let t340 = t336 - t338;
-        let t341 = t337 + t339;
-        let t342 = t18 * t260;
-        let t343 = t14 * t260;
-        let t344 = t340 - t342;
-        let t345 = t341 + t343;
+        let t332 = t61 * t137;
+        let t333 = t61 * t134;
+        let t334 = t65 * t133;
+        let t335 = t62 * t133;
+        let t336 = t18 * t260;
+        let t337 = t14 * t260;
+        let t338 = t328 - t330;
+        let t339 = t332 + t334;
+        let t340 = t338 - t339;
+        let t341 = t340 - t336;
+        let t342 = t329 + t331;
+        let t343 = t333 + t335;
+        let t344 = t342 + t343;
+        let t345 = t337 + t344;
         let t346 = 0.2 * t345;
         // backward pass, order 3: subtree forces and joint torques
         let t347 = qd1 * t268;
         let t348 = qd1 * t267;
-        let t349 = t344 - t347;
-        let t350 = t345 + t348;
-        let t351 = t73 * t140;
-        let t352 = t56 * t141;
-        let t353 = t56 * t140;
-        let t354 = t73 * t141;
-        let t355 = t351 - t352;
-        let t356 = t353 + t354;
-        let t357 = t349 + t355;
-        let t358 = t350 + t356;
-        let t359 = t66 * t173;
-        let t360 = t67 * t172;
-        let t361 = t66 * t172;
-        let t362 = t67 * t173;
-        let t363 = t359 - t360;
-        let t364 = t361 + t362;
-        let t365 = t357 + t363;
-        let t366 = t358 + t364;
-        let t367 = t0 * t365;
+        let t349 = t73 * t140;
+        let t350 = t56 * t141;
+        let t351 = t56 * t140;
+        let t352 = t73 * t141;
+        let t353 = t349 - t350;
+        let t354 = t351 + t352;
+        let t355 = t66 * t173;
+        let t356 = t67 * t172;
+        let t357 = t66 * t172;
+        let t358 = t67 * t173;
+        let t359 = t355 - t356;
+        let t360 = t357 + t358;
+        let t361 = t341 - t347;
+        let t362 = t353 + t359;
+        let t363 = t361 + t362;
+        let t364 = t345 + t348;
+        let t365 = t354 + t360;
+        let t366 = t364 + t365;
+        let t367 = t0 * t363;
         let t368 = t1 * t366;
         let t369 = t367 + t368;
         let t370 = 0.5 * t369;
-        let t371 = t327 + t346;
-        let t372 = t370 + t371;
+        let t371 = t327 + t370;
+        let t372 = t346 + t371;
         (t345, t372)
     };
     let (t398, t400, t403, t405, t406, t408) = {
@@ -2039,9 +2039,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t73,
         t78,
         t79,
-        t90,
+        t89,
         t91,
-        t101,
+        t100,
         t102,
         t103,
         t113,
@@ -2101,8 +2101,8 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t38 = t1 * t35;
         let t39 = t37 + t38;
         let t40 = 0.5 * t39;
-        let t41 = t31 + t36;
-        let t42 = t40 + t41;
+        let t41 = t31 + t40;
+        let t42 = t36 + t41;
         // q'' = M^-1 (K (p - q) - h)
         let t43 = p0 - q0;
         let t44 = 200.0 * t43;
@@ -2146,40 +2146,40 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t79 = t76 + t77;
         let t80 = qd1 * t60;
         let t81 = qd1 * t59;
-        let t82 = t78 + t80;
-        let t83 = t79 + t81;
-        let t84 = t14 * t73;
-        let t85 = t15 * t56;
-        let t86 = t14 * t56;
-        let t87 = t15 * t73;
-        let t88 = t84 + t85;
-        let t89 = t87 - t86;
-        let t90 = t82 + t88;
-        let t91 = t89 - t83;
+        let t82 = t14 * t73;
+        let t83 = t15 * t56;
+        let t84 = t14 * t56;
+        let t85 = t15 * t73;
+        let t86 = t82 + t83;
+        let t87 = t85 - t84;
+        let t88 = t78 + t80;
+        let t89 = t86 + t88;
+        let t90 = t79 + t81;
+        let t91 = t87 - t90;
         // body forces about the COM, order 1
         let t92 = -0.5 * t71;
-        let t93 = 2.0 * t90;
+        let t93 = 2.0 * t89;
         let t94 = 2.0 * t91;
         let t95 = t16 * t65;
         let t96 = t16 * t62;
-        let t97 = t93 - t95;
-        let t98 = t94 + t96;
-        let t99 = t18 * t61;
-        let t100 = t14 * t61;
-        let t101 = t97 - t99;
-        let t102 = t98 + t100;
+        let t97 = t18 * t61;
+        let t98 = t14 * t61;
+        let t99 = t93 - t95;
+        let t100 = t99 - t97;
+        let t101 = t94 + t96;
+        let t102 = t98 + t101;
         let t103 = 0.2 * t102;
         // backward pass, order 1: subtree forces and joint torques
         let t104 = qd1 * t67;
         let t105 = qd1 * t66;
-        let t106 = t101 - t104;
+        let t106 = t100 - t104;
         let t107 = t102 + t105;
         let t108 = t0 * t106;
         let t109 = t1 * t107;
         let t110 = t108 + t109;
         let t111 = 0.5 * t110;
-        let t112 = t92 + t103;
-        let t113 = t111 + t112;
+        let t112 = t92 + t111;
+        let t113 = t103 + t112;
         (
             t0,
             t1,
@@ -2208,9 +2208,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
             t73,
             t78,
             t79,
-            t90,
+            t89,
             t91,
-            t101,
+            t100,
             t102,
             t103,
             t113,
@@ -2239,9 +2239,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t173,
         t178,
         t179,
-        t198,
+        t196,
         t199,
-        t218,
+        t216,
         t219,
         t238,
     ) = {
@@ -2267,14 +2267,14 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t131 = t78 + t129;
         let t132 = t130 - t79;
         let t133 = t126 + t127;
-        let t134 = t90 + t129;
+        let t134 = t89 + t129;
         let t135 = 0.2 * t133;
         let t136 = t130 + t135;
         let t137 = t91 + t136;
         // forces, order 1: contribution of q[3] (backward pass)
         let t138 = 2.0 * t129;
         let t139 = 2.0 * t136;
-        let t140 = t101 + t138;
+        let t140 = t100 + t138;
         let t141 = t102 + t139;
         let t142 = q0 - p0;
         let t143 = 200.0 * t142;
@@ -2317,65 +2317,65 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t179 = t177 - t176;
         let t180 = qd1 * t132;
         let t181 = qd1 * t131;
-        let t182 = t178 + t180;
-        let t183 = t179 - t181;
-        let t184 = t59 * t73;
-        let t185 = t56 * t60;
-        let t186 = t56 * t59;
-        let t187 = t60 * t73;
-        let t188 = t184 + t185;
-        let t189 = t187 - t186;
-        let t190 = t182 + t188;
-        let t191 = t183 + t189;
-        let t192 = t14 * t173;
-        let t193 = t15 * t172;
-        let t194 = t14 * t172;
-        let t195 = t15 * t173;
-        let t196 = t192 + t193;
-        let t197 = t195 - t194;
-        let t198 = t190 + t196;
-        let t199 = t191 + t197;
+        let t182 = t59 * t73;
+        let t183 = t56 * t60;
+        let t184 = t56 * t59;
+        let t185 = t60 * t73;
+        let t186 = t182 + t183;
+        let t187 = t185 - t184;
+        let t188 = t14 * t173;
+        let t189 = t15 * t172;
+        let t190 = t14 * t172;
+        let t191 = t15 * t173;
+        let t192 = t188 + t189;
+        let t193 = t191 - t190;
+        let t194 = t178 + t180;
+        let t195 = t186 + t192;
+        let t196 = t194 + t195;
+        let t197 = t179 - t181;
+        let t198 = t187 + t193;
+        let t199 = t197 + t198;
         // body forces about the COM, order 2
         let t200 = 3.0 * t166;
         let t201 = qd0 * t70;
-        let t202 = t200 + t201;
-        let t203 = t19 * t54;
+        let t202 = t19 * t54;
+        let t203 = t200 + t201;
         let t204 = t202 + t203;
         let t205 = 0.5 * t204;
-        let t206 = 3.0 * t198;
+        let t206 = 3.0 * t196;
         let t207 = 3.0 * t199;
         let t208 = t16 * t137;
         let t209 = t16 * t134;
-        let t210 = t206 - t208;
-        let t211 = t207 + t209;
-        let t212 = t61 * t65;
-        let t213 = t61 * t62;
-        let t214 = t210 - t212;
-        let t215 = t211 + t213;
-        let t216 = t18 * t133;
-        let t217 = t14 * t133;
-        let t218 = t214 - t216;
-        let t219 = t215 + t217;
+        let t210 = t61 * t65;
+        let t211 = t61 * t62;
+        let t212 = t18 * t133;
+        let t213 = t14 * t133;
+        let t214 = t206 - t208;
+        let t215 = t210 + t212;
+        let t216 = t214 - t215;
+        let t217 = t207 + t209;
+        let t218 = t211 + t213;
+        let t219 = t217 + t218;
         let t220 = 0.2 * t219;
         // backward pass, order 2: subtree forces and joint torques
         let t221 = qd1 * t141;
         let t222 = qd1 * t140;
-        let t223 = t218 - t221;
-        let t224 = t219 + t222;
-        let t225 = t66 * t73;
-        let t226 = t56 * t67;
-        let t227 = t56 * t66;
-        let t228 = t67 * t73;
-        let t229 = t225 - t226;
-        let t230 = t227 + t228;
-        let t231 = t223 + t229;
-        let t232 = t224 + t230;
-        let t233 = t0 * t231;
+        let t223 = t66 * t73;
+        let t224 = t56 * t67;
+        let t225 = t56 * t66;
+        let t226 = t67 * t73;
+        let t227 = t223 - t224;
+        let t228 = t225 + t226;
+        let t229 = t216 - t221;
+        let t230 = t227 + t229;
+        let t231 = t219 + t222;
+        let t232 = t228 + t231;
+        let t233 = t0 * t230;
         let t234 = t1 * t232;
         let t235 = t233 + t234;
         let t236 = 0.5 * t235;
-        let t237 = t205 + t220;
-        let t238 = t236 + t237;
+        let t237 = t205 + t236;
+        let t238 = t220 + t237;
         (
             t123,
             t125,
@@ -2399,9 +2399,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
             t173,
             t178,
             t179,
-            t198,
+            t196,
             t199,
-            t218,
+            t216,
             t219,
             t238,
         )
@@ -2431,14 +2431,14 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t258 = t178 + t256;
         let t259 = t179 + t257;
         let t260 = t253 + t254;
-        let t261 = t198 + t256;
+        let t261 = t196 + t256;
         let t262 = 0.2 * t260;
         let t263 = t257 + t262;
         let t264 = t199 + t263;
         // forces, order 2: contribution of q[4] (backward pass)
         let t265 = 3.0 * t256;
         let t266 = 3.0 * t263;
-        let t267 = t218 + t265;
+        let t267 = t216 + t265;
         let t268 = t219 + t266;
         // body velocity jets, order 4 (q[5] unknown: 0)
         let t269 = t19 * t160;
@@ -2466,87 +2466,87 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t291 = t289 - t288;
         let t292 = qd1 * t259;
         let t293 = qd1 * t258;
-        let t294 = t290 + t292;
-        let t295 = t291 - t293;
-        let t296 = t73 * t131;
-        let t297 = t56 * t132;
-        let t298 = t56 * t131;
-        let t299 = t73 * t132;
-        let t300 = t296 + t297;
-        let t301 = t299 - t298;
-        let t302 = t294 + t300;
-        let t303 = t295 + t301;
-        let t304 = t59 * t173;
-        let t305 = t60 * t172;
-        let t306 = t59 * t172;
-        let t307 = t60 * t173;
-        let t308 = t304 + t305;
-        let t309 = t307 - t306;
-        let t310 = t302 + t308;
-        let t311 = t303 + t309;
-        let t312 = t14 * t285;
-        let t313 = t15 * t284;
-        let t314 = t14 * t284;
-        let t315 = t15 * t285;
-        let t316 = t312 + t313;
-        let t317 = t315 - t314;
-        let t318 = t310 + t316;
-        let t319 = t311 + t317;
+        let t294 = t73 * t131;
+        let t295 = t56 * t132;
+        let t296 = t56 * t131;
+        let t297 = t73 * t132;
+        let t298 = t294 + t295;
+        let t299 = t297 - t296;
+        let t300 = t59 * t173;
+        let t301 = t60 * t172;
+        let t302 = t59 * t172;
+        let t303 = t60 * t173;
+        let t304 = t300 + t301;
+        let t305 = t303 - t302;
+        let t306 = t14 * t285;
+        let t307 = t15 * t284;
+        let t308 = t14 * t284;
+        let t309 = t15 * t285;
+        let t310 = t306 + t307;
+        let t311 = t309 - t308;
+        let t312 = t290 + t292;
+        let t313 = t298 + t304;
+        let t314 = t312 + t313;
+        let t315 = t310 + t314;
+        let t316 = t291 - t293;
+        let t317 = t299 + t305;
+        let t318 = t316 + t317;
+        let t319 = t311 + t318;
         // body forces about the COM, order 3
         let t320 = 4.0 * t274;
         let t321 = qd0 * t165;
-        let t322 = t320 + t321;
-        let t323 = t54 * t70;
-        let t324 = t322 + t323;
-        let t325 = t19 * t126;
+        let t322 = t54 * t70;
+        let t323 = t19 * t126;
+        let t324 = t320 + t321;
+        let t325 = t322 + t323;
         let t326 = t324 + t325;
         let t327 = 0.5 * t326;
-        let t328 = 4.0 * t318;
+        let t328 = 4.0 * t315;
         let t329 = 4.0 * t319;
         let t330 = t16 * t264;
         let t331 = t16 * t261;
-        let t332 = t328 - t330;
-        let t333 = t329 + t331;
-        let t334 = t61 * t137;
-        let t335 = t61 * t134;
-        let t336 = t332 - t334;
-        let t337 = t333 + t335;
-        let t338 = t65 * t133;
-        let t339 = t62 * t133;
-        let t340 = t336 - t338;
-        let t341 = t337 + t339;
-        let t342 = t18 * t260;
-        let t343 = t14 * t260;
-        let t344 = t340 - t342;
-        let t345 = t341 + t343;
+        let t332 = t61 * t137;
+        let t333 = t61 * t134;
+        let t334 = t65 * t133;
+        let t335 = t62 * t133;
+        let t336 = t18 * t260;
+        let t337 = t14 * t260;
+        let t338 = t328 - t330;
+        let t339 = t332 + t334;
+        let t340 = t338 - t339;
+        let t341 = t340 - t336;
+        let t342 = t329 + t331;
+        let t343 = t333 + t335;
+        let t344 = t342 + t343;
+        let t345 = t337 + t344;
         let t346 = 0.2 * t345;
         // backward pass, order 3: subtree forces and joint torques
         let t347 = qd1 * t268;
         let t348 = qd1 * t267;
-        let t349 = t344 - t347;
-        let t350 = t345 + t348;
-        let t351 = t73 * t140;
-        let t352 = t56 * t141;
-        let t353 = t56 * t140;
-        let t354 = t73 * t141;
-        let t355 = t351 - t352;
-        let t356 = t353 + t354;
-        let t357 = t349 + t355;
-        let t358 = t350 + t356;
-        let t359 = t66 * t173;
-        let t360 = t67 * t172;
-        let t361 = t66 * t172;
-        let t362 = t67 * t173;
-        let t363 = t359 - t360;
-        let t364 = t361 + t362;
-        let t365 = t357 + t363;
-        let t366 = t358 + t364;
-        let t367 = t0 * t365;
+        let t349 = t73 * t140;
+        let t350 = t56 * t141;
+        let t351 = t56 * t140;
+        let t352 = t73 * t141;
+        let t353 = t349 - t350;
+        let t354 = t351 + t352;
+        let t355 = t66 * t173;
+        let t356 = t67 * t172;
+        let t357 = t66 * t172;
+        let t358 = t67 * t173;
+        let t359 = t355 - t356;
+        let t360 = t357 + t358;
+        let t361 = t341 - t347;
+        let t362 = t353 + t359;
+        let t363 = t361 + t362;
+        let t364 = t345 + t348;
+        let t365 = t354 + t360;
+        let t366 = t364 + t365;
+        let t367 = t0 * t363;
         let t368 = t1 * t366;
         let t369 = t367 + t368;
         let t370 = 0.5 * t369;
-        let t371 = t327 + t346;
-        let t372 = t370 + t371;
+        let t371 = t327 + t370;
+        let t372 = t346 + t371;
         (t250, t252, t345, t372)
     };
     let (t398, t400, t403, t405, t406, t408, t417, t418, t427, t428) = {
@@ -2673,8 +2673,8 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t15 = t1 * t11;
     let t16 = t14 + t15;
     let t17 = 0.5 * t16;
-    let t18 = t12 + t13;
-    let t19 = t17 + t18;
+    let t18 = t12 + t17;
+    let t19 = t13 + t18;
     let out = [t19, t13];
     if !all_finite(&out) {
         return Err(
@@ -2818,8 +2818,8 @@ pub fn plant(
     let t81 = t13 * t74;
     let t82 = t80 + t81;
     let t83 = 0.5 * t82;
-    let t84 = t68 + t77;
-    let t85 = t83 + t84;
+    let t84 = t68 + t83;
+    let t85 = t77 + t84;
     let t86 = qd0 * viscous0;
     let t87 = t85 + t86;
     // drives and q'' = M^-1 (K (p - q) - h - Coulomb)
@@ -3473,11 +3473,11 @@ impl Controller {
         let t5 = -7.754142017774746e-7 * xi0_5;
         let t6 = 1.2499038606692337e-11 * u0;
         let t7 = t0 + t1;
-        let t8 = t2 + t7;
-        let t9 = t3 + t8;
-        let t10 = t4 + t9;
-        let t11 = t5 + t10;
-        let t12 = t6 + t11;
+        let t8 = t2 + t3;
+        let t9 = t4 + t5;
+        let t10 = t7 + t8;
+        let t11 = t6 + t9;
+        let t12 = t10 + t11;
         let t13 = -0.31002852473928044 * xi0_0;
         let t14 = 0.9998449494502321 * xi0_1;
         let t15 = 0.3100285247392805 * xi0_2;
@@ -3486,11 +3486,11 @@ impl Controller {
         let t18 = -0.0015507883245103814 * xi0_5;
         let t19 = 6.208136754213888e-8 * u0;
         let t20 = t13 + t14;
-        let t21 = t15 + t20;
-        let t22 = t16 + t21;
-        let t23 = t17 + t22;
-        let t24 = t18 + t23;
-        let t25 = t19 + t24;
+        let t21 = t15 + t16;
+        let t22 = t17 + t18;
+        let t23 = t20 + t21;
+        let t24 = t19 + t22;
+        let t25 = t23 + t24;
         let t26 = 0.001248666561416779 * xi0_0;
         let t27 = 4.163478848534417e-7 * xi0_1;
         let t28 = 0.9987513334385832 * xi0_2;
@@ -3499,11 +3499,11 @@ impl Controller {
         let t31 = -1.614529381989493e-10 * xi0_5;
         let t32 = 7.926782029544027e-7 * u0;
         let t33 = t26 + t27;
-        let t34 = t28 + t33;
-        let t35 = t29 + t34;
-        let t36 = t30 + t35;
-        let t37 = t31 + t36;
-        let t38 = t32 + t37;
+        let t34 = t28 + t29;
+        let t35 = t30 + t31;
+        let t36 = t33 + t34;
+        let t37 = t32 + t35;
+        let t38 = t36 + t37;
         let t39 = 2.4957082429950597 * xi0_0;
         let t40 = 0.0012486665614167792 * xi0_1;
         let t41 = -2.4957082429950597 * xi0_2;
@@ -3512,11 +3512,11 @@ impl Controller {
         let t44 = -6.457008139786625e-7 * xi0_5;
         let t45 = 0.002338862063417957 * u0;
         let t46 = t39 + t40;
-        let t47 = t41 + t46;
-        let t48 = t42 + t47;
-        let t49 = t43 + t48;
-        let t50 = t44 + t49;
-        let t51 = t45 + t50;
+        let t47 = t41 + t42;
+        let t48 = t43 + t44;
+        let t49 = t46 + t47;
+        let t50 = t45 + t48;
+        let t51 = t49 + t50;
         let t52 = 0.8187307530779818 * xi0_4;
         let t53 = 0.3625384938440363 * u0;
         let t54 = t52 + t53;
@@ -3539,24 +3539,24 @@ impl Controller {
         let t71 = 4.166666666666664e-14 * rho0_4;
         let t72 = 8.333333333333323e-18 * rho0_5;
         let t73 = rho0_0 + t68;
-        let t74 = t69 + t73;
-        let t75 = t70 + t74;
-        let t76 = t71 + t75;
-        let t77 = t72 + t76;
+        let t74 = t69 + t70;
+        let t75 = t71 + t72;
+        let t76 = t73 + t74;
+        let t77 = t75 + t76;
         let t78 = 0.001 * rho0_2;
         let t79 = 5e-7 * rho0_3;
         let t80 = 1.6666666666666663e-10 * rho0_4;
         let t81 = 4.166666666666664e-14 * rho0_5;
         let t82 = rho0_1 + t78;
-        let t83 = t79 + t82;
-        let t84 = t80 + t83;
+        let t83 = t79 + t80;
+        let t84 = t82 + t83;
         let t85 = t81 + t84;
         let t86 = 0.001 * rho0_3;
         let t87 = 5e-7 * rho0_4;
         let t88 = 1.6666666666666663e-10 * rho0_5;
         let t89 = rho0_2 + t86;
-        let t90 = t87 + t89;
-        let t91 = t88 + t90;
+        let t90 = t87 + t88;
+        let t91 = t89 + t90;
         let t92 = 0.001 * rho0_4;
         let t93 = 5e-7 * rho0_5;
         let t94 = rho0_3 + t92;
@@ -3590,16 +3590,16 @@ impl Controller {
         let t121 = 0.00012896 * t108;
         let t122 = 6.448000000000001e-7 * t110;
         let t123 = t111 + t112;
-        let t124 = t113 + t123;
-        let t125 = t114 + t124;
-        let t126 = t115 + t125;
-        let t127 = t116 + t126;
-        let t128 = t117 + t127;
-        let t129 = t118 + t128;
-        let t130 = t119 + t129;
-        let t131 = t120 + t130;
-        let t132 = t121 + t131;
-        let t133 = t122 + t132;
+        let t124 = t113 + t114;
+        let t125 = t115 + t116;
+        let t126 = t117 + t118;
+        let t127 = t119 + t120;
+        let t128 = t121 + t122;
+        let t129 = t123 + t124;
+        let t130 = t125 + t126;
+        let t131 = t127 + t128;
+        let t132 = t129 + t130;
+        let t133 = t131 + t132;
         // axis 1: PI observer (current estimator) and reference observer
         let t134 = 0.9987506507108748 * xi1_0;
         let t135 = 0.0009995834634897588 * xi1_1;
@@ -3609,11 +3609,11 @@ impl Controller {
         let t139 = -8.331597583794205e-6 * xi1_5;
         let t140 = 1.5110090061970415e-10 * u1;
         let t141 = t134 + t135;
-        let t142 = t136 + t141;
-        let t143 = t137 + t142;
-        let t144 = t138 + t143;
-        let t145 = t139 + t144;
-        let t146 = t140 + t145;
+        let t142 = t136 + t137;
+        let t143 = t138 + t139;
+        let t144 = t141 + t142;
+        let t145 = t140 + t143;
+        let t146 = t144 + t145;
         let t147 = -2.4973976226821026 * xi1_0;
         let t148 = 0.9987506507108749 * xi1_1;
         let t149 = 2.4973976226821026 * xi1_2;
@@ -3622,11 +3622,11 @@ impl Controller {
         let t152 = -0.016659724391495986 * xi1_5;
         let t153 = 7.504767082805695e-7 * u1;
         let t154 = t147 + t148;
-        let t155 = t149 + t154;
-        let t156 = t150 + t155;
-        let t157 = t151 + t156;
-        let t158 = t152 + t157;
-        let t159 = t153 + t158;
+        let t155 = t149 + t150;
+        let t156 = t151 + t152;
+        let t157 = t154 + t155;
+        let t158 = t153 + t156;
+        let t159 = t157 + t158;
         let t160 = 0.001872462897645099 * xi1_0;
         let t161 = 6.244144169174327e-7 * xi1_1;
         let t162 = 0.9981275371023547 * xi1_2;
@@ -3635,11 +3635,11 @@ impl Controller {
         let t165 = -2.60232296134837e-9 * xi1_5;
         let t166 = 1.1889417980730396e-6 * u1;
         let t167 = t160 + t161;
-        let t168 = t162 + t167;
-        let t169 = t163 + t168;
-        let t170 = t164 + t169;
-        let t171 = t165 + t170;
-        let t172 = t166 + t171;
+        let t168 = t162 + t163;
+        let t169 = t164 + t165;
+        let t170 = t167 + t168;
+        let t171 = t166 + t169;
+        let t172 = t170 + t171;
         let t173 = 3.7414152767790427 * xi1_0;
         let t174 = 0.001872462897645099 * xi1_1;
         let t175 = -3.7414152767790423 * xi1_2;
@@ -3648,11 +3648,11 @@ impl Controller {
         let t178 = -1.0406906948623883e-5 * xi1_5;
         let t179 = 0.003507918132563994 * u1;
         let t180 = t173 + t174;
-        let t181 = t175 + t180;
-        let t182 = t176 + t181;
-        let t183 = t177 + t182;
-        let t184 = t178 + t183;
-        let t185 = t179 + t184;
+        let t181 = t175 + t176;
+        let t182 = t177 + t178;
+        let t183 = t180 + t181;
+        let t184 = t179 + t182;
+        let t185 = t183 + t184;
         let t186 = 0.8187307530779817 * xi1_4;
         let t187 = 0.27190387038302716 * u1;
         let t188 = t186 + t187;
@@ -3675,24 +3675,24 @@ impl Controller {
         let t205 = 4.166666666666664e-14 * rho1_4;
         let t206 = 8.333333333333323e-18 * rho1_5;
         let t207 = rho1_0 + t202;
-        let t208 = t203 + t207;
-        let t209 = t204 + t208;
-        let t210 = t205 + t209;
-        let t211 = t206 + t210;
+        let t208 = t203 + t204;
+        let t209 = t205 + t206;
+        let t210 = t207 + t208;
+        let t211 = t209 + t210;
         let t212 = 0.001 * rho1_2;
         let t213 = 5e-7 * rho1_3;
         let t214 = 1.6666666666666663e-10 * rho1_4;
         let t215 = 4.166666666666664e-14 * rho1_5;
         let t216 = rho1_1 + t212;
-        let t217 = t213 + t216;
-        let t218 = t214 + t217;
+        let t217 = t213 + t214;
+        let t218 = t216 + t217;
         let t219 = t215 + t218;
         let t220 = 0.001 * rho1_3;
         let t221 = 5e-7 * rho1_4;
         let t222 = 1.6666666666666663e-10 * rho1_5;
         let t223 = rho1_2 + t220;
-        let t224 = t221 + t223;
-        let t225 = t222 + t224;
+        let t224 = t221 + t222;
+        let t225 = t223 + t224;
         let t226 = 0.001 * rho1_4;
         let t227 = 5e-7 * rho1_5;
         let t228 = rho1_3 + t226;
@@ -3726,16 +3726,16 @@ impl Controller {
         let t255 = 1.0666666666666669e-5 * t242;
         let t256 = 5.333333333333334e-8 * t244;
         let t257 = t245 + t246;
-        let t258 = t247 + t257;
-        let t259 = t248 + t258;
-        let t260 = t249 + t259;
-        let t261 = t250 + t260;
-        let t262 = t251 + t261;
-        let t263 = t252 + t262;
-        let t264 = t253 + t263;
-        let t265 = t254 + t264;
-        let t266 = t255 + t265;
-        let t267 = t256 + t266;
+        let t258 = t247 + t248;
+        let t259 = t249 + t250;
+        let t260 = t251 + t252;
+        let t261 = t253 + t254;
+        let t262 = t255 + t256;
+        let t263 = t257 + t258;
+        let t264 = t259 + t260;
+        let t265 = t261 + t262;
+        let t266 = t263 + t264;
+        let t267 = t265 + t266;
         let xi = [[t57, t59, t61, t63, t65, t67], [t191, t193, t195, t197, t199, t201]];
         let rho = [
             [t100, t102, t104, t106, t108, t110],
@@ -3779,11 +3779,11 @@ impl Controller {
         let t5 = 1.2499038606692337e-11 * xi0_5;
         let t6 = 1.2499038606692337e-11 * u0;
         let t7 = t0 + t1;
-        let t8 = t2 + t7;
-        let t9 = t3 + t8;
-        let t10 = t4 + t9;
-        let t11 = t5 + t10;
-        let t12 = t6 + t11;
+        let t8 = t2 + t3;
+        let t9 = t4 + t5;
+        let t10 = t7 + t8;
+        let t11 = t6 + t9;
+        let t12 = t10 + t11;
         let t13 = -0.31002852473928044 * xi0_0;
         let t14 = 0.9998449494502321 * xi0_1;
         let t15 = 0.3100285247392805 * xi0_2;
@@ -3792,11 +3792,11 @@ impl Controller {
         let t18 = 6.208136754213888e-8 * xi0_5;
         let t19 = 6.208136754213888e-8 * u0;
         let t20 = t13 + t14;
-        let t21 = t15 + t20;
-        let t22 = t16 + t21;
-        let t23 = t17 + t22;
-        let t24 = t18 + t23;
-        let t25 = t19 + t24;
+        let t21 = t15 + t16;
+        let t22 = t17 + t18;
+        let t23 = t20 + t21;
+        let t24 = t19 + t22;
+        let t25 = t23 + t24;
         let t26 = 0.001248666561416779 * xi0_0;
         let t27 = 4.163478848534417e-7 * xi0_1;
         let t28 = 0.9987513334385832 * xi0_2;
@@ -3805,11 +3805,11 @@ impl Controller {
         let t31 = 7.926782029544027e-7 * xi0_5;
         let t32 = 7.926782029544027e-7 * u0;
         let t33 = t26 + t27;
-        let t34 = t28 + t33;
-        let t35 = t29 + t34;
-        let t36 = t30 + t35;
-        let t37 = t31 + t36;
-        let t38 = t32 + t37;
+        let t34 = t28 + t29;
+        let t35 = t30 + t31;
+        let t36 = t33 + t34;
+        let t37 = t32 + t35;
+        let t38 = t36 + t37;
         let t39 = 2.4957082429950597 * xi0_0;
         let t40 = 0.0012486665614167792 * xi0_1;
         let t41 = -2.4957082429950597 * xi0_2;
@@ -3818,11 +3818,11 @@ impl Controller {
         let t44 = 0.002338862063417957 * xi0_5;
         let t45 = 0.002338862063417957 * u0;
         let t46 = t39 + t40;
-        let t47 = t41 + t46;
-        let t48 = t42 + t47;
-        let t49 = t43 + t48;
-        let t50 = t44 + t49;
-        let t51 = t45 + t50;
+        let t47 = t41 + t42;
+        let t48 = t43 + t44;
+        let t49 = t46 + t47;
+        let t50 = t45 + t48;
+        let t51 = t49 + t50;
         let t52 = 0.8187307530779818 * xi0_4;
         let t53 = 0.3625384938440363 * xi0_5;
         let t54 = 0.3625384938440363 * u0;
@@ -3847,24 +3847,24 @@ impl Controller {
         let t73 = 4.166666666666664e-14 * rho0_4;
         let t74 = 8.333333333333323e-18 * rho0_5;
         let t75 = rho0_0 + t70;
-        let t76 = t71 + t75;
-        let t77 = t72 + t76;
-        let t78 = t73 + t77;
-        let t79 = t74 + t78;
+        let t76 = t71 + t72;
+        let t77 = t73 + t74;
+        let t78 = t75 + t76;
+        let t79 = t77 + t78;
         let t80 = 0.001 * rho0_2;
         let t81 = 5e-7 * rho0_3;
         let t82 = 1.6666666666666663e-10 * rho0_4;
         let t83 = 4.166666666666664e-14 * rho0_5;
         let t84 = rho0_1 + t80;
-        let t85 = t81 + t84;
-        let t86 = t82 + t85;
+        let t85 = t81 + t82;
+        let t86 = t84 + t85;
         let t87 = t83 + t86;
         let t88 = 0.001 * rho0_3;
         let t89 = 5e-7 * rho0_4;
         let t90 = 1.6666666666666663e-10 * rho0_5;
         let t91 = rho0_2 + t88;
-        let t92 = t89 + t91;
-        let t93 = t90 + t92;
+        let t92 = t89 + t90;
+        let t93 = t91 + t92;
         let t94 = 0.001 * rho0_4;
         let t95 = 5e-7 * rho0_5;
         let t96 = rho0_3 + t94;
@@ -3897,16 +3897,16 @@ impl Controller {
         let t122 = 0.00012896 * t110;
         let t123 = 6.448000000000001e-7 * t112;
         let t124 = t113 + t114;
-        let t125 = t115 + t124;
-        let t126 = t116 + t125;
-        let t127 = t117 + t126;
-        let t128 = t127 - t69;
-        let t129 = t118 + t128;
-        let t130 = t119 + t129;
-        let t131 = t120 + t130;
-        let t132 = t121 + t131;
-        let t133 = t122 + t132;
-        let t134 = t123 + t133;
+        let t125 = t115 + t116;
+        let t126 = t117 - t69;
+        let t127 = t118 + t119;
+        let t128 = t120 + t121;
+        let t129 = t122 + t123;
+        let t130 = t124 + t125;
+        let t131 = t126 + t127;
+        let t132 = t128 + t129;
+        let t133 = t130 + t131;
+        let t134 = t132 + t133;
         // axis 1: PI observer (current estimator) and reference observer
         let t135 = 0.9987506507108748 * xi1_0;
         let t136 = 0.0009995834634897588 * xi1_1;
@@ -3916,11 +3916,11 @@ impl Controller {
         let t140 = 1.5110090061970415e-10 * xi1_5;
         let t141 = 1.5110090061970415e-10 * u1;
         let t142 = t135 + t136;
-        let t143 = t137 + t142;
-        let t144 = t138 + t143;
-        let t145 = t139 + t144;
-        let t146 = t140 + t145;
-        let t147 = t141 + t146;
+        let t143 = t137 + t138;
+        let t144 = t139 + t140;
+        let t145 = t142 + t143;
+        let t146 = t141 + t144;
+        let t147 = t145 + t146;
         let t148 = -2.4973976226821026 * xi1_0;
         let t149 = 0.9987506507108749 * xi1_1;
         let t150 = 2.4973976226821026 * xi1_2;
@@ -3929,11 +3929,11 @@ impl Controller {
         let t153 = 7.504767082805695e-7 * xi1_5;
         let t154 = 7.504767082805695e-7 * u1;
         let t155 = t148 + t149;
-        let t156 = t150 + t155;
-        let t157 = t151 + t156;
-        let t158 = t152 + t157;
-        let t159 = t153 + t158;
-        let t160 = t154 + t159;
+        let t156 = t150 + t151;
+        let t157 = t152 + t153;
+        let t158 = t155 + t156;
+        let t159 = t154 + t157;
+        let t160 = t158 + t159;
         let t161 = 0.001872462897645099 * xi1_0;
         let t162 = 6.244144169174327e-7 * xi1_1;
         let t163 = 0.9981275371023547 * xi1_2;
@@ -3942,11 +3942,11 @@ impl Controller {
         let t166 = 1.1889417980730396e-6 * xi1_5;
         let t167 = 1.1889417980730396e-6 * u1;
         let t168 = t161 + t162;
-        let t169 = t163 + t168;
-        let t170 = t164 + t169;
-        let t171 = t165 + t170;
-        let t172 = t166 + t171;
-        let t173 = t167 + t172;
+        let t169 = t163 + t164;
+        let t170 = t165 + t166;
+        let t171 = t168 + t169;
+        let t172 = t167 + t170;
+        let t173 = t171 + t172;
         let t174 = 3.7414152767790427 * xi1_0;
         let t175 = 0.001872462897645099 * xi1_1;
         let t176 = -3.7414152767790423 * xi1_2;
@@ -3955,11 +3955,11 @@ impl Controller {
         let t179 = 0.003507918132563994 * xi1_5;
         let t180 = 0.003507918132563994 * u1;
         let t181 = t174 + t175;
-        let t182 = t176 + t181;
-        let t183 = t177 + t182;
-        let t184 = t178 + t183;
-        let t185 = t179 + t184;
-        let t186 = t180 + t185;
+        let t182 = t176 + t177;
+        let t183 = t178 + t179;
+        let t184 = t181 + t182;
+        let t185 = t180 + t183;
+        let t186 = t184 + t185;
         let t187 = 0.8187307530779817 * xi1_4;
         let t188 = 0.27190387038302716 * xi1_5;
         let t189 = 0.27190387038302716 * u1;
@@ -3984,24 +3984,24 @@ impl Controller {
         let t208 = 4.166666666666664e-14 * rho1_4;
         let t209 = 8.333333333333323e-18 * rho1_5;
         let t210 = rho1_0 + t205;
-        let t211 = t206 + t210;
-        let t212 = t207 + t211;
-        let t213 = t208 + t212;
-        let t214 = t209 + t213;
+        let t211 = t206 + t207;
+        let t212 = t208 + t209;
+        let t213 = t210 + t211;
+        let t214 = t212 + t213;
         let t215 = 0.001 * rho1_2;
         let t216 = 5e-7 * rho1_3;
         let t217 = 1.6666666666666663e-10 * rho1_4;
         let t218 = 4.166666666666664e-14 * rho1_5;
         let t219 = rho1_1 + t215;
-        let t220 = t216 + t219;
-        let t221 = t217 + t220;
+        let t220 = t216 + t217;
+        let t221 = t219 + t220;
         let t222 = t218 + t221;
         let t223 = 0.001 * rho1_3;
         let t224 = 5e-7 * rho1_4;
         let t225 = 1.6666666666666663e-10 * rho1_5;
         let t226 = rho1_2 + t223;
-        let t227 = t224 + t226;
-        let t228 = t225 + t227;
+        let t227 = t224 + t225;
+        let t228 = t226 + t227;
         let t229 = 0.001 * rho1_4;
         let t230 = 5e-7 * rho1_5;
         let t231 = rho1_3 + t229;
@@ -4034,16 +4034,16 @@ impl Controller {
         let t257 = 1.0666666666666669e-5 * t245;
         let t258 = 5.333333333333334e-8 * t247;
         let t259 = t248 + t249;
-        let t260 = t250 + t259;
-        let t261 = t251 + t260;
-        let t262 = t252 + t261;
-        let t263 = t262 - t204;
-        let t264 = t253 + t263;
-        let t265 = t254 + t264;
-        let t266 = t255 + t265;
-        let t267 = t256 + t266;
-        let t268 = t257 + t267;
-        let t269 = t258 + t268;
+        let t260 = t250 + t251;
+        let t261 = t252 - t204;
+        let t262 = t253 + t254;
+        let t263 = t255 + t256;
+        let t264 = t257 + t258;
+        let t265 = t259 + t260;
+        let t266 = t261 + t262;
+        let t267 = t263 + t264;
+        let t268 = t265 + t266;
+        let t269 = t267 + t268;
         let xi = [[t59, t61, t63, t65, t67, t69], [t194, t196, t198, t200, t202, t204]];
         let rho = [
             [t102, t104, t106, t108, t110, t112],

@@ -194,14 +194,14 @@ pub fn dynamics(
     let t90 = 0.4 * t89;
     let t91 = t74 + t88;
     let t92 = t75 + t89;
-    let t93 = t76 + t83;
-    let t94 = t90 + t93;
+    let t93 = t76 + t90;
+    let t94 = t83 + t93;
     let t95 = t8 * t91;
     let t96 = t9 * t92;
     let t97 = t95 + t96;
     let t98 = 0.5 * t97;
-    let t99 = t71 + t94;
-    let t100 = t98 + t99;
+    let t99 = t71 + t98;
+    let t100 = t94 + t99;
     let out = [
         t19,
         t23,
@@ -419,14 +419,14 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t104 = 0.4 * t103;
         let t105 = t88 + t102;
         let t106 = t89 + t103;
-        let t107 = t90 + t97;
-        let t108 = t104 + t107;
+        let t107 = t90 + t104;
+        let t108 = t97 + t107;
         let t109 = t8 * t105;
         let t110 = t9 * t106;
         let t111 = t109 + t110;
         let t112 = 0.5 * t111;
-        let t113 = t85 + t108;
-        let t114 = t112 + t113;
+        let t113 = t85 + t112;
+        let t114 = t108 + t113;
         (
             t0,
             t1,
@@ -496,15 +496,15 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         t185,
         t190,
         t191,
-        t202,
+        t201,
         t203,
         t205,
         t210,
         t211,
-        t222,
+        t221,
         t223,
         t224,
-        t233,
+        t232,
         t234,
         t235,
         t246,
@@ -594,60 +594,60 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t191 = t188 + t189;
         let t192 = qd1 * t145;
         let t193 = qd1 * t144;
-        let t194 = t190 + t192;
-        let t195 = t191 + t193;
-        let t196 = t47 * t185;
-        let t197 = t48 * t140;
-        let t198 = t47 * t140;
-        let t199 = t48 * t185;
-        let t200 = t196 + t197;
-        let t201 = t199 - t198;
-        let t202 = t194 + t200;
-        let t203 = t201 - t195;
+        let t194 = t47 * t185;
+        let t195 = t48 * t140;
+        let t196 = t47 * t140;
+        let t197 = t48 * t185;
+        let t198 = t194 + t195;
+        let t199 = t197 - t196;
+        let t200 = t190 + t192;
+        let t201 = t198 + t200;
+        let t202 = t191 + t193;
+        let t203 = t199 - t202;
         let t204 = qd2 * qd2;
         let t205 = -0.5 * t204;
-        let t206 = t1 * t202;
+        let t206 = t1 * t201;
         let t207 = t0 * t203;
-        let t208 = t0 * t202;
+        let t208 = t0 * t201;
         let t209 = t1 * t203;
         let t210 = t206 + t207;
         let t211 = t209 - t208;
         let t212 = qd2 * t160;
         let t213 = qd2 * t159;
-        let t214 = t210 + t212;
-        let t215 = t211 - t213;
-        let t216 = t58 * t205;
-        let t217 = t59 * t141;
-        let t218 = t58 * t141;
-        let t219 = t59 * t205;
-        let t220 = t216 + t217;
-        let t221 = t219 - t218;
-        let t222 = t214 + t220;
-        let t223 = t215 + t221;
+        let t214 = t58 * t205;
+        let t215 = t59 * t141;
+        let t216 = t58 * t141;
+        let t217 = t59 * t205;
+        let t218 = t214 + t215;
+        let t219 = t217 - t216;
+        let t220 = t210 + t212;
+        let t221 = t218 + t220;
+        let t222 = t211 - t213;
+        let t223 = t219 + t222;
         // body forces about the COM, order 1
         let t224 = -0.5 * t183;
-        let t225 = 2.0 * t202;
+        let t225 = 2.0 * t201;
         let t226 = 2.0 * t203;
         let t227 = t49 * t150;
         let t228 = t49 * t147;
-        let t229 = t225 - t227;
-        let t230 = t226 + t228;
-        let t231 = t51 * t146;
-        let t232 = t47 * t146;
-        let t233 = t229 - t231;
-        let t234 = t230 + t232;
+        let t229 = t51 * t146;
+        let t230 = t47 * t146;
+        let t231 = t225 - t227;
+        let t232 = t231 - t229;
+        let t233 = t226 + t228;
+        let t234 = t230 + t233;
         let t235 = 0.2 * t234;
-        let t236 = 2.0 * t222;
+        let t236 = 2.0 * t221;
         let t237 = 2.0 * t223;
         let t238 = t60 * t165;
         let t239 = t60 * t162;
-        let t240 = t236 - t238;
-        let t241 = t237 + t239;
-        let t242 = t62 * t161;
-        let t243 = t58 * t161;
-        let t244 = t240 - t242;
-        let t245 = t241 + t243;
-        let t246 = 0.5 * t244;
+        let t240 = t62 * t161;
+        let t241 = t58 * t161;
+        let t242 = t236 - t238;
+        let t243 = t242 - t240;
+        let t244 = t237 + t239;
+        let t245 = t241 + t244;
+        let t246 = 0.5 * t243;
         let t247 = 0.5 * t245;
         let t248 = 0.075 * t245;
         (
@@ -676,15 +676,15 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
             t185,
             t190,
             t191,
-            t202,
+            t201,
             t203,
             t205,
             t210,
             t211,
-            t222,
+            t221,
             t223,
             t224,
-            t233,
+            t232,
             t234,
             t235,
             t246,
@@ -727,13 +727,13 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         t377,
         t382,
         t383,
-        t402,
+        t400,
         t403,
         t409,
         t410,
         t415,
         t416,
-        t435,
+        t433,
         t436,
     ) = {
         // backward pass, order 1: subtree forces and joint torques
@@ -748,10 +748,10 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t257 = t253 - t254;
         let t258 = t255 + t256;
         let t259 = 0.4 * t258;
-        let t260 = t233 + t257;
+        let t260 = t232 + t257;
         let t261 = t234 + t258;
-        let t262 = t235 + t248;
-        let t263 = t259 + t262;
+        let t262 = t235 + t259;
+        let t263 = t248 + t262;
         let t264 = qd1 * t179;
         let t265 = qd1 * t178;
         let t266 = t260 - t264;
@@ -760,8 +760,8 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t269 = t9 * t267;
         let t270 = t268 + t269;
         let t271 = 0.5 * t270;
-        let t272 = t224 + t263;
-        let t273 = t271 + t272;
+        let t272 = t224 + t271;
+        let t273 = t263 + t272;
         // q''' = M^-1 (K (p' - q') - R_1)
         let t274 = pd0 - qd0;
         let t275 = 200.0 * t274;
@@ -796,7 +796,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t303 = t190 + t301;
         let t304 = t302 - t191;
         let t305 = t298 + t299;
-        let t306 = t202 + t301;
+        let t306 = t201 + t301;
         let t307 = 0.2 * t305;
         let t308 = t302 + t307;
         let t309 = t203 + t308;
@@ -812,7 +812,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t319 = t210 + t317;
         let t320 = t211 + t318;
         let t321 = t305 + t310;
-        let t322 = t222 + t317;
+        let t322 = t221 + t317;
         let t323 = 0.15 * t321;
         let t324 = t318 + t323;
         let t325 = t223 + t324;
@@ -878,24 +878,24 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t383 = t381 - t380;
         let t384 = qd1 * t304;
         let t385 = qd1 * t303;
-        let t386 = t382 + t384;
-        let t387 = t383 - t385;
-        let t388 = t144 * t185;
-        let t389 = t140 * t145;
-        let t390 = t140 * t144;
-        let t391 = t145 * t185;
-        let t392 = t388 + t389;
-        let t393 = t391 - t390;
-        let t394 = t386 + t392;
-        let t395 = t387 + t393;
-        let t396 = t47 * t377;
-        let t397 = t48 * t376;
-        let t398 = t47 * t376;
-        let t399 = t48 * t377;
-        let t400 = t396 + t397;
-        let t401 = t399 - t398;
-        let t402 = t394 + t400;
-        let t403 = t395 + t401;
+        let t386 = t144 * t185;
+        let t387 = t140 * t145;
+        let t388 = t140 * t144;
+        let t389 = t145 * t185;
+        let t390 = t386 + t387;
+        let t391 = t389 - t388;
+        let t392 = t47 * t377;
+        let t393 = t48 * t376;
+        let t394 = t47 * t376;
+        let t395 = t48 * t377;
+        let t396 = t392 + t393;
+        let t397 = t395 - t394;
+        let t398 = t382 + t384;
+        let t399 = t390 + t396;
+        let t400 = t398 + t399;
+        let t401 = t383 - t385;
+        let t402 = t391 + t397;
+        let t403 = t401 + t402;
         let t404 = qd2 * t205;
         let t405 = qd2 * t141;
         let t406 = qd2 * t132;
@@ -903,32 +903,32 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t408 = t405 + t406;
         let t409 = 0.3333333333333333 * t407;
         let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t402;
+        let t411 = t1 * t400;
         let t412 = t0 * t403;
-        let t413 = t0 * t402;
+        let t413 = t0 * t400;
         let t414 = t1 * t403;
         let t415 = t411 + t412;
         let t416 = t414 - t413;
         let t417 = qd2 * t320;
         let t418 = qd2 * t319;
-        let t419 = t415 + t417;
-        let t420 = t416 - t418;
-        let t421 = t159 * t205;
-        let t422 = t141 * t160;
-        let t423 = t141 * t159;
-        let t424 = t160 * t205;
-        let t425 = t421 + t422;
-        let t426 = t424 - t423;
-        let t427 = t419 + t425;
-        let t428 = t420 + t426;
-        let t429 = t58 * t410;
-        let t430 = t59 * t409;
-        let t431 = t58 * t409;
-        let t432 = t59 * t410;
-        let t433 = t429 + t430;
-        let t434 = t432 - t431;
-        let t435 = t427 + t433;
-        let t436 = t428 + t434;
+        let t419 = t159 * t205;
+        let t420 = t141 * t160;
+        let t421 = t141 * t159;
+        let t422 = t160 * t205;
+        let t423 = t419 + t420;
+        let t424 = t422 - t421;
+        let t425 = t58 * t410;
+        let t426 = t59 * t409;
+        let t427 = t58 * t409;
+        let t428 = t59 * t410;
+        let t429 = t425 + t426;
+        let t430 = t428 - t427;
+        let t431 = t415 + t417;
+        let t432 = t423 + t429;
+        let t433 = t431 + t432;
+        let t434 = t416 - t418;
+        let t435 = t424 + t430;
+        let t436 = t434 + t435;
         (
             t291,
             t293,
@@ -964,13 +964,13 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
             t377,
             t382,
             t383,
-            t402,
+            t400,
             t403,
             t409,
             t410,
             t415,
             t416,
-            t435,
+            t433,
             t436,
         )
     };
@@ -999,84 +999,84 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         // body forces about the COM, order 2
         let t437 = 3.0 * t370;
         let t438 = qd0 * t182;
-        let t439 = t437 + t438;
-        let t440 = t63 * t138;
+        let t439 = t63 * t138;
+        let t440 = t437 + t438;
         let t441 = t439 + t440;
         let t442 = 0.5 * t441;
-        let t443 = 3.0 * t402;
+        let t443 = 3.0 * t400;
         let t444 = 3.0 * t403;
         let t445 = t49 * t309;
         let t446 = t49 * t306;
-        let t447 = t443 - t445;
-        let t448 = t444 + t446;
-        let t449 = t146 * t150;
-        let t450 = t146 * t147;
-        let t451 = t447 - t449;
-        let t452 = t448 + t450;
-        let t453 = t51 * t305;
-        let t454 = t47 * t305;
-        let t455 = t451 - t453;
-        let t456 = t452 + t454;
+        let t447 = t146 * t150;
+        let t448 = t146 * t147;
+        let t449 = t51 * t305;
+        let t450 = t47 * t305;
+        let t451 = t443 - t445;
+        let t452 = t447 + t449;
+        let t453 = t451 - t452;
+        let t454 = t444 + t446;
+        let t455 = t448 + t450;
+        let t456 = t454 + t455;
         let t457 = 0.2 * t456;
-        let t458 = 3.0 * t435;
+        let t458 = 3.0 * t433;
         let t459 = 3.0 * t436;
         let t460 = t60 * t325;
         let t461 = t60 * t322;
-        let t462 = t458 - t460;
-        let t463 = t459 + t461;
-        let t464 = t161 * t165;
-        let t465 = t161 * t162;
-        let t466 = t462 - t464;
-        let t467 = t463 + t465;
-        let t468 = t62 * t321;
-        let t469 = t58 * t321;
-        let t470 = t466 - t468;
-        let t471 = t467 + t469;
-        let t472 = 0.5 * t470;
+        let t462 = t161 * t165;
+        let t463 = t161 * t162;
+        let t464 = t62 * t321;
+        let t465 = t58 * t321;
+        let t466 = t458 - t460;
+        let t467 = t462 + t464;
+        let t468 = t466 - t467;
+        let t469 = t459 + t461;
+        let t470 = t463 + t465;
+        let t471 = t469 + t470;
+        let t472 = 0.5 * t468;
         let t473 = 0.5 * t471;
         let t474 = 0.075 * t471;
         // backward pass, order 2: subtree forces and joint torques
         let t475 = qd2 * t327;
         let t476 = qd2 * t326;
-        let t477 = t472 - t475;
-        let t478 = t473 + t476;
-        let t479 = t168 * t205;
-        let t480 = t141 * t169;
-        let t481 = t141 * t168;
-        let t482 = t169 * t205;
-        let t483 = t479 - t480;
-        let t484 = t481 + t482;
-        let t485 = t477 + t483;
-        let t486 = t478 + t484;
-        let t487 = t1 * t485;
+        let t477 = t168 * t205;
+        let t478 = t141 * t169;
+        let t479 = t141 * t168;
+        let t480 = t169 * t205;
+        let t481 = t477 - t478;
+        let t482 = t479 + t480;
+        let t483 = t472 - t475;
+        let t484 = t481 + t483;
+        let t485 = t473 + t476;
+        let t486 = t482 + t485;
+        let t487 = t1 * t484;
         let t488 = t0 * t486;
-        let t489 = t0 * t485;
+        let t489 = t0 * t484;
         let t490 = t1 * t486;
         let t491 = t487 - t488;
         let t492 = t489 + t490;
         let t493 = 0.4 * t492;
-        let t494 = t455 + t491;
+        let t494 = t453 + t491;
         let t495 = t456 + t492;
-        let t496 = t457 + t474;
-        let t497 = t493 + t496;
+        let t496 = t457 + t493;
+        let t497 = t474 + t496;
         let t498 = qd1 * t339;
         let t499 = qd1 * t338;
-        let t500 = t494 - t498;
-        let t501 = t495 + t499;
-        let t502 = t178 * t185;
-        let t503 = t140 * t179;
-        let t504 = t140 * t178;
-        let t505 = t179 * t185;
-        let t506 = t502 - t503;
-        let t507 = t504 + t505;
-        let t508 = t500 + t506;
-        let t509 = t501 + t507;
-        let t510 = t8 * t508;
+        let t500 = t178 * t185;
+        let t501 = t140 * t179;
+        let t502 = t140 * t178;
+        let t503 = t179 * t185;
+        let t504 = t500 - t501;
+        let t505 = t502 + t503;
+        let t506 = t494 - t498;
+        let t507 = t504 + t506;
+        let t508 = t495 + t499;
+        let t509 = t505 + t508;
+        let t510 = t8 * t507;
         let t511 = t9 * t509;
         let t512 = t510 + t511;
         let t513 = 0.5 * t512;
-        let t514 = t442 + t497;
-        let t515 = t513 + t514;
+        let t514 = t442 + t513;
+        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
         let t516 = t349 - t138;
         let t517 = 200.0 * t516;
@@ -1114,7 +1114,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t548 = t382 + t546;
         let t549 = t383 + t547;
         let t550 = t543 + t544;
-        let t551 = t402 + t546;
+        let t551 = t400 + t546;
         let t552 = 0.2 * t550;
         let t553 = t547 + t552;
         let t554 = t403 + t553;
@@ -1130,7 +1130,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t564 = t415 + t562;
         let t565 = t416 + t563;
         let t566 = t550 + t555;
-        let t567 = t435 + t562;
+        let t567 = t433 + t562;
         let t568 = 0.15 * t566;
         let t569 = t563 + t568;
         let t570 = t436 + t569;
@@ -1157,7 +1157,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
             t570,
         )
     };
-    let (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730) = {
+    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
         // forces, order 2: contribution of q[4] (backward pass)
         let t571 = 1.5 * t562;
         let t572 = 1.5 * t569;
@@ -1201,32 +1201,32 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t609 = t607 - t606;
         let t610 = qd1 * t549;
         let t611 = qd1 * t548;
-        let t612 = t608 + t610;
-        let t613 = t609 - t611;
-        let t614 = t185 * t303;
-        let t615 = t140 * t304;
-        let t616 = t140 * t303;
-        let t617 = t185 * t304;
-        let t618 = t614 + t615;
-        let t619 = t617 - t616;
-        let t620 = t612 + t618;
-        let t621 = t613 + t619;
-        let t622 = t144 * t377;
-        let t623 = t145 * t376;
-        let t624 = t144 * t376;
-        let t625 = t145 * t377;
-        let t626 = t622 + t623;
-        let t627 = t625 - t624;
-        let t628 = t620 + t626;
-        let t629 = t621 + t627;
-        let t630 = t47 * t603;
-        let t631 = t48 * t602;
-        let t632 = t47 * t602;
-        let t633 = t48 * t603;
-        let t634 = t630 + t631;
-        let t635 = t633 - t632;
-        let t636 = t628 + t634;
-        let t637 = t629 + t635;
+        let t612 = t185 * t303;
+        let t613 = t140 * t304;
+        let t614 = t140 * t303;
+        let t615 = t185 * t304;
+        let t616 = t612 + t613;
+        let t617 = t615 - t614;
+        let t618 = t144 * t377;
+        let t619 = t145 * t376;
+        let t620 = t144 * t376;
+        let t621 = t145 * t377;
+        let t622 = t618 + t619;
+        let t623 = t621 - t620;
+        let t624 = t47 * t603;
+        let t625 = t48 * t602;
+        let t626 = t47 * t602;
+        let t627 = t48 * t603;
+        let t628 = t624 + t625;
+        let t629 = t627 - t626;
+        let t630 = t608 + t610;
+        let t631 = t616 + t622;
+        let t632 = t630 + t631;
+        let t633 = t628 + t632;
+        let t634 = t609 - t611;
+        let t635 = t617 + t623;
+        let t636 = t634 + t635;
+        let t637 = t629 + t636;
         let t638 = qd2 * t410;
         let t639 = qd2 * t409;
         let t640 = t132 * t205;
@@ -1238,150 +1238,150 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t646 = t642 + t645;
         let t647 = 0.25 * t644;
         let t648 = -0.25 * t646;
-        let t649 = t1 * t636;
+        let t649 = t1 * t633;
         let t650 = t0 * t637;
-        let t651 = t0 * t636;
+        let t651 = t0 * t633;
         let t652 = t1 * t637;
         let t653 = t649 + t650;
         let t654 = t652 - t651;
         let t655 = qd2 * t565;
         let t656 = qd2 * t564;
-        let t657 = t653 + t655;
-        let t658 = t654 - t656;
-        let t659 = t205 * t319;
-        let t660 = t141 * t320;
-        let t661 = t141 * t319;
-        let t662 = t205 * t320;
-        let t663 = t659 + t660;
-        let t664 = t662 - t661;
-        let t665 = t657 + t663;
-        let t666 = t658 + t664;
-        let t667 = t159 * t410;
-        let t668 = t160 * t409;
-        let t669 = t159 * t409;
-        let t670 = t160 * t410;
-        let t671 = t667 + t668;
-        let t672 = t670 - t669;
-        let t673 = t665 + t671;
-        let t674 = t666 + t672;
-        let t675 = t58 * t648;
-        let t676 = t59 * t647;
-        let t677 = t58 * t647;
-        let t678 = t59 * t648;
-        let t679 = t675 + t676;
-        let t680 = t678 - t677;
-        let t681 = t673 + t679;
-        let t682 = t674 + t680;
+        let t657 = t205 * t319;
+        let t658 = t141 * t320;
+        let t659 = t141 * t319;
+        let t660 = t205 * t320;
+        let t661 = t657 + t658;
+        let t662 = t660 - t659;
+        let t663 = t159 * t410;
+        let t664 = t160 * t409;
+        let t665 = t159 * t409;
+        let t666 = t160 * t410;
+        let t667 = t663 + t664;
+        let t668 = t666 - t665;
+        let t669 = t58 * t648;
+        let t670 = t59 * t647;
+        let t671 = t58 * t647;
+        let t672 = t59 * t648;
+        let t673 = t669 + t670;
+        let t674 = t672 - t671;
+        let t675 = t653 + t655;
+        let t676 = t661 + t667;
+        let t677 = t675 + t676;
+        let t678 = t673 + t677;
+        let t679 = t654 - t656;
+        let t680 = t662 + t668;
+        let t681 = t679 + t680;
+        let t682 = t674 + t681;
         // body forces about the COM, order 3
         let t683 = 4.0 * t592;
         let t684 = qd0 * t369;
-        let t685 = t683 + t684;
-        let t686 = t138 * t182;
-        let t687 = t685 + t686;
-        let t688 = t63 * t298;
+        let t685 = t138 * t182;
+        let t686 = t63 * t298;
+        let t687 = t683 + t684;
+        let t688 = t685 + t686;
         let t689 = t687 + t688;
         let t690 = 0.5 * t689;
-        let t691 = 4.0 * t636;
+        let t691 = 4.0 * t633;
         let t692 = 4.0 * t637;
         let t693 = t49 * t554;
         let t694 = t49 * t551;
-        let t695 = t691 - t693;
-        let t696 = t692 + t694;
-        let t697 = t146 * t309;
-        let t698 = t146 * t306;
-        let t699 = t695 - t697;
-        let t700 = t696 + t698;
-        let t701 = t150 * t305;
-        let t702 = t147 * t305;
-        let t703 = t699 - t701;
-        let t704 = t700 + t702;
-        let t705 = t51 * t550;
-        let t706 = t47 * t550;
-        let t707 = t703 - t705;
-        let t708 = t704 + t706;
+        let t695 = t146 * t309;
+        let t696 = t146 * t306;
+        let t697 = t150 * t305;
+        let t698 = t147 * t305;
+        let t699 = t51 * t550;
+        let t700 = t47 * t550;
+        let t701 = t691 - t693;
+        let t702 = t695 + t697;
+        let t703 = t701 - t702;
+        let t704 = t703 - t699;
+        let t705 = t692 + t694;
+        let t706 = t696 + t698;
+        let t707 = t705 + t706;
+        let t708 = t700 + t707;
         let t709 = 0.2 * t708;
-        let t710 = 4.0 * t681;
+        let t710 = 4.0 * t678;
         let t711 = 4.0 * t682;
         let t712 = t60 * t570;
         let t713 = t60 * t567;
-        let t714 = t710 - t712;
-        let t715 = t711 + t713;
-        let t716 = t161 * t325;
-        let t717 = t161 * t322;
-        let t718 = t714 - t716;
-        let t719 = t715 + t717;
-        let t720 = t165 * t321;
-        let t721 = t162 * t321;
-        let t722 = t718 - t720;
-        let t723 = t719 + t721;
-        let t724 = t62 * t566;
-        let t725 = t58 * t566;
-        let t726 = t722 - t724;
-        let t727 = t723 + t725;
-        let t728 = 0.5 * t726;
+        let t714 = t161 * t325;
+        let t715 = t161 * t322;
+        let t716 = t165 * t321;
+        let t717 = t162 * t321;
+        let t718 = t62 * t566;
+        let t719 = t58 * t566;
+        let t720 = t710 - t712;
+        let t721 = t714 + t716;
+        let t722 = t720 - t721;
+        let t723 = t722 - t718;
+        let t724 = t711 + t713;
+        let t725 = t715 + t717;
+        let t726 = t724 + t725;
+        let t727 = t719 + t726;
+        let t728 = 0.5 * t723;
         let t729 = 0.5 * t727;
         let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730)
+        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
     };
     let (t827, t834, t841) = {
         // backward pass, order 3: subtree forces and joint torques
         let t731 = qd2 * t574;
         let t732 = qd2 * t573;
-        let t733 = t728 - t731;
-        let t734 = t729 + t732;
-        let t735 = t205 * t326;
-        let t736 = t141 * t327;
-        let t737 = t141 * t326;
-        let t738 = t205 * t327;
-        let t739 = t735 - t736;
-        let t740 = t737 + t738;
-        let t741 = t733 + t739;
-        let t742 = t734 + t740;
-        let t743 = t168 * t410;
-        let t744 = t169 * t409;
-        let t745 = t168 * t409;
-        let t746 = t169 * t410;
-        let t747 = t743 - t744;
-        let t748 = t745 + t746;
-        let t749 = t741 + t747;
-        let t750 = t742 + t748;
-        let t751 = t1 * t749;
+        let t733 = t205 * t326;
+        let t734 = t141 * t327;
+        let t735 = t141 * t326;
+        let t736 = t205 * t327;
+        let t737 = t733 - t734;
+        let t738 = t735 + t736;
+        let t739 = t168 * t410;
+        let t740 = t169 * t409;
+        let t741 = t168 * t409;
+        let t742 = t169 * t410;
+        let t743 = t739 - t740;
+        let t744 = t741 + t742;
+        let t745 = t728 - t731;
+        let t746 = t737 + t743;
+        let t747 = t745 + t746;
+        let t748 = t729 + t732;
+        let t749 = t738 + t744;
+        let t750 = t748 + t749;
+        let t751 = t1 * t747;
         let t752 = t0 * t750;
-        let t753 = t0 * t749;
+        let t753 = t0 * t747;
         let t754 = t1 * t750;
         let t755 = t751 - t752;
         let t756 = t753 + t754;
         let t757 = 0.4 * t756;
-        let t758 = t707 + t755;
+        let t758 = t704 + t755;
         let t759 = t708 + t756;
-        let t760 = t709 + t730;
-        let t761 = t757 + t760;
+        let t760 = t709 + t757;
+        let t761 = t730 + t760;
         let t762 = qd1 * t586;
         let t763 = qd1 * t585;
-        let t764 = t758 - t762;
-        let t765 = t759 + t763;
-        let t766 = t185 * t338;
-        let t767 = t140 * t339;
-        let t768 = t140 * t338;
-        let t769 = t185 * t339;
-        let t770 = t766 - t767;
-        let t771 = t768 + t769;
-        let t772 = t764 + t770;
-        let t773 = t765 + t771;
-        let t774 = t178 * t377;
-        let t775 = t179 * t376;
-        let t776 = t178 * t376;
-        let t777 = t179 * t377;
-        let t778 = t774 - t775;
-        let t779 = t776 + t777;
-        let t780 = t772 + t778;
-        let t781 = t773 + t779;
-        let t782 = t8 * t780;
+        let t764 = t185 * t338;
+        let t765 = t140 * t339;
+        let t766 = t140 * t338;
+        let t767 = t185 * t339;
+        let t768 = t764 - t765;
+        let t769 = t766 + t767;
+        let t770 = t178 * t377;
+        let t771 = t179 * t376;
+        let t772 = t178 * t376;
+        let t773 = t179 * t377;
+        let t774 = t770 - t771;
+        let t775 = t772 + t773;
+        let t776 = t758 - t762;
+        let t777 = t768 + t774;
+        let t778 = t776 + t777;
+        let t779 = t759 + t763;
+        let t780 = t769 + t775;
+        let t781 = t779 + t780;
+        let t782 = t8 * t778;
         let t783 = t9 * t781;
         let t784 = t782 + t783;
         let t785 = 0.5 * t784;
-        let t786 = t690 + t761;
-        let t787 = t785 + t786;
+        let t786 = t690 + t785;
+        let t787 = t761 + t786;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
         let t788 = qd0 - pd0;
         let t789 = 200.0 * t788;
@@ -1649,14 +1649,14 @@ pub fn tracking_control(
         let t104 = 0.4 * t103;
         let t105 = t88 + t102;
         let t106 = t89 + t103;
-        let t107 = t90 + t97;
-        let t108 = t104 + t107;
+        let t107 = t90 + t104;
+        let t108 = t97 + t107;
         let t109 = t8 * t105;
         let t110 = t9 * t106;
         let t111 = t109 + t110;
         let t112 = 0.5 * t111;
-        let t113 = t85 + t108;
-        let t114 = t112 + t113;
+        let t113 = t85 + t112;
+        let t114 = t108 + t113;
         (
             t0,
             t1,
@@ -1726,15 +1726,15 @@ pub fn tracking_control(
         t185,
         t190,
         t191,
-        t202,
+        t201,
         t203,
         t205,
         t210,
         t211,
-        t222,
+        t221,
         t223,
         t224,
-        t233,
+        t232,
         t234,
         t235,
         t246,
@@ -1824,60 +1824,60 @@ pub fn tracking_control(
         let t191 = t188 + t189;
         let t192 = qd1 * t145;
         let t193 = qd1 * t144;
-        let t194 = t190 + t192;
-        let t195 = t191 + t193;
-        let t196 = t47 * t185;
-        let t197 = t48 * t140;
-        let t198 = t47 * t140;
-        let t199 = t48 * t185;
-        let t200 = t196 + t197;
-        let t201 = t199 - t198;
-        let t202 = t194 + t200;
-        let t203 = t201 - t195;
+        let t194 = t47 * t185;
+        let t195 = t48 * t140;
+        let t196 = t47 * t140;
+        let t197 = t48 * t185;
+        let t198 = t194 + t195;
+        let t199 = t197 - t196;
+        let t200 = t190 + t192;
+        let t201 = t198 + t200;
+        let t202 = t191 + t193;
+        let t203 = t199 - t202;
         let t204 = qd2 * qd2;
         let t205 = -0.5 * t204;
-        let t206 = t1 * t202;
+        let t206 = t1 * t201;
         let t207 = t0 * t203;
-        let t208 = t0 * t202;
+        let t208 = t0 * t201;
         let t209 = t1 * t203;
         let t210 = t206 + t207;
         let t211 = t209 - t208;
         let t212 = qd2 * t160;
         let t213 = qd2 * t159;
-        let t214 = t210 + t212;
-        let t215 = t211 - t213;
-        let t216 = t58 * t205;
-        let t217 = t59 * t141;
-        let t218 = t58 * t141;
-        let t219 = t59 * t205;
-        let t220 = t216 + t217;
-        let t221 = t219 - t218;
-        let t222 = t214 + t220;
-        let t223 = t215 + t221;
+        let t214 = t58 * t205;
+        let t215 = t59 * t141;
+        let t216 = t58 * t141;
+        let t217 = t59 * t205;
+        let t218 = t214 + t215;
+        let t219 = t217 - t216;
+        let t220 = t210 + t212;
+        let t221 = t218 + t220;
+        let t222 = t211 - t213;
+        let t223 = t219 + t222;
         // body forces about the COM, order 1
         let t224 = -0.5 * t183;
-        let t225 = 2.0 * t202;
+        let t225 = 2.0 * t201;
         let t226 = 2.0 * t203;
         let t227 = t49 * t150;
         let t228 = t49 * t147;
-        let t229 = t225 - t227;
-        let t230 = t226 + t228;
-        let t231 = t51 * t146;
-        let t232 = t47 * t146;
-        let t233 = t229 - t231;
-        let t234 = t230 + t232;
+        let t229 = t51 * t146;
+        let t230 = t47 * t146;
+        let t231 = t225 - t227;
+        let t232 = t231 - t229;
+        let t233 = t226 + t228;
+        let t234 = t230 + t233;
         let t235 = 0.2 * t234;
-        let t236 = 2.0 * t222;
+        let t236 = 2.0 * t221;
         let t237 = 2.0 * t223;
         let t238 = t60 * t165;
         let t239 = t60 * t162;
-        let t240 = t236 - t238;
-        let t241 = t237 + t239;
-        let t242 = t62 * t161;
-        let t243 = t58 * t161;
-        let t244 = t240 - t242;
-        let t245 = t241 + t243;
-        let t246 = 0.5 * t244;
+        let t240 = t62 * t161;
+        let t241 = t58 * t161;
+        let t242 = t236 - t238;
+        let t243 = t242 - t240;
+        let t244 = t237 + t239;
+        let t245 = t241 + t244;
+        let t246 = 0.5 * t243;
         let t247 = 0.5 * t245;
         let t248 = 0.075 * t245;
         (
@@ -1906,15 +1906,15 @@ pub fn tracking_control(
             t185,
             t190,
             t191,
-            t202,
+            t201,
             t203,
             t205,
             t210,
             t211,
-            t222,
+            t221,
             t223,
             t224,
-            t233,
+            t232,
             t234,
             t235,
             t246,
@@ -1957,13 +1957,13 @@ pub fn tracking_control(
         t377,
         t382,
         t383,
-        t402,
+        t400,
         t403,
         t409,
         t410,
         t415,
         t416,
-        t435,
+        t433,
         t436,
     ) = {
         // backward pass, order 1: subtree forces and joint torques
@@ -1978,10 +1978,10 @@ pub fn tracking_control(
         let t257 = t253 - t254;
         let t258 = t255 + t256;
         let t259 = 0.4 * t258;
-        let t260 = t233 + t257;
+        let t260 = t232 + t257;
         let t261 = t234 + t258;
-        let t262 = t235 + t248;
-        let t263 = t259 + t262;
+        let t262 = t235 + t259;
+        let t263 = t248 + t262;
         let t264 = qd1 * t179;
         let t265 = qd1 * t178;
         let t266 = t260 - t264;
@@ -1990,8 +1990,8 @@ pub fn tracking_control(
         let t269 = t9 * t267;
         let t270 = t268 + t269;
         let t271 = 0.5 * t270;
-        let t272 = t224 + t263;
-        let t273 = t271 + t272;
+        let t272 = t224 + t271;
+        let t273 = t263 + t272;
         // q''' = M^-1 (K (p' - q') - R_1)
         let t274 = pd0 - qd0;
         let t275 = 200.0 * t274;
@@ -2026,7 +2026,7 @@ pub fn tracking_control(
         let t303 = t190 + t301;
         let t304 = t302 - t191;
         let t305 = t298 + t299;
-        let t306 = t202 + t301;
+        let t306 = t201 + t301;
         let t307 = 0.2 * t305;
         let t308 = t302 + t307;
         let t309 = t203 + t308;
@@ -2042,7 +2042,7 @@ pub fn tracking_control(
         let t319 = t210 + t317;
         let t320 = t211 + t318;
         let t321 = t305 + t310;
-        let t322 = t222 + t317;
+        let t322 = t221 + t317;
         let t323 = 0.15 * t321;
         let t324 = t318 + t323;
         let t325 = t223 + t324;
@@ -2108,24 +2108,24 @@ pub fn tracking_control(
         let t383 = t381 - t380;
         let t384 = qd1 * t304;
         let t385 = qd1 * t303;
-        let t386 = t382 + t384;
-        let t387 = t383 - t385;
-        let t388 = t144 * t185;
-        let t389 = t140 * t145;
-        let t390 = t140 * t144;
-        let t391 = t145 * t185;
-        let t392 = t388 + t389;
-        let t393 = t391 - t390;
-        let t394 = t386 + t392;
-        let t395 = t387 + t393;
-        let t396 = t47 * t377;
-        let t397 = t48 * t376;
-        let t398 = t47 * t376;
-        let t399 = t48 * t377;
-        let t400 = t396 + t397;
-        let t401 = t399 - t398;
-        let t402 = t394 + t400;
-        let t403 = t395 + t401;
+        let t386 = t144 * t185;
+        let t387 = t140 * t145;
+        let t388 = t140 * t144;
+        let t389 = t145 * t185;
+        let t390 = t386 + t387;
+        let t391 = t389 - t388;
+        let t392 = t47 * t377;
+        let t393 = t48 * t376;
+        let t394 = t47 * t376;
+        let t395 = t48 * t377;
+        let t396 = t392 + t393;
+        let t397 = t395 - t394;
+        let t398 = t382 + t384;
+        let t399 = t390 + t396;
+        let t400 = t398 + t399;
+        let t401 = t383 - t385;
+        let t402 = t391 + t397;
+        let t403 = t401 + t402;
         let t404 = qd2 * t205;
         let t405 = qd2 * t141;
         let t406 = qd2 * t132;
@@ -2133,32 +2133,32 @@ pub fn tracking_control(
         let t408 = t405 + t406;
         let t409 = 0.3333333333333333 * t407;
         let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t402;
+        let t411 = t1 * t400;
         let t412 = t0 * t403;
-        let t413 = t0 * t402;
+        let t413 = t0 * t400;
         let t414 = t1 * t403;
         let t415 = t411 + t412;
         let t416 = t414 - t413;
         let t417 = qd2 * t320;
         let t418 = qd2 * t319;
-        let t419 = t415 + t417;
-        let t420 = t416 - t418;
-        let t421 = t159 * t205;
-        let t422 = t141 * t160;
-        let t423 = t141 * t159;
-        let t424 = t160 * t205;
-        let t425 = t421 + t422;
-        let t426 = t424 - t423;
-        let t427 = t419 + t425;
-        let t428 = t420 + t426;
-        let t429 = t58 * t410;
-        let t430 = t59 * t409;
-        let t431 = t58 * t409;
-        let t432 = t59 * t410;
-        let t433 = t429 + t430;
-        let t434 = t432 - t431;
-        let t435 = t427 + t433;
-        let t436 = t428 + t434;
+        let t419 = t159 * t205;
+        let t420 = t141 * t160;
+        let t421 = t141 * t159;
+        let t422 = t160 * t205;
+        let t423 = t419 + t420;
+        let t424 = t422 - t421;
+        let t425 = t58 * t410;
+        let t426 = t59 * t409;
+        let t427 = t58 * t409;
+        let t428 = t59 * t410;
+        let t429 = t425 + t426;
+        let t430 = t428 - t427;
+        let t431 = t415 + t417;
+        let t432 = t423 + t429;
+        let t433 = t431 + t432;
+        let t434 = t416 - t418;
+        let t435 = t424 + t430;
+        let t436 = t434 + t435;
         (
             t291,
             t293,
@@ -2194,13 +2194,13 @@ pub fn tracking_control(
             t377,
             t382,
             t383,
-            t402,
+            t400,
             t403,
             t409,
             t410,
             t415,
             t416,
-            t435,
+            t433,
             t436,
         )
     };
@@ -2232,84 +2232,84 @@ pub fn tracking_control(
         // body forces about the COM, order 2
         let t437 = 3.0 * t370;
         let t438 = qd0 * t182;
-        let t439 = t437 + t438;
-        let t440 = t63 * t138;
+        let t439 = t63 * t138;
+        let t440 = t437 + t438;
         let t441 = t439 + t440;
         let t442 = 0.5 * t441;
-        let t443 = 3.0 * t402;
+        let t443 = 3.0 * t400;
         let t444 = 3.0 * t403;
         let t445 = t49 * t309;
         let t446 = t49 * t306;
-        let t447 = t443 - t445;
-        let t448 = t444 + t446;
-        let t449 = t146 * t150;
-        let t450 = t146 * t147;
-        let t451 = t447 - t449;
-        let t452 = t448 + t450;
-        let t453 = t51 * t305;
-        let t454 = t47 * t305;
-        let t455 = t451 - t453;
-        let t456 = t452 + t454;
+        let t447 = t146 * t150;
+        let t448 = t146 * t147;
+        let t449 = t51 * t305;
+        let t450 = t47 * t305;
+        let t451 = t443 - t445;
+        let t452 = t447 + t449;
+        let t453 = t451 - t452;
+        let t454 = t444 + t446;
+        let t455 = t448 + t450;
+        let t456 = t454 + t455;
         let t457 = 0.2 * t456;
-        let t458 = 3.0 * t435;
+        let t458 = 3.0 * t433;
         let t459 = 3.0 * t436;
         let t460 = t60 * t325;
         let t461 = t60 * t322;
-        let t462 = t458 - t460;
-        let t463 = t459 + t461;
-        let t464 = t161 * t165;
-        let t465 = t161 * t162;
-        let t466 = t462 - t464;
-        let t467 = t463 + t465;
-        let t468 = t62 * t321;
-        let t469 = t58 * t321;
-        let t470 = t466 - t468;
-        let t471 = t467 + t469;
-        let t472 = 0.5 * t470;
+        let t462 = t161 * t165;
+        let t463 = t161 * t162;
+        let t464 = t62 * t321;
+        let t465 = t58 * t321;
+        let t466 = t458 - t460;
+        let t467 = t462 + t464;
+        let t468 = t466 - t467;
+        let t469 = t459 + t461;
+        let t470 = t463 + t465;
+        let t471 = t469 + t470;
+        let t472 = 0.5 * t468;
         let t473 = 0.5 * t471;
         let t474 = 0.075 * t471;
         // backward pass, order 2: subtree forces and joint torques
         let t475 = qd2 * t327;
         let t476 = qd2 * t326;
-        let t477 = t472 - t475;
-        let t478 = t473 + t476;
-        let t479 = t168 * t205;
-        let t480 = t141 * t169;
-        let t481 = t141 * t168;
-        let t482 = t169 * t205;
-        let t483 = t479 - t480;
-        let t484 = t481 + t482;
-        let t485 = t477 + t483;
-        let t486 = t478 + t484;
-        let t487 = t1 * t485;
+        let t477 = t168 * t205;
+        let t478 = t141 * t169;
+        let t479 = t141 * t168;
+        let t480 = t169 * t205;
+        let t481 = t477 - t478;
+        let t482 = t479 + t480;
+        let t483 = t472 - t475;
+        let t484 = t481 + t483;
+        let t485 = t473 + t476;
+        let t486 = t482 + t485;
+        let t487 = t1 * t484;
         let t488 = t0 * t486;
-        let t489 = t0 * t485;
+        let t489 = t0 * t484;
         let t490 = t1 * t486;
         let t491 = t487 - t488;
         let t492 = t489 + t490;
         let t493 = 0.4 * t492;
-        let t494 = t455 + t491;
+        let t494 = t453 + t491;
         let t495 = t456 + t492;
-        let t496 = t457 + t474;
-        let t497 = t493 + t496;
+        let t496 = t457 + t493;
+        let t497 = t474 + t496;
         let t498 = qd1 * t339;
         let t499 = qd1 * t338;
-        let t500 = t494 - t498;
-        let t501 = t495 + t499;
-        let t502 = t178 * t185;
-        let t503 = t140 * t179;
-        let t504 = t140 * t178;
-        let t505 = t179 * t185;
-        let t506 = t502 - t503;
-        let t507 = t504 + t505;
-        let t508 = t500 + t506;
-        let t509 = t501 + t507;
-        let t510 = t8 * t508;
+        let t500 = t178 * t185;
+        let t501 = t140 * t179;
+        let t502 = t140 * t178;
+        let t503 = t179 * t185;
+        let t504 = t500 - t501;
+        let t505 = t502 + t503;
+        let t506 = t494 - t498;
+        let t507 = t504 + t506;
+        let t508 = t495 + t499;
+        let t509 = t505 + t508;
+        let t510 = t8 * t507;
         let t511 = t9 * t509;
         let t512 = t510 + t511;
         let t513 = 0.5 * t512;
-        let t514 = t442 + t497;
-        let t515 = t513 + t514;
+        let t514 = t442 + t513;
+        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
         let t516 = t349 - t138;
         let t517 = 200.0 * t516;
@@ -2347,7 +2347,7 @@ pub fn tracking_control(
         let t548 = t382 + t546;
         let t549 = t383 + t547;
         let t550 = t543 + t544;
-        let t551 = t402 + t546;
+        let t551 = t400 + t546;
         let t552 = 0.2 * t550;
         let t553 = t547 + t552;
         let t554 = t403 + t553;
@@ -2363,7 +2363,7 @@ pub fn tracking_control(
         let t564 = t415 + t562;
         let t565 = t416 + t563;
         let t566 = t550 + t555;
-        let t567 = t435 + t562;
+        let t567 = t433 + t562;
         let t568 = 0.15 * t566;
         let t569 = t563 + t568;
         let t570 = t436 + t569;
@@ -2393,7 +2393,7 @@ pub fn tracking_control(
             t570,
         )
     };
-    let (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730) = {
+    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
         // forces, order 2: contribution of q[4] (backward pass)
         let t571 = 1.5 * t562;
         let t572 = 1.5 * t569;
@@ -2437,32 +2437,32 @@ pub fn tracking_control(
         let t609 = t607 - t606;
         let t610 = qd1 * t549;
         let t611 = qd1 * t548;
-        let t612 = t608 + t610;
-        let t613 = t609 - t611;
-        let t614 = t185 * t303;
-        let t615 = t140 * t304;
-        let t616 = t140 * t303;
-        let t617 = t185 * t304;
-        let t618 = t614 + t615;
-        let t619 = t617 - t616;
-        let t620 = t612 + t618;
-        let t621 = t613 + t619;
-        let t622 = t144 * t377;
-        let t623 = t145 * t376;
-        let t624 = t144 * t376;
-        let t625 = t145 * t377;
-        let t626 = t622 + t623;
-        let t627 = t625 - t624;
-        let t628 = t620 + t626;
-        let t629 = t621 + t627;
-        let t630 = t47 * t603;
-        let t631 = t48 * t602;
-        let t632 = t47 * t602;
-        let t633 = t48 * t603;
-        let t634 = t630 + t631;
-        let t635 = t633 - t632;
-        let t636 = t628 + t634;
-        let t637 = t629 + t635;
+        let t612 = t185 * t303;
+        let t613 = t140 * t304;
+        let t614 = t140 * t303;
+        let t615 = t185 * t304;
+        let t616 = t612 + t613;
+        let t617 = t615 - t614;
+        let t618 = t144 * t377;
+        let t619 = t145 * t376;
+        let t620 = t144 * t376;
+        let t621 = t145 * t377;
+        let t622 = t618 + t619;
+        let t623 = t621 - t620;
+        let t624 = t47 * t603;
+        let t625 = t48 * t602;
+        let t626 = t47 * t602;
+        let t627 = t48 * t603;
+        let t628 = t624 + t625;
+        let t629 = t627 - t626;
+        let t630 = t608 + t610;
+        let t631 = t616 + t622;
+        let t632 = t630 + t631;
+        let t633 = t628 + t632;
+        let t634 = t609 - t611;
+        let t635 = t617 + t623;
+        let t636 = t634 + t635;
+        let t637 = t629 + t636;
         let t638 = qd2 * t410;
         let t639 = qd2 * t409;
         let t640 = t132 * t205;
@@ -2474,150 +2474,150 @@ pub fn tracking_control(
         let t646 = t642 + t645;
         let t647 = 0.25 * t644;
         let t648 = -0.25 * t646;
-        let t649 = t1 * t636;
+        let t649 = t1 * t633;
         let t650 = t0 * t637;
-        let t651 = t0 * t636;
+        let t651 = t0 * t633;
         let t652 = t1 * t637;
         let t653 = t649 + t650;
         let t654 = t652 - t651;
         let t655 = qd2 * t565;
         let t656 = qd2 * t564;
-        let t657 = t653 + t655;
-        let t658 = t654 - t656;
-        let t659 = t205 * t319;
-        let t660 = t141 * t320;
-        let t661 = t141 * t319;
-        let t662 = t205 * t320;
-        let t663 = t659 + t660;
-        let t664 = t662 - t661;
-        let t665 = t657 + t663;
-        let t666 = t658 + t664;
-        let t667 = t159 * t410;
-        let t668 = t160 * t409;
-        let t669 = t159 * t409;
-        let t670 = t160 * t410;
-        let t671 = t667 + t668;
-        let t672 = t670 - t669;
-        let t673 = t665 + t671;
-        let t674 = t666 + t672;
-        let t675 = t58 * t648;
-        let t676 = t59 * t647;
-        let t677 = t58 * t647;
-        let t678 = t59 * t648;
-        let t679 = t675 + t676;
-        let t680 = t678 - t677;
-        let t681 = t673 + t679;
-        let t682 = t674 + t680;
+        let t657 = t205 * t319;
+        let t658 = t141 * t320;
+        let t659 = t141 * t319;
+        let t660 = t205 * t320;
+        let t661 = t657 + t658;
+        let t662 = t660 - t659;
+        let t663 = t159 * t410;
+        let t664 = t160 * t409;
+        let t665 = t159 * t409;
+        let t666 = t160 * t410;
+        let t667 = t663 + t664;
+        let t668 = t666 - t665;
+        let t669 = t58 * t648;
+        let t670 = t59 * t647;
+        let t671 = t58 * t647;
+        let t672 = t59 * t648;
+        let t673 = t669 + t670;
+        let t674 = t672 - t671;
+        let t675 = t653 + t655;
+        let t676 = t661 + t667;
+        let t677 = t675 + t676;
+        let t678 = t673 + t677;
+        let t679 = t654 - t656;
+        let t680 = t662 + t668;
+        let t681 = t679 + t680;
+        let t682 = t674 + t681;
         // body forces about the COM, order 3
         let t683 = 4.0 * t592;
         let t684 = qd0 * t369;
-        let t685 = t683 + t684;
-        let t686 = t138 * t182;
-        let t687 = t685 + t686;
-        let t688 = t63 * t298;
+        let t685 = t138 * t182;
+        let t686 = t63 * t298;
+        let t687 = t683 + t684;
+        let t688 = t685 + t686;
         let t689 = t687 + t688;
         let t690 = 0.5 * t689;
-        let t691 = 4.0 * t636;
+        let t691 = 4.0 * t633;
         let t692 = 4.0 * t637;
         let t693 = t49 * t554;
         let t694 = t49 * t551;
-        let t695 = t691 - t693;
-        let t696 = t692 + t694;
-        let t697 = t146 * t309;
-        let t698 = t146 * t306;
-        let t699 = t695 - t697;
-        let t700 = t696 + t698;
-        let t701 = t150 * t305;
-        let t702 = t147 * t305;
-        let t703 = t699 - t701;
-        let t704 = t700 + t702;
-        let t705 = t51 * t550;
-        let t706 = t47 * t550;
-        let t707 = t703 - t705;
-        let t708 = t704 + t706;
+        let t695 = t146 * t309;
+        let t696 = t146 * t306;
+        let t697 = t150 * t305;
+        let t698 = t147 * t305;
+        let t699 = t51 * t550;
+        let t700 = t47 * t550;
+        let t701 = t691 - t693;
+        let t702 = t695 + t697;
+        let t703 = t701 - t702;
+        let t704 = t703 - t699;
+        let t705 = t692 + t694;
+        let t706 = t696 + t698;
+        let t707 = t705 + t706;
+        let t708 = t700 + t707;
         let t709 = 0.2 * t708;
-        let t710 = 4.0 * t681;
+        let t710 = 4.0 * t678;
         let t711 = 4.0 * t682;
         let t712 = t60 * t570;
         let t713 = t60 * t567;
-        let t714 = t710 - t712;
-        let t715 = t711 + t713;
-        let t716 = t161 * t325;
-        let t717 = t161 * t322;
-        let t718 = t714 - t716;
-        let t719 = t715 + t717;
-        let t720 = t165 * t321;
-        let t721 = t162 * t321;
-        let t722 = t718 - t720;
-        let t723 = t719 + t721;
-        let t724 = t62 * t566;
-        let t725 = t58 * t566;
-        let t726 = t722 - t724;
-        let t727 = t723 + t725;
-        let t728 = 0.5 * t726;
+        let t714 = t161 * t325;
+        let t715 = t161 * t322;
+        let t716 = t165 * t321;
+        let t717 = t162 * t321;
+        let t718 = t62 * t566;
+        let t719 = t58 * t566;
+        let t720 = t710 - t712;
+        let t721 = t714 + t716;
+        let t722 = t720 - t721;
+        let t723 = t722 - t718;
+        let t724 = t711 + t713;
+        let t725 = t715 + t717;
+        let t726 = t724 + t725;
+        let t727 = t719 + t726;
+        let t728 = 0.5 * t723;
         let t729 = 0.5 * t727;
         let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730)
+        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
     };
     let (t816, t818, t820, t835, t850, t865) = {
         // backward pass, order 3: subtree forces and joint torques
         let t731 = qd2 * t574;
         let t732 = qd2 * t573;
-        let t733 = t728 - t731;
-        let t734 = t729 + t732;
-        let t735 = t205 * t326;
-        let t736 = t141 * t327;
-        let t737 = t141 * t326;
-        let t738 = t205 * t327;
-        let t739 = t735 - t736;
-        let t740 = t737 + t738;
-        let t741 = t733 + t739;
-        let t742 = t734 + t740;
-        let t743 = t168 * t410;
-        let t744 = t169 * t409;
-        let t745 = t168 * t409;
-        let t746 = t169 * t410;
-        let t747 = t743 - t744;
-        let t748 = t745 + t746;
-        let t749 = t741 + t747;
-        let t750 = t742 + t748;
-        let t751 = t1 * t749;
+        let t733 = t205 * t326;
+        let t734 = t141 * t327;
+        let t735 = t141 * t326;
+        let t736 = t205 * t327;
+        let t737 = t733 - t734;
+        let t738 = t735 + t736;
+        let t739 = t168 * t410;
+        let t740 = t169 * t409;
+        let t741 = t168 * t409;
+        let t742 = t169 * t410;
+        let t743 = t739 - t740;
+        let t744 = t741 + t742;
+        let t745 = t728 - t731;
+        let t746 = t737 + t743;
+        let t747 = t745 + t746;
+        let t748 = t729 + t732;
+        let t749 = t738 + t744;
+        let t750 = t748 + t749;
+        let t751 = t1 * t747;
         let t752 = t0 * t750;
-        let t753 = t0 * t749;
+        let t753 = t0 * t747;
         let t754 = t1 * t750;
         let t755 = t751 - t752;
         let t756 = t753 + t754;
         let t757 = 0.4 * t756;
-        let t758 = t707 + t755;
+        let t758 = t704 + t755;
         let t759 = t708 + t756;
-        let t760 = t709 + t730;
-        let t761 = t757 + t760;
+        let t760 = t709 + t757;
+        let t761 = t730 + t760;
         let t762 = qd1 * t586;
         let t763 = qd1 * t585;
-        let t764 = t758 - t762;
-        let t765 = t759 + t763;
-        let t766 = t185 * t338;
-        let t767 = t140 * t339;
-        let t768 = t140 * t338;
-        let t769 = t185 * t339;
-        let t770 = t766 - t767;
-        let t771 = t768 + t769;
-        let t772 = t764 + t770;
-        let t773 = t765 + t771;
-        let t774 = t178 * t377;
-        let t775 = t179 * t376;
-        let t776 = t178 * t376;
-        let t777 = t179 * t377;
-        let t778 = t774 - t775;
-        let t779 = t776 + t777;
-        let t780 = t772 + t778;
-        let t781 = t773 + t779;
-        let t782 = t8 * t780;
+        let t764 = t185 * t338;
+        let t765 = t140 * t339;
+        let t766 = t140 * t338;
+        let t767 = t185 * t339;
+        let t768 = t764 - t765;
+        let t769 = t766 + t767;
+        let t770 = t178 * t377;
+        let t771 = t179 * t376;
+        let t772 = t178 * t376;
+        let t773 = t179 * t377;
+        let t774 = t770 - t771;
+        let t775 = t772 + t773;
+        let t776 = t758 - t762;
+        let t777 = t768 + t774;
+        let t778 = t776 + t777;
+        let t779 = t759 + t763;
+        let t780 = t769 + t775;
+        let t781 = t779 + t780;
+        let t782 = t8 * t778;
         let t783 = t9 * t781;
         let t784 = t782 + t783;
         let t785 = 0.5 * t784;
-        let t786 = t690 + t761;
-        let t787 = t785 + t786;
+        let t786 = t690 + t785;
+        let t787 = t761 + t786;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
         let t788 = qd0 - pd0;
         let t789 = 200.0 * t788;
@@ -2917,14 +2917,14 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t104 = 0.4 * t103;
         let t105 = t88 + t102;
         let t106 = t89 + t103;
-        let t107 = t90 + t97;
-        let t108 = t104 + t107;
+        let t107 = t90 + t104;
+        let t108 = t97 + t107;
         let t109 = t8 * t105;
         let t110 = t9 * t106;
         let t111 = t109 + t110;
         let t112 = 0.5 * t111;
-        let t113 = t85 + t108;
-        let t114 = t112 + t113;
+        let t113 = t85 + t112;
+        let t114 = t108 + t113;
         (
             t0,
             t1,
@@ -2989,15 +2989,15 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         t185,
         t190,
         t191,
-        t202,
+        t201,
         t203,
         t205,
         t210,
         t211,
-        t222,
+        t221,
         t223,
         t224,
-        t233,
+        t232,
         t234,
         t235,
         t246,
@@ -3087,60 +3087,60 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t191 = t188 + t189;
         let t192 = qd1 * t145;
         let t193 = qd1 * t144;
-        let t194 = t190 + t192;
-        let t195 = t191 + t193;
-        let t196 = t47 * t185;
-        let t197 = t48 * t140;
-        let t198 = t47 * t140;
-        let t199 = t48 * t185;
-        let t200 = t196 + t197;
-        let t201 = t199 - t198;
-        let t202 = t194 + t200;
-        let t203 = t201 - t195;
+        let t194 = t47 * t185;
+        let t195 = t48 * t140;
+        let t196 = t47 * t140;
+        let t197 = t48 * t185;
+        let t198 = t194 + t195;
+        let t199 = t197 - t196;
+        let t200 = t190 + t192;
+        let t201 = t198 + t200;
+        let t202 = t191 + t193;
+        let t203 = t199 - t202;
         let t204 = qd2 * qd2;
         let t205 = -0.5 * t204;
-        let t206 = t1 * t202;
+        let t206 = t1 * t201;
         let t207 = t0 * t203;
-        let t208 = t0 * t202;
+        let t208 = t0 * t201;
         let t209 = t1 * t203;
         let t210 = t206 + t207;
         let t211 = t209 - t208;
         let t212 = qd2 * t160;
         let t213 = qd2 * t159;
-        let t214 = t210 + t212;
-        let t215 = t211 - t213;
-        let t216 = t58 * t205;
-        let t217 = t59 * t141;
-        let t218 = t58 * t141;
-        let t219 = t59 * t205;
-        let t220 = t216 + t217;
-        let t221 = t219 - t218;
-        let t222 = t214 + t220;
-        let t223 = t215 + t221;
+        let t214 = t58 * t205;
+        let t215 = t59 * t141;
+        let t216 = t58 * t141;
+        let t217 = t59 * t205;
+        let t218 = t214 + t215;
+        let t219 = t217 - t216;
+        let t220 = t210 + t212;
+        let t221 = t218 + t220;
+        let t222 = t211 - t213;
+        let t223 = t219 + t222;
         // body forces about the COM, order 1
         let t224 = -0.5 * t183;
-        let t225 = 2.0 * t202;
+        let t225 = 2.0 * t201;
         let t226 = 2.0 * t203;
         let t227 = t49 * t150;
         let t228 = t49 * t147;
-        let t229 = t225 - t227;
-        let t230 = t226 + t228;
-        let t231 = t51 * t146;
-        let t232 = t47 * t146;
-        let t233 = t229 - t231;
-        let t234 = t230 + t232;
+        let t229 = t51 * t146;
+        let t230 = t47 * t146;
+        let t231 = t225 - t227;
+        let t232 = t231 - t229;
+        let t233 = t226 + t228;
+        let t234 = t230 + t233;
         let t235 = 0.2 * t234;
-        let t236 = 2.0 * t222;
+        let t236 = 2.0 * t221;
         let t237 = 2.0 * t223;
         let t238 = t60 * t165;
         let t239 = t60 * t162;
-        let t240 = t236 - t238;
-        let t241 = t237 + t239;
-        let t242 = t62 * t161;
-        let t243 = t58 * t161;
-        let t244 = t240 - t242;
-        let t245 = t241 + t243;
-        let t246 = 0.5 * t244;
+        let t240 = t62 * t161;
+        let t241 = t58 * t161;
+        let t242 = t236 - t238;
+        let t243 = t242 - t240;
+        let t244 = t237 + t239;
+        let t245 = t241 + t244;
+        let t246 = 0.5 * t243;
         let t247 = 0.5 * t245;
         let t248 = 0.075 * t245;
         (
@@ -3169,15 +3169,15 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
             t185,
             t190,
             t191,
-            t202,
+            t201,
             t203,
             t205,
             t210,
             t211,
-            t222,
+            t221,
             t223,
             t224,
-            t233,
+            t232,
             t234,
             t235,
             t246,
@@ -3220,13 +3220,13 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         t377,
         t382,
         t383,
-        t402,
+        t400,
         t403,
         t409,
         t410,
         t415,
         t416,
-        t435,
+        t433,
         t436,
     ) = {
         // backward pass, order 1: subtree forces and joint torques
@@ -3241,10 +3241,10 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t257 = t253 - t254;
         let t258 = t255 + t256;
         let t259 = 0.4 * t258;
-        let t260 = t233 + t257;
+        let t260 = t232 + t257;
         let t261 = t234 + t258;
-        let t262 = t235 + t248;
-        let t263 = t259 + t262;
+        let t262 = t235 + t259;
+        let t263 = t248 + t262;
         let t264 = qd1 * t179;
         let t265 = qd1 * t178;
         let t266 = t260 - t264;
@@ -3253,8 +3253,8 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t269 = t9 * t267;
         let t270 = t268 + t269;
         let t271 = 0.5 * t270;
-        let t272 = t224 + t263;
-        let t273 = t271 + t272;
+        let t272 = t224 + t271;
+        let t273 = t263 + t272;
         // q''' = M^-1 (K (p' - q') - R_1)
         let t274 = pd0 - qd0;
         let t275 = 200.0 * t274;
@@ -3289,7 +3289,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t303 = t190 + t301;
         let t304 = t302 - t191;
         let t305 = t298 + t299;
-        let t306 = t202 + t301;
+        let t306 = t201 + t301;
         let t307 = 0.2 * t305;
         let t308 = t302 + t307;
         let t309 = t203 + t308;
@@ -3305,7 +3305,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t319 = t210 + t317;
         let t320 = t211 + t318;
         let t321 = t305 + t310;
-        let t322 = t222 + t317;
+        let t322 = t221 + t317;
         let t323 = 0.15 * t321;
         let t324 = t318 + t323;
         let t325 = t223 + t324;
@@ -3371,24 +3371,24 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t383 = t381 - t380;
         let t384 = qd1 * t304;
         let t385 = qd1 * t303;
-        let t386 = t382 + t384;
-        let t387 = t383 - t385;
-        let t388 = t144 * t185;
-        let t389 = t140 * t145;
-        let t390 = t140 * t144;
-        let t391 = t145 * t185;
-        let t392 = t388 + t389;
-        let t393 = t391 - t390;
-        let t394 = t386 + t392;
-        let t395 = t387 + t393;
-        let t396 = t47 * t377;
-        let t397 = t48 * t376;
-        let t398 = t47 * t376;
-        let t399 = t48 * t377;
-        let t400 = t396 + t397;
-        let t401 = t399 - t398;
-        let t402 = t394 + t400;
-        let t403 = t395 + t401;
+        let t386 = t144 * t185;
+        let t387 = t140 * t145;
+        let t388 = t140 * t144;
+        let t389 = t145 * t185;
+        let t390 = t386 + t387;
+        let t391 = t389 - t388;
+        let t392 = t47 * t377;
+        let t393 = t48 * t376;
+        let t394 = t47 * t376;
+        let t395 = t48 * t377;
+        let t396 = t392 + t393;
+        let t397 = t395 - t394;
+        let t398 = t382 + t384;
+        let t399 = t390 + t396;
+        let t400 = t398 + t399;
+        let t401 = t383 - t385;
+        let t402 = t391 + t397;
+        let t403 = t401 + t402;
         let t404 = qd2 * t205;
         let t405 = qd2 * t141;
         let t406 = qd2 * t132;
@@ -3396,32 +3396,32 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t408 = t405 + t406;
         let t409 = 0.3333333333333333 * t407;
         let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t402;
+        let t411 = t1 * t400;
         let t412 = t0 * t403;
-        let t413 = t0 * t402;
+        let t413 = t0 * t400;
         let t414 = t1 * t403;
         let t415 = t411 + t412;
         let t416 = t414 - t413;
         let t417 = qd2 * t320;
         let t418 = qd2 * t319;
-        let t419 = t415 + t417;
-        let t420 = t416 - t418;
-        let t421 = t159 * t205;
-        let t422 = t141 * t160;
-        let t423 = t141 * t159;
-        let t424 = t160 * t205;
-        let t425 = t421 + t422;
-        let t426 = t424 - t423;
-        let t427 = t419 + t425;
-        let t428 = t420 + t426;
-        let t429 = t58 * t410;
-        let t430 = t59 * t409;
-        let t431 = t58 * t409;
-        let t432 = t59 * t410;
-        let t433 = t429 + t430;
-        let t434 = t432 - t431;
-        let t435 = t427 + t433;
-        let t436 = t428 + t434;
+        let t419 = t159 * t205;
+        let t420 = t141 * t160;
+        let t421 = t141 * t159;
+        let t422 = t160 * t205;
+        let t423 = t419 + t420;
+        let t424 = t422 - t421;
+        let t425 = t58 * t410;
+        let t426 = t59 * t409;
+        let t427 = t58 * t409;
+        let t428 = t59 * t410;
+        let t429 = t425 + t426;
+        let t430 = t428 - t427;
+        let t431 = t415 + t417;
+        let t432 = t423 + t429;
+        let t433 = t431 + t432;
+        let t434 = t416 - t418;
+        let t435 = t424 + t430;
+        let t436 = t434 + t435;
         (
             t291,
             t293,
@@ -3457,13 +3457,13 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
             t377,
             t382,
             t383,
-            t402,
+            t400,
             t403,
             t409,
             t410,
             t415,
             t416,
-            t435,
+            t433,
             t436,
         )
     };
@@ -3492,84 +3492,84 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         // body forces about the COM, order 2
         let t437 = 3.0 * t370;
         let t438 = qd0 * t182;
-        let t439 = t437 + t438;
-        let t440 = t63 * t138;
+        let t439 = t63 * t138;
+        let t440 = t437 + t438;
         let t441 = t439 + t440;
         let t442 = 0.5 * t441;
-        let t443 = 3.0 * t402;
+        let t443 = 3.0 * t400;
         let t444 = 3.0 * t403;
         let t445 = t49 * t309;
         let t446 = t49 * t306;
-        let t447 = t443 - t445;
-        let t448 = t444 + t446;
-        let t449 = t146 * t150;
-        let t450 = t146 * t147;
-        let t451 = t447 - t449;
-        let t452 = t448 + t450;
-        let t453 = t51 * t305;
-        let t454 = t47 * t305;
-        let t455 = t451 - t453;
-        let t456 = t452 + t454;
+        let t447 = t146 * t150;
+        let t448 = t146 * t147;
+        let t449 = t51 * t305;
+        let t450 = t47 * t305;
+        let t451 = t443 - t445;
+        let t452 = t447 + t449;
+        let t453 = t451 - t452;
+        let t454 = t444 + t446;
+        let t455 = t448 + t450;
+        let t456 = t454 + t455;
         let t457 = 0.2 * t456;
-        let t458 = 3.0 * t435;
+        let t458 = 3.0 * t433;
         let t459 = 3.0 * t436;
         let t460 = t60 * t325;
         let t461 = t60 * t322;
-        let t462 = t458 - t460;
-        let t463 = t459 + t461;
-        let t464 = t161 * t165;
-        let t465 = t161 * t162;
-        let t466 = t462 - t464;
-        let t467 = t463 + t465;
-        let t468 = t62 * t321;
-        let t469 = t58 * t321;
-        let t470 = t466 - t468;
-        let t471 = t467 + t469;
-        let t472 = 0.5 * t470;
+        let t462 = t161 * t165;
+        let t463 = t161 * t162;
+        let t464 = t62 * t321;
+        let t465 = t58 * t321;
+        let t466 = t458 - t460;
+        let t467 = t462 + t464;
+        let t468 = t466 - t467;
+        let t469 = t459 + t461;
+        let t470 = t463 + t465;
+        let t471 = t469 + t470;
+        let t472 = 0.5 * t468;
         let t473 = 0.5 * t471;
         let t474 = 0.075 * t471;
         // backward pass, order 2: subtree forces and joint torques
         let t475 = qd2 * t327;
         let t476 = qd2 * t326;
-        let t477 = t472 - t475;
-        let t478 = t473 + t476;
-        let t479 = t168 * t205;
-        let t480 = t141 * t169;
-        let t481 = t141 * t168;
-        let t482 = t169 * t205;
-        let t483 = t479 - t480;
-        let t484 = t481 + t482;
-        let t485 = t477 + t483;
-        let t486 = t478 + t484;
-        let t487 = t1 * t485;
+        let t477 = t168 * t205;
+        let t478 = t141 * t169;
+        let t479 = t141 * t168;
+        let t480 = t169 * t205;
+        let t481 = t477 - t478;
+        let t482 = t479 + t480;
+        let t483 = t472 - t475;
+        let t484 = t481 + t483;
+        let t485 = t473 + t476;
+        let t486 = t482 + t485;
+        let t487 = t1 * t484;
         let t488 = t0 * t486;
-        let t489 = t0 * t485;
+        let t489 = t0 * t484;
         let t490 = t1 * t486;
         let t491 = t487 - t488;
         let t492 = t489 + t490;
         let t493 = 0.4 * t492;
-        let t494 = t455 + t491;
+        let t494 = t453 + t491;
         let t495 = t456 + t492;
-        let t496 = t457 + t474;
-        let t497 = t493 + t496;
+        let t496 = t457 + t493;
+        let t497 = t474 + t496;
         let t498 = qd1 * t339;
         let t499 = qd1 * t338;
-        let t500 = t494 - t498;
-        let t501 = t495 + t499;
-        let t502 = t178 * t185;
-        let t503 = t140 * t179;
-        let t504 = t140 * t178;
-        let t505 = t179 * t185;
-        let t506 = t502 - t503;
-        let t507 = t504 + t505;
-        let t508 = t500 + t506;
-        let t509 = t501 + t507;
-        let t510 = t8 * t508;
+        let t500 = t178 * t185;
+        let t501 = t140 * t179;
+        let t502 = t140 * t178;
+        let t503 = t179 * t185;
+        let t504 = t500 - t501;
+        let t505 = t502 + t503;
+        let t506 = t494 - t498;
+        let t507 = t504 + t506;
+        let t508 = t495 + t499;
+        let t509 = t505 + t508;
+        let t510 = t8 * t507;
         let t511 = t9 * t509;
         let t512 = t510 + t511;
         let t513 = 0.5 * t512;
-        let t514 = t442 + t497;
-        let t515 = t513 + t514;
+        let t514 = t442 + t513;
+        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
         let t516 = t349 - t138;
         let t517 = 200.0 * t516;
@@ -3607,7 +3607,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t548 = t382 + t546;
         let t549 = t383 + t547;
         let t550 = t543 + t544;
-        let t551 = t402 + t546;
+        let t551 = t400 + t546;
         let t552 = 0.2 * t550;
         let t553 = t547 + t552;
         let t554 = t403 + t553;
@@ -3623,7 +3623,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t564 = t415 + t562;
         let t565 = t416 + t563;
         let t566 = t550 + t555;
-        let t567 = t435 + t562;
+        let t567 = t433 + t562;
         let t568 = 0.15 * t566;
         let t569 = t563 + t568;
         let t570 = t436 + t569;
@@ -3650,7 +3650,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
             t570,
         )
     };
-    let (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730) = {
+    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
         // forces, order 2: contribution of q[4] (backward pass)
         let t571 = 1.5 * t562;
         let t572 = 1.5 * t569;
@@ -3694,32 +3694,32 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t609 = t607 - t606;
         let t610 = qd1 * t549;
         let t611 = qd1 * t548;
-        let t612 = t608 + t610;
-        let t613 = t609 - t611;
-        let t614 = t185 * t303;
-        let t615 = t140 * t304;
-        let t616 = t140 * t303;
-        let t617 = t185 * t304;
-        let t618 = t614 + t615;
-        let t619 = t617 - t616;
-        let t620 = t612 + t618;
-        let t621 = t613 + t619;
-        let t622 = t144 * t377;
-        let t623 = t145 * t376;
-        let t624 = t144 * t376;
-        let t625 = t145 * t377;
-        let t626 = t622 + t623;
-        let t627 = t625 - t624;
-        let t628 = t620 + t626;
-        let t629 = t621 + t627;
-        let t630 = t47 * t603;
-        let t631 = t48 * t602;
-        let t632 = t47 * t602;
-        let t633 = t48 * t603;
-        let t634 = t630 + t631;
-        let t635 = t633 - t632;
-        let t636 = t628 + t634;
-        let t637 = t629 + t635;
+        let t612 = t185 * t303;
+        let t613 = t140 * t304;
+        let t614 = t140 * t303;
+        let t615 = t185 * t304;
+        let t616 = t612 + t613;
+        let t617 = t615 - t614;
+        let t618 = t144 * t377;
+        let t619 = t145 * t376;
+        let t620 = t144 * t376;
+        let t621 = t145 * t377;
+        let t622 = t618 + t619;
+        let t623 = t621 - t620;
+        let t624 = t47 * t603;
+        let t625 = t48 * t602;
+        let t626 = t47 * t602;
+        let t627 = t48 * t603;
+        let t628 = t624 + t625;
+        let t629 = t627 - t626;
+        let t630 = t608 + t610;
+        let t631 = t616 + t622;
+        let t632 = t630 + t631;
+        let t633 = t628 + t632;
+        let t634 = t609 - t611;
+        let t635 = t617 + t623;
+        let t636 = t634 + t635;
+        let t637 = t629 + t636;
         let t638 = qd2 * t410;
         let t639 = qd2 * t409;
         let t640 = t132 * t205;
@@ -3731,150 +3731,150 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t646 = t642 + t645;
         let t647 = 0.25 * t644;
         let t648 = -0.25 * t646;
-        let t649 = t1 * t636;
+        let t649 = t1 * t633;
         let t650 = t0 * t637;
-        let t651 = t0 * t636;
+        let t651 = t0 * t633;
         let t652 = t1 * t637;
         let t653 = t649 + t650;
         let t654 = t652 - t651;
         let t655 = qd2 * t565;
         let t656 = qd2 * t564;
-        let t657 = t653 + t655;
-        let t658 = t654 - t656;
-        let t659 = t205 * t319;
-        let t660 = t141 * t320;
-        let t661 = t141 * t319;
-        let t662 = t205 * t320;
-        let t663 = t659 + t660;
-        let t664 = t662 - t661;
-        let t665 = t657 + t663;
-        let t666 = t658 + t664;
-        let t667 = t159 * t410;
-        let t668 = t160 * t409;
-        let t669 = t159 * t409;
-        let t670 = t160 * t410;
-        let t671 = t667 + t668;
-        let t672 = t670 - t669;
-        let t673 = t665 + t671;
-        let t674 = t666 + t672;
-        let t675 = t58 * t648;
-        let t676 = t59 * t647;
-        let t677 = t58 * t647;
-        let t678 = t59 * t648;
-        let t679 = t675 + t676;
-        let t680 = t678 - t677;
-        let t681 = t673 + t679;
-        let t682 = t674 + t680;
+        let t657 = t205 * t319;
+        let t658 = t141 * t320;
+        let t659 = t141 * t319;
+        let t660 = t205 * t320;
+        let t661 = t657 + t658;
+        let t662 = t660 - t659;
+        let t663 = t159 * t410;
+        let t664 = t160 * t409;
+        let t665 = t159 * t409;
+        let t666 = t160 * t410;
+        let t667 = t663 + t664;
+        let t668 = t666 - t665;
+        let t669 = t58 * t648;
+        let t670 = t59 * t647;
+        let t671 = t58 * t647;
+        let t672 = t59 * t648;
+        let t673 = t669 + t670;
+        let t674 = t672 - t671;
+        let t675 = t653 + t655;
+        let t676 = t661 + t667;
+        let t677 = t675 + t676;
+        let t678 = t673 + t677;
+        let t679 = t654 - t656;
+        let t680 = t662 + t668;
+        let t681 = t679 + t680;
+        let t682 = t674 + t681;
         // body forces about the COM, order 3
         let t683 = 4.0 * t592;
         let t684 = qd0 * t369;
-        let t685 = t683 + t684;
-        let t686 = t138 * t182;
-        let t687 = t685 + t686;
-        let t688 = t63 * t298;
+        let t685 = t138 * t182;
+        let t686 = t63 * t298;
+        let t687 = t683 + t684;
+        let t688 = t685 + t686;
         let t689 = t687 + t688;
         let t690 = 0.5 * t689;
-        let t691 = 4.0 * t636;
+        let t691 = 4.0 * t633;
         let t692 = 4.0 * t637;
         let t693 = t49 * t554;
         let t694 = t49 * t551;
-        let t695 = t691 - t693;
-        let t696 = t692 + t694;
-        let t697 = t146 * t309;
-        let t698 = t146 * t306;
-        let t699 = t695 - t697;
-        let t700 = t696 + t698;
-        let t701 = t150 * t305;
-        let t702 = t147 * t305;
-        let t703 = t699 - t701;
-        let t704 = t700 + t702;
-        let t705 = t51 * t550;
-        let t706 = t47 * t550;
-        let t707 = t703 - t705;
-        let t708 = t704 + t706;
+        let t695 = t146 * t309;
+        let t696 = t146 * t306;
+        let t697 = t150 * t305;
+        let t698 = t147 * t305;
+        let t699 = t51 * t550;
+        let t700 = t47 * t550;
+        let t701 = t691 - t693;
+        let t702 = t695 + t697;
+        let t703 = t701 - t702;
+        let t704 = t703 - t699;
+        let t705 = t692 + t694;
+        let t706 = t696 + t698;
+        let t707 = t705 + t706;
+        let t708 = t700 + t707;
         let t709 = 0.2 * t708;
-        let t710 = 4.0 * t681;
+        let t710 = 4.0 * t678;
         let t711 = 4.0 * t682;
         let t712 = t60 * t570;
         let t713 = t60 * t567;
-        let t714 = t710 - t712;
-        let t715 = t711 + t713;
-        let t716 = t161 * t325;
-        let t717 = t161 * t322;
-        let t718 = t714 - t716;
-        let t719 = t715 + t717;
-        let t720 = t165 * t321;
-        let t721 = t162 * t321;
-        let t722 = t718 - t720;
-        let t723 = t719 + t721;
-        let t724 = t62 * t566;
-        let t725 = t58 * t566;
-        let t726 = t722 - t724;
-        let t727 = t723 + t725;
-        let t728 = 0.5 * t726;
+        let t714 = t161 * t325;
+        let t715 = t161 * t322;
+        let t716 = t165 * t321;
+        let t717 = t162 * t321;
+        let t718 = t62 * t566;
+        let t719 = t58 * t566;
+        let t720 = t710 - t712;
+        let t721 = t714 + t716;
+        let t722 = t720 - t721;
+        let t723 = t722 - t718;
+        let t724 = t711 + t713;
+        let t725 = t715 + t717;
+        let t726 = t724 + t725;
+        let t727 = t719 + t726;
+        let t728 = 0.5 * t723;
         let t729 = 0.5 * t727;
         let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730)
+        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
     };
     let (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864) = {
         // backward pass, order 3: subtree forces and joint torques
         let t731 = qd2 * t574;
         let t732 = qd2 * t573;
-        let t733 = t728 - t731;
-        let t734 = t729 + t732;
-        let t735 = t205 * t326;
-        let t736 = t141 * t327;
-        let t737 = t141 * t326;
-        let t738 = t205 * t327;
-        let t739 = t735 - t736;
-        let t740 = t737 + t738;
-        let t741 = t733 + t739;
-        let t742 = t734 + t740;
-        let t743 = t168 * t410;
-        let t744 = t169 * t409;
-        let t745 = t168 * t409;
-        let t746 = t169 * t410;
-        let t747 = t743 - t744;
-        let t748 = t745 + t746;
-        let t749 = t741 + t747;
-        let t750 = t742 + t748;
-        let t751 = t1 * t749;
+        let t733 = t205 * t326;
+        let t734 = t141 * t327;
+        let t735 = t141 * t326;
+        let t736 = t205 * t327;
+        let t737 = t733 - t734;
+        let t738 = t735 + t736;
+        let t739 = t168 * t410;
+        let t740 = t169 * t409;
+        let t741 = t168 * t409;
+        let t742 = t169 * t410;
+        let t743 = t739 - t740;
+        let t744 = t741 + t742;
+        let t745 = t728 - t731;
+        let t746 = t737 + t743;
+        let t747 = t745 + t746;
+        let t748 = t729 + t732;
+        let t749 = t738 + t744;
+        let t750 = t748 + t749;
+        let t751 = t1 * t747;
         let t752 = t0 * t750;
-        let t753 = t0 * t749;
+        let t753 = t0 * t747;
         let t754 = t1 * t750;
         let t755 = t751 - t752;
         let t756 = t753 + t754;
         let t757 = 0.4 * t756;
-        let t758 = t707 + t755;
+        let t758 = t704 + t755;
         let t759 = t708 + t756;
-        let t760 = t709 + t730;
-        let t761 = t757 + t760;
+        let t760 = t709 + t757;
+        let t761 = t730 + t760;
         let t762 = qd1 * t586;
         let t763 = qd1 * t585;
-        let t764 = t758 - t762;
-        let t765 = t759 + t763;
-        let t766 = t185 * t338;
-        let t767 = t140 * t339;
-        let t768 = t140 * t338;
-        let t769 = t185 * t339;
-        let t770 = t766 - t767;
-        let t771 = t768 + t769;
-        let t772 = t764 + t770;
-        let t773 = t765 + t771;
-        let t774 = t178 * t377;
-        let t775 = t179 * t376;
-        let t776 = t178 * t376;
-        let t777 = t179 * t377;
-        let t778 = t774 - t775;
-        let t779 = t776 + t777;
-        let t780 = t772 + t778;
-        let t781 = t773 + t779;
-        let t782 = t8 * t780;
+        let t764 = t185 * t338;
+        let t765 = t140 * t339;
+        let t766 = t140 * t338;
+        let t767 = t185 * t339;
+        let t768 = t764 - t765;
+        let t769 = t766 + t767;
+        let t770 = t178 * t377;
+        let t771 = t179 * t376;
+        let t772 = t178 * t376;
+        let t773 = t179 * t377;
+        let t774 = t770 - t771;
+        let t775 = t772 + t773;
+        let t776 = t758 - t762;
+        let t777 = t768 + t774;
+        let t778 = t776 + t777;
+        let t779 = t759 + t763;
+        let t780 = t769 + t775;
+        let t781 = t779 + t780;
+        let t782 = t8 * t778;
         let t783 = t9 * t781;
         let t784 = t782 + t783;
         let t785 = 0.5 * t784;
-        let t786 = t690 + t761;
-        let t787 = t785 + t786;
+        let t786 = t690 + t785;
+        let t787 = t761 + t786;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
         let t788 = qd0 - pd0;
         let t789 = 200.0 * t788;
@@ -4147,14 +4147,14 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t104 = 0.4 * t103;
         let t105 = t88 + t102;
         let t106 = t89 + t103;
-        let t107 = t90 + t97;
-        let t108 = t104 + t107;
+        let t107 = t90 + t104;
+        let t108 = t97 + t107;
         let t109 = t8 * t105;
         let t110 = t9 * t106;
         let t111 = t109 + t110;
         let t112 = 0.5 * t111;
-        let t113 = t85 + t108;
-        let t114 = t112 + t113;
+        let t113 = t85 + t112;
+        let t114 = t108 + t113;
         (
             t0,
             t1,
@@ -4219,15 +4219,15 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t185,
         t190,
         t191,
-        t202,
+        t201,
         t203,
         t205,
         t210,
         t211,
-        t222,
+        t221,
         t223,
         t224,
-        t233,
+        t232,
         t234,
         t235,
         t246,
@@ -4317,60 +4317,60 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t191 = t188 + t189;
         let t192 = qd1 * t145;
         let t193 = qd1 * t144;
-        let t194 = t190 + t192;
-        let t195 = t191 + t193;
-        let t196 = t47 * t185;
-        let t197 = t48 * t140;
-        let t198 = t47 * t140;
-        let t199 = t48 * t185;
-        let t200 = t196 + t197;
-        let t201 = t199 - t198;
-        let t202 = t194 + t200;
-        let t203 = t201 - t195;
+        let t194 = t47 * t185;
+        let t195 = t48 * t140;
+        let t196 = t47 * t140;
+        let t197 = t48 * t185;
+        let t198 = t194 + t195;
+        let t199 = t197 - t196;
+        let t200 = t190 + t192;
+        let t201 = t198 + t200;
+        let t202 = t191 + t193;
+        let t203 = t199 - t202;
         let t204 = qd2 * qd2;
         let t205 = -0.5 * t204;
-        let t206 = t1 * t202;
+        let t206 = t1 * t201;
         let t207 = t0 * t203;
-        let t208 = t0 * t202;
+        let t208 = t0 * t201;
         let t209 = t1 * t203;
         let t210 = t206 + t207;
         let t211 = t209 - t208;
         let t212 = qd2 * t160;
         let t213 = qd2 * t159;
-        let t214 = t210 + t212;
-        let t215 = t211 - t213;
-        let t216 = t58 * t205;
-        let t217 = t59 * t141;
-        let t218 = t58 * t141;
-        let t219 = t59 * t205;
-        let t220 = t216 + t217;
-        let t221 = t219 - t218;
-        let t222 = t214 + t220;
-        let t223 = t215 + t221;
+        let t214 = t58 * t205;
+        let t215 = t59 * t141;
+        let t216 = t58 * t141;
+        let t217 = t59 * t205;
+        let t218 = t214 + t215;
+        let t219 = t217 - t216;
+        let t220 = t210 + t212;
+        let t221 = t218 + t220;
+        let t222 = t211 - t213;
+        let t223 = t219 + t222;
         // body forces about the COM, order 1
         let t224 = -0.5 * t183;
-        let t225 = 2.0 * t202;
+        let t225 = 2.0 * t201;
         let t226 = 2.0 * t203;
         let t227 = t49 * t150;
         let t228 = t49 * t147;
-        let t229 = t225 - t227;
-        let t230 = t226 + t228;
-        let t231 = t51 * t146;
-        let t232 = t47 * t146;
-        let t233 = t229 - t231;
-        let t234 = t230 + t232;
+        let t229 = t51 * t146;
+        let t230 = t47 * t146;
+        let t231 = t225 - t227;
+        let t232 = t231 - t229;
+        let t233 = t226 + t228;
+        let t234 = t230 + t233;
         let t235 = 0.2 * t234;
-        let t236 = 2.0 * t222;
+        let t236 = 2.0 * t221;
         let t237 = 2.0 * t223;
         let t238 = t60 * t165;
         let t239 = t60 * t162;
-        let t240 = t236 - t238;
-        let t241 = t237 + t239;
-        let t242 = t62 * t161;
-        let t243 = t58 * t161;
-        let t244 = t240 - t242;
-        let t245 = t241 + t243;
-        let t246 = 0.5 * t244;
+        let t240 = t62 * t161;
+        let t241 = t58 * t161;
+        let t242 = t236 - t238;
+        let t243 = t242 - t240;
+        let t244 = t237 + t239;
+        let t245 = t241 + t244;
+        let t246 = 0.5 * t243;
         let t247 = 0.5 * t245;
         let t248 = 0.075 * t245;
         (
@@ -4399,15 +4399,15 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
             t185,
             t190,
             t191,
-            t202,
+            t201,
             t203,
             t205,
             t210,
             t211,
-            t222,
+            t221,
             t223,
             t224,
-            t233,
+            t232,
             t234,
             t235,
             t246,
@@ -4450,13 +4450,13 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t377,
         t382,
         t383,
-        t402,
+        t400,
         t403,
         t409,
         t410,
         t415,
         t416,
-        t435,
+        t433,
         t436,
     ) = {
         // backward pass, order 1: subtree forces and joint torques
@@ -4471,10 +4471,10 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t257 = t253 - t254;
         let t258 = t255 + t256;
         let t259 = 0.4 * t258;
-        let t260 = t233 + t257;
+        let t260 = t232 + t257;
         let t261 = t234 + t258;
-        let t262 = t235 + t248;
-        let t263 = t259 + t262;
+        let t262 = t235 + t259;
+        let t263 = t248 + t262;
         let t264 = qd1 * t179;
         let t265 = qd1 * t178;
         let t266 = t260 - t264;
@@ -4483,8 +4483,8 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t269 = t9 * t267;
         let t270 = t268 + t269;
         let t271 = 0.5 * t270;
-        let t272 = t224 + t263;
-        let t273 = t271 + t272;
+        let t272 = t224 + t271;
+        let t273 = t263 + t272;
         // q''' = M^-1 (K (p' - q') - R_1)
         let t274 = pd0 - qd0;
         let t275 = 200.0 * t274;
@@ -4519,7 +4519,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t303 = t190 + t301;
         let t304 = t302 - t191;
         let t305 = t298 + t299;
-        let t306 = t202 + t301;
+        let t306 = t201 + t301;
         let t307 = 0.2 * t305;
         let t308 = t302 + t307;
         let t309 = t203 + t308;
@@ -4535,7 +4535,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t319 = t210 + t317;
         let t320 = t211 + t318;
         let t321 = t305 + t310;
-        let t322 = t222 + t317;
+        let t322 = t221 + t317;
         let t323 = 0.15 * t321;
         let t324 = t318 + t323;
         let t325 = t223 + t324;
@@ -4601,24 +4601,24 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t383 = t381 - t380;
         let t384 = qd1 * t304;
         let t385 = qd1 * t303;
-        let t386 = t382 + t384;
-        let t387 = t383 - t385;
-        let t388 = t144 * t185;
-        let t389 = t140 * t145;
-        let t390 = t140 * t144;
-        let t391 = t145 * t185;
-        let t392 = t388 + t389;
-        let t393 = t391 - t390;
-        let t394 = t386 + t392;
-        let t395 = t387 + t393;
-        let t396 = t47 * t377;
-        let t397 = t48 * t376;
-        let t398 = t47 * t376;
-        let t399 = t48 * t377;
-        let t400 = t396 + t397;
-        let t401 = t399 - t398;
-        let t402 = t394 + t400;
-        let t403 = t395 + t401;
+        let t386 = t144 * t185;
+        let t387 = t140 * t145;
+        let t388 = t140 * t144;
+        let t389 = t145 * t185;
+        let t390 = t386 + t387;
+        let t391 = t389 - t388;
+        let t392 = t47 * t377;
+        let t393 = t48 * t376;
+        let t394 = t47 * t376;
+        let t395 = t48 * t377;
+        let t396 = t392 + t393;
+        let t397 = t395 - t394;
+        let t398 = t382 + t384;
+        let t399 = t390 + t396;
+        let t400 = t398 + t399;
+        let t401 = t383 - t385;
+        let t402 = t391 + t397;
+        let t403 = t401 + t402;
         let t404 = qd2 * t205;
         let t405 = qd2 * t141;
         let t406 = qd2 * t132;
@@ -4626,32 +4626,32 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t408 = t405 + t406;
         let t409 = 0.3333333333333333 * t407;
         let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t402;
+        let t411 = t1 * t400;
         let t412 = t0 * t403;
-        let t413 = t0 * t402;
+        let t413 = t0 * t400;
         let t414 = t1 * t403;
         let t415 = t411 + t412;
         let t416 = t414 - t413;
         let t417 = qd2 * t320;
         let t418 = qd2 * t319;
-        let t419 = t415 + t417;
-        let t420 = t416 - t418;
-        let t421 = t159 * t205;
-        let t422 = t141 * t160;
-        let t423 = t141 * t159;
-        let t424 = t160 * t205;
-        let t425 = t421 + t422;
-        let t426 = t424 - t423;
-        let t427 = t419 + t425;
-        let t428 = t420 + t426;
-        let t429 = t58 * t410;
-        let t430 = t59 * t409;
-        let t431 = t58 * t409;
-        let t432 = t59 * t410;
-        let t433 = t429 + t430;
-        let t434 = t432 - t431;
-        let t435 = t427 + t433;
-        let t436 = t428 + t434;
+        let t419 = t159 * t205;
+        let t420 = t141 * t160;
+        let t421 = t141 * t159;
+        let t422 = t160 * t205;
+        let t423 = t419 + t420;
+        let t424 = t422 - t421;
+        let t425 = t58 * t410;
+        let t426 = t59 * t409;
+        let t427 = t58 * t409;
+        let t428 = t59 * t410;
+        let t429 = t425 + t426;
+        let t430 = t428 - t427;
+        let t431 = t415 + t417;
+        let t432 = t423 + t429;
+        let t433 = t431 + t432;
+        let t434 = t416 - t418;
+        let t435 = t424 + t430;
+        let t436 = t434 + t435;
         (
             t291,
             t293,
@@ -4687,13 +4687,13 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
             t377,
             t382,
             t383,
-            t402,
+            t400,
             t403,
             t409,
             t410,
             t415,
             t416,
-            t435,
+            t433,
             t436,
         )
     };
@@ -4725,84 +4725,84 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         // body forces about the COM, order 2
         let t437 = 3.0 * t370;
         let t438 = qd0 * t182;
-        let t439 = t437 + t438;
-        let t440 = t63 * t138;
+        let t439 = t63 * t138;
+        let t440 = t437 + t438;
         let t441 = t439 + t440;
         let t442 = 0.5 * t441;
-        let t443 = 3.0 * t402;
+        let t443 = 3.0 * t400;
         let t444 = 3.0 * t403;
         let t445 = t49 * t309;
         let t446 = t49 * t306;
-        let t447 = t443 - t445;
-        let t448 = t444 + t446;
-        let t449 = t146 * t150;
-        let t450 = t146 * t147;
-        let t451 = t447 - t449;
-        let t452 = t448 + t450;
-        let t453 = t51 * t305;
-        let t454 = t47 * t305;
-        let t455 = t451 - t453;
-        let t456 = t452 + t454;
+        let t447 = t146 * t150;
+        let t448 = t146 * t147;
+        let t449 = t51 * t305;
+        let t450 = t47 * t305;
+        let t451 = t443 - t445;
+        let t452 = t447 + t449;
+        let t453 = t451 - t452;
+        let t454 = t444 + t446;
+        let t455 = t448 + t450;
+        let t456 = t454 + t455;
         let t457 = 0.2 * t456;
-        let t458 = 3.0 * t435;
+        let t458 = 3.0 * t433;
         let t459 = 3.0 * t436;
         let t460 = t60 * t325;
         let t461 = t60 * t322;
-        let t462 = t458 - t460;
-        let t463 = t459 + t461;
-        let t464 = t161 * t165;
-        let t465 = t161 * t162;
-        let t466 = t462 - t464;
-        let t467 = t463 + t465;
-        let t468 = t62 * t321;
-        let t469 = t58 * t321;
-        let t470 = t466 - t468;
-        let t471 = t467 + t469;
-        let t472 = 0.5 * t470;
+        let t462 = t161 * t165;
+        let t463 = t161 * t162;
+        let t464 = t62 * t321;
+        let t465 = t58 * t321;
+        let t466 = t458 - t460;
+        let t467 = t462 + t464;
+        let t468 = t466 - t467;
+        let t469 = t459 + t461;
+        let t470 = t463 + t465;
+        let t471 = t469 + t470;
+        let t472 = 0.5 * t468;
         let t473 = 0.5 * t471;
         let t474 = 0.075 * t471;
         // backward pass, order 2: subtree forces and joint torques
         let t475 = qd2 * t327;
         let t476 = qd2 * t326;
-        let t477 = t472 - t475;
-        let t478 = t473 + t476;
-        let t479 = t168 * t205;
-        let t480 = t141 * t169;
-        let t481 = t141 * t168;
-        let t482 = t169 * t205;
-        let t483 = t479 - t480;
-        let t484 = t481 + t482;
-        let t485 = t477 + t483;
-        let t486 = t478 + t484;
-        let t487 = t1 * t485;
+        let t477 = t168 * t205;
+        let t478 = t141 * t169;
+        let t479 = t141 * t168;
+        let t480 = t169 * t205;
+        let t481 = t477 - t478;
+        let t482 = t479 + t480;
+        let t483 = t472 - t475;
+        let t484 = t481 + t483;
+        let t485 = t473 + t476;
+        let t486 = t482 + t485;
+        let t487 = t1 * t484;
         let t488 = t0 * t486;
-        let t489 = t0 * t485;
+        let t489 = t0 * t484;
         let t490 = t1 * t486;
         let t491 = t487 - t488;
         let t492 = t489 + t490;
         let t493 = 0.4 * t492;
-        let t494 = t455 + t491;
+        let t494 = t453 + t491;
         let t495 = t456 + t492;
-        let t496 = t457 + t474;
-        let t497 = t493 + t496;
+        let t496 = t457 + t493;
+        let t497 = t474 + t496;
         let t498 = qd1 * t339;
         let t499 = qd1 * t338;
-        let t500 = t494 - t498;
-        let t501 = t495 + t499;
-        let t502 = t178 * t185;
-        let t503 = t140 * t179;
-        let t504 = t140 * t178;
-        let t505 = t179 * t185;
-        let t506 = t502 - t503;
-        let t507 = t504 + t505;
-        let t508 = t500 + t506;
-        let t509 = t501 + t507;
-        let t510 = t8 * t508;
+        let t500 = t178 * t185;
+        let t501 = t140 * t179;
+        let t502 = t140 * t178;
+        let t503 = t179 * t185;
+        let t504 = t500 - t501;
+        let t505 = t502 + t503;
+        let t506 = t494 - t498;
+        let t507 = t504 + t506;
+        let t508 = t495 + t499;
+        let t509 = t505 + t508;
+        let t510 = t8 * t507;
         let t511 = t9 * t509;
         let t512 = t510 + t511;
         let t513 = 0.5 * t512;
-        let t514 = t442 + t497;
-        let t515 = t513 + t514;
+        let t514 = t442 + t513;
+        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
         let t516 = t349 - t138;
         let t517 = 200.0 * t516;
@@ -4840,7 +4840,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t548 = t382 + t546;
         let t549 = t383 + t547;
         let t550 = t543 + t544;
-        let t551 = t402 + t546;
+        let t551 = t400 + t546;
         let t552 = 0.2 * t550;
         let t553 = t547 + t552;
         let t554 = t403 + t553;
@@ -4856,7 +4856,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t564 = t415 + t562;
         let t565 = t416 + t563;
         let t566 = t550 + t555;
-        let t567 = t435 + t562;
+        let t567 = t433 + t562;
         let t568 = 0.15 * t566;
         let t569 = t563 + t568;
         let t570 = t436 + t569;
@@ -4886,7 +4886,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
             t570,
         )
     };
-    let (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730) = {
+    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
         // forces, order 2: contribution of q[4] (backward pass)
         let t571 = 1.5 * t562;
         let t572 = 1.5 * t569;
@@ -4930,32 +4930,32 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t609 = t607 - t606;
         let t610 = qd1 * t549;
         let t611 = qd1 * t548;
-        let t612 = t608 + t610;
-        let t613 = t609 - t611;
-        let t614 = t185 * t303;
-        let t615 = t140 * t304;
-        let t616 = t140 * t303;
-        let t617 = t185 * t304;
-        let t618 = t614 + t615;
-        let t619 = t617 - t616;
-        let t620 = t612 + t618;
-        let t621 = t613 + t619;
-        let t622 = t144 * t377;
-        let t623 = t145 * t376;
-        let t624 = t144 * t376;
-        let t625 = t145 * t377;
-        let t626 = t622 + t623;
-        let t627 = t625 - t624;
-        let t628 = t620 + t626;
-        let t629 = t621 + t627;
-        let t630 = t47 * t603;
-        let t631 = t48 * t602;
-        let t632 = t47 * t602;
-        let t633 = t48 * t603;
-        let t634 = t630 + t631;
-        let t635 = t633 - t632;
-        let t636 = t628 + t634;
-        let t637 = t629 + t635;
+        let t612 = t185 * t303;
+        let t613 = t140 * t304;
+        let t614 = t140 * t303;
+        let t615 = t185 * t304;
+        let t616 = t612 + t613;
+        let t617 = t615 - t614;
+        let t618 = t144 * t377;
+        let t619 = t145 * t376;
+        let t620 = t144 * t376;
+        let t621 = t145 * t377;
+        let t622 = t618 + t619;
+        let t623 = t621 - t620;
+        let t624 = t47 * t603;
+        let t625 = t48 * t602;
+        let t626 = t47 * t602;
+        let t627 = t48 * t603;
+        let t628 = t624 + t625;
+        let t629 = t627 - t626;
+        let t630 = t608 + t610;
+        let t631 = t616 + t622;
+        let t632 = t630 + t631;
+        let t633 = t628 + t632;
+        let t634 = t609 - t611;
+        let t635 = t617 + t623;
+        let t636 = t634 + t635;
+        let t637 = t629 + t636;
         let t638 = qd2 * t410;
         let t639 = qd2 * t409;
         let t640 = t132 * t205;
@@ -4967,150 +4967,150 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t646 = t642 + t645;
         let t647 = 0.25 * t644;
         let t648 = -0.25 * t646;
-        let t649 = t1 * t636;
+        let t649 = t1 * t633;
         let t650 = t0 * t637;
-        let t651 = t0 * t636;
+        let t651 = t0 * t633;
         let t652 = t1 * t637;
         let t653 = t649 + t650;
         let t654 = t652 - t651;
         let t655 = qd2 * t565;
         let t656 = qd2 * t564;
-        let t657 = t653 + t655;
-        let t658 = t654 - t656;
-        let t659 = t205 * t319;
-        let t660 = t141 * t320;
-        let t661 = t141 * t319;
-        let t662 = t205 * t320;
-        let t663 = t659 + t660;
-        let t664 = t662 - t661;
-        let t665 = t657 + t663;
-        let t666 = t658 + t664;
-        let t667 = t159 * t410;
-        let t668 = t160 * t409;
-        let t669 = t159 * t409;
-        let t670 = t160 * t410;
-        let t671 = t667 + t668;
-        let t672 = t670 - t669;
-        let t673 = t665 + t671;
-        let t674 = t666 + t672;
-        let t675 = t58 * t648;
-        let t676 = t59 * t647;
-        let t677 = t58 * t647;
-        let t678 = t59 * t648;
-        let t679 = t675 + t676;
-        let t680 = t678 - t677;
-        let t681 = t673 + t679;
-        let t682 = t674 + t680;
+        let t657 = t205 * t319;
+        let t658 = t141 * t320;
+        let t659 = t141 * t319;
+        let t660 = t205 * t320;
+        let t661 = t657 + t658;
+        let t662 = t660 - t659;
+        let t663 = t159 * t410;
+        let t664 = t160 * t409;
+        let t665 = t159 * t409;
+        let t666 = t160 * t410;
+        let t667 = t663 + t664;
+        let t668 = t666 - t665;
+        let t669 = t58 * t648;
+        let t670 = t59 * t647;
+        let t671 = t58 * t647;
+        let t672 = t59 * t648;
+        let t673 = t669 + t670;
+        let t674 = t672 - t671;
+        let t675 = t653 + t655;
+        let t676 = t661 + t667;
+        let t677 = t675 + t676;
+        let t678 = t673 + t677;
+        let t679 = t654 - t656;
+        let t680 = t662 + t668;
+        let t681 = t679 + t680;
+        let t682 = t674 + t681;
         // body forces about the COM, order 3
         let t683 = 4.0 * t592;
         let t684 = qd0 * t369;
-        let t685 = t683 + t684;
-        let t686 = t138 * t182;
-        let t687 = t685 + t686;
-        let t688 = t63 * t298;
+        let t685 = t138 * t182;
+        let t686 = t63 * t298;
+        let t687 = t683 + t684;
+        let t688 = t685 + t686;
         let t689 = t687 + t688;
         let t690 = 0.5 * t689;
-        let t691 = 4.0 * t636;
+        let t691 = 4.0 * t633;
         let t692 = 4.0 * t637;
         let t693 = t49 * t554;
         let t694 = t49 * t551;
-        let t695 = t691 - t693;
-        let t696 = t692 + t694;
-        let t697 = t146 * t309;
-        let t698 = t146 * t306;
-        let t699 = t695 - t697;
-        let t700 = t696 + t698;
-        let t701 = t150 * t305;
-        let t702 = t147 * t305;
-        let t703 = t699 - t701;
-        let t704 = t700 + t702;
-        let t705 = t51 * t550;
-        let t706 = t47 * t550;
-        let t707 = t703 - t705;
-        let t708 = t704 + t706;
+        let t695 = t146 * t309;
+        let t696 = t146 * t306;
+        let t697 = t150 * t305;
+        let t698 = t147 * t305;
+        let t699 = t51 * t550;
+        let t700 = t47 * t550;
+        let t701 = t691 - t693;
+        let t702 = t695 + t697;
+        let t703 = t701 - t702;
+        let t704 = t703 - t699;
+        let t705 = t692 + t694;
+        let t706 = t696 + t698;
+        let t707 = t705 + t706;
+        let t708 = t700 + t707;
         let t709 = 0.2 * t708;
-        let t710 = 4.0 * t681;
+        let t710 = 4.0 * t678;
         let t711 = 4.0 * t682;
         let t712 = t60 * t570;
         let t713 = t60 * t567;
-        let t714 = t710 - t712;
-        let t715 = t711 + t713;
-        let t716 = t161 * t325;
-        let t717 = t161 * t322;
-        let t718 = t714 - t716;
-        let t719 = t715 + t717;
-        let t720 = t165 * t321;
-        let t721 = t162 * t321;
-        let t722 = t718 - t720;
-        let t723 = t719 + t721;
-        let t724 = t62 * t566;
-        let t725 = t58 * t566;
-        let t726 = t722 - t724;
-        let t727 = t723 + t725;
-        let t728 = 0.5 * t726;
+        let t714 = t161 * t325;
+        let t715 = t161 * t322;
+        let t716 = t165 * t321;
+        let t717 = t162 * t321;
+        let t718 = t62 * t566;
+        let t719 = t58 * t566;
+        let t720 = t710 - t712;
+        let t721 = t714 + t716;
+        let t722 = t720 - t721;
+        let t723 = t722 - t718;
+        let t724 = t711 + t713;
+        let t725 = t715 + t717;
+        let t726 = t724 + t725;
+        let t727 = t719 + t726;
+        let t728 = 0.5 * t723;
         let t729 = 0.5 * t727;
         let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t707, t708, t709, t727, t728, t729, t730)
+        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
     };
     let (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864) = {
         // backward pass, order 3: subtree forces and joint torques
         let t731 = qd2 * t574;
         let t732 = qd2 * t573;
-        let t733 = t728 - t731;
-        let t734 = t729 + t732;
-        let t735 = t205 * t326;
-        let t736 = t141 * t327;
-        let t737 = t141 * t326;
-        let t738 = t205 * t327;
-        let t739 = t735 - t736;
-        let t740 = t737 + t738;
-        let t741 = t733 + t739;
-        let t742 = t734 + t740;
-        let t743 = t168 * t410;
-        let t744 = t169 * t409;
-        let t745 = t168 * t409;
-        let t746 = t169 * t410;
-        let t747 = t743 - t744;
-        let t748 = t745 + t746;
-        let t749 = t741 + t747;
-        let t750 = t742 + t748;
-        let t751 = t1 * t749;
+        let t733 = t205 * t326;
+        let t734 = t141 * t327;
+        let t735 = t141 * t326;
+        let t736 = t205 * t327;
+        let t737 = t733 - t734;
+        let t738 = t735 + t736;
+        let t739 = t168 * t410;
+        let t740 = t169 * t409;
+        let t741 = t168 * t409;
+        let t742 = t169 * t410;
+        let t743 = t739 - t740;
+        let t744 = t741 + t742;
+        let t745 = t728 - t731;
+        let t746 = t737 + t743;
+        let t747 = t745 + t746;
+        let t748 = t729 + t732;
+        let t749 = t738 + t744;
+        let t750 = t748 + t749;
+        let t751 = t1 * t747;
         let t752 = t0 * t750;
-        let t753 = t0 * t749;
+        let t753 = t0 * t747;
         let t754 = t1 * t750;
         let t755 = t751 - t752;
         let t756 = t753 + t754;
         let t757 = 0.4 * t756;
-        let t758 = t707 + t755;
+        let t758 = t704 + t755;
         let t759 = t708 + t756;
-        let t760 = t709 + t730;
-        let t761 = t757 + t760;
+        let t760 = t709 + t757;
+        let t761 = t730 + t760;
         let t762 = qd1 * t586;
         let t763 = qd1 * t585;
-        let t764 = t758 - t762;
-        let t765 = t759 + t763;
-        let t766 = t185 * t338;
-        let t767 = t140 * t339;
-        let t768 = t140 * t338;
-        let t769 = t185 * t339;
-        let t770 = t766 - t767;
-        let t771 = t768 + t769;
-        let t772 = t764 + t770;
-        let t773 = t765 + t771;
-        let t774 = t178 * t377;
-        let t775 = t179 * t376;
-        let t776 = t178 * t376;
-        let t777 = t179 * t377;
-        let t778 = t774 - t775;
-        let t779 = t776 + t777;
-        let t780 = t772 + t778;
-        let t781 = t773 + t779;
-        let t782 = t8 * t780;
+        let t764 = t185 * t338;
+        let t765 = t140 * t339;
+        let t766 = t140 * t338;
+        let t767 = t185 * t339;
+        let t768 = t764 - t765;
+        let t769 = t766 + t767;
+        let t770 = t178 * t377;
+        let t771 = t179 * t376;
+        let t772 = t178 * t376;
+        let t773 = t179 * t377;
+        let t774 = t770 - t771;
+        let t775 = t772 + t773;
+        let t776 = t758 - t762;
+        let t777 = t768 + t774;
+        let t778 = t776 + t777;
+        let t779 = t759 + t763;
+        let t780 = t769 + t775;
+        let t781 = t779 + t780;
+        let t782 = t8 * t778;
         let t783 = t9 * t781;
         let t784 = t782 + t783;
         let t785 = 0.5 * t784;
-        let t786 = t690 + t761;
-        let t787 = t785 + t786;
+        let t786 = t690 + t785;
+        let t787 = t761 + t786;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
         let t788 = qd0 - pd0;
         let t789 = 200.0 * t788;
@@ -5330,14 +5330,14 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t31 = 0.4 * t30;
     let t32 = t12 + t29;
     let t33 = t13 + t30;
-    let t34 = t21 + t24;
-    let t35 = t31 + t34;
+    let t34 = t21 + t31;
+    let t35 = t24 + t34;
     let t36 = t2 * t32;
     let t37 = t3 * t33;
     let t38 = t36 + t37;
     let t39 = 0.5 * t38;
-    let t40 = t14 + t35;
-    let t41 = t39 + t40;
+    let t40 = t14 + t39;
+    let t41 = t35 + t40;
     let out = [t41, t35, t24];
     if !all_finite(&out) {
         return Err(
@@ -5567,16 +5567,16 @@ pub fn plant(
     let t162 = 0.4 * t161;
     let t163 = t140 + t160;
     let t164 = t141 + t161;
-    let t165 = t144 + t153;
-    let t166 = t162 + t165;
+    let t165 = t144 + t162;
+    let t166 = t153 + t165;
     let t167 = qd1 * viscous1;
     let t168 = t166 + t167;
     let t169 = t40 * t163;
     let t170 = t41 * t164;
     let t171 = t169 + t170;
     let t172 = 0.5 * t171;
-    let t173 = t135 + t166;
-    let t174 = t172 + t173;
+    let t173 = t135 + t172;
+    let t174 = t166 + t173;
     let t175 = qd0 * viscous0;
     let t176 = t174 + t175;
     // drives and q'' = M^-1 (K (p - q) - h - Coulomb)
@@ -6491,11 +6491,11 @@ impl Controller {
             let t5 = -7.013788551101238e-7 * xi0_5;
             let t6 = 1.1305629492115492e-11 * u0;
             let t7 = t0 + t1;
-            let t8 = t2 + t7;
-            let t9 = t3 + t8;
-            let t10 = t4 + t9;
-            let t11 = t5 + t10;
-            let t12 = t6 + t11;
+            let t8 = t2 + t3;
+            let t9 = t4 + t5;
+            let t10 = t7 + t8;
+            let t11 = t6 + t9;
+            let t12 = t10 + t11;
             let t13 = -0.28042817391052555 * xi0_0;
             let t14 = 0.9998597534364674 * xi0_1;
             let t15 = 0.28042817391052555 * xi0_2;
@@ -6504,11 +6504,11 @@ impl Controller {
             let t18 = -0.0014027249192769791 * xi0_5;
             let t19 = 5.6153852241115e-8 * u0;
             let t20 = t13 + t14;
-            let t21 = t15 + t20;
-            let t22 = t16 + t21;
-            let t23 = t17 + t22;
-            let t24 = t18 + t23;
-            let t25 = t19 + t24;
+            let t21 = t15 + t16;
+            let t22 = t17 + t18;
+            let t23 = t20 + t21;
+            let t24 = t19 + t22;
+            let t25 = t23 + t24;
             let t26 = 0.00124866964425843 * xi0_0;
             let t27 = 4.163485015059699e-7 * xi0_1;
             let t28 = 0.9987513303557415 * xi0_2;
@@ -6517,11 +6517,11 @@ impl Controller {
             let t31 = -1.4603744559074343e-10 * xi0_5;
             let t32 = 7.926782028827985e-7 * u0;
             let t33 = t26 + t27;
-            let t34 = t28 + t33;
-            let t35 = t29 + t34;
-            let t36 = t30 + t35;
-            let t37 = t31 + t36;
-            let t38 = t32 + t37;
+            let t34 = t28 + t29;
+            let t35 = t30 + t31;
+            let t36 = t33 + t34;
+            let t37 = t32 + t35;
+            let t38 = t36 + t37;
             let t39 = 2.4957205716719963 * xi0_0;
             let t40 = 0.00124866964425843 * xi0_1;
             let t41 = -2.495720571671996 * xi0_2;
@@ -6530,11 +6530,11 @@ impl Controller {
             let t44 = -5.840497243511198e-7 * xi0_5;
             let t45 = 0.0023388620629185364 * u0;
             let t46 = t39 + t40;
-            let t47 = t41 + t46;
-            let t48 = t42 + t47;
-            let t49 = t43 + t48;
-            let t50 = t44 + t49;
-            let t51 = t45 + t50;
+            let t47 = t41 + t42;
+            let t48 = t43 + t44;
+            let t49 = t46 + t47;
+            let t50 = t45 + t48;
+            let t51 = t49 + t50;
             let t52 = 0.8187307530779818 * xi0_4;
             let t53 = 0.3625384938440363 * u0;
             let t54 = t52 + t53;
@@ -6557,24 +6557,24 @@ impl Controller {
             let t71 = 4.166666666666664e-14 * rho0_4;
             let t72 = 8.333333333333323e-18 * rho0_5;
             let t73 = rho0_0 + t68;
-            let t74 = t69 + t73;
-            let t75 = t70 + t74;
-            let t76 = t71 + t75;
-            let t77 = t72 + t76;
+            let t74 = t69 + t70;
+            let t75 = t71 + t72;
+            let t76 = t73 + t74;
+            let t77 = t75 + t76;
             let t78 = 0.001 * rho0_2;
             let t79 = 5e-7 * rho0_3;
             let t80 = 1.6666666666666663e-10 * rho0_4;
             let t81 = 4.166666666666664e-14 * rho0_5;
             let t82 = rho0_1 + t78;
-            let t83 = t79 + t82;
-            let t84 = t80 + t83;
+            let t83 = t79 + t80;
+            let t84 = t82 + t83;
             let t85 = t81 + t84;
             let t86 = 0.001 * rho0_3;
             let t87 = 5e-7 * rho0_4;
             let t88 = 1.6666666666666663e-10 * rho0_5;
             let t89 = rho0_2 + t86;
-            let t90 = t87 + t89;
-            let t91 = t88 + t90;
+            let t90 = t87 + t88;
+            let t91 = t89 + t90;
             let t92 = 0.001 * rho0_4;
             let t93 = 5e-7 * rho0_5;
             let t94 = rho0_3 + t92;
@@ -6608,16 +6608,16 @@ impl Controller {
             let t121 = 0.00012157252412491078 * t108;
             let t122 = 7.128648198037139e-7 * t110;
             let t123 = t111 + t112;
-            let t124 = t113 + t123;
-            let t125 = t114 + t124;
-            let t126 = t115 + t125;
-            let t127 = t116 + t126;
-            let t128 = t117 + t127;
-            let t129 = t118 + t128;
-            let t130 = t119 + t129;
-            let t131 = t120 + t130;
-            let t132 = t121 + t131;
-            let t133 = t122 + t132;
+            let t124 = t113 + t114;
+            let t125 = t115 + t116;
+            let t126 = t117 + t118;
+            let t127 = t119 + t120;
+            let t128 = t121 + t122;
+            let t129 = t123 + t124;
+            let t130 = t125 + t126;
+            let t131 = t127 + t128;
+            let t132 = t129 + t130;
+            let t133 = t131 + t132;
             (t57, t59, t61, t63, t65, t67, t100, t102, t104, t106, t108, t110, t133)
         };
         let (
@@ -6644,11 +6644,11 @@ impl Controller {
             let t139 = -3.1005623502484225e-6 * xi1_5;
             let t140 = 5.622620878806095e-11 * u1;
             let t141 = t134 + t135;
-            let t142 = t136 + t141;
-            let t143 = t137 + t142;
-            let t144 = t138 + t143;
-            let t145 = t139 + t144;
-            let t146 = t140 + t145;
+            let t142 = t136 + t137;
+            let t143 = t138 + t139;
+            let t144 = t141 + t142;
+            let t145 = t140 + t143;
+            let t146 = t144 + t145;
             let t147 = -0.9295157138614457 * xi1_0;
             let t148 = 0.9995350609022845 * xi1_1;
             let t149 = 0.9295157138614457 * xi1_2;
@@ -6657,11 +6657,11 @@ impl Controller {
             let t152 = -0.006200644101560535 * xi1_5;
             let t153 = 2.792644020533996e-7 * u1;
             let t154 = t147 + t148;
-            let t155 = t149 + t154;
-            let t156 = t150 + t155;
-            let t157 = t151 + t156;
-            let t158 = t152 + t157;
-            let t159 = t153 + t158;
+            let t155 = t149 + t150;
+            let t156 = t151 + t152;
+            let t157 = t154 + t155;
+            let t158 = t153 + t156;
+            let t159 = t157 + t158;
             let t160 = 0.0018727079606361873 * xi1_0;
             let t161 = 6.244634387018895e-7 * xi1_1;
             let t162 = 0.9981272920393638 * xi1_2;
@@ -6670,11 +6670,11 @@ impl Controller {
             let t165 = -9.68365479052324e-10 * xi1_5;
             let t166 = 1.1889417895340287e-6 * u1;
             let t167 = t160 + t161;
-            let t168 = t162 + t167;
-            let t169 = t163 + t168;
-            let t170 = t164 + t169;
-            let t171 = t165 + t170;
-            let t172 = t166 + t171;
+            let t168 = t162 + t163;
+            let t169 = t164 + t165;
+            let t170 = t167 + t168;
+            let t171 = t166 + t169;
+            let t172 = t170 + t171;
             let t173 = 3.742395227693588 * xi1_0;
             let t174 = 0.0018727079606359524 * xi1_1;
             let t175 = -3.7423952276935886 * xi1_2;
@@ -6683,11 +6683,11 @@ impl Controller {
             let t178 = -3.8726758175632016e-6 * xi1_5;
             let t179 = 0.0035079180730088013 * u1;
             let t180 = t173 + t174;
-            let t181 = t175 + t180;
-            let t182 = t176 + t181;
-            let t183 = t177 + t182;
-            let t184 = t178 + t183;
-            let t185 = t179 + t184;
+            let t181 = t175 + t176;
+            let t182 = t177 + t178;
+            let t183 = t180 + t181;
+            let t184 = t179 + t182;
+            let t185 = t183 + t184;
             let t186 = 0.8187307530779818 * xi1_4;
             let t187 = 0.2719038703830272 * u1;
             let t188 = t186 + t187;
@@ -6710,24 +6710,24 @@ impl Controller {
             let t205 = 4.166666666666664e-14 * rho1_4;
             let t206 = 8.333333333333323e-18 * rho1_5;
             let t207 = rho1_0 + t202;
-            let t208 = t203 + t207;
-            let t209 = t204 + t208;
-            let t210 = t205 + t209;
-            let t211 = t206 + t210;
+            let t208 = t203 + t204;
+            let t209 = t205 + t206;
+            let t210 = t207 + t208;
+            let t211 = t209 + t210;
             let t212 = 0.001 * rho1_2;
             let t213 = 5e-7 * rho1_3;
             let t214 = 1.6666666666666663e-10 * rho1_4;
             let t215 = 4.166666666666664e-14 * rho1_5;
             let t216 = rho1_1 + t212;
-            let t217 = t213 + t216;
-            let t218 = t214 + t217;
+            let t217 = t213 + t214;
+            let t218 = t216 + t217;
             let t219 = t215 + t218;
             let t220 = 0.001 * rho1_3;
             let t221 = 5e-7 * rho1_4;
             let t222 = 1.6666666666666663e-10 * rho1_5;
             let t223 = rho1_2 + t220;
-            let t224 = t221 + t223;
-            let t225 = t222 + t224;
+            let t224 = t221 + t222;
+            let t225 = t223 + t224;
             let t226 = 0.001 * rho1_4;
             let t227 = 5e-7 * rho1_5;
             let t228 = rho1_3 + t226;
@@ -6761,16 +6761,16 @@ impl Controller {
             let t255 = 1.9573722953802144e-5 * t242;
             let t256 = 1.433320624623663e-7 * t244;
             let t257 = t245 + t246;
-            let t258 = t247 + t257;
-            let t259 = t248 + t258;
-            let t260 = t249 + t259;
-            let t261 = t250 + t260;
-            let t262 = t251 + t261;
-            let t263 = t252 + t262;
-            let t264 = t253 + t263;
-            let t265 = t254 + t264;
-            let t266 = t255 + t265;
-            let t267 = t256 + t266;
+            let t258 = t247 + t248;
+            let t259 = t249 + t250;
+            let t260 = t251 + t252;
+            let t261 = t253 + t254;
+            let t262 = t255 + t256;
+            let t263 = t257 + t258;
+            let t264 = t259 + t260;
+            let t265 = t261 + t262;
+            let t266 = t263 + t264;
+            let t267 = t265 + t266;
             (
                 t191,
                 t193,
@@ -6811,11 +6811,11 @@ impl Controller {
             let t273 = -2.3520187528616745e-5 * xi2_5;
             let t274 = 3.792021746853499e-10 * u2;
             let t275 = t268 + t269;
-            let t276 = t270 + t275;
-            let t277 = t271 + t276;
-            let t278 = t272 + t277;
-            let t279 = t273 + t278;
-            let t280 = t274 + t279;
+            let t276 = t270 + t271;
+            let t277 = t272 + t273;
+            let t278 = t275 + t276;
+            let t279 = t274 + t277;
+            let t280 = t278 + t279;
             let t281 = -4.698276037791223 * xi2_0;
             let t282 = 0.9976489608323439 * xi2_1;
             let t283 = 4.698276037791224 * xi2_2;
@@ -6824,11 +6824,11 @@ impl Controller {
             let t286 = -0.04702193255189421 * xi2_5;
             let t287 = 1.8833299765959153e-6 * u2;
             let t288 = t281 + t282;
-            let t289 = t283 + t288;
-            let t290 = t284 + t289;
-            let t291 = t285 + t290;
-            let t292 = t286 + t291;
-            let t293 = t287 + t292;
+            let t289 = t283 + t284;
+            let t290 = t285 + t286;
+            let t291 = t288 + t289;
+            let t292 = t287 + t290;
+            let t293 = t291 + t292;
             let t294 = 0.002495898093891628 * xi2_0;
             let t295 = 8.324086971164565e-7 * xi2_1;
             let t296 = 0.9975041019061083 * xi2_2;
@@ -6837,11 +6837,11 @@ impl Controller {
             let t299 = -9.795852057648725e-9 * xi2_5;
             let t300 = 1.5851550724022913e-6 * u2;
             let t301 = t294 + t295;
-            let t302 = t296 + t301;
-            let t303 = t297 + t302;
-            let t304 = t298 + t303;
-            let t305 = t299 + t304;
-            let t306 = t300 + t305;
+            let t302 = t296 + t297;
+            let t303 = t298 + t299;
+            let t304 = t301 + t302;
+            let t305 = t300 + t303;
+            let t306 = t304 + t305;
             let t307 = 4.985678544918478 * xi2_0;
             let t308 = 0.002495898093891628 * xi2_1;
             let t309 = -4.985678544918479 * xi2_2;
@@ -6850,11 +6850,11 @@ impl Controller {
             let t312 = -3.917217398195065e-5 * xi2_5;
             let t313 = 0.004676724343714326 * u2;
             let t314 = t307 + t308;
-            let t315 = t309 + t314;
-            let t316 = t310 + t315;
-            let t317 = t311 + t316;
-            let t318 = t312 + t317;
-            let t319 = t313 + t318;
+            let t315 = t309 + t310;
+            let t316 = t311 + t312;
+            let t317 = t314 + t315;
+            let t318 = t313 + t316;
+            let t319 = t317 + t318;
             let t320 = 0.8187307530779817 * xi2_4;
             let t321 = 0.18126924692201812 * u2;
             let t322 = t320 + t321;
@@ -6877,24 +6877,24 @@ impl Controller {
             let t339 = 4.166666666666664e-14 * rho2_4;
             let t340 = 8.333333333333323e-18 * rho2_5;
             let t341 = rho2_0 + t336;
-            let t342 = t337 + t341;
-            let t343 = t338 + t342;
-            let t344 = t339 + t343;
-            let t345 = t340 + t344;
+            let t342 = t337 + t338;
+            let t343 = t339 + t340;
+            let t344 = t341 + t342;
+            let t345 = t343 + t344;
             let t346 = 0.001 * rho2_2;
             let t347 = 5e-7 * rho2_3;
             let t348 = 1.6666666666666663e-10 * rho2_4;
             let t349 = 4.166666666666664e-14 * rho2_5;
             let t350 = rho2_1 + t346;
-            let t351 = t347 + t350;
-            let t352 = t348 + t351;
+            let t351 = t347 + t348;
+            let t352 = t350 + t351;
             let t353 = t349 + t352;
             let t354 = 0.001 * rho2_3;
             let t355 = 5e-7 * rho2_4;
             let t356 = 1.6666666666666663e-10 * rho2_5;
             let t357 = rho2_2 + t354;
-            let t358 = t355 + t357;
-            let t359 = t356 + t358;
+            let t358 = t355 + t356;
+            let t359 = t357 + t358;
             let t360 = 0.001 * rho2_4;
             let t361 = 5e-7 * rho2_5;
             let t362 = rho2_3 + t360;
@@ -6928,16 +6928,16 @@ impl Controller {
             let t389 = 5.41879582832343e-6 * t376;
             let t390 = 2.125000000000013e-8 * t378;
             let t391 = t379 + t380;
-            let t392 = t381 + t391;
-            let t393 = t382 + t392;
-            let t394 = t383 + t393;
-            let t395 = t384 + t394;
-            let t396 = t385 + t395;
-            let t397 = t386 + t396;
-            let t398 = t387 + t397;
-            let t399 = t388 + t398;
-            let t400 = t389 + t399;
-            let t401 = t390 + t400;
+            let t392 = t381 + t382;
+            let t393 = t383 + t384;
+            let t394 = t385 + t386;
+            let t395 = t387 + t388;
+            let t396 = t389 + t390;
+            let t397 = t391 + t392;
+            let t398 = t393 + t394;
+            let t399 = t395 + t396;
+            let t400 = t397 + t398;
+            let t401 = t399 + t400;
             (
                 t325,
                 t327,
@@ -7004,11 +7004,11 @@ impl Controller {
             let t5 = 1.1305629492115492e-11 * xi0_5;
             let t6 = 1.1305629492115492e-11 * u0;
             let t7 = t0 + t1;
-            let t8 = t2 + t7;
-            let t9 = t3 + t8;
-            let t10 = t4 + t9;
-            let t11 = t5 + t10;
-            let t12 = t6 + t11;
+            let t8 = t2 + t3;
+            let t9 = t4 + t5;
+            let t10 = t7 + t8;
+            let t11 = t6 + t9;
+            let t12 = t10 + t11;
             let t13 = -0.28042817391052555 * xi0_0;
             let t14 = 0.9998597534364674 * xi0_1;
             let t15 = 0.28042817391052555 * xi0_2;
@@ -7017,11 +7017,11 @@ impl Controller {
             let t18 = 5.6153852241115e-8 * xi0_5;
             let t19 = 5.6153852241115e-8 * u0;
             let t20 = t13 + t14;
-            let t21 = t15 + t20;
-            let t22 = t16 + t21;
-            let t23 = t17 + t22;
-            let t24 = t18 + t23;
-            let t25 = t19 + t24;
+            let t21 = t15 + t16;
+            let t22 = t17 + t18;
+            let t23 = t20 + t21;
+            let t24 = t19 + t22;
+            let t25 = t23 + t24;
             let t26 = 0.00124866964425843 * xi0_0;
             let t27 = 4.163485015059699e-7 * xi0_1;
             let t28 = 0.9987513303557415 * xi0_2;
@@ -7030,11 +7030,11 @@ impl Controller {
             let t31 = 7.926782028827985e-7 * xi0_5;
             let t32 = 7.926782028827985e-7 * u0;
             let t33 = t26 + t27;
-            let t34 = t28 + t33;
-            let t35 = t29 + t34;
-            let t36 = t30 + t35;
-            let t37 = t31 + t36;
-            let t38 = t32 + t37;
+            let t34 = t28 + t29;
+            let t35 = t30 + t31;
+            let t36 = t33 + t34;
+            let t37 = t32 + t35;
+            let t38 = t36 + t37;
             let t39 = 2.4957205716719963 * xi0_0;
             let t40 = 0.00124866964425843 * xi0_1;
             let t41 = -2.495720571671996 * xi0_2;
@@ -7043,11 +7043,11 @@ impl Controller {
             let t44 = 0.0023388620629185364 * xi0_5;
             let t45 = 0.0023388620629185364 * u0;
             let t46 = t39 + t40;
-            let t47 = t41 + t46;
-            let t48 = t42 + t47;
-            let t49 = t43 + t48;
-            let t50 = t44 + t49;
-            let t51 = t45 + t50;
+            let t47 = t41 + t42;
+            let t48 = t43 + t44;
+            let t49 = t46 + t47;
+            let t50 = t45 + t48;
+            let t51 = t49 + t50;
             let t52 = 0.8187307530779818 * xi0_4;
             let t53 = 0.3625384938440363 * xi0_5;
             let t54 = 0.3625384938440363 * u0;
@@ -7072,24 +7072,24 @@ impl Controller {
             let t73 = 4.166666666666664e-14 * rho0_4;
             let t74 = 8.333333333333323e-18 * rho0_5;
             let t75 = rho0_0 + t70;
-            let t76 = t71 + t75;
-            let t77 = t72 + t76;
-            let t78 = t73 + t77;
-            let t79 = t74 + t78;
+            let t76 = t71 + t72;
+            let t77 = t73 + t74;
+            let t78 = t75 + t76;
+            let t79 = t77 + t78;
             let t80 = 0.001 * rho0_2;
             let t81 = 5e-7 * rho0_3;
             let t82 = 1.6666666666666663e-10 * rho0_4;
             let t83 = 4.166666666666664e-14 * rho0_5;
             let t84 = rho0_1 + t80;
-            let t85 = t81 + t84;
-            let t86 = t82 + t85;
+            let t85 = t81 + t82;
+            let t86 = t84 + t85;
             let t87 = t83 + t86;
             let t88 = 0.001 * rho0_3;
             let t89 = 5e-7 * rho0_4;
             let t90 = 1.6666666666666663e-10 * rho0_5;
             let t91 = rho0_2 + t88;
-            let t92 = t89 + t91;
-            let t93 = t90 + t92;
+            let t92 = t89 + t90;
+            let t93 = t91 + t92;
             let t94 = 0.001 * rho0_4;
             let t95 = 5e-7 * rho0_5;
             let t96 = rho0_3 + t94;
@@ -7122,16 +7122,16 @@ impl Controller {
             let t122 = 0.00012157252412491078 * t110;
             let t123 = 7.128648198037139e-7 * t112;
             let t124 = t113 + t114;
-            let t125 = t115 + t124;
-            let t126 = t116 + t125;
-            let t127 = t117 + t126;
-            let t128 = t127 - t69;
-            let t129 = t118 + t128;
-            let t130 = t119 + t129;
-            let t131 = t120 + t130;
-            let t132 = t121 + t131;
-            let t133 = t122 + t132;
-            let t134 = t123 + t133;
+            let t125 = t115 + t116;
+            let t126 = t117 - t69;
+            let t127 = t118 + t119;
+            let t128 = t120 + t121;
+            let t129 = t122 + t123;
+            let t130 = t124 + t125;
+            let t131 = t126 + t127;
+            let t132 = t128 + t129;
+            let t133 = t130 + t131;
+            let t134 = t132 + t133;
             (t59, t61, t63, t65, t67, t69, t102, t104, t106, t108, t110, t112, t134)
         };
         let (
@@ -7158,11 +7158,11 @@ impl Controller {
             let t140 = 5.622620878806095e-11 * xi1_5;
             let t141 = 5.622620878806095e-11 * u1;
             let t142 = t135 + t136;
-            let t143 = t137 + t142;
-            let t144 = t138 + t143;
-            let t145 = t139 + t144;
-            let t146 = t140 + t145;
-            let t147 = t141 + t146;
+            let t143 = t137 + t138;
+            let t144 = t139 + t140;
+            let t145 = t142 + t143;
+            let t146 = t141 + t144;
+            let t147 = t145 + t146;
             let t148 = -0.9295157138614457 * xi1_0;
             let t149 = 0.9995350609022845 * xi1_1;
             let t150 = 0.9295157138614457 * xi1_2;
@@ -7171,11 +7171,11 @@ impl Controller {
             let t153 = 2.792644020533996e-7 * xi1_5;
             let t154 = 2.792644020533996e-7 * u1;
             let t155 = t148 + t149;
-            let t156 = t150 + t155;
-            let t157 = t151 + t156;
-            let t158 = t152 + t157;
-            let t159 = t153 + t158;
-            let t160 = t154 + t159;
+            let t156 = t150 + t151;
+            let t157 = t152 + t153;
+            let t158 = t155 + t156;
+            let t159 = t154 + t157;
+            let t160 = t158 + t159;
             let t161 = 0.0018727079606361873 * xi1_0;
             let t162 = 6.244634387018895e-7 * xi1_1;
             let t163 = 0.9981272920393638 * xi1_2;
@@ -7184,11 +7184,11 @@ impl Controller {
             let t166 = 1.1889417895340287e-6 * xi1_5;
             let t167 = 1.1889417895340287e-6 * u1;
             let t168 = t161 + t162;
-            let t169 = t163 + t168;
-            let t170 = t164 + t169;
-            let t171 = t165 + t170;
-            let t172 = t166 + t171;
-            let t173 = t167 + t172;
+            let t169 = t163 + t164;
+            let t170 = t165 + t166;
+            let t171 = t168 + t169;
+            let t172 = t167 + t170;
+            let t173 = t171 + t172;
             let t174 = 3.742395227693588 * xi1_0;
             let t175 = 0.0018727079606359524 * xi1_1;
             let t176 = -3.7423952276935886 * xi1_2;
@@ -7197,11 +7197,11 @@ impl Controller {
             let t179 = 0.0035079180730088013 * xi1_5;
             let t180 = 0.0035079180730088013 * u1;
             let t181 = t174 + t175;
-            let t182 = t176 + t181;
-            let t183 = t177 + t182;
-            let t184 = t178 + t183;
-            let t185 = t179 + t184;
-            let t186 = t180 + t185;
+            let t182 = t176 + t177;
+            let t183 = t178 + t179;
+            let t184 = t181 + t182;
+            let t185 = t180 + t183;
+            let t186 = t184 + t185;
             let t187 = 0.8187307530779818 * xi1_4;
             let t188 = 0.2719038703830272 * xi1_5;
             let t189 = 0.2719038703830272 * u1;
@@ -7226,24 +7226,24 @@ impl Controller {
             let t208 = 4.166666666666664e-14 * rho1_4;
             let t209 = 8.333333333333323e-18 * rho1_5;
             let t210 = rho1_0 + t205;
-            let t211 = t206 + t210;
-            let t212 = t207 + t211;
-            let t213 = t208 + t212;
-            let t214 = t209 + t213;
+            let t211 = t206 + t207;
+            let t212 = t208 + t209;
+            let t213 = t210 + t211;
+            let t214 = t212 + t213;
             let t215 = 0.001 * rho1_2;
             let t216 = 5e-7 * rho1_3;
             let t217 = 1.6666666666666663e-10 * rho1_4;
             let t218 = 4.166666666666664e-14 * rho1_5;
             let t219 = rho1_1 + t215;
-            let t220 = t216 + t219;
-            let t221 = t217 + t220;
+            let t220 = t216 + t217;
+            let t221 = t219 + t220;
             let t222 = t218 + t221;
             let t223 = 0.001 * rho1_3;
             let t224 = 5e-7 * rho1_4;
             let t225 = 1.6666666666666663e-10 * rho1_5;
             let t226 = rho1_2 + t223;
-            let t227 = t224 + t226;
-            let t228 = t225 + t227;
+            let t227 = t224 + t225;
+            let t228 = t226 + t227;
             let t229 = 0.001 * rho1_4;
             let t230 = 5e-7 * rho1_5;
             let t231 = rho1_3 + t229;
@@ -7276,16 +7276,16 @@ impl Controller {
             let t257 = 1.9573722953802144e-5 * t245;
             let t258 = 1.433320624623663e-7 * t247;
             let t259 = t248 + t249;
-            let t260 = t250 + t259;
-            let t261 = t251 + t260;
-            let t262 = t252 + t261;
-            let t263 = t262 - t204;
-            let t264 = t253 + t263;
-            let t265 = t254 + t264;
-            let t266 = t255 + t265;
-            let t267 = t256 + t266;
-            let t268 = t257 + t267;
-            let t269 = t258 + t268;
+            let t260 = t250 + t251;
+            let t261 = t252 - t204;
+            let t262 = t253 + t254;
+            let t263 = t255 + t256;
+            let t264 = t257 + t258;
+            let t265 = t259 + t260;
+            let t266 = t261 + t262;
+            let t267 = t263 + t264;
+            let t268 = t265 + t266;
+            let t269 = t267 + t268;
             (
                 t194,
                 t196,
@@ -7326,11 +7326,11 @@ impl Controller {
             let t275 = 3.792021746853499e-10 * xi2_5;
             let t276 = 3.792021746853499e-10 * u2;
             let t277 = t270 + t271;
-            let t278 = t272 + t277;
-            let t279 = t273 + t278;
-            let t280 = t274 + t279;
-            let t281 = t275 + t280;
-            let t282 = t276 + t281;
+            let t278 = t272 + t273;
+            let t279 = t274 + t275;
+            let t280 = t277 + t278;
+            let t281 = t276 + t279;
+            let t282 = t280 + t281;
             let t283 = -4.698276037791223 * xi2_0;
             let t284 = 0.9976489608323439 * xi2_1;
             let t285 = 4.698276037791224 * xi2_2;
@@ -7339,11 +7339,11 @@ impl Controller {
             let t288 = 1.8833299765959153e-6 * xi2_5;
             let t289 = 1.8833299765959153e-6 * u2;
             let t290 = t283 + t284;
-            let t291 = t285 + t290;
-            let t292 = t286 + t291;
-            let t293 = t287 + t292;
-            let t294 = t288 + t293;
-            let t295 = t289 + t294;
+            let t291 = t285 + t286;
+            let t292 = t287 + t288;
+            let t293 = t290 + t291;
+            let t294 = t289 + t292;
+            let t295 = t293 + t294;
             let t296 = 0.002495898093891628 * xi2_0;
             let t297 = 8.324086971164565e-7 * xi2_1;
             let t298 = 0.9975041019061083 * xi2_2;
@@ -7352,11 +7352,11 @@ impl Controller {
             let t301 = 1.5851550724022913e-6 * xi2_5;
             let t302 = 1.5851550724022913e-6 * u2;
             let t303 = t296 + t297;
-            let t304 = t298 + t303;
-            let t305 = t299 + t304;
-            let t306 = t300 + t305;
-            let t307 = t301 + t306;
-            let t308 = t302 + t307;
+            let t304 = t298 + t299;
+            let t305 = t300 + t301;
+            let t306 = t303 + t304;
+            let t307 = t302 + t305;
+            let t308 = t306 + t307;
             let t309 = 4.985678544918478 * xi2_0;
             let t310 = 0.002495898093891628 * xi2_1;
             let t311 = -4.985678544918479 * xi2_2;
@@ -7365,11 +7365,11 @@ impl Controller {
             let t314 = 0.004676724343714326 * xi2_5;
             let t315 = 0.004676724343714326 * u2;
             let t316 = t309 + t310;
-            let t317 = t311 + t316;
-            let t318 = t312 + t317;
-            let t319 = t313 + t318;
-            let t320 = t314 + t319;
-            let t321 = t315 + t320;
+            let t317 = t311 + t312;
+            let t318 = t313 + t314;
+            let t319 = t316 + t317;
+            let t320 = t315 + t318;
+            let t321 = t319 + t320;
             let t322 = 0.8187307530779817 * xi2_4;
             let t323 = 0.18126924692201812 * xi2_5;
             let t324 = 0.18126924692201812 * u2;
@@ -7394,24 +7394,24 @@ impl Controller {
             let t343 = 4.166666666666664e-14 * rho2_4;
             let t344 = 8.333333333333323e-18 * rho2_5;
             let t345 = rho2_0 + t340;
-            let t346 = t341 + t345;
-            let t347 = t342 + t346;
-            let t348 = t343 + t347;
-            let t349 = t344 + t348;
+            let t346 = t341 + t342;
+            let t347 = t343 + t344;
+            let t348 = t345 + t346;
+            let t349 = t347 + t348;
             let t350 = 0.001 * rho2_2;
             let t351 = 5e-7 * rho2_3;
             let t352 = 1.6666666666666663e-10 * rho2_4;
             let t353 = 4.166666666666664e-14 * rho2_5;
             let t354 = rho2_1 + t350;
-            let t355 = t351 + t354;
-            let t356 = t352 + t355;
+            let t355 = t351 + t352;
+            let t356 = t354 + t355;
             let t357 = t353 + t356;
             let t358 = 0.001 * rho2_3;
             let t359 = 5e-7 * rho2_4;
             let t360 = 1.6666666666666663e-10 * rho2_5;
             let t361 = rho2_2 + t358;
-            let t362 = t359 + t361;
-            let t363 = t360 + t362;
+            let t362 = t359 + t360;
+            let t363 = t361 + t362;
             let t364 = 0.001 * rho2_4;
             let t365 = 5e-7 * rho2_5;
             let t366 = rho2_3 + t364;
@@ -7444,16 +7444,16 @@ impl Controller {
             let t392 = 5.41879582832343e-6 * t380;
             let t393 = 2.125000000000013e-8 * t382;
             let t394 = t383 + t384;
-            let t395 = t385 + t394;
-            let t396 = t386 + t395;
-            let t397 = t387 + t396;
-            let t398 = t397 - t339;
-            let t399 = t388 + t398;
-            let t400 = t389 + t399;
-            let t401 = t390 + t400;
-            let t402 = t391 + t401;
-            let t403 = t392 + t402;
-            let t404 = t393 + t403;
+            let t395 = t385 + t386;
+            let t396 = t387 - t339;
+            let t397 = t388 + t389;
+            let t398 = t390 + t391;
+            let t399 = t392 + t393;
+            let t400 = t394 + t395;
+            let t401 = t396 + t397;
+            let t402 = t398 + t399;
+            let t403 = t400 + t401;
+            let t404 = t402 + t403;
             (
                 t329,
                 t331,
