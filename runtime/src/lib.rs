@@ -108,3 +108,49 @@ macro_rules! include_robot {
         }
     };
 }
+
+/// `a * b + c` as one fused multiply-add where that is a single instruction:
+/// with the `std` feature on a target with FMA enabled at compile time
+/// (e.g. `-C target-cpu=native` on x86-64-v3) it is `f64::mul_add`,
+/// otherwise the two operations (std's `mul_add` without hardware FMA calls
+/// a slow software routine, and `core` has no `mul_add`). gcc contracts
+/// `a * b + c` this way under `-march=native`; rustc never contracts on its
+/// own, so the emitter writes the fusion out. Results differ from the
+/// unfused form in the last bit, never more.
+#[inline(always)]
+pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(all(feature = "std", target_feature = "fma"))]
+    {
+        a.mul_add(b, c)
+    }
+    #[cfg(not(all(feature = "std", target_feature = "fma")))]
+    {
+        a * b + c
+    }
+}
+
+/// `c - a * b`, fused like [`mul_add`] (`vfnmadd` with FMA).
+#[inline(always)]
+pub fn neg_mul_add(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(all(feature = "std", target_feature = "fma"))]
+    {
+        (-a).mul_add(b, c)
+    }
+    #[cfg(not(all(feature = "std", target_feature = "fma")))]
+    {
+        c - a * b
+    }
+}
+
+/// `a * b - c`, fused like [`mul_add`] (`vfmsub` with FMA).
+#[inline(always)]
+pub fn mul_sub(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(all(feature = "std", target_feature = "fma"))]
+    {
+        a.mul_add(b, -c)
+    }
+    #[cfg(not(all(feature = "std", target_feature = "fma")))]
+    {
+        a * b - c
+    }
+}

@@ -106,7 +106,7 @@ impl RobotVisitor for Elementwise {
                     let bound = 1e-10 * b.abs() + 1e-13 * scale;
                     let r = (a - b).abs() / bound.max(f64::MIN_POSITIVE);
                     worst = worst.max(r);
-                    if !(r <= 1.0) {
+                    if r.is_nan() || r > 1.0 {
                         failures.push(format!("{} sample {k} {key}[{i}]: {a} vs {b}", R::NAME));
                     }
                 }

@@ -90,6 +90,58 @@ pub fn straight_line(
             _ => {}
         }
     }
+    // Products used once, by a sum or difference, are fused into it
+    // (jointgen_runtime::mul_add and friends: one FMA where the target has
+    // it). `fused[m]` is true for such a product; it gets no statement.
+    let mut use_count = vec![0usize; live.len()];
+    for (i, &l) in live.iter().enumerate() {
+        if l {
+            for c in nodes[i].children() {
+                use_count[c.index()] += 1;
+            }
+        }
+    }
+    for o in outputs {
+        use_count[o.index()] += 2;
+    }
+    for g in guards {
+        use_count[g.pivot.index()] += 2;
+        use_count[g.scale.index()] += 2;
+    }
+    let single_product = |id: Id| matches!(nodes[id.index()], Node::Mul(..)) && use_count[id.index()] == 1;
+    let mut fused = vec![false; live.len()];
+    let mut fusion: Vec<Option<Fusion>> = vec![None; live.len()];
+    for (i, &l) in live.iter().enumerate() {
+        if !l {
+            continue;
+        }
+        let f = match nodes[i] {
+            Node::Add(a, b) => {
+                let (m, c) = if single_product(b) && !fused[b.index()] {
+                    (b, a)
+                } else if single_product(a) && !fused[a.index()] {
+                    (a, b)
+                } else {
+                    continue;
+                };
+                Some((m, c, FusionKind::Add))
+            }
+            Node::Sub(a, b) => {
+                if single_product(b) && !fused[b.index()] {
+                    Some((b, a, FusionKind::SubProduct))
+                } else if single_product(a) && !fused[a.index()] {
+                    Some((a, b, FusionKind::ProductSub))
+                } else {
+                    continue;
+                }
+            }
+            _ => continue,
+        };
+        if let Some((m, other, kind)) = f {
+            fused[m.index()] = true;
+            fusion[i] = Some(Fusion { product: m, other, kind });
+        }
+    }
     let mut expr: Vec<Option<TokenStream>> = vec![None; live.len()];
     // the temporary each node is held in, if any (literals and inputs are not)
     let mut temp_of: Vec<Option<usize>> = vec![None; live.len()];
@@ -120,7 +172,7 @@ pub fn straight_line(
             done[i] = true;
             continue;
         }
-        if done[i] {
+        if done[i] || fused[i] {
             continue;
         }
         // phase comments
@@ -172,7 +224,20 @@ pub fn straight_line(
                 ops += 2;
             }
             _ => {
-                let value = match node {
+                let value = match (node, fusion[i]) {
+                    (_, Some(Fusion { product, other, kind })) => {
+                        let Node::Mul(x, y) = nodes[product.index()] else {
+                            return Err(Error::Internal("fused node is not a product".into()));
+                        };
+                        let (x, y, c) = (e(x)?, e(y)?, e(other)?);
+                        ops += 1; // the product emitted inside the fusion
+                        match kind {
+                            FusionKind::Add => quote!(mul_add(#x, #y, #c)),
+                            FusionKind::SubProduct => quote!(neg_mul_add(#x, #y, #c)),
+                            FusionKind::ProductSub => quote!(mul_sub(#x, #y, #c)),
+                        }
+                    }
+                    (node, None) => match node {
                     Node::Add(a, b) => {
                         let (a, b) = (e(a)?, e(b)?);
                         quote!(#a + #b)
@@ -210,12 +275,17 @@ pub fn straight_line(
                         quote!(libm::sqrt(#a))
                     }
                     Node::Const(_) | Node::Var(_) => unreachable!(),
+                    },
                 };
                 let t = temp(next_temp);
+                let mut reads: Vec<Id> = node.children().collect();
+                if let Some(f) = fusion[i] {
+                    reads.extend(nodes[f.product.index()].children());
+                }
                 statements.push(Stmt {
                     tokens: quote!(let #t = #value;),
                     defines: vec![next_temp],
-                    uses: node.children().filter_map(|c| temp_of[c.index()]).collect(),
+                    uses: reads.iter().filter_map(|c| temp_of[c.index()]).collect(),
                     phase: false,
                 });
                 temp_of[i] = Some(next_temp);
@@ -262,6 +332,24 @@ pub fn straight_line(
         outputs,
         ops,
     })
+}
+
+/// How a single-use product is fused into the sum that uses it.
+#[derive(Debug, Clone, Copy)]
+enum FusionKind {
+    /// other + x y
+    Add,
+    /// other - x y
+    SubProduct,
+    /// x y - other
+    ProductSub,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Fusion {
+    product: Id,
+    other: Id,
+    kind: FusionKind,
 }
 
 /// One emitted statement and the temporaries it defines and reads.

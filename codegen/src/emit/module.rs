@@ -1052,6 +1052,7 @@ fn controller_items(
             }
         }));
     }
+    let has_reverse = variant_fns.get(1).is_some_and(Option::is_some);
     // gain constants, per axis
     for (i, a) in prep.axes.iter().enumerate() {
         let joint = quoted(&a.joint);
@@ -1125,7 +1126,6 @@ fn controller_items(
             });
         }
     }
-    let has_reverse = variant_fns[1].is_some();
     let fns: Vec<TokenStream> = variant_fns.iter().flatten().cloned().collect();
     // reset: static equilibrium from the model's gravity torques
     let reset_rows: Vec<TokenStream> = prep
@@ -1140,13 +1140,16 @@ fn controller_items(
                 Ok(quote!((#s, #su)))
             };
             let ind = pick(&a.independent)?;
-            let rev = match &a.reverse {
-                Some(l) => pick(l)?,
-                None => ind.clone(),
+            let choose = match (&a.reverse, has_reverse) {
+                (Some(l), true) => {
+                    let rev = pick(l)?;
+                    quote!(if reverse { #rev } else { #ind })
+                }
+                _ => ind,
             };
             Ok(quote! {
                 {
-                    let (per, per_u) = if reverse { #rev } else { #ind };
+                    let (per, per_u) = #choose;
                     let n_i = nq[#lit];
                     let q_i = q[#lit];
                     let mut xi = [0.0; 6];
@@ -1164,6 +1167,11 @@ fn controller_items(
         })
         .collect::<Result<Vec<_>>>()?;
     let k_arr = lit_array(&prep.axes.iter().map(|a| a.drive[0]).collect::<Vec<_>>())?;
+    let reverse_flag = if has_reverse {
+        quote!(let reverse = self.variant == Variant::ReverseLinearization;)
+    } else {
+        TokenStream::new()
+    };
     let rev_case = if has_reverse {
         quote!(Variant::ReverseLinearization => self.step_reverse_linearization(y, r),)
     } else {
@@ -1221,7 +1229,7 @@ fn controller_items(
                     return Err(Error::NonFiniteInput);
                 }
                 let stiffness: [f64; N] = #k_arr;
-                let reverse = self.variant == Variant::ReverseLinearization;
+                #reverse_flag
                 let yv = array(y);
                 let mut q = yv;
                 let mut nq = array(&gravity(&vector(q))?);

@@ -31,6 +31,8 @@ use jointgen_runtime::{
     all_finite, array, matrix, vector, Error, IndependentController, Ops, PlantParams,
     Reference, RobotModel, State, Terms, Variant,
 };
+#[allow(unused_imports)]
+use jointgen_runtime::{mul_add, mul_sub, neg_mul_add};
 
 /// Degrees of freedom.
 pub const N: usize = 2;
@@ -80,47 +82,36 @@ pub fn dynamics(
     let [qd0, qd1] = array(qd);
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
-    let t2 = -0.2 * t1;
-    let t3 = 0.485 - t2;
-    let t4 = 0.1 * t1;
-    let t5 = 0.06000000000000001 + t4;
+    let t2 = neg_mul_add(-0.2, t1, 0.485);
+    let t3 = mul_add(0.1, t1, 0.06000000000000001);
     // LDL^T factorisation of M(q)
-    let (t6, t7) = libm::sincos(q0);
+    let (t4, t5) = libm::sincos(q0);
     // body velocity jets, order 0
-    let t8 = 0.5 * qd0;
-    let t9 = t0 * t8;
-    let t10 = t1 * t8;
-    let t11 = qd0 + qd1;
-    let t12 = 0.2 * t11;
-    let t13 = t10 + t12;
+    let t6 = 0.5 * qd0;
+    let t7 = t0 * t6;
+    let t8 = t1 * t6;
+    let t9 = qd0 + qd1;
+    let t10 = mul_add(0.2, t9, t8);
     // body velocity jets, order 1 (q[2] unknown: 0)
-    let t14 = 9.81 * t6;
-    let t15 = 9.81 * t7;
-    let t16 = t1 * t14;
-    let t17 = t0 * t15;
-    let t18 = t0 * t14;
-    let t19 = t1 * t15;
-    let t20 = t16 + t17;
-    let t21 = t19 - t18;
-    let t22 = qd1 * t10;
-    let t23 = qd1 * t9;
-    let t24 = t20 + t22;
-    let t25 = t21 - t23;
+    let t11 = 9.81 * t4;
+    let t12 = 9.81 * t5;
+    let t13 = t1 * t11;
+    let t14 = t1 * t12;
+    let t15 = mul_add(t0, t12, t13);
+    let t16 = neg_mul_add(t0, t11, t14);
+    let t17 = mul_add(qd1, t8, t15);
+    let t18 = neg_mul_add(qd1, t7, t16);
     // body forces about the COM, order 0
-    let t26 = 4.905 * t7;
-    let t27 = t11 * t13;
-    let t28 = t9 * t11;
-    let t29 = t24 - t27;
-    let t30 = t25 + t28;
-    let t31 = 0.2 * t30;
+    let t19 = 4.905 * t5;
+    let t20 = neg_mul_add(t9, t10, t17);
+    let t21 = mul_add(t7, t9, t18);
+    let t22 = 0.2 * t21;
     // backward pass, order 0: subtree forces and joint torques
-    let t32 = t0 * t29;
-    let t33 = t1 * t30;
-    let t34 = t32 + t33;
-    let t35 = 0.5 * t34;
-    let t36 = t26 + t35;
-    let t37 = t31 + t36;
-    let out = [t3, t5, t5, 0.06000000000000001, t37, t31];
+    let t23 = t0 * t20;
+    let t24 = mul_add(t1, t21, t23);
+    let t25 = mul_add(0.5, t24, t19);
+    let t26 = t22 + t25;
+    let out = [t2, t3, t3, 0.06000000000000001, t26, t22];
     if !all_finite(&out) {
         return Err(
             if q.iter().chain(qd.iter()).all(|a| a.is_finite()) {
@@ -150,586 +141,325 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
     let [v0, v1] = array(v);
-    let (
-        t0,
-        t1,
-        t3,
-        t5,
-        t6,
-        t7,
-        t10,
-        t14,
-        t15,
-        t16,
-        t18,
-        t19,
-        t20,
-        t52,
-        t54,
-        t55,
-        t56,
-        t59,
-        t60,
-        t61,
-        t62,
-        t65,
-        t66,
-        t67,
-        t69,
-        t70,
-        t73,
-        t78,
-        t79,
-        t89,
-        t91,
-        t100,
-        t102,
-        t103,
-        t113,
-    ) = {
-        // M(q): composite rigid body algorithm
-        let (t0, t1) = libm::sincos(q1);
-        let t2 = -0.2 * t1;
-        let t3 = 0.485 - t2;
-        if t3 <= PIVOT_TOLERANCE * t3 {
-            return Err(Error::SingularMassMatrix {
-                joint: 0,
-            });
-        }
-        let t4 = 0.1 * t1;
-        let t5 = 0.06000000000000001 + t4;
-        // LDL^T factorisation of M(q)
-        let t6 = 1.0 / t3;
-        let t7 = t5 * t6;
-        let t8 = t5 * t7;
-        let t9 = 0.06000000000000001 - t8;
-        if t9 <= PIVOT_TOLERANCE * 0.06000000000000001 {
-            return Err(Error::SingularMassMatrix {
-                joint: 1,
-            });
-        }
-        let t10 = 1.0 / t9;
-        let (t11, t12) = libm::sincos(q0);
-        // body velocity jets, order 0
-        let t13 = 0.5 * qd0;
-        let t14 = t0 * t13;
-        let t15 = t1 * t13;
-        let t16 = qd0 + qd1;
-        let t17 = 0.2 * t16;
-        let t18 = t15 + t17;
-        // body velocity jets, order 1 (q[2] unknown: 0)
-        let t19 = 9.81 * t11;
-        let t20 = 9.81 * t12;
-        let t21 = t1 * t19;
-        let t22 = t0 * t20;
-        let t23 = t0 * t19;
-        let t24 = t1 * t20;
-        let t25 = t21 + t22;
-        let t26 = t24 - t23;
-        let t27 = qd1 * t15;
-        let t28 = qd1 * t14;
-        let t29 = t25 + t27;
-        let t30 = t26 - t28;
-        // body forces about the COM, order 0
-        let t31 = 4.905 * t12;
-        let t32 = t16 * t18;
-        let t33 = t14 * t16;
-        let t34 = t29 - t32;
-        let t35 = t30 + t33;
-        let t36 = 0.2 * t35;
-        // backward pass, order 0: subtree forces and joint torques
-        let t37 = t0 * t34;
-        let t38 = t1 * t35;
-        let t39 = t37 + t38;
-        let t40 = 0.5 * t39;
-        let t41 = t31 + t40;
-        let t42 = t36 + t41;
-        // q'' = M^-1 (K (p - q) - h)
-        let t43 = p0 - q0;
-        let t44 = 200.0 * t43;
-        let t45 = p1 - q1;
-        let t46 = 150.0 * t45;
-        let t47 = t44 - t42;
-        let t48 = t46 - t36;
-        let t49 = t7 * t47;
-        let t50 = t48 - t49;
-        let t51 = t6 * t47;
-        let t52 = t10 * t50;
-        let t53 = t7 * t52;
-        let t54 = t51 - t53;
-        let t55 = 0.5 * t54;
-        let t56 = 0.5 * t52;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t57 = t0 * t55;
-        let t58 = t1 * t55;
-        let t59 = t25 + t57;
-        let t60 = t26 + t58;
-        let t61 = t52 + t54;
-        let t62 = t29 + t57;
-        let t63 = 0.2 * t61;
-        let t64 = t58 + t63;
-        let t65 = t30 + t64;
-        // forces, order 0: contribution of q[2] (backward pass)
-        let t66 = t34 + t57;
-        let t67 = t35 + t64;
-        // body velocity jets, order 2 (q[3] unknown: 0)
-        let t68 = qd0 * qd0;
-        let t69 = -0.5 * t68;
-        let t70 = qd0 * t20;
-        let t71 = qd0 * t19;
-        let t72 = qd1 * qd1;
-        let t73 = -0.5 * t72;
-        let t74 = t1 * t70;
-        let t75 = t0 * t71;
-        let t76 = t0 * t70;
-        let t77 = t1 * t71;
-        let t78 = t74 - t75;
-        let t79 = t76 + t77;
-        let t80 = qd1 * t60;
-        let t81 = qd1 * t59;
-        let t82 = t14 * t73;
-        let t83 = t15 * t56;
-        let t84 = t14 * t56;
-        let t85 = t15 * t73;
-        let t86 = t82 + t83;
-        let t87 = t85 - t84;
-        let t88 = t78 + t80;
-        let t89 = t86 + t88;
-        let t90 = t79 + t81;
-        let t91 = t87 - t90;
-        // body forces about the COM, order 1
-        let t92 = -0.5 * t71;
-        let t93 = 2.0 * t89;
-        let t94 = 2.0 * t91;
-        let t95 = t16 * t65;
-        let t96 = t16 * t62;
-        let t97 = t18 * t61;
-        let t98 = t14 * t61;
-        let t99 = t93 - t95;
-        let t100 = t99 - t97;
-        let t101 = t94 + t96;
-        let t102 = t98 + t101;
-        let t103 = 0.2 * t102;
-        // backward pass, order 1: subtree forces and joint torques
-        let t104 = qd1 * t67;
-        let t105 = qd1 * t66;
-        let t106 = t100 - t104;
-        let t107 = t102 + t105;
-        let t108 = t0 * t106;
-        let t109 = t1 * t107;
-        let t110 = t108 + t109;
-        let t111 = 0.5 * t110;
-        let t112 = t92 + t111;
-        let t113 = t103 + t112;
-        (
-            t0,
-            t1,
-            t3,
-            t5,
-            t6,
-            t7,
-            t10,
-            t14,
-            t15,
-            t16,
-            t18,
-            t19,
-            t20,
-            t52,
-            t54,
-            t55,
-            t56,
-            t59,
-            t60,
-            t61,
-            t62,
-            t65,
-            t66,
-            t67,
-            t69,
-            t70,
-            t73,
-            t78,
-            t79,
-            t89,
-            t91,
-            t100,
-            t102,
-            t103,
-            t113,
-        )
-    };
-    let (
-        t123,
-        t125,
-        t126,
-        t127,
-        t131,
-        t132,
-        t133,
-        t134,
-        t137,
-        t140,
-        t141,
-        t148,
-        t149,
-        t152,
-        t153,
-        t159,
-        t160,
-        t165,
-        t172,
-        t173,
-        t178,
-        t179,
-        t196,
-        t199,
-        t216,
-        t219,
-        t238,
-    ) = {
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t114 = pd0 - qd0;
-        let t115 = 200.0 * t114;
-        let t116 = pd1 - qd1;
-        let t117 = 150.0 * t116;
-        let t118 = t115 - t113;
-        let t119 = t117 - t103;
-        let t120 = t7 * t118;
-        let t121 = t119 - t120;
-        let t122 = t6 * t118;
-        let t123 = t10 * t121;
-        let t124 = t7 * t123;
-        let t125 = t122 - t124;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t126 = 0.5 * t125;
-        let t127 = 0.5 * t123;
-        let t128 = 0.25 * t125;
-        let t129 = t0 * t128;
-        let t130 = t1 * t128;
-        let t131 = t78 + t129;
-        let t132 = t130 - t79;
-        let t133 = t126 + t127;
-        let t134 = t89 + t129;
-        let t135 = 0.2 * t133;
-        let t136 = t130 + t135;
-        let t137 = t91 + t136;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t138 = 2.0 * t129;
-        let t139 = 2.0 * t136;
-        let t140 = t100 + t138;
-        let t141 = t102 + t139;
-        let t142 = q0 - p0;
-        let t143 = 200.0 * t142;
-        let t144 = q1 - p1;
-        let t145 = 150.0 * t144;
-        let t146 = 0.2 * pd0;
-        let t147 = m0 - t146;
-        let t148 = t143 + t147;
-        let t149 = 12.5 * t148;
-        let t150 = 0.1 * pd1;
-        let t151 = m1 - t150;
-        let t152 = t145 + t151;
-        let t153 = 25.0 * t152;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t154 = qd0 * t69;
-        let t155 = qd0 * t55;
-        let t156 = qd0 * t54;
-        let t157 = t126 + t154;
-        let t158 = t155 + t156;
-        let t159 = 0.3333333333333333 * t157;
-        let t160 = -0.3333333333333333 * t158;
-        let t161 = t19 * t69;
-        let t162 = t20 * t55;
-        let t163 = t19 * t55;
-        let t164 = t20 * t69;
-        let t165 = t161 + t162;
-        let t166 = t164 - t163;
-        let t167 = qd1 * t73;
-        let t168 = qd1 * t56;
-        let t169 = qd1 * t52;
-        let t170 = t127 + t167;
-        let t171 = t168 + t169;
-        let t172 = 0.3333333333333333 * t170;
-        let t173 = -0.3333333333333333 * t171;
-        let t174 = t1 * t165;
-        let t175 = t0 * t166;
-        let t176 = t0 * t165;
-        let t177 = t1 * t166;
-        let t178 = t174 + t175;
-        let t179 = t177 - t176;
-        let t180 = qd1 * t132;
-        let t181 = qd1 * t131;
-        let t182 = t59 * t73;
-        let t183 = t56 * t60;
-        let t184 = t56 * t59;
-        let t185 = t60 * t73;
-        let t186 = t182 + t183;
-        let t187 = t185 - t184;
-        let t188 = t14 * t173;
-        let t189 = t15 * t172;
-        let t190 = t14 * t172;
-        let t191 = t15 * t173;
-        let t192 = t188 + t189;
-        let t193 = t191 - t190;
-        let t194 = t178 + t180;
-        let t195 = t186 + t192;
-        let t196 = t194 + t195;
-        let t197 = t179 - t181;
-        let t198 = t187 + t193;
-        let t199 = t197 + t198;
-        // body forces about the COM, order 2
-        let t200 = 3.0 * t166;
-        let t201 = qd0 * t70;
-        let t202 = t19 * t54;
-        let t203 = t200 + t201;
-        let t204 = t202 + t203;
-        let t205 = 0.5 * t204;
-        let t206 = 3.0 * t196;
-        let t207 = 3.0 * t199;
-        let t208 = t16 * t137;
-        let t209 = t16 * t134;
-        let t210 = t61 * t65;
-        let t211 = t61 * t62;
-        let t212 = t18 * t133;
-        let t213 = t14 * t133;
-        let t214 = t206 - t208;
-        let t215 = t210 + t212;
-        let t216 = t214 - t215;
-        let t217 = t207 + t209;
-        let t218 = t211 + t213;
-        let t219 = t217 + t218;
-        let t220 = 0.2 * t219;
-        // backward pass, order 2: subtree forces and joint torques
-        let t221 = qd1 * t141;
-        let t222 = qd1 * t140;
-        let t223 = t66 * t73;
-        let t224 = t56 * t67;
-        let t225 = t56 * t66;
-        let t226 = t67 * t73;
-        let t227 = t223 - t224;
-        let t228 = t225 + t226;
-        let t229 = t216 - t221;
-        let t230 = t227 + t229;
-        let t231 = t219 + t222;
-        let t232 = t228 + t231;
-        let t233 = t0 * t230;
-        let t234 = t1 * t232;
-        let t235 = t233 + t234;
-        let t236 = 0.5 * t235;
-        let t237 = t205 + t236;
-        let t238 = t220 + t237;
-        (
-            t123,
-            t125,
-            t126,
-            t127,
-            t131,
-            t132,
-            t133,
-            t134,
-            t137,
-            t140,
-            t141,
-            t148,
-            t149,
-            t152,
-            t153,
-            t159,
-            t160,
-            t165,
-            t172,
-            t173,
-            t178,
-            t179,
-            t196,
-            t199,
-            t216,
-            t219,
-            t238,
-        )
-    };
-    let (t345, t372) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t239 = t149 - t54;
-        let t240 = 200.0 * t239;
-        let t241 = t153 - t52;
-        let t242 = 150.0 * t241;
-        let t243 = 2.0 * t238;
-        let t244 = t240 - t243;
-        let t245 = 0.4 * t219;
-        let t246 = t242 - t245;
-        let t247 = t7 * t244;
-        let t248 = t246 - t247;
-        let t249 = t6 * t244;
-        let t250 = t10 * t248;
-        let t251 = t7 * t250;
-        let t252 = t249 - t251;
-        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t253 = 0.16666666666666666 * t252;
-        let t254 = 0.16666666666666666 * t250;
-        let t255 = 0.08333333333333333 * t252;
-        let t256 = t0 * t255;
-        let t257 = t1 * t255;
-        let t258 = t178 + t256;
-        let t259 = t179 + t257;
-        let t260 = t253 + t254;
-        let t261 = t196 + t256;
-        let t262 = 0.2 * t260;
-        let t263 = t257 + t262;
-        let t264 = t199 + t263;
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t265 = 3.0 * t256;
-        let t266 = 3.0 * t263;
-        let t267 = t216 + t265;
-        let t268 = t219 + t266;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t269 = t19 * t160;
-        let t270 = t20 * t159;
-        let t271 = t19 * t159;
-        let t272 = t20 * t160;
-        let t273 = t269 + t270;
-        let t274 = t272 - t271;
-        let t275 = qd1 * t173;
-        let t276 = qd1 * t172;
-        let t277 = t52 * t73;
-        let t278 = t52 * t56;
-        let t279 = qd1 * t127;
-        let t280 = t275 + t277;
-        let t281 = t254 + t280;
-        let t282 = t276 + t278;
-        let t283 = t279 + t282;
-        let t284 = 0.25 * t281;
-        let t285 = -0.25 * t283;
-        let t286 = t1 * t273;
-        let t287 = t0 * t274;
-        let t288 = t0 * t273;
-        let t289 = t1 * t274;
-        let t290 = t286 + t287;
-        let t291 = t289 - t288;
-        let t292 = qd1 * t259;
-        let t293 = qd1 * t258;
-        let t294 = t73 * t131;
-        let t295 = t56 * t132;
-        let t296 = t56 * t131;
-        let t297 = t73 * t132;
-        let t298 = t294 + t295;
-        let t299 = t297 - t296;
-        let t300 = t59 * t173;
-        let t301 = t60 * t172;
-        let t302 = t59 * t172;
-        let t303 = t60 * t173;
-        let t304 = t300 + t301;
-        let t305 = t303 - t302;
-        let t306 = t14 * t285;
-        let t307 = t15 * t284;
-        let t308 = t14 * t284;
-        let t309 = t15 * t285;
-        let t310 = t306 + t307;
-        let t311 = t309 - t308;
-        let t312 = t290 + t292;
-        let t313 = t298 + t304;
-        let t314 = t312 + t313;
-        let t315 = t310 + t314;
-        let t316 = t291 - t293;
-        let t317 = t299 + t305;
-        let t318 = t316 + t317;
-        let t319 = t311 + t318;
-        // body forces about the COM, order 3
-        let t320 = 4.0 * t274;
-        let t321 = qd0 * t165;
-        let t322 = t54 * t70;
-        let t323 = t19 * t126;
-        let t324 = t320 + t321;
-        let t325 = t322 + t323;
-        let t326 = t324 + t325;
-        let t327 = 0.5 * t326;
-        let t328 = 4.0 * t315;
-        let t329 = 4.0 * t319;
-        let t330 = t16 * t264;
-        let t331 = t16 * t261;
-        let t332 = t61 * t137;
-        let t333 = t61 * t134;
-        let t334 = t65 * t133;
-        let t335 = t62 * t133;
-        let t336 = t18 * t260;
-        let t337 = t14 * t260;
-        let t338 = t328 - t330;
-        let t339 = t332 + t334;
-        let t340 = t338 - t339;
-        let t341 = t340 - t336;
-        let t342 = t329 + t331;
-        let t343 = t333 + t335;
-        let t344 = t342 + t343;
-        let t345 = t337 + t344;
-        let t346 = 0.2 * t345;
-        // backward pass, order 3: subtree forces and joint torques
-        let t347 = qd1 * t268;
-        let t348 = qd1 * t267;
-        let t349 = t73 * t140;
-        let t350 = t56 * t141;
-        let t351 = t56 * t140;
-        let t352 = t73 * t141;
-        let t353 = t349 - t350;
-        let t354 = t351 + t352;
-        let t355 = t66 * t173;
-        let t356 = t67 * t172;
-        let t357 = t66 * t172;
-        let t358 = t67 * t173;
-        let t359 = t355 - t356;
-        let t360 = t357 + t358;
-        let t361 = t341 - t347;
-        let t362 = t353 + t359;
-        let t363 = t361 + t362;
-        let t364 = t345 + t348;
-        let t365 = t354 + t360;
-        let t366 = t364 + t365;
-        let t367 = t0 * t363;
-        let t368 = t1 * t366;
-        let t369 = t367 + t368;
-        let t370 = 0.5 * t369;
-        let t371 = t327 + t370;
-        let t372 = t346 + t371;
-        (t345, t372)
-    };
-    let (t399, t404) = {
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t373 = qd0 - pd0;
-        let t374 = 200.0 * t373;
-        let t375 = qd1 - pd1;
-        let t376 = 150.0 * t375;
-        let t377 = -200.0 * m0;
-        let t378 = 2.5 * t148;
-        let t379 = t377 - t378;
-        let t380 = t374 + t379;
-        let t381 = 12.5 * t380;
-        let t382 = -200.0 * m1;
-        let t383 = 2.5 * t152;
-        let t384 = t382 - t383;
-        let t385 = t376 + t384;
-        let t386 = 25.0 * t385;
-        let t387 = t381 - t125;
-        let t388 = 200.0 * t387;
-        let t389 = t386 - t123;
-        let t390 = 150.0 * t389;
-        let t391 = 6.0 * t372;
-        let t392 = t388 - t391;
-        let t393 = 1.2000000000000002 * t345;
-        let t394 = t390 - t393;
-        // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-        let t395 = v0 * t3;
-        let t396 = v1 * t5;
-        let t397 = t395 + t396;
-        let t398 = t397 - t392;
-        let t399 = 1e-6 * t398;
-        let t400 = v0 * t5;
-        let t401 = 0.06000000000000001 * v1;
-        let t402 = t400 + t401;
-        let t403 = t402 - t394;
-        let t404 = 8.88888888888889e-7 * t403;
-        (t399, t404)
-    };
-    let out = [t399, t404];
+    // M(q): composite rigid body algorithm
+    let (t0, t1) = libm::sincos(q1);
+    let t2 = neg_mul_add(-0.2, t1, 0.485);
+    if t2 <= PIVOT_TOLERANCE * t2 {
+        return Err(Error::SingularMassMatrix {
+            joint: 0,
+        });
+    }
+    let t3 = mul_add(0.1, t1, 0.06000000000000001);
+    // LDL^T factorisation of M(q)
+    let t4 = 1.0 / t2;
+    let t5 = t3 * t4;
+    let t6 = neg_mul_add(t3, t5, 0.06000000000000001);
+    if t6 <= PIVOT_TOLERANCE * 0.06000000000000001 {
+        return Err(Error::SingularMassMatrix {
+            joint: 1,
+        });
+    }
+    let t7 = 1.0 / t6;
+    let (t8, t9) = libm::sincos(q0);
+    // body velocity jets, order 0
+    let t10 = 0.5 * qd0;
+    let t11 = t0 * t10;
+    let t12 = t1 * t10;
+    let t13 = qd0 + qd1;
+    let t14 = mul_add(0.2, t13, t12);
+    // body velocity jets, order 1 (q[2] unknown: 0)
+    let t15 = 9.81 * t8;
+    let t16 = 9.81 * t9;
+    let t17 = t1 * t15;
+    let t18 = t1 * t16;
+    let t19 = mul_add(t0, t16, t17);
+    let t20 = neg_mul_add(t0, t15, t18);
+    let t21 = mul_add(qd1, t12, t19);
+    let t22 = neg_mul_add(qd1, t11, t20);
+    // body forces about the COM, order 0
+    let t23 = 4.905 * t9;
+    let t24 = neg_mul_add(t13, t14, t21);
+    let t25 = mul_add(t11, t13, t22);
+    let t26 = 0.2 * t25;
+    // backward pass, order 0: subtree forces and joint torques
+    let t27 = t0 * t24;
+    let t28 = mul_add(t1, t25, t27);
+    let t29 = mul_add(0.5, t28, t23);
+    let t30 = t26 + t29;
+    // q'' = M^-1 (K (p - q) - h)
+    let t31 = p0 - q0;
+    let t32 = p1 - q1;
+    let t33 = mul_sub(200.0, t31, t30);
+    let t34 = mul_sub(150.0, t32, t26);
+    let t35 = neg_mul_add(t5, t33, t34);
+    let t36 = t4 * t33;
+    let t37 = t7 * t35;
+    let t38 = neg_mul_add(t5, t37, t36);
+    let t39 = 0.5 * t38;
+    let t40 = 0.5 * t37;
+    // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+    let t41 = t0 * t39;
+    let t42 = t1 * t39;
+    let t43 = t19 + t41;
+    let t44 = t20 + t42;
+    let t45 = t37 + t38;
+    let t46 = t21 + t41;
+    let t47 = mul_add(0.2, t45, t42);
+    let t48 = t22 + t47;
+    // forces, order 0: contribution of q[2] (backward pass)
+    let t49 = t24 + t41;
+    let t50 = t25 + t47;
+    // body velocity jets, order 2 (q[3] unknown: 0)
+    let t51 = qd0 * qd0;
+    let t52 = -0.5 * t51;
+    let t53 = qd0 * t16;
+    let t54 = qd0 * t15;
+    let t55 = qd1 * qd1;
+    let t56 = -0.5 * t55;
+    let t57 = t1 * t53;
+    let t58 = t0 * t53;
+    let t59 = neg_mul_add(t0, t54, t57);
+    let t60 = mul_add(t1, t54, t58);
+    let t61 = t11 * t56;
+    let t62 = t12 * t56;
+    let t63 = mul_add(t12, t40, t61);
+    let t64 = neg_mul_add(t11, t40, t62);
+    let t65 = mul_add(qd1, t44, t59);
+    let t66 = t63 + t65;
+    let t67 = mul_add(qd1, t43, t60);
+    let t68 = t64 - t67;
+    // body forces about the COM, order 1
+    let t69 = -0.5 * t54;
+    let t70 = 2.0 * t66;
+    let t71 = 2.0 * t68;
+    let t72 = neg_mul_add(t13, t48, t70);
+    let t73 = neg_mul_add(t14, t45, t72);
+    let t74 = mul_add(t13, t46, t71);
+    let t75 = mul_add(t11, t45, t74);
+    let t76 = 0.2 * t75;
+    // backward pass, order 1: subtree forces and joint torques
+    let t77 = neg_mul_add(qd1, t50, t73);
+    let t78 = mul_add(qd1, t49, t75);
+    let t79 = t0 * t77;
+    let t80 = mul_add(t1, t78, t79);
+    let t81 = mul_add(0.5, t80, t69);
+    let t82 = t76 + t81;
+    // q''' = M^-1 (K (p' - q') - R_1)
+    let t83 = pd0 - qd0;
+    let t84 = pd1 - qd1;
+    let t85 = mul_sub(200.0, t83, t82);
+    let t86 = mul_sub(150.0, t84, t76);
+    let t87 = neg_mul_add(t5, t85, t86);
+    let t88 = t4 * t85;
+    let t89 = t7 * t87;
+    let t90 = neg_mul_add(t5, t89, t88);
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t91 = 0.5 * t90;
+    let t92 = 0.5 * t89;
+    let t93 = 0.25 * t90;
+    let t94 = t0 * t93;
+    let t95 = t1 * t93;
+    let t96 = t59 + t94;
+    let t97 = t95 - t60;
+    let t98 = t91 + t92;
+    let t99 = t66 + t94;
+    let t100 = mul_add(0.2, t98, t95);
+    let t101 = t68 + t100;
+    // forces, order 1: contribution of q[3] (backward pass)
+    let t102 = mul_add(2.0, t94, t73);
+    let t103 = mul_add(2.0, t100, t75);
+    let t104 = q0 - p0;
+    let t105 = q1 - p1;
+    let t106 = neg_mul_add(0.2, pd0, m0);
+    let t107 = mul_add(200.0, t104, t106);
+    let t108 = neg_mul_add(0.1, pd1, m1);
+    let t109 = mul_add(150.0, t105, t108);
+    // body velocity jets, order 3 (q[4] unknown: 0)
+    let t110 = qd0 * t39;
+    let t111 = mul_add(qd0, t52, t91);
+    let t112 = mul_add(qd0, t38, t110);
+    let t113 = 0.3333333333333333 * t111;
+    let t114 = -0.3333333333333333 * t112;
+    let t115 = t15 * t52;
+    let t116 = t16 * t52;
+    let t117 = mul_add(t16, t39, t115);
+    let t118 = neg_mul_add(t15, t39, t116);
+    let t119 = qd1 * t40;
+    let t120 = mul_add(qd1, t56, t92);
+    let t121 = mul_add(qd1, t37, t119);
+    let t122 = 0.3333333333333333 * t120;
+    let t123 = -0.3333333333333333 * t121;
+    let t124 = t1 * t117;
+    let t125 = t1 * t118;
+    let t126 = mul_add(t0, t118, t124);
+    let t127 = neg_mul_add(t0, t117, t125);
+    let t128 = t43 * t56;
+    let t129 = t44 * t56;
+    let t130 = mul_add(t40, t44, t128);
+    let t131 = neg_mul_add(t40, t43, t129);
+    let t132 = t11 * t123;
+    let t133 = t12 * t123;
+    let t134 = mul_add(t12, t122, t132);
+    let t135 = neg_mul_add(t11, t122, t133);
+    let t136 = mul_add(qd1, t97, t126);
+    let t137 = t130 + t134;
+    let t138 = t136 + t137;
+    let t139 = neg_mul_add(qd1, t96, t127);
+    let t140 = t131 + t135;
+    let t141 = t139 + t140;
+    // body forces about the COM, order 2
+    let t142 = 3.0 * t118;
+    let t143 = mul_add(qd0, t53, t142);
+    let t144 = mul_add(t15, t38, t143);
+    let t145 = 0.5 * t144;
+    let t146 = 3.0 * t138;
+    let t147 = 3.0 * t141;
+    let t148 = t45 * t48;
+    let t149 = t45 * t46;
+    let t150 = neg_mul_add(t13, t101, t146);
+    let t151 = mul_add(t14, t98, t148);
+    let t152 = t150 - t151;
+    let t153 = mul_add(t13, t99, t147);
+    let t154 = mul_add(t11, t98, t149);
+    let t155 = t153 + t154;
+    // backward pass, order 2: subtree forces and joint torques
+    let t156 = t49 * t56;
+    let t157 = t40 * t49;
+    let t158 = neg_mul_add(t40, t50, t156);
+    let t159 = mul_add(t50, t56, t157);
+    let t160 = neg_mul_add(qd1, t103, t152);
+    let t161 = t158 + t160;
+    let t162 = mul_add(qd1, t102, t155);
+    let t163 = t159 + t162;
+    let t164 = t0 * t161;
+    let t165 = mul_add(t1, t163, t164);
+    let t166 = mul_add(0.5, t165, t145);
+    let t167 = mul_add(0.2, t155, t166);
+    // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+    let t168 = mul_sub(12.5, t107, t38);
+    let t169 = 200.0 * t168;
+    let t170 = mul_sub(25.0, t109, t37);
+    let t171 = 150.0 * t170;
+    let t172 = neg_mul_add(2.0, t167, t169);
+    let t173 = neg_mul_add(0.4, t155, t171);
+    let t174 = neg_mul_add(t5, t172, t173);
+    let t175 = t4 * t172;
+    let t176 = t7 * t174;
+    let t177 = neg_mul_add(t5, t176, t175);
+    // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+    let t178 = 0.16666666666666666 * t176;
+    let t179 = 0.08333333333333333 * t177;
+    let t180 = t0 * t179;
+    let t181 = t1 * t179;
+    let t182 = t126 + t180;
+    let t183 = t127 + t181;
+    let t184 = mul_add(0.16666666666666666, t177, t178);
+    let t185 = t138 + t180;
+    let t186 = mul_add(0.2, t184, t181);
+    let t187 = t141 + t186;
+    // forces, order 2: contribution of q[4] (backward pass)
+    let t188 = mul_add(3.0, t180, t152);
+    let t189 = mul_add(3.0, t186, t155);
+    // body velocity jets, order 4 (q[5] unknown: 0)
+    let t190 = t15 * t114;
+    let t191 = t16 * t114;
+    let t192 = mul_add(t16, t113, t190);
+    let t193 = neg_mul_add(t15, t113, t191);
+    let t194 = qd1 * t123;
+    let t195 = qd1 * t122;
+    let t196 = mul_add(t37, t56, t194);
+    let t197 = t178 + t196;
+    let t198 = mul_add(t37, t40, t195);
+    let t199 = mul_add(qd1, t92, t198);
+    let t200 = 0.25 * t197;
+    let t201 = -0.25 * t199;
+    let t202 = t1 * t192;
+    let t203 = t1 * t193;
+    let t204 = mul_add(t0, t193, t202);
+    let t205 = neg_mul_add(t0, t192, t203);
+    let t206 = t56 * t96;
+    let t207 = t56 * t97;
+    let t208 = mul_add(t40, t97, t206);
+    let t209 = neg_mul_add(t40, t96, t207);
+    let t210 = t43 * t123;
+    let t211 = t44 * t123;
+    let t212 = mul_add(t44, t122, t210);
+    let t213 = neg_mul_add(t43, t122, t211);
+    let t214 = t11 * t201;
+    let t215 = t12 * t201;
+    let t216 = mul_add(t12, t200, t214);
+    let t217 = neg_mul_add(t11, t200, t215);
+    let t218 = mul_add(qd1, t183, t204);
+    let t219 = t208 + t212;
+    let t220 = t218 + t219;
+    let t221 = t216 + t220;
+    let t222 = neg_mul_add(qd1, t182, t205);
+    let t223 = t209 + t213;
+    let t224 = t222 + t223;
+    let t225 = t217 + t224;
+    // body forces about the COM, order 3
+    let t226 = 4.0 * t193;
+    let t227 = t38 * t53;
+    let t228 = mul_add(qd0, t117, t226);
+    let t229 = mul_add(t15, t91, t227);
+    let t230 = t228 + t229;
+    let t231 = 0.5 * t230;
+    let t232 = 4.0 * t221;
+    let t233 = 4.0 * t225;
+    let t234 = t45 * t101;
+    let t235 = t45 * t99;
+    let t236 = neg_mul_add(t13, t187, t232);
+    let t237 = mul_add(t48, t98, t234);
+    let t238 = t236 - t237;
+    let t239 = neg_mul_add(t14, t184, t238);
+    let t240 = mul_add(t13, t185, t233);
+    let t241 = mul_add(t46, t98, t235);
+    let t242 = t240 + t241;
+    let t243 = mul_add(t11, t184, t242);
+    // backward pass, order 3: subtree forces and joint torques
+    let t244 = t56 * t102;
+    let t245 = t40 * t102;
+    let t246 = neg_mul_add(t40, t103, t244);
+    let t247 = mul_add(t56, t103, t245);
+    let t248 = t49 * t123;
+    let t249 = t49 * t122;
+    let t250 = neg_mul_add(t50, t122, t248);
+    let t251 = mul_add(t50, t123, t249);
+    let t252 = neg_mul_add(qd1, t189, t239);
+    let t253 = t246 + t250;
+    let t254 = t252 + t253;
+    let t255 = mul_add(qd1, t188, t243);
+    let t256 = t247 + t251;
+    let t257 = t255 + t256;
+    let t258 = t0 * t254;
+    let t259 = mul_add(t1, t257, t258);
+    let t260 = mul_add(0.5, t259, t231);
+    let t261 = mul_add(0.2, t243, t260);
+    // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+    let t262 = qd0 - pd0;
+    let t263 = qd1 - pd1;
+    let t264 = -200.0 * m0;
+    let t265 = neg_mul_add(2.5, t107, t264);
+    let t266 = mul_add(200.0, t262, t265);
+    let t267 = -200.0 * m1;
+    let t268 = neg_mul_add(2.5, t109, t267);
+    let t269 = mul_add(150.0, t263, t268);
+    let t270 = mul_sub(12.5, t266, t90);
+    let t271 = 200.0 * t270;
+    let t272 = mul_sub(25.0, t269, t89);
+    let t273 = 150.0 * t272;
+    let t274 = neg_mul_add(6.0, t261, t271);
+    let t275 = neg_mul_add(1.2000000000000002, t243, t273);
+    // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
+    let t276 = v0 * t2;
+    let t277 = mul_add(v1, t3, t276);
+    let t278 = t277 - t274;
+    let t279 = 1e-6 * t278;
+    let t280 = v0 * t3;
+    let t281 = mul_add(0.06000000000000001, v1, t280);
+    let t282 = t281 - t275;
+    let t283 = 8.88888888888889e-7 * t282;
+    let out = [t279, t283];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() && v.iter().all(|a| a.is_finite()) {
@@ -770,617 +500,346 @@ pub fn tracking_control(
     let [r3_0, r3_1] = array(&reference.r[3]);
     let [r4_0, r4_1] = array(&reference.r[4]);
     let [r5_0, r5_1] = array(&reference.r[5]);
-    let (
-        t0,
-        t1,
-        t3,
-        t5,
-        t6,
-        t7,
-        t10,
-        t14,
-        t15,
-        t16,
-        t18,
-        t19,
-        t20,
-        t52,
-        t54,
-        t55,
-        t56,
-        t59,
-        t60,
-        t61,
-        t62,
-        t65,
-        t66,
-        t67,
-        t69,
-        t70,
-        t73,
-        t78,
-        t79,
-        t89,
-        t91,
-        t100,
-        t102,
-        t103,
-        t113,
-    ) = {
-        // M(q): composite rigid body algorithm
-        let (t0, t1) = libm::sincos(q1);
-        let t2 = -0.2 * t1;
-        let t3 = 0.485 - t2;
-        if t3 <= PIVOT_TOLERANCE * t3 {
-            return Err(Error::SingularMassMatrix {
-                joint: 0,
-            });
-        }
-        let t4 = 0.1 * t1;
-        let t5 = 0.06000000000000001 + t4;
-        // LDL^T factorisation of M(q)
-        let t6 = 1.0 / t3;
-        let t7 = t5 * t6;
-        let t8 = t5 * t7;
-        let t9 = 0.06000000000000001 - t8;
-        if t9 <= PIVOT_TOLERANCE * 0.06000000000000001 {
-            return Err(Error::SingularMassMatrix {
-                joint: 1,
-            });
-        }
-        let t10 = 1.0 / t9;
-        let (t11, t12) = libm::sincos(q0);
-        // body velocity jets, order 0
-        let t13 = 0.5 * qd0;
-        let t14 = t0 * t13;
-        let t15 = t1 * t13;
-        let t16 = qd0 + qd1;
-        let t17 = 0.2 * t16;
-        let t18 = t15 + t17;
-        // body velocity jets, order 1 (q[2] unknown: 0)
-        let t19 = 9.81 * t11;
-        let t20 = 9.81 * t12;
-        let t21 = t1 * t19;
-        let t22 = t0 * t20;
-        let t23 = t0 * t19;
-        let t24 = t1 * t20;
-        let t25 = t21 + t22;
-        let t26 = t24 - t23;
-        let t27 = qd1 * t15;
-        let t28 = qd1 * t14;
-        let t29 = t25 + t27;
-        let t30 = t26 - t28;
-        // body forces about the COM, order 0
-        let t31 = 4.905 * t12;
-        let t32 = t16 * t18;
-        let t33 = t14 * t16;
-        let t34 = t29 - t32;
-        let t35 = t30 + t33;
-        let t36 = 0.2 * t35;
-        // backward pass, order 0: subtree forces and joint torques
-        let t37 = t0 * t34;
-        let t38 = t1 * t35;
-        let t39 = t37 + t38;
-        let t40 = 0.5 * t39;
-        let t41 = t31 + t40;
-        let t42 = t36 + t41;
-        // q'' = M^-1 (K (p - q) - h)
-        let t43 = p0 - q0;
-        let t44 = 200.0 * t43;
-        let t45 = p1 - q1;
-        let t46 = 150.0 * t45;
-        let t47 = t44 - t42;
-        let t48 = t46 - t36;
-        let t49 = t7 * t47;
-        let t50 = t48 - t49;
-        let t51 = t6 * t47;
-        let t52 = t10 * t50;
-        let t53 = t7 * t52;
-        let t54 = t51 - t53;
-        let t55 = 0.5 * t54;
-        let t56 = 0.5 * t52;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t57 = t0 * t55;
-        let t58 = t1 * t55;
-        let t59 = t25 + t57;
-        let t60 = t26 + t58;
-        let t61 = t52 + t54;
-        let t62 = t29 + t57;
-        let t63 = 0.2 * t61;
-        let t64 = t58 + t63;
-        let t65 = t30 + t64;
-        // forces, order 0: contribution of q[2] (backward pass)
-        let t66 = t34 + t57;
-        let t67 = t35 + t64;
-        // body velocity jets, order 2 (q[3] unknown: 0)
-        let t68 = qd0 * qd0;
-        let t69 = -0.5 * t68;
-        let t70 = qd0 * t20;
-        let t71 = qd0 * t19;
-        let t72 = qd1 * qd1;
-        let t73 = -0.5 * t72;
-        let t74 = t1 * t70;
-        let t75 = t0 * t71;
-        let t76 = t0 * t70;
-        let t77 = t1 * t71;
-        let t78 = t74 - t75;
-        let t79 = t76 + t77;
-        let t80 = qd1 * t60;
-        let t81 = qd1 * t59;
-        let t82 = t14 * t73;
-        let t83 = t15 * t56;
-        let t84 = t14 * t56;
-        let t85 = t15 * t73;
-        let t86 = t82 + t83;
-        let t87 = t85 - t84;
-        let t88 = t78 + t80;
-        let t89 = t86 + t88;
-        let t90 = t79 + t81;
-        let t91 = t87 - t90;
-        // body forces about the COM, order 1
-        let t92 = -0.5 * t71;
-        let t93 = 2.0 * t89;
-        let t94 = 2.0 * t91;
-        let t95 = t16 * t65;
-        let t96 = t16 * t62;
-        let t97 = t18 * t61;
-        let t98 = t14 * t61;
-        let t99 = t93 - t95;
-        let t100 = t99 - t97;
-        let t101 = t94 + t96;
-        let t102 = t98 + t101;
-        let t103 = 0.2 * t102;
-        // backward pass, order 1: subtree forces and joint torques
-        let t104 = qd1 * t67;
-        let t105 = qd1 * t66;
-        let t106 = t100 - t104;
-        let t107 = t102 + t105;
-        let t108 = t0 * t106;
-        let t109 = t1 * t107;
-        let t110 = t108 + t109;
-        let t111 = 0.5 * t110;
-        let t112 = t92 + t111;
-        let t113 = t103 + t112;
-        (
-            t0,
-            t1,
-            t3,
-            t5,
-            t6,
-            t7,
-            t10,
-            t14,
-            t15,
-            t16,
-            t18,
-            t19,
-            t20,
-            t52,
-            t54,
-            t55,
-            t56,
-            t59,
-            t60,
-            t61,
-            t62,
-            t65,
-            t66,
-            t67,
-            t69,
-            t70,
-            t73,
-            t78,
-            t79,
-            t89,
-            t91,
-            t100,
-            t102,
-            t103,
-            t113,
-        )
-    };
-    let (
-        t123,
-        t125,
-        t126,
-        t127,
-        t131,
-        t132,
-        t133,
-        t134,
-        t137,
-        t140,
-        t141,
-        t148,
-        t149,
-        t152,
-        t153,
-        t159,
-        t160,
-        t165,
-        t172,
-        t173,
-        t178,
-        t179,
-        t196,
-        t199,
-        t216,
-        t219,
-        t238,
-    ) = {
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t114 = pd0 - qd0;
-        let t115 = 200.0 * t114;
-        let t116 = pd1 - qd1;
-        let t117 = 150.0 * t116;
-        let t118 = t115 - t113;
-        let t119 = t117 - t103;
-        let t120 = t7 * t118;
-        let t121 = t119 - t120;
-        let t122 = t6 * t118;
-        let t123 = t10 * t121;
-        let t124 = t7 * t123;
-        let t125 = t122 - t124;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t126 = 0.5 * t125;
-        let t127 = 0.5 * t123;
-        let t128 = 0.25 * t125;
-        let t129 = t0 * t128;
-        let t130 = t1 * t128;
-        let t131 = t78 + t129;
-        let t132 = t130 - t79;
-        let t133 = t126 + t127;
-        let t134 = t89 + t129;
-        let t135 = 0.2 * t133;
-        let t136 = t130 + t135;
-        let t137 = t91 + t136;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t138 = 2.0 * t129;
-        let t139 = 2.0 * t136;
-        let t140 = t100 + t138;
-        let t141 = t102 + t139;
-        let t142 = q0 - p0;
-        let t143 = 200.0 * t142;
-        let t144 = q1 - p1;
-        let t145 = 150.0 * t144;
-        let t146 = 0.2 * pd0;
-        let t147 = m0 - t146;
-        let t148 = t143 + t147;
-        let t149 = 12.5 * t148;
-        let t150 = 0.1 * pd1;
-        let t151 = m1 - t150;
-        let t152 = t145 + t151;
-        let t153 = 25.0 * t152;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t154 = qd0 * t69;
-        let t155 = qd0 * t55;
-        let t156 = qd0 * t54;
-        let t157 = t126 + t154;
-        let t158 = t155 + t156;
-        let t159 = 0.3333333333333333 * t157;
-        let t160 = -0.3333333333333333 * t158;
-        let t161 = t19 * t69;
-        let t162 = t20 * t55;
-        let t163 = t19 * t55;
-        let t164 = t20 * t69;
-        let t165 = t161 + t162;
-        let t166 = t164 - t163;
-        let t167 = qd1 * t73;
-        let t168 = qd1 * t56;
-        let t169 = qd1 * t52;
-        let t170 = t127 + t167;
-        let t171 = t168 + t169;
-        let t172 = 0.3333333333333333 * t170;
-        let t173 = -0.3333333333333333 * t171;
-        let t174 = t1 * t165;
-        let t175 = t0 * t166;
-        let t176 = t0 * t165;
-        let t177 = t1 * t166;
-        let t178 = t174 + t175;
-        let t179 = t177 - t176;
-        let t180 = qd1 * t132;
-        let t181 = qd1 * t131;
-        let t182 = t59 * t73;
-        let t183 = t56 * t60;
-        let t184 = t56 * t59;
-        let t185 = t60 * t73;
-        let t186 = t182 + t183;
-        let t187 = t185 - t184;
-        let t188 = t14 * t173;
-        let t189 = t15 * t172;
-        let t190 = t14 * t172;
-        let t191 = t15 * t173;
-        let t192 = t188 + t189;
-        let t193 = t191 - t190;
-        let t194 = t178 + t180;
-        let t195 = t186 + t192;
-        let t196 = t194 + t195;
-        let t197 = t179 - t181;
-        let t198 = t187 + t193;
-        let t199 = t197 + t198;
-        // body forces about the COM, order 2
-        let t200 = 3.0 * t166;
-        let t201 = qd0 * t70;
-        let t202 = t19 * t54;
-        let t203 = t200 + t201;
-        let t204 = t202 + t203;
-        let t205 = 0.5 * t204;
-        let t206 = 3.0 * t196;
-        let t207 = 3.0 * t199;
-        let t208 = t16 * t137;
-        let t209 = t16 * t134;
-        let t210 = t61 * t65;
-        let t211 = t61 * t62;
-        let t212 = t18 * t133;
-        let t213 = t14 * t133;
-        let t214 = t206 - t208;
-        let t215 = t210 + t212;
-        let t216 = t214 - t215;
-        let t217 = t207 + t209;
-        let t218 = t211 + t213;
-        let t219 = t217 + t218;
-        let t220 = 0.2 * t219;
-        // backward pass, order 2: subtree forces and joint torques
-        let t221 = qd1 * t141;
-        let t222 = qd1 * t140;
-        let t223 = t66 * t73;
-        let t224 = t56 * t67;
-        let t225 = t56 * t66;
-        let t226 = t67 * t73;
-        let t227 = t223 - t224;
-        let t228 = t225 + t226;
-        let t229 = t216 - t221;
-        let t230 = t227 + t229;
-        let t231 = t219 + t222;
-        let t232 = t228 + t231;
-        let t233 = t0 * t230;
-        let t234 = t1 * t232;
-        let t235 = t233 + t234;
-        let t236 = 0.5 * t235;
-        let t237 = t205 + t236;
-        let t238 = t220 + t237;
-        (
-            t123,
-            t125,
-            t126,
-            t127,
-            t131,
-            t132,
-            t133,
-            t134,
-            t137,
-            t140,
-            t141,
-            t148,
-            t149,
-            t152,
-            t153,
-            t159,
-            t160,
-            t165,
-            t172,
-            t173,
-            t178,
-            t179,
-            t196,
-            t199,
-            t216,
-            t219,
-            t238,
-        )
-    };
-    let (t250, t252, t345, t372) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t239 = t149 - t54;
-        let t240 = 200.0 * t239;
-        let t241 = t153 - t52;
-        let t242 = 150.0 * t241;
-        let t243 = 2.0 * t238;
-        let t244 = t240 - t243;
-        let t245 = 0.4 * t219;
-        let t246 = t242 - t245;
-        let t247 = t7 * t244;
-        let t248 = t246 - t247;
-        let t249 = t6 * t244;
-        let t250 = t10 * t248;
-        let t251 = t7 * t250;
-        let t252 = t249 - t251;
-        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t253 = 0.16666666666666666 * t252;
-        let t254 = 0.16666666666666666 * t250;
-        let t255 = 0.08333333333333333 * t252;
-        let t256 = t0 * t255;
-        let t257 = t1 * t255;
-        let t258 = t178 + t256;
-        let t259 = t179 + t257;
-        let t260 = t253 + t254;
-        let t261 = t196 + t256;
-        let t262 = 0.2 * t260;
-        let t263 = t257 + t262;
-        let t264 = t199 + t263;
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t265 = 3.0 * t256;
-        let t266 = 3.0 * t263;
-        let t267 = t216 + t265;
-        let t268 = t219 + t266;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t269 = t19 * t160;
-        let t270 = t20 * t159;
-        let t271 = t19 * t159;
-        let t272 = t20 * t160;
-        let t273 = t269 + t270;
-        let t274 = t272 - t271;
-        let t275 = qd1 * t173;
-        let t276 = qd1 * t172;
-        let t277 = t52 * t73;
-        let t278 = t52 * t56;
-        let t279 = qd1 * t127;
-        let t280 = t275 + t277;
-        let t281 = t254 + t280;
-        let t282 = t276 + t278;
-        let t283 = t279 + t282;
-        let t284 = 0.25 * t281;
-        let t285 = -0.25 * t283;
-        let t286 = t1 * t273;
-        let t287 = t0 * t274;
-        let t288 = t0 * t273;
-        let t289 = t1 * t274;
-        let t290 = t286 + t287;
-        let t291 = t289 - t288;
-        let t292 = qd1 * t259;
-        let t293 = qd1 * t258;
-        let t294 = t73 * t131;
-        let t295 = t56 * t132;
-        let t296 = t56 * t131;
-        let t297 = t73 * t132;
-        let t298 = t294 + t295;
-        let t299 = t297 - t296;
-        let t300 = t59 * t173;
-        let t301 = t60 * t172;
-        let t302 = t59 * t172;
-        let t303 = t60 * t173;
-        let t304 = t300 + t301;
-        let t305 = t303 - t302;
-        let t306 = t14 * t285;
-        let t307 = t15 * t284;
-        let t308 = t14 * t284;
-        let t309 = t15 * t285;
-        let t310 = t306 + t307;
-        let t311 = t309 - t308;
-        let t312 = t290 + t292;
-        let t313 = t298 + t304;
-        let t314 = t312 + t313;
-        let t315 = t310 + t314;
-        let t316 = t291 - t293;
-        let t317 = t299 + t305;
-        let t318 = t316 + t317;
-        let t319 = t311 + t318;
-        // body forces about the COM, order 3
-        let t320 = 4.0 * t274;
-        let t321 = qd0 * t165;
-        let t322 = t54 * t70;
-        let t323 = t19 * t126;
-        let t324 = t320 + t321;
-        let t325 = t322 + t323;
-        let t326 = t324 + t325;
-        let t327 = 0.5 * t326;
-        let t328 = 4.0 * t315;
-        let t329 = 4.0 * t319;
-        let t330 = t16 * t264;
-        let t331 = t16 * t261;
-        let t332 = t61 * t137;
-        let t333 = t61 * t134;
-        let t334 = t65 * t133;
-        let t335 = t62 * t133;
-        let t336 = t18 * t260;
-        let t337 = t14 * t260;
-        let t338 = t328 - t330;
-        let t339 = t332 + t334;
-        let t340 = t338 - t339;
-        let t341 = t340 - t336;
-        let t342 = t329 + t331;
-        let t343 = t333 + t335;
-        let t344 = t342 + t343;
-        let t345 = t337 + t344;
-        let t346 = 0.2 * t345;
-        // backward pass, order 3: subtree forces and joint torques
-        let t347 = qd1 * t268;
-        let t348 = qd1 * t267;
-        let t349 = t73 * t140;
-        let t350 = t56 * t141;
-        let t351 = t56 * t140;
-        let t352 = t73 * t141;
-        let t353 = t349 - t350;
-        let t354 = t351 + t352;
-        let t355 = t66 * t173;
-        let t356 = t67 * t172;
-        let t357 = t66 * t172;
-        let t358 = t67 * t173;
-        let t359 = t355 - t356;
-        let t360 = t357 + t358;
-        let t361 = t341 - t347;
-        let t362 = t353 + t359;
-        let t363 = t361 + t362;
-        let t364 = t345 + t348;
-        let t365 = t354 + t360;
-        let t366 = t364 + t365;
-        let t367 = t0 * t363;
-        let t368 = t1 * t366;
-        let t369 = t367 + t368;
-        let t370 = 0.5 * t369;
-        let t371 = t327 + t370;
-        let t372 = t346 + t371;
-        (t250, t252, t345, t372)
-    };
-    let (t429, t434) = {
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t373 = qd0 - pd0;
-        let t374 = 200.0 * t373;
-        let t375 = qd1 - pd1;
-        let t376 = 150.0 * t375;
-        let t377 = -200.0 * m0;
-        let t378 = 2.5 * t148;
-        let t379 = t377 - t378;
-        let t380 = t374 + t379;
-        let t381 = 12.5 * t380;
-        let t382 = -200.0 * m1;
-        let t383 = 2.5 * t152;
-        let t384 = t382 - t383;
-        let t385 = t376 + t384;
-        let t386 = 25.0 * t385;
-        let t387 = t381 - t125;
-        let t388 = 200.0 * t387;
-        let t389 = t386 - t123;
-        let t390 = 150.0 * t389;
-        let t391 = 6.0 * t372;
-        let t392 = t388 - t391;
-        let t393 = 1.2000000000000002 * t345;
-        let t394 = t390 - t393;
-        // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
-        let t395 = r4_0 - t252;
-        let t396 = 300.0 * t395;
-        let t397 = r5_0 + t396;
-        let t398 = r3_0 - t125;
-        let t399 = 36000.0 * t398;
-        let t400 = t397 + t399;
-        let t401 = r2_0 - t54;
-        let t402 = 2160000.0 * t401;
-        let t403 = t400 + t402;
-        let t404 = r1_0 - qd0;
-        let t405 = 64800000.0 * t404;
-        let t406 = t403 + t405;
-        let t407 = r0_0 - q0;
-        let t408 = 777600000.0 * t407;
-        let t409 = t406 + t408;
-        let t410 = r4_1 - t250;
-        let t411 = 300.0 * t410;
-        let t412 = r5_1 + t411;
-        let t413 = r3_1 - t123;
-        let t414 = 36000.0 * t413;
-        let t415 = t412 + t414;
-        let t416 = r2_1 - t52;
-        let t417 = 2160000.0 * t416;
-        let t418 = t415 + t417;
-        let t419 = r1_1 - qd1;
-        let t420 = 64800000.0 * t419;
-        let t421 = t418 + t420;
-        let t422 = r0_1 - q1;
-        let t423 = 777600000.0 * t422;
-        let t424 = t421 + t423;
-        // control (6): u = G^-1 T J K^-1 M (v - a6)
-        let t425 = t3 * t409;
-        let t426 = t5 * t424;
-        let t427 = t425 + t426;
-        let t428 = t427 - t392;
-        let t429 = 1e-6 * t428;
-        let t430 = t5 * t409;
-        let t431 = 0.06000000000000001 * t424;
-        let t432 = t430 + t431;
-        let t433 = t432 - t394;
-        let t434 = 8.88888888888889e-7 * t433;
-        (t429, t434)
-    };
-    let out = [t429, t434];
+    // M(q): composite rigid body algorithm
+    let (t0, t1) = libm::sincos(q1);
+    let t2 = neg_mul_add(-0.2, t1, 0.485);
+    if t2 <= PIVOT_TOLERANCE * t2 {
+        return Err(Error::SingularMassMatrix {
+            joint: 0,
+        });
+    }
+    let t3 = mul_add(0.1, t1, 0.06000000000000001);
+    // LDL^T factorisation of M(q)
+    let t4 = 1.0 / t2;
+    let t5 = t3 * t4;
+    let t6 = neg_mul_add(t3, t5, 0.06000000000000001);
+    if t6 <= PIVOT_TOLERANCE * 0.06000000000000001 {
+        return Err(Error::SingularMassMatrix {
+            joint: 1,
+        });
+    }
+    let t7 = 1.0 / t6;
+    let (t8, t9) = libm::sincos(q0);
+    // body velocity jets, order 0
+    let t10 = 0.5 * qd0;
+    let t11 = t0 * t10;
+    let t12 = t1 * t10;
+    let t13 = qd0 + qd1;
+    let t14 = mul_add(0.2, t13, t12);
+    // body velocity jets, order 1 (q[2] unknown: 0)
+    let t15 = 9.81 * t8;
+    let t16 = 9.81 * t9;
+    let t17 = t1 * t15;
+    let t18 = t1 * t16;
+    let t19 = mul_add(t0, t16, t17);
+    let t20 = neg_mul_add(t0, t15, t18);
+    let t21 = mul_add(qd1, t12, t19);
+    let t22 = neg_mul_add(qd1, t11, t20);
+    // body forces about the COM, order 0
+    let t23 = 4.905 * t9;
+    let t24 = neg_mul_add(t13, t14, t21);
+    let t25 = mul_add(t11, t13, t22);
+    let t26 = 0.2 * t25;
+    // backward pass, order 0: subtree forces and joint torques
+    let t27 = t0 * t24;
+    let t28 = mul_add(t1, t25, t27);
+    let t29 = mul_add(0.5, t28, t23);
+    let t30 = t26 + t29;
+    // q'' = M^-1 (K (p - q) - h)
+    let t31 = p0 - q0;
+    let t32 = p1 - q1;
+    let t33 = mul_sub(200.0, t31, t30);
+    let t34 = mul_sub(150.0, t32, t26);
+    let t35 = neg_mul_add(t5, t33, t34);
+    let t36 = t4 * t33;
+    let t37 = t7 * t35;
+    let t38 = neg_mul_add(t5, t37, t36);
+    let t39 = 0.5 * t38;
+    let t40 = 0.5 * t37;
+    // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+    let t41 = t0 * t39;
+    let t42 = t1 * t39;
+    let t43 = t19 + t41;
+    let t44 = t20 + t42;
+    let t45 = t37 + t38;
+    let t46 = t21 + t41;
+    let t47 = mul_add(0.2, t45, t42);
+    let t48 = t22 + t47;
+    // forces, order 0: contribution of q[2] (backward pass)
+    let t49 = t24 + t41;
+    let t50 = t25 + t47;
+    // body velocity jets, order 2 (q[3] unknown: 0)
+    let t51 = qd0 * qd0;
+    let t52 = -0.5 * t51;
+    let t53 = qd0 * t16;
+    let t54 = qd0 * t15;
+    let t55 = qd1 * qd1;
+    let t56 = -0.5 * t55;
+    let t57 = t1 * t53;
+    let t58 = t0 * t53;
+    let t59 = neg_mul_add(t0, t54, t57);
+    let t60 = mul_add(t1, t54, t58);
+    let t61 = t11 * t56;
+    let t62 = t12 * t56;
+    let t63 = mul_add(t12, t40, t61);
+    let t64 = neg_mul_add(t11, t40, t62);
+    let t65 = mul_add(qd1, t44, t59);
+    let t66 = t63 + t65;
+    let t67 = mul_add(qd1, t43, t60);
+    let t68 = t64 - t67;
+    // body forces about the COM, order 1
+    let t69 = -0.5 * t54;
+    let t70 = 2.0 * t66;
+    let t71 = 2.0 * t68;
+    let t72 = neg_mul_add(t13, t48, t70);
+    let t73 = neg_mul_add(t14, t45, t72);
+    let t74 = mul_add(t13, t46, t71);
+    let t75 = mul_add(t11, t45, t74);
+    let t76 = 0.2 * t75;
+    // backward pass, order 1: subtree forces and joint torques
+    let t77 = neg_mul_add(qd1, t50, t73);
+    let t78 = mul_add(qd1, t49, t75);
+    let t79 = t0 * t77;
+    let t80 = mul_add(t1, t78, t79);
+    let t81 = mul_add(0.5, t80, t69);
+    let t82 = t76 + t81;
+    // q''' = M^-1 (K (p' - q') - R_1)
+    let t83 = pd0 - qd0;
+    let t84 = pd1 - qd1;
+    let t85 = mul_sub(200.0, t83, t82);
+    let t86 = mul_sub(150.0, t84, t76);
+    let t87 = neg_mul_add(t5, t85, t86);
+    let t88 = t4 * t85;
+    let t89 = t7 * t87;
+    let t90 = neg_mul_add(t5, t89, t88);
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t91 = 0.5 * t90;
+    let t92 = 0.5 * t89;
+    let t93 = 0.25 * t90;
+    let t94 = t0 * t93;
+    let t95 = t1 * t93;
+    let t96 = t59 + t94;
+    let t97 = t95 - t60;
+    let t98 = t91 + t92;
+    let t99 = t66 + t94;
+    let t100 = mul_add(0.2, t98, t95);
+    let t101 = t68 + t100;
+    // forces, order 1: contribution of q[3] (backward pass)
+    let t102 = mul_add(2.0, t94, t73);
+    let t103 = mul_add(2.0, t100, t75);
+    let t104 = q0 - p0;
+    let t105 = q1 - p1;
+    let t106 = neg_mul_add(0.2, pd0, m0);
+    let t107 = mul_add(200.0, t104, t106);
+    let t108 = neg_mul_add(0.1, pd1, m1);
+    let t109 = mul_add(150.0, t105, t108);
+    // body velocity jets, order 3 (q[4] unknown: 0)
+    let t110 = qd0 * t39;
+    let t111 = mul_add(qd0, t52, t91);
+    let t112 = mul_add(qd0, t38, t110);
+    let t113 = 0.3333333333333333 * t111;
+    let t114 = -0.3333333333333333 * t112;
+    let t115 = t15 * t52;
+    let t116 = t16 * t52;
+    let t117 = mul_add(t16, t39, t115);
+    let t118 = neg_mul_add(t15, t39, t116);
+    let t119 = qd1 * t40;
+    let t120 = mul_add(qd1, t56, t92);
+    let t121 = mul_add(qd1, t37, t119);
+    let t122 = 0.3333333333333333 * t120;
+    let t123 = -0.3333333333333333 * t121;
+    let t124 = t1 * t117;
+    let t125 = t1 * t118;
+    let t126 = mul_add(t0, t118, t124);
+    let t127 = neg_mul_add(t0, t117, t125);
+    let t128 = t43 * t56;
+    let t129 = t44 * t56;
+    let t130 = mul_add(t40, t44, t128);
+    let t131 = neg_mul_add(t40, t43, t129);
+    let t132 = t11 * t123;
+    let t133 = t12 * t123;
+    let t134 = mul_add(t12, t122, t132);
+    let t135 = neg_mul_add(t11, t122, t133);
+    let t136 = mul_add(qd1, t97, t126);
+    let t137 = t130 + t134;
+    let t138 = t136 + t137;
+    let t139 = neg_mul_add(qd1, t96, t127);
+    let t140 = t131 + t135;
+    let t141 = t139 + t140;
+    // body forces about the COM, order 2
+    let t142 = 3.0 * t118;
+    let t143 = mul_add(qd0, t53, t142);
+    let t144 = mul_add(t15, t38, t143);
+    let t145 = 0.5 * t144;
+    let t146 = 3.0 * t138;
+    let t147 = 3.0 * t141;
+    let t148 = t45 * t48;
+    let t149 = t45 * t46;
+    let t150 = neg_mul_add(t13, t101, t146);
+    let t151 = mul_add(t14, t98, t148);
+    let t152 = t150 - t151;
+    let t153 = mul_add(t13, t99, t147);
+    let t154 = mul_add(t11, t98, t149);
+    let t155 = t153 + t154;
+    // backward pass, order 2: subtree forces and joint torques
+    let t156 = t49 * t56;
+    let t157 = t40 * t49;
+    let t158 = neg_mul_add(t40, t50, t156);
+    let t159 = mul_add(t50, t56, t157);
+    let t160 = neg_mul_add(qd1, t103, t152);
+    let t161 = t158 + t160;
+    let t162 = mul_add(qd1, t102, t155);
+    let t163 = t159 + t162;
+    let t164 = t0 * t161;
+    let t165 = mul_add(t1, t163, t164);
+    let t166 = mul_add(0.5, t165, t145);
+    let t167 = mul_add(0.2, t155, t166);
+    // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+    let t168 = mul_sub(12.5, t107, t38);
+    let t169 = 200.0 * t168;
+    let t170 = mul_sub(25.0, t109, t37);
+    let t171 = 150.0 * t170;
+    let t172 = neg_mul_add(2.0, t167, t169);
+    let t173 = neg_mul_add(0.4, t155, t171);
+    let t174 = neg_mul_add(t5, t172, t173);
+    let t175 = t4 * t172;
+    let t176 = t7 * t174;
+    let t177 = neg_mul_add(t5, t176, t175);
+    // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+    let t178 = 0.16666666666666666 * t176;
+    let t179 = 0.08333333333333333 * t177;
+    let t180 = t0 * t179;
+    let t181 = t1 * t179;
+    let t182 = t126 + t180;
+    let t183 = t127 + t181;
+    let t184 = mul_add(0.16666666666666666, t177, t178);
+    let t185 = t138 + t180;
+    let t186 = mul_add(0.2, t184, t181);
+    let t187 = t141 + t186;
+    // forces, order 2: contribution of q[4] (backward pass)
+    let t188 = mul_add(3.0, t180, t152);
+    let t189 = mul_add(3.0, t186, t155);
+    // body velocity jets, order 4 (q[5] unknown: 0)
+    let t190 = t15 * t114;
+    let t191 = t16 * t114;
+    let t192 = mul_add(t16, t113, t190);
+    let t193 = neg_mul_add(t15, t113, t191);
+    let t194 = qd1 * t123;
+    let t195 = qd1 * t122;
+    let t196 = mul_add(t37, t56, t194);
+    let t197 = t178 + t196;
+    let t198 = mul_add(t37, t40, t195);
+    let t199 = mul_add(qd1, t92, t198);
+    let t200 = 0.25 * t197;
+    let t201 = -0.25 * t199;
+    let t202 = t1 * t192;
+    let t203 = t1 * t193;
+    let t204 = mul_add(t0, t193, t202);
+    let t205 = neg_mul_add(t0, t192, t203);
+    let t206 = t56 * t96;
+    let t207 = t56 * t97;
+    let t208 = mul_add(t40, t97, t206);
+    let t209 = neg_mul_add(t40, t96, t207);
+    let t210 = t43 * t123;
+    let t211 = t44 * t123;
+    let t212 = mul_add(t44, t122, t210);
+    let t213 = neg_mul_add(t43, t122, t211);
+    let t214 = t11 * t201;
+    let t215 = t12 * t201;
+    let t216 = mul_add(t12, t200, t214);
+    let t217 = neg_mul_add(t11, t200, t215);
+    let t218 = mul_add(qd1, t183, t204);
+    let t219 = t208 + t212;
+    let t220 = t218 + t219;
+    let t221 = t216 + t220;
+    let t222 = neg_mul_add(qd1, t182, t205);
+    let t223 = t209 + t213;
+    let t224 = t222 + t223;
+    let t225 = t217 + t224;
+    // body forces about the COM, order 3
+    let t226 = 4.0 * t193;
+    let t227 = t38 * t53;
+    let t228 = mul_add(qd0, t117, t226);
+    let t229 = mul_add(t15, t91, t227);
+    let t230 = t228 + t229;
+    let t231 = 0.5 * t230;
+    let t232 = 4.0 * t221;
+    let t233 = 4.0 * t225;
+    let t234 = t45 * t101;
+    let t235 = t45 * t99;
+    let t236 = neg_mul_add(t13, t187, t232);
+    let t237 = mul_add(t48, t98, t234);
+    let t238 = t236 - t237;
+    let t239 = neg_mul_add(t14, t184, t238);
+    let t240 = mul_add(t13, t185, t233);
+    let t241 = mul_add(t46, t98, t235);
+    let t242 = t240 + t241;
+    let t243 = mul_add(t11, t184, t242);
+    // backward pass, order 3: subtree forces and joint torques
+    let t244 = t56 * t102;
+    let t245 = t40 * t102;
+    let t246 = neg_mul_add(t40, t103, t244);
+    let t247 = mul_add(t56, t103, t245);
+    let t248 = t49 * t123;
+    let t249 = t49 * t122;
+    let t250 = neg_mul_add(t50, t122, t248);
+    let t251 = mul_add(t50, t123, t249);
+    let t252 = neg_mul_add(qd1, t189, t239);
+    let t253 = t246 + t250;
+    let t254 = t252 + t253;
+    let t255 = mul_add(qd1, t188, t243);
+    let t256 = t247 + t251;
+    let t257 = t255 + t256;
+    let t258 = t0 * t254;
+    let t259 = mul_add(t1, t257, t258);
+    let t260 = mul_add(0.5, t259, t231);
+    let t261 = mul_add(0.2, t243, t260);
+    // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+    let t262 = qd0 - pd0;
+    let t263 = qd1 - pd1;
+    let t264 = -200.0 * m0;
+    let t265 = neg_mul_add(2.5, t107, t264);
+    let t266 = mul_add(200.0, t262, t265);
+    let t267 = -200.0 * m1;
+    let t268 = neg_mul_add(2.5, t109, t267);
+    let t269 = mul_add(150.0, t263, t268);
+    let t270 = mul_sub(12.5, t266, t90);
+    let t271 = 200.0 * t270;
+    let t272 = mul_sub(25.0, t269, t89);
+    let t273 = 150.0 * t272;
+    let t274 = neg_mul_add(6.0, t261, t271);
+    let t275 = neg_mul_add(1.2000000000000002, t243, t273);
+    // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
+    let t276 = r4_0 - t177;
+    let t277 = mul_add(300.0, t276, r5_0);
+    let t278 = r3_0 - t90;
+    let t279 = mul_add(36000.0, t278, t277);
+    let t280 = r2_0 - t38;
+    let t281 = mul_add(2160000.0, t280, t279);
+    let t282 = r1_0 - qd0;
+    let t283 = mul_add(64800000.0, t282, t281);
+    let t284 = r0_0 - q0;
+    let t285 = mul_add(777600000.0, t284, t283);
+    let t286 = r4_1 - t176;
+    let t287 = mul_add(300.0, t286, r5_1);
+    let t288 = r3_1 - t89;
+    let t289 = mul_add(36000.0, t288, t287);
+    let t290 = r2_1 - t37;
+    let t291 = mul_add(2160000.0, t290, t289);
+    let t292 = r1_1 - qd1;
+    let t293 = mul_add(64800000.0, t292, t291);
+    let t294 = r0_1 - q1;
+    let t295 = mul_add(777600000.0, t294, t293);
+    // control (6): u = G^-1 T J K^-1 M (v - a6)
+    let t296 = t2 * t285;
+    let t297 = mul_add(t3, t295, t296);
+    let t298 = t297 - t274;
+    let t299 = 1e-6 * t298;
+    let t300 = t3 * t285;
+    let t301 = mul_add(0.06000000000000001, t295, t300);
+    let t302 = t301 - t275;
+    let t303 = 8.88888888888889e-7 * t302;
+    let out = [t299, t303];
     if !all_finite(&out) {
         return Err(
             if x.is_finite()
@@ -1410,586 +869,328 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let [p0, p1] = array(&x.p);
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
-    let (
-        t0,
-        t1,
-        t6,
-        t7,
-        t10,
-        t14,
-        t15,
-        t16,
-        t18,
-        t19,
-        t20,
-        t52,
-        t54,
-        t55,
-        t56,
-        t59,
-        t60,
-        t61,
-        t62,
-        t65,
-        t66,
-        t67,
-        t69,
-        t70,
-        t73,
-        t78,
-        t79,
-        t89,
-        t91,
-        t100,
-        t102,
-        t103,
-        t113,
-    ) = {
-        // M(q): composite rigid body algorithm
-        let (t0, t1) = libm::sincos(q1);
-        let t2 = -0.2 * t1;
-        let t3 = 0.485 - t2;
-        if t3 <= PIVOT_TOLERANCE * t3 {
-            return Err(Error::SingularMassMatrix {
-                joint: 0,
-            });
-        }
-        let t4 = 0.1 * t1;
-        let t5 = 0.06000000000000001 + t4;
-        // LDL^T factorisation of M(q)
-        let t6 = 1.0 / t3;
-        let t7 = t5 * t6;
-        let t8 = t5 * t7;
-        let t9 = 0.06000000000000001 - t8;
-        if t9 <= PIVOT_TOLERANCE * 0.06000000000000001 {
-            return Err(Error::SingularMassMatrix {
-                joint: 1,
-            });
-        }
-        let t10 = 1.0 / t9;
-        let (t11, t12) = libm::sincos(q0);
-        // body velocity jets, order 0
-        let t13 = 0.5 * qd0;
-        let t14 = t0 * t13;
-        let t15 = t1 * t13;
-        let t16 = qd0 + qd1;
-        let t17 = 0.2 * t16;
-        let t18 = t15 + t17;
-        // body velocity jets, order 1 (q[2] unknown: 0)
-        let t19 = 9.81 * t11;
-        let t20 = 9.81 * t12;
-        let t21 = t1 * t19;
-        let t22 = t0 * t20;
-        let t23 = t0 * t19;
-        let t24 = t1 * t20;
-        let t25 = t21 + t22;
-        let t26 = t24 - t23;
-        let t27 = qd1 * t15;
-        let t28 = qd1 * t14;
-        let t29 = t25 + t27;
-        let t30 = t26 - t28;
-        // body forces about the COM, order 0
-        let t31 = 4.905 * t12;
-        let t32 = t16 * t18;
-        let t33 = t14 * t16;
-        let t34 = t29 - t32;
-        let t35 = t30 + t33;
-        let t36 = 0.2 * t35;
-        // backward pass, order 0: subtree forces and joint torques
-        let t37 = t0 * t34;
-        let t38 = t1 * t35;
-        let t39 = t37 + t38;
-        let t40 = 0.5 * t39;
-        let t41 = t31 + t40;
-        let t42 = t36 + t41;
-        // q'' = M^-1 (K (p - q) - h)
-        let t43 = p0 - q0;
-        let t44 = 200.0 * t43;
-        let t45 = p1 - q1;
-        let t46 = 150.0 * t45;
-        let t47 = t44 - t42;
-        let t48 = t46 - t36;
-        let t49 = t7 * t47;
-        let t50 = t48 - t49;
-        let t51 = t6 * t47;
-        let t52 = t10 * t50;
-        let t53 = t7 * t52;
-        let t54 = t51 - t53;
-        let t55 = 0.5 * t54;
-        let t56 = 0.5 * t52;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t57 = t0 * t55;
-        let t58 = t1 * t55;
-        let t59 = t25 + t57;
-        let t60 = t26 + t58;
-        let t61 = t52 + t54;
-        let t62 = t29 + t57;
-        let t63 = 0.2 * t61;
-        let t64 = t58 + t63;
-        let t65 = t30 + t64;
-        // forces, order 0: contribution of q[2] (backward pass)
-        let t66 = t34 + t57;
-        let t67 = t35 + t64;
-        // body velocity jets, order 2 (q[3] unknown: 0)
-        let t68 = qd0 * qd0;
-        let t69 = -0.5 * t68;
-        let t70 = qd0 * t20;
-        let t71 = qd0 * t19;
-        let t72 = qd1 * qd1;
-        let t73 = -0.5 * t72;
-        let t74 = t1 * t70;
-        let t75 = t0 * t71;
-        let t76 = t0 * t70;
-        let t77 = t1 * t71;
-        let t78 = t74 - t75;
-        let t79 = t76 + t77;
-        let t80 = qd1 * t60;
-        let t81 = qd1 * t59;
-        let t82 = t14 * t73;
-        let t83 = t15 * t56;
-        let t84 = t14 * t56;
-        let t85 = t15 * t73;
-        let t86 = t82 + t83;
-        let t87 = t85 - t84;
-        let t88 = t78 + t80;
-        let t89 = t86 + t88;
-        let t90 = t79 + t81;
-        let t91 = t87 - t90;
-        // body forces about the COM, order 1
-        let t92 = -0.5 * t71;
-        let t93 = 2.0 * t89;
-        let t94 = 2.0 * t91;
-        let t95 = t16 * t65;
-        let t96 = t16 * t62;
-        let t97 = t18 * t61;
-        let t98 = t14 * t61;
-        let t99 = t93 - t95;
-        let t100 = t99 - t97;
-        let t101 = t94 + t96;
-        let t102 = t98 + t101;
-        let t103 = 0.2 * t102;
-        // backward pass, order 1: subtree forces and joint torques
-        let t104 = qd1 * t67;
-        let t105 = qd1 * t66;
-        let t106 = t100 - t104;
-        let t107 = t102 + t105;
-        let t108 = t0 * t106;
-        let t109 = t1 * t107;
-        let t110 = t108 + t109;
-        let t111 = 0.5 * t110;
-        let t112 = t92 + t111;
-        let t113 = t103 + t112;
-        (
-            t0,
-            t1,
-            t6,
-            t7,
-            t10,
-            t14,
-            t15,
-            t16,
-            t18,
-            t19,
-            t20,
-            t52,
-            t54,
-            t55,
-            t56,
-            t59,
-            t60,
-            t61,
-            t62,
-            t65,
-            t66,
-            t67,
-            t69,
-            t70,
-            t73,
-            t78,
-            t79,
-            t89,
-            t91,
-            t100,
-            t102,
-            t103,
-            t113,
-        )
-    };
-    let (
-        t123,
-        t125,
-        t126,
-        t127,
-        t131,
-        t132,
-        t133,
-        t134,
-        t137,
-        t140,
-        t141,
-        t148,
-        t149,
-        t152,
-        t153,
-        t159,
-        t160,
-        t165,
-        t172,
-        t173,
-        t178,
-        t179,
-        t196,
-        t199,
-        t216,
-        t219,
-        t238,
-    ) = {
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t114 = pd0 - qd0;
-        let t115 = 200.0 * t114;
-        let t116 = pd1 - qd1;
-        let t117 = 150.0 * t116;
-        let t118 = t115 - t113;
-        let t119 = t117 - t103;
-        let t120 = t7 * t118;
-        let t121 = t119 - t120;
-        let t122 = t6 * t118;
-        let t123 = t10 * t121;
-        let t124 = t7 * t123;
-        let t125 = t122 - t124;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t126 = 0.5 * t125;
-        let t127 = 0.5 * t123;
-        let t128 = 0.25 * t125;
-        let t129 = t0 * t128;
-        let t130 = t1 * t128;
-        let t131 = t78 + t129;
-        let t132 = t130 - t79;
-        let t133 = t126 + t127;
-        let t134 = t89 + t129;
-        let t135 = 0.2 * t133;
-        let t136 = t130 + t135;
-        let t137 = t91 + t136;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t138 = 2.0 * t129;
-        let t139 = 2.0 * t136;
-        let t140 = t100 + t138;
-        let t141 = t102 + t139;
-        let t142 = q0 - p0;
-        let t143 = 200.0 * t142;
-        let t144 = q1 - p1;
-        let t145 = 150.0 * t144;
-        let t146 = 0.2 * pd0;
-        let t147 = m0 - t146;
-        let t148 = t143 + t147;
-        let t149 = 12.5 * t148;
-        let t150 = 0.1 * pd1;
-        let t151 = m1 - t150;
-        let t152 = t145 + t151;
-        let t153 = 25.0 * t152;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t154 = qd0 * t69;
-        let t155 = qd0 * t55;
-        let t156 = qd0 * t54;
-        let t157 = t126 + t154;
-        let t158 = t155 + t156;
-        let t159 = 0.3333333333333333 * t157;
-        let t160 = -0.3333333333333333 * t158;
-        let t161 = t19 * t69;
-        let t162 = t20 * t55;
-        let t163 = t19 * t55;
-        let t164 = t20 * t69;
-        let t165 = t161 + t162;
-        let t166 = t164 - t163;
-        let t167 = qd1 * t73;
-        let t168 = qd1 * t56;
-        let t169 = qd1 * t52;
-        let t170 = t127 + t167;
-        let t171 = t168 + t169;
-        let t172 = 0.3333333333333333 * t170;
-        let t173 = -0.3333333333333333 * t171;
-        let t174 = t1 * t165;
-        let t175 = t0 * t166;
-        let t176 = t0 * t165;
-        let t177 = t1 * t166;
-        let t178 = t174 + t175;
-        let t179 = t177 - t176;
-        let t180 = qd1 * t132;
-        let t181 = qd1 * t131;
-        let t182 = t59 * t73;
-        let t183 = t56 * t60;
-        let t184 = t56 * t59;
-        let t185 = t60 * t73;
-        let t186 = t182 + t183;
-        let t187 = t185 - t184;
-        let t188 = t14 * t173;
-        let t189 = t15 * t172;
-        let t190 = t14 * t172;
-        let t191 = t15 * t173;
-        let t192 = t188 + t189;
-        let t193 = t191 - t190;
-        let t194 = t178 + t180;
-        let t195 = t186 + t192;
-        let t196 = t194 + t195;
-        let t197 = t179 - t181;
-        let t198 = t187 + t193;
-        let t199 = t197 + t198;
-        // body forces about the COM, order 2
-        let t200 = 3.0 * t166;
-        let t201 = qd0 * t70;
-        let t202 = t19 * t54;
-        let t203 = t200 + t201;
-        let t204 = t202 + t203;
-        let t205 = 0.5 * t204;
-        let t206 = 3.0 * t196;
-        let t207 = 3.0 * t199;
-        let t208 = t16 * t137;
-        let t209 = t16 * t134;
-        let t210 = t61 * t65;
-        let t211 = t61 * t62;
-        let t212 = t18 * t133;
-        let t213 = t14 * t133;
-        let t214 = t206 - t208;
-        let t215 = t210 + t212;
-        let t216 = t214 - t215;
-        let t217 = t207 + t209;
-        let t218 = t211 + t213;
-        let t219 = t217 + t218;
-        let t220 = 0.2 * t219;
-        // backward pass, order 2: subtree forces and joint torques
-        let t221 = qd1 * t141;
-        let t222 = qd1 * t140;
-        let t223 = t66 * t73;
-        let t224 = t56 * t67;
-        let t225 = t56 * t66;
-        let t226 = t67 * t73;
-        let t227 = t223 - t224;
-        let t228 = t225 + t226;
-        let t229 = t216 - t221;
-        let t230 = t227 + t229;
-        let t231 = t219 + t222;
-        let t232 = t228 + t231;
-        let t233 = t0 * t230;
-        let t234 = t1 * t232;
-        let t235 = t233 + t234;
-        let t236 = 0.5 * t235;
-        let t237 = t205 + t236;
-        let t238 = t220 + t237;
-        (
-            t123,
-            t125,
-            t126,
-            t127,
-            t131,
-            t132,
-            t133,
-            t134,
-            t137,
-            t140,
-            t141,
-            t148,
-            t149,
-            t152,
-            t153,
-            t159,
-            t160,
-            t165,
-            t172,
-            t173,
-            t178,
-            t179,
-            t196,
-            t199,
-            t216,
-            t219,
-            t238,
-        )
-    };
-    let (t345, t372) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t239 = t149 - t54;
-        let t240 = 200.0 * t239;
-        let t241 = t153 - t52;
-        let t242 = 150.0 * t241;
-        let t243 = 2.0 * t238;
-        let t244 = t240 - t243;
-        let t245 = 0.4 * t219;
-        let t246 = t242 - t245;
-        let t247 = t7 * t244;
-        let t248 = t246 - t247;
-        let t249 = t6 * t244;
-        let t250 = t10 * t248;
-        let t251 = t7 * t250;
-        let t252 = t249 - t251;
-        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t253 = 0.16666666666666666 * t252;
-        let t254 = 0.16666666666666666 * t250;
-        let t255 = 0.08333333333333333 * t252;
-        let t256 = t0 * t255;
-        let t257 = t1 * t255;
-        let t258 = t178 + t256;
-        let t259 = t179 + t257;
-        let t260 = t253 + t254;
-        let t261 = t196 + t256;
-        let t262 = 0.2 * t260;
-        let t263 = t257 + t262;
-        let t264 = t199 + t263;
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t265 = 3.0 * t256;
-        let t266 = 3.0 * t263;
-        let t267 = t216 + t265;
-        let t268 = t219 + t266;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t269 = t19 * t160;
-        let t270 = t20 * t159;
-        let t271 = t19 * t159;
-        let t272 = t20 * t160;
-        let t273 = t269 + t270;
-        let t274 = t272 - t271;
-        let t275 = qd1 * t173;
-        let t276 = qd1 * t172;
-        let t277 = t52 * t73;
-        let t278 = t52 * t56;
-        let t279 = qd1 * t127;
-        let t280 = t275 + t277;
-        let t281 = t254 + t280;
-        let t282 = t276 + t278;
-        let t283 = t279 + t282;
-        let t284 = 0.25 * t281;
-        let t285 = -0.25 * t283;
-        let t286 = t1 * t273;
-        let t287 = t0 * t274;
-        let t288 = t0 * t273;
-        let t289 = t1 * t274;
-        let t290 = t286 + t287;
-        let t291 = t289 - t288;
-        let t292 = qd1 * t259;
-        let t293 = qd1 * t258;
-        let t294 = t73 * t131;
-        let t295 = t56 * t132;
-        let t296 = t56 * t131;
-        let t297 = t73 * t132;
-        let t298 = t294 + t295;
-        let t299 = t297 - t296;
-        let t300 = t59 * t173;
-        let t301 = t60 * t172;
-        let t302 = t59 * t172;
-        let t303 = t60 * t173;
-        let t304 = t300 + t301;
-        let t305 = t303 - t302;
-        let t306 = t14 * t285;
-        let t307 = t15 * t284;
-        let t308 = t14 * t284;
-        let t309 = t15 * t285;
-        let t310 = t306 + t307;
-        let t311 = t309 - t308;
-        let t312 = t290 + t292;
-        let t313 = t298 + t304;
-        let t314 = t312 + t313;
-        let t315 = t310 + t314;
-        let t316 = t291 - t293;
-        let t317 = t299 + t305;
-        let t318 = t316 + t317;
-        let t319 = t311 + t318;
-        // body forces about the COM, order 3
-        let t320 = 4.0 * t274;
-        let t321 = qd0 * t165;
-        let t322 = t54 * t70;
-        let t323 = t19 * t126;
-        let t324 = t320 + t321;
-        let t325 = t322 + t323;
-        let t326 = t324 + t325;
-        let t327 = 0.5 * t326;
-        let t328 = 4.0 * t315;
-        let t329 = 4.0 * t319;
-        let t330 = t16 * t264;
-        let t331 = t16 * t261;
-        let t332 = t61 * t137;
-        let t333 = t61 * t134;
-        let t334 = t65 * t133;
-        let t335 = t62 * t133;
-        let t336 = t18 * t260;
-        let t337 = t14 * t260;
-        let t338 = t328 - t330;
-        let t339 = t332 + t334;
-        let t340 = t338 - t339;
-        let t341 = t340 - t336;
-        let t342 = t329 + t331;
-        let t343 = t333 + t335;
-        let t344 = t342 + t343;
-        let t345 = t337 + t344;
-        let t346 = 0.2 * t345;
-        // backward pass, order 3: subtree forces and joint torques
-        let t347 = qd1 * t268;
-        let t348 = qd1 * t267;
-        let t349 = t73 * t140;
-        let t350 = t56 * t141;
-        let t351 = t56 * t140;
-        let t352 = t73 * t141;
-        let t353 = t349 - t350;
-        let t354 = t351 + t352;
-        let t355 = t66 * t173;
-        let t356 = t67 * t172;
-        let t357 = t66 * t172;
-        let t358 = t67 * t173;
-        let t359 = t355 - t356;
-        let t360 = t357 + t358;
-        let t361 = t341 - t347;
-        let t362 = t353 + t359;
-        let t363 = t361 + t362;
-        let t364 = t345 + t348;
-        let t365 = t354 + t360;
-        let t366 = t364 + t365;
-        let t367 = t0 * t363;
-        let t368 = t1 * t366;
-        let t369 = t367 + t368;
-        let t370 = 0.5 * t369;
-        let t371 = t327 + t370;
-        let t372 = t346 + t371;
-        (t345, t372)
-    };
-    let (t398, t400, t403, t405, t406, t408) = {
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t373 = qd0 - pd0;
-        let t374 = 200.0 * t373;
-        let t375 = qd1 - pd1;
-        let t376 = 150.0 * t375;
-        let t377 = -200.0 * m0;
-        let t378 = 2.5 * t148;
-        let t379 = t377 - t378;
-        let t380 = t374 + t379;
-        let t381 = 12.5 * t380;
-        let t382 = -200.0 * m1;
-        let t383 = 2.5 * t152;
-        let t384 = t382 - t383;
-        let t385 = t376 + t384;
-        let t386 = 25.0 * t385;
-        let t387 = t381 - t125;
-        let t388 = 200.0 * t387;
-        let t389 = t386 - t123;
-        let t390 = 150.0 * t389;
-        let t391 = 6.0 * t372;
-        let t392 = t388 - t391;
-        let t393 = 1.2000000000000002 * t345;
-        let t394 = t390 - t393;
-        let t395 = t7 * t392;
-        let t396 = t394 - t395;
-        let t397 = t6 * t392;
-        let t398 = t10 * t396;
-        let t399 = t7 * t398;
-        let t400 = t397 - t399;
-        // Bd = M^-1 K J^-1 T^-1 G
-        let t401 = -1000000.0 * t7;
-        let t402 = 1000000.0 * t6;
-        let t403 = t10 * t401;
-        let t404 = t7 * t403;
-        let t405 = t402 - t404;
-        let t406 = 1125000.0 * t10;
-        let t407 = t7 * t406;
-        let t408 = -t407;
-        (t398, t400, t403, t405, t406, t408)
-    };
-    let out = [t400, t398, t405, t408, t403, t406];
+    // M(q): composite rigid body algorithm
+    let (t0, t1) = libm::sincos(q1);
+    let t2 = neg_mul_add(-0.2, t1, 0.485);
+    if t2 <= PIVOT_TOLERANCE * t2 {
+        return Err(Error::SingularMassMatrix {
+            joint: 0,
+        });
+    }
+    let t3 = mul_add(0.1, t1, 0.06000000000000001);
+    // LDL^T factorisation of M(q)
+    let t4 = 1.0 / t2;
+    let t5 = t3 * t4;
+    let t6 = neg_mul_add(t3, t5, 0.06000000000000001);
+    if t6 <= PIVOT_TOLERANCE * 0.06000000000000001 {
+        return Err(Error::SingularMassMatrix {
+            joint: 1,
+        });
+    }
+    let t7 = 1.0 / t6;
+    let (t8, t9) = libm::sincos(q0);
+    // body velocity jets, order 0
+    let t10 = 0.5 * qd0;
+    let t11 = t0 * t10;
+    let t12 = t1 * t10;
+    let t13 = qd0 + qd1;
+    let t14 = mul_add(0.2, t13, t12);
+    // body velocity jets, order 1 (q[2] unknown: 0)
+    let t15 = 9.81 * t8;
+    let t16 = 9.81 * t9;
+    let t17 = t1 * t15;
+    let t18 = t1 * t16;
+    let t19 = mul_add(t0, t16, t17);
+    let t20 = neg_mul_add(t0, t15, t18);
+    let t21 = mul_add(qd1, t12, t19);
+    let t22 = neg_mul_add(qd1, t11, t20);
+    // body forces about the COM, order 0
+    let t23 = 4.905 * t9;
+    let t24 = neg_mul_add(t13, t14, t21);
+    let t25 = mul_add(t11, t13, t22);
+    let t26 = 0.2 * t25;
+    // backward pass, order 0: subtree forces and joint torques
+    let t27 = t0 * t24;
+    let t28 = mul_add(t1, t25, t27);
+    let t29 = mul_add(0.5, t28, t23);
+    let t30 = t26 + t29;
+    // q'' = M^-1 (K (p - q) - h)
+    let t31 = p0 - q0;
+    let t32 = p1 - q1;
+    let t33 = mul_sub(200.0, t31, t30);
+    let t34 = mul_sub(150.0, t32, t26);
+    let t35 = neg_mul_add(t5, t33, t34);
+    let t36 = t4 * t33;
+    let t37 = t7 * t35;
+    let t38 = neg_mul_add(t5, t37, t36);
+    let t39 = 0.5 * t38;
+    let t40 = 0.5 * t37;
+    // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+    let t41 = t0 * t39;
+    let t42 = t1 * t39;
+    let t43 = t19 + t41;
+    let t44 = t20 + t42;
+    let t45 = t37 + t38;
+    let t46 = t21 + t41;
+    let t47 = mul_add(0.2, t45, t42);
+    let t48 = t22 + t47;
+    // forces, order 0: contribution of q[2] (backward pass)
+    let t49 = t24 + t41;
+    let t50 = t25 + t47;
+    // body velocity jets, order 2 (q[3] unknown: 0)
+    let t51 = qd0 * qd0;
+    let t52 = -0.5 * t51;
+    let t53 = qd0 * t16;
+    let t54 = qd0 * t15;
+    let t55 = qd1 * qd1;
+    let t56 = -0.5 * t55;
+    let t57 = t1 * t53;
+    let t58 = t0 * t53;
+    let t59 = neg_mul_add(t0, t54, t57);
+    let t60 = mul_add(t1, t54, t58);
+    let t61 = t11 * t56;
+    let t62 = t12 * t56;
+    let t63 = mul_add(t12, t40, t61);
+    let t64 = neg_mul_add(t11, t40, t62);
+    let t65 = mul_add(qd1, t44, t59);
+    let t66 = t63 + t65;
+    let t67 = mul_add(qd1, t43, t60);
+    let t68 = t64 - t67;
+    // body forces about the COM, order 1
+    let t69 = -0.5 * t54;
+    let t70 = 2.0 * t66;
+    let t71 = 2.0 * t68;
+    let t72 = neg_mul_add(t13, t48, t70);
+    let t73 = neg_mul_add(t14, t45, t72);
+    let t74 = mul_add(t13, t46, t71);
+    let t75 = mul_add(t11, t45, t74);
+    let t76 = 0.2 * t75;
+    // backward pass, order 1: subtree forces and joint torques
+    let t77 = neg_mul_add(qd1, t50, t73);
+    let t78 = mul_add(qd1, t49, t75);
+    let t79 = t0 * t77;
+    let t80 = mul_add(t1, t78, t79);
+    let t81 = mul_add(0.5, t80, t69);
+    let t82 = t76 + t81;
+    // q''' = M^-1 (K (p' - q') - R_1)
+    let t83 = pd0 - qd0;
+    let t84 = pd1 - qd1;
+    let t85 = mul_sub(200.0, t83, t82);
+    let t86 = mul_sub(150.0, t84, t76);
+    let t87 = neg_mul_add(t5, t85, t86);
+    let t88 = t4 * t85;
+    let t89 = t7 * t87;
+    let t90 = neg_mul_add(t5, t89, t88);
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t91 = 0.5 * t90;
+    let t92 = 0.5 * t89;
+    let t93 = 0.25 * t90;
+    let t94 = t0 * t93;
+    let t95 = t1 * t93;
+    let t96 = t59 + t94;
+    let t97 = t95 - t60;
+    let t98 = t91 + t92;
+    let t99 = t66 + t94;
+    let t100 = mul_add(0.2, t98, t95);
+    let t101 = t68 + t100;
+    // forces, order 1: contribution of q[3] (backward pass)
+    let t102 = mul_add(2.0, t94, t73);
+    let t103 = mul_add(2.0, t100, t75);
+    let t104 = q0 - p0;
+    let t105 = q1 - p1;
+    let t106 = neg_mul_add(0.2, pd0, m0);
+    let t107 = mul_add(200.0, t104, t106);
+    let t108 = neg_mul_add(0.1, pd1, m1);
+    let t109 = mul_add(150.0, t105, t108);
+    // body velocity jets, order 3 (q[4] unknown: 0)
+    let t110 = qd0 * t39;
+    let t111 = mul_add(qd0, t52, t91);
+    let t112 = mul_add(qd0, t38, t110);
+    let t113 = 0.3333333333333333 * t111;
+    let t114 = -0.3333333333333333 * t112;
+    let t115 = t15 * t52;
+    let t116 = t16 * t52;
+    let t117 = mul_add(t16, t39, t115);
+    let t118 = neg_mul_add(t15, t39, t116);
+    let t119 = qd1 * t40;
+    let t120 = mul_add(qd1, t56, t92);
+    let t121 = mul_add(qd1, t37, t119);
+    let t122 = 0.3333333333333333 * t120;
+    let t123 = -0.3333333333333333 * t121;
+    let t124 = t1 * t117;
+    let t125 = t1 * t118;
+    let t126 = mul_add(t0, t118, t124);
+    let t127 = neg_mul_add(t0, t117, t125);
+    let t128 = t43 * t56;
+    let t129 = t44 * t56;
+    let t130 = mul_add(t40, t44, t128);
+    let t131 = neg_mul_add(t40, t43, t129);
+    let t132 = t11 * t123;
+    let t133 = t12 * t123;
+    let t134 = mul_add(t12, t122, t132);
+    let t135 = neg_mul_add(t11, t122, t133);
+    let t136 = mul_add(qd1, t97, t126);
+    let t137 = t130 + t134;
+    let t138 = t136 + t137;
+    let t139 = neg_mul_add(qd1, t96, t127);
+    let t140 = t131 + t135;
+    let t141 = t139 + t140;
+    // body forces about the COM, order 2
+    let t142 = 3.0 * t118;
+    let t143 = mul_add(qd0, t53, t142);
+    let t144 = mul_add(t15, t38, t143);
+    let t145 = 0.5 * t144;
+    let t146 = 3.0 * t138;
+    let t147 = 3.0 * t141;
+    let t148 = t45 * t48;
+    let t149 = t45 * t46;
+    let t150 = neg_mul_add(t13, t101, t146);
+    let t151 = mul_add(t14, t98, t148);
+    let t152 = t150 - t151;
+    let t153 = mul_add(t13, t99, t147);
+    let t154 = mul_add(t11, t98, t149);
+    let t155 = t153 + t154;
+    // backward pass, order 2: subtree forces and joint torques
+    let t156 = t49 * t56;
+    let t157 = t40 * t49;
+    let t158 = neg_mul_add(t40, t50, t156);
+    let t159 = mul_add(t50, t56, t157);
+    let t160 = neg_mul_add(qd1, t103, t152);
+    let t161 = t158 + t160;
+    let t162 = mul_add(qd1, t102, t155);
+    let t163 = t159 + t162;
+    let t164 = t0 * t161;
+    let t165 = mul_add(t1, t163, t164);
+    let t166 = mul_add(0.5, t165, t145);
+    let t167 = mul_add(0.2, t155, t166);
+    // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+    let t168 = mul_sub(12.5, t107, t38);
+    let t169 = 200.0 * t168;
+    let t170 = mul_sub(25.0, t109, t37);
+    let t171 = 150.0 * t170;
+    let t172 = neg_mul_add(2.0, t167, t169);
+    let t173 = neg_mul_add(0.4, t155, t171);
+    let t174 = neg_mul_add(t5, t172, t173);
+    let t175 = t4 * t172;
+    let t176 = t7 * t174;
+    let t177 = neg_mul_add(t5, t176, t175);
+    // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+    let t178 = 0.16666666666666666 * t176;
+    let t179 = 0.08333333333333333 * t177;
+    let t180 = t0 * t179;
+    let t181 = t1 * t179;
+    let t182 = t126 + t180;
+    let t183 = t127 + t181;
+    let t184 = mul_add(0.16666666666666666, t177, t178);
+    let t185 = t138 + t180;
+    let t186 = mul_add(0.2, t184, t181);
+    let t187 = t141 + t186;
+    // forces, order 2: contribution of q[4] (backward pass)
+    let t188 = mul_add(3.0, t180, t152);
+    let t189 = mul_add(3.0, t186, t155);
+    // body velocity jets, order 4 (q[5] unknown: 0)
+    let t190 = t15 * t114;
+    let t191 = t16 * t114;
+    let t192 = mul_add(t16, t113, t190);
+    let t193 = neg_mul_add(t15, t113, t191);
+    let t194 = qd1 * t123;
+    let t195 = qd1 * t122;
+    let t196 = mul_add(t37, t56, t194);
+    let t197 = t178 + t196;
+    let t198 = mul_add(t37, t40, t195);
+    let t199 = mul_add(qd1, t92, t198);
+    let t200 = 0.25 * t197;
+    let t201 = -0.25 * t199;
+    let t202 = t1 * t192;
+    let t203 = t1 * t193;
+    let t204 = mul_add(t0, t193, t202);
+    let t205 = neg_mul_add(t0, t192, t203);
+    let t206 = t56 * t96;
+    let t207 = t56 * t97;
+    let t208 = mul_add(t40, t97, t206);
+    let t209 = neg_mul_add(t40, t96, t207);
+    let t210 = t43 * t123;
+    let t211 = t44 * t123;
+    let t212 = mul_add(t44, t122, t210);
+    let t213 = neg_mul_add(t43, t122, t211);
+    let t214 = t11 * t201;
+    let t215 = t12 * t201;
+    let t216 = mul_add(t12, t200, t214);
+    let t217 = neg_mul_add(t11, t200, t215);
+    let t218 = mul_add(qd1, t183, t204);
+    let t219 = t208 + t212;
+    let t220 = t218 + t219;
+    let t221 = t216 + t220;
+    let t222 = neg_mul_add(qd1, t182, t205);
+    let t223 = t209 + t213;
+    let t224 = t222 + t223;
+    let t225 = t217 + t224;
+    // body forces about the COM, order 3
+    let t226 = 4.0 * t193;
+    let t227 = t38 * t53;
+    let t228 = mul_add(qd0, t117, t226);
+    let t229 = mul_add(t15, t91, t227);
+    let t230 = t228 + t229;
+    let t231 = 0.5 * t230;
+    let t232 = 4.0 * t221;
+    let t233 = 4.0 * t225;
+    let t234 = t45 * t101;
+    let t235 = t45 * t99;
+    let t236 = neg_mul_add(t13, t187, t232);
+    let t237 = mul_add(t48, t98, t234);
+    let t238 = t236 - t237;
+    let t239 = neg_mul_add(t14, t184, t238);
+    let t240 = mul_add(t13, t185, t233);
+    let t241 = mul_add(t46, t98, t235);
+    let t242 = t240 + t241;
+    let t243 = mul_add(t11, t184, t242);
+    // backward pass, order 3: subtree forces and joint torques
+    let t244 = t56 * t102;
+    let t245 = t40 * t102;
+    let t246 = neg_mul_add(t40, t103, t244);
+    let t247 = mul_add(t56, t103, t245);
+    let t248 = t49 * t123;
+    let t249 = t49 * t122;
+    let t250 = neg_mul_add(t50, t122, t248);
+    let t251 = mul_add(t50, t123, t249);
+    let t252 = neg_mul_add(qd1, t189, t239);
+    let t253 = t246 + t250;
+    let t254 = t252 + t253;
+    let t255 = mul_add(qd1, t188, t243);
+    let t256 = t247 + t251;
+    let t257 = t255 + t256;
+    let t258 = t0 * t254;
+    let t259 = mul_add(t1, t257, t258);
+    let t260 = mul_add(0.5, t259, t231);
+    let t261 = mul_add(0.2, t243, t260);
+    // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+    let t262 = qd0 - pd0;
+    let t263 = qd1 - pd1;
+    let t264 = -200.0 * m0;
+    let t265 = neg_mul_add(2.5, t107, t264);
+    let t266 = mul_add(200.0, t262, t265);
+    let t267 = -200.0 * m1;
+    let t268 = neg_mul_add(2.5, t109, t267);
+    let t269 = mul_add(150.0, t263, t268);
+    let t270 = mul_sub(12.5, t266, t90);
+    let t271 = 200.0 * t270;
+    let t272 = mul_sub(25.0, t269, t89);
+    let t273 = 150.0 * t272;
+    let t274 = neg_mul_add(6.0, t261, t271);
+    let t275 = neg_mul_add(1.2000000000000002, t243, t273);
+    let t276 = neg_mul_add(t5, t274, t275);
+    let t277 = t4 * t274;
+    let t278 = t7 * t276;
+    let t279 = neg_mul_add(t5, t278, t277);
+    // Bd = M^-1 K J^-1 T^-1 G
+    let t280 = -1000000.0 * t5;
+    let t281 = 1000000.0 * t4;
+    let t282 = t7 * t280;
+    let t283 = neg_mul_add(t5, t282, t281);
+    let t284 = 1125000.0 * t7;
+    let t285 = t5 * t284;
+    let t286 = -t285;
+    let out = [t279, t278, t283, t286, t282, t284];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
@@ -2011,623 +1212,361 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let [p0, p1] = array(&x.p);
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
-    let (
-        t0,
-        t1,
-        t6,
-        t7,
-        t10,
-        t14,
-        t15,
-        t16,
-        t18,
-        t19,
-        t20,
-        t52,
-        t54,
-        t55,
-        t56,
-        t59,
-        t60,
-        t61,
-        t62,
-        t65,
-        t66,
-        t67,
-        t69,
-        t70,
-        t73,
-        t78,
-        t79,
-        t89,
-        t91,
-        t100,
-        t102,
-        t103,
-        t113,
-    ) = {
-        // M(q): composite rigid body algorithm
-        let (t0, t1) = libm::sincos(q1);
-        let t2 = -0.2 * t1;
-        let t3 = 0.485 - t2;
-        if t3 <= PIVOT_TOLERANCE * t3 {
-            return Err(Error::SingularMassMatrix {
-                joint: 0,
-            });
-        }
-        let t4 = 0.1 * t1;
-        let t5 = 0.06000000000000001 + t4;
-        // LDL^T factorisation of M(q)
-        let t6 = 1.0 / t3;
-        let t7 = t5 * t6;
-        let t8 = t5 * t7;
-        let t9 = 0.06000000000000001 - t8;
-        if t9 <= PIVOT_TOLERANCE * 0.06000000000000001 {
-            return Err(Error::SingularMassMatrix {
-                joint: 1,
-            });
-        }
-        let t10 = 1.0 / t9;
-        let (t11, t12) = libm::sincos(q0);
-        // body velocity jets, order 0
-        let t13 = 0.5 * qd0;
-        let t14 = t0 * t13;
-        let t15 = t1 * t13;
-        let t16 = qd0 + qd1;
-        let t17 = 0.2 * t16;
-        let t18 = t15 + t17;
-        // body velocity jets, order 1 (q[2] unknown: 0)
-        let t19 = 9.81 * t11;
-        let t20 = 9.81 * t12;
-        let t21 = t1 * t19;
-        let t22 = t0 * t20;
-        let t23 = t0 * t19;
-        let t24 = t1 * t20;
-        let t25 = t21 + t22;
-        let t26 = t24 - t23;
-        let t27 = qd1 * t15;
-        let t28 = qd1 * t14;
-        let t29 = t25 + t27;
-        let t30 = t26 - t28;
-        // body forces about the COM, order 0
-        let t31 = 4.905 * t12;
-        let t32 = t16 * t18;
-        let t33 = t14 * t16;
-        let t34 = t29 - t32;
-        let t35 = t30 + t33;
-        let t36 = 0.2 * t35;
-        // backward pass, order 0: subtree forces and joint torques
-        let t37 = t0 * t34;
-        let t38 = t1 * t35;
-        let t39 = t37 + t38;
-        let t40 = 0.5 * t39;
-        let t41 = t31 + t40;
-        let t42 = t36 + t41;
-        // q'' = M^-1 (K (p - q) - h)
-        let t43 = p0 - q0;
-        let t44 = 200.0 * t43;
-        let t45 = p1 - q1;
-        let t46 = 150.0 * t45;
-        let t47 = t44 - t42;
-        let t48 = t46 - t36;
-        let t49 = t7 * t47;
-        let t50 = t48 - t49;
-        let t51 = t6 * t47;
-        let t52 = t10 * t50;
-        let t53 = t7 * t52;
-        let t54 = t51 - t53;
-        let t55 = 0.5 * t54;
-        let t56 = 0.5 * t52;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t57 = t0 * t55;
-        let t58 = t1 * t55;
-        let t59 = t25 + t57;
-        let t60 = t26 + t58;
-        let t61 = t52 + t54;
-        let t62 = t29 + t57;
-        let t63 = 0.2 * t61;
-        let t64 = t58 + t63;
-        let t65 = t30 + t64;
-        // forces, order 0: contribution of q[2] (backward pass)
-        let t66 = t34 + t57;
-        let t67 = t35 + t64;
-        // body velocity jets, order 2 (q[3] unknown: 0)
-        let t68 = qd0 * qd0;
-        let t69 = -0.5 * t68;
-        let t70 = qd0 * t20;
-        let t71 = qd0 * t19;
-        let t72 = qd1 * qd1;
-        let t73 = -0.5 * t72;
-        let t74 = t1 * t70;
-        let t75 = t0 * t71;
-        let t76 = t0 * t70;
-        let t77 = t1 * t71;
-        let t78 = t74 - t75;
-        let t79 = t76 + t77;
-        let t80 = qd1 * t60;
-        let t81 = qd1 * t59;
-        let t82 = t14 * t73;
-        let t83 = t15 * t56;
-        let t84 = t14 * t56;
-        let t85 = t15 * t73;
-        let t86 = t82 + t83;
-        let t87 = t85 - t84;
-        let t88 = t78 + t80;
-        let t89 = t86 + t88;
-        let t90 = t79 + t81;
-        let t91 = t87 - t90;
-        // body forces about the COM, order 1
-        let t92 = -0.5 * t71;
-        let t93 = 2.0 * t89;
-        let t94 = 2.0 * t91;
-        let t95 = t16 * t65;
-        let t96 = t16 * t62;
-        let t97 = t18 * t61;
-        let t98 = t14 * t61;
-        let t99 = t93 - t95;
-        let t100 = t99 - t97;
-        let t101 = t94 + t96;
-        let t102 = t98 + t101;
-        let t103 = 0.2 * t102;
-        // backward pass, order 1: subtree forces and joint torques
-        let t104 = qd1 * t67;
-        let t105 = qd1 * t66;
-        let t106 = t100 - t104;
-        let t107 = t102 + t105;
-        let t108 = t0 * t106;
-        let t109 = t1 * t107;
-        let t110 = t108 + t109;
-        let t111 = 0.5 * t110;
-        let t112 = t92 + t111;
-        let t113 = t103 + t112;
-        (
-            t0,
-            t1,
-            t6,
-            t7,
-            t10,
-            t14,
-            t15,
-            t16,
-            t18,
-            t19,
-            t20,
-            t52,
-            t54,
-            t55,
-            t56,
-            t59,
-            t60,
-            t61,
-            t62,
-            t65,
-            t66,
-            t67,
-            t69,
-            t70,
-            t73,
-            t78,
-            t79,
-            t89,
-            t91,
-            t100,
-            t102,
-            t103,
-            t113,
-        )
-    };
-    let (
-        t123,
-        t125,
-        t126,
-        t127,
-        t131,
-        t132,
-        t133,
-        t134,
-        t137,
-        t140,
-        t141,
-        t148,
-        t149,
-        t152,
-        t153,
-        t159,
-        t160,
-        t165,
-        t172,
-        t173,
-        t178,
-        t179,
-        t196,
-        t199,
-        t216,
-        t219,
-        t238,
-    ) = {
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t114 = pd0 - qd0;
-        let t115 = 200.0 * t114;
-        let t116 = pd1 - qd1;
-        let t117 = 150.0 * t116;
-        let t118 = t115 - t113;
-        let t119 = t117 - t103;
-        let t120 = t7 * t118;
-        let t121 = t119 - t120;
-        let t122 = t6 * t118;
-        let t123 = t10 * t121;
-        let t124 = t7 * t123;
-        let t125 = t122 - t124;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t126 = 0.5 * t125;
-        let t127 = 0.5 * t123;
-        let t128 = 0.25 * t125;
-        let t129 = t0 * t128;
-        let t130 = t1 * t128;
-        let t131 = t78 + t129;
-        let t132 = t130 - t79;
-        let t133 = t126 + t127;
-        let t134 = t89 + t129;
-        let t135 = 0.2 * t133;
-        let t136 = t130 + t135;
-        let t137 = t91 + t136;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t138 = 2.0 * t129;
-        let t139 = 2.0 * t136;
-        let t140 = t100 + t138;
-        let t141 = t102 + t139;
-        let t142 = q0 - p0;
-        let t143 = 200.0 * t142;
-        let t144 = q1 - p1;
-        let t145 = 150.0 * t144;
-        let t146 = 0.2 * pd0;
-        let t147 = m0 - t146;
-        let t148 = t143 + t147;
-        let t149 = 12.5 * t148;
-        let t150 = 0.1 * pd1;
-        let t151 = m1 - t150;
-        let t152 = t145 + t151;
-        let t153 = 25.0 * t152;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t154 = qd0 * t69;
-        let t155 = qd0 * t55;
-        let t156 = qd0 * t54;
-        let t157 = t126 + t154;
-        let t158 = t155 + t156;
-        let t159 = 0.3333333333333333 * t157;
-        let t160 = -0.3333333333333333 * t158;
-        let t161 = t19 * t69;
-        let t162 = t20 * t55;
-        let t163 = t19 * t55;
-        let t164 = t20 * t69;
-        let t165 = t161 + t162;
-        let t166 = t164 - t163;
-        let t167 = qd1 * t73;
-        let t168 = qd1 * t56;
-        let t169 = qd1 * t52;
-        let t170 = t127 + t167;
-        let t171 = t168 + t169;
-        let t172 = 0.3333333333333333 * t170;
-        let t173 = -0.3333333333333333 * t171;
-        let t174 = t1 * t165;
-        let t175 = t0 * t166;
-        let t176 = t0 * t165;
-        let t177 = t1 * t166;
-        let t178 = t174 + t175;
-        let t179 = t177 - t176;
-        let t180 = qd1 * t132;
-        let t181 = qd1 * t131;
-        let t182 = t59 * t73;
-        let t183 = t56 * t60;
-        let t184 = t56 * t59;
-        let t185 = t60 * t73;
-        let t186 = t182 + t183;
-        let t187 = t185 - t184;
-        let t188 = t14 * t173;
-        let t189 = t15 * t172;
-        let t190 = t14 * t172;
-        let t191 = t15 * t173;
-        let t192 = t188 + t189;
-        let t193 = t191 - t190;
-        let t194 = t178 + t180;
-        let t195 = t186 + t192;
-        let t196 = t194 + t195;
-        let t197 = t179 - t181;
-        let t198 = t187 + t193;
-        let t199 = t197 + t198;
-        // body forces about the COM, order 2
-        let t200 = 3.0 * t166;
-        let t201 = qd0 * t70;
-        let t202 = t19 * t54;
-        let t203 = t200 + t201;
-        let t204 = t202 + t203;
-        let t205 = 0.5 * t204;
-        let t206 = 3.0 * t196;
-        let t207 = 3.0 * t199;
-        let t208 = t16 * t137;
-        let t209 = t16 * t134;
-        let t210 = t61 * t65;
-        let t211 = t61 * t62;
-        let t212 = t18 * t133;
-        let t213 = t14 * t133;
-        let t214 = t206 - t208;
-        let t215 = t210 + t212;
-        let t216 = t214 - t215;
-        let t217 = t207 + t209;
-        let t218 = t211 + t213;
-        let t219 = t217 + t218;
-        let t220 = 0.2 * t219;
-        // backward pass, order 2: subtree forces and joint torques
-        let t221 = qd1 * t141;
-        let t222 = qd1 * t140;
-        let t223 = t66 * t73;
-        let t224 = t56 * t67;
-        let t225 = t56 * t66;
-        let t226 = t67 * t73;
-        let t227 = t223 - t224;
-        let t228 = t225 + t226;
-        let t229 = t216 - t221;
-        let t230 = t227 + t229;
-        let t231 = t219 + t222;
-        let t232 = t228 + t231;
-        let t233 = t0 * t230;
-        let t234 = t1 * t232;
-        let t235 = t233 + t234;
-        let t236 = 0.5 * t235;
-        let t237 = t205 + t236;
-        let t238 = t220 + t237;
-        (
-            t123,
-            t125,
-            t126,
-            t127,
-            t131,
-            t132,
-            t133,
-            t134,
-            t137,
-            t140,
-            t141,
-            t148,
-            t149,
-            t152,
-            t153,
-            t159,
-            t160,
-            t165,
-            t172,
-            t173,
-            t178,
-            t179,
-            t196,
-            t199,
-            t216,
-            t219,
-            t238,
-        )
-    };
-    let (t250, t252, t345, t372) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t239 = t149 - t54;
-        let t240 = 200.0 * t239;
-        let t241 = t153 - t52;
-        let t242 = 150.0 * t241;
-        let t243 = 2.0 * t238;
-        let t244 = t240 - t243;
-        let t245 = 0.4 * t219;
-        let t246 = t242 - t245;
-        let t247 = t7 * t244;
-        let t248 = t246 - t247;
-        let t249 = t6 * t244;
-        let t250 = t10 * t248;
-        let t251 = t7 * t250;
-        let t252 = t249 - t251;
-        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t253 = 0.16666666666666666 * t252;
-        let t254 = 0.16666666666666666 * t250;
-        let t255 = 0.08333333333333333 * t252;
-        let t256 = t0 * t255;
-        let t257 = t1 * t255;
-        let t258 = t178 + t256;
-        let t259 = t179 + t257;
-        let t260 = t253 + t254;
-        let t261 = t196 + t256;
-        let t262 = 0.2 * t260;
-        let t263 = t257 + t262;
-        let t264 = t199 + t263;
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t265 = 3.0 * t256;
-        let t266 = 3.0 * t263;
-        let t267 = t216 + t265;
-        let t268 = t219 + t266;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t269 = t19 * t160;
-        let t270 = t20 * t159;
-        let t271 = t19 * t159;
-        let t272 = t20 * t160;
-        let t273 = t269 + t270;
-        let t274 = t272 - t271;
-        let t275 = qd1 * t173;
-        let t276 = qd1 * t172;
-        let t277 = t52 * t73;
-        let t278 = t52 * t56;
-        let t279 = qd1 * t127;
-        let t280 = t275 + t277;
-        let t281 = t254 + t280;
-        let t282 = t276 + t278;
-        let t283 = t279 + t282;
-        let t284 = 0.25 * t281;
-        let t285 = -0.25 * t283;
-        let t286 = t1 * t273;
-        let t287 = t0 * t274;
-        let t288 = t0 * t273;
-        let t289 = t1 * t274;
-        let t290 = t286 + t287;
-        let t291 = t289 - t288;
-        let t292 = qd1 * t259;
-        let t293 = qd1 * t258;
-        let t294 = t73 * t131;
-        let t295 = t56 * t132;
-        let t296 = t56 * t131;
-        let t297 = t73 * t132;
-        let t298 = t294 + t295;
-        let t299 = t297 - t296;
-        let t300 = t59 * t173;
-        let t301 = t60 * t172;
-        let t302 = t59 * t172;
-        let t303 = t60 * t173;
-        let t304 = t300 + t301;
-        let t305 = t303 - t302;
-        let t306 = t14 * t285;
-        let t307 = t15 * t284;
-        let t308 = t14 * t284;
-        let t309 = t15 * t285;
-        let t310 = t306 + t307;
-        let t311 = t309 - t308;
-        let t312 = t290 + t292;
-        let t313 = t298 + t304;
-        let t314 = t312 + t313;
-        let t315 = t310 + t314;
-        let t316 = t291 - t293;
-        let t317 = t299 + t305;
-        let t318 = t316 + t317;
-        let t319 = t311 + t318;
-        // body forces about the COM, order 3
-        let t320 = 4.0 * t274;
-        let t321 = qd0 * t165;
-        let t322 = t54 * t70;
-        let t323 = t19 * t126;
-        let t324 = t320 + t321;
-        let t325 = t322 + t323;
-        let t326 = t324 + t325;
-        let t327 = 0.5 * t326;
-        let t328 = 4.0 * t315;
-        let t329 = 4.0 * t319;
-        let t330 = t16 * t264;
-        let t331 = t16 * t261;
-        let t332 = t61 * t137;
-        let t333 = t61 * t134;
-        let t334 = t65 * t133;
-        let t335 = t62 * t133;
-        let t336 = t18 * t260;
-        let t337 = t14 * t260;
-        let t338 = t328 - t330;
-        let t339 = t332 + t334;
-        let t340 = t338 - t339;
-        let t341 = t340 - t336;
-        let t342 = t329 + t331;
-        let t343 = t333 + t335;
-        let t344 = t342 + t343;
-        let t345 = t337 + t344;
-        let t346 = 0.2 * t345;
-        // backward pass, order 3: subtree forces and joint torques
-        let t347 = qd1 * t268;
-        let t348 = qd1 * t267;
-        let t349 = t73 * t140;
-        let t350 = t56 * t141;
-        let t351 = t56 * t140;
-        let t352 = t73 * t141;
-        let t353 = t349 - t350;
-        let t354 = t351 + t352;
-        let t355 = t66 * t173;
-        let t356 = t67 * t172;
-        let t357 = t66 * t172;
-        let t358 = t67 * t173;
-        let t359 = t355 - t356;
-        let t360 = t357 + t358;
-        let t361 = t341 - t347;
-        let t362 = t353 + t359;
-        let t363 = t361 + t362;
-        let t364 = t345 + t348;
-        let t365 = t354 + t360;
-        let t366 = t364 + t365;
-        let t367 = t0 * t363;
-        let t368 = t1 * t366;
-        let t369 = t367 + t368;
-        let t370 = 0.5 * t369;
-        let t371 = t327 + t370;
-        let t372 = t346 + t371;
-        (t250, t252, t345, t372)
-    };
-    let (t398, t400, t403, t405, t406, t408, t417, t418, t427, t428) = {
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t373 = qd0 - pd0;
-        let t374 = 200.0 * t373;
-        let t375 = qd1 - pd1;
-        let t376 = 150.0 * t375;
-        let t377 = -200.0 * m0;
-        let t378 = 2.5 * t148;
-        let t379 = t377 - t378;
-        let t380 = t374 + t379;
-        let t381 = 12.5 * t380;
-        let t382 = -200.0 * m1;
-        let t383 = 2.5 * t152;
-        let t384 = t382 - t383;
-        let t385 = t376 + t384;
-        let t386 = 25.0 * t385;
-        let t387 = t381 - t125;
-        let t388 = 200.0 * t387;
-        let t389 = t386 - t123;
-        let t390 = 150.0 * t389;
-        let t391 = 6.0 * t372;
-        let t392 = t388 - t391;
-        let t393 = 1.2000000000000002 * t345;
-        let t394 = t390 - t393;
-        let t395 = t7 * t392;
-        let t396 = t394 - t395;
-        let t397 = t6 * t392;
-        let t398 = t10 * t396;
-        let t399 = t7 * t398;
-        let t400 = t397 - t399;
-        // Bd = M^-1 K J^-1 T^-1 G
-        let t401 = -1000000.0 * t7;
-        let t402 = 1000000.0 * t6;
-        let t403 = t10 * t401;
-        let t404 = t7 * t403;
-        let t405 = t402 - t404;
-        let t406 = 1125000.0 * t10;
-        let t407 = t7 * t406;
-        let t408 = -t407;
-        // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-        let t409 = 200.0 * pd0;
-        let t410 = 150.0 * pd1;
-        let t411 = t7 * t409;
-        let t412 = t410 - t411;
-        let t413 = t6 * t409;
-        let t414 = t10 * t412;
-        let t415 = t7 * t414;
-        let t416 = t413 - t415;
-        let t417 = t125 - t416;
-        let t418 = t123 - t414;
-        let t419 = 2500.0 * m0;
-        let t420 = 3750.0 * m1;
-        let t421 = t7 * t419;
-        let t422 = t420 - t421;
-        let t423 = t6 * t419;
-        let t424 = t10 * t422;
-        let t425 = t7 * t424;
-        let t426 = t423 - t425;
-        let t427 = t252 - t426;
-        let t428 = t250 - t424;
-        (t398, t400, t403, t405, t406, t408, t417, t418, t427, t428)
-    };
+    // M(q): composite rigid body algorithm
+    let (t0, t1) = libm::sincos(q1);
+    let t2 = neg_mul_add(-0.2, t1, 0.485);
+    if t2 <= PIVOT_TOLERANCE * t2 {
+        return Err(Error::SingularMassMatrix {
+            joint: 0,
+        });
+    }
+    let t3 = mul_add(0.1, t1, 0.06000000000000001);
+    // LDL^T factorisation of M(q)
+    let t4 = 1.0 / t2;
+    let t5 = t3 * t4;
+    let t6 = neg_mul_add(t3, t5, 0.06000000000000001);
+    if t6 <= PIVOT_TOLERANCE * 0.06000000000000001 {
+        return Err(Error::SingularMassMatrix {
+            joint: 1,
+        });
+    }
+    let t7 = 1.0 / t6;
+    let (t8, t9) = libm::sincos(q0);
+    // body velocity jets, order 0
+    let t10 = 0.5 * qd0;
+    let t11 = t0 * t10;
+    let t12 = t1 * t10;
+    let t13 = qd0 + qd1;
+    let t14 = mul_add(0.2, t13, t12);
+    // body velocity jets, order 1 (q[2] unknown: 0)
+    let t15 = 9.81 * t8;
+    let t16 = 9.81 * t9;
+    let t17 = t1 * t15;
+    let t18 = t1 * t16;
+    let t19 = mul_add(t0, t16, t17);
+    let t20 = neg_mul_add(t0, t15, t18);
+    let t21 = mul_add(qd1, t12, t19);
+    let t22 = neg_mul_add(qd1, t11, t20);
+    // body forces about the COM, order 0
+    let t23 = 4.905 * t9;
+    let t24 = neg_mul_add(t13, t14, t21);
+    let t25 = mul_add(t11, t13, t22);
+    let t26 = 0.2 * t25;
+    // backward pass, order 0: subtree forces and joint torques
+    let t27 = t0 * t24;
+    let t28 = mul_add(t1, t25, t27);
+    let t29 = mul_add(0.5, t28, t23);
+    let t30 = t26 + t29;
+    // q'' = M^-1 (K (p - q) - h)
+    let t31 = p0 - q0;
+    let t32 = p1 - q1;
+    let t33 = mul_sub(200.0, t31, t30);
+    let t34 = mul_sub(150.0, t32, t26);
+    let t35 = neg_mul_add(t5, t33, t34);
+    let t36 = t4 * t33;
+    let t37 = t7 * t35;
+    let t38 = neg_mul_add(t5, t37, t36);
+    let t39 = 0.5 * t38;
+    let t40 = 0.5 * t37;
+    // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+    let t41 = t0 * t39;
+    let t42 = t1 * t39;
+    let t43 = t19 + t41;
+    let t44 = t20 + t42;
+    let t45 = t37 + t38;
+    let t46 = t21 + t41;
+    let t47 = mul_add(0.2, t45, t42);
+    let t48 = t22 + t47;
+    // forces, order 0: contribution of q[2] (backward pass)
+    let t49 = t24 + t41;
+    let t50 = t25 + t47;
+    // body velocity jets, order 2 (q[3] unknown: 0)
+    let t51 = qd0 * qd0;
+    let t52 = -0.5 * t51;
+    let t53 = qd0 * t16;
+    let t54 = qd0 * t15;
+    let t55 = qd1 * qd1;
+    let t56 = -0.5 * t55;
+    let t57 = t1 * t53;
+    let t58 = t0 * t53;
+    let t59 = neg_mul_add(t0, t54, t57);
+    let t60 = mul_add(t1, t54, t58);
+    let t61 = t11 * t56;
+    let t62 = t12 * t56;
+    let t63 = mul_add(t12, t40, t61);
+    let t64 = neg_mul_add(t11, t40, t62);
+    let t65 = mul_add(qd1, t44, t59);
+    let t66 = t63 + t65;
+    let t67 = mul_add(qd1, t43, t60);
+    let t68 = t64 - t67;
+    // body forces about the COM, order 1
+    let t69 = -0.5 * t54;
+    let t70 = 2.0 * t66;
+    let t71 = 2.0 * t68;
+    let t72 = neg_mul_add(t13, t48, t70);
+    let t73 = neg_mul_add(t14, t45, t72);
+    let t74 = mul_add(t13, t46, t71);
+    let t75 = mul_add(t11, t45, t74);
+    let t76 = 0.2 * t75;
+    // backward pass, order 1: subtree forces and joint torques
+    let t77 = neg_mul_add(qd1, t50, t73);
+    let t78 = mul_add(qd1, t49, t75);
+    let t79 = t0 * t77;
+    let t80 = mul_add(t1, t78, t79);
+    let t81 = mul_add(0.5, t80, t69);
+    let t82 = t76 + t81;
+    // q''' = M^-1 (K (p' - q') - R_1)
+    let t83 = pd0 - qd0;
+    let t84 = pd1 - qd1;
+    let t85 = mul_sub(200.0, t83, t82);
+    let t86 = mul_sub(150.0, t84, t76);
+    let t87 = neg_mul_add(t5, t85, t86);
+    let t88 = t4 * t85;
+    let t89 = t7 * t87;
+    let t90 = neg_mul_add(t5, t89, t88);
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t91 = 0.5 * t90;
+    let t92 = 0.5 * t89;
+    let t93 = 0.25 * t90;
+    let t94 = t0 * t93;
+    let t95 = t1 * t93;
+    let t96 = t59 + t94;
+    let t97 = t95 - t60;
+    let t98 = t91 + t92;
+    let t99 = t66 + t94;
+    let t100 = mul_add(0.2, t98, t95);
+    let t101 = t68 + t100;
+    // forces, order 1: contribution of q[3] (backward pass)
+    let t102 = mul_add(2.0, t94, t73);
+    let t103 = mul_add(2.0, t100, t75);
+    let t104 = q0 - p0;
+    let t105 = q1 - p1;
+    let t106 = neg_mul_add(0.2, pd0, m0);
+    let t107 = mul_add(200.0, t104, t106);
+    let t108 = neg_mul_add(0.1, pd1, m1);
+    let t109 = mul_add(150.0, t105, t108);
+    // body velocity jets, order 3 (q[4] unknown: 0)
+    let t110 = qd0 * t39;
+    let t111 = mul_add(qd0, t52, t91);
+    let t112 = mul_add(qd0, t38, t110);
+    let t113 = 0.3333333333333333 * t111;
+    let t114 = -0.3333333333333333 * t112;
+    let t115 = t15 * t52;
+    let t116 = t16 * t52;
+    let t117 = mul_add(t16, t39, t115);
+    let t118 = neg_mul_add(t15, t39, t116);
+    let t119 = qd1 * t40;
+    let t120 = mul_add(qd1, t56, t92);
+    let t121 = mul_add(qd1, t37, t119);
+    let t122 = 0.3333333333333333 * t120;
+    let t123 = -0.3333333333333333 * t121;
+    let t124 = t1 * t117;
+    let t125 = t1 * t118;
+    let t126 = mul_add(t0, t118, t124);
+    let t127 = neg_mul_add(t0, t117, t125);
+    let t128 = t43 * t56;
+    let t129 = t44 * t56;
+    let t130 = mul_add(t40, t44, t128);
+    let t131 = neg_mul_add(t40, t43, t129);
+    let t132 = t11 * t123;
+    let t133 = t12 * t123;
+    let t134 = mul_add(t12, t122, t132);
+    let t135 = neg_mul_add(t11, t122, t133);
+    let t136 = mul_add(qd1, t97, t126);
+    let t137 = t130 + t134;
+    let t138 = t136 + t137;
+    let t139 = neg_mul_add(qd1, t96, t127);
+    let t140 = t131 + t135;
+    let t141 = t139 + t140;
+    // body forces about the COM, order 2
+    let t142 = 3.0 * t118;
+    let t143 = mul_add(qd0, t53, t142);
+    let t144 = mul_add(t15, t38, t143);
+    let t145 = 0.5 * t144;
+    let t146 = 3.0 * t138;
+    let t147 = 3.0 * t141;
+    let t148 = t45 * t48;
+    let t149 = t45 * t46;
+    let t150 = neg_mul_add(t13, t101, t146);
+    let t151 = mul_add(t14, t98, t148);
+    let t152 = t150 - t151;
+    let t153 = mul_add(t13, t99, t147);
+    let t154 = mul_add(t11, t98, t149);
+    let t155 = t153 + t154;
+    // backward pass, order 2: subtree forces and joint torques
+    let t156 = t49 * t56;
+    let t157 = t40 * t49;
+    let t158 = neg_mul_add(t40, t50, t156);
+    let t159 = mul_add(t50, t56, t157);
+    let t160 = neg_mul_add(qd1, t103, t152);
+    let t161 = t158 + t160;
+    let t162 = mul_add(qd1, t102, t155);
+    let t163 = t159 + t162;
+    let t164 = t0 * t161;
+    let t165 = mul_add(t1, t163, t164);
+    let t166 = mul_add(0.5, t165, t145);
+    let t167 = mul_add(0.2, t155, t166);
+    // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+    let t168 = mul_sub(12.5, t107, t38);
+    let t169 = 200.0 * t168;
+    let t170 = mul_sub(25.0, t109, t37);
+    let t171 = 150.0 * t170;
+    let t172 = neg_mul_add(2.0, t167, t169);
+    let t173 = neg_mul_add(0.4, t155, t171);
+    let t174 = neg_mul_add(t5, t172, t173);
+    let t175 = t4 * t172;
+    let t176 = t7 * t174;
+    let t177 = neg_mul_add(t5, t176, t175);
+    // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+    let t178 = 0.16666666666666666 * t176;
+    let t179 = 0.08333333333333333 * t177;
+    let t180 = t0 * t179;
+    let t181 = t1 * t179;
+    let t182 = t126 + t180;
+    let t183 = t127 + t181;
+    let t184 = mul_add(0.16666666666666666, t177, t178);
+    let t185 = t138 + t180;
+    let t186 = mul_add(0.2, t184, t181);
+    let t187 = t141 + t186;
+    // forces, order 2: contribution of q[4] (backward pass)
+    let t188 = mul_add(3.0, t180, t152);
+    let t189 = mul_add(3.0, t186, t155);
+    // body velocity jets, order 4 (q[5] unknown: 0)
+    let t190 = t15 * t114;
+    let t191 = t16 * t114;
+    let t192 = mul_add(t16, t113, t190);
+    let t193 = neg_mul_add(t15, t113, t191);
+    let t194 = qd1 * t123;
+    let t195 = qd1 * t122;
+    let t196 = mul_add(t37, t56, t194);
+    let t197 = t178 + t196;
+    let t198 = mul_add(t37, t40, t195);
+    let t199 = mul_add(qd1, t92, t198);
+    let t200 = 0.25 * t197;
+    let t201 = -0.25 * t199;
+    let t202 = t1 * t192;
+    let t203 = t1 * t193;
+    let t204 = mul_add(t0, t193, t202);
+    let t205 = neg_mul_add(t0, t192, t203);
+    let t206 = t56 * t96;
+    let t207 = t56 * t97;
+    let t208 = mul_add(t40, t97, t206);
+    let t209 = neg_mul_add(t40, t96, t207);
+    let t210 = t43 * t123;
+    let t211 = t44 * t123;
+    let t212 = mul_add(t44, t122, t210);
+    let t213 = neg_mul_add(t43, t122, t211);
+    let t214 = t11 * t201;
+    let t215 = t12 * t201;
+    let t216 = mul_add(t12, t200, t214);
+    let t217 = neg_mul_add(t11, t200, t215);
+    let t218 = mul_add(qd1, t183, t204);
+    let t219 = t208 + t212;
+    let t220 = t218 + t219;
+    let t221 = t216 + t220;
+    let t222 = neg_mul_add(qd1, t182, t205);
+    let t223 = t209 + t213;
+    let t224 = t222 + t223;
+    let t225 = t217 + t224;
+    // body forces about the COM, order 3
+    let t226 = 4.0 * t193;
+    let t227 = t38 * t53;
+    let t228 = mul_add(qd0, t117, t226);
+    let t229 = mul_add(t15, t91, t227);
+    let t230 = t228 + t229;
+    let t231 = 0.5 * t230;
+    let t232 = 4.0 * t221;
+    let t233 = 4.0 * t225;
+    let t234 = t45 * t101;
+    let t235 = t45 * t99;
+    let t236 = neg_mul_add(t13, t187, t232);
+    let t237 = mul_add(t48, t98, t234);
+    let t238 = t236 - t237;
+    let t239 = neg_mul_add(t14, t184, t238);
+    let t240 = mul_add(t13, t185, t233);
+    let t241 = mul_add(t46, t98, t235);
+    let t242 = t240 + t241;
+    let t243 = mul_add(t11, t184, t242);
+    // backward pass, order 3: subtree forces and joint torques
+    let t244 = t56 * t102;
+    let t245 = t40 * t102;
+    let t246 = neg_mul_add(t40, t103, t244);
+    let t247 = mul_add(t56, t103, t245);
+    let t248 = t49 * t123;
+    let t249 = t49 * t122;
+    let t250 = neg_mul_add(t50, t122, t248);
+    let t251 = mul_add(t50, t123, t249);
+    let t252 = neg_mul_add(qd1, t189, t239);
+    let t253 = t246 + t250;
+    let t254 = t252 + t253;
+    let t255 = mul_add(qd1, t188, t243);
+    let t256 = t247 + t251;
+    let t257 = t255 + t256;
+    let t258 = t0 * t254;
+    let t259 = mul_add(t1, t257, t258);
+    let t260 = mul_add(0.5, t259, t231);
+    let t261 = mul_add(0.2, t243, t260);
+    // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+    let t262 = qd0 - pd0;
+    let t263 = qd1 - pd1;
+    let t264 = -200.0 * m0;
+    let t265 = neg_mul_add(2.5, t107, t264);
+    let t266 = mul_add(200.0, t262, t265);
+    let t267 = -200.0 * m1;
+    let t268 = neg_mul_add(2.5, t109, t267);
+    let t269 = mul_add(150.0, t263, t268);
+    let t270 = mul_sub(12.5, t266, t90);
+    let t271 = 200.0 * t270;
+    let t272 = mul_sub(25.0, t269, t89);
+    let t273 = 150.0 * t272;
+    let t274 = neg_mul_add(6.0, t261, t271);
+    let t275 = neg_mul_add(1.2000000000000002, t243, t273);
+    let t276 = neg_mul_add(t5, t274, t275);
+    let t277 = t4 * t274;
+    let t278 = t7 * t276;
+    let t279 = neg_mul_add(t5, t278, t277);
+    // Bd = M^-1 K J^-1 T^-1 G
+    let t280 = -1000000.0 * t5;
+    let t281 = 1000000.0 * t4;
+    let t282 = t7 * t280;
+    let t283 = neg_mul_add(t5, t282, t281);
+    let t284 = 1125000.0 * t7;
+    let t285 = t5 * t284;
+    let t286 = -t285;
+    // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
+    let t287 = 200.0 * pd0;
+    let t288 = 150.0 * pd1;
+    let t289 = neg_mul_add(t5, t287, t288);
+    let t290 = t4 * t287;
+    let t291 = t7 * t289;
+    let t292 = neg_mul_add(t5, t291, t290);
+    let t293 = t90 - t292;
+    let t294 = t89 - t291;
+    let t295 = 2500.0 * m0;
+    let t296 = 3750.0 * m1;
+    let t297 = neg_mul_add(t5, t295, t296);
+    let t298 = t4 * t295;
+    let t299 = t7 * t297;
+    let t300 = neg_mul_add(t5, t299, t298);
+    let t301 = t177 - t300;
+    let t302 = t176 - t299;
     let out = [
-        t54,
-        t52,
-        t125,
-        t123,
-        t252,
-        t250,
-        t417,
-        t418,
-        t427,
-        t428,
-        t400,
-        t398,
-        t405,
-        t408,
-        t403,
-        t406,
+        t38,
+        t37,
+        t90,
+        t89,
+        t177,
+        t176,
+        t293,
+        t294,
+        t301,
+        t302,
+        t279,
+        t278,
+        t283,
+        t286,
+        t282,
+        t284,
     ];
     if !all_finite(&out) {
         return Err(
@@ -2660,22 +1599,18 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t4 = 9.81 * t2;
     let t5 = 9.81 * t3;
     let t6 = t1 * t4;
-    let t7 = t0 * t5;
-    let t8 = t0 * t4;
-    let t9 = t1 * t5;
-    let t10 = t6 + t7;
-    let t11 = t9 - t8;
+    let t7 = t1 * t5;
+    let t8 = mul_add(t0, t5, t6);
+    let t9 = neg_mul_add(t0, t4, t7);
     // body forces about the COM, order 0
-    let t12 = 4.905 * t3;
+    let t10 = 4.905 * t3;
     // gravity torques h(q, 0)
-    let t13 = 0.2 * t11;
-    let t14 = t0 * t10;
-    let t15 = t1 * t11;
-    let t16 = t14 + t15;
-    let t17 = 0.5 * t16;
-    let t18 = t12 + t17;
-    let t19 = t13 + t18;
-    let out = [t19, t13];
+    let t11 = 0.2 * t9;
+    let t12 = t0 * t8;
+    let t13 = mul_add(t1, t9, t12);
+    let t14 = mul_add(0.5, t13, t10);
+    let t15 = t11 + t14;
+    let out = [t15, t11];
     if !all_finite(&out) {
         return Err(
             if q.iter().all(|a| a.is_finite()) {
@@ -2723,141 +1658,107 @@ pub fn plant(
     let t1 = mass1 * com_y1;
     // M(q): composite rigid body algorithm
     let t2 = com_y0 * com_y0;
-    let t3 = com_x0 * com_x0;
-    let t4 = t2 + t3;
-    let t5 = mass0 * t4;
-    let t6 = izz0 + t5;
-    let t7 = com_y1 * com_y1;
-    let t8 = com_x1 * com_x1;
-    let t9 = t7 + t8;
-    let t10 = mass1 * t9;
-    let t11 = izz1 + t10;
-    let (t12, t13) = libm::sincos(q1);
-    let t14 = t0 * t13;
-    let t15 = t1 * t12;
-    let t16 = t14 - t15;
-    let t17 = t15 - t14;
-    let t18 = -0.5 * t16;
-    let t19 = 0.5 * t17;
-    let t20 = -0.25 * mass1;
-    let t21 = t18 + t19;
-    let t22 = t20 + t21;
-    let t23 = t11 - t22;
-    let t24 = t6 + t23;
-    if t24 <= PIVOT_TOLERANCE * t24 {
+    let t3 = mul_add(com_x0, com_x0, t2);
+    let t4 = mul_add(mass0, t3, izz0);
+    let t5 = com_y1 * com_y1;
+    let t6 = mul_add(com_x1, com_x1, t5);
+    let t7 = mul_add(mass1, t6, izz1);
+    let (t8, t9) = libm::sincos(q1);
+    let t10 = t0 * t9;
+    let t11 = t1 * t8;
+    let t12 = t10 - t11;
+    let t13 = t11 - t10;
+    let t14 = -0.5 * t12;
+    let t15 = mul_add(0.5, t13, t14);
+    let t16 = mul_add(-0.25, mass1, t15);
+    let t17 = t7 - t16;
+    let t18 = t4 + t17;
+    if t18 <= PIVOT_TOLERANCE * t18 {
         return Err(Error::SingularMassMatrix {
             joint: 0,
         });
     }
-    let t25 = 0.5 * t16;
-    let t26 = t11 + t25;
+    let t19 = mul_add(0.5, t12, t7);
     // LDL^T factorisation of M(q)
-    let t27 = 1.0 / t24;
-    let t28 = t26 * t27;
-    let t29 = t26 * t28;
-    let t30 = t11 - t29;
-    if t30 <= PIVOT_TOLERANCE * t11 {
+    let t20 = 1.0 / t18;
+    let t21 = t19 * t20;
+    let t22 = neg_mul_add(t19, t21, t7);
+    if t22 <= PIVOT_TOLERANCE * t7 {
         return Err(Error::SingularMassMatrix {
             joint: 1,
         });
     }
-    let t31 = 1.0 / t30;
+    let t23 = 1.0 / t22;
     // h(q, q'): Newton-Euler
-    let (t32, t33) = libm::sincos(q0);
+    let (t24, t25) = libm::sincos(q0);
     // body velocity jets, order 0
-    let t34 = qd0 * com_y0;
-    let t35 = qd0 * com_x0;
-    let t36 = 0.5 * qd0;
-    let t37 = t12 * t36;
-    let t38 = t13 * t36;
-    let t39 = qd0 + qd1;
-    let t40 = com_y1 * t39;
-    let t41 = com_x1 * t39;
-    let t42 = t37 - t40;
-    let t43 = t38 + t41;
+    let t26 = qd0 * com_y0;
+    let t27 = qd0 * com_x0;
+    let t28 = 0.5 * qd0;
+    let t29 = t8 * t28;
+    let t30 = t9 * t28;
+    let t31 = qd0 + qd1;
+    let t32 = neg_mul_add(com_y1, t31, t29);
+    let t33 = mul_add(com_x1, t31, t30);
     // body velocity jets, order 1 (q[2] unknown: 0)
-    let t44 = gravity_x * t33;
-    let t45 = gravity_y * t32;
-    let t46 = gravity_x * t32;
-    let t47 = gravity_y * t33;
-    let t48 = t44 + t45;
-    let t49 = t46 - t47;
-    let t50 = t13 * t48;
-    let t51 = t12 * t49;
-    let t52 = t12 * t48;
-    let t53 = t13 * t49;
-    let t54 = t51 - t50;
-    let t55 = t52 + t53;
-    let t56 = qd1 * t38;
-    let t57 = qd1 * t37;
-    let t58 = t54 + t56;
-    let t59 = t55 - t57;
+    let t34 = gravity_x * t25;
+    let t35 = gravity_x * t24;
+    let t36 = mul_add(gravity_y, t24, t34);
+    let t37 = neg_mul_add(gravity_y, t25, t35);
+    let t38 = t8 * t37;
+    let t39 = t8 * t36;
+    let t40 = neg_mul_add(t9, t36, t38);
+    let t41 = mul_add(t9, t37, t39);
+    let t42 = mul_add(qd1, t30, t40);
+    let t43 = neg_mul_add(qd1, t29, t41);
     // body forces about the COM, order 0
-    let t60 = qd0 * t35;
-    let t61 = qd0 * t34;
-    let t62 = t48 + t60;
-    let t63 = t49 - t61;
-    let t64 = mass0 * t62;
-    let t65 = mass0 * t63;
-    let t66 = com_x0 * t65;
-    let t67 = com_y0 * t64;
-    let t68 = t66 + t67;
-    let t69 = t39 * t43;
-    let t70 = t39 * t42;
-    let t71 = t58 - t69;
-    let t72 = t59 + t70;
-    let t73 = mass1 * t71;
-    let t74 = mass1 * t72;
-    let t75 = com_x1 * t74;
-    let t76 = com_y1 * t73;
-    let t77 = t75 - t76;
+    let t44 = mul_add(qd0, t27, t36);
+    let t45 = neg_mul_add(qd0, t26, t37);
+    let t46 = mass0 * t44;
+    let t47 = mass0 * t45;
+    let t48 = com_x0 * t47;
+    let t49 = mul_add(com_y0, t46, t48);
+    let t50 = neg_mul_add(t31, t33, t42);
+    let t51 = mul_add(t31, t32, t43);
+    let t52 = mass1 * t50;
+    let t53 = mass1 * t51;
+    let t54 = com_x1 * t53;
+    let t55 = neg_mul_add(com_y1, t52, t54);
     // backward pass, order 0: subtree forces and joint torques
-    let t78 = qd1 * viscous1;
-    let t79 = t77 + t78;
-    let t80 = t12 * t73;
-    let t81 = t13 * t74;
-    let t82 = t80 + t81;
-    let t83 = 0.5 * t82;
-    let t84 = t68 + t83;
-    let t85 = t77 + t84;
-    let t86 = qd0 * viscous0;
-    let t87 = t85 + t86;
+    let t56 = mul_add(qd1, viscous1, t55);
+    let t57 = t8 * t52;
+    let t58 = mul_add(t9, t53, t57);
+    let t59 = mul_add(0.5, t58, t49);
+    let t60 = t55 + t59;
+    let t61 = mul_add(qd0, viscous0, t60);
     // drives and q'' = M^-1 (K (p - q) - h - Coulomb)
-    let t88 = qd0 * inv_coulomb_velocity;
-    let t89 = libm::tanh(t88);
-    let t90 = coulomb0 * t89;
-    let t91 = p0 - q0;
-    let t92 = stiffness0 * t91;
-    let t93 = t92 - t87;
-    let t94 = t93 - t90;
-    let t95 = pd0 * motor_damping0;
-    let t96 = m0 - t95;
-    let t97 = t96 - t92;
-    let t98 = t97 / motor_inertia0;
-    let t99 = u0 * gain0;
-    let t100 = t99 - m0;
-    let t101 = t100 / time_constant0;
-    let t102 = qd1 * inv_coulomb_velocity;
-    let t103 = libm::tanh(t102);
-    let t104 = coulomb1 * t103;
-    let t105 = p1 - q1;
-    let t106 = stiffness1 * t105;
-    let t107 = t106 - t79;
-    let t108 = t107 - t104;
-    let t109 = pd1 * motor_damping1;
-    let t110 = m1 - t109;
-    let t111 = t110 - t106;
-    let t112 = t111 / motor_inertia1;
-    let t113 = u1 * gain1;
-    let t114 = t113 - m1;
-    let t115 = t114 / time_constant1;
-    let t116 = t28 * t94;
-    let t117 = t108 - t116;
-    let t118 = t27 * t94;
-    let t119 = t31 * t117;
-    let t120 = t28 * t119;
-    let t121 = t118 - t120;
-    let out = [t121, t119, t98, t112, t101, t115];
+    let t62 = qd0 * inv_coulomb_velocity;
+    let t63 = libm::tanh(t62);
+    let t64 = p0 - q0;
+    let t65 = stiffness0 * t64;
+    let t66 = t65 - t61;
+    let t67 = neg_mul_add(coulomb0, t63, t66);
+    let t68 = neg_mul_add(pd0, motor_damping0, m0);
+    let t69 = t68 - t65;
+    let t70 = t69 / motor_inertia0;
+    let t71 = mul_sub(u0, gain0, m0);
+    let t72 = t71 / time_constant0;
+    let t73 = qd1 * inv_coulomb_velocity;
+    let t74 = libm::tanh(t73);
+    let t75 = p1 - q1;
+    let t76 = stiffness1 * t75;
+    let t77 = t76 - t56;
+    let t78 = neg_mul_add(coulomb1, t74, t77);
+    let t79 = neg_mul_add(pd1, motor_damping1, m1);
+    let t80 = t79 - t76;
+    let t81 = t80 / motor_inertia1;
+    let t82 = mul_sub(u1, gain1, m1);
+    let t83 = t82 / time_constant1;
+    let t84 = neg_mul_add(t21, t67, t78);
+    let t85 = t20 * t67;
+    let t86 = t23 * t84;
+    let t87 = neg_mul_add(t21, t86, t85);
+    let out = [t87, t86, t70, t81, t72, t83];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() && u.iter().all(|a| a.is_finite()) {
@@ -3466,282 +2367,187 @@ impl Controller {
         let [r0, r1] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
         let t0 = 0.9998449494502318 * xi0_0;
-        let t1 = 0.0009999483116442942 * xi0_1;
-        let t2 = 0.00015505054976777368 * xi0_2;
-        let t3 = 5.165606512035896e-8 * xi0_3;
-        let t4 = 1.5520341941541021e-10 * xi0_4;
-        let t5 = -7.754142017774746e-7 * xi0_5;
-        let t6 = 1.2499038606692337e-11 * u0;
-        let t7 = t0 + t1;
-        let t8 = t2 + t3;
-        let t9 = t4 + t5;
-        let t10 = t7 + t8;
-        let t11 = t6 + t9;
-        let t12 = t10 + t11;
-        let t13 = -0.31002852473928044 * xi0_0;
-        let t14 = 0.9998449494502321 * xi0_1;
-        let t15 = 0.3100285247392805 * xi0_2;
-        let t16 = 0.0001549214096050692 * xi0_3;
-        let t17 = 6.146601302074392e-7 * xi0_4;
-        let t18 = -0.0015507883245103814 * xi0_5;
-        let t19 = 6.208136754213888e-8 * u0;
-        let t20 = t13 + t14;
-        let t21 = t15 + t16;
-        let t22 = t17 + t18;
-        let t23 = t20 + t21;
-        let t24 = t19 + t22;
-        let t25 = t23 + t24;
-        let t26 = 0.001248666561416779 * xi0_0;
-        let t27 = 4.163478848534417e-7 * xi0_1;
-        let t28 = 0.9987513334385832 * xi0_2;
-        let t29 = 0.0009983349532631423 * xi0_3;
-        let t30 = 5.847155158544893e-6 * xi0_4;
-        let t31 = -1.614529381989493e-10 * xi0_5;
-        let t32 = 7.926782029544027e-7 * u0;
-        let t33 = t26 + t27;
-        let t34 = t28 + t29;
-        let t35 = t30 + t31;
-        let t36 = t33 + t34;
-        let t37 = t32 + t35;
-        let t38 = t36 + t37;
-        let t39 = 2.4957082429950597 * xi0_0;
-        let t40 = 0.0012486665614167792 * xi0_1;
-        let t41 = -2.4957082429950597 * xi0_2;
-        let t42 = 0.9962554960554254 * xi0_3;
-        let t43 = 0.0113097558840803 * xi0_4;
-        let t44 = -6.457008139786625e-7 * xi0_5;
-        let t45 = 0.002338862063417957 * u0;
-        let t46 = t39 + t40;
-        let t47 = t41 + t42;
-        let t48 = t43 + t44;
-        let t49 = t46 + t47;
-        let t50 = t45 + t48;
+        let t1 = 0.00015505054976777368 * xi0_2;
+        let t2 = 1.5520341941541021e-10 * xi0_4;
+        let t3 = mul_add(0.0009999483116442942, xi0_1, t0);
+        let t4 = mul_add(5.165606512035896e-8, xi0_3, t1);
+        let t5 = mul_add(-7.754142017774746e-7, xi0_5, t2);
+        let t6 = t3 + t4;
+        let t7 = mul_add(1.2499038606692337e-11, u0, t5);
+        let t8 = t6 + t7;
+        let t9 = -0.31002852473928044 * xi0_0;
+        let t10 = 0.3100285247392805 * xi0_2;
+        let t11 = 6.146601302074392e-7 * xi0_4;
+        let t12 = mul_add(0.9998449494502321, xi0_1, t9);
+        let t13 = mul_add(0.0001549214096050692, xi0_3, t10);
+        let t14 = mul_add(-0.0015507883245103814, xi0_5, t11);
+        let t15 = t12 + t13;
+        let t16 = mul_add(6.208136754213888e-8, u0, t14);
+        let t17 = t15 + t16;
+        let t18 = 0.001248666561416779 * xi0_0;
+        let t19 = 0.9987513334385832 * xi0_2;
+        let t20 = 5.847155158544893e-6 * xi0_4;
+        let t21 = mul_add(4.163478848534417e-7, xi0_1, t18);
+        let t22 = mul_add(0.0009983349532631423, xi0_3, t19);
+        let t23 = mul_add(-1.614529381989493e-10, xi0_5, t20);
+        let t24 = t21 + t22;
+        let t25 = mul_add(7.926782029544027e-7, u0, t23);
+        let t26 = t24 + t25;
+        let t27 = 2.4957082429950597 * xi0_0;
+        let t28 = -2.4957082429950597 * xi0_2;
+        let t29 = 0.0113097558840803 * xi0_4;
+        let t30 = mul_add(0.0012486665614167792, xi0_1, t27);
+        let t31 = mul_add(0.9962554960554254, xi0_3, t28);
+        let t32 = mul_add(-6.457008139786625e-7, xi0_5, t29);
+        let t33 = t30 + t31;
+        let t34 = mul_add(0.002338862063417957, u0, t32);
+        let t35 = t33 + t34;
+        let t36 = 0.8187307530779818 * xi0_4;
+        let t37 = mul_add(0.3625384938440363, u0, t36);
+        let t38 = y0 - t8;
+        let t39 = mul_add(0.9899230031402028, t38, t8);
+        let t40 = mul_add(1428.8397540869494, t38, t17);
+        let t41 = mul_add(-194801.3018352376, t38, t26);
+        let t42 = mul_add(1818316.973229464, t38, t35);
+        let t43 = mul_add(-6553896.167235854, t38, t37);
+        let t44 = mul_add(-39733676.844551675, t38, xi0_5);
+        let t45 = 5e-7 * rho0_2;
+        let t46 = 4.166666666666664e-14 * rho0_4;
+        let t47 = mul_add(0.001, rho0_1, rho0_0);
+        let t48 = mul_add(1.6666666666666663e-10, rho0_3, t45);
+        let t49 = mul_add(8.333333333333323e-18, rho0_5, t46);
+        let t50 = t47 + t48;
         let t51 = t49 + t50;
-        let t52 = 0.8187307530779818 * xi0_4;
-        let t53 = 0.3625384938440363 * u0;
-        let t54 = t52 + t53;
-        let t55 = y0 - t12;
-        let t56 = 0.9899230031402028 * t55;
-        let t57 = t12 + t56;
-        let t58 = 1428.8397540869494 * t55;
-        let t59 = t25 + t58;
-        let t60 = -194801.3018352376 * t55;
-        let t61 = t38 + t60;
-        let t62 = 1818316.973229464 * t55;
-        let t63 = t51 + t62;
-        let t64 = -6553896.167235854 * t55;
-        let t65 = t54 + t64;
-        let t66 = -39733676.844551675 * t55;
-        let t67 = xi0_5 + t66;
-        let t68 = 0.001 * rho0_1;
-        let t69 = 5e-7 * rho0_2;
-        let t70 = 1.6666666666666663e-10 * rho0_3;
-        let t71 = 4.166666666666664e-14 * rho0_4;
-        let t72 = 8.333333333333323e-18 * rho0_5;
-        let t73 = rho0_0 + t68;
-        let t74 = t69 + t70;
-        let t75 = t71 + t72;
-        let t76 = t73 + t74;
-        let t77 = t75 + t76;
-        let t78 = 0.001 * rho0_2;
-        let t79 = 5e-7 * rho0_3;
-        let t80 = 1.6666666666666663e-10 * rho0_4;
-        let t81 = 4.166666666666664e-14 * rho0_5;
-        let t82 = rho0_1 + t78;
-        let t83 = t79 + t80;
-        let t84 = t82 + t83;
-        let t85 = t81 + t84;
-        let t86 = 0.001 * rho0_3;
-        let t87 = 5e-7 * rho0_4;
-        let t88 = 1.6666666666666663e-10 * rho0_5;
-        let t89 = rho0_2 + t86;
-        let t90 = t87 + t88;
-        let t91 = t89 + t90;
-        let t92 = 0.001 * rho0_4;
-        let t93 = 5e-7 * rho0_5;
-        let t94 = rho0_3 + t92;
-        let t95 = t93 + t94;
-        let t96 = 0.001 * rho0_5;
-        let t97 = rho0_4 + t96;
-        let t98 = r0 - t77;
-        let t99 = 0.9092820467105874 * t98;
-        let t100 = t77 + t99;
-        let t101 = 834.4710120254135 * t98;
-        let t102 = t85 + t101;
-        let t103 = 425593.30351636227 * t98;
-        let t104 = t91 + t103;
-        let t105 = 124236961.60190654 * t98;
-        let t106 = t95 + t105;
-        let t107 = 19515678381.93596 * t98;
-        let t108 = t97 + t107;
-        let t109 = 1283971090013.616 * t98;
-        let t110 = rho0_5 + t109;
+        let t52 = 5e-7 * rho0_3;
+        let t53 = mul_add(0.001, rho0_2, rho0_1);
+        let t54 = mul_add(1.6666666666666663e-10, rho0_4, t52);
+        let t55 = t53 + t54;
+        let t56 = mul_add(4.166666666666664e-14, rho0_5, t55);
+        let t57 = 5e-7 * rho0_4;
+        let t58 = mul_add(0.001, rho0_3, rho0_2);
+        let t59 = mul_add(1.6666666666666663e-10, rho0_5, t57);
+        let t60 = t58 + t59;
+        let t61 = mul_add(0.001, rho0_4, rho0_3);
+        let t62 = mul_add(5e-7, rho0_5, t61);
+        let t63 = mul_add(0.001, rho0_5, rho0_4);
+        let t64 = r0 - t51;
+        let t65 = mul_add(0.9092820467105874, t64, t51);
+        let t66 = mul_add(834.4710120254135, t64, t56);
+        let t67 = mul_add(425593.30351636227, t64, t60);
+        let t68 = mul_add(124236961.60190654, t64, t62);
+        let t69 = mul_add(19515678381.93596, t64, t63);
+        let t70 = mul_add(1283971090013.616, t64, rho0_5);
         // axis 0: control (56)
-        let t111 = -49.18446789081886 * t57;
-        let t112 = -5.615474739454091 * t59;
-        let t113 = -16.843052109181116 * t61;
-        let t114 = -2.539215260545906 * t63;
-        let t115 = 0.006249999999999925 * t65;
-        let t116 = 0.5779652605459057 * t67;
-        let t117 = 66.02751999999997 * t100;
-        let t118 = 8.253439999999994 * t102;
-        let t119 = 0.412672 * t104;
-        let t120 = 0.010316800000000003 * t106;
-        let t121 = 0.00012896 * t108;
-        let t122 = 6.448000000000001e-7 * t110;
-        let t123 = t111 + t112;
-        let t124 = t113 + t114;
-        let t125 = t115 + t116;
-        let t126 = t117 + t118;
-        let t127 = t119 + t120;
-        let t128 = t121 + t122;
-        let t129 = t123 + t124;
-        let t130 = t125 + t126;
-        let t131 = t127 + t128;
-        let t132 = t129 + t130;
-        let t133 = t131 + t132;
+        let t71 = -49.18446789081886 * t39;
+        let t72 = -16.843052109181116 * t41;
+        let t73 = 0.006249999999999925 * t43;
+        let t74 = 66.02751999999997 * t65;
+        let t75 = 0.412672 * t67;
+        let t76 = 0.00012896 * t69;
+        let t77 = mul_add(-5.615474739454091, t40, t71);
+        let t78 = mul_add(-2.539215260545906, t42, t72);
+        let t79 = mul_add(0.5779652605459057, t44, t73);
+        let t80 = mul_add(8.253439999999994, t66, t74);
+        let t81 = mul_add(0.010316800000000003, t68, t75);
+        let t82 = mul_add(6.448000000000001e-7, t70, t76);
+        let t83 = t77 + t78;
+        let t84 = t79 + t80;
+        let t85 = t81 + t82;
+        let t86 = t83 + t84;
+        let t87 = t85 + t86;
         // axis 1: PI observer (current estimator) and reference observer
-        let t134 = 0.9987506507108748 * xi1_0;
-        let t135 = 0.0009995834634897588 * xi1_1;
-        let t136 = 0.0012493492891249279 * xi1_2;
-        let t137 = 4.1627627794495505e-7 * xi1_3;
-        let t138 = 2.5015890276018982e-9 * xi1_4;
-        let t139 = -8.331597583794205e-6 * xi1_5;
-        let t140 = 1.5110090061970415e-10 * u1;
-        let t141 = t134 + t135;
-        let t142 = t136 + t137;
-        let t143 = t138 + t139;
-        let t144 = t141 + t142;
-        let t145 = t140 + t143;
-        let t146 = t144 + t145;
-        let t147 = -2.4973976226821026 * xi1_0;
-        let t148 = 0.9987506507108749 * xi1_1;
-        let t149 = 2.4973976226821026 * xi1_2;
-        let t150 = 0.0012483085984300658 * xi1_3;
-        let t151 = 9.906589143103498e-6 * xi1_4;
-        let t152 = -0.016659724391495986 * xi1_5;
-        let t153 = 7.504767082805695e-7 * u1;
-        let t154 = t147 + t148;
-        let t155 = t149 + t150;
-        let t156 = t151 + t152;
-        let t157 = t154 + t155;
-        let t158 = t153 + t156;
-        let t159 = t157 + t158;
-        let t160 = 0.001872462897645099 * xi1_0;
-        let t161 = 6.244144169174327e-7 * xi1_1;
-        let t162 = 0.9981275371023547 * xi1_2;
-        let t163 = 0.0009981270167523566 * xi1_3;
-        let t164 = 1.1693060441879984e-5 * xi1_4;
-        let t165 = -2.60232296134837e-9 * xi1_5;
-        let t166 = 1.1889417980730396e-6 * u1;
-        let t167 = t160 + t161;
-        let t168 = t162 + t163;
-        let t169 = t164 + t165;
-        let t170 = t167 + t168;
-        let t171 = t166 + t169;
-        let t172 = t170 + t171;
-        let t173 = 3.7414152767790427 * xi1_0;
-        let t174 = 0.001872462897645099 * xi1_1;
-        let t175 = -3.7414152767790423 * xi1_2;
-        let t176 = 0.9956322195604741 * xi1_3;
-        let t177 = 0.02261456333043291 * xi1_4;
-        let t178 = -1.0406906948623883e-5 * xi1_5;
-        let t179 = 0.003507918132563994 * u1;
-        let t180 = t173 + t174;
-        let t181 = t175 + t176;
-        let t182 = t177 + t178;
-        let t183 = t180 + t181;
-        let t184 = t179 + t182;
-        let t185 = t183 + t184;
-        let t186 = 0.8187307530779817 * xi1_4;
-        let t187 = 0.27190387038302716 * u1;
-        let t188 = t186 + t187;
-        let t189 = y1 - t146;
-        let t190 = 0.797598109258134 * t189;
-        let t191 = t146 + t190;
-        let t192 = 488.47839833290345 * t189;
-        let t193 = t159 + t192;
-        let t194 = -117.63285330115669 * t189;
-        let t195 = t172 + t194;
-        let t196 = 9259.492080617474 * t189;
-        let t197 = t185 + t196;
-        let t198 = -35.8021188001575 * t189;
-        let t199 = t188 + t198;
-        let t200 = -26803.50668244088 * t189;
-        let t201 = xi1_5 + t200;
-        let t202 = 0.001 * rho1_1;
-        let t203 = 5e-7 * rho1_2;
-        let t204 = 1.6666666666666663e-10 * rho1_3;
-        let t205 = 4.166666666666664e-14 * rho1_4;
-        let t206 = 8.333333333333323e-18 * rho1_5;
-        let t207 = rho1_0 + t202;
-        let t208 = t203 + t204;
-        let t209 = t205 + t206;
-        let t210 = t207 + t208;
-        let t211 = t209 + t210;
-        let t212 = 0.001 * rho1_2;
-        let t213 = 5e-7 * rho1_3;
-        let t214 = 1.6666666666666663e-10 * rho1_4;
-        let t215 = 4.166666666666664e-14 * rho1_5;
-        let t216 = rho1_1 + t212;
-        let t217 = t213 + t214;
-        let t218 = t216 + t217;
-        let t219 = t215 + t218;
-        let t220 = 0.001 * rho1_3;
-        let t221 = 5e-7 * rho1_4;
-        let t222 = 1.6666666666666663e-10 * rho1_5;
-        let t223 = rho1_2 + t220;
-        let t224 = t221 + t222;
-        let t225 = t223 + t224;
-        let t226 = 0.001 * rho1_4;
-        let t227 = 5e-7 * rho1_5;
-        let t228 = rho1_3 + t226;
-        let t229 = t227 + t228;
-        let t230 = 0.001 * rho1_5;
-        let t231 = rho1_4 + t230;
-        let t232 = r1 - t211;
-        let t233 = 0.9092820467105874 * t232;
-        let t234 = t211 + t233;
-        let t235 = 834.4710120254135 * t232;
-        let t236 = t219 + t235;
-        let t237 = 425593.30351636227 * t232;
-        let t238 = t225 + t237;
-        let t239 = 124236961.60190654 * t232;
-        let t240 = t229 + t239;
-        let t241 = 19515678381.93596 * t232;
-        let t242 = t231 + t241;
-        let t243 = 1283971090013.616 * t232;
-        let t244 = rho1_5 + t243;
+        let t88 = 0.9987506507108748 * xi1_0;
+        let t89 = 0.0012493492891249279 * xi1_2;
+        let t90 = 2.5015890276018982e-9 * xi1_4;
+        let t91 = mul_add(0.0009995834634897588, xi1_1, t88);
+        let t92 = mul_add(4.1627627794495505e-7, xi1_3, t89);
+        let t93 = mul_add(-8.331597583794205e-6, xi1_5, t90);
+        let t94 = t91 + t92;
+        let t95 = mul_add(1.5110090061970415e-10, u1, t93);
+        let t96 = t94 + t95;
+        let t97 = -2.4973976226821026 * xi1_0;
+        let t98 = 2.4973976226821026 * xi1_2;
+        let t99 = 9.906589143103498e-6 * xi1_4;
+        let t100 = mul_add(0.9987506507108749, xi1_1, t97);
+        let t101 = mul_add(0.0012483085984300658, xi1_3, t98);
+        let t102 = mul_add(-0.016659724391495986, xi1_5, t99);
+        let t103 = t100 + t101;
+        let t104 = mul_add(7.504767082805695e-7, u1, t102);
+        let t105 = t103 + t104;
+        let t106 = 0.001872462897645099 * xi1_0;
+        let t107 = 0.9981275371023547 * xi1_2;
+        let t108 = 1.1693060441879984e-5 * xi1_4;
+        let t109 = mul_add(6.244144169174327e-7, xi1_1, t106);
+        let t110 = mul_add(0.0009981270167523566, xi1_3, t107);
+        let t111 = mul_add(-2.60232296134837e-9, xi1_5, t108);
+        let t112 = t109 + t110;
+        let t113 = mul_add(1.1889417980730396e-6, u1, t111);
+        let t114 = t112 + t113;
+        let t115 = 3.7414152767790427 * xi1_0;
+        let t116 = -3.7414152767790423 * xi1_2;
+        let t117 = 0.02261456333043291 * xi1_4;
+        let t118 = mul_add(0.001872462897645099, xi1_1, t115);
+        let t119 = mul_add(0.9956322195604741, xi1_3, t116);
+        let t120 = mul_add(-1.0406906948623883e-5, xi1_5, t117);
+        let t121 = t118 + t119;
+        let t122 = mul_add(0.003507918132563994, u1, t120);
+        let t123 = t121 + t122;
+        let t124 = 0.8187307530779817 * xi1_4;
+        let t125 = mul_add(0.27190387038302716, u1, t124);
+        let t126 = y1 - t96;
+        let t127 = mul_add(0.797598109258134, t126, t96);
+        let t128 = mul_add(488.47839833290345, t126, t105);
+        let t129 = mul_add(-117.63285330115669, t126, t114);
+        let t130 = mul_add(9259.492080617474, t126, t123);
+        let t131 = mul_add(-35.8021188001575, t126, t125);
+        let t132 = mul_add(-26803.50668244088, t126, xi1_5);
+        let t133 = 5e-7 * rho1_2;
+        let t134 = 4.166666666666664e-14 * rho1_4;
+        let t135 = mul_add(0.001, rho1_1, rho1_0);
+        let t136 = mul_add(1.6666666666666663e-10, rho1_3, t133);
+        let t137 = mul_add(8.333333333333323e-18, rho1_5, t134);
+        let t138 = t135 + t136;
+        let t139 = t137 + t138;
+        let t140 = 5e-7 * rho1_3;
+        let t141 = mul_add(0.001, rho1_2, rho1_1);
+        let t142 = mul_add(1.6666666666666663e-10, rho1_4, t140);
+        let t143 = t141 + t142;
+        let t144 = mul_add(4.166666666666664e-14, rho1_5, t143);
+        let t145 = 5e-7 * rho1_4;
+        let t146 = mul_add(0.001, rho1_3, rho1_2);
+        let t147 = mul_add(1.6666666666666663e-10, rho1_5, t145);
+        let t148 = t146 + t147;
+        let t149 = mul_add(0.001, rho1_4, rho1_3);
+        let t150 = mul_add(5e-7, rho1_5, t149);
+        let t151 = mul_add(0.001, rho1_5, rho1_4);
+        let t152 = r1 - t139;
+        let t153 = mul_add(0.9092820467105874, t152, t139);
+        let t154 = mul_add(834.4710120254135, t152, t144);
+        let t155 = mul_add(425593.30351636227, t152, t148);
+        let t156 = mul_add(124236961.60190654, t152, t150);
+        let t157 = mul_add(19515678381.93596, t152, t151);
+        let t158 = mul_add(1283971090013.616, t152, rho1_5);
         // axis 1: control (56)
-        let t245 = -85.54466666666667 * t191;
-        let t246 = 0.6173333333333334 * t193;
-        let t247 = 80.08333333333333 * t195;
-        let t248 = -1.2341666666666666 * t197;
-        let t249 = 0.008333333333333333 * t199;
-        let t250 = 0.12444444444444445 * t201;
-        let t251 = 5.4613333333333385 * t234;
-        let t252 = 0.6826666666666665 * t236;
-        let t253 = 0.03413333333333333 * t238;
-        let t254 = 0.0008533333333333333 * t240;
-        let t255 = 1.0666666666666669e-5 * t242;
-        let t256 = 5.333333333333334e-8 * t244;
-        let t257 = t245 + t246;
-        let t258 = t247 + t248;
-        let t259 = t249 + t250;
-        let t260 = t251 + t252;
-        let t261 = t253 + t254;
-        let t262 = t255 + t256;
-        let t263 = t257 + t258;
-        let t264 = t259 + t260;
-        let t265 = t261 + t262;
-        let t266 = t263 + t264;
-        let t267 = t265 + t266;
-        let xi = [[t57, t59, t61, t63, t65, t67], [t191, t193, t195, t197, t199, t201]];
-        let rho = [
-            [t100, t102, t104, t106, t108, t110],
-            [t234, t236, t238, t240, t242, t244],
-        ];
-        let u = [t133, t267];
+        let t159 = -85.54466666666667 * t127;
+        let t160 = 80.08333333333333 * t129;
+        let t161 = 0.008333333333333333 * t131;
+        let t162 = 5.4613333333333385 * t153;
+        let t163 = 0.03413333333333333 * t155;
+        let t164 = 1.0666666666666669e-5 * t157;
+        let t165 = mul_add(0.6173333333333334, t128, t159);
+        let t166 = mul_add(-1.2341666666666666, t130, t160);
+        let t167 = mul_add(0.12444444444444445, t132, t161);
+        let t168 = mul_add(0.6826666666666665, t154, t162);
+        let t169 = mul_add(0.0008533333333333333, t156, t163);
+        let t170 = mul_add(5.333333333333334e-8, t158, t164);
+        let t171 = t165 + t166;
+        let t172 = t167 + t168;
+        let t173 = t169 + t170;
+        let t174 = t171 + t172;
+        let t175 = t173 + t174;
+        let xi = [[t39, t40, t41, t42, t43, t44], [t127, t128, t129, t130, t131, t132]];
+        let rho = [[t65, t66, t67, t68, t69, t70], [t153, t154, t155, t156, t157, t158]];
+        let u = [t87, t175];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -3772,284 +2578,187 @@ impl Controller {
         let [r0, r1] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
         let t0 = 0.9998449494502318 * xi0_0;
-        let t1 = 0.0009999483116442942 * xi0_1;
-        let t2 = 0.00015505054976777368 * xi0_2;
-        let t3 = 5.165606512035896e-8 * xi0_3;
-        let t4 = 1.5520341941541021e-10 * xi0_4;
-        let t5 = 1.2499038606692337e-11 * xi0_5;
-        let t6 = 1.2499038606692337e-11 * u0;
-        let t7 = t0 + t1;
-        let t8 = t2 + t3;
-        let t9 = t4 + t5;
-        let t10 = t7 + t8;
-        let t11 = t6 + t9;
-        let t12 = t10 + t11;
-        let t13 = -0.31002852473928044 * xi0_0;
-        let t14 = 0.9998449494502321 * xi0_1;
-        let t15 = 0.3100285247392805 * xi0_2;
-        let t16 = 0.0001549214096050692 * xi0_3;
-        let t17 = 6.146601302074392e-7 * xi0_4;
-        let t18 = 6.208136754213888e-8 * xi0_5;
-        let t19 = 6.208136754213888e-8 * u0;
-        let t20 = t13 + t14;
-        let t21 = t15 + t16;
-        let t22 = t17 + t18;
-        let t23 = t20 + t21;
-        let t24 = t19 + t22;
-        let t25 = t23 + t24;
-        let t26 = 0.001248666561416779 * xi0_0;
-        let t27 = 4.163478848534417e-7 * xi0_1;
-        let t28 = 0.9987513334385832 * xi0_2;
-        let t29 = 0.0009983349532631423 * xi0_3;
-        let t30 = 5.847155158544893e-6 * xi0_4;
-        let t31 = 7.926782029544027e-7 * xi0_5;
-        let t32 = 7.926782029544027e-7 * u0;
-        let t33 = t26 + t27;
-        let t34 = t28 + t29;
-        let t35 = t30 + t31;
-        let t36 = t33 + t34;
-        let t37 = t32 + t35;
-        let t38 = t36 + t37;
-        let t39 = 2.4957082429950597 * xi0_0;
-        let t40 = 0.0012486665614167792 * xi0_1;
-        let t41 = -2.4957082429950597 * xi0_2;
-        let t42 = 0.9962554960554254 * xi0_3;
-        let t43 = 0.0113097558840803 * xi0_4;
-        let t44 = 0.002338862063417957 * xi0_5;
-        let t45 = 0.002338862063417957 * u0;
-        let t46 = t39 + t40;
-        let t47 = t41 + t42;
-        let t48 = t43 + t44;
-        let t49 = t46 + t47;
-        let t50 = t45 + t48;
-        let t51 = t49 + t50;
-        let t52 = 0.8187307530779818 * xi0_4;
-        let t53 = 0.3625384938440363 * xi0_5;
-        let t54 = 0.3625384938440363 * u0;
-        let t55 = t52 + t53;
+        let t1 = 0.00015505054976777368 * xi0_2;
+        let t2 = 1.5520341941541021e-10 * xi0_4;
+        let t3 = mul_add(0.0009999483116442942, xi0_1, t0);
+        let t4 = mul_add(5.165606512035896e-8, xi0_3, t1);
+        let t5 = mul_add(1.2499038606692337e-11, xi0_5, t2);
+        let t6 = t3 + t4;
+        let t7 = mul_add(1.2499038606692337e-11, u0, t5);
+        let t8 = t6 + t7;
+        let t9 = -0.31002852473928044 * xi0_0;
+        let t10 = 0.3100285247392805 * xi0_2;
+        let t11 = 6.146601302074392e-7 * xi0_4;
+        let t12 = mul_add(0.9998449494502321, xi0_1, t9);
+        let t13 = mul_add(0.0001549214096050692, xi0_3, t10);
+        let t14 = mul_add(6.208136754213888e-8, xi0_5, t11);
+        let t15 = t12 + t13;
+        let t16 = mul_add(6.208136754213888e-8, u0, t14);
+        let t17 = t15 + t16;
+        let t18 = 0.001248666561416779 * xi0_0;
+        let t19 = 0.9987513334385832 * xi0_2;
+        let t20 = 5.847155158544893e-6 * xi0_4;
+        let t21 = mul_add(4.163478848534417e-7, xi0_1, t18);
+        let t22 = mul_add(0.0009983349532631423, xi0_3, t19);
+        let t23 = mul_add(7.926782029544027e-7, xi0_5, t20);
+        let t24 = t21 + t22;
+        let t25 = mul_add(7.926782029544027e-7, u0, t23);
+        let t26 = t24 + t25;
+        let t27 = 2.4957082429950597 * xi0_0;
+        let t28 = -2.4957082429950597 * xi0_2;
+        let t29 = 0.0113097558840803 * xi0_4;
+        let t30 = mul_add(0.0012486665614167792, xi0_1, t27);
+        let t31 = mul_add(0.9962554960554254, xi0_3, t28);
+        let t32 = mul_add(0.002338862063417957, xi0_5, t29);
+        let t33 = t30 + t31;
+        let t34 = mul_add(0.002338862063417957, u0, t32);
+        let t35 = t33 + t34;
+        let t36 = 0.8187307530779818 * xi0_4;
+        let t37 = mul_add(0.3625384938440363, xi0_5, t36);
+        let t38 = mul_add(0.3625384938440363, u0, t37);
+        let t39 = y0 - t8;
+        let t40 = mul_add(0.9899230032155032, t39, t8);
+        let t41 = mul_add(1428.839754087063, t39, t17);
+        let t42 = mul_add(3867.0823875206497, t39, t26);
+        let t43 = mul_add(1818316.9732294646, t39, t35);
+        let t44 = mul_add(33179780.677315824, t39, t38);
+        let t45 = mul_add(19866838.422275856, t39, xi0_5);
+        let t46 = 5e-7 * rho0_2;
+        let t47 = 4.166666666666664e-14 * rho0_4;
+        let t48 = mul_add(0.001, rho0_1, rho0_0);
+        let t49 = mul_add(1.6666666666666663e-10, rho0_3, t46);
+        let t50 = mul_add(8.333333333333323e-18, rho0_5, t47);
+        let t51 = t48 + t49;
+        let t52 = t50 + t51;
+        let t53 = 5e-7 * rho0_3;
+        let t54 = mul_add(0.001, rho0_2, rho0_1);
+        let t55 = mul_add(1.6666666666666663e-10, rho0_4, t53);
         let t56 = t54 + t55;
-        let t57 = y0 - t12;
-        let t58 = 0.9899230032155032 * t57;
-        let t59 = t12 + t58;
-        let t60 = 1428.839754087063 * t57;
-        let t61 = t25 + t60;
-        let t62 = 3867.0823875206497 * t57;
-        let t63 = t38 + t62;
-        let t64 = 1818316.9732294646 * t57;
-        let t65 = t51 + t64;
-        let t66 = 33179780.677315824 * t57;
-        let t67 = t56 + t66;
-        let t68 = 19866838.422275856 * t57;
-        let t69 = xi0_5 + t68;
-        let t70 = 0.001 * rho0_1;
-        let t71 = 5e-7 * rho0_2;
-        let t72 = 1.6666666666666663e-10 * rho0_3;
-        let t73 = 4.166666666666664e-14 * rho0_4;
-        let t74 = 8.333333333333323e-18 * rho0_5;
-        let t75 = rho0_0 + t70;
-        let t76 = t71 + t72;
-        let t77 = t73 + t74;
-        let t78 = t75 + t76;
-        let t79 = t77 + t78;
-        let t80 = 0.001 * rho0_2;
-        let t81 = 5e-7 * rho0_3;
-        let t82 = 1.6666666666666663e-10 * rho0_4;
-        let t83 = 4.166666666666664e-14 * rho0_5;
-        let t84 = rho0_1 + t80;
-        let t85 = t81 + t82;
-        let t86 = t84 + t85;
-        let t87 = t83 + t86;
-        let t88 = 0.001 * rho0_3;
-        let t89 = 5e-7 * rho0_4;
-        let t90 = 1.6666666666666663e-10 * rho0_5;
-        let t91 = rho0_2 + t88;
-        let t92 = t89 + t90;
-        let t93 = t91 + t92;
-        let t94 = 0.001 * rho0_4;
-        let t95 = 5e-7 * rho0_5;
-        let t96 = rho0_3 + t94;
-        let t97 = t95 + t96;
-        let t98 = 0.001 * rho0_5;
-        let t99 = rho0_4 + t98;
-        let t100 = r0 - t79;
-        let t101 = 0.9092820467105874 * t100;
-        let t102 = t79 + t101;
-        let t103 = 834.4710120254135 * t100;
-        let t104 = t87 + t103;
-        let t105 = 425593.30351636227 * t100;
-        let t106 = t93 + t105;
-        let t107 = 124236961.60190654 * t100;
-        let t108 = t97 + t107;
-        let t109 = 19515678381.93596 * t100;
-        let t110 = t99 + t109;
-        let t111 = 1283971090013.616 * t100;
-        let t112 = rho0_5 + t111;
+        let t57 = mul_add(4.166666666666664e-14, rho0_5, t56);
+        let t58 = 5e-7 * rho0_4;
+        let t59 = mul_add(0.001, rho0_3, rho0_2);
+        let t60 = mul_add(1.6666666666666663e-10, rho0_5, t58);
+        let t61 = t59 + t60;
+        let t62 = mul_add(0.001, rho0_4, rho0_3);
+        let t63 = mul_add(5e-7, rho0_5, t62);
+        let t64 = mul_add(0.001, rho0_5, rho0_4);
+        let t65 = r0 - t52;
+        let t66 = mul_add(0.9092820467105874, t65, t52);
+        let t67 = mul_add(834.4710120254135, t65, t57);
+        let t68 = mul_add(425593.30351636227, t65, t61);
+        let t69 = mul_add(124236961.60190654, t65, t63);
+        let t70 = mul_add(19515678381.93596, t65, t64);
+        let t71 = mul_add(1283971090013.616, t65, rho0_5);
         // axis 0: control (56)
-        let t113 = -49.18446789081886 * t59;
-        let t114 = -5.615474739454091 * t61;
-        let t115 = -16.843052109181116 * t63;
-        let t116 = -2.539215260545906 * t65;
-        let t117 = 0.006249999999999925 * t67;
-        let t118 = 66.02751999999997 * t102;
-        let t119 = 8.253439999999994 * t104;
-        let t120 = 0.412672 * t106;
-        let t121 = 0.010316800000000003 * t108;
-        let t122 = 0.00012896 * t110;
-        let t123 = 6.448000000000001e-7 * t112;
-        let t124 = t113 + t114;
-        let t125 = t115 + t116;
-        let t126 = t117 - t69;
-        let t127 = t118 + t119;
-        let t128 = t120 + t121;
-        let t129 = t122 + t123;
-        let t130 = t124 + t125;
-        let t131 = t126 + t127;
-        let t132 = t128 + t129;
-        let t133 = t130 + t131;
-        let t134 = t132 + t133;
+        let t72 = -49.18446789081886 * t40;
+        let t73 = -16.843052109181116 * t42;
+        let t74 = 66.02751999999997 * t66;
+        let t75 = 0.412672 * t68;
+        let t76 = 0.00012896 * t70;
+        let t77 = mul_add(-5.615474739454091, t41, t72);
+        let t78 = mul_add(-2.539215260545906, t43, t73);
+        let t79 = mul_sub(0.006249999999999925, t44, t45);
+        let t80 = mul_add(8.253439999999994, t67, t74);
+        let t81 = mul_add(0.010316800000000003, t69, t75);
+        let t82 = mul_add(6.448000000000001e-7, t71, t76);
+        let t83 = t77 + t78;
+        let t84 = t79 + t80;
+        let t85 = t81 + t82;
+        let t86 = t83 + t84;
+        let t87 = t85 + t86;
         // axis 1: PI observer (current estimator) and reference observer
-        let t135 = 0.9987506507108748 * xi1_0;
-        let t136 = 0.0009995834634897588 * xi1_1;
-        let t137 = 0.0012493492891249279 * xi1_2;
-        let t138 = 4.1627627794495505e-7 * xi1_3;
-        let t139 = 2.5015890276018982e-9 * xi1_4;
-        let t140 = 1.5110090061970415e-10 * xi1_5;
-        let t141 = 1.5110090061970415e-10 * u1;
-        let t142 = t135 + t136;
-        let t143 = t137 + t138;
-        let t144 = t139 + t140;
-        let t145 = t142 + t143;
-        let t146 = t141 + t144;
-        let t147 = t145 + t146;
-        let t148 = -2.4973976226821026 * xi1_0;
-        let t149 = 0.9987506507108749 * xi1_1;
-        let t150 = 2.4973976226821026 * xi1_2;
-        let t151 = 0.0012483085984300658 * xi1_3;
-        let t152 = 9.906589143103498e-6 * xi1_4;
-        let t153 = 7.504767082805695e-7 * xi1_5;
-        let t154 = 7.504767082805695e-7 * u1;
-        let t155 = t148 + t149;
-        let t156 = t150 + t151;
-        let t157 = t152 + t153;
-        let t158 = t155 + t156;
-        let t159 = t154 + t157;
-        let t160 = t158 + t159;
-        let t161 = 0.001872462897645099 * xi1_0;
-        let t162 = 6.244144169174327e-7 * xi1_1;
-        let t163 = 0.9981275371023547 * xi1_2;
-        let t164 = 0.0009981270167523566 * xi1_3;
-        let t165 = 1.1693060441879984e-5 * xi1_4;
-        let t166 = 1.1889417980730396e-6 * xi1_5;
-        let t167 = 1.1889417980730396e-6 * u1;
-        let t168 = t161 + t162;
-        let t169 = t163 + t164;
-        let t170 = t165 + t166;
-        let t171 = t168 + t169;
-        let t172 = t167 + t170;
-        let t173 = t171 + t172;
-        let t174 = 3.7414152767790427 * xi1_0;
-        let t175 = 0.001872462897645099 * xi1_1;
-        let t176 = -3.7414152767790423 * xi1_2;
-        let t177 = 0.9956322195604741 * xi1_3;
-        let t178 = 0.02261456333043291 * xi1_4;
-        let t179 = 0.003507918132563994 * xi1_5;
-        let t180 = 0.003507918132563994 * u1;
-        let t181 = t174 + t175;
-        let t182 = t176 + t177;
-        let t183 = t178 + t179;
-        let t184 = t181 + t182;
-        let t185 = t180 + t183;
-        let t186 = t184 + t185;
-        let t187 = 0.8187307530779817 * xi1_4;
-        let t188 = 0.27190387038302716 * xi1_5;
-        let t189 = 0.27190387038302716 * u1;
-        let t190 = t187 + t188;
-        let t191 = t189 + t190;
-        let t192 = y1 - t147;
-        let t193 = 0.7975981092584876 * t192;
-        let t194 = t147 + t193;
-        let t195 = 488.4783983329042 * t192;
-        let t196 = t160 + t195;
-        let t197 = 61.057191248449314 * t192;
-        let t198 = t173 + t197;
-        let t199 = 9259.492080617481 * t192;
-        let t200 = t186 + t199;
-        let t201 = 26767.70456364076 * t192;
-        let t202 = t191 + t201;
-        let t203 = 17869.004454960592 * t192;
-        let t204 = xi1_5 + t203;
-        let t205 = 0.001 * rho1_1;
-        let t206 = 5e-7 * rho1_2;
-        let t207 = 1.6666666666666663e-10 * rho1_3;
-        let t208 = 4.166666666666664e-14 * rho1_4;
-        let t209 = 8.333333333333323e-18 * rho1_5;
-        let t210 = rho1_0 + t205;
-        let t211 = t206 + t207;
-        let t212 = t208 + t209;
-        let t213 = t210 + t211;
-        let t214 = t212 + t213;
-        let t215 = 0.001 * rho1_2;
-        let t216 = 5e-7 * rho1_3;
-        let t217 = 1.6666666666666663e-10 * rho1_4;
-        let t218 = 4.166666666666664e-14 * rho1_5;
-        let t219 = rho1_1 + t215;
-        let t220 = t216 + t217;
-        let t221 = t219 + t220;
-        let t222 = t218 + t221;
-        let t223 = 0.001 * rho1_3;
-        let t224 = 5e-7 * rho1_4;
-        let t225 = 1.6666666666666663e-10 * rho1_5;
-        let t226 = rho1_2 + t223;
-        let t227 = t224 + t225;
-        let t228 = t226 + t227;
-        let t229 = 0.001 * rho1_4;
-        let t230 = 5e-7 * rho1_5;
-        let t231 = rho1_3 + t229;
-        let t232 = t230 + t231;
-        let t233 = 0.001 * rho1_5;
-        let t234 = rho1_4 + t233;
-        let t235 = r1 - t214;
-        let t236 = 0.9092820467105874 * t235;
-        let t237 = t214 + t236;
-        let t238 = 834.4710120254135 * t235;
-        let t239 = t222 + t238;
-        let t240 = 425593.30351636227 * t235;
-        let t241 = t228 + t240;
-        let t242 = 124236961.60190654 * t235;
-        let t243 = t232 + t242;
-        let t244 = 19515678381.93596 * t235;
-        let t245 = t234 + t244;
-        let t246 = 1283971090013.616 * t235;
-        let t247 = rho1_5 + t246;
+        let t88 = 0.9987506507108748 * xi1_0;
+        let t89 = 0.0012493492891249279 * xi1_2;
+        let t90 = 2.5015890276018982e-9 * xi1_4;
+        let t91 = mul_add(0.0009995834634897588, xi1_1, t88);
+        let t92 = mul_add(4.1627627794495505e-7, xi1_3, t89);
+        let t93 = mul_add(1.5110090061970415e-10, xi1_5, t90);
+        let t94 = t91 + t92;
+        let t95 = mul_add(1.5110090061970415e-10, u1, t93);
+        let t96 = t94 + t95;
+        let t97 = -2.4973976226821026 * xi1_0;
+        let t98 = 2.4973976226821026 * xi1_2;
+        let t99 = 9.906589143103498e-6 * xi1_4;
+        let t100 = mul_add(0.9987506507108749, xi1_1, t97);
+        let t101 = mul_add(0.0012483085984300658, xi1_3, t98);
+        let t102 = mul_add(7.504767082805695e-7, xi1_5, t99);
+        let t103 = t100 + t101;
+        let t104 = mul_add(7.504767082805695e-7, u1, t102);
+        let t105 = t103 + t104;
+        let t106 = 0.001872462897645099 * xi1_0;
+        let t107 = 0.9981275371023547 * xi1_2;
+        let t108 = 1.1693060441879984e-5 * xi1_4;
+        let t109 = mul_add(6.244144169174327e-7, xi1_1, t106);
+        let t110 = mul_add(0.0009981270167523566, xi1_3, t107);
+        let t111 = mul_add(1.1889417980730396e-6, xi1_5, t108);
+        let t112 = t109 + t110;
+        let t113 = mul_add(1.1889417980730396e-6, u1, t111);
+        let t114 = t112 + t113;
+        let t115 = 3.7414152767790427 * xi1_0;
+        let t116 = -3.7414152767790423 * xi1_2;
+        let t117 = 0.02261456333043291 * xi1_4;
+        let t118 = mul_add(0.001872462897645099, xi1_1, t115);
+        let t119 = mul_add(0.9956322195604741, xi1_3, t116);
+        let t120 = mul_add(0.003507918132563994, xi1_5, t117);
+        let t121 = t118 + t119;
+        let t122 = mul_add(0.003507918132563994, u1, t120);
+        let t123 = t121 + t122;
+        let t124 = 0.8187307530779817 * xi1_4;
+        let t125 = mul_add(0.27190387038302716, xi1_5, t124);
+        let t126 = mul_add(0.27190387038302716, u1, t125);
+        let t127 = y1 - t96;
+        let t128 = mul_add(0.7975981092584876, t127, t96);
+        let t129 = mul_add(488.4783983329042, t127, t105);
+        let t130 = mul_add(61.057191248449314, t127, t114);
+        let t131 = mul_add(9259.492080617481, t127, t123);
+        let t132 = mul_add(26767.70456364076, t127, t126);
+        let t133 = mul_add(17869.004454960592, t127, xi1_5);
+        let t134 = 5e-7 * rho1_2;
+        let t135 = 4.166666666666664e-14 * rho1_4;
+        let t136 = mul_add(0.001, rho1_1, rho1_0);
+        let t137 = mul_add(1.6666666666666663e-10, rho1_3, t134);
+        let t138 = mul_add(8.333333333333323e-18, rho1_5, t135);
+        let t139 = t136 + t137;
+        let t140 = t138 + t139;
+        let t141 = 5e-7 * rho1_3;
+        let t142 = mul_add(0.001, rho1_2, rho1_1);
+        let t143 = mul_add(1.6666666666666663e-10, rho1_4, t141);
+        let t144 = t142 + t143;
+        let t145 = mul_add(4.166666666666664e-14, rho1_5, t144);
+        let t146 = 5e-7 * rho1_4;
+        let t147 = mul_add(0.001, rho1_3, rho1_2);
+        let t148 = mul_add(1.6666666666666663e-10, rho1_5, t146);
+        let t149 = t147 + t148;
+        let t150 = mul_add(0.001, rho1_4, rho1_3);
+        let t151 = mul_add(5e-7, rho1_5, t150);
+        let t152 = mul_add(0.001, rho1_5, rho1_4);
+        let t153 = r1 - t140;
+        let t154 = mul_add(0.9092820467105874, t153, t140);
+        let t155 = mul_add(834.4710120254135, t153, t145);
+        let t156 = mul_add(425593.30351636227, t153, t149);
+        let t157 = mul_add(124236961.60190654, t153, t151);
+        let t158 = mul_add(19515678381.93596, t153, t152);
+        let t159 = mul_add(1283971090013.616, t153, rho1_5);
         // axis 1: control (56)
-        let t248 = -85.54466666666667 * t194;
-        let t249 = 0.6173333333333334 * t196;
-        let t250 = 80.08333333333333 * t198;
-        let t251 = -1.2341666666666666 * t200;
-        let t252 = 0.008333333333333333 * t202;
-        let t253 = 5.4613333333333385 * t237;
-        let t254 = 0.6826666666666665 * t239;
-        let t255 = 0.03413333333333333 * t241;
-        let t256 = 0.0008533333333333333 * t243;
-        let t257 = 1.0666666666666669e-5 * t245;
-        let t258 = 5.333333333333334e-8 * t247;
-        let t259 = t248 + t249;
-        let t260 = t250 + t251;
-        let t261 = t252 - t204;
-        let t262 = t253 + t254;
-        let t263 = t255 + t256;
-        let t264 = t257 + t258;
-        let t265 = t259 + t260;
-        let t266 = t261 + t262;
-        let t267 = t263 + t264;
-        let t268 = t265 + t266;
-        let t269 = t267 + t268;
-        let xi = [[t59, t61, t63, t65, t67, t69], [t194, t196, t198, t200, t202, t204]];
-        let rho = [
-            [t102, t104, t106, t108, t110, t112],
-            [t237, t239, t241, t243, t245, t247],
-        ];
-        let u = [t134, t269];
+        let t160 = -85.54466666666667 * t128;
+        let t161 = 80.08333333333333 * t130;
+        let t162 = 5.4613333333333385 * t154;
+        let t163 = 0.03413333333333333 * t156;
+        let t164 = 1.0666666666666669e-5 * t158;
+        let t165 = mul_add(0.6173333333333334, t129, t160);
+        let t166 = mul_add(-1.2341666666666666, t131, t161);
+        let t167 = mul_sub(0.008333333333333333, t132, t133);
+        let t168 = mul_add(0.6826666666666665, t155, t162);
+        let t169 = mul_add(0.0008533333333333333, t157, t163);
+        let t170 = mul_add(5.333333333333334e-8, t159, t164);
+        let t171 = t165 + t166;
+        let t172 = t167 + t168;
+        let t173 = t169 + t170;
+        let t174 = t171 + t172;
+        let t175 = t173 + t174;
+        let xi = [[t40, t41, t42, t43, t44, t45], [t128, t129, t130, t131, t132, t133]];
+        let rho = [[t66, t67, t68, t69, t70, t71], [t154, t155, t156, t157, t158, t159]];
+        let u = [t87, t175];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {

@@ -32,6 +32,8 @@ use jointgen_runtime::{
     all_finite, array, matrix, vector, Error, IndependentController, Ops, PlantParams,
     Reference, RobotModel, State, Terms, Variant,
 };
+#[allow(unused_imports)]
+use jointgen_runtime::{mul_add, mul_sub, neg_mul_add};
 
 /// Degrees of freedom.
 pub const N: usize = 3;
@@ -104,117 +106,89 @@ pub fn dynamics(
     let t3 = 0.075 * t0;
     let t4 = 0.4 + t2;
     let t5 = -0.075 * t0;
-    let t6 = -0.06 * t1;
-    let t7 = 0.16125 - t6;
-    let (t8, t9) = libm::sincos(q1);
-    let t10 = t4 * t9;
-    let t11 = t3 * t8;
-    let t12 = t10 - t11;
-    let t13 = t11 - t10;
-    let t14 = -0.5 * t12;
-    let t15 = 0.5 * t13;
-    let t16 = t14 + t15;
-    let t17 = -0.375 + t16;
-    let t18 = t7 - t17;
-    let t19 = 0.175 + t18;
-    let t20 = t5 * t8;
-    let t21 = t10 + t20;
-    let t22 = 0.5 * t21;
-    let t23 = t7 + t22;
-    let t24 = 0.03 * t1;
-    let t25 = 0.021249999999999998 + t24;
-    let t26 = t2 * t9;
-    let t27 = t20 + t26;
-    let t28 = 0.5 * t27;
-    let t29 = t25 + t28;
+    let t6 = neg_mul_add(-0.06, t1, 0.16125);
+    let (t7, t8) = libm::sincos(q1);
+    let t9 = t4 * t8;
+    let t10 = t3 * t7;
+    let t11 = t9 - t10;
+    let t12 = t10 - t9;
+    let t13 = -0.5 * t11;
+    let t14 = mul_add(0.5, t12, t13);
+    let t15 = -0.375 + t14;
+    let t16 = t6 - t15;
+    let t17 = 0.175 + t16;
+    let t18 = t5 * t7;
+    let t19 = t9 + t18;
+    let t20 = mul_add(0.5, t19, t6);
+    let t21 = mul_add(0.03, t1, 0.021249999999999998);
+    let t22 = mul_add(t2, t8, t18);
+    let t23 = mul_add(0.5, t22, t21);
     // LDL^T factorisation of M(q)
-    let (t30, t31) = libm::sincos(q0);
+    let (t24, t25) = libm::sincos(q0);
     // body velocity jets, order 0
-    let t32 = 0.5 * qd0;
-    let t33 = t8 * t32;
-    let t34 = t9 * t32;
-    let t35 = qd0 + qd1;
-    let t36 = 0.2 * t35;
-    let t37 = t34 + t36;
-    let t38 = 0.4 * t35;
-    let t39 = t34 + t38;
-    let t40 = t1 * t33;
-    let t41 = t0 * t39;
-    let t42 = t0 * t33;
-    let t43 = t1 * t39;
-    let t44 = t40 + t41;
-    let t45 = t43 - t42;
-    let t46 = qd2 + t35;
-    let t47 = 0.15 * t46;
-    let t48 = t45 + t47;
+    let t26 = 0.5 * qd0;
+    let t27 = t7 * t26;
+    let t28 = t8 * t26;
+    let t29 = qd0 + qd1;
+    let t30 = mul_add(0.2, t29, t28);
+    let t31 = mul_add(0.4, t29, t28);
+    let t32 = t1 * t27;
+    let t33 = t1 * t31;
+    let t34 = mul_add(t0, t31, t32);
+    let t35 = neg_mul_add(t0, t27, t33);
+    let t36 = qd2 + t29;
+    let t37 = mul_add(0.15, t36, t35);
     // body velocity jets, order 1 (q[2] unknown: 0)
-    let t49 = 9.81 * t30;
-    let t50 = 9.81 * t31;
-    let t51 = t9 * t49;
-    let t52 = t8 * t50;
-    let t53 = t8 * t49;
-    let t54 = t9 * t50;
-    let t55 = t51 + t52;
-    let t56 = t54 - t53;
-    let t57 = qd1 * t34;
-    let t58 = qd1 * t33;
-    let t59 = t55 + t57;
-    let t60 = t56 - t58;
-    let t61 = t1 * t59;
-    let t62 = t0 * t60;
-    let t63 = t0 * t59;
-    let t64 = t1 * t60;
-    let t65 = t61 + t62;
-    let t66 = t64 - t63;
-    let t67 = qd2 * t45;
-    let t68 = qd2 * t44;
-    let t69 = t65 + t67;
-    let t70 = t66 - t68;
+    let t38 = 9.81 * t24;
+    let t39 = 9.81 * t25;
+    let t40 = t8 * t38;
+    let t41 = t8 * t39;
+    let t42 = mul_add(t7, t39, t40);
+    let t43 = neg_mul_add(t7, t38, t41);
+    let t44 = mul_add(qd1, t28, t42);
+    let t45 = neg_mul_add(qd1, t27, t43);
+    let t46 = t1 * t44;
+    let t47 = t1 * t45;
+    let t48 = mul_add(t0, t45, t46);
+    let t49 = neg_mul_add(t0, t44, t47);
+    let t50 = mul_add(qd2, t35, t48);
+    let t51 = neg_mul_add(qd2, t34, t49);
     // body forces about the COM, order 0
-    let t71 = 4.905 * t31;
-    let t72 = t35 * t37;
-    let t73 = t33 * t35;
-    let t74 = t59 - t72;
-    let t75 = t60 + t73;
-    let t76 = 0.2 * t75;
-    let t77 = t46 * t48;
-    let t78 = t44 * t46;
-    let t79 = t69 - t77;
-    let t80 = t70 + t78;
-    let t81 = 0.5 * t79;
-    let t82 = 0.5 * t80;
-    let t83 = 0.075 * t80;
+    let t52 = 4.905 * t25;
+    let t53 = neg_mul_add(t29, t30, t44);
+    let t54 = mul_add(t27, t29, t45);
+    let t55 = 0.2 * t54;
+    let t56 = neg_mul_add(t36, t37, t50);
+    let t57 = mul_add(t34, t36, t51);
+    let t58 = 0.5 * t56;
+    let t59 = 0.5 * t57;
+    let t60 = 0.075 * t57;
     // backward pass, order 0: subtree forces and joint torques
-    let t84 = t1 * t81;
-    let t85 = t0 * t82;
-    let t86 = t0 * t81;
-    let t87 = t1 * t82;
-    let t88 = t84 - t85;
-    let t89 = t86 + t87;
-    let t90 = 0.4 * t89;
-    let t91 = t74 + t88;
-    let t92 = t75 + t89;
-    let t93 = t76 + t90;
-    let t94 = t83 + t93;
-    let t95 = t8 * t91;
-    let t96 = t9 * t92;
-    let t97 = t95 + t96;
-    let t98 = 0.5 * t97;
-    let t99 = t71 + t98;
-    let t100 = t94 + t99;
+    let t61 = t1 * t58;
+    let t62 = t0 * t58;
+    let t63 = neg_mul_add(t0, t59, t61);
+    let t64 = mul_add(t1, t59, t62);
+    let t65 = t53 + t63;
+    let t66 = t54 + t64;
+    let t67 = mul_add(0.4, t64, t55);
+    let t68 = t60 + t67;
+    let t69 = t7 * t65;
+    let t70 = mul_add(t8, t66, t69);
+    let t71 = mul_add(0.5, t70, t52);
+    let t72 = t68 + t71;
     let out = [
-        t19,
+        t17,
+        t20,
         t23,
-        t29,
+        t20,
+        t6,
+        t21,
         t23,
-        t7,
-        t25,
-        t29,
-        t25,
+        t21,
         0.021249999999999998,
-        t100,
-        t94,
-        t83,
+        t72,
+        t68,
+        t60,
     ];
     if !all_finite(&out) {
         return Err(
@@ -255,44 +229,53 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let (
         t0,
         t1,
+        t6,
         t7,
         t8,
-        t9,
-        t19,
+        t17,
+        t20,
+        t21,
         t23,
+        t24,
         t25,
-        t29,
+        t26,
+        t28,
         t30,
-        t31,
-        t32,
-        t35,
+        t34,
         t38,
-        t43,
+        t39,
+        t40,
+        t41,
+        t45,
+        t46,
         t47,
         t48,
         t49,
-        t51,
-        t58,
-        t59,
-        t60,
-        t62,
-        t63,
-        t64,
+        t50,
         t69,
         t70,
-        t73,
-        t74,
-        t79,
-        t80,
-        t83,
-        t84,
+        t76,
+        t77,
         t95,
         t96,
-        t97,
+        t99,
+        t100,
+        t101,
+        t102,
+        t103,
         t105,
         t106,
+        t107,
         t108,
+        t109,
+        t110,
         t114,
+        t116,
+        t117,
+        t118,
+        t119,
+        t120,
+        t121,
     ) = {
         // M(q): composite rigid body algorithm
         let (t0, t1) = libm::sincos(q2);
@@ -300,1147 +283,858 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
         let t3 = 0.075 * t0;
         let t4 = 0.4 + t2;
         let t5 = -0.075 * t0;
-        let t6 = -0.06 * t1;
-        let t7 = 0.16125 - t6;
-        let (t8, t9) = libm::sincos(q1);
-        let t10 = t4 * t9;
-        let t11 = t3 * t8;
-        let t12 = t10 - t11;
-        let t13 = t11 - t10;
-        let t14 = -0.5 * t12;
-        let t15 = 0.5 * t13;
-        let t16 = t14 + t15;
-        let t17 = -0.375 + t16;
-        let t18 = t7 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t6 = neg_mul_add(-0.06, t1, 0.16125);
+        let (t7, t8) = libm::sincos(q1);
+        let t9 = t4 * t8;
+        let t10 = t3 * t7;
+        let t11 = t9 - t10;
+        let t12 = t10 - t9;
+        let t13 = -0.5 * t11;
+        let t14 = mul_add(0.5, t12, t13);
+        let t15 = -0.375 + t14;
+        let t16 = t6 - t15;
+        let t17 = 0.175 + t16;
+        if t17 <= PIVOT_TOLERANCE * t17 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t5 * t8;
-        let t21 = t10 + t20;
-        let t22 = 0.5 * t21;
-        let t23 = t7 + t22;
-        let t24 = 0.03 * t1;
-        let t25 = 0.021249999999999998 + t24;
-        let t26 = t2 * t9;
-        let t27 = t20 + t26;
-        let t28 = 0.5 * t27;
-        let t29 = t25 + t28;
+        let t18 = t5 * t7;
+        let t19 = t9 + t18;
+        let t20 = mul_add(0.5, t19, t6);
+        let t21 = mul_add(0.03, t1, 0.021249999999999998);
+        let t22 = mul_add(t2, t8, t18);
+        let t23 = mul_add(0.5, t22, t21);
         // LDL^T factorisation of M(q)
-        let t30 = 1.0 / t19;
-        let t31 = t23 * t30;
-        let t32 = t29 * t30;
-        let t33 = t23 * t31;
-        let t34 = t7 - t33;
-        if t34 <= PIVOT_TOLERANCE * t7 {
+        let t24 = 1.0 / t17;
+        let t25 = t20 * t24;
+        let t26 = t23 * t24;
+        let t27 = neg_mul_add(t20, t25, t6);
+        if t27 <= PIVOT_TOLERANCE * t6 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t35 = 1.0 / t34;
-        let t36 = t23 * t32;
-        let t37 = t25 - t36;
-        let t38 = t35 * t37;
-        let t39 = t29 * t32;
-        let t40 = t37 * t38;
-        let t41 = t39 + t40;
-        let t42 = 0.021249999999999998 - t41;
-        if t42 <= PIVOT_TOLERANCE * 0.021249999999999998 {
+        let t28 = 1.0 / t27;
+        let t29 = neg_mul_add(t20, t26, t21);
+        let t30 = t28 * t29;
+        let t31 = t23 * t26;
+        let t32 = mul_add(t29, t30, t31);
+        let t33 = 0.021249999999999998 - t32;
+        if t33 <= PIVOT_TOLERANCE * 0.021249999999999998 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t43 = 1.0 / t42;
-        let (t44, t45) = libm::sincos(q0);
+        let t34 = 1.0 / t33;
+        let (t35, t36) = libm::sincos(q0);
         // body velocity jets, order 0
-        let t46 = 0.5 * qd0;
-        let t47 = t8 * t46;
-        let t48 = t9 * t46;
-        let t49 = qd0 + qd1;
-        let t50 = 0.2 * t49;
-        let t51 = t48 + t50;
-        let t52 = 0.4 * t49;
-        let t53 = t48 + t52;
-        let t54 = t1 * t47;
-        let t55 = t0 * t53;
-        let t56 = t0 * t47;
-        let t57 = t1 * t53;
-        let t58 = t54 + t55;
-        let t59 = t57 - t56;
-        let t60 = qd2 + t49;
-        let t61 = 0.15 * t60;
-        let t62 = t59 + t61;
+        let t37 = 0.5 * qd0;
+        let t38 = t7 * t37;
+        let t39 = t8 * t37;
+        let t40 = qd0 + qd1;
+        let t41 = mul_add(0.2, t40, t39);
+        let t42 = mul_add(0.4, t40, t39);
+        let t43 = t1 * t38;
+        let t44 = t1 * t42;
+        let t45 = mul_add(t0, t42, t43);
+        let t46 = neg_mul_add(t0, t38, t44);
+        let t47 = qd2 + t40;
+        let t48 = mul_add(0.15, t47, t46);
         // body velocity jets, order 1 (q[2] unknown: 0)
-        let t63 = 9.81 * t44;
-        let t64 = 9.81 * t45;
-        let t65 = t9 * t63;
-        let t66 = t8 * t64;
-        let t67 = t8 * t63;
-        let t68 = t9 * t64;
-        let t69 = t65 + t66;
-        let t70 = t68 - t67;
-        let t71 = qd1 * t48;
-        let t72 = qd1 * t47;
-        let t73 = t69 + t71;
-        let t74 = t70 - t72;
-        let t75 = t1 * t73;
-        let t76 = t0 * t74;
-        let t77 = t0 * t73;
-        let t78 = t1 * t74;
-        let t79 = t75 + t76;
-        let t80 = t78 - t77;
-        let t81 = qd2 * t59;
-        let t82 = qd2 * t58;
-        let t83 = t79 + t81;
-        let t84 = t80 - t82;
+        let t49 = 9.81 * t35;
+        let t50 = 9.81 * t36;
+        let t51 = t8 * t49;
+        let t52 = t8 * t50;
+        let t53 = mul_add(t7, t50, t51);
+        let t54 = neg_mul_add(t7, t49, t52);
+        let t55 = mul_add(qd1, t39, t53);
+        let t56 = neg_mul_add(qd1, t38, t54);
+        let t57 = t1 * t55;
+        let t58 = t1 * t56;
+        let t59 = mul_add(t0, t56, t57);
+        let t60 = neg_mul_add(t0, t55, t58);
+        let t61 = mul_add(qd2, t46, t59);
+        let t62 = neg_mul_add(qd2, t45, t60);
         // body forces about the COM, order 0
-        let t85 = 4.905 * t45;
-        let t86 = t49 * t51;
-        let t87 = t47 * t49;
-        let t88 = t73 - t86;
-        let t89 = t74 + t87;
-        let t90 = 0.2 * t89;
-        let t91 = t60 * t62;
-        let t92 = t58 * t60;
-        let t93 = t83 - t91;
-        let t94 = t84 + t92;
-        let t95 = 0.5 * t93;
-        let t96 = 0.5 * t94;
-        let t97 = 0.075 * t94;
+        let t63 = 4.905 * t36;
+        let t64 = neg_mul_add(t40, t41, t55);
+        let t65 = mul_add(t38, t40, t56);
+        let t66 = 0.2 * t65;
+        let t67 = neg_mul_add(t47, t48, t61);
+        let t68 = mul_add(t45, t47, t62);
+        let t69 = 0.5 * t67;
+        let t70 = 0.5 * t68;
+        let t71 = 0.075 * t68;
         // backward pass, order 0: subtree forces and joint torques
-        let t98 = t1 * t95;
-        let t99 = t0 * t96;
-        let t100 = t0 * t95;
-        let t101 = t1 * t96;
-        let t102 = t98 - t99;
-        let t103 = t100 + t101;
-        let t104 = 0.4 * t103;
-        let t105 = t88 + t102;
-        let t106 = t89 + t103;
-        let t107 = t90 + t104;
-        let t108 = t97 + t107;
-        let t109 = t8 * t105;
-        let t110 = t9 * t106;
-        let t111 = t109 + t110;
-        let t112 = 0.5 * t111;
-        let t113 = t85 + t112;
-        let t114 = t108 + t113;
+        let t72 = t1 * t69;
+        let t73 = t0 * t69;
+        let t74 = neg_mul_add(t0, t70, t72);
+        let t75 = mul_add(t1, t70, t73);
+        let t76 = t64 + t74;
+        let t77 = t65 + t75;
+        let t78 = mul_add(0.4, t75, t66);
+        let t79 = t71 + t78;
+        let t80 = t7 * t76;
+        let t81 = mul_add(t8, t77, t80);
+        let t82 = mul_add(0.5, t81, t63);
+        let t83 = t79 + t82;
+        // q'' = M^-1 (K (p - q) - h)
+        let t84 = p0 - q0;
+        let t85 = p1 - q1;
+        let t86 = p2 - q2;
+        let t87 = mul_sub(200.0, t84, t83);
+        let t88 = mul_sub(150.0, t85, t79);
+        let t89 = mul_sub(100.0, t86, t71);
+        let t90 = neg_mul_add(t25, t87, t88);
+        let t91 = t26 * t87;
+        let t92 = mul_add(t30, t90, t91);
+        let t93 = t89 - t92;
+        let t94 = t28 * t90;
+        let t95 = t34 * t93;
+        let t96 = neg_mul_add(t30, t95, t94);
+        let t97 = t25 * t96;
+        let t98 = mul_add(t26, t95, t97);
+        let t99 = mul_sub(t24, t87, t98);
+        let t100 = 0.5 * t99;
+        let t101 = 0.5 * t96;
+        let t102 = 0.5 * t95;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t103 = t7 * t100;
+        let t104 = t8 * t100;
+        let t105 = t53 + t103;
+        let t106 = t54 + t104;
+        let t107 = t96 + t99;
+        let t108 = t55 + t103;
+        let t109 = mul_add(0.2, t107, t104);
+        let t110 = t56 + t109;
+        let t111 = mul_add(0.4, t107, t104);
+        let t112 = t1 * t103;
+        let t113 = t1 * t111;
+        let t114 = mul_add(t0, t111, t112);
+        let t115 = neg_mul_add(t0, t103, t113);
+        let t116 = t59 + t114;
+        let t117 = t60 + t115;
+        let t118 = t95 + t107;
+        let t119 = t61 + t114;
+        let t120 = mul_add(0.15, t118, t115);
+        let t121 = t62 + t120;
         (
             t0,
             t1,
+            t6,
             t7,
             t8,
-            t9,
-            t19,
+            t17,
+            t20,
+            t21,
             t23,
+            t24,
             t25,
-            t29,
+            t26,
+            t28,
             t30,
-            t31,
-            t32,
-            t35,
+            t34,
             t38,
-            t43,
+            t39,
+            t40,
+            t41,
+            t45,
+            t46,
             t47,
             t48,
             t49,
-            t51,
-            t58,
-            t59,
-            t60,
-            t62,
-            t63,
-            t64,
+            t50,
             t69,
             t70,
-            t73,
-            t74,
-            t79,
-            t80,
-            t83,
-            t84,
+            t76,
+            t77,
             t95,
             t96,
-            t97,
+            t99,
+            t100,
+            t101,
+            t102,
+            t103,
             t105,
             t106,
+            t107,
             t108,
+            t109,
+            t110,
             t114,
+            t116,
+            t117,
+            t118,
+            t119,
+            t120,
+            t121,
         )
     };
     let (
+        t124,
+        t125,
         t132,
-        t134,
-        t138,
+        t133,
+        t135,
+        t136,
         t139,
-        t140,
-        t141,
-        t144,
-        t145,
-        t146,
-        t147,
-        t150,
-        t159,
-        t160,
-        t161,
-        t162,
-        t165,
-        t168,
-        t169,
-        t178,
-        t179,
+        t153,
+        t180,
         t181,
-        t182,
-        t185,
+        t189,
         t190,
-        t191,
-        t201,
-        t203,
-        t205,
         t210,
         t211,
+        t214,
+        t215,
+        t216,
+        t218,
+        t220,
         t221,
+        t222,
         t223,
         t224,
+        t225,
+        t226,
+        t230,
         t232,
+        t233,
         t234,
         t235,
-        t246,
-        t247,
-        t248,
+        t236,
+        t237,
     ) = {
-        // q'' = M^-1 (K (p - q) - h)
-        let t115 = p0 - q0;
-        let t116 = 200.0 * t115;
-        let t117 = p1 - q1;
-        let t118 = 150.0 * t117;
-        let t119 = p2 - q2;
-        let t120 = 100.0 * t119;
-        let t121 = t116 - t114;
-        let t122 = t118 - t108;
-        let t123 = t120 - t97;
-        let t124 = t31 * t121;
-        let t125 = t122 - t124;
-        let t126 = t32 * t121;
-        let t127 = t38 * t125;
-        let t128 = t126 + t127;
-        let t129 = t123 - t128;
-        let t130 = t30 * t121;
-        let t131 = t35 * t125;
-        let t132 = t43 * t129;
-        let t133 = t38 * t132;
-        let t134 = t131 - t133;
-        let t135 = t31 * t134;
-        let t136 = t32 * t132;
-        let t137 = t135 + t136;
-        let t138 = t130 - t137;
-        let t139 = 0.5 * t138;
-        let t140 = 0.5 * t134;
-        let t141 = 0.5 * t132;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t142 = t8 * t139;
-        let t143 = t9 * t139;
-        let t144 = t69 + t142;
-        let t145 = t70 + t143;
-        let t146 = t134 + t138;
-        let t147 = t73 + t142;
-        let t148 = 0.2 * t146;
-        let t149 = t143 + t148;
-        let t150 = t74 + t149;
-        let t151 = 0.4 * t146;
-        let t152 = t143 + t151;
-        let t153 = t1 * t142;
-        let t154 = t0 * t152;
-        let t155 = t0 * t142;
-        let t156 = t1 * t152;
-        let t157 = t153 + t154;
-        let t158 = t156 - t155;
-        let t159 = t79 + t157;
-        let t160 = t80 + t158;
-        let t161 = t132 + t146;
-        let t162 = t83 + t157;
-        let t163 = 0.15 * t161;
-        let t164 = t158 + t163;
-        let t165 = t84 + t164;
         // forces, order 0: contribution of q[2] (backward pass)
-        let t166 = 0.5 * t157;
-        let t167 = 0.5 * t164;
-        let t168 = t95 + t166;
-        let t169 = t96 + t167;
-        let t170 = t1 * t166;
-        let t171 = t0 * t167;
-        let t172 = t0 * t166;
-        let t173 = t1 * t167;
-        let t174 = t170 - t171;
-        let t175 = t172 + t173;
-        let t176 = t142 + t174;
-        let t177 = t149 + t175;
-        let t178 = t105 + t176;
-        let t179 = t106 + t177;
+        let t122 = 0.5 * t114;
+        let t123 = 0.5 * t120;
+        let t124 = t69 + t122;
+        let t125 = t70 + t123;
+        let t126 = t1 * t122;
+        let t127 = t0 * t122;
+        let t128 = neg_mul_add(t0, t123, t126);
+        let t129 = mul_add(t1, t123, t127);
+        let t130 = t103 + t128;
+        let t131 = t109 + t129;
+        let t132 = t76 + t130;
+        let t133 = t77 + t131;
         // body velocity jets, order 2 (q[3] unknown: 0)
-        let t180 = qd0 * qd0;
-        let t181 = -0.5 * t180;
-        let t182 = qd0 * t64;
-        let t183 = qd0 * t63;
-        let t184 = qd1 * qd1;
-        let t185 = -0.5 * t184;
-        let t186 = t9 * t182;
-        let t187 = t8 * t183;
-        let t188 = t8 * t182;
-        let t189 = t9 * t183;
-        let t190 = t186 - t187;
-        let t191 = t188 + t189;
-        let t192 = qd1 * t145;
-        let t193 = qd1 * t144;
-        let t194 = t47 * t185;
-        let t195 = t48 * t140;
-        let t196 = t47 * t140;
-        let t197 = t48 * t185;
-        let t198 = t194 + t195;
-        let t199 = t197 - t196;
-        let t200 = t190 + t192;
-        let t201 = t198 + t200;
-        let t202 = t191 + t193;
-        let t203 = t199 - t202;
-        let t204 = qd2 * qd2;
-        let t205 = -0.5 * t204;
-        let t206 = t1 * t201;
-        let t207 = t0 * t203;
-        let t208 = t0 * t201;
-        let t209 = t1 * t203;
-        let t210 = t206 + t207;
-        let t211 = t209 - t208;
-        let t212 = qd2 * t160;
-        let t213 = qd2 * t159;
-        let t214 = t58 * t205;
-        let t215 = t59 * t141;
-        let t216 = t58 * t141;
-        let t217 = t59 * t205;
-        let t218 = t214 + t215;
-        let t219 = t217 - t216;
-        let t220 = t210 + t212;
-        let t221 = t218 + t220;
-        let t222 = t211 - t213;
-        let t223 = t219 + t222;
+        let t134 = qd0 * qd0;
+        let t135 = -0.5 * t134;
+        let t136 = qd0 * t50;
+        let t137 = qd0 * t49;
+        let t138 = qd1 * qd1;
+        let t139 = -0.5 * t138;
+        let t140 = t8 * t136;
+        let t141 = t7 * t136;
+        let t142 = neg_mul_add(t7, t137, t140);
+        let t143 = mul_add(t8, t137, t141);
+        let t144 = t38 * t139;
+        let t145 = t39 * t139;
+        let t146 = mul_add(t39, t101, t144);
+        let t147 = neg_mul_add(t38, t101, t145);
+        let t148 = mul_add(qd1, t106, t142);
+        let t149 = t146 + t148;
+        let t150 = mul_add(qd1, t105, t143);
+        let t151 = t147 - t150;
+        let t152 = qd2 * qd2;
+        let t153 = -0.5 * t152;
+        let t154 = t1 * t149;
+        let t155 = t1 * t151;
+        let t156 = mul_add(t0, t151, t154);
+        let t157 = neg_mul_add(t0, t149, t155);
+        let t158 = t45 * t153;
+        let t159 = t46 * t153;
+        let t160 = mul_add(t46, t102, t158);
+        let t161 = neg_mul_add(t45, t102, t159);
+        let t162 = mul_add(qd2, t117, t156);
+        let t163 = t160 + t162;
+        let t164 = neg_mul_add(qd2, t116, t157);
+        let t165 = t161 + t164;
         // body forces about the COM, order 1
-        let t224 = -0.5 * t183;
-        let t225 = 2.0 * t201;
-        let t226 = 2.0 * t203;
-        let t227 = t49 * t150;
-        let t228 = t49 * t147;
-        let t229 = t51 * t146;
-        let t230 = t47 * t146;
-        let t231 = t225 - t227;
-        let t232 = t231 - t229;
-        let t233 = t226 + t228;
-        let t234 = t230 + t233;
-        let t235 = 0.2 * t234;
-        let t236 = 2.0 * t221;
-        let t237 = 2.0 * t223;
-        let t238 = t60 * t165;
-        let t239 = t60 * t162;
-        let t240 = t62 * t161;
-        let t241 = t58 * t161;
-        let t242 = t236 - t238;
-        let t243 = t242 - t240;
-        let t244 = t237 + t239;
-        let t245 = t241 + t244;
-        let t246 = 0.5 * t243;
-        let t247 = 0.5 * t245;
-        let t248 = 0.075 * t245;
+        let t166 = -0.5 * t137;
+        let t167 = 2.0 * t149;
+        let t168 = 2.0 * t151;
+        let t169 = neg_mul_add(t40, t110, t167);
+        let t170 = neg_mul_add(t41, t107, t169);
+        let t171 = mul_add(t40, t108, t168);
+        let t172 = mul_add(t38, t107, t171);
+        let t173 = 0.2 * t172;
+        let t174 = 2.0 * t163;
+        let t175 = 2.0 * t165;
+        let t176 = neg_mul_add(t47, t121, t174);
+        let t177 = neg_mul_add(t48, t118, t176);
+        let t178 = mul_add(t47, t119, t175);
+        let t179 = mul_add(t45, t118, t178);
+        let t180 = 0.5 * t177;
+        let t181 = 0.5 * t179;
+        let t182 = 0.075 * t179;
+        // backward pass, order 1: subtree forces and joint torques
+        let t183 = neg_mul_add(qd2, t125, t180);
+        let t184 = mul_add(qd2, t124, t181);
+        let t185 = t1 * t183;
+        let t186 = t0 * t183;
+        let t187 = neg_mul_add(t0, t184, t185);
+        let t188 = mul_add(t1, t184, t186);
+        let t189 = t170 + t187;
+        let t190 = t172 + t188;
+        let t191 = mul_add(0.4, t188, t173);
+        let t192 = t182 + t191;
+        let t193 = neg_mul_add(qd1, t133, t189);
+        let t194 = mul_add(qd1, t132, t190);
+        let t195 = t7 * t193;
+        let t196 = mul_add(t8, t194, t195);
+        let t197 = mul_add(0.5, t196, t166);
+        let t198 = t192 + t197;
+        // q''' = M^-1 (K (p' - q') - R_1)
+        let t199 = pd0 - qd0;
+        let t200 = pd1 - qd1;
+        let t201 = pd2 - qd2;
+        let t202 = mul_sub(200.0, t199, t198);
+        let t203 = mul_sub(150.0, t200, t192);
+        let t204 = mul_sub(100.0, t201, t182);
+        let t205 = neg_mul_add(t25, t202, t203);
+        let t206 = t26 * t202;
+        let t207 = mul_add(t30, t205, t206);
+        let t208 = t204 - t207;
+        let t209 = t28 * t205;
+        let t210 = t34 * t208;
+        let t211 = neg_mul_add(t30, t210, t209);
+        let t212 = t25 * t211;
+        let t213 = mul_add(t26, t210, t212);
+        let t214 = mul_sub(t24, t202, t213);
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t215 = 0.5 * t214;
+        let t216 = 0.5 * t211;
+        let t217 = 0.25 * t214;
+        let t218 = t7 * t217;
+        let t219 = t8 * t217;
+        let t220 = t142 + t218;
+        let t221 = t219 - t143;
+        let t222 = t215 + t216;
+        let t223 = t149 + t218;
+        let t224 = mul_add(0.2, t222, t219);
+        let t225 = t151 + t224;
+        let t226 = 0.5 * t210;
+        let t227 = mul_add(0.4, t222, t219);
+        let t228 = t1 * t218;
+        let t229 = t1 * t227;
+        let t230 = mul_add(t0, t227, t228);
+        let t231 = neg_mul_add(t0, t218, t229);
+        let t232 = t156 + t230;
+        let t233 = t157 + t231;
+        let t234 = t222 + t226;
+        let t235 = t163 + t230;
+        let t236 = mul_add(0.15, t234, t231);
+        let t237 = t165 + t236;
         (
+            t124,
+            t125,
             t132,
-            t134,
-            t138,
+            t133,
+            t135,
+            t136,
             t139,
-            t140,
-            t141,
-            t144,
-            t145,
-            t146,
-            t147,
-            t150,
-            t159,
-            t160,
-            t161,
-            t162,
-            t165,
-            t168,
-            t169,
-            t178,
-            t179,
+            t153,
+            t180,
             t181,
-            t182,
-            t185,
+            t189,
             t190,
-            t191,
-            t201,
-            t203,
-            t205,
             t210,
             t211,
+            t214,
+            t215,
+            t216,
+            t218,
+            t220,
             t221,
+            t222,
             t223,
             t224,
+            t225,
+            t226,
+            t230,
             t232,
+            t233,
             t234,
             t235,
+            t236,
+            t237,
+        )
+    };
+    let (
+        t238,
+        t239,
+        t246,
+        t247,
+        t252,
+        t254,
+        t256,
+        t260,
+        t261,
+        t264,
+        t269,
+        t270,
+        t273,
+        t274,
+        t285,
+        t288,
+        t292,
+        t293,
+        t296,
+        t297,
+        t308,
+        t311,
+        t336,
+        t337,
+        t338,
+        t351,
+        t352,
+        t354,
+        t366,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t238 = t180 + t230;
+        let t239 = t181 + t236;
+        let t240 = t1 * t230;
+        let t241 = t0 * t230;
+        let t242 = neg_mul_add(t0, t236, t240);
+        let t243 = mul_add(t1, t236, t241);
+        let t244 = mul_add(2.0, t218, t242);
+        let t245 = mul_add(2.0, t224, t243);
+        let t246 = t189 + t244;
+        let t247 = t190 + t245;
+        let t248 = q0 - p0;
+        let t249 = q1 - p1;
+        let t250 = q2 - p2;
+        let t251 = neg_mul_add(0.2, pd0, m0);
+        let t252 = mul_add(200.0, t248, t251);
+        let t253 = neg_mul_add(0.1, pd1, m1);
+        let t254 = mul_add(150.0, t249, t253);
+        let t255 = neg_mul_add(0.05, pd2, m2);
+        let t256 = mul_add(100.0, t250, t255);
+        // body velocity jets, order 3 (q[4] unknown: 0)
+        let t257 = qd0 * t100;
+        let t258 = mul_add(qd0, t135, t215);
+        let t259 = mul_add(qd0, t99, t257);
+        let t260 = 0.3333333333333333 * t258;
+        let t261 = -0.3333333333333333 * t259;
+        let t262 = t49 * t135;
+        let t263 = t50 * t135;
+        let t264 = mul_add(t50, t100, t262);
+        let t265 = neg_mul_add(t49, t100, t263);
+        let t266 = qd1 * t101;
+        let t267 = mul_add(qd1, t139, t216);
+        let t268 = mul_add(qd1, t96, t266);
+        let t269 = 0.3333333333333333 * t267;
+        let t270 = -0.3333333333333333 * t268;
+        let t271 = t8 * t264;
+        let t272 = t8 * t265;
+        let t273 = mul_add(t7, t265, t271);
+        let t274 = neg_mul_add(t7, t264, t272);
+        let t275 = t105 * t139;
+        let t276 = t106 * t139;
+        let t277 = mul_add(t101, t106, t275);
+        let t278 = neg_mul_add(t101, t105, t276);
+        let t279 = t38 * t270;
+        let t280 = t39 * t270;
+        let t281 = mul_add(t39, t269, t279);
+        let t282 = neg_mul_add(t38, t269, t280);
+        let t283 = mul_add(qd1, t221, t273);
+        let t284 = t277 + t281;
+        let t285 = t283 + t284;
+        let t286 = neg_mul_add(qd1, t220, t274);
+        let t287 = t278 + t282;
+        let t288 = t286 + t287;
+        let t289 = qd2 * t102;
+        let t290 = mul_add(qd2, t153, t226);
+        let t291 = mul_add(qd2, t95, t289);
+        let t292 = 0.3333333333333333 * t290;
+        let t293 = -0.3333333333333333 * t291;
+        let t294 = t1 * t285;
+        let t295 = t1 * t288;
+        let t296 = mul_add(t0, t288, t294);
+        let t297 = neg_mul_add(t0, t285, t295);
+        let t298 = t116 * t153;
+        let t299 = t117 * t153;
+        let t300 = mul_add(t102, t117, t298);
+        let t301 = neg_mul_add(t102, t116, t299);
+        let t302 = t45 * t293;
+        let t303 = t46 * t293;
+        let t304 = mul_add(t46, t292, t302);
+        let t305 = neg_mul_add(t45, t292, t303);
+        let t306 = mul_add(qd2, t233, t296);
+        let t307 = t300 + t304;
+        let t308 = t306 + t307;
+        let t309 = neg_mul_add(qd2, t232, t297);
+        let t310 = t301 + t305;
+        let t311 = t309 + t310;
+        // body forces about the COM, order 2
+        let t312 = 3.0 * t265;
+        let t313 = mul_add(qd0, t136, t312);
+        let t314 = mul_add(t49, t99, t313);
+        let t315 = 0.5 * t314;
+        let t316 = 3.0 * t285;
+        let t317 = 3.0 * t288;
+        let t318 = t107 * t110;
+        let t319 = t107 * t108;
+        let t320 = neg_mul_add(t40, t225, t316);
+        let t321 = mul_add(t41, t222, t318);
+        let t322 = t320 - t321;
+        let t323 = mul_add(t40, t223, t317);
+        let t324 = mul_add(t38, t222, t319);
+        let t325 = t323 + t324;
+        let t326 = 0.2 * t325;
+        let t327 = 3.0 * t308;
+        let t328 = 3.0 * t311;
+        let t329 = t118 * t121;
+        let t330 = t118 * t119;
+        let t331 = neg_mul_add(t47, t237, t327);
+        let t332 = mul_add(t48, t234, t329);
+        let t333 = t331 - t332;
+        let t334 = mul_add(t47, t235, t328);
+        let t335 = mul_add(t45, t234, t330);
+        let t336 = t334 + t335;
+        let t337 = 0.5 * t333;
+        let t338 = 0.5 * t336;
+        // backward pass, order 2: subtree forces and joint torques
+        let t339 = t124 * t153;
+        let t340 = t102 * t124;
+        let t341 = neg_mul_add(t102, t125, t339);
+        let t342 = mul_add(t125, t153, t340);
+        let t343 = neg_mul_add(qd2, t239, t337);
+        let t344 = t341 + t343;
+        let t345 = mul_add(qd2, t238, t338);
+        let t346 = t342 + t345;
+        let t347 = t1 * t344;
+        let t348 = t0 * t344;
+        let t349 = neg_mul_add(t0, t346, t347);
+        let t350 = mul_add(t1, t346, t348);
+        let t351 = t322 + t349;
+        let t352 = t325 + t350;
+        let t353 = mul_add(0.4, t350, t326);
+        let t354 = mul_add(0.075, t336, t353);
+        let t355 = t132 * t139;
+        let t356 = t101 * t132;
+        let t357 = neg_mul_add(t101, t133, t355);
+        let t358 = mul_add(t133, t139, t356);
+        let t359 = neg_mul_add(qd1, t247, t351);
+        let t360 = t357 + t359;
+        let t361 = mul_add(qd1, t246, t352);
+        let t362 = t358 + t361;
+        let t363 = t7 * t360;
+        let t364 = mul_add(t8, t362, t363);
+        let t365 = mul_add(0.5, t364, t315);
+        let t366 = t354 + t365;
+        (
+            t238,
+            t239,
             t246,
             t247,
-            t248,
-        )
-    };
-    let (
-        t291,
-        t293,
-        t297,
-        t298,
-        t299,
-        t303,
-        t304,
-        t305,
-        t306,
-        t309,
-        t310,
-        t319,
-        t320,
-        t321,
-        t322,
-        t325,
-        t326,
-        t327,
-        t338,
-        t339,
-        t348,
-        t349,
-        t352,
-        t353,
-        t356,
-        t357,
-        t363,
-        t364,
-        t369,
-        t370,
-        t376,
-        t377,
-        t382,
-        t383,
-        t400,
-        t403,
-        t409,
-        t410,
-        t415,
-        t416,
-        t433,
-        t436,
-    ) = {
-        // backward pass, order 1: subtree forces and joint torques
-        let t249 = qd2 * t169;
-        let t250 = qd2 * t168;
-        let t251 = t246 - t249;
-        let t252 = t247 + t250;
-        let t253 = t1 * t251;
-        let t254 = t0 * t252;
-        let t255 = t0 * t251;
-        let t256 = t1 * t252;
-        let t257 = t253 - t254;
-        let t258 = t255 + t256;
-        let t259 = 0.4 * t258;
-        let t260 = t232 + t257;
-        let t261 = t234 + t258;
-        let t262 = t235 + t259;
-        let t263 = t248 + t262;
-        let t264 = qd1 * t179;
-        let t265 = qd1 * t178;
-        let t266 = t260 - t264;
-        let t267 = t261 + t265;
-        let t268 = t8 * t266;
-        let t269 = t9 * t267;
-        let t270 = t268 + t269;
-        let t271 = 0.5 * t270;
-        let t272 = t224 + t271;
-        let t273 = t263 + t272;
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t274 = pd0 - qd0;
-        let t275 = 200.0 * t274;
-        let t276 = pd1 - qd1;
-        let t277 = 150.0 * t276;
-        let t278 = pd2 - qd2;
-        let t279 = 100.0 * t278;
-        let t280 = t275 - t273;
-        let t281 = t277 - t263;
-        let t282 = t279 - t248;
-        let t283 = t31 * t280;
-        let t284 = t281 - t283;
-        let t285 = t32 * t280;
-        let t286 = t38 * t284;
-        let t287 = t285 + t286;
-        let t288 = t282 - t287;
-        let t289 = t30 * t280;
-        let t290 = t35 * t284;
-        let t291 = t43 * t288;
-        let t292 = t38 * t291;
-        let t293 = t290 - t292;
-        let t294 = t31 * t293;
-        let t295 = t32 * t291;
-        let t296 = t294 + t295;
-        let t297 = t289 - t296;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t298 = 0.5 * t297;
-        let t299 = 0.5 * t293;
-        let t300 = 0.25 * t297;
-        let t301 = t8 * t300;
-        let t302 = t9 * t300;
-        let t303 = t190 + t301;
-        let t304 = t302 - t191;
-        let t305 = t298 + t299;
-        let t306 = t201 + t301;
-        let t307 = 0.2 * t305;
-        let t308 = t302 + t307;
-        let t309 = t203 + t308;
-        let t310 = 0.5 * t291;
-        let t311 = 0.4 * t305;
-        let t312 = t302 + t311;
-        let t313 = t1 * t301;
-        let t314 = t0 * t312;
-        let t315 = t0 * t301;
-        let t316 = t1 * t312;
-        let t317 = t313 + t314;
-        let t318 = t316 - t315;
-        let t319 = t210 + t317;
-        let t320 = t211 + t318;
-        let t321 = t305 + t310;
-        let t322 = t221 + t317;
-        let t323 = 0.15 * t321;
-        let t324 = t318 + t323;
-        let t325 = t223 + t324;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t326 = t246 + t317;
-        let t327 = t247 + t324;
-        let t328 = 2.0 * t301;
-        let t329 = 2.0 * t308;
-        let t330 = t1 * t317;
-        let t331 = t0 * t324;
-        let t332 = t0 * t317;
-        let t333 = t1 * t324;
-        let t334 = t330 - t331;
-        let t335 = t332 + t333;
-        let t336 = t328 + t334;
-        let t337 = t329 + t335;
-        let t338 = t260 + t336;
-        let t339 = t261 + t337;
-        let t340 = q0 - p0;
-        let t341 = 200.0 * t340;
-        let t342 = q1 - p1;
-        let t343 = 150.0 * t342;
-        let t344 = q2 - p2;
-        let t345 = 100.0 * t344;
-        let t346 = 0.2 * pd0;
-        let t347 = m0 - t346;
-        let t348 = t341 + t347;
-        let t349 = 12.5 * t348;
-        let t350 = 0.1 * pd1;
-        let t351 = m1 - t350;
-        let t352 = t343 + t351;
-        let t353 = 25.0 * t352;
-        let t354 = 0.05 * pd2;
-        let t355 = m2 - t354;
-        let t356 = t345 + t355;
-        let t357 = 50.0 * t356;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t358 = qd0 * t181;
-        let t359 = qd0 * t139;
-        let t360 = qd0 * t138;
-        let t361 = t298 + t358;
-        let t362 = t359 + t360;
-        let t363 = 0.3333333333333333 * t361;
-        let t364 = -0.3333333333333333 * t362;
-        let t365 = t63 * t181;
-        let t366 = t64 * t139;
-        let t367 = t63 * t139;
-        let t368 = t64 * t181;
-        let t369 = t365 + t366;
-        let t370 = t368 - t367;
-        let t371 = qd1 * t185;
-        let t372 = qd1 * t140;
-        let t373 = qd1 * t134;
-        let t374 = t299 + t371;
-        let t375 = t372 + t373;
-        let t376 = 0.3333333333333333 * t374;
-        let t377 = -0.3333333333333333 * t375;
-        let t378 = t9 * t369;
-        let t379 = t8 * t370;
-        let t380 = t8 * t369;
-        let t381 = t9 * t370;
-        let t382 = t378 + t379;
-        let t383 = t381 - t380;
-        let t384 = qd1 * t304;
-        let t385 = qd1 * t303;
-        let t386 = t144 * t185;
-        let t387 = t140 * t145;
-        let t388 = t140 * t144;
-        let t389 = t145 * t185;
-        let t390 = t386 + t387;
-        let t391 = t389 - t388;
-        let t392 = t47 * t377;
-        let t393 = t48 * t376;
-        let t394 = t47 * t376;
-        let t395 = t48 * t377;
-        let t396 = t392 + t393;
-        let t397 = t395 - t394;
-        let t398 = t382 + t384;
-        let t399 = t390 + t396;
-        let t400 = t398 + t399;
-        let t401 = t383 - t385;
-        let t402 = t391 + t397;
-        let t403 = t401 + t402;
-        let t404 = qd2 * t205;
-        let t405 = qd2 * t141;
-        let t406 = qd2 * t132;
-        let t407 = t310 + t404;
-        let t408 = t405 + t406;
-        let t409 = 0.3333333333333333 * t407;
-        let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t400;
-        let t412 = t0 * t403;
-        let t413 = t0 * t400;
-        let t414 = t1 * t403;
-        let t415 = t411 + t412;
-        let t416 = t414 - t413;
-        let t417 = qd2 * t320;
-        let t418 = qd2 * t319;
-        let t419 = t159 * t205;
-        let t420 = t141 * t160;
-        let t421 = t141 * t159;
-        let t422 = t160 * t205;
-        let t423 = t419 + t420;
-        let t424 = t422 - t421;
-        let t425 = t58 * t410;
-        let t426 = t59 * t409;
-        let t427 = t58 * t409;
-        let t428 = t59 * t410;
-        let t429 = t425 + t426;
-        let t430 = t428 - t427;
-        let t431 = t415 + t417;
-        let t432 = t423 + t429;
-        let t433 = t431 + t432;
-        let t434 = t416 - t418;
-        let t435 = t424 + t430;
-        let t436 = t434 + t435;
-        (
-            t291,
+            t252,
+            t254,
+            t256,
+            t260,
+            t261,
+            t264,
+            t269,
+            t270,
+            t273,
+            t274,
+            t285,
+            t288,
+            t292,
             t293,
+            t296,
             t297,
-            t298,
-            t299,
-            t303,
-            t304,
-            t305,
-            t306,
-            t309,
-            t310,
-            t319,
-            t320,
-            t321,
-            t322,
-            t325,
-            t326,
-            t327,
+            t308,
+            t311,
+            t336,
+            t337,
             t338,
-            t339,
-            t348,
-            t349,
+            t351,
             t352,
-            t353,
-            t356,
-            t357,
-            t363,
-            t364,
-            t369,
-            t370,
-            t376,
-            t377,
-            t382,
-            t383,
-            t400,
-            t403,
-            t409,
-            t410,
-            t415,
-            t416,
-            t433,
-            t436,
+            t354,
+            t366,
         )
     };
     let (
-        t472,
-        t473,
-        t494,
-        t495,
-        t544,
-        t546,
-        t548,
-        t549,
-        t550,
-        t551,
-        t553,
-        t554,
-        t555,
-        t562,
-        t564,
-        t565,
-        t566,
-        t567,
-        t569,
-        t570,
+        t392,
+        t393,
+        t395,
+        t404,
+        t405,
+        t407,
+        t410,
+        t411,
+        t418,
+        t419,
+        t423,
+        t451,
+        t455,
+        t483,
+        t487,
     ) = {
-        // body forces about the COM, order 2
-        let t437 = 3.0 * t370;
-        let t438 = qd0 * t182;
-        let t439 = t63 * t138;
-        let t440 = t437 + t438;
-        let t441 = t439 + t440;
-        let t442 = 0.5 * t441;
-        let t443 = 3.0 * t400;
-        let t444 = 3.0 * t403;
-        let t445 = t49 * t309;
-        let t446 = t49 * t306;
-        let t447 = t146 * t150;
-        let t448 = t146 * t147;
-        let t449 = t51 * t305;
-        let t450 = t47 * t305;
-        let t451 = t443 - t445;
-        let t452 = t447 + t449;
-        let t453 = t451 - t452;
-        let t454 = t444 + t446;
-        let t455 = t448 + t450;
-        let t456 = t454 + t455;
-        let t457 = 0.2 * t456;
-        let t458 = 3.0 * t433;
-        let t459 = 3.0 * t436;
-        let t460 = t60 * t325;
-        let t461 = t60 * t322;
-        let t462 = t161 * t165;
-        let t463 = t161 * t162;
-        let t464 = t62 * t321;
-        let t465 = t58 * t321;
-        let t466 = t458 - t460;
-        let t467 = t462 + t464;
-        let t468 = t466 - t467;
-        let t469 = t459 + t461;
-        let t470 = t463 + t465;
-        let t471 = t469 + t470;
-        let t472 = 0.5 * t468;
-        let t473 = 0.5 * t471;
-        let t474 = 0.075 * t471;
-        // backward pass, order 2: subtree forces and joint torques
-        let t475 = qd2 * t327;
-        let t476 = qd2 * t326;
-        let t477 = t168 * t205;
-        let t478 = t141 * t169;
-        let t479 = t141 * t168;
-        let t480 = t169 * t205;
-        let t481 = t477 - t478;
-        let t482 = t479 + t480;
-        let t483 = t472 - t475;
-        let t484 = t481 + t483;
-        let t485 = t473 + t476;
-        let t486 = t482 + t485;
-        let t487 = t1 * t484;
-        let t488 = t0 * t486;
-        let t489 = t0 * t484;
-        let t490 = t1 * t486;
-        let t491 = t487 - t488;
-        let t492 = t489 + t490;
-        let t493 = 0.4 * t492;
-        let t494 = t453 + t491;
-        let t495 = t456 + t492;
-        let t496 = t457 + t493;
-        let t497 = t474 + t496;
-        let t498 = qd1 * t339;
-        let t499 = qd1 * t338;
-        let t500 = t178 * t185;
-        let t501 = t140 * t179;
-        let t502 = t140 * t178;
-        let t503 = t179 * t185;
-        let t504 = t500 - t501;
-        let t505 = t502 + t503;
-        let t506 = t494 - t498;
-        let t507 = t504 + t506;
-        let t508 = t495 + t499;
-        let t509 = t505 + t508;
-        let t510 = t8 * t507;
-        let t511 = t9 * t509;
-        let t512 = t510 + t511;
-        let t513 = 0.5 * t512;
-        let t514 = t442 + t513;
-        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t516 = t349 - t138;
-        let t517 = 200.0 * t516;
-        let t518 = t353 - t134;
-        let t519 = 150.0 * t518;
-        let t520 = t357 - t132;
-        let t521 = 100.0 * t520;
-        let t522 = 2.0 * t515;
-        let t523 = t517 - t522;
-        let t524 = 2.0 * t497;
-        let t525 = t519 - t524;
-        let t526 = 0.15 * t471;
-        let t527 = t521 - t526;
-        let t528 = t31 * t523;
-        let t529 = t525 - t528;
-        let t530 = t32 * t523;
-        let t531 = t38 * t529;
-        let t532 = t530 + t531;
-        let t533 = t527 - t532;
-        let t534 = t30 * t523;
-        let t535 = t35 * t529;
-        let t536 = t43 * t533;
-        let t537 = t38 * t536;
-        let t538 = t535 - t537;
-        let t539 = t31 * t538;
-        let t540 = t32 * t536;
-        let t541 = t539 + t540;
-        let t542 = t534 - t541;
+        let t367 = mul_sub(12.5, t252, t99);
+        let t368 = 200.0 * t367;
+        let t369 = mul_sub(25.0, t254, t96);
+        let t370 = 150.0 * t369;
+        let t371 = mul_sub(50.0, t256, t95);
+        let t372 = 100.0 * t371;
+        let t373 = neg_mul_add(2.0, t366, t368);
+        let t374 = neg_mul_add(2.0, t354, t370);
+        let t375 = neg_mul_add(0.15, t336, t372);
+        let t376 = neg_mul_add(t25, t373, t374);
+        let t377 = t26 * t373;
+        let t378 = mul_add(t30, t376, t377);
+        let t379 = t375 - t378;
+        let t380 = t28 * t376;
+        let t381 = t34 * t379;
+        let t382 = neg_mul_add(t30, t381, t380);
+        let t383 = t25 * t382;
+        let t384 = mul_add(t26, t381, t383);
+        let t385 = mul_sub(t24, t373, t384);
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t543 = 0.16666666666666666 * t542;
-        let t544 = 0.16666666666666666 * t538;
-        let t545 = 0.08333333333333333 * t542;
-        let t546 = t8 * t545;
-        let t547 = t9 * t545;
-        let t548 = t382 + t546;
-        let t549 = t383 + t547;
-        let t550 = t543 + t544;
-        let t551 = t400 + t546;
-        let t552 = 0.2 * t550;
-        let t553 = t547 + t552;
-        let t554 = t403 + t553;
-        let t555 = 0.16666666666666666 * t536;
-        let t556 = 0.4 * t550;
-        let t557 = t547 + t556;
-        let t558 = t1 * t546;
-        let t559 = t0 * t557;
-        let t560 = t0 * t546;
-        let t561 = t1 * t557;
-        let t562 = t558 + t559;
-        let t563 = t561 - t560;
-        let t564 = t415 + t562;
-        let t565 = t416 + t563;
-        let t566 = t550 + t555;
-        let t567 = t433 + t562;
-        let t568 = 0.15 * t566;
-        let t569 = t563 + t568;
-        let t570 = t436 + t569;
+        let t386 = 0.16666666666666666 * t382;
+        let t387 = 0.08333333333333333 * t385;
+        let t388 = t7 * t387;
+        let t389 = t8 * t387;
+        let t390 = t273 + t388;
+        let t391 = t274 + t389;
+        let t392 = mul_add(0.16666666666666666, t385, t386);
+        let t393 = t285 + t388;
+        let t394 = mul_add(0.2, t392, t389);
+        let t395 = t288 + t394;
+        let t396 = 0.16666666666666666 * t381;
+        let t397 = mul_add(0.4, t392, t389);
+        let t398 = t1 * t388;
+        let t399 = t1 * t397;
+        let t400 = mul_add(t0, t397, t398);
+        let t401 = neg_mul_add(t0, t388, t399);
+        let t402 = t296 + t400;
+        let t403 = t297 + t401;
+        let t404 = t392 + t396;
+        let t405 = t308 + t400;
+        let t406 = mul_add(0.15, t404, t401);
+        let t407 = t311 + t406;
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t408 = 1.5 * t400;
+        let t409 = 1.5 * t406;
+        let t410 = t337 + t408;
+        let t411 = t338 + t409;
+        let t412 = t1 * t408;
+        let t413 = t0 * t408;
+        let t414 = neg_mul_add(t0, t409, t412);
+        let t415 = mul_add(t1, t409, t413);
+        let t416 = mul_add(3.0, t388, t414);
+        let t417 = mul_add(3.0, t394, t415);
+        let t418 = t351 + t416;
+        let t419 = t352 + t417;
+        // body velocity jets, order 4 (q[5] unknown: 0)
+        let t420 = t49 * t261;
+        let t421 = t50 * t261;
+        let t422 = mul_add(t50, t260, t420);
+        let t423 = neg_mul_add(t49, t260, t421);
+        let t424 = qd1 * t270;
+        let t425 = qd1 * t269;
+        let t426 = mul_add(t96, t139, t424);
+        let t427 = t386 + t426;
+        let t428 = mul_add(t96, t101, t425);
+        let t429 = mul_add(qd1, t216, t428);
+        let t430 = 0.25 * t427;
+        let t431 = -0.25 * t429;
+        let t432 = t8 * t422;
+        let t433 = t8 * t423;
+        let t434 = mul_add(t7, t423, t432);
+        let t435 = neg_mul_add(t7, t422, t433);
+        let t436 = t139 * t220;
+        let t437 = t139 * t221;
+        let t438 = mul_add(t101, t221, t436);
+        let t439 = neg_mul_add(t101, t220, t437);
+        let t440 = t105 * t270;
+        let t441 = t106 * t270;
+        let t442 = mul_add(t106, t269, t440);
+        let t443 = neg_mul_add(t105, t269, t441);
+        let t444 = t38 * t431;
+        let t445 = t39 * t431;
+        let t446 = mul_add(t39, t430, t444);
+        let t447 = neg_mul_add(t38, t430, t445);
+        let t448 = mul_add(qd1, t391, t434);
+        let t449 = t438 + t442;
+        let t450 = t448 + t449;
+        let t451 = t446 + t450;
+        let t452 = neg_mul_add(qd1, t390, t435);
+        let t453 = t439 + t443;
+        let t454 = t452 + t453;
+        let t455 = t447 + t454;
+        let t456 = qd2 * t293;
+        let t457 = qd2 * t292;
+        let t458 = mul_add(t95, t153, t456);
+        let t459 = t396 + t458;
+        let t460 = mul_add(t95, t102, t457);
+        let t461 = mul_add(qd2, t226, t460);
+        let t462 = 0.25 * t459;
+        let t463 = -0.25 * t461;
+        let t464 = t1 * t451;
+        let t465 = t1 * t455;
+        let t466 = mul_add(t0, t455, t464);
+        let t467 = neg_mul_add(t0, t451, t465);
+        let t468 = t153 * t232;
+        let t469 = t153 * t233;
+        let t470 = mul_add(t102, t233, t468);
+        let t471 = neg_mul_add(t102, t232, t469);
+        let t472 = t116 * t293;
+        let t473 = t117 * t293;
+        let t474 = mul_add(t117, t292, t472);
+        let t475 = neg_mul_add(t116, t292, t473);
+        let t476 = t45 * t463;
+        let t477 = t46 * t463;
+        let t478 = mul_add(t46, t462, t476);
+        let t479 = neg_mul_add(t45, t462, t477);
+        let t480 = mul_add(qd2, t403, t466);
+        let t481 = t470 + t474;
+        let t482 = t480 + t481;
+        let t483 = t478 + t482;
+        let t484 = neg_mul_add(qd2, t402, t467);
+        let t485 = t471 + t475;
+        let t486 = t484 + t485;
+        let t487 = t479 + t486;
         (
-            t472,
-            t473,
-            t494,
-            t495,
-            t544,
-            t546,
-            t548,
-            t549,
-            t550,
-            t551,
-            t553,
-            t554,
-            t555,
-            t562,
-            t564,
-            t565,
-            t566,
-            t567,
-            t569,
-            t570,
+            t392,
+            t393,
+            t395,
+            t404,
+            t405,
+            t407,
+            t410,
+            t411,
+            t418,
+            t419,
+            t423,
+            t451,
+            t455,
+            t483,
+            t487,
         )
     };
-    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t571 = 1.5 * t562;
-        let t572 = 1.5 * t569;
-        let t573 = t472 + t571;
-        let t574 = t473 + t572;
-        let t575 = 3.0 * t546;
-        let t576 = 3.0 * t553;
-        let t577 = t1 * t571;
-        let t578 = t0 * t572;
-        let t579 = t0 * t571;
-        let t580 = t1 * t572;
-        let t581 = t577 - t578;
-        let t582 = t579 + t580;
-        let t583 = t575 + t581;
-        let t584 = t576 + t582;
-        let t585 = t494 + t583;
-        let t586 = t495 + t584;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t587 = t63 * t364;
-        let t588 = t64 * t363;
-        let t589 = t63 * t363;
-        let t590 = t64 * t364;
-        let t591 = t587 + t588;
-        let t592 = t590 - t589;
-        let t593 = qd1 * t377;
-        let t594 = qd1 * t376;
-        let t595 = t134 * t185;
-        let t596 = t134 * t140;
-        let t597 = qd1 * t299;
-        let t598 = t593 + t595;
-        let t599 = t544 + t598;
-        let t600 = t594 + t596;
-        let t601 = t597 + t600;
-        let t602 = 0.25 * t599;
-        let t603 = -0.25 * t601;
-        let t604 = t9 * t591;
-        let t605 = t8 * t592;
-        let t606 = t8 * t591;
-        let t607 = t9 * t592;
-        let t608 = t604 + t605;
-        let t609 = t607 - t606;
-        let t610 = qd1 * t549;
-        let t611 = qd1 * t548;
-        let t612 = t185 * t303;
-        let t613 = t140 * t304;
-        let t614 = t140 * t303;
-        let t615 = t185 * t304;
-        let t616 = t612 + t613;
-        let t617 = t615 - t614;
-        let t618 = t144 * t377;
-        let t619 = t145 * t376;
-        let t620 = t144 * t376;
-        let t621 = t145 * t377;
-        let t622 = t618 + t619;
-        let t623 = t621 - t620;
-        let t624 = t47 * t603;
-        let t625 = t48 * t602;
-        let t626 = t47 * t602;
-        let t627 = t48 * t603;
-        let t628 = t624 + t625;
-        let t629 = t627 - t626;
-        let t630 = t608 + t610;
-        let t631 = t616 + t622;
-        let t632 = t630 + t631;
-        let t633 = t628 + t632;
-        let t634 = t609 - t611;
-        let t635 = t617 + t623;
-        let t636 = t634 + t635;
-        let t637 = t629 + t636;
-        let t638 = qd2 * t410;
-        let t639 = qd2 * t409;
-        let t640 = t132 * t205;
-        let t641 = t132 * t141;
-        let t642 = qd2 * t310;
-        let t643 = t638 + t640;
-        let t644 = t555 + t643;
-        let t645 = t639 + t641;
-        let t646 = t642 + t645;
-        let t647 = 0.25 * t644;
-        let t648 = -0.25 * t646;
-        let t649 = t1 * t633;
-        let t650 = t0 * t637;
-        let t651 = t0 * t633;
-        let t652 = t1 * t637;
-        let t653 = t649 + t650;
-        let t654 = t652 - t651;
-        let t655 = qd2 * t565;
-        let t656 = qd2 * t564;
-        let t657 = t205 * t319;
-        let t658 = t141 * t320;
-        let t659 = t141 * t319;
-        let t660 = t205 * t320;
-        let t661 = t657 + t658;
-        let t662 = t660 - t659;
-        let t663 = t159 * t410;
-        let t664 = t160 * t409;
-        let t665 = t159 * t409;
-        let t666 = t160 * t410;
-        let t667 = t663 + t664;
-        let t668 = t666 - t665;
-        let t669 = t58 * t648;
-        let t670 = t59 * t647;
-        let t671 = t58 * t647;
-        let t672 = t59 * t648;
-        let t673 = t669 + t670;
-        let t674 = t672 - t671;
-        let t675 = t653 + t655;
-        let t676 = t661 + t667;
-        let t677 = t675 + t676;
-        let t678 = t673 + t677;
-        let t679 = t654 - t656;
-        let t680 = t662 + t668;
-        let t681 = t679 + t680;
-        let t682 = t674 + t681;
+    let (t586, t591, t596) = {
         // body forces about the COM, order 3
-        let t683 = 4.0 * t592;
-        let t684 = qd0 * t369;
-        let t685 = t138 * t182;
-        let t686 = t63 * t298;
-        let t687 = t683 + t684;
-        let t688 = t685 + t686;
-        let t689 = t687 + t688;
-        let t690 = 0.5 * t689;
-        let t691 = 4.0 * t633;
-        let t692 = 4.0 * t637;
-        let t693 = t49 * t554;
-        let t694 = t49 * t551;
-        let t695 = t146 * t309;
-        let t696 = t146 * t306;
-        let t697 = t150 * t305;
-        let t698 = t147 * t305;
-        let t699 = t51 * t550;
-        let t700 = t47 * t550;
-        let t701 = t691 - t693;
-        let t702 = t695 + t697;
-        let t703 = t701 - t702;
-        let t704 = t703 - t699;
-        let t705 = t692 + t694;
-        let t706 = t696 + t698;
-        let t707 = t705 + t706;
-        let t708 = t700 + t707;
-        let t709 = 0.2 * t708;
-        let t710 = 4.0 * t678;
-        let t711 = 4.0 * t682;
-        let t712 = t60 * t570;
-        let t713 = t60 * t567;
-        let t714 = t161 * t325;
-        let t715 = t161 * t322;
-        let t716 = t165 * t321;
-        let t717 = t162 * t321;
-        let t718 = t62 * t566;
-        let t719 = t58 * t566;
-        let t720 = t710 - t712;
-        let t721 = t714 + t716;
-        let t722 = t720 - t721;
-        let t723 = t722 - t718;
-        let t724 = t711 + t713;
-        let t725 = t715 + t717;
-        let t726 = t724 + t725;
-        let t727 = t719 + t726;
-        let t728 = 0.5 * t723;
-        let t729 = 0.5 * t727;
-        let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
-    };
-    let (t827, t834, t841) = {
+        let t488 = 4.0 * t423;
+        let t489 = t99 * t136;
+        let t490 = mul_add(qd0, t264, t488);
+        let t491 = mul_add(t49, t215, t489);
+        let t492 = t490 + t491;
+        let t493 = 0.5 * t492;
+        let t494 = 4.0 * t451;
+        let t495 = 4.0 * t455;
+        let t496 = t107 * t225;
+        let t497 = t107 * t223;
+        let t498 = neg_mul_add(t40, t395, t494);
+        let t499 = mul_add(t110, t222, t496);
+        let t500 = t498 - t499;
+        let t501 = neg_mul_add(t41, t392, t500);
+        let t502 = mul_add(t40, t393, t495);
+        let t503 = mul_add(t108, t222, t497);
+        let t504 = t502 + t503;
+        let t505 = mul_add(t38, t392, t504);
+        let t506 = 0.2 * t505;
+        let t507 = 4.0 * t483;
+        let t508 = 4.0 * t487;
+        let t509 = t118 * t237;
+        let t510 = t118 * t235;
+        let t511 = neg_mul_add(t47, t407, t507);
+        let t512 = mul_add(t121, t234, t509);
+        let t513 = t511 - t512;
+        let t514 = neg_mul_add(t48, t404, t513);
+        let t515 = mul_add(t47, t405, t508);
+        let t516 = mul_add(t119, t234, t510);
+        let t517 = t515 + t516;
+        let t518 = mul_add(t45, t404, t517);
+        let t519 = 0.5 * t514;
+        let t520 = 0.5 * t518;
         // backward pass, order 3: subtree forces and joint torques
-        let t731 = qd2 * t574;
-        let t732 = qd2 * t573;
-        let t733 = t205 * t326;
-        let t734 = t141 * t327;
-        let t735 = t141 * t326;
-        let t736 = t205 * t327;
-        let t737 = t733 - t734;
-        let t738 = t735 + t736;
-        let t739 = t168 * t410;
-        let t740 = t169 * t409;
-        let t741 = t168 * t409;
-        let t742 = t169 * t410;
-        let t743 = t739 - t740;
-        let t744 = t741 + t742;
-        let t745 = t728 - t731;
-        let t746 = t737 + t743;
-        let t747 = t745 + t746;
-        let t748 = t729 + t732;
-        let t749 = t738 + t744;
-        let t750 = t748 + t749;
-        let t751 = t1 * t747;
-        let t752 = t0 * t750;
-        let t753 = t0 * t747;
-        let t754 = t1 * t750;
-        let t755 = t751 - t752;
-        let t756 = t753 + t754;
-        let t757 = 0.4 * t756;
-        let t758 = t704 + t755;
-        let t759 = t708 + t756;
-        let t760 = t709 + t757;
-        let t761 = t730 + t760;
-        let t762 = qd1 * t586;
-        let t763 = qd1 * t585;
-        let t764 = t185 * t338;
-        let t765 = t140 * t339;
-        let t766 = t140 * t338;
-        let t767 = t185 * t339;
-        let t768 = t764 - t765;
-        let t769 = t766 + t767;
-        let t770 = t178 * t377;
-        let t771 = t179 * t376;
-        let t772 = t178 * t376;
-        let t773 = t179 * t377;
-        let t774 = t770 - t771;
-        let t775 = t772 + t773;
-        let t776 = t758 - t762;
-        let t777 = t768 + t774;
-        let t778 = t776 + t777;
-        let t779 = t759 + t763;
-        let t780 = t769 + t775;
-        let t781 = t779 + t780;
-        let t782 = t8 * t778;
-        let t783 = t9 * t781;
-        let t784 = t782 + t783;
-        let t785 = 0.5 * t784;
-        let t786 = t690 + t785;
-        let t787 = t761 + t786;
+        let t521 = t153 * t238;
+        let t522 = t102 * t238;
+        let t523 = neg_mul_add(t102, t239, t521);
+        let t524 = mul_add(t153, t239, t522);
+        let t525 = t124 * t293;
+        let t526 = t124 * t292;
+        let t527 = neg_mul_add(t125, t292, t525);
+        let t528 = mul_add(t125, t293, t526);
+        let t529 = neg_mul_add(qd2, t411, t519);
+        let t530 = t523 + t527;
+        let t531 = t529 + t530;
+        let t532 = mul_add(qd2, t410, t520);
+        let t533 = t524 + t528;
+        let t534 = t532 + t533;
+        let t535 = t1 * t531;
+        let t536 = t0 * t531;
+        let t537 = neg_mul_add(t0, t534, t535);
+        let t538 = mul_add(t1, t534, t536);
+        let t539 = t501 + t537;
+        let t540 = t505 + t538;
+        let t541 = mul_add(0.4, t538, t506);
+        let t542 = mul_add(0.075, t518, t541);
+        let t543 = t139 * t246;
+        let t544 = t101 * t246;
+        let t545 = neg_mul_add(t101, t247, t543);
+        let t546 = mul_add(t139, t247, t544);
+        let t547 = t132 * t270;
+        let t548 = t132 * t269;
+        let t549 = neg_mul_add(t133, t269, t547);
+        let t550 = mul_add(t133, t270, t548);
+        let t551 = neg_mul_add(qd1, t419, t539);
+        let t552 = t545 + t549;
+        let t553 = t551 + t552;
+        let t554 = mul_add(qd1, t418, t540);
+        let t555 = t546 + t550;
+        let t556 = t554 + t555;
+        let t557 = t7 * t553;
+        let t558 = mul_add(t8, t556, t557);
+        let t559 = mul_add(0.5, t558, t493);
+        let t560 = t542 + t559;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t788 = qd0 - pd0;
-        let t789 = 200.0 * t788;
-        let t790 = qd1 - pd1;
-        let t791 = 150.0 * t790;
-        let t792 = qd2 - pd2;
-        let t793 = 100.0 * t792;
-        let t794 = -200.0 * m0;
-        let t795 = 2.5 * t348;
-        let t796 = t794 - t795;
-        let t797 = t789 + t796;
-        let t798 = 12.5 * t797;
-        let t799 = -200.0 * m1;
-        let t800 = 2.5 * t352;
-        let t801 = t799 - t800;
-        let t802 = t791 + t801;
-        let t803 = 25.0 * t802;
-        let t804 = -200.0 * m2;
-        let t805 = 2.5 * t356;
-        let t806 = t804 - t805;
-        let t807 = t793 + t806;
-        let t808 = 50.0 * t807;
-        let t809 = t798 - t297;
-        let t810 = 200.0 * t809;
-        let t811 = t803 - t293;
-        let t812 = 150.0 * t811;
-        let t813 = t808 - t291;
-        let t814 = 100.0 * t813;
-        let t815 = 6.0 * t787;
-        let t816 = t810 - t815;
-        let t817 = 6.0 * t761;
-        let t818 = t812 - t817;
-        let t819 = 0.44999999999999996 * t727;
-        let t820 = t814 - t819;
+        let t561 = qd0 - pd0;
+        let t562 = qd1 - pd1;
+        let t563 = qd2 - pd2;
+        let t564 = -200.0 * m0;
+        let t565 = neg_mul_add(2.5, t252, t564);
+        let t566 = mul_add(200.0, t561, t565);
+        let t567 = -200.0 * m1;
+        let t568 = neg_mul_add(2.5, t254, t567);
+        let t569 = mul_add(150.0, t562, t568);
+        let t570 = -200.0 * m2;
+        let t571 = neg_mul_add(2.5, t256, t570);
+        let t572 = mul_add(100.0, t563, t571);
+        let t573 = mul_sub(12.5, t566, t214);
+        let t574 = 200.0 * t573;
+        let t575 = mul_sub(25.0, t569, t211);
+        let t576 = 150.0 * t575;
+        let t577 = mul_sub(50.0, t572, t210);
+        let t578 = 100.0 * t577;
+        let t579 = neg_mul_add(6.0, t560, t574);
+        let t580 = neg_mul_add(6.0, t542, t576);
+        let t581 = neg_mul_add(0.44999999999999996, t518, t578);
         // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-        let t821 = v0 * t19;
-        let t822 = v1 * t23;
-        let t823 = v2 * t29;
-        let t824 = t821 + t822;
-        let t825 = t823 + t824;
-        let t826 = t825 - t816;
-        let t827 = 1e-6 * t826;
-        let t828 = v0 * t23;
-        let t829 = v1 * t7;
-        let t830 = v2 * t25;
-        let t831 = t828 + t829;
-        let t832 = t830 + t831;
-        let t833 = t832 - t818;
-        let t834 = 8.88888888888889e-7 * t833;
-        let t835 = v0 * t29;
-        let t836 = v1 * t25;
-        let t837 = 0.021249999999999998 * v2;
-        let t838 = t835 + t836;
-        let t839 = t837 + t838;
-        let t840 = t839 - t820;
-        let t841 = 1e-6 * t840;
-        (t827, t834, t841)
+        let t582 = v0 * t17;
+        let t583 = mul_add(v1, t20, t582);
+        let t584 = mul_add(v2, t23, t583);
+        let t585 = t584 - t579;
+        let t586 = 1e-6 * t585;
+        let t587 = v0 * t20;
+        let t588 = mul_add(v1, t6, t587);
+        let t589 = mul_add(v2, t21, t588);
+        let t590 = t589 - t580;
+        let t591 = 8.88888888888889e-7 * t590;
+        let t592 = v0 * t23;
+        let t593 = mul_add(v1, t21, t592);
+        let t594 = mul_add(0.021249999999999998, v2, t593);
+        let t595 = t594 - t581;
+        let t596 = 1e-6 * t595;
+        (t586, t591, t596)
     };
-    let out = [t827, t834, t841];
+    let out = [t586, t591, t596];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() && v.iter().all(|a| a.is_finite()) {
@@ -1485,44 +1179,53 @@ pub fn tracking_control(
     let (
         t0,
         t1,
+        t6,
         t7,
         t8,
-        t9,
-        t19,
+        t17,
+        t20,
+        t21,
         t23,
+        t24,
         t25,
-        t29,
+        t26,
+        t28,
         t30,
-        t31,
-        t32,
-        t35,
+        t34,
         t38,
-        t43,
+        t39,
+        t40,
+        t41,
+        t45,
+        t46,
         t47,
         t48,
         t49,
-        t51,
-        t58,
-        t59,
-        t60,
-        t62,
-        t63,
-        t64,
+        t50,
         t69,
         t70,
-        t73,
-        t74,
-        t79,
-        t80,
-        t83,
-        t84,
+        t76,
+        t77,
         t95,
         t96,
-        t97,
+        t99,
+        t100,
+        t101,
+        t102,
+        t103,
         t105,
         t106,
+        t107,
         t108,
+        t109,
+        t110,
         t114,
+        t116,
+        t117,
+        t118,
+        t119,
+        t120,
+        t121,
     ) = {
         // M(q): composite rigid body algorithm
         let (t0, t1) = libm::sincos(q2);
@@ -1530,1202 +1233,898 @@ pub fn tracking_control(
         let t3 = 0.075 * t0;
         let t4 = 0.4 + t2;
         let t5 = -0.075 * t0;
-        let t6 = -0.06 * t1;
-        let t7 = 0.16125 - t6;
-        let (t8, t9) = libm::sincos(q1);
-        let t10 = t4 * t9;
-        let t11 = t3 * t8;
-        let t12 = t10 - t11;
-        let t13 = t11 - t10;
-        let t14 = -0.5 * t12;
-        let t15 = 0.5 * t13;
-        let t16 = t14 + t15;
-        let t17 = -0.375 + t16;
-        let t18 = t7 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t6 = neg_mul_add(-0.06, t1, 0.16125);
+        let (t7, t8) = libm::sincos(q1);
+        let t9 = t4 * t8;
+        let t10 = t3 * t7;
+        let t11 = t9 - t10;
+        let t12 = t10 - t9;
+        let t13 = -0.5 * t11;
+        let t14 = mul_add(0.5, t12, t13);
+        let t15 = -0.375 + t14;
+        let t16 = t6 - t15;
+        let t17 = 0.175 + t16;
+        if t17 <= PIVOT_TOLERANCE * t17 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t5 * t8;
-        let t21 = t10 + t20;
-        let t22 = 0.5 * t21;
-        let t23 = t7 + t22;
-        let t24 = 0.03 * t1;
-        let t25 = 0.021249999999999998 + t24;
-        let t26 = t2 * t9;
-        let t27 = t20 + t26;
-        let t28 = 0.5 * t27;
-        let t29 = t25 + t28;
+        let t18 = t5 * t7;
+        let t19 = t9 + t18;
+        let t20 = mul_add(0.5, t19, t6);
+        let t21 = mul_add(0.03, t1, 0.021249999999999998);
+        let t22 = mul_add(t2, t8, t18);
+        let t23 = mul_add(0.5, t22, t21);
         // LDL^T factorisation of M(q)
-        let t30 = 1.0 / t19;
-        let t31 = t23 * t30;
-        let t32 = t29 * t30;
-        let t33 = t23 * t31;
-        let t34 = t7 - t33;
-        if t34 <= PIVOT_TOLERANCE * t7 {
+        let t24 = 1.0 / t17;
+        let t25 = t20 * t24;
+        let t26 = t23 * t24;
+        let t27 = neg_mul_add(t20, t25, t6);
+        if t27 <= PIVOT_TOLERANCE * t6 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t35 = 1.0 / t34;
-        let t36 = t23 * t32;
-        let t37 = t25 - t36;
-        let t38 = t35 * t37;
-        let t39 = t29 * t32;
-        let t40 = t37 * t38;
-        let t41 = t39 + t40;
-        let t42 = 0.021249999999999998 - t41;
-        if t42 <= PIVOT_TOLERANCE * 0.021249999999999998 {
+        let t28 = 1.0 / t27;
+        let t29 = neg_mul_add(t20, t26, t21);
+        let t30 = t28 * t29;
+        let t31 = t23 * t26;
+        let t32 = mul_add(t29, t30, t31);
+        let t33 = 0.021249999999999998 - t32;
+        if t33 <= PIVOT_TOLERANCE * 0.021249999999999998 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t43 = 1.0 / t42;
-        let (t44, t45) = libm::sincos(q0);
+        let t34 = 1.0 / t33;
+        let (t35, t36) = libm::sincos(q0);
         // body velocity jets, order 0
-        let t46 = 0.5 * qd0;
-        let t47 = t8 * t46;
-        let t48 = t9 * t46;
-        let t49 = qd0 + qd1;
-        let t50 = 0.2 * t49;
-        let t51 = t48 + t50;
-        let t52 = 0.4 * t49;
-        let t53 = t48 + t52;
-        let t54 = t1 * t47;
-        let t55 = t0 * t53;
-        let t56 = t0 * t47;
-        let t57 = t1 * t53;
-        let t58 = t54 + t55;
-        let t59 = t57 - t56;
-        let t60 = qd2 + t49;
-        let t61 = 0.15 * t60;
-        let t62 = t59 + t61;
+        let t37 = 0.5 * qd0;
+        let t38 = t7 * t37;
+        let t39 = t8 * t37;
+        let t40 = qd0 + qd1;
+        let t41 = mul_add(0.2, t40, t39);
+        let t42 = mul_add(0.4, t40, t39);
+        let t43 = t1 * t38;
+        let t44 = t1 * t42;
+        let t45 = mul_add(t0, t42, t43);
+        let t46 = neg_mul_add(t0, t38, t44);
+        let t47 = qd2 + t40;
+        let t48 = mul_add(0.15, t47, t46);
         // body velocity jets, order 1 (q[2] unknown: 0)
-        let t63 = 9.81 * t44;
-        let t64 = 9.81 * t45;
-        let t65 = t9 * t63;
-        let t66 = t8 * t64;
-        let t67 = t8 * t63;
-        let t68 = t9 * t64;
-        let t69 = t65 + t66;
-        let t70 = t68 - t67;
-        let t71 = qd1 * t48;
-        let t72 = qd1 * t47;
-        let t73 = t69 + t71;
-        let t74 = t70 - t72;
-        let t75 = t1 * t73;
-        let t76 = t0 * t74;
-        let t77 = t0 * t73;
-        let t78 = t1 * t74;
-        let t79 = t75 + t76;
-        let t80 = t78 - t77;
-        let t81 = qd2 * t59;
-        let t82 = qd2 * t58;
-        let t83 = t79 + t81;
-        let t84 = t80 - t82;
+        let t49 = 9.81 * t35;
+        let t50 = 9.81 * t36;
+        let t51 = t8 * t49;
+        let t52 = t8 * t50;
+        let t53 = mul_add(t7, t50, t51);
+        let t54 = neg_mul_add(t7, t49, t52);
+        let t55 = mul_add(qd1, t39, t53);
+        let t56 = neg_mul_add(qd1, t38, t54);
+        let t57 = t1 * t55;
+        let t58 = t1 * t56;
+        let t59 = mul_add(t0, t56, t57);
+        let t60 = neg_mul_add(t0, t55, t58);
+        let t61 = mul_add(qd2, t46, t59);
+        let t62 = neg_mul_add(qd2, t45, t60);
         // body forces about the COM, order 0
-        let t85 = 4.905 * t45;
-        let t86 = t49 * t51;
-        let t87 = t47 * t49;
-        let t88 = t73 - t86;
-        let t89 = t74 + t87;
-        let t90 = 0.2 * t89;
-        let t91 = t60 * t62;
-        let t92 = t58 * t60;
-        let t93 = t83 - t91;
-        let t94 = t84 + t92;
-        let t95 = 0.5 * t93;
-        let t96 = 0.5 * t94;
-        let t97 = 0.075 * t94;
+        let t63 = 4.905 * t36;
+        let t64 = neg_mul_add(t40, t41, t55);
+        let t65 = mul_add(t38, t40, t56);
+        let t66 = 0.2 * t65;
+        let t67 = neg_mul_add(t47, t48, t61);
+        let t68 = mul_add(t45, t47, t62);
+        let t69 = 0.5 * t67;
+        let t70 = 0.5 * t68;
+        let t71 = 0.075 * t68;
         // backward pass, order 0: subtree forces and joint torques
-        let t98 = t1 * t95;
-        let t99 = t0 * t96;
-        let t100 = t0 * t95;
-        let t101 = t1 * t96;
-        let t102 = t98 - t99;
-        let t103 = t100 + t101;
-        let t104 = 0.4 * t103;
-        let t105 = t88 + t102;
-        let t106 = t89 + t103;
-        let t107 = t90 + t104;
-        let t108 = t97 + t107;
-        let t109 = t8 * t105;
-        let t110 = t9 * t106;
-        let t111 = t109 + t110;
-        let t112 = 0.5 * t111;
-        let t113 = t85 + t112;
-        let t114 = t108 + t113;
+        let t72 = t1 * t69;
+        let t73 = t0 * t69;
+        let t74 = neg_mul_add(t0, t70, t72);
+        let t75 = mul_add(t1, t70, t73);
+        let t76 = t64 + t74;
+        let t77 = t65 + t75;
+        let t78 = mul_add(0.4, t75, t66);
+        let t79 = t71 + t78;
+        let t80 = t7 * t76;
+        let t81 = mul_add(t8, t77, t80);
+        let t82 = mul_add(0.5, t81, t63);
+        let t83 = t79 + t82;
+        // q'' = M^-1 (K (p - q) - h)
+        let t84 = p0 - q0;
+        let t85 = p1 - q1;
+        let t86 = p2 - q2;
+        let t87 = mul_sub(200.0, t84, t83);
+        let t88 = mul_sub(150.0, t85, t79);
+        let t89 = mul_sub(100.0, t86, t71);
+        let t90 = neg_mul_add(t25, t87, t88);
+        let t91 = t26 * t87;
+        let t92 = mul_add(t30, t90, t91);
+        let t93 = t89 - t92;
+        let t94 = t28 * t90;
+        let t95 = t34 * t93;
+        let t96 = neg_mul_add(t30, t95, t94);
+        let t97 = t25 * t96;
+        let t98 = mul_add(t26, t95, t97);
+        let t99 = mul_sub(t24, t87, t98);
+        let t100 = 0.5 * t99;
+        let t101 = 0.5 * t96;
+        let t102 = 0.5 * t95;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t103 = t7 * t100;
+        let t104 = t8 * t100;
+        let t105 = t53 + t103;
+        let t106 = t54 + t104;
+        let t107 = t96 + t99;
+        let t108 = t55 + t103;
+        let t109 = mul_add(0.2, t107, t104);
+        let t110 = t56 + t109;
+        let t111 = mul_add(0.4, t107, t104);
+        let t112 = t1 * t103;
+        let t113 = t1 * t111;
+        let t114 = mul_add(t0, t111, t112);
+        let t115 = neg_mul_add(t0, t103, t113);
+        let t116 = t59 + t114;
+        let t117 = t60 + t115;
+        let t118 = t95 + t107;
+        let t119 = t61 + t114;
+        let t120 = mul_add(0.15, t118, t115);
+        let t121 = t62 + t120;
         (
             t0,
             t1,
+            t6,
             t7,
             t8,
-            t9,
-            t19,
+            t17,
+            t20,
+            t21,
             t23,
+            t24,
             t25,
-            t29,
+            t26,
+            t28,
             t30,
-            t31,
-            t32,
-            t35,
+            t34,
             t38,
-            t43,
+            t39,
+            t40,
+            t41,
+            t45,
+            t46,
             t47,
             t48,
             t49,
-            t51,
-            t58,
-            t59,
-            t60,
-            t62,
-            t63,
-            t64,
+            t50,
             t69,
             t70,
-            t73,
-            t74,
-            t79,
-            t80,
-            t83,
-            t84,
+            t76,
+            t77,
             t95,
             t96,
-            t97,
+            t99,
+            t100,
+            t101,
+            t102,
+            t103,
             t105,
             t106,
+            t107,
             t108,
+            t109,
+            t110,
             t114,
+            t116,
+            t117,
+            t118,
+            t119,
+            t120,
+            t121,
         )
     };
     let (
+        t124,
+        t125,
         t132,
-        t134,
-        t138,
+        t133,
+        t135,
+        t136,
         t139,
-        t140,
-        t141,
-        t144,
-        t145,
-        t146,
-        t147,
-        t150,
-        t159,
-        t160,
-        t161,
-        t162,
-        t165,
-        t168,
-        t169,
-        t178,
-        t179,
+        t153,
+        t180,
         t181,
-        t182,
-        t185,
+        t189,
         t190,
-        t191,
-        t201,
-        t203,
-        t205,
         t210,
         t211,
+        t214,
+        t215,
+        t216,
+        t218,
+        t220,
         t221,
+        t222,
         t223,
         t224,
+        t225,
+        t226,
+        t230,
         t232,
+        t233,
         t234,
         t235,
-        t246,
-        t247,
-        t248,
+        t236,
+        t237,
     ) = {
-        // q'' = M^-1 (K (p - q) - h)
-        let t115 = p0 - q0;
-        let t116 = 200.0 * t115;
-        let t117 = p1 - q1;
-        let t118 = 150.0 * t117;
-        let t119 = p2 - q2;
-        let t120 = 100.0 * t119;
-        let t121 = t116 - t114;
-        let t122 = t118 - t108;
-        let t123 = t120 - t97;
-        let t124 = t31 * t121;
-        let t125 = t122 - t124;
-        let t126 = t32 * t121;
-        let t127 = t38 * t125;
-        let t128 = t126 + t127;
-        let t129 = t123 - t128;
-        let t130 = t30 * t121;
-        let t131 = t35 * t125;
-        let t132 = t43 * t129;
-        let t133 = t38 * t132;
-        let t134 = t131 - t133;
-        let t135 = t31 * t134;
-        let t136 = t32 * t132;
-        let t137 = t135 + t136;
-        let t138 = t130 - t137;
-        let t139 = 0.5 * t138;
-        let t140 = 0.5 * t134;
-        let t141 = 0.5 * t132;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t142 = t8 * t139;
-        let t143 = t9 * t139;
-        let t144 = t69 + t142;
-        let t145 = t70 + t143;
-        let t146 = t134 + t138;
-        let t147 = t73 + t142;
-        let t148 = 0.2 * t146;
-        let t149 = t143 + t148;
-        let t150 = t74 + t149;
-        let t151 = 0.4 * t146;
-        let t152 = t143 + t151;
-        let t153 = t1 * t142;
-        let t154 = t0 * t152;
-        let t155 = t0 * t142;
-        let t156 = t1 * t152;
-        let t157 = t153 + t154;
-        let t158 = t156 - t155;
-        let t159 = t79 + t157;
-        let t160 = t80 + t158;
-        let t161 = t132 + t146;
-        let t162 = t83 + t157;
-        let t163 = 0.15 * t161;
-        let t164 = t158 + t163;
-        let t165 = t84 + t164;
         // forces, order 0: contribution of q[2] (backward pass)
-        let t166 = 0.5 * t157;
-        let t167 = 0.5 * t164;
-        let t168 = t95 + t166;
-        let t169 = t96 + t167;
-        let t170 = t1 * t166;
-        let t171 = t0 * t167;
-        let t172 = t0 * t166;
-        let t173 = t1 * t167;
-        let t174 = t170 - t171;
-        let t175 = t172 + t173;
-        let t176 = t142 + t174;
-        let t177 = t149 + t175;
-        let t178 = t105 + t176;
-        let t179 = t106 + t177;
+        let t122 = 0.5 * t114;
+        let t123 = 0.5 * t120;
+        let t124 = t69 + t122;
+        let t125 = t70 + t123;
+        let t126 = t1 * t122;
+        let t127 = t0 * t122;
+        let t128 = neg_mul_add(t0, t123, t126);
+        let t129 = mul_add(t1, t123, t127);
+        let t130 = t103 + t128;
+        let t131 = t109 + t129;
+        let t132 = t76 + t130;
+        let t133 = t77 + t131;
         // body velocity jets, order 2 (q[3] unknown: 0)
-        let t180 = qd0 * qd0;
-        let t181 = -0.5 * t180;
-        let t182 = qd0 * t64;
-        let t183 = qd0 * t63;
-        let t184 = qd1 * qd1;
-        let t185 = -0.5 * t184;
-        let t186 = t9 * t182;
-        let t187 = t8 * t183;
-        let t188 = t8 * t182;
-        let t189 = t9 * t183;
-        let t190 = t186 - t187;
-        let t191 = t188 + t189;
-        let t192 = qd1 * t145;
-        let t193 = qd1 * t144;
-        let t194 = t47 * t185;
-        let t195 = t48 * t140;
-        let t196 = t47 * t140;
-        let t197 = t48 * t185;
-        let t198 = t194 + t195;
-        let t199 = t197 - t196;
-        let t200 = t190 + t192;
-        let t201 = t198 + t200;
-        let t202 = t191 + t193;
-        let t203 = t199 - t202;
-        let t204 = qd2 * qd2;
-        let t205 = -0.5 * t204;
-        let t206 = t1 * t201;
-        let t207 = t0 * t203;
-        let t208 = t0 * t201;
-        let t209 = t1 * t203;
-        let t210 = t206 + t207;
-        let t211 = t209 - t208;
-        let t212 = qd2 * t160;
-        let t213 = qd2 * t159;
-        let t214 = t58 * t205;
-        let t215 = t59 * t141;
-        let t216 = t58 * t141;
-        let t217 = t59 * t205;
-        let t218 = t214 + t215;
-        let t219 = t217 - t216;
-        let t220 = t210 + t212;
-        let t221 = t218 + t220;
-        let t222 = t211 - t213;
-        let t223 = t219 + t222;
+        let t134 = qd0 * qd0;
+        let t135 = -0.5 * t134;
+        let t136 = qd0 * t50;
+        let t137 = qd0 * t49;
+        let t138 = qd1 * qd1;
+        let t139 = -0.5 * t138;
+        let t140 = t8 * t136;
+        let t141 = t7 * t136;
+        let t142 = neg_mul_add(t7, t137, t140);
+        let t143 = mul_add(t8, t137, t141);
+        let t144 = t38 * t139;
+        let t145 = t39 * t139;
+        let t146 = mul_add(t39, t101, t144);
+        let t147 = neg_mul_add(t38, t101, t145);
+        let t148 = mul_add(qd1, t106, t142);
+        let t149 = t146 + t148;
+        let t150 = mul_add(qd1, t105, t143);
+        let t151 = t147 - t150;
+        let t152 = qd2 * qd2;
+        let t153 = -0.5 * t152;
+        let t154 = t1 * t149;
+        let t155 = t1 * t151;
+        let t156 = mul_add(t0, t151, t154);
+        let t157 = neg_mul_add(t0, t149, t155);
+        let t158 = t45 * t153;
+        let t159 = t46 * t153;
+        let t160 = mul_add(t46, t102, t158);
+        let t161 = neg_mul_add(t45, t102, t159);
+        let t162 = mul_add(qd2, t117, t156);
+        let t163 = t160 + t162;
+        let t164 = neg_mul_add(qd2, t116, t157);
+        let t165 = t161 + t164;
         // body forces about the COM, order 1
-        let t224 = -0.5 * t183;
-        let t225 = 2.0 * t201;
-        let t226 = 2.0 * t203;
-        let t227 = t49 * t150;
-        let t228 = t49 * t147;
-        let t229 = t51 * t146;
-        let t230 = t47 * t146;
-        let t231 = t225 - t227;
-        let t232 = t231 - t229;
-        let t233 = t226 + t228;
-        let t234 = t230 + t233;
-        let t235 = 0.2 * t234;
-        let t236 = 2.0 * t221;
-        let t237 = 2.0 * t223;
-        let t238 = t60 * t165;
-        let t239 = t60 * t162;
-        let t240 = t62 * t161;
-        let t241 = t58 * t161;
-        let t242 = t236 - t238;
-        let t243 = t242 - t240;
-        let t244 = t237 + t239;
-        let t245 = t241 + t244;
-        let t246 = 0.5 * t243;
-        let t247 = 0.5 * t245;
-        let t248 = 0.075 * t245;
+        let t166 = -0.5 * t137;
+        let t167 = 2.0 * t149;
+        let t168 = 2.0 * t151;
+        let t169 = neg_mul_add(t40, t110, t167);
+        let t170 = neg_mul_add(t41, t107, t169);
+        let t171 = mul_add(t40, t108, t168);
+        let t172 = mul_add(t38, t107, t171);
+        let t173 = 0.2 * t172;
+        let t174 = 2.0 * t163;
+        let t175 = 2.0 * t165;
+        let t176 = neg_mul_add(t47, t121, t174);
+        let t177 = neg_mul_add(t48, t118, t176);
+        let t178 = mul_add(t47, t119, t175);
+        let t179 = mul_add(t45, t118, t178);
+        let t180 = 0.5 * t177;
+        let t181 = 0.5 * t179;
+        let t182 = 0.075 * t179;
+        // backward pass, order 1: subtree forces and joint torques
+        let t183 = neg_mul_add(qd2, t125, t180);
+        let t184 = mul_add(qd2, t124, t181);
+        let t185 = t1 * t183;
+        let t186 = t0 * t183;
+        let t187 = neg_mul_add(t0, t184, t185);
+        let t188 = mul_add(t1, t184, t186);
+        let t189 = t170 + t187;
+        let t190 = t172 + t188;
+        let t191 = mul_add(0.4, t188, t173);
+        let t192 = t182 + t191;
+        let t193 = neg_mul_add(qd1, t133, t189);
+        let t194 = mul_add(qd1, t132, t190);
+        let t195 = t7 * t193;
+        let t196 = mul_add(t8, t194, t195);
+        let t197 = mul_add(0.5, t196, t166);
+        let t198 = t192 + t197;
+        // q''' = M^-1 (K (p' - q') - R_1)
+        let t199 = pd0 - qd0;
+        let t200 = pd1 - qd1;
+        let t201 = pd2 - qd2;
+        let t202 = mul_sub(200.0, t199, t198);
+        let t203 = mul_sub(150.0, t200, t192);
+        let t204 = mul_sub(100.0, t201, t182);
+        let t205 = neg_mul_add(t25, t202, t203);
+        let t206 = t26 * t202;
+        let t207 = mul_add(t30, t205, t206);
+        let t208 = t204 - t207;
+        let t209 = t28 * t205;
+        let t210 = t34 * t208;
+        let t211 = neg_mul_add(t30, t210, t209);
+        let t212 = t25 * t211;
+        let t213 = mul_add(t26, t210, t212);
+        let t214 = mul_sub(t24, t202, t213);
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t215 = 0.5 * t214;
+        let t216 = 0.5 * t211;
+        let t217 = 0.25 * t214;
+        let t218 = t7 * t217;
+        let t219 = t8 * t217;
+        let t220 = t142 + t218;
+        let t221 = t219 - t143;
+        let t222 = t215 + t216;
+        let t223 = t149 + t218;
+        let t224 = mul_add(0.2, t222, t219);
+        let t225 = t151 + t224;
+        let t226 = 0.5 * t210;
+        let t227 = mul_add(0.4, t222, t219);
+        let t228 = t1 * t218;
+        let t229 = t1 * t227;
+        let t230 = mul_add(t0, t227, t228);
+        let t231 = neg_mul_add(t0, t218, t229);
+        let t232 = t156 + t230;
+        let t233 = t157 + t231;
+        let t234 = t222 + t226;
+        let t235 = t163 + t230;
+        let t236 = mul_add(0.15, t234, t231);
+        let t237 = t165 + t236;
         (
+            t124,
+            t125,
             t132,
-            t134,
-            t138,
+            t133,
+            t135,
+            t136,
             t139,
-            t140,
-            t141,
-            t144,
-            t145,
-            t146,
-            t147,
-            t150,
-            t159,
-            t160,
-            t161,
-            t162,
-            t165,
-            t168,
-            t169,
-            t178,
-            t179,
+            t153,
+            t180,
             t181,
-            t182,
-            t185,
+            t189,
             t190,
-            t191,
-            t201,
-            t203,
-            t205,
             t210,
             t211,
+            t214,
+            t215,
+            t216,
+            t218,
+            t220,
             t221,
+            t222,
             t223,
             t224,
+            t225,
+            t226,
+            t230,
             t232,
+            t233,
             t234,
             t235,
+            t236,
+            t237,
+        )
+    };
+    let (
+        t238,
+        t239,
+        t246,
+        t247,
+        t252,
+        t254,
+        t256,
+        t260,
+        t261,
+        t264,
+        t269,
+        t270,
+        t273,
+        t274,
+        t285,
+        t288,
+        t292,
+        t293,
+        t296,
+        t297,
+        t308,
+        t311,
+        t336,
+        t337,
+        t338,
+        t351,
+        t352,
+        t354,
+        t366,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t238 = t180 + t230;
+        let t239 = t181 + t236;
+        let t240 = t1 * t230;
+        let t241 = t0 * t230;
+        let t242 = neg_mul_add(t0, t236, t240);
+        let t243 = mul_add(t1, t236, t241);
+        let t244 = mul_add(2.0, t218, t242);
+        let t245 = mul_add(2.0, t224, t243);
+        let t246 = t189 + t244;
+        let t247 = t190 + t245;
+        let t248 = q0 - p0;
+        let t249 = q1 - p1;
+        let t250 = q2 - p2;
+        let t251 = neg_mul_add(0.2, pd0, m0);
+        let t252 = mul_add(200.0, t248, t251);
+        let t253 = neg_mul_add(0.1, pd1, m1);
+        let t254 = mul_add(150.0, t249, t253);
+        let t255 = neg_mul_add(0.05, pd2, m2);
+        let t256 = mul_add(100.0, t250, t255);
+        // body velocity jets, order 3 (q[4] unknown: 0)
+        let t257 = qd0 * t100;
+        let t258 = mul_add(qd0, t135, t215);
+        let t259 = mul_add(qd0, t99, t257);
+        let t260 = 0.3333333333333333 * t258;
+        let t261 = -0.3333333333333333 * t259;
+        let t262 = t49 * t135;
+        let t263 = t50 * t135;
+        let t264 = mul_add(t50, t100, t262);
+        let t265 = neg_mul_add(t49, t100, t263);
+        let t266 = qd1 * t101;
+        let t267 = mul_add(qd1, t139, t216);
+        let t268 = mul_add(qd1, t96, t266);
+        let t269 = 0.3333333333333333 * t267;
+        let t270 = -0.3333333333333333 * t268;
+        let t271 = t8 * t264;
+        let t272 = t8 * t265;
+        let t273 = mul_add(t7, t265, t271);
+        let t274 = neg_mul_add(t7, t264, t272);
+        let t275 = t105 * t139;
+        let t276 = t106 * t139;
+        let t277 = mul_add(t101, t106, t275);
+        let t278 = neg_mul_add(t101, t105, t276);
+        let t279 = t38 * t270;
+        let t280 = t39 * t270;
+        let t281 = mul_add(t39, t269, t279);
+        let t282 = neg_mul_add(t38, t269, t280);
+        let t283 = mul_add(qd1, t221, t273);
+        let t284 = t277 + t281;
+        let t285 = t283 + t284;
+        let t286 = neg_mul_add(qd1, t220, t274);
+        let t287 = t278 + t282;
+        let t288 = t286 + t287;
+        let t289 = qd2 * t102;
+        let t290 = mul_add(qd2, t153, t226);
+        let t291 = mul_add(qd2, t95, t289);
+        let t292 = 0.3333333333333333 * t290;
+        let t293 = -0.3333333333333333 * t291;
+        let t294 = t1 * t285;
+        let t295 = t1 * t288;
+        let t296 = mul_add(t0, t288, t294);
+        let t297 = neg_mul_add(t0, t285, t295);
+        let t298 = t116 * t153;
+        let t299 = t117 * t153;
+        let t300 = mul_add(t102, t117, t298);
+        let t301 = neg_mul_add(t102, t116, t299);
+        let t302 = t45 * t293;
+        let t303 = t46 * t293;
+        let t304 = mul_add(t46, t292, t302);
+        let t305 = neg_mul_add(t45, t292, t303);
+        let t306 = mul_add(qd2, t233, t296);
+        let t307 = t300 + t304;
+        let t308 = t306 + t307;
+        let t309 = neg_mul_add(qd2, t232, t297);
+        let t310 = t301 + t305;
+        let t311 = t309 + t310;
+        // body forces about the COM, order 2
+        let t312 = 3.0 * t265;
+        let t313 = mul_add(qd0, t136, t312);
+        let t314 = mul_add(t49, t99, t313);
+        let t315 = 0.5 * t314;
+        let t316 = 3.0 * t285;
+        let t317 = 3.0 * t288;
+        let t318 = t107 * t110;
+        let t319 = t107 * t108;
+        let t320 = neg_mul_add(t40, t225, t316);
+        let t321 = mul_add(t41, t222, t318);
+        let t322 = t320 - t321;
+        let t323 = mul_add(t40, t223, t317);
+        let t324 = mul_add(t38, t222, t319);
+        let t325 = t323 + t324;
+        let t326 = 0.2 * t325;
+        let t327 = 3.0 * t308;
+        let t328 = 3.0 * t311;
+        let t329 = t118 * t121;
+        let t330 = t118 * t119;
+        let t331 = neg_mul_add(t47, t237, t327);
+        let t332 = mul_add(t48, t234, t329);
+        let t333 = t331 - t332;
+        let t334 = mul_add(t47, t235, t328);
+        let t335 = mul_add(t45, t234, t330);
+        let t336 = t334 + t335;
+        let t337 = 0.5 * t333;
+        let t338 = 0.5 * t336;
+        // backward pass, order 2: subtree forces and joint torques
+        let t339 = t124 * t153;
+        let t340 = t102 * t124;
+        let t341 = neg_mul_add(t102, t125, t339);
+        let t342 = mul_add(t125, t153, t340);
+        let t343 = neg_mul_add(qd2, t239, t337);
+        let t344 = t341 + t343;
+        let t345 = mul_add(qd2, t238, t338);
+        let t346 = t342 + t345;
+        let t347 = t1 * t344;
+        let t348 = t0 * t344;
+        let t349 = neg_mul_add(t0, t346, t347);
+        let t350 = mul_add(t1, t346, t348);
+        let t351 = t322 + t349;
+        let t352 = t325 + t350;
+        let t353 = mul_add(0.4, t350, t326);
+        let t354 = mul_add(0.075, t336, t353);
+        let t355 = t132 * t139;
+        let t356 = t101 * t132;
+        let t357 = neg_mul_add(t101, t133, t355);
+        let t358 = mul_add(t133, t139, t356);
+        let t359 = neg_mul_add(qd1, t247, t351);
+        let t360 = t357 + t359;
+        let t361 = mul_add(qd1, t246, t352);
+        let t362 = t358 + t361;
+        let t363 = t7 * t360;
+        let t364 = mul_add(t8, t362, t363);
+        let t365 = mul_add(0.5, t364, t315);
+        let t366 = t354 + t365;
+        (
+            t238,
+            t239,
             t246,
             t247,
-            t248,
-        )
-    };
-    let (
-        t291,
-        t293,
-        t297,
-        t298,
-        t299,
-        t303,
-        t304,
-        t305,
-        t306,
-        t309,
-        t310,
-        t319,
-        t320,
-        t321,
-        t322,
-        t325,
-        t326,
-        t327,
-        t338,
-        t339,
-        t348,
-        t349,
-        t352,
-        t353,
-        t356,
-        t357,
-        t363,
-        t364,
-        t369,
-        t370,
-        t376,
-        t377,
-        t382,
-        t383,
-        t400,
-        t403,
-        t409,
-        t410,
-        t415,
-        t416,
-        t433,
-        t436,
-    ) = {
-        // backward pass, order 1: subtree forces and joint torques
-        let t249 = qd2 * t169;
-        let t250 = qd2 * t168;
-        let t251 = t246 - t249;
-        let t252 = t247 + t250;
-        let t253 = t1 * t251;
-        let t254 = t0 * t252;
-        let t255 = t0 * t251;
-        let t256 = t1 * t252;
-        let t257 = t253 - t254;
-        let t258 = t255 + t256;
-        let t259 = 0.4 * t258;
-        let t260 = t232 + t257;
-        let t261 = t234 + t258;
-        let t262 = t235 + t259;
-        let t263 = t248 + t262;
-        let t264 = qd1 * t179;
-        let t265 = qd1 * t178;
-        let t266 = t260 - t264;
-        let t267 = t261 + t265;
-        let t268 = t8 * t266;
-        let t269 = t9 * t267;
-        let t270 = t268 + t269;
-        let t271 = 0.5 * t270;
-        let t272 = t224 + t271;
-        let t273 = t263 + t272;
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t274 = pd0 - qd0;
-        let t275 = 200.0 * t274;
-        let t276 = pd1 - qd1;
-        let t277 = 150.0 * t276;
-        let t278 = pd2 - qd2;
-        let t279 = 100.0 * t278;
-        let t280 = t275 - t273;
-        let t281 = t277 - t263;
-        let t282 = t279 - t248;
-        let t283 = t31 * t280;
-        let t284 = t281 - t283;
-        let t285 = t32 * t280;
-        let t286 = t38 * t284;
-        let t287 = t285 + t286;
-        let t288 = t282 - t287;
-        let t289 = t30 * t280;
-        let t290 = t35 * t284;
-        let t291 = t43 * t288;
-        let t292 = t38 * t291;
-        let t293 = t290 - t292;
-        let t294 = t31 * t293;
-        let t295 = t32 * t291;
-        let t296 = t294 + t295;
-        let t297 = t289 - t296;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t298 = 0.5 * t297;
-        let t299 = 0.5 * t293;
-        let t300 = 0.25 * t297;
-        let t301 = t8 * t300;
-        let t302 = t9 * t300;
-        let t303 = t190 + t301;
-        let t304 = t302 - t191;
-        let t305 = t298 + t299;
-        let t306 = t201 + t301;
-        let t307 = 0.2 * t305;
-        let t308 = t302 + t307;
-        let t309 = t203 + t308;
-        let t310 = 0.5 * t291;
-        let t311 = 0.4 * t305;
-        let t312 = t302 + t311;
-        let t313 = t1 * t301;
-        let t314 = t0 * t312;
-        let t315 = t0 * t301;
-        let t316 = t1 * t312;
-        let t317 = t313 + t314;
-        let t318 = t316 - t315;
-        let t319 = t210 + t317;
-        let t320 = t211 + t318;
-        let t321 = t305 + t310;
-        let t322 = t221 + t317;
-        let t323 = 0.15 * t321;
-        let t324 = t318 + t323;
-        let t325 = t223 + t324;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t326 = t246 + t317;
-        let t327 = t247 + t324;
-        let t328 = 2.0 * t301;
-        let t329 = 2.0 * t308;
-        let t330 = t1 * t317;
-        let t331 = t0 * t324;
-        let t332 = t0 * t317;
-        let t333 = t1 * t324;
-        let t334 = t330 - t331;
-        let t335 = t332 + t333;
-        let t336 = t328 + t334;
-        let t337 = t329 + t335;
-        let t338 = t260 + t336;
-        let t339 = t261 + t337;
-        let t340 = q0 - p0;
-        let t341 = 200.0 * t340;
-        let t342 = q1 - p1;
-        let t343 = 150.0 * t342;
-        let t344 = q2 - p2;
-        let t345 = 100.0 * t344;
-        let t346 = 0.2 * pd0;
-        let t347 = m0 - t346;
-        let t348 = t341 + t347;
-        let t349 = 12.5 * t348;
-        let t350 = 0.1 * pd1;
-        let t351 = m1 - t350;
-        let t352 = t343 + t351;
-        let t353 = 25.0 * t352;
-        let t354 = 0.05 * pd2;
-        let t355 = m2 - t354;
-        let t356 = t345 + t355;
-        let t357 = 50.0 * t356;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t358 = qd0 * t181;
-        let t359 = qd0 * t139;
-        let t360 = qd0 * t138;
-        let t361 = t298 + t358;
-        let t362 = t359 + t360;
-        let t363 = 0.3333333333333333 * t361;
-        let t364 = -0.3333333333333333 * t362;
-        let t365 = t63 * t181;
-        let t366 = t64 * t139;
-        let t367 = t63 * t139;
-        let t368 = t64 * t181;
-        let t369 = t365 + t366;
-        let t370 = t368 - t367;
-        let t371 = qd1 * t185;
-        let t372 = qd1 * t140;
-        let t373 = qd1 * t134;
-        let t374 = t299 + t371;
-        let t375 = t372 + t373;
-        let t376 = 0.3333333333333333 * t374;
-        let t377 = -0.3333333333333333 * t375;
-        let t378 = t9 * t369;
-        let t379 = t8 * t370;
-        let t380 = t8 * t369;
-        let t381 = t9 * t370;
-        let t382 = t378 + t379;
-        let t383 = t381 - t380;
-        let t384 = qd1 * t304;
-        let t385 = qd1 * t303;
-        let t386 = t144 * t185;
-        let t387 = t140 * t145;
-        let t388 = t140 * t144;
-        let t389 = t145 * t185;
-        let t390 = t386 + t387;
-        let t391 = t389 - t388;
-        let t392 = t47 * t377;
-        let t393 = t48 * t376;
-        let t394 = t47 * t376;
-        let t395 = t48 * t377;
-        let t396 = t392 + t393;
-        let t397 = t395 - t394;
-        let t398 = t382 + t384;
-        let t399 = t390 + t396;
-        let t400 = t398 + t399;
-        let t401 = t383 - t385;
-        let t402 = t391 + t397;
-        let t403 = t401 + t402;
-        let t404 = qd2 * t205;
-        let t405 = qd2 * t141;
-        let t406 = qd2 * t132;
-        let t407 = t310 + t404;
-        let t408 = t405 + t406;
-        let t409 = 0.3333333333333333 * t407;
-        let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t400;
-        let t412 = t0 * t403;
-        let t413 = t0 * t400;
-        let t414 = t1 * t403;
-        let t415 = t411 + t412;
-        let t416 = t414 - t413;
-        let t417 = qd2 * t320;
-        let t418 = qd2 * t319;
-        let t419 = t159 * t205;
-        let t420 = t141 * t160;
-        let t421 = t141 * t159;
-        let t422 = t160 * t205;
-        let t423 = t419 + t420;
-        let t424 = t422 - t421;
-        let t425 = t58 * t410;
-        let t426 = t59 * t409;
-        let t427 = t58 * t409;
-        let t428 = t59 * t410;
-        let t429 = t425 + t426;
-        let t430 = t428 - t427;
-        let t431 = t415 + t417;
-        let t432 = t423 + t429;
-        let t433 = t431 + t432;
-        let t434 = t416 - t418;
-        let t435 = t424 + t430;
-        let t436 = t434 + t435;
-        (
-            t291,
+            t252,
+            t254,
+            t256,
+            t260,
+            t261,
+            t264,
+            t269,
+            t270,
+            t273,
+            t274,
+            t285,
+            t288,
+            t292,
             t293,
+            t296,
             t297,
-            t298,
-            t299,
-            t303,
-            t304,
-            t305,
-            t306,
-            t309,
-            t310,
-            t319,
-            t320,
-            t321,
-            t322,
-            t325,
-            t326,
-            t327,
+            t308,
+            t311,
+            t336,
+            t337,
             t338,
-            t339,
-            t348,
-            t349,
+            t351,
             t352,
-            t353,
-            t356,
-            t357,
-            t363,
-            t364,
-            t369,
-            t370,
-            t376,
-            t377,
-            t382,
-            t383,
-            t400,
-            t403,
-            t409,
-            t410,
-            t415,
-            t416,
-            t433,
-            t436,
+            t354,
+            t366,
         )
     };
     let (
-        t472,
-        t473,
-        t494,
-        t495,
-        t536,
-        t538,
-        t542,
-        t544,
-        t546,
-        t548,
-        t549,
-        t550,
-        t551,
-        t553,
-        t554,
-        t555,
-        t562,
-        t564,
-        t565,
-        t566,
-        t567,
-        t569,
-        t570,
+        t381,
+        t382,
+        t385,
+        t392,
+        t393,
+        t395,
+        t404,
+        t405,
+        t407,
+        t410,
+        t411,
+        t418,
+        t419,
+        t423,
+        t451,
+        t455,
+        t483,
+        t487,
     ) = {
-        // body forces about the COM, order 2
-        let t437 = 3.0 * t370;
-        let t438 = qd0 * t182;
-        let t439 = t63 * t138;
-        let t440 = t437 + t438;
-        let t441 = t439 + t440;
-        let t442 = 0.5 * t441;
-        let t443 = 3.0 * t400;
-        let t444 = 3.0 * t403;
-        let t445 = t49 * t309;
-        let t446 = t49 * t306;
-        let t447 = t146 * t150;
-        let t448 = t146 * t147;
-        let t449 = t51 * t305;
-        let t450 = t47 * t305;
-        let t451 = t443 - t445;
-        let t452 = t447 + t449;
-        let t453 = t451 - t452;
-        let t454 = t444 + t446;
-        let t455 = t448 + t450;
-        let t456 = t454 + t455;
-        let t457 = 0.2 * t456;
-        let t458 = 3.0 * t433;
-        let t459 = 3.0 * t436;
-        let t460 = t60 * t325;
-        let t461 = t60 * t322;
-        let t462 = t161 * t165;
-        let t463 = t161 * t162;
-        let t464 = t62 * t321;
-        let t465 = t58 * t321;
-        let t466 = t458 - t460;
-        let t467 = t462 + t464;
-        let t468 = t466 - t467;
-        let t469 = t459 + t461;
-        let t470 = t463 + t465;
-        let t471 = t469 + t470;
-        let t472 = 0.5 * t468;
-        let t473 = 0.5 * t471;
-        let t474 = 0.075 * t471;
-        // backward pass, order 2: subtree forces and joint torques
-        let t475 = qd2 * t327;
-        let t476 = qd2 * t326;
-        let t477 = t168 * t205;
-        let t478 = t141 * t169;
-        let t479 = t141 * t168;
-        let t480 = t169 * t205;
-        let t481 = t477 - t478;
-        let t482 = t479 + t480;
-        let t483 = t472 - t475;
-        let t484 = t481 + t483;
-        let t485 = t473 + t476;
-        let t486 = t482 + t485;
-        let t487 = t1 * t484;
-        let t488 = t0 * t486;
-        let t489 = t0 * t484;
-        let t490 = t1 * t486;
-        let t491 = t487 - t488;
-        let t492 = t489 + t490;
-        let t493 = 0.4 * t492;
-        let t494 = t453 + t491;
-        let t495 = t456 + t492;
-        let t496 = t457 + t493;
-        let t497 = t474 + t496;
-        let t498 = qd1 * t339;
-        let t499 = qd1 * t338;
-        let t500 = t178 * t185;
-        let t501 = t140 * t179;
-        let t502 = t140 * t178;
-        let t503 = t179 * t185;
-        let t504 = t500 - t501;
-        let t505 = t502 + t503;
-        let t506 = t494 - t498;
-        let t507 = t504 + t506;
-        let t508 = t495 + t499;
-        let t509 = t505 + t508;
-        let t510 = t8 * t507;
-        let t511 = t9 * t509;
-        let t512 = t510 + t511;
-        let t513 = 0.5 * t512;
-        let t514 = t442 + t513;
-        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t516 = t349 - t138;
-        let t517 = 200.0 * t516;
-        let t518 = t353 - t134;
-        let t519 = 150.0 * t518;
-        let t520 = t357 - t132;
-        let t521 = 100.0 * t520;
-        let t522 = 2.0 * t515;
-        let t523 = t517 - t522;
-        let t524 = 2.0 * t497;
-        let t525 = t519 - t524;
-        let t526 = 0.15 * t471;
-        let t527 = t521 - t526;
-        let t528 = t31 * t523;
-        let t529 = t525 - t528;
-        let t530 = t32 * t523;
-        let t531 = t38 * t529;
-        let t532 = t530 + t531;
-        let t533 = t527 - t532;
-        let t534 = t30 * t523;
-        let t535 = t35 * t529;
-        let t536 = t43 * t533;
-        let t537 = t38 * t536;
-        let t538 = t535 - t537;
-        let t539 = t31 * t538;
-        let t540 = t32 * t536;
-        let t541 = t539 + t540;
-        let t542 = t534 - t541;
+        let t367 = mul_sub(12.5, t252, t99);
+        let t368 = 200.0 * t367;
+        let t369 = mul_sub(25.0, t254, t96);
+        let t370 = 150.0 * t369;
+        let t371 = mul_sub(50.0, t256, t95);
+        let t372 = 100.0 * t371;
+        let t373 = neg_mul_add(2.0, t366, t368);
+        let t374 = neg_mul_add(2.0, t354, t370);
+        let t375 = neg_mul_add(0.15, t336, t372);
+        let t376 = neg_mul_add(t25, t373, t374);
+        let t377 = t26 * t373;
+        let t378 = mul_add(t30, t376, t377);
+        let t379 = t375 - t378;
+        let t380 = t28 * t376;
+        let t381 = t34 * t379;
+        let t382 = neg_mul_add(t30, t381, t380);
+        let t383 = t25 * t382;
+        let t384 = mul_add(t26, t381, t383);
+        let t385 = mul_sub(t24, t373, t384);
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t543 = 0.16666666666666666 * t542;
-        let t544 = 0.16666666666666666 * t538;
-        let t545 = 0.08333333333333333 * t542;
-        let t546 = t8 * t545;
-        let t547 = t9 * t545;
-        let t548 = t382 + t546;
-        let t549 = t383 + t547;
-        let t550 = t543 + t544;
-        let t551 = t400 + t546;
-        let t552 = 0.2 * t550;
-        let t553 = t547 + t552;
-        let t554 = t403 + t553;
-        let t555 = 0.16666666666666666 * t536;
-        let t556 = 0.4 * t550;
-        let t557 = t547 + t556;
-        let t558 = t1 * t546;
-        let t559 = t0 * t557;
-        let t560 = t0 * t546;
-        let t561 = t1 * t557;
-        let t562 = t558 + t559;
-        let t563 = t561 - t560;
-        let t564 = t415 + t562;
-        let t565 = t416 + t563;
-        let t566 = t550 + t555;
-        let t567 = t433 + t562;
-        let t568 = 0.15 * t566;
-        let t569 = t563 + t568;
-        let t570 = t436 + t569;
+        let t386 = 0.16666666666666666 * t382;
+        let t387 = 0.08333333333333333 * t385;
+        let t388 = t7 * t387;
+        let t389 = t8 * t387;
+        let t390 = t273 + t388;
+        let t391 = t274 + t389;
+        let t392 = mul_add(0.16666666666666666, t385, t386);
+        let t393 = t285 + t388;
+        let t394 = mul_add(0.2, t392, t389);
+        let t395 = t288 + t394;
+        let t396 = 0.16666666666666666 * t381;
+        let t397 = mul_add(0.4, t392, t389);
+        let t398 = t1 * t388;
+        let t399 = t1 * t397;
+        let t400 = mul_add(t0, t397, t398);
+        let t401 = neg_mul_add(t0, t388, t399);
+        let t402 = t296 + t400;
+        let t403 = t297 + t401;
+        let t404 = t392 + t396;
+        let t405 = t308 + t400;
+        let t406 = mul_add(0.15, t404, t401);
+        let t407 = t311 + t406;
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t408 = 1.5 * t400;
+        let t409 = 1.5 * t406;
+        let t410 = t337 + t408;
+        let t411 = t338 + t409;
+        let t412 = t1 * t408;
+        let t413 = t0 * t408;
+        let t414 = neg_mul_add(t0, t409, t412);
+        let t415 = mul_add(t1, t409, t413);
+        let t416 = mul_add(3.0, t388, t414);
+        let t417 = mul_add(3.0, t394, t415);
+        let t418 = t351 + t416;
+        let t419 = t352 + t417;
+        // body velocity jets, order 4 (q[5] unknown: 0)
+        let t420 = t49 * t261;
+        let t421 = t50 * t261;
+        let t422 = mul_add(t50, t260, t420);
+        let t423 = neg_mul_add(t49, t260, t421);
+        let t424 = qd1 * t270;
+        let t425 = qd1 * t269;
+        let t426 = mul_add(t96, t139, t424);
+        let t427 = t386 + t426;
+        let t428 = mul_add(t96, t101, t425);
+        let t429 = mul_add(qd1, t216, t428);
+        let t430 = 0.25 * t427;
+        let t431 = -0.25 * t429;
+        let t432 = t8 * t422;
+        let t433 = t8 * t423;
+        let t434 = mul_add(t7, t423, t432);
+        let t435 = neg_mul_add(t7, t422, t433);
+        let t436 = t139 * t220;
+        let t437 = t139 * t221;
+        let t438 = mul_add(t101, t221, t436);
+        let t439 = neg_mul_add(t101, t220, t437);
+        let t440 = t105 * t270;
+        let t441 = t106 * t270;
+        let t442 = mul_add(t106, t269, t440);
+        let t443 = neg_mul_add(t105, t269, t441);
+        let t444 = t38 * t431;
+        let t445 = t39 * t431;
+        let t446 = mul_add(t39, t430, t444);
+        let t447 = neg_mul_add(t38, t430, t445);
+        let t448 = mul_add(qd1, t391, t434);
+        let t449 = t438 + t442;
+        let t450 = t448 + t449;
+        let t451 = t446 + t450;
+        let t452 = neg_mul_add(qd1, t390, t435);
+        let t453 = t439 + t443;
+        let t454 = t452 + t453;
+        let t455 = t447 + t454;
+        let t456 = qd2 * t293;
+        let t457 = qd2 * t292;
+        let t458 = mul_add(t95, t153, t456);
+        let t459 = t396 + t458;
+        let t460 = mul_add(t95, t102, t457);
+        let t461 = mul_add(qd2, t226, t460);
+        let t462 = 0.25 * t459;
+        let t463 = -0.25 * t461;
+        let t464 = t1 * t451;
+        let t465 = t1 * t455;
+        let t466 = mul_add(t0, t455, t464);
+        let t467 = neg_mul_add(t0, t451, t465);
+        let t468 = t153 * t232;
+        let t469 = t153 * t233;
+        let t470 = mul_add(t102, t233, t468);
+        let t471 = neg_mul_add(t102, t232, t469);
+        let t472 = t116 * t293;
+        let t473 = t117 * t293;
+        let t474 = mul_add(t117, t292, t472);
+        let t475 = neg_mul_add(t116, t292, t473);
+        let t476 = t45 * t463;
+        let t477 = t46 * t463;
+        let t478 = mul_add(t46, t462, t476);
+        let t479 = neg_mul_add(t45, t462, t477);
+        let t480 = mul_add(qd2, t403, t466);
+        let t481 = t470 + t474;
+        let t482 = t480 + t481;
+        let t483 = t478 + t482;
+        let t484 = neg_mul_add(qd2, t402, t467);
+        let t485 = t471 + t475;
+        let t486 = t484 + t485;
+        let t487 = t479 + t486;
         (
-            t472,
-            t473,
-            t494,
-            t495,
-            t536,
-            t538,
-            t542,
-            t544,
-            t546,
-            t548,
-            t549,
-            t550,
-            t551,
-            t553,
-            t554,
-            t555,
-            t562,
-            t564,
-            t565,
-            t566,
-            t567,
-            t569,
-            t570,
+            t381,
+            t382,
+            t385,
+            t392,
+            t393,
+            t395,
+            t404,
+            t405,
+            t407,
+            t410,
+            t411,
+            t418,
+            t419,
+            t423,
+            t451,
+            t455,
+            t483,
+            t487,
         )
     };
-    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t571 = 1.5 * t562;
-        let t572 = 1.5 * t569;
-        let t573 = t472 + t571;
-        let t574 = t473 + t572;
-        let t575 = 3.0 * t546;
-        let t576 = 3.0 * t553;
-        let t577 = t1 * t571;
-        let t578 = t0 * t572;
-        let t579 = t0 * t571;
-        let t580 = t1 * t572;
-        let t581 = t577 - t578;
-        let t582 = t579 + t580;
-        let t583 = t575 + t581;
-        let t584 = t576 + t582;
-        let t585 = t494 + t583;
-        let t586 = t495 + t584;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t587 = t63 * t364;
-        let t588 = t64 * t363;
-        let t589 = t63 * t363;
-        let t590 = t64 * t364;
-        let t591 = t587 + t588;
-        let t592 = t590 - t589;
-        let t593 = qd1 * t377;
-        let t594 = qd1 * t376;
-        let t595 = t134 * t185;
-        let t596 = t134 * t140;
-        let t597 = qd1 * t299;
-        let t598 = t593 + t595;
-        let t599 = t544 + t598;
-        let t600 = t594 + t596;
-        let t601 = t597 + t600;
-        let t602 = 0.25 * t599;
-        let t603 = -0.25 * t601;
-        let t604 = t9 * t591;
-        let t605 = t8 * t592;
-        let t606 = t8 * t591;
-        let t607 = t9 * t592;
-        let t608 = t604 + t605;
-        let t609 = t607 - t606;
-        let t610 = qd1 * t549;
-        let t611 = qd1 * t548;
-        let t612 = t185 * t303;
-        let t613 = t140 * t304;
-        let t614 = t140 * t303;
-        let t615 = t185 * t304;
-        let t616 = t612 + t613;
-        let t617 = t615 - t614;
-        let t618 = t144 * t377;
-        let t619 = t145 * t376;
-        let t620 = t144 * t376;
-        let t621 = t145 * t377;
-        let t622 = t618 + t619;
-        let t623 = t621 - t620;
-        let t624 = t47 * t603;
-        let t625 = t48 * t602;
-        let t626 = t47 * t602;
-        let t627 = t48 * t603;
-        let t628 = t624 + t625;
-        let t629 = t627 - t626;
-        let t630 = t608 + t610;
-        let t631 = t616 + t622;
-        let t632 = t630 + t631;
-        let t633 = t628 + t632;
-        let t634 = t609 - t611;
-        let t635 = t617 + t623;
-        let t636 = t634 + t635;
-        let t637 = t629 + t636;
-        let t638 = qd2 * t410;
-        let t639 = qd2 * t409;
-        let t640 = t132 * t205;
-        let t641 = t132 * t141;
-        let t642 = qd2 * t310;
-        let t643 = t638 + t640;
-        let t644 = t555 + t643;
-        let t645 = t639 + t641;
-        let t646 = t642 + t645;
-        let t647 = 0.25 * t644;
-        let t648 = -0.25 * t646;
-        let t649 = t1 * t633;
-        let t650 = t0 * t637;
-        let t651 = t0 * t633;
-        let t652 = t1 * t637;
-        let t653 = t649 + t650;
-        let t654 = t652 - t651;
-        let t655 = qd2 * t565;
-        let t656 = qd2 * t564;
-        let t657 = t205 * t319;
-        let t658 = t141 * t320;
-        let t659 = t141 * t319;
-        let t660 = t205 * t320;
-        let t661 = t657 + t658;
-        let t662 = t660 - t659;
-        let t663 = t159 * t410;
-        let t664 = t160 * t409;
-        let t665 = t159 * t409;
-        let t666 = t160 * t410;
-        let t667 = t663 + t664;
-        let t668 = t666 - t665;
-        let t669 = t58 * t648;
-        let t670 = t59 * t647;
-        let t671 = t58 * t647;
-        let t672 = t59 * t648;
-        let t673 = t669 + t670;
-        let t674 = t672 - t671;
-        let t675 = t653 + t655;
-        let t676 = t661 + t667;
-        let t677 = t675 + t676;
-        let t678 = t673 + t677;
-        let t679 = t654 - t656;
-        let t680 = t662 + t668;
-        let t681 = t679 + t680;
-        let t682 = t674 + t681;
+    let (t579, t580, t581, t591, t601, t611) = {
         // body forces about the COM, order 3
-        let t683 = 4.0 * t592;
-        let t684 = qd0 * t369;
-        let t685 = t138 * t182;
-        let t686 = t63 * t298;
-        let t687 = t683 + t684;
-        let t688 = t685 + t686;
-        let t689 = t687 + t688;
-        let t690 = 0.5 * t689;
-        let t691 = 4.0 * t633;
-        let t692 = 4.0 * t637;
-        let t693 = t49 * t554;
-        let t694 = t49 * t551;
-        let t695 = t146 * t309;
-        let t696 = t146 * t306;
-        let t697 = t150 * t305;
-        let t698 = t147 * t305;
-        let t699 = t51 * t550;
-        let t700 = t47 * t550;
-        let t701 = t691 - t693;
-        let t702 = t695 + t697;
-        let t703 = t701 - t702;
-        let t704 = t703 - t699;
-        let t705 = t692 + t694;
-        let t706 = t696 + t698;
-        let t707 = t705 + t706;
-        let t708 = t700 + t707;
-        let t709 = 0.2 * t708;
-        let t710 = 4.0 * t678;
-        let t711 = 4.0 * t682;
-        let t712 = t60 * t570;
-        let t713 = t60 * t567;
-        let t714 = t161 * t325;
-        let t715 = t161 * t322;
-        let t716 = t165 * t321;
-        let t717 = t162 * t321;
-        let t718 = t62 * t566;
-        let t719 = t58 * t566;
-        let t720 = t710 - t712;
-        let t721 = t714 + t716;
-        let t722 = t720 - t721;
-        let t723 = t722 - t718;
-        let t724 = t711 + t713;
-        let t725 = t715 + t717;
-        let t726 = t724 + t725;
-        let t727 = t719 + t726;
-        let t728 = 0.5 * t723;
-        let t729 = 0.5 * t727;
-        let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
-    };
-    let (t816, t818, t820, t835, t850, t865) = {
+        let t488 = 4.0 * t423;
+        let t489 = t99 * t136;
+        let t490 = mul_add(qd0, t264, t488);
+        let t491 = mul_add(t49, t215, t489);
+        let t492 = t490 + t491;
+        let t493 = 0.5 * t492;
+        let t494 = 4.0 * t451;
+        let t495 = 4.0 * t455;
+        let t496 = t107 * t225;
+        let t497 = t107 * t223;
+        let t498 = neg_mul_add(t40, t395, t494);
+        let t499 = mul_add(t110, t222, t496);
+        let t500 = t498 - t499;
+        let t501 = neg_mul_add(t41, t392, t500);
+        let t502 = mul_add(t40, t393, t495);
+        let t503 = mul_add(t108, t222, t497);
+        let t504 = t502 + t503;
+        let t505 = mul_add(t38, t392, t504);
+        let t506 = 0.2 * t505;
+        let t507 = 4.0 * t483;
+        let t508 = 4.0 * t487;
+        let t509 = t118 * t237;
+        let t510 = t118 * t235;
+        let t511 = neg_mul_add(t47, t407, t507);
+        let t512 = mul_add(t121, t234, t509);
+        let t513 = t511 - t512;
+        let t514 = neg_mul_add(t48, t404, t513);
+        let t515 = mul_add(t47, t405, t508);
+        let t516 = mul_add(t119, t234, t510);
+        let t517 = t515 + t516;
+        let t518 = mul_add(t45, t404, t517);
+        let t519 = 0.5 * t514;
+        let t520 = 0.5 * t518;
         // backward pass, order 3: subtree forces and joint torques
-        let t731 = qd2 * t574;
-        let t732 = qd2 * t573;
-        let t733 = t205 * t326;
-        let t734 = t141 * t327;
-        let t735 = t141 * t326;
-        let t736 = t205 * t327;
-        let t737 = t733 - t734;
-        let t738 = t735 + t736;
-        let t739 = t168 * t410;
-        let t740 = t169 * t409;
-        let t741 = t168 * t409;
-        let t742 = t169 * t410;
-        let t743 = t739 - t740;
-        let t744 = t741 + t742;
-        let t745 = t728 - t731;
-        let t746 = t737 + t743;
-        let t747 = t745 + t746;
-        let t748 = t729 + t732;
-        let t749 = t738 + t744;
-        let t750 = t748 + t749;
-        let t751 = t1 * t747;
-        let t752 = t0 * t750;
-        let t753 = t0 * t747;
-        let t754 = t1 * t750;
-        let t755 = t751 - t752;
-        let t756 = t753 + t754;
-        let t757 = 0.4 * t756;
-        let t758 = t704 + t755;
-        let t759 = t708 + t756;
-        let t760 = t709 + t757;
-        let t761 = t730 + t760;
-        let t762 = qd1 * t586;
-        let t763 = qd1 * t585;
-        let t764 = t185 * t338;
-        let t765 = t140 * t339;
-        let t766 = t140 * t338;
-        let t767 = t185 * t339;
-        let t768 = t764 - t765;
-        let t769 = t766 + t767;
-        let t770 = t178 * t377;
-        let t771 = t179 * t376;
-        let t772 = t178 * t376;
-        let t773 = t179 * t377;
-        let t774 = t770 - t771;
-        let t775 = t772 + t773;
-        let t776 = t758 - t762;
-        let t777 = t768 + t774;
-        let t778 = t776 + t777;
-        let t779 = t759 + t763;
-        let t780 = t769 + t775;
-        let t781 = t779 + t780;
-        let t782 = t8 * t778;
-        let t783 = t9 * t781;
-        let t784 = t782 + t783;
-        let t785 = 0.5 * t784;
-        let t786 = t690 + t785;
-        let t787 = t761 + t786;
+        let t521 = t153 * t238;
+        let t522 = t102 * t238;
+        let t523 = neg_mul_add(t102, t239, t521);
+        let t524 = mul_add(t153, t239, t522);
+        let t525 = t124 * t293;
+        let t526 = t124 * t292;
+        let t527 = neg_mul_add(t125, t292, t525);
+        let t528 = mul_add(t125, t293, t526);
+        let t529 = neg_mul_add(qd2, t411, t519);
+        let t530 = t523 + t527;
+        let t531 = t529 + t530;
+        let t532 = mul_add(qd2, t410, t520);
+        let t533 = t524 + t528;
+        let t534 = t532 + t533;
+        let t535 = t1 * t531;
+        let t536 = t0 * t531;
+        let t537 = neg_mul_add(t0, t534, t535);
+        let t538 = mul_add(t1, t534, t536);
+        let t539 = t501 + t537;
+        let t540 = t505 + t538;
+        let t541 = mul_add(0.4, t538, t506);
+        let t542 = mul_add(0.075, t518, t541);
+        let t543 = t139 * t246;
+        let t544 = t101 * t246;
+        let t545 = neg_mul_add(t101, t247, t543);
+        let t546 = mul_add(t139, t247, t544);
+        let t547 = t132 * t270;
+        let t548 = t132 * t269;
+        let t549 = neg_mul_add(t133, t269, t547);
+        let t550 = mul_add(t133, t270, t548);
+        let t551 = neg_mul_add(qd1, t419, t539);
+        let t552 = t545 + t549;
+        let t553 = t551 + t552;
+        let t554 = mul_add(qd1, t418, t540);
+        let t555 = t546 + t550;
+        let t556 = t554 + t555;
+        let t557 = t7 * t553;
+        let t558 = mul_add(t8, t556, t557);
+        let t559 = mul_add(0.5, t558, t493);
+        let t560 = t542 + t559;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t788 = qd0 - pd0;
-        let t789 = 200.0 * t788;
-        let t790 = qd1 - pd1;
-        let t791 = 150.0 * t790;
-        let t792 = qd2 - pd2;
-        let t793 = 100.0 * t792;
-        let t794 = -200.0 * m0;
-        let t795 = 2.5 * t348;
-        let t796 = t794 - t795;
-        let t797 = t789 + t796;
-        let t798 = 12.5 * t797;
-        let t799 = -200.0 * m1;
-        let t800 = 2.5 * t352;
-        let t801 = t799 - t800;
-        let t802 = t791 + t801;
-        let t803 = 25.0 * t802;
-        let t804 = -200.0 * m2;
-        let t805 = 2.5 * t356;
-        let t806 = t804 - t805;
-        let t807 = t793 + t806;
-        let t808 = 50.0 * t807;
-        let t809 = t798 - t297;
-        let t810 = 200.0 * t809;
-        let t811 = t803 - t293;
-        let t812 = 150.0 * t811;
-        let t813 = t808 - t291;
-        let t814 = 100.0 * t813;
-        let t815 = 6.0 * t787;
-        let t816 = t810 - t815;
-        let t817 = 6.0 * t761;
-        let t818 = t812 - t817;
-        let t819 = 0.44999999999999996 * t727;
-        let t820 = t814 - t819;
+        let t561 = qd0 - pd0;
+        let t562 = qd1 - pd1;
+        let t563 = qd2 - pd2;
+        let t564 = -200.0 * m0;
+        let t565 = neg_mul_add(2.5, t252, t564);
+        let t566 = mul_add(200.0, t561, t565);
+        let t567 = -200.0 * m1;
+        let t568 = neg_mul_add(2.5, t254, t567);
+        let t569 = mul_add(150.0, t562, t568);
+        let t570 = -200.0 * m2;
+        let t571 = neg_mul_add(2.5, t256, t570);
+        let t572 = mul_add(100.0, t563, t571);
+        let t573 = mul_sub(12.5, t566, t214);
+        let t574 = 200.0 * t573;
+        let t575 = mul_sub(25.0, t569, t211);
+        let t576 = 150.0 * t575;
+        let t577 = mul_sub(50.0, t572, t210);
+        let t578 = 100.0 * t577;
+        let t579 = neg_mul_add(6.0, t560, t574);
+        let t580 = neg_mul_add(6.0, t542, t576);
+        let t581 = neg_mul_add(0.44999999999999996, t518, t578);
         // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
-        let t821 = r4_0 - t542;
-        let t822 = 170.64109253862375 * t821;
-        let t823 = r5_0 + t822;
-        let t824 = r3_0 - t297;
-        let t825 = 14559.191231387576 * t824;
-        let t826 = t823 + t825;
-        let t827 = r2_0 - t138;
-        let t828 = 767720.6769068523 * t827;
-        let t829 = t826 + t828;
-        let t830 = r1_0 - qd0;
-        let t831 = 25019670.4158206 * t830;
-        let t832 = t829 + t831;
-        let t833 = r0_0 - q0;
-        let t834 = 407689884.1896369 * t833;
-        let t835 = t832 + t834;
-        let t836 = r4_1 - t538;
-        let t837 = 221.38680634632962 * t836;
-        let t838 = r5_1 + t837;
-        let t839 = r3_1 - t293;
-        let t840 = 24506.05901211363 * t839;
-        let t841 = t838 + t840;
-        let t842 = r2_1 - t134;
-        let t843 = 1676515.5054060915 * t842;
-        let t844 = t841 + t843;
-        let t845 = r1_1 - qd1;
-        let t846 = 70884949.37935941 * t845;
-        let t847 = t844 + t846;
-        let t848 = r0_1 - q1;
-        let t849 = 1498547443.2869177 * t848;
-        let t850 = t847 + t849;
-        let t851 = r4_2 - t536;
-        let t852 = 318.81235792113034 * t851;
-        let t853 = r5_2 + t852;
-        let t854 = r3_2 - t291;
-        let t855 = 50820.65978161545 * t854;
-        let t856 = t853 + t855;
-        let t857 = r2_2 - t132;
-        let t858 = 5006771.949395934 * t857;
-        let t859 = t856 + t858;
-        let t860 = r1_2 - qd2;
-        let t861 = 304851040.44093865 * t860;
-        let t862 = t859 + t861;
-        let t863 = r0_2 - q2;
-        let t864 = 9280845802.167532 * t863;
-        let t865 = t862 + t864;
-        (t816, t818, t820, t835, t850, t865)
+        let t582 = r4_0 - t385;
+        let t583 = mul_add(170.64109253862375, t582, r5_0);
+        let t584 = r3_0 - t214;
+        let t585 = mul_add(14559.191231387576, t584, t583);
+        let t586 = r2_0 - t99;
+        let t587 = mul_add(767720.6769068523, t586, t585);
+        let t588 = r1_0 - qd0;
+        let t589 = mul_add(25019670.4158206, t588, t587);
+        let t590 = r0_0 - q0;
+        let t591 = mul_add(407689884.1896369, t590, t589);
+        let t592 = r4_1 - t382;
+        let t593 = mul_add(221.38680634632962, t592, r5_1);
+        let t594 = r3_1 - t211;
+        let t595 = mul_add(24506.05901211363, t594, t593);
+        let t596 = r2_1 - t96;
+        let t597 = mul_add(1676515.5054060915, t596, t595);
+        let t598 = r1_1 - qd1;
+        let t599 = mul_add(70884949.37935941, t598, t597);
+        let t600 = r0_1 - q1;
+        let t601 = mul_add(1498547443.2869177, t600, t599);
+        let t602 = r4_2 - t381;
+        let t603 = mul_add(318.81235792113034, t602, r5_2);
+        let t604 = r3_2 - t210;
+        let t605 = mul_add(50820.65978161545, t604, t603);
+        let t606 = r2_2 - t95;
+        let t607 = mul_add(5006771.949395934, t606, t605);
+        let t608 = r1_2 - qd2;
+        let t609 = mul_add(304851040.44093865, t608, t607);
+        let t610 = r0_2 - q2;
+        let t611 = mul_add(9280845802.167532, t610, t609);
+        (t579, t580, t581, t591, t601, t611)
     };
-    let (t872, t879, t886) = {
+    let (t616, t621, t626) = {
         // control (6): u = G^-1 T J K^-1 M (v - a6)
-        let t866 = t19 * t835;
-        let t867 = t23 * t850;
-        let t868 = t29 * t865;
-        let t869 = t866 + t867;
-        let t870 = t868 + t869;
-        let t871 = t870 - t816;
-        let t872 = 1e-6 * t871;
-        let t873 = t23 * t835;
-        let t874 = t7 * t850;
-        let t875 = t25 * t865;
-        let t876 = t873 + t874;
-        let t877 = t875 + t876;
-        let t878 = t877 - t818;
-        let t879 = 8.88888888888889e-7 * t878;
-        let t880 = t29 * t835;
-        let t881 = t25 * t850;
-        let t882 = 0.021249999999999998 * t865;
-        let t883 = t880 + t881;
-        let t884 = t882 + t883;
-        let t885 = t884 - t820;
-        let t886 = 1e-6 * t885;
-        (t872, t879, t886)
+        let t612 = t17 * t591;
+        let t613 = mul_add(t20, t601, t612);
+        let t614 = mul_add(t23, t611, t613);
+        let t615 = t614 - t579;
+        let t616 = 1e-6 * t615;
+        let t617 = t20 * t591;
+        let t618 = mul_add(t6, t601, t617);
+        let t619 = mul_add(t21, t611, t618);
+        let t620 = t619 - t580;
+        let t621 = 8.88888888888889e-7 * t620;
+        let t622 = t23 * t591;
+        let t623 = mul_add(t21, t601, t622);
+        let t624 = mul_add(0.021249999999999998, t611, t623);
+        let t625 = t624 - t581;
+        let t626 = 1e-6 * t625;
+        (t616, t621, t626)
     };
-    let out = [t872, t879, t886];
+    let out = [t616, t621, t626];
     if !all_finite(&out) {
         return Err(
             if x.is_finite()
@@ -2758,39 +2157,48 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let (
         t0,
         t1,
+        t7,
         t8,
-        t9,
+        t24,
+        t25,
+        t26,
+        t28,
         t30,
-        t31,
-        t32,
-        t35,
+        t34,
         t38,
-        t43,
+        t39,
+        t40,
+        t41,
+        t45,
+        t46,
         t47,
         t48,
         t49,
-        t51,
-        t58,
-        t59,
-        t60,
-        t62,
-        t63,
-        t64,
+        t50,
         t69,
         t70,
-        t73,
-        t74,
-        t79,
-        t80,
-        t83,
-        t84,
+        t76,
+        t77,
         t95,
         t96,
-        t97,
+        t99,
+        t100,
+        t101,
+        t102,
+        t103,
         t105,
         t106,
+        t107,
         t108,
+        t109,
+        t110,
         t114,
+        t116,
+        t117,
+        t118,
+        t119,
+        t120,
+        t121,
     ) = {
         // M(q): composite rigid body algorithm
         let (t0, t1) = libm::sincos(q2);
@@ -2798,1165 +2206,870 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         let t3 = 0.075 * t0;
         let t4 = 0.4 + t2;
         let t5 = -0.075 * t0;
-        let t6 = -0.06 * t1;
-        let t7 = 0.16125 - t6;
-        let (t8, t9) = libm::sincos(q1);
-        let t10 = t4 * t9;
-        let t11 = t3 * t8;
-        let t12 = t10 - t11;
-        let t13 = t11 - t10;
-        let t14 = -0.5 * t12;
-        let t15 = 0.5 * t13;
-        let t16 = t14 + t15;
-        let t17 = -0.375 + t16;
-        let t18 = t7 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t6 = neg_mul_add(-0.06, t1, 0.16125);
+        let (t7, t8) = libm::sincos(q1);
+        let t9 = t4 * t8;
+        let t10 = t3 * t7;
+        let t11 = t9 - t10;
+        let t12 = t10 - t9;
+        let t13 = -0.5 * t11;
+        let t14 = mul_add(0.5, t12, t13);
+        let t15 = -0.375 + t14;
+        let t16 = t6 - t15;
+        let t17 = 0.175 + t16;
+        if t17 <= PIVOT_TOLERANCE * t17 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t5 * t8;
-        let t21 = t10 + t20;
-        let t22 = 0.5 * t21;
-        let t23 = t7 + t22;
-        let t24 = 0.03 * t1;
-        let t25 = 0.021249999999999998 + t24;
-        let t26 = t2 * t9;
-        let t27 = t20 + t26;
-        let t28 = 0.5 * t27;
-        let t29 = t25 + t28;
+        let t18 = t5 * t7;
+        let t19 = t9 + t18;
+        let t20 = mul_add(0.5, t19, t6);
+        let t21 = mul_add(0.03, t1, 0.021249999999999998);
+        let t22 = mul_add(t2, t8, t18);
+        let t23 = mul_add(0.5, t22, t21);
         // LDL^T factorisation of M(q)
-        let t30 = 1.0 / t19;
-        let t31 = t23 * t30;
-        let t32 = t29 * t30;
-        let t33 = t23 * t31;
-        let t34 = t7 - t33;
-        if t34 <= PIVOT_TOLERANCE * t7 {
+        let t24 = 1.0 / t17;
+        let t25 = t20 * t24;
+        let t26 = t23 * t24;
+        let t27 = neg_mul_add(t20, t25, t6);
+        if t27 <= PIVOT_TOLERANCE * t6 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t35 = 1.0 / t34;
-        let t36 = t23 * t32;
-        let t37 = t25 - t36;
-        let t38 = t35 * t37;
-        let t39 = t29 * t32;
-        let t40 = t37 * t38;
-        let t41 = t39 + t40;
-        let t42 = 0.021249999999999998 - t41;
-        if t42 <= PIVOT_TOLERANCE * 0.021249999999999998 {
+        let t28 = 1.0 / t27;
+        let t29 = neg_mul_add(t20, t26, t21);
+        let t30 = t28 * t29;
+        let t31 = t23 * t26;
+        let t32 = mul_add(t29, t30, t31);
+        let t33 = 0.021249999999999998 - t32;
+        if t33 <= PIVOT_TOLERANCE * 0.021249999999999998 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t43 = 1.0 / t42;
-        let (t44, t45) = libm::sincos(q0);
+        let t34 = 1.0 / t33;
+        let (t35, t36) = libm::sincos(q0);
         // body velocity jets, order 0
-        let t46 = 0.5 * qd0;
-        let t47 = t8 * t46;
-        let t48 = t9 * t46;
-        let t49 = qd0 + qd1;
-        let t50 = 0.2 * t49;
-        let t51 = t48 + t50;
-        let t52 = 0.4 * t49;
-        let t53 = t48 + t52;
-        let t54 = t1 * t47;
-        let t55 = t0 * t53;
-        let t56 = t0 * t47;
-        let t57 = t1 * t53;
-        let t58 = t54 + t55;
-        let t59 = t57 - t56;
-        let t60 = qd2 + t49;
-        let t61 = 0.15 * t60;
-        let t62 = t59 + t61;
+        let t37 = 0.5 * qd0;
+        let t38 = t7 * t37;
+        let t39 = t8 * t37;
+        let t40 = qd0 + qd1;
+        let t41 = mul_add(0.2, t40, t39);
+        let t42 = mul_add(0.4, t40, t39);
+        let t43 = t1 * t38;
+        let t44 = t1 * t42;
+        let t45 = mul_add(t0, t42, t43);
+        let t46 = neg_mul_add(t0, t38, t44);
+        let t47 = qd2 + t40;
+        let t48 = mul_add(0.15, t47, t46);
         // body velocity jets, order 1 (q[2] unknown: 0)
-        let t63 = 9.81 * t44;
-        let t64 = 9.81 * t45;
-        let t65 = t9 * t63;
-        let t66 = t8 * t64;
-        let t67 = t8 * t63;
-        let t68 = t9 * t64;
-        let t69 = t65 + t66;
-        let t70 = t68 - t67;
-        let t71 = qd1 * t48;
-        let t72 = qd1 * t47;
-        let t73 = t69 + t71;
-        let t74 = t70 - t72;
-        let t75 = t1 * t73;
-        let t76 = t0 * t74;
-        let t77 = t0 * t73;
-        let t78 = t1 * t74;
-        let t79 = t75 + t76;
-        let t80 = t78 - t77;
-        let t81 = qd2 * t59;
-        let t82 = qd2 * t58;
-        let t83 = t79 + t81;
-        let t84 = t80 - t82;
+        let t49 = 9.81 * t35;
+        let t50 = 9.81 * t36;
+        let t51 = t8 * t49;
+        let t52 = t8 * t50;
+        let t53 = mul_add(t7, t50, t51);
+        let t54 = neg_mul_add(t7, t49, t52);
+        let t55 = mul_add(qd1, t39, t53);
+        let t56 = neg_mul_add(qd1, t38, t54);
+        let t57 = t1 * t55;
+        let t58 = t1 * t56;
+        let t59 = mul_add(t0, t56, t57);
+        let t60 = neg_mul_add(t0, t55, t58);
+        let t61 = mul_add(qd2, t46, t59);
+        let t62 = neg_mul_add(qd2, t45, t60);
         // body forces about the COM, order 0
-        let t85 = 4.905 * t45;
-        let t86 = t49 * t51;
-        let t87 = t47 * t49;
-        let t88 = t73 - t86;
-        let t89 = t74 + t87;
-        let t90 = 0.2 * t89;
-        let t91 = t60 * t62;
-        let t92 = t58 * t60;
-        let t93 = t83 - t91;
-        let t94 = t84 + t92;
-        let t95 = 0.5 * t93;
-        let t96 = 0.5 * t94;
-        let t97 = 0.075 * t94;
+        let t63 = 4.905 * t36;
+        let t64 = neg_mul_add(t40, t41, t55);
+        let t65 = mul_add(t38, t40, t56);
+        let t66 = 0.2 * t65;
+        let t67 = neg_mul_add(t47, t48, t61);
+        let t68 = mul_add(t45, t47, t62);
+        let t69 = 0.5 * t67;
+        let t70 = 0.5 * t68;
+        let t71 = 0.075 * t68;
         // backward pass, order 0: subtree forces and joint torques
-        let t98 = t1 * t95;
-        let t99 = t0 * t96;
-        let t100 = t0 * t95;
-        let t101 = t1 * t96;
-        let t102 = t98 - t99;
-        let t103 = t100 + t101;
-        let t104 = 0.4 * t103;
-        let t105 = t88 + t102;
-        let t106 = t89 + t103;
-        let t107 = t90 + t104;
-        let t108 = t97 + t107;
-        let t109 = t8 * t105;
-        let t110 = t9 * t106;
-        let t111 = t109 + t110;
-        let t112 = 0.5 * t111;
-        let t113 = t85 + t112;
-        let t114 = t108 + t113;
+        let t72 = t1 * t69;
+        let t73 = t0 * t69;
+        let t74 = neg_mul_add(t0, t70, t72);
+        let t75 = mul_add(t1, t70, t73);
+        let t76 = t64 + t74;
+        let t77 = t65 + t75;
+        let t78 = mul_add(0.4, t75, t66);
+        let t79 = t71 + t78;
+        let t80 = t7 * t76;
+        let t81 = mul_add(t8, t77, t80);
+        let t82 = mul_add(0.5, t81, t63);
+        let t83 = t79 + t82;
+        // q'' = M^-1 (K (p - q) - h)
+        let t84 = p0 - q0;
+        let t85 = p1 - q1;
+        let t86 = p2 - q2;
+        let t87 = mul_sub(200.0, t84, t83);
+        let t88 = mul_sub(150.0, t85, t79);
+        let t89 = mul_sub(100.0, t86, t71);
+        let t90 = neg_mul_add(t25, t87, t88);
+        let t91 = t26 * t87;
+        let t92 = mul_add(t30, t90, t91);
+        let t93 = t89 - t92;
+        let t94 = t28 * t90;
+        let t95 = t34 * t93;
+        let t96 = neg_mul_add(t30, t95, t94);
+        let t97 = t25 * t96;
+        let t98 = mul_add(t26, t95, t97);
+        let t99 = mul_sub(t24, t87, t98);
+        let t100 = 0.5 * t99;
+        let t101 = 0.5 * t96;
+        let t102 = 0.5 * t95;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t103 = t7 * t100;
+        let t104 = t8 * t100;
+        let t105 = t53 + t103;
+        let t106 = t54 + t104;
+        let t107 = t96 + t99;
+        let t108 = t55 + t103;
+        let t109 = mul_add(0.2, t107, t104);
+        let t110 = t56 + t109;
+        let t111 = mul_add(0.4, t107, t104);
+        let t112 = t1 * t103;
+        let t113 = t1 * t111;
+        let t114 = mul_add(t0, t111, t112);
+        let t115 = neg_mul_add(t0, t103, t113);
+        let t116 = t59 + t114;
+        let t117 = t60 + t115;
+        let t118 = t95 + t107;
+        let t119 = t61 + t114;
+        let t120 = mul_add(0.15, t118, t115);
+        let t121 = t62 + t120;
         (
             t0,
             t1,
+            t7,
             t8,
-            t9,
+            t24,
+            t25,
+            t26,
+            t28,
             t30,
-            t31,
-            t32,
-            t35,
+            t34,
             t38,
-            t43,
+            t39,
+            t40,
+            t41,
+            t45,
+            t46,
             t47,
             t48,
             t49,
-            t51,
-            t58,
-            t59,
-            t60,
-            t62,
-            t63,
-            t64,
+            t50,
             t69,
             t70,
-            t73,
-            t74,
-            t79,
-            t80,
-            t83,
-            t84,
+            t76,
+            t77,
             t95,
             t96,
-            t97,
+            t99,
+            t100,
+            t101,
+            t102,
+            t103,
             t105,
             t106,
+            t107,
             t108,
+            t109,
+            t110,
             t114,
+            t116,
+            t117,
+            t118,
+            t119,
+            t120,
+            t121,
         )
     };
     let (
+        t124,
+        t125,
         t132,
-        t134,
-        t138,
+        t133,
+        t135,
+        t136,
         t139,
-        t140,
-        t141,
-        t144,
-        t145,
-        t146,
-        t147,
-        t150,
-        t159,
-        t160,
-        t161,
-        t162,
-        t165,
-        t168,
-        t169,
-        t178,
-        t179,
+        t153,
+        t180,
         t181,
-        t182,
-        t185,
+        t189,
         t190,
-        t191,
-        t201,
-        t203,
-        t205,
         t210,
         t211,
+        t214,
+        t215,
+        t216,
+        t218,
+        t220,
         t221,
+        t222,
         t223,
         t224,
+        t225,
+        t226,
+        t230,
         t232,
+        t233,
         t234,
         t235,
-        t246,
-        t247,
-        t248,
+        t236,
+        t237,
     ) = {
-        // q'' = M^-1 (K (p - q) - h)
-        let t115 = p0 - q0;
-        let t116 = 200.0 * t115;
-        let t117 = p1 - q1;
-        let t118 = 150.0 * t117;
-        let t119 = p2 - q2;
-        let t120 = 100.0 * t119;
-        let t121 = t116 - t114;
-        let t122 = t118 - t108;
-        let t123 = t120 - t97;
-        let t124 = t31 * t121;
-        let t125 = t122 - t124;
-        let t126 = t32 * t121;
-        let t127 = t38 * t125;
-        let t128 = t126 + t127;
-        let t129 = t123 - t128;
-        let t130 = t30 * t121;
-        let t131 = t35 * t125;
-        let t132 = t43 * t129;
-        let t133 = t38 * t132;
-        let t134 = t131 - t133;
-        let t135 = t31 * t134;
-        let t136 = t32 * t132;
-        let t137 = t135 + t136;
-        let t138 = t130 - t137;
-        let t139 = 0.5 * t138;
-        let t140 = 0.5 * t134;
-        let t141 = 0.5 * t132;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t142 = t8 * t139;
-        let t143 = t9 * t139;
-        let t144 = t69 + t142;
-        let t145 = t70 + t143;
-        let t146 = t134 + t138;
-        let t147 = t73 + t142;
-        let t148 = 0.2 * t146;
-        let t149 = t143 + t148;
-        let t150 = t74 + t149;
-        let t151 = 0.4 * t146;
-        let t152 = t143 + t151;
-        let t153 = t1 * t142;
-        let t154 = t0 * t152;
-        let t155 = t0 * t142;
-        let t156 = t1 * t152;
-        let t157 = t153 + t154;
-        let t158 = t156 - t155;
-        let t159 = t79 + t157;
-        let t160 = t80 + t158;
-        let t161 = t132 + t146;
-        let t162 = t83 + t157;
-        let t163 = 0.15 * t161;
-        let t164 = t158 + t163;
-        let t165 = t84 + t164;
         // forces, order 0: contribution of q[2] (backward pass)
-        let t166 = 0.5 * t157;
-        let t167 = 0.5 * t164;
-        let t168 = t95 + t166;
-        let t169 = t96 + t167;
-        let t170 = t1 * t166;
-        let t171 = t0 * t167;
-        let t172 = t0 * t166;
-        let t173 = t1 * t167;
-        let t174 = t170 - t171;
-        let t175 = t172 + t173;
-        let t176 = t142 + t174;
-        let t177 = t149 + t175;
-        let t178 = t105 + t176;
-        let t179 = t106 + t177;
+        let t122 = 0.5 * t114;
+        let t123 = 0.5 * t120;
+        let t124 = t69 + t122;
+        let t125 = t70 + t123;
+        let t126 = t1 * t122;
+        let t127 = t0 * t122;
+        let t128 = neg_mul_add(t0, t123, t126);
+        let t129 = mul_add(t1, t123, t127);
+        let t130 = t103 + t128;
+        let t131 = t109 + t129;
+        let t132 = t76 + t130;
+        let t133 = t77 + t131;
         // body velocity jets, order 2 (q[3] unknown: 0)
-        let t180 = qd0 * qd0;
-        let t181 = -0.5 * t180;
-        let t182 = qd0 * t64;
-        let t183 = qd0 * t63;
-        let t184 = qd1 * qd1;
-        let t185 = -0.5 * t184;
-        let t186 = t9 * t182;
-        let t187 = t8 * t183;
-        let t188 = t8 * t182;
-        let t189 = t9 * t183;
-        let t190 = t186 - t187;
-        let t191 = t188 + t189;
-        let t192 = qd1 * t145;
-        let t193 = qd1 * t144;
-        let t194 = t47 * t185;
-        let t195 = t48 * t140;
-        let t196 = t47 * t140;
-        let t197 = t48 * t185;
-        let t198 = t194 + t195;
-        let t199 = t197 - t196;
-        let t200 = t190 + t192;
-        let t201 = t198 + t200;
-        let t202 = t191 + t193;
-        let t203 = t199 - t202;
-        let t204 = qd2 * qd2;
-        let t205 = -0.5 * t204;
-        let t206 = t1 * t201;
-        let t207 = t0 * t203;
-        let t208 = t0 * t201;
-        let t209 = t1 * t203;
-        let t210 = t206 + t207;
-        let t211 = t209 - t208;
-        let t212 = qd2 * t160;
-        let t213 = qd2 * t159;
-        let t214 = t58 * t205;
-        let t215 = t59 * t141;
-        let t216 = t58 * t141;
-        let t217 = t59 * t205;
-        let t218 = t214 + t215;
-        let t219 = t217 - t216;
-        let t220 = t210 + t212;
-        let t221 = t218 + t220;
-        let t222 = t211 - t213;
-        let t223 = t219 + t222;
+        let t134 = qd0 * qd0;
+        let t135 = -0.5 * t134;
+        let t136 = qd0 * t50;
+        let t137 = qd0 * t49;
+        let t138 = qd1 * qd1;
+        let t139 = -0.5 * t138;
+        let t140 = t8 * t136;
+        let t141 = t7 * t136;
+        let t142 = neg_mul_add(t7, t137, t140);
+        let t143 = mul_add(t8, t137, t141);
+        let t144 = t38 * t139;
+        let t145 = t39 * t139;
+        let t146 = mul_add(t39, t101, t144);
+        let t147 = neg_mul_add(t38, t101, t145);
+        let t148 = mul_add(qd1, t106, t142);
+        let t149 = t146 + t148;
+        let t150 = mul_add(qd1, t105, t143);
+        let t151 = t147 - t150;
+        let t152 = qd2 * qd2;
+        let t153 = -0.5 * t152;
+        let t154 = t1 * t149;
+        let t155 = t1 * t151;
+        let t156 = mul_add(t0, t151, t154);
+        let t157 = neg_mul_add(t0, t149, t155);
+        let t158 = t45 * t153;
+        let t159 = t46 * t153;
+        let t160 = mul_add(t46, t102, t158);
+        let t161 = neg_mul_add(t45, t102, t159);
+        let t162 = mul_add(qd2, t117, t156);
+        let t163 = t160 + t162;
+        let t164 = neg_mul_add(qd2, t116, t157);
+        let t165 = t161 + t164;
         // body forces about the COM, order 1
-        let t224 = -0.5 * t183;
-        let t225 = 2.0 * t201;
-        let t226 = 2.0 * t203;
-        let t227 = t49 * t150;
-        let t228 = t49 * t147;
-        let t229 = t51 * t146;
-        let t230 = t47 * t146;
-        let t231 = t225 - t227;
-        let t232 = t231 - t229;
-        let t233 = t226 + t228;
-        let t234 = t230 + t233;
-        let t235 = 0.2 * t234;
-        let t236 = 2.0 * t221;
-        let t237 = 2.0 * t223;
-        let t238 = t60 * t165;
-        let t239 = t60 * t162;
-        let t240 = t62 * t161;
-        let t241 = t58 * t161;
-        let t242 = t236 - t238;
-        let t243 = t242 - t240;
-        let t244 = t237 + t239;
-        let t245 = t241 + t244;
-        let t246 = 0.5 * t243;
-        let t247 = 0.5 * t245;
-        let t248 = 0.075 * t245;
+        let t166 = -0.5 * t137;
+        let t167 = 2.0 * t149;
+        let t168 = 2.0 * t151;
+        let t169 = neg_mul_add(t40, t110, t167);
+        let t170 = neg_mul_add(t41, t107, t169);
+        let t171 = mul_add(t40, t108, t168);
+        let t172 = mul_add(t38, t107, t171);
+        let t173 = 0.2 * t172;
+        let t174 = 2.0 * t163;
+        let t175 = 2.0 * t165;
+        let t176 = neg_mul_add(t47, t121, t174);
+        let t177 = neg_mul_add(t48, t118, t176);
+        let t178 = mul_add(t47, t119, t175);
+        let t179 = mul_add(t45, t118, t178);
+        let t180 = 0.5 * t177;
+        let t181 = 0.5 * t179;
+        let t182 = 0.075 * t179;
+        // backward pass, order 1: subtree forces and joint torques
+        let t183 = neg_mul_add(qd2, t125, t180);
+        let t184 = mul_add(qd2, t124, t181);
+        let t185 = t1 * t183;
+        let t186 = t0 * t183;
+        let t187 = neg_mul_add(t0, t184, t185);
+        let t188 = mul_add(t1, t184, t186);
+        let t189 = t170 + t187;
+        let t190 = t172 + t188;
+        let t191 = mul_add(0.4, t188, t173);
+        let t192 = t182 + t191;
+        let t193 = neg_mul_add(qd1, t133, t189);
+        let t194 = mul_add(qd1, t132, t190);
+        let t195 = t7 * t193;
+        let t196 = mul_add(t8, t194, t195);
+        let t197 = mul_add(0.5, t196, t166);
+        let t198 = t192 + t197;
+        // q''' = M^-1 (K (p' - q') - R_1)
+        let t199 = pd0 - qd0;
+        let t200 = pd1 - qd1;
+        let t201 = pd2 - qd2;
+        let t202 = mul_sub(200.0, t199, t198);
+        let t203 = mul_sub(150.0, t200, t192);
+        let t204 = mul_sub(100.0, t201, t182);
+        let t205 = neg_mul_add(t25, t202, t203);
+        let t206 = t26 * t202;
+        let t207 = mul_add(t30, t205, t206);
+        let t208 = t204 - t207;
+        let t209 = t28 * t205;
+        let t210 = t34 * t208;
+        let t211 = neg_mul_add(t30, t210, t209);
+        let t212 = t25 * t211;
+        let t213 = mul_add(t26, t210, t212);
+        let t214 = mul_sub(t24, t202, t213);
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t215 = 0.5 * t214;
+        let t216 = 0.5 * t211;
+        let t217 = 0.25 * t214;
+        let t218 = t7 * t217;
+        let t219 = t8 * t217;
+        let t220 = t142 + t218;
+        let t221 = t219 - t143;
+        let t222 = t215 + t216;
+        let t223 = t149 + t218;
+        let t224 = mul_add(0.2, t222, t219);
+        let t225 = t151 + t224;
+        let t226 = 0.5 * t210;
+        let t227 = mul_add(0.4, t222, t219);
+        let t228 = t1 * t218;
+        let t229 = t1 * t227;
+        let t230 = mul_add(t0, t227, t228);
+        let t231 = neg_mul_add(t0, t218, t229);
+        let t232 = t156 + t230;
+        let t233 = t157 + t231;
+        let t234 = t222 + t226;
+        let t235 = t163 + t230;
+        let t236 = mul_add(0.15, t234, t231);
+        let t237 = t165 + t236;
         (
+            t124,
+            t125,
             t132,
-            t134,
-            t138,
+            t133,
+            t135,
+            t136,
             t139,
-            t140,
-            t141,
-            t144,
-            t145,
-            t146,
-            t147,
-            t150,
-            t159,
-            t160,
-            t161,
-            t162,
-            t165,
-            t168,
-            t169,
-            t178,
-            t179,
+            t153,
+            t180,
             t181,
-            t182,
-            t185,
+            t189,
             t190,
-            t191,
-            t201,
-            t203,
-            t205,
             t210,
             t211,
+            t214,
+            t215,
+            t216,
+            t218,
+            t220,
             t221,
+            t222,
             t223,
             t224,
+            t225,
+            t226,
+            t230,
             t232,
+            t233,
             t234,
             t235,
+            t236,
+            t237,
+        )
+    };
+    let (
+        t238,
+        t239,
+        t246,
+        t247,
+        t252,
+        t254,
+        t256,
+        t260,
+        t261,
+        t264,
+        t269,
+        t270,
+        t273,
+        t274,
+        t285,
+        t288,
+        t292,
+        t293,
+        t296,
+        t297,
+        t308,
+        t311,
+        t336,
+        t337,
+        t338,
+        t351,
+        t352,
+        t354,
+        t366,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t238 = t180 + t230;
+        let t239 = t181 + t236;
+        let t240 = t1 * t230;
+        let t241 = t0 * t230;
+        let t242 = neg_mul_add(t0, t236, t240);
+        let t243 = mul_add(t1, t236, t241);
+        let t244 = mul_add(2.0, t218, t242);
+        let t245 = mul_add(2.0, t224, t243);
+        let t246 = t189 + t244;
+        let t247 = t190 + t245;
+        let t248 = q0 - p0;
+        let t249 = q1 - p1;
+        let t250 = q2 - p2;
+        let t251 = neg_mul_add(0.2, pd0, m0);
+        let t252 = mul_add(200.0, t248, t251);
+        let t253 = neg_mul_add(0.1, pd1, m1);
+        let t254 = mul_add(150.0, t249, t253);
+        let t255 = neg_mul_add(0.05, pd2, m2);
+        let t256 = mul_add(100.0, t250, t255);
+        // body velocity jets, order 3 (q[4] unknown: 0)
+        let t257 = qd0 * t100;
+        let t258 = mul_add(qd0, t135, t215);
+        let t259 = mul_add(qd0, t99, t257);
+        let t260 = 0.3333333333333333 * t258;
+        let t261 = -0.3333333333333333 * t259;
+        let t262 = t49 * t135;
+        let t263 = t50 * t135;
+        let t264 = mul_add(t50, t100, t262);
+        let t265 = neg_mul_add(t49, t100, t263);
+        let t266 = qd1 * t101;
+        let t267 = mul_add(qd1, t139, t216);
+        let t268 = mul_add(qd1, t96, t266);
+        let t269 = 0.3333333333333333 * t267;
+        let t270 = -0.3333333333333333 * t268;
+        let t271 = t8 * t264;
+        let t272 = t8 * t265;
+        let t273 = mul_add(t7, t265, t271);
+        let t274 = neg_mul_add(t7, t264, t272);
+        let t275 = t105 * t139;
+        let t276 = t106 * t139;
+        let t277 = mul_add(t101, t106, t275);
+        let t278 = neg_mul_add(t101, t105, t276);
+        let t279 = t38 * t270;
+        let t280 = t39 * t270;
+        let t281 = mul_add(t39, t269, t279);
+        let t282 = neg_mul_add(t38, t269, t280);
+        let t283 = mul_add(qd1, t221, t273);
+        let t284 = t277 + t281;
+        let t285 = t283 + t284;
+        let t286 = neg_mul_add(qd1, t220, t274);
+        let t287 = t278 + t282;
+        let t288 = t286 + t287;
+        let t289 = qd2 * t102;
+        let t290 = mul_add(qd2, t153, t226);
+        let t291 = mul_add(qd2, t95, t289);
+        let t292 = 0.3333333333333333 * t290;
+        let t293 = -0.3333333333333333 * t291;
+        let t294 = t1 * t285;
+        let t295 = t1 * t288;
+        let t296 = mul_add(t0, t288, t294);
+        let t297 = neg_mul_add(t0, t285, t295);
+        let t298 = t116 * t153;
+        let t299 = t117 * t153;
+        let t300 = mul_add(t102, t117, t298);
+        let t301 = neg_mul_add(t102, t116, t299);
+        let t302 = t45 * t293;
+        let t303 = t46 * t293;
+        let t304 = mul_add(t46, t292, t302);
+        let t305 = neg_mul_add(t45, t292, t303);
+        let t306 = mul_add(qd2, t233, t296);
+        let t307 = t300 + t304;
+        let t308 = t306 + t307;
+        let t309 = neg_mul_add(qd2, t232, t297);
+        let t310 = t301 + t305;
+        let t311 = t309 + t310;
+        // body forces about the COM, order 2
+        let t312 = 3.0 * t265;
+        let t313 = mul_add(qd0, t136, t312);
+        let t314 = mul_add(t49, t99, t313);
+        let t315 = 0.5 * t314;
+        let t316 = 3.0 * t285;
+        let t317 = 3.0 * t288;
+        let t318 = t107 * t110;
+        let t319 = t107 * t108;
+        let t320 = neg_mul_add(t40, t225, t316);
+        let t321 = mul_add(t41, t222, t318);
+        let t322 = t320 - t321;
+        let t323 = mul_add(t40, t223, t317);
+        let t324 = mul_add(t38, t222, t319);
+        let t325 = t323 + t324;
+        let t326 = 0.2 * t325;
+        let t327 = 3.0 * t308;
+        let t328 = 3.0 * t311;
+        let t329 = t118 * t121;
+        let t330 = t118 * t119;
+        let t331 = neg_mul_add(t47, t237, t327);
+        let t332 = mul_add(t48, t234, t329);
+        let t333 = t331 - t332;
+        let t334 = mul_add(t47, t235, t328);
+        let t335 = mul_add(t45, t234, t330);
+        let t336 = t334 + t335;
+        let t337 = 0.5 * t333;
+        let t338 = 0.5 * t336;
+        // backward pass, order 2: subtree forces and joint torques
+        let t339 = t124 * t153;
+        let t340 = t102 * t124;
+        let t341 = neg_mul_add(t102, t125, t339);
+        let t342 = mul_add(t125, t153, t340);
+        let t343 = neg_mul_add(qd2, t239, t337);
+        let t344 = t341 + t343;
+        let t345 = mul_add(qd2, t238, t338);
+        let t346 = t342 + t345;
+        let t347 = t1 * t344;
+        let t348 = t0 * t344;
+        let t349 = neg_mul_add(t0, t346, t347);
+        let t350 = mul_add(t1, t346, t348);
+        let t351 = t322 + t349;
+        let t352 = t325 + t350;
+        let t353 = mul_add(0.4, t350, t326);
+        let t354 = mul_add(0.075, t336, t353);
+        let t355 = t132 * t139;
+        let t356 = t101 * t132;
+        let t357 = neg_mul_add(t101, t133, t355);
+        let t358 = mul_add(t133, t139, t356);
+        let t359 = neg_mul_add(qd1, t247, t351);
+        let t360 = t357 + t359;
+        let t361 = mul_add(qd1, t246, t352);
+        let t362 = t358 + t361;
+        let t363 = t7 * t360;
+        let t364 = mul_add(t8, t362, t363);
+        let t365 = mul_add(0.5, t364, t315);
+        let t366 = t354 + t365;
+        (
+            t238,
+            t239,
             t246,
             t247,
-            t248,
-        )
-    };
-    let (
-        t291,
-        t293,
-        t297,
-        t298,
-        t299,
-        t303,
-        t304,
-        t305,
-        t306,
-        t309,
-        t310,
-        t319,
-        t320,
-        t321,
-        t322,
-        t325,
-        t326,
-        t327,
-        t338,
-        t339,
-        t348,
-        t349,
-        t352,
-        t353,
-        t356,
-        t357,
-        t363,
-        t364,
-        t369,
-        t370,
-        t376,
-        t377,
-        t382,
-        t383,
-        t400,
-        t403,
-        t409,
-        t410,
-        t415,
-        t416,
-        t433,
-        t436,
-    ) = {
-        // backward pass, order 1: subtree forces and joint torques
-        let t249 = qd2 * t169;
-        let t250 = qd2 * t168;
-        let t251 = t246 - t249;
-        let t252 = t247 + t250;
-        let t253 = t1 * t251;
-        let t254 = t0 * t252;
-        let t255 = t0 * t251;
-        let t256 = t1 * t252;
-        let t257 = t253 - t254;
-        let t258 = t255 + t256;
-        let t259 = 0.4 * t258;
-        let t260 = t232 + t257;
-        let t261 = t234 + t258;
-        let t262 = t235 + t259;
-        let t263 = t248 + t262;
-        let t264 = qd1 * t179;
-        let t265 = qd1 * t178;
-        let t266 = t260 - t264;
-        let t267 = t261 + t265;
-        let t268 = t8 * t266;
-        let t269 = t9 * t267;
-        let t270 = t268 + t269;
-        let t271 = 0.5 * t270;
-        let t272 = t224 + t271;
-        let t273 = t263 + t272;
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t274 = pd0 - qd0;
-        let t275 = 200.0 * t274;
-        let t276 = pd1 - qd1;
-        let t277 = 150.0 * t276;
-        let t278 = pd2 - qd2;
-        let t279 = 100.0 * t278;
-        let t280 = t275 - t273;
-        let t281 = t277 - t263;
-        let t282 = t279 - t248;
-        let t283 = t31 * t280;
-        let t284 = t281 - t283;
-        let t285 = t32 * t280;
-        let t286 = t38 * t284;
-        let t287 = t285 + t286;
-        let t288 = t282 - t287;
-        let t289 = t30 * t280;
-        let t290 = t35 * t284;
-        let t291 = t43 * t288;
-        let t292 = t38 * t291;
-        let t293 = t290 - t292;
-        let t294 = t31 * t293;
-        let t295 = t32 * t291;
-        let t296 = t294 + t295;
-        let t297 = t289 - t296;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t298 = 0.5 * t297;
-        let t299 = 0.5 * t293;
-        let t300 = 0.25 * t297;
-        let t301 = t8 * t300;
-        let t302 = t9 * t300;
-        let t303 = t190 + t301;
-        let t304 = t302 - t191;
-        let t305 = t298 + t299;
-        let t306 = t201 + t301;
-        let t307 = 0.2 * t305;
-        let t308 = t302 + t307;
-        let t309 = t203 + t308;
-        let t310 = 0.5 * t291;
-        let t311 = 0.4 * t305;
-        let t312 = t302 + t311;
-        let t313 = t1 * t301;
-        let t314 = t0 * t312;
-        let t315 = t0 * t301;
-        let t316 = t1 * t312;
-        let t317 = t313 + t314;
-        let t318 = t316 - t315;
-        let t319 = t210 + t317;
-        let t320 = t211 + t318;
-        let t321 = t305 + t310;
-        let t322 = t221 + t317;
-        let t323 = 0.15 * t321;
-        let t324 = t318 + t323;
-        let t325 = t223 + t324;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t326 = t246 + t317;
-        let t327 = t247 + t324;
-        let t328 = 2.0 * t301;
-        let t329 = 2.0 * t308;
-        let t330 = t1 * t317;
-        let t331 = t0 * t324;
-        let t332 = t0 * t317;
-        let t333 = t1 * t324;
-        let t334 = t330 - t331;
-        let t335 = t332 + t333;
-        let t336 = t328 + t334;
-        let t337 = t329 + t335;
-        let t338 = t260 + t336;
-        let t339 = t261 + t337;
-        let t340 = q0 - p0;
-        let t341 = 200.0 * t340;
-        let t342 = q1 - p1;
-        let t343 = 150.0 * t342;
-        let t344 = q2 - p2;
-        let t345 = 100.0 * t344;
-        let t346 = 0.2 * pd0;
-        let t347 = m0 - t346;
-        let t348 = t341 + t347;
-        let t349 = 12.5 * t348;
-        let t350 = 0.1 * pd1;
-        let t351 = m1 - t350;
-        let t352 = t343 + t351;
-        let t353 = 25.0 * t352;
-        let t354 = 0.05 * pd2;
-        let t355 = m2 - t354;
-        let t356 = t345 + t355;
-        let t357 = 50.0 * t356;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t358 = qd0 * t181;
-        let t359 = qd0 * t139;
-        let t360 = qd0 * t138;
-        let t361 = t298 + t358;
-        let t362 = t359 + t360;
-        let t363 = 0.3333333333333333 * t361;
-        let t364 = -0.3333333333333333 * t362;
-        let t365 = t63 * t181;
-        let t366 = t64 * t139;
-        let t367 = t63 * t139;
-        let t368 = t64 * t181;
-        let t369 = t365 + t366;
-        let t370 = t368 - t367;
-        let t371 = qd1 * t185;
-        let t372 = qd1 * t140;
-        let t373 = qd1 * t134;
-        let t374 = t299 + t371;
-        let t375 = t372 + t373;
-        let t376 = 0.3333333333333333 * t374;
-        let t377 = -0.3333333333333333 * t375;
-        let t378 = t9 * t369;
-        let t379 = t8 * t370;
-        let t380 = t8 * t369;
-        let t381 = t9 * t370;
-        let t382 = t378 + t379;
-        let t383 = t381 - t380;
-        let t384 = qd1 * t304;
-        let t385 = qd1 * t303;
-        let t386 = t144 * t185;
-        let t387 = t140 * t145;
-        let t388 = t140 * t144;
-        let t389 = t145 * t185;
-        let t390 = t386 + t387;
-        let t391 = t389 - t388;
-        let t392 = t47 * t377;
-        let t393 = t48 * t376;
-        let t394 = t47 * t376;
-        let t395 = t48 * t377;
-        let t396 = t392 + t393;
-        let t397 = t395 - t394;
-        let t398 = t382 + t384;
-        let t399 = t390 + t396;
-        let t400 = t398 + t399;
-        let t401 = t383 - t385;
-        let t402 = t391 + t397;
-        let t403 = t401 + t402;
-        let t404 = qd2 * t205;
-        let t405 = qd2 * t141;
-        let t406 = qd2 * t132;
-        let t407 = t310 + t404;
-        let t408 = t405 + t406;
-        let t409 = 0.3333333333333333 * t407;
-        let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t400;
-        let t412 = t0 * t403;
-        let t413 = t0 * t400;
-        let t414 = t1 * t403;
-        let t415 = t411 + t412;
-        let t416 = t414 - t413;
-        let t417 = qd2 * t320;
-        let t418 = qd2 * t319;
-        let t419 = t159 * t205;
-        let t420 = t141 * t160;
-        let t421 = t141 * t159;
-        let t422 = t160 * t205;
-        let t423 = t419 + t420;
-        let t424 = t422 - t421;
-        let t425 = t58 * t410;
-        let t426 = t59 * t409;
-        let t427 = t58 * t409;
-        let t428 = t59 * t410;
-        let t429 = t425 + t426;
-        let t430 = t428 - t427;
-        let t431 = t415 + t417;
-        let t432 = t423 + t429;
-        let t433 = t431 + t432;
-        let t434 = t416 - t418;
-        let t435 = t424 + t430;
-        let t436 = t434 + t435;
-        (
-            t291,
+            t252,
+            t254,
+            t256,
+            t260,
+            t261,
+            t264,
+            t269,
+            t270,
+            t273,
+            t274,
+            t285,
+            t288,
+            t292,
             t293,
+            t296,
             t297,
-            t298,
-            t299,
-            t303,
-            t304,
-            t305,
-            t306,
-            t309,
-            t310,
-            t319,
-            t320,
-            t321,
-            t322,
-            t325,
-            t326,
-            t327,
+            t308,
+            t311,
+            t336,
+            t337,
             t338,
-            t339,
-            t348,
-            t349,
+            t351,
             t352,
-            t353,
-            t356,
-            t357,
-            t363,
-            t364,
-            t369,
-            t370,
-            t376,
-            t377,
-            t382,
-            t383,
-            t400,
-            t403,
-            t409,
-            t410,
-            t415,
-            t416,
-            t433,
-            t436,
+            t354,
+            t366,
         )
     };
     let (
-        t472,
-        t473,
-        t494,
-        t495,
-        t544,
-        t546,
-        t548,
-        t549,
-        t550,
-        t551,
-        t553,
-        t554,
-        t555,
-        t562,
-        t564,
-        t565,
-        t566,
-        t567,
-        t569,
-        t570,
+        t392,
+        t393,
+        t395,
+        t404,
+        t405,
+        t407,
+        t410,
+        t411,
+        t418,
+        t419,
+        t423,
+        t451,
+        t455,
+        t483,
+        t487,
     ) = {
-        // body forces about the COM, order 2
-        let t437 = 3.0 * t370;
-        let t438 = qd0 * t182;
-        let t439 = t63 * t138;
-        let t440 = t437 + t438;
-        let t441 = t439 + t440;
-        let t442 = 0.5 * t441;
-        let t443 = 3.0 * t400;
-        let t444 = 3.0 * t403;
-        let t445 = t49 * t309;
-        let t446 = t49 * t306;
-        let t447 = t146 * t150;
-        let t448 = t146 * t147;
-        let t449 = t51 * t305;
-        let t450 = t47 * t305;
-        let t451 = t443 - t445;
-        let t452 = t447 + t449;
-        let t453 = t451 - t452;
-        let t454 = t444 + t446;
-        let t455 = t448 + t450;
-        let t456 = t454 + t455;
-        let t457 = 0.2 * t456;
-        let t458 = 3.0 * t433;
-        let t459 = 3.0 * t436;
-        let t460 = t60 * t325;
-        let t461 = t60 * t322;
-        let t462 = t161 * t165;
-        let t463 = t161 * t162;
-        let t464 = t62 * t321;
-        let t465 = t58 * t321;
-        let t466 = t458 - t460;
-        let t467 = t462 + t464;
-        let t468 = t466 - t467;
-        let t469 = t459 + t461;
-        let t470 = t463 + t465;
-        let t471 = t469 + t470;
-        let t472 = 0.5 * t468;
-        let t473 = 0.5 * t471;
-        let t474 = 0.075 * t471;
-        // backward pass, order 2: subtree forces and joint torques
-        let t475 = qd2 * t327;
-        let t476 = qd2 * t326;
-        let t477 = t168 * t205;
-        let t478 = t141 * t169;
-        let t479 = t141 * t168;
-        let t480 = t169 * t205;
-        let t481 = t477 - t478;
-        let t482 = t479 + t480;
-        let t483 = t472 - t475;
-        let t484 = t481 + t483;
-        let t485 = t473 + t476;
-        let t486 = t482 + t485;
-        let t487 = t1 * t484;
-        let t488 = t0 * t486;
-        let t489 = t0 * t484;
-        let t490 = t1 * t486;
-        let t491 = t487 - t488;
-        let t492 = t489 + t490;
-        let t493 = 0.4 * t492;
-        let t494 = t453 + t491;
-        let t495 = t456 + t492;
-        let t496 = t457 + t493;
-        let t497 = t474 + t496;
-        let t498 = qd1 * t339;
-        let t499 = qd1 * t338;
-        let t500 = t178 * t185;
-        let t501 = t140 * t179;
-        let t502 = t140 * t178;
-        let t503 = t179 * t185;
-        let t504 = t500 - t501;
-        let t505 = t502 + t503;
-        let t506 = t494 - t498;
-        let t507 = t504 + t506;
-        let t508 = t495 + t499;
-        let t509 = t505 + t508;
-        let t510 = t8 * t507;
-        let t511 = t9 * t509;
-        let t512 = t510 + t511;
-        let t513 = 0.5 * t512;
-        let t514 = t442 + t513;
-        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t516 = t349 - t138;
-        let t517 = 200.0 * t516;
-        let t518 = t353 - t134;
-        let t519 = 150.0 * t518;
-        let t520 = t357 - t132;
-        let t521 = 100.0 * t520;
-        let t522 = 2.0 * t515;
-        let t523 = t517 - t522;
-        let t524 = 2.0 * t497;
-        let t525 = t519 - t524;
-        let t526 = 0.15 * t471;
-        let t527 = t521 - t526;
-        let t528 = t31 * t523;
-        let t529 = t525 - t528;
-        let t530 = t32 * t523;
-        let t531 = t38 * t529;
-        let t532 = t530 + t531;
-        let t533 = t527 - t532;
-        let t534 = t30 * t523;
-        let t535 = t35 * t529;
-        let t536 = t43 * t533;
-        let t537 = t38 * t536;
-        let t538 = t535 - t537;
-        let t539 = t31 * t538;
-        let t540 = t32 * t536;
-        let t541 = t539 + t540;
-        let t542 = t534 - t541;
+        let t367 = mul_sub(12.5, t252, t99);
+        let t368 = 200.0 * t367;
+        let t369 = mul_sub(25.0, t254, t96);
+        let t370 = 150.0 * t369;
+        let t371 = mul_sub(50.0, t256, t95);
+        let t372 = 100.0 * t371;
+        let t373 = neg_mul_add(2.0, t366, t368);
+        let t374 = neg_mul_add(2.0, t354, t370);
+        let t375 = neg_mul_add(0.15, t336, t372);
+        let t376 = neg_mul_add(t25, t373, t374);
+        let t377 = t26 * t373;
+        let t378 = mul_add(t30, t376, t377);
+        let t379 = t375 - t378;
+        let t380 = t28 * t376;
+        let t381 = t34 * t379;
+        let t382 = neg_mul_add(t30, t381, t380);
+        let t383 = t25 * t382;
+        let t384 = mul_add(t26, t381, t383);
+        let t385 = mul_sub(t24, t373, t384);
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t543 = 0.16666666666666666 * t542;
-        let t544 = 0.16666666666666666 * t538;
-        let t545 = 0.08333333333333333 * t542;
-        let t546 = t8 * t545;
-        let t547 = t9 * t545;
-        let t548 = t382 + t546;
-        let t549 = t383 + t547;
-        let t550 = t543 + t544;
-        let t551 = t400 + t546;
-        let t552 = 0.2 * t550;
-        let t553 = t547 + t552;
-        let t554 = t403 + t553;
-        let t555 = 0.16666666666666666 * t536;
-        let t556 = 0.4 * t550;
-        let t557 = t547 + t556;
-        let t558 = t1 * t546;
-        let t559 = t0 * t557;
-        let t560 = t0 * t546;
-        let t561 = t1 * t557;
-        let t562 = t558 + t559;
-        let t563 = t561 - t560;
-        let t564 = t415 + t562;
-        let t565 = t416 + t563;
-        let t566 = t550 + t555;
-        let t567 = t433 + t562;
-        let t568 = 0.15 * t566;
-        let t569 = t563 + t568;
-        let t570 = t436 + t569;
+        let t386 = 0.16666666666666666 * t382;
+        let t387 = 0.08333333333333333 * t385;
+        let t388 = t7 * t387;
+        let t389 = t8 * t387;
+        let t390 = t273 + t388;
+        let t391 = t274 + t389;
+        let t392 = mul_add(0.16666666666666666, t385, t386);
+        let t393 = t285 + t388;
+        let t394 = mul_add(0.2, t392, t389);
+        let t395 = t288 + t394;
+        let t396 = 0.16666666666666666 * t381;
+        let t397 = mul_add(0.4, t392, t389);
+        let t398 = t1 * t388;
+        let t399 = t1 * t397;
+        let t400 = mul_add(t0, t397, t398);
+        let t401 = neg_mul_add(t0, t388, t399);
+        let t402 = t296 + t400;
+        let t403 = t297 + t401;
+        let t404 = t392 + t396;
+        let t405 = t308 + t400;
+        let t406 = mul_add(0.15, t404, t401);
+        let t407 = t311 + t406;
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t408 = 1.5 * t400;
+        let t409 = 1.5 * t406;
+        let t410 = t337 + t408;
+        let t411 = t338 + t409;
+        let t412 = t1 * t408;
+        let t413 = t0 * t408;
+        let t414 = neg_mul_add(t0, t409, t412);
+        let t415 = mul_add(t1, t409, t413);
+        let t416 = mul_add(3.0, t388, t414);
+        let t417 = mul_add(3.0, t394, t415);
+        let t418 = t351 + t416;
+        let t419 = t352 + t417;
+        // body velocity jets, order 4 (q[5] unknown: 0)
+        let t420 = t49 * t261;
+        let t421 = t50 * t261;
+        let t422 = mul_add(t50, t260, t420);
+        let t423 = neg_mul_add(t49, t260, t421);
+        let t424 = qd1 * t270;
+        let t425 = qd1 * t269;
+        let t426 = mul_add(t96, t139, t424);
+        let t427 = t386 + t426;
+        let t428 = mul_add(t96, t101, t425);
+        let t429 = mul_add(qd1, t216, t428);
+        let t430 = 0.25 * t427;
+        let t431 = -0.25 * t429;
+        let t432 = t8 * t422;
+        let t433 = t8 * t423;
+        let t434 = mul_add(t7, t423, t432);
+        let t435 = neg_mul_add(t7, t422, t433);
+        let t436 = t139 * t220;
+        let t437 = t139 * t221;
+        let t438 = mul_add(t101, t221, t436);
+        let t439 = neg_mul_add(t101, t220, t437);
+        let t440 = t105 * t270;
+        let t441 = t106 * t270;
+        let t442 = mul_add(t106, t269, t440);
+        let t443 = neg_mul_add(t105, t269, t441);
+        let t444 = t38 * t431;
+        let t445 = t39 * t431;
+        let t446 = mul_add(t39, t430, t444);
+        let t447 = neg_mul_add(t38, t430, t445);
+        let t448 = mul_add(qd1, t391, t434);
+        let t449 = t438 + t442;
+        let t450 = t448 + t449;
+        let t451 = t446 + t450;
+        let t452 = neg_mul_add(qd1, t390, t435);
+        let t453 = t439 + t443;
+        let t454 = t452 + t453;
+        let t455 = t447 + t454;
+        let t456 = qd2 * t293;
+        let t457 = qd2 * t292;
+        let t458 = mul_add(t95, t153, t456);
+        let t459 = t396 + t458;
+        let t460 = mul_add(t95, t102, t457);
+        let t461 = mul_add(qd2, t226, t460);
+        let t462 = 0.25 * t459;
+        let t463 = -0.25 * t461;
+        let t464 = t1 * t451;
+        let t465 = t1 * t455;
+        let t466 = mul_add(t0, t455, t464);
+        let t467 = neg_mul_add(t0, t451, t465);
+        let t468 = t153 * t232;
+        let t469 = t153 * t233;
+        let t470 = mul_add(t102, t233, t468);
+        let t471 = neg_mul_add(t102, t232, t469);
+        let t472 = t116 * t293;
+        let t473 = t117 * t293;
+        let t474 = mul_add(t117, t292, t472);
+        let t475 = neg_mul_add(t116, t292, t473);
+        let t476 = t45 * t463;
+        let t477 = t46 * t463;
+        let t478 = mul_add(t46, t462, t476);
+        let t479 = neg_mul_add(t45, t462, t477);
+        let t480 = mul_add(qd2, t403, t466);
+        let t481 = t470 + t474;
+        let t482 = t480 + t481;
+        let t483 = t478 + t482;
+        let t484 = neg_mul_add(qd2, t402, t467);
+        let t485 = t471 + t475;
+        let t486 = t484 + t485;
+        let t487 = t479 + t486;
         (
-            t472,
-            t473,
-            t494,
-            t495,
-            t544,
-            t546,
-            t548,
-            t549,
-            t550,
-            t551,
-            t553,
-            t554,
-            t555,
-            t562,
-            t564,
-            t565,
-            t566,
-            t567,
-            t569,
-            t570,
+            t392,
+            t393,
+            t395,
+            t404,
+            t405,
+            t407,
+            t410,
+            t411,
+            t418,
+            t419,
+            t423,
+            t451,
+            t455,
+            t483,
+            t487,
         )
     };
-    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t571 = 1.5 * t562;
-        let t572 = 1.5 * t569;
-        let t573 = t472 + t571;
-        let t574 = t473 + t572;
-        let t575 = 3.0 * t546;
-        let t576 = 3.0 * t553;
-        let t577 = t1 * t571;
-        let t578 = t0 * t572;
-        let t579 = t0 * t571;
-        let t580 = t1 * t572;
-        let t581 = t577 - t578;
-        let t582 = t579 + t580;
-        let t583 = t575 + t581;
-        let t584 = t576 + t582;
-        let t585 = t494 + t583;
-        let t586 = t495 + t584;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t587 = t63 * t364;
-        let t588 = t64 * t363;
-        let t589 = t63 * t363;
-        let t590 = t64 * t364;
-        let t591 = t587 + t588;
-        let t592 = t590 - t589;
-        let t593 = qd1 * t377;
-        let t594 = qd1 * t376;
-        let t595 = t134 * t185;
-        let t596 = t134 * t140;
-        let t597 = qd1 * t299;
-        let t598 = t593 + t595;
-        let t599 = t544 + t598;
-        let t600 = t594 + t596;
-        let t601 = t597 + t600;
-        let t602 = 0.25 * t599;
-        let t603 = -0.25 * t601;
-        let t604 = t9 * t591;
-        let t605 = t8 * t592;
-        let t606 = t8 * t591;
-        let t607 = t9 * t592;
-        let t608 = t604 + t605;
-        let t609 = t607 - t606;
-        let t610 = qd1 * t549;
-        let t611 = qd1 * t548;
-        let t612 = t185 * t303;
-        let t613 = t140 * t304;
-        let t614 = t140 * t303;
-        let t615 = t185 * t304;
-        let t616 = t612 + t613;
-        let t617 = t615 - t614;
-        let t618 = t144 * t377;
-        let t619 = t145 * t376;
-        let t620 = t144 * t376;
-        let t621 = t145 * t377;
-        let t622 = t618 + t619;
-        let t623 = t621 - t620;
-        let t624 = t47 * t603;
-        let t625 = t48 * t602;
-        let t626 = t47 * t602;
-        let t627 = t48 * t603;
-        let t628 = t624 + t625;
-        let t629 = t627 - t626;
-        let t630 = t608 + t610;
-        let t631 = t616 + t622;
-        let t632 = t630 + t631;
-        let t633 = t628 + t632;
-        let t634 = t609 - t611;
-        let t635 = t617 + t623;
-        let t636 = t634 + t635;
-        let t637 = t629 + t636;
-        let t638 = qd2 * t410;
-        let t639 = qd2 * t409;
-        let t640 = t132 * t205;
-        let t641 = t132 * t141;
-        let t642 = qd2 * t310;
-        let t643 = t638 + t640;
-        let t644 = t555 + t643;
-        let t645 = t639 + t641;
-        let t646 = t642 + t645;
-        let t647 = 0.25 * t644;
-        let t648 = -0.25 * t646;
-        let t649 = t1 * t633;
-        let t650 = t0 * t637;
-        let t651 = t0 * t633;
-        let t652 = t1 * t637;
-        let t653 = t649 + t650;
-        let t654 = t652 - t651;
-        let t655 = qd2 * t565;
-        let t656 = qd2 * t564;
-        let t657 = t205 * t319;
-        let t658 = t141 * t320;
-        let t659 = t141 * t319;
-        let t660 = t205 * t320;
-        let t661 = t657 + t658;
-        let t662 = t660 - t659;
-        let t663 = t159 * t410;
-        let t664 = t160 * t409;
-        let t665 = t159 * t409;
-        let t666 = t160 * t410;
-        let t667 = t663 + t664;
-        let t668 = t666 - t665;
-        let t669 = t58 * t648;
-        let t670 = t59 * t647;
-        let t671 = t58 * t647;
-        let t672 = t59 * t648;
-        let t673 = t669 + t670;
-        let t674 = t672 - t671;
-        let t675 = t653 + t655;
-        let t676 = t661 + t667;
-        let t677 = t675 + t676;
-        let t678 = t673 + t677;
-        let t679 = t654 - t656;
-        let t680 = t662 + t668;
-        let t681 = t679 + t680;
-        let t682 = t674 + t681;
+    let (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613) = {
         // body forces about the COM, order 3
-        let t683 = 4.0 * t592;
-        let t684 = qd0 * t369;
-        let t685 = t138 * t182;
-        let t686 = t63 * t298;
-        let t687 = t683 + t684;
-        let t688 = t685 + t686;
-        let t689 = t687 + t688;
-        let t690 = 0.5 * t689;
-        let t691 = 4.0 * t633;
-        let t692 = 4.0 * t637;
-        let t693 = t49 * t554;
-        let t694 = t49 * t551;
-        let t695 = t146 * t309;
-        let t696 = t146 * t306;
-        let t697 = t150 * t305;
-        let t698 = t147 * t305;
-        let t699 = t51 * t550;
-        let t700 = t47 * t550;
-        let t701 = t691 - t693;
-        let t702 = t695 + t697;
-        let t703 = t701 - t702;
-        let t704 = t703 - t699;
-        let t705 = t692 + t694;
-        let t706 = t696 + t698;
-        let t707 = t705 + t706;
-        let t708 = t700 + t707;
-        let t709 = 0.2 * t708;
-        let t710 = 4.0 * t678;
-        let t711 = 4.0 * t682;
-        let t712 = t60 * t570;
-        let t713 = t60 * t567;
-        let t714 = t161 * t325;
-        let t715 = t161 * t322;
-        let t716 = t165 * t321;
-        let t717 = t162 * t321;
-        let t718 = t62 * t566;
-        let t719 = t58 * t566;
-        let t720 = t710 - t712;
-        let t721 = t714 + t716;
-        let t722 = t720 - t721;
-        let t723 = t722 - t718;
-        let t724 = t711 + t713;
-        let t725 = t715 + t717;
-        let t726 = t724 + t725;
-        let t727 = t719 + t726;
-        let t728 = 0.5 * t723;
-        let t729 = 0.5 * t727;
-        let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
-    };
-    let (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864) = {
+        let t488 = 4.0 * t423;
+        let t489 = t99 * t136;
+        let t490 = mul_add(qd0, t264, t488);
+        let t491 = mul_add(t49, t215, t489);
+        let t492 = t490 + t491;
+        let t493 = 0.5 * t492;
+        let t494 = 4.0 * t451;
+        let t495 = 4.0 * t455;
+        let t496 = t107 * t225;
+        let t497 = t107 * t223;
+        let t498 = neg_mul_add(t40, t395, t494);
+        let t499 = mul_add(t110, t222, t496);
+        let t500 = t498 - t499;
+        let t501 = neg_mul_add(t41, t392, t500);
+        let t502 = mul_add(t40, t393, t495);
+        let t503 = mul_add(t108, t222, t497);
+        let t504 = t502 + t503;
+        let t505 = mul_add(t38, t392, t504);
+        let t506 = 0.2 * t505;
+        let t507 = 4.0 * t483;
+        let t508 = 4.0 * t487;
+        let t509 = t118 * t237;
+        let t510 = t118 * t235;
+        let t511 = neg_mul_add(t47, t407, t507);
+        let t512 = mul_add(t121, t234, t509);
+        let t513 = t511 - t512;
+        let t514 = neg_mul_add(t48, t404, t513);
+        let t515 = mul_add(t47, t405, t508);
+        let t516 = mul_add(t119, t234, t510);
+        let t517 = t515 + t516;
+        let t518 = mul_add(t45, t404, t517);
+        let t519 = 0.5 * t514;
+        let t520 = 0.5 * t518;
         // backward pass, order 3: subtree forces and joint torques
-        let t731 = qd2 * t574;
-        let t732 = qd2 * t573;
-        let t733 = t205 * t326;
-        let t734 = t141 * t327;
-        let t735 = t141 * t326;
-        let t736 = t205 * t327;
-        let t737 = t733 - t734;
-        let t738 = t735 + t736;
-        let t739 = t168 * t410;
-        let t740 = t169 * t409;
-        let t741 = t168 * t409;
-        let t742 = t169 * t410;
-        let t743 = t739 - t740;
-        let t744 = t741 + t742;
-        let t745 = t728 - t731;
-        let t746 = t737 + t743;
-        let t747 = t745 + t746;
-        let t748 = t729 + t732;
-        let t749 = t738 + t744;
-        let t750 = t748 + t749;
-        let t751 = t1 * t747;
-        let t752 = t0 * t750;
-        let t753 = t0 * t747;
-        let t754 = t1 * t750;
-        let t755 = t751 - t752;
-        let t756 = t753 + t754;
-        let t757 = 0.4 * t756;
-        let t758 = t704 + t755;
-        let t759 = t708 + t756;
-        let t760 = t709 + t757;
-        let t761 = t730 + t760;
-        let t762 = qd1 * t586;
-        let t763 = qd1 * t585;
-        let t764 = t185 * t338;
-        let t765 = t140 * t339;
-        let t766 = t140 * t338;
-        let t767 = t185 * t339;
-        let t768 = t764 - t765;
-        let t769 = t766 + t767;
-        let t770 = t178 * t377;
-        let t771 = t179 * t376;
-        let t772 = t178 * t376;
-        let t773 = t179 * t377;
-        let t774 = t770 - t771;
-        let t775 = t772 + t773;
-        let t776 = t758 - t762;
-        let t777 = t768 + t774;
-        let t778 = t776 + t777;
-        let t779 = t759 + t763;
-        let t780 = t769 + t775;
-        let t781 = t779 + t780;
-        let t782 = t8 * t778;
-        let t783 = t9 * t781;
-        let t784 = t782 + t783;
-        let t785 = 0.5 * t784;
-        let t786 = t690 + t785;
-        let t787 = t761 + t786;
+        let t521 = t153 * t238;
+        let t522 = t102 * t238;
+        let t523 = neg_mul_add(t102, t239, t521);
+        let t524 = mul_add(t153, t239, t522);
+        let t525 = t124 * t293;
+        let t526 = t124 * t292;
+        let t527 = neg_mul_add(t125, t292, t525);
+        let t528 = mul_add(t125, t293, t526);
+        let t529 = neg_mul_add(qd2, t411, t519);
+        let t530 = t523 + t527;
+        let t531 = t529 + t530;
+        let t532 = mul_add(qd2, t410, t520);
+        let t533 = t524 + t528;
+        let t534 = t532 + t533;
+        let t535 = t1 * t531;
+        let t536 = t0 * t531;
+        let t537 = neg_mul_add(t0, t534, t535);
+        let t538 = mul_add(t1, t534, t536);
+        let t539 = t501 + t537;
+        let t540 = t505 + t538;
+        let t541 = mul_add(0.4, t538, t506);
+        let t542 = mul_add(0.075, t518, t541);
+        let t543 = t139 * t246;
+        let t544 = t101 * t246;
+        let t545 = neg_mul_add(t101, t247, t543);
+        let t546 = mul_add(t139, t247, t544);
+        let t547 = t132 * t270;
+        let t548 = t132 * t269;
+        let t549 = neg_mul_add(t133, t269, t547);
+        let t550 = mul_add(t133, t270, t548);
+        let t551 = neg_mul_add(qd1, t419, t539);
+        let t552 = t545 + t549;
+        let t553 = t551 + t552;
+        let t554 = mul_add(qd1, t418, t540);
+        let t555 = t546 + t550;
+        let t556 = t554 + t555;
+        let t557 = t7 * t553;
+        let t558 = mul_add(t8, t556, t557);
+        let t559 = mul_add(0.5, t558, t493);
+        let t560 = t542 + t559;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t788 = qd0 - pd0;
-        let t789 = 200.0 * t788;
-        let t790 = qd1 - pd1;
-        let t791 = 150.0 * t790;
-        let t792 = qd2 - pd2;
-        let t793 = 100.0 * t792;
-        let t794 = -200.0 * m0;
-        let t795 = 2.5 * t348;
-        let t796 = t794 - t795;
-        let t797 = t789 + t796;
-        let t798 = 12.5 * t797;
-        let t799 = -200.0 * m1;
-        let t800 = 2.5 * t352;
-        let t801 = t799 - t800;
-        let t802 = t791 + t801;
-        let t803 = 25.0 * t802;
-        let t804 = -200.0 * m2;
-        let t805 = 2.5 * t356;
-        let t806 = t804 - t805;
-        let t807 = t793 + t806;
-        let t808 = 50.0 * t807;
-        let t809 = t798 - t297;
-        let t810 = 200.0 * t809;
-        let t811 = t803 - t293;
-        let t812 = 150.0 * t811;
-        let t813 = t808 - t291;
-        let t814 = 100.0 * t813;
-        let t815 = 6.0 * t787;
-        let t816 = t810 - t815;
-        let t817 = 6.0 * t761;
-        let t818 = t812 - t817;
-        let t819 = 0.44999999999999996 * t727;
-        let t820 = t814 - t819;
-        let t821 = t31 * t816;
-        let t822 = t818 - t821;
-        let t823 = t32 * t816;
-        let t824 = t38 * t822;
-        let t825 = t823 + t824;
-        let t826 = t820 - t825;
-        let t827 = t30 * t816;
-        let t828 = t35 * t822;
-        let t829 = t43 * t826;
-        let t830 = t38 * t829;
-        let t831 = t828 - t830;
-        let t832 = t31 * t831;
-        let t833 = t32 * t829;
-        let t834 = t832 + t833;
-        let t835 = t827 - t834;
+        let t561 = qd0 - pd0;
+        let t562 = qd1 - pd1;
+        let t563 = qd2 - pd2;
+        let t564 = -200.0 * m0;
+        let t565 = neg_mul_add(2.5, t252, t564);
+        let t566 = mul_add(200.0, t561, t565);
+        let t567 = -200.0 * m1;
+        let t568 = neg_mul_add(2.5, t254, t567);
+        let t569 = mul_add(150.0, t562, t568);
+        let t570 = -200.0 * m2;
+        let t571 = neg_mul_add(2.5, t256, t570);
+        let t572 = mul_add(100.0, t563, t571);
+        let t573 = mul_sub(12.5, t566, t214);
+        let t574 = 200.0 * t573;
+        let t575 = mul_sub(25.0, t569, t211);
+        let t576 = 150.0 * t575;
+        let t577 = mul_sub(50.0, t572, t210);
+        let t578 = 100.0 * t577;
+        let t579 = neg_mul_add(6.0, t560, t574);
+        let t580 = neg_mul_add(6.0, t542, t576);
+        let t581 = neg_mul_add(0.44999999999999996, t518, t578);
+        let t582 = neg_mul_add(t25, t579, t580);
+        let t583 = t26 * t579;
+        let t584 = mul_add(t30, t582, t583);
+        let t585 = t581 - t584;
+        let t586 = t28 * t582;
+        let t587 = t34 * t585;
+        let t588 = neg_mul_add(t30, t587, t586);
+        let t589 = t25 * t588;
+        let t590 = mul_add(t26, t587, t589);
+        let t591 = mul_sub(t24, t579, t590);
         // Bd = M^-1 K J^-1 T^-1 G
-        let t836 = -1000000.0 * t31;
-        let t837 = 1000000.0 * t32;
-        let t838 = t38 * t836;
-        let t839 = t837 + t838;
-        let t840 = 1000000.0 * t30;
-        let t841 = t35 * t836;
-        let t842 = t43 * t839;
-        let t843 = -t842;
-        let t844 = t38 * t842;
-        let t845 = t841 + t844;
-        let t846 = t31 * t845;
-        let t847 = t32 * t842;
-        let t848 = t846 - t847;
-        let t849 = t840 - t848;
-        let t850 = -1125000.0 * t38;
-        let t851 = 1125000.0 * t35;
-        let t852 = t43 * t850;
-        let t853 = t38 * t852;
-        let t854 = t851 - t853;
-        let t855 = t31 * t854;
-        let t856 = t32 * t852;
-        let t857 = t855 + t856;
-        let t858 = -t857;
-        let t859 = 1000000.0 * t43;
-        let t860 = t38 * t859;
-        let t861 = -t860;
-        let t862 = t31 * t860;
-        let t863 = t32 * t859;
-        let t864 = t862 - t863;
-        (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864)
+        let t592 = -1000000.0 * t25;
+        let t593 = 1000000.0 * t26;
+        let t594 = mul_add(t30, t592, t593);
+        let t595 = t28 * t592;
+        let t596 = t34 * t594;
+        let t597 = -t596;
+        let t598 = mul_add(t30, t596, t595);
+        let t599 = t25 * t598;
+        let t600 = neg_mul_add(t26, t596, t599);
+        let t601 = mul_sub(1000000.0, t24, t600);
+        let t602 = -1125000.0 * t30;
+        let t603 = 1125000.0 * t28;
+        let t604 = t34 * t602;
+        let t605 = neg_mul_add(t30, t604, t603);
+        let t606 = t25 * t605;
+        let t607 = mul_add(t26, t604, t606);
+        let t608 = -t607;
+        let t609 = 1000000.0 * t34;
+        let t610 = t30 * t609;
+        let t611 = -t610;
+        let t612 = t25 * t610;
+        let t613 = neg_mul_add(t26, t609, t612);
+        (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613)
     };
-    let out = [t835, t831, t829, t849, t858, t864, t845, t854, t861, t843, t852, t859];
+    let out = [t591, t588, t587, t601, t608, t613, t598, t605, t611, t597, t604, t609];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
@@ -3988,39 +3101,48 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let (
         t0,
         t1,
+        t7,
         t8,
-        t9,
+        t24,
+        t25,
+        t26,
+        t28,
         t30,
-        t31,
-        t32,
-        t35,
+        t34,
         t38,
-        t43,
+        t39,
+        t40,
+        t41,
+        t45,
+        t46,
         t47,
         t48,
         t49,
-        t51,
-        t58,
-        t59,
-        t60,
-        t62,
-        t63,
-        t64,
+        t50,
         t69,
         t70,
-        t73,
-        t74,
-        t79,
-        t80,
-        t83,
-        t84,
+        t76,
+        t77,
         t95,
         t96,
-        t97,
+        t99,
+        t100,
+        t101,
+        t102,
+        t103,
         t105,
         t106,
+        t107,
         t108,
+        t109,
+        t110,
         t114,
+        t116,
+        t117,
+        t118,
+        t119,
+        t120,
+        t121,
     ) = {
         // M(q): composite rigid body algorithm
         let (t0, t1) = libm::sincos(q2);
@@ -4028,1244 +3150,937 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         let t3 = 0.075 * t0;
         let t4 = 0.4 + t2;
         let t5 = -0.075 * t0;
-        let t6 = -0.06 * t1;
-        let t7 = 0.16125 - t6;
-        let (t8, t9) = libm::sincos(q1);
-        let t10 = t4 * t9;
-        let t11 = t3 * t8;
-        let t12 = t10 - t11;
-        let t13 = t11 - t10;
-        let t14 = -0.5 * t12;
-        let t15 = 0.5 * t13;
-        let t16 = t14 + t15;
-        let t17 = -0.375 + t16;
-        let t18 = t7 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t6 = neg_mul_add(-0.06, t1, 0.16125);
+        let (t7, t8) = libm::sincos(q1);
+        let t9 = t4 * t8;
+        let t10 = t3 * t7;
+        let t11 = t9 - t10;
+        let t12 = t10 - t9;
+        let t13 = -0.5 * t11;
+        let t14 = mul_add(0.5, t12, t13);
+        let t15 = -0.375 + t14;
+        let t16 = t6 - t15;
+        let t17 = 0.175 + t16;
+        if t17 <= PIVOT_TOLERANCE * t17 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t5 * t8;
-        let t21 = t10 + t20;
-        let t22 = 0.5 * t21;
-        let t23 = t7 + t22;
-        let t24 = 0.03 * t1;
-        let t25 = 0.021249999999999998 + t24;
-        let t26 = t2 * t9;
-        let t27 = t20 + t26;
-        let t28 = 0.5 * t27;
-        let t29 = t25 + t28;
+        let t18 = t5 * t7;
+        let t19 = t9 + t18;
+        let t20 = mul_add(0.5, t19, t6);
+        let t21 = mul_add(0.03, t1, 0.021249999999999998);
+        let t22 = mul_add(t2, t8, t18);
+        let t23 = mul_add(0.5, t22, t21);
         // LDL^T factorisation of M(q)
-        let t30 = 1.0 / t19;
-        let t31 = t23 * t30;
-        let t32 = t29 * t30;
-        let t33 = t23 * t31;
-        let t34 = t7 - t33;
-        if t34 <= PIVOT_TOLERANCE * t7 {
+        let t24 = 1.0 / t17;
+        let t25 = t20 * t24;
+        let t26 = t23 * t24;
+        let t27 = neg_mul_add(t20, t25, t6);
+        if t27 <= PIVOT_TOLERANCE * t6 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t35 = 1.0 / t34;
-        let t36 = t23 * t32;
-        let t37 = t25 - t36;
-        let t38 = t35 * t37;
-        let t39 = t29 * t32;
-        let t40 = t37 * t38;
-        let t41 = t39 + t40;
-        let t42 = 0.021249999999999998 - t41;
-        if t42 <= PIVOT_TOLERANCE * 0.021249999999999998 {
+        let t28 = 1.0 / t27;
+        let t29 = neg_mul_add(t20, t26, t21);
+        let t30 = t28 * t29;
+        let t31 = t23 * t26;
+        let t32 = mul_add(t29, t30, t31);
+        let t33 = 0.021249999999999998 - t32;
+        if t33 <= PIVOT_TOLERANCE * 0.021249999999999998 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t43 = 1.0 / t42;
-        let (t44, t45) = libm::sincos(q0);
+        let t34 = 1.0 / t33;
+        let (t35, t36) = libm::sincos(q0);
         // body velocity jets, order 0
-        let t46 = 0.5 * qd0;
-        let t47 = t8 * t46;
-        let t48 = t9 * t46;
-        let t49 = qd0 + qd1;
-        let t50 = 0.2 * t49;
-        let t51 = t48 + t50;
-        let t52 = 0.4 * t49;
-        let t53 = t48 + t52;
-        let t54 = t1 * t47;
-        let t55 = t0 * t53;
-        let t56 = t0 * t47;
-        let t57 = t1 * t53;
-        let t58 = t54 + t55;
-        let t59 = t57 - t56;
-        let t60 = qd2 + t49;
-        let t61 = 0.15 * t60;
-        let t62 = t59 + t61;
+        let t37 = 0.5 * qd0;
+        let t38 = t7 * t37;
+        let t39 = t8 * t37;
+        let t40 = qd0 + qd1;
+        let t41 = mul_add(0.2, t40, t39);
+        let t42 = mul_add(0.4, t40, t39);
+        let t43 = t1 * t38;
+        let t44 = t1 * t42;
+        let t45 = mul_add(t0, t42, t43);
+        let t46 = neg_mul_add(t0, t38, t44);
+        let t47 = qd2 + t40;
+        let t48 = mul_add(0.15, t47, t46);
         // body velocity jets, order 1 (q[2] unknown: 0)
-        let t63 = 9.81 * t44;
-        let t64 = 9.81 * t45;
-        let t65 = t9 * t63;
-        let t66 = t8 * t64;
-        let t67 = t8 * t63;
-        let t68 = t9 * t64;
-        let t69 = t65 + t66;
-        let t70 = t68 - t67;
-        let t71 = qd1 * t48;
-        let t72 = qd1 * t47;
-        let t73 = t69 + t71;
-        let t74 = t70 - t72;
-        let t75 = t1 * t73;
-        let t76 = t0 * t74;
-        let t77 = t0 * t73;
-        let t78 = t1 * t74;
-        let t79 = t75 + t76;
-        let t80 = t78 - t77;
-        let t81 = qd2 * t59;
-        let t82 = qd2 * t58;
-        let t83 = t79 + t81;
-        let t84 = t80 - t82;
+        let t49 = 9.81 * t35;
+        let t50 = 9.81 * t36;
+        let t51 = t8 * t49;
+        let t52 = t8 * t50;
+        let t53 = mul_add(t7, t50, t51);
+        let t54 = neg_mul_add(t7, t49, t52);
+        let t55 = mul_add(qd1, t39, t53);
+        let t56 = neg_mul_add(qd1, t38, t54);
+        let t57 = t1 * t55;
+        let t58 = t1 * t56;
+        let t59 = mul_add(t0, t56, t57);
+        let t60 = neg_mul_add(t0, t55, t58);
+        let t61 = mul_add(qd2, t46, t59);
+        let t62 = neg_mul_add(qd2, t45, t60);
         // body forces about the COM, order 0
-        let t85 = 4.905 * t45;
-        let t86 = t49 * t51;
-        let t87 = t47 * t49;
-        let t88 = t73 - t86;
-        let t89 = t74 + t87;
-        let t90 = 0.2 * t89;
-        let t91 = t60 * t62;
-        let t92 = t58 * t60;
-        let t93 = t83 - t91;
-        let t94 = t84 + t92;
-        let t95 = 0.5 * t93;
-        let t96 = 0.5 * t94;
-        let t97 = 0.075 * t94;
+        let t63 = 4.905 * t36;
+        let t64 = neg_mul_add(t40, t41, t55);
+        let t65 = mul_add(t38, t40, t56);
+        let t66 = 0.2 * t65;
+        let t67 = neg_mul_add(t47, t48, t61);
+        let t68 = mul_add(t45, t47, t62);
+        let t69 = 0.5 * t67;
+        let t70 = 0.5 * t68;
+        let t71 = 0.075 * t68;
         // backward pass, order 0: subtree forces and joint torques
-        let t98 = t1 * t95;
-        let t99 = t0 * t96;
-        let t100 = t0 * t95;
-        let t101 = t1 * t96;
-        let t102 = t98 - t99;
-        let t103 = t100 + t101;
-        let t104 = 0.4 * t103;
-        let t105 = t88 + t102;
-        let t106 = t89 + t103;
-        let t107 = t90 + t104;
-        let t108 = t97 + t107;
-        let t109 = t8 * t105;
-        let t110 = t9 * t106;
-        let t111 = t109 + t110;
-        let t112 = 0.5 * t111;
-        let t113 = t85 + t112;
-        let t114 = t108 + t113;
+        let t72 = t1 * t69;
+        let t73 = t0 * t69;
+        let t74 = neg_mul_add(t0, t70, t72);
+        let t75 = mul_add(t1, t70, t73);
+        let t76 = t64 + t74;
+        let t77 = t65 + t75;
+        let t78 = mul_add(0.4, t75, t66);
+        let t79 = t71 + t78;
+        let t80 = t7 * t76;
+        let t81 = mul_add(t8, t77, t80);
+        let t82 = mul_add(0.5, t81, t63);
+        let t83 = t79 + t82;
+        // q'' = M^-1 (K (p - q) - h)
+        let t84 = p0 - q0;
+        let t85 = p1 - q1;
+        let t86 = p2 - q2;
+        let t87 = mul_sub(200.0, t84, t83);
+        let t88 = mul_sub(150.0, t85, t79);
+        let t89 = mul_sub(100.0, t86, t71);
+        let t90 = neg_mul_add(t25, t87, t88);
+        let t91 = t26 * t87;
+        let t92 = mul_add(t30, t90, t91);
+        let t93 = t89 - t92;
+        let t94 = t28 * t90;
+        let t95 = t34 * t93;
+        let t96 = neg_mul_add(t30, t95, t94);
+        let t97 = t25 * t96;
+        let t98 = mul_add(t26, t95, t97);
+        let t99 = mul_sub(t24, t87, t98);
+        let t100 = 0.5 * t99;
+        let t101 = 0.5 * t96;
+        let t102 = 0.5 * t95;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t103 = t7 * t100;
+        let t104 = t8 * t100;
+        let t105 = t53 + t103;
+        let t106 = t54 + t104;
+        let t107 = t96 + t99;
+        let t108 = t55 + t103;
+        let t109 = mul_add(0.2, t107, t104);
+        let t110 = t56 + t109;
+        let t111 = mul_add(0.4, t107, t104);
+        let t112 = t1 * t103;
+        let t113 = t1 * t111;
+        let t114 = mul_add(t0, t111, t112);
+        let t115 = neg_mul_add(t0, t103, t113);
+        let t116 = t59 + t114;
+        let t117 = t60 + t115;
+        let t118 = t95 + t107;
+        let t119 = t61 + t114;
+        let t120 = mul_add(0.15, t118, t115);
+        let t121 = t62 + t120;
         (
             t0,
             t1,
+            t7,
             t8,
-            t9,
+            t24,
+            t25,
+            t26,
+            t28,
             t30,
-            t31,
-            t32,
-            t35,
+            t34,
             t38,
-            t43,
+            t39,
+            t40,
+            t41,
+            t45,
+            t46,
             t47,
             t48,
             t49,
-            t51,
-            t58,
-            t59,
-            t60,
-            t62,
-            t63,
-            t64,
+            t50,
             t69,
             t70,
-            t73,
-            t74,
-            t79,
-            t80,
-            t83,
-            t84,
+            t76,
+            t77,
             t95,
             t96,
-            t97,
+            t99,
+            t100,
+            t101,
+            t102,
+            t103,
             t105,
             t106,
+            t107,
             t108,
+            t109,
+            t110,
             t114,
+            t116,
+            t117,
+            t118,
+            t119,
+            t120,
+            t121,
         )
     };
     let (
+        t124,
+        t125,
         t132,
-        t134,
-        t138,
+        t133,
+        t135,
+        t136,
         t139,
-        t140,
-        t141,
-        t144,
-        t145,
-        t146,
-        t147,
-        t150,
-        t159,
-        t160,
-        t161,
-        t162,
-        t165,
-        t168,
-        t169,
-        t178,
-        t179,
+        t153,
+        t180,
         t181,
-        t182,
-        t185,
+        t189,
         t190,
-        t191,
-        t201,
-        t203,
-        t205,
         t210,
         t211,
+        t214,
+        t215,
+        t216,
+        t218,
+        t220,
         t221,
+        t222,
         t223,
         t224,
+        t225,
+        t226,
+        t230,
         t232,
+        t233,
         t234,
         t235,
-        t246,
-        t247,
-        t248,
+        t236,
+        t237,
     ) = {
-        // q'' = M^-1 (K (p - q) - h)
-        let t115 = p0 - q0;
-        let t116 = 200.0 * t115;
-        let t117 = p1 - q1;
-        let t118 = 150.0 * t117;
-        let t119 = p2 - q2;
-        let t120 = 100.0 * t119;
-        let t121 = t116 - t114;
-        let t122 = t118 - t108;
-        let t123 = t120 - t97;
-        let t124 = t31 * t121;
-        let t125 = t122 - t124;
-        let t126 = t32 * t121;
-        let t127 = t38 * t125;
-        let t128 = t126 + t127;
-        let t129 = t123 - t128;
-        let t130 = t30 * t121;
-        let t131 = t35 * t125;
-        let t132 = t43 * t129;
-        let t133 = t38 * t132;
-        let t134 = t131 - t133;
-        let t135 = t31 * t134;
-        let t136 = t32 * t132;
-        let t137 = t135 + t136;
-        let t138 = t130 - t137;
-        let t139 = 0.5 * t138;
-        let t140 = 0.5 * t134;
-        let t141 = 0.5 * t132;
-        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t142 = t8 * t139;
-        let t143 = t9 * t139;
-        let t144 = t69 + t142;
-        let t145 = t70 + t143;
-        let t146 = t134 + t138;
-        let t147 = t73 + t142;
-        let t148 = 0.2 * t146;
-        let t149 = t143 + t148;
-        let t150 = t74 + t149;
-        let t151 = 0.4 * t146;
-        let t152 = t143 + t151;
-        let t153 = t1 * t142;
-        let t154 = t0 * t152;
-        let t155 = t0 * t142;
-        let t156 = t1 * t152;
-        let t157 = t153 + t154;
-        let t158 = t156 - t155;
-        let t159 = t79 + t157;
-        let t160 = t80 + t158;
-        let t161 = t132 + t146;
-        let t162 = t83 + t157;
-        let t163 = 0.15 * t161;
-        let t164 = t158 + t163;
-        let t165 = t84 + t164;
         // forces, order 0: contribution of q[2] (backward pass)
-        let t166 = 0.5 * t157;
-        let t167 = 0.5 * t164;
-        let t168 = t95 + t166;
-        let t169 = t96 + t167;
-        let t170 = t1 * t166;
-        let t171 = t0 * t167;
-        let t172 = t0 * t166;
-        let t173 = t1 * t167;
-        let t174 = t170 - t171;
-        let t175 = t172 + t173;
-        let t176 = t142 + t174;
-        let t177 = t149 + t175;
-        let t178 = t105 + t176;
-        let t179 = t106 + t177;
+        let t122 = 0.5 * t114;
+        let t123 = 0.5 * t120;
+        let t124 = t69 + t122;
+        let t125 = t70 + t123;
+        let t126 = t1 * t122;
+        let t127 = t0 * t122;
+        let t128 = neg_mul_add(t0, t123, t126);
+        let t129 = mul_add(t1, t123, t127);
+        let t130 = t103 + t128;
+        let t131 = t109 + t129;
+        let t132 = t76 + t130;
+        let t133 = t77 + t131;
         // body velocity jets, order 2 (q[3] unknown: 0)
-        let t180 = qd0 * qd0;
-        let t181 = -0.5 * t180;
-        let t182 = qd0 * t64;
-        let t183 = qd0 * t63;
-        let t184 = qd1 * qd1;
-        let t185 = -0.5 * t184;
-        let t186 = t9 * t182;
-        let t187 = t8 * t183;
-        let t188 = t8 * t182;
-        let t189 = t9 * t183;
-        let t190 = t186 - t187;
-        let t191 = t188 + t189;
-        let t192 = qd1 * t145;
-        let t193 = qd1 * t144;
-        let t194 = t47 * t185;
-        let t195 = t48 * t140;
-        let t196 = t47 * t140;
-        let t197 = t48 * t185;
-        let t198 = t194 + t195;
-        let t199 = t197 - t196;
-        let t200 = t190 + t192;
-        let t201 = t198 + t200;
-        let t202 = t191 + t193;
-        let t203 = t199 - t202;
-        let t204 = qd2 * qd2;
-        let t205 = -0.5 * t204;
-        let t206 = t1 * t201;
-        let t207 = t0 * t203;
-        let t208 = t0 * t201;
-        let t209 = t1 * t203;
-        let t210 = t206 + t207;
-        let t211 = t209 - t208;
-        let t212 = qd2 * t160;
-        let t213 = qd2 * t159;
-        let t214 = t58 * t205;
-        let t215 = t59 * t141;
-        let t216 = t58 * t141;
-        let t217 = t59 * t205;
-        let t218 = t214 + t215;
-        let t219 = t217 - t216;
-        let t220 = t210 + t212;
-        let t221 = t218 + t220;
-        let t222 = t211 - t213;
-        let t223 = t219 + t222;
+        let t134 = qd0 * qd0;
+        let t135 = -0.5 * t134;
+        let t136 = qd0 * t50;
+        let t137 = qd0 * t49;
+        let t138 = qd1 * qd1;
+        let t139 = -0.5 * t138;
+        let t140 = t8 * t136;
+        let t141 = t7 * t136;
+        let t142 = neg_mul_add(t7, t137, t140);
+        let t143 = mul_add(t8, t137, t141);
+        let t144 = t38 * t139;
+        let t145 = t39 * t139;
+        let t146 = mul_add(t39, t101, t144);
+        let t147 = neg_mul_add(t38, t101, t145);
+        let t148 = mul_add(qd1, t106, t142);
+        let t149 = t146 + t148;
+        let t150 = mul_add(qd1, t105, t143);
+        let t151 = t147 - t150;
+        let t152 = qd2 * qd2;
+        let t153 = -0.5 * t152;
+        let t154 = t1 * t149;
+        let t155 = t1 * t151;
+        let t156 = mul_add(t0, t151, t154);
+        let t157 = neg_mul_add(t0, t149, t155);
+        let t158 = t45 * t153;
+        let t159 = t46 * t153;
+        let t160 = mul_add(t46, t102, t158);
+        let t161 = neg_mul_add(t45, t102, t159);
+        let t162 = mul_add(qd2, t117, t156);
+        let t163 = t160 + t162;
+        let t164 = neg_mul_add(qd2, t116, t157);
+        let t165 = t161 + t164;
         // body forces about the COM, order 1
-        let t224 = -0.5 * t183;
-        let t225 = 2.0 * t201;
-        let t226 = 2.0 * t203;
-        let t227 = t49 * t150;
-        let t228 = t49 * t147;
-        let t229 = t51 * t146;
-        let t230 = t47 * t146;
-        let t231 = t225 - t227;
-        let t232 = t231 - t229;
-        let t233 = t226 + t228;
-        let t234 = t230 + t233;
-        let t235 = 0.2 * t234;
-        let t236 = 2.0 * t221;
-        let t237 = 2.0 * t223;
-        let t238 = t60 * t165;
-        let t239 = t60 * t162;
-        let t240 = t62 * t161;
-        let t241 = t58 * t161;
-        let t242 = t236 - t238;
-        let t243 = t242 - t240;
-        let t244 = t237 + t239;
-        let t245 = t241 + t244;
-        let t246 = 0.5 * t243;
-        let t247 = 0.5 * t245;
-        let t248 = 0.075 * t245;
+        let t166 = -0.5 * t137;
+        let t167 = 2.0 * t149;
+        let t168 = 2.0 * t151;
+        let t169 = neg_mul_add(t40, t110, t167);
+        let t170 = neg_mul_add(t41, t107, t169);
+        let t171 = mul_add(t40, t108, t168);
+        let t172 = mul_add(t38, t107, t171);
+        let t173 = 0.2 * t172;
+        let t174 = 2.0 * t163;
+        let t175 = 2.0 * t165;
+        let t176 = neg_mul_add(t47, t121, t174);
+        let t177 = neg_mul_add(t48, t118, t176);
+        let t178 = mul_add(t47, t119, t175);
+        let t179 = mul_add(t45, t118, t178);
+        let t180 = 0.5 * t177;
+        let t181 = 0.5 * t179;
+        let t182 = 0.075 * t179;
+        // backward pass, order 1: subtree forces and joint torques
+        let t183 = neg_mul_add(qd2, t125, t180);
+        let t184 = mul_add(qd2, t124, t181);
+        let t185 = t1 * t183;
+        let t186 = t0 * t183;
+        let t187 = neg_mul_add(t0, t184, t185);
+        let t188 = mul_add(t1, t184, t186);
+        let t189 = t170 + t187;
+        let t190 = t172 + t188;
+        let t191 = mul_add(0.4, t188, t173);
+        let t192 = t182 + t191;
+        let t193 = neg_mul_add(qd1, t133, t189);
+        let t194 = mul_add(qd1, t132, t190);
+        let t195 = t7 * t193;
+        let t196 = mul_add(t8, t194, t195);
+        let t197 = mul_add(0.5, t196, t166);
+        let t198 = t192 + t197;
+        // q''' = M^-1 (K (p' - q') - R_1)
+        let t199 = pd0 - qd0;
+        let t200 = pd1 - qd1;
+        let t201 = pd2 - qd2;
+        let t202 = mul_sub(200.0, t199, t198);
+        let t203 = mul_sub(150.0, t200, t192);
+        let t204 = mul_sub(100.0, t201, t182);
+        let t205 = neg_mul_add(t25, t202, t203);
+        let t206 = t26 * t202;
+        let t207 = mul_add(t30, t205, t206);
+        let t208 = t204 - t207;
+        let t209 = t28 * t205;
+        let t210 = t34 * t208;
+        let t211 = neg_mul_add(t30, t210, t209);
+        let t212 = t25 * t211;
+        let t213 = mul_add(t26, t210, t212);
+        let t214 = mul_sub(t24, t202, t213);
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t215 = 0.5 * t214;
+        let t216 = 0.5 * t211;
+        let t217 = 0.25 * t214;
+        let t218 = t7 * t217;
+        let t219 = t8 * t217;
+        let t220 = t142 + t218;
+        let t221 = t219 - t143;
+        let t222 = t215 + t216;
+        let t223 = t149 + t218;
+        let t224 = mul_add(0.2, t222, t219);
+        let t225 = t151 + t224;
+        let t226 = 0.5 * t210;
+        let t227 = mul_add(0.4, t222, t219);
+        let t228 = t1 * t218;
+        let t229 = t1 * t227;
+        let t230 = mul_add(t0, t227, t228);
+        let t231 = neg_mul_add(t0, t218, t229);
+        let t232 = t156 + t230;
+        let t233 = t157 + t231;
+        let t234 = t222 + t226;
+        let t235 = t163 + t230;
+        let t236 = mul_add(0.15, t234, t231);
+        let t237 = t165 + t236;
         (
+            t124,
+            t125,
             t132,
-            t134,
-            t138,
+            t133,
+            t135,
+            t136,
             t139,
-            t140,
-            t141,
-            t144,
-            t145,
-            t146,
-            t147,
-            t150,
-            t159,
-            t160,
-            t161,
-            t162,
-            t165,
-            t168,
-            t169,
-            t178,
-            t179,
+            t153,
+            t180,
             t181,
-            t182,
-            t185,
+            t189,
             t190,
-            t191,
-            t201,
-            t203,
-            t205,
             t210,
             t211,
+            t214,
+            t215,
+            t216,
+            t218,
+            t220,
             t221,
+            t222,
             t223,
             t224,
+            t225,
+            t226,
+            t230,
             t232,
+            t233,
             t234,
             t235,
+            t236,
+            t237,
+        )
+    };
+    let (
+        t238,
+        t239,
+        t246,
+        t247,
+        t252,
+        t254,
+        t256,
+        t260,
+        t261,
+        t264,
+        t269,
+        t270,
+        t273,
+        t274,
+        t285,
+        t288,
+        t292,
+        t293,
+        t296,
+        t297,
+        t308,
+        t311,
+        t336,
+        t337,
+        t338,
+        t351,
+        t352,
+        t354,
+        t366,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t238 = t180 + t230;
+        let t239 = t181 + t236;
+        let t240 = t1 * t230;
+        let t241 = t0 * t230;
+        let t242 = neg_mul_add(t0, t236, t240);
+        let t243 = mul_add(t1, t236, t241);
+        let t244 = mul_add(2.0, t218, t242);
+        let t245 = mul_add(2.0, t224, t243);
+        let t246 = t189 + t244;
+        let t247 = t190 + t245;
+        let t248 = q0 - p0;
+        let t249 = q1 - p1;
+        let t250 = q2 - p2;
+        let t251 = neg_mul_add(0.2, pd0, m0);
+        let t252 = mul_add(200.0, t248, t251);
+        let t253 = neg_mul_add(0.1, pd1, m1);
+        let t254 = mul_add(150.0, t249, t253);
+        let t255 = neg_mul_add(0.05, pd2, m2);
+        let t256 = mul_add(100.0, t250, t255);
+        // body velocity jets, order 3 (q[4] unknown: 0)
+        let t257 = qd0 * t100;
+        let t258 = mul_add(qd0, t135, t215);
+        let t259 = mul_add(qd0, t99, t257);
+        let t260 = 0.3333333333333333 * t258;
+        let t261 = -0.3333333333333333 * t259;
+        let t262 = t49 * t135;
+        let t263 = t50 * t135;
+        let t264 = mul_add(t50, t100, t262);
+        let t265 = neg_mul_add(t49, t100, t263);
+        let t266 = qd1 * t101;
+        let t267 = mul_add(qd1, t139, t216);
+        let t268 = mul_add(qd1, t96, t266);
+        let t269 = 0.3333333333333333 * t267;
+        let t270 = -0.3333333333333333 * t268;
+        let t271 = t8 * t264;
+        let t272 = t8 * t265;
+        let t273 = mul_add(t7, t265, t271);
+        let t274 = neg_mul_add(t7, t264, t272);
+        let t275 = t105 * t139;
+        let t276 = t106 * t139;
+        let t277 = mul_add(t101, t106, t275);
+        let t278 = neg_mul_add(t101, t105, t276);
+        let t279 = t38 * t270;
+        let t280 = t39 * t270;
+        let t281 = mul_add(t39, t269, t279);
+        let t282 = neg_mul_add(t38, t269, t280);
+        let t283 = mul_add(qd1, t221, t273);
+        let t284 = t277 + t281;
+        let t285 = t283 + t284;
+        let t286 = neg_mul_add(qd1, t220, t274);
+        let t287 = t278 + t282;
+        let t288 = t286 + t287;
+        let t289 = qd2 * t102;
+        let t290 = mul_add(qd2, t153, t226);
+        let t291 = mul_add(qd2, t95, t289);
+        let t292 = 0.3333333333333333 * t290;
+        let t293 = -0.3333333333333333 * t291;
+        let t294 = t1 * t285;
+        let t295 = t1 * t288;
+        let t296 = mul_add(t0, t288, t294);
+        let t297 = neg_mul_add(t0, t285, t295);
+        let t298 = t116 * t153;
+        let t299 = t117 * t153;
+        let t300 = mul_add(t102, t117, t298);
+        let t301 = neg_mul_add(t102, t116, t299);
+        let t302 = t45 * t293;
+        let t303 = t46 * t293;
+        let t304 = mul_add(t46, t292, t302);
+        let t305 = neg_mul_add(t45, t292, t303);
+        let t306 = mul_add(qd2, t233, t296);
+        let t307 = t300 + t304;
+        let t308 = t306 + t307;
+        let t309 = neg_mul_add(qd2, t232, t297);
+        let t310 = t301 + t305;
+        let t311 = t309 + t310;
+        // body forces about the COM, order 2
+        let t312 = 3.0 * t265;
+        let t313 = mul_add(qd0, t136, t312);
+        let t314 = mul_add(t49, t99, t313);
+        let t315 = 0.5 * t314;
+        let t316 = 3.0 * t285;
+        let t317 = 3.0 * t288;
+        let t318 = t107 * t110;
+        let t319 = t107 * t108;
+        let t320 = neg_mul_add(t40, t225, t316);
+        let t321 = mul_add(t41, t222, t318);
+        let t322 = t320 - t321;
+        let t323 = mul_add(t40, t223, t317);
+        let t324 = mul_add(t38, t222, t319);
+        let t325 = t323 + t324;
+        let t326 = 0.2 * t325;
+        let t327 = 3.0 * t308;
+        let t328 = 3.0 * t311;
+        let t329 = t118 * t121;
+        let t330 = t118 * t119;
+        let t331 = neg_mul_add(t47, t237, t327);
+        let t332 = mul_add(t48, t234, t329);
+        let t333 = t331 - t332;
+        let t334 = mul_add(t47, t235, t328);
+        let t335 = mul_add(t45, t234, t330);
+        let t336 = t334 + t335;
+        let t337 = 0.5 * t333;
+        let t338 = 0.5 * t336;
+        // backward pass, order 2: subtree forces and joint torques
+        let t339 = t124 * t153;
+        let t340 = t102 * t124;
+        let t341 = neg_mul_add(t102, t125, t339);
+        let t342 = mul_add(t125, t153, t340);
+        let t343 = neg_mul_add(qd2, t239, t337);
+        let t344 = t341 + t343;
+        let t345 = mul_add(qd2, t238, t338);
+        let t346 = t342 + t345;
+        let t347 = t1 * t344;
+        let t348 = t0 * t344;
+        let t349 = neg_mul_add(t0, t346, t347);
+        let t350 = mul_add(t1, t346, t348);
+        let t351 = t322 + t349;
+        let t352 = t325 + t350;
+        let t353 = mul_add(0.4, t350, t326);
+        let t354 = mul_add(0.075, t336, t353);
+        let t355 = t132 * t139;
+        let t356 = t101 * t132;
+        let t357 = neg_mul_add(t101, t133, t355);
+        let t358 = mul_add(t133, t139, t356);
+        let t359 = neg_mul_add(qd1, t247, t351);
+        let t360 = t357 + t359;
+        let t361 = mul_add(qd1, t246, t352);
+        let t362 = t358 + t361;
+        let t363 = t7 * t360;
+        let t364 = mul_add(t8, t362, t363);
+        let t365 = mul_add(0.5, t364, t315);
+        let t366 = t354 + t365;
+        (
+            t238,
+            t239,
             t246,
             t247,
-            t248,
-        )
-    };
-    let (
-        t291,
-        t293,
-        t297,
-        t298,
-        t299,
-        t303,
-        t304,
-        t305,
-        t306,
-        t309,
-        t310,
-        t319,
-        t320,
-        t321,
-        t322,
-        t325,
-        t326,
-        t327,
-        t338,
-        t339,
-        t348,
-        t349,
-        t352,
-        t353,
-        t356,
-        t357,
-        t363,
-        t364,
-        t369,
-        t370,
-        t376,
-        t377,
-        t382,
-        t383,
-        t400,
-        t403,
-        t409,
-        t410,
-        t415,
-        t416,
-        t433,
-        t436,
-    ) = {
-        // backward pass, order 1: subtree forces and joint torques
-        let t249 = qd2 * t169;
-        let t250 = qd2 * t168;
-        let t251 = t246 - t249;
-        let t252 = t247 + t250;
-        let t253 = t1 * t251;
-        let t254 = t0 * t252;
-        let t255 = t0 * t251;
-        let t256 = t1 * t252;
-        let t257 = t253 - t254;
-        let t258 = t255 + t256;
-        let t259 = 0.4 * t258;
-        let t260 = t232 + t257;
-        let t261 = t234 + t258;
-        let t262 = t235 + t259;
-        let t263 = t248 + t262;
-        let t264 = qd1 * t179;
-        let t265 = qd1 * t178;
-        let t266 = t260 - t264;
-        let t267 = t261 + t265;
-        let t268 = t8 * t266;
-        let t269 = t9 * t267;
-        let t270 = t268 + t269;
-        let t271 = 0.5 * t270;
-        let t272 = t224 + t271;
-        let t273 = t263 + t272;
-        // q''' = M^-1 (K (p' - q') - R_1)
-        let t274 = pd0 - qd0;
-        let t275 = 200.0 * t274;
-        let t276 = pd1 - qd1;
-        let t277 = 150.0 * t276;
-        let t278 = pd2 - qd2;
-        let t279 = 100.0 * t278;
-        let t280 = t275 - t273;
-        let t281 = t277 - t263;
-        let t282 = t279 - t248;
-        let t283 = t31 * t280;
-        let t284 = t281 - t283;
-        let t285 = t32 * t280;
-        let t286 = t38 * t284;
-        let t287 = t285 + t286;
-        let t288 = t282 - t287;
-        let t289 = t30 * t280;
-        let t290 = t35 * t284;
-        let t291 = t43 * t288;
-        let t292 = t38 * t291;
-        let t293 = t290 - t292;
-        let t294 = t31 * t293;
-        let t295 = t32 * t291;
-        let t296 = t294 + t295;
-        let t297 = t289 - t296;
-        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t298 = 0.5 * t297;
-        let t299 = 0.5 * t293;
-        let t300 = 0.25 * t297;
-        let t301 = t8 * t300;
-        let t302 = t9 * t300;
-        let t303 = t190 + t301;
-        let t304 = t302 - t191;
-        let t305 = t298 + t299;
-        let t306 = t201 + t301;
-        let t307 = 0.2 * t305;
-        let t308 = t302 + t307;
-        let t309 = t203 + t308;
-        let t310 = 0.5 * t291;
-        let t311 = 0.4 * t305;
-        let t312 = t302 + t311;
-        let t313 = t1 * t301;
-        let t314 = t0 * t312;
-        let t315 = t0 * t301;
-        let t316 = t1 * t312;
-        let t317 = t313 + t314;
-        let t318 = t316 - t315;
-        let t319 = t210 + t317;
-        let t320 = t211 + t318;
-        let t321 = t305 + t310;
-        let t322 = t221 + t317;
-        let t323 = 0.15 * t321;
-        let t324 = t318 + t323;
-        let t325 = t223 + t324;
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t326 = t246 + t317;
-        let t327 = t247 + t324;
-        let t328 = 2.0 * t301;
-        let t329 = 2.0 * t308;
-        let t330 = t1 * t317;
-        let t331 = t0 * t324;
-        let t332 = t0 * t317;
-        let t333 = t1 * t324;
-        let t334 = t330 - t331;
-        let t335 = t332 + t333;
-        let t336 = t328 + t334;
-        let t337 = t329 + t335;
-        let t338 = t260 + t336;
-        let t339 = t261 + t337;
-        let t340 = q0 - p0;
-        let t341 = 200.0 * t340;
-        let t342 = q1 - p1;
-        let t343 = 150.0 * t342;
-        let t344 = q2 - p2;
-        let t345 = 100.0 * t344;
-        let t346 = 0.2 * pd0;
-        let t347 = m0 - t346;
-        let t348 = t341 + t347;
-        let t349 = 12.5 * t348;
-        let t350 = 0.1 * pd1;
-        let t351 = m1 - t350;
-        let t352 = t343 + t351;
-        let t353 = 25.0 * t352;
-        let t354 = 0.05 * pd2;
-        let t355 = m2 - t354;
-        let t356 = t345 + t355;
-        let t357 = 50.0 * t356;
-        // body velocity jets, order 3 (q[4] unknown: 0)
-        let t358 = qd0 * t181;
-        let t359 = qd0 * t139;
-        let t360 = qd0 * t138;
-        let t361 = t298 + t358;
-        let t362 = t359 + t360;
-        let t363 = 0.3333333333333333 * t361;
-        let t364 = -0.3333333333333333 * t362;
-        let t365 = t63 * t181;
-        let t366 = t64 * t139;
-        let t367 = t63 * t139;
-        let t368 = t64 * t181;
-        let t369 = t365 + t366;
-        let t370 = t368 - t367;
-        let t371 = qd1 * t185;
-        let t372 = qd1 * t140;
-        let t373 = qd1 * t134;
-        let t374 = t299 + t371;
-        let t375 = t372 + t373;
-        let t376 = 0.3333333333333333 * t374;
-        let t377 = -0.3333333333333333 * t375;
-        let t378 = t9 * t369;
-        let t379 = t8 * t370;
-        let t380 = t8 * t369;
-        let t381 = t9 * t370;
-        let t382 = t378 + t379;
-        let t383 = t381 - t380;
-        let t384 = qd1 * t304;
-        let t385 = qd1 * t303;
-        let t386 = t144 * t185;
-        let t387 = t140 * t145;
-        let t388 = t140 * t144;
-        let t389 = t145 * t185;
-        let t390 = t386 + t387;
-        let t391 = t389 - t388;
-        let t392 = t47 * t377;
-        let t393 = t48 * t376;
-        let t394 = t47 * t376;
-        let t395 = t48 * t377;
-        let t396 = t392 + t393;
-        let t397 = t395 - t394;
-        let t398 = t382 + t384;
-        let t399 = t390 + t396;
-        let t400 = t398 + t399;
-        let t401 = t383 - t385;
-        let t402 = t391 + t397;
-        let t403 = t401 + t402;
-        let t404 = qd2 * t205;
-        let t405 = qd2 * t141;
-        let t406 = qd2 * t132;
-        let t407 = t310 + t404;
-        let t408 = t405 + t406;
-        let t409 = 0.3333333333333333 * t407;
-        let t410 = -0.3333333333333333 * t408;
-        let t411 = t1 * t400;
-        let t412 = t0 * t403;
-        let t413 = t0 * t400;
-        let t414 = t1 * t403;
-        let t415 = t411 + t412;
-        let t416 = t414 - t413;
-        let t417 = qd2 * t320;
-        let t418 = qd2 * t319;
-        let t419 = t159 * t205;
-        let t420 = t141 * t160;
-        let t421 = t141 * t159;
-        let t422 = t160 * t205;
-        let t423 = t419 + t420;
-        let t424 = t422 - t421;
-        let t425 = t58 * t410;
-        let t426 = t59 * t409;
-        let t427 = t58 * t409;
-        let t428 = t59 * t410;
-        let t429 = t425 + t426;
-        let t430 = t428 - t427;
-        let t431 = t415 + t417;
-        let t432 = t423 + t429;
-        let t433 = t431 + t432;
-        let t434 = t416 - t418;
-        let t435 = t424 + t430;
-        let t436 = t434 + t435;
-        (
-            t291,
+            t252,
+            t254,
+            t256,
+            t260,
+            t261,
+            t264,
+            t269,
+            t270,
+            t273,
+            t274,
+            t285,
+            t288,
+            t292,
             t293,
+            t296,
             t297,
-            t298,
-            t299,
-            t303,
-            t304,
-            t305,
-            t306,
-            t309,
-            t310,
-            t319,
-            t320,
-            t321,
-            t322,
-            t325,
-            t326,
-            t327,
+            t308,
+            t311,
+            t336,
+            t337,
             t338,
-            t339,
-            t348,
-            t349,
+            t351,
             t352,
-            t353,
-            t356,
-            t357,
-            t363,
-            t364,
-            t369,
-            t370,
-            t376,
-            t377,
-            t382,
-            t383,
-            t400,
-            t403,
-            t409,
-            t410,
-            t415,
-            t416,
-            t433,
-            t436,
+            t354,
+            t366,
         )
     };
     let (
-        t472,
-        t473,
-        t494,
-        t495,
-        t536,
-        t538,
-        t542,
-        t544,
-        t546,
-        t548,
-        t549,
-        t550,
-        t551,
-        t553,
-        t554,
-        t555,
-        t562,
-        t564,
-        t565,
-        t566,
-        t567,
-        t569,
-        t570,
+        t381,
+        t382,
+        t385,
+        t392,
+        t393,
+        t395,
+        t404,
+        t405,
+        t407,
+        t410,
+        t411,
+        t418,
+        t419,
+        t423,
+        t451,
+        t455,
+        t483,
+        t487,
     ) = {
-        // body forces about the COM, order 2
-        let t437 = 3.0 * t370;
-        let t438 = qd0 * t182;
-        let t439 = t63 * t138;
-        let t440 = t437 + t438;
-        let t441 = t439 + t440;
-        let t442 = 0.5 * t441;
-        let t443 = 3.0 * t400;
-        let t444 = 3.0 * t403;
-        let t445 = t49 * t309;
-        let t446 = t49 * t306;
-        let t447 = t146 * t150;
-        let t448 = t146 * t147;
-        let t449 = t51 * t305;
-        let t450 = t47 * t305;
-        let t451 = t443 - t445;
-        let t452 = t447 + t449;
-        let t453 = t451 - t452;
-        let t454 = t444 + t446;
-        let t455 = t448 + t450;
-        let t456 = t454 + t455;
-        let t457 = 0.2 * t456;
-        let t458 = 3.0 * t433;
-        let t459 = 3.0 * t436;
-        let t460 = t60 * t325;
-        let t461 = t60 * t322;
-        let t462 = t161 * t165;
-        let t463 = t161 * t162;
-        let t464 = t62 * t321;
-        let t465 = t58 * t321;
-        let t466 = t458 - t460;
-        let t467 = t462 + t464;
-        let t468 = t466 - t467;
-        let t469 = t459 + t461;
-        let t470 = t463 + t465;
-        let t471 = t469 + t470;
-        let t472 = 0.5 * t468;
-        let t473 = 0.5 * t471;
-        let t474 = 0.075 * t471;
-        // backward pass, order 2: subtree forces and joint torques
-        let t475 = qd2 * t327;
-        let t476 = qd2 * t326;
-        let t477 = t168 * t205;
-        let t478 = t141 * t169;
-        let t479 = t141 * t168;
-        let t480 = t169 * t205;
-        let t481 = t477 - t478;
-        let t482 = t479 + t480;
-        let t483 = t472 - t475;
-        let t484 = t481 + t483;
-        let t485 = t473 + t476;
-        let t486 = t482 + t485;
-        let t487 = t1 * t484;
-        let t488 = t0 * t486;
-        let t489 = t0 * t484;
-        let t490 = t1 * t486;
-        let t491 = t487 - t488;
-        let t492 = t489 + t490;
-        let t493 = 0.4 * t492;
-        let t494 = t453 + t491;
-        let t495 = t456 + t492;
-        let t496 = t457 + t493;
-        let t497 = t474 + t496;
-        let t498 = qd1 * t339;
-        let t499 = qd1 * t338;
-        let t500 = t178 * t185;
-        let t501 = t140 * t179;
-        let t502 = t140 * t178;
-        let t503 = t179 * t185;
-        let t504 = t500 - t501;
-        let t505 = t502 + t503;
-        let t506 = t494 - t498;
-        let t507 = t504 + t506;
-        let t508 = t495 + t499;
-        let t509 = t505 + t508;
-        let t510 = t8 * t507;
-        let t511 = t9 * t509;
-        let t512 = t510 + t511;
-        let t513 = 0.5 * t512;
-        let t514 = t442 + t513;
-        let t515 = t497 + t514;
         // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t516 = t349 - t138;
-        let t517 = 200.0 * t516;
-        let t518 = t353 - t134;
-        let t519 = 150.0 * t518;
-        let t520 = t357 - t132;
-        let t521 = 100.0 * t520;
-        let t522 = 2.0 * t515;
-        let t523 = t517 - t522;
-        let t524 = 2.0 * t497;
-        let t525 = t519 - t524;
-        let t526 = 0.15 * t471;
-        let t527 = t521 - t526;
-        let t528 = t31 * t523;
-        let t529 = t525 - t528;
-        let t530 = t32 * t523;
-        let t531 = t38 * t529;
-        let t532 = t530 + t531;
-        let t533 = t527 - t532;
-        let t534 = t30 * t523;
-        let t535 = t35 * t529;
-        let t536 = t43 * t533;
-        let t537 = t38 * t536;
-        let t538 = t535 - t537;
-        let t539 = t31 * t538;
-        let t540 = t32 * t536;
-        let t541 = t539 + t540;
-        let t542 = t534 - t541;
+        let t367 = mul_sub(12.5, t252, t99);
+        let t368 = 200.0 * t367;
+        let t369 = mul_sub(25.0, t254, t96);
+        let t370 = 150.0 * t369;
+        let t371 = mul_sub(50.0, t256, t95);
+        let t372 = 100.0 * t371;
+        let t373 = neg_mul_add(2.0, t366, t368);
+        let t374 = neg_mul_add(2.0, t354, t370);
+        let t375 = neg_mul_add(0.15, t336, t372);
+        let t376 = neg_mul_add(t25, t373, t374);
+        let t377 = t26 * t373;
+        let t378 = mul_add(t30, t376, t377);
+        let t379 = t375 - t378;
+        let t380 = t28 * t376;
+        let t381 = t34 * t379;
+        let t382 = neg_mul_add(t30, t381, t380);
+        let t383 = t25 * t382;
+        let t384 = mul_add(t26, t381, t383);
+        let t385 = mul_sub(t24, t373, t384);
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t543 = 0.16666666666666666 * t542;
-        let t544 = 0.16666666666666666 * t538;
-        let t545 = 0.08333333333333333 * t542;
-        let t546 = t8 * t545;
-        let t547 = t9 * t545;
-        let t548 = t382 + t546;
-        let t549 = t383 + t547;
-        let t550 = t543 + t544;
-        let t551 = t400 + t546;
-        let t552 = 0.2 * t550;
-        let t553 = t547 + t552;
-        let t554 = t403 + t553;
-        let t555 = 0.16666666666666666 * t536;
-        let t556 = 0.4 * t550;
-        let t557 = t547 + t556;
-        let t558 = t1 * t546;
-        let t559 = t0 * t557;
-        let t560 = t0 * t546;
-        let t561 = t1 * t557;
-        let t562 = t558 + t559;
-        let t563 = t561 - t560;
-        let t564 = t415 + t562;
-        let t565 = t416 + t563;
-        let t566 = t550 + t555;
-        let t567 = t433 + t562;
-        let t568 = 0.15 * t566;
-        let t569 = t563 + t568;
-        let t570 = t436 + t569;
+        let t386 = 0.16666666666666666 * t382;
+        let t387 = 0.08333333333333333 * t385;
+        let t388 = t7 * t387;
+        let t389 = t8 * t387;
+        let t390 = t273 + t388;
+        let t391 = t274 + t389;
+        let t392 = mul_add(0.16666666666666666, t385, t386);
+        let t393 = t285 + t388;
+        let t394 = mul_add(0.2, t392, t389);
+        let t395 = t288 + t394;
+        let t396 = 0.16666666666666666 * t381;
+        let t397 = mul_add(0.4, t392, t389);
+        let t398 = t1 * t388;
+        let t399 = t1 * t397;
+        let t400 = mul_add(t0, t397, t398);
+        let t401 = neg_mul_add(t0, t388, t399);
+        let t402 = t296 + t400;
+        let t403 = t297 + t401;
+        let t404 = t392 + t396;
+        let t405 = t308 + t400;
+        let t406 = mul_add(0.15, t404, t401);
+        let t407 = t311 + t406;
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t408 = 1.5 * t400;
+        let t409 = 1.5 * t406;
+        let t410 = t337 + t408;
+        let t411 = t338 + t409;
+        let t412 = t1 * t408;
+        let t413 = t0 * t408;
+        let t414 = neg_mul_add(t0, t409, t412);
+        let t415 = mul_add(t1, t409, t413);
+        let t416 = mul_add(3.0, t388, t414);
+        let t417 = mul_add(3.0, t394, t415);
+        let t418 = t351 + t416;
+        let t419 = t352 + t417;
+        // body velocity jets, order 4 (q[5] unknown: 0)
+        let t420 = t49 * t261;
+        let t421 = t50 * t261;
+        let t422 = mul_add(t50, t260, t420);
+        let t423 = neg_mul_add(t49, t260, t421);
+        let t424 = qd1 * t270;
+        let t425 = qd1 * t269;
+        let t426 = mul_add(t96, t139, t424);
+        let t427 = t386 + t426;
+        let t428 = mul_add(t96, t101, t425);
+        let t429 = mul_add(qd1, t216, t428);
+        let t430 = 0.25 * t427;
+        let t431 = -0.25 * t429;
+        let t432 = t8 * t422;
+        let t433 = t8 * t423;
+        let t434 = mul_add(t7, t423, t432);
+        let t435 = neg_mul_add(t7, t422, t433);
+        let t436 = t139 * t220;
+        let t437 = t139 * t221;
+        let t438 = mul_add(t101, t221, t436);
+        let t439 = neg_mul_add(t101, t220, t437);
+        let t440 = t105 * t270;
+        let t441 = t106 * t270;
+        let t442 = mul_add(t106, t269, t440);
+        let t443 = neg_mul_add(t105, t269, t441);
+        let t444 = t38 * t431;
+        let t445 = t39 * t431;
+        let t446 = mul_add(t39, t430, t444);
+        let t447 = neg_mul_add(t38, t430, t445);
+        let t448 = mul_add(qd1, t391, t434);
+        let t449 = t438 + t442;
+        let t450 = t448 + t449;
+        let t451 = t446 + t450;
+        let t452 = neg_mul_add(qd1, t390, t435);
+        let t453 = t439 + t443;
+        let t454 = t452 + t453;
+        let t455 = t447 + t454;
+        let t456 = qd2 * t293;
+        let t457 = qd2 * t292;
+        let t458 = mul_add(t95, t153, t456);
+        let t459 = t396 + t458;
+        let t460 = mul_add(t95, t102, t457);
+        let t461 = mul_add(qd2, t226, t460);
+        let t462 = 0.25 * t459;
+        let t463 = -0.25 * t461;
+        let t464 = t1 * t451;
+        let t465 = t1 * t455;
+        let t466 = mul_add(t0, t455, t464);
+        let t467 = neg_mul_add(t0, t451, t465);
+        let t468 = t153 * t232;
+        let t469 = t153 * t233;
+        let t470 = mul_add(t102, t233, t468);
+        let t471 = neg_mul_add(t102, t232, t469);
+        let t472 = t116 * t293;
+        let t473 = t117 * t293;
+        let t474 = mul_add(t117, t292, t472);
+        let t475 = neg_mul_add(t116, t292, t473);
+        let t476 = t45 * t463;
+        let t477 = t46 * t463;
+        let t478 = mul_add(t46, t462, t476);
+        let t479 = neg_mul_add(t45, t462, t477);
+        let t480 = mul_add(qd2, t403, t466);
+        let t481 = t470 + t474;
+        let t482 = t480 + t481;
+        let t483 = t478 + t482;
+        let t484 = neg_mul_add(qd2, t402, t467);
+        let t485 = t471 + t475;
+        let t486 = t484 + t485;
+        let t487 = t479 + t486;
         (
-            t472,
-            t473,
-            t494,
-            t495,
-            t536,
-            t538,
-            t542,
-            t544,
-            t546,
-            t548,
-            t549,
-            t550,
-            t551,
-            t553,
-            t554,
-            t555,
-            t562,
-            t564,
-            t565,
-            t566,
-            t567,
-            t569,
-            t570,
+            t381,
+            t382,
+            t385,
+            t392,
+            t393,
+            t395,
+            t404,
+            t405,
+            t407,
+            t410,
+            t411,
+            t418,
+            t419,
+            t423,
+            t451,
+            t455,
+            t483,
+            t487,
         )
     };
-    let (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730) = {
-        // forces, order 2: contribution of q[4] (backward pass)
-        let t571 = 1.5 * t562;
-        let t572 = 1.5 * t569;
-        let t573 = t472 + t571;
-        let t574 = t473 + t572;
-        let t575 = 3.0 * t546;
-        let t576 = 3.0 * t553;
-        let t577 = t1 * t571;
-        let t578 = t0 * t572;
-        let t579 = t0 * t571;
-        let t580 = t1 * t572;
-        let t581 = t577 - t578;
-        let t582 = t579 + t580;
-        let t583 = t575 + t581;
-        let t584 = t576 + t582;
-        let t585 = t494 + t583;
-        let t586 = t495 + t584;
-        // body velocity jets, order 4 (q[5] unknown: 0)
-        let t587 = t63 * t364;
-        let t588 = t64 * t363;
-        let t589 = t63 * t363;
-        let t590 = t64 * t364;
-        let t591 = t587 + t588;
-        let t592 = t590 - t589;
-        let t593 = qd1 * t377;
-        let t594 = qd1 * t376;
-        let t595 = t134 * t185;
-        let t596 = t134 * t140;
-        let t597 = qd1 * t299;
-        let t598 = t593 + t595;
-        let t599 = t544 + t598;
-        let t600 = t594 + t596;
-        let t601 = t597 + t600;
-        let t602 = 0.25 * t599;
-        let t603 = -0.25 * t601;
-        let t604 = t9 * t591;
-        let t605 = t8 * t592;
-        let t606 = t8 * t591;
-        let t607 = t9 * t592;
-        let t608 = t604 + t605;
-        let t609 = t607 - t606;
-        let t610 = qd1 * t549;
-        let t611 = qd1 * t548;
-        let t612 = t185 * t303;
-        let t613 = t140 * t304;
-        let t614 = t140 * t303;
-        let t615 = t185 * t304;
-        let t616 = t612 + t613;
-        let t617 = t615 - t614;
-        let t618 = t144 * t377;
-        let t619 = t145 * t376;
-        let t620 = t144 * t376;
-        let t621 = t145 * t377;
-        let t622 = t618 + t619;
-        let t623 = t621 - t620;
-        let t624 = t47 * t603;
-        let t625 = t48 * t602;
-        let t626 = t47 * t602;
-        let t627 = t48 * t603;
-        let t628 = t624 + t625;
-        let t629 = t627 - t626;
-        let t630 = t608 + t610;
-        let t631 = t616 + t622;
-        let t632 = t630 + t631;
-        let t633 = t628 + t632;
-        let t634 = t609 - t611;
-        let t635 = t617 + t623;
-        let t636 = t634 + t635;
-        let t637 = t629 + t636;
-        let t638 = qd2 * t410;
-        let t639 = qd2 * t409;
-        let t640 = t132 * t205;
-        let t641 = t132 * t141;
-        let t642 = qd2 * t310;
-        let t643 = t638 + t640;
-        let t644 = t555 + t643;
-        let t645 = t639 + t641;
-        let t646 = t642 + t645;
-        let t647 = 0.25 * t644;
-        let t648 = -0.25 * t646;
-        let t649 = t1 * t633;
-        let t650 = t0 * t637;
-        let t651 = t0 * t633;
-        let t652 = t1 * t637;
-        let t653 = t649 + t650;
-        let t654 = t652 - t651;
-        let t655 = qd2 * t565;
-        let t656 = qd2 * t564;
-        let t657 = t205 * t319;
-        let t658 = t141 * t320;
-        let t659 = t141 * t319;
-        let t660 = t205 * t320;
-        let t661 = t657 + t658;
-        let t662 = t660 - t659;
-        let t663 = t159 * t410;
-        let t664 = t160 * t409;
-        let t665 = t159 * t409;
-        let t666 = t160 * t410;
-        let t667 = t663 + t664;
-        let t668 = t666 - t665;
-        let t669 = t58 * t648;
-        let t670 = t59 * t647;
-        let t671 = t58 * t647;
-        let t672 = t59 * t648;
-        let t673 = t669 + t670;
-        let t674 = t672 - t671;
-        let t675 = t653 + t655;
-        let t676 = t661 + t667;
-        let t677 = t675 + t676;
-        let t678 = t673 + t677;
-        let t679 = t654 - t656;
-        let t680 = t662 + t668;
-        let t681 = t679 + t680;
-        let t682 = t674 + t681;
+    let (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613) = {
         // body forces about the COM, order 3
-        let t683 = 4.0 * t592;
-        let t684 = qd0 * t369;
-        let t685 = t138 * t182;
-        let t686 = t63 * t298;
-        let t687 = t683 + t684;
-        let t688 = t685 + t686;
-        let t689 = t687 + t688;
-        let t690 = 0.5 * t689;
-        let t691 = 4.0 * t633;
-        let t692 = 4.0 * t637;
-        let t693 = t49 * t554;
-        let t694 = t49 * t551;
-        let t695 = t146 * t309;
-        let t696 = t146 * t306;
-        let t697 = t150 * t305;
-        let t698 = t147 * t305;
-        let t699 = t51 * t550;
-        let t700 = t47 * t550;
-        let t701 = t691 - t693;
-        let t702 = t695 + t697;
-        let t703 = t701 - t702;
-        let t704 = t703 - t699;
-        let t705 = t692 + t694;
-        let t706 = t696 + t698;
-        let t707 = t705 + t706;
-        let t708 = t700 + t707;
-        let t709 = 0.2 * t708;
-        let t710 = 4.0 * t678;
-        let t711 = 4.0 * t682;
-        let t712 = t60 * t570;
-        let t713 = t60 * t567;
-        let t714 = t161 * t325;
-        let t715 = t161 * t322;
-        let t716 = t165 * t321;
-        let t717 = t162 * t321;
-        let t718 = t62 * t566;
-        let t719 = t58 * t566;
-        let t720 = t710 - t712;
-        let t721 = t714 + t716;
-        let t722 = t720 - t721;
-        let t723 = t722 - t718;
-        let t724 = t711 + t713;
-        let t725 = t715 + t717;
-        let t726 = t724 + t725;
-        let t727 = t719 + t726;
-        let t728 = 0.5 * t723;
-        let t729 = 0.5 * t727;
-        let t730 = 0.075 * t727;
-        (t573, t574, t585, t586, t690, t704, t708, t709, t727, t728, t729, t730)
-    };
-    let (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864) = {
+        let t488 = 4.0 * t423;
+        let t489 = t99 * t136;
+        let t490 = mul_add(qd0, t264, t488);
+        let t491 = mul_add(t49, t215, t489);
+        let t492 = t490 + t491;
+        let t493 = 0.5 * t492;
+        let t494 = 4.0 * t451;
+        let t495 = 4.0 * t455;
+        let t496 = t107 * t225;
+        let t497 = t107 * t223;
+        let t498 = neg_mul_add(t40, t395, t494);
+        let t499 = mul_add(t110, t222, t496);
+        let t500 = t498 - t499;
+        let t501 = neg_mul_add(t41, t392, t500);
+        let t502 = mul_add(t40, t393, t495);
+        let t503 = mul_add(t108, t222, t497);
+        let t504 = t502 + t503;
+        let t505 = mul_add(t38, t392, t504);
+        let t506 = 0.2 * t505;
+        let t507 = 4.0 * t483;
+        let t508 = 4.0 * t487;
+        let t509 = t118 * t237;
+        let t510 = t118 * t235;
+        let t511 = neg_mul_add(t47, t407, t507);
+        let t512 = mul_add(t121, t234, t509);
+        let t513 = t511 - t512;
+        let t514 = neg_mul_add(t48, t404, t513);
+        let t515 = mul_add(t47, t405, t508);
+        let t516 = mul_add(t119, t234, t510);
+        let t517 = t515 + t516;
+        let t518 = mul_add(t45, t404, t517);
+        let t519 = 0.5 * t514;
+        let t520 = 0.5 * t518;
         // backward pass, order 3: subtree forces and joint torques
-        let t731 = qd2 * t574;
-        let t732 = qd2 * t573;
-        let t733 = t205 * t326;
-        let t734 = t141 * t327;
-        let t735 = t141 * t326;
-        let t736 = t205 * t327;
-        let t737 = t733 - t734;
-        let t738 = t735 + t736;
-        let t739 = t168 * t410;
-        let t740 = t169 * t409;
-        let t741 = t168 * t409;
-        let t742 = t169 * t410;
-        let t743 = t739 - t740;
-        let t744 = t741 + t742;
-        let t745 = t728 - t731;
-        let t746 = t737 + t743;
-        let t747 = t745 + t746;
-        let t748 = t729 + t732;
-        let t749 = t738 + t744;
-        let t750 = t748 + t749;
-        let t751 = t1 * t747;
-        let t752 = t0 * t750;
-        let t753 = t0 * t747;
-        let t754 = t1 * t750;
-        let t755 = t751 - t752;
-        let t756 = t753 + t754;
-        let t757 = 0.4 * t756;
-        let t758 = t704 + t755;
-        let t759 = t708 + t756;
-        let t760 = t709 + t757;
-        let t761 = t730 + t760;
-        let t762 = qd1 * t586;
-        let t763 = qd1 * t585;
-        let t764 = t185 * t338;
-        let t765 = t140 * t339;
-        let t766 = t140 * t338;
-        let t767 = t185 * t339;
-        let t768 = t764 - t765;
-        let t769 = t766 + t767;
-        let t770 = t178 * t377;
-        let t771 = t179 * t376;
-        let t772 = t178 * t376;
-        let t773 = t179 * t377;
-        let t774 = t770 - t771;
-        let t775 = t772 + t773;
-        let t776 = t758 - t762;
-        let t777 = t768 + t774;
-        let t778 = t776 + t777;
-        let t779 = t759 + t763;
-        let t780 = t769 + t775;
-        let t781 = t779 + t780;
-        let t782 = t8 * t778;
-        let t783 = t9 * t781;
-        let t784 = t782 + t783;
-        let t785 = 0.5 * t784;
-        let t786 = t690 + t785;
-        let t787 = t761 + t786;
+        let t521 = t153 * t238;
+        let t522 = t102 * t238;
+        let t523 = neg_mul_add(t102, t239, t521);
+        let t524 = mul_add(t153, t239, t522);
+        let t525 = t124 * t293;
+        let t526 = t124 * t292;
+        let t527 = neg_mul_add(t125, t292, t525);
+        let t528 = mul_add(t125, t293, t526);
+        let t529 = neg_mul_add(qd2, t411, t519);
+        let t530 = t523 + t527;
+        let t531 = t529 + t530;
+        let t532 = mul_add(qd2, t410, t520);
+        let t533 = t524 + t528;
+        let t534 = t532 + t533;
+        let t535 = t1 * t531;
+        let t536 = t0 * t531;
+        let t537 = neg_mul_add(t0, t534, t535);
+        let t538 = mul_add(t1, t534, t536);
+        let t539 = t501 + t537;
+        let t540 = t505 + t538;
+        let t541 = mul_add(0.4, t538, t506);
+        let t542 = mul_add(0.075, t518, t541);
+        let t543 = t139 * t246;
+        let t544 = t101 * t246;
+        let t545 = neg_mul_add(t101, t247, t543);
+        let t546 = mul_add(t139, t247, t544);
+        let t547 = t132 * t270;
+        let t548 = t132 * t269;
+        let t549 = neg_mul_add(t133, t269, t547);
+        let t550 = mul_add(t133, t270, t548);
+        let t551 = neg_mul_add(qd1, t419, t539);
+        let t552 = t545 + t549;
+        let t553 = t551 + t552;
+        let t554 = mul_add(qd1, t418, t540);
+        let t555 = t546 + t550;
+        let t556 = t554 + t555;
+        let t557 = t7 * t553;
+        let t558 = mul_add(t8, t556, t557);
+        let t559 = mul_add(0.5, t558, t493);
+        let t560 = t542 + t559;
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t788 = qd0 - pd0;
-        let t789 = 200.0 * t788;
-        let t790 = qd1 - pd1;
-        let t791 = 150.0 * t790;
-        let t792 = qd2 - pd2;
-        let t793 = 100.0 * t792;
-        let t794 = -200.0 * m0;
-        let t795 = 2.5 * t348;
-        let t796 = t794 - t795;
-        let t797 = t789 + t796;
-        let t798 = 12.5 * t797;
-        let t799 = -200.0 * m1;
-        let t800 = 2.5 * t352;
-        let t801 = t799 - t800;
-        let t802 = t791 + t801;
-        let t803 = 25.0 * t802;
-        let t804 = -200.0 * m2;
-        let t805 = 2.5 * t356;
-        let t806 = t804 - t805;
-        let t807 = t793 + t806;
-        let t808 = 50.0 * t807;
-        let t809 = t798 - t297;
-        let t810 = 200.0 * t809;
-        let t811 = t803 - t293;
-        let t812 = 150.0 * t811;
-        let t813 = t808 - t291;
-        let t814 = 100.0 * t813;
-        let t815 = 6.0 * t787;
-        let t816 = t810 - t815;
-        let t817 = 6.0 * t761;
-        let t818 = t812 - t817;
-        let t819 = 0.44999999999999996 * t727;
-        let t820 = t814 - t819;
-        let t821 = t31 * t816;
-        let t822 = t818 - t821;
-        let t823 = t32 * t816;
-        let t824 = t38 * t822;
-        let t825 = t823 + t824;
-        let t826 = t820 - t825;
-        let t827 = t30 * t816;
-        let t828 = t35 * t822;
-        let t829 = t43 * t826;
-        let t830 = t38 * t829;
-        let t831 = t828 - t830;
-        let t832 = t31 * t831;
-        let t833 = t32 * t829;
-        let t834 = t832 + t833;
-        let t835 = t827 - t834;
+        let t561 = qd0 - pd0;
+        let t562 = qd1 - pd1;
+        let t563 = qd2 - pd2;
+        let t564 = -200.0 * m0;
+        let t565 = neg_mul_add(2.5, t252, t564);
+        let t566 = mul_add(200.0, t561, t565);
+        let t567 = -200.0 * m1;
+        let t568 = neg_mul_add(2.5, t254, t567);
+        let t569 = mul_add(150.0, t562, t568);
+        let t570 = -200.0 * m2;
+        let t571 = neg_mul_add(2.5, t256, t570);
+        let t572 = mul_add(100.0, t563, t571);
+        let t573 = mul_sub(12.5, t566, t214);
+        let t574 = 200.0 * t573;
+        let t575 = mul_sub(25.0, t569, t211);
+        let t576 = 150.0 * t575;
+        let t577 = mul_sub(50.0, t572, t210);
+        let t578 = 100.0 * t577;
+        let t579 = neg_mul_add(6.0, t560, t574);
+        let t580 = neg_mul_add(6.0, t542, t576);
+        let t581 = neg_mul_add(0.44999999999999996, t518, t578);
+        let t582 = neg_mul_add(t25, t579, t580);
+        let t583 = t26 * t579;
+        let t584 = mul_add(t30, t582, t583);
+        let t585 = t581 - t584;
+        let t586 = t28 * t582;
+        let t587 = t34 * t585;
+        let t588 = neg_mul_add(t30, t587, t586);
+        let t589 = t25 * t588;
+        let t590 = mul_add(t26, t587, t589);
+        let t591 = mul_sub(t24, t579, t590);
         // Bd = M^-1 K J^-1 T^-1 G
-        let t836 = -1000000.0 * t31;
-        let t837 = 1000000.0 * t32;
-        let t838 = t38 * t836;
-        let t839 = t837 + t838;
-        let t840 = 1000000.0 * t30;
-        let t841 = t35 * t836;
-        let t842 = t43 * t839;
-        let t843 = -t842;
-        let t844 = t38 * t842;
-        let t845 = t841 + t844;
-        let t846 = t31 * t845;
-        let t847 = t32 * t842;
-        let t848 = t846 - t847;
-        let t849 = t840 - t848;
-        let t850 = -1125000.0 * t38;
-        let t851 = 1125000.0 * t35;
-        let t852 = t43 * t850;
-        let t853 = t38 * t852;
-        let t854 = t851 - t853;
-        let t855 = t31 * t854;
-        let t856 = t32 * t852;
-        let t857 = t855 + t856;
-        let t858 = -t857;
-        let t859 = 1000000.0 * t43;
-        let t860 = t38 * t859;
-        let t861 = -t860;
-        let t862 = t31 * t860;
-        let t863 = t32 * t859;
-        let t864 = t862 - t863;
-        (t829, t831, t835, t843, t845, t849, t852, t854, t858, t859, t861, t864)
+        let t592 = -1000000.0 * t25;
+        let t593 = 1000000.0 * t26;
+        let t594 = mul_add(t30, t592, t593);
+        let t595 = t28 * t592;
+        let t596 = t34 * t594;
+        let t597 = -t596;
+        let t598 = mul_add(t30, t596, t595);
+        let t599 = t25 * t598;
+        let t600 = neg_mul_add(t26, t596, t599);
+        let t601 = mul_sub(1000000.0, t24, t600);
+        let t602 = -1125000.0 * t30;
+        let t603 = 1125000.0 * t28;
+        let t604 = t34 * t602;
+        let t605 = neg_mul_add(t30, t604, t603);
+        let t606 = t25 * t605;
+        let t607 = mul_add(t26, t604, t606);
+        let t608 = -t607;
+        let t609 = 1000000.0 * t34;
+        let t610 = t30 * t609;
+        let t611 = -t610;
+        let t612 = t25 * t610;
+        let t613 = neg_mul_add(t26, t609, t612);
+        (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613)
     };
-    let (t883, t884, t885, t904, t905, t906) = {
+    let (t626, t627, t628, t641, t642, t643) = {
         // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-        let t865 = 200.0 * pd0;
-        let t866 = 150.0 * pd1;
-        let t867 = 100.0 * pd2;
-        let t868 = t31 * t865;
-        let t869 = t866 - t868;
-        let t870 = t32 * t865;
-        let t871 = t38 * t869;
-        let t872 = t870 + t871;
-        let t873 = t867 - t872;
-        let t874 = t30 * t865;
-        let t875 = t35 * t869;
-        let t876 = t43 * t873;
-        let t877 = t38 * t876;
-        let t878 = t875 - t877;
-        let t879 = t31 * t878;
-        let t880 = t32 * t876;
-        let t881 = t879 + t880;
-        let t882 = t874 - t881;
-        let t883 = t297 - t882;
-        let t884 = t293 - t878;
-        let t885 = t291 - t876;
-        let t886 = 2500.0 * m0;
-        let t887 = 3750.0 * m1;
-        let t888 = 5000.0 * m2;
-        let t889 = t31 * t886;
-        let t890 = t887 - t889;
-        let t891 = t32 * t886;
-        let t892 = t38 * t890;
-        let t893 = t891 + t892;
-        let t894 = t888 - t893;
-        let t895 = t30 * t886;
-        let t896 = t35 * t890;
-        let t897 = t43 * t894;
-        let t898 = t38 * t897;
-        let t899 = t896 - t898;
-        let t900 = t31 * t899;
-        let t901 = t32 * t897;
-        let t902 = t900 + t901;
-        let t903 = t895 - t902;
-        let t904 = t542 - t903;
-        let t905 = t538 - t899;
-        let t906 = t536 - t897;
-        (t883, t884, t885, t904, t905, t906)
+        let t614 = 200.0 * pd0;
+        let t615 = 150.0 * pd1;
+        let t616 = neg_mul_add(t25, t614, t615);
+        let t617 = t26 * t614;
+        let t618 = mul_add(t30, t616, t617);
+        let t619 = mul_sub(100.0, pd2, t618);
+        let t620 = t28 * t616;
+        let t621 = t34 * t619;
+        let t622 = neg_mul_add(t30, t621, t620);
+        let t623 = t25 * t622;
+        let t624 = mul_add(t26, t621, t623);
+        let t625 = mul_sub(t24, t614, t624);
+        let t626 = t214 - t625;
+        let t627 = t211 - t622;
+        let t628 = t210 - t621;
+        let t629 = 2500.0 * m0;
+        let t630 = 3750.0 * m1;
+        let t631 = neg_mul_add(t25, t629, t630);
+        let t632 = t26 * t629;
+        let t633 = mul_add(t30, t631, t632);
+        let t634 = mul_sub(5000.0, m2, t633);
+        let t635 = t28 * t631;
+        let t636 = t34 * t634;
+        let t637 = neg_mul_add(t30, t636, t635);
+        let t638 = t25 * t637;
+        let t639 = mul_add(t26, t636, t638);
+        let t640 = mul_sub(t24, t629, t639);
+        let t641 = t385 - t640;
+        let t642 = t382 - t637;
+        let t643 = t381 - t636;
+        (t626, t627, t628, t641, t642, t643)
     };
     let out = [
-        t138,
-        t134,
-        t132,
-        t297,
-        t293,
-        t291,
-        t542,
-        t538,
-        t536,
-        t883,
-        t884,
-        t885,
-        t904,
-        t905,
-        t906,
-        t835,
-        t831,
-        t829,
-        t849,
-        t858,
-        t864,
-        t845,
-        t854,
-        t861,
-        t843,
-        t852,
-        t859,
+        t99,
+        t96,
+        t95,
+        t214,
+        t211,
+        t210,
+        t385,
+        t382,
+        t381,
+        t626,
+        t627,
+        t628,
+        t641,
+        t642,
+        t643,
+        t591,
+        t588,
+        t587,
+        t601,
+        t608,
+        t613,
+        t598,
+        t605,
+        t611,
+        t597,
+        t604,
+        t609,
     ];
     if !all_finite(&out) {
         return Err(
@@ -5303,42 +4118,33 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t6 = 9.81 * t4;
     let t7 = 9.81 * t5;
     let t8 = t3 * t6;
-    let t9 = t2 * t7;
-    let t10 = t2 * t6;
-    let t11 = t3 * t7;
-    let t12 = t8 + t9;
-    let t13 = t11 - t10;
+    let t9 = t3 * t7;
+    let t10 = mul_add(t2, t7, t8);
+    let t11 = neg_mul_add(t2, t6, t9);
     // body forces about the COM, order 0
-    let t14 = 4.905 * t5;
+    let t12 = 4.905 * t5;
     // gravity torques h(q, 0)
-    let t15 = t1 * t12;
-    let t16 = t0 * t13;
-    let t17 = t0 * t12;
-    let t18 = t1 * t13;
-    let t19 = t15 + t16;
-    let t20 = t18 - t17;
-    let t21 = 0.2 * t13;
-    let t22 = 0.5 * t19;
-    let t23 = 0.5 * t20;
-    let t24 = 0.075 * t20;
-    let t25 = t1 * t22;
-    let t26 = t0 * t23;
-    let t27 = t0 * t22;
-    let t28 = t1 * t23;
-    let t29 = t25 - t26;
-    let t30 = t27 + t28;
-    let t31 = 0.4 * t30;
-    let t32 = t12 + t29;
-    let t33 = t13 + t30;
-    let t34 = t21 + t31;
-    let t35 = t24 + t34;
-    let t36 = t2 * t32;
-    let t37 = t3 * t33;
-    let t38 = t36 + t37;
-    let t39 = 0.5 * t38;
-    let t40 = t14 + t39;
-    let t41 = t35 + t40;
-    let out = [t41, t35, t24];
+    let t13 = t1 * t10;
+    let t14 = t1 * t11;
+    let t15 = mul_add(t0, t11, t13);
+    let t16 = neg_mul_add(t0, t10, t14);
+    let t17 = 0.2 * t11;
+    let t18 = 0.5 * t15;
+    let t19 = 0.5 * t16;
+    let t20 = 0.075 * t16;
+    let t21 = t1 * t18;
+    let t22 = t0 * t18;
+    let t23 = neg_mul_add(t0, t19, t21);
+    let t24 = mul_add(t1, t19, t22);
+    let t25 = t10 + t23;
+    let t26 = t11 + t24;
+    let t27 = mul_add(0.4, t24, t17);
+    let t28 = t20 + t27;
+    let t29 = t2 * t25;
+    let t30 = mul_add(t3, t26, t29);
+    let t31 = mul_add(0.5, t30, t12);
+    let t32 = t28 + t31;
+    let out = [t32, t28, t20];
     if !all_finite(&out) {
         return Err(
             if q.iter().all(|a| a.is_finite()) {
@@ -5383,261 +4189,192 @@ pub fn plant(
     let [coulomb0, coulomb1, coulomb2] = params.coulomb;
     let inv_coulomb_velocity = 1.0 / params.coulomb_velocity;
     let [gravity_x, gravity_y, _] = params.gravity;
-    let t0 = mass1 * com_x1;
-    let t1 = mass1 * com_y1;
-    let t2 = mass2 * com_x2;
-    let t3 = mass2 * com_y2;
+    let t0 = mass2 * com_x2;
+    let t1 = mass2 * com_y2;
     // M(q): composite rigid body algorithm
-    let t4 = com_y0 * com_y0;
-    let t5 = com_x0 * com_x0;
-    let t6 = t4 + t5;
-    let t7 = mass0 * t6;
-    let t8 = izz0 + t7;
-    let t9 = com_y1 * com_y1;
-    let t10 = com_x1 * com_x1;
-    let t11 = t9 + t10;
-    let t12 = mass1 * t11;
-    let t13 = izz1 + t12;
-    let t14 = com_y2 * com_y2;
-    let t15 = com_x2 * com_x2;
-    let t16 = t14 + t15;
-    let t17 = mass2 * t16;
-    let t18 = izz2 + t17;
-    let (t19, t20) = libm::sincos(q2);
-    let t21 = t2 * t20;
-    let t22 = t3 * t19;
-    let t23 = t21 - t22;
-    let t24 = t2 * t19;
-    let t25 = t3 * t20;
-    let t26 = t24 + t25;
-    let t27 = 0.4 * mass2;
-    let t28 = t23 + t27;
-    let t29 = t0 + t28;
-    let t30 = t1 + t26;
-    let t31 = t22 - t21;
-    let t32 = -0.4 * t23;
-    let t33 = 0.4 * t31;
-    let t34 = -0.16000000000000003 * mass2;
-    let t35 = t32 + t33;
-    let t36 = t34 + t35;
-    let t37 = t18 - t36;
-    let t38 = t13 + t37;
-    let t39 = mass1 + mass2;
-    let (t40, t41) = libm::sincos(q1);
-    let t42 = t29 * t41;
-    let t43 = t30 * t40;
-    let t44 = t42 - t43;
-    let t45 = t43 - t42;
-    let t46 = -0.5 * t44;
-    let t47 = 0.5 * t45;
-    let t48 = -0.25 * t39;
-    let t49 = t46 + t47;
-    let t50 = t48 + t49;
-    let t51 = t38 - t50;
-    let t52 = t8 + t51;
-    if t52 <= PIVOT_TOLERANCE * t52 {
+    let t2 = com_y0 * com_y0;
+    let t3 = mul_add(com_x0, com_x0, t2);
+    let t4 = mul_add(mass0, t3, izz0);
+    let t5 = com_y1 * com_y1;
+    let t6 = mul_add(com_x1, com_x1, t5);
+    let t7 = mul_add(mass1, t6, izz1);
+    let t8 = com_y2 * com_y2;
+    let t9 = mul_add(com_x2, com_x2, t8);
+    let t10 = mul_add(mass2, t9, izz2);
+    let (t11, t12) = libm::sincos(q2);
+    let t13 = t0 * t12;
+    let t14 = t1 * t11;
+    let t15 = t13 - t14;
+    let t16 = t0 * t11;
+    let t17 = mul_add(t1, t12, t16);
+    let t18 = mul_add(0.4, mass2, t15);
+    let t19 = mul_add(mass1, com_x1, t18);
+    let t20 = mul_add(mass1, com_y1, t17);
+    let t21 = t14 - t13;
+    let t22 = -0.4 * t15;
+    let t23 = mul_add(0.4, t21, t22);
+    let t24 = mul_add(-0.16000000000000003, mass2, t23);
+    let t25 = t10 - t24;
+    let t26 = t7 + t25;
+    let t27 = mass1 + mass2;
+    let (t28, t29) = libm::sincos(q1);
+    let t30 = t19 * t29;
+    let t31 = t20 * t28;
+    let t32 = t30 - t31;
+    let t33 = t31 - t30;
+    let t34 = -0.5 * t32;
+    let t35 = mul_add(0.5, t33, t34);
+    let t36 = mul_add(-0.25, t27, t35);
+    let t37 = t26 - t36;
+    let t38 = t4 + t37;
+    if t38 <= PIVOT_TOLERANCE * t38 {
         return Err(Error::SingularMassMatrix {
             joint: 0,
         });
     }
-    let t53 = 0.5 * t44;
-    let t54 = t38 + t53;
-    let t55 = 0.4 * t23;
-    let t56 = t18 + t55;
-    let t57 = t26 * t40;
-    let t58 = t23 * t41;
-    let t59 = t58 - t57;
-    let t60 = 0.5 * t59;
-    let t61 = t56 + t60;
+    let t39 = mul_add(0.5, t32, t26);
+    let t40 = mul_add(0.4, t15, t10);
+    let t41 = t15 * t29;
+    let t42 = neg_mul_add(t17, t28, t41);
+    let t43 = mul_add(0.5, t42, t40);
     // LDL^T factorisation of M(q)
-    let t62 = 1.0 / t52;
-    let t63 = t54 * t62;
-    let t64 = t61 * t62;
-    let t65 = t54 * t63;
-    let t66 = t38 - t65;
-    if t66 <= PIVOT_TOLERANCE * t38 {
+    let t44 = 1.0 / t38;
+    let t45 = t39 * t44;
+    let t46 = t43 * t44;
+    let t47 = neg_mul_add(t39, t45, t26);
+    if t47 <= PIVOT_TOLERANCE * t26 {
         return Err(Error::SingularMassMatrix {
             joint: 1,
         });
     }
-    let t67 = 1.0 / t66;
-    let t68 = t54 * t64;
-    let t69 = t56 - t68;
-    let t70 = t67 * t69;
-    let t71 = t61 * t64;
-    let t72 = t69 * t70;
-    let t73 = t71 + t72;
-    let t74 = t18 - t73;
-    if t74 <= PIVOT_TOLERANCE * t18 {
+    let t48 = 1.0 / t47;
+    let t49 = neg_mul_add(t39, t46, t40);
+    let t50 = t48 * t49;
+    let t51 = t43 * t46;
+    let t52 = mul_add(t49, t50, t51);
+    let t53 = t10 - t52;
+    if t53 <= PIVOT_TOLERANCE * t10 {
         return Err(Error::SingularMassMatrix {
             joint: 2,
         });
     }
-    let t75 = 1.0 / t74;
+    let t54 = 1.0 / t53;
     // h(q, q'): Newton-Euler
-    let (t76, t77) = libm::sincos(q0);
+    let (t55, t56) = libm::sincos(q0);
     // body velocity jets, order 0
-    let t78 = qd0 * com_y0;
-    let t79 = qd0 * com_x0;
-    let t80 = 0.5 * qd0;
-    let t81 = t40 * t80;
-    let t82 = t41 * t80;
-    let t83 = qd0 + qd1;
-    let t84 = com_y1 * t83;
-    let t85 = com_x1 * t83;
-    let t86 = t81 - t84;
-    let t87 = t82 + t85;
-    let t88 = 0.4 * t83;
-    let t89 = t82 + t88;
-    let t90 = t20 * t81;
-    let t91 = t19 * t89;
-    let t92 = t19 * t81;
-    let t93 = t20 * t89;
-    let t94 = t90 + t91;
-    let t95 = t93 - t92;
-    let t96 = qd2 + t83;
-    let t97 = com_y2 * t96;
-    let t98 = com_x2 * t96;
-    let t99 = t94 - t97;
-    let t100 = t95 + t98;
+    let t57 = qd0 * com_y0;
+    let t58 = qd0 * com_x0;
+    let t59 = 0.5 * qd0;
+    let t60 = t28 * t59;
+    let t61 = t29 * t59;
+    let t62 = qd0 + qd1;
+    let t63 = neg_mul_add(com_y1, t62, t60);
+    let t64 = mul_add(com_x1, t62, t61);
+    let t65 = mul_add(0.4, t62, t61);
+    let t66 = t12 * t60;
+    let t67 = t12 * t65;
+    let t68 = mul_add(t11, t65, t66);
+    let t69 = neg_mul_add(t11, t60, t67);
+    let t70 = qd2 + t62;
+    let t71 = neg_mul_add(com_y2, t70, t68);
+    let t72 = mul_add(com_x2, t70, t69);
     // body velocity jets, order 1 (q[2] unknown: 0)
-    let t101 = gravity_x * t77;
-    let t102 = gravity_y * t76;
-    let t103 = gravity_x * t76;
-    let t104 = gravity_y * t77;
-    let t105 = t101 + t102;
-    let t106 = t103 - t104;
-    let t107 = t41 * t105;
-    let t108 = t40 * t106;
-    let t109 = t40 * t105;
-    let t110 = t41 * t106;
-    let t111 = t108 - t107;
-    let t112 = t109 + t110;
-    let t113 = qd1 * t82;
-    let t114 = qd1 * t81;
-    let t115 = t111 + t113;
-    let t116 = t112 - t114;
-    let t117 = t20 * t115;
-    let t118 = t19 * t116;
-    let t119 = t19 * t115;
-    let t120 = t20 * t116;
-    let t121 = t117 + t118;
-    let t122 = t120 - t119;
-    let t123 = qd2 * t95;
-    let t124 = qd2 * t94;
-    let t125 = t121 + t123;
-    let t126 = t122 - t124;
+    let t73 = gravity_x * t56;
+    let t74 = gravity_x * t55;
+    let t75 = mul_add(gravity_y, t55, t73);
+    let t76 = neg_mul_add(gravity_y, t56, t74);
+    let t77 = t28 * t76;
+    let t78 = t28 * t75;
+    let t79 = neg_mul_add(t29, t75, t77);
+    let t80 = mul_add(t29, t76, t78);
+    let t81 = mul_add(qd1, t61, t79);
+    let t82 = neg_mul_add(qd1, t60, t80);
+    let t83 = t12 * t81;
+    let t84 = t12 * t82;
+    let t85 = mul_add(t11, t82, t83);
+    let t86 = neg_mul_add(t11, t81, t84);
+    let t87 = mul_add(qd2, t69, t85);
+    let t88 = neg_mul_add(qd2, t68, t86);
     // body forces about the COM, order 0
-    let t127 = qd0 * t79;
-    let t128 = qd0 * t78;
-    let t129 = t105 + t127;
-    let t130 = t106 - t128;
-    let t131 = mass0 * t129;
-    let t132 = mass0 * t130;
-    let t133 = com_x0 * t132;
-    let t134 = com_y0 * t131;
-    let t135 = t133 + t134;
-    let t136 = t83 * t87;
-    let t137 = t83 * t86;
-    let t138 = t115 - t136;
-    let t139 = t116 + t137;
-    let t140 = mass1 * t138;
-    let t141 = mass1 * t139;
-    let t142 = com_x1 * t141;
-    let t143 = com_y1 * t140;
-    let t144 = t142 - t143;
-    let t145 = t96 * t100;
-    let t146 = t96 * t99;
-    let t147 = t125 - t145;
-    let t148 = t126 + t146;
-    let t149 = mass2 * t147;
-    let t150 = mass2 * t148;
-    let t151 = com_x2 * t150;
-    let t152 = com_y2 * t149;
-    let t153 = t151 - t152;
+    let t89 = mul_add(qd0, t58, t75);
+    let t90 = neg_mul_add(qd0, t57, t76);
+    let t91 = mass0 * t89;
+    let t92 = mass0 * t90;
+    let t93 = com_x0 * t92;
+    let t94 = mul_add(com_y0, t91, t93);
+    let t95 = neg_mul_add(t62, t64, t81);
+    let t96 = mul_add(t62, t63, t82);
+    let t97 = mass1 * t95;
+    let t98 = mass1 * t96;
+    let t99 = com_x1 * t98;
+    let t100 = neg_mul_add(com_y1, t97, t99);
+    let t101 = neg_mul_add(t70, t72, t87);
+    let t102 = mul_add(t70, t71, t88);
+    let t103 = mass2 * t101;
+    let t104 = mass2 * t102;
+    let t105 = com_x2 * t104;
+    let t106 = neg_mul_add(com_y2, t103, t105);
     // backward pass, order 0: subtree forces and joint torques
-    let t154 = qd2 * viscous2;
-    let t155 = t153 + t154;
-    let t156 = t20 * t149;
-    let t157 = t19 * t150;
-    let t158 = t19 * t149;
-    let t159 = t20 * t150;
-    let t160 = t156 - t157;
-    let t161 = t158 + t159;
-    let t162 = 0.4 * t161;
-    let t163 = t140 + t160;
-    let t164 = t141 + t161;
-    let t165 = t144 + t162;
-    let t166 = t153 + t165;
-    let t167 = qd1 * viscous1;
-    let t168 = t166 + t167;
-    let t169 = t40 * t163;
-    let t170 = t41 * t164;
-    let t171 = t169 + t170;
-    let t172 = 0.5 * t171;
-    let t173 = t135 + t172;
-    let t174 = t166 + t173;
-    let t175 = qd0 * viscous0;
-    let t176 = t174 + t175;
+    let t107 = mul_add(qd2, viscous2, t106);
+    let t108 = t12 * t103;
+    let t109 = t11 * t103;
+    let t110 = neg_mul_add(t11, t104, t108);
+    let t111 = mul_add(t12, t104, t109);
+    let t112 = t97 + t110;
+    let t113 = t98 + t111;
+    let t114 = mul_add(0.4, t111, t100);
+    let t115 = t106 + t114;
+    let t116 = mul_add(qd1, viscous1, t115);
+    let t117 = t28 * t112;
+    let t118 = mul_add(t29, t113, t117);
+    let t119 = mul_add(0.5, t118, t94);
+    let t120 = t115 + t119;
+    let t121 = mul_add(qd0, viscous0, t120);
     // drives and q'' = M^-1 (K (p - q) - h - Coulomb)
-    let t177 = qd0 * inv_coulomb_velocity;
-    let t178 = libm::tanh(t177);
-    let t179 = coulomb0 * t178;
-    let t180 = p0 - q0;
-    let t181 = stiffness0 * t180;
-    let t182 = t181 - t176;
-    let t183 = t182 - t179;
-    let t184 = pd0 * motor_damping0;
-    let t185 = m0 - t184;
-    let t186 = t185 - t181;
-    let t187 = t186 / motor_inertia0;
-    let t188 = u0 * gain0;
-    let t189 = t188 - m0;
-    let t190 = t189 / time_constant0;
-    let t191 = qd1 * inv_coulomb_velocity;
-    let t192 = libm::tanh(t191);
-    let t193 = coulomb1 * t192;
-    let t194 = p1 - q1;
-    let t195 = stiffness1 * t194;
-    let t196 = t195 - t168;
-    let t197 = t196 - t193;
-    let t198 = pd1 * motor_damping1;
-    let t199 = m1 - t198;
-    let t200 = t199 - t195;
-    let t201 = t200 / motor_inertia1;
-    let t202 = u1 * gain1;
-    let t203 = t202 - m1;
-    let t204 = t203 / time_constant1;
-    let t205 = qd2 * inv_coulomb_velocity;
-    let t206 = libm::tanh(t205);
-    let t207 = coulomb2 * t206;
-    let t208 = p2 - q2;
-    let t209 = stiffness2 * t208;
-    let t210 = t209 - t155;
-    let t211 = t210 - t207;
-    let t212 = pd2 * motor_damping2;
-    let t213 = m2 - t212;
-    let t214 = t213 - t209;
-    let t215 = t214 / motor_inertia2;
-    let t216 = u2 * gain2;
-    let t217 = t216 - m2;
-    let t218 = t217 / time_constant2;
-    let t219 = t63 * t183;
-    let t220 = t197 - t219;
-    let t221 = t64 * t183;
-    let t222 = t70 * t220;
-    let t223 = t221 + t222;
-    let t224 = t211 - t223;
-    let t225 = t62 * t183;
-    let t226 = t67 * t220;
-    let t227 = t75 * t224;
-    let t228 = t70 * t227;
-    let t229 = t226 - t228;
-    let t230 = t63 * t229;
-    let t231 = t64 * t227;
-    let t232 = t230 + t231;
-    let t233 = t225 - t232;
-    let out = [t233, t229, t227, t187, t201, t215, t190, t204, t218];
+    let t122 = qd0 * inv_coulomb_velocity;
+    let t123 = libm::tanh(t122);
+    let t124 = p0 - q0;
+    let t125 = stiffness0 * t124;
+    let t126 = t125 - t121;
+    let t127 = neg_mul_add(coulomb0, t123, t126);
+    let t128 = neg_mul_add(pd0, motor_damping0, m0);
+    let t129 = t128 - t125;
+    let t130 = t129 / motor_inertia0;
+    let t131 = mul_sub(u0, gain0, m0);
+    let t132 = t131 / time_constant0;
+    let t133 = qd1 * inv_coulomb_velocity;
+    let t134 = libm::tanh(t133);
+    let t135 = p1 - q1;
+    let t136 = stiffness1 * t135;
+    let t137 = t136 - t116;
+    let t138 = neg_mul_add(coulomb1, t134, t137);
+    let t139 = neg_mul_add(pd1, motor_damping1, m1);
+    let t140 = t139 - t136;
+    let t141 = t140 / motor_inertia1;
+    let t142 = mul_sub(u1, gain1, m1);
+    let t143 = t142 / time_constant1;
+    let t144 = qd2 * inv_coulomb_velocity;
+    let t145 = libm::tanh(t144);
+    let t146 = p2 - q2;
+    let t147 = stiffness2 * t146;
+    let t148 = t147 - t107;
+    let t149 = neg_mul_add(coulomb2, t145, t148);
+    let t150 = neg_mul_add(pd2, motor_damping2, m2);
+    let t151 = t150 - t147;
+    let t152 = t151 / motor_inertia2;
+    let t153 = mul_sub(u2, gain2, m2);
+    let t154 = t153 / time_constant2;
+    let t155 = neg_mul_add(t45, t127, t138);
+    let t156 = t46 * t127;
+    let t157 = mul_add(t50, t155, t156);
+    let t158 = t149 - t157;
+    let t159 = t48 * t155;
+    let t160 = t54 * t158;
+    let t161 = neg_mul_add(t50, t160, t159);
+    let t162 = t45 * t161;
+    let t163 = mul_add(t46, t160, t162);
+    let t164 = mul_sub(t44, t127, t163);
+    let out = [t164, t161, t160, t130, t141, t152, t132, t143, t154];
     if !all_finite(&out) {
         return Err(
             if x.is_finite() && u.iter().all(|a| a.is_finite()) {
@@ -6481,490 +5218,287 @@ impl Controller {
         let [u0, u1, u2] = self.u;
         let [y0, y1, y2] = array(y);
         let [r0, r1, r2] = array(r);
-        let (t57, t59, t61, t63, t65, t67, t100, t102, t104, t106, t108, t110, t133) = {
-            // axis 0: PI observer (current estimator) and reference observer
-            let t0 = 0.999859753436467 * xi0_0;
-            let t1 = 0.000999953246814563 * xi0_1;
-            let t2 = 0.00014024656353276154 * xi0_2;
-            let t3 = 4.672397788192087e-8 * xi0_3;
-            let t4 = 1.4038463194586795e-10 * xi0_4;
-            let t5 = -7.013788551101238e-7 * xi0_5;
-            let t6 = 1.1305629492115492e-11 * u0;
-            let t7 = t0 + t1;
-            let t8 = t2 + t3;
-            let t9 = t4 + t5;
-            let t10 = t7 + t8;
-            let t11 = t6 + t9;
-            let t12 = t10 + t11;
-            let t13 = -0.28042817391052555 * xi0_0;
-            let t14 = 0.9998597534364674 * xi0_1;
-            let t15 = 0.28042817391052555 * xi0_2;
-            let t16 = 0.00014012975358803438 * xi0_3;
-            let t17 = 5.559727982302486e-7 * xi0_4;
-            let t18 = -0.0014027249192769791 * xi0_5;
-            let t19 = 5.6153852241115e-8 * u0;
-            let t20 = t13 + t14;
-            let t21 = t15 + t16;
-            let t22 = t17 + t18;
-            let t23 = t20 + t21;
-            let t24 = t19 + t22;
-            let t25 = t23 + t24;
-            let t26 = 0.00124866964425843 * xi0_0;
-            let t27 = 4.163485015059699e-7 * xi0_1;
-            let t28 = 0.9987513303557415 * xi0_2;
-            let t29 = 0.0009983349526467465 * xi0_3;
-            let t30 = 5.847155157296343e-6 * xi0_4;
-            let t31 = -1.4603744559074343e-10 * xi0_5;
-            let t32 = 7.926782028827985e-7 * u0;
-            let t33 = t26 + t27;
-            let t34 = t28 + t29;
-            let t35 = t30 + t31;
-            let t36 = t33 + t34;
-            let t37 = t32 + t35;
-            let t38 = t36 + t37;
-            let t39 = 2.4957205716719963 * xi0_0;
-            let t40 = 0.00124866964425843 * xi0_1;
-            let t41 = -2.495720571671996 * xi0_2;
-            let t42 = 0.9962554929741247 * xi0_3;
-            let t43 = 0.011309755876625067 * xi0_4;
-            let t44 = -5.840497243511198e-7 * xi0_5;
-            let t45 = 0.0023388620629185364 * u0;
-            let t46 = t39 + t40;
-            let t47 = t41 + t42;
-            let t48 = t43 + t44;
-            let t49 = t46 + t47;
-            let t50 = t45 + t48;
-            let t51 = t49 + t50;
-            let t52 = 0.8187307530779818 * xi0_4;
-            let t53 = 0.3625384938440363 * u0;
-            let t54 = t52 + t53;
-            let t55 = y0 - t12;
-            let t56 = 0.9899230032998999 * t55;
-            let t57 = t12 + t56;
-            let t58 = 1428.8477505064993 * t55;
-            let t59 = t25 + t58;
-            let t60 = -215363.91466132013 * t55;
-            let t61 = t38 + t60;
-            let t62 = 2010252.6946126416 * t55;
-            let t63 = t51 + t62;
-            let t64 = -7245704.8733445145 * t55;
-            let t65 = t54 + t64;
-            let t66 = -43927838.82793565 * t55;
-            let t67 = xi0_5 + t66;
-            let t68 = 0.001 * rho0_1;
-            let t69 = 5e-7 * rho0_2;
-            let t70 = 1.6666666666666663e-10 * rho0_3;
-            let t71 = 4.166666666666664e-14 * rho0_4;
-            let t72 = 8.333333333333323e-18 * rho0_5;
-            let t73 = rho0_0 + t68;
-            let t74 = t69 + t70;
-            let t75 = t71 + t72;
-            let t76 = t73 + t74;
-            let t77 = t75 + t76;
-            let t78 = 0.001 * rho0_2;
-            let t79 = 5e-7 * rho0_3;
-            let t80 = 1.6666666666666663e-10 * rho0_4;
-            let t81 = 4.166666666666664e-14 * rho0_5;
-            let t82 = rho0_1 + t78;
-            let t83 = t79 + t80;
-            let t84 = t82 + t83;
-            let t85 = t81 + t84;
-            let t86 = 0.001 * rho0_3;
-            let t87 = 5e-7 * rho0_4;
-            let t88 = 1.6666666666666663e-10 * rho0_5;
-            let t89 = rho0_2 + t86;
-            let t90 = t87 + t88;
-            let t91 = t89 + t90;
-            let t92 = 0.001 * rho0_4;
-            let t93 = 5e-7 * rho0_5;
-            let t94 = rho0_3 + t92;
-            let t95 = t93 + t94;
-            let t96 = 0.001 * rho0_5;
-            let t97 = rho0_4 + t96;
-            let t98 = r0 - t77;
-            let t99 = 0.5470619872234421 * t98;
-            let t100 = t77 + t99;
-            let t101 = 178.72219677742797 * t98;
-            let t102 = t85 + t101;
-            let t103 = 31296.42159471859 * t98;
-            let t104 = t91 + t103;
-            let t105 = 3088938.2518782415 * t98;
-            let t106 = t95 + t105;
-            let t107 = 162765276.0739708 * t98;
-            let t108 = t97 + t107;
-            let t109 = 3575645743.0928187 * t98;
-            let t110 = rho0_5 + t109;
-            // axis 0: control (56)
-            let t111 = -230.09075810925592 * t57;
-            let t112 = -15.441437369788224 * t59;
-            let t113 = -59.68380430513699 * t61;
-            let t114 = -2.2682838352708963 * t63;
-            let t115 = 0.07989804396440275 * t65;
-            let t116 = 0.7185209775612822 * t67;
-            let t117 = 289.7745624143929 * t100;
-            let t118 = 17.793741596266237 * t102;
-            let t119 = 0.5463164836772595 * t104;
-            let t120 = 0.01036653669216811 * t106;
-            let t121 = 0.00012157252412491078 * t108;
-            let t122 = 7.128648198037139e-7 * t110;
-            let t123 = t111 + t112;
-            let t124 = t113 + t114;
-            let t125 = t115 + t116;
-            let t126 = t117 + t118;
-            let t127 = t119 + t120;
-            let t128 = t121 + t122;
-            let t129 = t123 + t124;
-            let t130 = t125 + t126;
-            let t131 = t127 + t128;
-            let t132 = t129 + t130;
-            let t133 = t131 + t132;
-            (t57, t59, t61, t63, t65, t67, t100, t102, t104, t106, t108, t110, t133)
-        };
-        let (
-            t191,
-            t193,
-            t195,
-            t197,
-            t199,
-            t201,
-            t234,
-            t236,
-            t238,
-            t240,
-            t242,
-            t244,
-            t267,
-        ) = {
-            // axis 1: PI observer (current estimator) and reference observer
-            let t134 = 0.9995350609022848 * xi1_0;
-            let t135 = 0.0009998449961307495 * xi1_1;
-            let t136 = 0.0004649390977153329 * xi1_2;
-            let t137 = 1.5490703273361734e-7 * xi1_3;
-            let t138 = 9.308813402695487e-10 * xi1_4;
-            let t139 = -3.1005623502484225e-6 * xi1_5;
-            let t140 = 5.622620878806095e-11 * u1;
-            let t141 = t134 + t135;
-            let t142 = t136 + t137;
-            let t143 = t138 + t139;
-            let t144 = t141 + t142;
-            let t145 = t140 + t143;
-            let t146 = t144 + t145;
-            let t147 = -0.9295157138614457 * xi1_0;
-            let t148 = 0.9995350609022845 * xi1_1;
-            let t149 = 0.9295157138614457 * xi1_2;
-            let t150 = 0.0004645518301336145 * xi1_3;
-            let t151 = 3.68649954952647e-6 * xi1_4;
-            let t152 = -0.006200644101560535 * xi1_5;
-            let t153 = 2.792644020533996e-7 * u1;
-            let t154 = t147 + t148;
-            let t155 = t149 + t150;
-            let t156 = t151 + t152;
-            let t157 = t154 + t155;
-            let t158 = t153 + t156;
-            let t159 = t157 + t158;
-            let t160 = 0.0018727079606361873 * xi1_0;
-            let t161 = 6.244634387018895e-7 * xi1_1;
-            let t162 = 0.9981272920393638 * xi1_2;
-            let t163 = 0.0009981269677509972 * xi1_3;
-            let t164 = 1.169306024336149e-5 * xi1_4;
-            let t165 = -9.68365479052324e-10 * xi1_5;
-            let t166 = 1.1889417895340287e-6 * u1;
-            let t167 = t160 + t161;
-            let t168 = t162 + t163;
-            let t169 = t164 + t165;
-            let t170 = t167 + t168;
-            let t171 = t166 + t169;
-            let t172 = t170 + t171;
-            let t173 = 3.742395227693588 * xi1_0;
-            let t174 = 0.0018727079606359524 * xi1_1;
-            let t175 = -3.7423952276935886 * xi1_2;
-            let t176 = 0.9956319746199865 * xi1_3;
-            let t177 = 0.022614562145102293 * xi1_4;
-            let t178 = -3.8726758175632016e-6 * xi1_5;
-            let t179 = 0.0035079180730088013 * u1;
-            let t180 = t173 + t174;
-            let t181 = t175 + t176;
-            let t182 = t177 + t178;
-            let t183 = t180 + t181;
-            let t184 = t179 + t182;
-            let t185 = t183 + t184;
-            let t186 = 0.8187307530779818 * xi1_4;
-            let t187 = 0.2719038703830272 * u1;
-            let t188 = t186 + t187;
-            let t189 = y1 - t146;
-            let t190 = 0.78636792087395 * t189;
-            let t191 = t146 + t190;
-            let t192 = 466.8429106248221 * t189;
-            let t193 = t159 + t192;
-            let t194 = -259.31315584112144 * t189;
-            let t195 = t172 + t194;
-            let t196 = 21979.855584810382 * t189;
-            let t197 = t185 + t196;
-            let t198 = -56.1027750624332 * t189;
-            let t199 = t188 + t198;
-            let t200 = -61554.40166769172 * t189;
-            let t201 = xi1_5 + t200;
-            let t202 = 0.001 * rho1_1;
-            let t203 = 5e-7 * rho1_2;
-            let t204 = 1.6666666666666663e-10 * rho1_3;
-            let t205 = 4.166666666666664e-14 * rho1_4;
-            let t206 = 8.333333333333323e-18 * rho1_5;
-            let t207 = rho1_0 + t202;
-            let t208 = t203 + t204;
-            let t209 = t205 + t206;
-            let t210 = t207 + t208;
-            let t211 = t209 + t210;
-            let t212 = 0.001 * rho1_2;
-            let t213 = 5e-7 * rho1_3;
-            let t214 = 1.6666666666666663e-10 * rho1_4;
-            let t215 = 4.166666666666664e-14 * rho1_5;
-            let t216 = rho1_1 + t212;
-            let t217 = t213 + t214;
-            let t218 = t216 + t217;
-            let t219 = t215 + t218;
-            let t220 = 0.001 * rho1_3;
-            let t221 = 5e-7 * rho1_4;
-            let t222 = 1.6666666666666663e-10 * rho1_5;
-            let t223 = rho1_2 + t220;
-            let t224 = t221 + t222;
-            let t225 = t223 + t224;
-            let t226 = 0.001 * rho1_4;
-            let t227 = 5e-7 * rho1_5;
-            let t228 = rho1_3 + t226;
-            let t229 = t227 + t228;
-            let t230 = 0.001 * rho1_5;
-            let t231 = rho1_4 + t230;
-            let t232 = r1 - t211;
-            let t233 = 0.4705941822913054 * t232;
-            let t234 = t211 + t233;
-            let t235 = 123.8977822468017 * t232;
-            let t236 = t219 + t235;
-            let t237 = 17453.772032499422 * t232;
-            let t238 = t225 + t237;
-            let t239 = 1384853.9475910927 * t232;
-            let t240 = t229 + t239;
-            let t241 = 58640967.709190495 * t232;
-            let t242 = t231 + t241;
-            let t243 = 1035021485.8474095 * t232;
-            let t244 = rho1_5 + t243;
-            // axis 1: control (56)
-            let t245 = -50.68522104142555 * t191;
-            let t246 = -0.8517458239434212 * t193;
-            let t247 = 31.502703458118468 * t195;
-            let t248 = -0.574560442568817 * t197;
-            let t249 = 0.21979310449836298 * t199;
-            let t250 = 0.23685553911418059 * t201;
-            let t251 = 19.182517583307085 * t234;
-            let t252 = 1.4709936227290688 * t236;
-            let t253 = 0.05640089286279555 * t238;
-            let t254 = 0.001336514048881411 * t240;
-            let t255 = 1.9573722953802144e-5 * t242;
-            let t256 = 1.433320624623663e-7 * t244;
-            let t257 = t245 + t246;
-            let t258 = t247 + t248;
-            let t259 = t249 + t250;
-            let t260 = t251 + t252;
-            let t261 = t253 + t254;
-            let t262 = t255 + t256;
-            let t263 = t257 + t258;
-            let t264 = t259 + t260;
-            let t265 = t261 + t262;
-            let t266 = t263 + t264;
-            let t267 = t265 + t266;
-            (
-                t191,
-                t193,
-                t195,
-                t197,
-                t199,
-                t201,
-                t234,
-                t236,
-                t238,
-                t240,
-                t242,
-                t244,
-                t267,
-            )
-        };
-        let (
-            t325,
-            t327,
-            t329,
-            t331,
-            t333,
-            t335,
-            t368,
-            t370,
-            t372,
-            t374,
-            t376,
-            t378,
-            t401,
-        ) = {
-            // axis 2: PI observer (current estimator) and reference observer
-            let t268 = 0.9976489608323443 * xi2_0;
-            let t269 = 0.0009992160667277581 * xi2_1;
-            let t270 = 0.00235103916765576 * xi2_2;
-            let t271 = 7.834434799233818e-7 * xi2_3;
-            let t272 = 9.41664988371445e-9 * xi2_4;
-            let t273 = -2.3520187528616745e-5 * xi2_5;
-            let t274 = 3.792021746853499e-10 * u2;
-            let t275 = t268 + t269;
-            let t276 = t270 + t271;
-            let t277 = t272 + t273;
-            let t278 = t275 + t276;
-            let t279 = t274 + t277;
-            let t280 = t278 + t279;
-            let t281 = -4.698276037791223 * xi2_0;
-            let t282 = 0.9976489608323439 * xi2_1;
-            let t283 = 4.698276037791224 * xi2_2;
-            let t284 = 0.0023490805589564054 * xi2_3;
-            let t285 = 3.7288844005367914e-5 * xi2_4;
-            let t286 = -0.04702193255189421 * xi2_5;
-            let t287 = 1.8833299765959153e-6 * u2;
-            let t288 = t281 + t282;
-            let t289 = t283 + t284;
-            let t290 = t285 + t286;
-            let t291 = t288 + t289;
-            let t292 = t287 + t290;
-            let t293 = t291 + t292;
-            let t294 = 0.002495898093891628 * xi2_0;
-            let t295 = 8.324086971164565e-7 * xi2_1;
-            let t296 = 0.9975041019061083 * xi2_2;
-            let t297 = 0.0009979191524633352 * xi2_3;
-            let t298 = 2.338362171857163e-5 * xi2_4;
-            let t299 = -9.795852057648725e-9 * xi2_5;
-            let t300 = 1.5851550724022913e-6 * u2;
-            let t301 = t294 + t295;
-            let t302 = t296 + t297;
-            let t303 = t298 + t299;
-            let t304 = t301 + t302;
-            let t305 = t300 + t303;
-            let t306 = t304 + t305;
-            let t307 = 4.985678544918478 * xi2_0;
-            let t308 = 0.002495898093891628 * xi2_1;
-            let t309 = -4.985678544918479 * xi2_2;
-            let t310 = 0.9950093040249508 * xi2_3;
-            let t311 = 0.04521923327945242 * xi2_4;
-            let t312 = -3.917217398195065e-5 * xi2_5;
-            let t313 = 0.004676724343714326 * u2;
-            let t314 = t307 + t308;
-            let t315 = t309 + t310;
-            let t316 = t311 + t312;
-            let t317 = t314 + t315;
-            let t318 = t313 + t316;
-            let t319 = t317 + t318;
-            let t320 = 0.8187307530779817 * xi2_4;
-            let t321 = 0.18126924692201812 * u2;
-            let t322 = t320 + t321;
-            let t323 = y2 - t280;
-            let t324 = 0.28172300685138085 * t323;
-            let t325 = t280 + t324;
-            let t326 = 35.07930050796577 * t323;
-            let t327 = t293 + t326;
-            let t328 = 0.2550763134188075 * t323;
-            let t329 = t306 + t328;
-            let t330 = -1.8803717561400644 * t323;
-            let t331 = t319 + t330;
-            let t332 = -33.71940709411448 * t323;
-            let t333 = t322 + t332;
-            let t334 = -8.900227373412822 * t323;
-            let t335 = xi2_5 + t334;
-            let t336 = 0.001 * rho2_1;
-            let t337 = 5e-7 * rho2_2;
-            let t338 = 1.6666666666666663e-10 * rho2_3;
-            let t339 = 4.166666666666664e-14 * rho2_4;
-            let t340 = 8.333333333333323e-18 * rho2_5;
-            let t341 = rho2_0 + t336;
-            let t342 = t337 + t338;
-            let t343 = t339 + t340;
-            let t344 = t341 + t342;
-            let t345 = t343 + t344;
-            let t346 = 0.001 * rho2_2;
-            let t347 = 5e-7 * rho2_3;
-            let t348 = 1.6666666666666663e-10 * rho2_4;
-            let t349 = 4.166666666666664e-14 * rho2_5;
-            let t350 = rho2_1 + t346;
-            let t351 = t347 + t348;
-            let t352 = t350 + t351;
-            let t353 = t349 + t352;
-            let t354 = 0.001 * rho2_3;
-            let t355 = 5e-7 * rho2_4;
-            let t356 = 1.6666666666666663e-10 * rho2_5;
-            let t357 = rho2_2 + t354;
-            let t358 = t355 + t356;
-            let t359 = t357 + t358;
-            let t360 = 0.001 * rho2_4;
-            let t361 = 5e-7 * rho2_5;
-            let t362 = rho2_3 + t360;
-            let t363 = t361 + t362;
-            let t364 = 0.001 * rho2_5;
-            let t365 = rho2_4 + t364;
-            let t366 = r2 - t345;
-            let t367 = 0.6933352047280942 * t366;
-            let t368 = t345 + t367;
-            let t369 = 333.982706834681 * t366;
-            let t370 = t353 + t369;
-            let t371 = 86749.15700973767 * t366;
-            let t372 = t359 + t371;
-            let t373 = 12730955.174444497 * t366;
-            let t374 = t363 + t373;
-            let t375 = 998683759.8784318 * t366;
-            let t376 = t365 + t375;
-            let t377 = 32684480756.412003 * t366;
-            let t378 = rho2_5 + t377;
-            // axis 2: control (56)
-            let t379 = -54.61319914491533 * t325;
-            let t380 = -0.3707210214495869 * t327;
-            let t381 = -9.950740347808225 * t329;
-            let t382 = -2.2175912197697674 * t331;
-            let t383 = -0.26251078313491677 * t333;
-            let t384 = 1.362018186612999 * t335;
-            let t385 = 64.56393949272355 * t368;
-            let t386 = 2.6514377803761 * t370;
-            let t387 = 0.054443102128224743 * t372;
-            let t388 = 0.0006909023112718878 * t374;
-            let t389 = 5.41879582832343e-6 * t376;
-            let t390 = 2.125000000000013e-8 * t378;
-            let t391 = t379 + t380;
-            let t392 = t381 + t382;
-            let t393 = t383 + t384;
-            let t394 = t385 + t386;
-            let t395 = t387 + t388;
-            let t396 = t389 + t390;
-            let t397 = t391 + t392;
-            let t398 = t393 + t394;
-            let t399 = t395 + t396;
-            let t400 = t397 + t398;
-            let t401 = t399 + t400;
-            (
-                t325,
-                t327,
-                t329,
-                t331,
-                t333,
-                t335,
-                t368,
-                t370,
-                t372,
-                t374,
-                t376,
-                t378,
-                t401,
-            )
-        };
+        // axis 0: PI observer (current estimator) and reference observer
+        let t0 = 0.999859753436467 * xi0_0;
+        let t1 = 0.00014024656353276154 * xi0_2;
+        let t2 = 1.4038463194586795e-10 * xi0_4;
+        let t3 = mul_add(0.000999953246814563, xi0_1, t0);
+        let t4 = mul_add(4.672397788192087e-8, xi0_3, t1);
+        let t5 = mul_add(-7.013788551101238e-7, xi0_5, t2);
+        let t6 = t3 + t4;
+        let t7 = mul_add(1.1305629492115492e-11, u0, t5);
+        let t8 = t6 + t7;
+        let t9 = -0.28042817391052555 * xi0_0;
+        let t10 = 0.28042817391052555 * xi0_2;
+        let t11 = 5.559727982302486e-7 * xi0_4;
+        let t12 = mul_add(0.9998597534364674, xi0_1, t9);
+        let t13 = mul_add(0.00014012975358803438, xi0_3, t10);
+        let t14 = mul_add(-0.0014027249192769791, xi0_5, t11);
+        let t15 = t12 + t13;
+        let t16 = mul_add(5.6153852241115e-8, u0, t14);
+        let t17 = t15 + t16;
+        let t18 = 0.00124866964425843 * xi0_0;
+        let t19 = 0.9987513303557415 * xi0_2;
+        let t20 = 5.847155157296343e-6 * xi0_4;
+        let t21 = mul_add(4.163485015059699e-7, xi0_1, t18);
+        let t22 = mul_add(0.0009983349526467465, xi0_3, t19);
+        let t23 = mul_add(-1.4603744559074343e-10, xi0_5, t20);
+        let t24 = t21 + t22;
+        let t25 = mul_add(7.926782028827985e-7, u0, t23);
+        let t26 = t24 + t25;
+        let t27 = 2.4957205716719963 * xi0_0;
+        let t28 = -2.495720571671996 * xi0_2;
+        let t29 = 0.011309755876625067 * xi0_4;
+        let t30 = mul_add(0.00124866964425843, xi0_1, t27);
+        let t31 = mul_add(0.9962554929741247, xi0_3, t28);
+        let t32 = mul_add(-5.840497243511198e-7, xi0_5, t29);
+        let t33 = t30 + t31;
+        let t34 = mul_add(0.0023388620629185364, u0, t32);
+        let t35 = t33 + t34;
+        let t36 = 0.8187307530779818 * xi0_4;
+        let t37 = mul_add(0.3625384938440363, u0, t36);
+        let t38 = y0 - t8;
+        let t39 = mul_add(0.9899230032998999, t38, t8);
+        let t40 = mul_add(1428.8477505064993, t38, t17);
+        let t41 = mul_add(-215363.91466132013, t38, t26);
+        let t42 = mul_add(2010252.6946126416, t38, t35);
+        let t43 = mul_add(-7245704.8733445145, t38, t37);
+        let t44 = mul_add(-43927838.82793565, t38, xi0_5);
+        let t45 = 5e-7 * rho0_2;
+        let t46 = 4.166666666666664e-14 * rho0_4;
+        let t47 = mul_add(0.001, rho0_1, rho0_0);
+        let t48 = mul_add(1.6666666666666663e-10, rho0_3, t45);
+        let t49 = mul_add(8.333333333333323e-18, rho0_5, t46);
+        let t50 = t47 + t48;
+        let t51 = t49 + t50;
+        let t52 = 5e-7 * rho0_3;
+        let t53 = mul_add(0.001, rho0_2, rho0_1);
+        let t54 = mul_add(1.6666666666666663e-10, rho0_4, t52);
+        let t55 = t53 + t54;
+        let t56 = mul_add(4.166666666666664e-14, rho0_5, t55);
+        let t57 = 5e-7 * rho0_4;
+        let t58 = mul_add(0.001, rho0_3, rho0_2);
+        let t59 = mul_add(1.6666666666666663e-10, rho0_5, t57);
+        let t60 = t58 + t59;
+        let t61 = mul_add(0.001, rho0_4, rho0_3);
+        let t62 = mul_add(5e-7, rho0_5, t61);
+        let t63 = mul_add(0.001, rho0_5, rho0_4);
+        let t64 = r0 - t51;
+        let t65 = mul_add(0.5470619872234421, t64, t51);
+        let t66 = mul_add(178.72219677742797, t64, t56);
+        let t67 = mul_add(31296.42159471859, t64, t60);
+        let t68 = mul_add(3088938.2518782415, t64, t62);
+        let t69 = mul_add(162765276.0739708, t64, t63);
+        let t70 = mul_add(3575645743.0928187, t64, rho0_5);
+        // axis 0: control (56)
+        let t71 = -230.09075810925592 * t39;
+        let t72 = -59.68380430513699 * t41;
+        let t73 = 0.07989804396440275 * t43;
+        let t74 = 289.7745624143929 * t65;
+        let t75 = 0.5463164836772595 * t67;
+        let t76 = 0.00012157252412491078 * t69;
+        let t77 = mul_add(-15.441437369788224, t40, t71);
+        let t78 = mul_add(-2.2682838352708963, t42, t72);
+        let t79 = mul_add(0.7185209775612822, t44, t73);
+        let t80 = mul_add(17.793741596266237, t66, t74);
+        let t81 = mul_add(0.01036653669216811, t68, t75);
+        let t82 = mul_add(7.128648198037139e-7, t70, t76);
+        let t83 = t77 + t78;
+        let t84 = t79 + t80;
+        let t85 = t81 + t82;
+        let t86 = t83 + t84;
+        let t87 = t85 + t86;
+        // axis 1: PI observer (current estimator) and reference observer
+        let t88 = 0.9995350609022848 * xi1_0;
+        let t89 = 0.0004649390977153329 * xi1_2;
+        let t90 = 9.308813402695487e-10 * xi1_4;
+        let t91 = mul_add(0.0009998449961307495, xi1_1, t88);
+        let t92 = mul_add(1.5490703273361734e-7, xi1_3, t89);
+        let t93 = mul_add(-3.1005623502484225e-6, xi1_5, t90);
+        let t94 = t91 + t92;
+        let t95 = mul_add(5.622620878806095e-11, u1, t93);
+        let t96 = t94 + t95;
+        let t97 = -0.9295157138614457 * xi1_0;
+        let t98 = 0.9295157138614457 * xi1_2;
+        let t99 = 3.68649954952647e-6 * xi1_4;
+        let t100 = mul_add(0.9995350609022845, xi1_1, t97);
+        let t101 = mul_add(0.0004645518301336145, xi1_3, t98);
+        let t102 = mul_add(-0.006200644101560535, xi1_5, t99);
+        let t103 = t100 + t101;
+        let t104 = mul_add(2.792644020533996e-7, u1, t102);
+        let t105 = t103 + t104;
+        let t106 = 0.0018727079606361873 * xi1_0;
+        let t107 = 0.9981272920393638 * xi1_2;
+        let t108 = 1.169306024336149e-5 * xi1_4;
+        let t109 = mul_add(6.244634387018895e-7, xi1_1, t106);
+        let t110 = mul_add(0.0009981269677509972, xi1_3, t107);
+        let t111 = mul_add(-9.68365479052324e-10, xi1_5, t108);
+        let t112 = t109 + t110;
+        let t113 = mul_add(1.1889417895340287e-6, u1, t111);
+        let t114 = t112 + t113;
+        let t115 = 3.742395227693588 * xi1_0;
+        let t116 = -3.7423952276935886 * xi1_2;
+        let t117 = 0.022614562145102293 * xi1_4;
+        let t118 = mul_add(0.0018727079606359524, xi1_1, t115);
+        let t119 = mul_add(0.9956319746199865, xi1_3, t116);
+        let t120 = mul_add(-3.8726758175632016e-6, xi1_5, t117);
+        let t121 = t118 + t119;
+        let t122 = mul_add(0.0035079180730088013, u1, t120);
+        let t123 = t121 + t122;
+        let t124 = 0.8187307530779818 * xi1_4;
+        let t125 = mul_add(0.2719038703830272, u1, t124);
+        let t126 = y1 - t96;
+        let t127 = mul_add(0.78636792087395, t126, t96);
+        let t128 = mul_add(466.8429106248221, t126, t105);
+        let t129 = mul_add(-259.31315584112144, t126, t114);
+        let t130 = mul_add(21979.855584810382, t126, t123);
+        let t131 = mul_add(-56.1027750624332, t126, t125);
+        let t132 = mul_add(-61554.40166769172, t126, xi1_5);
+        let t133 = 5e-7 * rho1_2;
+        let t134 = 4.166666666666664e-14 * rho1_4;
+        let t135 = mul_add(0.001, rho1_1, rho1_0);
+        let t136 = mul_add(1.6666666666666663e-10, rho1_3, t133);
+        let t137 = mul_add(8.333333333333323e-18, rho1_5, t134);
+        let t138 = t135 + t136;
+        let t139 = t137 + t138;
+        let t140 = 5e-7 * rho1_3;
+        let t141 = mul_add(0.001, rho1_2, rho1_1);
+        let t142 = mul_add(1.6666666666666663e-10, rho1_4, t140);
+        let t143 = t141 + t142;
+        let t144 = mul_add(4.166666666666664e-14, rho1_5, t143);
+        let t145 = 5e-7 * rho1_4;
+        let t146 = mul_add(0.001, rho1_3, rho1_2);
+        let t147 = mul_add(1.6666666666666663e-10, rho1_5, t145);
+        let t148 = t146 + t147;
+        let t149 = mul_add(0.001, rho1_4, rho1_3);
+        let t150 = mul_add(5e-7, rho1_5, t149);
+        let t151 = mul_add(0.001, rho1_5, rho1_4);
+        let t152 = r1 - t139;
+        let t153 = mul_add(0.4705941822913054, t152, t139);
+        let t154 = mul_add(123.8977822468017, t152, t144);
+        let t155 = mul_add(17453.772032499422, t152, t148);
+        let t156 = mul_add(1384853.9475910927, t152, t150);
+        let t157 = mul_add(58640967.709190495, t152, t151);
+        let t158 = mul_add(1035021485.8474095, t152, rho1_5);
+        // axis 1: control (56)
+        let t159 = -50.68522104142555 * t127;
+        let t160 = 31.502703458118468 * t129;
+        let t161 = 0.21979310449836298 * t131;
+        let t162 = 19.182517583307085 * t153;
+        let t163 = 0.05640089286279555 * t155;
+        let t164 = 1.9573722953802144e-5 * t157;
+        let t165 = mul_add(-0.8517458239434212, t128, t159);
+        let t166 = mul_add(-0.574560442568817, t130, t160);
+        let t167 = mul_add(0.23685553911418059, t132, t161);
+        let t168 = mul_add(1.4709936227290688, t154, t162);
+        let t169 = mul_add(0.001336514048881411, t156, t163);
+        let t170 = mul_add(1.433320624623663e-7, t158, t164);
+        let t171 = t165 + t166;
+        let t172 = t167 + t168;
+        let t173 = t169 + t170;
+        let t174 = t171 + t172;
+        let t175 = t173 + t174;
+        // axis 2: PI observer (current estimator) and reference observer
+        let t176 = 0.9976489608323443 * xi2_0;
+        let t177 = 0.00235103916765576 * xi2_2;
+        let t178 = 9.41664988371445e-9 * xi2_4;
+        let t179 = mul_add(0.0009992160667277581, xi2_1, t176);
+        let t180 = mul_add(7.834434799233818e-7, xi2_3, t177);
+        let t181 = mul_add(-2.3520187528616745e-5, xi2_5, t178);
+        let t182 = t179 + t180;
+        let t183 = mul_add(3.792021746853499e-10, u2, t181);
+        let t184 = t182 + t183;
+        let t185 = -4.698276037791223 * xi2_0;
+        let t186 = 4.698276037791224 * xi2_2;
+        let t187 = 3.7288844005367914e-5 * xi2_4;
+        let t188 = mul_add(0.9976489608323439, xi2_1, t185);
+        let t189 = mul_add(0.0023490805589564054, xi2_3, t186);
+        let t190 = mul_add(-0.04702193255189421, xi2_5, t187);
+        let t191 = t188 + t189;
+        let t192 = mul_add(1.8833299765959153e-6, u2, t190);
+        let t193 = t191 + t192;
+        let t194 = 0.002495898093891628 * xi2_0;
+        let t195 = 0.9975041019061083 * xi2_2;
+        let t196 = 2.338362171857163e-5 * xi2_4;
+        let t197 = mul_add(8.324086971164565e-7, xi2_1, t194);
+        let t198 = mul_add(0.0009979191524633352, xi2_3, t195);
+        let t199 = mul_add(-9.795852057648725e-9, xi2_5, t196);
+        let t200 = t197 + t198;
+        let t201 = mul_add(1.5851550724022913e-6, u2, t199);
+        let t202 = t200 + t201;
+        let t203 = 4.985678544918478 * xi2_0;
+        let t204 = -4.985678544918479 * xi2_2;
+        let t205 = 0.04521923327945242 * xi2_4;
+        let t206 = mul_add(0.002495898093891628, xi2_1, t203);
+        let t207 = mul_add(0.9950093040249508, xi2_3, t204);
+        let t208 = mul_add(-3.917217398195065e-5, xi2_5, t205);
+        let t209 = t206 + t207;
+        let t210 = mul_add(0.004676724343714326, u2, t208);
+        let t211 = t209 + t210;
+        let t212 = 0.8187307530779817 * xi2_4;
+        let t213 = mul_add(0.18126924692201812, u2, t212);
+        let t214 = y2 - t184;
+        let t215 = mul_add(0.28172300685138085, t214, t184);
+        let t216 = mul_add(35.07930050796577, t214, t193);
+        let t217 = mul_add(0.2550763134188075, t214, t202);
+        let t218 = mul_add(-1.8803717561400644, t214, t211);
+        let t219 = mul_add(-33.71940709411448, t214, t213);
+        let t220 = mul_add(-8.900227373412822, t214, xi2_5);
+        let t221 = 5e-7 * rho2_2;
+        let t222 = 4.166666666666664e-14 * rho2_4;
+        let t223 = mul_add(0.001, rho2_1, rho2_0);
+        let t224 = mul_add(1.6666666666666663e-10, rho2_3, t221);
+        let t225 = mul_add(8.333333333333323e-18, rho2_5, t222);
+        let t226 = t223 + t224;
+        let t227 = t225 + t226;
+        let t228 = 5e-7 * rho2_3;
+        let t229 = mul_add(0.001, rho2_2, rho2_1);
+        let t230 = mul_add(1.6666666666666663e-10, rho2_4, t228);
+        let t231 = t229 + t230;
+        let t232 = mul_add(4.166666666666664e-14, rho2_5, t231);
+        let t233 = 5e-7 * rho2_4;
+        let t234 = mul_add(0.001, rho2_3, rho2_2);
+        let t235 = mul_add(1.6666666666666663e-10, rho2_5, t233);
+        let t236 = t234 + t235;
+        let t237 = mul_add(0.001, rho2_4, rho2_3);
+        let t238 = mul_add(5e-7, rho2_5, t237);
+        let t239 = mul_add(0.001, rho2_5, rho2_4);
+        let t240 = r2 - t227;
+        let t241 = mul_add(0.6933352047280942, t240, t227);
+        let t242 = mul_add(333.982706834681, t240, t232);
+        let t243 = mul_add(86749.15700973767, t240, t236);
+        let t244 = mul_add(12730955.174444497, t240, t238);
+        let t245 = mul_add(998683759.8784318, t240, t239);
+        let t246 = mul_add(32684480756.412003, t240, rho2_5);
+        // axis 2: control (56)
+        let t247 = -54.61319914491533 * t215;
+        let t248 = -9.950740347808225 * t217;
+        let t249 = -0.26251078313491677 * t219;
+        let t250 = 64.56393949272355 * t241;
+        let t251 = 0.054443102128224743 * t243;
+        let t252 = 5.41879582832343e-6 * t245;
+        let t253 = mul_add(-0.3707210214495869, t216, t247);
+        let t254 = mul_add(-2.2175912197697674, t218, t248);
+        let t255 = mul_add(1.362018186612999, t220, t249);
+        let t256 = mul_add(2.6514377803761, t242, t250);
+        let t257 = mul_add(0.0006909023112718878, t244, t251);
+        let t258 = mul_add(2.125000000000013e-8, t246, t252);
+        let t259 = t253 + t254;
+        let t260 = t255 + t256;
+        let t261 = t257 + t258;
+        let t262 = t259 + t260;
+        let t263 = t261 + t262;
         let xi = [
-            [t57, t59, t61, t63, t65, t67],
-            [t191, t193, t195, t197, t199, t201],
-            [t325, t327, t329, t331, t333, t335],
+            [t39, t40, t41, t42, t43, t44],
+            [t127, t128, t129, t130, t131, t132],
+            [t215, t216, t217, t218, t219, t220],
         ];
         let rho = [
-            [t100, t102, t104, t106, t108, t110],
-            [t234, t236, t238, t240, t242, t244],
-            [t368, t370, t372, t374, t376, t378],
+            [t65, t66, t67, t68, t69, t70],
+            [t153, t154, t155, t156, t157, t158],
+            [t241, t242, t243, t244, t245, t246],
         ];
-        let u = [t133, t267, t401];
+        let u = [t87, t175, t263];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -6994,493 +5528,287 @@ impl Controller {
         let [u0, u1, u2] = self.u;
         let [y0, y1, y2] = array(y);
         let [r0, r1, r2] = array(r);
-        let (t59, t61, t63, t65, t67, t69, t102, t104, t106, t108, t110, t112, t134) = {
-            // axis 0: PI observer (current estimator) and reference observer
-            let t0 = 0.999859753436467 * xi0_0;
-            let t1 = 0.000999953246814563 * xi0_1;
-            let t2 = 0.00014024656353276154 * xi0_2;
-            let t3 = 4.672397788192087e-8 * xi0_3;
-            let t4 = 1.4038463194586795e-10 * xi0_4;
-            let t5 = 1.1305629492115492e-11 * xi0_5;
-            let t6 = 1.1305629492115492e-11 * u0;
-            let t7 = t0 + t1;
-            let t8 = t2 + t3;
-            let t9 = t4 + t5;
-            let t10 = t7 + t8;
-            let t11 = t6 + t9;
-            let t12 = t10 + t11;
-            let t13 = -0.28042817391052555 * xi0_0;
-            let t14 = 0.9998597534364674 * xi0_1;
-            let t15 = 0.28042817391052555 * xi0_2;
-            let t16 = 0.00014012975358803438 * xi0_3;
-            let t17 = 5.559727982302486e-7 * xi0_4;
-            let t18 = 5.6153852241115e-8 * xi0_5;
-            let t19 = 5.6153852241115e-8 * u0;
-            let t20 = t13 + t14;
-            let t21 = t15 + t16;
-            let t22 = t17 + t18;
-            let t23 = t20 + t21;
-            let t24 = t19 + t22;
-            let t25 = t23 + t24;
-            let t26 = 0.00124866964425843 * xi0_0;
-            let t27 = 4.163485015059699e-7 * xi0_1;
-            let t28 = 0.9987513303557415 * xi0_2;
-            let t29 = 0.0009983349526467465 * xi0_3;
-            let t30 = 5.847155157296343e-6 * xi0_4;
-            let t31 = 7.926782028827985e-7 * xi0_5;
-            let t32 = 7.926782028827985e-7 * u0;
-            let t33 = t26 + t27;
-            let t34 = t28 + t29;
-            let t35 = t30 + t31;
-            let t36 = t33 + t34;
-            let t37 = t32 + t35;
-            let t38 = t36 + t37;
-            let t39 = 2.4957205716719963 * xi0_0;
-            let t40 = 0.00124866964425843 * xi0_1;
-            let t41 = -2.495720571671996 * xi0_2;
-            let t42 = 0.9962554929741247 * xi0_3;
-            let t43 = 0.011309755876625067 * xi0_4;
-            let t44 = 0.0023388620629185364 * xi0_5;
-            let t45 = 0.0023388620629185364 * u0;
-            let t46 = t39 + t40;
-            let t47 = t41 + t42;
-            let t48 = t43 + t44;
-            let t49 = t46 + t47;
-            let t50 = t45 + t48;
-            let t51 = t49 + t50;
-            let t52 = 0.8187307530779818 * xi0_4;
-            let t53 = 0.3625384938440363 * xi0_5;
-            let t54 = 0.3625384938440363 * u0;
-            let t55 = t52 + t53;
-            let t56 = t54 + t55;
-            let t57 = y0 - t12;
-            let t58 = 0.9899230032546134 * t57;
-            let t59 = t12 + t58;
-            let t60 = 1428.8477505065575 * t57;
-            let t61 = t25 + t60;
-            let t62 = 4275.279478358092 * t57;
-            let t63 = t38 + t62;
-            let t64 = 2010252.6946126393 * t57;
-            let t65 = t51 + t64;
-            let t66 = 36682133.95459109 * t57;
-            let t67 = t56 + t66;
-            let t68 = 21963919.41396778 * t57;
-            let t69 = xi0_5 + t68;
-            let t70 = 0.001 * rho0_1;
-            let t71 = 5e-7 * rho0_2;
-            let t72 = 1.6666666666666663e-10 * rho0_3;
-            let t73 = 4.166666666666664e-14 * rho0_4;
-            let t74 = 8.333333333333323e-18 * rho0_5;
-            let t75 = rho0_0 + t70;
-            let t76 = t71 + t72;
-            let t77 = t73 + t74;
-            let t78 = t75 + t76;
-            let t79 = t77 + t78;
-            let t80 = 0.001 * rho0_2;
-            let t81 = 5e-7 * rho0_3;
-            let t82 = 1.6666666666666663e-10 * rho0_4;
-            let t83 = 4.166666666666664e-14 * rho0_5;
-            let t84 = rho0_1 + t80;
-            let t85 = t81 + t82;
-            let t86 = t84 + t85;
-            let t87 = t83 + t86;
-            let t88 = 0.001 * rho0_3;
-            let t89 = 5e-7 * rho0_4;
-            let t90 = 1.6666666666666663e-10 * rho0_5;
-            let t91 = rho0_2 + t88;
-            let t92 = t89 + t90;
-            let t93 = t91 + t92;
-            let t94 = 0.001 * rho0_4;
-            let t95 = 5e-7 * rho0_5;
-            let t96 = rho0_3 + t94;
-            let t97 = t95 + t96;
-            let t98 = 0.001 * rho0_5;
-            let t99 = rho0_4 + t98;
-            let t100 = r0 - t79;
-            let t101 = 0.5470619872234421 * t100;
-            let t102 = t79 + t101;
-            let t103 = 178.72219677742797 * t100;
-            let t104 = t87 + t103;
-            let t105 = 31296.42159471859 * t100;
-            let t106 = t93 + t105;
-            let t107 = 3088938.2518782415 * t100;
-            let t108 = t97 + t107;
-            let t109 = 162765276.0739708 * t100;
-            let t110 = t99 + t109;
-            let t111 = 3575645743.0928187 * t100;
-            let t112 = rho0_5 + t111;
-            // axis 0: control (56)
-            let t113 = -230.09075810925592 * t59;
-            let t114 = -15.441437369788224 * t61;
-            let t115 = -59.68380430513699 * t63;
-            let t116 = -2.2682838352708963 * t65;
-            let t117 = 0.07989804396440275 * t67;
-            let t118 = 289.7745624143929 * t102;
-            let t119 = 17.793741596266237 * t104;
-            let t120 = 0.5463164836772595 * t106;
-            let t121 = 0.01036653669216811 * t108;
-            let t122 = 0.00012157252412491078 * t110;
-            let t123 = 7.128648198037139e-7 * t112;
-            let t124 = t113 + t114;
-            let t125 = t115 + t116;
-            let t126 = t117 - t69;
-            let t127 = t118 + t119;
-            let t128 = t120 + t121;
-            let t129 = t122 + t123;
-            let t130 = t124 + t125;
-            let t131 = t126 + t127;
-            let t132 = t128 + t129;
-            let t133 = t130 + t131;
-            let t134 = t132 + t133;
-            (t59, t61, t63, t65, t67, t69, t102, t104, t106, t108, t110, t112, t134)
-        };
-        let (
-            t194,
-            t196,
-            t198,
-            t200,
-            t202,
-            t204,
-            t237,
-            t239,
-            t241,
-            t243,
-            t245,
-            t247,
-            t269,
-        ) = {
-            // axis 1: PI observer (current estimator) and reference observer
-            let t135 = 0.9995350609022848 * xi1_0;
-            let t136 = 0.0009998449961307495 * xi1_1;
-            let t137 = 0.0004649390977153329 * xi1_2;
-            let t138 = 1.5490703273361734e-7 * xi1_3;
-            let t139 = 9.308813402695487e-10 * xi1_4;
-            let t140 = 5.622620878806095e-11 * xi1_5;
-            let t141 = 5.622620878806095e-11 * u1;
-            let t142 = t135 + t136;
-            let t143 = t137 + t138;
-            let t144 = t139 + t140;
-            let t145 = t142 + t143;
-            let t146 = t141 + t144;
-            let t147 = t145 + t146;
-            let t148 = -0.9295157138614457 * xi1_0;
-            let t149 = 0.9995350609022845 * xi1_1;
-            let t150 = 0.9295157138614457 * xi1_2;
-            let t151 = 0.0004645518301336145 * xi1_3;
-            let t152 = 3.68649954952647e-6 * xi1_4;
-            let t153 = 2.792644020533996e-7 * xi1_5;
-            let t154 = 2.792644020533996e-7 * u1;
-            let t155 = t148 + t149;
-            let t156 = t150 + t151;
-            let t157 = t152 + t153;
-            let t158 = t155 + t156;
-            let t159 = t154 + t157;
-            let t160 = t158 + t159;
-            let t161 = 0.0018727079606361873 * xi1_0;
-            let t162 = 6.244634387018895e-7 * xi1_1;
-            let t163 = 0.9981272920393638 * xi1_2;
-            let t164 = 0.0009981269677509972 * xi1_3;
-            let t165 = 1.169306024336149e-5 * xi1_4;
-            let t166 = 1.1889417895340287e-6 * xi1_5;
-            let t167 = 1.1889417895340287e-6 * u1;
-            let t168 = t161 + t162;
-            let t169 = t163 + t164;
-            let t170 = t165 + t166;
-            let t171 = t168 + t169;
-            let t172 = t167 + t170;
-            let t173 = t171 + t172;
-            let t174 = 3.742395227693588 * xi1_0;
-            let t175 = 0.0018727079606359524 * xi1_1;
-            let t176 = -3.7423952276935886 * xi1_2;
-            let t177 = 0.9956319746199865 * xi1_3;
-            let t178 = 0.022614562145102293 * xi1_4;
-            let t179 = 0.0035079180730088013 * xi1_5;
-            let t180 = 0.0035079180730088013 * u1;
-            let t181 = t174 + t175;
-            let t182 = t176 + t177;
-            let t183 = t178 + t179;
-            let t184 = t181 + t182;
-            let t185 = t180 + t183;
-            let t186 = t184 + t185;
-            let t187 = 0.8187307530779818 * xi1_4;
-            let t188 = 0.2719038703830272 * xi1_5;
-            let t189 = 0.2719038703830272 * u1;
-            let t190 = t187 + t188;
-            let t191 = t189 + t190;
-            let t192 = y1 - t147;
-            let t193 = 0.7863679208734473 * t192;
-            let t194 = t147 + t193;
-            let t195 = 466.8429106248214 * t192;
-            let t196 = t160 + t195;
-            let t197 = 151.04952194349084 * t192;
-            let t198 = t173 + t197;
-            let t199 = 21979.855584810426 * t192;
-            let t200 = t186 + t199;
-            let t201 = 61498.29889262939 * t192;
-            let t202 = t191 + t201;
-            let t203 = 41036.2677784612 * t192;
-            let t204 = xi1_5 + t203;
-            let t205 = 0.001 * rho1_1;
-            let t206 = 5e-7 * rho1_2;
-            let t207 = 1.6666666666666663e-10 * rho1_3;
-            let t208 = 4.166666666666664e-14 * rho1_4;
-            let t209 = 8.333333333333323e-18 * rho1_5;
-            let t210 = rho1_0 + t205;
-            let t211 = t206 + t207;
-            let t212 = t208 + t209;
-            let t213 = t210 + t211;
-            let t214 = t212 + t213;
-            let t215 = 0.001 * rho1_2;
-            let t216 = 5e-7 * rho1_3;
-            let t217 = 1.6666666666666663e-10 * rho1_4;
-            let t218 = 4.166666666666664e-14 * rho1_5;
-            let t219 = rho1_1 + t215;
-            let t220 = t216 + t217;
-            let t221 = t219 + t220;
-            let t222 = t218 + t221;
-            let t223 = 0.001 * rho1_3;
-            let t224 = 5e-7 * rho1_4;
-            let t225 = 1.6666666666666663e-10 * rho1_5;
-            let t226 = rho1_2 + t223;
-            let t227 = t224 + t225;
-            let t228 = t226 + t227;
-            let t229 = 0.001 * rho1_4;
-            let t230 = 5e-7 * rho1_5;
-            let t231 = rho1_3 + t229;
-            let t232 = t230 + t231;
-            let t233 = 0.001 * rho1_5;
-            let t234 = rho1_4 + t233;
-            let t235 = r1 - t214;
-            let t236 = 0.4705941822913054 * t235;
-            let t237 = t214 + t236;
-            let t238 = 123.8977822468017 * t235;
-            let t239 = t222 + t238;
-            let t240 = 17453.772032499422 * t235;
-            let t241 = t228 + t240;
-            let t242 = 1384853.9475910927 * t235;
-            let t243 = t232 + t242;
-            let t244 = 58640967.709190495 * t235;
-            let t245 = t234 + t244;
-            let t246 = 1035021485.8474095 * t235;
-            let t247 = rho1_5 + t246;
-            // axis 1: control (56)
-            let t248 = -50.68522104142555 * t194;
-            let t249 = -0.8517458239434212 * t196;
-            let t250 = 31.502703458118468 * t198;
-            let t251 = -0.574560442568817 * t200;
-            let t252 = 0.21979310449836298 * t202;
-            let t253 = 19.182517583307085 * t237;
-            let t254 = 1.4709936227290688 * t239;
-            let t255 = 0.05640089286279555 * t241;
-            let t256 = 0.001336514048881411 * t243;
-            let t257 = 1.9573722953802144e-5 * t245;
-            let t258 = 1.433320624623663e-7 * t247;
-            let t259 = t248 + t249;
-            let t260 = t250 + t251;
-            let t261 = t252 - t204;
-            let t262 = t253 + t254;
-            let t263 = t255 + t256;
-            let t264 = t257 + t258;
-            let t265 = t259 + t260;
-            let t266 = t261 + t262;
-            let t267 = t263 + t264;
-            let t268 = t265 + t266;
-            let t269 = t267 + t268;
-            (
-                t194,
-                t196,
-                t198,
-                t200,
-                t202,
-                t204,
-                t237,
-                t239,
-                t241,
-                t243,
-                t245,
-                t247,
-                t269,
-            )
-        };
-        let (
-            t329,
-            t331,
-            t333,
-            t335,
-            t337,
-            t339,
-            t372,
-            t374,
-            t376,
-            t378,
-            t380,
-            t382,
-            t404,
-        ) = {
-            // axis 2: PI observer (current estimator) and reference observer
-            let t270 = 0.9976489608323443 * xi2_0;
-            let t271 = 0.0009992160667277581 * xi2_1;
-            let t272 = 0.00235103916765576 * xi2_2;
-            let t273 = 7.834434799233818e-7 * xi2_3;
-            let t274 = 9.41664988371445e-9 * xi2_4;
-            let t275 = 3.792021746853499e-10 * xi2_5;
-            let t276 = 3.792021746853499e-10 * u2;
-            let t277 = t270 + t271;
-            let t278 = t272 + t273;
-            let t279 = t274 + t275;
-            let t280 = t277 + t278;
-            let t281 = t276 + t279;
-            let t282 = t280 + t281;
-            let t283 = -4.698276037791223 * xi2_0;
-            let t284 = 0.9976489608323439 * xi2_1;
-            let t285 = 4.698276037791224 * xi2_2;
-            let t286 = 0.0023490805589564054 * xi2_3;
-            let t287 = 3.7288844005367914e-5 * xi2_4;
-            let t288 = 1.8833299765959153e-6 * xi2_5;
-            let t289 = 1.8833299765959153e-6 * u2;
-            let t290 = t283 + t284;
-            let t291 = t285 + t286;
-            let t292 = t287 + t288;
-            let t293 = t290 + t291;
-            let t294 = t289 + t292;
-            let t295 = t293 + t294;
-            let t296 = 0.002495898093891628 * xi2_0;
-            let t297 = 8.324086971164565e-7 * xi2_1;
-            let t298 = 0.9975041019061083 * xi2_2;
-            let t299 = 0.0009979191524633352 * xi2_3;
-            let t300 = 2.338362171857163e-5 * xi2_4;
-            let t301 = 1.5851550724022913e-6 * xi2_5;
-            let t302 = 1.5851550724022913e-6 * u2;
-            let t303 = t296 + t297;
-            let t304 = t298 + t299;
-            let t305 = t300 + t301;
-            let t306 = t303 + t304;
-            let t307 = t302 + t305;
-            let t308 = t306 + t307;
-            let t309 = 4.985678544918478 * xi2_0;
-            let t310 = 0.002495898093891628 * xi2_1;
-            let t311 = -4.985678544918479 * xi2_2;
-            let t312 = 0.9950093040249508 * xi2_3;
-            let t313 = 0.04521923327945242 * xi2_4;
-            let t314 = 0.004676724343714326 * xi2_5;
-            let t315 = 0.004676724343714326 * u2;
-            let t316 = t309 + t310;
-            let t317 = t311 + t312;
-            let t318 = t313 + t314;
-            let t319 = t316 + t317;
-            let t320 = t315 + t318;
-            let t321 = t319 + t320;
-            let t322 = 0.8187307530779817 * xi2_4;
-            let t323 = 0.18126924692201812 * xi2_5;
-            let t324 = 0.18126924692201812 * u2;
-            let t325 = t322 + t323;
-            let t326 = t324 + t325;
-            let t327 = y2 - t282;
-            let t328 = 0.2817230068513809 * t327;
-            let t329 = t282 + t328;
-            let t330 = 35.07930050796577 * t327;
-            let t331 = t295 + t330;
-            let t332 = 0.3440785871529366 * t327;
-            let t333 = t308 + t332;
-            let t334 = -1.8803717561400806 * t327;
-            let t335 = t321 + t334;
-            let t336 = -24.8191797207016 * t327;
-            let t337 = t326 + t336;
-            let t338 = 8.900227373412838 * t327;
-            let t339 = xi2_5 + t338;
-            let t340 = 0.001 * rho2_1;
-            let t341 = 5e-7 * rho2_2;
-            let t342 = 1.6666666666666663e-10 * rho2_3;
-            let t343 = 4.166666666666664e-14 * rho2_4;
-            let t344 = 8.333333333333323e-18 * rho2_5;
-            let t345 = rho2_0 + t340;
-            let t346 = t341 + t342;
-            let t347 = t343 + t344;
-            let t348 = t345 + t346;
-            let t349 = t347 + t348;
-            let t350 = 0.001 * rho2_2;
-            let t351 = 5e-7 * rho2_3;
-            let t352 = 1.6666666666666663e-10 * rho2_4;
-            let t353 = 4.166666666666664e-14 * rho2_5;
-            let t354 = rho2_1 + t350;
-            let t355 = t351 + t352;
-            let t356 = t354 + t355;
-            let t357 = t353 + t356;
-            let t358 = 0.001 * rho2_3;
-            let t359 = 5e-7 * rho2_4;
-            let t360 = 1.6666666666666663e-10 * rho2_5;
-            let t361 = rho2_2 + t358;
-            let t362 = t359 + t360;
-            let t363 = t361 + t362;
-            let t364 = 0.001 * rho2_4;
-            let t365 = 5e-7 * rho2_5;
-            let t366 = rho2_3 + t364;
-            let t367 = t365 + t366;
-            let t368 = 0.001 * rho2_5;
-            let t369 = rho2_4 + t368;
-            let t370 = r2 - t349;
-            let t371 = 0.6933352047280942 * t370;
-            let t372 = t349 + t371;
-            let t373 = 333.982706834681 * t370;
-            let t374 = t357 + t373;
-            let t375 = 86749.15700973767 * t370;
-            let t376 = t363 + t375;
-            let t377 = 12730955.174444497 * t370;
-            let t378 = t367 + t377;
-            let t379 = 998683759.8784318 * t370;
-            let t380 = t369 + t379;
-            let t381 = 32684480756.412003 * t370;
-            let t382 = rho2_5 + t381;
-            // axis 2: control (56)
-            let t383 = -54.61319914491533 * t329;
-            let t384 = -0.3707210214495869 * t331;
-            let t385 = -9.950740347808225 * t333;
-            let t386 = -2.2175912197697674 * t335;
-            let t387 = -0.26251078313491677 * t337;
-            let t388 = 64.56393949272355 * t372;
-            let t389 = 2.6514377803761 * t374;
-            let t390 = 0.054443102128224743 * t376;
-            let t391 = 0.0006909023112718878 * t378;
-            let t392 = 5.41879582832343e-6 * t380;
-            let t393 = 2.125000000000013e-8 * t382;
-            let t394 = t383 + t384;
-            let t395 = t385 + t386;
-            let t396 = t387 - t339;
-            let t397 = t388 + t389;
-            let t398 = t390 + t391;
-            let t399 = t392 + t393;
-            let t400 = t394 + t395;
-            let t401 = t396 + t397;
-            let t402 = t398 + t399;
-            let t403 = t400 + t401;
-            let t404 = t402 + t403;
-            (
-                t329,
-                t331,
-                t333,
-                t335,
-                t337,
-                t339,
-                t372,
-                t374,
-                t376,
-                t378,
-                t380,
-                t382,
-                t404,
-            )
-        };
+        // axis 0: PI observer (current estimator) and reference observer
+        let t0 = 0.999859753436467 * xi0_0;
+        let t1 = 0.00014024656353276154 * xi0_2;
+        let t2 = 1.4038463194586795e-10 * xi0_4;
+        let t3 = mul_add(0.000999953246814563, xi0_1, t0);
+        let t4 = mul_add(4.672397788192087e-8, xi0_3, t1);
+        let t5 = mul_add(1.1305629492115492e-11, xi0_5, t2);
+        let t6 = t3 + t4;
+        let t7 = mul_add(1.1305629492115492e-11, u0, t5);
+        let t8 = t6 + t7;
+        let t9 = -0.28042817391052555 * xi0_0;
+        let t10 = 0.28042817391052555 * xi0_2;
+        let t11 = 5.559727982302486e-7 * xi0_4;
+        let t12 = mul_add(0.9998597534364674, xi0_1, t9);
+        let t13 = mul_add(0.00014012975358803438, xi0_3, t10);
+        let t14 = mul_add(5.6153852241115e-8, xi0_5, t11);
+        let t15 = t12 + t13;
+        let t16 = mul_add(5.6153852241115e-8, u0, t14);
+        let t17 = t15 + t16;
+        let t18 = 0.00124866964425843 * xi0_0;
+        let t19 = 0.9987513303557415 * xi0_2;
+        let t20 = 5.847155157296343e-6 * xi0_4;
+        let t21 = mul_add(4.163485015059699e-7, xi0_1, t18);
+        let t22 = mul_add(0.0009983349526467465, xi0_3, t19);
+        let t23 = mul_add(7.926782028827985e-7, xi0_5, t20);
+        let t24 = t21 + t22;
+        let t25 = mul_add(7.926782028827985e-7, u0, t23);
+        let t26 = t24 + t25;
+        let t27 = 2.4957205716719963 * xi0_0;
+        let t28 = -2.495720571671996 * xi0_2;
+        let t29 = 0.011309755876625067 * xi0_4;
+        let t30 = mul_add(0.00124866964425843, xi0_1, t27);
+        let t31 = mul_add(0.9962554929741247, xi0_3, t28);
+        let t32 = mul_add(0.0023388620629185364, xi0_5, t29);
+        let t33 = t30 + t31;
+        let t34 = mul_add(0.0023388620629185364, u0, t32);
+        let t35 = t33 + t34;
+        let t36 = 0.8187307530779818 * xi0_4;
+        let t37 = mul_add(0.3625384938440363, xi0_5, t36);
+        let t38 = mul_add(0.3625384938440363, u0, t37);
+        let t39 = y0 - t8;
+        let t40 = mul_add(0.9899230032546134, t39, t8);
+        let t41 = mul_add(1428.8477505065575, t39, t17);
+        let t42 = mul_add(4275.279478358092, t39, t26);
+        let t43 = mul_add(2010252.6946126393, t39, t35);
+        let t44 = mul_add(36682133.95459109, t39, t38);
+        let t45 = mul_add(21963919.41396778, t39, xi0_5);
+        let t46 = 5e-7 * rho0_2;
+        let t47 = 4.166666666666664e-14 * rho0_4;
+        let t48 = mul_add(0.001, rho0_1, rho0_0);
+        let t49 = mul_add(1.6666666666666663e-10, rho0_3, t46);
+        let t50 = mul_add(8.333333333333323e-18, rho0_5, t47);
+        let t51 = t48 + t49;
+        let t52 = t50 + t51;
+        let t53 = 5e-7 * rho0_3;
+        let t54 = mul_add(0.001, rho0_2, rho0_1);
+        let t55 = mul_add(1.6666666666666663e-10, rho0_4, t53);
+        let t56 = t54 + t55;
+        let t57 = mul_add(4.166666666666664e-14, rho0_5, t56);
+        let t58 = 5e-7 * rho0_4;
+        let t59 = mul_add(0.001, rho0_3, rho0_2);
+        let t60 = mul_add(1.6666666666666663e-10, rho0_5, t58);
+        let t61 = t59 + t60;
+        let t62 = mul_add(0.001, rho0_4, rho0_3);
+        let t63 = mul_add(5e-7, rho0_5, t62);
+        let t64 = mul_add(0.001, rho0_5, rho0_4);
+        let t65 = r0 - t52;
+        let t66 = mul_add(0.5470619872234421, t65, t52);
+        let t67 = mul_add(178.72219677742797, t65, t57);
+        let t68 = mul_add(31296.42159471859, t65, t61);
+        let t69 = mul_add(3088938.2518782415, t65, t63);
+        let t70 = mul_add(162765276.0739708, t65, t64);
+        let t71 = mul_add(3575645743.0928187, t65, rho0_5);
+        // axis 0: control (56)
+        let t72 = -230.09075810925592 * t40;
+        let t73 = -59.68380430513699 * t42;
+        let t74 = 289.7745624143929 * t66;
+        let t75 = 0.5463164836772595 * t68;
+        let t76 = 0.00012157252412491078 * t70;
+        let t77 = mul_add(-15.441437369788224, t41, t72);
+        let t78 = mul_add(-2.2682838352708963, t43, t73);
+        let t79 = mul_sub(0.07989804396440275, t44, t45);
+        let t80 = mul_add(17.793741596266237, t67, t74);
+        let t81 = mul_add(0.01036653669216811, t69, t75);
+        let t82 = mul_add(7.128648198037139e-7, t71, t76);
+        let t83 = t77 + t78;
+        let t84 = t79 + t80;
+        let t85 = t81 + t82;
+        let t86 = t83 + t84;
+        let t87 = t85 + t86;
+        // axis 1: PI observer (current estimator) and reference observer
+        let t88 = 0.9995350609022848 * xi1_0;
+        let t89 = 0.0004649390977153329 * xi1_2;
+        let t90 = 9.308813402695487e-10 * xi1_4;
+        let t91 = mul_add(0.0009998449961307495, xi1_1, t88);
+        let t92 = mul_add(1.5490703273361734e-7, xi1_3, t89);
+        let t93 = mul_add(5.622620878806095e-11, xi1_5, t90);
+        let t94 = t91 + t92;
+        let t95 = mul_add(5.622620878806095e-11, u1, t93);
+        let t96 = t94 + t95;
+        let t97 = -0.9295157138614457 * xi1_0;
+        let t98 = 0.9295157138614457 * xi1_2;
+        let t99 = 3.68649954952647e-6 * xi1_4;
+        let t100 = mul_add(0.9995350609022845, xi1_1, t97);
+        let t101 = mul_add(0.0004645518301336145, xi1_3, t98);
+        let t102 = mul_add(2.792644020533996e-7, xi1_5, t99);
+        let t103 = t100 + t101;
+        let t104 = mul_add(2.792644020533996e-7, u1, t102);
+        let t105 = t103 + t104;
+        let t106 = 0.0018727079606361873 * xi1_0;
+        let t107 = 0.9981272920393638 * xi1_2;
+        let t108 = 1.169306024336149e-5 * xi1_4;
+        let t109 = mul_add(6.244634387018895e-7, xi1_1, t106);
+        let t110 = mul_add(0.0009981269677509972, xi1_3, t107);
+        let t111 = mul_add(1.1889417895340287e-6, xi1_5, t108);
+        let t112 = t109 + t110;
+        let t113 = mul_add(1.1889417895340287e-6, u1, t111);
+        let t114 = t112 + t113;
+        let t115 = 3.742395227693588 * xi1_0;
+        let t116 = -3.7423952276935886 * xi1_2;
+        let t117 = 0.022614562145102293 * xi1_4;
+        let t118 = mul_add(0.0018727079606359524, xi1_1, t115);
+        let t119 = mul_add(0.9956319746199865, xi1_3, t116);
+        let t120 = mul_add(0.0035079180730088013, xi1_5, t117);
+        let t121 = t118 + t119;
+        let t122 = mul_add(0.0035079180730088013, u1, t120);
+        let t123 = t121 + t122;
+        let t124 = 0.8187307530779818 * xi1_4;
+        let t125 = mul_add(0.2719038703830272, xi1_5, t124);
+        let t126 = mul_add(0.2719038703830272, u1, t125);
+        let t127 = y1 - t96;
+        let t128 = mul_add(0.7863679208734473, t127, t96);
+        let t129 = mul_add(466.8429106248214, t127, t105);
+        let t130 = mul_add(151.04952194349084, t127, t114);
+        let t131 = mul_add(21979.855584810426, t127, t123);
+        let t132 = mul_add(61498.29889262939, t127, t126);
+        let t133 = mul_add(41036.2677784612, t127, xi1_5);
+        let t134 = 5e-7 * rho1_2;
+        let t135 = 4.166666666666664e-14 * rho1_4;
+        let t136 = mul_add(0.001, rho1_1, rho1_0);
+        let t137 = mul_add(1.6666666666666663e-10, rho1_3, t134);
+        let t138 = mul_add(8.333333333333323e-18, rho1_5, t135);
+        let t139 = t136 + t137;
+        let t140 = t138 + t139;
+        let t141 = 5e-7 * rho1_3;
+        let t142 = mul_add(0.001, rho1_2, rho1_1);
+        let t143 = mul_add(1.6666666666666663e-10, rho1_4, t141);
+        let t144 = t142 + t143;
+        let t145 = mul_add(4.166666666666664e-14, rho1_5, t144);
+        let t146 = 5e-7 * rho1_4;
+        let t147 = mul_add(0.001, rho1_3, rho1_2);
+        let t148 = mul_add(1.6666666666666663e-10, rho1_5, t146);
+        let t149 = t147 + t148;
+        let t150 = mul_add(0.001, rho1_4, rho1_3);
+        let t151 = mul_add(5e-7, rho1_5, t150);
+        let t152 = mul_add(0.001, rho1_5, rho1_4);
+        let t153 = r1 - t140;
+        let t154 = mul_add(0.4705941822913054, t153, t140);
+        let t155 = mul_add(123.8977822468017, t153, t145);
+        let t156 = mul_add(17453.772032499422, t153, t149);
+        let t157 = mul_add(1384853.9475910927, t153, t151);
+        let t158 = mul_add(58640967.709190495, t153, t152);
+        let t159 = mul_add(1035021485.8474095, t153, rho1_5);
+        // axis 1: control (56)
+        let t160 = -50.68522104142555 * t128;
+        let t161 = 31.502703458118468 * t130;
+        let t162 = 19.182517583307085 * t154;
+        let t163 = 0.05640089286279555 * t156;
+        let t164 = 1.9573722953802144e-5 * t158;
+        let t165 = mul_add(-0.8517458239434212, t129, t160);
+        let t166 = mul_add(-0.574560442568817, t131, t161);
+        let t167 = mul_sub(0.21979310449836298, t132, t133);
+        let t168 = mul_add(1.4709936227290688, t155, t162);
+        let t169 = mul_add(0.001336514048881411, t157, t163);
+        let t170 = mul_add(1.433320624623663e-7, t159, t164);
+        let t171 = t165 + t166;
+        let t172 = t167 + t168;
+        let t173 = t169 + t170;
+        let t174 = t171 + t172;
+        let t175 = t173 + t174;
+        // axis 2: PI observer (current estimator) and reference observer
+        let t176 = 0.9976489608323443 * xi2_0;
+        let t177 = 0.00235103916765576 * xi2_2;
+        let t178 = 9.41664988371445e-9 * xi2_4;
+        let t179 = mul_add(0.0009992160667277581, xi2_1, t176);
+        let t180 = mul_add(7.834434799233818e-7, xi2_3, t177);
+        let t181 = mul_add(3.792021746853499e-10, xi2_5, t178);
+        let t182 = t179 + t180;
+        let t183 = mul_add(3.792021746853499e-10, u2, t181);
+        let t184 = t182 + t183;
+        let t185 = -4.698276037791223 * xi2_0;
+        let t186 = 4.698276037791224 * xi2_2;
+        let t187 = 3.7288844005367914e-5 * xi2_4;
+        let t188 = mul_add(0.9976489608323439, xi2_1, t185);
+        let t189 = mul_add(0.0023490805589564054, xi2_3, t186);
+        let t190 = mul_add(1.8833299765959153e-6, xi2_5, t187);
+        let t191 = t188 + t189;
+        let t192 = mul_add(1.8833299765959153e-6, u2, t190);
+        let t193 = t191 + t192;
+        let t194 = 0.002495898093891628 * xi2_0;
+        let t195 = 0.9975041019061083 * xi2_2;
+        let t196 = 2.338362171857163e-5 * xi2_4;
+        let t197 = mul_add(8.324086971164565e-7, xi2_1, t194);
+        let t198 = mul_add(0.0009979191524633352, xi2_3, t195);
+        let t199 = mul_add(1.5851550724022913e-6, xi2_5, t196);
+        let t200 = t197 + t198;
+        let t201 = mul_add(1.5851550724022913e-6, u2, t199);
+        let t202 = t200 + t201;
+        let t203 = 4.985678544918478 * xi2_0;
+        let t204 = -4.985678544918479 * xi2_2;
+        let t205 = 0.04521923327945242 * xi2_4;
+        let t206 = mul_add(0.002495898093891628, xi2_1, t203);
+        let t207 = mul_add(0.9950093040249508, xi2_3, t204);
+        let t208 = mul_add(0.004676724343714326, xi2_5, t205);
+        let t209 = t206 + t207;
+        let t210 = mul_add(0.004676724343714326, u2, t208);
+        let t211 = t209 + t210;
+        let t212 = 0.8187307530779817 * xi2_4;
+        let t213 = mul_add(0.18126924692201812, xi2_5, t212);
+        let t214 = mul_add(0.18126924692201812, u2, t213);
+        let t215 = y2 - t184;
+        let t216 = mul_add(0.2817230068513809, t215, t184);
+        let t217 = mul_add(35.07930050796577, t215, t193);
+        let t218 = mul_add(0.3440785871529366, t215, t202);
+        let t219 = mul_add(-1.8803717561400806, t215, t211);
+        let t220 = mul_add(-24.8191797207016, t215, t214);
+        let t221 = mul_add(8.900227373412838, t215, xi2_5);
+        let t222 = 5e-7 * rho2_2;
+        let t223 = 4.166666666666664e-14 * rho2_4;
+        let t224 = mul_add(0.001, rho2_1, rho2_0);
+        let t225 = mul_add(1.6666666666666663e-10, rho2_3, t222);
+        let t226 = mul_add(8.333333333333323e-18, rho2_5, t223);
+        let t227 = t224 + t225;
+        let t228 = t226 + t227;
+        let t229 = 5e-7 * rho2_3;
+        let t230 = mul_add(0.001, rho2_2, rho2_1);
+        let t231 = mul_add(1.6666666666666663e-10, rho2_4, t229);
+        let t232 = t230 + t231;
+        let t233 = mul_add(4.166666666666664e-14, rho2_5, t232);
+        let t234 = 5e-7 * rho2_4;
+        let t235 = mul_add(0.001, rho2_3, rho2_2);
+        let t236 = mul_add(1.6666666666666663e-10, rho2_5, t234);
+        let t237 = t235 + t236;
+        let t238 = mul_add(0.001, rho2_4, rho2_3);
+        let t239 = mul_add(5e-7, rho2_5, t238);
+        let t240 = mul_add(0.001, rho2_5, rho2_4);
+        let t241 = r2 - t228;
+        let t242 = mul_add(0.6933352047280942, t241, t228);
+        let t243 = mul_add(333.982706834681, t241, t233);
+        let t244 = mul_add(86749.15700973767, t241, t237);
+        let t245 = mul_add(12730955.174444497, t241, t239);
+        let t246 = mul_add(998683759.8784318, t241, t240);
+        let t247 = mul_add(32684480756.412003, t241, rho2_5);
+        // axis 2: control (56)
+        let t248 = -54.61319914491533 * t216;
+        let t249 = -9.950740347808225 * t218;
+        let t250 = 64.56393949272355 * t242;
+        let t251 = 0.054443102128224743 * t244;
+        let t252 = 5.41879582832343e-6 * t246;
+        let t253 = mul_add(-0.3707210214495869, t217, t248);
+        let t254 = mul_add(-2.2175912197697674, t219, t249);
+        let t255 = mul_sub(-0.26251078313491677, t220, t221);
+        let t256 = mul_add(2.6514377803761, t243, t250);
+        let t257 = mul_add(0.0006909023112718878, t245, t251);
+        let t258 = mul_add(2.125000000000013e-8, t247, t252);
+        let t259 = t253 + t254;
+        let t260 = t255 + t256;
+        let t261 = t257 + t258;
+        let t262 = t259 + t260;
+        let t263 = t261 + t262;
         let xi = [
-            [t59, t61, t63, t65, t67, t69],
-            [t194, t196, t198, t200, t202, t204],
-            [t329, t331, t333, t335, t337, t339],
+            [t40, t41, t42, t43, t44, t45],
+            [t128, t129, t130, t131, t132, t133],
+            [t216, t217, t218, t219, t220, t221],
         ];
         let rho = [
-            [t102, t104, t106, t108, t110, t112],
-            [t237, t239, t241, t243, t245, t247],
-            [t372, t374, t376, t378, t380, t382],
+            [t66, t67, t68, t69, t70, t71],
+            [t154, t155, t156, t157, t158, t159],
+            [t242, t243, t244, t245, t246, t247],
         ];
-        let u = [t134, t269, t404];
+        let u = [t87, t175, t263];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
