@@ -108,7 +108,8 @@ pub fn straight_line(
         use_count[g.pivot.index()] += 2;
         use_count[g.scale.index()] += 2;
     }
-    let single_product = |id: Id| matches!(nodes[id.index()], Node::Mul(..)) && use_count[id.index()] == 1;
+    let single_product =
+        |id: Id| matches!(nodes[id.index()], Node::Mul(..)) && use_count[id.index()] == 1;
     let mut fused = vec![false; live.len()];
     let mut fusion: Vec<Option<Fusion>> = vec![None; live.len()];
     for (i, &l) in live.iter().enumerate() {
@@ -139,7 +140,11 @@ pub fn straight_line(
         };
         if let Some((m, other, kind)) = f {
             fused[m.index()] = true;
-            fusion[i] = Some(Fusion { product: m, other, kind });
+            fusion[i] = Some(Fusion {
+                product: m,
+                other,
+                kind,
+            });
         }
     }
     let mut expr: Vec<Option<TokenStream>> = vec![None; live.len()];
@@ -225,7 +230,14 @@ pub fn straight_line(
             }
             _ => {
                 let value = match (node, fusion[i]) {
-                    (_, Some(Fusion { product, other, kind })) => {
+                    (
+                        _,
+                        Some(Fusion {
+                            product,
+                            other,
+                            kind,
+                        }),
+                    ) => {
                         let Node::Mul(x, y) = nodes[product.index()] else {
                             return Err(Error::Internal("fused node is not a product".into()));
                         };
@@ -238,43 +250,43 @@ pub fn straight_line(
                         }
                     }
                     (node, None) => match node {
-                    Node::Add(a, b) => {
-                        let (a, b) = (e(a)?, e(b)?);
-                        quote!(#a + #b)
-                    }
-                    Node::Sub(a, b) => {
-                        let (a, b) = (e(a)?, e(b)?);
-                        quote!(#a - #b)
-                    }
-                    Node::Mul(a, b) => {
-                        let (a, b) = (e(a)?, e(b)?);
-                        quote!(#a * #b)
-                    }
-                    Node::Div(a, b) => {
-                        let (a, b) = (e(a)?, e(b)?);
-                        quote!(#a / #b)
-                    }
-                    Node::Neg(a) => {
-                        let a = e(a)?;
-                        quote!(-#a)
-                    }
-                    Node::Sin(a) => {
-                        let a = e(a)?;
-                        quote!(libm::sin(#a))
-                    }
-                    Node::Cos(a) => {
-                        let a = e(a)?;
-                        quote!(libm::cos(#a))
-                    }
-                    Node::Tanh(a) => {
-                        let a = e(a)?;
-                        quote!(libm::tanh(#a))
-                    }
-                    Node::Sqrt(a) => {
-                        let a = e(a)?;
-                        quote!(libm::sqrt(#a))
-                    }
-                    Node::Const(_) | Node::Var(_) => unreachable!(),
+                        Node::Add(a, b) => {
+                            let (a, b) = (e(a)?, e(b)?);
+                            quote!(#a + #b)
+                        }
+                        Node::Sub(a, b) => {
+                            let (a, b) = (e(a)?, e(b)?);
+                            quote!(#a - #b)
+                        }
+                        Node::Mul(a, b) => {
+                            let (a, b) = (e(a)?, e(b)?);
+                            quote!(#a * #b)
+                        }
+                        Node::Div(a, b) => {
+                            let (a, b) = (e(a)?, e(b)?);
+                            quote!(#a / #b)
+                        }
+                        Node::Neg(a) => {
+                            let a = e(a)?;
+                            quote!(-#a)
+                        }
+                        Node::Sin(a) => {
+                            let a = e(a)?;
+                            quote!(libm::sin(#a))
+                        }
+                        Node::Cos(a) => {
+                            let a = e(a)?;
+                            quote!(libm::cos(#a))
+                        }
+                        Node::Tanh(a) => {
+                            let a = e(a)?;
+                            quote!(libm::tanh(#a))
+                        }
+                        Node::Sqrt(a) => {
+                            let a = e(a)?;
+                            quote!(libm::sqrt(#a))
+                        }
+                        Node::Const(_) | Node::Var(_) => unreachable!(),
                     },
                 };
                 let t = temp(next_temp);
