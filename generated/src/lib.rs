@@ -17,3 +17,6 @@ pub use jointgen_runtime as runtime;
 
 #[rustfmt::skip]
 pub mod robots;
+
+#[cfg(feature = "std")]
+pub mod simulation;

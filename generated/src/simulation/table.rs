@@ -1,0 +1,162 @@
+//! The comparison table of docs/scenarios.md: every scenario of a tree
+//! `DIR/ROBOT/NAME.toml` run on its robot (the folder name), rendered as
+//! Markdown, and written between two marker lines of a document.
+
+use std::format;
+use std::path::{Path, PathBuf};
+use std::string::{String, ToString};
+use std::vec::Vec;
+
+use super::{ControllerKind, Options, Report, SimError, simulate_file};
+
+/// The line before the generated table in a document.
+pub const BEGIN: &str = "<!-- simulate --table: begin (generated, do not edit) -->";
+/// The line after it.
+pub const END: &str = "<!-- simulate --table: end -->";
+
+/// The scenarios every robot should have, in table order; others follow
+/// alphabetically.
+pub const STANDARD: [&str; 5] = ["exact", "payload", "friction", "payload_friction", "stiffness"];
+
+fn io(path: &Path, e: std::io::Error) -> SimError {
+    SimError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>, SimError> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| io(dir, e))?
+        .map(|e| e.map(|e| e.path()).map_err(|e| io(dir, e)))
+        .collect::<Result<_, _>>()?;
+    out.sort();
+    Ok(out)
+}
+
+/// The scenario files of a tree, `(robot, path)`, robots alphabetically and
+/// each robot's scenarios in [`STANDARD`] order, then the others.
+pub fn scenario_files(dir: &Path) -> Result<Vec<(String, PathBuf)>, SimError> {
+    let mut files = Vec::new();
+    for robot_dir in sorted_entries(dir)? {
+        if !robot_dir.is_dir() {
+            continue;
+        }
+        let robot = robot_dir
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let mut scenarios: Vec<PathBuf> = sorted_entries(&robot_dir)?
+            .into_iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        let rank = |p: &PathBuf| {
+            let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned());
+            stem.and_then(|s| STANDARD.iter().position(|n| *n == s))
+                .unwrap_or(STANDARD.len())
+        };
+        scenarios.sort_by_key(|p| (rank(p), p.clone()));
+        files.extend(scenarios.into_iter().map(|p| (robot.clone(), p)));
+    }
+    Ok(files)
+}
+
+/// Run every scenario of the tree (no traces).
+pub fn run_tree(dir: &Path) -> Result<Vec<Report>, SimError> {
+    scenario_files(dir)?
+        .iter()
+        .map(|(robot, path)| simulate_file(robot, path, Options::default()))
+        .collect()
+}
+
+fn sci(x: f64) -> String {
+    format!("{x:.2e}")
+}
+
+/// The Markdown tables of `reports`: per robot, one row per scenario and
+/// controller, and a summary of the orderings the paper claims.
+pub fn markdown(reports: &[Report]) -> String {
+    let mut s = String::new();
+    let mut robots: Vec<&str> = reports.iter().map(|r| r.robot.as_str()).collect();
+    robots.dedup();
+    for robot in robots {
+        let rs: Vec<&Report> = reports.iter().filter(|r| r.robot == robot).collect();
+        let unit = match (
+            rs.first().is_some_and(|r| r.prismatic.iter().any(|&p| p)),
+            rs.first().is_some_and(|r| r.prismatic.iter().any(|&p| !p)),
+        ) {
+            (true, true) => "rad or m",
+            (true, false) => "m",
+            _ => "rad",
+        };
+        let step = rs
+            .first()
+            .map(|r| r.integration.sample_time)
+            .unwrap_or_default();
+        s += &format!("**{robot}** (Ts = {} ms; errors in {unit})\n\n", step * 1e3);
+        s += "| scenario | controller | RMS error | max error | final error | peak \\|u\\| | diverged | RK4 step |\n";
+        s += "|---|---|---:|---:|---:|---:|---|---:|\n";
+        for r in &rs {
+            for run in &r.runs {
+                let m = &run.metrics;
+                let peak = m.peak_u.iter().copied().fold(0.0, f64::max);
+                let diverged = match m.diverged_at {
+                    Some(t) => format!("at {t:.3} s"),
+                    None => "no".to_string(),
+                };
+                s += &format!(
+                    "| {} | {} | {} | {} | {} | {peak:.3} | {} | {:.1} µs |\n",
+                    r.scenario,
+                    run.kind.label(),
+                    sci(m.rms_error),
+                    sci(m.max_error),
+                    m.final_error.map_or_else(|| "-".to_string(), sci),
+                    diverged,
+                    r.integration.step * 1e6
+                );
+            }
+        }
+        s += "\n";
+    }
+    s += "Ratios exact linearization / PI observer (> 1: the PI observer tracks better):\n\n";
+    s += "| robot | scenario | RMS ratio | max ratio | final ratio | better (RMS) |\n";
+    s += "|---|---|---:|---:|---:|---|\n";
+    for r in reports {
+        let (Some(el), Some(pi)) = (
+            r.metrics(ControllerKind::ExactLinearization),
+            r.metrics(ControllerKind::Independent),
+        ) else {
+            continue;
+        };
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::INFINITY };
+        let better = if el.diverged && !pi.diverged {
+            "PI observer (EL diverged)"
+        } else if pi.diverged && !el.diverged {
+            "exact linearization (PI diverged)"
+        } else if el.rms_error < pi.rms_error {
+            "exact linearization"
+        } else {
+            "PI observer"
+        };
+        let fin = match (el.final_error, pi.final_error) {
+            (Some(a), Some(b)) => format!("{:.3}", ratio(a, b)),
+            _ => "-".to_string(),
+        };
+        s += &format!(
+            "| {} | {} | {:.3} | {:.3} | {fin} | {} |\n",
+            r.robot,
+            r.scenario,
+            ratio(el.rms_error, pi.rms_error),
+            ratio(el.max_error, pi.max_error),
+            better
+        );
+    }
+    s
+}
+
+/// `doc` with the text between [`BEGIN`] and [`END`] replaced by `table`.
+pub fn replace_block(doc: &str, table: &str) -> Option<String> {
+    let b = doc.find(BEGIN)? + BEGIN.len();
+    let e = doc[b..].find(END)? + b;
+    Some(format!("{}\n\n{}\n{}", &doc[..b], table.trim_end(), &doc[e..]))
+}
