@@ -49,19 +49,18 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
             "--update" => update = Some(PathBuf::from(value("--update")?)),
             "--substeps" => {
                 let v = value("--substeps")?;
-                substeps = Some(
-                    v.parse::<usize>()
-                        .ok()
-                        .filter(|&n| n > 0)
-                        .ok_or_else(|| format!("--substeps: expected a positive integer, found `{v}`"))?,
-                );
+                substeps = Some(v.parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| {
+                    format!("--substeps: expected a positive integer, found `{v}`")
+                })?);
             }
             flag if flag.starts_with("--") => return Err(format!("unknown option `{flag}`")),
             _ => positional.push(a),
         }
     }
     match (table, positional.as_slice()) {
-        (Some(dir), []) if plot.is_none() && substeps.is_none() => Ok(Command::Table { dir, update }),
+        (Some(dir), []) if plot.is_none() && substeps.is_none() => {
+            Ok(Command::Table { dir, update })
+        }
         (Some(_), _) => Err("--table takes a directory and --update only".into()),
         (None, [robot, scenario]) if update.is_none() => Ok(Command::Run {
             robot: robot.clone(),

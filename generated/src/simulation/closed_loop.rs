@@ -117,7 +117,7 @@ fn solve<const N: usize>(
 ) -> Option<SVector<f64, N>> {
     for c in 0..N {
         let p = (c..N).max_by(|&i, &j| a[(i, c)].abs().total_cmp(&a[(j, c)].abs()))?;
-        if !(a[(p, c)].abs() > 0.0) {
+        if a[(p, c)] == 0.0 || !a[(p, c)].is_finite() {
             return None;
         }
         a.swap_rows(c, p);
@@ -190,15 +190,12 @@ fn symmetric_max_eigenvalue<const N: usize>(mut a: SMatrix<f64, N, N>) -> f64 {
 /// - the motor damping `D_i / J_i` and the electrical pole `1 / T_i`,
 ///
 /// with `M'^-1` at 17 poses evenly spaced in time along r(t).
-pub fn stiffness_bound<const N: usize, R: RobotModel<N>>(
-    fitted: &Fitted<N>,
-) -> Result<f64, Error> {
+pub fn stiffness_bound<const N: usize, R: RobotModel<N>>(fitted: &Fitted<N>) -> Result<f64, Error> {
     let p = &fitted.params;
-    let mut c = [0.0; N];
+    let c: [f64; N] = core::array::from_fn(|i| p.coulomb[i] / p.coulomb_velocity + p.viscous[i]);
     let mut kj: f64 = 0.0;
     let mut lambda: f64 = 0.0;
     for i in 0..N {
-        c[i] = p.coulomb[i] / p.coulomb_velocity + p.viscous[i];
         kj = kj.max(p.stiffness[i] / p.motor_inertia[i]);
         lambda = lambda
             .max(p.motor_damping[i] / p.motor_inertia[i])
@@ -210,9 +207,7 @@ pub fn stiffness_bound<const N: usize, R: RobotModel<N>>(
         let minv = inverse_mass::<N, R>(p, &q)?;
         let friction = weighted_max_eig(&minv, &c);
         let spring = weighted_max_eig(&minv, &p.stiffness);
-        lambda = lambda
-            .max(friction)
-            .max((2.0 * spring.max(kj)).sqrt());
+        lambda = lambda.max(friction).max((2.0 * spring.max(kj)).sqrt());
     }
     Ok(lambda)
 }
@@ -338,21 +333,26 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
     'run: for k in 0..steps {
         let tk = k as f64 * ts;
         let jet = reference(&fitted.moves, tk);
-        let u = match &mut law {
-            Law::Exact => R::tracking_control(&x, &jet).map(|u| {
-                SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))
-            }),
-            Law::Sampled(c) => {
-                let mut y = SVector::<f64, N>::from_fn(|i, _| {
-                    if R::MEASURED_MOTOR[i] { x.p[i] } else { x.q[i] }
-                });
-                for yi in y.iter_mut() {
-                    *yi += fitted.noise * noise.sample();
+        let u =
+            match &mut law {
+                Law::Exact => R::tracking_control(&x, &jet).map(|u| {
+                    SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))
+                }),
+                Law::Sampled(c) => {
+                    let mut y = SVector::<f64, N>::from_fn(|i, _| {
+                        if R::MEASURED_MOTOR[i] { x.p[i] } else { x.q[i] }
+                    });
+                    for yi in y.iter_mut() {
+                        *yi += fitted.noise * noise.sample();
+                    }
+                    let started = if k == 0 {
+                        c.reset(&y, &jet.r[0])
+                    } else {
+                        Ok(())
+                    };
+                    started.and_then(|()| c.step(&y, &jet.r[0]))
                 }
-                let started = if k == 0 { c.reset(&y, &jet.r[0]) } else { Ok(()) };
-                started.and_then(|()| c.step(&y, &jet.r[0]))
-            }
-        };
+            };
         let u = match u {
             Ok(u) => u,
             Err(e) => {

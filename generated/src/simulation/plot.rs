@@ -17,13 +17,21 @@ const WIDTH: u32 = 1100;
 /// Height per joint row (px).
 const ROW: u32 = 230;
 /// At most this many points per curve (traces are decimated evenly).
-const POINTS: usize = 1500;
+const POINTS: usize = 1000;
+
+fn width(kind: ControllerKind) -> u32 {
+    if kind == ControllerKind::ReverseLinearization {
+        4
+    } else {
+        1
+    }
+}
 
 fn color(kind: ControllerKind) -> RGBColor {
     match kind {
         ControllerKind::ExactLinearization => RGBColor(31, 119, 180),
         ControllerKind::Independent => RGBColor(214, 39, 40),
-        ControllerKind::ReverseLinearization => RGBColor(44, 160, 44),
+        ControllerKind::ReverseLinearization => RGBColor(150, 210, 150),
     }
 }
 
@@ -46,24 +54,23 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> SimError {
 
 /// Write the SVG of `report` (which must carry traces) to `path`.
 pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
-    let runs: Vec<_> = report
+    // reverse linearization first and wider: it is the same feedback law as
+    // (56) (identical curves to rounding), which is drawn over it
+    let mut runs: Vec<_> = report
         .runs
         .iter()
         .filter_map(|r| r.trace.as_ref().map(|t| (r.kind, &r.metrics, t)))
         .collect();
-    let Some(&(_, _, first)) = runs.first() else {
+    runs.sort_by_key(|(k, _, _)| *k != ControllerKind::ReverseLinearization);
+    // r from the longest trace (a diverged run stops early)
+    let Some(&(_, _, first)) = runs.iter().max_by_key(|(_, _, t)| t.t.len()) else {
         return Err(SimError::Plot("the report has no traces".to_string()));
     };
     let n = report.joints.len();
-    // every run on one time axis, the longest (a diverged run stops early)
-    let t_end = runs
-        .iter()
-        .filter_map(|(_, _, t)| t.t.last().copied())
-        .fold(1e-9, f64::max);
+    let t_end = first.t.last().copied().unwrap_or(1.0).max(1e-9);
     let every = |len: usize| len.div_ceil(POINTS).max(1);
 
-    let root =
-        SVGBackend::new(path, (WIDTH, 40 + ROW * n as u32)).into_drawing_area();
+    let root = SVGBackend::new(path, (WIDTH, 40 + ROW * n as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(plot_err)?;
     let title = format!(
         "{}: scenario `{}` (Ts = {} ms, RK4 step {:.1} µs)",
@@ -72,9 +79,7 @@ pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
         report.integration.sample_time * 1e3,
         report.integration.step * 1e6
     );
-    let root = root
-        .titled(&title, ("sans-serif", 20))
-        .map_err(plot_err)?;
+    let root = root.titled(&title, ("sans-serif", 20)).map_err(plot_err)?;
     let cells = root.split_evenly((n, 2));
     for (j, joint) in report.joints.iter().enumerate() {
         let prismatic = report.prismatic.get(j).copied().unwrap_or(false);
@@ -84,10 +89,11 @@ pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
             ("rad", "mrad", 1e3)
         };
         // left: r and q
-        let (lo, hi) = range(
-            runs.iter()
-                .flat_map(|(_, _, t)| t.q.iter().chain(&t.r).filter_map(move |v| v.get(j).copied())),
-        );
+        let (lo, hi) = range(runs.iter().flat_map(|(_, _, t)| {
+            t.q.iter()
+                .chain(&t.r)
+                .filter_map(move |v| v.get(j).copied())
+        }));
         let mut chart = ChartBuilder::on(&cells[2 * j])
             .caption(format!("{joint}: r and q ({unit})"), ("sans-serif", 14))
             .margin(6)
@@ -126,7 +132,7 @@ pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
                         .zip(&trace.q)
                         .step_by(step)
                         .filter_map(|(&t, q)| q.get(j).map(|&v| (t, v))),
-                    c.stroke_width(1),
+                    c.stroke_width(width(*kind)),
                 ))
                 .map_err(plot_err)?
                 .label(format!("q, {}", kind.label()))
@@ -147,16 +153,17 @@ pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
             t.t.iter()
                 .zip(t.r.iter().zip(&t.q))
                 .step_by(step)
-                .filter_map(|(&time, (r, q))| {
-                    Some((time, (r.get(j)? - q.get(j)?) * scale))
-                })
+                .filter_map(|(&time, (r, q))| Some((time, (r.get(j)? - q.get(j)?) * scale)))
                 .collect()
         };
         let curves: Vec<(ControllerKind, Vec<(f64, f64)>)> =
             runs.iter().map(|(k, _, t)| (*k, err(t))).collect();
         let (lo, hi) = range(curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.1)));
         let mut chart = ChartBuilder::on(&cells[2 * j + 1])
-            .caption(format!("{joint}: error r - q ({small})"), ("sans-serif", 14))
+            .caption(
+                format!("{joint}: error r - q ({small})"),
+                ("sans-serif", 14),
+            )
             .margin(6)
             .x_label_area_size(34)
             .y_label_area_size(56)
@@ -177,7 +184,7 @@ pub fn write_svg(report: &Report, path: &Path) -> Result<(), SimError> {
                 if m.diverged { " (diverged)" } else { "" }
             );
             chart
-                .draw_series(LineSeries::new(curve, c.stroke_width(1)))
+                .draw_series(LineSeries::new(curve, c.stroke_width(width(kind))))
                 .map_err(plot_err)?
                 .label(label)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)));

@@ -253,25 +253,25 @@ impl Scenario {
         if let Some(s) = &pl.mass_scale {
             let s = array("plant.mass_scale", s)?;
             positive("plant.mass_scale", &s, false)?;
-            for i in 0..N {
-                params.mass[i] *= s[i];
-                for c in &mut params.inertia[i] {
-                    *c *= s[i];
+            for ((m, inertia), k) in params.mass.iter_mut().zip(&mut params.inertia).zip(s) {
+                *m *= k;
+                for c in inertia {
+                    *c *= k;
                 }
             }
         }
         if let Some(s) = &pl.stiffness_scale {
             let s = array("plant.stiffness_scale", s)?;
             positive("plant.stiffness_scale", &s, false)?;
-            for i in 0..N {
-                params.stiffness[i] *= s[i];
+            for (k, f) in params.stiffness.iter_mut().zip(s) {
+                *k *= f;
             }
         }
         if let Some(s) = &pl.motor_inertia_scale {
             let s = array("plant.motor_inertia_scale", s)?;
             positive("plant.motor_inertia_scale", &s, false)?;
-            for i in 0..N {
-                params.motor_inertia[i] *= s[i];
+            for (j, f) in params.motor_inertia.iter_mut().zip(s) {
+                *j *= f;
             }
         }
         if let Some(c) = &pl.coulomb {
@@ -297,7 +297,9 @@ impl Scenario {
 
         let noise = self.noise.position;
         if !(noise.is_finite() && noise >= 0.0) {
-            return Err(bad(format!("`noise.position`: must be >= 0, found {noise}")));
+            return Err(bad(format!(
+                "`noise.position`: must be >= 0, found {noise}"
+            )));
         }
         let substeps = self.simulation.substeps.unwrap_or(DEFAULT_SUBSTEPS);
         if substeps == 0 {

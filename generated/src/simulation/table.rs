@@ -16,7 +16,13 @@ pub const END: &str = "<!-- simulate --table: end -->";
 
 /// The scenarios every robot should have, in table order; others follow
 /// alphabetically.
-pub const STANDARD: [&str; 5] = ["exact", "payload", "friction", "payload_friction", "stiffness"];
+pub const STANDARD: [&str; 5] = [
+    "exact",
+    "payload",
+    "friction",
+    "payload_friction",
+    "stiffness",
+];
 
 fn io(path: &Path, e: std::io::Error) -> SimError {
     SimError::Io {
@@ -158,5 +164,10 @@ pub fn markdown(reports: &[Report]) -> String {
 pub fn replace_block(doc: &str, table: &str) -> Option<String> {
     let b = doc.find(BEGIN)? + BEGIN.len();
     let e = doc[b..].find(END)? + b;
-    Some(format!("{}\n\n{}\n{}", &doc[..b], table.trim_end(), &doc[e..]))
+    Some(format!(
+        "{}\n\n{}\n{}",
+        &doc[..b],
+        table.trim_end(),
+        &doc[e..]
+    ))
 }
