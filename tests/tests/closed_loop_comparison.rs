@@ -157,7 +157,7 @@ fn panda_section_5_comparison() {
     );
 
     // payload (+50 % on link 7 with the hand), payload + friction, K -20 %:
-    // the claim holds in the extreme: EL diverges within 0.07-0.15 s (already
+    // the claim holds in the extreme: EL diverges within 0.06-0.15 s (already
     // at +5 % hand mass or K -5 %, see docs/scenarios.md), the PI observer
     // tracks as on the exact model
     for name in ["payload", "payload_friction", "stiffness"] {

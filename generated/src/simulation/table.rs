@@ -79,6 +79,15 @@ fn sci(x: f64) -> String {
     format!("{x:.2e}")
 }
 
+/// A ratio: 3 decimals, scientific from 1000 on.
+fn ratio_text(x: f64) -> String {
+    if x.abs() >= 1000.0 {
+        format!("{x:.1e}")
+    } else {
+        format!("{x:.3}")
+    }
+}
+
 /// The Markdown tables of `reports`: per robot, one row per scenario and
 /// controller, and a summary of the orderings the paper claims.
 pub fn markdown(reports: &[Report]) -> String {
@@ -145,15 +154,15 @@ pub fn markdown(reports: &[Report]) -> String {
             "PI observer"
         };
         let fin = match (el.final_error, pi.final_error) {
-            (Some(a), Some(b)) => format!("{:.3}", ratio(a, b)),
+            (Some(a), Some(b)) => ratio_text(ratio(a, b)),
             _ => "-".to_string(),
         };
         s += &format!(
-            "| {} | {} | {:.3} | {:.3} | {fin} | {} |\n",
+            "| {} | {} | {} | {} | {fin} | {} |\n",
             r.robot,
             r.scenario,
-            ratio(el.rms_error, pi.rms_error),
-            ratio(el.max_error, pi.max_error),
+            ratio_text(ratio(el.rms_error, pi.rms_error)),
+            ratio_text(ratio(el.max_error, pi.max_error)),
             better
         );
     }
