@@ -12,6 +12,7 @@
 //! for a bad scenario file or a failed setup, 2 for usage errors and
 //! unknown robots.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -115,7 +116,10 @@ fn main() -> ExitCode {
                 eprintln!("wrote {}", path.display());
             }
             match serde_json::to_string_pretty(&report.to_json()) {
-                Ok(text) => println!("{text}"),
+                // a closed pipe (`| head`) is not an error of the run
+                Ok(text) => {
+                    let _ = writeln!(std::io::stdout(), "{text}");
+                }
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(1);
@@ -129,7 +133,9 @@ fn main() -> ExitCode {
             };
             let text = table::markdown(&reports);
             match update {
-                None => print!("{text}"),
+                None => {
+                    let _ = write!(std::io::stdout(), "{text}");
+                }
                 Some(path) => {
                     let doc = match std::fs::read_to_string(&path) {
                         Ok(d) => d,
