@@ -71,8 +71,13 @@ pub fn equilibrate(m: &Mat) -> Mat {
     e
 }
 
-/// A power of two f with f * x in [0.5, 1) (x > 0 finite).
+/// A power of two f with f * x in [0.5, 1) (x > 0 finite); 1 for any
+/// other x (an infinite entry would otherwise halve forever: a stiffness
+/// of 1e-300 hung `check` here).
 fn pow2_inv(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return 1.0;
+    }
     let mut f = 1.0;
     let mut y = x;
     while y >= 1.0 {

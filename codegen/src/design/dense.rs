@@ -581,7 +581,8 @@ pub fn balance(a: &Mat) -> Vec<f64> {
                     r += m[(i, j)].abs();
                 }
             }
-            if c == 0.0 || r == 0.0 {
+            // (non-finite sums would scale forever)
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
                 continue;
             }
             let s = c + r;

@@ -153,8 +153,12 @@ pub fn solve_regulator_equations(
     Ok(RegulatorSolution { x, kw, residual })
 }
 
-/// The largest power of two not above `x` (x > 0, normal range).
+/// The largest power of two not above `x` (x > 0, normal range); 1 for a
+/// non-finite or non-positive x (infinity would double forever).
 fn pow2_near(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return 1.0;
+    }
     let mut p = 1.0;
     if x >= 1.0 {
         while p * 2.0 <= x {

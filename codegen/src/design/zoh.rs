@@ -80,6 +80,12 @@ pub fn expm(a: &Mat) -> Mat {
     let n = a.rows();
     assert_eq!(n, a.cols(), "expm of a non-square matrix");
     let norm = a.norm1();
+    if !norm.is_finite() {
+        // no exponential of a matrix with non-finite entries: NaN, which the
+        // callers' finiteness checks report (the scaling loop below would
+        // never end for an infinite norm)
+        return Mat::from_fn(n, n, |_, _| f64::NAN);
+    }
     let id = Mat::identity(n);
     let a2 = a.mul(a);
     for &(m, theta) in &THETA {
