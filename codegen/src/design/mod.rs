@@ -310,7 +310,11 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             Err(e) => {
                 let msg = match e {
                     axis::AxisError::Lqr(c) => format!("joint `{}`: {c}", joint.name),
-                    axis::AxisError::Place(p) => format!("joint `{}`: {p}", joint.name),
+                    axis::AxisError::Place(p) => format!(
+                        "joint `{}`: K_x pole placement failed: {p}; (A, B) is controllable for every axis with finite positive drive data, so this failure is numerical: {}",
+                        joint.name,
+                        numeric_hint(&joint.name, model)
+                    ),
                 };
                 match &st.controller {
                     Some(c) => errs.push(at(&c.at, msg)),
@@ -387,7 +391,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             match coupled_check(facts, &drives, &ctrls, ts) {
                 Some(res) => {
                     let stable = res.spectral_radius < 1.0;
-                    let detail = coupled_detail(&res, stable, &names);
+                    let detail = coupled_detail(&res, stable, &names, &coupled_hint(&models, ts, &names));
                     if !stable && mode == CoupledCheckMode::Warn {
                         warnings.push(Diagnostic::new(
                             &file,
@@ -451,7 +455,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             condition: "coupled".into(),
             holds: stable,
             fatal: false,
-            detail: coupled_detail(&res, stable, &names),
+            detail: coupled_detail(&res, stable, &names, &coupled_hint(&models, ts, &names)),
         });
     }
 
@@ -542,17 +546,55 @@ fn resolve(
     }
 }
 
+/// [`numeric_hint`] for a failed condition.
+fn numeric_failure(condition: &str, name: &str, model: &AxisModel) -> String {
+    format!(
+        "{condition} holds for every axis with finite positive drive data, so this failure is numerical: {}",
+        numeric_hint(name, model)
+    )
+}
+
+/// A number of a message: fixed six decimals, or scientific notation from
+/// 1e9 up (a mode of 1e300 printed 300 digits).
+fn fmt_num(x: f64) -> String {
+    if x.abs() < 5e-7 {
+        // no "-0.000000": the sign of a rounding-level value is noise
+        "0.000000".to_string()
+    } else if x.abs() >= 1e9 {
+        format!("{x:.6e}")
+    } else {
+        format!("{x:.6}")
+    }
+}
+
 fn fmt_c(z: &C64) -> String {
     if z.im == 0.0 {
-        format!("{:.6}", z.re)
+        fmt_num(z.re)
     } else {
         format!(
-            "{:.6} {} {:.6}j",
-            z.re,
+            "{} {} {}j",
+            fmt_num(z.re),
             if z.im < 0.0 { "-" } else { "+" },
-            z.im.abs()
+            fmt_num(z.im.abs())
         )
     }
+}
+
+/// What to change when (26), (33) or (38) fails, or pole placement does.
+/// All hold for every axis with finite positive drive data in exact
+/// arithmetic (docs/design.md), so a failure is numerical: the axis data
+/// span too many decades for the rank decisions (RANK_TOL = 1e-10).
+fn numeric_hint(name: &str, model: &AxisModel) -> String {
+    let p = model.params;
+    format!(
+        "the axis model spans too many decades for a numerical design (K/M0 = {:.3e}, K/J = {:.3e}, D/J = {:.3e}, 1/T = {:.3e}, G/T = {:.3e} with M0 = {:.3e}); check the units and magnitudes of `{name}`'s stiffness, motor_inertia, motor_damping, time_constant, gain and of the link masses it moves (or `m0`)",
+        p.k / p.m0,
+        p.k / p.j,
+        p.d / p.j,
+        1.0 / p.t,
+        p.g / p.t,
+        p.m0
+    )
 }
 
 fn fmt_modes(v: &[C64]) -> String {
@@ -657,10 +699,11 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("the extended system (A, N H; 0, W) is observable from y: rank {} = n + s", o.n)
         } else {
             format!(
-                "axis {name}: the PI observer cannot estimate the coupling n from the measurement: (26) rank {} < {}; unobservable modes {}",
+                "axis {name}: the PI observer cannot estimate the coupling n from the measurement: (26) rank {} < {}; unobservable modes {}; {}",
                 o.controllable,
                 o.n,
-                fmt_modes(&o.uncontrollable_modes)
+                fmt_modes(&o.uncontrollable_modes),
+                numeric_failure("(26)", name, &out.model)
             )
         },
     ));
@@ -698,10 +741,11 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("(A, B) is controllable: rank {} = n", s.n)
         } else {
             format!(
-                "axis {name}: the state feedback K_x cannot place all poles: (33) rank {} < {}; uncontrollable modes {}",
+                "axis {name}: the state feedback K_x cannot place all poles: (33) rank {} < {}; uncontrollable modes {}; {}",
                 s.controllable,
                 s.n,
-                fmt_modes(&s.uncontrollable_modes)
+                fmt_modes(&s.uncontrollable_modes),
+                numeric_failure("(33)", name, &out.model)
             )
         },
     ));
@@ -716,15 +760,45 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("rank [A B; F G] = rank [A B N; F G 0] = {}", k.left)
         } else {
             format!(
-                "axis {name}: the nonlinearity cannot be compensated: (38) rank {} < {}",
-                k.left, k.right
+                "axis {name}: the nonlinearity cannot be compensated: (38) rank {} < {}; {}",
+                k.left,
+                k.right,
+                numeric_failure("(38)", name, &out.model)
             )
         },
     ));
     rows
 }
 
-fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) -> String {
+/// What to change when the coupled check fails: observer speeds that
+/// differ between joints (several joints), a slower observer (one joint),
+/// and a shorter sample time where a joint's resonance is beyond what the
+/// defaults can follow (they are capped at |s| Ts = 0.5).
+fn coupled_hint(models: &[(usize, AxisModel)], ts: f64, names: &[&str]) -> String {
+    let mut hint = if models.len() > 1 {
+        "make the observer speeds differ between joints (2.5-10x) or slow them down".to_string()
+    } else {
+        "with one joint the coupling is the linearised gravity and friction of h(q, q'): slow the PI observer down (`observer_poles`) or make K_x faster (`controller_poles`)".to_string()
+    };
+    for (i, m) in models {
+        let w = m.resonance();
+        if w * ts > DEFAULT_MAX_POLE_TS {
+            hint.push_str(&format!(
+                "; joint `{}` resonates at sqrt(K (1/M0 + 1/J)) = {w:.1} rad/s, too fast for Ts = {ts} s (w Ts = {:.3} > {DEFAULT_MAX_POLE_TS}): shorten `design.sample_time` or check its stiffness and inertias",
+                names.get(*i).copied().unwrap_or("?"),
+                w * ts
+            ));
+        }
+    }
+    hint
+}
+
+fn coupled_detail(
+    res: &coupled::CoupledResult,
+    stable: bool,
+    names: &[&str],
+    hint: &str,
+) -> String {
     let q = res
         .worst_sample
         .iter()
@@ -739,8 +813,10 @@ fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) ->
         )
     } else {
         format!(
-            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down",
-            res.spectral_radius, res.worst_index, res.samples
+            "the independent controllers destabilise each other through the couplings: spectral radius {} >= 1 at {q} (sample {} of {}); {hint}",
+            fmt_num(res.spectral_radius),
+            res.worst_index,
+            res.samples
         )
     }
 }

@@ -265,10 +265,16 @@ impl Design {
                     (None, "coupled") => "design.independent".to_string(),
                     (None, _) => String::new(),
                 };
+                // "(26) axis ...", but "coupled check: the ..." (not "coupled the ...")
+                let condition = match c.condition.as_str() {
+                    "coupled" => "coupled check:",
+                    "mass_matrix" => "mass matrix:",
+                    other => other,
+                };
                 Diagnostic::new(
                     self.description.clone(),
                     field,
-                    format!("{} {}", c.condition, c.detail),
+                    format!("{condition} {}", c.detail),
                 )
             })
             .collect();

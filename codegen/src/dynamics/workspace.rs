@@ -149,12 +149,25 @@ fn check_positive_definite(robot: &Robot, q: &[f64], m: &[Vec<f64>]) -> Result<(
     if !bad {
         return Ok(());
     }
+    let at: Vec<String> = q.iter().map(|x| format!("{x:.4}")).collect();
+    if m.iter().flatten().any(|x| !x.is_finite()) {
+        // overflow, not degeneracy: "give the links mass" would mislead
+        return Err(Error::Invalid(Diagnostics(vec![Diagnostic::new(
+            robot.description.clone(),
+            "mass_matrix",
+            format!(
+                "M(q) is not finite at the workspace sample q = [{}]: the mass properties \
+                 overflow; check the units and magnitudes of the masses, centres of mass, \
+                 inertias and joint origins",
+                at.join(", ")
+            ),
+        )])));
+    }
     let joints = degenerate_joints(m);
     let names: Vec<String> = joints
         .iter()
         .map(|&i| format!("`{}`", robot.joints[i].name))
         .collect();
-    let at: Vec<String> = q.iter().map(|x| format!("{x:.4}")).collect();
     Err(Error::Invalid(Diagnostics(vec![Diagnostic::new(
         robot.description.clone(),
         "mass_matrix",

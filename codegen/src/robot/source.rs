@@ -51,10 +51,17 @@ impl Source {
                 let prefix = String::from_utf8_lossy(bytes.get(..good).unwrap_or_default());
                 let (line, column) = Source::new(file, prefix.into_owned()).position(good);
                 let byte = bytes.get(good).copied().unwrap_or_default();
+                // a UTF-16 byte-order mark: say what the file is and what to do
+                let utf16 = if bytes.starts_with(&[0xff, 0xfe]) || bytes.starts_with(&[0xfe, 0xff])
+                {
+                    " (it starts with a UTF-16 byte-order mark: save it as UTF-8)"
+                } else {
+                    ""
+                };
                 Err(Diagnostic::new(
                     file,
                     "",
-                    format!("file is not valid UTF-8: byte 0x{byte:02x} at offset {good}"),
+                    format!("file is not valid UTF-8: byte 0x{byte:02x} at offset {good}{utf16}"),
                 )
                 .at(line, column))
             }

@@ -59,6 +59,12 @@ fn xml_error(src: &Source, e: &roxmltree::Error) -> Diagnostic {
                 "document type declarations (<!DOCTYPE ...>) are not supported: entities are never expanded",
             )
         }
+        // roxmltree places this one at 1:1; the file ends at its end
+        roxmltree::Error::UnexpectedEndOfStream => src.diag(
+            src.text.len(),
+            "",
+            "invalid XML: unexpected end of the file (is it truncated?)",
+        ),
         roxmltree::Error::NodesLimitReached => Diagnostic::new(
             &src.file,
             "",
