@@ -194,14 +194,11 @@ fn every_bad_description_exits_1_naming_the_file() {
 
 #[test]
 fn every_unusual_description_checks() {
+    // No exception for the coupled check: strongly coupled unusual robots
+    // carry a stable `[design.independent]` tuning (reliability_corpus.rs
+    // also runs `generate` on each).
     for f in corpus(&tests_dir().join("data/unusual")) {
         let r = jointgen(&["check", f.to_str().unwrap(), "--json"]);
-        assert!(
-            r.code == 0 || r.stderr.contains("coupled"),
-            "{}: exit {}\n{}",
-            f.display(),
-            r.code,
-            r.stderr
-        );
+        assert_eq!(r.code, 0, "{}: exit {}\n{}", f.display(), r.code, r.stderr);
     }
 }
