@@ -285,9 +285,12 @@ fn checked(
         ops,
     } = straight_line(g, &bindings(g), outputs, guards, label_base)?;
     let used = used_vars(g, outputs);
+    // The inputs are checked too: an input that reaches no output (spong1's
+    // h does not depend on q') or only through 1/x or tanh would otherwise
+    // let a NaN or infinite argument pass as `Ok`.
     let check = quote! {
         let out = [#(#outs),*];
-        if !all_finite(&out) {
+        if !(all_finite(&out) && #inputs_finite) {
             return Err(if #inputs_finite { Error::NonFiniteResult } else { Error::NonFiniteInput });
         }
     };
