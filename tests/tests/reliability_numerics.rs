@@ -275,6 +275,9 @@ fn configurations_outside_the_workspace_and_huge_velocities() {
 
 struct ExtremeParams;
 
+/// A change of one joint's plant parameters.
+type Edit<const N: usize> = fn(&mut PlantParams<N>, usize);
+
 impl RobotVisitor for ExtremeParams {
     type Output = Vec<String>;
 
@@ -308,7 +311,7 @@ impl RobotVisitor for ExtremeParams {
             Err(Error::SingularMassMatrix { .. }) => {}
             other => failures.push(format!("{}: negative masses give {other:?}", R::NAME)),
         }
-        let edits: [(&str, fn(&mut PlantParams<N>, usize)); 8] = [
+        let edits: [(&str, Edit<N>); 8] = [
             ("zero mass and inertia", |p, i| {
                 p.mass[i] = 0.0;
                 p.inertia[i] = [0.0; 6];

@@ -333,9 +333,9 @@ fn closed_loop(
         if k > 0 {
             out.innovation = out.innovation.max(emu.innovation);
         }
-        for i in 0..2 {
-            out.u_peak[i] = out.u_peak[i].max(u[i].abs());
-            out.w_peak = out.w_peak.max(emu.xi[i][5].abs());
+        for ((peak, ui), xi) in out.u_peak.iter_mut().zip(u).zip(emu.xi) {
+            *peak = peak.max(ui.abs());
+            out.w_peak = out.w_peak.max(xi[5].abs());
         }
         for _ in 0..SUBSTEPS {
             x = sim::rk4_step::<2, P>(&params, &x, &vector(u), ts / SUBSTEPS as f64)
@@ -401,21 +401,16 @@ fn saturated_commands_stay_in_the_limits_and_the_estimates_recover() {
             "{variant:?}: {:e}",
             free.final_error
         );
-        for i in 0..2 {
+        for (i, (peak, limit)) in free.u_peak.iter().zip(LIMITS).enumerate() {
             assert!(
-                free.u_peak[i] > 2.0 * LIMITS[i],
-                "{variant:?}: axis {i} peaks at {} V, it would not saturate",
-                free.u_peak[i]
+                *peak > 2.0 * limit,
+                "{variant:?}: axis {i} peaks at {peak} V, it would not saturate"
             );
         }
         // ...with them: |u| <= limit, bounded estimates, recovered tracking
         let held = closed_loop(variant, LIMITS, false, 4.0, step_reference);
-        for i in 0..2 {
-            assert!(
-                held.u_peak[i] <= LIMITS[i],
-                "{variant:?}: |u_{i}| = {}",
-                held.u_peak[i]
-            );
+        for (i, (peak, limit)) in held.u_peak.iter().zip(LIMITS).enumerate() {
+            assert!(*peak <= limit, "{variant:?}: |u_{i}| = {peak}");
         }
         // the drives can deliver at most G_i * limit_i (24 and 9 N m): the
         // coupling estimate stays within a small multiple of that
