@@ -268,7 +268,6 @@ impl Design {
                 // "(26) axis ...", but "coupled check: the ..." (not "coupled the ...")
                 let condition = match c.condition.as_str() {
                     "coupled" => "coupled check:",
-                    "mass_matrix" => "mass matrix:",
                     other => other,
                 };
                 Diagnostic::new(
