@@ -252,7 +252,11 @@ fn replay_set(target: &str) -> Vec<PathBuf> {
         &tests_dir().join("data/fuzz-regressions").join(target),
         "",
     ));
-    set.retain(|p| p.file_name().is_some_and(|n| n != "README.md"));
+    set.retain(|p| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n != "README.md" && !n.starts_with('.'))
+    });
     set
 }
 

@@ -340,6 +340,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             )));
         }
         checks.extend(axis_check_rows(names[*i], out));
+        checks.extend(incomplete_axis_row(names[*i], out, ts));
     }
 
     // Mass matrix.
@@ -420,7 +421,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
                     condition: "coupled".into(),
                     holds: false,
                     fatal: mode == CoupledCheckMode::Error,
-                    detail: "the linearised full model could not be evaluated at every workspace sample (singular M(q) or no eigenvalues)".into(),
+                    detail: "the linearised full model could not be evaluated at every workspace sample (singular M(q), non-finite gravity or friction terms: check gravity and the mass properties, or no eigenvalues)".into(),
                 }),
             }
         }
@@ -544,6 +545,54 @@ fn resolve(
             Some(p)
         }
     }
+}
+
+/// A fatal row for an axis whose fatal checks all hold but whose
+/// controller is still incomplete, because a later numerical step failed
+/// (a sample time so long that Phi_e is singular, regulator equations
+/// singular to working precision). Without it the design passed and
+/// `generate` stopped with an internal error.
+fn incomplete_axis_row(name: &str, out: &AxisOutcome, ts: f64) -> Option<Check> {
+    let c = &out.checks;
+    let explained =
+        !(c.observability.holds() && c.controllability.holds() && c.compensability.holds());
+    if explained || independent_controller(out).is_some() {
+        return None;
+    }
+    let mut missing = Vec::new();
+    if out.kx.is_none() {
+        missing.push("K_x");
+    }
+    if out.regulator.is_none() {
+        missing.push("K_w (the regulator equations (36), (37) are singular to working precision)");
+    }
+    if out.l.is_none() {
+        missing.push("the PI observer gain of (25)");
+    }
+    if out.discrete.le.is_none() {
+        missing.push("the sampled PI observer gain (Phi_e is singular to working precision, or the placement failed)");
+    }
+    let p = out.model.params;
+    let resonance = out.model.resonance();
+    let fastest = (1.0 / p.t).max(resonance);
+    let hint = if fastest * ts > 10.0 {
+        format!(
+            "the sample time Ts = {ts} s is long against the axis dynamics (1/T = {}, resonance {} rad/s): shorten `design.sample_time`, or check the magnitudes: {}",
+            fmt_num(1.0 / p.t),
+            fmt_num(resonance),
+            numeric_hint(name, &out.model)
+        )
+    } else {
+        numeric_hint(name, &out.model)
+    };
+    Some(Check {
+        axis: Some(name.to_string()),
+        variant: Some(Variant::Independent),
+        condition: "design".into(),
+        holds: false,
+        fatal: true,
+        detail: format!("failed: could not compute {}; {hint}", missing.join(", ")),
+    })
 }
 
 /// [`numeric_hint`] for a failed condition.
