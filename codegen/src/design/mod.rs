@@ -534,9 +534,10 @@ fn resolve(
                 let sts = libm::hypot(w[0], w[1]) * ts;
                 if sts > MAX_POLE_TS {
                     errs.push(here(format!(
-                        "pole [{}, {}] has |s| Ts = {sts:.3} > pi/2 at Ts = {ts} s: the sample rate cannot realise it (|s| must stay below {:.1} rad/s); use slower poles or a shorter sample time",
-                        w[0],
-                        w[1],
+                        "pole [{}, {}] has |s| Ts = {} > pi/2 at Ts = {ts} s: the sample rate cannot realise it (|s| must stay below {:.1} rad/s); use slower poles or a shorter sample time",
+                        plain(w[0]),
+                        plain(w[1]),
+                        if sts >= 1e9 { format!("{sts:.3e}") } else { format!("{sts:.3}") },
                         MAX_POLE_TS / ts
                     )));
                     return None;
@@ -601,6 +602,16 @@ fn numeric_failure(condition: &str, name: &str, model: &AxisModel) -> String {
         "{condition} holds for every axis with finite positive drive data, so this failure is numerical: {}",
         numeric_hint(name, model)
     )
+}
+
+/// A number as given, shortest round-trip, with an exponent outside
+/// 1e-9..1e16 (`{x}` writes 1e300 as 301 digits).
+fn plain(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-9..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 /// A number of a message: fixed six decimals, or scientific notation from

@@ -70,6 +70,10 @@ pub(crate) fn did_you_mean<'a>(
 pub(crate) fn num(x: f64) -> String {
     if x.is_nan() {
         "nan".to_owned()
+    } else if x.is_finite() && x != 0.0 && !(1e-9..1e16).contains(&x.abs()) {
+        // `{x}` writes -1e300 as 301 digits; `{x:e}` is the same shortest
+        // round-trip digits with an exponent
+        format!("{x:e}")
     } else {
         format!("{x}")
     }
