@@ -135,10 +135,23 @@ pub fn judge_error(e: &Error, design_ok: bool) {
         );
         assert!(!m.trim().is_empty(), "an empty message: {d:?}");
         assert!(!m.ends_with('.'), "trailing period: {d}");
-        assert!(
-            !m.starts_with(|c: char| c.is_uppercase()),
-            "message starts upper-case: {d}"
-        );
+        assert!(lowercase_start(m), "message starts upper-case: {d}");
+    }
+}
+
+/// STYLE.md: messages start lowercase, except with a symbol or an acronym
+/// (`M(q) is not positive definite`, `K_x`, `URDF`): a first word that is
+/// not a capitalised plain word.
+fn lowercase_start(m: &str) -> bool {
+    let word = m.split_whitespace().next().unwrap_or_default();
+    let mut chars = word.chars();
+    match chars.next() {
+        Some(c) if c.is_uppercase() => {
+            let rest: Vec<char> = chars.collect();
+            // "The ..." or "Joint" fail; "M(q)", "K_x", "M0", "XML" pass
+            !rest.is_empty() && !rest.iter().all(|c| c.is_lowercase())
+        }
+        _ => true,
     }
 }
 
