@@ -406,6 +406,9 @@ impl RobotVisitor for ControllerFaults {
                 }
                 match (a.step(&y, &r), b.step(&y, &r)) {
                     (Ok(ua), Ok(ub)) => {
+                        // bit for bit on purpose: both controllers run the
+                        // same operations on the same state unless the
+                        // faulty step changed `a`'s state
                         if !finite(&ua) || ua != ub {
                             failures.push(format!(
                                 "{tag} step {k}: a faulty sample changed the controller's state ({ua:?} vs {ub:?})"
