@@ -270,14 +270,15 @@ fn the_fuzz_corpora_and_regressions_replay() {
             ("pipeline", oracle::pipeline),
         ] {
             let set = replay_set(target);
+            let mut accepted = 0;
             for p in &set {
                 let data = read(p);
-                let r = std::panic::catch_unwind(|| {
-                    let _ = run(&data);
-                });
-                assert!(r.is_ok(), "{target}: {} fails the oracle", p.display());
+                match std::panic::catch_unwind(|| run(&data)) {
+                    Ok(a) => accepted += usize::from(a),
+                    Err(_) => panic!("{target}: {} fails the oracle", p.display()),
+                }
             }
-            counts.push(format!("{target}: {}", set.len()));
+            counts.push(format!("{target}: {} ({accepted} accepted)", set.len()));
         }
         counts
     });
