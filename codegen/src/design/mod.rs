@@ -312,7 +312,11 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             Err(e) => {
                 let msg = match e {
                     axis::AxisError::Lqr(c) => format!("joint `{}`: {c}", joint.name),
-                    axis::AxisError::Place(p) => format!("joint `{}`: {p}", joint.name),
+                    axis::AxisError::Place(p) => format!(
+                        "joint `{}`: K_x pole placement failed: {p}; (A, B) is controllable for every axis with finite positive drive data, so this failure is numerical: {}",
+                        joint.name,
+                        numeric_hint(&joint.name, model)
+                    ),
                 };
                 match &st.controller {
                     Some(c) => errs.push(at(&c.at, msg)),
@@ -338,6 +342,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             )));
         }
         checks.extend(axis_check_rows(names[*i], out));
+        checks.extend(incomplete_axis_row(names[*i], out, ts));
     }
 
     // Mass matrix.
@@ -389,7 +394,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             match coupled_check(facts, &drives, &ctrls, ts) {
                 Some(res) => {
                     let stable = res.spectral_radius < 1.0;
-                    let detail = coupled_detail(&res, stable, &names);
+                    let detail = coupled_detail(&res, stable, &names, &coupled_hint(&models, ts, &names));
                     if !stable && mode == CoupledCheckMode::Warn {
                         warnings.push(Diagnostic::new(
                             &file,
@@ -418,7 +423,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
                     condition: "coupled".into(),
                     holds: false,
                     fatal: mode == CoupledCheckMode::Error,
-                    detail: "the linearised full model could not be evaluated at every workspace sample (singular M(q) or no eigenvalues)".into(),
+                    detail: "the linearised full model could not be evaluated at every workspace sample (singular M(q), non-finite gravity or friction terms: check gravity and the mass properties, or no eigenvalues)".into(),
                 }),
             }
         }
@@ -453,7 +458,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             condition: "coupled".into(),
             holds: stable,
             fatal: false,
-            detail: coupled_detail(&res, stable, &names),
+            detail: coupled_detail(&res, stable, &names, &coupled_hint(&models, ts, &names)),
         });
     }
 
@@ -531,9 +536,10 @@ fn resolve(
                 let sts = libm::hypot(w[0], w[1]) * ts;
                 if sts > MAX_POLE_TS {
                     errs.push(here(format!(
-                        "pole [{}, {}] has |s| Ts = {sts:.3} > pi/2 at Ts = {ts} s: the sample rate cannot realise it (|s| must stay below {:.1} rad/s); use slower poles or a shorter sample time",
-                        w[0],
-                        w[1],
+                        "pole [{}, {}] has |s| Ts = {} > pi/2 at Ts = {ts} s: the sample rate cannot realise it (|s| must stay below {:.1} rad/s); use slower poles or a shorter sample time",
+                        plain(w[0]),
+                        plain(w[1]),
+                        if sts >= 1e9 { format!("{sts:.3e}") } else { format!("{sts:.3}") },
                         MAX_POLE_TS / ts
                     )));
                     return None;
@@ -544,17 +550,113 @@ fn resolve(
     }
 }
 
+/// A fatal row for an axis whose fatal checks all hold but whose
+/// controller is still incomplete, because a later numerical step failed
+/// (a sample time so long that Phi_e is singular, regulator equations
+/// singular to working precision). Without it the design passed and
+/// `generate` stopped with an internal error.
+fn incomplete_axis_row(name: &str, out: &AxisOutcome, ts: f64) -> Option<Check> {
+    let c = &out.checks;
+    let explained =
+        !(c.observability.holds() && c.controllability.holds() && c.compensability.holds());
+    if explained || independent_controller(out).is_some() {
+        return None;
+    }
+    let mut missing = Vec::new();
+    if out.kx.is_none() {
+        missing.push("K_x");
+    }
+    if out.regulator.is_none() {
+        missing.push("K_w (the regulator equations (36), (37) are singular to working precision)");
+    }
+    if out.l.is_none() {
+        missing.push("the PI observer gain of (25)");
+    }
+    if out.discrete.le.is_none() {
+        missing.push("the sampled PI observer gain (Phi_e is singular to working precision, or the placement failed)");
+    }
+    let p = out.model.params;
+    let resonance = out.model.resonance();
+    let fastest = (1.0 / p.t).max(resonance);
+    let hint = if fastest * ts > 10.0 {
+        format!(
+            "the sample time Ts = {ts} s is long against the axis dynamics (1/T = {}, resonance {} rad/s): shorten `design.sample_time`, or check the magnitudes: {}",
+            fmt_num(1.0 / p.t),
+            fmt_num(resonance),
+            numeric_hint(name, &out.model)
+        )
+    } else {
+        numeric_hint(name, &out.model)
+    };
+    Some(Check {
+        axis: Some(name.to_string()),
+        variant: Some(Variant::Independent),
+        condition: "design".into(),
+        holds: false,
+        fatal: true,
+        detail: format!("failed: could not compute {}; {hint}", missing.join(", ")),
+    })
+}
+
+/// [`numeric_hint`] for a failed condition.
+fn numeric_failure(condition: &str, name: &str, model: &AxisModel) -> String {
+    format!(
+        "{condition} holds for every axis with finite positive drive data, so this failure is numerical: {}",
+        numeric_hint(name, model)
+    )
+}
+
+/// A number as given, shortest round-trip, with an exponent outside
+/// 1e-9..1e16 (`{x}` writes 1e300 as 301 digits).
+fn plain(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-9..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A number of a message: fixed six decimals, or scientific notation from
+/// 1e9 up (a mode of 1e300 printed 300 digits).
+fn fmt_num(x: f64) -> String {
+    if x.abs() < 5e-7 {
+        // no "-0.000000": the sign of a rounding-level value is noise
+        "0.000000".to_string()
+    } else if x.abs() >= 1e9 {
+        format!("{x:.6e}")
+    } else {
+        format!("{x:.6}")
+    }
+}
+
 fn fmt_c(z: &C64) -> String {
     if z.im == 0.0 {
-        format!("{:.6}", z.re)
+        fmt_num(z.re)
     } else {
         format!(
-            "{:.6} {} {:.6}j",
-            z.re,
+            "{} {} {}j",
+            fmt_num(z.re),
             if z.im < 0.0 { "-" } else { "+" },
-            z.im.abs()
+            fmt_num(z.im.abs())
         )
     }
+}
+
+/// What to change when (26), (33) or (38) fails, or pole placement does.
+/// All hold for every axis with finite positive drive data in exact
+/// arithmetic (docs/design.md), so a failure is numerical: the axis data
+/// span too many decades for the rank decisions (RANK_TOL = 1e-10).
+fn numeric_hint(name: &str, model: &AxisModel) -> String {
+    let p = model.params;
+    format!(
+        "the axis model spans too many decades for a numerical design (K/M0 = {:.3e}, K/J = {:.3e}, D/J = {:.3e}, 1/T = {:.3e}, G/T = {:.3e} with M0 = {:.3e}); check the units and magnitudes of `{name}`'s stiffness, motor_inertia, motor_damping, time_constant, gain and of the link masses it moves (or `m0`)",
+        p.k / p.m0,
+        p.k / p.j,
+        p.d / p.j,
+        1.0 / p.t,
+        p.g / p.t,
+        p.m0
+    )
 }
 
 fn fmt_modes(v: &[C64]) -> String {
@@ -659,10 +761,11 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("the extended system (A, N H; 0, W) is observable from y: rank {} = n + s", o.n)
         } else {
             format!(
-                "axis {name}: the PI observer cannot estimate the coupling n from the measurement: (26) rank {} < {}; unobservable modes {}",
+                "axis {name}: the PI observer cannot estimate the coupling n from the measurement: (26) rank {} < {}; unobservable modes {}; {}",
                 o.controllable,
                 o.n,
-                fmt_modes(&o.uncontrollable_modes)
+                fmt_modes(&o.uncontrollable_modes),
+                numeric_failure("(26)", name, &out.model)
             )
         },
     ));
@@ -700,10 +803,11 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("(A, B) is controllable: rank {} = n", s.n)
         } else {
             format!(
-                "axis {name}: the state feedback K_x cannot place all poles: (33) rank {} < {}; uncontrollable modes {}",
+                "axis {name}: the state feedback K_x cannot place all poles: (33) rank {} < {}; uncontrollable modes {}; {}",
                 s.controllable,
                 s.n,
-                fmt_modes(&s.uncontrollable_modes)
+                fmt_modes(&s.uncontrollable_modes),
+                numeric_failure("(33)", name, &out.model)
             )
         },
     ));
@@ -718,15 +822,46 @@ fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
             format!("rank [A B; F G] = rank [A B N; F G 0] = {}", k.left)
         } else {
             format!(
-                "axis {name}: the nonlinearity cannot be compensated: (38) rank {} < {}",
-                k.left, k.right
+                "axis {name}: the nonlinearity cannot be compensated: (38) rank {} < {}; {}",
+                k.left,
+                k.right,
+                numeric_failure("(38)", name, &out.model)
             )
         },
     ));
     rows
 }
 
-fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) -> String {
+/// What to change when the coupled check fails: observer speeds that
+/// differ between joints (several joints), a slower observer (one joint),
+/// and a shorter sample time where a joint's resonance is beyond what the
+/// defaults can follow (they are capped at |s| Ts = 0.5).
+fn coupled_hint(models: &[(usize, AxisModel)], ts: f64, names: &[&str]) -> String {
+    let mut hint = if models.len() > 1 {
+        "make the observer speeds differ between joints (2.5-10x) or slow them down".to_string()
+    } else {
+        "with one joint the coupling is the linearised gravity and friction of h(q, q'): slow the PI observer down (`observer_poles`) or make K_x faster (`controller_poles`)".to_string()
+    };
+    for (i, m) in models {
+        let w = m.resonance();
+        if w * ts > DEFAULT_MAX_POLE_TS {
+            hint.push_str(&format!(
+                "; joint `{}` resonates at sqrt(K (1/M0 + 1/J)) = {w:.1} rad/s, too fast for Ts = {ts} s (w Ts = {:.3} > {DEFAULT_MAX_POLE_TS}): shorten `design.sample_time` or check its stiffness and inertias",
+                names.get(*i).copied().unwrap_or("?"),
+                w * ts
+            ));
+        }
+    }
+    hint.push_str("; `jointgen tune` searches for a stable tuning");
+    hint
+}
+
+fn coupled_detail(
+    res: &coupled::CoupledResult,
+    stable: bool,
+    names: &[&str],
+    hint: &str,
+) -> String {
     let q = res
         .worst_sample
         .iter()
@@ -741,8 +876,10 @@ fn coupled_detail(res: &coupled::CoupledResult, stable: bool, names: &[&str]) ->
         )
     } else {
         format!(
-            "the independent controllers destabilise each other through the couplings: spectral radius {:.6} >= 1 at {q} (sample {} of {}); make the observer speeds differ between joints (2.5-10x) or slow them down; `jointgen tune` searches for a stable tuning",
-            res.spectral_radius, res.worst_index, res.samples
+            "the independent controllers destabilise each other through the couplings: spectral radius {} >= 1 at {q} (sample {} of {}); {hint}",
+            fmt_num(res.spectral_radius),
+            res.worst_index,
+            res.samples
         )
     }
 }

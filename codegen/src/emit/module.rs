@@ -285,14 +285,22 @@ fn checked(
         ops,
     } = straight_line(g, &bindings(g), outputs, guards, label_base)?;
     let used = used_vars(g, outputs);
-    let check = quote! {
-        let out = [#(#outs),*];
-        if !all_finite(&out) {
-            return Err(if #inputs_finite { Error::NonFiniteResult } else { Error::NonFiniteInput });
+    // The inputs are checked first: an input that reaches no output (spong1's
+    // h does not depend on q') or only through 1/x or tanh would otherwise
+    // let a NaN or infinite argument pass as `Ok`; checked on entry, a bad
+    // input also never reaches a pivot guard (it is not a singular M).
+    let mut body = quote! {
+        if !(#inputs_finite) {
+            return Err(Error::NonFiniteInput);
         }
     };
-    let mut body = statements;
-    body.extend(check);
+    body.extend(statements);
+    body.extend(quote! {
+        let out = [#(#outs),*];
+        if !all_finite(&out) {
+            return Err(Error::NonFiniteResult);
+        }
+    });
     let outs = (0..outs.len())
         .map(|k| {
             let lit = Literal::usize_unsuffixed(k);

@@ -148,6 +148,9 @@ pub fn dynamics(
 ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), Error> {
     let [_, q1, q2, q3, q4, q5, q6] = array(q);
     let [qd0, qd1, qd2, qd3, qd4, qd5, qd6] = array(qd);
+    if !(q.iter().chain(qd.iter()).all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -1519,13 +1522,7 @@ pub fn dynamics(
         t862,
     ];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().chain(qd.iter()).all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((
         matrix([
@@ -1558,6 +1555,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let [pd0, pd1, pd2, pd3, pd4, pd5, pd6] = array(&x.pd);
     let [m0, m1, m2, m3, m4, m5, m6] = array(&x.m);
     let [v0, v1, v2, v3, v4, v5, v6] = array(v);
+    if !(x.is_finite() && v.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -9158,13 +9158,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     };
     let out = [t5242, t5253, t5264, t5275, t5286, t5297, t5308];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && v.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]))
 }
@@ -9202,6 +9196,9 @@ pub fn tracking_control(
     let [r3_0, r3_1, r3_2, r3_3, r3_4, r3_5, r3_6] = array(&reference.r[3]);
     let [r4_0, r4_1, r4_2, r4_3, r4_4, r4_5, r4_6] = array(&reference.r[4]);
     let [r5_0, r5_1, r5_2, r5_3, r5_4, r5_5, r5_6] = array(&reference.r[5]);
+    if !(x.is_finite() && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -16887,15 +16884,7 @@ pub fn tracking_control(
     };
     let out = [t5312, t5323, t5334, t5345, t5356, t5367, t5378];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite()
-                && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))
-            {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]))
 }
@@ -16915,6 +16904,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let [p0, p1, p2, p3, p4, p5, p6] = array(&x.p);
     let [pd0, pd1, pd2, pd3, pd4, pd5, pd6] = array(&x.pd);
     let [m0, m1, m2, m3, m4, m5, m6] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -24965,9 +24957,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
         t5554,
     ];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((
         vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]),
@@ -24996,6 +24986,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let [p0, p1, p2, p3, p4, p5, p6] = array(&x.p);
     let [pd0, pd1, pd2, pd3, pd4, pd5, pd6] = array(&x.pd);
     let [m0, m1, m2, m3, m4, m5, m6] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -33270,9 +33263,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t5554,
     ];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(Terms {
         qdd: vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]),
@@ -33300,6 +33291,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
 /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`].
 pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let [_, q1, q2, q3, q4, q5, q6] = array(q);
+    if !(q.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q6);
     let (t2, t3) = libm::sincos(q5);
@@ -33450,13 +33444,7 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t150 = -t149;
     let out = [t150, t147, t134, t117, t99, t85, t69];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]))
 }
@@ -33503,6 +33491,9 @@ pub fn plant(
         .coulomb;
     let inv_coulomb_velocity = 1.0 / params.coulomb_velocity;
     let [gravity_x, gravity_y, gravity_z] = params.gravity;
+    if !(x.is_finite() && u.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t97,
         t98,
@@ -35386,13 +35377,7 @@ pub fn plant(
         t1274,
     ];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && u.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(State {
         q: x.qd,

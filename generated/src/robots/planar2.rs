@@ -80,6 +80,9 @@ pub fn dynamics(
 ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), Error> {
     let [q0, q1] = array(q);
     let [qd0, qd1] = array(qd);
+    if !(q.iter().chain(qd.iter()).all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     let t2 = neg_mul_add(-0.2, t1, 0.485);
@@ -113,13 +116,7 @@ pub fn dynamics(
     let t26 = t22 + t25;
     let out = [t2, t3, t3, 0.06000000000000001, t26, t22];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().chain(qd.iter()).all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((matrix([[out[0], out[1]], [out[2], out[3]]]), vector([out[4], out[5]])))
 }
@@ -141,6 +138,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
     let [v0, v1] = array(v);
+    if !(x.is_finite() && v.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     let t2 = neg_mul_add(-0.2, t1, 0.485);
@@ -461,13 +461,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let t283 = 8.88888888888889e-7 * t282;
     let out = [t279, t283];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && v.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1]]))
 }
@@ -500,6 +494,9 @@ pub fn tracking_control(
     let [r3_0, r3_1] = array(&reference.r[3]);
     let [r4_0, r4_1] = array(&reference.r[4]);
     let [r5_0, r5_1] = array(&reference.r[5]);
+    if !(x.is_finite() && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     let t2 = neg_mul_add(-0.2, t1, 0.485);
@@ -841,15 +838,7 @@ pub fn tracking_control(
     let t303 = 8.88888888888889e-7 * t302;
     let out = [t299, t303];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite()
-                && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))
-            {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1]]))
 }
@@ -869,6 +858,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let [p0, p1] = array(&x.p);
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     let t2 = neg_mul_add(-0.2, t1, 0.485);
@@ -1192,9 +1184,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let t286 = -t285;
     let out = [t279, t278, t283, t286, t282, t284];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((vector([out[0], out[1]]), matrix([[out[2], out[3]], [out[4], out[5]]])))
 }
@@ -1212,6 +1202,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let [p0, p1] = array(&x.p);
     let [pd0, pd1] = array(&x.pd);
     let [m0, m1] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     let t2 = neg_mul_add(-0.2, t1, 0.485);
@@ -1569,9 +1562,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t284,
     ];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(Terms {
         qdd: vector([out[0], out[1]]),
@@ -1591,6 +1582,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
 /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`].
 pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let [q0, q1] = array(q);
+    if !(q.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q1);
     // LDL^T factorisation of M(q)
@@ -1612,13 +1606,7 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t15 = t11 + t14;
     let out = [t15, t11];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1]]))
 }
@@ -1654,6 +1642,9 @@ pub fn plant(
     let [coulomb0, coulomb1] = params.coulomb;
     let inv_coulomb_velocity = 1.0 / params.coulomb_velocity;
     let [gravity_x, gravity_y, _] = params.gravity;
+    if !(x.is_finite() && u.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let t0 = mass1 * com_x1;
     let t1 = mass1 * com_y1;
     // M(q): composite rigid body algorithm
@@ -1760,13 +1751,7 @@ pub fn plant(
     let t87 = neg_mul_add(t21, t86, t85);
     let out = [t87, t86, t70, t81, t72, t83];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && u.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(State {
         q: x.qd,

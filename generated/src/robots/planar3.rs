@@ -100,6 +100,9 @@ pub fn dynamics(
 ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), Error> {
     let [q0, q1, q2] = array(q);
     let [qd0, qd1, qd2] = array(qd);
+    if !(q.iter().chain(qd.iter()).all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q2);
     let t2 = 0.075 * t1;
@@ -191,13 +194,7 @@ pub fn dynamics(
         t60,
     ];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().chain(qd.iter()).all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((
         matrix([
@@ -226,6 +223,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let [pd0, pd1, pd2] = array(&x.pd);
     let [m0, m1, m2] = array(&x.m);
     let [v0, v1, v2] = array(v);
+    if !(x.is_finite() && v.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -1136,13 +1136,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     };
     let out = [t586, t591, t596];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && v.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2]]))
 }
@@ -1176,6 +1170,9 @@ pub fn tracking_control(
     let [r3_0, r3_1, r3_2] = array(&reference.r[3]);
     let [r4_0, r4_1, r4_2] = array(&reference.r[4]);
     let [r5_0, r5_1, r5_2] = array(&reference.r[5]);
+    if !(x.is_finite() && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -2126,15 +2123,7 @@ pub fn tracking_control(
     };
     let out = [t616, t621, t626];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite()
-                && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))
-            {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2]]))
 }
@@ -2154,6 +2143,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let [p0, p1, p2] = array(&x.p);
     let [pd0, pd1, pd2] = array(&x.pd);
     let [m0, m1, m2] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -3071,9 +3063,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     };
     let out = [t591, t588, t587, t601, t608, t613, t598, t605, t611, t597, t604, t609];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((
         vector([out[0], out[1], out[2]]),
@@ -3098,6 +3088,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let [p0, p1, p2] = array(&x.p);
     let [pd0, pd1, pd2] = array(&x.pd);
     let [m0, m1, m2] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     let (
         t0,
         t1,
@@ -4083,9 +4076,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
         t609,
     ];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(Terms {
         qdd: vector([out[0], out[1], out[2]]),
@@ -4109,6 +4100,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
 /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`].
 pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let [q0, q1, q2] = array(q);
+    if !(q.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let (t0, t1) = libm::sincos(q2);
     let (t2, t3) = libm::sincos(q1);
@@ -4146,13 +4140,7 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let t32 = t28 + t31;
     let out = [t32, t28, t20];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0], out[1], out[2]]))
 }
@@ -4189,6 +4177,9 @@ pub fn plant(
     let [coulomb0, coulomb1, coulomb2] = params.coulomb;
     let inv_coulomb_velocity = 1.0 / params.coulomb_velocity;
     let [gravity_x, gravity_y, _] = params.gravity;
+    if !(x.is_finite() && u.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     let t0 = mass2 * com_x2;
     let t1 = mass2 * com_y2;
     // M(q): composite rigid body algorithm
@@ -4376,13 +4367,7 @@ pub fn plant(
     let t164 = mul_sub(t44, t127, t163);
     let out = [t164, t161, t160, t130, t141, t152, t132, t143, t154];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && u.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(State {
         q: x.qd,

@@ -83,19 +83,16 @@ pub fn dynamics(
     qd: &SVector<f64, N>,
 ) -> Result<(SMatrix<f64, N, N>, SVector<f64, N>), Error> {
     let [q0] = array(q);
+    if !(q.iter().chain(qd.iter()).all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let t0 = libm::cos(q0);
     // body forces about the COM, order 0
     let t1 = 4.905 * t0;
     let out = [0.35, t1];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().chain(qd.iter()).all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((matrix([[out[0]]]), vector([out[1]])))
 }
@@ -117,6 +114,9 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let [pd0] = array(&x.pd);
     let [m0] = array(&x.m);
     let [v0] = array(v);
+    if !(x.is_finite() && v.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let (t0, t1) = libm::sincos(q0);
     // body velocity jets, order 1 (q[2] unknown: 0)
@@ -174,13 +174,7 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let t43 = 5e-6 * t42;
     let out = [t43];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && v.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0]]))
 }
@@ -212,6 +206,9 @@ pub fn tracking_control(
     let [r3_0] = array(&reference.r[3]);
     let [r4_0] = array(&reference.r[4]);
     let [r5_0] = array(&reference.r[5]);
+    if !(x.is_finite() && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let (t0, t1) = libm::sincos(q0);
     // body velocity jets, order 1 (q[2] unknown: 0)
@@ -289,15 +286,7 @@ pub fn tracking_control(
     let t60 = 5e-6 * t59;
     let out = [t60];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite()
-                && reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))
-            {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0]]))
 }
@@ -317,6 +306,9 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let [p0] = array(&x.p);
     let [pd0] = array(&x.pd);
     let [m0] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let (t0, t1) = libm::sincos(q0);
     // body velocity jets, order 1 (q[2] unknown: 0)
@@ -372,9 +364,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let t42 = 2.857142857142857 * t41;
     let out = [t42, 571428.5714285715];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok((vector([out[0]]), matrix([[out[1]]])))
 }
@@ -392,6 +382,9 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let [p0] = array(&x.p);
     let [pd0] = array(&x.pd);
     let [m0] = array(&x.m);
+    if !(x.is_finite()) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let (t0, t1) = libm::sincos(q0);
     // body velocity jets, order 1 (q[2] unknown: 0)
@@ -460,9 +453,7 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let t52 = neg_mul_add(5714.285714285715, m0, t35);
     let out = [t7, t16, t35, t51, t52, t50, 571428.5714285715];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() { Error::NonFiniteResult } else { Error::NonFiniteInput },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(Terms {
         qdd: vector([out[0]]),
@@ -482,19 +473,16 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
 /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`].
 pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
     let [q0] = array(q);
+    if !(q.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // LDL^T factorisation of M(q)
     let t0 = libm::cos(q0);
     // body forces about the COM, order 0
     let t1 = 4.905 * t0;
     let out = [t1];
     if !all_finite(&out) {
-        return Err(
-            if q.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(vector([out[0]]))
 }
@@ -530,6 +518,9 @@ pub fn plant(
     let [coulomb0] = params.coulomb;
     let inv_coulomb_velocity = 1.0 / params.coulomb_velocity;
     let [gravity_x, gravity_y, _] = params.gravity;
+    if !(x.is_finite() && u.iter().all(|a| a.is_finite())) {
+        return Err(Error::NonFiniteInput);
+    }
     // M(q): composite rigid body algorithm
     let t0 = com_y0 * com_y0;
     let t1 = mul_add(com_x0, com_x0, t0);
@@ -575,13 +566,7 @@ pub fn plant(
     let t30 = t3 * t24;
     let out = [t30, t27, t29];
     if !all_finite(&out) {
-        return Err(
-            if x.is_finite() && u.iter().all(|a| a.is_finite()) {
-                Error::NonFiniteResult
-            } else {
-                Error::NonFiniteInput
-            },
-        );
+        return Err(Error::NonFiniteResult);
     }
     Ok(State {
         q: x.qd,
