@@ -212,10 +212,20 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let mut json = false;
     let mut target = 0.3;
+    let mut anchor: Option<String> = None;
     let mut names: Vec<String> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
             "--json" => json = true,
+            "--anchor" => match args.next() {
+                Some(f) => anchor = Some(f),
+                None => {
+                    eprintln!(
+                        "usage: bench --anchor ANCHOR.json (the stdout of the anchor's run.sh)"
+                    );
+                    std::process::exit(2);
+                }
+            },
             "--target" => match args.next().and_then(|t| t.parse().ok()) {
                 Some(t) => target = t,
                 None => {
@@ -224,7 +234,11 @@ fn main() {
                 }
             },
             "-h" | "--help" => {
-                println!("usage: bench [--json] [--target SECONDS_PER_REPEAT] [ROBOT ...]");
+                println!(
+                    "usage: bench [--json] [--target SECONDS_PER_REPEAT] [--anchor ANCHOR.json] [ROBOT ...]\n\n\
+                     --anchor: also print a markdown table beside the CasADi C anchor's\n\
+                     results (stdout of ../shared/reference/anchor/run.sh) on stderr"
+                );
                 return;
             }
             name => names.push(name.to_owned()),
@@ -270,9 +284,61 @@ fn main() {
         );
     }
     let v = serde_json::Value::Object(out);
+    if let Some(file) = anchor {
+        match std::fs::read_to_string(&file)
+            .map_err(|e| e.to_string())
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| e.to_string()))
+        {
+            Ok(a) => eprint!("{}", side_by_side(&names, &v, &a)),
+            Err(e) => {
+                eprintln!("{file}: {e}");
+                std::process::exit(2);
+            }
+        }
+    }
     if json {
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
     } else {
         println!("{v}");
     }
+}
+
+/// The README table: ours beside the anchor's medians, ratios jointgen /
+/// CasADi (below 1: the generated Rust is faster). The anchor's JSON is the stdout
+/// of its run.sh: one entry per robot with `u_ns_median`, `a6Bd_ns_median`
+/// and `ops_u`.
+fn side_by_side(names: &[String], ours: &serde_json::Value, anchor: &serde_json::Value) -> String {
+    use std::fmt::Write;
+    let num = |v: &serde_json::Value, k: &str| v.get(k).and_then(serde_json::Value::as_f64);
+    let cell = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.1}"));
+    let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}x", a / b),
+        _ => "-".to_string(),
+    };
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "| robot | ops u: jointgen / CasADi | u(x, v) ns: jointgen | CasADi C | jointgen / CasADi | (a6, Bd)(x) ns: jointgen | CasADi C | jointgen / CasADi | independent step ns |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|---|");
+    for name in names {
+        let o = &ours[name.as_str()];
+        let a = anchor.get(name.as_str()).cloned().unwrap_or_default();
+        let (ou, au) = (num(o, "control_ns"), num(&a, "u_ns_median"));
+        let (oa, aa) = (num(o, "a6_ns"), num(&a, "a6Bd_ns_median"));
+        let _ = writeln!(
+            t,
+            "| {name} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
+            num(o, "ops_control").map_or("-".into(), |x| format!("{x:.0}")),
+            num(&a, "ops_u").map_or("-".into(), |x| format!("{x:.0}")),
+            cell(ou),
+            cell(au),
+            ratio(ou, au),
+            cell(oa),
+            cell(aa),
+            ratio(oa, aa),
+            cell(num(o, "independent_step_ns")),
+        );
+    }
+    t
 }
