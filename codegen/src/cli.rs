@@ -75,6 +75,16 @@ enum Command {
     Tune {
         /// The robot description (TOML).
         robot: PathBuf,
+        /// Also stabilise the plant with the last joint's body (mass and
+        /// inertia about the COM) scaled by this factor, e.g. 1.5 for
+        /// +50 % payload.
+        #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
+        payload: Option<f64>,
+        /// Also stabilise the plant with every drive stiffness K scaled by
+        /// this factor, e.g. 0.8 for K -20 % (with --payload: both changes
+        /// alone and together).
+        #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
+        stiffness: Option<f64>,
     },
 }
 
@@ -171,7 +181,11 @@ fn run(command: Command, io: &mut Io) -> Result<()> {
         Command::Design { robot, json } => design(&robot, json, io),
         Command::Generate { robot, output } => generate(&robot, output.as_deref(), io),
         Command::GenerateAll { robots, out } => generate_all(&robots, &out, io),
-        Command::Tune { robot } => tune(&robot, io),
+        Command::Tune {
+            robot,
+            payload,
+            stiffness,
+        } => tune(&robot, payload, stiffness, io),
     }
 }
 
@@ -325,11 +339,56 @@ fn design(path: &Path, json: bool, io: &mut Io) -> Result<()> {
 
 // ---------------------------------------------------------------- tune
 
-fn tune(path: &Path, io: &mut Io) -> Result<()> {
+/// A plant change factor of `tune`: positive and finite.
+fn positive_scale(text: &str) -> std::result::Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("the scale must be positive and finite, found {v}")),
+        Err(e) => Err(format!("not a number: {e}")),
+    }
+}
+
+fn tune(path: &Path, payload: Option<f64>, stiffness: Option<f64>, io: &mut Io) -> Result<()> {
     let robot = load(path, io)?;
     let facts = crate::dynamics::workspace::facts(&robot)?;
     let started = std::time::Instant::now();
-    let tuning = crate::design::tune(&robot, &facts)?;
+    // the changed plants: each change alone and, with both, together
+    let mut changes = Vec::new();
+    if let Some(p) = payload {
+        changes.push((p, 1.0, format!("--payload {p}")));
+    }
+    if let Some(k) = stiffness {
+        changes.push((1.0, k, format!("--stiffness {k}")));
+    }
+    if let (Some(p), Some(k)) = (payload, stiffness) {
+        changes.push((p, k, format!("--payload {p} --stiffness {k}")));
+    }
+    let mut variants = Vec::new();
+    for (p, k, label) in changes {
+        let changed = robot.with_changed_plant(p, k);
+        let facts = crate::dynamics::workspace::facts(&changed).map_err(|e| match e {
+            Error::Invalid(mut ds) => {
+                for d in &mut ds.0 {
+                    d.message = format!("on the plant with {label}: {}", d.message);
+                }
+                Error::Invalid(ds)
+            }
+            other => other,
+        })?;
+        variants.push(crate::design::PlantVariant {
+            label,
+            robot: changed,
+            facts,
+        });
+    }
+    let mut tuning = crate::design::tune_robust(&robot, &facts, &variants)?;
+    tuning.flags = [
+        payload.map(|p| format!(" --payload {p}")),
+        stiffness.map(|k| format!(" --stiffness {k}")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     io.print(&tuning.to_toml())?;
     io.note(tuning.summary().trim_end());
     io.note(&format!(
@@ -345,7 +404,10 @@ fn tune(path: &Path, io: &mut Io) -> Result<()> {
                 "design.independent",
                 format!(
                     "no stable tuning found: the best coupled spectral radius is {:.6} >= 1 (see above for what would make one exist)",
-                    tuning.spectral_radius
+                    tuning
+                        .robust
+                        .iter()
+                        .fold(tuning.spectral_radius, |a, v| a.max(v.radius))
                 ),
             )
             .into(),

@@ -204,27 +204,34 @@ fn spong1_and_planar3_ordering_and_boundedness() {
         assert_pi_bounded(&r, 0.08, 1e-3);
         assert!(el(&r).rms_error < pi(&r).rms_error, "spong1 {name}");
     }
-    for name in ["friction", "payload_friction", "stiffness", "noise"] {
+    for name in [
+        "payload",
+        "friction",
+        "payload_friction",
+        "stiffness",
+        "noise",
+    ] {
         let r = run("planar3", name);
-        assert_pi_bounded(&r, 0.05, 1e-3);
+        assert_pi_bounded(&r, 0.08, 1e-3);
         assert!(el(&r).rms_error < pi(&r).rms_error, "planar3 {name}");
     }
 }
 
 #[test]
-fn planar3_payload_destabilises_the_pi_observer_loops() {
-    // Does NOT hold: the PI-observer controller is not bounded on planar3
-    // with +50 % on the hand. The shipped tuning (jointgen tune) has a coupled
-    // spectral radius of 0.998987 on the nominal model, a margin of 0.1 %;
-    // the heavier hand pushes a coupled mode (~2.5 Hz) out of the unit
-    // circle. It grows slowly (max 0.13 rad in 5 s, 0.94 rad in 20 s, then a
-    // limit cycle) while EL stays at 1.2e-2 rad. A tuning question: the
-    // coupled check designs for the nominal plant only. With friction as
-    // well (payload_friction) the friction damping keeps it stable.
+fn planar3_pi_observer_is_bounded_under_payload() {
+    // planar3 is tuned for the payload and stiffness plants as well
+    // (`jointgen tune robots/planar3.toml --payload 1.5 --stiffness 0.8`,
+    // Ts = 0.5 ms: coupled radius 0.998482 on the payload plant). With the
+    // nominal-only tuning at 1 ms (radius 0.998987 nominal, above 1 with the
+    // payload) this loop grew slowly: max 0.13 rad in 5 s, 0.94 rad in 20 s.
+    // Now it settles: measured max 5.4e-2 rad during the move, final 1.8e-8
+    // rad at 5 s; over 12 s the max is the move's and the error keeps
+    // decaying.
     let path = scenario("planar3", "payload");
     let text = std::fs::read_to_string(&path).unwrap();
     let mut long = jointgen_generated::simulation::Scenario::parse(&text, "payload").unwrap();
     let short = run("planar3", "payload");
+    assert_pi_bounded(&short, 0.08, 1e-6);
     long.duration = 12.0;
     let long = jointgen_generated::simulation::simulate(
         "planar3",
@@ -235,10 +242,8 @@ fn planar3_payload_destabilises_the_pi_observer_loops() {
     )
     .unwrap();
     let (s, l) = (pi(&short), pi(&long));
-    assert!(
-        !l.diverged && l.max_error > 3.0 * s.max_error,
-        "{s:?} {l:?}"
-    );
-    assert!(s.max_error > 0.1, "{s:?}");
+    assert!(!l.diverged, "{l:?}");
+    assert!(l.max_error <= 1.01 * s.max_error, "{s:?} {l:?}");
+    assert!(final_error(l, "planar3 payload (12 s)") < 1e-8, "{l:?}");
     assert!(el(&long).max_error < 0.02, "{:?}", el(&long));
 }

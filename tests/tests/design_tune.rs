@@ -11,7 +11,7 @@ use std::path::Path;
 
 use design_support::*;
 use jointgen::design::tune::{Shape, TUNE_MAX_POLE_TS, Tuning};
-use jointgen::design::{design, tune};
+use jointgen::design::{PlantVariant, design, tune, tune_robust};
 use jointgen::dynamics::WorkspaceFacts;
 use jointgen::robot::{self, AxisSettings, CoupledCheckMode, Drive, FsFiles, PoleSpec};
 use jointgen_tests::workspace_dir;
@@ -195,23 +195,74 @@ fn printed_toml_round_trips_through_the_parser() {
 #[test]
 fn shipped_planar3_tables_are_what_tune_prints() {
     // robots/planar3.toml carries the output of `jointgen tune
-    // robots/planar3.toml`: rerunning it reproduces the tables, and they
-    // pass the coupled check
+    // robots/planar3.toml --payload 1.5 --stiffness 0.8`: rerunning it
+    // reproduces the tables, and they pass the coupled check on the nominal
+    // plant and on the three changed ones
     let path = workspace_dir().join("robots/planar3.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let robot =
         robot::parse(Path::new("robots/planar3.toml"), text.as_bytes(), &FsFiles).expect("parses");
     let facts = jointgen::dynamics::workspace::facts(&robot).expect("facts");
-    let t = tune(&robot, &facts).expect("tunes");
+    let variants: Vec<PlantVariant> = [
+        (1.5, 1.0, "--payload 1.5"),
+        (1.0, 0.8, "--stiffness 0.8"),
+        (1.5, 0.8, "--payload 1.5 --stiffness 0.8"),
+    ]
+    .into_iter()
+    .map(|(p, k, label)| {
+        let changed = robot.with_changed_plant(p, k);
+        let facts = jointgen::dynamics::workspace::facts(&changed).expect("facts");
+        PlantVariant {
+            label: label.into(),
+            robot: changed,
+            facts,
+        }
+    })
+    .collect();
+    let mut t = tune_robust(&robot, &facts, &variants).expect("tunes");
+    t.flags = " --payload 1.5 --stiffness 0.8".into();
     assert!(t.stable);
+    assert_eq!(t.robust.len(), 3);
+    assert!(t.robust.iter().all(|v| v.radius < 1.0), "{:?}", t.robust);
     let d = design(&robot, &facts).expect("valid input");
     assert!(d.fatal().is_none(), "{:?}", d.fatal());
     assert_eq!(d.coupled.spectral_radius, Some(t.spectral_radius));
     assert!(
         text.contains(&t.to_toml()),
-        "robots/planar3.toml is not up to date with `jointgen tune robots/planar3.toml`:\n{}",
+        "robots/planar3.toml is not up to date with `jointgen tune robots/planar3.toml --payload 1.5 --stiffness 0.8`:\n{}",
         t.to_toml()
     );
+}
+
+#[test]
+fn a_changed_plant_that_no_tuning_stabilises_is_reported() {
+    // planar3 at the default Ts = 1 ms: the nominal plant has stable
+    // tunings, none is also stable with +50 % on the hand (measured: best
+    // radius 1.000712 on that plant); the tuning is printed as unstable
+    let path = workspace_dir().join("robots/planar3.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("sample_time = 0.0005", "sample_time = 0.001");
+    let robot =
+        robot::parse(Path::new("robots/planar3.toml"), text.as_bytes(), &FsFiles).expect("parses");
+    let facts = jointgen::dynamics::workspace::facts(&robot).expect("facts");
+    let changed = robot.with_changed_plant(1.5, 1.0);
+    let variant = PlantVariant {
+        label: "--payload 1.5".into(),
+        facts: jointgen::dynamics::workspace::facts(&changed).expect("facts"),
+        robot: changed,
+    };
+    let t = tune_robust(&robot, &facts, &[variant]).expect("tunes");
+    assert!(!t.stable);
+    assert!(t.spectral_radius < 1.0, "{}", t.spectral_radius);
+    assert!(t.robust[0].radius >= 1.0, "{:?}", t.robust);
+    let summary = t.summary();
+    assert!(
+        summary.contains("plant with --payload 1.5: spectral radius")
+            && summary.contains("NO TUNING FOUND THAT IS STABLE ON EVERY PLANT"),
+        "{summary}"
+    );
+    assert!(t.to_toml().contains("# UNSTABLE"), "{}", t.to_toml());
 }
 
 #[test]

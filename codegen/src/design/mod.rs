@@ -57,7 +57,7 @@ pub use report::{
     AxisGains, AxisReport, Check, ControllerKind, CoupledReport, Design, DiscreteReport,
     ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant, render_checks,
 };
-pub use tune::{Tuning, tune};
+pub use tune::{PlantVariant, Tuning, VariantRadius, tune, tune_robust};
 
 use self::axis::{AxisModel, AxisOutcome, AxisSpec, KxDesign, SampledController, design_axis};
 use self::coupled::{JointDrive, coupled_check, mass_matrix_check};

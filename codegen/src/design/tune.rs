@@ -239,8 +239,16 @@ pub struct Tuning {
     pub performance: Option<f64>,
     /// Factor on the geometric mean of the controller radii gained by it.
     pub speedup: f64,
+    /// The printed tuning on each plant variant of [`tune_robust`] (empty
+    /// for [`tune`]); [`Tuning::stable`] requires every radius below 1.
+    pub robust: Vec<VariantRadius>,
+    /// The command-line options that chose the variants, as the caller
+    /// gives them (` --payload 1.5`), for the printed command; empty by
+    /// default.
+    pub flags: String,
     /// The samples the search used (indices): the first ones, then the
-    /// active-set additions.
+    /// active-set additions; with plant variants, index `(k + 1) S + s` is
+    /// sample s of variant k (S samples each).
     pub search_samples: Vec<usize>,
     /// Candidates evaluated.
     pub evaluations: usize,
@@ -258,6 +266,43 @@ pub struct Tuning {
 /// unstable best candidate is `Ok` with [`Tuning::stable`] false and the
 /// evidence in [`Tuning::summary`].
 pub fn tune(robot: &Robot, facts: &WorkspaceFacts) -> Result<Tuning, Error> {
+    tune_robust(robot, facts, &[])
+}
+
+/// A plant the tuning must stabilise besides the nominal one: the
+/// controllers are designed from the description (the nominal model), the
+/// coupled loop is closed around `robot` (a changed plant, see
+/// [`Robot::with_changed_plant`]) at its workspace facts `facts`.
+#[derive(Clone, Debug)]
+pub struct PlantVariant {
+    /// What changed, as printed (`--payload 1.5 --stiffness 0.8`).
+    pub label: String,
+    /// The changed robot (its drives give the plant's K, J, D, T, G).
+    pub robot: Robot,
+    /// Its workspace facts (same samples as the nominal ones).
+    pub facts: WorkspaceFacts,
+}
+
+/// The coupled radius of the printed tuning on one [`PlantVariant`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct VariantRadius {
+    /// The variant's label.
+    pub label: String,
+    /// Largest spectral radius over its samples.
+    pub radius: f64,
+    /// Where (sample index).
+    pub worst_index: usize,
+}
+
+/// [`tune`] for several plants at once: the objective is the largest
+/// spectral radius over the nominal samples and every variant's samples
+/// (a robust tuning for a finite set of plants, e.g. with and without a
+/// payload). The variants enter the search's active set like samples.
+pub fn tune_robust(
+    robot: &Robot,
+    facts: &WorkspaceFacts,
+    variants: &[PlantVariant],
+) -> Result<Tuning, Error> {
     let file = robot.description.clone();
     let ts = robot.design.sample_time;
     let n = robot.dof();
@@ -278,13 +323,43 @@ pub fn tune(robot: &Robot, facts: &WorkspaceFacts) -> Result<Tuning, Error> {
         Err(e) => Err(format!("not usable: {e}")),
     };
     let (models, given) = axis_models(robot, facts)?;
-    let plants = Plants::new(&models, facts, ts).ok_or_else(|| {
+    let mut plants = Plants::new(&models, facts, ts).ok_or_else(|| {
         Error::invalid(Diagnostic::new(
             &file,
             "design.independent",
             "the linearised full model is singular at a workspace sample",
         ))
     })?;
+    // the variants' plants follow the nominal ones: (label, first, end)
+    let mut ranges = Vec::new();
+    for v in variants {
+        let changed: Vec<AxisModel> = models
+            .iter()
+            .zip(&v.robot.joints)
+            .map(|(m, j)| {
+                let mut m = *m;
+                m.params.k = j.drive.stiffness;
+                m.params.j = j.drive.motor_inertia;
+                m.params.d = j.drive.motor_damping;
+                m.params.t = j.drive.time_constant;
+                m.params.g = j.drive.gain;
+                m
+            })
+            .collect();
+        let more = Plants::new(&changed, &v.facts, ts).ok_or_else(|| {
+            Error::invalid(Diagnostic::new(
+                &file,
+                "design.independent",
+                format!(
+                    "with {}: the linearised full model is singular at a workspace sample",
+                    v.label
+                ),
+            ))
+        })?;
+        let first = plants.plants.len();
+        plants.plants.extend(more.plants);
+        ranges.push((v.label.clone(), first, plants.plants.len()));
+    }
     let counters = Counters::default();
     let problems: Vec<Problem> = SHAPES
         .iter()
@@ -361,15 +436,49 @@ pub fn tune(robot: &Robot, facts: &WorkspaceFacts) -> Result<Tuning, Error> {
         .iter()
         .position(|s| *s == worst_sample)
         .unwrap_or(0);
-    let stable = spectral_radius < 1.0;
+    // the printed (rounded) tuning on every variant
+    let robust: Vec<VariantRadius> = if ranges.is_empty() {
+        Vec::new()
+    } else {
+        let x: Vec<f64> = axes
+            .iter()
+            .map(|a| libm::log(a.controller))
+            .chain(axes.iter().map(|a| libm::log(a.observer)))
+            .collect();
+        let (_, radii) = search.full(&x);
+        ranges
+            .iter()
+            .map(|(label, first, end)| {
+                let (worst_index, radius) = radii[*first..*end].iter().enumerate().fold(
+                    (0, f64::NEG_INFINITY),
+                    |(wi, w), (k, r)| {
+                        if *r > w { (k, *r) } else { (wi, w) }
+                    },
+                );
+                VariantRadius {
+                    label: label.clone(),
+                    radius,
+                    worst_index,
+                }
+            })
+            .collect()
+    };
+    let stable = spectral_radius < 1.0 && robust.iter().all(|v| v.radius < 1.0);
     let (coupling, alone, experiments) = if stable {
         (Vec::new(), Vec::new(), Vec::new())
     } else {
         let x = search.p.clamp(best.x.clone());
+        // the experiments search the nominal plant only
+        let nominal_order: Vec<usize> = search
+            .order
+            .iter()
+            .copied()
+            .filter(|&k| k < facts.mass_matrices.len())
+            .collect();
         (
             coupling_lines(robot, facts, &models),
             alone(robot, facts, &models, ts),
-            experiments(robot, facts, &models, ts, problem.shape, &search.order, &x),
+            experiments(robot, facts, &models, ts, problem.shape, &nominal_order, &x),
         )
     };
     Ok(Tuning {
@@ -389,6 +498,8 @@ pub fn tune(robot: &Robot, facts: &WorkspaceFacts) -> Result<Tuning, Error> {
         refined,
         performance,
         speedup,
+        robust,
+        flags: String::new(),
         search_samples: search.order_by_index(),
         evaluations: counters.evaluations.get(),
         coupling,
@@ -674,8 +785,8 @@ impl Tuning {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "# From `jointgen tune {}` (rerun it to redo this tuning).",
-            self.description
+            "# From `jointgen tune {}{}` (rerun it to redo this tuning).",
+            self.description, self.flags
         );
         let _ = writeln!(
             s,
@@ -693,11 +804,21 @@ impl Tuning {
                 self.worst_index,
                 -libm::log(self.spectral_radius) / self.ts
             );
+            for v in &self.robust {
+                let _ = writeln!(
+                    s,
+                    "# On the plant with {}: spectral radius {:.6} (sample {}).",
+                    v.label, v.radius, v.worst_index
+                );
+            }
         } else {
+            let worst = self
+                .robust
+                .iter()
+                .fold(self.spectral_radius, |a, v| a.max(v.radius));
             let _ = writeln!(
                 s,
-                "# UNSTABLE: no stable tuning was found. The best has spectral radius {:.6}",
-                self.spectral_radius
+                "# UNSTABLE: no stable tuning was found. The best has spectral radius {worst:.6}",
             );
             let _ = writeln!(
                 s,
@@ -861,7 +982,7 @@ impl Tuning {
             .collect::<Vec<_>>()
             .join(", ");
         let _ = writeln!(s);
-        if self.stable {
+        if self.spectral_radius < 1.0 {
             let _ = writeln!(
                 s,
                 "coupled check: spectral radius {:.6} < 1 (margin {:.6}; slowest decay {:.1} rad/s) at {q} (sample {} of {})",
@@ -871,6 +992,27 @@ impl Tuning {
                 self.worst_index,
                 self.samples
             );
+            for v in &self.robust {
+                let _ = writeln!(
+                    s,
+                    "  plant with {}: spectral radius {:.6}{} (sample {} of {})",
+                    v.label,
+                    v.radius,
+                    if v.radius < 1.0 {
+                        " < 1"
+                    } else {
+                        " >= 1: UNSTABLE"
+                    },
+                    v.worst_index,
+                    self.samples
+                );
+            }
+            if !self.stable {
+                let _ = writeln!(
+                    s,
+                    "NO TUNING FOUND THAT IS STABLE ON EVERY PLANT: the nominal plant is stable, a changed one is not; milder changes, a shorter design.sample_time (faster observers) or motor-side sensing (`measured = \"motor\"`) may make one exist"
+                );
+            }
             return s;
         }
         let _ = writeln!(

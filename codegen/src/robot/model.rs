@@ -288,6 +288,29 @@ impl Robot {
         self.joints.len()
     }
 
+    /// The same robot with a changed plant, as the closed-loop scenarios
+    /// change it (docs/scenarios.md): the last joint's body (in joint
+    /// order) a uniformly denser body, mass and inertia about the COM
+    /// times `payload_scale`, the COM kept; every drive stiffness K times
+    /// `stiffness_scale`. Used by `jointgen tune --payload/--stiffness` to
+    /// tune for plants other than the nominal one; the design settings are
+    /// kept.
+    pub fn with_changed_plant(&self, payload_scale: f64, stiffness_scale: f64) -> Robot {
+        let mut r = self.clone();
+        if let Some(last) = r.joints.last_mut() {
+            last.body.mass *= payload_scale;
+            for row in &mut last.body.inertia {
+                for x in row {
+                    *x *= payload_scale;
+                }
+            }
+        }
+        for j in &mut r.joints {
+            j.drive.stiffness *= stiffness_scale;
+        }
+        r
+    }
+
     /// Joint indices ordered so that every parent precedes its children
     /// (stable: keeps joint order where the tree allows).
     pub fn topological_order(&self) -> Vec<usize> {

@@ -20,7 +20,7 @@ use jointgen_generated::robots;
 use jointgen_generated::simulation::{self, Options, SimError, plot, table};
 
 const USAGE: &str = "usage: simulate ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N]
-       simulate --table DIR [--update FILE.md]";
+       simulate --table DIR [--robots NAME,NAME] [--update FILE.md]";
 
 enum Command {
     Run {
@@ -32,6 +32,7 @@ enum Command {
     Table {
         dir: PathBuf,
         update: Option<PathBuf>,
+        robots: Option<Vec<String>>,
     },
 }
 
@@ -41,6 +42,7 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
     let mut substeps = None;
     let mut table = None;
     let mut update = None;
+    let mut only = None;
     let mut it = args.into_iter();
     while let Some(a) = it.next() {
         let mut value = |flag: &str| it.next().ok_or_else(|| format!("{flag} needs a value"));
@@ -48,6 +50,17 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
             "--plot" => plot = Some(PathBuf::from(value("--plot")?)),
             "--table" => table = Some(PathBuf::from(value("--table")?)),
             "--update" => update = Some(PathBuf::from(value("--update")?)),
+            "--robots" => {
+                let v = value("--robots")?;
+                let names: Vec<String> = v.split(',').map(|n| n.trim().to_owned()).collect();
+                if let Some(bad) = names.iter().find(|n| !robots::ROBOTS.contains(&n.as_str())) {
+                    return Err(format!(
+                        "--robots: unknown robot `{bad}`; known: {}",
+                        robots::ROBOTS.join(" ")
+                    ));
+                }
+                only = Some(names);
+            }
             "--substeps" => {
                 let v = value("--substeps")?;
                 substeps = Some(v.parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| {
@@ -59,11 +72,13 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
         }
     }
     match (table, positional.as_slice()) {
-        (Some(dir), []) if plot.is_none() && substeps.is_none() => {
-            Ok(Command::Table { dir, update })
-        }
-        (Some(_), _) => Err("--table takes a directory and --update only".into()),
-        (None, [robot, scenario]) if update.is_none() => Ok(Command::Run {
+        (Some(dir), []) if plot.is_none() && substeps.is_none() => Ok(Command::Table {
+            dir,
+            update,
+            robots: only,
+        }),
+        (Some(_), _) => Err("--table takes a directory, --robots and --update only".into()),
+        (None, [robot, scenario]) if update.is_none() && only.is_none() => Ok(Command::Run {
             robot: robot.clone(),
             scenario: PathBuf::from(scenario),
             plot,
@@ -126,11 +141,18 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Table { dir, update } => {
-            let reports = match table::run_tree(&dir) {
+        Command::Table {
+            dir,
+            update,
+            robots: only,
+        } => {
+            let mut reports = match table::run_tree(&dir) {
                 Ok(r) => r,
                 Err(e) => return fail(&e),
             };
+            if let Some(only) = &only {
+                reports.retain(|r| only.contains(&r.robot));
+            }
             let text = table::markdown(&reports);
             match update {
                 None => {
