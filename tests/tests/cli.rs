@@ -202,3 +202,42 @@ fn every_unusual_description_checks() {
         assert_eq!(r.code, 0, "{}: exit {}\n{}", f.display(), r.code, r.stderr);
     }
 }
+
+#[test]
+fn tune_with_changed_plants() {
+    // spong1: one joint, fast; the changed plants are reported per plant
+    // and the printed command carries the options
+    let r = jointgen(&[
+        "tune",
+        &robot("spong1"),
+        "--payload",
+        "1.5",
+        "--stiffness",
+        "0.8",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stdout
+            .contains("--payload 1.5 --stiffness 0.8` (rerun it"),
+        "{}",
+        r.stdout
+    );
+    for label in [
+        "--payload 1.5:",
+        "--stiffness 0.8:",
+        "--payload 1.5 --stiffness 0.8:",
+    ] {
+        assert!(
+            r.stderr
+                .contains(&format!("plant with {label} spectral radius")),
+            "{label}: {}",
+            r.stderr
+        );
+    }
+    // a scale that is not a positive finite number is a usage error
+    for bad in ["0", "-0.5", "inf", "NaN", "x"] {
+        let r = jointgen(&["tune", &robot("spong1"), &format!("--payload={bad}")]);
+        assert_eq!(r.code, 2, "--payload={bad}: {}", r.stderr);
+        assert!(r.stdout.is_empty());
+    }
+}
