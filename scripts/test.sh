@@ -16,6 +16,8 @@ echo "== tests (dev profile: every crate optimised, debug assertions on)"
 cargo test --workspace
 
 echo "== no_std fixture: every generated module links without std"
+# the workspace's versions of every dependency (the fixture is its own workspace)
+cp Cargo.lock tests/fixtures/nostd/Cargo.lock
 cargo build --manifest-path tests/fixtures/nostd/Cargo.toml --target-dir target/nostd
 
 echo "== the simulate and bench binaries build in release mode"
