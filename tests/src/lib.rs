@@ -86,3 +86,84 @@ pub fn rows<const N: usize>(m: &SMatrix<f64, N, N>) -> Vec<f64> {
         .flat_map(|i| (0..N).map(move |j| m[(i, j)]))
         .collect()
 }
+
+/// SplitMix64: a tiny deterministic generator for the randomised tests
+/// (fixed seeds, no state file, the same numbers on every machine).
+#[derive(Debug, Clone)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in 0..n (0 for n = 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % (n.max(1) as u64)) as usize
+    }
+
+    /// One element of a non-empty slice.
+    pub fn pick<'a, T>(&mut self, xs: &'a [T]) -> &'a T {
+        &xs[self.below(xs.len())]
+    }
+}
+
+/// The tokens of Rust source with every string literal replaced by `".."`
+/// and every doc attribute by `#[doc]`: what is left is the code itself, so
+/// two modules that differ only in names inside strings and comments have
+/// equal skeletons. A trailing comma in a group is layout (prettyplease adds
+/// one when a long literal wraps a list), so it is dropped.
+pub fn token_skeleton(ts: proc_macro2::TokenStream) -> Vec<String> {
+    fn walk(ts: proc_macro2::TokenStream, out: &mut Vec<String>) {
+        use proc_macro2::TokenTree;
+        let mut prev_hash = false;
+        for tt in ts {
+            match tt {
+                TokenTree::Group(g) => {
+                    if prev_hash && g.stream().to_string().starts_with("doc =") {
+                        out.push("#[doc]".into());
+                    } else {
+                        out.push(format!("{:?}(", g.delimiter()));
+                        walk(g.stream(), out);
+                        if out.last().is_some_and(|t| t == ",") {
+                            out.pop();
+                        }
+                        out.push(")".into());
+                    }
+                    prev_hash = false;
+                }
+                TokenTree::Literal(l) => {
+                    let s = l.to_string();
+                    // string and raw-string literals (numbers never start so)
+                    out.push(if s.starts_with('"') || s.starts_with('r') {
+                        "\"..\"".into()
+                    } else {
+                        s
+                    });
+                    prev_hash = false;
+                }
+                TokenTree::Punct(p) => {
+                    prev_hash = p.as_char() == '#';
+                    out.push(p.as_char().to_string());
+                }
+                TokenTree::Ident(i) => {
+                    prev_hash = false;
+                    out.push(i.to_string());
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(ts, &mut out);
+    out
+}

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use jointgen::pipeline::{GenerateOptions, generate};
 use jointgen::robot::{self, MemFiles};
-use proc_macro2::{TokenStream, TokenTree};
+use jointgen_tests::token_skeleton;
 
 const HOSTILE_SHOULDER: &str = "sh\\\"oul*/der} fn evil() { panic!() } /*";
 const HOSTILE_ELBOW: &str = "el'bow\\u2028// injected\\u2029#![no_std] `}` \\\\";
@@ -34,56 +34,10 @@ fn module(bytes: &[u8], header: &str) -> String {
     generate(&robot, &options).unwrap().module.source
 }
 
-/// The tokens of a file with string literals and doc attributes replaced by
-/// a placeholder.
-fn skeleton(ts: TokenStream, out: &mut Vec<String>) {
-    let mut prev_hash = false;
-    for tt in ts {
-        match tt {
-            TokenTree::Group(g) => {
-                // `#[doc = "..."]`
-                let text = g.stream().to_string();
-                if prev_hash && text.starts_with("doc =") {
-                    out.push("#[doc]".into());
-                } else {
-                    out.push(format!("{:?}(", g.delimiter()));
-                    skeleton(g.stream(), out);
-                    // a trailing comma is layout (prettyplease adds one when a
-                    // long literal wraps the list), not code
-                    if out.last().is_some_and(|t| t == ",") {
-                        out.pop();
-                    }
-                    out.push(")".into());
-                }
-                prev_hash = false;
-            }
-            TokenTree::Literal(l) => {
-                let s = l.to_string();
-                out.push(if s.starts_with('"') || s.starts_with('r') {
-                    "\"..\"".into()
-                } else {
-                    s
-                });
-                prev_hash = false;
-            }
-            TokenTree::Punct(p) => {
-                prev_hash = p.as_char() == '#';
-                out.push(p.as_char().to_string());
-            }
-            TokenTree::Ident(i) => {
-                prev_hash = false;
-                out.push(i.to_string());
-            }
-        }
-    }
-}
-
 fn tokens(source: &str) -> Vec<String> {
     let file =
         syn::parse_file(source).unwrap_or_else(|e| panic!("generated code does not parse: {e}"));
-    let mut out = Vec::new();
-    skeleton(quote::quote!(#file), &mut out);
-    out
+    token_skeleton(quote::quote!(#file))
 }
 
 #[test]

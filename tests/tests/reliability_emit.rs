@@ -17,27 +17,10 @@ use std::path::Path;
 
 use jointgen::pipeline::{GenerateOptions, generate};
 use jointgen::robot::{self, MemFiles};
-use jointgen_tests::{tests_dir, workspace_dir};
-use proc_macro2::{TokenStream, TokenTree};
+use jointgen_tests::{SplitMix64 as Rng, tests_dir, token_skeleton, workspace_dir};
 
 /// Random name pairs tried on spong1 (one link, one joint).
 const NAME_CASES: usize = 40;
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
 
 /// Pieces a hostile name is made of.
 const PIECES: &[&str] = &[
@@ -130,51 +113,9 @@ fn module(text: &str) -> Result<String, String> {
         .map_err(|e| format!("generate: {e}"))
 }
 
-/// Tokens with string literals and doc attributes set aside (as in
-/// emit_hostile.rs).
-fn skeleton(ts: TokenStream, out: &mut Vec<String>) {
-    let mut prev_hash = false;
-    for tt in ts {
-        match tt {
-            TokenTree::Group(g) => {
-                if prev_hash && g.stream().to_string().starts_with("doc =") {
-                    out.push("#[doc]".into());
-                } else {
-                    out.push(format!("{:?}(", g.delimiter()));
-                    skeleton(g.stream(), out);
-                    if out.last().is_some_and(|t| t == ",") {
-                        out.pop();
-                    }
-                    out.push(")".into());
-                }
-                prev_hash = false;
-            }
-            TokenTree::Literal(l) => {
-                let s = l.to_string();
-                out.push(if s.starts_with('"') || s.starts_with('r') {
-                    "\"..\"".into()
-                } else {
-                    s
-                });
-                prev_hash = false;
-            }
-            TokenTree::Punct(p) => {
-                prev_hash = p.as_char() == '#';
-                out.push(p.as_char().to_string());
-            }
-            TokenTree::Ident(i) => {
-                prev_hash = false;
-                out.push(i.to_string());
-            }
-        }
-    }
-}
-
 fn tokens(source: &str) -> Result<Vec<String>, String> {
     let file = syn::parse_file(source).map_err(|e| format!("does not parse: {e}"))?;
-    let mut out = Vec::new();
-    skeleton(quote::quote!(#file), &mut out);
-    Ok(out)
+    Ok(token_skeleton(quote::quote!(#file)))
 }
 
 /// Code points rustc rejects in comments and string literals by default,

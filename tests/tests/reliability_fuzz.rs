@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use jointgen_tests::{tests_dir, workspace_dir};
+use jointgen_tests::{SplitMix64 as Rng, tests_dir, workspace_dir};
 
 /// Mutants per target (fixed seed: the same inputs every run).
 const TOML_CASES: usize = 4000;
@@ -30,27 +30,6 @@ const URDF_CASES: usize = 3000;
 /// Mutants of the one-joint description run through generation (each that
 /// loads costs tens of milliseconds).
 const PIPELINE_CASES: usize = 150;
-
-/// SplitMix64 with a fixed seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % (n.max(1) as u64)) as usize
-    }
-
-    fn pick<'a, T>(&mut self, xs: &'a [T]) -> &'a T {
-        &xs[self.below(xs.len())]
-    }
-}
 
 const TOKENS: &[&str] = &[
     "nan",

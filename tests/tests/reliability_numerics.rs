@@ -19,26 +19,18 @@ use jointgen_runtime::nalgebra::{SMatrix, SVector};
 use jointgen_runtime::{
     Error, IndependentController, PlantParams, Reference, RobotModel, RobotVisitor, State, Variant,
 };
+use jointgen_tests::SplitMix64;
 
-/// SplitMix64: a tiny deterministic generator (fixed seed, no state file).
-struct Rng(u64);
+/// Random inputs with edge cases, on the tests' SplitMix64.
+struct Rng(SplitMix64);
 
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
     fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.unit()
     }
 
     fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
+        self.0.below(n as usize) as u64
     }
 
     /// A value of scale `s`, sometimes an edge case.
@@ -120,7 +112,7 @@ impl RobotVisitor for RandomStates {
     type Output = (Vec<String>, [usize; 2]);
 
     fn visit<const N: usize, R: RobotModel<N>>(self) -> Self::Output {
-        let mut rng = Rng(0x5eed_0001 ^ R::NAME.len() as u64);
+        let mut rng = Rng(SplitMix64(0x5eed_0001 ^ R::NAME.len() as u64));
         let mut failures = Vec::new();
         let mut counts = [0usize; 2]; // [Ok, Err] over all calls
         let params = R::nominal_params();
@@ -370,7 +362,7 @@ impl RobotVisitor for ControllerFaults {
 
     fn visit<const N: usize, R: RobotModel<N>>(self) -> Vec<String> {
         let mut failures = Vec::new();
-        let mut rng = Rng(0x5eed_0002);
+        let mut rng = Rng(SplitMix64(0x5eed_0002));
         for variant in [Variant::Independent, Variant::ReverseLinearization] {
             let (Some(mut a), Some(mut b)) = (R::controller(variant), R::controller(variant))
             else {

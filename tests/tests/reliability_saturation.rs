@@ -60,51 +60,10 @@ fn strip_saturation(source: &str) -> (String, Vec<String>) {
     (out, limits)
 }
 
-/// Tokens with string literals and doc attributes set aside (as in
-/// emit_hostile.rs).
+/// The code of a module without its strings and doc comments.
 fn skeleton(source: &str) -> Vec<String> {
-    use proc_macro2::{TokenStream, TokenTree};
-    fn walk(ts: TokenStream, out: &mut Vec<String>) {
-        let mut prev_hash = false;
-        for tt in ts {
-            match tt {
-                TokenTree::Group(g) => {
-                    if prev_hash && g.stream().to_string().starts_with("doc =") {
-                        out.push("#[doc]".into());
-                    } else {
-                        out.push(format!("{:?}(", g.delimiter()));
-                        walk(g.stream(), out);
-                        if out.last().is_some_and(|t| t == ",") {
-                            out.pop();
-                        }
-                        out.push(")".into());
-                    }
-                    prev_hash = false;
-                }
-                TokenTree::Literal(l) => {
-                    let s = l.to_string();
-                    out.push(if s.starts_with('"') {
-                        "\"..\"".into()
-                    } else {
-                        s
-                    });
-                    prev_hash = false;
-                }
-                TokenTree::Punct(p) => {
-                    prev_hash = p.as_char() == '#';
-                    out.push(p.as_char().to_string());
-                }
-                TokenTree::Ident(i) => {
-                    prev_hash = false;
-                    out.push(i.to_string());
-                }
-            }
-        }
-    }
     let file = syn::parse_file(source).unwrap_or_else(|e| panic!("does not parse: {e}"));
-    let mut out = Vec::new();
-    walk(quote::quote!(#file), &mut out);
-    out
+    jointgen_tests::token_skeleton(quote::quote!(#file))
 }
 
 #[test]
