@@ -906,9 +906,17 @@ impl Tuning {
         let extra = &self.search_samples[first.min(self.search_samples.len())..];
         let _ = writeln!(
             s,
-            "search samples: {} of {} (the first {first}{})",
+            "search samples: {} of {}{} (the first {first}{})",
             self.search_samples.len(),
-            self.samples,
+            self.samples * (1 + self.robust.len()),
+            if self.robust.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ", {} per plant; index k S + s is sample s of plant k, 0 the nominal one",
+                    self.samples
+                )
+            },
             if extra.is_empty() {
                 String::new()
             } else {
