@@ -3,11 +3,14 @@
 # (its own workspace, default release profile, target target/compile-time)
 # that depends on jointgen-runtime and contains nothing but the module.
 # Dependencies are built first; each timed build then compiles only the
-# module's crate. Prints one line per robot: ROBOT SECONDS LINES.
+# module's crate. Prints one line per robot: ROBOT SECONDS LINES. The
+# seconds are cargo's whole run, its start-up and fingerprinting included
+# (~0.1 s: most of spong1's figure).
 #
 #   bash scripts/compile-time.sh [ROBOT ...]     (default: every generated robot)
 #   RUSTFLAGS="-C target-cpu=native" bash scripts/compile-time.sh panda
 set -euo pipefail
+export LC_ALL=C   # printf %.1f with a decimal point
 cd "$(dirname "$0")/.."
 root="$PWD"
 crate="$root/target/compile-time/crate"

@@ -20,6 +20,16 @@ echo "== no_std fixture: every generated module links without std"
 cp Cargo.lock tests/fixtures/nostd/Cargo.lock
 cargo build --manifest-path tests/fixtures/nostd/Cargo.toml --target-dir target/nostd
 
+echo "== fuzz targets (own workspace) type-check on stable"
+# `cargo fuzz run` needs nightly (docs/reliability.md); checking the targets
+# here keeps them compiling. libfuzzer-sys's build script compiles libFuzzer
+# and needs a C++ compiler.
+if command -v c++ > /dev/null 2>&1; then
+    cargo check --locked --manifest-path fuzz/Cargo.toml --target-dir target/fuzz-check --all-targets
+else
+    echo "skipped: no C++ compiler (c++) for libfuzzer-sys"
+fi
+
 echo "== the simulate and bench binaries build in release mode"
 cargo build --release -p jointgen-generated --bins
 

@@ -75,14 +75,14 @@ enum Command {
     Tune {
         /// The robot description (TOML).
         robot: PathBuf,
-        /// Also stabilise the plant with the last joint's body (mass and
-        /// inertia about the COM) scaled by this factor, e.g. 1.5 for
-        /// +50 % payload.
+        /// Also stabilise the plant with the body of the last joint in joint
+        /// order (mass and inertia about the COM) scaled by this factor,
+        /// e.g. 1.5 for +50 % payload (0.001 .. 1000).
         #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
         payload: Option<f64>,
         /// Also stabilise the plant with every drive stiffness K scaled by
-        /// this factor, e.g. 0.8 for K -20 % (with --payload: both changes
-        /// alone and together).
+        /// this factor, e.g. 0.8 for K -20 % (0.001 .. 1000; with
+        /// --payload: both changes alone and together).
         #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
         stiffness: Option<f64>,
     },
@@ -339,11 +339,17 @@ fn design(path: &Path, json: bool, io: &mut Io) -> Result<()> {
 
 // ---------------------------------------------------------------- tune
 
-/// A plant change factor of `tune`: positive and finite.
+/// The range of a plant change factor of `tune`: a payload or stiffness
+/// change of more than three decades is a unit error, not a robustness
+/// question (and would end in a singular linearised model).
+const SCALE_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// A plant change factor of `tune`: finite, within [`SCALE_RANGE`].
 fn positive_scale(text: &str) -> std::result::Result<f64, String> {
+    let (lo, hi) = SCALE_RANGE;
     match text.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("the scale must be positive and finite, found {v}")),
+        Ok(v) if v.is_finite() && (lo..=hi).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("the scale must be within {lo} .. {hi}, found {v}")),
         Err(e) => Err(format!("not a number: {e}")),
     }
 }
@@ -402,13 +408,21 @@ fn tune(path: &Path, payload: Option<f64>, stiffness: Option<f64>, io: &mut Io) 
             Diagnostic::new(
                 path,
                 "design.independent",
-                format!(
-                    "no stable tuning found: the best coupled spectral radius is {:.6} >= 1 (see above for what would make one exist)",
-                    tuning
-                        .robust
-                        .iter()
-                        .fold(tuning.spectral_radius, |a, v| a.max(v.radius))
-                ),
+                if tuning.spectral_radius < 1.0 {
+                    format!(
+                        "no tuning found that is stable on every plant: the nominal plant is stable ({:.6}), the largest radius on a changed plant is {:.6} >= 1 (see above for what may make one exist)",
+                        tuning.spectral_radius,
+                        tuning
+                            .robust
+                            .iter()
+                            .fold(0.0f64, |a, v| a.max(v.radius))
+                    )
+                } else {
+                    format!(
+                        "no stable tuning found: the best coupled spectral radius is {:.6} >= 1 (see above for what would make one exist)",
+                        tuning.spectral_radius
+                    )
+                },
             )
             .into(),
         ))

@@ -235,7 +235,7 @@ fn tune_with_changed_plants() {
         );
     }
     // a scale that is not a positive finite number is a usage error
-    for bad in ["0", "-0.5", "inf", "NaN", "x"] {
+    for bad in ["0", "-0.5", "inf", "NaN", "x", "1e300", "1e-9"] {
         let r = jointgen(&["tune", &robot("spong1"), &format!("--payload={bad}")]);
         assert_eq!(r.code, 2, "--payload={bad}: {}", r.stderr);
         assert!(r.stdout.is_empty());

@@ -221,10 +221,10 @@ fn spong1_and_planar3_ordering_and_boundedness() {
 fn planar3_pi_observer_is_bounded_under_payload() {
     // planar3 is tuned for the payload and stiffness plants as well
     // (`jointgen tune robots/planar3.toml --payload 1.5 --stiffness 0.8`,
-    // Ts = 0.5 ms: coupled radius 0.998482 on the payload plant). With the
+    // Ts = 0.5 ms: coupled radius 0.998196 on the payload plant). With the
     // nominal-only tuning at 1 ms (radius 0.998987 nominal, above 1 with the
     // payload) this loop grew slowly: max 0.13 rad in 5 s, 0.94 rad in 20 s.
-    // Now it settles: measured max 5.4e-2 rad during the move, final 1.8e-8
+    // Now it settles: measured max 5.7e-2 rad during the move, final 5.9e-9
     // rad at 5 s; over 12 s the max is the move's and the error keeps
     // decaying.
     let path = scenario("planar3", "payload");

@@ -303,3 +303,30 @@ fn no_stable_tuning_is_reported_with_evidence() {
     assert!(t.to_toml().contains("# UNSTABLE"));
     assert!(t.to_toml().contains("# coupled_check = \"warn\""));
 }
+
+#[test]
+fn a_plant_variant_of_another_robot_is_refused() {
+    // tune_robust closes the nominal controllers around each variant: a
+    // variant with other joints, sensors or samples is a caller's error
+    let load = |name: &str| {
+        let path = workspace_dir().join(format!("robots/{name}.toml"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        robot::parse(
+            Path::new(&format!("robots/{name}.toml")),
+            text.as_bytes(),
+            &FsFiles,
+        )
+        .expect("parses")
+    };
+    let (spong1, planar2) = (load("spong1"), load("planar2"));
+    let facts = jointgen::dynamics::workspace::facts(&spong1).expect("facts");
+    let other = PlantVariant {
+        label: "planar2".into(),
+        facts: jointgen::dynamics::workspace::facts(&planar2).expect("facts"),
+        robot: planar2,
+    };
+    match tune_robust(&spong1, &facts, &[other]) {
+        Err(e) => assert!(e.to_string().contains("not a changed copy"), "{e}"),
+        Ok(_) => panic!("a variant of another robot was accepted"),
+    }
+}

@@ -333,6 +333,18 @@ pub fn tune_robust(
     // the variants' plants follow the nominal ones: (label, first, end)
     let mut ranges = Vec::new();
     for v in variants {
+        let same_joints = v.robot.joints.len() == n
+            && v.robot
+                .joints
+                .iter()
+                .zip(&robot.joints)
+                .all(|(a, b)| a.name == b.name && a.drive.measured == b.drive.measured);
+        if !same_joints || v.facts.mass_matrices.len() != facts.mass_matrices.len() {
+            return Err(Error::Internal(format!(
+                "tune: the plant with {} is not a changed copy of `{}` (joints, sensors and workspace samples must be the same)",
+                v.label, robot.name
+            )));
+        }
         let changed: Vec<AxisModel> = models
             .iter()
             .zip(&v.robot.joints)
@@ -464,7 +476,8 @@ pub fn tune_robust(
             .collect()
     };
     let stable = spectral_radius < 1.0 && robust.iter().all(|v| v.radius < 1.0);
-    let (coupling, alone, experiments) = if stable {
+    // the evidence is about the nominal plant: only when that one fails
+    let (coupling, alone, experiments) = if spectral_radius < 1.0 {
         (Vec::new(), Vec::new(), Vec::new())
     } else {
         let x = search.p.clamp(best.x.clone());
@@ -778,6 +791,27 @@ fn fmt_rho(r: Option<f64>) -> String {
 }
 
 impl Tuning {
+    /// One summary line per changed plant.
+    fn plant_lines(&self) -> String {
+        let mut s = String::new();
+        for v in &self.robust {
+            let _ = writeln!(
+                s,
+                "  plant with {}: spectral radius {:.6}{} (sample {} of {})",
+                v.label,
+                v.radius,
+                if v.radius < 1.0 {
+                    " < 1"
+                } else {
+                    " >= 1: UNSTABLE"
+                },
+                v.worst_index,
+                self.samples
+            );
+        }
+        s
+    }
+
     /// The `[design.independent]` tables as TOML, commented with the
     /// achieved radius and the command that redoes them: paste them in place
     /// of the description's `[design.independent]` tables.
@@ -792,7 +826,8 @@ impl Tuning {
             s,
             "# Pole radii in rad/s; the reference observer is 2.5x the controller."
         );
-        if self.stable {
+        let nominal_stable = self.spectral_radius < 1.0;
+        if nominal_stable {
             let _ = writeln!(
                 s,
                 "# Coupled check: spectral radius {:.6}, the largest over the {} workspace",
@@ -804,21 +839,11 @@ impl Tuning {
                 self.worst_index,
                 -libm::log(self.spectral_radius) / self.ts
             );
-            for v in &self.robust {
-                let _ = writeln!(
-                    s,
-                    "# On the plant with {}: spectral radius {:.6} (sample {}).",
-                    v.label, v.radius, v.worst_index
-                );
-            }
         } else {
-            let worst = self
-                .robust
-                .iter()
-                .fold(self.spectral_radius, |a, v| a.max(v.radius));
             let _ = writeln!(
                 s,
-                "# UNSTABLE: no stable tuning was found. The best has spectral radius {worst:.6}",
+                "# UNSTABLE: no stable tuning was found. The best has spectral radius {:.6}",
+                self.spectral_radius
             );
             let _ = writeln!(
                 s,
@@ -827,8 +852,28 @@ impl Tuning {
             );
             let _ = writeln!(s, "# `jointgen tune` prints on stderr.");
         }
+        for v in &self.robust {
+            let _ = writeln!(
+                s,
+                "# On the plant with {}: spectral radius {:.6} (sample {}){}.",
+                v.label,
+                v.radius,
+                v.worst_index,
+                if v.radius < 1.0 { "" } else { ": UNSTABLE" }
+            );
+        }
+        if nominal_stable && !self.stable {
+            let _ = writeln!(
+                s,
+                "# UNSTABLE on a changed plant: the search found no tuning stable on every plant;"
+            );
+            let _ = writeln!(
+                s,
+                "# these tables pass `jointgen check` (the nominal plant), not the changed one."
+            );
+        }
         let _ = writeln!(s, "[design.independent]");
-        match (self.stable, self.warn) {
+        match (nominal_stable, self.warn) {
             (true, true) => {
                 let _ = writeln!(
                     s,
@@ -903,10 +948,11 @@ impl Tuning {
             }
         }
         let first = SEARCH_SAMPLES.min(self.samples);
-        let extra = &self.search_samples[first.min(self.search_samples.len())..];
+        let seeded = first * (1 + self.robust.len());
+        let extra = &self.search_samples[seeded.min(self.search_samples.len())..];
         let _ = writeln!(
             s,
-            "search samples: {} of {}{} (the first {first}{})",
+            "search samples: {} of {}{} (the first {first}{}{})",
             self.search_samples.len(),
             self.samples * (1 + self.robust.len()),
             if self.robust.is_empty() {
@@ -916,6 +962,11 @@ impl Tuning {
                     ", {} per plant; index k S + s is sample s of plant k, 0 the nominal one",
                     self.samples
                 )
+            },
+            if self.robust.is_empty() {
+                ""
+            } else {
+                " of every plant"
             },
             if extra.is_empty() {
                 String::new()
@@ -1000,21 +1051,7 @@ impl Tuning {
                 self.worst_index,
                 self.samples
             );
-            for v in &self.robust {
-                let _ = writeln!(
-                    s,
-                    "  plant with {}: spectral radius {:.6}{} (sample {} of {})",
-                    v.label,
-                    v.radius,
-                    if v.radius < 1.0 {
-                        " < 1"
-                    } else {
-                        " >= 1: UNSTABLE"
-                    },
-                    v.worst_index,
-                    self.samples
-                );
-            }
+            s.push_str(&self.plant_lines());
             if !self.stable {
                 let _ = writeln!(
                     s,
@@ -1023,6 +1060,7 @@ impl Tuning {
             }
             return s;
         }
+        s.push_str(&self.plant_lines());
         let _ = writeln!(
             s,
             "NO STABLE TUNING FOUND: the smallest spectral radius is {:.6} >= 1, at {q} (sample {} of {})",
@@ -1287,6 +1325,8 @@ fn experiments(
 struct Plants {
     plants: Vec<(Mat, Mat)>,
     cy: Mat,
+    /// Samples per plant (S): plant k's sample s is at index k S + s.
+    per_plant: usize,
 }
 
 impl Plants {
@@ -1322,7 +1362,12 @@ impl Plants {
             plants.push(zoh_phi_gamma(&a, &b, ts));
             cy = c;
         }
-        Some(Plants { plants, cy })
+        let per_plant = plants.len();
+        Some(Plants {
+            plants,
+            cy,
+            per_plant,
+        })
     }
 }
 
@@ -1613,17 +1658,22 @@ struct Search<'p> {
 }
 
 impl<'p> Search<'p> {
+    /// Starts with the first [`SEARCH_SAMPLES`] samples of every plant.
     fn new(p: &'p Problem<'p>) -> Search<'p> {
+        let per = p.plants.per_plant.max(1);
+        let count = p.plants.plants.len();
         Search {
             p,
-            order: (0..p.plants.plants.len().min(SEARCH_SAMPLES)).collect(),
+            order: (0..count).filter(|k| k % per < SEARCH_SAMPLES).collect(),
         }
     }
 
     /// The search samples: the first ones by index, then the additions.
     fn order_by_index(&self) -> Vec<usize> {
-        let (mut base, mut extra): (Vec<usize>, Vec<usize>) =
-            self.order.iter().partition(|&&s| s < SEARCH_SAMPLES);
+        let (mut base, mut extra): (Vec<usize>, Vec<usize>) = self
+            .order
+            .iter()
+            .partition(|&&s| s % self.p.plants.per_plant.max(1) < SEARCH_SAMPLES);
         base.sort_unstable();
         extra.sort_unstable();
         base.extend(extra);

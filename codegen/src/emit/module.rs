@@ -757,9 +757,11 @@ fn plant_function(robot: &Robot, plant: &Plant, labels: &mut Vec<String>) -> Res
         "(a smoothing: integrate with a step well below `coulomb_velocity / |q''|`).".into(),
         String::new(),
         "# Errors".into(),
-        "[`Error::SingularMassMatrix`] when M(q; params) is singular, [`Error::NonFiniteInput`],"
+        "[`Error::SingularMassMatrix`] when M(q; params) is singular, [`Error::NonFiniteInput`]"
             .into(),
-        "[`Error::NonFiniteResult`].".into(),
+        "for a NaN or infinite `x` or `u`, [`Error::NonFiniteResult`] otherwise (also for a NaN"
+            .into(),
+        "or infinite parameter: `params` are not checked on entry).".into(),
     ]);
     Ok(quote! {
         #d

@@ -33455,8 +33455,9 @@ pub fn gravity(q: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
 /// (a smoothing: integrate with a step well below `coulomb_velocity / |q''|`).
 ///
 /// # Errors
-/// [`Error::SingularMassMatrix`] when M(q; params) is singular, [`Error::NonFiniteInput`],
-/// [`Error::NonFiniteResult`].
+/// [`Error::SingularMassMatrix`] when M(q; params) is singular, [`Error::NonFiniteInput`]
+/// for a NaN or infinite `x` or `u`, [`Error::NonFiniteResult`] otherwise (also for a NaN
+/// or infinite parameter: `params` are not checked on entry).
 pub fn plant(
     params: &PlantParams<N>,
     x: &State<N>,
