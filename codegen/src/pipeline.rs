@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 
 use crate::design::axis::AxisModel;
 use crate::design::dense::{Lu, Mat};
-use crate::design::regulator::AxisParams;
 use crate::design::{self, Design};
 use crate::dynamics::plant::Plant;
 use crate::dynamics::workspace;
@@ -96,17 +95,7 @@ fn axis_constants(robot: &Robot, design: &Design) -> Result<Vec<AxisConstants>> 
                 .map(|a| a.M0)
                 .ok_or_else(|| Error::Internal(format!("no M0 for axis `{}`", joint.name)))?;
             let d = joint.drive;
-            let model = AxisModel {
-                params: AxisParams {
-                    m0,
-                    k: d.stiffness,
-                    j: d.motor_inertia,
-                    d: d.motor_damping,
-                    t: d.time_constant,
-                    g: d.gain,
-                },
-                measured: d.measured,
-            };
+            let model = AxisModel::from_drive(m0, &d);
             // Static equilibrium per unit torque n at q = 0 (control (56)):
             // p = n / K, m = n, w1 = n, u = n / G.
             let independent = AxisLaw {

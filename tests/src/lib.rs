@@ -167,3 +167,77 @@ pub fn token_skeleton(ts: proc_macro2::TokenStream) -> Vec<String> {
     walk(ts, &mut out);
     out
 }
+
+/// A chain-shaped tree of `links` links: a trunk of links carrying two
+/// side frames each (one massless, one with a small mass), `actuated`
+/// revolute joints spread along the trunk (axes z, y, x in turn, rpy on
+/// every origin), every other joint fixed. Returns (TOML, URDF).
+pub fn scale_tree(name: &str, actuated: usize, links: usize, warn: bool) -> (String, String) {
+    let trunk = actuated.max((links - 1) / 3);
+    let step = trunk as f64 / actuated as f64;
+    let act_at: Vec<usize> = (0..actuated).map(|i| (i as f64 * step) as usize).collect();
+    let mut l = vec!["<link name=\"base_link\"/>".to_owned()];
+    let mut j = Vec::new();
+    let mut names = Vec::new();
+    let mut parent = "base_link".to_owned();
+    let mut count = 1;
+    for i in 0..trunk {
+        let link = format!("t{i}");
+        l.push(format!(
+            "<link name=\"{link}\"><inertial><origin xyz=\"0.01 0 0\" rpy=\"0.1 0.2 0.3\"/><mass value=\"0.05\"/>\
+             <inertia ixx=\"2e-5\" ixy=\"0\" ixz=\"0\" iyy=\"2e-5\" iyz=\"0\" izz=\"2e-5\"/></inertial></link>"
+        ));
+        count += 1;
+        if act_at.contains(&i) {
+            let jn = format!("a{}", names.len());
+            let axis = ["0 0 1", "0 1 0", "1 0 0"][(names.len() + 1) % 3];
+            j.push(format!(
+                "<joint name=\"{jn}\" type=\"revolute\"><origin xyz=\"0.02 0 0\" rpy=\"0.3 -0.2 0.1\"/>\
+                 <parent link=\"{parent}\"/><child link=\"{link}\"/><axis xyz=\"{axis}\"/>\
+                 <limit lower=\"-1.5\" upper=\"1.5\"/></joint>"
+            ));
+            names.push(jn);
+        } else {
+            j.push(format!(
+                "<joint name=\"f{i}\" type=\"fixed\"><origin xyz=\"0.02 0 0\" rpy=\"0 0 0.05\"/>\
+                 <parent link=\"{parent}\"/><child link=\"{link}\"/></joint>"
+            ));
+        }
+        for b in 0..2 {
+            if count >= links {
+                break;
+            }
+            let side = format!("s{i}_{b}");
+            l.push(if b == 0 {
+                format!("<link name=\"{side}\"/>")
+            } else {
+                format!(
+                    "<link name=\"{side}\"><inertial><mass value=\"0.01\"/><inertia ixx=\"1e-5\" ixy=\"0\" ixz=\"0\" \
+                     iyy=\"1e-5\" iyz=\"0\" izz=\"1e-5\"/></inertial></link>"
+                )
+            });
+            count += 1;
+            j.push(format!(
+                "<joint name=\"fs{i}_{b}\" type=\"fixed\"><origin xyz=\"0 0.02 0\" rpy=\"1.57 0 0\"/>\
+                 <parent link=\"{link}\"/><child link=\"{side}\"/></joint>"
+            ));
+        }
+        parent = link;
+    }
+    let urdf = format!(
+        "<robot name=\"{name}\">\n{}\n{}\n</robot>\n",
+        l.join("\n"),
+        j.join("\n")
+    );
+    let mut toml =
+        format!("name = \"{name}\"\nurdf = \"{name}.urdf\"\ngravity = [0.0, 0.0, -9.81]\n");
+    if warn {
+        toml.push_str("[design.independent]\ncoupled_check = \"warn\"\n");
+    }
+    for jn in &names {
+        toml.push_str(&format!(
+            "[drive.{jn}]\nstiffness = 2000.0\nmotor_inertia = 0.5\nmotor_damping = 0.5\ntime_constant = 0.005\ngain = 2.0\n"
+        ));
+    }
+    (toml, urdf)
+}

@@ -8,7 +8,7 @@
 //! state of the PI observer `[x, w1]`, the reference model state
 //! `w2 = [r r' r'' r''' r'''' r^(5)]`.
 
-use crate::robot::Measured;
+use crate::robot::{Drive, Measured};
 
 use super::care::{CareError, CareSolution, solve_care};
 use super::checks::{self, Condition22, RankPair, Ranks11, Staircase};
@@ -29,6 +29,22 @@ pub struct AxisModel {
 }
 
 impl AxisModel {
+    /// The axis of a joint's drive (K, J, D, T, G and the sensor side) with
+    /// the link inertia `m0`.
+    pub fn from_drive(m0: f64, drive: &Drive) -> AxisModel {
+        AxisModel {
+            params: AxisParams {
+                m0,
+                k: drive.stiffness,
+                j: drive.motor_inertia,
+                d: drive.motor_damping,
+                t: drive.time_constant,
+                g: drive.gain,
+            },
+            measured: drive.measured,
+        }
+    }
+
     /// A of (49).
     pub fn a(&self) -> Mat {
         let AxisParams { m0, k, j, d, t, .. } = self.params;

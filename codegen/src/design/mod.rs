@@ -63,7 +63,6 @@ use self::axis::{AxisModel, AxisOutcome, AxisSpec, KxDesign, SampledController, 
 use self::coupled::{JointDrive, coupled_check, mass_matrix_check};
 use self::dense::Mat;
 use self::poles::PoleError;
-use self::regulator::AxisParams;
 use self::spectral::C64;
 use crate::diagnostic::{Diagnostic, Diagnostics};
 use crate::dynamics::WorkspaceFacts;
@@ -171,17 +170,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
         if !ok {
             continue;
         }
-        let model = AxisModel {
-            params: AxisParams {
-                m0,
-                k: dr.stiffness,
-                j: dr.motor_inertia,
-                d: dr.motor_damping,
-                t: dr.time_constant,
-                g: dr.gain,
-            },
-            measured: dr.measured,
-        };
+        let model = AxisModel::from_drive(m0, &dr);
         let w = model.resonance();
         let cap = DEFAULT_MAX_POLE_TS / ts;
         let field = |key: &str| format!("design.independent.joint.{}.{key} (default)", joint.name);

@@ -53,10 +53,10 @@ use super::axis::{AxisModel, AxisSpec, KxDesign, SampledController, design_axis,
 use super::coupled::{JointDrive, linearised_model, zoh_phi_gamma};
 use super::dense::Mat;
 use super::poles::PoleSet;
-use super::regulator::AxisParams;
 use super::{independent_controller, spectral};
 use crate::diagnostic::Diagnostic;
 use crate::dynamics::WorkspaceFacts;
+use crate::dynamics::workspace::{primes, radical_inverse};
 use crate::error::Error;
 use crate::robot::{ControllerSpec, CoupledCheckMode, Origin, PoleSpec, Robot, Setting};
 
@@ -348,15 +348,7 @@ pub fn tune_robust(
         let changed: Vec<AxisModel> = models
             .iter()
             .zip(&v.robot.joints)
-            .map(|(m, j)| {
-                let mut m = *m;
-                m.params.k = j.drive.stiffness;
-                m.params.j = j.drive.motor_inertia;
-                m.params.d = j.drive.motor_damping;
-                m.params.t = j.drive.time_constant;
-                m.params.g = j.drive.gain;
-                m
-            })
+            .map(|(m, j)| AxisModel::from_drive(m.params.m0, &j.drive))
             .collect();
         let more = Plants::new(&changed, &v.facts, ts).ok_or_else(|| {
             Error::invalid(Diagnostic::new(
@@ -686,18 +678,7 @@ fn axis_models(
                 false,
             ),
         };
-        let dr = joint.drive;
-        let model = AxisModel {
-            params: AxisParams {
-                m0,
-                k: dr.stiffness,
-                j: dr.motor_inertia,
-                d: dr.motor_damping,
-                t: dr.time_constant,
-                g: dr.gain,
-            },
-            measured: dr.measured,
-        };
+        let model = AxisModel::from_drive(m0, &joint.drive);
         let w = model.resonance();
         if !(w.is_finite() && w > 0.0 && m0 > 0.0) {
             // bad drive data or M0: the design stage names the field
@@ -1612,32 +1593,6 @@ impl<'a> Problem<'a> {
         }
         Some(out)
     }
-}
-
-/// The first `n` primes.
-fn primes(n: usize) -> Vec<u64> {
-    let mut p: Vec<u64> = Vec::new();
-    let mut c = 2u64;
-    while p.len() < n {
-        if p.iter().all(|&q| !c.is_multiple_of(q)) {
-            p.push(c);
-        }
-        c += 1;
-    }
-    p
-}
-
-/// The radical inverse of `index` in `base` (the Halton sequence).
-fn radical_inverse(mut index: u64, base: u64) -> f64 {
-    let inv = 1.0 / base as f64;
-    let mut f = inv;
-    let mut r = 0.0;
-    while index > 0 {
-        r += f * (index % base) as f64;
-        index /= base;
-        f *= inv;
-    }
-    r
 }
 
 /// A point of the search with its rho on the current sample set.

@@ -23,7 +23,8 @@ pub const SAMPLE_COUNT: usize = 256;
 /// Relative pivot below which M(q) counts as singular: d_j <= 1e-9 M_jj.
 pub const PIVOT_TOLERANCE: f64 = 1e-9;
 
-fn primes(n: usize) -> Vec<u64> {
+/// The first `n` primes (the Halton bases; also used by `jointgen tune`).
+pub(crate) fn primes(n: usize) -> Vec<u64> {
     let mut p: Vec<u64> = Vec::new();
     let mut c = 2u64;
     while p.len() < n {
@@ -35,9 +36,9 @@ fn primes(n: usize) -> Vec<u64> {
     p
 }
 
-/// The radical inverse of `index` in `base`.
-fn radical_inverse(mut index: u64, base: u64) -> f64 {
-    let mut inv = 1.0 / base as f64;
+/// The radical inverse of `index` in `base` (the Halton sequence).
+pub(crate) fn radical_inverse(mut index: u64, base: u64) -> f64 {
+    let inv = 1.0 / base as f64;
     let mut f = inv;
     let mut r = 0.0;
     while index > 0 {
@@ -45,8 +46,7 @@ fn radical_inverse(mut index: u64, base: u64) -> f64 {
         index /= base;
         f *= inv;
     }
-    inv = r;
-    inv
+    r
 }
 
 /// The workspace samples of a robot: joint positions, joint order.

@@ -1,0 +1,63 @@
+//! Generation time against the number of actuated joints: 120-link
+//! chain-shaped trees (`jointgen_tests::scale_tree`, two side frames per
+//! trunk link, `coupled_check = "warn"` so the time is measured even where
+//! the default tuning is unstable) with 4..32 actuated joints, each stage
+//! timed once. A measurement of minutes, so not a test:
+//!
+//! ```text
+//! cargo run --release -p jointgen-tests --example scale [N ...]
+//! ```
+//!
+//! The figures are in docs/reliability.md ("Large robots").
+
+use std::path::Path;
+use std::time::Instant;
+
+use jointgen::pipeline::{self, GenerateOptions};
+use jointgen::robot::{self, MemFiles};
+use jointgen_tests::scale_tree;
+
+fn main() {
+    let mut ns: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    if ns.is_empty() {
+        ns = vec![4, 8, 12, 16, 24, 32];
+    }
+    println!("links  n  parse(s)  facts(s)  design(s)  generate(s)  module(MB)");
+    for n in ns {
+        let t0 = Instant::now();
+        let (toml, urdf) = scale_tree("scale", n, 120, true);
+        let links = urdf.matches("<link ").count();
+        let files = MemFiles::new().with("scale.urdf", urdf);
+        let r = match robot::parse(Path::new("scale.toml"), toml.as_bytes(), &files) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("n = {n}: {e}");
+                std::process::exit(1);
+            }
+        };
+        let t_parse = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let facts = jointgen::dynamics::workspace::facts(&r);
+        let t_facts = t1.elapsed().as_secs_f64();
+        let t2 = Instant::now();
+        let design = facts
+            .as_ref()
+            .map_err(|e| e.to_string())
+            .and_then(|f| jointgen::design::design(&r, f).map_err(|e| e.to_string()));
+        let t_design = t2.elapsed().as_secs_f64();
+        let t3 = Instant::now();
+        let generated = pipeline::generate(&r, &GenerateOptions::new());
+        let t_gen = t3.elapsed().as_secs_f64();
+        match (design, generated) {
+            (Ok(_), Ok(g)) => println!(
+                "{links:5} {n:2} {t_parse:9.3} {t_facts:9.3} {t_design:10.3} {t_gen:12.3} {:11.1}",
+                g.module.source.len() as f64 / 1e6
+            ),
+            (Err(e), _) => eprintln!("n = {n}: design: {e}"),
+            (_, Err(e)) => eprintln!("n = {n}: generate: {e}"),
+        }
+    }
+}
