@@ -5,7 +5,10 @@
 
 use std::path::PathBuf;
 
-use jointgen::design::{AxisModel, AxisParams, Mat, PoleSet, place_poles};
+use jointgen::design::{
+    AxisModel, AxisParams, AxisSpec, KxDesign, Mat, PoleSet, SampledController, design_axis,
+    extended_plant, place_poles,
+};
 use jointgen::dynamics::WorkspaceFacts;
 use jointgen::robot::{
     AxisSettings, ControllerSpec, CoupledCheckMode, DesignSettings, Drive,
@@ -276,6 +279,7 @@ pub fn drive(k: f64, j: f64, d: f64, t: f64, g: f64) -> Drive {
         gain: g,
         voltage_limit: None,
         measured: Measured::Link,
+        sensors: Default::default(),
     }
 }
 
@@ -356,8 +360,38 @@ pub fn two_joint_robot(
             independent: IndependentSettings {
                 axes,
                 coupled_check: mode,
+                ..Default::default()
             },
         },
         warnings: Vec::new(),
+    }
+}
+
+/// The sampled independent controller of one axis, as the design stage
+/// builds it: K_x with all 5 poles at `-rc`, the PI observer with all 6 at
+/// `-ro`, the reference observer at `-2.5 rc`, designed for `delay`.
+pub fn sampled_controller(
+    model: &AxisModel,
+    rc: f64,
+    ro: f64,
+    ts: f64,
+    delay: f64,
+) -> SampledController {
+    let spec = AxisSpec {
+        kx: KxDesign::Place(PoleSet::from_list(&[[-rc, 0.0]; 5], 5).expect("poles")),
+        observer: PoleSet::from_list(&[[-ro, 0.0]; 6], 6).expect("poles"),
+        reference: PoleSet::from_list(&[[-2.5 * rc, 0.0]; 6], 6).expect("poles"),
+        ts,
+        delay,
+    };
+    let out = design_axis(model, &spec).expect("design");
+    let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);
+    SampledController {
+        phi_e: out.discrete.phi_e.clone(),
+        gamma_e: out.discrete.gamma_e.clone(),
+        le: out.discrete.le.clone().expect("Le"),
+        ce: extended_plant(model).2,
+        delay: out.discrete.delay.as_ref().map(|d| d.controller(&ke)),
+        ke,
     }
 }

@@ -84,6 +84,11 @@ pub struct CoupledResult {
     pub samples: usize,
     /// The computation delay the loop was closed with, in s.
     pub delay: f64,
+    /// The RMS of each u_i (V) caused by the declared noise of the measured
+    /// positions, at the worst sample ([`super::noise::u_noise_rms`]);
+    /// `None` when no measured sensor declares any, or the loop is not
+    /// stable.
+    pub u_noise_rms: Option<Vec<f64>>,
 }
 
 /// The continuous full linear model at rest: (A, B, Cy) with state
@@ -180,6 +185,12 @@ impl SampledPlant {
         }
     }
 
+    /// True when neither the plant nor a controller has a delay: then the
+    /// loop is [`sampled_loop`]'s, without the held inputs as states.
+    pub fn is_undelayed(&self, ctrls: &[SampledController]) -> bool {
+        self.gamma_held.is_none() && ctrls.iter().all(|c| c.delay.is_none())
+    }
+
     /// The sampled closed loop with one [`SampledController`] per input.
     /// Without a delay in the plant or the controllers it is
     /// [`sampled_loop`] (states `[x, xi^_1, ..]`); otherwise the states are
@@ -193,8 +204,7 @@ impl SampledPlant {
     /// (Gn = Gamma_e, Gh = 0 for an undelayed controller: it predicts with
     /// the u it computed over the whole period, as the emitted step does).
     pub fn closed_loop(&self, cy: &Mat, ctrls: &[SampledController]) -> Mat {
-        let undelayed = self.gamma_held.is_none() && ctrls.iter().all(|c| c.delay.is_none());
-        if undelayed {
+        if self.is_undelayed(ctrls) {
             return sampled_loop(&self.phi, &self.gamma, cy, ctrls);
         }
         let nx = self.phi.rows();
@@ -322,11 +332,15 @@ fn sample_radii(
 
 /// The coupled check over all samples; `None` without samples or when a
 /// sample's loop could not be evaluated (singular M, failed eigenvalues).
+/// `variances[i]` is the noise variance of axis i's measured position
+/// (0: ideal); where one is positive the command noise is evaluated at the
+/// worst sample.
 pub fn coupled_check(
     facts: &WorkspaceFacts,
     drives: &[JointDrive],
     ctrls: &[SampledController],
     sampling: Sampling,
+    variances: &[f64],
 ) -> Option<CoupledResult> {
     let radii = sample_radii(facts, drives, ctrls, sampling);
     let mut worst: Option<(f64, usize)> = None;
@@ -337,7 +351,20 @@ pub fn coupled_check(
         }
     }
     let (spectral_radius, worst_index) = worst?;
+    let u_noise_rms = if variances.iter().any(|v| *v > 0.0) && spectral_radius < 1.0 {
+        let (a, b, cy) = linearised_model(
+            facts.mass_matrices.get(worst_index)?,
+            facts.gravity_stiffness.get(worst_index)?,
+            facts.velocity_damping.get(worst_index)?,
+            drives,
+        )?;
+        let plant = SampledPlant::new(&a, &b, sampling);
+        super::noise::u_noise_rms(&plant, &cy, ctrls, variances)
+    } else {
+        None
+    };
     Some(CoupledResult {
+        u_noise_rms,
         delay: sampling.delay,
         spectral_radius,
         worst_sample: facts.samples.get(worst_index).cloned().unwrap_or_default(),

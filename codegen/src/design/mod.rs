@@ -40,6 +40,7 @@ pub(crate) mod checks;
 pub(crate) mod coupled;
 pub(crate) mod dense;
 mod gains;
+pub(crate) mod noise;
 pub(crate) mod place;
 pub(crate) mod poles;
 pub(crate) mod regulator;
@@ -73,6 +74,7 @@ pub use coupled::{
     mass_matrix_check, sample_radius, zoh_phi_gamma,
 };
 pub use dense::{Lu, Mat, balance};
+pub use noise::{MAX_DOUBLINGS, discrete_lyapunov, u_noise_rms};
 pub use place::{PlaceError, place_observer, place_observer_discrete, place_poles};
 pub use poles::{PoleError, PoleSet};
 pub use regulator::{
@@ -271,10 +273,21 @@ fn coupled_rows(
         outcomes.iter().map(independent_controller).collect();
     let mode = robot.design.independent.coupled_check;
     let hint = || coupled_hint(models, ts, &names);
+    let variances: Vec<f64> = models
+        .iter()
+        .map(|(j, m)| {
+            robot.joints[*j]
+                .drive
+                .sensors
+                .position(m.measured)
+                .map_or(0.0, |s| s.variance())
+        })
+        .collect();
     let mut report = CoupledReport {
         spectral_radius: None,
         worst_sample: None,
         delay: sampling.delay,
+        u_noise_rms: None,
     };
     let row = |holds: bool, fatal: bool, detail: String| Check {
         axis: None,
@@ -286,7 +299,7 @@ fn coupled_rows(
     };
     match independent {
         Some(ctrls) if !facts.mass_matrices.is_empty() && ctrls.len() == robot.dof() => {
-            match coupled_check(facts, &drives, &ctrls, sampling) {
+            match coupled_check(facts, &drives, &ctrls, sampling, &variances) {
                 Some(res) => {
                     let stable = res.spectral_radius < 1.0;
                     let detail = coupled_detail(&res, stable, &names, &hint());
@@ -300,10 +313,14 @@ fn coupled_rows(
                         ));
                     }
                     checks.push(row(stable, !stable && mode == CoupledCheckMode::Error, detail));
+                    if let Some(rms) = &res.u_noise_rms {
+                        noise_rows(robot, models, rms, checks);
+                    }
                     report = CoupledReport {
                         spectral_radius: Some(res.spectral_radius),
                         worst_sample: Some(res.worst_sample.clone()),
                         delay: sampling.delay,
+                        u_noise_rms: res.u_noise_rms.clone(),
                     };
                 }
                 None => checks.push(row(
@@ -329,7 +346,7 @@ fn coupled_rows(
     if let Some(ctrls) = reverse
         && ctrls.len() == robot.dof()
         && !facts.mass_matrices.is_empty()
-        && let Some(res) = coupled_check(facts, &drives, &ctrls, sampling)
+        && let Some(res) = coupled_check(facts, &drives, &ctrls, sampling, &[])
     {
         let stable = res.spectral_radius < 1.0;
         checks.push(Check {
@@ -342,6 +359,54 @@ fn coupled_rows(
         });
     }
     report
+}
+
+/// One `u_noise` row per joint that declares a voltage limit and a sensor
+/// for its measured position: the command noise the coupled loop predicts
+/// at its worst sample against `max_u_noise` of the limit (informational:
+/// a design over the bound still works, its drives just see the noise).
+fn noise_rows(robot: &Robot, models: &[(usize, AxisModel)], rms: &[f64], checks: &mut Vec<Check>) {
+    let fraction = robot.design.independent.max_u_noise;
+    for ((j, m), u) in models.iter().zip(rms) {
+        let joint = &robot.joints[*j];
+        let (Some(limit), Some(sensor)) = (
+            joint.drive.voltage_limit,
+            joint.drive.sensors.position(m.measured),
+        ) else {
+            continue;
+        };
+        let bound = fraction * limit;
+        let holds = *u <= bound;
+        let side = match m.measured {
+            crate::robot::Measured::Link => "link",
+            crate::robot::Measured::Motor => "motor",
+        };
+        checks.push(Check {
+            axis: Some(joint.name.clone()),
+            variant: Some(Variant::Independent),
+            condition: "u_noise".into(),
+            holds,
+            fatal: false,
+            detail: format!(
+                "RMS of u from the {side} sensor's noise (resolution {}, noise {}) {} V {} {} x voltage_limit = {} V{}",
+                rows::fmt_sig(sensor.resolution),
+                rows::fmt_sig(sensor.noise),
+                rows::fmt_sig(*u),
+                if holds { "<=" } else { ">" },
+                rows::fmt_sig(fraction),
+                rows::fmt_sig(bound),
+                match (holds, m.measured) {
+                    (true, _) => "",
+                    (false, crate::robot::Measured::Link) => {
+                        "; slower observer or controller poles (`jointgen tune` keeps to the bound), a finer sensor, or the motor side (`measured = \"motor\"`) lower it"
+                    }
+                    (false, crate::robot::Measured::Motor) => {
+                        "; slower observer or controller poles (`jointgen tune` keeps to the bound) or a finer sensor lower it"
+                    }
+                }
+            ),
+        });
+    }
 }
 
 pub(crate) fn independent_controller(out: &AxisOutcome) -> Option<SampledController> {

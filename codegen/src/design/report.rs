@@ -155,6 +155,9 @@ pub struct CoupledReport {
     pub worst_sample: Option<Vec<f64>>,
     /// The computation delay (s) the loop was closed with: `[design] delay`.
     pub delay: f64,
+    /// Per joint, the RMS of u (V) that the declared noise of the measured
+    /// positions causes, at the worst sample; `None` without such sensors.
+    pub u_noise_rms: Option<Vec<f64>>,
 }
 
 /// Which controller a check is about.

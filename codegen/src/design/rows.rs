@@ -112,6 +112,20 @@ pub(super) fn fmt_num(x: f64) -> String {
     }
 }
 
+/// A measured figure of a message to 3 significant digits: fixed point
+/// from 1e-3 to 1e6, else scientific (`5.99e-6`, `109`, `0.0123`).
+pub(super) fn fmt_sig(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() {
+        format!("{x}")
+    } else if (1e-3..1e6).contains(&a) {
+        let decimals = (2 - libm::floor(libm::log10(a)) as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
 pub(super) fn fmt_c(z: &C64) -> String {
     if z.im == 0.0 {
         fmt_num(z.re)

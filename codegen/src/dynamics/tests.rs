@@ -40,6 +40,7 @@ fn planar(name: &str, links: &[(f64, f64, f64, f64, f64)], drives: &[[f64; 5]]) 
                 gain: d[4],
                 voltage_limit: None,
                 measured: Measured::Link,
+                sensors: Default::default(),
             },
             friction: Friction::default(),
         })

@@ -73,6 +73,59 @@ pub enum Measured {
     Motor,
 }
 
+/// One sensor of a joint: a quantiser of `resolution` per count followed by
+/// white noise of standard deviation `noise` (both in the signal's unit:
+/// rad or m for positions, N m or N for torques; 0: ideal).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sensor {
+    /// Size of one count (>= 0; 0: not quantised).
+    pub resolution: f64,
+    /// Standard deviation of the additive noise (>= 0).
+    pub noise: f64,
+}
+
+impl Sensor {
+    /// The variance of the sensor's error as white noise: a uniform
+    /// quantisation error, `resolution^2 / 12`, plus `noise^2` (the standard
+    /// model of a quantiser whose input moves over many counts per period).
+    pub fn variance(&self) -> f64 {
+        self.resolution * self.resolution / 12.0 + self.noise * self.noise
+    }
+}
+
+/// The signals of one joint that are measured (`None`: not measured).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sensors {
+    /// Link position q (a link-side encoder).
+    pub link: Option<Sensor>,
+    /// Motor position p referred to the link side (the motor encoder
+    /// divided by the gear ratio).
+    pub motor: Option<Sensor>,
+    /// Joint torque K (p - q) (a torque sensor in the elastic element).
+    pub torque: Option<Sensor>,
+    /// Motor torque m (from the motor current).
+    pub motor_torque: Option<Sensor>,
+}
+
+impl Sensors {
+    /// True when no sensor is declared (the description has no
+    /// `sensors` table for the joint).
+    pub fn is_empty(&self) -> bool {
+        self.link.is_none()
+            && self.motor.is_none()
+            && self.torque.is_none()
+            && self.motor_torque.is_none()
+    }
+
+    /// The position sensor on `side`, if declared.
+    pub fn position(&self, side: Measured) -> Option<Sensor> {
+        match side {
+            Measured::Link => self.link,
+            Measured::Motor => self.motor,
+        }
+    }
+}
+
 /// Drive data of one joint: eqs (2), (3) of the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drive {
@@ -88,8 +141,10 @@ pub struct Drive {
     pub gain: f64,
     /// Optional bound on |u| used by the controllers.
     pub voltage_limit: Option<f64>,
-    /// Sensor side.
+    /// The position the per-axis observers use.
     pub measured: Measured,
+    /// The joint's declared sensors (`[drive.NAME.sensors]`).
+    pub sensors: Sensors,
 }
 
 /// Link-side friction of one joint, part of h(q, q').
@@ -241,12 +296,32 @@ pub struct ExactLinearizationSettings {
 }
 
 /// `[design.independent]`, resolved per joint.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct IndependentSettings {
     /// Per joint (joint order): global settings with the joint's overrides applied.
     pub axes: Vec<AxisSettings>,
     /// Error or warning on an unstable coupled loop.
     pub coupled_check: CoupledCheckMode,
+    /// The largest RMS of u_i caused by the declared sensor noise, as a
+    /// fraction of the joint's `voltage_limit` (> 0; default
+    /// [`DEFAULT_MAX_U_NOISE`]). `tune` keeps every axis within it and
+    /// `check` reports it, on joints that declare both.
+    pub max_u_noise: f64,
+}
+
+/// The default of `[design.independent] max_u_noise`: 2 % of the voltage
+/// limit.
+pub const DEFAULT_MAX_U_NOISE: f64 = 0.02;
+
+impl Default for IndependentSettings {
+    /// No axes, the defaults of every key.
+    fn default() -> Self {
+        IndependentSettings {
+            axes: Vec::new(),
+            coupled_check: CoupledCheckMode::Error,
+            max_u_noise: DEFAULT_MAX_U_NOISE,
+        }
+    }
 }
 
 /// `[design]`.

@@ -11,8 +11,8 @@
 use toml::de::{DeTable, DeValue};
 
 use super::model::{
-    AxisSettings, ControllerSpec, CoulombMode, CoupledCheckMode, DesignSettings,
-    ExactLinearizationSettings, IndependentSettings, PoleSpec, Setting,
+    AxisSettings, ControllerSpec, CoulombMode, CoupledCheckMode, DEFAULT_MAX_U_NOISE,
+    DesignSettings, ExactLinearizationSettings, IndependentSettings, PoleSpec, Setting,
 };
 use super::schema::{Reader, Value, join, num};
 
@@ -36,6 +36,7 @@ const INDEPENDENT_KEYS: &[&str] = &[
     "observer_poles",
     "reference_poles",
     "coupled_check",
+    "max_u_noise",
     "joint",
 ];
 const INDEPENDENT_JOINT_KEYS: &[&str] = &[
@@ -61,6 +62,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
             coupled_check: CoupledCheckMode::Error,
+            max_u_noise: DEFAULT_MAX_U_NOISE,
         },
     }
 }
@@ -378,6 +380,11 @@ fn read_independent(
                 CoupledCheckMode::Warn
             };
         }
+    }
+    if let Some(v) = t.get("max_u_noise")
+        && let Some(x) = r.number_where(v, &join(prefix, "max_u_noise"), "positive", |x| x > 0.0)
+    {
+        out.max_u_noise = x;
     }
     for (i, field, jt) in joint_tables(r, t, prefix, joints, not_actuated) {
         r.check_keys(jt, INDEPENDENT_JOINT_KEYS, &field);

@@ -13,7 +13,7 @@ use std::ops::Range;
 
 use toml::de::DeTable;
 
-use super::model::{Drive, Inertia, Limits, Measured, Placement, Vec3};
+use super::model::{Drive, Inertia, Limits, Measured, Placement, Sensor, Sensors, Vec3};
 use super::schema::{Reader, Value, join};
 use super::spatial;
 use super::tree::{At, JointSpec, KindSpec, LinkSpec, Tree};
@@ -38,7 +38,11 @@ const DRIVE_KEYS: &[&str] = &[
     "gain",
     "voltage_limit",
     "measured",
+    "sensors",
 ];
+/// The signals a `[drive.NAME.sensors]` table may declare.
+const SENSOR_KEYS: &[&str] = &["link", "motor", "torque", "motor_torque"];
+const SENSOR_FIELDS: &[&str] = &["resolution", "noise"];
 const FRICTION_KEYS: &[&str] = &["viscous", "coulomb"];
 
 /// Where the links and joints come from.
@@ -529,6 +533,30 @@ fn read_drive(
             }),
         None => Some(Measured::Link),
     };
+    let sensors = match t.get("sensors") {
+        Some(v) => read_sensors(r, v, &join(field, "sensors")),
+        None => Some(Sensors::default()),
+    };
+    if let (Some(side), Some(declared)) = (measured, sensors)
+        && !declared.is_empty()
+        && declared.position(side).is_none()
+    {
+        let name = if side == Measured::Link {
+            "link"
+        } else {
+            "motor"
+        };
+        let at = t.get("measured").map_or_else(|| span.clone(), |v| v.span());
+        r.err(
+            &at,
+            &join(field, "measured"),
+            format!(
+                "the observers measure the {name} position, but `{}` declares no `{name}` sensor",
+                join(field, "sensors")
+            ),
+        );
+        return None;
+    }
     Some(Drive {
         stiffness: stiffness?,
         motor_inertia: motor_inertia?,
@@ -537,7 +565,43 @@ fn read_drive(
         gain: gain?,
         voltage_limit: voltage_limit?,
         measured: measured?,
+        sensors: sensors?,
     })
+}
+
+/// `sensors = { link = { resolution = R, noise = S }, .. }`: every entry
+/// optional, an empty entry is an ideal sensor.
+fn read_sensors(r: &mut Reader<'_>, v: &Value<'_>, field: &str) -> Option<Sensors> {
+    let t = r.table(v, field)?;
+    r.check_keys(t, SENSOR_KEYS, field);
+    let mut ok = true;
+    let mut one = |r: &mut Reader<'_>, key: &str| -> Option<Sensor> {
+        let v = t.get(key)?;
+        let at = join(field, key);
+        let Some(s) = r.table(v, &at) else {
+            ok = false;
+            return None;
+        };
+        r.check_keys(s, SENSOR_FIELDS, &at);
+        let mut get = |name: &str| match s.get(name) {
+            Some(x) => r.number_where(x, &join(&at, name), "non-negative", |x| x >= 0.0),
+            None => Some(0.0),
+        };
+        match (get("resolution"), get("noise")) {
+            (Some(resolution), Some(noise)) => Some(Sensor { resolution, noise }),
+            _ => {
+                ok = false;
+                None
+            }
+        }
+    };
+    let sensors = Sensors {
+        link: one(r, "link"),
+        motor: one(r, "motor"),
+        torque: one(r, "torque"),
+        motor_torque: one(r, "motor_torque"),
+    };
+    ok.then_some(sensors)
 }
 
 fn read_friction(r: &mut Reader<'_>, t: &DeTable<'_>, field: &str) -> FrictionOverride {

@@ -70,9 +70,11 @@ fn keys_and_shapes_follow_the_contract() {
     );
     assert_eq!(
         keys(&j["coupled"]),
-        set(&["spectral_radius", "worst_sample", "delay"])
+        set(&["spectral_radius", "worst_sample", "delay", "u_noise_rms"])
     );
     assert_eq!(j["coupled"]["delay"].as_f64(), Some(0.0));
+    // the robot declares no sensors: no command-noise figure
+    assert!(j["coupled"]["u_noise_rms"].is_null());
     assert_eq!(keys(&j["exact_linearization"]), set(&["k", "poles"]));
     let axis_keys = [
         "joint",

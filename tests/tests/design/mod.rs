@@ -4,6 +4,7 @@ mod checks;
 mod coupled;
 mod delay;
 mod json;
+mod noise;
 mod reference;
 mod regulator;
 mod sampled;

@@ -52,7 +52,7 @@ mod variants;
 pub use variants::{plant_variants, variant_flags};
 
 use super::axis::AxisModel;
-use super::coupled::Sampling;
+use super::coupled::{SampledPlant, Sampling};
 use super::poles::PoleSet;
 use crate::diagnostic::{Diagnostic, display_path};
 use crate::dynamics::WorkspaceFacts;
@@ -60,7 +60,7 @@ use crate::error::Error;
 use crate::robot::{ControllerSpec, CoupledCheckMode, Origin, PoleSpec, Robot, Setting};
 use evidence::{alone, coupling_lines, experiments};
 use render::{round3, toml_float};
-use search::{Counters, MAIN_EFFORT, Plants, Problem, Search, minimise};
+use search::{Counters, MAIN_EFFORT, NoiseBound, Plants, Problem, Search, minimise};
 
 /// Every tuned pole has `|s| Ts <=` this (the hard limit is pi/2).
 pub const TUNE_MAX_POLE_TS: f64 = 0.8;
@@ -221,6 +221,9 @@ pub struct Tuning {
     pub spectral_radius: f64,
     /// Where it occurs.
     pub worst_sample: Vec<f64>,
+    /// Per joint, the RMS of u (V) from the declared sensor noise at that
+    /// sample (`None` without such sensors or when unstable).
+    pub u_noise_rms: Option<Vec<f64>>,
     /// Its index.
     pub worst_index: usize,
     /// Number of workspace samples.
@@ -229,6 +232,9 @@ pub struct Tuning {
     pub stable: bool,
     /// The description sets `coupled_check = "warn"` (printed again).
     pub warn: bool,
+    /// The description's `max_u_noise` where it is not the default (printed
+    /// again: the search kept to it).
+    pub max_u_noise: Option<f64>,
     /// rho of the description's own settings (`Err`: why there is none).
     pub baseline: Result<f64, String>,
     /// Every start.
@@ -385,10 +391,15 @@ pub fn tune_robust(
         axes,
         spectral_radius,
         worst_sample,
+        u_noise_rms: design.coupled.u_noise_rms.clone(),
         worst_index,
         samples: facts.mass_matrices.len(),
         stable,
         warn: robot.design.independent.coupled_check == CoupledCheckMode::Warn,
+        max_u_noise: {
+            let b = robot.design.independent.max_u_noise;
+            (b != crate::robot::DEFAULT_MAX_U_NOISE).then_some(b)
+        },
         baseline,
         starts,
         best_start,
@@ -430,6 +441,7 @@ fn all_plants(
             "the linearised full model is singular at a workspace sample",
         ))
     })?;
+    plants.noise = noise_bounds(robot, models, sampling);
     let mut ranges = Vec::new();
     for v in variants {
         let same_joints = v.robot.joints.len() == n
@@ -464,6 +476,31 @@ fn all_plants(
         ranges.push((v.label.clone(), first, plants.plants.len()));
     }
     Ok((plants, ranges))
+}
+
+/// The command-noise bound of every axis that declares a voltage limit and
+/// a non-ideal sensor for its measured position: `max_u_noise` of the
+/// limit, on the per-axis loop sampled like the coupled one.
+fn noise_bounds(
+    robot: &Robot,
+    models: &[AxisModel],
+    sampling: Sampling,
+) -> Vec<Option<NoiseBound>> {
+    let fraction = robot.design.independent.max_u_noise;
+    models
+        .iter()
+        .zip(&robot.joints)
+        .map(|(m, j)| {
+            let limit = j.drive.voltage_limit?;
+            let variance = j.drive.sensors.position(m.measured)?.variance();
+            (variance > 0.0).then(|| NoiseBound {
+                plant: SampledPlant::new(&m.a(), &m.b(), sampling),
+                c: m.c(),
+                variance,
+                bound: fraction * limit,
+            })
+        })
+        .collect()
 }
 
 /// Phase 2 of the objective: faster controllers within a comfortable

@@ -96,6 +96,19 @@ impl Tuning {
                 self.worst_index,
                 -libm::log(self.spectral_radius) / self.ts
             );
+            if let Some(rms) = &self.u_noise_rms {
+                let figures: Vec<String> = self
+                    .axes
+                    .iter()
+                    .zip(rms)
+                    .map(|(a, u)| format!("{} {:.3}", a.joint, u))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "# RMS of u from the declared sensor noise there (V): {}.",
+                    figures.join(", ")
+                );
+            }
         } else {
             let _ = writeln!(
                 s,
@@ -130,6 +143,10 @@ impl Tuning {
             );
         }
         let _ = writeln!(s, "[design.independent]");
+        if let Some(bound) = self.max_u_noise {
+            // kept from the description: the bound the search kept to
+            let _ = writeln!(s, "max_u_noise = {}", toml_float(bound));
+        }
         match (nominal_stable, self.warn) {
             (true, true) => {
                 let _ = writeln!(

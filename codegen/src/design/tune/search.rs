@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::super::axis::{AxisModel, AxisSpec, KxDesign, SampledController, design_axis};
 use super::super::coupled::{JointDrive, SampledPlant, Sampling, linearised_model};
 use super::super::dense::Mat;
+use super::super::noise::u_noise_rms;
 use super::super::{independent_controller, spectral};
 use super::{
     ADD_PER_ROUND, COARSE, CONTROLLER_RANGE, FINE, HALTON_STARTS, IMPROVEMENT, KEEP, LN2,
@@ -176,6 +177,41 @@ pub(super) struct Plants {
     pub(super) per_plant: usize,
     /// How they are sampled.
     pub(super) sampling: Sampling,
+    /// Per axis, the command-noise bound the tuning keeps to (`None`: the
+    /// joint declares no voltage limit or no sensor for its measured
+    /// position, or the sensor is ideal).
+    pub(super) noise: Vec<Option<NoiseBound>>,
+}
+
+/// The command-noise constraint of one axis: the per-axis loop (plant at
+/// M0, its own controller) fed white noise of the measured sensor's
+/// variance must give `RMS u <= bound` ([`crate::design::noise`]). The
+/// per-axis loop leaves out the couplings; the verification reports the
+/// coupled loop's figure.
+pub(super) struct NoiseBound {
+    pub(super) plant: SampledPlant,
+    pub(super) c: Mat,
+    pub(super) variance: f64,
+    /// V.
+    pub(super) bound: f64,
+}
+
+impl NoiseBound {
+    /// The axis's command-noise RMS with `ctrl` (infinite when the
+    /// per-axis loop is not stable).
+    pub(super) fn rms(&self, ctrl: &SampledController) -> f64 {
+        u_noise_rms(
+            &self.plant,
+            &self.c,
+            std::slice::from_ref(ctrl),
+            &[self.variance],
+        )
+        .map_or(f64::INFINITY, |v| v[0])
+    }
+
+    pub(super) fn holds(&self, ctrl: &SampledController) -> bool {
+        self.rms(ctrl) <= self.bound
+    }
 }
 
 impl Plants {
@@ -210,6 +246,7 @@ impl Plants {
             cy,
             per_plant,
             sampling,
+            noise: Vec::new(),
         })
     }
 }
@@ -399,7 +436,11 @@ impl<'a> Problem<'a> {
             delay: self.plants.sampling.delay,
         };
         let out = design_axis(&self.models[i], &spec).ok()?;
-        independent_controller(&out)
+        let ctrl = independent_controller(&out)?;
+        match self.plants.noise.get(i) {
+            Some(Some(bound)) if !bound.holds(&ctrl) => None,
+            _ => Some(ctrl),
+        }
     }
 
     /// The radii at `order` if every one is below `bound`, else `None`
