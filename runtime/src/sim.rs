@@ -28,3 +28,30 @@ pub fn rk4_step<const N: usize, M: RobotModel<N>>(
         Err(Error::NonFiniteResult)
     }
 }
+
+/// The state `delay` seconds after `x` while `u_held` acts, from `M`'s plant
+/// with its nominal parameters and `steps` RK4 steps (at least one): what a
+/// state-feedback controller that samples x at t_k, and whose command acts
+/// from t_k + delay on, must control. Exact linearization's compensation of
+/// `[design] delay` (docs/design.md, "Computation delay"): evaluate control
+/// (6)+(8) at the predicted state and the reference at t_k + delay. Without
+/// a delay (`delay <= 0`) it is `x`. Allocation-free; its cost is `4 steps`
+/// evaluations of [`RobotModel::plant`].
+pub fn predict<const N: usize, M: RobotModel<N>>(
+    x: &State<N>,
+    u_held: &SVector<f64, N>,
+    delay: f64,
+    steps: usize,
+) -> Result<State<N>, Error> {
+    if delay.is_nan() || delay <= 0.0 {
+        return Ok(*x);
+    }
+    let steps = steps.max(1);
+    let h = delay / steps as f64;
+    let params = M::nominal_params();
+    let mut next = *x;
+    for _ in 0..steps {
+        next = rk4_step::<N, M>(&params, &next, u_held, h)?;
+    }
+    Ok(next)
+}

@@ -31,7 +31,7 @@ use std::vec::Vec;
 use std::{format, vec};
 
 use crate::runtime::nalgebra::{SMatrix, SVector};
-use crate::runtime::sim::rk4_step;
+use crate::runtime::sim::{predict, rk4_step};
 use crate::runtime::trajectory::reference;
 use crate::runtime::{
     Error, IndependentController, PlantParams, RobotModel, State, Variant, saturate,
@@ -314,6 +314,7 @@ impl<const N: usize> Stats<N> {
             samples: self.count,
             saturated_fraction: self.saturated as f64 / self.periods.max(1) as f64,
             u_noise_rms: None,
+            u_noise_rms_per_joint: None,
         }
     }
 }
@@ -417,13 +418,20 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
     // before the start the drive held the equilibrium command m / G
     let mut u_prev =
         x0.m.component_div(&SVector::<f64, N>::from(fitted.params.gain));
+    // exact linearization's prediction over the module's delay, at the
+    // simulation's own RK4 step
+    let predict_steps = (R::DELAY / integ.step).ceil() as usize;
     'run: for k in 0..steps {
         let tk = k as f64 * ts;
         let jet = reference(&fitted.moves, tk);
         let lost = fitted.drop_every.is_some_and(|d| k > 0 && (k + 1) % d == 0);
+        let jet_at_delay = (R::DELAY > 0.0).then(|| reference(&fitted.moves, tk + R::DELAY));
         let u = match &mut law {
             Law::Exact if lost => Ok(u_prev),
-            Law::Exact => R::tracking_control(&x, &jet)
+            // the command acts from t_k + DELAY: control the state predicted
+            // to then (u(k-1) acting meanwhile) against the reference then
+            Law::Exact => predict::<N, R>(&x, &u_prev, R::DELAY, predict_steps)
+                .and_then(|xp| R::tracking_control(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
                 .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))),
             Law::Sampled(c) if lost => c.lost_cycle().map(|()| u_prev),
             Law::Sampled(c) => {

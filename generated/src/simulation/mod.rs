@@ -162,6 +162,8 @@ pub struct Metrics {
     /// kept), the largest over the joints (V); `None` where the scenario
     /// neither quantises nor adds noise.
     pub u_noise_rms: Option<f64>,
+    /// The same RMS per joint (V), joint order.
+    pub u_noise_rms_per_joint: Option<Vec<f64>>,
 }
 
 /// Signals of one run at the control instants (for plots).
@@ -255,6 +257,7 @@ impl Report {
                     "divergence": m.divergence,
                     "saturated_fraction": m.saturated_fraction,
                     "u_noise_rms": m.u_noise_rms,
+                    "u_noise_rms_per_joint": m.u_noise_rms_per_joint,
                     "measurement": match run.kind {
                         ControllerKind::ExactLinearization => "exact_state",
                         _ => "sensors",
@@ -281,7 +284,7 @@ impl Report {
 }
 
 /// The largest per-joint RMS of `a - b` over the periods both cover.
-fn command_noise_rms(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+fn command_noise_rms(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<f64> {
     let periods = a.len().min(b.len());
     let joints = a.first().map_or(0, Vec::len);
     (0..joints)
@@ -293,7 +296,7 @@ fn command_noise_rms(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
                 .sum();
             (sum / periods.max(1) as f64).sqrt()
         })
-        .fold(0.0, f64::max)
+        .collect()
 }
 
 /// Options of [`simulate`].
@@ -359,8 +362,11 @@ impl RobotVisitor for Visit<'_> {
             for run in &mut runs {
                 let clean =
                     closed_loop::run_controller::<N, R>(&ideal, &x0, &integration, run.kind, false);
-                run.metrics.u_noise_rms =
-                    clean.map(|c| command_noise_rms(&run.commands, &c.commands));
+                let per_joint = clean.map(|c| command_noise_rms(&run.commands, &c.commands));
+                run.metrics.u_noise_rms = per_joint
+                    .as_ref()
+                    .map(|v| v.iter().copied().fold(0.0, f64::max));
+                run.metrics.u_noise_rms_per_joint = per_joint;
             }
         }
         Ok(Report {

@@ -2,6 +2,7 @@
 //! quantised encoders, a computation delay, lost periods; and the two
 //! controller entry points they need, `set_applied` and `lost_cycle`.
 
+use jointgen_buildrs_example::duo;
 use jointgen_generated::robots::planar2;
 use jointgen_generated::runtime::{Error, Variant, vector};
 use jointgen_generated::simulation::{ControllerKind, Metrics, Options, Scenario, simulate};
@@ -47,15 +48,30 @@ fn losing_one_period_in_200_neither_diverges_nor_corrupts_the_state() {
 
 #[test]
 fn quantised_encoders_are_measured_as_command_noise() {
-    let s = planar2_exact("\n[sensors]\nlink_resolution = [5.992e-6, 5.992e-6]\n");
+    // planar2's observers read the motor encoders (robots/planar2.toml)
+    let s = planar2_exact("\n[sensors]\nmotor_resolution = [3.835e-6, 3.835e-6]\n");
     let m = independent(&s);
     let noise = m.u_noise_rms.expect("quantised: u_noise_rms reported");
-    eprintln!("planar2 exact, 2^20-count link encoders: u_noise_rms {noise:.3e} V");
+    eprintln!("planar2 exact, 2^14 x 100-count motor encoders: u_noise_rms {noise:.3e} V");
     assert!(noise > 0.0 && noise.is_finite(), "{m:?}");
+    let per_joint = m.u_noise_rms_per_joint.clone().expect("per joint");
+    assert_eq!(per_joint.len(), 2);
+    assert!(
+        per_joint.iter().all(|u| *u > 0.0 && *u <= noise),
+        "{per_joint:?}"
+    );
+    // a quantised link encoder the controllers do not read changes no u
+    let link_only = independent(&planar2_exact(
+        "\n[sensors]\nlink_resolution = [5.992e-6, 5.992e-6]\n",
+    ));
+    assert!(
+        link_only.u_noise_rms.expect("reported") < 1e-12,
+        "{link_only:?}"
+    );
     // ideal sensors report no command noise at all
     assert_eq!(independent(&planar2_exact("")).u_noise_rms, None);
-    // planar2 declares no voltage limit: no period can be at a limit
-    assert_eq!(m.saturated_fraction, 0.0);
+    // the noise (0.19 V RMS) keeps the drives off their 45 V / 10 V limits
+    assert!(m.saturated_fraction < 0.01, "{m:?}");
 }
 
 #[test]
@@ -129,11 +145,14 @@ fn set_applied_replaces_the_command_the_observers_predict_with() {
     assert_eq!(b, before);
 }
 
-#[test]
-fn a_lost_cycle_at_equilibrium_keeps_the_estimates_and_moves_them_otherwise() {
-    for variant in [Variant::Independent, Variant::ReverseLinearization] {
+/// What `lost_cycle` must do on the controller `$c` (a fresh one): keep the
+/// estimates at the static equilibrium, move them otherwise, keep the held
+/// command. A macro: `estimates` and `last_command` are the modules' own.
+macro_rules! check_lost_cycle {
+    ($c:expr, $what:expr) => {{
+        let what = $what;
         let y = vector([0.2, -0.1]);
-        let mut c = planar2::Controller::new(variant);
+        let mut c = $c;
         c.reset(&y, &y).expect("reset");
         let rest = c.estimates();
         c.lost_cycle().expect("lost cycle");
@@ -142,7 +161,7 @@ fn a_lost_cycle_at_equilibrium_keeps_the_estimates_and_moves_them_otherwise() {
         for (a, b) in c.estimates().iter().flatten().zip(rest.iter().flatten()) {
             assert!(
                 (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
-                "{variant:?}: {a} vs {b}"
+                "{what}: {a} vs {b}"
             );
         }
         // away from equilibrium the prediction moves the estimates
@@ -155,7 +174,106 @@ fn a_lost_cycle_at_equilibrium_keeps_the_estimates_and_moves_them_otherwise() {
             .flatten()
             .zip(before.iter().flatten())
             .any(|(a, b)| (a - b).abs() > 1e-12);
-        assert!(moved, "{variant:?}: u = {u}");
-        assert_eq!(c.last_command(), u, "the held command stays");
+        assert!(moved, "{what}: u = {u}");
+        assert_eq!(c.last_command(), u, "{what}: the held command stays");
+    }};
+}
+
+#[test]
+fn a_lost_cycle_at_equilibrium_keeps_the_estimates_and_moves_them_otherwise() {
+    // planar2: motor side, delay-compensating (it predicts with both held
+    // inputs); duo (tests/fixtures/buildrs): the undelayed link-side arm,
+    // both variants
+    check_lost_cycle!(
+        planar2::Controller::new(Variant::Independent),
+        "planar2 independent"
+    );
+    for variant in [Variant::Independent, Variant::ReverseLinearization] {
+        check_lost_cycle!(duo::Controller::new(variant), format!("duo {variant:?}"));
     }
+}
+
+/// Exact linearization (6)+(8) on `R`'s nominal plant with the module's
+/// computation delay (u(k) acts from t_k + DELAY, u(k-1) until then), held
+/// at `q0` with a smooth 0.5 rad move of every joint from 0.1 s to 1.1 s:
+/// the largest |r - q| over 1.5 s, with the state predicted across the delay
+/// (`sim::predict`) or not.
+fn el_with_delay<const N: usize, R: jointgen_runtime::RobotModel<N>>(
+    q0: [f64; N],
+    compensated: bool,
+) -> f64 {
+    use jointgen_runtime::sim::{predict, rk4_step};
+    use jointgen_runtime::trajectory::{Move, reference};
+    const SUBSTEPS: usize = 20;
+    let (ts, delay) = (R::SAMPLE_TIME, R::DELAY);
+    let params = R::nominal_params();
+    let q = vector(q0);
+    let g = R::gravity(&q).expect("gravity");
+    let mut x = jointgen_runtime::State::<N>::zeros();
+    x.q = q;
+    x.p = q + g.component_div(&vector(params.stiffness));
+    x.m = g;
+    let mut u_prev = g.component_div(&vector(params.gain));
+    let moves: [Move; N] = std::array::from_fn(|i| Move {
+        start: 0.1,
+        duration: 1.0,
+        from: q0[i],
+        to: q0[i] + 0.5,
+    });
+    let h = ts / SUBSTEPS as f64;
+    let mut worst = 0.0f64;
+    for k in 0..(1.5 / ts) as usize {
+        let tk = k as f64 * ts;
+        let (xc, at) = if compensated {
+            let xp = predict::<N, R>(&x, &u_prev, delay, SUBSTEPS).expect("predict");
+            (xp, reference(&moves, tk + delay))
+        } else {
+            (x, reference(&moves, tk))
+        };
+        let Ok(u) = R::tracking_control(&xc, &at) else {
+            return f64::INFINITY;
+        };
+        for j in 0..SUBSTEPS {
+            let acting = if (j as f64 + 0.5) * h < delay {
+                &u_prev
+            } else {
+                &u
+            };
+            match rk4_step::<N, R>(&params, &x, acting, h) {
+                Ok(next) => x = next,
+                Err(_) => return f64::INFINITY,
+            }
+            let e = (reference(&moves, tk + (j + 1) as f64 * h).r[0] - x.q).amax();
+            if !e.is_finite() || e > 10.0 {
+                return f64::INFINITY;
+            }
+            worst = worst.max(e);
+        }
+        u_prev = u;
+    }
+    worst
+}
+
+#[test]
+fn exact_linearization_predicts_the_state_across_the_computation_delay() {
+    use jointgen_generated::robots::{panda, planar3};
+    // every shipped robot declares delay = Ts
+    let pose = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    let (p_on, p_off) = (
+        el_with_delay::<7, panda::Panda>(pose, true),
+        el_with_delay::<7, panda::Panda>(pose, false),
+    );
+    let (q_on, q_off) = (
+        el_with_delay::<3, planar3::Planar3>([-0.4, 0.3, 0.2], true),
+        el_with_delay::<3, planar3::Planar3>([-0.4, 0.3, 0.2], false),
+    );
+    eprintln!(
+        "exact linearization, one period of delay, max |r - q|: panda {p_on:.3e} predicted, {p_off:.3e} not; planar3 {q_on:.3e} predicted, {q_off:.3e} not"
+    );
+    // predicted: the sampling error of the undelayed law (measured 3.7e-4
+    // and 2.5e-5 rad)
+    assert!(p_on < 1e-3 && q_on < 1e-4, "{p_on} {q_on}");
+    // not predicted, the same law lags by one period: measured 10x (panda,
+    // 3.8e-3 rad) and 3x (planar3, 7.4e-5 rad) the error
+    assert!(p_off > 5.0 * p_on && q_off > 2.0 * q_on, "{p_off} {q_off}");
 }
