@@ -27,7 +27,7 @@
 /// the description chooses.
 ///
 /// Operation counts (CasADi's way): control (6) 7531, (6)+(8) 7636, a6 7517, M + h 1316, one
-/// independent-controller step 938.
+/// independent-controller step 952.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Panda;
 use jointgen_runtime::libm;
@@ -64,18 +64,10 @@ pub const SAMPLE_TIME: f64 = 0.001;
 
 /// The computation delay (s) the design was checked for (`[design] delay`):
 /// u(k) reaches the drive this long after y(k) was sampled.
-pub const DELAY: f64 = 0.0;
+pub const DELAY: f64 = 0.001;
 
 /// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
-pub const VOLTAGE_LIMIT: [f64; N] = [
-    f64::INFINITY,
-    f64::INFINITY,
-    f64::INFINITY,
-    f64::INFINITY,
-    f64::INFINITY,
-    f64::INFINITY,
-    f64::INFINITY,
-];
+pub const VOLTAGE_LIMIT: [f64; N] = [4.35, 4.35, 4.35, 4.35, 1.5, 1.5, 1.5];
 
 /// Whether each joint is measured on the motor side (y = p).
 pub const MEASURED_MOTOR: [bool; N] = [true, true, true, true, true, true, true];
@@ -35549,12 +35541,12 @@ pub const GAMMA_E_0: [f64; 6] = GAMMA_E_PANDA_JOINT1;
 
 /// Axis 0 (`panda_joint1`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT1: [f64; 6] = [
-    132.16961080910687,
-    48648.66385438792,
-    0.9797378365183519,
-    1244.9447027947856,
-    -106.96007628783443,
-    -11756352.846674524,
+    60.07968935728178,
+    20657.666209326155,
+    0.8139716264096484,
+    706.6492452117385,
+    -3226.5174337678145,
+    -6549486.234688363,
 ];
 
 /// The former name of [`LE_PANDA_JOINT1`].
@@ -35588,12 +35580,12 @@ pub const PHI_R_0: [[f64; 6]; 6] = PHI_R_PANDA_JOINT1;
 
 /// Axis 0 (`panda_joint1`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT1: [f64; 6] = [
-    0.4674081989931028,
-    121.9128657704143,
-    17013.172432969983,
-    1337209.3119142987,
-    56090672.856831856,
-    980685935.307752,
+    0.33348247593703706,
+    67.47589723051354,
+    8664.729187208097,
+    742058.6450801401,
+    40295347.24452889,
+    1094061109.8074367,
 ];
 
 /// The former name of [`LR_PANDA_JOINT1`].
@@ -35602,13 +35594,49 @@ pub const LR_PANDA_JOINT1: [f64; 6] = [
 )]
 pub const LR_0: [f64; 6] = LR_PANDA_JOINT1;
 
+/// Axis 0 (`panda_joint1`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT1: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 0 (`panda_joint1`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT1: [f64; 6] = [
+    3.2926253365839145e-10,
+    1.6200114607290542e-6,
+    2.4585775924631065e-6,
+    0.007085554032953247,
+    7.86938680574733,
+    0.0,
+];
+
+/// Axis 0 (`panda_joint1`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT1: [f64; 6] = [
+    75.95870302103971,
+    -0.06509263651669912,
+    -72.94750228757188,
+    0.36408034235131986,
+    -0.017400962519434255,
+    -0.002881565984200095,
+];
+
+/// Axis 0 (`panda_joint1`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT1: f64 = -0.22961191848945375;
+
+/// Axis 0 (`panda_joint1`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT1: [f64; 6] = [
+    -3.0112007334679016,
+    -0.36234303050290906,
+    -0.0175127147460996,
+    -0.0004266847256695548,
+    -5.302865489801688e-6,
+    -2.8409261477298007e-8,
+];
+
 /// Axis 1 (`panda_joint2`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT2: [f64; 5] = [
-    66.06778922308959,
-    -0.05148149518845458,
-    -62.69530972303755,
-    0.40858698902203916,
-    -0.030249999999999996,
+    63.59708211086977,
+    0.029517458715608548,
+    -62.19081186625376,
+    0.12778698902203792,
+    -0.0335,
 ];
 
 /// The former name of [`KX_PANDA_JOINT2`].
@@ -35618,7 +35646,7 @@ pub const KX_PANDA_JOINT2: [f64; 5] = [
 pub const KX_1: [f64; 5] = KX_PANDA_JOINT2;
 
 /// Axis 1 (`panda_joint2`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT2: f64 = -0.004076172569240618;
+pub const KW1_PANDA_JOINT2: f64 = -0.0009522970334365596;
 
 /// The former name of [`KW1_PANDA_JOINT2`].
 #[deprecated(
@@ -35628,11 +35656,11 @@ pub const KW1_1: f64 = KW1_PANDA_JOINT2;
 
 /// Axis 1 (`panda_joint2`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT2: [f64; 6] = [
-    -3.372479500052042,
-    -0.41635549383358456,
-    -0.020560765127584018,
-    -0.0005076732130267672,
-    -6.2675705311946455e-6,
+    -1.4062702446160023,
+    -0.20680444773764647,
+    -0.012164967513978948,
+    -0.0003577931621758527,
+    -5.261664149644885e-6,
     -3.0950965586146385e-8,
 ];
 
@@ -35704,12 +35732,12 @@ pub const GAMMA_E_1: [f64; 6] = GAMMA_E_PANDA_JOINT2;
 
 /// Axis 1 (`panda_joint2`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT2: [f64; 6] = [
-    132.25615594515804,
-    48764.96602453518,
-    0.9797378365184517,
-    1245.13784078515,
-    -107.22393420308713,
-    -15604657.751956597,
+    141.61813825228683,
+    64819.450388540405,
+    0.924676465069032,
+    1121.0894917913804,
+    -30188.784366237644,
+    -44106841.23523944,
 ];
 
 /// The former name of [`LE_PANDA_JOINT2`].
@@ -35743,12 +35771,12 @@ pub const PHI_R_1: [[f64; 6]; 6] = PHI_R_PANDA_JOINT2;
 
 /// Axis 1 (`panda_joint2`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT2: [f64; 6] = [
-    0.4544713748407066,
-    114.07701298287174,
-    15316.860016897439,
-    1158186.0357817584,
-    46735115.85352603,
-    786039697.8652844,
+    0.279935711185694,
+    45.89208393500019,
+    4772.986637215883,
+    331025.69884205493,
+    14556114.017403657,
+    320036263.08897465,
 ];
 
 /// The former name of [`LR_PANDA_JOINT2`].
@@ -35757,13 +35785,49 @@ pub const LR_PANDA_JOINT2: [f64; 6] = [
 )]
 pub const LR_1: [f64; 6] = LR_PANDA_JOINT2;
 
+/// Axis 1 (`panda_joint2`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT2: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 1 (`panda_joint2`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT2: [f64; 6] = [
+    2.4805295324680265e-10,
+    1.2204582329780496e-6,
+    2.4585775793188577e-6,
+    0.0070855539417491635,
+    7.86938680574733,
+    0.0,
+];
+
+/// Axis 1 (`panda_joint2`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT2: [f64; 6] = [
+    64.12010323243766,
+    0.09342136976086778,
+    -62.71383298782159,
+    0.06480777459582038,
+    -0.02019588218193309,
+    -0.0009820662949019774,
+];
+
+/// Axis 1 (`panda_joint2`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT2: f64 = -0.2628718655241907;
+
+/// Axis 1 (`panda_joint2`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT2: [f64; 6] = [
+    -1.4062702446160023,
+    -0.20821071798226248,
+    -0.012372475096838902,
+    -0.00037006176629207453,
+    -5.625574321580277e-6,
+    -3.639356244003577e-8,
+];
+
 /// Axis 2 (`panda_joint3`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT3: [f64; 5] = [
-    65.45459360167423,
-    0.4011868681656086,
-    -65.3931651877108,
-    -0.4147813805084653,
-    -0.03915,
+    60.65156620493303,
+    0.4385195132134268,
+    -60.61188757288039,
+    -0.45373138050846534,
+    -0.040100000000000004,
 ];
 
 /// The former name of [`KX_PANDA_JOINT3`].
@@ -35773,7 +35837,7 @@ pub const KX_PANDA_JOINT3: [f64; 5] = [
 pub const KX_2: [f64; 5] = KX_PANDA_JOINT3;
 
 /// Axis 2 (`panda_joint3`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT3: f64 = 0.005498291296927701;
+pub const KW1_PANDA_JOINT3: f64 = 0.005252971893220104;
 
 /// The former name of [`KW1_PANDA_JOINT3`].
 #[deprecated(
@@ -35783,12 +35847,12 @@ pub const KW1_2: f64 = KW1_PANDA_JOINT3;
 
 /// Axis 2 (`panda_joint3`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT3: [f64; 6] = [
-    -0.061428413963434285,
-    -0.01353048765714334,
-    -0.0011921134499685735,
-    -5.251601101183137e-5,
-    -1.156740330657079e-6,
-    -1.0191544763498493e-8,
+    -0.039678632052638566,
+    -0.009538132704961375,
+    -0.0009171281447078286,
+    -4.409269926479984e-5,
+    -1.0599206554038427e-6,
+    -1.0191544763498492e-8,
 ];
 
 /// The former name of [`KW2_PANDA_JOINT3`].
@@ -35859,12 +35923,12 @@ pub const GAMMA_E_2: [f64; 6] = GAMMA_E_PANDA_JOINT3;
 
 /// Axis 2 (`panda_joint3`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT3: [f64; 6] = [
-    127.7573177840215,
-    51220.57324932723,
-    0.9863634283026165,
-    1334.896281452434,
-    -324.67048307474454,
-    -7248279.680405303,
+    14.57637408526716,
+    3094.818199704024,
+    0.5986731566601284,
+    339.8861614162858,
+    -2595.8204038104586,
+    -312584.6671321147,
 ];
 
 /// The former name of [`LE_PANDA_JOINT3`].
@@ -35898,12 +35962,12 @@ pub const PHI_R_2: [[f64; 6]; 6] = PHI_R_PANDA_JOINT3;
 
 /// Axis 2 (`panda_joint3`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT3: [f64; 6] = [
-    0.2887988657898226,
-    40.932470480473,
-    3097.0393952766194,
-    131859.4480260244,
-    2994719.592516039,
-    28342392.605456695,
+    0.18201605676419264,
+    18.273410888402633,
+    1163.3604044132585,
+    49380.9010612258,
+    1328895.187210811,
+    17881026.678740583,
 ];
 
 /// The former name of [`LR_PANDA_JOINT3`].
@@ -35912,13 +35976,49 @@ pub const LR_PANDA_JOINT3: [f64; 6] = [
 )]
 pub const LR_2: [f64; 6] = LR_PANDA_JOINT3;
 
+/// Axis 2 (`panda_joint3`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT3: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 2 (`panda_joint3`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT3: [f64; 6] = [
+    7.532397395043696e-10,
+    3.7058951447370187e-6,
+    2.950088663116354e-6,
+    0.008501659326294066,
+    7.86938680574733,
+    0.0,
+];
+
+/// Axis 2 (`panda_joint3`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT3: [f64; 6] = [
+    54.501390896320736,
+    0.49615636029949856,
+    -54.46171226426814,
+    -0.5089192442620049,
+    -0.025083870871024982,
+    0.004679149946245725,
+];
+
+/// Axis 2 (`panda_joint3`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT3: f64 = -0.319597020183074;
+
+/// Axis 2 (`panda_joint3`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT3: [f64; 6] = [
+    -0.039678632052638566,
+    -0.009577811337014014,
+    -0.0009266861167288163,
+    -4.501460308896549e-5,
+    -1.1044735100830569e-6,
+    -1.127366502097837e-8,
+];
+
 /// Axis 3 (`panda_joint4`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT4: [f64; 5] = [
-    53.23043491191116,
-    0.452915398169585,
-    -53.20406172374325,
-    -0.46815125238024735,
-    -0.041100000000000005,
+    57.55177355824063,
+    0.42241276195714644,
+    -57.511115868975345,
+    -0.4368712523802473,
+    -0.04025,
 ];
 
 /// The former name of [`KX_PANDA_JOINT4`].
@@ -35928,7 +36028,7 @@ pub const KX_PANDA_JOINT4: [f64; 5] = [
 pub const KX_3: [f64; 5] = KX_PANDA_JOINT4;
 
 /// Axis 3 (`panda_joint4`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT4: f64 = 0.0044010154309358195;
+pub const KW1_PANDA_JOINT4: f64 = 0.004627778967243839;
 
 /// The former name of [`KW1_PANDA_JOINT4`].
 #[deprecated(
@@ -35938,12 +36038,12 @@ pub const KW1_3: f64 = KW1_PANDA_JOINT4;
 
 /// Axis 3 (`panda_joint4`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT4: [f64; 6] = [
-    -0.026373188167915215,
-    -0.007014145789337621,
-    -0.0007461857222699608,
-    -3.969072990797707e-5,
-    -1.0556045188291777e-6,
-    -1.1229835306693387e-8,
+    -0.040657689265278164,
+    -0.00991650957689917,
+    -0.0009674643489657669,
+    -4.719338287637896e-5,
+    -1.1510581189360722e-6,
+    -1.1229835306693386e-8,
 ];
 
 /// The former name of [`KW2_PANDA_JOINT4`].
@@ -36014,12 +36114,12 @@ pub const GAMMA_E_3: [f64; 6] = GAMMA_E_PANDA_JOINT4;
 
 /// Axis 3 (`panda_joint4`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT4: [f64; 6] = [
-    127.80866564453083,
-    51294.42969186977,
-    0.9863634283034871,
-    1335.0262057444836,
-    -325.2371161285917,
-    -7986415.361056044,
+    3.5704404994804526,
+    449.99025007227954,
+    0.339370021689394,
+    160.13752420820785,
+    -8094.2655544129475,
+    -32868.509698200534,
 ];
 
 /// The former name of [`LE_PANDA_JOINT4`].
@@ -36053,12 +36153,12 @@ pub const PHI_R_3: [[f64; 6]; 6] = PHI_R_PANDA_JOINT4;
 
 /// Axis 3 (`panda_joint4`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT4: [f64; 6] = [
-    0.245726315466911,
-    28.835706450760753,
-    1805.8744326306678,
-    63632.47877555825,
-    1195982.4006955095,
-    9366804.59631402,
+    0.17980074927724146,
+    17.808304711136834,
+    1118.498442295317,
+    46837.8722791405,
+    1243499.2114929864,
+    16506837.455897065,
 ];
 
 /// The former name of [`LR_PANDA_JOINT4`].
@@ -36067,13 +36167,49 @@ pub const LR_PANDA_JOINT4: [f64; 6] = [
 )]
 pub const LR_3: [f64; 6] = LR_PANDA_JOINT4;
 
+/// Axis 3 (`panda_joint4`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT4: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 3 (`panda_joint4`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT4: [f64; 6] = [
+    6.836040710669516e-10,
+    3.3633069585522465e-6,
+    2.9500886495897756e-6,
+    0.008501659232445856,
+    7.86938680574733,
+    0.0,
+];
+
+/// Axis 3 (`panda_joint4`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT4: [f64; 6] = [
+    51.83848416313585,
+    0.4771631442174216,
+    -51.79782647387059,
+    -0.48926315072563725,
+    -0.025145872875658334,
+    0.004126587108689034,
+];
+
+/// Axis 3 (`panda_joint4`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT4: f64 = -0.3206251522912607;
+
+/// Axis 3 (`panda_joint4`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT4: [f64; 6] = [
+    -0.040657689265278164,
+    -0.009957167266164448,
+    -0.0009774011873872987,
+    -4.816581225641472e-5,
+    -1.1987368884326005e-6,
+    -1.2404651774652522e-8,
+];
+
 /// Axis 4 (`panda_joint5`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT5: [f64; 5] = [
-    575.3201490734625,
-    -0.11224615880476264,
-    -573.0199798758841,
-    0.19210095719170062,
-    -0.039375,
+    494.5801819095034,
+    0.7594606880395619,
+    -493.95261547262425,
+    -0.7666690428082995,
+    -0.059250000000000004,
 ];
 
 /// The former name of [`KX_PANDA_JOINT5`].
@@ -36083,7 +36219,7 @@ pub const KX_PANDA_JOINT5: [f64; 5] = [
 pub const KX_4: [f64; 5] = KX_PANDA_JOINT5;
 
 /// Axis 4 (`panda_joint5`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT5: f64 = 0.29638831991725606;
+pub const KW1_PANDA_JOINT5: f64 = 0.2635517436484161;
 
 /// The former name of [`KW1_PANDA_JOINT5`].
 #[deprecated(
@@ -36093,11 +36229,11 @@ pub const KW1_4: f64 = KW1_PANDA_JOINT5;
 
 /// Axis 4 (`panda_joint5`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT5: [f64; 6] = [
-    -2.3001691975783323,
-    -0.16547979838693797,
-    -0.004762008586674479,
-    -6.851810916078384e-5,
-    -4.929360371279413e-7,
+    -0.6275664368790932,
+    -0.05854164523126242,
+    -0.002184389747435166,
+    -4.075354006408892e-5,
+    -3.801636200008295e-7,
     -1.4185209701523486e-9,
 ];
 
@@ -36169,12 +36305,12 @@ pub const GAMMA_E_4: [f64; 6] = GAMMA_E_PANDA_JOINT5;
 
 /// Axis 4 (`panda_joint5`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT5: [f64; 6] = [
-    43.1079997427167,
-    7261.371486190248,
-    0.9047261592779472,
-    762.7152095915832,
-    -7.883150498787982e-5,
-    -42819.429974407176,
+    89.58191716830059,
+    35368.51917400156,
+    0.892109476443641,
+    950.3645884248017,
+    -3954.180937019263,
+    -462345.4278173559,
 ];
 
 /// The former name of [`LE_PANDA_JOINT5`].
@@ -36208,12 +36344,12 @@ pub const PHI_R_4: [[f64; 6]; 6] = PHI_R_PANDA_JOINT5;
 
 /// Axis 4 (`panda_joint5`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT5: [f64; 6] = [
-    0.6479563128980154,
-    277.00727810934495,
-    63705.364784635654,
-    8269825.305958708,
-    573556112.0546076,
-    16591288535.85855,
+    0.40413207742383067,
+    104.19181191692385,
+    17059.29285267277,
+    1863247.766762273,
+    129048273.69369882,
+    4468932484.556834,
 ];
 
 /// The former name of [`LR_PANDA_JOINT5`].
@@ -36222,13 +36358,49 @@ pub const LR_PANDA_JOINT5: [f64; 6] = [
 )]
 pub const LR_4: [f64; 6] = LR_PANDA_JOINT5;
 
+/// Axis 4 (`panda_joint5`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT5: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 4 (`panda_joint5`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT5: [f64; 6] = [
+    5.40782542162787e-9,
+    2.6598267839549908e-5,
+    2.9501661990976494e-6,
+    0.008502042415910165,
+    3.147754722298933,
+    0.0,
+];
+
+/// Axis 4 (`panda_joint5`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT5: [f64; 6] = [
+    451.77802075106547,
+    1.2343290967768867,
+    -451.15045431418764,
+    -1.2358846755081543,
+    -0.039968073676952376,
+    0.240042179142891,
+];
+
+/// Axis 4 (`panda_joint5`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT5: f64 = -0.19445708738518155;
+
+/// Axis 4 (`panda_joint5`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT5: [f64; 6] = [
+    -0.6275664368790932,
+    -0.059169211668141514,
+    -0.002243245175884868,
+    -4.2967305228545865e-5,
+    -4.2201913802810944e-7,
+    -1.8194278696080667e-9,
+];
+
 /// Axis 5 (`panda_joint6`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT6: [f64; 5] = [
-    392.72701215826726,
-    0.4270328929735196,
-    -391.96793703634216,
-    -0.42068189279224927,
-    -0.059875,
+    370.7325269202811,
+    0.6300874806124058,
+    -370.23996939491275,
+    -0.6391418927922489,
+    -0.06537499999999999,
 ];
 
 /// The former name of [`KX_PANDA_JOINT6`].
@@ -36238,7 +36410,7 @@ pub const KX_PANDA_JOINT6: [f64; 5] = [
 pub const KX_5: [f64; 5] = KX_PANDA_JOINT6;
 
 /// Axis 5 (`panda_joint6`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT6: f64 = 0.1961869580242281;
+pub const KW1_PANDA_JOINT6: f64 = 0.18720164626327518;
 
 /// The former name of [`KW1_PANDA_JOINT6`].
 #[deprecated(
@@ -36248,11 +36420,11 @@ pub const KW1_5: f64 = KW1_PANDA_JOINT6;
 
 /// Axis 5 (`panda_joint6`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT6: [f64; 6] = [
-    -0.7590751219250961,
-    -0.07147600018127037,
-    -0.0026921280670911553,
-    -5.0699210303034966e-5,
-    -4.773936940022125e-7,
+    -0.4925575253683492,
+    -0.050570587820156915,
+    -0.002076820855037242,
+    -4.2645192095220626e-5,
+    -4.378356477948731e-7,
     -1.7980930094245297e-9,
 ];
 
@@ -36324,12 +36496,12 @@ pub const GAMMA_E_5: [f64; 6] = GAMMA_E_PANDA_JOINT6;
 
 /// Axis 5 (`panda_joint6`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT6: [f64; 6] = [
-    47.10373458249638,
-    8980.494735060875,
-    0.9118750865519821,
-    794.0473231123436,
-    -7.211127973710195e-7,
-    -61514.65064443527,
+    39.84629516410855,
+    11376.018418242658,
+    0.7769282957259412,
+    604.978817756909,
+    -671.405680238048,
+    -131792.8201508713,
 ];
 
 /// The former name of [`LE_PANDA_JOINT6`].
@@ -36363,12 +36535,12 @@ pub const PHI_R_5: [[f64; 6]; 6] = PHI_R_PANDA_JOINT6;
 
 /// Axis 5 (`panda_joint6`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT6: [f64; 6] = [
-    0.5497714786972108,
-    180.9405978780974,
-    31922.483933224994,
-    3174452.988135778,
-    168533313.39740464,
-    3730324591.4591055,
+    0.37585452403750425,
+    88.28493609650167,
+    13165.695389249597,
+    1309593.6161261536,
+    82600793.86138743,
+    2604965029.80592,
 ];
 
 /// The former name of [`LR_PANDA_JOINT6`].
@@ -36377,13 +36549,49 @@ pub const LR_PANDA_JOINT6: [f64; 6] = [
 )]
 pub const LR_5: [f64; 6] = LR_PANDA_JOINT6;
 
+/// Axis 5 (`panda_joint6`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT6: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 5 (`panda_joint6`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT6: [f64; 6] = [
+    4.267020824536114e-9,
+    2.0988803042372823e-5,
+    2.950165991245645e-6,
+    0.008502040974050438,
+    3.147754722298933,
+    0.0,
+];
+
+/// Axis 5 (`panda_joint6`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT6: [f64; 6] = [
+    342.0395512887427,
+    0.9875229429605689,
+    -341.54699376337476,
+    -0.9919942591546154,
+    -0.04292854618673448,
+    0.17216353430297265,
+];
+
+/// Axis 5 (`panda_joint6`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT6: f64 = -0.21229593819191053;
+
+/// Axis 5 (`panda_joint6`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT6: [f64; 6] = [
+    -0.4925575253683492,
+    -0.051063145345525265,
+    -0.002127637721620083,
+    -4.474738033708884e-5,
+    -4.815276992721459e-7,
+    -2.257599501288658e-9,
+];
+
 /// Axis 6 (`panda_joint7`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_PANDA_JOINT7: [f64; 5] = [
-    -22250.208100681295,
-    -44.437534951842835,
-    28046.633511794837,
-    103.96517925799978,
-    0.47624999999999995,
+    7633.970118203891,
+    -8.287861660065742,
+    -7542.974279090386,
+    10.193179258006339,
+    0.13624999999999995,
 ];
 
 /// The former name of [`KX_PANDA_JOINT7`].
@@ -36393,7 +36601,7 @@ pub const KX_PANDA_JOINT7: [f64; 5] = [
 pub const KX_6: [f64; 5] = KX_PANDA_JOINT7;
 
 /// Axis 6 (`panda_joint7`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_PANDA_JOINT7: f64 = -19.299005674529887;
+pub const KW1_PANDA_JOINT7: f64 = 4.76739951939359;
 
 /// The former name of [`KW1_PANDA_JOINT7`].
 #[deprecated(
@@ -36403,12 +36611,12 @@ pub const KW1_6: f64 = KW1_PANDA_JOINT7;
 
 /// Axis 6 (`panda_joint7`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_PANDA_JOINT7: [f64; 6] = [
-    -5796.4254111135415,
-    -60.12889430615695,
-    -0.24949748674751984,
-    -0.000517629640555022,
-    -5.36960208044666e-7,
-    -2.228050655786996e-10,
+    -90.99583911350463,
+    -2.1665675979405967,
+    -0.020633977123249502,
+    -9.825703392019982e-5,
+    -2.339453188576345e-7,
+    -2.2280506557869956e-10,
 ];
 
 /// The former name of [`KW2_PANDA_JOINT7`].
@@ -36479,12 +36687,12 @@ pub const GAMMA_E_6: [f64; 6] = GAMMA_E_PANDA_JOINT7;
 
 /// Axis 6 (`panda_joint7`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_PANDA_JOINT7: [f64; 6] = [
-    43.257418807451224,
-    -6454.117276917049,
-    0.9444793358222043,
-    878.0349303690969,
-    -0.015910742734619444,
-    -15091.251407040698,
+    16.28419375431044,
+    -1843.5171174049274,
+    0.7599364628562885,
+    463.9525891289232,
+    -363.1449087579107,
+    -13768.69065531077,
 ];
 
 /// The former name of [`LE_PANDA_JOINT7`].
@@ -36518,12 +36726,12 @@ pub const PHI_R_6: [[f64; 6]; 6] = PHI_R_PANDA_JOINT7;
 
 /// Axis 6 (`panda_joint7`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_PANDA_JOINT7: [f64; 6] = [
-    0.9917702529509795,
-    1498.4783884820745,
-    1362653.9299033752,
-    738268067.2416935,
-    220165566355.42902,
-    27883892820359.72,
+    0.8684599926466655,
+    830.2147188232691,
+    515374.7553340335,
+    215229289.29071897,
+    57175248296.02571,
+    7594247577746.214,
 ];
 
 /// The former name of [`LR_PANDA_JOINT7`].
@@ -36531,6 +36739,42 @@ pub const LR_PANDA_JOINT7: [f64; 6] = [
     note = "named by joint: use `LR_PANDA_JOINT7` (the index-named constants go in the next release)"
 )]
 pub const LR_6: [f64; 6] = LR_PANDA_JOINT7;
+
+/// Axis 6 (`panda_joint7`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_PANDA_JOINT7: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 6 (`panda_joint7`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_PANDA_JOINT7: [f64; 6] = [
+    3.427193707496753e-8,
+    0.0001682480686008379,
+    2.950171468665473e-6,
+    0.008502078941373609,
+    3.1477547222989237,
+    0.0,
+];
+
+/// Axis 6 (`panda_joint7`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_PANDA_JOINT7: [f64; 6] = [
+    8628.299379067164,
+    0.00410840763406848,
+    -8537.303539953788,
+    1.9614198365060282,
+    0.10551532509966038,
+    5.39950050040939,
+];
+
+/// Axis 6 (`panda_joint7`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_PANDA_JOINT7: f64 = 0.49215894234770646;
+
+/// Axis 6 (`panda_joint7`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_PANDA_JOINT7: [f64; 6] = [
+    -90.99583911350463,
+    -2.2575634370541016,
+    -0.022846042640746852,
+    -0.00011998946081560522,
+    -3.428842274324122e-7,
+    -5.094089295322157e-10,
+];
 
 /// The per-axis sampled controller of Section 5 for every joint, fed only by the
 /// measurement: discrete current estimators (predict with the applied u, correct
@@ -36543,6 +36787,7 @@ pub struct Controller {
     xi: [[f64; 6]; N],
     rho: [[f64; 6]; N],
     u: [f64; N],
+    u_held: [f64; N],
 }
 
 impl Controller {
@@ -36557,6 +36802,7 @@ impl Controller {
             xi: [[0.0; 6]; N],
             rho: [[0.0; 6]; N],
             u: [0.0; N],
+            u_held: [0.0; N],
         }
     }
 
@@ -36611,13 +36857,13 @@ impl Controller {
                 PHI_E_PANDA_JOINT7,
             ],
             [
-                GAMMA_E_PANDA_JOINT1,
-                GAMMA_E_PANDA_JOINT2,
-                GAMMA_E_PANDA_JOINT3,
-                GAMMA_E_PANDA_JOINT4,
-                GAMMA_E_PANDA_JOINT5,
-                GAMMA_E_PANDA_JOINT6,
-                GAMMA_E_PANDA_JOINT7,
+                DELAY_GAMMA_NOW_PANDA_JOINT1,
+                DELAY_GAMMA_NOW_PANDA_JOINT2,
+                DELAY_GAMMA_NOW_PANDA_JOINT3,
+                DELAY_GAMMA_NOW_PANDA_JOINT4,
+                DELAY_GAMMA_NOW_PANDA_JOINT5,
+                DELAY_GAMMA_NOW_PANDA_JOINT6,
+                DELAY_GAMMA_NOW_PANDA_JOINT7,
             ],
             [
                 PHI_R_PANDA_JOINT1,
@@ -36628,8 +36874,17 @@ impl Controller {
                 PHI_R_PANDA_JOINT6,
                 PHI_R_PANDA_JOINT7,
             ],
+            [
+                DELAY_GAMMA_HELD_PANDA_JOINT1,
+                DELAY_GAMMA_HELD_PANDA_JOINT2,
+                DELAY_GAMMA_HELD_PANDA_JOINT3,
+                DELAY_GAMMA_HELD_PANDA_JOINT4,
+                DELAY_GAMMA_HELD_PANDA_JOINT5,
+                DELAY_GAMMA_HELD_PANDA_JOINT6,
+                DELAY_GAMMA_HELD_PANDA_JOINT7,
+            ],
         );
-        let (phi_e, gamma_e, phi_r) = match self.variant {
+        let (phi_e, gamma_e, phi_r, gamma_held) = match self.variant {
             Variant::Independent => independent,
             Variant::ReverseLinearization => return Err(Error::NotOffered),
         };
@@ -36652,6 +36907,15 @@ impl Controller {
                 *re = row_ref.iter().zip(r0.iter()).map(|(a, b)| a * b).sum::<f64>();
             }
         }
+        for ((x, held), (&uh, _)) in xi
+            .iter_mut()
+            .zip(gamma_held.iter())
+            .zip(self.u_held.iter().zip(self.u.iter()))
+        {
+            for (xe, &h) in x.iter_mut().zip(held.iter()) {
+                *xe += h * uh;
+            }
+        }
         if !(xi.iter().flatten().all(|v| v.is_finite())
             && rho.iter().flatten().all(|v| v.is_finite()))
         {
@@ -36659,6 +36923,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -36801,6 +37066,7 @@ impl Controller {
             self.rho[6] = [r[6], 0.0, 0.0, 0.0, 0.0, 0.0];
             self.u[6] = per_u * n_i;
         }
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -36822,131 +37088,138 @@ impl Controller {
         }
     }
 
-    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 938 operations.
+    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 952 operations.
     fn step_independent(
         &mut self,
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
-        let [neg_kx0_0, neg_kx0_1, neg_kx0_2, neg_kx0_3, neg_kx0_4] = KX_PANDA_JOINT1
-            .map(|k| -k);
-        let neg_kw1_0 = -KW1_PANDA_JOINT1;
-        let [neg_kw2_0_0, neg_kw2_0_1, neg_kw2_0_2, neg_kw2_0_3, neg_kw2_0_4, neg_kw2_0_5,
-        ] = KW2_PANDA_JOINT1.map(|k| -k);
         let [[phi_e0_0_0, phi_e0_0_1, phi_e0_0_2, phi_e0_0_3, phi_e0_0_4, phi_e0_0_5],
         [phi_e0_1_0, phi_e0_1_1, phi_e0_1_2, phi_e0_1_3, phi_e0_1_4, phi_e0_1_5],
         [phi_e0_2_0, phi_e0_2_1, phi_e0_2_2, phi_e0_2_3, phi_e0_2_4, phi_e0_2_5],
         [phi_e0_3_0, phi_e0_3_1, phi_e0_3_2, phi_e0_3_3, phi_e0_3_4, phi_e0_3_5], [_, _,
         _, _, phi_e0_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT1;
-        let [gamma_e0_0, gamma_e0_1, gamma_e0_2, gamma_e0_3, gamma_e0_4, _] = GAMMA_E_PANDA_JOINT1;
         let [le0_0, le0_1, le0_2, le0_3, le0_4, le0_5] = LE_PANDA_JOINT1;
         let [[_, phi_r0_0_1, phi_r0_0_2, phi_r0_0_3, phi_r0_0_4, phi_r0_0_5], [_, _,
         phi_r0_1_2, phi_r0_1_3, phi_r0_1_4, phi_r0_1_5], [_, _, _, phi_r0_2_3,
         phi_r0_2_4, phi_r0_2_5], [_, _, _, _, phi_r0_3_4, phi_r0_3_5], [_, _, _, _, _,
         phi_r0_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT1;
         let [lr0_0, lr0_1, lr0_2, lr0_3, lr0_4, lr0_5] = LR_PANDA_JOINT1;
-        let [neg_kx1_0, neg_kx1_1, neg_kx1_2, neg_kx1_3, neg_kx1_4] = KX_PANDA_JOINT2
+        let [gamma_held0_0, gamma_held0_1, gamma_held0_2, gamma_held0_3, gamma_held0_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT1;
+        let [neg_kp0_0, neg_kp0_1, neg_kp0_2, neg_kp0_3, neg_kp0_4, neg_kp0_5] = DELAY_KP_PANDA_JOINT1
             .map(|k| -k);
-        let neg_kw1_1 = -KW1_PANDA_JOINT2;
-        let [neg_kw2_1_0, neg_kw2_1_1, neg_kw2_1_2, neg_kw2_1_3, neg_kw2_1_4, neg_kw2_1_5,
-        ] = KW2_PANDA_JOINT2.map(|k| -k);
+        let neg_ku0 = -DELAY_KU_PANDA_JOINT1;
+        let [neg_kw2p0_0, neg_kw2p0_1, neg_kw2p0_2, neg_kw2p0_3, neg_kw2p0_4, neg_kw2p0_5,
+        ] = DELAY_KW2_PANDA_JOINT1.map(|k| -k);
         let [[phi_e1_0_0, phi_e1_0_1, phi_e1_0_2, phi_e1_0_3, phi_e1_0_4, phi_e1_0_5],
         [phi_e1_1_0, phi_e1_1_1, phi_e1_1_2, phi_e1_1_3, phi_e1_1_4, phi_e1_1_5],
         [phi_e1_2_0, phi_e1_2_1, phi_e1_2_2, phi_e1_2_3, phi_e1_2_4, phi_e1_2_5],
         [phi_e1_3_0, phi_e1_3_1, phi_e1_3_2, phi_e1_3_3, phi_e1_3_4, phi_e1_3_5], [_, _,
         _, _, phi_e1_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT2;
-        let [gamma_e1_0, gamma_e1_1, gamma_e1_2, gamma_e1_3, gamma_e1_4, _] = GAMMA_E_PANDA_JOINT2;
         let [le1_0, le1_1, le1_2, le1_3, le1_4, le1_5] = LE_PANDA_JOINT2;
         let [[_, phi_r1_0_1, phi_r1_0_2, phi_r1_0_3, phi_r1_0_4, phi_r1_0_5], [_, _,
         phi_r1_1_2, phi_r1_1_3, phi_r1_1_4, phi_r1_1_5], [_, _, _, phi_r1_2_3,
         phi_r1_2_4, phi_r1_2_5], [_, _, _, _, phi_r1_3_4, phi_r1_3_5], [_, _, _, _, _,
         phi_r1_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT2;
         let [lr1_0, lr1_1, lr1_2, lr1_3, lr1_4, lr1_5] = LR_PANDA_JOINT2;
-        let [neg_kx2_0, neg_kx2_1, neg_kx2_2, neg_kx2_3, neg_kx2_4] = KX_PANDA_JOINT3
+        let [gamma_held1_0, gamma_held1_1, gamma_held1_2, gamma_held1_3, gamma_held1_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT2;
+        let [neg_kp1_0, neg_kp1_1, neg_kp1_2, neg_kp1_3, neg_kp1_4, neg_kp1_5] = DELAY_KP_PANDA_JOINT2
             .map(|k| -k);
-        let neg_kw1_2 = -KW1_PANDA_JOINT3;
-        let [neg_kw2_2_0, neg_kw2_2_1, neg_kw2_2_2, neg_kw2_2_3, neg_kw2_2_4, neg_kw2_2_5,
-        ] = KW2_PANDA_JOINT3.map(|k| -k);
+        let neg_ku1 = -DELAY_KU_PANDA_JOINT2;
+        let [neg_kw2p1_0, neg_kw2p1_1, neg_kw2p1_2, neg_kw2p1_3, neg_kw2p1_4, neg_kw2p1_5,
+        ] = DELAY_KW2_PANDA_JOINT2.map(|k| -k);
         let [[phi_e2_0_0, phi_e2_0_1, phi_e2_0_2, phi_e2_0_3, phi_e2_0_4, phi_e2_0_5],
         [phi_e2_1_0, phi_e2_1_1, phi_e2_1_2, phi_e2_1_3, phi_e2_1_4, phi_e2_1_5],
         [phi_e2_2_0, phi_e2_2_1, phi_e2_2_2, phi_e2_2_3, phi_e2_2_4, phi_e2_2_5],
         [phi_e2_3_0, phi_e2_3_1, phi_e2_3_2, phi_e2_3_3, phi_e2_3_4, phi_e2_3_5], [_, _,
         _, _, phi_e2_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT3;
-        let [gamma_e2_0, gamma_e2_1, gamma_e2_2, gamma_e2_3, gamma_e2_4, _] = GAMMA_E_PANDA_JOINT3;
         let [le2_0, le2_1, le2_2, le2_3, le2_4, le2_5] = LE_PANDA_JOINT3;
         let [[_, phi_r2_0_1, phi_r2_0_2, phi_r2_0_3, phi_r2_0_4, phi_r2_0_5], [_, _,
         phi_r2_1_2, phi_r2_1_3, phi_r2_1_4, phi_r2_1_5], [_, _, _, phi_r2_2_3,
         phi_r2_2_4, phi_r2_2_5], [_, _, _, _, phi_r2_3_4, phi_r2_3_5], [_, _, _, _, _,
         phi_r2_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT3;
         let [lr2_0, lr2_1, lr2_2, lr2_3, lr2_4, lr2_5] = LR_PANDA_JOINT3;
-        let [neg_kx3_0, neg_kx3_1, neg_kx3_2, neg_kx3_3, neg_kx3_4] = KX_PANDA_JOINT4
+        let [gamma_held2_0, gamma_held2_1, gamma_held2_2, gamma_held2_3, gamma_held2_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT3;
+        let [neg_kp2_0, neg_kp2_1, neg_kp2_2, neg_kp2_3, neg_kp2_4, neg_kp2_5] = DELAY_KP_PANDA_JOINT3
             .map(|k| -k);
-        let neg_kw1_3 = -KW1_PANDA_JOINT4;
-        let [neg_kw2_3_0, neg_kw2_3_1, neg_kw2_3_2, neg_kw2_3_3, neg_kw2_3_4, neg_kw2_3_5,
-        ] = KW2_PANDA_JOINT4.map(|k| -k);
+        let neg_ku2 = -DELAY_KU_PANDA_JOINT3;
+        let [neg_kw2p2_0, neg_kw2p2_1, neg_kw2p2_2, neg_kw2p2_3, neg_kw2p2_4, neg_kw2p2_5,
+        ] = DELAY_KW2_PANDA_JOINT3.map(|k| -k);
         let [[phi_e3_0_0, phi_e3_0_1, phi_e3_0_2, phi_e3_0_3, phi_e3_0_4, phi_e3_0_5],
         [phi_e3_1_0, phi_e3_1_1, phi_e3_1_2, phi_e3_1_3, phi_e3_1_4, phi_e3_1_5],
         [phi_e3_2_0, phi_e3_2_1, phi_e3_2_2, phi_e3_2_3, phi_e3_2_4, phi_e3_2_5],
         [phi_e3_3_0, phi_e3_3_1, phi_e3_3_2, phi_e3_3_3, phi_e3_3_4, phi_e3_3_5], [_, _,
         _, _, phi_e3_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT4;
-        let [gamma_e3_0, gamma_e3_1, gamma_e3_2, gamma_e3_3, gamma_e3_4, _] = GAMMA_E_PANDA_JOINT4;
         let [le3_0, le3_1, le3_2, le3_3, le3_4, le3_5] = LE_PANDA_JOINT4;
         let [[_, phi_r3_0_1, phi_r3_0_2, phi_r3_0_3, phi_r3_0_4, phi_r3_0_5], [_, _,
         phi_r3_1_2, phi_r3_1_3, phi_r3_1_4, phi_r3_1_5], [_, _, _, phi_r3_2_3,
         phi_r3_2_4, phi_r3_2_5], [_, _, _, _, phi_r3_3_4, phi_r3_3_5], [_, _, _, _, _,
         phi_r3_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT4;
         let [lr3_0, lr3_1, lr3_2, lr3_3, lr3_4, lr3_5] = LR_PANDA_JOINT4;
-        let [neg_kx4_0, neg_kx4_1, neg_kx4_2, neg_kx4_3, neg_kx4_4] = KX_PANDA_JOINT5
+        let [gamma_held3_0, gamma_held3_1, gamma_held3_2, gamma_held3_3, gamma_held3_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT4;
+        let [neg_kp3_0, neg_kp3_1, neg_kp3_2, neg_kp3_3, neg_kp3_4, neg_kp3_5] = DELAY_KP_PANDA_JOINT4
             .map(|k| -k);
-        let neg_kw1_4 = -KW1_PANDA_JOINT5;
-        let [neg_kw2_4_0, neg_kw2_4_1, neg_kw2_4_2, neg_kw2_4_3, neg_kw2_4_4, neg_kw2_4_5,
-        ] = KW2_PANDA_JOINT5.map(|k| -k);
+        let neg_ku3 = -DELAY_KU_PANDA_JOINT4;
+        let [neg_kw2p3_0, neg_kw2p3_1, neg_kw2p3_2, neg_kw2p3_3, neg_kw2p3_4, neg_kw2p3_5,
+        ] = DELAY_KW2_PANDA_JOINT4.map(|k| -k);
         let [[phi_e4_0_0, phi_e4_0_1, phi_e4_0_2, phi_e4_0_3, phi_e4_0_4, phi_e4_0_5],
         [phi_e4_1_0, phi_e4_1_1, phi_e4_1_2, phi_e4_1_3, phi_e4_1_4, phi_e4_1_5],
         [phi_e4_2_0, phi_e4_2_1, phi_e4_2_2, phi_e4_2_3, phi_e4_2_4, phi_e4_2_5],
         [phi_e4_3_0, phi_e4_3_1, phi_e4_3_2, phi_e4_3_3, phi_e4_3_4, phi_e4_3_5], [_, _,
         _, _, phi_e4_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT5;
-        let [gamma_e4_0, gamma_e4_1, gamma_e4_2, gamma_e4_3, gamma_e4_4, _] = GAMMA_E_PANDA_JOINT5;
         let [le4_0, le4_1, le4_2, le4_3, le4_4, le4_5] = LE_PANDA_JOINT5;
         let [[_, phi_r4_0_1, phi_r4_0_2, phi_r4_0_3, phi_r4_0_4, phi_r4_0_5], [_, _,
         phi_r4_1_2, phi_r4_1_3, phi_r4_1_4, phi_r4_1_5], [_, _, _, phi_r4_2_3,
         phi_r4_2_4, phi_r4_2_5], [_, _, _, _, phi_r4_3_4, phi_r4_3_5], [_, _, _, _, _,
         phi_r4_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT5;
         let [lr4_0, lr4_1, lr4_2, lr4_3, lr4_4, lr4_5] = LR_PANDA_JOINT5;
-        let [neg_kx5_0, neg_kx5_1, neg_kx5_2, neg_kx5_3, neg_kx5_4] = KX_PANDA_JOINT6
+        let [gamma_held4_0, gamma_held4_1, gamma_held4_2, gamma_held4_3, gamma_held4_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT5;
+        let [neg_kp4_0, neg_kp4_1, neg_kp4_2, neg_kp4_3, neg_kp4_4, neg_kp4_5] = DELAY_KP_PANDA_JOINT5
             .map(|k| -k);
-        let neg_kw1_5 = -KW1_PANDA_JOINT6;
-        let [neg_kw2_5_0, neg_kw2_5_1, neg_kw2_5_2, neg_kw2_5_3, neg_kw2_5_4, neg_kw2_5_5,
-        ] = KW2_PANDA_JOINT6.map(|k| -k);
+        let neg_ku4 = -DELAY_KU_PANDA_JOINT5;
+        let [neg_kw2p4_0, neg_kw2p4_1, neg_kw2p4_2, neg_kw2p4_3, neg_kw2p4_4, neg_kw2p4_5,
+        ] = DELAY_KW2_PANDA_JOINT5.map(|k| -k);
         let [[phi_e5_0_0, phi_e5_0_1, phi_e5_0_2, phi_e5_0_3, phi_e5_0_4, phi_e5_0_5],
         [phi_e5_1_0, phi_e5_1_1, phi_e5_1_2, phi_e5_1_3, phi_e5_1_4, phi_e5_1_5],
         [phi_e5_2_0, phi_e5_2_1, phi_e5_2_2, phi_e5_2_3, phi_e5_2_4, phi_e5_2_5],
         [phi_e5_3_0, phi_e5_3_1, phi_e5_3_2, phi_e5_3_3, phi_e5_3_4, phi_e5_3_5], [_, _,
         _, _, phi_e5_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT6;
-        let [gamma_e5_0, gamma_e5_1, gamma_e5_2, gamma_e5_3, gamma_e5_4, _] = GAMMA_E_PANDA_JOINT6;
         let [le5_0, le5_1, le5_2, le5_3, le5_4, le5_5] = LE_PANDA_JOINT6;
         let [[_, phi_r5_0_1, phi_r5_0_2, phi_r5_0_3, phi_r5_0_4, phi_r5_0_5], [_, _,
         phi_r5_1_2, phi_r5_1_3, phi_r5_1_4, phi_r5_1_5], [_, _, _, phi_r5_2_3,
         phi_r5_2_4, phi_r5_2_5], [_, _, _, _, phi_r5_3_4, phi_r5_3_5], [_, _, _, _, _,
         phi_r5_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT6;
         let [lr5_0, lr5_1, lr5_2, lr5_3, lr5_4, lr5_5] = LR_PANDA_JOINT6;
-        let [neg_kx6_0, neg_kx6_1, neg_kx6_2, neg_kx6_3, neg_kx6_4] = KX_PANDA_JOINT7
+        let [gamma_held5_0, gamma_held5_1, gamma_held5_2, gamma_held5_3, gamma_held5_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT6;
+        let [neg_kp5_0, neg_kp5_1, neg_kp5_2, neg_kp5_3, neg_kp5_4, neg_kp5_5] = DELAY_KP_PANDA_JOINT6
             .map(|k| -k);
-        let neg_kw1_6 = -KW1_PANDA_JOINT7;
-        let [neg_kw2_6_0, neg_kw2_6_1, neg_kw2_6_2, neg_kw2_6_3, neg_kw2_6_4, neg_kw2_6_5,
-        ] = KW2_PANDA_JOINT7.map(|k| -k);
+        let neg_ku5 = -DELAY_KU_PANDA_JOINT6;
+        let [neg_kw2p5_0, neg_kw2p5_1, neg_kw2p5_2, neg_kw2p5_3, neg_kw2p5_4, neg_kw2p5_5,
+        ] = DELAY_KW2_PANDA_JOINT6.map(|k| -k);
         let [[phi_e6_0_0, phi_e6_0_1, phi_e6_0_2, phi_e6_0_3, phi_e6_0_4, phi_e6_0_5],
         [phi_e6_1_0, phi_e6_1_1, phi_e6_1_2, phi_e6_1_3, phi_e6_1_4, phi_e6_1_5],
         [phi_e6_2_0, phi_e6_2_1, phi_e6_2_2, phi_e6_2_3, phi_e6_2_4, phi_e6_2_5],
         [phi_e6_3_0, phi_e6_3_1, phi_e6_3_2, phi_e6_3_3, phi_e6_3_4, phi_e6_3_5], [_, _,
         _, _, phi_e6_4_4, _], [_, _, _, _, _, _]] = PHI_E_PANDA_JOINT7;
-        let [gamma_e6_0, gamma_e6_1, gamma_e6_2, gamma_e6_3, gamma_e6_4, _] = GAMMA_E_PANDA_JOINT7;
         let [le6_0, le6_1, le6_2, le6_3, le6_4, le6_5] = LE_PANDA_JOINT7;
         let [[_, phi_r6_0_1, phi_r6_0_2, phi_r6_0_3, phi_r6_0_4, phi_r6_0_5], [_, _,
         phi_r6_1_2, phi_r6_1_3, phi_r6_1_4, phi_r6_1_5], [_, _, _, phi_r6_2_3,
         phi_r6_2_4, phi_r6_2_5], [_, _, _, _, phi_r6_3_4, phi_r6_3_5], [_, _, _, _, _,
         phi_r6_4_5], [_, _, _, _, _, _]] = PHI_R_PANDA_JOINT7;
         let [lr6_0, lr6_1, lr6_2, lr6_3, lr6_4, lr6_5] = LR_PANDA_JOINT7;
+        let [gamma_held6_0, gamma_held6_1, gamma_held6_2, gamma_held6_3, gamma_held6_4, _,
+        ] = DELAY_GAMMA_HELD_PANDA_JOINT7;
+        let [neg_kp6_0, neg_kp6_1, neg_kp6_2, neg_kp6_3, neg_kp6_4, neg_kp6_5] = DELAY_KP_PANDA_JOINT7
+            .map(|k| -k);
+        let neg_ku6 = -DELAY_KU_PANDA_JOINT7;
+        let [neg_kw2p6_0, neg_kw2p6_1, neg_kw2p6_2, neg_kw2p6_3, neg_kw2p6_4, neg_kw2p6_5,
+        ] = DELAY_KW2_PANDA_JOINT7.map(|k| -k);
         let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5], [xi1_0, xi1_1, xi1_2, xi1_3,
         xi1_4, xi1_5], [xi2_0, xi2_1, xi2_2, xi2_3, xi2_4, xi2_5], [xi3_0, xi3_1, xi3_2,
         xi3_3, xi3_4, xi3_5], [xi4_0, xi4_1, xi4_2, xi4_3, xi4_4, xi4_5], [xi5_0, xi5_1,
@@ -36958,6 +37231,8 @@ impl Controller {
         rho4_3, rho4_4, rho4_5], [rho5_0, rho5_1, rho5_2, rho5_3, rho5_4, rho5_5],
         [rho6_0, rho6_1, rho6_2, rho6_3, rho6_4, rho6_5]] = self.rho;
         let [u0, u1, u2, u3, u4, u5, u6] = self.u;
+        let [u_held0, u_held1, u_held2, u_held3, u_held4, u_held5, u_held6] = self
+            .u_held;
         let [y0, y1, y2, y3, y4, y5, y6] = array(y);
         let [r0, r1, r2, r3, r4, r5, r6] = array(r);
         let (
@@ -36973,19 +37248,19 @@ impl Controller {
             t68,
             t69,
             t70,
-            t87,
-            t127,
+            t88,
             t128,
             t129,
             t130,
             t131,
             t132,
-            t153,
+            t133,
             t154,
             t155,
             t156,
             t157,
             t158,
+            t159,
         ) = {
             // axis 0: PI observer (current estimator) and reference observer
             let t0 = xi0_0 * phi_e0_0_0;
@@ -36995,7 +37270,7 @@ impl Controller {
             let t4 = mul_add(xi0_3, phi_e0_0_3, t1);
             let t5 = mul_add(xi0_5, phi_e0_0_5, t2);
             let t6 = t3 + t4;
-            let t7 = mul_add(u0, gamma_e0_0, t5);
+            let t7 = mul_add(u_held0, gamma_held0_0, t5);
             let t8 = t6 + t7;
             let t9 = xi0_0 * phi_e0_1_0;
             let t10 = xi0_2 * phi_e0_1_2;
@@ -37004,7 +37279,7 @@ impl Controller {
             let t13 = mul_add(xi0_3, phi_e0_1_3, t10);
             let t14 = mul_add(xi0_5, phi_e0_1_5, t11);
             let t15 = t12 + t13;
-            let t16 = mul_add(u0, gamma_e0_1, t14);
+            let t16 = mul_add(u_held0, gamma_held0_1, t14);
             let t17 = t15 + t16;
             let t18 = xi0_0 * phi_e0_2_0;
             let t19 = xi0_2 * phi_e0_2_2;
@@ -37013,7 +37288,7 @@ impl Controller {
             let t22 = mul_add(xi0_3, phi_e0_2_3, t19);
             let t23 = mul_add(xi0_5, phi_e0_2_5, t20);
             let t24 = t21 + t22;
-            let t25 = mul_add(u0, gamma_e0_2, t23);
+            let t25 = mul_add(u_held0, gamma_held0_2, t23);
             let t26 = t24 + t25;
             let t27 = xi0_0 * phi_e0_3_0;
             let t28 = xi0_2 * phi_e0_3_2;
@@ -37022,10 +37297,10 @@ impl Controller {
             let t31 = mul_add(xi0_3, phi_e0_3_3, t28);
             let t32 = mul_add(xi0_5, phi_e0_3_5, t29);
             let t33 = t30 + t31;
-            let t34 = mul_add(u0, gamma_e0_3, t32);
+            let t34 = mul_add(u_held0, gamma_held0_3, t32);
             let t35 = t33 + t34;
             let t36 = xi0_4 * phi_e0_4_4;
-            let t37 = mul_add(u0, gamma_e0_4, t36);
+            let t37 = mul_add(u_held0, gamma_held0_4, t36);
             let t38 = y0 - t26;
             let t39 = mul_add(t38, le0_0, t8);
             let t40 = mul_add(t38, le0_1, t17);
@@ -37059,96 +37334,97 @@ impl Controller {
             let t68 = mul_add(t64, lr0_3, t62);
             let t69 = mul_add(t64, lr0_4, t63);
             let t70 = mul_add(t64, lr0_5, rho0_5);
-            // axis 0: control (56)
-            let t71 = t39 * neg_kx0_0;
-            let t72 = t41 * neg_kx0_2;
-            let t73 = t43 * neg_kx0_4;
-            let t74 = t65 * neg_kw2_0_0;
-            let t75 = t67 * neg_kw2_0_2;
-            let t76 = t69 * neg_kw2_0_4;
-            let t77 = mul_add(t40, neg_kx0_1, t71);
-            let t78 = mul_add(t42, neg_kx0_3, t72);
-            let t79 = mul_add(t44, neg_kw1_0, t73);
-            let t80 = mul_add(t66, neg_kw2_0_1, t74);
-            let t81 = mul_add(t68, neg_kw2_0_3, t75);
-            let t82 = mul_add(t70, neg_kw2_0_5, t76);
+            // axis 0: control (56) on the estimates predicted over the delay
+            let t71 = t39 * neg_kp0_0;
+            let t72 = t41 * neg_kp0_2;
+            let t73 = t43 * neg_kp0_4;
+            let t74 = u0 * neg_ku0;
+            let t75 = t66 * neg_kw2p0_1;
+            let t76 = t68 * neg_kw2p0_3;
+            let t77 = mul_add(t40, neg_kp0_1, t71);
+            let t78 = mul_add(t42, neg_kp0_3, t72);
+            let t79 = mul_add(t44, neg_kp0_5, t73);
+            let t80 = mul_add(t65, neg_kw2p0_0, t74);
+            let t81 = mul_add(t67, neg_kw2p0_2, t75);
+            let t82 = mul_add(t69, neg_kw2p0_4, t76);
             let t83 = t77 + t78;
             let t84 = t79 + t80;
             let t85 = t81 + t82;
             let t86 = t83 + t84;
-            let t87 = t85 + t86;
+            let t87 = mul_add(t70, neg_kw2p0_5, t85);
+            let t88 = t86 + t87;
             // axis 1: PI observer (current estimator) and reference observer
-            let t88 = xi1_0 * phi_e1_0_0;
-            let t89 = xi1_2 * phi_e1_0_2;
-            let t90 = xi1_4 * phi_e1_0_4;
-            let t91 = mul_add(xi1_1, phi_e1_0_1, t88);
-            let t92 = mul_add(xi1_3, phi_e1_0_3, t89);
-            let t93 = mul_add(xi1_5, phi_e1_0_5, t90);
-            let t94 = t91 + t92;
-            let t95 = mul_add(u1, gamma_e1_0, t93);
-            let t96 = t94 + t95;
-            let t97 = xi1_0 * phi_e1_1_0;
-            let t98 = xi1_2 * phi_e1_1_2;
-            let t99 = xi1_4 * phi_e1_1_4;
-            let t100 = mul_add(xi1_1, phi_e1_1_1, t97);
-            let t101 = mul_add(xi1_3, phi_e1_1_3, t98);
-            let t102 = mul_add(xi1_5, phi_e1_1_5, t99);
-            let t103 = t100 + t101;
-            let t104 = mul_add(u1, gamma_e1_1, t102);
-            let t105 = t103 + t104;
-            let t106 = xi1_0 * phi_e1_2_0;
-            let t107 = xi1_2 * phi_e1_2_2;
-            let t108 = xi1_4 * phi_e1_2_4;
-            let t109 = mul_add(xi1_1, phi_e1_2_1, t106);
-            let t110 = mul_add(xi1_3, phi_e1_2_3, t107);
-            let t111 = mul_add(xi1_5, phi_e1_2_5, t108);
-            let t112 = t109 + t110;
-            let t113 = mul_add(u1, gamma_e1_2, t111);
-            let t114 = t112 + t113;
-            let t115 = xi1_0 * phi_e1_3_0;
-            let t116 = xi1_2 * phi_e1_3_2;
-            let t117 = xi1_4 * phi_e1_3_4;
-            let t118 = mul_add(xi1_1, phi_e1_3_1, t115);
-            let t119 = mul_add(xi1_3, phi_e1_3_3, t116);
-            let t120 = mul_add(xi1_5, phi_e1_3_5, t117);
-            let t121 = t118 + t119;
-            let t122 = mul_add(u1, gamma_e1_3, t120);
-            let t123 = t121 + t122;
-            let t124 = xi1_4 * phi_e1_4_4;
-            let t125 = mul_add(u1, gamma_e1_4, t124);
-            let t126 = y1 - t114;
-            let t127 = mul_add(t126, le1_0, t96);
-            let t128 = mul_add(t126, le1_1, t105);
-            let t129 = mul_add(t126, le1_2, t114);
-            let t130 = mul_add(t126, le1_3, t123);
-            let t131 = mul_add(t126, le1_4, t125);
-            let t132 = mul_add(t126, le1_5, xi1_5);
-            let t133 = rho1_2 * phi_r1_0_2;
-            let t134 = rho1_4 * phi_r1_0_4;
-            let t135 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
-            let t136 = mul_add(rho1_3, phi_r1_0_3, t133);
-            let t137 = mul_add(rho1_5, phi_r1_0_5, t134);
-            let t138 = t135 + t136;
-            let t139 = t137 + t138;
-            let t140 = rho1_3 * phi_r1_1_3;
-            let t141 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
-            let t142 = mul_add(rho1_4, phi_r1_1_4, t140);
-            let t143 = t141 + t142;
-            let t144 = mul_add(rho1_5, phi_r1_1_5, t143);
-            let t145 = rho1_4 * phi_r1_2_4;
-            let t146 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
-            let t147 = mul_add(rho1_5, phi_r1_2_5, t145);
-            let t148 = t146 + t147;
-            let t149 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
-            let t150 = mul_add(rho1_5, phi_r1_3_5, t149);
-            let t151 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
-            let t152 = r1 - t139;
-            let t153 = mul_add(t152, lr1_0, t139);
-            let t154 = mul_add(t152, lr1_1, t144);
-            let t155 = mul_add(t152, lr1_2, t148);
-            let t156 = mul_add(t152, lr1_3, t150);
-            let t157 = mul_add(t152, lr1_4, t151);
-            let t158 = mul_add(t152, lr1_5, rho1_5);
+            let t89 = xi1_0 * phi_e1_0_0;
+            let t90 = xi1_2 * phi_e1_0_2;
+            let t91 = xi1_4 * phi_e1_0_4;
+            let t92 = mul_add(xi1_1, phi_e1_0_1, t89);
+            let t93 = mul_add(xi1_3, phi_e1_0_3, t90);
+            let t94 = mul_add(xi1_5, phi_e1_0_5, t91);
+            let t95 = t92 + t93;
+            let t96 = mul_add(u_held1, gamma_held1_0, t94);
+            let t97 = t95 + t96;
+            let t98 = xi1_0 * phi_e1_1_0;
+            let t99 = xi1_2 * phi_e1_1_2;
+            let t100 = xi1_4 * phi_e1_1_4;
+            let t101 = mul_add(xi1_1, phi_e1_1_1, t98);
+            let t102 = mul_add(xi1_3, phi_e1_1_3, t99);
+            let t103 = mul_add(xi1_5, phi_e1_1_5, t100);
+            let t104 = t101 + t102;
+            let t105 = mul_add(u_held1, gamma_held1_1, t103);
+            let t106 = t104 + t105;
+            let t107 = xi1_0 * phi_e1_2_0;
+            let t108 = xi1_2 * phi_e1_2_2;
+            let t109 = xi1_4 * phi_e1_2_4;
+            let t110 = mul_add(xi1_1, phi_e1_2_1, t107);
+            let t111 = mul_add(xi1_3, phi_e1_2_3, t108);
+            let t112 = mul_add(xi1_5, phi_e1_2_5, t109);
+            let t113 = t110 + t111;
+            let t114 = mul_add(u_held1, gamma_held1_2, t112);
+            let t115 = t113 + t114;
+            let t116 = xi1_0 * phi_e1_3_0;
+            let t117 = xi1_2 * phi_e1_3_2;
+            let t118 = xi1_4 * phi_e1_3_4;
+            let t119 = mul_add(xi1_1, phi_e1_3_1, t116);
+            let t120 = mul_add(xi1_3, phi_e1_3_3, t117);
+            let t121 = mul_add(xi1_5, phi_e1_3_5, t118);
+            let t122 = t119 + t120;
+            let t123 = mul_add(u_held1, gamma_held1_3, t121);
+            let t124 = t122 + t123;
+            let t125 = xi1_4 * phi_e1_4_4;
+            let t126 = mul_add(u_held1, gamma_held1_4, t125);
+            let t127 = y1 - t115;
+            let t128 = mul_add(t127, le1_0, t97);
+            let t129 = mul_add(t127, le1_1, t106);
+            let t130 = mul_add(t127, le1_2, t115);
+            let t131 = mul_add(t127, le1_3, t124);
+            let t132 = mul_add(t127, le1_4, t126);
+            let t133 = mul_add(t127, le1_5, xi1_5);
+            let t134 = rho1_2 * phi_r1_0_2;
+            let t135 = rho1_4 * phi_r1_0_4;
+            let t136 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
+            let t137 = mul_add(rho1_3, phi_r1_0_3, t134);
+            let t138 = mul_add(rho1_5, phi_r1_0_5, t135);
+            let t139 = t136 + t137;
+            let t140 = t138 + t139;
+            let t141 = rho1_3 * phi_r1_1_3;
+            let t142 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
+            let t143 = mul_add(rho1_4, phi_r1_1_4, t141);
+            let t144 = t142 + t143;
+            let t145 = mul_add(rho1_5, phi_r1_1_5, t144);
+            let t146 = rho1_4 * phi_r1_2_4;
+            let t147 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
+            let t148 = mul_add(rho1_5, phi_r1_2_5, t146);
+            let t149 = t147 + t148;
+            let t150 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
+            let t151 = mul_add(rho1_5, phi_r1_3_5, t150);
+            let t152 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
+            let t153 = r1 - t140;
+            let t154 = mul_add(t153, lr1_0, t140);
+            let t155 = mul_add(t153, lr1_1, t145);
+            let t156 = mul_add(t153, lr1_2, t149);
+            let t157 = mul_add(t153, lr1_3, t151);
+            let t158 = mul_add(t153, lr1_4, t152);
+            let t159 = mul_add(t153, lr1_5, rho1_5);
             (
                 t39,
                 t40,
@@ -37162,655 +37438,669 @@ impl Controller {
                 t68,
                 t69,
                 t70,
-                t87,
-                t127,
+                t88,
                 t128,
                 t129,
                 t130,
                 t131,
                 t132,
-                t153,
+                t133,
                 t154,
                 t155,
                 t156,
                 t157,
                 t158,
+                t159,
             )
         };
         let (
-            t175,
-            t215,
-            t216,
+            t177,
             t217,
             t218,
             t219,
             t220,
-            t241,
-            t242,
+            t221,
+            t222,
             t243,
             t244,
             t245,
             t246,
-            t263,
-            t303,
-            t304,
-            t305,
+            t247,
+            t248,
+            t266,
             t306,
             t307,
             t308,
-            t329,
-            t330,
-            t331,
+            t309,
+            t310,
+            t311,
             t332,
             t333,
             t334,
+            t335,
+            t336,
+            t337,
         ) = {
-            // axis 1: control (56)
-            let t159 = t127 * neg_kx1_0;
-            let t160 = t129 * neg_kx1_2;
-            let t161 = t131 * neg_kx1_4;
-            let t162 = t153 * neg_kw2_1_0;
-            let t163 = t155 * neg_kw2_1_2;
-            let t164 = t157 * neg_kw2_1_4;
-            let t165 = mul_add(t128, neg_kx1_1, t159);
-            let t166 = mul_add(t130, neg_kx1_3, t160);
-            let t167 = mul_add(t132, neg_kw1_1, t161);
-            let t168 = mul_add(t154, neg_kw2_1_1, t162);
-            let t169 = mul_add(t156, neg_kw2_1_3, t163);
-            let t170 = mul_add(t158, neg_kw2_1_5, t164);
-            let t171 = t165 + t166;
-            let t172 = t167 + t168;
-            let t173 = t169 + t170;
-            let t174 = t171 + t172;
-            let t175 = t173 + t174;
+            // axis 1: control (56) on the estimates predicted over the delay
+            let t160 = t128 * neg_kp1_0;
+            let t161 = t130 * neg_kp1_2;
+            let t162 = t132 * neg_kp1_4;
+            let t163 = u1 * neg_ku1;
+            let t164 = t155 * neg_kw2p1_1;
+            let t165 = t157 * neg_kw2p1_3;
+            let t166 = mul_add(t129, neg_kp1_1, t160);
+            let t167 = mul_add(t131, neg_kp1_3, t161);
+            let t168 = mul_add(t133, neg_kp1_5, t162);
+            let t169 = mul_add(t154, neg_kw2p1_0, t163);
+            let t170 = mul_add(t156, neg_kw2p1_2, t164);
+            let t171 = mul_add(t158, neg_kw2p1_4, t165);
+            let t172 = t166 + t167;
+            let t173 = t168 + t169;
+            let t174 = t170 + t171;
+            let t175 = t172 + t173;
+            let t176 = mul_add(t159, neg_kw2p1_5, t174);
+            let t177 = t175 + t176;
             // axis 2: PI observer (current estimator) and reference observer
-            let t176 = xi2_0 * phi_e2_0_0;
-            let t177 = xi2_2 * phi_e2_0_2;
-            let t178 = xi2_4 * phi_e2_0_4;
-            let t179 = mul_add(xi2_1, phi_e2_0_1, t176);
-            let t180 = mul_add(xi2_3, phi_e2_0_3, t177);
-            let t181 = mul_add(xi2_5, phi_e2_0_5, t178);
-            let t182 = t179 + t180;
-            let t183 = mul_add(u2, gamma_e2_0, t181);
-            let t184 = t182 + t183;
-            let t185 = xi2_0 * phi_e2_1_0;
-            let t186 = xi2_2 * phi_e2_1_2;
-            let t187 = xi2_4 * phi_e2_1_4;
-            let t188 = mul_add(xi2_1, phi_e2_1_1, t185);
-            let t189 = mul_add(xi2_3, phi_e2_1_3, t186);
-            let t190 = mul_add(xi2_5, phi_e2_1_5, t187);
-            let t191 = t188 + t189;
-            let t192 = mul_add(u2, gamma_e2_1, t190);
-            let t193 = t191 + t192;
-            let t194 = xi2_0 * phi_e2_2_0;
-            let t195 = xi2_2 * phi_e2_2_2;
-            let t196 = xi2_4 * phi_e2_2_4;
-            let t197 = mul_add(xi2_1, phi_e2_2_1, t194);
-            let t198 = mul_add(xi2_3, phi_e2_2_3, t195);
-            let t199 = mul_add(xi2_5, phi_e2_2_5, t196);
-            let t200 = t197 + t198;
-            let t201 = mul_add(u2, gamma_e2_2, t199);
-            let t202 = t200 + t201;
-            let t203 = xi2_0 * phi_e2_3_0;
-            let t204 = xi2_2 * phi_e2_3_2;
-            let t205 = xi2_4 * phi_e2_3_4;
-            let t206 = mul_add(xi2_1, phi_e2_3_1, t203);
-            let t207 = mul_add(xi2_3, phi_e2_3_3, t204);
-            let t208 = mul_add(xi2_5, phi_e2_3_5, t205);
-            let t209 = t206 + t207;
-            let t210 = mul_add(u2, gamma_e2_3, t208);
-            let t211 = t209 + t210;
-            let t212 = xi2_4 * phi_e2_4_4;
-            let t213 = mul_add(u2, gamma_e2_4, t212);
-            let t214 = y2 - t202;
-            let t215 = mul_add(t214, le2_0, t184);
-            let t216 = mul_add(t214, le2_1, t193);
-            let t217 = mul_add(t214, le2_2, t202);
-            let t218 = mul_add(t214, le2_3, t211);
-            let t219 = mul_add(t214, le2_4, t213);
-            let t220 = mul_add(t214, le2_5, xi2_5);
-            let t221 = rho2_2 * phi_r2_0_2;
-            let t222 = rho2_4 * phi_r2_0_4;
-            let t223 = mul_add(rho2_1, phi_r2_0_1, rho2_0);
-            let t224 = mul_add(rho2_3, phi_r2_0_3, t221);
-            let t225 = mul_add(rho2_5, phi_r2_0_5, t222);
-            let t226 = t223 + t224;
-            let t227 = t225 + t226;
-            let t228 = rho2_3 * phi_r2_1_3;
-            let t229 = mul_add(rho2_2, phi_r2_1_2, rho2_1);
-            let t230 = mul_add(rho2_4, phi_r2_1_4, t228);
-            let t231 = t229 + t230;
-            let t232 = mul_add(rho2_5, phi_r2_1_5, t231);
-            let t233 = rho2_4 * phi_r2_2_4;
-            let t234 = mul_add(rho2_3, phi_r2_2_3, rho2_2);
-            let t235 = mul_add(rho2_5, phi_r2_2_5, t233);
-            let t236 = t234 + t235;
-            let t237 = mul_add(rho2_4, phi_r2_3_4, rho2_3);
-            let t238 = mul_add(rho2_5, phi_r2_3_5, t237);
-            let t239 = mul_add(rho2_5, phi_r2_4_5, rho2_4);
-            let t240 = r2 - t227;
-            let t241 = mul_add(t240, lr2_0, t227);
-            let t242 = mul_add(t240, lr2_1, t232);
-            let t243 = mul_add(t240, lr2_2, t236);
-            let t244 = mul_add(t240, lr2_3, t238);
-            let t245 = mul_add(t240, lr2_4, t239);
-            let t246 = mul_add(t240, lr2_5, rho2_5);
-            // axis 2: control (56)
-            let t247 = t215 * neg_kx2_0;
-            let t248 = t217 * neg_kx2_2;
-            let t249 = t219 * neg_kx2_4;
-            let t250 = t241 * neg_kw2_2_0;
-            let t251 = t243 * neg_kw2_2_2;
-            let t252 = t245 * neg_kw2_2_4;
-            let t253 = mul_add(t216, neg_kx2_1, t247);
-            let t254 = mul_add(t218, neg_kx2_3, t248);
-            let t255 = mul_add(t220, neg_kw1_2, t249);
-            let t256 = mul_add(t242, neg_kw2_2_1, t250);
-            let t257 = mul_add(t244, neg_kw2_2_3, t251);
-            let t258 = mul_add(t246, neg_kw2_2_5, t252);
-            let t259 = t253 + t254;
-            let t260 = t255 + t256;
-            let t261 = t257 + t258;
-            let t262 = t259 + t260;
-            let t263 = t261 + t262;
+            let t178 = xi2_0 * phi_e2_0_0;
+            let t179 = xi2_2 * phi_e2_0_2;
+            let t180 = xi2_4 * phi_e2_0_4;
+            let t181 = mul_add(xi2_1, phi_e2_0_1, t178);
+            let t182 = mul_add(xi2_3, phi_e2_0_3, t179);
+            let t183 = mul_add(xi2_5, phi_e2_0_5, t180);
+            let t184 = t181 + t182;
+            let t185 = mul_add(u_held2, gamma_held2_0, t183);
+            let t186 = t184 + t185;
+            let t187 = xi2_0 * phi_e2_1_0;
+            let t188 = xi2_2 * phi_e2_1_2;
+            let t189 = xi2_4 * phi_e2_1_4;
+            let t190 = mul_add(xi2_1, phi_e2_1_1, t187);
+            let t191 = mul_add(xi2_3, phi_e2_1_3, t188);
+            let t192 = mul_add(xi2_5, phi_e2_1_5, t189);
+            let t193 = t190 + t191;
+            let t194 = mul_add(u_held2, gamma_held2_1, t192);
+            let t195 = t193 + t194;
+            let t196 = xi2_0 * phi_e2_2_0;
+            let t197 = xi2_2 * phi_e2_2_2;
+            let t198 = xi2_4 * phi_e2_2_4;
+            let t199 = mul_add(xi2_1, phi_e2_2_1, t196);
+            let t200 = mul_add(xi2_3, phi_e2_2_3, t197);
+            let t201 = mul_add(xi2_5, phi_e2_2_5, t198);
+            let t202 = t199 + t200;
+            let t203 = mul_add(u_held2, gamma_held2_2, t201);
+            let t204 = t202 + t203;
+            let t205 = xi2_0 * phi_e2_3_0;
+            let t206 = xi2_2 * phi_e2_3_2;
+            let t207 = xi2_4 * phi_e2_3_4;
+            let t208 = mul_add(xi2_1, phi_e2_3_1, t205);
+            let t209 = mul_add(xi2_3, phi_e2_3_3, t206);
+            let t210 = mul_add(xi2_5, phi_e2_3_5, t207);
+            let t211 = t208 + t209;
+            let t212 = mul_add(u_held2, gamma_held2_3, t210);
+            let t213 = t211 + t212;
+            let t214 = xi2_4 * phi_e2_4_4;
+            let t215 = mul_add(u_held2, gamma_held2_4, t214);
+            let t216 = y2 - t204;
+            let t217 = mul_add(t216, le2_0, t186);
+            let t218 = mul_add(t216, le2_1, t195);
+            let t219 = mul_add(t216, le2_2, t204);
+            let t220 = mul_add(t216, le2_3, t213);
+            let t221 = mul_add(t216, le2_4, t215);
+            let t222 = mul_add(t216, le2_5, xi2_5);
+            let t223 = rho2_2 * phi_r2_0_2;
+            let t224 = rho2_4 * phi_r2_0_4;
+            let t225 = mul_add(rho2_1, phi_r2_0_1, rho2_0);
+            let t226 = mul_add(rho2_3, phi_r2_0_3, t223);
+            let t227 = mul_add(rho2_5, phi_r2_0_5, t224);
+            let t228 = t225 + t226;
+            let t229 = t227 + t228;
+            let t230 = rho2_3 * phi_r2_1_3;
+            let t231 = mul_add(rho2_2, phi_r2_1_2, rho2_1);
+            let t232 = mul_add(rho2_4, phi_r2_1_4, t230);
+            let t233 = t231 + t232;
+            let t234 = mul_add(rho2_5, phi_r2_1_5, t233);
+            let t235 = rho2_4 * phi_r2_2_4;
+            let t236 = mul_add(rho2_3, phi_r2_2_3, rho2_2);
+            let t237 = mul_add(rho2_5, phi_r2_2_5, t235);
+            let t238 = t236 + t237;
+            let t239 = mul_add(rho2_4, phi_r2_3_4, rho2_3);
+            let t240 = mul_add(rho2_5, phi_r2_3_5, t239);
+            let t241 = mul_add(rho2_5, phi_r2_4_5, rho2_4);
+            let t242 = r2 - t229;
+            let t243 = mul_add(t242, lr2_0, t229);
+            let t244 = mul_add(t242, lr2_1, t234);
+            let t245 = mul_add(t242, lr2_2, t238);
+            let t246 = mul_add(t242, lr2_3, t240);
+            let t247 = mul_add(t242, lr2_4, t241);
+            let t248 = mul_add(t242, lr2_5, rho2_5);
+            // axis 2: control (56) on the estimates predicted over the delay
+            let t249 = t217 * neg_kp2_0;
+            let t250 = t219 * neg_kp2_2;
+            let t251 = t221 * neg_kp2_4;
+            let t252 = u2 * neg_ku2;
+            let t253 = t244 * neg_kw2p2_1;
+            let t254 = t246 * neg_kw2p2_3;
+            let t255 = mul_add(t218, neg_kp2_1, t249);
+            let t256 = mul_add(t220, neg_kp2_3, t250);
+            let t257 = mul_add(t222, neg_kp2_5, t251);
+            let t258 = mul_add(t243, neg_kw2p2_0, t252);
+            let t259 = mul_add(t245, neg_kw2p2_2, t253);
+            let t260 = mul_add(t247, neg_kw2p2_4, t254);
+            let t261 = t255 + t256;
+            let t262 = t257 + t258;
+            let t263 = t259 + t260;
+            let t264 = t261 + t262;
+            let t265 = mul_add(t248, neg_kw2p2_5, t263);
+            let t266 = t264 + t265;
             // axis 3: PI observer (current estimator) and reference observer
-            let t264 = xi3_0 * phi_e3_0_0;
-            let t265 = xi3_2 * phi_e3_0_2;
-            let t266 = xi3_4 * phi_e3_0_4;
-            let t267 = mul_add(xi3_1, phi_e3_0_1, t264);
-            let t268 = mul_add(xi3_3, phi_e3_0_3, t265);
-            let t269 = mul_add(xi3_5, phi_e3_0_5, t266);
-            let t270 = t267 + t268;
-            let t271 = mul_add(u3, gamma_e3_0, t269);
-            let t272 = t270 + t271;
-            let t273 = xi3_0 * phi_e3_1_0;
-            let t274 = xi3_2 * phi_e3_1_2;
-            let t275 = xi3_4 * phi_e3_1_4;
-            let t276 = mul_add(xi3_1, phi_e3_1_1, t273);
-            let t277 = mul_add(xi3_3, phi_e3_1_3, t274);
-            let t278 = mul_add(xi3_5, phi_e3_1_5, t275);
-            let t279 = t276 + t277;
-            let t280 = mul_add(u3, gamma_e3_1, t278);
-            let t281 = t279 + t280;
-            let t282 = xi3_0 * phi_e3_2_0;
-            let t283 = xi3_2 * phi_e3_2_2;
-            let t284 = xi3_4 * phi_e3_2_4;
-            let t285 = mul_add(xi3_1, phi_e3_2_1, t282);
-            let t286 = mul_add(xi3_3, phi_e3_2_3, t283);
-            let t287 = mul_add(xi3_5, phi_e3_2_5, t284);
-            let t288 = t285 + t286;
-            let t289 = mul_add(u3, gamma_e3_2, t287);
-            let t290 = t288 + t289;
-            let t291 = xi3_0 * phi_e3_3_0;
-            let t292 = xi3_2 * phi_e3_3_2;
-            let t293 = xi3_4 * phi_e3_3_4;
-            let t294 = mul_add(xi3_1, phi_e3_3_1, t291);
-            let t295 = mul_add(xi3_3, phi_e3_3_3, t292);
-            let t296 = mul_add(xi3_5, phi_e3_3_5, t293);
-            let t297 = t294 + t295;
-            let t298 = mul_add(u3, gamma_e3_3, t296);
-            let t299 = t297 + t298;
-            let t300 = xi3_4 * phi_e3_4_4;
-            let t301 = mul_add(u3, gamma_e3_4, t300);
-            let t302 = y3 - t290;
-            let t303 = mul_add(t302, le3_0, t272);
-            let t304 = mul_add(t302, le3_1, t281);
-            let t305 = mul_add(t302, le3_2, t290);
-            let t306 = mul_add(t302, le3_3, t299);
-            let t307 = mul_add(t302, le3_4, t301);
-            let t308 = mul_add(t302, le3_5, xi3_5);
-            let t309 = rho3_2 * phi_r3_0_2;
-            let t310 = rho3_4 * phi_r3_0_4;
-            let t311 = mul_add(rho3_1, phi_r3_0_1, rho3_0);
-            let t312 = mul_add(rho3_3, phi_r3_0_3, t309);
-            let t313 = mul_add(rho3_5, phi_r3_0_5, t310);
-            let t314 = t311 + t312;
-            let t315 = t313 + t314;
-            let t316 = rho3_3 * phi_r3_1_3;
-            let t317 = mul_add(rho3_2, phi_r3_1_2, rho3_1);
-            let t318 = mul_add(rho3_4, phi_r3_1_4, t316);
-            let t319 = t317 + t318;
-            let t320 = mul_add(rho3_5, phi_r3_1_5, t319);
-            let t321 = rho3_4 * phi_r3_2_4;
-            let t322 = mul_add(rho3_3, phi_r3_2_3, rho3_2);
-            let t323 = mul_add(rho3_5, phi_r3_2_5, t321);
-            let t324 = t322 + t323;
-            let t325 = mul_add(rho3_4, phi_r3_3_4, rho3_3);
-            let t326 = mul_add(rho3_5, phi_r3_3_5, t325);
-            let t327 = mul_add(rho3_5, phi_r3_4_5, rho3_4);
-            let t328 = r3 - t315;
-            let t329 = mul_add(t328, lr3_0, t315);
-            let t330 = mul_add(t328, lr3_1, t320);
-            let t331 = mul_add(t328, lr3_2, t324);
-            let t332 = mul_add(t328, lr3_3, t326);
-            let t333 = mul_add(t328, lr3_4, t327);
-            let t334 = mul_add(t328, lr3_5, rho3_5);
+            let t267 = xi3_0 * phi_e3_0_0;
+            let t268 = xi3_2 * phi_e3_0_2;
+            let t269 = xi3_4 * phi_e3_0_4;
+            let t270 = mul_add(xi3_1, phi_e3_0_1, t267);
+            let t271 = mul_add(xi3_3, phi_e3_0_3, t268);
+            let t272 = mul_add(xi3_5, phi_e3_0_5, t269);
+            let t273 = t270 + t271;
+            let t274 = mul_add(u_held3, gamma_held3_0, t272);
+            let t275 = t273 + t274;
+            let t276 = xi3_0 * phi_e3_1_0;
+            let t277 = xi3_2 * phi_e3_1_2;
+            let t278 = xi3_4 * phi_e3_1_4;
+            let t279 = mul_add(xi3_1, phi_e3_1_1, t276);
+            let t280 = mul_add(xi3_3, phi_e3_1_3, t277);
+            let t281 = mul_add(xi3_5, phi_e3_1_5, t278);
+            let t282 = t279 + t280;
+            let t283 = mul_add(u_held3, gamma_held3_1, t281);
+            let t284 = t282 + t283;
+            let t285 = xi3_0 * phi_e3_2_0;
+            let t286 = xi3_2 * phi_e3_2_2;
+            let t287 = xi3_4 * phi_e3_2_4;
+            let t288 = mul_add(xi3_1, phi_e3_2_1, t285);
+            let t289 = mul_add(xi3_3, phi_e3_2_3, t286);
+            let t290 = mul_add(xi3_5, phi_e3_2_5, t287);
+            let t291 = t288 + t289;
+            let t292 = mul_add(u_held3, gamma_held3_2, t290);
+            let t293 = t291 + t292;
+            let t294 = xi3_0 * phi_e3_3_0;
+            let t295 = xi3_2 * phi_e3_3_2;
+            let t296 = xi3_4 * phi_e3_3_4;
+            let t297 = mul_add(xi3_1, phi_e3_3_1, t294);
+            let t298 = mul_add(xi3_3, phi_e3_3_3, t295);
+            let t299 = mul_add(xi3_5, phi_e3_3_5, t296);
+            let t300 = t297 + t298;
+            let t301 = mul_add(u_held3, gamma_held3_3, t299);
+            let t302 = t300 + t301;
+            let t303 = xi3_4 * phi_e3_4_4;
+            let t304 = mul_add(u_held3, gamma_held3_4, t303);
+            let t305 = y3 - t293;
+            let t306 = mul_add(t305, le3_0, t275);
+            let t307 = mul_add(t305, le3_1, t284);
+            let t308 = mul_add(t305, le3_2, t293);
+            let t309 = mul_add(t305, le3_3, t302);
+            let t310 = mul_add(t305, le3_4, t304);
+            let t311 = mul_add(t305, le3_5, xi3_5);
+            let t312 = rho3_2 * phi_r3_0_2;
+            let t313 = rho3_4 * phi_r3_0_4;
+            let t314 = mul_add(rho3_1, phi_r3_0_1, rho3_0);
+            let t315 = mul_add(rho3_3, phi_r3_0_3, t312);
+            let t316 = mul_add(rho3_5, phi_r3_0_5, t313);
+            let t317 = t314 + t315;
+            let t318 = t316 + t317;
+            let t319 = rho3_3 * phi_r3_1_3;
+            let t320 = mul_add(rho3_2, phi_r3_1_2, rho3_1);
+            let t321 = mul_add(rho3_4, phi_r3_1_4, t319);
+            let t322 = t320 + t321;
+            let t323 = mul_add(rho3_5, phi_r3_1_5, t322);
+            let t324 = rho3_4 * phi_r3_2_4;
+            let t325 = mul_add(rho3_3, phi_r3_2_3, rho3_2);
+            let t326 = mul_add(rho3_5, phi_r3_2_5, t324);
+            let t327 = t325 + t326;
+            let t328 = mul_add(rho3_4, phi_r3_3_4, rho3_3);
+            let t329 = mul_add(rho3_5, phi_r3_3_5, t328);
+            let t330 = mul_add(rho3_5, phi_r3_4_5, rho3_4);
+            let t331 = r3 - t318;
+            let t332 = mul_add(t331, lr3_0, t318);
+            let t333 = mul_add(t331, lr3_1, t323);
+            let t334 = mul_add(t331, lr3_2, t327);
+            let t335 = mul_add(t331, lr3_3, t329);
+            let t336 = mul_add(t331, lr3_4, t330);
+            let t337 = mul_add(t331, lr3_5, rho3_5);
             (
-                t175,
-                t215,
-                t216,
+                t177,
                 t217,
                 t218,
                 t219,
                 t220,
-                t241,
-                t242,
+                t221,
+                t222,
                 t243,
                 t244,
                 t245,
                 t246,
-                t263,
-                t303,
-                t304,
-                t305,
+                t247,
+                t248,
+                t266,
                 t306,
                 t307,
                 t308,
-                t329,
-                t330,
-                t331,
+                t309,
+                t310,
+                t311,
                 t332,
                 t333,
                 t334,
+                t335,
+                t336,
+                t337,
             )
         };
         let (
-            t351,
-            t391,
-            t392,
-            t393,
-            t394,
+            t355,
             t395,
             t396,
-            t417,
-            t418,
-            t419,
-            t420,
+            t397,
+            t398,
+            t399,
+            t400,
             t421,
             t422,
-            t439,
-            t479,
-            t480,
-            t481,
-            t482,
-            t483,
+            t423,
+            t424,
+            t425,
+            t426,
+            t444,
             t484,
-            t505,
-            t506,
-            t507,
-            t508,
-            t509,
+            t485,
+            t486,
+            t487,
+            t488,
+            t489,
             t510,
+            t511,
+            t512,
+            t513,
+            t514,
+            t515,
         ) = {
-            // axis 3: control (56)
-            let t335 = t303 * neg_kx3_0;
-            let t336 = t305 * neg_kx3_2;
-            let t337 = t307 * neg_kx3_4;
-            let t338 = t329 * neg_kw2_3_0;
-            let t339 = t331 * neg_kw2_3_2;
-            let t340 = t333 * neg_kw2_3_4;
-            let t341 = mul_add(t304, neg_kx3_1, t335);
-            let t342 = mul_add(t306, neg_kx3_3, t336);
-            let t343 = mul_add(t308, neg_kw1_3, t337);
-            let t344 = mul_add(t330, neg_kw2_3_1, t338);
-            let t345 = mul_add(t332, neg_kw2_3_3, t339);
-            let t346 = mul_add(t334, neg_kw2_3_5, t340);
-            let t347 = t341 + t342;
-            let t348 = t343 + t344;
-            let t349 = t345 + t346;
-            let t350 = t347 + t348;
-            let t351 = t349 + t350;
+            // axis 3: control (56) on the estimates predicted over the delay
+            let t338 = t306 * neg_kp3_0;
+            let t339 = t308 * neg_kp3_2;
+            let t340 = t310 * neg_kp3_4;
+            let t341 = u3 * neg_ku3;
+            let t342 = t333 * neg_kw2p3_1;
+            let t343 = t335 * neg_kw2p3_3;
+            let t344 = mul_add(t307, neg_kp3_1, t338);
+            let t345 = mul_add(t309, neg_kp3_3, t339);
+            let t346 = mul_add(t311, neg_kp3_5, t340);
+            let t347 = mul_add(t332, neg_kw2p3_0, t341);
+            let t348 = mul_add(t334, neg_kw2p3_2, t342);
+            let t349 = mul_add(t336, neg_kw2p3_4, t343);
+            let t350 = t344 + t345;
+            let t351 = t346 + t347;
+            let t352 = t348 + t349;
+            let t353 = t350 + t351;
+            let t354 = mul_add(t337, neg_kw2p3_5, t352);
+            let t355 = t353 + t354;
             // axis 4: PI observer (current estimator) and reference observer
-            let t352 = xi4_0 * phi_e4_0_0;
-            let t353 = xi4_2 * phi_e4_0_2;
-            let t354 = xi4_4 * phi_e4_0_4;
-            let t355 = mul_add(xi4_1, phi_e4_0_1, t352);
-            let t356 = mul_add(xi4_3, phi_e4_0_3, t353);
-            let t357 = mul_add(xi4_5, phi_e4_0_5, t354);
-            let t358 = t355 + t356;
-            let t359 = mul_add(u4, gamma_e4_0, t357);
-            let t360 = t358 + t359;
-            let t361 = xi4_0 * phi_e4_1_0;
-            let t362 = xi4_2 * phi_e4_1_2;
-            let t363 = xi4_4 * phi_e4_1_4;
-            let t364 = mul_add(xi4_1, phi_e4_1_1, t361);
-            let t365 = mul_add(xi4_3, phi_e4_1_3, t362);
-            let t366 = mul_add(xi4_5, phi_e4_1_5, t363);
-            let t367 = t364 + t365;
-            let t368 = mul_add(u4, gamma_e4_1, t366);
-            let t369 = t367 + t368;
-            let t370 = xi4_0 * phi_e4_2_0;
-            let t371 = xi4_2 * phi_e4_2_2;
-            let t372 = xi4_4 * phi_e4_2_4;
-            let t373 = mul_add(xi4_1, phi_e4_2_1, t370);
-            let t374 = mul_add(xi4_3, phi_e4_2_3, t371);
-            let t375 = mul_add(xi4_5, phi_e4_2_5, t372);
-            let t376 = t373 + t374;
-            let t377 = mul_add(u4, gamma_e4_2, t375);
-            let t378 = t376 + t377;
-            let t379 = xi4_0 * phi_e4_3_0;
-            let t380 = xi4_2 * phi_e4_3_2;
-            let t381 = xi4_4 * phi_e4_3_4;
-            let t382 = mul_add(xi4_1, phi_e4_3_1, t379);
-            let t383 = mul_add(xi4_3, phi_e4_3_3, t380);
-            let t384 = mul_add(xi4_5, phi_e4_3_5, t381);
-            let t385 = t382 + t383;
-            let t386 = mul_add(u4, gamma_e4_3, t384);
-            let t387 = t385 + t386;
-            let t388 = xi4_4 * phi_e4_4_4;
-            let t389 = mul_add(u4, gamma_e4_4, t388);
-            let t390 = y4 - t378;
-            let t391 = mul_add(t390, le4_0, t360);
-            let t392 = mul_add(t390, le4_1, t369);
-            let t393 = mul_add(t390, le4_2, t378);
-            let t394 = mul_add(t390, le4_3, t387);
-            let t395 = mul_add(t390, le4_4, t389);
-            let t396 = mul_add(t390, le4_5, xi4_5);
-            let t397 = rho4_2 * phi_r4_0_2;
-            let t398 = rho4_4 * phi_r4_0_4;
-            let t399 = mul_add(rho4_1, phi_r4_0_1, rho4_0);
-            let t400 = mul_add(rho4_3, phi_r4_0_3, t397);
-            let t401 = mul_add(rho4_5, phi_r4_0_5, t398);
-            let t402 = t399 + t400;
-            let t403 = t401 + t402;
-            let t404 = rho4_3 * phi_r4_1_3;
-            let t405 = mul_add(rho4_2, phi_r4_1_2, rho4_1);
-            let t406 = mul_add(rho4_4, phi_r4_1_4, t404);
+            let t356 = xi4_0 * phi_e4_0_0;
+            let t357 = xi4_2 * phi_e4_0_2;
+            let t358 = xi4_4 * phi_e4_0_4;
+            let t359 = mul_add(xi4_1, phi_e4_0_1, t356);
+            let t360 = mul_add(xi4_3, phi_e4_0_3, t357);
+            let t361 = mul_add(xi4_5, phi_e4_0_5, t358);
+            let t362 = t359 + t360;
+            let t363 = mul_add(u_held4, gamma_held4_0, t361);
+            let t364 = t362 + t363;
+            let t365 = xi4_0 * phi_e4_1_0;
+            let t366 = xi4_2 * phi_e4_1_2;
+            let t367 = xi4_4 * phi_e4_1_4;
+            let t368 = mul_add(xi4_1, phi_e4_1_1, t365);
+            let t369 = mul_add(xi4_3, phi_e4_1_3, t366);
+            let t370 = mul_add(xi4_5, phi_e4_1_5, t367);
+            let t371 = t368 + t369;
+            let t372 = mul_add(u_held4, gamma_held4_1, t370);
+            let t373 = t371 + t372;
+            let t374 = xi4_0 * phi_e4_2_0;
+            let t375 = xi4_2 * phi_e4_2_2;
+            let t376 = xi4_4 * phi_e4_2_4;
+            let t377 = mul_add(xi4_1, phi_e4_2_1, t374);
+            let t378 = mul_add(xi4_3, phi_e4_2_3, t375);
+            let t379 = mul_add(xi4_5, phi_e4_2_5, t376);
+            let t380 = t377 + t378;
+            let t381 = mul_add(u_held4, gamma_held4_2, t379);
+            let t382 = t380 + t381;
+            let t383 = xi4_0 * phi_e4_3_0;
+            let t384 = xi4_2 * phi_e4_3_2;
+            let t385 = xi4_4 * phi_e4_3_4;
+            let t386 = mul_add(xi4_1, phi_e4_3_1, t383);
+            let t387 = mul_add(xi4_3, phi_e4_3_3, t384);
+            let t388 = mul_add(xi4_5, phi_e4_3_5, t385);
+            let t389 = t386 + t387;
+            let t390 = mul_add(u_held4, gamma_held4_3, t388);
+            let t391 = t389 + t390;
+            let t392 = xi4_4 * phi_e4_4_4;
+            let t393 = mul_add(u_held4, gamma_held4_4, t392);
+            let t394 = y4 - t382;
+            let t395 = mul_add(t394, le4_0, t364);
+            let t396 = mul_add(t394, le4_1, t373);
+            let t397 = mul_add(t394, le4_2, t382);
+            let t398 = mul_add(t394, le4_3, t391);
+            let t399 = mul_add(t394, le4_4, t393);
+            let t400 = mul_add(t394, le4_5, xi4_5);
+            let t401 = rho4_2 * phi_r4_0_2;
+            let t402 = rho4_4 * phi_r4_0_4;
+            let t403 = mul_add(rho4_1, phi_r4_0_1, rho4_0);
+            let t404 = mul_add(rho4_3, phi_r4_0_3, t401);
+            let t405 = mul_add(rho4_5, phi_r4_0_5, t402);
+            let t406 = t403 + t404;
             let t407 = t405 + t406;
-            let t408 = mul_add(rho4_5, phi_r4_1_5, t407);
-            let t409 = rho4_4 * phi_r4_2_4;
-            let t410 = mul_add(rho4_3, phi_r4_2_3, rho4_2);
-            let t411 = mul_add(rho4_5, phi_r4_2_5, t409);
-            let t412 = t410 + t411;
-            let t413 = mul_add(rho4_4, phi_r4_3_4, rho4_3);
-            let t414 = mul_add(rho4_5, phi_r4_3_5, t413);
-            let t415 = mul_add(rho4_5, phi_r4_4_5, rho4_4);
-            let t416 = r4 - t403;
-            let t417 = mul_add(t416, lr4_0, t403);
-            let t418 = mul_add(t416, lr4_1, t408);
-            let t419 = mul_add(t416, lr4_2, t412);
-            let t420 = mul_add(t416, lr4_3, t414);
-            let t421 = mul_add(t416, lr4_4, t415);
-            let t422 = mul_add(t416, lr4_5, rho4_5);
-            // axis 4: control (56)
-            let t423 = t391 * neg_kx4_0;
-            let t424 = t393 * neg_kx4_2;
-            let t425 = t395 * neg_kx4_4;
-            let t426 = t417 * neg_kw2_4_0;
-            let t427 = t419 * neg_kw2_4_2;
-            let t428 = t421 * neg_kw2_4_4;
-            let t429 = mul_add(t392, neg_kx4_1, t423);
-            let t430 = mul_add(t394, neg_kx4_3, t424);
-            let t431 = mul_add(t396, neg_kw1_4, t425);
-            let t432 = mul_add(t418, neg_kw2_4_1, t426);
-            let t433 = mul_add(t420, neg_kw2_4_3, t427);
-            let t434 = mul_add(t422, neg_kw2_4_5, t428);
-            let t435 = t429 + t430;
-            let t436 = t431 + t432;
-            let t437 = t433 + t434;
-            let t438 = t435 + t436;
-            let t439 = t437 + t438;
+            let t408 = rho4_3 * phi_r4_1_3;
+            let t409 = mul_add(rho4_2, phi_r4_1_2, rho4_1);
+            let t410 = mul_add(rho4_4, phi_r4_1_4, t408);
+            let t411 = t409 + t410;
+            let t412 = mul_add(rho4_5, phi_r4_1_5, t411);
+            let t413 = rho4_4 * phi_r4_2_4;
+            let t414 = mul_add(rho4_3, phi_r4_2_3, rho4_2);
+            let t415 = mul_add(rho4_5, phi_r4_2_5, t413);
+            let t416 = t414 + t415;
+            let t417 = mul_add(rho4_4, phi_r4_3_4, rho4_3);
+            let t418 = mul_add(rho4_5, phi_r4_3_5, t417);
+            let t419 = mul_add(rho4_5, phi_r4_4_5, rho4_4);
+            let t420 = r4 - t407;
+            let t421 = mul_add(t420, lr4_0, t407);
+            let t422 = mul_add(t420, lr4_1, t412);
+            let t423 = mul_add(t420, lr4_2, t416);
+            let t424 = mul_add(t420, lr4_3, t418);
+            let t425 = mul_add(t420, lr4_4, t419);
+            let t426 = mul_add(t420, lr4_5, rho4_5);
+            // axis 4: control (56) on the estimates predicted over the delay
+            let t427 = t395 * neg_kp4_0;
+            let t428 = t397 * neg_kp4_2;
+            let t429 = t399 * neg_kp4_4;
+            let t430 = u4 * neg_ku4;
+            let t431 = t422 * neg_kw2p4_1;
+            let t432 = t424 * neg_kw2p4_3;
+            let t433 = mul_add(t396, neg_kp4_1, t427);
+            let t434 = mul_add(t398, neg_kp4_3, t428);
+            let t435 = mul_add(t400, neg_kp4_5, t429);
+            let t436 = mul_add(t421, neg_kw2p4_0, t430);
+            let t437 = mul_add(t423, neg_kw2p4_2, t431);
+            let t438 = mul_add(t425, neg_kw2p4_4, t432);
+            let t439 = t433 + t434;
+            let t440 = t435 + t436;
+            let t441 = t437 + t438;
+            let t442 = t439 + t440;
+            let t443 = mul_add(t426, neg_kw2p4_5, t441);
+            let t444 = t442 + t443;
             // axis 5: PI observer (current estimator) and reference observer
-            let t440 = xi5_0 * phi_e5_0_0;
-            let t441 = xi5_2 * phi_e5_0_2;
-            let t442 = xi5_4 * phi_e5_0_4;
-            let t443 = mul_add(xi5_1, phi_e5_0_1, t440);
-            let t444 = mul_add(xi5_3, phi_e5_0_3, t441);
-            let t445 = mul_add(xi5_5, phi_e5_0_5, t442);
-            let t446 = t443 + t444;
-            let t447 = mul_add(u5, gamma_e5_0, t445);
-            let t448 = t446 + t447;
-            let t449 = xi5_0 * phi_e5_1_0;
-            let t450 = xi5_2 * phi_e5_1_2;
-            let t451 = xi5_4 * phi_e5_1_4;
-            let t452 = mul_add(xi5_1, phi_e5_1_1, t449);
-            let t453 = mul_add(xi5_3, phi_e5_1_3, t450);
-            let t454 = mul_add(xi5_5, phi_e5_1_5, t451);
-            let t455 = t452 + t453;
-            let t456 = mul_add(u5, gamma_e5_1, t454);
-            let t457 = t455 + t456;
-            let t458 = xi5_0 * phi_e5_2_0;
-            let t459 = xi5_2 * phi_e5_2_2;
-            let t460 = xi5_4 * phi_e5_2_4;
-            let t461 = mul_add(xi5_1, phi_e5_2_1, t458);
-            let t462 = mul_add(xi5_3, phi_e5_2_3, t459);
-            let t463 = mul_add(xi5_5, phi_e5_2_5, t460);
-            let t464 = t461 + t462;
-            let t465 = mul_add(u5, gamma_e5_2, t463);
-            let t466 = t464 + t465;
-            let t467 = xi5_0 * phi_e5_3_0;
-            let t468 = xi5_2 * phi_e5_3_2;
-            let t469 = xi5_4 * phi_e5_3_4;
-            let t470 = mul_add(xi5_1, phi_e5_3_1, t467);
-            let t471 = mul_add(xi5_3, phi_e5_3_3, t468);
-            let t472 = mul_add(xi5_5, phi_e5_3_5, t469);
-            let t473 = t470 + t471;
-            let t474 = mul_add(u5, gamma_e5_3, t472);
-            let t475 = t473 + t474;
-            let t476 = xi5_4 * phi_e5_4_4;
-            let t477 = mul_add(u5, gamma_e5_4, t476);
-            let t478 = y5 - t466;
-            let t479 = mul_add(t478, le5_0, t448);
-            let t480 = mul_add(t478, le5_1, t457);
-            let t481 = mul_add(t478, le5_2, t466);
-            let t482 = mul_add(t478, le5_3, t475);
-            let t483 = mul_add(t478, le5_4, t477);
-            let t484 = mul_add(t478, le5_5, xi5_5);
-            let t485 = rho5_2 * phi_r5_0_2;
-            let t486 = rho5_4 * phi_r5_0_4;
-            let t487 = mul_add(rho5_1, phi_r5_0_1, rho5_0);
-            let t488 = mul_add(rho5_3, phi_r5_0_3, t485);
-            let t489 = mul_add(rho5_5, phi_r5_0_5, t486);
-            let t490 = t487 + t488;
-            let t491 = t489 + t490;
-            let t492 = rho5_3 * phi_r5_1_3;
-            let t493 = mul_add(rho5_2, phi_r5_1_2, rho5_1);
-            let t494 = mul_add(rho5_4, phi_r5_1_4, t492);
-            let t495 = t493 + t494;
-            let t496 = mul_add(rho5_5, phi_r5_1_5, t495);
-            let t497 = rho5_4 * phi_r5_2_4;
-            let t498 = mul_add(rho5_3, phi_r5_2_3, rho5_2);
-            let t499 = mul_add(rho5_5, phi_r5_2_5, t497);
+            let t445 = xi5_0 * phi_e5_0_0;
+            let t446 = xi5_2 * phi_e5_0_2;
+            let t447 = xi5_4 * phi_e5_0_4;
+            let t448 = mul_add(xi5_1, phi_e5_0_1, t445);
+            let t449 = mul_add(xi5_3, phi_e5_0_3, t446);
+            let t450 = mul_add(xi5_5, phi_e5_0_5, t447);
+            let t451 = t448 + t449;
+            let t452 = mul_add(u_held5, gamma_held5_0, t450);
+            let t453 = t451 + t452;
+            let t454 = xi5_0 * phi_e5_1_0;
+            let t455 = xi5_2 * phi_e5_1_2;
+            let t456 = xi5_4 * phi_e5_1_4;
+            let t457 = mul_add(xi5_1, phi_e5_1_1, t454);
+            let t458 = mul_add(xi5_3, phi_e5_1_3, t455);
+            let t459 = mul_add(xi5_5, phi_e5_1_5, t456);
+            let t460 = t457 + t458;
+            let t461 = mul_add(u_held5, gamma_held5_1, t459);
+            let t462 = t460 + t461;
+            let t463 = xi5_0 * phi_e5_2_0;
+            let t464 = xi5_2 * phi_e5_2_2;
+            let t465 = xi5_4 * phi_e5_2_4;
+            let t466 = mul_add(xi5_1, phi_e5_2_1, t463);
+            let t467 = mul_add(xi5_3, phi_e5_2_3, t464);
+            let t468 = mul_add(xi5_5, phi_e5_2_5, t465);
+            let t469 = t466 + t467;
+            let t470 = mul_add(u_held5, gamma_held5_2, t468);
+            let t471 = t469 + t470;
+            let t472 = xi5_0 * phi_e5_3_0;
+            let t473 = xi5_2 * phi_e5_3_2;
+            let t474 = xi5_4 * phi_e5_3_4;
+            let t475 = mul_add(xi5_1, phi_e5_3_1, t472);
+            let t476 = mul_add(xi5_3, phi_e5_3_3, t473);
+            let t477 = mul_add(xi5_5, phi_e5_3_5, t474);
+            let t478 = t475 + t476;
+            let t479 = mul_add(u_held5, gamma_held5_3, t477);
+            let t480 = t478 + t479;
+            let t481 = xi5_4 * phi_e5_4_4;
+            let t482 = mul_add(u_held5, gamma_held5_4, t481);
+            let t483 = y5 - t471;
+            let t484 = mul_add(t483, le5_0, t453);
+            let t485 = mul_add(t483, le5_1, t462);
+            let t486 = mul_add(t483, le5_2, t471);
+            let t487 = mul_add(t483, le5_3, t480);
+            let t488 = mul_add(t483, le5_4, t482);
+            let t489 = mul_add(t483, le5_5, xi5_5);
+            let t490 = rho5_2 * phi_r5_0_2;
+            let t491 = rho5_4 * phi_r5_0_4;
+            let t492 = mul_add(rho5_1, phi_r5_0_1, rho5_0);
+            let t493 = mul_add(rho5_3, phi_r5_0_3, t490);
+            let t494 = mul_add(rho5_5, phi_r5_0_5, t491);
+            let t495 = t492 + t493;
+            let t496 = t494 + t495;
+            let t497 = rho5_3 * phi_r5_1_3;
+            let t498 = mul_add(rho5_2, phi_r5_1_2, rho5_1);
+            let t499 = mul_add(rho5_4, phi_r5_1_4, t497);
             let t500 = t498 + t499;
-            let t501 = mul_add(rho5_4, phi_r5_3_4, rho5_3);
-            let t502 = mul_add(rho5_5, phi_r5_3_5, t501);
-            let t503 = mul_add(rho5_5, phi_r5_4_5, rho5_4);
-            let t504 = r5 - t491;
-            let t505 = mul_add(t504, lr5_0, t491);
-            let t506 = mul_add(t504, lr5_1, t496);
-            let t507 = mul_add(t504, lr5_2, t500);
-            let t508 = mul_add(t504, lr5_3, t502);
-            let t509 = mul_add(t504, lr5_4, t503);
-            let t510 = mul_add(t504, lr5_5, rho5_5);
+            let t501 = mul_add(rho5_5, phi_r5_1_5, t500);
+            let t502 = rho5_4 * phi_r5_2_4;
+            let t503 = mul_add(rho5_3, phi_r5_2_3, rho5_2);
+            let t504 = mul_add(rho5_5, phi_r5_2_5, t502);
+            let t505 = t503 + t504;
+            let t506 = mul_add(rho5_4, phi_r5_3_4, rho5_3);
+            let t507 = mul_add(rho5_5, phi_r5_3_5, t506);
+            let t508 = mul_add(rho5_5, phi_r5_4_5, rho5_4);
+            let t509 = r5 - t496;
+            let t510 = mul_add(t509, lr5_0, t496);
+            let t511 = mul_add(t509, lr5_1, t501);
+            let t512 = mul_add(t509, lr5_2, t505);
+            let t513 = mul_add(t509, lr5_3, t507);
+            let t514 = mul_add(t509, lr5_4, t508);
+            let t515 = mul_add(t509, lr5_5, rho5_5);
             (
-                t351,
-                t391,
-                t392,
-                t393,
-                t394,
+                t355,
                 t395,
                 t396,
-                t417,
-                t418,
-                t419,
-                t420,
+                t397,
+                t398,
+                t399,
+                t400,
                 t421,
                 t422,
-                t439,
-                t479,
-                t480,
-                t481,
-                t482,
-                t483,
+                t423,
+                t424,
+                t425,
+                t426,
+                t444,
                 t484,
-                t505,
-                t506,
-                t507,
-                t508,
-                t509,
+                t485,
+                t486,
+                t487,
+                t488,
+                t489,
                 t510,
+                t511,
+                t512,
+                t513,
+                t514,
+                t515,
             )
         };
         let (
-            t527,
-            t567,
-            t568,
-            t569,
-            t570,
-            t571,
-            t572,
-            t593,
-            t594,
-            t595,
-            t596,
-            t597,
-            t598,
-            t615,
+            t533,
+            t573,
+            t574,
+            t575,
+            t576,
+            t577,
+            t578,
+            t599,
+            t600,
+            t601,
+            t602,
+            t603,
+            t604,
+            t622,
         ) = {
-            // axis 5: control (56)
-            let t511 = t479 * neg_kx5_0;
-            let t512 = t481 * neg_kx5_2;
-            let t513 = t483 * neg_kx5_4;
-            let t514 = t505 * neg_kw2_5_0;
-            let t515 = t507 * neg_kw2_5_2;
-            let t516 = t509 * neg_kw2_5_4;
-            let t517 = mul_add(t480, neg_kx5_1, t511);
-            let t518 = mul_add(t482, neg_kx5_3, t512);
-            let t519 = mul_add(t484, neg_kw1_5, t513);
-            let t520 = mul_add(t506, neg_kw2_5_1, t514);
-            let t521 = mul_add(t508, neg_kw2_5_3, t515);
-            let t522 = mul_add(t510, neg_kw2_5_5, t516);
-            let t523 = t517 + t518;
-            let t524 = t519 + t520;
-            let t525 = t521 + t522;
-            let t526 = t523 + t524;
-            let t527 = t525 + t526;
+            // axis 5: control (56) on the estimates predicted over the delay
+            let t516 = t484 * neg_kp5_0;
+            let t517 = t486 * neg_kp5_2;
+            let t518 = t488 * neg_kp5_4;
+            let t519 = u5 * neg_ku5;
+            let t520 = t511 * neg_kw2p5_1;
+            let t521 = t513 * neg_kw2p5_3;
+            let t522 = mul_add(t485, neg_kp5_1, t516);
+            let t523 = mul_add(t487, neg_kp5_3, t517);
+            let t524 = mul_add(t489, neg_kp5_5, t518);
+            let t525 = mul_add(t510, neg_kw2p5_0, t519);
+            let t526 = mul_add(t512, neg_kw2p5_2, t520);
+            let t527 = mul_add(t514, neg_kw2p5_4, t521);
+            let t528 = t522 + t523;
+            let t529 = t524 + t525;
+            let t530 = t526 + t527;
+            let t531 = t528 + t529;
+            let t532 = mul_add(t515, neg_kw2p5_5, t530);
+            let t533 = t531 + t532;
             // axis 6: PI observer (current estimator) and reference observer
-            let t528 = xi6_0 * phi_e6_0_0;
-            let t529 = xi6_2 * phi_e6_0_2;
-            let t530 = xi6_4 * phi_e6_0_4;
-            let t531 = mul_add(xi6_1, phi_e6_0_1, t528);
-            let t532 = mul_add(xi6_3, phi_e6_0_3, t529);
-            let t533 = mul_add(xi6_5, phi_e6_0_5, t530);
-            let t534 = t531 + t532;
-            let t535 = mul_add(u6, gamma_e6_0, t533);
-            let t536 = t534 + t535;
-            let t537 = xi6_0 * phi_e6_1_0;
-            let t538 = xi6_2 * phi_e6_1_2;
-            let t539 = xi6_4 * phi_e6_1_4;
-            let t540 = mul_add(xi6_1, phi_e6_1_1, t537);
-            let t541 = mul_add(xi6_3, phi_e6_1_3, t538);
-            let t542 = mul_add(xi6_5, phi_e6_1_5, t539);
-            let t543 = t540 + t541;
-            let t544 = mul_add(u6, gamma_e6_1, t542);
-            let t545 = t543 + t544;
-            let t546 = xi6_0 * phi_e6_2_0;
-            let t547 = xi6_2 * phi_e6_2_2;
-            let t548 = xi6_4 * phi_e6_2_4;
-            let t549 = mul_add(xi6_1, phi_e6_2_1, t546);
-            let t550 = mul_add(xi6_3, phi_e6_2_3, t547);
-            let t551 = mul_add(xi6_5, phi_e6_2_5, t548);
-            let t552 = t549 + t550;
-            let t553 = mul_add(u6, gamma_e6_2, t551);
-            let t554 = t552 + t553;
-            let t555 = xi6_0 * phi_e6_3_0;
-            let t556 = xi6_2 * phi_e6_3_2;
-            let t557 = xi6_4 * phi_e6_3_4;
-            let t558 = mul_add(xi6_1, phi_e6_3_1, t555);
-            let t559 = mul_add(xi6_3, phi_e6_3_3, t556);
-            let t560 = mul_add(xi6_5, phi_e6_3_5, t557);
-            let t561 = t558 + t559;
-            let t562 = mul_add(u6, gamma_e6_3, t560);
-            let t563 = t561 + t562;
-            let t564 = xi6_4 * phi_e6_4_4;
-            let t565 = mul_add(u6, gamma_e6_4, t564);
-            let t566 = y6 - t554;
-            let t567 = mul_add(t566, le6_0, t536);
-            let t568 = mul_add(t566, le6_1, t545);
-            let t569 = mul_add(t566, le6_2, t554);
-            let t570 = mul_add(t566, le6_3, t563);
-            let t571 = mul_add(t566, le6_4, t565);
-            let t572 = mul_add(t566, le6_5, xi6_5);
-            let t573 = rho6_2 * phi_r6_0_2;
-            let t574 = rho6_4 * phi_r6_0_4;
-            let t575 = mul_add(rho6_1, phi_r6_0_1, rho6_0);
-            let t576 = mul_add(rho6_3, phi_r6_0_3, t573);
-            let t577 = mul_add(rho6_5, phi_r6_0_5, t574);
-            let t578 = t575 + t576;
-            let t579 = t577 + t578;
-            let t580 = rho6_3 * phi_r6_1_3;
-            let t581 = mul_add(rho6_2, phi_r6_1_2, rho6_1);
-            let t582 = mul_add(rho6_4, phi_r6_1_4, t580);
-            let t583 = t581 + t582;
-            let t584 = mul_add(rho6_5, phi_r6_1_5, t583);
-            let t585 = rho6_4 * phi_r6_2_4;
-            let t586 = mul_add(rho6_3, phi_r6_2_3, rho6_2);
-            let t587 = mul_add(rho6_5, phi_r6_2_5, t585);
-            let t588 = t586 + t587;
-            let t589 = mul_add(rho6_4, phi_r6_3_4, rho6_3);
-            let t590 = mul_add(rho6_5, phi_r6_3_5, t589);
-            let t591 = mul_add(rho6_5, phi_r6_4_5, rho6_4);
-            let t592 = r6 - t579;
-            let t593 = mul_add(t592, lr6_0, t579);
-            let t594 = mul_add(t592, lr6_1, t584);
-            let t595 = mul_add(t592, lr6_2, t588);
-            let t596 = mul_add(t592, lr6_3, t590);
-            let t597 = mul_add(t592, lr6_4, t591);
-            let t598 = mul_add(t592, lr6_5, rho6_5);
-            // axis 6: control (56)
-            let t599 = t567 * neg_kx6_0;
-            let t600 = t569 * neg_kx6_2;
-            let t601 = t571 * neg_kx6_4;
-            let t602 = t593 * neg_kw2_6_0;
-            let t603 = t595 * neg_kw2_6_2;
-            let t604 = t597 * neg_kw2_6_4;
-            let t605 = mul_add(t568, neg_kx6_1, t599);
-            let t606 = mul_add(t570, neg_kx6_3, t600);
-            let t607 = mul_add(t572, neg_kw1_6, t601);
-            let t608 = mul_add(t594, neg_kw2_6_1, t602);
-            let t609 = mul_add(t596, neg_kw2_6_3, t603);
-            let t610 = mul_add(t598, neg_kw2_6_5, t604);
-            let t611 = t605 + t606;
-            let t612 = t607 + t608;
-            let t613 = t609 + t610;
-            let t614 = t611 + t612;
-            let t615 = t613 + t614;
+            let t534 = xi6_0 * phi_e6_0_0;
+            let t535 = xi6_2 * phi_e6_0_2;
+            let t536 = xi6_4 * phi_e6_0_4;
+            let t537 = mul_add(xi6_1, phi_e6_0_1, t534);
+            let t538 = mul_add(xi6_3, phi_e6_0_3, t535);
+            let t539 = mul_add(xi6_5, phi_e6_0_5, t536);
+            let t540 = t537 + t538;
+            let t541 = mul_add(u_held6, gamma_held6_0, t539);
+            let t542 = t540 + t541;
+            let t543 = xi6_0 * phi_e6_1_0;
+            let t544 = xi6_2 * phi_e6_1_2;
+            let t545 = xi6_4 * phi_e6_1_4;
+            let t546 = mul_add(xi6_1, phi_e6_1_1, t543);
+            let t547 = mul_add(xi6_3, phi_e6_1_3, t544);
+            let t548 = mul_add(xi6_5, phi_e6_1_5, t545);
+            let t549 = t546 + t547;
+            let t550 = mul_add(u_held6, gamma_held6_1, t548);
+            let t551 = t549 + t550;
+            let t552 = xi6_0 * phi_e6_2_0;
+            let t553 = xi6_2 * phi_e6_2_2;
+            let t554 = xi6_4 * phi_e6_2_4;
+            let t555 = mul_add(xi6_1, phi_e6_2_1, t552);
+            let t556 = mul_add(xi6_3, phi_e6_2_3, t553);
+            let t557 = mul_add(xi6_5, phi_e6_2_5, t554);
+            let t558 = t555 + t556;
+            let t559 = mul_add(u_held6, gamma_held6_2, t557);
+            let t560 = t558 + t559;
+            let t561 = xi6_0 * phi_e6_3_0;
+            let t562 = xi6_2 * phi_e6_3_2;
+            let t563 = xi6_4 * phi_e6_3_4;
+            let t564 = mul_add(xi6_1, phi_e6_3_1, t561);
+            let t565 = mul_add(xi6_3, phi_e6_3_3, t562);
+            let t566 = mul_add(xi6_5, phi_e6_3_5, t563);
+            let t567 = t564 + t565;
+            let t568 = mul_add(u_held6, gamma_held6_3, t566);
+            let t569 = t567 + t568;
+            let t570 = xi6_4 * phi_e6_4_4;
+            let t571 = mul_add(u_held6, gamma_held6_4, t570);
+            let t572 = y6 - t560;
+            let t573 = mul_add(t572, le6_0, t542);
+            let t574 = mul_add(t572, le6_1, t551);
+            let t575 = mul_add(t572, le6_2, t560);
+            let t576 = mul_add(t572, le6_3, t569);
+            let t577 = mul_add(t572, le6_4, t571);
+            let t578 = mul_add(t572, le6_5, xi6_5);
+            let t579 = rho6_2 * phi_r6_0_2;
+            let t580 = rho6_4 * phi_r6_0_4;
+            let t581 = mul_add(rho6_1, phi_r6_0_1, rho6_0);
+            let t582 = mul_add(rho6_3, phi_r6_0_3, t579);
+            let t583 = mul_add(rho6_5, phi_r6_0_5, t580);
+            let t584 = t581 + t582;
+            let t585 = t583 + t584;
+            let t586 = rho6_3 * phi_r6_1_3;
+            let t587 = mul_add(rho6_2, phi_r6_1_2, rho6_1);
+            let t588 = mul_add(rho6_4, phi_r6_1_4, t586);
+            let t589 = t587 + t588;
+            let t590 = mul_add(rho6_5, phi_r6_1_5, t589);
+            let t591 = rho6_4 * phi_r6_2_4;
+            let t592 = mul_add(rho6_3, phi_r6_2_3, rho6_2);
+            let t593 = mul_add(rho6_5, phi_r6_2_5, t591);
+            let t594 = t592 + t593;
+            let t595 = mul_add(rho6_4, phi_r6_3_4, rho6_3);
+            let t596 = mul_add(rho6_5, phi_r6_3_5, t595);
+            let t597 = mul_add(rho6_5, phi_r6_4_5, rho6_4);
+            let t598 = r6 - t585;
+            let t599 = mul_add(t598, lr6_0, t585);
+            let t600 = mul_add(t598, lr6_1, t590);
+            let t601 = mul_add(t598, lr6_2, t594);
+            let t602 = mul_add(t598, lr6_3, t596);
+            let t603 = mul_add(t598, lr6_4, t597);
+            let t604 = mul_add(t598, lr6_5, rho6_5);
+            // axis 6: control (56) on the estimates predicted over the delay
+            let t605 = t573 * neg_kp6_0;
+            let t606 = t575 * neg_kp6_2;
+            let t607 = t577 * neg_kp6_4;
+            let t608 = u6 * neg_ku6;
+            let t609 = t600 * neg_kw2p6_1;
+            let t610 = t602 * neg_kw2p6_3;
+            let t611 = mul_add(t574, neg_kp6_1, t605);
+            let t612 = mul_add(t576, neg_kp6_3, t606);
+            let t613 = mul_add(t578, neg_kp6_5, t607);
+            let t614 = mul_add(t599, neg_kw2p6_0, t608);
+            let t615 = mul_add(t601, neg_kw2p6_2, t609);
+            let t616 = mul_add(t603, neg_kw2p6_4, t610);
+            let t617 = t611 + t612;
+            let t618 = t613 + t614;
+            let t619 = t615 + t616;
+            let t620 = t617 + t618;
+            let t621 = mul_add(t604, neg_kw2p6_5, t619);
+            let t622 = t620 + t621;
             (
-                t527,
-                t567,
-                t568,
-                t569,
-                t570,
-                t571,
-                t572,
-                t593,
-                t594,
-                t595,
-                t596,
-                t597,
-                t598,
-                t615,
+                t533,
+                t573,
+                t574,
+                t575,
+                t576,
+                t577,
+                t578,
+                t599,
+                t600,
+                t601,
+                t602,
+                t603,
+                t604,
+                t622,
             )
         };
         let xi = [
             [t39, t40, t41, t42, t43, t44],
-            [t127, t128, t129, t130, t131, t132],
-            [t215, t216, t217, t218, t219, t220],
-            [t303, t304, t305, t306, t307, t308],
-            [t391, t392, t393, t394, t395, t396],
-            [t479, t480, t481, t482, t483, t484],
-            [t567, t568, t569, t570, t571, t572],
+            [t128, t129, t130, t131, t132, t133],
+            [t217, t218, t219, t220, t221, t222],
+            [t306, t307, t308, t309, t310, t311],
+            [t395, t396, t397, t398, t399, t400],
+            [t484, t485, t486, t487, t488, t489],
+            [t573, t574, t575, t576, t577, t578],
         ];
         let rho = [
             [t65, t66, t67, t68, t69, t70],
-            [t153, t154, t155, t156, t157, t158],
-            [t241, t242, t243, t244, t245, t246],
-            [t329, t330, t331, t332, t333, t334],
-            [t417, t418, t419, t420, t421, t422],
-            [t505, t506, t507, t508, t509, t510],
-            [t593, t594, t595, t596, t597, t598],
+            [t154, t155, t156, t157, t158, t159],
+            [t243, t244, t245, t246, t247, t248],
+            [t332, t333, t334, t335, t336, t337],
+            [t421, t422, t423, t424, t425, t426],
+            [t510, t511, t512, t513, t514, t515],
+            [t599, t600, t601, t602, t603, t604],
         ];
-        let u = [t87, t175, t263, t351, t439, t527, t615];
+        let u = [
+            jointgen_runtime::saturate(t88, 4.35),
+            jointgen_runtime::saturate(t177, 4.35),
+            jointgen_runtime::saturate(t266, 4.35),
+            jointgen_runtime::saturate(t355, 4.35),
+            jointgen_runtime::saturate(t444, 1.5),
+            jointgen_runtime::saturate(t533, 1.5),
+            jointgen_runtime::saturate(t622, 1.5),
+        ];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -37822,6 +38112,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         self.u = u;
         Ok(vector(u))
     }

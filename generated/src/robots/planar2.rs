@@ -12,8 +12,8 @@
 ///
 /// State x = (q, q', p, p', m), stacked by kind. Joint order (of every vector):
 ///
-/// 0. `shoulder` (revolute, rad), measured on the link side (y = q)
-/// 1. `elbow` (revolute, rad), measured on the link side (y = q)
+/// 0. `shoulder` (revolute, rad), measured on the motor side (y = p)
+/// 1. `elbow` (revolute, rad), measured on the motor side (y = p)
 ///
 /// Exact linearization (Section 3) takes the output y = q: there are no zero dynamics.
 /// With y = p the zero dynamics would be only marginally stable (Lyapunov), so it is
@@ -22,7 +22,7 @@
 /// the description chooses.
 ///
 /// Operation counts (CasADi's way): control (6) 405, (6)+(8) 435, a6 401, M + h 38, one
-/// independent-controller step 268.
+/// independent-controller step 272.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Planar2;
 use jointgen_runtime::libm;
@@ -51,13 +51,13 @@ pub const SAMPLE_TIME: f64 = 0.001;
 
 /// The computation delay (s) the design was checked for (`[design] delay`):
 /// u(k) reaches the drive this long after y(k) was sampled.
-pub const DELAY: f64 = 0.0;
+pub const DELAY: f64 = 0.001;
 
 /// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
-pub const VOLTAGE_LIMIT: [f64; N] = [f64::INFINITY, f64::INFINITY];
+pub const VOLTAGE_LIMIT: [f64; N] = [45.0, 10.0];
 
 /// Whether each joint is measured on the motor side (y = p).
-pub const MEASURED_MOTOR: [bool; N] = [false, false];
+pub const MEASURED_MOTOR: [bool; N] = [true, true];
 
 /// Gains k0..k4 of the tracking law (8) per joint.
 pub const TRACKING_GAINS: [[f64; 5]; N] = [
@@ -1790,11 +1790,11 @@ pub const NOMINAL_PARAMS: PlantParams<N> = PlantParams {
 
 /// Axis 0 (`shoulder`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_SHOULDER: [f64; 5] = [
-    49.18446789081886,
-    5.615474739454091,
-    16.843052109181116,
-    2.539215260545906,
-    -0.006249999999999925,
+    38.64378030188327,
+    0.25200431542849433,
+    -37.49158781141441,
+    0.028395260545905677,
+    -0.28374999999999995,
 ];
 
 /// The former name of [`KX_SHOULDER`].
@@ -1804,7 +1804,7 @@ pub const KX_SHOULDER: [f64; 5] = [
 pub const KX_0: [f64; 5] = KX_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_SHOULDER: f64 = -0.5779652605459057;
+pub const KW1_SHOULDER: f64 = -0.02879206094292801;
 
 /// The former name of [`KW1_SHOULDER`].
 #[deprecated(
@@ -1814,12 +1814,12 @@ pub const KW1_0: f64 = KW1_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_SHOULDER: [f64; 6] = [
-    -66.02751999999997,
-    -8.253439999999994,
-    -0.412672,
-    -0.010316800000000003,
-    -0.00012896,
-    -6.448000000000001e-7,
+    -1.1521924904688559,
+    -0.32364957597440003,
+    -0.036365120896000025,
+    -0.0020429843200000003,
+    -5.7387200000000025e-5,
+    -6.448000000000002e-7,
 ];
 
 /// The former name of [`KW2_SHOULDER`].
@@ -1890,12 +1890,12 @@ pub const GAMMA_E_0: [f64; 6] = GAMMA_E_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_SHOULDER: [f64; 6] = [
-    0.9899230031402028,
-    1428.8397540869494,
-    -194801.3018352376,
-    1818316.973229464,
-    -6553896.167235854,
-    -39733676.844551675,
+    167.23171758582313,
+    41424.84151830623,
+    0.9157106705265697,
+    836.3468037414598,
+    -642.9999742583943,
+    -3092358.4479992217,
 ];
 
 /// The former name of [`LE_SHOULDER`].
@@ -1929,12 +1929,12 @@ pub const PHI_R_0: [[f64; 6]; 6] = PHI_R_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_SHOULDER: [f64; 6] = [
-    0.9092820467105874,
-    834.4710120254135,
-    425593.30351636227,
-    124236961.60190654,
-    19515678381.93596,
-    1283971090013.616,
+    0.234326928534626,
+    26.03880785082485,
+    1544.0776807826016,
+    51515.74257783175,
+    916768.4326153741,
+    6798244.060354689,
 ];
 
 /// The former name of [`LR_SHOULDER`].
@@ -1943,92 +1943,11 @@ pub const LR_SHOULDER: [f64; 6] = [
 )]
 pub const LR_0: [f64; 6] = LR_SHOULDER;
 
-/// Axis 0 (`shoulder`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
-pub const REVERSE_KX_SHOULDER: [f64; 5] = [
-    49.18446789081886,
-    5.615474739454091,
-    16.843052109181116,
-    2.539215260545906,
-    -0.006249999999999925,
-];
+/// Axis 0 (`shoulder`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_SHOULDER: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
-/// The former name of [`REVERSE_KX_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KX_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KX_0: [f64; 5] = REVERSE_KX_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: K_w1 (regulator equations (36), (37)).
-pub const REVERSE_KW1_SHOULDER: f64 = 1.0;
-
-/// The former name of [`REVERSE_KW1_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW1_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW1_0: f64 = REVERSE_KW1_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: K_w2 (regulator equations (36), (37)).
-pub const REVERSE_KW2_SHOULDER: [f64; 6] = [
-    -66.02751999999997,
-    -8.253439999999994,
-    -0.412672,
-    -0.010316800000000003,
-    -0.00012896,
-    -6.448000000000001e-7,
-];
-
-/// The former name of [`REVERSE_KW2_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW2_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW2_0: [f64; 6] = REVERSE_KW2_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: ZOH model Phi_e of the extended plant [x, w1].
-pub const REVERSE_PHI_E_SHOULDER: [[f64; 6]; 6] = [
-    [
-        0.9998449494502318,
-        0.0009999483116442942,
-        0.00015505054976777368,
-        5.165606512035896e-8,
-        1.5520341941541021e-10,
-        1.2499038606692337e-11,
-    ],
-    [
-        -0.31002852473928044,
-        0.9998449494502321,
-        0.3100285247392805,
-        0.0001549214096050692,
-        6.146601302074392e-7,
-        6.208136754213888e-8,
-    ],
-    [
-        0.001248666561416779,
-        4.163478848534417e-7,
-        0.9987513334385832,
-        0.0009983349532631423,
-        5.847155158544893e-6,
-        7.926782029544027e-7,
-    ],
-    [
-        2.4957082429950597,
-        0.0012486665614167792,
-        -2.4957082429950597,
-        0.9962554960554254,
-        0.0113097558840803,
-        0.002338862063417957,
-    ],
-    [0.0, 0.0, 0.0, 0.0, 0.8187307530779818, 0.3625384938440363],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-
-/// The former name of [`REVERSE_PHI_E_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_E_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_E_0: [[f64; 6]; 6] = REVERSE_PHI_E_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: ZOH input column Gamma_e.
-pub const REVERSE_GAMMA_E_SHOULDER: [f64; 6] = [
+/// Axis 0 (`shoulder`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_SHOULDER: [f64; 6] = [
     1.2499038606692337e-11,
     6.208136754213888e-8,
     7.926782029544027e-7,
@@ -2037,74 +1956,36 @@ pub const REVERSE_GAMMA_E_SHOULDER: [f64; 6] = [
     0.0,
 ];
 
-/// The former name of [`REVERSE_GAMMA_E_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_GAMMA_E_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_GAMMA_E_0: [f64; 6] = REVERSE_GAMMA_E_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: current-estimator gain L_e (poles exp(s Ts)).
-pub const REVERSE_LE_SHOULDER: [f64; 6] = [
-    0.9899230032155032,
-    1428.839754087063,
-    3867.0823875206497,
-    1818316.9732294646,
-    33179780.677315824,
-    19866838.422275856,
+/// Axis 0 (`shoulder`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_SHOULDER: [f64; 6] = [
+    38.58371183013399,
+    0.29062687155832584,
+    -37.431519339665144,
+    -0.009099191135280578,
+    -0.23221276595725962,
+    -0.02921284351079304,
 ];
 
-/// The former name of [`REVERSE_LE_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LE_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LE_0: [f64; 6] = REVERSE_LE_SHOULDER;
+/// Axis 0 (`shoulder`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_SHOULDER: f64 = -0.10283358766724322;
 
-/// Axis 0 (`shoulder`), the reverse-linearization variant: reference model exp(W2 Ts) of (54).
-pub const REVERSE_PHI_R_SHOULDER: [[f64; 6]; 6] = [
-    [
-        1.0,
-        0.001,
-        5e-7,
-        1.6666666666666663e-10,
-        4.166666666666664e-14,
-        8.333333333333323e-18,
-    ],
-    [0.0, 1.0, 0.001, 5e-7, 1.6666666666666663e-10, 4.166666666666664e-14],
-    [0.0, 0.0, 1.0, 0.001, 5e-7, 1.6666666666666663e-10],
-    [0.0, 0.0, 0.0, 1.0, 0.001, 5e-7],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.001],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+/// Axis 0 (`shoulder`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_SHOULDER: [f64; 6] = [
+    -1.1521924904688559,
+    -0.32480176846486886,
+    -0.036689346568219657,
+    -0.002079511457716069,
+    -5.944842087005204e-5,
+    -7.032147665084835e-7,
 ];
-
-/// The former name of [`REVERSE_PHI_R_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_R_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_R_0: [[f64; 6]; 6] = REVERSE_PHI_R_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: reference current-estimator gain L_r of (55).
-pub const REVERSE_LR_SHOULDER: [f64; 6] = [
-    0.9092820467105874,
-    834.4710120254135,
-    425593.30351636227,
-    124236961.60190654,
-    19515678381.93596,
-    1283971090013.616,
-];
-
-/// The former name of [`REVERSE_LR_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LR_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LR_0: [f64; 6] = REVERSE_LR_SHOULDER;
 
 /// Axis 1 (`elbow`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_ELBOW: [f64; 5] = [
-    85.54466666666667,
-    -0.6173333333333334,
-    -80.08333333333333,
-    1.2341666666666666,
-    -0.008333333333333333,
+    61.891360848622945,
+    -0.8295849403733335,
+    -47.13097066666669,
+    2.26142,
+    0.13833333333333334,
 ];
 
 /// The former name of [`KX_ELBOW`].
@@ -2114,7 +1995,7 @@ pub const KX_ELBOW: [f64; 5] = [
 pub const KX_1: [f64; 5] = KX_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_ELBOW: f64 = -0.12444444444444445;
+pub const KW1_ELBOW: f64 = -0.49079352888888866;
 
 /// The former name of [`KW1_ELBOW`].
 #[deprecated(
@@ -2124,12 +2005,12 @@ pub const KW1_1: f64 = KW1_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_ELBOW: [f64; 6] = [
-    -5.4613333333333385,
-    -0.6826666666666665,
-    -0.03413333333333333,
-    -0.0008533333333333333,
-    -1.0666666666666669e-5,
-    -5.333333333333334e-8,
+    -14.760390181956257,
+    -1.5123350596266667,
+    -0.06198094506666666,
+    -0.0012701013333333334,
+    -1.3013333333333333e-5,
+    -5.3333333333333334e-8,
 ];
 
 /// The former name of [`KW2_ELBOW`].
@@ -2200,12 +2081,12 @@ pub const GAMMA_E_1: [f64; 6] = GAMMA_E_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_ELBOW: [f64; 6] = [
-    0.797598109258134,
-    488.47839833290345,
-    -117.63285330115669,
-    9259.492080617474,
-    -35.8021188001575,
-    -26803.50668244088,
+    125.3245039548144,
+    32165.03913584932,
+    0.927014902316847,
+    886.790124827705,
+    -497.7104685153806,
+    -245887.61734856074,
 ];
 
 /// The former name of [`LE_ELBOW`].
@@ -2239,12 +2120,12 @@ pub const PHI_R_1: [[f64; 6]; 6] = PHI_R_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_ELBOW: [f64; 6] = [
-    0.9092820467105874,
-    834.4710120254135,
-    425593.30351636227,
-    124236961.60190654,
-    19515678381.93596,
-    1283971090013.616,
+    0.519053864714222,
+    156.95400919087734,
+    25421.044012639,
+    2319988.8498015883,
+    113019305.82054679,
+    2295213094.9955783,
 ];
 
 /// The former name of [`LR_ELBOW`].
@@ -2253,92 +2134,11 @@ pub const LR_ELBOW: [f64; 6] = [
 )]
 pub const LR_1: [f64; 6] = LR_ELBOW;
 
-/// Axis 1 (`elbow`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
-pub const REVERSE_KX_ELBOW: [f64; 5] = [
-    85.54466666666667,
-    -0.6173333333333334,
-    -80.08333333333333,
-    1.2341666666666666,
-    -0.008333333333333333,
-];
+/// Axis 1 (`elbow`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_ELBOW: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
-/// The former name of [`REVERSE_KX_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KX_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KX_1: [f64; 5] = REVERSE_KX_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: K_w1 (regulator equations (36), (37)).
-pub const REVERSE_KW1_ELBOW: f64 = 1.0;
-
-/// The former name of [`REVERSE_KW1_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW1_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW1_1: f64 = REVERSE_KW1_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: K_w2 (regulator equations (36), (37)).
-pub const REVERSE_KW2_ELBOW: [f64; 6] = [
-    -5.4613333333333385,
-    -0.6826666666666665,
-    -0.03413333333333333,
-    -0.0008533333333333333,
-    -1.0666666666666669e-5,
-    -5.333333333333334e-8,
-];
-
-/// The former name of [`REVERSE_KW2_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW2_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW2_1: [f64; 6] = REVERSE_KW2_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: ZOH model Phi_e of the extended plant [x, w1].
-pub const REVERSE_PHI_E_ELBOW: [[f64; 6]; 6] = [
-    [
-        0.9987506507108748,
-        0.0009995834634897588,
-        0.0012493492891249279,
-        4.1627627794495505e-7,
-        2.5015890276018982e-9,
-        1.5110090061970415e-10,
-    ],
-    [
-        -2.4973976226821026,
-        0.9987506507108749,
-        2.4973976226821026,
-        0.0012483085984300658,
-        9.906589143103498e-6,
-        7.504767082805695e-7,
-    ],
-    [
-        0.001872462897645099,
-        6.244144169174327e-7,
-        0.9981275371023547,
-        0.0009981270167523566,
-        1.1693060441879984e-5,
-        1.1889417980730396e-6,
-    ],
-    [
-        3.7414152767790427,
-        0.001872462897645099,
-        -3.7414152767790423,
-        0.9956322195604741,
-        0.02261456333043291,
-        0.003507918132563994,
-    ],
-    [0.0, 0.0, 0.0, 0.0, 0.8187307530779817, 0.27190387038302716],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-
-/// The former name of [`REVERSE_PHI_E_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_E_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_E_1: [[f64; 6]; 6] = REVERSE_PHI_E_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: ZOH input column Gamma_e.
-pub const REVERSE_GAMMA_E_ELBOW: [f64; 6] = [
+/// Axis 1 (`elbow`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_ELBOW: [f64; 6] = [
     1.5110090061970415e-10,
     7.504767082805695e-7,
     1.1889417980730396e-6,
@@ -2347,66 +2147,28 @@ pub const REVERSE_GAMMA_E_ELBOW: [f64; 6] = [
     0.0,
 ];
 
-/// The former name of [`REVERSE_GAMMA_E_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_GAMMA_E_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_GAMMA_E_1: [f64; 6] = REVERSE_GAMMA_E_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: current-estimator gain L_e (poles exp(s Ts)).
-pub const REVERSE_LE_ELBOW: [f64; 6] = [
-    0.7975981092584876,
-    488.4783983329042,
-    61.057191248449314,
-    9259.492080617481,
-    26767.70456364076,
-    17869.004454960592,
+/// Axis 1 (`elbow`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_ELBOW: [f64; 6] = [
+    72.2585007201553,
+    -0.7624779223922231,
+    -57.49811053819904,
+    2.2034901047014195,
+    0.16383961116339088,
+    -0.477511938072942,
 ];
 
-/// The former name of [`REVERSE_LE_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LE_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LE_1: [f64; 6] = REVERSE_LE_ELBOW;
+/// Axis 1 (`elbow`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_ELBOW: f64 = 0.04548959574631735;
 
-/// Axis 1 (`elbow`), the reverse-linearization variant: reference model exp(W2 Ts) of (54).
-pub const REVERSE_PHI_R_ELBOW: [[f64; 6]; 6] = [
-    [
-        1.0,
-        0.001,
-        5e-7,
-        1.6666666666666663e-10,
-        4.166666666666664e-14,
-        8.333333333333323e-18,
-    ],
-    [0.0, 1.0, 0.001, 5e-7, 1.6666666666666663e-10, 4.166666666666664e-14],
-    [0.0, 0.0, 1.0, 0.001, 5e-7, 1.6666666666666663e-10],
-    [0.0, 0.0, 0.0, 1.0, 0.001, 5e-7],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.001],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+/// Axis 1 (`elbow`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_ELBOW: [f64; 6] = [
+    -14.760390181956257,
+    -1.5270954498086229,
+    -0.06350066032138431,
+    -0.0013328409059948437,
+    -1.4314677810059528e-5,
+    -6.699211062780851e-8,
 ];
-
-/// The former name of [`REVERSE_PHI_R_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_R_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_R_1: [[f64; 6]; 6] = REVERSE_PHI_R_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: reference current-estimator gain L_r of (55).
-pub const REVERSE_LR_ELBOW: [f64; 6] = [
-    0.9092820467105874,
-    834.4710120254135,
-    425593.30351636227,
-    124236961.60190654,
-    19515678381.93596,
-    1283971090013.616,
-];
-
-/// The former name of [`REVERSE_LR_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LR_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LR_1: [f64; 6] = REVERSE_LR_ELBOW;
 
 /// The per-axis sampled controller of Section 5 for every joint, fed only by the
 /// measurement: discrete current estimators (predict with the applied u, correct
@@ -2419,11 +2181,12 @@ pub struct Controller {
     xi: [[f64; 6]; N],
     rho: [[f64; 6]; N],
     u: [f64; N],
+    u_held: [f64; N],
 }
 
 impl Controller {
     /// Whether the reverse-linearization variant is offered for every axis.
-    pub const REVERSE_LINEARIZATION_OFFERED: bool = true;
+    pub const REVERSE_LINEARIZATION_OFFERED: bool = false;
 
     /// A controller of `variant` at rest at the origin; call
     /// [`reset`](Self::reset) before the first step.
@@ -2433,6 +2196,7 @@ impl Controller {
             xi: [[0.0; 6]; N],
             rho: [[0.0; 6]; N],
             u: [0.0; N],
+            u_held: [0.0; N],
         }
     }
 
@@ -2478,17 +2242,13 @@ impl Controller {
     pub fn lost_cycle(&mut self) -> Result<(), Error> {
         let independent = (
             [PHI_E_SHOULDER, PHI_E_ELBOW],
-            [GAMMA_E_SHOULDER, GAMMA_E_ELBOW],
+            [DELAY_GAMMA_NOW_SHOULDER, DELAY_GAMMA_NOW_ELBOW],
             [PHI_R_SHOULDER, PHI_R_ELBOW],
+            [DELAY_GAMMA_HELD_SHOULDER, DELAY_GAMMA_HELD_ELBOW],
         );
-        let reverse = (
-            [REVERSE_PHI_E_SHOULDER, REVERSE_PHI_E_ELBOW],
-            [REVERSE_GAMMA_E_SHOULDER, REVERSE_GAMMA_E_ELBOW],
-            [REVERSE_PHI_R_SHOULDER, REVERSE_PHI_R_ELBOW],
-        );
-        let (phi_e, gamma_e, phi_r) = match self.variant {
+        let (phi_e, gamma_e, phi_r, gamma_held) = match self.variant {
             Variant::Independent => independent,
-            Variant::ReverseLinearization => reverse,
+            Variant::ReverseLinearization => return Err(Error::NotOffered),
         };
         let mut xi = self.xi;
         let mut rho = self.rho;
@@ -2509,6 +2269,15 @@ impl Controller {
                 *re = row_ref.iter().zip(r0.iter()).map(|(a, b)| a * b).sum::<f64>();
             }
         }
+        for ((x, held), (&uh, _)) in xi
+            .iter_mut()
+            .zip(gamma_held.iter())
+            .zip(self.u_held.iter().zip(self.u.iter()))
+        {
+            for (xe, &h) in x.iter_mut().zip(held.iter()) {
+                *xe += h * uh;
+            }
+        }
         if !(xi.iter().flatten().all(|v| v.is_finite())
             && rho.iter().flatten().all(|v| v.is_finite()))
         {
@@ -2516,6 +2285,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -2536,7 +2306,6 @@ impl Controller {
             return Err(Error::NonFiniteInput);
         }
         let stiffness: [f64; N] = [200.0, 150.0];
-        let reverse = self.variant == Variant::ReverseLinearization;
         let yv = array(y);
         let mut q = yv;
         let mut nq = array(&gravity(&vector(q))?);
@@ -2554,11 +2323,7 @@ impl Controller {
         }
         let r = array(r);
         {
-            let (per, per_u) = if reverse {
-                ([0.0, 0.0, 0.0, 0.0, 0.0, -0.5], 0.5)
-            } else {
-                ([0.0, 0.0, 0.005, 0.0, 1.0, 1.0], 0.5)
-            };
+            let (per, per_u) = ([0.0, 0.0, 0.005, 0.0, 1.0, 1.0], 0.5);
             let n_i = nq[0];
             let q_i = q[0];
             let mut xi = [0.0; 6];
@@ -2572,11 +2337,10 @@ impl Controller {
             self.u[0] = per_u * n_i;
         }
         {
-            let (per, per_u) = if reverse {
-                ([0.0, 0.0, 0.0, 0.0, 0.0, -0.6666666666666667], 0.6666666666666666)
-            } else {
-                ([0.0, 0.0, 0.006666666666666667, 0.0, 1.0, 1.0], 0.6666666666666666)
-            };
+            let (per, per_u) = (
+                [0.0, 0.0, 0.006666666666666667, 0.0, 1.0, 1.0],
+                0.6666666666666666,
+            );
             let n_i = nq[1];
             let q_i = q[1];
             let mut xi = [0.0; 6];
@@ -2589,6 +2353,7 @@ impl Controller {
             self.rho[1] = [r[1], 0.0, 0.0, 0.0, 0.0, 0.0];
             self.u[1] = per_u * n_i;
         }
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -2606,55 +2371,58 @@ impl Controller {
     ) -> Result<SVector<f64, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
-            Variant::ReverseLinearization => self.step_reverse_linearization(y, r),
+            Variant::ReverseLinearization => Err(Error::NotOffered),
         }
     }
 
-    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 268 operations.
+    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 272 operations.
     fn step_independent(
         &mut self,
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
-        let [neg_kx0_0, neg_kx0_1, neg_kx0_2, neg_kx0_3, neg_kx0_4] = KX_SHOULDER
-            .map(|k| -k);
-        let neg_kw1_0 = -KW1_SHOULDER;
-        let [neg_kw2_0_0, neg_kw2_0_1, neg_kw2_0_2, neg_kw2_0_3, neg_kw2_0_4, neg_kw2_0_5,
-        ] = KW2_SHOULDER.map(|k| -k);
         let [[phi_e0_0_0, phi_e0_0_1, phi_e0_0_2, phi_e0_0_3, phi_e0_0_4, phi_e0_0_5],
         [phi_e0_1_0, phi_e0_1_1, phi_e0_1_2, phi_e0_1_3, phi_e0_1_4, phi_e0_1_5],
         [phi_e0_2_0, phi_e0_2_1, phi_e0_2_2, phi_e0_2_3, phi_e0_2_4, phi_e0_2_5],
         [phi_e0_3_0, phi_e0_3_1, phi_e0_3_2, phi_e0_3_3, phi_e0_3_4, phi_e0_3_5], [_, _,
         _, _, phi_e0_4_4, _], [_, _, _, _, _, _]] = PHI_E_SHOULDER;
-        let [gamma_e0_0, gamma_e0_1, gamma_e0_2, gamma_e0_3, gamma_e0_4, _] = GAMMA_E_SHOULDER;
         let [le0_0, le0_1, le0_2, le0_3, le0_4, le0_5] = LE_SHOULDER;
         let [[_, phi_r0_0_1, phi_r0_0_2, phi_r0_0_3, phi_r0_0_4, phi_r0_0_5], [_, _,
         phi_r0_1_2, phi_r0_1_3, phi_r0_1_4, phi_r0_1_5], [_, _, _, phi_r0_2_3,
         phi_r0_2_4, phi_r0_2_5], [_, _, _, _, phi_r0_3_4, phi_r0_3_5], [_, _, _, _, _,
         phi_r0_4_5], [_, _, _, _, _, _]] = PHI_R_SHOULDER;
         let [lr0_0, lr0_1, lr0_2, lr0_3, lr0_4, lr0_5] = LR_SHOULDER;
-        let [neg_kx1_0, neg_kx1_1, neg_kx1_2, neg_kx1_3, neg_kx1_4] = KX_ELBOW
+        let [gamma_held0_0, gamma_held0_1, gamma_held0_2, gamma_held0_3, gamma_held0_4, _,
+        ] = DELAY_GAMMA_HELD_SHOULDER;
+        let [neg_kp0_0, neg_kp0_1, neg_kp0_2, neg_kp0_3, neg_kp0_4, neg_kp0_5] = DELAY_KP_SHOULDER
             .map(|k| -k);
-        let neg_kw1_1 = -KW1_ELBOW;
-        let [neg_kw2_1_0, neg_kw2_1_1, neg_kw2_1_2, neg_kw2_1_3, neg_kw2_1_4, neg_kw2_1_5,
-        ] = KW2_ELBOW.map(|k| -k);
+        let neg_ku0 = -DELAY_KU_SHOULDER;
+        let [neg_kw2p0_0, neg_kw2p0_1, neg_kw2p0_2, neg_kw2p0_3, neg_kw2p0_4, neg_kw2p0_5,
+        ] = DELAY_KW2_SHOULDER.map(|k| -k);
         let [[phi_e1_0_0, phi_e1_0_1, phi_e1_0_2, phi_e1_0_3, phi_e1_0_4, phi_e1_0_5],
         [phi_e1_1_0, phi_e1_1_1, phi_e1_1_2, phi_e1_1_3, phi_e1_1_4, phi_e1_1_5],
         [phi_e1_2_0, phi_e1_2_1, phi_e1_2_2, phi_e1_2_3, phi_e1_2_4, phi_e1_2_5],
         [phi_e1_3_0, phi_e1_3_1, phi_e1_3_2, phi_e1_3_3, phi_e1_3_4, phi_e1_3_5], [_, _,
         _, _, phi_e1_4_4, _], [_, _, _, _, _, _]] = PHI_E_ELBOW;
-        let [gamma_e1_0, gamma_e1_1, gamma_e1_2, gamma_e1_3, gamma_e1_4, _] = GAMMA_E_ELBOW;
         let [le1_0, le1_1, le1_2, le1_3, le1_4, le1_5] = LE_ELBOW;
         let [[_, phi_r1_0_1, phi_r1_0_2, phi_r1_0_3, phi_r1_0_4, phi_r1_0_5], [_, _,
         phi_r1_1_2, phi_r1_1_3, phi_r1_1_4, phi_r1_1_5], [_, _, _, phi_r1_2_3,
         phi_r1_2_4, phi_r1_2_5], [_, _, _, _, phi_r1_3_4, phi_r1_3_5], [_, _, _, _, _,
         phi_r1_4_5], [_, _, _, _, _, _]] = PHI_R_ELBOW;
         let [lr1_0, lr1_1, lr1_2, lr1_3, lr1_4, lr1_5] = LR_ELBOW;
+        let [gamma_held1_0, gamma_held1_1, gamma_held1_2, gamma_held1_3, gamma_held1_4, _,
+        ] = DELAY_GAMMA_HELD_ELBOW;
+        let [neg_kp1_0, neg_kp1_1, neg_kp1_2, neg_kp1_3, neg_kp1_4, neg_kp1_5] = DELAY_KP_ELBOW
+            .map(|k| -k);
+        let neg_ku1 = -DELAY_KU_ELBOW;
+        let [neg_kw2p1_0, neg_kw2p1_1, neg_kw2p1_2, neg_kw2p1_3, neg_kw2p1_4, neg_kw2p1_5,
+        ] = DELAY_KW2_ELBOW.map(|k| -k);
         let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5], [xi1_0, xi1_1, xi1_2, xi1_3,
         xi1_4, xi1_5]] = self.xi;
         let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5], [rho1_0, rho1_1, rho1_2,
         rho1_3, rho1_4, rho1_5]] = self.rho;
         let [u0, u1] = self.u;
+        let [u_held0, u_held1] = self.u_held;
         let [y0, y1] = array(y);
         let [r0, r1] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
@@ -2665,7 +2433,7 @@ impl Controller {
         let t4 = mul_add(xi0_3, phi_e0_0_3, t1);
         let t5 = mul_add(xi0_5, phi_e0_0_5, t2);
         let t6 = t3 + t4;
-        let t7 = mul_add(u0, gamma_e0_0, t5);
+        let t7 = mul_add(u_held0, gamma_held0_0, t5);
         let t8 = t6 + t7;
         let t9 = xi0_0 * phi_e0_1_0;
         let t10 = xi0_2 * phi_e0_1_2;
@@ -2674,7 +2442,7 @@ impl Controller {
         let t13 = mul_add(xi0_3, phi_e0_1_3, t10);
         let t14 = mul_add(xi0_5, phi_e0_1_5, t11);
         let t15 = t12 + t13;
-        let t16 = mul_add(u0, gamma_e0_1, t14);
+        let t16 = mul_add(u_held0, gamma_held0_1, t14);
         let t17 = t15 + t16;
         let t18 = xi0_0 * phi_e0_2_0;
         let t19 = xi0_2 * phi_e0_2_2;
@@ -2683,7 +2451,7 @@ impl Controller {
         let t22 = mul_add(xi0_3, phi_e0_2_3, t19);
         let t23 = mul_add(xi0_5, phi_e0_2_5, t20);
         let t24 = t21 + t22;
-        let t25 = mul_add(u0, gamma_e0_2, t23);
+        let t25 = mul_add(u_held0, gamma_held0_2, t23);
         let t26 = t24 + t25;
         let t27 = xi0_0 * phi_e0_3_0;
         let t28 = xi0_2 * phi_e0_3_2;
@@ -2692,11 +2460,11 @@ impl Controller {
         let t31 = mul_add(xi0_3, phi_e0_3_3, t28);
         let t32 = mul_add(xi0_5, phi_e0_3_5, t29);
         let t33 = t30 + t31;
-        let t34 = mul_add(u0, gamma_e0_3, t32);
+        let t34 = mul_add(u_held0, gamma_held0_3, t32);
         let t35 = t33 + t34;
         let t36 = xi0_4 * phi_e0_4_4;
-        let t37 = mul_add(u0, gamma_e0_4, t36);
-        let t38 = y0 - t8;
+        let t37 = mul_add(u_held0, gamma_held0_4, t36);
+        let t38 = y0 - t26;
         let t39 = mul_add(t38, le0_0, t8);
         let t40 = mul_add(t38, le0_1, t17);
         let t41 = mul_add(t38, le0_2, t26);
@@ -2729,366 +2497,122 @@ impl Controller {
         let t68 = mul_add(t64, lr0_3, t62);
         let t69 = mul_add(t64, lr0_4, t63);
         let t70 = mul_add(t64, lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t71 = t39 * neg_kx0_0;
-        let t72 = t41 * neg_kx0_2;
-        let t73 = t43 * neg_kx0_4;
-        let t74 = t65 * neg_kw2_0_0;
-        let t75 = t67 * neg_kw2_0_2;
-        let t76 = t69 * neg_kw2_0_4;
-        let t77 = mul_add(t40, neg_kx0_1, t71);
-        let t78 = mul_add(t42, neg_kx0_3, t72);
-        let t79 = mul_add(t44, neg_kw1_0, t73);
-        let t80 = mul_add(t66, neg_kw2_0_1, t74);
-        let t81 = mul_add(t68, neg_kw2_0_3, t75);
-        let t82 = mul_add(t70, neg_kw2_0_5, t76);
+        // axis 0: control (56) on the estimates predicted over the delay
+        let t71 = t39 * neg_kp0_0;
+        let t72 = t41 * neg_kp0_2;
+        let t73 = t43 * neg_kp0_4;
+        let t74 = u0 * neg_ku0;
+        let t75 = t66 * neg_kw2p0_1;
+        let t76 = t68 * neg_kw2p0_3;
+        let t77 = mul_add(t40, neg_kp0_1, t71);
+        let t78 = mul_add(t42, neg_kp0_3, t72);
+        let t79 = mul_add(t44, neg_kp0_5, t73);
+        let t80 = mul_add(t65, neg_kw2p0_0, t74);
+        let t81 = mul_add(t67, neg_kw2p0_2, t75);
+        let t82 = mul_add(t69, neg_kw2p0_4, t76);
         let t83 = t77 + t78;
         let t84 = t79 + t80;
         let t85 = t81 + t82;
         let t86 = t83 + t84;
-        let t87 = t85 + t86;
+        let t87 = mul_add(t70, neg_kw2p0_5, t85);
+        let t88 = t86 + t87;
         // axis 1: PI observer (current estimator) and reference observer
-        let t88 = xi1_0 * phi_e1_0_0;
-        let t89 = xi1_2 * phi_e1_0_2;
-        let t90 = xi1_4 * phi_e1_0_4;
-        let t91 = mul_add(xi1_1, phi_e1_0_1, t88);
-        let t92 = mul_add(xi1_3, phi_e1_0_3, t89);
-        let t93 = mul_add(xi1_5, phi_e1_0_5, t90);
-        let t94 = t91 + t92;
-        let t95 = mul_add(u1, gamma_e1_0, t93);
-        let t96 = t94 + t95;
-        let t97 = xi1_0 * phi_e1_1_0;
-        let t98 = xi1_2 * phi_e1_1_2;
-        let t99 = xi1_4 * phi_e1_1_4;
-        let t100 = mul_add(xi1_1, phi_e1_1_1, t97);
-        let t101 = mul_add(xi1_3, phi_e1_1_3, t98);
-        let t102 = mul_add(xi1_5, phi_e1_1_5, t99);
-        let t103 = t100 + t101;
-        let t104 = mul_add(u1, gamma_e1_1, t102);
-        let t105 = t103 + t104;
-        let t106 = xi1_0 * phi_e1_2_0;
-        let t107 = xi1_2 * phi_e1_2_2;
-        let t108 = xi1_4 * phi_e1_2_4;
-        let t109 = mul_add(xi1_1, phi_e1_2_1, t106);
-        let t110 = mul_add(xi1_3, phi_e1_2_3, t107);
-        let t111 = mul_add(xi1_5, phi_e1_2_5, t108);
-        let t112 = t109 + t110;
-        let t113 = mul_add(u1, gamma_e1_2, t111);
-        let t114 = t112 + t113;
-        let t115 = xi1_0 * phi_e1_3_0;
-        let t116 = xi1_2 * phi_e1_3_2;
-        let t117 = xi1_4 * phi_e1_3_4;
-        let t118 = mul_add(xi1_1, phi_e1_3_1, t115);
-        let t119 = mul_add(xi1_3, phi_e1_3_3, t116);
-        let t120 = mul_add(xi1_5, phi_e1_3_5, t117);
-        let t121 = t118 + t119;
-        let t122 = mul_add(u1, gamma_e1_3, t120);
-        let t123 = t121 + t122;
-        let t124 = xi1_4 * phi_e1_4_4;
-        let t125 = mul_add(u1, gamma_e1_4, t124);
-        let t126 = y1 - t96;
-        let t127 = mul_add(t126, le1_0, t96);
-        let t128 = mul_add(t126, le1_1, t105);
-        let t129 = mul_add(t126, le1_2, t114);
-        let t130 = mul_add(t126, le1_3, t123);
-        let t131 = mul_add(t126, le1_4, t125);
-        let t132 = mul_add(t126, le1_5, xi1_5);
-        let t133 = rho1_2 * phi_r1_0_2;
-        let t134 = rho1_4 * phi_r1_0_4;
-        let t135 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
-        let t136 = mul_add(rho1_3, phi_r1_0_3, t133);
-        let t137 = mul_add(rho1_5, phi_r1_0_5, t134);
-        let t138 = t135 + t136;
-        let t139 = t137 + t138;
-        let t140 = rho1_3 * phi_r1_1_3;
-        let t141 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
-        let t142 = mul_add(rho1_4, phi_r1_1_4, t140);
-        let t143 = t141 + t142;
-        let t144 = mul_add(rho1_5, phi_r1_1_5, t143);
-        let t145 = rho1_4 * phi_r1_2_4;
-        let t146 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
-        let t147 = mul_add(rho1_5, phi_r1_2_5, t145);
-        let t148 = t146 + t147;
-        let t149 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
-        let t150 = mul_add(rho1_5, phi_r1_3_5, t149);
-        let t151 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
-        let t152 = r1 - t139;
-        let t153 = mul_add(t152, lr1_0, t139);
-        let t154 = mul_add(t152, lr1_1, t144);
-        let t155 = mul_add(t152, lr1_2, t148);
-        let t156 = mul_add(t152, lr1_3, t150);
-        let t157 = mul_add(t152, lr1_4, t151);
-        let t158 = mul_add(t152, lr1_5, rho1_5);
-        // axis 1: control (56)
-        let t159 = t127 * neg_kx1_0;
-        let t160 = t129 * neg_kx1_2;
-        let t161 = t131 * neg_kx1_4;
-        let t162 = t153 * neg_kw2_1_0;
-        let t163 = t155 * neg_kw2_1_2;
-        let t164 = t157 * neg_kw2_1_4;
-        let t165 = mul_add(t128, neg_kx1_1, t159);
-        let t166 = mul_add(t130, neg_kx1_3, t160);
-        let t167 = mul_add(t132, neg_kw1_1, t161);
-        let t168 = mul_add(t154, neg_kw2_1_1, t162);
-        let t169 = mul_add(t156, neg_kw2_1_3, t163);
-        let t170 = mul_add(t158, neg_kw2_1_5, t164);
-        let t171 = t165 + t166;
-        let t172 = t167 + t168;
-        let t173 = t169 + t170;
-        let t174 = t171 + t172;
-        let t175 = t173 + t174;
-        let xi = [[t39, t40, t41, t42, t43, t44], [t127, t128, t129, t130, t131, t132]];
-        let rho = [[t65, t66, t67, t68, t69, t70], [t153, t154, t155, t156, t157, t158]];
-        let u = [t87, t175];
-        if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
-            return Err(
-                if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
-                    Error::NonFiniteResult
-                } else {
-                    Error::NonFiniteInput
-                },
-            );
-        }
-        self.xi = xi;
-        self.rho = rho;
-        self.u = u;
-        Ok(vector(u))
-    }
-
-    /// One sampled step of the reverse-linearization variant (Section 4.1); 270 operations.
-    fn step_reverse_linearization(
-        &mut self,
-        y: &SVector<f64, N>,
-        r: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, Error> {
-        let [rev_neg_kx0_0, rev_neg_kx0_1, rev_neg_kx0_2, rev_neg_kx0_3, rev_neg_kx0_4,
-        ] = REVERSE_KX_SHOULDER.map(|k| -k);
-        let [rev_neg_kw2_0_0, rev_neg_kw2_0_1, rev_neg_kw2_0_2, rev_neg_kw2_0_3,
-        rev_neg_kw2_0_4, rev_neg_kw2_0_5] = REVERSE_KW2_SHOULDER.map(|k| -k);
-        let [[rev_phi_e0_0_0, rev_phi_e0_0_1, rev_phi_e0_0_2, rev_phi_e0_0_3,
-        rev_phi_e0_0_4, rev_phi_e0_0_5], [rev_phi_e0_1_0, rev_phi_e0_1_1, rev_phi_e0_1_2,
-        rev_phi_e0_1_3, rev_phi_e0_1_4, rev_phi_e0_1_5], [rev_phi_e0_2_0, rev_phi_e0_2_1,
-        rev_phi_e0_2_2, rev_phi_e0_2_3, rev_phi_e0_2_4, rev_phi_e0_2_5], [rev_phi_e0_3_0,
-        rev_phi_e0_3_1, rev_phi_e0_3_2, rev_phi_e0_3_3, rev_phi_e0_3_4, rev_phi_e0_3_5],
-        [_, _, _, _, rev_phi_e0_4_4, rev_phi_e0_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_SHOULDER;
-        let [rev_gamma_e0_0, rev_gamma_e0_1, rev_gamma_e0_2, rev_gamma_e0_3,
-        rev_gamma_e0_4, _] = REVERSE_GAMMA_E_SHOULDER;
-        let [rev_le0_0, rev_le0_1, rev_le0_2, rev_le0_3, rev_le0_4, rev_le0_5] = REVERSE_LE_SHOULDER;
-        let [[_, rev_phi_r0_0_1, rev_phi_r0_0_2, rev_phi_r0_0_3, rev_phi_r0_0_4,
-        rev_phi_r0_0_5], [_, _, rev_phi_r0_1_2, rev_phi_r0_1_3, rev_phi_r0_1_4,
-        rev_phi_r0_1_5], [_, _, _, rev_phi_r0_2_3, rev_phi_r0_2_4, rev_phi_r0_2_5], [_,
-        _, _, _, rev_phi_r0_3_4, rev_phi_r0_3_5], [_, _, _, _, _, rev_phi_r0_4_5], [_, _,
-        _, _, _, _]] = REVERSE_PHI_R_SHOULDER;
-        let [rev_lr0_0, rev_lr0_1, rev_lr0_2, rev_lr0_3, rev_lr0_4, rev_lr0_5] = REVERSE_LR_SHOULDER;
-        let [rev_neg_kx1_0, rev_neg_kx1_1, rev_neg_kx1_2, rev_neg_kx1_3, rev_neg_kx1_4,
-        ] = REVERSE_KX_ELBOW.map(|k| -k);
-        let [rev_neg_kw2_1_0, rev_neg_kw2_1_1, rev_neg_kw2_1_2, rev_neg_kw2_1_3,
-        rev_neg_kw2_1_4, rev_neg_kw2_1_5] = REVERSE_KW2_ELBOW.map(|k| -k);
-        let [[rev_phi_e1_0_0, rev_phi_e1_0_1, rev_phi_e1_0_2, rev_phi_e1_0_3,
-        rev_phi_e1_0_4, rev_phi_e1_0_5], [rev_phi_e1_1_0, rev_phi_e1_1_1, rev_phi_e1_1_2,
-        rev_phi_e1_1_3, rev_phi_e1_1_4, rev_phi_e1_1_5], [rev_phi_e1_2_0, rev_phi_e1_2_1,
-        rev_phi_e1_2_2, rev_phi_e1_2_3, rev_phi_e1_2_4, rev_phi_e1_2_5], [rev_phi_e1_3_0,
-        rev_phi_e1_3_1, rev_phi_e1_3_2, rev_phi_e1_3_3, rev_phi_e1_3_4, rev_phi_e1_3_5],
-        [_, _, _, _, rev_phi_e1_4_4, rev_phi_e1_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_ELBOW;
-        let [rev_gamma_e1_0, rev_gamma_e1_1, rev_gamma_e1_2, rev_gamma_e1_3,
-        rev_gamma_e1_4, _] = REVERSE_GAMMA_E_ELBOW;
-        let [rev_le1_0, rev_le1_1, rev_le1_2, rev_le1_3, rev_le1_4, rev_le1_5] = REVERSE_LE_ELBOW;
-        let [[_, rev_phi_r1_0_1, rev_phi_r1_0_2, rev_phi_r1_0_3, rev_phi_r1_0_4,
-        rev_phi_r1_0_5], [_, _, rev_phi_r1_1_2, rev_phi_r1_1_3, rev_phi_r1_1_4,
-        rev_phi_r1_1_5], [_, _, _, rev_phi_r1_2_3, rev_phi_r1_2_4, rev_phi_r1_2_5], [_,
-        _, _, _, rev_phi_r1_3_4, rev_phi_r1_3_5], [_, _, _, _, _, rev_phi_r1_4_5], [_, _,
-        _, _, _, _]] = REVERSE_PHI_R_ELBOW;
-        let [rev_lr1_0, rev_lr1_1, rev_lr1_2, rev_lr1_3, rev_lr1_4, rev_lr1_5] = REVERSE_LR_ELBOW;
-        let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5], [xi1_0, xi1_1, xi1_2, xi1_3,
-        xi1_4, xi1_5]] = self.xi;
-        let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5], [rho1_0, rho1_1, rho1_2,
-        rho1_3, rho1_4, rho1_5]] = self.rho;
-        let [u0, u1] = self.u;
-        let [y0, y1] = array(y);
-        let [r0, r1] = array(r);
-        // axis 0: PI observer (current estimator) and reference observer
-        let t0 = xi0_0 * rev_phi_e0_0_0;
-        let t1 = xi0_2 * rev_phi_e0_0_2;
-        let t2 = xi0_4 * rev_phi_e0_0_4;
-        let t3 = mul_add(xi0_1, rev_phi_e0_0_1, t0);
-        let t4 = mul_add(xi0_3, rev_phi_e0_0_3, t1);
-        let t5 = mul_add(xi0_5, rev_phi_e0_0_5, t2);
-        let t6 = t3 + t4;
-        let t7 = mul_add(u0, rev_gamma_e0_0, t5);
-        let t8 = t6 + t7;
-        let t9 = xi0_0 * rev_phi_e0_1_0;
-        let t10 = xi0_2 * rev_phi_e0_1_2;
-        let t11 = xi0_4 * rev_phi_e0_1_4;
-        let t12 = mul_add(xi0_1, rev_phi_e0_1_1, t9);
-        let t13 = mul_add(xi0_3, rev_phi_e0_1_3, t10);
-        let t14 = mul_add(xi0_5, rev_phi_e0_1_5, t11);
-        let t15 = t12 + t13;
-        let t16 = mul_add(u0, rev_gamma_e0_1, t14);
-        let t17 = t15 + t16;
-        let t18 = xi0_0 * rev_phi_e0_2_0;
-        let t19 = xi0_2 * rev_phi_e0_2_2;
-        let t20 = xi0_4 * rev_phi_e0_2_4;
-        let t21 = mul_add(xi0_1, rev_phi_e0_2_1, t18);
-        let t22 = mul_add(xi0_3, rev_phi_e0_2_3, t19);
-        let t23 = mul_add(xi0_5, rev_phi_e0_2_5, t20);
-        let t24 = t21 + t22;
-        let t25 = mul_add(u0, rev_gamma_e0_2, t23);
-        let t26 = t24 + t25;
-        let t27 = xi0_0 * rev_phi_e0_3_0;
-        let t28 = xi0_2 * rev_phi_e0_3_2;
-        let t29 = xi0_4 * rev_phi_e0_3_4;
-        let t30 = mul_add(xi0_1, rev_phi_e0_3_1, t27);
-        let t31 = mul_add(xi0_3, rev_phi_e0_3_3, t28);
-        let t32 = mul_add(xi0_5, rev_phi_e0_3_5, t29);
-        let t33 = t30 + t31;
-        let t34 = mul_add(u0, rev_gamma_e0_3, t32);
-        let t35 = t33 + t34;
-        let t36 = xi0_4 * rev_phi_e0_4_4;
-        let t37 = mul_add(xi0_5, rev_phi_e0_4_5, t36);
-        let t38 = mul_add(u0, rev_gamma_e0_4, t37);
-        let t39 = y0 - t8;
-        let t40 = mul_add(t39, rev_le0_0, t8);
-        let t41 = mul_add(t39, rev_le0_1, t17);
-        let t42 = mul_add(t39, rev_le0_2, t26);
-        let t43 = mul_add(t39, rev_le0_3, t35);
-        let t44 = mul_add(t39, rev_le0_4, t38);
-        let t45 = mul_add(t39, rev_le0_5, xi0_5);
-        let t46 = rho0_2 * rev_phi_r0_0_2;
-        let t47 = rho0_4 * rev_phi_r0_0_4;
-        let t48 = mul_add(rho0_1, rev_phi_r0_0_1, rho0_0);
-        let t49 = mul_add(rho0_3, rev_phi_r0_0_3, t46);
-        let t50 = mul_add(rho0_5, rev_phi_r0_0_5, t47);
-        let t51 = t48 + t49;
-        let t52 = t50 + t51;
-        let t53 = rho0_3 * rev_phi_r0_1_3;
-        let t54 = mul_add(rho0_2, rev_phi_r0_1_2, rho0_1);
-        let t55 = mul_add(rho0_4, rev_phi_r0_1_4, t53);
-        let t56 = t54 + t55;
-        let t57 = mul_add(rho0_5, rev_phi_r0_1_5, t56);
-        let t58 = rho0_4 * rev_phi_r0_2_4;
-        let t59 = mul_add(rho0_3, rev_phi_r0_2_3, rho0_2);
-        let t60 = mul_add(rho0_5, rev_phi_r0_2_5, t58);
-        let t61 = t59 + t60;
-        let t62 = mul_add(rho0_4, rev_phi_r0_3_4, rho0_3);
-        let t63 = mul_add(rho0_5, rev_phi_r0_3_5, t62);
-        let t64 = mul_add(rho0_5, rev_phi_r0_4_5, rho0_4);
-        let t65 = r0 - t52;
-        let t66 = mul_add(t65, rev_lr0_0, t52);
-        let t67 = mul_add(t65, rev_lr0_1, t57);
-        let t68 = mul_add(t65, rev_lr0_2, t61);
-        let t69 = mul_add(t65, rev_lr0_3, t63);
-        let t70 = mul_add(t65, rev_lr0_4, t64);
-        let t71 = mul_add(t65, rev_lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t72 = t40 * rev_neg_kx0_0;
-        let t73 = t42 * rev_neg_kx0_2;
-        let t74 = t66 * rev_neg_kw2_0_0;
-        let t75 = t68 * rev_neg_kw2_0_2;
-        let t76 = t70 * rev_neg_kw2_0_4;
-        let t77 = mul_add(t41, rev_neg_kx0_1, t72);
-        let t78 = mul_add(t43, rev_neg_kx0_3, t73);
-        let t79 = mul_sub(t44, rev_neg_kx0_4, t45);
-        let t80 = mul_add(t67, rev_neg_kw2_0_1, t74);
-        let t81 = mul_add(t69, rev_neg_kw2_0_3, t75);
-        let t82 = mul_add(t71, rev_neg_kw2_0_5, t76);
-        let t83 = t77 + t78;
-        let t84 = t79 + t80;
-        let t85 = t81 + t82;
-        let t86 = t83 + t84;
-        let t87 = t85 + t86;
-        // axis 1: PI observer (current estimator) and reference observer
-        let t88 = xi1_0 * rev_phi_e1_0_0;
-        let t89 = xi1_2 * rev_phi_e1_0_2;
-        let t90 = xi1_4 * rev_phi_e1_0_4;
-        let t91 = mul_add(xi1_1, rev_phi_e1_0_1, t88);
-        let t92 = mul_add(xi1_3, rev_phi_e1_0_3, t89);
-        let t93 = mul_add(xi1_5, rev_phi_e1_0_5, t90);
-        let t94 = t91 + t92;
-        let t95 = mul_add(u1, rev_gamma_e1_0, t93);
-        let t96 = t94 + t95;
-        let t97 = xi1_0 * rev_phi_e1_1_0;
-        let t98 = xi1_2 * rev_phi_e1_1_2;
-        let t99 = xi1_4 * rev_phi_e1_1_4;
-        let t100 = mul_add(xi1_1, rev_phi_e1_1_1, t97);
-        let t101 = mul_add(xi1_3, rev_phi_e1_1_3, t98);
-        let t102 = mul_add(xi1_5, rev_phi_e1_1_5, t99);
-        let t103 = t100 + t101;
-        let t104 = mul_add(u1, rev_gamma_e1_1, t102);
-        let t105 = t103 + t104;
-        let t106 = xi1_0 * rev_phi_e1_2_0;
-        let t107 = xi1_2 * rev_phi_e1_2_2;
-        let t108 = xi1_4 * rev_phi_e1_2_4;
-        let t109 = mul_add(xi1_1, rev_phi_e1_2_1, t106);
-        let t110 = mul_add(xi1_3, rev_phi_e1_2_3, t107);
-        let t111 = mul_add(xi1_5, rev_phi_e1_2_5, t108);
-        let t112 = t109 + t110;
-        let t113 = mul_add(u1, rev_gamma_e1_2, t111);
-        let t114 = t112 + t113;
-        let t115 = xi1_0 * rev_phi_e1_3_0;
-        let t116 = xi1_2 * rev_phi_e1_3_2;
-        let t117 = xi1_4 * rev_phi_e1_3_4;
-        let t118 = mul_add(xi1_1, rev_phi_e1_3_1, t115);
-        let t119 = mul_add(xi1_3, rev_phi_e1_3_3, t116);
-        let t120 = mul_add(xi1_5, rev_phi_e1_3_5, t117);
-        let t121 = t118 + t119;
-        let t122 = mul_add(u1, rev_gamma_e1_3, t120);
-        let t123 = t121 + t122;
-        let t124 = xi1_4 * rev_phi_e1_4_4;
-        let t125 = mul_add(xi1_5, rev_phi_e1_4_5, t124);
-        let t126 = mul_add(u1, rev_gamma_e1_4, t125);
-        let t127 = y1 - t96;
-        let t128 = mul_add(t127, rev_le1_0, t96);
-        let t129 = mul_add(t127, rev_le1_1, t105);
-        let t130 = mul_add(t127, rev_le1_2, t114);
-        let t131 = mul_add(t127, rev_le1_3, t123);
-        let t132 = mul_add(t127, rev_le1_4, t126);
-        let t133 = mul_add(t127, rev_le1_5, xi1_5);
-        let t134 = rho1_2 * rev_phi_r1_0_2;
-        let t135 = rho1_4 * rev_phi_r1_0_4;
-        let t136 = mul_add(rho1_1, rev_phi_r1_0_1, rho1_0);
-        let t137 = mul_add(rho1_3, rev_phi_r1_0_3, t134);
-        let t138 = mul_add(rho1_5, rev_phi_r1_0_5, t135);
+        let t89 = xi1_0 * phi_e1_0_0;
+        let t90 = xi1_2 * phi_e1_0_2;
+        let t91 = xi1_4 * phi_e1_0_4;
+        let t92 = mul_add(xi1_1, phi_e1_0_1, t89);
+        let t93 = mul_add(xi1_3, phi_e1_0_3, t90);
+        let t94 = mul_add(xi1_5, phi_e1_0_5, t91);
+        let t95 = t92 + t93;
+        let t96 = mul_add(u_held1, gamma_held1_0, t94);
+        let t97 = t95 + t96;
+        let t98 = xi1_0 * phi_e1_1_0;
+        let t99 = xi1_2 * phi_e1_1_2;
+        let t100 = xi1_4 * phi_e1_1_4;
+        let t101 = mul_add(xi1_1, phi_e1_1_1, t98);
+        let t102 = mul_add(xi1_3, phi_e1_1_3, t99);
+        let t103 = mul_add(xi1_5, phi_e1_1_5, t100);
+        let t104 = t101 + t102;
+        let t105 = mul_add(u_held1, gamma_held1_1, t103);
+        let t106 = t104 + t105;
+        let t107 = xi1_0 * phi_e1_2_0;
+        let t108 = xi1_2 * phi_e1_2_2;
+        let t109 = xi1_4 * phi_e1_2_4;
+        let t110 = mul_add(xi1_1, phi_e1_2_1, t107);
+        let t111 = mul_add(xi1_3, phi_e1_2_3, t108);
+        let t112 = mul_add(xi1_5, phi_e1_2_5, t109);
+        let t113 = t110 + t111;
+        let t114 = mul_add(u_held1, gamma_held1_2, t112);
+        let t115 = t113 + t114;
+        let t116 = xi1_0 * phi_e1_3_0;
+        let t117 = xi1_2 * phi_e1_3_2;
+        let t118 = xi1_4 * phi_e1_3_4;
+        let t119 = mul_add(xi1_1, phi_e1_3_1, t116);
+        let t120 = mul_add(xi1_3, phi_e1_3_3, t117);
+        let t121 = mul_add(xi1_5, phi_e1_3_5, t118);
+        let t122 = t119 + t120;
+        let t123 = mul_add(u_held1, gamma_held1_3, t121);
+        let t124 = t122 + t123;
+        let t125 = xi1_4 * phi_e1_4_4;
+        let t126 = mul_add(u_held1, gamma_held1_4, t125);
+        let t127 = y1 - t115;
+        let t128 = mul_add(t127, le1_0, t97);
+        let t129 = mul_add(t127, le1_1, t106);
+        let t130 = mul_add(t127, le1_2, t115);
+        let t131 = mul_add(t127, le1_3, t124);
+        let t132 = mul_add(t127, le1_4, t126);
+        let t133 = mul_add(t127, le1_5, xi1_5);
+        let t134 = rho1_2 * phi_r1_0_2;
+        let t135 = rho1_4 * phi_r1_0_4;
+        let t136 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
+        let t137 = mul_add(rho1_3, phi_r1_0_3, t134);
+        let t138 = mul_add(rho1_5, phi_r1_0_5, t135);
         let t139 = t136 + t137;
         let t140 = t138 + t139;
-        let t141 = rho1_3 * rev_phi_r1_1_3;
-        let t142 = mul_add(rho1_2, rev_phi_r1_1_2, rho1_1);
-        let t143 = mul_add(rho1_4, rev_phi_r1_1_4, t141);
+        let t141 = rho1_3 * phi_r1_1_3;
+        let t142 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
+        let t143 = mul_add(rho1_4, phi_r1_1_4, t141);
         let t144 = t142 + t143;
-        let t145 = mul_add(rho1_5, rev_phi_r1_1_5, t144);
-        let t146 = rho1_4 * rev_phi_r1_2_4;
-        let t147 = mul_add(rho1_3, rev_phi_r1_2_3, rho1_2);
-        let t148 = mul_add(rho1_5, rev_phi_r1_2_5, t146);
+        let t145 = mul_add(rho1_5, phi_r1_1_5, t144);
+        let t146 = rho1_4 * phi_r1_2_4;
+        let t147 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
+        let t148 = mul_add(rho1_5, phi_r1_2_5, t146);
         let t149 = t147 + t148;
-        let t150 = mul_add(rho1_4, rev_phi_r1_3_4, rho1_3);
-        let t151 = mul_add(rho1_5, rev_phi_r1_3_5, t150);
-        let t152 = mul_add(rho1_5, rev_phi_r1_4_5, rho1_4);
+        let t150 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
+        let t151 = mul_add(rho1_5, phi_r1_3_5, t150);
+        let t152 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
         let t153 = r1 - t140;
-        let t154 = mul_add(t153, rev_lr1_0, t140);
-        let t155 = mul_add(t153, rev_lr1_1, t145);
-        let t156 = mul_add(t153, rev_lr1_2, t149);
-        let t157 = mul_add(t153, rev_lr1_3, t151);
-        let t158 = mul_add(t153, rev_lr1_4, t152);
-        let t159 = mul_add(t153, rev_lr1_5, rho1_5);
-        // axis 1: control (56)
-        let t160 = t128 * rev_neg_kx1_0;
-        let t161 = t130 * rev_neg_kx1_2;
-        let t162 = t154 * rev_neg_kw2_1_0;
-        let t163 = t156 * rev_neg_kw2_1_2;
-        let t164 = t158 * rev_neg_kw2_1_4;
-        let t165 = mul_add(t129, rev_neg_kx1_1, t160);
-        let t166 = mul_add(t131, rev_neg_kx1_3, t161);
-        let t167 = mul_sub(t132, rev_neg_kx1_4, t133);
-        let t168 = mul_add(t155, rev_neg_kw2_1_1, t162);
-        let t169 = mul_add(t157, rev_neg_kw2_1_3, t163);
-        let t170 = mul_add(t159, rev_neg_kw2_1_5, t164);
-        let t171 = t165 + t166;
-        let t172 = t167 + t168;
-        let t173 = t169 + t170;
-        let t174 = t171 + t172;
-        let t175 = t173 + t174;
-        let xi = [[t40, t41, t42, t43, t44, t45], [t128, t129, t130, t131, t132, t133]];
-        let rho = [[t66, t67, t68, t69, t70, t71], [t154, t155, t156, t157, t158, t159]];
-        let u = [t87, t175];
+        let t154 = mul_add(t153, lr1_0, t140);
+        let t155 = mul_add(t153, lr1_1, t145);
+        let t156 = mul_add(t153, lr1_2, t149);
+        let t157 = mul_add(t153, lr1_3, t151);
+        let t158 = mul_add(t153, lr1_4, t152);
+        let t159 = mul_add(t153, lr1_5, rho1_5);
+        // axis 1: control (56) on the estimates predicted over the delay
+        let t160 = t128 * neg_kp1_0;
+        let t161 = t130 * neg_kp1_2;
+        let t162 = t132 * neg_kp1_4;
+        let t163 = u1 * neg_ku1;
+        let t164 = t155 * neg_kw2p1_1;
+        let t165 = t157 * neg_kw2p1_3;
+        let t166 = mul_add(t129, neg_kp1_1, t160);
+        let t167 = mul_add(t131, neg_kp1_3, t161);
+        let t168 = mul_add(t133, neg_kp1_5, t162);
+        let t169 = mul_add(t154, neg_kw2p1_0, t163);
+        let t170 = mul_add(t156, neg_kw2p1_2, t164);
+        let t171 = mul_add(t158, neg_kw2p1_4, t165);
+        let t172 = t166 + t167;
+        let t173 = t168 + t169;
+        let t174 = t170 + t171;
+        let t175 = t172 + t173;
+        let t176 = mul_add(t159, neg_kw2p1_5, t174);
+        let t177 = t175 + t176;
+        let xi = [[t39, t40, t41, t42, t43, t44], [t128, t129, t130, t131, t132, t133]];
+        let rho = [[t65, t66, t67, t68, t69, t70], [t154, t155, t156, t157, t158, t159]];
+        let u = [
+            jointgen_runtime::saturate(t88, 45.0),
+            jointgen_runtime::saturate(t177, 10.0),
+        ];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -3100,6 +2624,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         self.u = u;
         Ok(vector(u))
     }

@@ -12,9 +12,9 @@
 ///
 /// State x = (q, q', p, p', m), stacked by kind. Joint order (of every vector):
 ///
-/// 0. `shoulder` (revolute, rad), measured on the link side (y = q)
-/// 1. `elbow` (revolute, rad), measured on the link side (y = q)
-/// 2. `wrist` (revolute, rad), measured on the link side (y = q)
+/// 0. `shoulder` (revolute, rad), measured on the motor side (y = p)
+/// 1. `elbow` (revolute, rad), measured on the motor side (y = p)
+/// 2. `wrist` (revolute, rad), measured on the motor side (y = p)
 ///
 /// Exact linearization (Section 3) takes the output y = q: there are no zero dynamics.
 /// With y = p the zero dynamics would be only marginally stable (Lyapunov), so it is
@@ -23,7 +23,7 @@
 /// the description chooses.
 ///
 /// Operation counts (CasADi's way): control (6) 842, (6)+(8) 887, a6 836, M + h 101, one
-/// independent-controller step 402.
+/// independent-controller step 408.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Planar3;
 use jointgen_runtime::libm;
@@ -52,13 +52,13 @@ pub const SAMPLE_TIME: f64 = 0.0005;
 
 /// The computation delay (s) the design was checked for (`[design] delay`):
 /// u(k) reaches the drive this long after y(k) was sampled.
-pub const DELAY: f64 = 0.0;
+pub const DELAY: f64 = 0.0005;
 
 /// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
-pub const VOLTAGE_LIMIT: [f64; N] = [f64::INFINITY, f64::INFINITY, f64::INFINITY];
+pub const VOLTAGE_LIMIT: [f64; N] = [120.0, 20.0, 16.0];
 
 /// Whether each joint is measured on the motor side (y = p).
-pub const MEASURED_MOTOR: [bool; N] = [false, false, false];
+pub const MEASURED_MOTOR: [bool; N] = [true, true, true];
 
 /// Gains k0..k4 of the tracking law (8) per joint.
 pub const TRACKING_GAINS: [[f64; 5]; N] = [
@@ -4410,11 +4410,11 @@ pub const NOMINAL_PARAMS: PlantParams<N> = PlantParams {
 
 /// Axis 0 (`shoulder`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_SHOULDER: [f64; 5] = [
-    48.1749260543681,
-    3.6965783067225804,
-    -7.982062579831008,
-    1.8768883798319378,
-    -0.06250000000000004,
+    45.10156524240607,
+    1.2831746672658193,
+    -31.69765587394885,
+    0.9983883798319378,
+    -0.15000000000000005,
 ];
 
 /// The former name of [`KX_SHOULDER`].
@@ -4424,7 +4424,7 @@ pub const KX_SHOULDER: [f64; 5] = [
 pub const KX_0: [f64; 5] = KX_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_SHOULDER: f64 = -0.3975896871008449;
+pub const KW1_SHOULDER: f64 = -0.19151172063025565;
 
 /// The former name of [`KW1_SHOULDER`].
 #[deprecated(
@@ -4434,12 +4434,12 @@ pub const KW1_0: f64 = KW1_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_SHOULDER: [f64; 6] = [
-    -40.19286347453709,
-    -5.660966686554518,
-    -0.31892770065095877,
-    -0.008983878891576305,
-    -0.00012653350551515918,
-    -7.128648198037138e-7,
+    -13.403909368457217,
+    -2.3515630470977573,
+    -0.16502196821738646,
+    -0.005790244498855667,
+    -0.00010158323682202922,
+    -7.128648198037139e-7,
 ];
 
 /// The former name of [`KW2_SHOULDER`].
@@ -4510,12 +4510,12 @@ pub const GAMMA_E_0: [f64; 6] = GAMMA_E_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_SHOULDER: [f64; 6] = [
-    0.9908933455870984,
-    2926.1289001494906,
-    -6670474.445585239,
-    18359768.532280557,
-    -577517627.3699535,
-    -1337737520.8630257,
+    60.78592594441649,
+    12156.968355416386,
+    0.47605920597555695,
+    311.98983094760877,
+    -1728.917904393721,
+    -1732839.2184162794,
 ];
 
 /// The former name of [`LE_SHOULDER`].
@@ -4549,12 +4549,12 @@ pub const PHI_R_0: [[f64; 6]; 6] = PHI_R_SHOULDER;
 
 /// Axis 0 (`shoulder`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_SHOULDER: [f64; 6] = [
-    0.23386738684302563,
-    51.858955087544274,
-    6136.572791154043,
-    408554.8205605379,
-    14508530.615235535,
-    214690984.8292564,
+    0.12867568436473842,
+    17.71879412809058,
+    1547.0230326426245,
+    90050.7993276716,
+    3323206.5416739336,
+    61319287.5636742,
 ];
 
 /// The former name of [`LR_SHOULDER`].
@@ -4563,92 +4563,11 @@ pub const LR_SHOULDER: [f64; 6] = [
 )]
 pub const LR_0: [f64; 6] = LR_SHOULDER;
 
-/// Axis 0 (`shoulder`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
-pub const REVERSE_KX_SHOULDER: [f64; 5] = [
-    48.1749260543681,
-    3.6965783067225804,
-    -7.982062579831008,
-    1.8768883798319378,
-    -0.06250000000000004,
-];
+/// Axis 0 (`shoulder`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_SHOULDER: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
-/// The former name of [`REVERSE_KX_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KX_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KX_0: [f64; 5] = REVERSE_KX_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: K_w1 (regulator equations (36), (37)).
-pub const REVERSE_KW1_SHOULDER: f64 = 1.0;
-
-/// The former name of [`REVERSE_KW1_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW1_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW1_0: f64 = REVERSE_KW1_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: K_w2 (regulator equations (36), (37)).
-pub const REVERSE_KW2_SHOULDER: [f64; 6] = [
-    -40.19286347453709,
-    -5.660966686554518,
-    -0.31892770065095877,
-    -0.008983878891576305,
-    -0.00012653350551515918,
-    -7.128648198037138e-7,
-];
-
-/// The former name of [`REVERSE_KW2_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW2_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW2_0: [f64; 6] = REVERSE_KW2_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: ZOH model Phi_e of the extended plant [x, w1].
-pub const REVERSE_PHI_E_SHOULDER: [[f64; 6]; 6] = [
-    [
-        0.9999649322684228,
-        0.0004999941552426775,
-        3.5067731577128224e-5,
-        5.842931271145247e-9,
-        8.950643202163977e-12,
-        3.592264412992748e-13,
-    ],
-    [
-        -0.14026280329796298,
-        0.9999649322684228,
-        0.14026280329796303,
-        3.505312424895038e-5,
-        7.12465122488828e-8,
-        3.58025728086559e-9,
-    ],
-    [
-        0.0003123517387660649,
-        5.206525184663049e-8,
-        0.999687648261234,
-        0.0004996355811833362,
-        1.5109785123575838e-6,
-        1.0157862345832714e-7,
-    ],
-    [
-        1.2490743456301623,
-        0.00031235173876606486,
-        -1.2490743456301625,
-        0.998438559308276,
-        0.005943249062320183,
-        0.0006043914049430338,
-    ],
-    [0.0, 0.0, 0.0, 0.0, 0.9048374180359596, 0.19032516392808088],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-
-/// The former name of [`REVERSE_PHI_E_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_E_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_E_0: [[f64; 6]; 6] = REVERSE_PHI_E_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: ZOH input column Gamma_e.
-pub const REVERSE_GAMMA_E_SHOULDER: [f64; 6] = [
+/// Axis 0 (`shoulder`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_SHOULDER: [f64; 6] = [
     3.592264412992748e-13,
     3.58025728086559e-9,
     1.0157862345832714e-7,
@@ -4657,74 +4576,36 @@ pub const REVERSE_GAMMA_E_SHOULDER: [f64; 6] = [
     0.0,
 ];
 
-/// The former name of [`REVERSE_GAMMA_E_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_GAMMA_E_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_GAMMA_E_0: [f64; 6] = REVERSE_GAMMA_E_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: current-estimator gain L_e (poles exp(s Ts)).
-pub const REVERSE_LE_SHOULDER: [f64; 6] = [
-    0.990893345899639,
-    2926.1289001498762,
-    18213.158729889146,
-    18359768.53228051,
-    760219893.4930695,
-    668868760.431511,
+/// Axis 0 (`shoulder`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_SHOULDER: [f64; 6] = [
+    46.1571624511671,
+    1.3059903862544888,
+    -32.75325308270989,
+    0.9810374216811847,
+    -0.12983974455463643,
+    -0.19241970381801404,
 ];
 
-/// The former name of [`REVERSE_LE_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LE_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LE_0: [f64; 6] = REVERSE_LE_SHOULDER;
+/// Axis 0 (`shoulder`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_SHOULDER: f64 = -0.02794857242760013;
 
-/// Axis 0 (`shoulder`), the reverse-linearization variant: reference model exp(W2 Ts) of (54).
-pub const REVERSE_PHI_R_SHOULDER: [[f64; 6]; 6] = [
-    [
-        1.0,
-        0.0005,
-        1.25e-7,
-        2.083333333333333e-11,
-        2.604166666666665e-15,
-        2.6041666666666634e-19,
-    ],
-    [0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11, 2.604166666666665e-15],
-    [0.0, 0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11],
-    [0.0, 0.0, 0.0, 1.0, 0.0005, 1.25e-7],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.0005],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+/// Axis 0 (`shoulder`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_SHOULDER: [f64; 6] = [
+    -13.403909368457217,
+    -2.358265001781986,
+    -0.1661994252296064,
+    -0.005873049707593359,
+    -0.00010449903584328706,
+    -7.643836628621094e-7,
 ];
-
-/// The former name of [`REVERSE_PHI_R_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_R_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_R_0: [[f64; 6]; 6] = REVERSE_PHI_R_SHOULDER;
-
-/// Axis 0 (`shoulder`), the reverse-linearization variant: reference current-estimator gain L_r of (55).
-pub const REVERSE_LR_SHOULDER: [f64; 6] = [
-    0.23386738684302563,
-    51.858955087544274,
-    6136.572791154043,
-    408554.8205605379,
-    14508530.615235535,
-    214690984.8292564,
-];
-
-/// The former name of [`REVERSE_LR_SHOULDER`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LR_SHOULDER` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LR_0: [f64; 6] = REVERSE_LR_SHOULDER;
 
 /// Axis 1 (`elbow`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_ELBOW: [f64; 5] = [
-    42.01714952982352,
-    1.0115137894769322,
-    -12.496051388856664,
-    2.1214678925122175,
-    0.09166666666666662,
+    32.63284204461745,
+    0.46023320780805294,
+    -32.60401284721416,
+    -0.46603210748778273,
+    -0.4833333333333334,
 ];
 
 /// The former name of [`KX_ELBOW`].
@@ -4734,7 +4615,7 @@ pub const KX_ELBOW: [f64; 5] = [
 pub const KX_1: [f64; 5] = KX_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_ELBOW: f64 = -0.6750263240742888;
+pub const KW1_ELBOW: f64 = 0.03402675231476113;
 
 /// The former name of [`KW1_ELBOW`].
 #[deprecated(
@@ -4744,12 +4625,12 @@ pub const KW1_1: f64 = KW1_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_ELBOW: [f64; 6] = [
-    -29.521098140966856,
-    -3.208815015322483,
-    -0.13951369631836882,
-    -0.0030329064417036703,
-    -3.296637436634424e-5,
-    -1.4333206246236624e-7,
+    -0.028829197403289677,
+    -0.012534433653603579,
+    -0.0021799015049745003,
+    -0.00018955665260647918,
+    -8.241593591586055e-6,
+    -1.433320624623663e-7,
 ];
 
 /// The former name of [`KW2_ELBOW`].
@@ -4820,12 +4701,12 @@ pub const GAMMA_E_1: [f64; 6] = GAMMA_E_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_ELBOW: [f64; 6] = [
-    0.7114104954333493,
-    698.4041401325104,
-    -2771.6382532227803,
-    97697.98347622035,
-    -13460.658132725763,
-    -472628.44373564003,
+    68.20523095982104,
+    13127.591301560446,
+    0.5315959427665923,
+    404.88019242132066,
+    -2363.5079260802404,
+    -571131.8509155388,
 ];
 
 /// The former name of [`LE_ELBOW`].
@@ -4859,12 +4740,12 @@ pub const PHI_R_1: [[f64; 6]; 6] = PHI_R_ELBOW;
 
 /// Axis 1 (`elbow`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_ELBOW: [f64; 6] = [
-    0.29177964653220007,
-    83.72531229423787,
-    12825.51865670686,
-    1105561.459153702,
-    50836220.42299838,
-    974092523.4448444,
+    0.05411788096495822,
+    3.010832134315579,
+    106.19714044873056,
+    2497.186713110111,
+    37227.35878894641,
+    277487.50926896266,
 ];
 
 /// The former name of [`LR_ELBOW`].
@@ -4873,92 +4754,11 @@ pub const LR_ELBOW: [f64; 6] = [
 )]
 pub const LR_1: [f64; 6] = LR_ELBOW;
 
-/// Axis 1 (`elbow`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
-pub const REVERSE_KX_ELBOW: [f64; 5] = [
-    42.01714952982352,
-    1.0115137894769322,
-    -12.496051388856664,
-    2.1214678925122175,
-    0.09166666666666662,
-];
+/// Axis 1 (`elbow`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_ELBOW: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
-/// The former name of [`REVERSE_KX_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KX_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KX_1: [f64; 5] = REVERSE_KX_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: K_w1 (regulator equations (36), (37)).
-pub const REVERSE_KW1_ELBOW: f64 = 1.0;
-
-/// The former name of [`REVERSE_KW1_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW1_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW1_1: f64 = REVERSE_KW1_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: K_w2 (regulator equations (36), (37)).
-pub const REVERSE_KW2_ELBOW: [f64; 6] = [
-    -29.521098140966856,
-    -3.208815015322483,
-    -0.13951369631836882,
-    -0.0030329064417036703,
-    -3.296637436634424e-5,
-    -1.4333206246236624e-7,
-];
-
-/// The former name of [`REVERSE_KW2_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW2_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW2_1: [f64; 6] = REVERSE_KW2_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: ZOH model Phi_e of the extended plant [x, w1].
-pub const REVERSE_PHI_E_ELBOW: [[f64; 6]; 6] = [
-    [
-        0.9998837312344107,
-        0.0004999806211167735,
-        0.00011626876558930521,
-        1.9372828721074928e-8,
-        5.935398744344698e-11,
-        1.7865994564176626e-12,
-    ],
-    [
-        -0.4650297279435256,
-        0.9998837312344107,
-        0.4650297279435256,
-        0.00011622033351750251,
-        4.7244992053818393e-7,
-        1.7806196233034087e-8,
-    ],
-    [
-        0.00046850906540046676,
-        7.80960233340516e-8,
-        0.9995314909345995,
-        0.000499609558545227,
-        3.0218772910425106e-6,
-        1.52365535021524e-7,
-    ],
-    [
-        1.8734631964368968,
-        0.0004685090654004667,
-        -1.8734631964368968,
-        0.9982824670382365,
-        0.011885863505422171,
-        0.0009065631873127528,
-    ],
-    [0.0, 0.0, 0.0, 0.0, 0.9048374180359595, 0.1427438729460606],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-
-/// The former name of [`REVERSE_PHI_E_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_E_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_E_1: [[f64; 6]; 6] = REVERSE_PHI_E_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: ZOH input column Gamma_e.
-pub const REVERSE_GAMMA_E_ELBOW: [f64; 6] = [
+/// Axis 1 (`elbow`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_ELBOW: [f64; 6] = [
     1.7865994564176626e-12,
     1.7806196233034087e-8,
     1.52365535021524e-7,
@@ -4967,74 +4767,36 @@ pub const REVERSE_GAMMA_E_ELBOW: [f64; 6] = [
     0.0,
 ];
 
-/// The former name of [`REVERSE_GAMMA_E_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_GAMMA_E_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_GAMMA_E_1: [f64; 6] = REVERSE_GAMMA_E_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: current-estimator gain L_e (poles exp(s Ts)).
-pub const REVERSE_LE_ELBOW: [f64; 6] = [
-    0.7114104954334732,
-    698.4041401325098,
-    379.2180383481536,
-    97697.98347622044,
-    459167.7856029146,
-    315085.6291570936,
+/// Axis 1 (`elbow`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_ELBOW: [f64; 6] = [
+    31.526656463614053,
+    0.47627459918449744,
+    -31.497827266210763,
+    -0.4814668377999651,
+    -0.44297558535477927,
+    0.032574646430344564,
 ];
 
-/// The former name of [`REVERSE_LE_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LE_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LE_1: [f64; 6] = REVERSE_LE_ELBOW;
+/// Axis 1 (`elbow`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_ELBOW: f64 = -0.06942031895124019;
 
-/// Axis 1 (`elbow`), the reverse-linearization variant: reference model exp(W2 Ts) of (54).
-pub const REVERSE_PHI_R_ELBOW: [[f64; 6]; 6] = [
-    [
-        1.0,
-        0.0005,
-        1.25e-7,
-        2.083333333333333e-11,
-        2.604166666666665e-15,
-        2.6041666666666634e-19,
-    ],
-    [0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11, 2.604166666666665e-15],
-    [0.0, 0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11],
-    [0.0, 0.0, 0.0, 1.0, 0.0005, 1.25e-7],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.0005],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+/// Axis 1 (`elbow`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_ELBOW: [f64; 6] = [
+    -0.028829197403289677,
+    -0.012548848252305223,
+    -0.0021861723254509775,
+    -0.00019064817076378142,
+    -8.336644666786528e-6,
+    -1.4747659928699908e-7,
 ];
-
-/// The former name of [`REVERSE_PHI_R_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_R_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_R_1: [[f64; 6]; 6] = REVERSE_PHI_R_ELBOW;
-
-/// Axis 1 (`elbow`), the reverse-linearization variant: reference current-estimator gain L_r of (55).
-pub const REVERSE_LR_ELBOW: [f64; 6] = [
-    0.29177964653220007,
-    83.72531229423787,
-    12825.51865670686,
-    1105561.459153702,
-    50836220.42299838,
-    974092523.4448444,
-];
-
-/// The former name of [`REVERSE_LR_ELBOW`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LR_ELBOW` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LR_1: [f64; 6] = REVERSE_LR_ELBOW;
 
 /// Axis 2 (`wrist`), control (56): state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const KX_WRIST: [f64; 5] = [
-    123.96196605093938,
-    0.002516620454740667,
-    -123.11766194117604,
-    0.08427176470588507,
-    -0.18499999999999997,
+    119.3075974020296,
+    -0.9432155385452556,
+    -111.45864582352868,
+    1.6383017647058853,
+    0.28,
 ];
 
 /// The former name of [`KX_WRIST`].
@@ -5044,7 +4806,7 @@ pub const KX_WRIST: [f64; 5] = [
 pub const KX_2: [f64; 5] = KX_WRIST;
 
 /// Axis 2 (`wrist`), control (56): K_w1 (regulator equations (36), (37)).
-pub const KW1_WRIST: f64 = 0.41617661941176043;
+pub const KW1_WRIST: f64 = -0.1654135417647133;
 
 /// The former name of [`KW1_WRIST`].
 #[deprecated(
@@ -5054,12 +4816,12 @@ pub const KW1_2: f64 = KW1_WRIST;
 
 /// Axis 2 (`wrist`), control (56): K_w2 (regulator equations (36), (37)).
 pub const KW2_WRIST: [f64; 6] = [
-    -0.8443041097633203,
-    -0.12753838516062577,
-    -0.007706246837500034,
-    -0.0002328171250000014,
-    -3.5168750000000217e-6,
-    -2.125000000000013e-8,
+    -7.848951578500927,
+    -0.7590862261606298,
+    -0.029365037762500185,
+    -0.0005679891250000035,
+    -5.493125000000034e-6,
+    -2.1250000000000127e-8,
 ];
 
 /// The former name of [`KW2_WRIST`].
@@ -5130,12 +4892,12 @@ pub const GAMMA_E_2: [f64; 6] = GAMMA_E_WRIST;
 
 /// Axis 2 (`wrist`), control (56): current-estimator gain L_e (poles exp(s Ts)).
 pub const LE_WRIST: [f64; 6] = [
-    0.9723671499987577,
-    2408.609355087795,
-    -66472.25564060833,
-    566830.6193947169,
-    -2248980.812124001,
-    -6719174.073141697,
+    165.6636559213505,
+    21270.598239955303,
+    0.6473947706591661,
+    666.7797839108543,
+    -7815.451233734293,
+    -271525.3629718772,
 ];
 
 /// The former name of [`LE_WRIST`].
@@ -5169,12 +4931,12 @@ pub const PHI_R_2: [[f64; 6]; 6] = PHI_R_WRIST;
 
 /// Axis 2 (`wrist`), control (56): reference current-estimator gain L_r of (55).
 pub const LR_WRIST: [f64; 6] = [
-    0.21995213827880447,
-    45.484637138929706,
-    5018.995485183241,
-    311586.17259618896,
-    10317671.020527856,
-    142363526.88157105,
+    0.22058283516666813,
+    54.919203790911475,
+    8672.05830901661,
+    913045.5750380603,
+    60947774.26974862,
+    2034198122.1919756,
 ];
 
 /// The former name of [`LR_WRIST`].
@@ -5183,92 +4945,11 @@ pub const LR_WRIST: [f64; 6] = [
 )]
 pub const LR_2: [f64; 6] = LR_WRIST;
 
-/// Axis 2 (`wrist`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
-pub const REVERSE_KX_WRIST: [f64; 5] = [
-    123.96196605093938,
-    0.002516620454740667,
-    -123.11766194117604,
-    0.08427176470588507,
-    -0.18499999999999997,
-];
+/// Axis 2 (`wrist`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_WRIST: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
-/// The former name of [`REVERSE_KX_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KX_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KX_2: [f64; 5] = REVERSE_KX_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: K_w1 (regulator equations (36), (37)).
-pub const REVERSE_KW1_WRIST: f64 = 1.0;
-
-/// The former name of [`REVERSE_KW1_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW1_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW1_2: f64 = REVERSE_KW1_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: K_w2 (regulator equations (36), (37)).
-pub const REVERSE_KW2_WRIST: [f64; 6] = [
-    -0.8443041097633203,
-    -0.12753838516062577,
-    -0.007706246837500034,
-    -0.0002328171250000014,
-    -3.5168750000000217e-6,
-    -2.125000000000013e-8,
-];
-
-/// The former name of [`REVERSE_KW2_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_KW2_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_KW2_2: [f64; 6] = REVERSE_KW2_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: ZOH model Phi_e of the extended plant [x, w1].
-pub const REVERSE_PHI_E_WRIST: [[f64; 6]; 6] = [
-    [
-        0.9994118836255852,
-        0.0004999019726768141,
-        0.0005881163744148409,
-        9.79966962083715e-8,
-        6.00492077907228e-10,
-        1.2050319649086975e-11,
-    ],
-    [
-        -2.3519898879399554,
-        0.9994118836255852,
-        2.3519898879399563,
-        0.0005878713826745367,
-        4.779736387447117e-6,
-        1.2009841585970942e-7,
-    ],
-    [
-        0.0006246133440917371,
-        1.0412148957015627e-7,
-        0.9993753866559082,
-        0.0004995835412112641,
-        6.043595136530388e-6,
-        2.0315084678594346e-7,
-    ],
-    [
-        2.4974277225759898,
-        0.0006246133440917372,
-        -2.4974277225759898,
-        0.9981264278028803,
-        0.023770458033257124,
-        0.0012087190273060776,
-    ],
-    [0.0, 0.0, 0.0, 0.0, 0.9048374180359595, 0.09516258196404043],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-];
-
-/// The former name of [`REVERSE_PHI_E_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_E_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_E_2: [[f64; 6]; 6] = REVERSE_PHI_E_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: ZOH input column Gamma_e.
-pub const REVERSE_GAMMA_E_WRIST: [f64; 6] = [
+/// Axis 2 (`wrist`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_WRIST: [f64; 6] = [
     1.2050319649086975e-11,
     1.2009841585970942e-7,
     2.0315084678594346e-7,
@@ -5277,66 +4958,28 @@ pub const REVERSE_GAMMA_E_WRIST: [f64; 6] = [
     0.0,
 ];
 
-/// The former name of [`REVERSE_GAMMA_E_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_GAMMA_E_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_GAMMA_E_2: [f64; 6] = REVERSE_GAMMA_E_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: current-estimator gain L_e (poles exp(s Ts)).
-pub const REVERSE_LE_WRIST: [f64; 6] = [
-    0.9723671499817498,
-    2408.609355087554,
-    719.4850908086714,
-    566830.619394717,
-    4470193.261017688,
-    6719174.073141687,
+/// Axis 2 (`wrist`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_WRIST: [f64; 6] = [
+    125.47778574683753,
+    -0.8820070148421733,
+    -117.62883416833661,
+    1.5790065854174828,
+    0.291619612785634,
+    -0.1439342858083905,
 ];
 
-/// The former name of [`REVERSE_LE_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LE_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LE_2: [f64; 6] = REVERSE_LE_WRIST;
+/// Axis 2 (`wrist`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_WRIST: f64 = 0.028603014706122476;
 
-/// Axis 2 (`wrist`), the reverse-linearization variant: reference model exp(W2 Ts) of (54).
-pub const REVERSE_PHI_R_WRIST: [[f64; 6]; 6] = [
-    [
-        1.0,
-        0.0005,
-        1.25e-7,
-        2.083333333333333e-11,
-        2.604166666666665e-15,
-        2.6041666666666634e-19,
-    ],
-    [0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11, 2.604166666666665e-15],
-    [0.0, 0.0, 1.0, 0.0005, 1.25e-7, 2.083333333333333e-11],
-    [0.0, 0.0, 0.0, 1.0, 0.0005, 1.25e-7],
-    [0.0, 0.0, 0.0, 0.0, 1.0, 0.0005],
-    [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+/// Axis 2 (`wrist`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_WRIST: [f64; 6] = [
+    -7.848951578500927,
+    -0.7630107019498803,
+    -0.02974556199452781,
+    -0.0005827666931793482,
+    -5.7808060269567045e-6,
+    -2.4068174891076242e-8,
 ];
-
-/// The former name of [`REVERSE_PHI_R_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_PHI_R_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_PHI_R_2: [[f64; 6]; 6] = REVERSE_PHI_R_WRIST;
-
-/// Axis 2 (`wrist`), the reverse-linearization variant: reference current-estimator gain L_r of (55).
-pub const REVERSE_LR_WRIST: [f64; 6] = [
-    0.21995213827880447,
-    45.484637138929706,
-    5018.995485183241,
-    311586.17259618896,
-    10317671.020527856,
-    142363526.88157105,
-];
-
-/// The former name of [`REVERSE_LR_WRIST`].
-#[deprecated(
-    note = "named by joint: use `REVERSE_LR_WRIST` (the index-named constants go in the next release)"
-)]
-pub const REVERSE_LR_2: [f64; 6] = REVERSE_LR_WRIST;
 
 /// The per-axis sampled controller of Section 5 for every joint, fed only by the
 /// measurement: discrete current estimators (predict with the applied u, correct
@@ -5349,11 +4992,12 @@ pub struct Controller {
     xi: [[f64; 6]; N],
     rho: [[f64; 6]; N],
     u: [f64; N],
+    u_held: [f64; N],
 }
 
 impl Controller {
     /// Whether the reverse-linearization variant is offered for every axis.
-    pub const REVERSE_LINEARIZATION_OFFERED: bool = true;
+    pub const REVERSE_LINEARIZATION_OFFERED: bool = false;
 
     /// A controller of `variant` at rest at the origin; call
     /// [`reset`](Self::reset) before the first step.
@@ -5363,6 +5007,7 @@ impl Controller {
             xi: [[0.0; 6]; N],
             rho: [[0.0; 6]; N],
             u: [0.0; N],
+            u_held: [0.0; N],
         }
     }
 
@@ -5408,17 +5053,13 @@ impl Controller {
     pub fn lost_cycle(&mut self) -> Result<(), Error> {
         let independent = (
             [PHI_E_SHOULDER, PHI_E_ELBOW, PHI_E_WRIST],
-            [GAMMA_E_SHOULDER, GAMMA_E_ELBOW, GAMMA_E_WRIST],
+            [DELAY_GAMMA_NOW_SHOULDER, DELAY_GAMMA_NOW_ELBOW, DELAY_GAMMA_NOW_WRIST],
             [PHI_R_SHOULDER, PHI_R_ELBOW, PHI_R_WRIST],
+            [DELAY_GAMMA_HELD_SHOULDER, DELAY_GAMMA_HELD_ELBOW, DELAY_GAMMA_HELD_WRIST],
         );
-        let reverse = (
-            [REVERSE_PHI_E_SHOULDER, REVERSE_PHI_E_ELBOW, REVERSE_PHI_E_WRIST],
-            [REVERSE_GAMMA_E_SHOULDER, REVERSE_GAMMA_E_ELBOW, REVERSE_GAMMA_E_WRIST],
-            [REVERSE_PHI_R_SHOULDER, REVERSE_PHI_R_ELBOW, REVERSE_PHI_R_WRIST],
-        );
-        let (phi_e, gamma_e, phi_r) = match self.variant {
+        let (phi_e, gamma_e, phi_r, gamma_held) = match self.variant {
             Variant::Independent => independent,
-            Variant::ReverseLinearization => reverse,
+            Variant::ReverseLinearization => return Err(Error::NotOffered),
         };
         let mut xi = self.xi;
         let mut rho = self.rho;
@@ -5439,6 +5080,15 @@ impl Controller {
                 *re = row_ref.iter().zip(r0.iter()).map(|(a, b)| a * b).sum::<f64>();
             }
         }
+        for ((x, held), (&uh, _)) in xi
+            .iter_mut()
+            .zip(gamma_held.iter())
+            .zip(self.u_held.iter().zip(self.u.iter()))
+        {
+            for (xe, &h) in x.iter_mut().zip(held.iter()) {
+                *xe += h * uh;
+            }
+        }
         if !(xi.iter().flatten().all(|v| v.is_finite())
             && rho.iter().flatten().all(|v| v.is_finite()))
         {
@@ -5446,6 +5096,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -5466,7 +5117,6 @@ impl Controller {
             return Err(Error::NonFiniteInput);
         }
         let stiffness: [f64; N] = [200.0, 150.0, 100.0];
-        let reverse = self.variant == Variant::ReverseLinearization;
         let yv = array(y);
         let mut q = yv;
         let mut nq = array(&gravity(&vector(q))?);
@@ -5484,11 +5134,7 @@ impl Controller {
         }
         let r = array(r);
         {
-            let (per, per_u) = if reverse {
-                ([0.0, 0.0, 0.0, 0.0, 0.0, -0.5], 0.5)
-            } else {
-                ([0.0, 0.0, 0.005, 0.0, 1.0, 1.0], 0.5)
-            };
+            let (per, per_u) = ([0.0, 0.0, 0.005, 0.0, 1.0, 1.0], 0.5);
             let n_i = nq[0];
             let q_i = q[0];
             let mut xi = [0.0; 6];
@@ -5502,11 +5148,10 @@ impl Controller {
             self.u[0] = per_u * n_i;
         }
         {
-            let (per, per_u) = if reverse {
-                ([0.0, 0.0, 0.0, 0.0, 0.0, -0.6666666666666665], 0.6666666666666666)
-            } else {
-                ([0.0, 0.0, 0.006666666666666667, 0.0, 1.0, 1.0], 0.6666666666666666)
-            };
+            let (per, per_u) = (
+                [0.0, 0.0, 0.006666666666666667, 0.0, 1.0, 1.0],
+                0.6666666666666666,
+            );
             let n_i = nq[1];
             let q_i = q[1];
             let mut xi = [0.0; 6];
@@ -5520,11 +5165,7 @@ impl Controller {
             self.u[1] = per_u * n_i;
         }
         {
-            let (per, per_u) = if reverse {
-                ([0.0, 0.0, 0.0, 0.0, 0.0, -1.0], 1.0)
-            } else {
-                ([0.0, 0.0, 0.01, 0.0, 1.0, 1.0], 1.0)
-            };
+            let (per, per_u) = ([0.0, 0.0, 0.01, 0.0, 1.0, 1.0], 1.0);
             let n_i = nq[2];
             let q_i = q[2];
             let mut xi = [0.0; 6];
@@ -5537,6 +5178,7 @@ impl Controller {
             self.rho[2] = [r[2], 0.0, 0.0, 0.0, 0.0, 0.0];
             self.u[2] = per_u * n_i;
         }
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -5554,73 +5196,77 @@ impl Controller {
     ) -> Result<SVector<f64, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
-            Variant::ReverseLinearization => self.step_reverse_linearization(y, r),
+            Variant::ReverseLinearization => Err(Error::NotOffered),
         }
     }
 
-    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 402 operations.
+    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 408 operations.
     fn step_independent(
         &mut self,
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
-        let [neg_kx0_0, neg_kx0_1, neg_kx0_2, neg_kx0_3, neg_kx0_4] = KX_SHOULDER
-            .map(|k| -k);
-        let neg_kw1_0 = -KW1_SHOULDER;
-        let [neg_kw2_0_0, neg_kw2_0_1, neg_kw2_0_2, neg_kw2_0_3, neg_kw2_0_4, neg_kw2_0_5,
-        ] = KW2_SHOULDER.map(|k| -k);
         let [[phi_e0_0_0, phi_e0_0_1, phi_e0_0_2, phi_e0_0_3, phi_e0_0_4, phi_e0_0_5],
         [phi_e0_1_0, phi_e0_1_1, phi_e0_1_2, phi_e0_1_3, phi_e0_1_4, phi_e0_1_5],
         [phi_e0_2_0, phi_e0_2_1, phi_e0_2_2, phi_e0_2_3, phi_e0_2_4, phi_e0_2_5],
         [phi_e0_3_0, phi_e0_3_1, phi_e0_3_2, phi_e0_3_3, phi_e0_3_4, phi_e0_3_5], [_, _,
         _, _, phi_e0_4_4, _], [_, _, _, _, _, _]] = PHI_E_SHOULDER;
-        let [gamma_e0_0, gamma_e0_1, gamma_e0_2, gamma_e0_3, gamma_e0_4, _] = GAMMA_E_SHOULDER;
         let [le0_0, le0_1, le0_2, le0_3, le0_4, le0_5] = LE_SHOULDER;
         let [[_, phi_r0_0_1, phi_r0_0_2, phi_r0_0_3, phi_r0_0_4, phi_r0_0_5], [_, _,
         phi_r0_1_2, phi_r0_1_3, phi_r0_1_4, phi_r0_1_5], [_, _, _, phi_r0_2_3,
         phi_r0_2_4, phi_r0_2_5], [_, _, _, _, phi_r0_3_4, phi_r0_3_5], [_, _, _, _, _,
         phi_r0_4_5], [_, _, _, _, _, _]] = PHI_R_SHOULDER;
         let [lr0_0, lr0_1, lr0_2, lr0_3, lr0_4, lr0_5] = LR_SHOULDER;
-        let [neg_kx1_0, neg_kx1_1, neg_kx1_2, neg_kx1_3, neg_kx1_4] = KX_ELBOW
+        let [gamma_held0_0, gamma_held0_1, gamma_held0_2, gamma_held0_3, gamma_held0_4, _,
+        ] = DELAY_GAMMA_HELD_SHOULDER;
+        let [neg_kp0_0, neg_kp0_1, neg_kp0_2, neg_kp0_3, neg_kp0_4, neg_kp0_5] = DELAY_KP_SHOULDER
             .map(|k| -k);
-        let neg_kw1_1 = -KW1_ELBOW;
-        let [neg_kw2_1_0, neg_kw2_1_1, neg_kw2_1_2, neg_kw2_1_3, neg_kw2_1_4, neg_kw2_1_5,
-        ] = KW2_ELBOW.map(|k| -k);
+        let neg_ku0 = -DELAY_KU_SHOULDER;
+        let [neg_kw2p0_0, neg_kw2p0_1, neg_kw2p0_2, neg_kw2p0_3, neg_kw2p0_4, neg_kw2p0_5,
+        ] = DELAY_KW2_SHOULDER.map(|k| -k);
         let [[phi_e1_0_0, phi_e1_0_1, phi_e1_0_2, phi_e1_0_3, phi_e1_0_4, phi_e1_0_5],
         [phi_e1_1_0, phi_e1_1_1, phi_e1_1_2, phi_e1_1_3, phi_e1_1_4, phi_e1_1_5],
         [phi_e1_2_0, phi_e1_2_1, phi_e1_2_2, phi_e1_2_3, phi_e1_2_4, phi_e1_2_5],
         [phi_e1_3_0, phi_e1_3_1, phi_e1_3_2, phi_e1_3_3, phi_e1_3_4, phi_e1_3_5], [_, _,
         _, _, phi_e1_4_4, _], [_, _, _, _, _, _]] = PHI_E_ELBOW;
-        let [gamma_e1_0, gamma_e1_1, gamma_e1_2, gamma_e1_3, gamma_e1_4, _] = GAMMA_E_ELBOW;
         let [le1_0, le1_1, le1_2, le1_3, le1_4, le1_5] = LE_ELBOW;
         let [[_, phi_r1_0_1, phi_r1_0_2, phi_r1_0_3, phi_r1_0_4, phi_r1_0_5], [_, _,
         phi_r1_1_2, phi_r1_1_3, phi_r1_1_4, phi_r1_1_5], [_, _, _, phi_r1_2_3,
         phi_r1_2_4, phi_r1_2_5], [_, _, _, _, phi_r1_3_4, phi_r1_3_5], [_, _, _, _, _,
         phi_r1_4_5], [_, _, _, _, _, _]] = PHI_R_ELBOW;
         let [lr1_0, lr1_1, lr1_2, lr1_3, lr1_4, lr1_5] = LR_ELBOW;
-        let [neg_kx2_0, neg_kx2_1, neg_kx2_2, neg_kx2_3, neg_kx2_4] = KX_WRIST
+        let [gamma_held1_0, gamma_held1_1, gamma_held1_2, gamma_held1_3, gamma_held1_4, _,
+        ] = DELAY_GAMMA_HELD_ELBOW;
+        let [neg_kp1_0, neg_kp1_1, neg_kp1_2, neg_kp1_3, neg_kp1_4, neg_kp1_5] = DELAY_KP_ELBOW
             .map(|k| -k);
-        let neg_kw1_2 = -KW1_WRIST;
-        let [neg_kw2_2_0, neg_kw2_2_1, neg_kw2_2_2, neg_kw2_2_3, neg_kw2_2_4, neg_kw2_2_5,
-        ] = KW2_WRIST.map(|k| -k);
+        let neg_ku1 = -DELAY_KU_ELBOW;
+        let [neg_kw2p1_0, neg_kw2p1_1, neg_kw2p1_2, neg_kw2p1_3, neg_kw2p1_4, neg_kw2p1_5,
+        ] = DELAY_KW2_ELBOW.map(|k| -k);
         let [[phi_e2_0_0, phi_e2_0_1, phi_e2_0_2, phi_e2_0_3, phi_e2_0_4, phi_e2_0_5],
         [phi_e2_1_0, phi_e2_1_1, phi_e2_1_2, phi_e2_1_3, phi_e2_1_4, phi_e2_1_5],
         [phi_e2_2_0, phi_e2_2_1, phi_e2_2_2, phi_e2_2_3, phi_e2_2_4, phi_e2_2_5],
         [phi_e2_3_0, phi_e2_3_1, phi_e2_3_2, phi_e2_3_3, phi_e2_3_4, phi_e2_3_5], [_, _,
         _, _, phi_e2_4_4, _], [_, _, _, _, _, _]] = PHI_E_WRIST;
-        let [gamma_e2_0, gamma_e2_1, gamma_e2_2, gamma_e2_3, gamma_e2_4, _] = GAMMA_E_WRIST;
         let [le2_0, le2_1, le2_2, le2_3, le2_4, le2_5] = LE_WRIST;
         let [[_, phi_r2_0_1, phi_r2_0_2, phi_r2_0_3, phi_r2_0_4, phi_r2_0_5], [_, _,
         phi_r2_1_2, phi_r2_1_3, phi_r2_1_4, phi_r2_1_5], [_, _, _, phi_r2_2_3,
         phi_r2_2_4, phi_r2_2_5], [_, _, _, _, phi_r2_3_4, phi_r2_3_5], [_, _, _, _, _,
         phi_r2_4_5], [_, _, _, _, _, _]] = PHI_R_WRIST;
         let [lr2_0, lr2_1, lr2_2, lr2_3, lr2_4, lr2_5] = LR_WRIST;
+        let [gamma_held2_0, gamma_held2_1, gamma_held2_2, gamma_held2_3, gamma_held2_4, _,
+        ] = DELAY_GAMMA_HELD_WRIST;
+        let [neg_kp2_0, neg_kp2_1, neg_kp2_2, neg_kp2_3, neg_kp2_4, neg_kp2_5] = DELAY_KP_WRIST
+            .map(|k| -k);
+        let neg_ku2 = -DELAY_KU_WRIST;
+        let [neg_kw2p2_0, neg_kw2p2_1, neg_kw2p2_2, neg_kw2p2_3, neg_kw2p2_4, neg_kw2p2_5,
+        ] = DELAY_KW2_WRIST.map(|k| -k);
         let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5], [xi1_0, xi1_1, xi1_2, xi1_3,
         xi1_4, xi1_5], [xi2_0, xi2_1, xi2_2, xi2_3, xi2_4, xi2_5]] = self.xi;
         let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5], [rho1_0, rho1_1, rho1_2,
         rho1_3, rho1_4, rho1_5], [rho2_0, rho2_1, rho2_2, rho2_3, rho2_4, rho2_5]] = self
             .rho;
         let [u0, u1, u2] = self.u;
+        let [u_held0, u_held1, u_held2] = self.u_held;
         let [y0, y1, y2] = array(y);
         let [r0, r1, r2] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
@@ -5631,7 +5277,7 @@ impl Controller {
         let t4 = mul_add(xi0_3, phi_e0_0_3, t1);
         let t5 = mul_add(xi0_5, phi_e0_0_5, t2);
         let t6 = t3 + t4;
-        let t7 = mul_add(u0, gamma_e0_0, t5);
+        let t7 = mul_add(u_held0, gamma_held0_0, t5);
         let t8 = t6 + t7;
         let t9 = xi0_0 * phi_e0_1_0;
         let t10 = xi0_2 * phi_e0_1_2;
@@ -5640,7 +5286,7 @@ impl Controller {
         let t13 = mul_add(xi0_3, phi_e0_1_3, t10);
         let t14 = mul_add(xi0_5, phi_e0_1_5, t11);
         let t15 = t12 + t13;
-        let t16 = mul_add(u0, gamma_e0_1, t14);
+        let t16 = mul_add(u_held0, gamma_held0_1, t14);
         let t17 = t15 + t16;
         let t18 = xi0_0 * phi_e0_2_0;
         let t19 = xi0_2 * phi_e0_2_2;
@@ -5649,7 +5295,7 @@ impl Controller {
         let t22 = mul_add(xi0_3, phi_e0_2_3, t19);
         let t23 = mul_add(xi0_5, phi_e0_2_5, t20);
         let t24 = t21 + t22;
-        let t25 = mul_add(u0, gamma_e0_2, t23);
+        let t25 = mul_add(u_held0, gamma_held0_2, t23);
         let t26 = t24 + t25;
         let t27 = xi0_0 * phi_e0_3_0;
         let t28 = xi0_2 * phi_e0_3_2;
@@ -5658,11 +5304,11 @@ impl Controller {
         let t31 = mul_add(xi0_3, phi_e0_3_3, t28);
         let t32 = mul_add(xi0_5, phi_e0_3_5, t29);
         let t33 = t30 + t31;
-        let t34 = mul_add(u0, gamma_e0_3, t32);
+        let t34 = mul_add(u_held0, gamma_held0_3, t32);
         let t35 = t33 + t34;
         let t36 = xi0_4 * phi_e0_4_4;
-        let t37 = mul_add(u0, gamma_e0_4, t36);
-        let t38 = y0 - t8;
+        let t37 = mul_add(u_held0, gamma_held0_4, t36);
+        let t38 = y0 - t26;
         let t39 = mul_add(t38, le0_0, t8);
         let t40 = mul_add(t38, le0_1, t17);
         let t41 = mul_add(t38, le0_2, t26);
@@ -5695,582 +5341,222 @@ impl Controller {
         let t68 = mul_add(t64, lr0_3, t62);
         let t69 = mul_add(t64, lr0_4, t63);
         let t70 = mul_add(t64, lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t71 = t39 * neg_kx0_0;
-        let t72 = t41 * neg_kx0_2;
-        let t73 = t43 * neg_kx0_4;
-        let t74 = t65 * neg_kw2_0_0;
-        let t75 = t67 * neg_kw2_0_2;
-        let t76 = t69 * neg_kw2_0_4;
-        let t77 = mul_add(t40, neg_kx0_1, t71);
-        let t78 = mul_add(t42, neg_kx0_3, t72);
-        let t79 = mul_add(t44, neg_kw1_0, t73);
-        let t80 = mul_add(t66, neg_kw2_0_1, t74);
-        let t81 = mul_add(t68, neg_kw2_0_3, t75);
-        let t82 = mul_add(t70, neg_kw2_0_5, t76);
+        // axis 0: control (56) on the estimates predicted over the delay
+        let t71 = t39 * neg_kp0_0;
+        let t72 = t41 * neg_kp0_2;
+        let t73 = t43 * neg_kp0_4;
+        let t74 = u0 * neg_ku0;
+        let t75 = t66 * neg_kw2p0_1;
+        let t76 = t68 * neg_kw2p0_3;
+        let t77 = mul_add(t40, neg_kp0_1, t71);
+        let t78 = mul_add(t42, neg_kp0_3, t72);
+        let t79 = mul_add(t44, neg_kp0_5, t73);
+        let t80 = mul_add(t65, neg_kw2p0_0, t74);
+        let t81 = mul_add(t67, neg_kw2p0_2, t75);
+        let t82 = mul_add(t69, neg_kw2p0_4, t76);
         let t83 = t77 + t78;
         let t84 = t79 + t80;
         let t85 = t81 + t82;
         let t86 = t83 + t84;
-        let t87 = t85 + t86;
+        let t87 = mul_add(t70, neg_kw2p0_5, t85);
+        let t88 = t86 + t87;
         // axis 1: PI observer (current estimator) and reference observer
-        let t88 = xi1_0 * phi_e1_0_0;
-        let t89 = xi1_2 * phi_e1_0_2;
-        let t90 = xi1_4 * phi_e1_0_4;
-        let t91 = mul_add(xi1_1, phi_e1_0_1, t88);
-        let t92 = mul_add(xi1_3, phi_e1_0_3, t89);
-        let t93 = mul_add(xi1_5, phi_e1_0_5, t90);
-        let t94 = t91 + t92;
-        let t95 = mul_add(u1, gamma_e1_0, t93);
-        let t96 = t94 + t95;
-        let t97 = xi1_0 * phi_e1_1_0;
-        let t98 = xi1_2 * phi_e1_1_2;
-        let t99 = xi1_4 * phi_e1_1_4;
-        let t100 = mul_add(xi1_1, phi_e1_1_1, t97);
-        let t101 = mul_add(xi1_3, phi_e1_1_3, t98);
-        let t102 = mul_add(xi1_5, phi_e1_1_5, t99);
-        let t103 = t100 + t101;
-        let t104 = mul_add(u1, gamma_e1_1, t102);
-        let t105 = t103 + t104;
-        let t106 = xi1_0 * phi_e1_2_0;
-        let t107 = xi1_2 * phi_e1_2_2;
-        let t108 = xi1_4 * phi_e1_2_4;
-        let t109 = mul_add(xi1_1, phi_e1_2_1, t106);
-        let t110 = mul_add(xi1_3, phi_e1_2_3, t107);
-        let t111 = mul_add(xi1_5, phi_e1_2_5, t108);
-        let t112 = t109 + t110;
-        let t113 = mul_add(u1, gamma_e1_2, t111);
-        let t114 = t112 + t113;
-        let t115 = xi1_0 * phi_e1_3_0;
-        let t116 = xi1_2 * phi_e1_3_2;
-        let t117 = xi1_4 * phi_e1_3_4;
-        let t118 = mul_add(xi1_1, phi_e1_3_1, t115);
-        let t119 = mul_add(xi1_3, phi_e1_3_3, t116);
-        let t120 = mul_add(xi1_5, phi_e1_3_5, t117);
-        let t121 = t118 + t119;
-        let t122 = mul_add(u1, gamma_e1_3, t120);
-        let t123 = t121 + t122;
-        let t124 = xi1_4 * phi_e1_4_4;
-        let t125 = mul_add(u1, gamma_e1_4, t124);
-        let t126 = y1 - t96;
-        let t127 = mul_add(t126, le1_0, t96);
-        let t128 = mul_add(t126, le1_1, t105);
-        let t129 = mul_add(t126, le1_2, t114);
-        let t130 = mul_add(t126, le1_3, t123);
-        let t131 = mul_add(t126, le1_4, t125);
-        let t132 = mul_add(t126, le1_5, xi1_5);
-        let t133 = rho1_2 * phi_r1_0_2;
-        let t134 = rho1_4 * phi_r1_0_4;
-        let t135 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
-        let t136 = mul_add(rho1_3, phi_r1_0_3, t133);
-        let t137 = mul_add(rho1_5, phi_r1_0_5, t134);
-        let t138 = t135 + t136;
-        let t139 = t137 + t138;
-        let t140 = rho1_3 * phi_r1_1_3;
-        let t141 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
-        let t142 = mul_add(rho1_4, phi_r1_1_4, t140);
-        let t143 = t141 + t142;
-        let t144 = mul_add(rho1_5, phi_r1_1_5, t143);
-        let t145 = rho1_4 * phi_r1_2_4;
-        let t146 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
-        let t147 = mul_add(rho1_5, phi_r1_2_5, t145);
-        let t148 = t146 + t147;
-        let t149 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
-        let t150 = mul_add(rho1_5, phi_r1_3_5, t149);
-        let t151 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
-        let t152 = r1 - t139;
-        let t153 = mul_add(t152, lr1_0, t139);
-        let t154 = mul_add(t152, lr1_1, t144);
-        let t155 = mul_add(t152, lr1_2, t148);
-        let t156 = mul_add(t152, lr1_3, t150);
-        let t157 = mul_add(t152, lr1_4, t151);
-        let t158 = mul_add(t152, lr1_5, rho1_5);
-        // axis 1: control (56)
-        let t159 = t127 * neg_kx1_0;
-        let t160 = t129 * neg_kx1_2;
-        let t161 = t131 * neg_kx1_4;
-        let t162 = t153 * neg_kw2_1_0;
-        let t163 = t155 * neg_kw2_1_2;
-        let t164 = t157 * neg_kw2_1_4;
-        let t165 = mul_add(t128, neg_kx1_1, t159);
-        let t166 = mul_add(t130, neg_kx1_3, t160);
-        let t167 = mul_add(t132, neg_kw1_1, t161);
-        let t168 = mul_add(t154, neg_kw2_1_1, t162);
-        let t169 = mul_add(t156, neg_kw2_1_3, t163);
-        let t170 = mul_add(t158, neg_kw2_1_5, t164);
-        let t171 = t165 + t166;
-        let t172 = t167 + t168;
-        let t173 = t169 + t170;
-        let t174 = t171 + t172;
-        let t175 = t173 + t174;
+        let t89 = xi1_0 * phi_e1_0_0;
+        let t90 = xi1_2 * phi_e1_0_2;
+        let t91 = xi1_4 * phi_e1_0_4;
+        let t92 = mul_add(xi1_1, phi_e1_0_1, t89);
+        let t93 = mul_add(xi1_3, phi_e1_0_3, t90);
+        let t94 = mul_add(xi1_5, phi_e1_0_5, t91);
+        let t95 = t92 + t93;
+        let t96 = mul_add(u_held1, gamma_held1_0, t94);
+        let t97 = t95 + t96;
+        let t98 = xi1_0 * phi_e1_1_0;
+        let t99 = xi1_2 * phi_e1_1_2;
+        let t100 = xi1_4 * phi_e1_1_4;
+        let t101 = mul_add(xi1_1, phi_e1_1_1, t98);
+        let t102 = mul_add(xi1_3, phi_e1_1_3, t99);
+        let t103 = mul_add(xi1_5, phi_e1_1_5, t100);
+        let t104 = t101 + t102;
+        let t105 = mul_add(u_held1, gamma_held1_1, t103);
+        let t106 = t104 + t105;
+        let t107 = xi1_0 * phi_e1_2_0;
+        let t108 = xi1_2 * phi_e1_2_2;
+        let t109 = xi1_4 * phi_e1_2_4;
+        let t110 = mul_add(xi1_1, phi_e1_2_1, t107);
+        let t111 = mul_add(xi1_3, phi_e1_2_3, t108);
+        let t112 = mul_add(xi1_5, phi_e1_2_5, t109);
+        let t113 = t110 + t111;
+        let t114 = mul_add(u_held1, gamma_held1_2, t112);
+        let t115 = t113 + t114;
+        let t116 = xi1_0 * phi_e1_3_0;
+        let t117 = xi1_2 * phi_e1_3_2;
+        let t118 = xi1_4 * phi_e1_3_4;
+        let t119 = mul_add(xi1_1, phi_e1_3_1, t116);
+        let t120 = mul_add(xi1_3, phi_e1_3_3, t117);
+        let t121 = mul_add(xi1_5, phi_e1_3_5, t118);
+        let t122 = t119 + t120;
+        let t123 = mul_add(u_held1, gamma_held1_3, t121);
+        let t124 = t122 + t123;
+        let t125 = xi1_4 * phi_e1_4_4;
+        let t126 = mul_add(u_held1, gamma_held1_4, t125);
+        let t127 = y1 - t115;
+        let t128 = mul_add(t127, le1_0, t97);
+        let t129 = mul_add(t127, le1_1, t106);
+        let t130 = mul_add(t127, le1_2, t115);
+        let t131 = mul_add(t127, le1_3, t124);
+        let t132 = mul_add(t127, le1_4, t126);
+        let t133 = mul_add(t127, le1_5, xi1_5);
+        let t134 = rho1_2 * phi_r1_0_2;
+        let t135 = rho1_4 * phi_r1_0_4;
+        let t136 = mul_add(rho1_1, phi_r1_0_1, rho1_0);
+        let t137 = mul_add(rho1_3, phi_r1_0_3, t134);
+        let t138 = mul_add(rho1_5, phi_r1_0_5, t135);
+        let t139 = t136 + t137;
+        let t140 = t138 + t139;
+        let t141 = rho1_3 * phi_r1_1_3;
+        let t142 = mul_add(rho1_2, phi_r1_1_2, rho1_1);
+        let t143 = mul_add(rho1_4, phi_r1_1_4, t141);
+        let t144 = t142 + t143;
+        let t145 = mul_add(rho1_5, phi_r1_1_5, t144);
+        let t146 = rho1_4 * phi_r1_2_4;
+        let t147 = mul_add(rho1_3, phi_r1_2_3, rho1_2);
+        let t148 = mul_add(rho1_5, phi_r1_2_5, t146);
+        let t149 = t147 + t148;
+        let t150 = mul_add(rho1_4, phi_r1_3_4, rho1_3);
+        let t151 = mul_add(rho1_5, phi_r1_3_5, t150);
+        let t152 = mul_add(rho1_5, phi_r1_4_5, rho1_4);
+        let t153 = r1 - t140;
+        let t154 = mul_add(t153, lr1_0, t140);
+        let t155 = mul_add(t153, lr1_1, t145);
+        let t156 = mul_add(t153, lr1_2, t149);
+        let t157 = mul_add(t153, lr1_3, t151);
+        let t158 = mul_add(t153, lr1_4, t152);
+        let t159 = mul_add(t153, lr1_5, rho1_5);
+        // axis 1: control (56) on the estimates predicted over the delay
+        let t160 = t128 * neg_kp1_0;
+        let t161 = t130 * neg_kp1_2;
+        let t162 = t132 * neg_kp1_4;
+        let t163 = u1 * neg_ku1;
+        let t164 = t155 * neg_kw2p1_1;
+        let t165 = t157 * neg_kw2p1_3;
+        let t166 = mul_add(t129, neg_kp1_1, t160);
+        let t167 = mul_add(t131, neg_kp1_3, t161);
+        let t168 = mul_add(t133, neg_kp1_5, t162);
+        let t169 = mul_add(t154, neg_kw2p1_0, t163);
+        let t170 = mul_add(t156, neg_kw2p1_2, t164);
+        let t171 = mul_add(t158, neg_kw2p1_4, t165);
+        let t172 = t166 + t167;
+        let t173 = t168 + t169;
+        let t174 = t170 + t171;
+        let t175 = t172 + t173;
+        let t176 = mul_add(t159, neg_kw2p1_5, t174);
+        let t177 = t175 + t176;
         // axis 2: PI observer (current estimator) and reference observer
-        let t176 = xi2_0 * phi_e2_0_0;
-        let t177 = xi2_2 * phi_e2_0_2;
-        let t178 = xi2_4 * phi_e2_0_4;
-        let t179 = mul_add(xi2_1, phi_e2_0_1, t176);
-        let t180 = mul_add(xi2_3, phi_e2_0_3, t177);
-        let t181 = mul_add(xi2_5, phi_e2_0_5, t178);
-        let t182 = t179 + t180;
-        let t183 = mul_add(u2, gamma_e2_0, t181);
-        let t184 = t182 + t183;
-        let t185 = xi2_0 * phi_e2_1_0;
-        let t186 = xi2_2 * phi_e2_1_2;
-        let t187 = xi2_4 * phi_e2_1_4;
-        let t188 = mul_add(xi2_1, phi_e2_1_1, t185);
-        let t189 = mul_add(xi2_3, phi_e2_1_3, t186);
-        let t190 = mul_add(xi2_5, phi_e2_1_5, t187);
-        let t191 = t188 + t189;
-        let t192 = mul_add(u2, gamma_e2_1, t190);
-        let t193 = t191 + t192;
-        let t194 = xi2_0 * phi_e2_2_0;
-        let t195 = xi2_2 * phi_e2_2_2;
-        let t196 = xi2_4 * phi_e2_2_4;
-        let t197 = mul_add(xi2_1, phi_e2_2_1, t194);
-        let t198 = mul_add(xi2_3, phi_e2_2_3, t195);
-        let t199 = mul_add(xi2_5, phi_e2_2_5, t196);
-        let t200 = t197 + t198;
-        let t201 = mul_add(u2, gamma_e2_2, t199);
-        let t202 = t200 + t201;
-        let t203 = xi2_0 * phi_e2_3_0;
-        let t204 = xi2_2 * phi_e2_3_2;
-        let t205 = xi2_4 * phi_e2_3_4;
-        let t206 = mul_add(xi2_1, phi_e2_3_1, t203);
-        let t207 = mul_add(xi2_3, phi_e2_3_3, t204);
-        let t208 = mul_add(xi2_5, phi_e2_3_5, t205);
-        let t209 = t206 + t207;
-        let t210 = mul_add(u2, gamma_e2_3, t208);
-        let t211 = t209 + t210;
-        let t212 = xi2_4 * phi_e2_4_4;
-        let t213 = mul_add(u2, gamma_e2_4, t212);
-        let t214 = y2 - t184;
-        let t215 = mul_add(t214, le2_0, t184);
-        let t216 = mul_add(t214, le2_1, t193);
-        let t217 = mul_add(t214, le2_2, t202);
-        let t218 = mul_add(t214, le2_3, t211);
-        let t219 = mul_add(t214, le2_4, t213);
-        let t220 = mul_add(t214, le2_5, xi2_5);
-        let t221 = rho2_2 * phi_r2_0_2;
-        let t222 = rho2_4 * phi_r2_0_4;
-        let t223 = mul_add(rho2_1, phi_r2_0_1, rho2_0);
-        let t224 = mul_add(rho2_3, phi_r2_0_3, t221);
-        let t225 = mul_add(rho2_5, phi_r2_0_5, t222);
-        let t226 = t223 + t224;
-        let t227 = t225 + t226;
-        let t228 = rho2_3 * phi_r2_1_3;
-        let t229 = mul_add(rho2_2, phi_r2_1_2, rho2_1);
-        let t230 = mul_add(rho2_4, phi_r2_1_4, t228);
-        let t231 = t229 + t230;
-        let t232 = mul_add(rho2_5, phi_r2_1_5, t231);
-        let t233 = rho2_4 * phi_r2_2_4;
-        let t234 = mul_add(rho2_3, phi_r2_2_3, rho2_2);
-        let t235 = mul_add(rho2_5, phi_r2_2_5, t233);
-        let t236 = t234 + t235;
-        let t237 = mul_add(rho2_4, phi_r2_3_4, rho2_3);
-        let t238 = mul_add(rho2_5, phi_r2_3_5, t237);
-        let t239 = mul_add(rho2_5, phi_r2_4_5, rho2_4);
-        let t240 = r2 - t227;
-        let t241 = mul_add(t240, lr2_0, t227);
-        let t242 = mul_add(t240, lr2_1, t232);
-        let t243 = mul_add(t240, lr2_2, t236);
-        let t244 = mul_add(t240, lr2_3, t238);
-        let t245 = mul_add(t240, lr2_4, t239);
-        let t246 = mul_add(t240, lr2_5, rho2_5);
-        // axis 2: control (56)
-        let t247 = t215 * neg_kx2_0;
-        let t248 = t217 * neg_kx2_2;
-        let t249 = t219 * neg_kx2_4;
-        let t250 = t241 * neg_kw2_2_0;
-        let t251 = t243 * neg_kw2_2_2;
-        let t252 = t245 * neg_kw2_2_4;
-        let t253 = mul_add(t216, neg_kx2_1, t247);
-        let t254 = mul_add(t218, neg_kx2_3, t248);
-        let t255 = mul_add(t220, neg_kw1_2, t249);
-        let t256 = mul_add(t242, neg_kw2_2_1, t250);
-        let t257 = mul_add(t244, neg_kw2_2_3, t251);
-        let t258 = mul_add(t246, neg_kw2_2_5, t252);
-        let t259 = t253 + t254;
-        let t260 = t255 + t256;
-        let t261 = t257 + t258;
-        let t262 = t259 + t260;
-        let t263 = t261 + t262;
+        let t178 = xi2_0 * phi_e2_0_0;
+        let t179 = xi2_2 * phi_e2_0_2;
+        let t180 = xi2_4 * phi_e2_0_4;
+        let t181 = mul_add(xi2_1, phi_e2_0_1, t178);
+        let t182 = mul_add(xi2_3, phi_e2_0_3, t179);
+        let t183 = mul_add(xi2_5, phi_e2_0_5, t180);
+        let t184 = t181 + t182;
+        let t185 = mul_add(u_held2, gamma_held2_0, t183);
+        let t186 = t184 + t185;
+        let t187 = xi2_0 * phi_e2_1_0;
+        let t188 = xi2_2 * phi_e2_1_2;
+        let t189 = xi2_4 * phi_e2_1_4;
+        let t190 = mul_add(xi2_1, phi_e2_1_1, t187);
+        let t191 = mul_add(xi2_3, phi_e2_1_3, t188);
+        let t192 = mul_add(xi2_5, phi_e2_1_5, t189);
+        let t193 = t190 + t191;
+        let t194 = mul_add(u_held2, gamma_held2_1, t192);
+        let t195 = t193 + t194;
+        let t196 = xi2_0 * phi_e2_2_0;
+        let t197 = xi2_2 * phi_e2_2_2;
+        let t198 = xi2_4 * phi_e2_2_4;
+        let t199 = mul_add(xi2_1, phi_e2_2_1, t196);
+        let t200 = mul_add(xi2_3, phi_e2_2_3, t197);
+        let t201 = mul_add(xi2_5, phi_e2_2_5, t198);
+        let t202 = t199 + t200;
+        let t203 = mul_add(u_held2, gamma_held2_2, t201);
+        let t204 = t202 + t203;
+        let t205 = xi2_0 * phi_e2_3_0;
+        let t206 = xi2_2 * phi_e2_3_2;
+        let t207 = xi2_4 * phi_e2_3_4;
+        let t208 = mul_add(xi2_1, phi_e2_3_1, t205);
+        let t209 = mul_add(xi2_3, phi_e2_3_3, t206);
+        let t210 = mul_add(xi2_5, phi_e2_3_5, t207);
+        let t211 = t208 + t209;
+        let t212 = mul_add(u_held2, gamma_held2_3, t210);
+        let t213 = t211 + t212;
+        let t214 = xi2_4 * phi_e2_4_4;
+        let t215 = mul_add(u_held2, gamma_held2_4, t214);
+        let t216 = y2 - t204;
+        let t217 = mul_add(t216, le2_0, t186);
+        let t218 = mul_add(t216, le2_1, t195);
+        let t219 = mul_add(t216, le2_2, t204);
+        let t220 = mul_add(t216, le2_3, t213);
+        let t221 = mul_add(t216, le2_4, t215);
+        let t222 = mul_add(t216, le2_5, xi2_5);
+        let t223 = rho2_2 * phi_r2_0_2;
+        let t224 = rho2_4 * phi_r2_0_4;
+        let t225 = mul_add(rho2_1, phi_r2_0_1, rho2_0);
+        let t226 = mul_add(rho2_3, phi_r2_0_3, t223);
+        let t227 = mul_add(rho2_5, phi_r2_0_5, t224);
+        let t228 = t225 + t226;
+        let t229 = t227 + t228;
+        let t230 = rho2_3 * phi_r2_1_3;
+        let t231 = mul_add(rho2_2, phi_r2_1_2, rho2_1);
+        let t232 = mul_add(rho2_4, phi_r2_1_4, t230);
+        let t233 = t231 + t232;
+        let t234 = mul_add(rho2_5, phi_r2_1_5, t233);
+        let t235 = rho2_4 * phi_r2_2_4;
+        let t236 = mul_add(rho2_3, phi_r2_2_3, rho2_2);
+        let t237 = mul_add(rho2_5, phi_r2_2_5, t235);
+        let t238 = t236 + t237;
+        let t239 = mul_add(rho2_4, phi_r2_3_4, rho2_3);
+        let t240 = mul_add(rho2_5, phi_r2_3_5, t239);
+        let t241 = mul_add(rho2_5, phi_r2_4_5, rho2_4);
+        let t242 = r2 - t229;
+        let t243 = mul_add(t242, lr2_0, t229);
+        let t244 = mul_add(t242, lr2_1, t234);
+        let t245 = mul_add(t242, lr2_2, t238);
+        let t246 = mul_add(t242, lr2_3, t240);
+        let t247 = mul_add(t242, lr2_4, t241);
+        let t248 = mul_add(t242, lr2_5, rho2_5);
+        // axis 2: control (56) on the estimates predicted over the delay
+        let t249 = t217 * neg_kp2_0;
+        let t250 = t219 * neg_kp2_2;
+        let t251 = t221 * neg_kp2_4;
+        let t252 = u2 * neg_ku2;
+        let t253 = t244 * neg_kw2p2_1;
+        let t254 = t246 * neg_kw2p2_3;
+        let t255 = mul_add(t218, neg_kp2_1, t249);
+        let t256 = mul_add(t220, neg_kp2_3, t250);
+        let t257 = mul_add(t222, neg_kp2_5, t251);
+        let t258 = mul_add(t243, neg_kw2p2_0, t252);
+        let t259 = mul_add(t245, neg_kw2p2_2, t253);
+        let t260 = mul_add(t247, neg_kw2p2_4, t254);
+        let t261 = t255 + t256;
+        let t262 = t257 + t258;
+        let t263 = t259 + t260;
+        let t264 = t261 + t262;
+        let t265 = mul_add(t248, neg_kw2p2_5, t263);
+        let t266 = t264 + t265;
         let xi = [
             [t39, t40, t41, t42, t43, t44],
-            [t127, t128, t129, t130, t131, t132],
-            [t215, t216, t217, t218, t219, t220],
+            [t128, t129, t130, t131, t132, t133],
+            [t217, t218, t219, t220, t221, t222],
         ];
         let rho = [
             [t65, t66, t67, t68, t69, t70],
-            [t153, t154, t155, t156, t157, t158],
-            [t241, t242, t243, t244, t245, t246],
-        ];
-        let u = [t87, t175, t263];
-        if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
-            return Err(
-                if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
-                    Error::NonFiniteResult
-                } else {
-                    Error::NonFiniteInput
-                },
-            );
-        }
-        self.xi = xi;
-        self.rho = rho;
-        self.u = u;
-        Ok(vector(u))
-    }
-
-    /// One sampled step of the reverse-linearization variant (Section 4.1); 405 operations.
-    fn step_reverse_linearization(
-        &mut self,
-        y: &SVector<f64, N>,
-        r: &SVector<f64, N>,
-    ) -> Result<SVector<f64, N>, Error> {
-        let [rev_neg_kx0_0, rev_neg_kx0_1, rev_neg_kx0_2, rev_neg_kx0_3, rev_neg_kx0_4,
-        ] = REVERSE_KX_SHOULDER.map(|k| -k);
-        let [rev_neg_kw2_0_0, rev_neg_kw2_0_1, rev_neg_kw2_0_2, rev_neg_kw2_0_3,
-        rev_neg_kw2_0_4, rev_neg_kw2_0_5] = REVERSE_KW2_SHOULDER.map(|k| -k);
-        let [[rev_phi_e0_0_0, rev_phi_e0_0_1, rev_phi_e0_0_2, rev_phi_e0_0_3,
-        rev_phi_e0_0_4, rev_phi_e0_0_5], [rev_phi_e0_1_0, rev_phi_e0_1_1, rev_phi_e0_1_2,
-        rev_phi_e0_1_3, rev_phi_e0_1_4, rev_phi_e0_1_5], [rev_phi_e0_2_0, rev_phi_e0_2_1,
-        rev_phi_e0_2_2, rev_phi_e0_2_3, rev_phi_e0_2_4, rev_phi_e0_2_5], [rev_phi_e0_3_0,
-        rev_phi_e0_3_1, rev_phi_e0_3_2, rev_phi_e0_3_3, rev_phi_e0_3_4, rev_phi_e0_3_5],
-        [_, _, _, _, rev_phi_e0_4_4, rev_phi_e0_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_SHOULDER;
-        let [rev_gamma_e0_0, rev_gamma_e0_1, rev_gamma_e0_2, rev_gamma_e0_3,
-        rev_gamma_e0_4, _] = REVERSE_GAMMA_E_SHOULDER;
-        let [rev_le0_0, rev_le0_1, rev_le0_2, rev_le0_3, rev_le0_4, rev_le0_5] = REVERSE_LE_SHOULDER;
-        let [[_, rev_phi_r0_0_1, rev_phi_r0_0_2, rev_phi_r0_0_3, rev_phi_r0_0_4,
-        rev_phi_r0_0_5], [_, _, rev_phi_r0_1_2, rev_phi_r0_1_3, rev_phi_r0_1_4,
-        rev_phi_r0_1_5], [_, _, _, rev_phi_r0_2_3, rev_phi_r0_2_4, rev_phi_r0_2_5], [_,
-        _, _, _, rev_phi_r0_3_4, rev_phi_r0_3_5], [_, _, _, _, _, rev_phi_r0_4_5], [_, _,
-        _, _, _, _]] = REVERSE_PHI_R_SHOULDER;
-        let [rev_lr0_0, rev_lr0_1, rev_lr0_2, rev_lr0_3, rev_lr0_4, rev_lr0_5] = REVERSE_LR_SHOULDER;
-        let [rev_neg_kx1_0, rev_neg_kx1_1, rev_neg_kx1_2, rev_neg_kx1_3, rev_neg_kx1_4,
-        ] = REVERSE_KX_ELBOW.map(|k| -k);
-        let [rev_neg_kw2_1_0, rev_neg_kw2_1_1, rev_neg_kw2_1_2, rev_neg_kw2_1_3,
-        rev_neg_kw2_1_4, rev_neg_kw2_1_5] = REVERSE_KW2_ELBOW.map(|k| -k);
-        let [[rev_phi_e1_0_0, rev_phi_e1_0_1, rev_phi_e1_0_2, rev_phi_e1_0_3,
-        rev_phi_e1_0_4, rev_phi_e1_0_5], [rev_phi_e1_1_0, rev_phi_e1_1_1, rev_phi_e1_1_2,
-        rev_phi_e1_1_3, rev_phi_e1_1_4, rev_phi_e1_1_5], [rev_phi_e1_2_0, rev_phi_e1_2_1,
-        rev_phi_e1_2_2, rev_phi_e1_2_3, rev_phi_e1_2_4, rev_phi_e1_2_5], [rev_phi_e1_3_0,
-        rev_phi_e1_3_1, rev_phi_e1_3_2, rev_phi_e1_3_3, rev_phi_e1_3_4, rev_phi_e1_3_5],
-        [_, _, _, _, rev_phi_e1_4_4, rev_phi_e1_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_ELBOW;
-        let [rev_gamma_e1_0, rev_gamma_e1_1, rev_gamma_e1_2, rev_gamma_e1_3,
-        rev_gamma_e1_4, _] = REVERSE_GAMMA_E_ELBOW;
-        let [rev_le1_0, rev_le1_1, rev_le1_2, rev_le1_3, rev_le1_4, rev_le1_5] = REVERSE_LE_ELBOW;
-        let [[_, rev_phi_r1_0_1, rev_phi_r1_0_2, rev_phi_r1_0_3, rev_phi_r1_0_4,
-        rev_phi_r1_0_5], [_, _, rev_phi_r1_1_2, rev_phi_r1_1_3, rev_phi_r1_1_4,
-        rev_phi_r1_1_5], [_, _, _, rev_phi_r1_2_3, rev_phi_r1_2_4, rev_phi_r1_2_5], [_,
-        _, _, _, rev_phi_r1_3_4, rev_phi_r1_3_5], [_, _, _, _, _, rev_phi_r1_4_5], [_, _,
-        _, _, _, _]] = REVERSE_PHI_R_ELBOW;
-        let [rev_lr1_0, rev_lr1_1, rev_lr1_2, rev_lr1_3, rev_lr1_4, rev_lr1_5] = REVERSE_LR_ELBOW;
-        let [rev_neg_kx2_0, rev_neg_kx2_1, rev_neg_kx2_2, rev_neg_kx2_3, rev_neg_kx2_4,
-        ] = REVERSE_KX_WRIST.map(|k| -k);
-        let [rev_neg_kw2_2_0, rev_neg_kw2_2_1, rev_neg_kw2_2_2, rev_neg_kw2_2_3,
-        rev_neg_kw2_2_4, rev_neg_kw2_2_5] = REVERSE_KW2_WRIST.map(|k| -k);
-        let [[rev_phi_e2_0_0, rev_phi_e2_0_1, rev_phi_e2_0_2, rev_phi_e2_0_3,
-        rev_phi_e2_0_4, rev_phi_e2_0_5], [rev_phi_e2_1_0, rev_phi_e2_1_1, rev_phi_e2_1_2,
-        rev_phi_e2_1_3, rev_phi_e2_1_4, rev_phi_e2_1_5], [rev_phi_e2_2_0, rev_phi_e2_2_1,
-        rev_phi_e2_2_2, rev_phi_e2_2_3, rev_phi_e2_2_4, rev_phi_e2_2_5], [rev_phi_e2_3_0,
-        rev_phi_e2_3_1, rev_phi_e2_3_2, rev_phi_e2_3_3, rev_phi_e2_3_4, rev_phi_e2_3_5],
-        [_, _, _, _, rev_phi_e2_4_4, rev_phi_e2_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_WRIST;
-        let [rev_gamma_e2_0, rev_gamma_e2_1, rev_gamma_e2_2, rev_gamma_e2_3,
-        rev_gamma_e2_4, _] = REVERSE_GAMMA_E_WRIST;
-        let [rev_le2_0, rev_le2_1, rev_le2_2, rev_le2_3, rev_le2_4, rev_le2_5] = REVERSE_LE_WRIST;
-        let [[_, rev_phi_r2_0_1, rev_phi_r2_0_2, rev_phi_r2_0_3, rev_phi_r2_0_4,
-        rev_phi_r2_0_5], [_, _, rev_phi_r2_1_2, rev_phi_r2_1_3, rev_phi_r2_1_4,
-        rev_phi_r2_1_5], [_, _, _, rev_phi_r2_2_3, rev_phi_r2_2_4, rev_phi_r2_2_5], [_,
-        _, _, _, rev_phi_r2_3_4, rev_phi_r2_3_5], [_, _, _, _, _, rev_phi_r2_4_5], [_, _,
-        _, _, _, _]] = REVERSE_PHI_R_WRIST;
-        let [rev_lr2_0, rev_lr2_1, rev_lr2_2, rev_lr2_3, rev_lr2_4, rev_lr2_5] = REVERSE_LR_WRIST;
-        let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5], [xi1_0, xi1_1, xi1_2, xi1_3,
-        xi1_4, xi1_5], [xi2_0, xi2_1, xi2_2, xi2_3, xi2_4, xi2_5]] = self.xi;
-        let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5], [rho1_0, rho1_1, rho1_2,
-        rho1_3, rho1_4, rho1_5], [rho2_0, rho2_1, rho2_2, rho2_3, rho2_4, rho2_5]] = self
-            .rho;
-        let [u0, u1, u2] = self.u;
-        let [y0, y1, y2] = array(y);
-        let [r0, r1, r2] = array(r);
-        // axis 0: PI observer (current estimator) and reference observer
-        let t0 = xi0_0 * rev_phi_e0_0_0;
-        let t1 = xi0_2 * rev_phi_e0_0_2;
-        let t2 = xi0_4 * rev_phi_e0_0_4;
-        let t3 = mul_add(xi0_1, rev_phi_e0_0_1, t0);
-        let t4 = mul_add(xi0_3, rev_phi_e0_0_3, t1);
-        let t5 = mul_add(xi0_5, rev_phi_e0_0_5, t2);
-        let t6 = t3 + t4;
-        let t7 = mul_add(u0, rev_gamma_e0_0, t5);
-        let t8 = t6 + t7;
-        let t9 = xi0_0 * rev_phi_e0_1_0;
-        let t10 = xi0_2 * rev_phi_e0_1_2;
-        let t11 = xi0_4 * rev_phi_e0_1_4;
-        let t12 = mul_add(xi0_1, rev_phi_e0_1_1, t9);
-        let t13 = mul_add(xi0_3, rev_phi_e0_1_3, t10);
-        let t14 = mul_add(xi0_5, rev_phi_e0_1_5, t11);
-        let t15 = t12 + t13;
-        let t16 = mul_add(u0, rev_gamma_e0_1, t14);
-        let t17 = t15 + t16;
-        let t18 = xi0_0 * rev_phi_e0_2_0;
-        let t19 = xi0_2 * rev_phi_e0_2_2;
-        let t20 = xi0_4 * rev_phi_e0_2_4;
-        let t21 = mul_add(xi0_1, rev_phi_e0_2_1, t18);
-        let t22 = mul_add(xi0_3, rev_phi_e0_2_3, t19);
-        let t23 = mul_add(xi0_5, rev_phi_e0_2_5, t20);
-        let t24 = t21 + t22;
-        let t25 = mul_add(u0, rev_gamma_e0_2, t23);
-        let t26 = t24 + t25;
-        let t27 = xi0_0 * rev_phi_e0_3_0;
-        let t28 = xi0_2 * rev_phi_e0_3_2;
-        let t29 = xi0_4 * rev_phi_e0_3_4;
-        let t30 = mul_add(xi0_1, rev_phi_e0_3_1, t27);
-        let t31 = mul_add(xi0_3, rev_phi_e0_3_3, t28);
-        let t32 = mul_add(xi0_5, rev_phi_e0_3_5, t29);
-        let t33 = t30 + t31;
-        let t34 = mul_add(u0, rev_gamma_e0_3, t32);
-        let t35 = t33 + t34;
-        let t36 = xi0_4 * rev_phi_e0_4_4;
-        let t37 = mul_add(xi0_5, rev_phi_e0_4_5, t36);
-        let t38 = mul_add(u0, rev_gamma_e0_4, t37);
-        let t39 = y0 - t8;
-        let t40 = mul_add(t39, rev_le0_0, t8);
-        let t41 = mul_add(t39, rev_le0_1, t17);
-        let t42 = mul_add(t39, rev_le0_2, t26);
-        let t43 = mul_add(t39, rev_le0_3, t35);
-        let t44 = mul_add(t39, rev_le0_4, t38);
-        let t45 = mul_add(t39, rev_le0_5, xi0_5);
-        let t46 = rho0_2 * rev_phi_r0_0_2;
-        let t47 = rho0_4 * rev_phi_r0_0_4;
-        let t48 = mul_add(rho0_1, rev_phi_r0_0_1, rho0_0);
-        let t49 = mul_add(rho0_3, rev_phi_r0_0_3, t46);
-        let t50 = mul_add(rho0_5, rev_phi_r0_0_5, t47);
-        let t51 = t48 + t49;
-        let t52 = t50 + t51;
-        let t53 = rho0_3 * rev_phi_r0_1_3;
-        let t54 = mul_add(rho0_2, rev_phi_r0_1_2, rho0_1);
-        let t55 = mul_add(rho0_4, rev_phi_r0_1_4, t53);
-        let t56 = t54 + t55;
-        let t57 = mul_add(rho0_5, rev_phi_r0_1_5, t56);
-        let t58 = rho0_4 * rev_phi_r0_2_4;
-        let t59 = mul_add(rho0_3, rev_phi_r0_2_3, rho0_2);
-        let t60 = mul_add(rho0_5, rev_phi_r0_2_5, t58);
-        let t61 = t59 + t60;
-        let t62 = mul_add(rho0_4, rev_phi_r0_3_4, rho0_3);
-        let t63 = mul_add(rho0_5, rev_phi_r0_3_5, t62);
-        let t64 = mul_add(rho0_5, rev_phi_r0_4_5, rho0_4);
-        let t65 = r0 - t52;
-        let t66 = mul_add(t65, rev_lr0_0, t52);
-        let t67 = mul_add(t65, rev_lr0_1, t57);
-        let t68 = mul_add(t65, rev_lr0_2, t61);
-        let t69 = mul_add(t65, rev_lr0_3, t63);
-        let t70 = mul_add(t65, rev_lr0_4, t64);
-        let t71 = mul_add(t65, rev_lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t72 = t40 * rev_neg_kx0_0;
-        let t73 = t42 * rev_neg_kx0_2;
-        let t74 = t66 * rev_neg_kw2_0_0;
-        let t75 = t68 * rev_neg_kw2_0_2;
-        let t76 = t70 * rev_neg_kw2_0_4;
-        let t77 = mul_add(t41, rev_neg_kx0_1, t72);
-        let t78 = mul_add(t43, rev_neg_kx0_3, t73);
-        let t79 = mul_sub(t44, rev_neg_kx0_4, t45);
-        let t80 = mul_add(t67, rev_neg_kw2_0_1, t74);
-        let t81 = mul_add(t69, rev_neg_kw2_0_3, t75);
-        let t82 = mul_add(t71, rev_neg_kw2_0_5, t76);
-        let t83 = t77 + t78;
-        let t84 = t79 + t80;
-        let t85 = t81 + t82;
-        let t86 = t83 + t84;
-        let t87 = t85 + t86;
-        // axis 1: PI observer (current estimator) and reference observer
-        let t88 = xi1_0 * rev_phi_e1_0_0;
-        let t89 = xi1_2 * rev_phi_e1_0_2;
-        let t90 = xi1_4 * rev_phi_e1_0_4;
-        let t91 = mul_add(xi1_1, rev_phi_e1_0_1, t88);
-        let t92 = mul_add(xi1_3, rev_phi_e1_0_3, t89);
-        let t93 = mul_add(xi1_5, rev_phi_e1_0_5, t90);
-        let t94 = t91 + t92;
-        let t95 = mul_add(u1, rev_gamma_e1_0, t93);
-        let t96 = t94 + t95;
-        let t97 = xi1_0 * rev_phi_e1_1_0;
-        let t98 = xi1_2 * rev_phi_e1_1_2;
-        let t99 = xi1_4 * rev_phi_e1_1_4;
-        let t100 = mul_add(xi1_1, rev_phi_e1_1_1, t97);
-        let t101 = mul_add(xi1_3, rev_phi_e1_1_3, t98);
-        let t102 = mul_add(xi1_5, rev_phi_e1_1_5, t99);
-        let t103 = t100 + t101;
-        let t104 = mul_add(u1, rev_gamma_e1_1, t102);
-        let t105 = t103 + t104;
-        let t106 = xi1_0 * rev_phi_e1_2_0;
-        let t107 = xi1_2 * rev_phi_e1_2_2;
-        let t108 = xi1_4 * rev_phi_e1_2_4;
-        let t109 = mul_add(xi1_1, rev_phi_e1_2_1, t106);
-        let t110 = mul_add(xi1_3, rev_phi_e1_2_3, t107);
-        let t111 = mul_add(xi1_5, rev_phi_e1_2_5, t108);
-        let t112 = t109 + t110;
-        let t113 = mul_add(u1, rev_gamma_e1_2, t111);
-        let t114 = t112 + t113;
-        let t115 = xi1_0 * rev_phi_e1_3_0;
-        let t116 = xi1_2 * rev_phi_e1_3_2;
-        let t117 = xi1_4 * rev_phi_e1_3_4;
-        let t118 = mul_add(xi1_1, rev_phi_e1_3_1, t115);
-        let t119 = mul_add(xi1_3, rev_phi_e1_3_3, t116);
-        let t120 = mul_add(xi1_5, rev_phi_e1_3_5, t117);
-        let t121 = t118 + t119;
-        let t122 = mul_add(u1, rev_gamma_e1_3, t120);
-        let t123 = t121 + t122;
-        let t124 = xi1_4 * rev_phi_e1_4_4;
-        let t125 = mul_add(xi1_5, rev_phi_e1_4_5, t124);
-        let t126 = mul_add(u1, rev_gamma_e1_4, t125);
-        let t127 = y1 - t96;
-        let t128 = mul_add(t127, rev_le1_0, t96);
-        let t129 = mul_add(t127, rev_le1_1, t105);
-        let t130 = mul_add(t127, rev_le1_2, t114);
-        let t131 = mul_add(t127, rev_le1_3, t123);
-        let t132 = mul_add(t127, rev_le1_4, t126);
-        let t133 = mul_add(t127, rev_le1_5, xi1_5);
-        let t134 = rho1_2 * rev_phi_r1_0_2;
-        let t135 = rho1_4 * rev_phi_r1_0_4;
-        let t136 = mul_add(rho1_1, rev_phi_r1_0_1, rho1_0);
-        let t137 = mul_add(rho1_3, rev_phi_r1_0_3, t134);
-        let t138 = mul_add(rho1_5, rev_phi_r1_0_5, t135);
-        let t139 = t136 + t137;
-        let t140 = t138 + t139;
-        let t141 = rho1_3 * rev_phi_r1_1_3;
-        let t142 = mul_add(rho1_2, rev_phi_r1_1_2, rho1_1);
-        let t143 = mul_add(rho1_4, rev_phi_r1_1_4, t141);
-        let t144 = t142 + t143;
-        let t145 = mul_add(rho1_5, rev_phi_r1_1_5, t144);
-        let t146 = rho1_4 * rev_phi_r1_2_4;
-        let t147 = mul_add(rho1_3, rev_phi_r1_2_3, rho1_2);
-        let t148 = mul_add(rho1_5, rev_phi_r1_2_5, t146);
-        let t149 = t147 + t148;
-        let t150 = mul_add(rho1_4, rev_phi_r1_3_4, rho1_3);
-        let t151 = mul_add(rho1_5, rev_phi_r1_3_5, t150);
-        let t152 = mul_add(rho1_5, rev_phi_r1_4_5, rho1_4);
-        let t153 = r1 - t140;
-        let t154 = mul_add(t153, rev_lr1_0, t140);
-        let t155 = mul_add(t153, rev_lr1_1, t145);
-        let t156 = mul_add(t153, rev_lr1_2, t149);
-        let t157 = mul_add(t153, rev_lr1_3, t151);
-        let t158 = mul_add(t153, rev_lr1_4, t152);
-        let t159 = mul_add(t153, rev_lr1_5, rho1_5);
-        // axis 1: control (56)
-        let t160 = t128 * rev_neg_kx1_0;
-        let t161 = t130 * rev_neg_kx1_2;
-        let t162 = t154 * rev_neg_kw2_1_0;
-        let t163 = t156 * rev_neg_kw2_1_2;
-        let t164 = t158 * rev_neg_kw2_1_4;
-        let t165 = mul_add(t129, rev_neg_kx1_1, t160);
-        let t166 = mul_add(t131, rev_neg_kx1_3, t161);
-        let t167 = mul_sub(t132, rev_neg_kx1_4, t133);
-        let t168 = mul_add(t155, rev_neg_kw2_1_1, t162);
-        let t169 = mul_add(t157, rev_neg_kw2_1_3, t163);
-        let t170 = mul_add(t159, rev_neg_kw2_1_5, t164);
-        let t171 = t165 + t166;
-        let t172 = t167 + t168;
-        let t173 = t169 + t170;
-        let t174 = t171 + t172;
-        let t175 = t173 + t174;
-        // axis 2: PI observer (current estimator) and reference observer
-        let t176 = xi2_0 * rev_phi_e2_0_0;
-        let t177 = xi2_2 * rev_phi_e2_0_2;
-        let t178 = xi2_4 * rev_phi_e2_0_4;
-        let t179 = mul_add(xi2_1, rev_phi_e2_0_1, t176);
-        let t180 = mul_add(xi2_3, rev_phi_e2_0_3, t177);
-        let t181 = mul_add(xi2_5, rev_phi_e2_0_5, t178);
-        let t182 = t179 + t180;
-        let t183 = mul_add(u2, rev_gamma_e2_0, t181);
-        let t184 = t182 + t183;
-        let t185 = xi2_0 * rev_phi_e2_1_0;
-        let t186 = xi2_2 * rev_phi_e2_1_2;
-        let t187 = xi2_4 * rev_phi_e2_1_4;
-        let t188 = mul_add(xi2_1, rev_phi_e2_1_1, t185);
-        let t189 = mul_add(xi2_3, rev_phi_e2_1_3, t186);
-        let t190 = mul_add(xi2_5, rev_phi_e2_1_5, t187);
-        let t191 = t188 + t189;
-        let t192 = mul_add(u2, rev_gamma_e2_1, t190);
-        let t193 = t191 + t192;
-        let t194 = xi2_0 * rev_phi_e2_2_0;
-        let t195 = xi2_2 * rev_phi_e2_2_2;
-        let t196 = xi2_4 * rev_phi_e2_2_4;
-        let t197 = mul_add(xi2_1, rev_phi_e2_2_1, t194);
-        let t198 = mul_add(xi2_3, rev_phi_e2_2_3, t195);
-        let t199 = mul_add(xi2_5, rev_phi_e2_2_5, t196);
-        let t200 = t197 + t198;
-        let t201 = mul_add(u2, rev_gamma_e2_2, t199);
-        let t202 = t200 + t201;
-        let t203 = xi2_0 * rev_phi_e2_3_0;
-        let t204 = xi2_2 * rev_phi_e2_3_2;
-        let t205 = xi2_4 * rev_phi_e2_3_4;
-        let t206 = mul_add(xi2_1, rev_phi_e2_3_1, t203);
-        let t207 = mul_add(xi2_3, rev_phi_e2_3_3, t204);
-        let t208 = mul_add(xi2_5, rev_phi_e2_3_5, t205);
-        let t209 = t206 + t207;
-        let t210 = mul_add(u2, rev_gamma_e2_3, t208);
-        let t211 = t209 + t210;
-        let t212 = xi2_4 * rev_phi_e2_4_4;
-        let t213 = mul_add(xi2_5, rev_phi_e2_4_5, t212);
-        let t214 = mul_add(u2, rev_gamma_e2_4, t213);
-        let t215 = y2 - t184;
-        let t216 = mul_add(t215, rev_le2_0, t184);
-        let t217 = mul_add(t215, rev_le2_1, t193);
-        let t218 = mul_add(t215, rev_le2_2, t202);
-        let t219 = mul_add(t215, rev_le2_3, t211);
-        let t220 = mul_add(t215, rev_le2_4, t214);
-        let t221 = mul_add(t215, rev_le2_5, xi2_5);
-        let t222 = rho2_2 * rev_phi_r2_0_2;
-        let t223 = rho2_4 * rev_phi_r2_0_4;
-        let t224 = mul_add(rho2_1, rev_phi_r2_0_1, rho2_0);
-        let t225 = mul_add(rho2_3, rev_phi_r2_0_3, t222);
-        let t226 = mul_add(rho2_5, rev_phi_r2_0_5, t223);
-        let t227 = t224 + t225;
-        let t228 = t226 + t227;
-        let t229 = rho2_3 * rev_phi_r2_1_3;
-        let t230 = mul_add(rho2_2, rev_phi_r2_1_2, rho2_1);
-        let t231 = mul_add(rho2_4, rev_phi_r2_1_4, t229);
-        let t232 = t230 + t231;
-        let t233 = mul_add(rho2_5, rev_phi_r2_1_5, t232);
-        let t234 = rho2_4 * rev_phi_r2_2_4;
-        let t235 = mul_add(rho2_3, rev_phi_r2_2_3, rho2_2);
-        let t236 = mul_add(rho2_5, rev_phi_r2_2_5, t234);
-        let t237 = t235 + t236;
-        let t238 = mul_add(rho2_4, rev_phi_r2_3_4, rho2_3);
-        let t239 = mul_add(rho2_5, rev_phi_r2_3_5, t238);
-        let t240 = mul_add(rho2_5, rev_phi_r2_4_5, rho2_4);
-        let t241 = r2 - t228;
-        let t242 = mul_add(t241, rev_lr2_0, t228);
-        let t243 = mul_add(t241, rev_lr2_1, t233);
-        let t244 = mul_add(t241, rev_lr2_2, t237);
-        let t245 = mul_add(t241, rev_lr2_3, t239);
-        let t246 = mul_add(t241, rev_lr2_4, t240);
-        let t247 = mul_add(t241, rev_lr2_5, rho2_5);
-        // axis 2: control (56)
-        let t248 = t216 * rev_neg_kx2_0;
-        let t249 = t218 * rev_neg_kx2_2;
-        let t250 = t242 * rev_neg_kw2_2_0;
-        let t251 = t244 * rev_neg_kw2_2_2;
-        let t252 = t246 * rev_neg_kw2_2_4;
-        let t253 = mul_add(t217, rev_neg_kx2_1, t248);
-        let t254 = mul_add(t219, rev_neg_kx2_3, t249);
-        let t255 = mul_sub(t220, rev_neg_kx2_4, t221);
-        let t256 = mul_add(t243, rev_neg_kw2_2_1, t250);
-        let t257 = mul_add(t245, rev_neg_kw2_2_3, t251);
-        let t258 = mul_add(t247, rev_neg_kw2_2_5, t252);
-        let t259 = t253 + t254;
-        let t260 = t255 + t256;
-        let t261 = t257 + t258;
-        let t262 = t259 + t260;
-        let t263 = t261 + t262;
-        let xi = [
-            [t40, t41, t42, t43, t44, t45],
-            [t128, t129, t130, t131, t132, t133],
-            [t216, t217, t218, t219, t220, t221],
-        ];
-        let rho = [
-            [t66, t67, t68, t69, t70, t71],
             [t154, t155, t156, t157, t158, t159],
-            [t242, t243, t244, t245, t246, t247],
+            [t243, t244, t245, t246, t247, t248],
         ];
-        let u = [t87, t175, t263];
+        let u = [
+            jointgen_runtime::saturate(t88, 120.0),
+            jointgen_runtime::saturate(t177, 20.0),
+            jointgen_runtime::saturate(t266, 16.0),
+        ];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -6282,6 +5568,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         self.u = u;
         Ok(vector(u))
     }

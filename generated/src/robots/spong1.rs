@@ -21,7 +21,7 @@
 /// the description chooses.
 ///
 /// Operation counts (CasADi's way): control (6) 59, (6)+(8) 87, a6 57, M + h 2, one
-/// independent-controller step 134.
+/// independent-controller step 136.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Spong1;
 use jointgen_runtime::libm;
@@ -50,10 +50,10 @@ pub const SAMPLE_TIME: f64 = 0.001;
 
 /// The computation delay (s) the design was checked for (`[design] delay`):
 /// u(k) reaches the drive this long after y(k) was sampled.
-pub const DELAY: f64 = 0.0;
+pub const DELAY: f64 = 0.001;
 
 /// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
-pub const VOLTAGE_LIMIT: [f64; N] = [f64::INFINITY];
+pub const VOLTAGE_LIMIT: [f64; N] = [32.0];
 
 /// Whether each joint is measured on the motor side (y = p).
 pub const MEASURED_MOTOR: [bool; N] = [false];
@@ -755,6 +755,42 @@ pub const LR_JOINT: [f64; 6] = [
 )]
 pub const LR_0: [f64; 6] = LR_JOINT;
 
+/// Axis 0 (`joint`), control (56), delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const DELAY_GAMMA_NOW_JOINT: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 0 (`joint`), control (56), delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const DELAY_GAMMA_HELD_JOINT: [f64; 6] = [
+    4.681839324443638e-12,
+    2.3330006242635072e-8,
+    3.2496784359853364e-7,
+    0.0009666703614610191,
+    0.09516258196404043,
+    0.0,
+];
+
+/// Axis 0 (`joint`), control (56), delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const DELAY_KP_JOINT: [f64; 6] = [
+    54.07487804546971,
+    0.9973226566024506,
+    -49.598849351678936,
+    -0.2947670495092595,
+    -0.3681200234217399,
+    -0.09746397154014244,
+];
+
+/// Axis 0 (`joint`), control (56), delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const DELAY_KU_JOINT: f64 = -0.03842751152132816;
+
+/// Axis 0 (`joint`), control (56), delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const DELAY_KW2_JOINT: [f64; 6] = [
+    -4.476028693790776,
+    -0.7619008535988834,
+    -0.06484463688983667,
+    -0.0034155479380676788,
+    -0.00011168280121343874,
+    -1.8599858029753135e-6,
+];
+
 /// Axis 0 (`joint`), the reverse-linearization variant: state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^.
 pub const REVERSE_KX_JOINT: [f64; 5] = [
     54.89227205686737,
@@ -910,6 +946,42 @@ pub const REVERSE_LR_JOINT: [f64; 6] = [
 )]
 pub const REVERSE_LR_0: [f64; 6] = REVERSE_LR_JOINT;
 
+/// Axis 0 (`joint`), the reverse-linearization variant, delay compensation: the prediction's column for u(k-1), applied for Ts - DELAY.
+pub const REVERSE_DELAY_GAMMA_NOW_JOINT: [f64; 6] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+/// Axis 0 (`joint`), the reverse-linearization variant, delay compensation: the prediction's column for u(k-2), held for DELAY.
+pub const REVERSE_DELAY_GAMMA_HELD_JOINT: [f64; 6] = [
+    4.681839324443638e-12,
+    2.3330006242635072e-8,
+    3.2496784359853364e-7,
+    0.0009666703614610191,
+    0.09516258196404043,
+    0.0,
+];
+
+/// Axis 0 (`joint`), the reverse-linearization variant, delay compensation: [K_x, K_w1] exp(A_e DELAY): feedback on the estimate predicted to the instant u(k) is applied.
+pub const REVERSE_DELAY_KP_JOINT: [f64; 6] = [
+    54.07487804546971,
+    0.9973226566024506,
+    -49.598849351678936,
+    -0.2947670495092595,
+    -0.3681200234217399,
+    0.9615724884786718,
+];
+
+/// Axis 0 (`joint`), the reverse-linearization variant, delay compensation: [K_x, K_w1] int_0^DELAY exp(A_e s) ds B_e: feedback on u(k-1), still applied during DELAY.
+pub const REVERSE_DELAY_KU_JOINT: f64 = -0.03842751152132816;
+
+/// Axis 0 (`joint`), the reverse-linearization variant, delay compensation: K_w2 exp(W2 DELAY): the reference feedforward at the instant u(k) is applied.
+pub const REVERSE_DELAY_KW2_JOINT: [f64; 6] = [
+    -4.476028693790776,
+    -0.7619008535988834,
+    -0.06484463688983667,
+    -0.0034155479380676788,
+    -0.00011168280121343874,
+    -1.8599858029753135e-6,
+];
+
 /// The per-axis sampled controller of Section 5 for every joint, fed only by the
 /// measurement: discrete current estimators (predict with the applied u, correct
 /// with the measurement of step k) and control (56) from the corrected estimates,
@@ -921,6 +993,7 @@ pub struct Controller {
     xi: [[f64; 6]; N],
     rho: [[f64; 6]; N],
     u: [f64; N],
+    u_held: [f64; N],
 }
 
 impl Controller {
@@ -935,6 +1008,7 @@ impl Controller {
             xi: [[0.0; 6]; N],
             rho: [[0.0; 6]; N],
             u: [0.0; N],
+            u_held: [0.0; N],
         }
     }
 
@@ -978,13 +1052,19 @@ impl Controller {
     /// state is left unchanged then), [`Error::NotOffered`] for a variant
     /// the module does not offer.
     pub fn lost_cycle(&mut self) -> Result<(), Error> {
-        let independent = ([PHI_E_JOINT], [GAMMA_E_JOINT], [PHI_R_JOINT]);
+        let independent = (
+            [PHI_E_JOINT],
+            [DELAY_GAMMA_NOW_JOINT],
+            [PHI_R_JOINT],
+            [DELAY_GAMMA_HELD_JOINT],
+        );
         let reverse = (
             [REVERSE_PHI_E_JOINT],
-            [REVERSE_GAMMA_E_JOINT],
+            [REVERSE_DELAY_GAMMA_NOW_JOINT],
             [REVERSE_PHI_R_JOINT],
+            [REVERSE_DELAY_GAMMA_HELD_JOINT],
         );
-        let (phi_e, gamma_e, phi_r) = match self.variant {
+        let (phi_e, gamma_e, phi_r, gamma_held) = match self.variant {
             Variant::Independent => independent,
             Variant::ReverseLinearization => reverse,
         };
@@ -1007,6 +1087,15 @@ impl Controller {
                 *re = row_ref.iter().zip(r0.iter()).map(|(a, b)| a * b).sum::<f64>();
             }
         }
+        for ((x, held), (&uh, _)) in xi
+            .iter_mut()
+            .zip(gamma_held.iter())
+            .zip(self.u_held.iter().zip(self.u.iter()))
+        {
+            for (xe, &h) in x.iter_mut().zip(held.iter()) {
+                *xe += h * uh;
+            }
+        }
         if !(xi.iter().flatten().all(|v| v.is_finite())
             && rho.iter().flatten().all(|v| v.is_finite()))
         {
@@ -1014,6 +1103,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -1069,6 +1159,7 @@ impl Controller {
             self.rho[0] = [r[0], 0.0, 0.0, 0.0, 0.0, 0.0];
             self.u[0] = per_u * n_i;
         }
+        self.u_held = self.u;
         Ok(())
     }
 
@@ -1090,32 +1181,34 @@ impl Controller {
         }
     }
 
-    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 134 operations.
+    /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 136 operations.
     fn step_independent(
         &mut self,
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
-        let [neg_kx0_0, neg_kx0_1, neg_kx0_2, neg_kx0_3, neg_kx0_4] = KX_JOINT
-            .map(|k| -k);
-        let neg_kw1_0 = -KW1_JOINT;
-        let [neg_kw2_0_0, neg_kw2_0_1, neg_kw2_0_2, neg_kw2_0_3, neg_kw2_0_4, neg_kw2_0_5,
-        ] = KW2_JOINT.map(|k| -k);
         let [[phi_e0_0_0, phi_e0_0_1, phi_e0_0_2, phi_e0_0_3, phi_e0_0_4, phi_e0_0_5],
         [phi_e0_1_0, phi_e0_1_1, phi_e0_1_2, phi_e0_1_3, phi_e0_1_4, phi_e0_1_5],
         [phi_e0_2_0, phi_e0_2_1, phi_e0_2_2, phi_e0_2_3, phi_e0_2_4, phi_e0_2_5],
         [phi_e0_3_0, phi_e0_3_1, phi_e0_3_2, phi_e0_3_3, phi_e0_3_4, phi_e0_3_5], [_, _,
         _, _, phi_e0_4_4, _], [_, _, _, _, _, _]] = PHI_E_JOINT;
-        let [gamma_e0_0, gamma_e0_1, gamma_e0_2, gamma_e0_3, gamma_e0_4, _] = GAMMA_E_JOINT;
         let [le0_0, le0_1, le0_2, le0_3, le0_4, le0_5] = LE_JOINT;
         let [[_, phi_r0_0_1, phi_r0_0_2, phi_r0_0_3, phi_r0_0_4, phi_r0_0_5], [_, _,
         phi_r0_1_2, phi_r0_1_3, phi_r0_1_4, phi_r0_1_5], [_, _, _, phi_r0_2_3,
         phi_r0_2_4, phi_r0_2_5], [_, _, _, _, phi_r0_3_4, phi_r0_3_5], [_, _, _, _, _,
         phi_r0_4_5], [_, _, _, _, _, _]] = PHI_R_JOINT;
         let [lr0_0, lr0_1, lr0_2, lr0_3, lr0_4, lr0_5] = LR_JOINT;
+        let [gamma_held0_0, gamma_held0_1, gamma_held0_2, gamma_held0_3, gamma_held0_4, _,
+        ] = DELAY_GAMMA_HELD_JOINT;
+        let [neg_kp0_0, neg_kp0_1, neg_kp0_2, neg_kp0_3, neg_kp0_4, neg_kp0_5] = DELAY_KP_JOINT
+            .map(|k| -k);
+        let neg_ku0 = -DELAY_KU_JOINT;
+        let [neg_kw2p0_0, neg_kw2p0_1, neg_kw2p0_2, neg_kw2p0_3, neg_kw2p0_4, neg_kw2p0_5,
+        ] = DELAY_KW2_JOINT.map(|k| -k);
         let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5]] = self.xi;
         let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5]] = self.rho;
         let [u0] = self.u;
+        let [u_held0] = self.u_held;
         let [y0] = array(y);
         let [r0] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
@@ -1126,7 +1219,7 @@ impl Controller {
         let t4 = mul_add(xi0_3, phi_e0_0_3, t1);
         let t5 = mul_add(xi0_5, phi_e0_0_5, t2);
         let t6 = t3 + t4;
-        let t7 = mul_add(u0, gamma_e0_0, t5);
+        let t7 = mul_add(u_held0, gamma_held0_0, t5);
         let t8 = t6 + t7;
         let t9 = xi0_0 * phi_e0_1_0;
         let t10 = xi0_2 * phi_e0_1_2;
@@ -1135,7 +1228,7 @@ impl Controller {
         let t13 = mul_add(xi0_3, phi_e0_1_3, t10);
         let t14 = mul_add(xi0_5, phi_e0_1_5, t11);
         let t15 = t12 + t13;
-        let t16 = mul_add(u0, gamma_e0_1, t14);
+        let t16 = mul_add(u_held0, gamma_held0_1, t14);
         let t17 = t15 + t16;
         let t18 = xi0_0 * phi_e0_2_0;
         let t19 = xi0_2 * phi_e0_2_2;
@@ -1144,7 +1237,7 @@ impl Controller {
         let t22 = mul_add(xi0_3, phi_e0_2_3, t19);
         let t23 = mul_add(xi0_5, phi_e0_2_5, t20);
         let t24 = t21 + t22;
-        let t25 = mul_add(u0, gamma_e0_2, t23);
+        let t25 = mul_add(u_held0, gamma_held0_2, t23);
         let t26 = t24 + t25;
         let t27 = xi0_0 * phi_e0_3_0;
         let t28 = xi0_2 * phi_e0_3_2;
@@ -1153,10 +1246,10 @@ impl Controller {
         let t31 = mul_add(xi0_3, phi_e0_3_3, t28);
         let t32 = mul_add(xi0_5, phi_e0_3_5, t29);
         let t33 = t30 + t31;
-        let t34 = mul_add(u0, gamma_e0_3, t32);
+        let t34 = mul_add(u_held0, gamma_held0_3, t32);
         let t35 = t33 + t34;
         let t36 = xi0_4 * phi_e0_4_4;
-        let t37 = mul_add(u0, gamma_e0_4, t36);
+        let t37 = mul_add(u_held0, gamma_held0_4, t36);
         let t38 = y0 - t8;
         let t39 = mul_add(t38, le0_0, t8);
         let t40 = mul_add(t38, le0_1, t17);
@@ -1190,27 +1283,28 @@ impl Controller {
         let t68 = mul_add(t64, lr0_3, t62);
         let t69 = mul_add(t64, lr0_4, t63);
         let t70 = mul_add(t64, lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t71 = t39 * neg_kx0_0;
-        let t72 = t41 * neg_kx0_2;
-        let t73 = t43 * neg_kx0_4;
-        let t74 = t65 * neg_kw2_0_0;
-        let t75 = t67 * neg_kw2_0_2;
-        let t76 = t69 * neg_kw2_0_4;
-        let t77 = mul_add(t40, neg_kx0_1, t71);
-        let t78 = mul_add(t42, neg_kx0_3, t72);
-        let t79 = mul_add(t44, neg_kw1_0, t73);
-        let t80 = mul_add(t66, neg_kw2_0_1, t74);
-        let t81 = mul_add(t68, neg_kw2_0_3, t75);
-        let t82 = mul_add(t70, neg_kw2_0_5, t76);
+        // axis 0: control (56) on the estimates predicted over the delay
+        let t71 = t39 * neg_kp0_0;
+        let t72 = t41 * neg_kp0_2;
+        let t73 = t43 * neg_kp0_4;
+        let t74 = u0 * neg_ku0;
+        let t75 = t66 * neg_kw2p0_1;
+        let t76 = t68 * neg_kw2p0_3;
+        let t77 = mul_add(t40, neg_kp0_1, t71);
+        let t78 = mul_add(t42, neg_kp0_3, t72);
+        let t79 = mul_add(t44, neg_kp0_5, t73);
+        let t80 = mul_add(t65, neg_kw2p0_0, t74);
+        let t81 = mul_add(t67, neg_kw2p0_2, t75);
+        let t82 = mul_add(t69, neg_kw2p0_4, t76);
         let t83 = t77 + t78;
         let t84 = t79 + t80;
         let t85 = t81 + t82;
         let t86 = t83 + t84;
-        let t87 = t85 + t86;
+        let t87 = mul_add(t70, neg_kw2p0_5, t85);
+        let t88 = t86 + t87;
         let xi = [[t39, t40, t41, t42, t43, t44]];
         let rho = [[t65, t66, t67, t68, t69, t70]];
-        let u = [t87];
+        let u = [jointgen_runtime::saturate(t88, 32.0)];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -1222,28 +1316,23 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         self.u = u;
         Ok(vector(u))
     }
 
-    /// One sampled step of the reverse-linearization variant (Section 4.1); 135 operations.
+    /// One sampled step of the reverse-linearization variant (Section 4.1); 138 operations.
     fn step_reverse_linearization(
         &mut self,
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
-        let [rev_neg_kx0_0, rev_neg_kx0_1, rev_neg_kx0_2, rev_neg_kx0_3, rev_neg_kx0_4,
-        ] = REVERSE_KX_JOINT.map(|k| -k);
-        let [rev_neg_kw2_0_0, rev_neg_kw2_0_1, rev_neg_kw2_0_2, rev_neg_kw2_0_3,
-        rev_neg_kw2_0_4, rev_neg_kw2_0_5] = REVERSE_KW2_JOINT.map(|k| -k);
         let [[rev_phi_e0_0_0, rev_phi_e0_0_1, rev_phi_e0_0_2, rev_phi_e0_0_3,
         rev_phi_e0_0_4, rev_phi_e0_0_5], [rev_phi_e0_1_0, rev_phi_e0_1_1, rev_phi_e0_1_2,
         rev_phi_e0_1_3, rev_phi_e0_1_4, rev_phi_e0_1_5], [rev_phi_e0_2_0, rev_phi_e0_2_1,
         rev_phi_e0_2_2, rev_phi_e0_2_3, rev_phi_e0_2_4, rev_phi_e0_2_5], [rev_phi_e0_3_0,
         rev_phi_e0_3_1, rev_phi_e0_3_2, rev_phi_e0_3_3, rev_phi_e0_3_4, rev_phi_e0_3_5],
         [_, _, _, _, rev_phi_e0_4_4, rev_phi_e0_4_5], [_, _, _, _, _, _]] = REVERSE_PHI_E_JOINT;
-        let [rev_gamma_e0_0, rev_gamma_e0_1, rev_gamma_e0_2, rev_gamma_e0_3,
-        rev_gamma_e0_4, _] = REVERSE_GAMMA_E_JOINT;
         let [rev_le0_0, rev_le0_1, rev_le0_2, rev_le0_3, rev_le0_4, rev_le0_5] = REVERSE_LE_JOINT;
         let [[_, rev_phi_r0_0_1, rev_phi_r0_0_2, rev_phi_r0_0_3, rev_phi_r0_0_4,
         rev_phi_r0_0_5], [_, _, rev_phi_r0_1_2, rev_phi_r0_1_3, rev_phi_r0_1_4,
@@ -1251,9 +1340,17 @@ impl Controller {
         _, _, _, rev_phi_r0_3_4, rev_phi_r0_3_5], [_, _, _, _, _, rev_phi_r0_4_5], [_, _,
         _, _, _, _]] = REVERSE_PHI_R_JOINT;
         let [rev_lr0_0, rev_lr0_1, rev_lr0_2, rev_lr0_3, rev_lr0_4, rev_lr0_5] = REVERSE_LR_JOINT;
+        let [rev_gamma_held0_0, rev_gamma_held0_1, rev_gamma_held0_2, rev_gamma_held0_3,
+        rev_gamma_held0_4, _] = REVERSE_DELAY_GAMMA_HELD_JOINT;
+        let [rev_neg_kp0_0, rev_neg_kp0_1, rev_neg_kp0_2, rev_neg_kp0_3, rev_neg_kp0_4,
+        rev_neg_kp0_5] = REVERSE_DELAY_KP_JOINT.map(|k| -k);
+        let rev_neg_ku0 = -REVERSE_DELAY_KU_JOINT;
+        let [rev_neg_kw2p0_0, rev_neg_kw2p0_1, rev_neg_kw2p0_2, rev_neg_kw2p0_3,
+        rev_neg_kw2p0_4, rev_neg_kw2p0_5] = REVERSE_DELAY_KW2_JOINT.map(|k| -k);
         let [[xi0_0, xi0_1, xi0_2, xi0_3, xi0_4, xi0_5]] = self.xi;
         let [[rho0_0, rho0_1, rho0_2, rho0_3, rho0_4, rho0_5]] = self.rho;
         let [u0] = self.u;
+        let [u_held0] = self.u_held;
         let [y0] = array(y);
         let [r0] = array(r);
         // axis 0: PI observer (current estimator) and reference observer
@@ -1264,7 +1361,7 @@ impl Controller {
         let t4 = mul_add(xi0_3, rev_phi_e0_0_3, t1);
         let t5 = mul_add(xi0_5, rev_phi_e0_0_5, t2);
         let t6 = t3 + t4;
-        let t7 = mul_add(u0, rev_gamma_e0_0, t5);
+        let t7 = mul_add(u_held0, rev_gamma_held0_0, t5);
         let t8 = t6 + t7;
         let t9 = xi0_0 * rev_phi_e0_1_0;
         let t10 = xi0_2 * rev_phi_e0_1_2;
@@ -1273,7 +1370,7 @@ impl Controller {
         let t13 = mul_add(xi0_3, rev_phi_e0_1_3, t10);
         let t14 = mul_add(xi0_5, rev_phi_e0_1_5, t11);
         let t15 = t12 + t13;
-        let t16 = mul_add(u0, rev_gamma_e0_1, t14);
+        let t16 = mul_add(u_held0, rev_gamma_held0_1, t14);
         let t17 = t15 + t16;
         let t18 = xi0_0 * rev_phi_e0_2_0;
         let t19 = xi0_2 * rev_phi_e0_2_2;
@@ -1282,7 +1379,7 @@ impl Controller {
         let t22 = mul_add(xi0_3, rev_phi_e0_2_3, t19);
         let t23 = mul_add(xi0_5, rev_phi_e0_2_5, t20);
         let t24 = t21 + t22;
-        let t25 = mul_add(u0, rev_gamma_e0_2, t23);
+        let t25 = mul_add(u_held0, rev_gamma_held0_2, t23);
         let t26 = t24 + t25;
         let t27 = xi0_0 * rev_phi_e0_3_0;
         let t28 = xi0_2 * rev_phi_e0_3_2;
@@ -1291,11 +1388,11 @@ impl Controller {
         let t31 = mul_add(xi0_3, rev_phi_e0_3_3, t28);
         let t32 = mul_add(xi0_5, rev_phi_e0_3_5, t29);
         let t33 = t30 + t31;
-        let t34 = mul_add(u0, rev_gamma_e0_3, t32);
+        let t34 = mul_add(u_held0, rev_gamma_held0_3, t32);
         let t35 = t33 + t34;
         let t36 = xi0_4 * rev_phi_e0_4_4;
         let t37 = mul_add(xi0_5, rev_phi_e0_4_5, t36);
-        let t38 = mul_add(u0, rev_gamma_e0_4, t37);
+        let t38 = mul_add(u_held0, rev_gamma_held0_4, t37);
         let t39 = y0 - t8;
         let t40 = mul_add(t39, rev_le0_0, t8);
         let t41 = mul_add(t39, rev_le0_1, t17);
@@ -1329,26 +1426,28 @@ impl Controller {
         let t69 = mul_add(t65, rev_lr0_3, t63);
         let t70 = mul_add(t65, rev_lr0_4, t64);
         let t71 = mul_add(t65, rev_lr0_5, rho0_5);
-        // axis 0: control (56)
-        let t72 = t40 * rev_neg_kx0_0;
-        let t73 = t42 * rev_neg_kx0_2;
-        let t74 = t66 * rev_neg_kw2_0_0;
-        let t75 = t68 * rev_neg_kw2_0_2;
-        let t76 = t70 * rev_neg_kw2_0_4;
-        let t77 = mul_add(t41, rev_neg_kx0_1, t72);
-        let t78 = mul_add(t43, rev_neg_kx0_3, t73);
-        let t79 = mul_sub(t44, rev_neg_kx0_4, t45);
-        let t80 = mul_add(t67, rev_neg_kw2_0_1, t74);
-        let t81 = mul_add(t69, rev_neg_kw2_0_3, t75);
-        let t82 = mul_add(t71, rev_neg_kw2_0_5, t76);
-        let t83 = t77 + t78;
-        let t84 = t79 + t80;
-        let t85 = t81 + t82;
-        let t86 = t83 + t84;
-        let t87 = t85 + t86;
+        // axis 0: control (56) on the estimates predicted over the delay
+        let t72 = t40 * rev_neg_kp0_0;
+        let t73 = t42 * rev_neg_kp0_2;
+        let t74 = t44 * rev_neg_kp0_4;
+        let t75 = u0 * rev_neg_ku0;
+        let t76 = t67 * rev_neg_kw2p0_1;
+        let t77 = t69 * rev_neg_kw2p0_3;
+        let t78 = mul_add(t41, rev_neg_kp0_1, t72);
+        let t79 = mul_add(t43, rev_neg_kp0_3, t73);
+        let t80 = mul_add(t45, rev_neg_kp0_5, t74);
+        let t81 = mul_add(t66, rev_neg_kw2p0_0, t75);
+        let t82 = mul_add(t68, rev_neg_kw2p0_2, t76);
+        let t83 = mul_add(t70, rev_neg_kw2p0_4, t77);
+        let t84 = t78 + t79;
+        let t85 = t80 + t81;
+        let t86 = t82 + t83;
+        let t87 = t84 + t85;
+        let t88 = mul_add(t71, rev_neg_kw2p0_5, t86);
+        let t89 = t87 + t88;
         let xi = [[t40, t41, t42, t43, t44, t45]];
         let rho = [[t66, t67, t68, t69, t70, t71]];
-        let u = [t87];
+        let u = [jointgen_runtime::saturate(t89, 32.0)];
         if !(all_finite(&u) && xi.iter().all(all_finite) && rho.iter().all(all_finite)) {
             return Err(
                 if y.iter().chain(r.iter()).all(|a| a.is_finite()) {
@@ -1360,6 +1459,7 @@ impl Controller {
         }
         self.xi = xi;
         self.rho = rho;
+        self.u_held = self.u;
         self.u = u;
         Ok(vector(u))
     }

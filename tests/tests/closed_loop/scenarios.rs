@@ -261,10 +261,14 @@ fn noise_is_deterministic_and_reaches_only_the_measurement() {
 
 #[test]
 fn a_diverged_run_reports_finite_metrics_up_to_the_divergence() {
+    // panda with K -20 %: exact linearization, which does not know the
+    // stiffness, errs by 4.8e-2 rad at its voltage limits (it diverged
+    // before the drives had limits); a divergence bound of 1e-2 rad stops it
     let mut s = load("panda", "stiffness");
     s.duration = 0.3;
     s.trajectory.start = None;
     s.trajectory.move_time = vec![0.3; 7];
+    s.simulation.divergence_error = Some(1e-2);
     let r = run("panda", &s, Options::default());
     let e = r.metrics(ControllerKind::ExactLinearization).unwrap();
     assert!(
@@ -277,7 +281,7 @@ fn a_diverged_run_reports_finite_metrics_up_to_the_divergence() {
         .chain(e.rms_error_per_joint.iter().copied())
         .chain(e.peak_u.iter().copied());
     assert!(all.into_iter().all(f64::is_finite), "{e:?}");
-    assert!(e.max_error <= 10.0 && e.samples > 0);
+    assert!(e.max_error <= 1e-2 && e.samples > 0, "{e:?}");
     let json = r.to_json();
     assert_eq!(json["controllers"]["exact_linearization"]["diverged"], true);
     assert!(json["controllers"]["exact_linearization"]["final_error"].is_null());
@@ -299,10 +303,13 @@ fn json_svg_and_table_outputs() {
     );
     let json = r.to_json();
     assert_eq!(json["robot"], "planar2");
-    for key in [
-        "exact_linearization",
-        "independent",
-        "reverse_linearization",
+    // planar2 (motor side) has no reverse-linearization variant, spong1 has
+    assert!(json["controllers"].get("reverse_linearization").is_none());
+    let spong1 = run("spong1", &hold("spong1", 0.05), Options::default()).to_json();
+    for (json, key) in [
+        (&json, "exact_linearization"),
+        (&json, "independent"),
+        (&spong1, "reverse_linearization"),
     ] {
         let m = &json["controllers"][key];
         for field in [
@@ -315,7 +322,8 @@ fn json_svg_and_table_outputs() {
         ] {
             assert!(!m[field].is_null(), "{key}.{field}");
         }
-        assert_eq!(m["rms_error_per_joint"].as_array().unwrap().len(), 2);
+        let n = if key == "reverse_linearization" { 1 } else { 2 };
+        assert_eq!(m["rms_error_per_joint"].as_array().unwrap().len(), n);
     }
     let panda = run("panda", &hold("panda", 0.05), Options::default()).to_json();
     assert!(panda["controllers"].get("reverse_linearization").is_none());

@@ -177,10 +177,14 @@ fn a_full_period_of_delay_holds_the_whole_input_one_period() {
 }
 
 #[test]
-fn shipped_planar2_is_stable_without_delay_and_flagged_with_a_full_period() {
-    let path = workspace_dir().join("robots/planar2.toml");
-    let robot = jointgen::robot::load(&path, &FsFiles).expect("planar2 loads");
-    assert_eq!(robot.design.delay, 0.0, "planar2 declares no delay yet");
+fn planar2_of_the_reference_study_is_stable_without_delay_and_flagged_with_a_full_period() {
+    // duo (tests/fixtures/buildrs) is robots/planar2.toml as it was before
+    // the shipped robots declared a delay: the reference study's link-side
+    // tuning, no delay. The shipped planar2 is tuned for delay = Ts on the
+    // motor side instead (robots/planar2.toml, "Sensing").
+    let path = jointgen_tests::tests_dir().join("fixtures/buildrs/robots/duo.toml");
+    let robot = jointgen::robot::load(&path, &FsFiles).expect("duo loads");
+    assert_eq!(robot.design.delay, 0.0, "duo declares no delay");
     let coupled = |robot: &jointgen::robot::Robot| {
         let analysis = jointgen::pipeline::analyse(robot).expect("analysis");
         let d = analysis.design;
@@ -209,7 +213,7 @@ fn shipped_planar2_is_stable_without_delay_and_flagged_with_a_full_period() {
     let mut late = robot.clone();
     late.design.delay = robot.design.sample_time;
     let (r1, delay1, row1) = coupled(&late);
-    eprintln!("planar2 coupled radius: delay 0 {r0}, Ts/4 {rq}, Ts {r1}");
+    eprintln!("duo coupled radius: delay 0 {r0}, Ts/4 {rq}, Ts {r1}");
     assert!(rq < 1.0 && rowq.holds, "{rq} {rowq:?}");
     assert!(r1 > 1.0 && !row1.holds && row1.fatal, "{r1} {row1:?}");
     assert_eq!(delay1, late.design.delay);
@@ -217,5 +221,14 @@ fn shipped_planar2_is_stable_without_delay_and_flagged_with_a_full_period() {
         row1.detail.contains("computation delay 0.001000 s"),
         "{}",
         row1.detail
+    );
+    // the shipped planar2 declares the full period and is stable at it
+    let shipped = jointgen::robot::load(&workspace_dir().join("robots/planar2.toml"), &FsFiles)
+        .expect("planar2 loads");
+    assert_eq!(shipped.design.delay, shipped.design.sample_time);
+    let (rs, delays, rows) = coupled(&shipped);
+    assert!(
+        rs < 1.0 && rows.holds && delays == shipped.design.delay,
+        "{rs} {rows:?}"
     );
 }

@@ -193,54 +193,61 @@ fn printed_toml_round_trips_through_the_parser() {
 #[test]
 fn shipped_planar3_tables_are_what_tune_prints() {
     // robots/planar3.toml carries the output of `jointgen tune
-    // robots/planar3.toml --payload 1.5 --stiffness 0.8`: rerunning it
-    // reproduces the tables, and they pass the coupled check on the nominal
-    // plant and on the three changed ones
+    // robots/planar3.toml` (motor side, delay = Ts, the command-noise bound
+    // of 0.8 % of the limits): rerunning it reproduces the tables, they pass
+    // the coupled check and keep every joint's predicted command noise
+    // within the bound and below 1 V
     let path = workspace_dir().join("robots/planar3.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let robot =
         robot::parse(Path::new("robots/planar3.toml"), text.as_bytes(), &FsFiles).expect("parses");
+    assert_eq!(robot.design.delay, robot.design.sample_time);
     let facts = jointgen::dynamics::workspace_facts(&robot).expect("facts");
-    let variants: Vec<PlantVariant> = [
-        (1.5, 1.0, "--payload 1.5"),
-        (1.0, 0.8, "--stiffness 0.8"),
-        (1.5, 0.8, "--payload 1.5 --stiffness 0.8"),
-    ]
-    .into_iter()
-    .map(|(p, k, label)| {
-        let changed = robot.with_changed_plant(p, k);
-        let facts = jointgen::dynamics::workspace_facts(&changed).expect("facts");
-        PlantVariant {
-            label: label.into(),
-            robot: changed,
-            facts,
-        }
-    })
-    .collect();
-    let mut t = tune_robust(&robot, &facts, &variants).expect("tunes");
-    t.flags = " --payload 1.5 --stiffness 0.8".into();
+    let t = tune(&robot, &facts).expect("tunes");
     assert!(t.stable);
-    assert_eq!(t.robust.len(), 3);
-    assert!(t.robust.iter().all(|v| v.radius < 1.0), "{:?}", t.robust);
     let d = design(&robot, &facts).expect("valid input");
     assert!(d.fatal().is_none(), "{:?}", d.fatal());
     assert_eq!(d.coupled.spectral_radius, Some(t.spectral_radius));
     assert!(
         text.contains(&t.to_toml()),
-        "robots/planar3.toml is not up to date with `jointgen tune robots/planar3.toml --payload 1.5 --stiffness 0.8`:\n{}",
+        "robots/planar3.toml is not up to date with `jointgen tune robots/planar3.toml`:\n{}",
         t.to_toml()
     );
+    let rms = d.coupled.u_noise_rms.clone().expect("sensors declared");
+    assert_eq!(t.u_noise_rms.as_ref(), Some(&rms));
+    let rows: Vec<_> = d
+        .checks
+        .iter()
+        .filter(|c| c.condition == "u_noise")
+        .collect();
+    assert_eq!(rows.len(), 3);
+    assert!(rows.iter().all(|c| c.holds && !c.fatal), "{rows:?}");
+    for (u, j) in rms.iter().zip(&robot.joints) {
+        let limit = j.drive.voltage_limit.expect("limit");
+        assert!(
+            *u < 1.0 && *u <= robot.design.independent.max_u_noise * limit,
+            "{u}"
+        );
+    }
 }
 
 #[test]
 fn a_changed_plant_that_no_tuning_stabilises_is_reported() {
-    // planar3 at the default Ts = 1 ms: the nominal plant has stable
-    // tunings, none is also stable with +50 % on the hand (measured: best
-    // radius 1.000712 on that plant); the tuning is printed as unstable
+    // planar3 as it was before the real-loop data (link side, no delay, no
+    // sensors or voltage limits) at the default Ts = 1 ms: the nominal plant
+    // has stable tunings, none is also stable with +50 % on the hand
+    // (measured: best radius 1.000712 on that plant); the tuning is printed
+    // as unstable
     let path = workspace_dir().join("robots/planar3.toml");
-    let text = std::fs::read_to_string(&path)
+    let text: String = std::fs::read_to_string(&path)
         .unwrap()
-        .replace("sample_time = 0.0005", "sample_time = 0.001");
+        .replace("sample_time = 0.0005", "sample_time = 0.001")
+        .replace("delay = 0.0005", "delay = 0.0")
+        .replace("measured = \"motor\"", "measured = \"link\"")
+        .lines()
+        .filter(|l| !l.starts_with("sensors = ") && !l.starts_with("voltage_limit = "))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let robot =
         robot::parse(Path::new("robots/planar3.toml"), text.as_bytes(), &FsFiles).expect("parses");
     let facts = jointgen::dynamics::workspace_facts(&robot).expect("facts");

@@ -2,33 +2,39 @@
 //! and feed the observers the applied (saturated) u, so the disturbance
 //! estimate does not wind up.
 //!
-//! Only checked-in modules are compiled, and no checked-in robot has a
-//! voltage limit today, so the evidence comes in three parts:
-//! 1. the module of tests/data/unusual/voltage_limits.toml (planar2 with
+//! The evidence comes in four parts. The first three use `duo`, the
+//! two-link arm of tests/fixtures/buildrs (robots/planar2.toml as it was
+//! before the shipped robots declared sensors, a delay and voltage limits:
+//! link side, undelayed, both variants, no limits), compiled by that
+//! crate's build.rs:
+//! 1. the module of tests/data/unusual/voltage_limits.toml (that arm with
 //!    limits 12 V and 6 V), generated in memory, saturates every axis of
 //!    both variants with its limit and stores the saturated u; apart from
-//!    that (and the names) it is token for token the planar2 module;
-//! 2. an emulator of the emitted step, built from the checked-in planar2
-//!    constants (`KX_SHOULDER`, `PHI_E_SHOULDER`, ...), agrees with the compiled planar2
-//!    controller to rounding, so it runs what the module runs;
-//! 3. with the limits of part 1, the emulated loop on planar2's plant
+//!    that (and the names) it is token for token the `duo` module;
+//! 2. an emulator of the emitted step, built from the compiled `duo`
+//!    constants (`KX_SHOULDER`, `PHI_E_SHOULDER`, ...), agrees with the
+//!    compiled `duo` controller to rounding, so it runs what the module
+//!    runs;
+//! 3. with the limits of part 1, the emulated loop on the arm's plant
 //!    (RK4) keeps |u| within the limits, keeps the estimates bounded and
 //!    recovers the reference; an observer fed the unsaturated u instead
 //!    (windup) misestimates by orders of magnitude more.
 //!
-//! A robot in `robots::ROBOTS` that does have a finite `VOLTAGE_LIMIT` is
-//! also run in closed loop through its compiled controller (part 4).
+//! Every robot in `robots::ROBOTS` with a finite `VOLTAGE_LIMIT` (all
+//! shipped ones) is also run in closed loop through its compiled
+//! controller (part 4).
 
 use std::path::Path;
 
 use jointgen::pipeline::{GenerateOptions, generate};
 use jointgen::robot::{self, FsFiles};
-use jointgen_generated::robots::{self, planar2};
+use jointgen_buildrs_example::duo;
+use jointgen_generated::robots;
 use jointgen_runtime::nalgebra::SVector;
 use jointgen_runtime::{
     IndependentController, RobotModel, RobotVisitor, State, Variant, saturate, sim, vector,
 };
-use jointgen_tests::{tests_dir, workspace_dir};
+use jointgen_tests::tests_dir;
 
 const LIMITS: [f64; 2] = [12.0, 6.0];
 
@@ -69,7 +75,7 @@ fn skeleton(source: &str) -> Vec<String> {
 #[test]
 fn the_generated_step_saturates_every_axis_and_stores_the_applied_u() {
     let limited = module(&tests_dir().join("data/unusual/voltage_limits.toml"));
-    let plain = module(&workspace_dir().join("robots/planar2.toml"));
+    let plain = module(&tests_dir().join("fixtures/buildrs/robots/duo.toml"));
     assert!(
         limited.contains("pub const VOLTAGE_LIMIT: [f64; N] = [12.0, 6.0];"),
         "VOLTAGE_LIMIT"
@@ -94,17 +100,17 @@ fn the_generated_step_saturates_every_axis_and_stores_the_applied_u() {
             "{f}: prediction input"
         );
     }
-    // everything else is the planar2 module
+    // everything else is the `duo` module
     let (stripped, _) = strip_saturation(&limited);
     let stripped = stripped
         .replace("[12.0, 6.0]", "[f64::INFINITY, f64::INFINITY]")
-        .replace("VoltageLimits", "Planar2")
-        .replace("voltage_limits", "planar2");
+        .replace("VoltageLimits", "Duo")
+        .replace("voltage_limits", "duo");
     let (a, b) = (skeleton(&plain), skeleton(&stripped));
     if let Some(k) = (0..a.len().min(b.len())).find(|&k| a[k] != b[k]) {
         let lo = k.saturating_sub(10);
         panic!(
-            "the limits changed more than the saturation at token {k}:\n planar2 {:?}\n limited {:?}",
+            "the limits changed more than the saturation at token {k}:\n duo {:?}\n limited {:?}",
             &a[lo..(k + 10).min(a.len())],
             &b[lo..(k + 10).min(b.len())]
         );
@@ -126,7 +132,7 @@ struct Law {
 }
 
 fn laws(variant: Variant) -> [Law; 2] {
-    use planar2::*;
+    use duo::*;
     match variant {
         Variant::Independent => [
             Law {
@@ -192,7 +198,7 @@ struct Emulator {
 impl Emulator {
     fn new(
         variant: Variant,
-        c: &planar2::Controller,
+        c: &duo::Controller,
         r: [f64; 2],
         limits: [f64; 2],
         windup: bool,
@@ -223,7 +229,7 @@ impl Emulator {
                 *p = (0..6).map(|c| l.phi_e[row][c] * self.xi[i][c]).sum::<f64>()
                     + l.gamma_e[row] * self.u_model[i];
             }
-            // planar2 measures both joints on the link side: C = e1
+            // duo measures both joints on the link side: C = e1
             let innov = y[i] - pred[0];
             self.innovation = self.innovation.max(innov.abs());
             let corr: [f64; 6] = std::array::from_fn(|row| pred[row] + l.le[row] * innov);
@@ -257,7 +263,7 @@ struct Outcome {
     innovation: f64,
 }
 
-/// Simulates `seconds` of planar2 on its RK4 plant (10 substeps per
+/// Simulates `seconds` of `duo` on its RK4 plant (10 substeps per
 /// sample) from the static equilibrium at r(0) with the emulated step.
 fn closed_loop(
     variant: Variant,
@@ -266,10 +272,10 @@ fn closed_loop(
     seconds: f64,
     reference: impl Fn(f64) -> [f64; 2],
 ) -> Outcome {
-    type P = planar2::Planar2;
+    type P = duo::Duo;
     let params = P::nominal_params();
     let q0 = reference(0.0);
-    let mut c = planar2::Controller::new(variant);
+    let mut c = duo::Controller::new(variant);
     c.reset(&vector(q0), &vector(q0))
         .unwrap_or_else(|e| panic!("{e}"));
     // start at the static equilibrium the reset assumes
@@ -306,10 +312,10 @@ fn closed_loop(
 }
 
 #[test]
-fn the_emulator_is_the_compiled_planar2_step() {
+fn the_emulator_is_the_compiled_duo_step() {
     for variant in [Variant::Independent, Variant::ReverseLinearization] {
         let q0 = [-1.2, 0.3];
-        let mut c = planar2::Controller::new(variant);
+        let mut c = duo::Controller::new(variant);
         c.reset(&vector(q0), &vector(q0))
             .unwrap_or_else(|e| panic!("{e}"));
         let mut emu = Emulator::new(variant, &c, q0, [f64::INFINITY; 2], false);
@@ -431,6 +437,8 @@ impl RobotVisitor for LimitedLoop {
         };
         c.reset(&measure(&x), &q0).ok()?;
         let ts = R::SAMPLE_TIME;
+        // at rest the drive holds the gravity torque: m = G u
+        let mut u_prev = SVector::<f64, N>::from_fn(|i, _| g[i] / params.gain[i]);
         for k in 0..(2.0 / ts) as usize {
             let r = if k as f64 * ts > 0.1 {
                 q0.add_scalar(0.3)
@@ -451,12 +459,21 @@ impl RobotVisitor for LimitedLoop {
                     ));
                 }
             }
-            for _ in 0..SUBSTEPS {
-                x = match sim::rk4_step::<N, R>(&params, &x, &u, ts / SUBSTEPS as f64) {
+            // the robot's computation delay: u(k-1) acts until t_k + DELAY
+            // (DELAY is 0 or Ts on the shipped robots, whole sub-steps)
+            let h = ts / SUBSTEPS as f64;
+            for j in 0..SUBSTEPS {
+                let acting = if (j as f64 + 0.5) * h < R::DELAY {
+                    &u_prev
+                } else {
+                    &u
+                };
+                x = match sim::rk4_step::<N, R>(&params, &x, acting, h) {
                     Ok(x) => x,
                     Err(e) => return Some(format!("{}: plant: {e}", R::NAME)),
                 };
             }
+            u_prev = u;
         }
         None
     }

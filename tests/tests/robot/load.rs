@@ -151,10 +151,16 @@ fn planar2_matches_the_reference_table_and_ships_the_stable_tuning() {
         .map(|a| a.m0.as_ref().map_or(f64::NAN, |s| s.value))
         .collect();
     assert_eq!(m0, vec![0.6448, 0.0600]);
-    for (axis, observer) in ind.axes.iter().zip([-800.0, -300.0]) {
+    // the tuning `jointgen tune` found for the motor side at delay = Ts
+    // within the command-noise bound (robots/planar2.toml, "Sensing")
+    for (axis, (controller, observer, reference)) in ind
+        .axes
+        .iter()
+        .zip([(-17.8, -446.0, -44.5), (-48.8, -470.0, -122.0)])
+    {
         assert_eq!(
             axis.controller.as_ref().map(|s| &s.value),
-            Some(&ControllerSpec::Place(fold(5, -40.0)))
+            Some(&ControllerSpec::Place(fold(5, controller)))
         );
         assert_eq!(
             axis.observer_poles.as_ref().map(|s| &s.value),
@@ -162,9 +168,31 @@ fn planar2_matches_the_reference_table_and_ships_the_stable_tuning() {
         );
         assert_eq!(
             axis.reference_poles.as_ref().map(|s| &s.value),
-            Some(&fold(6, -400.0))
+            Some(&fold(6, reference))
         );
     }
+    // the real-loop data: limits 2.7x the reference study's peak |u|, a
+    // 2^20-count link encoder and a 2^14 x 100-count motor encoder, the
+    // observers on the motor encoder, one period of delay
+    let encoder = |counts: f64| 2.0 * std::f64::consts::PI / counts;
+    for (j, limit) in r.joints.iter().zip([45.0, 10.0]) {
+        let d = &j.drive;
+        assert_eq!(d.voltage_limit, Some(limit));
+        assert_eq!(d.measured, jointgen::robot::Measured::Motor);
+        let link = d.sensors.link.expect("link encoder");
+        let motor = d.sensors.motor.expect("motor encoder");
+        // as written to 4 digits: relative 1e-3
+        assert!(
+            close(link.resolution / encoder(1048576.0), 1.0, 1e-3),
+            "{link:?}"
+        );
+        assert!(
+            close(motor.resolution / encoder(1638400.0), 1.0, 1e-3),
+            "{motor:?}"
+        );
+        assert!(d.sensors.torque.is_none() && d.sensors.motor_torque.is_none());
+    }
+    assert!(close(r.design.delay, 0.001, 0.0));
     let origin = &ind.axes[1].observer_poles.as_ref().map(|s| s.at.clone());
     let origin = origin.as_ref().expect("set");
     assert_eq!(
