@@ -133,6 +133,7 @@ struct Report {
     control_full_ns: f64,
     a6_ns: f64,
     dynamics_ns: f64,
+    plant_ns: f64,
     independent_step_ns: f64,
     ops_control: usize,
     ops_control_full: usize,
@@ -180,6 +181,16 @@ impl RobotVisitor for Bench {
                 .map_or(0.0, |(m, h)| m.iter().sum::<f64>() + sum(&h))
         });
         acc += a;
+        // one evaluation of the plant's vector field: exact linearization's
+        // prediction across the delay (runtime sim::predict) costs 4 per
+        // RK4 step
+        let params = R::nominal_params();
+        let (plant_ns, a) = time_calls(self.target, |k| {
+            let (x, v) = at(k);
+            R::plant(black_box(&params), black_box(x), black_box(v))
+                .map_or(0.0, |d| sum(&d.qd) + sum(&d.m))
+        });
+        acc += a;
         // one controller fed pool measurements; reset every pool round so the
         // open-loop controller state stays in range
         let mut c = R::controller(Variant::Independent).expect("every robot offers control (56)");
@@ -199,6 +210,7 @@ impl RobotVisitor for Bench {
             control_full_ns,
             a6_ns,
             dynamics_ns,
+            plant_ns,
             independent_step_ns,
             ops_control: R::OPS.control,
             ops_control_full: R::OPS.control_full,
@@ -275,6 +287,7 @@ fn main() {
                 "control_full_ns": r.control_full_ns,
                 "a6_ns": r.a6_ns,
                 "dynamics_ns": r.dynamics_ns,
+                "plant_ns": r.plant_ns,
                 "independent_step_ns": r.independent_step_ns,
                 "ops_control": r.ops_control,
                 "ops_control_full": r.ops_control_full,

@@ -277,3 +277,106 @@ fn exact_linearization_predicts_the_state_across_the_computation_delay() {
     // 3.8e-3 rad) and 3x (planar3, 7.4e-5 rad) the error
     assert!(p_off > 5.0 * p_on && q_off > 2.0 * q_on, "{p_off} {q_off}");
 }
+
+/// The real-loop acceptance of one shipped robot: each of its scenarios
+/// exact, payload, friction, payload_friction and stiffness, run with and
+/// without 2^20-count link and 2^14 x 100-count motor encoders (the
+/// description's delay in both): the PI-observer controller does not
+/// diverge, no drive saturates in 1 % of the periods or more, the command
+/// noise is below 1 V and within the description's `max_u_noise` of each
+/// joint's limit, and the max error is at most 1.5x the one without
+/// encoders. `exceptions` lists (scenario, joint, fraction of the limit)
+/// where the measured command noise exceeds the bound, with the reason at
+/// the call.
+fn real_encoders_hold(robot: &str, exceptions: &[(&str, usize, f64)]) {
+    let description = workspace_dir().join(format!("robots/{robot}.toml"));
+    let model = jointgen::robot::load(&description, &jointgen::robot::FsFiles).expect("loads");
+    let fraction = model.design.independent.max_u_noise;
+    let limits: Vec<f64> = model
+        .joints
+        .iter()
+        .map(|j| {
+            j.drive
+                .voltage_limit
+                .expect("every shipped joint has a limit")
+        })
+        .collect();
+    let n = limits.len();
+    let list = |x: &str| vec![x; n].join(", ");
+    let encoders = format!(
+        "\n[sensors]\nlink_resolution = [{}]\nmotor_resolution = [{}]\n",
+        list("5.992e-6"),
+        list("3.835e-6")
+    );
+    for name in [
+        "exact",
+        "payload",
+        "friction",
+        "payload_friction",
+        "stiffness",
+    ] {
+        let path = workspace_dir().join(format!("robots/scenarios/{robot}/{name}.toml"));
+        let text = std::fs::read_to_string(&path).expect("scenario");
+        let run = |text: &str| {
+            let s = Scenario::parse(text, "test.toml").unwrap_or_else(|e| panic!("{e}"));
+            simulate(robot, &s, "test.toml", name, Options::default())
+                .unwrap_or_else(|e| panic!("{e}"))
+                .metrics(ControllerKind::Independent)
+                .cloned()
+                .expect("independent run")
+        };
+        let (ideal, real) = (run(&text), run(&(text.clone() + &encoders)));
+        let what = format!("{robot} {name}");
+        let noise = real.u_noise_rms_per_joint.clone().expect("quantised");
+        eprintln!(
+            "{what}: max error {:.3e} -> {:.3e}, saturated {:.4}, u noise {:.3?} V",
+            ideal.max_error, real.max_error, real.saturated_fraction, noise
+        );
+        assert!(!real.diverged, "{what}: {real:?}");
+        assert!(real.saturated_fraction < 0.01, "{what}: {real:?}");
+        assert!(
+            real.max_error <= 1.5 * ideal.max_error,
+            "{what}: {ideal:?} {real:?}"
+        );
+        for (i, (u, limit)) in noise.iter().zip(&limits).enumerate() {
+            assert!(*u < 1.0, "{what}: joint {i}: {u} V");
+            let allowed = exceptions
+                .iter()
+                .find(|(s, j, _)| *s == name && *j == i)
+                .map_or(fraction, |e| e.2);
+            assert!(
+                *u <= allowed * limit,
+                "{what}: joint {i}: {u} V of {limit} V"
+            );
+        }
+    }
+}
+
+#[test]
+fn planar2_holds_with_real_encoders() {
+    real_encoders_hold("planar2", &[]);
+}
+
+#[test]
+fn planar3_holds_with_real_encoders() {
+    real_encoders_hold("planar3", &[]);
+}
+
+#[test]
+fn spong1_holds_with_real_encoders() {
+    real_encoders_hold("spong1", &[]);
+}
+
+#[test]
+fn panda_holds_with_real_encoders() {
+    // panda's bound is 10 % of effort / G (2 % admits no stable tuning:
+    // robots/panda.toml). Under friction, joint 7's 0.1 N m Coulomb level
+    // makes the quantised and the ideal runs stick and slip at different
+    // instants: the command difference is 0.45 V RMS (30 % of its 1.5 V;
+    // 0.19 V, 12.6 %, with the payload), not the linear loop's noise
+    // (0.13 V in the other scenarios, as `jointgen check` predicts)
+    real_encoders_hold(
+        "panda",
+        &[("friction", 6, 0.35), ("payload_friction", 6, 0.15)],
+    );
+}
