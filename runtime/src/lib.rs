@@ -27,12 +27,14 @@ pub use libm;
 pub use nalgebra;
 
 mod error;
+mod estimator;
 mod model;
 pub mod sim;
 mod state;
 pub mod trajectory;
 
 pub use error::Error;
+pub use estimator::{Measurements, StateEstimator};
 pub use model::{IndependentController, Ops, RobotModel, RobotVisitor, Variant};
 pub use state::{PlantParams, Reference, State, Terms};
 

@@ -51,6 +51,10 @@ pub trait RobotModel<const N: usize> {
     /// Whether each joint is measured on the motor side (y = p) instead of
     /// the link side (y = q).
     const MEASURED_MOTOR: [bool; N];
+    /// The state estimator's gain per joint, `[state][signal]` (states q,
+    /// q', p, p', m; signals as [`crate::Measurements`]; zero columns where
+    /// a signal is not measured): see [`crate::StateEstimator`].
+    const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N];
     /// Operation counts (CasADi's way) of control (6), of (6)+(8), and of a6 alone.
     const OPS: Ops;
     /// The generated per-axis controller.

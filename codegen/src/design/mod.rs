@@ -39,6 +39,7 @@ pub(crate) mod care;
 pub(crate) mod checks;
 pub(crate) mod coupled;
 pub(crate) mod dense;
+pub(crate) mod estimator;
 mod gains;
 pub(crate) mod noise;
 pub(crate) mod place;
@@ -74,6 +75,7 @@ pub use coupled::{
     mass_matrix_check, sample_radius, zoh_phi_gamma,
 };
 pub use dense::{Lu, Mat, balance};
+pub use estimator::{EstimatorGain, EstimatorNoise, estimator_gain, filter_riccati};
 pub use noise::{MAX_DOUBLINGS, discrete_lyapunov, u_noise_rms};
 pub use place::{PlaceError, place_observer, place_observer_discrete, place_poles};
 pub use poles::{PoleError, PoleSet};
@@ -83,8 +85,8 @@ pub use regulator::{
 };
 pub use report::{
     AxisGains, AxisReport, Check, ControllerKind, CoupledReport, DelayGains, Design,
-    DiscreteReport, ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant,
-    render_checks,
+    DiscreteReport, ESTIMATOR_SIGNALS, EstimatorReport, ExactLinearizationReport, MeasuredSide,
+    ReverseGains, ReverseReport, Variant, render_checks,
 };
 pub use spectral::{C64, eigenvalues, sort_eigenvalues, spectral_radius};
 pub use tune::{
@@ -162,6 +164,7 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
             })
             .collect(),
         poles: el.iter().map(PoleSet::to_list).collect(),
+        estimator: estimator_reports(robot, &models, &mut checks),
     };
 
     let axes = outcomes
@@ -359,6 +362,43 @@ fn coupled_rows(
         });
     }
     report
+}
+
+/// The state estimator of exact linearization, per joint ([`estimator`]):
+/// its gain, or zeros and a failed (non-fatal) `estimator` row.
+fn estimator_reports(
+    robot: &Robot,
+    models: &[(usize, AxisModel)],
+    checks: &mut Vec<Check>,
+) -> Vec<EstimatorReport> {
+    let ts = robot.design.sample_time;
+    let noise = robot.design.exact_linearization.estimator.into();
+    models
+        .iter()
+        .map(|(j, m)| {
+            let joint = &robot.joints[*j];
+            match estimator::estimator_gain(m, &joint.drive.sensors, ts, noise) {
+                Ok(g) => EstimatorReport::from(&g),
+                Err(why) => {
+                    checks.push(Check {
+                        axis: Some(joint.name.clone()),
+                        variant: Some(Variant::ExactLinearization),
+                        condition: "estimator".into(),
+                        holds: false,
+                        fatal: false,
+                        detail: format!(
+                            "no state estimator for exact linearization: {why}; the module's ESTIMATOR_GAIN row is zero (the estimator then only predicts)"
+                        ),
+                    });
+                    EstimatorReport::from(&estimator::EstimatorGain {
+                        gain: [[0.0; estimator::SIGNALS]; 5],
+                        used: [false; estimator::SIGNALS],
+                        radius: f64::NAN,
+                    })
+                }
+            }
+        })
+        .collect()
 }
 
 /// One `u_noise` row per joint that declares a voltage limit and a sensor

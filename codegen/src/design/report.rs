@@ -144,6 +144,38 @@ pub struct ExactLinearizationReport {
     pub k: Vec<[f64; 5]>,
     /// The 5 poles per joint, `[re, im]`.
     pub poles: Vec<Vec<[f64; 2]>>,
+    /// The state estimator per joint (docs/design.md, "State estimator").
+    pub estimator: Vec<EstimatorReport>,
+}
+
+/// `exact_linearization.estimator[i]`: one joint's estimator gain.
+#[derive(Clone, Debug, Serialize)]
+pub struct EstimatorReport {
+    /// L, 5 rows (q, q', p, p', m) of 4 columns (link, motor, torque,
+    /// motor_torque); zero columns for signals not measured.
+    pub gain: Rows,
+    /// The signals measured, by name.
+    pub signals: Vec<&'static str>,
+    /// Spectral radius of the estimation error's dynamics (NaN: no gain).
+    pub radius: f64,
+}
+
+/// The names of the estimator's signals, in column order.
+pub const ESTIMATOR_SIGNALS: [&str; 4] = ["link", "motor", "torque", "motor_torque"];
+
+impl From<&super::estimator::EstimatorGain> for EstimatorReport {
+    fn from(g: &super::estimator::EstimatorGain) -> Self {
+        EstimatorReport {
+            gain: g.gain.iter().map(|r| r.to_vec()).collect(),
+            signals: ESTIMATOR_SIGNALS
+                .iter()
+                .zip(g.used)
+                .filter(|(_, u)| *u)
+                .map(|(n, _)| *n)
+                .collect(),
+            radius: g.radius,
+        }
+    }
 }
 
 /// `coupled`.

@@ -212,6 +212,12 @@ pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
         axes,
         elin_gains: design.exact_linearization.k.clone(),
         elin_poles: design.exact_linearization.poles.clone(),
+        estimator_gains: design
+            .exact_linearization
+            .estimator
+            .iter()
+            .map(|e| e.gain.clone())
+            .collect(),
     };
     let header = options
         .header_path

@@ -293,6 +293,35 @@ pub struct ExactLinearizationSettings {
     pub coulomb: CoulombMode,
     /// Where `coulomb` was written (None: default).
     pub coulomb_at: Option<Origin>,
+    /// `estimator`: the process noise of the state estimator.
+    pub estimator: EstimatorSettings,
+}
+
+/// `[design.exact_linearization] estimator = { .. }`: the intensities of
+/// the white disturbance torques the state estimator assumes (N m sqrt(s),
+/// or N sqrt(s) on prismatic joints), every joint alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorSettings {
+    /// On the link (`link_torque_noise`, > 0; default
+    /// [`DEFAULT_LINK_TORQUE_NOISE`]).
+    pub link_torque_noise: f64,
+    /// On the motor (`motor_torque_noise`, > 0; default
+    /// [`DEFAULT_MOTOR_TORQUE_NOISE`]).
+    pub motor_torque_noise: f64,
+}
+
+/// Default of `estimator.link_torque_noise` (N m sqrt(s)).
+pub const DEFAULT_LINK_TORQUE_NOISE: f64 = 1.0;
+/// Default of `estimator.motor_torque_noise` (N m sqrt(s)).
+pub const DEFAULT_MOTOR_TORQUE_NOISE: f64 = 1.0;
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        EstimatorSettings {
+            link_torque_noise: DEFAULT_LINK_TORQUE_NOISE,
+            motor_torque_noise: DEFAULT_MOTOR_TORQUE_NOISE,
+        }
+    }
 }
 
 /// `[design.independent]`, resolved per joint.

@@ -27,7 +27,8 @@ const OBSERVER_POLES: usize = 6;
 const CONJUGATE_TOLERANCE: f64 = 1e-9;
 
 const DESIGN_KEYS: &[&str] = &["sample_time", "delay", "exact_linearization", "independent"];
-const EXACT_KEYS: &[&str] = &["poles", "coulomb", "joint"];
+const EXACT_KEYS: &[&str] = &["poles", "coulomb", "estimator", "joint"];
+const ESTIMATOR_KEYS: &[&str] = &["link_torque_noise", "motor_torque_noise"];
 const EXACT_JOINT_KEYS: &[&str] = &["poles"];
 const INDEPENDENT_KEYS: &[&str] = &[
     "m0",
@@ -58,6 +59,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
             poles: vec![None; n],
             coulomb: CoulombMode::Refuse,
             coulomb_at: None,
+            estimator: Default::default(),
         },
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
@@ -176,6 +178,23 @@ fn read_exact(
         if let Some(mode) = read_coulomb(r, c, &field) {
             out.coulomb = mode;
             out.coulomb_at = Some(r.origin(&field, &c.span()));
+        }
+    }
+    if let Some(v) = t.get("estimator") {
+        let field = join(prefix, "estimator");
+        if let Some(e) = r.table(v, &field) {
+            r.check_keys(e, ESTIMATOR_KEYS, &field);
+            for (key, slot) in [
+                ("link_torque_noise", &mut out.estimator.link_torque_noise),
+                ("motor_torque_noise", &mut out.estimator.motor_torque_noise),
+            ] {
+                if let Some(x) = e
+                    .get(key)
+                    .and_then(|x| r.number_where(x, &join(&field, key), "positive", |x| x > 0.0))
+                {
+                    *slot = x;
+                }
+            }
         }
     }
     for (i, field, jt) in joint_tables(r, t, prefix, joints, not_actuated) {

@@ -30,7 +30,8 @@ use std::time::Instant;
 use jointgen_generated::robots;
 use jointgen_generated::runtime::nalgebra::SVector;
 use jointgen_generated::runtime::{
-    IndependentController, Reference, RobotModel, RobotVisitor, State, Variant,
+    IndependentController, Measurements, Reference, RobotModel, RobotVisitor, State,
+    StateEstimator, Variant,
 };
 
 const POOL: usize = 256;
@@ -134,6 +135,7 @@ struct Report {
     a6_ns: f64,
     dynamics_ns: f64,
     plant_ns: f64,
+    estimator_step_ns: f64,
     independent_step_ns: f64,
     ops_control: usize,
     ops_control_full: usize,
@@ -191,6 +193,19 @@ impl RobotVisitor for Bench {
                 .map_or(0.0, |d| sum(&d.qd) + sum(&d.m))
         });
         acc += a;
+        // the state estimator of exact linearization (2 RK4 steps per period,
+        // as the simulation runs it): one step from a pool state (an
+        // estimator left to run on unrelated measurements drifts into
+        // subnormal and non-finite territory and times that instead)
+        let mut est = StateEstimator::<N, R>::new(at(0).0, at(0).1, 2);
+        let (estimator_step_ns, a) = time_calls(self.target, |k| {
+            let (x, v) = at(k);
+            est.reset(*x, *v);
+            let y = Measurements::positions(x.q.add_scalar(1e-4), x.p);
+            est.step(black_box(&y))
+                .map_or(0.0, |xe| sum(&xe.qd) + sum(&xe.m))
+        });
+        acc += a;
         // one controller fed pool measurements; reset every pool round so the
         // open-loop controller state stays in range
         let mut c = R::controller(Variant::Independent).expect("every robot offers control (56)");
@@ -211,6 +226,7 @@ impl RobotVisitor for Bench {
             a6_ns,
             dynamics_ns,
             plant_ns,
+            estimator_step_ns,
             independent_step_ns,
             ops_control: R::OPS.control,
             ops_control_full: R::OPS.control_full,
@@ -288,6 +304,7 @@ fn main() {
                 "a6_ns": r.a6_ns,
                 "dynamics_ns": r.dynamics_ns,
                 "plant_ns": r.plant_ns,
+                "estimator_step_ns": r.estimator_step_ns,
                 "independent_step_ns": r.independent_step_ns,
                 "ops_control": r.ops_control,
                 "ops_control_full": r.ops_control_full,

@@ -65,6 +65,27 @@ pub const TRACKING_GAINS: [[f64; 5]; N] = [
     [777600000.0, 64800000.0, 2160000.0, 36000.0, 300.0],
 ];
 
+/// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
+/// p', m; signals link position, motor position, joint torque K (p - q),
+/// motor torque m (zero columns: not measured). See
+/// `jointgen_runtime::StateEstimator`.
+pub const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = [
+    [
+        [0.9987650782974005, 7.195894399595335e-8, 0.0, 0.0],
+        [996.1982993975017, 0.10361050952613235, 0.0, 0.0],
+        [2.947622809853709e-8, 0.9999921303288778, 0.0, 0.0],
+        [0.8331574575701497, 997.893491541667, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+    [
+        [0.9999892204905351, 7.497567681502906e-9, 0.0, 0.0],
+        [999.1340081495222, 0.8339457891625076, 0.0, 0.0],
+        [3.0711959193244903e-9, 0.9999980316916106, 0.0, 0.0],
+        [1.2501283834349146, 997.4941147149535, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+];
+
 /// Relative LDL^T pivot tolerance: M(q) counts as singular where a pivot d_j
 /// falls to `PIVOT_TOLERANCE * M_jj` or below.
 pub const PIVOT_TOLERANCE: f64 = 1e-9;
@@ -2657,6 +2678,7 @@ impl RobotModel<N> for Planar2 {
     const DELAY: f64 = DELAY;
     const VOLTAGE_LIMIT: [f64; N] = VOLTAGE_LIMIT;
     const MEASURED_MOTOR: [bool; N] = MEASURED_MOTOR;
+    const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = ESTIMATOR_GAIN;
     const OPS: Ops = Ops {
         control: 405,
         control_full: 435,

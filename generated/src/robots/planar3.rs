@@ -85,6 +85,34 @@ pub const TRACKING_GAINS: [[f64; 5]; N] = [
     ],
 ];
 
+/// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
+/// p', m; signals link position, motor position, joint torque K (p - q),
+/// motor torque m (zero columns: not measured). See
+/// `jointgen_runtime::StateEstimator`.
+pub const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = [
+    [
+        [0.9886389932387081, 1.499520531425462e-7, 0.0, 0.0],
+        [1932.8097479552005, 0.047465983978969666, 0.0, 0.0],
+        [6.14242049250778e-8, 0.9999371812445619, 0.0, 0.0],
+        [0.41622488075491937, 1997.957164292776, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+    [
+        [0.9993798995975642, 3.00603088709459e-8, 0.0, 0.0],
+        [1996.1277078669798, 0.1551848247730827, 0.0, 0.0],
+        [1.2313473096953013e-8, 0.9999842892417758, 0.0, 0.0],
+        [0.6249061958237392, 1998.031076694373, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+    [
+        [0.9999891878409176, 4.1185329237194805e-9, 0.0, 0.0],
+        [1999.1507128027843, 0.7845639358385261, 0.0, 0.0],
+        [1.6870566625008625e-9, 0.9999960716237882, 0.0, 0.0],
+        [0.8333376112823774, 1997.8932565159625, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+];
+
 /// Relative LDL^T pivot tolerance: M(q) counts as singular where a pivot d_j
 /// falls to `PIVOT_TOLERANCE * M_jj` or below.
 pub const PIVOT_TOLERANCE: f64 = 1e-9;
@@ -5601,6 +5629,7 @@ impl RobotModel<N> for Planar3 {
     const DELAY: f64 = DELAY;
     const VOLTAGE_LIMIT: [f64; N] = VOLTAGE_LIMIT;
     const MEASURED_MOTOR: [bool; N] = MEASURED_MOTOR;
+    const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = ESTIMATOR_GAIN;
     const OPS: Ops = Ops {
         control: 842,
         control_full: 887,

@@ -69,6 +69,20 @@ pub const TRACKING_GAINS: [[f64; 5]; N] = [
     ],
 ];
 
+/// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
+/// p', m; signals link position, motor position, joint torque K (p - q),
+/// motor torque m (zero columns: not measured). See
+/// `jointgen_runtime::StateEstimator`.
+pub const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = [
+    [
+        [0.9996342478538337, 1.9933624959068736e-8, 0.0, 0.0],
+        [998.8081303261507, 0.09532120998879498, 0.0, 0.0],
+        [8.1653237730267e-9, 0.9999969278701263, 0.0, 0.0],
+        [0.6665829809324926, 998.3243702834873, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ],
+];
+
 /// Relative LDL^T pivot tolerance: M(q) counts as singular where a pivot d_j
 /// falls to `PIVOT_TOLERANCE * M_jj` or below.
 pub const PIVOT_TOLERANCE: f64 = 1e-9;
@@ -1492,6 +1506,7 @@ impl RobotModel<N> for Spong1 {
     const DELAY: f64 = DELAY;
     const VOLTAGE_LIMIT: [f64; N] = VOLTAGE_LIMIT;
     const MEASURED_MOTOR: [bool; N] = MEASURED_MOTOR;
+    const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = ESTIMATOR_GAIN;
     const OPS: Ops = Ops {
         control: 59,
         control_full: 87,

@@ -36,6 +36,7 @@ use crate::runtime::trajectory::reference;
 use crate::runtime::{
     Error, IndependentController, PlantParams, RobotModel, State, Variant, saturate,
 };
+use crate::runtime::{Measurements, StateEstimator};
 
 use super::noise::Gaussian;
 use super::scenario::Fitted;
@@ -323,9 +324,37 @@ impl<const N: usize> Stats<N> {
 type Stop = (f64, String);
 
 /// The controller of one run.
-enum Law<C> {
+enum Law<C, E> {
+    /// Exact linearization on the exact state.
     Exact,
+    /// Exact linearization on the state estimator's estimate.
+    Estimated(E),
     Sampled(C),
+}
+
+/// RK4 steps per period of the state estimator's prediction: what a real
+/// loop can afford (panda: 8 plant evaluations, ~3 us; docs/design.md,
+/// "State estimator").
+pub const ESTIMATOR_STEPS: usize = 2;
+
+/// Every signal the state estimator may read at t_k: link and motor
+/// encoders (quantised, plus the noise), the joint torque K (p - q)
+/// quantised by the torque sensor's resolution, the motor torque m.
+fn measure_all<const N: usize>(
+    fitted: &Fitted<N>,
+    x: &State<N>,
+    noise: &mut Gaussian,
+) -> Measurements<N> {
+    let count = |v: f64, r: f64| if r > 0.0 { (v / r).round() * r } else { v };
+    let k = fitted.params.stiffness;
+    let mut y = Measurements::positions(x.q, x.p);
+    y.motor_torque = x.m;
+    for (i, ki) in k.iter().enumerate() {
+        y.link[i] = count(x.q[i], fitted.link_resolution[i]) + fitted.noise * noise.sample();
+        y.motor[i] = count(x.p[i], fitted.motor_resolution[i]) + fitted.noise * noise.sample();
+        y.torque[i] = count(ki * (x.p[i] - x.q[i]), fitted.torque_resolution[i]);
+    }
+    y
 }
 
 /// The measurement y(k) a sampled controller gets: q (p on motor-side
@@ -394,7 +423,21 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
     kind: ControllerKind,
     keep_trace: bool,
 ) -> Option<ControllerRun> {
+    // before the start the drive held the equilibrium command m / G
+    let u_rest =
+        x0.m.component_div(&SVector::<f64, N>::from(fitted.params.gain));
     let mut law = match kind {
+        ControllerKind::ExactLinearization if fitted.estimate_state => {
+            // started at the nominal equilibrium of r(0), as the sampled
+            // controllers are: the estimator does not know the plant's changes
+            let q0 = reference(&fitted.moves, 0.0).r[0];
+            let start =
+                static_equilibrium::<N, R>(&R::nominal_params(), &q0).map_or(*x0, |(x, _)| x);
+            let u0 = start
+                .m
+                .component_div(&SVector::<f64, N>::from(R::nominal_params().gain));
+            Law::Estimated(StateEstimator::<N, R>::new(start, u0, ESTIMATOR_STEPS))
+        }
         ControllerKind::ExactLinearization => Law::Exact,
         ControllerKind::Independent => Law::Sampled(R::controller(Variant::Independent)?),
         ControllerKind::ReverseLinearization => {
@@ -415,9 +458,7 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
         trace.u.push(u.to_vec());
     };
     stats.add_error(&(reference(&fitted.moves, 0.0).r[0] - x.q));
-    // before the start the drive held the equilibrium command m / G
-    let mut u_prev =
-        x0.m.component_div(&SVector::<f64, N>::from(fitted.params.gain));
+    let mut u_prev = u_rest;
     // exact linearization's prediction over the module's delay, at the
     // simulation's own RK4 step
     let predict_steps = (R::DELAY / integ.step).ceil() as usize;
@@ -433,6 +474,14 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
             Law::Exact => predict::<N, R>(&x, &u_prev, R::DELAY, predict_steps)
                 .and_then(|xp| R::tracking_control(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
                 .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))),
+            Law::Estimated(e) if lost => e.predict_only().map(|_| u_prev),
+            Law::Estimated(e) => {
+                let y = measure_all::<N>(fitted, &x, &mut noise);
+                e.step(&y)
+                    .and_then(|xe| predict::<N, R>(&xe, &u_prev, R::DELAY, predict_steps))
+                    .and_then(|xp| R::tracking_control(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
+                    .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i])))
+            }
             Law::Sampled(c) if lost => c.lost_cycle().map(|()| u_prev),
             Law::Sampled(c) => {
                 let y = measure::<N, R>(fitted, &x, &mut noise);
@@ -451,6 +500,13 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
                 break 'run;
             }
         };
+        if let Law::Estimated(e) = &mut law {
+            // the drive applies u (the held one on a lost cycle)
+            if let Err(err) = e.set_applied(&u) {
+                diverged = Some((tk, format!("estimator: {err}")));
+                break 'run;
+            }
+        }
         stats.add_u(&u, &R::VOLTAGE_LIMIT);
         if keep_trace {
             record(&mut trace, tk, &jet.r[0], &x, u.as_slice());
@@ -485,7 +541,13 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
         record(&mut trace, t, &r, &x, &last);
     }
     let commands = stats.commands.iter().map(|c| c.to_vec()).collect();
+    let measurement = match law {
+        Law::Exact => "exact_state",
+        Law::Estimated(_) => "estimator",
+        Law::Sampled(_) => "sensors",
+    };
     Some(ControllerRun {
+        measurement,
         kind,
         metrics: stats.metrics(diverged),
         trace: keep_trace.then_some(trace),

@@ -190,6 +190,10 @@ pub struct ControllerRun {
     pub trace: Option<Trace>,
     /// u(k) per control period, until divergence.
     pub commands: Vec<Vec<f64>>,
+    /// What the controller read: `"sensors"` (the sampled controllers),
+    /// `"estimator"` (exact linearization on the state estimator fed the
+    /// sensors) or `"exact_state"`.
+    pub measurement: &'static str,
 }
 
 /// How the plant was integrated.
@@ -258,10 +262,7 @@ impl Report {
                     "saturated_fraction": m.saturated_fraction,
                     "u_noise_rms": m.u_noise_rms,
                     "u_noise_rms_per_joint": m.u_noise_rms_per_joint,
-                    "measurement": match run.kind {
-                        ControllerKind::ExactLinearization => "exact_state",
-                        _ => "sensors",
-                    },
+                    "measurement": run.measurement,
                 }),
             );
         }

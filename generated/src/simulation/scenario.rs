@@ -175,6 +175,10 @@ pub struct Fitted<const N: usize> {
     pub substeps: usize,
     /// Divergence bound.
     pub divergence_error: f64,
+    /// Exact linearization reads the state estimator (fed the quantised,
+    /// noisy measurements) instead of the exact state: the scenario
+    /// quantises an encoder or adds noise. Kept in the noise-free rerun.
+    pub estimate_state: bool,
 }
 
 impl Scenario {
@@ -400,6 +404,10 @@ impl Scenario {
             drop_every: s.drop_every,
             substeps,
             divergence_error,
+            estimate_state: noise > 0.0
+                || link_resolution.iter().any(|&r| r > 0.0)
+                || motor_resolution.iter().any(|&r| r > 0.0)
+                || torque_resolution.iter().any(|&r| r > 0.0),
         })
     }
 }

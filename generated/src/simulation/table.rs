@@ -119,11 +119,11 @@ pub fn markdown(reports: &[Report]) -> String {
                     Some(t) => format!("at {t:.3} s"),
                     None => "no".to_string(),
                 };
-                // exact linearization is fed the exact state, not the sensors
-                let noise = match (m.u_noise_rms, run.kind) {
-                    (None, _) => "-".to_string(),
-                    (Some(_), ControllerKind::ExactLinearization) => "exact state".to_string(),
-                    (Some(v), _) => format!("{v:.3}"),
+                // every controller is fed the sensors (exact linearization
+                // through the state estimator)
+                let noise = match m.u_noise_rms {
+                    None => "-".to_string(),
+                    Some(v) => format!("{v:.3}"),
                 };
                 s += &format!(
                     "| {} | {} | {} | {} | {} | {peak:.3} | {noise} | {:.1} % | {} | {:.1} µs |\n",

@@ -2,6 +2,7 @@
 //! comparison of Section 5.
 
 mod comparison;
+mod estimator;
 mod exact_linearization;
 mod real_loop;
 mod scenarios;

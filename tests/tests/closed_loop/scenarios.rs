@@ -245,7 +245,8 @@ fn noise_is_deterministic_and_reaches_only_the_measurement() {
     let c = run("spong1", &s, Options::default());
     let pc = c.metrics(ControllerKind::Independent).unwrap();
     assert!((pa.peak_u[0] - pc.peak_u[0]).abs() > 1e-6 * pa.peak_u[0]);
-    // exact linearization reads the noise-free state
+    // exact linearization reads the state estimator fed the noisy
+    // measurements (without noise or quantisation: the exact state)
     let quiet = {
         let mut q = s.clone();
         q.noise.position = 0.0;
@@ -255,7 +256,20 @@ fn noise_is_deterministic_and_reaches_only_the_measurement() {
         c.metrics(ControllerKind::ExactLinearization).unwrap(),
         quiet.metrics(ControllerKind::ExactLinearization).unwrap(),
     );
-    assert!((e1.rms_error - e2.rms_error).abs() <= 1e-15 * e2.rms_error);
+    let (j1, j2) = (c.to_json(), quiet.to_json());
+    assert_eq!(
+        j1["controllers"]["exact_linearization"]["measurement"],
+        "estimator"
+    );
+    assert_eq!(
+        j2["controllers"]["exact_linearization"]["measurement"],
+        "exact_state"
+    );
+    // the noise reaches its command, and the seed changes it
+    assert!((e1.peak_u[0] - e2.peak_u[0]).abs() > 1e-6 * e2.peak_u[0]);
+    let ea = a.metrics(ControllerKind::ExactLinearization).unwrap();
+    assert!((ea.peak_u[0] - e1.peak_u[0]).abs() > 1e-9 * e1.peak_u[0]);
+    assert!(!e1.diverged, "{e1:?}");
     assert!(pc.peak_u[0] > 1.5 * quiet.metrics(ControllerKind::Independent).unwrap().peak_u[0]);
 }
 

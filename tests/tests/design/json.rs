@@ -75,7 +75,25 @@ fn keys_and_shapes_follow_the_contract() {
     assert_eq!(j["coupled"]["delay"].as_f64(), Some(0.0));
     // the robot declares no sensors: no command-noise figure
     assert!(j["coupled"]["u_noise_rms"].is_null());
-    assert_eq!(keys(&j["exact_linearization"]), set(&["k", "poles"]));
+    assert_eq!(
+        keys(&j["exact_linearization"]),
+        set(&["k", "poles", "estimator"])
+    );
+    // the state estimator: per joint a 5 x 4 gain, the signals, the radius
+    let est = j["exact_linearization"]["estimator"]
+        .as_array()
+        .expect("array");
+    assert_eq!(est.len(), 2);
+    for e in est {
+        assert_eq!(keys(e), set(&["gain", "signals", "radius"]));
+        let rows = e["gain"].as_array().expect("rows");
+        assert_eq!(rows.len(), 5);
+        assert!(rows.iter().all(|r| r.as_array().map(Vec::len) == Some(4)));
+        // no sensors declared: the measured (link) position only
+        assert_eq!(e["signals"], serde_json::json!(["link"]));
+        let radius = e["radius"].as_f64().expect("radius");
+        assert!(radius > 0.0 && radius < 1.0, "{radius}");
+    }
     let axis_keys = [
         "joint",
         "M0",

@@ -187,6 +187,17 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
         .iter()
         .map(|g| lit_array(g))
         .collect::<Result<Vec<_>>>()?;
+    let estimator = prep
+        .estimator_gains
+        .iter()
+        .map(|rows| {
+            let rows = rows
+                .iter()
+                .map(|r| lit_array(r))
+                .collect::<Result<Vec<_>>>()?;
+            Ok(quote!([#(#rows),*]))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let tol = float_literal(crate::dynamics::workspace::PIVOT_TOLERANCE)?;
     let delay = float_literal(robot.design.delay)?;
     Ok(quote! {
@@ -209,6 +220,11 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
         pub const MEASURED_MOTOR: [bool; N] = [#(#motor),*];
         /// Gains k0..k4 of the tracking law (8) per joint.
         pub const TRACKING_GAINS: [[f64; 5]; N] = [#(#gains),*];
+        /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
+        /// p', m; signals link position, motor position, joint torque K (p - q),
+        /// motor torque m (zero columns: not measured). See
+        /// `jointgen_runtime::StateEstimator`.
+        pub const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = [#(#estimator),*];
         /// Relative LDL^T pivot tolerance: M(q) counts as singular where a pivot d_j
         /// falls to `PIVOT_TOLERANCE * M_jj` or below.
         pub const PIVOT_TOLERANCE: f64 = #tol;

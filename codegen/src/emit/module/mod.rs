@@ -100,6 +100,9 @@ pub struct Prepared {
     pub elin_gains: Vec<[f64; 5]>,
     /// The poles they come from, per joint, [re, im].
     pub elin_poles: Vec<Vec<[f64; 2]>>,
+    /// The state estimator's gain per joint: 5 rows (q, q', p, p', m) of
+    /// 4 columns (link, motor, torque, motor torque).
+    pub estimator_gains: Vec<Vec<Vec<f64>>>,
 }
 
 /// Text of the generated module.
