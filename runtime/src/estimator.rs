@@ -117,7 +117,7 @@ impl<const N: usize, R: RobotModel<N>> StateEstimator<N, R> {
             if len <= 0.0 {
                 continue;
             }
-            let steps = ((self.steps as f64 * len / ts).ceil() as usize).max(1);
+            let steps = (libm::ceil(self.steps as f64 * len / ts) as usize).max(1);
             let h = len / steps as f64;
             for _ in 0..steps {
                 x = rk4_step::<N, R>(&params, &x, u, h)?;

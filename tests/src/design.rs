@@ -314,6 +314,7 @@ pub fn axis_settings(
             "design.independent.controller_poles",
         )),
         observer_poles: Some(setting(observer, "design.independent.observer_poles")),
+        observer_kalman: None,
         reference_poles: Some(setting(reference, "design.independent.reference_poles")),
     }
 }
@@ -383,6 +384,7 @@ pub fn sampled_controller(
         reference: PoleSet::from_list(&[[-2.5 * rc, 0.0]; 6], 6).expect("poles"),
         ts,
         delay,
+        kalman: None,
     };
     let out = design_axis(model, &spec).expect("design");
     let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);
@@ -393,5 +395,21 @@ pub fn sampled_controller(
         ce: extended_plant(model).2,
         delay: out.discrete.delay.as_ref().map(|d| d.controller(&ke)),
         ke,
+    }
+}
+
+/// planar2's shoulder axis (the reference study's M0 = 0.6448 and the
+/// shoulder drive), measured on `measured`.
+pub fn planar2_shoulder(measured: Measured) -> AxisModel {
+    AxisModel {
+        params: AxisParams {
+            m0: 0.6448,
+            k: 200.0,
+            j: 0.08,
+            d: 0.2,
+            t: 0.005,
+            g: 2.0,
+        },
+        measured,
     }
 }

@@ -127,6 +127,46 @@ pub struct AxisSpec {
     /// t_k + tau; with tau > 0 the controller compensates it (see
     /// [`AxisDelay`]).
     pub delay: f64,
+    /// Instead of placing `observer`: the PI observer as the steady-state
+    /// Kalman filter of the measured sensor (then `observer` is not used
+    /// and there is no reverse-linearization variant).
+    pub kalman: Option<KalmanObserver>,
+}
+
+/// The noise model of a Kalman PI observer: the coupling torque's internal
+/// model w1 (the 6th state of the extended plant) is a random walk of
+/// intensity `disturbance_noise` (N m / sqrt(s)), the measured position
+/// carries white noise of `variance` (rad^2 or m^2, per sample).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KalmanObserver {
+    /// sigma_w.
+    pub disturbance_noise: f64,
+    /// The sensor's variance (floored by the caller).
+    pub variance: f64,
+}
+
+impl KalmanObserver {
+    /// The continuous gain L (from the dual CARE with Qc = sigma_w^2 e6
+    /// e6', Rc = variance Ts) and the sampled current-estimator gain Le
+    /// (from the filter Riccati equation with Qd = Qc Ts, R = variance).
+    fn gains(&self, ae: &Mat, ce: &Mat, phi_e: &Mat, ts: f64) -> Option<(Mat, Mat)> {
+        let n = ae.rows();
+        let s2 = self.disturbance_noise * self.disturbance_noise;
+        let qc = Mat::from_fn(n, n, |i, j| if i == n - 1 && j == n - 1 { s2 } else { 0.0 });
+        let rc = Mat::row(&[self.variance * ts]);
+        let l = super::care::solve_care(&ae.t(), &ce.t(), &qc, &rc)
+            .ok()
+            .map(|c| c.k.t())?;
+        let p = super::estimator::filter_riccati(
+            phi_e,
+            ce,
+            &qc.scale(ts),
+            &Mat::row(&[self.variance]),
+        )?;
+        let s = ce.mul(&p).mul(&ce.t())[(0, 0)] + self.variance;
+        let le = p.mul(&ce.t()).scale(1.0 / s);
+        (l.is_finite() && le.is_finite()).then_some((l, le))
+    }
 }
 
 /// Why an axis design failed because of its settings (an input error).
@@ -516,21 +556,25 @@ pub fn design_axis(model: &AxisModel, spec: &AxisSpec) -> Result<AxisOutcome, Ax
         _ => None,
     };
 
-    // PI observer (continuous) where (26) holds.
-    let l = if checks.observability.holds() {
-        place_observer(&ae, &ce, &spec.observer).ok()
-    } else {
-        None
+    // PI observer (continuous) where (26) holds: placed, or Kalman.
+    let kalman = match (&spec.kalman, checks.observability.holds()) {
+        (Some(k), true) => k.gains(&ae, &ce, &zoh(&ae, &be, ts).phi, ts),
+        _ => None,
+    };
+    let l = match (&spec.kalman, checks.observability.holds()) {
+        (_, false) => None,
+        (Some(_), true) => kalman.as_ref().map(|g| g.0.clone()),
+        (None, true) => place_observer(&ae, &ce, &spec.observer).ok(),
     };
     // Reference observer: (W2, H2) is always observable.
     let lw2 = place_observer(&w2(), &h2(), &spec.reference).unwrap_or_else(|_| Mat::zeros(6, 1));
 
     // Sampled time.
     let (phi_e, gamma_e, pi_gains) = discrete_observer(&ae, &be, &ce, &spec.observer, ts);
-    let pi_gains = if checks.observability.holds() {
-        pi_gains
-    } else {
-        None
+    let pi_gains = match (&spec.kalman, checks.observability.holds()) {
+        (_, false) => None,
+        (Some(_), true) => kalman.map(|(_, le)| (phi_e.mul(&le), le)),
+        (None, true) => pi_gains,
     };
     let phi = phi_e.block(0, 0, 5, 5);
     let gamma = gamma_e.block(0, 0, 5, 1);
@@ -575,7 +619,11 @@ pub fn design_axis(model: &AxisModel, spec: &AxisSpec) -> Result<AxisOutcome, Ax
 
     // Reverse linearization where (22) holds and its observer exists.
     let reverse = match &kx {
-        Some(k) if checks.reverse_linearization.holds() && checks.reverse_observability.holds() => {
+        Some(k)
+            if spec.kalman.is_none()
+                && checks.reverse_linearization.holds()
+                && checks.reverse_observability.holds() =>
+        {
             let (ar, br, cr) = reverse_plant(model);
             let lrl = place_observer(&ar, &cr, &spec.observer).ok();
             let (phi_rl, gamma_rl, gains) = discrete_observer(&ar, &br, &cr, &spec.observer, ts);

@@ -60,9 +60,9 @@ use std::f64::consts::FRAC_PI_2;
 // check against reference data. The modules themselves are private.
 pub use axis::{
     AxisChecks, AxisDelay, AxisDiscrete, AxisError, AxisModel, AxisOutcome, AxisSpec,
-    ControllerDelay, KxDesign, ReverseLinearization, SampledController, axis_checks,
-    axis_regulator, closed_loop_41, design_axis, extended_plant, h2, reverse_plant, sampled_loop,
-    w2,
+    ControllerDelay, KalmanObserver, KxDesign, ReverseLinearization, SampledController,
+    axis_checks, axis_regulator, closed_loop_41, design_axis, extended_plant, h2, reverse_plant,
+    sampled_loop, w2,
 };
 pub use care::{CareError, CareSolution, care_residual, solve_care, solve_lyapunov};
 pub use checks::{

@@ -4,7 +4,7 @@
 //! [`super`]'s docs), the exact-linearization poles, and every setting the
 //! sample rate cannot realise reported with its file, line and field.
 
-use super::axis::{AxisModel, AxisSpec, KxDesign};
+use super::axis::{AxisModel, AxisSpec, KalmanObserver, KxDesign};
 use super::poles::{PoleError, PoleSet};
 use super::{
     DEFAULT_CONTROLLER_FACTOR, DEFAULT_MAX_POLE_TS, DEFAULT_OBSERVER_FACTOR,
@@ -13,7 +13,9 @@ use super::{
 use crate::diagnostic::{Diagnostic, Diagnostics};
 use crate::dynamics::WorkspaceFacts;
 use crate::error::Error;
-use crate::robot::{AxisSettings, ControllerSpec, Joint, Origin, PoleSpec, Robot, Setting};
+use crate::robot::{
+    AxisSettings, ControllerSpec, Joint, Measured, Origin, PoleSpec, Robot, Setting,
+};
 
 /// The resolved settings of every axis.
 pub(super) struct Resolved {
@@ -195,12 +197,38 @@ fn axis_spec(
         &field("reference_poles"),
         errs,
     );
+    let kalman = match &st.observer_kalman {
+        None => None,
+        Some(k) => match joint.drive.sensors.position(model.measured) {
+            Some(sensor) => Some(KalmanObserver {
+                disturbance_noise: k.value,
+                variance: sensor
+                    .variance()
+                    .max(super::estimator::POSITION_FLOOR * super::estimator::POSITION_FLOOR),
+            }),
+            None => {
+                let side = match model.measured {
+                    Measured::Link => "link",
+                    Measured::Motor => "motor",
+                };
+                errs.push(at(
+                    &k.at,
+                    format!(
+                        "a Kalman PI observer needs the noise of the position it measures: declare it in `[drive.{}] sensors = {{ {side} = {{ resolution = .. }} }}`",
+                        joint.name
+                    ),
+                ));
+                return None;
+            }
+        },
+    };
     Some(AxisSpec {
         kx: kx?,
         observer: observer?,
         reference: reference?,
         ts,
         delay: robot.design.delay,
+        kalman,
     })
 }
 

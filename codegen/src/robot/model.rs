@@ -270,6 +270,11 @@ pub struct AxisSettings {
     pub controller: Option<Setting<ControllerSpec>>,
     /// 6 poles of the PI observer.
     pub observer_poles: Option<Setting<PoleSpec>>,
+    /// Instead of `observer_poles`: the PI observer as the steady-state
+    /// Kalman filter of the joint's measured sensor, with this intensity of
+    /// the coupling torque's random walk (`observer_kalman = {
+    /// disturbance_noise = X }`, N m / sqrt(s), > 0).
+    pub observer_kalman: Option<Setting<f64>>,
     /// 6 poles of the reference observer (55).
     pub reference_poles: Option<Setting<PoleSpec>>,
 }

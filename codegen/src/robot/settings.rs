@@ -35,6 +35,7 @@ const INDEPENDENT_KEYS: &[&str] = &[
     "controller_poles",
     "controller_lqr",
     "observer_poles",
+    "observer_kalman",
     "reference_poles",
     "coupled_check",
     "max_u_noise",
@@ -45,6 +46,7 @@ const INDEPENDENT_JOINT_KEYS: &[&str] = &[
     "controller_poles",
     "controller_lqr",
     "observer_poles",
+    "observer_kalman",
     "reference_poles",
 ];
 
@@ -287,7 +289,32 @@ fn read_axis(
             });
         }
     }
-    a.observer_poles = poles_setting(r, t, prefix, "observer_poles", OBSERVER_POLES);
+    match (t.get("observer_poles"), t.get("observer_kalman")) {
+        (Some(_), Some(k)) => r.err(
+            &k.span(),
+            prefix,
+            "`observer_poles` and `observer_kalman` are mutually exclusive: give one",
+        ),
+        (_, Some(k)) => {
+            let field = join(prefix, "observer_kalman");
+            if let Some(kt) = r.table(k, &field) {
+                r.check_keys(kt, &["disturbance_noise"], &field);
+                match kt.get("disturbance_noise") {
+                    Some(x) => {
+                        let key = join(&field, "disturbance_noise");
+                        if let Some(v) = r.number_where(x, &key, "positive", |v| v > 0.0) {
+                            a.observer_kalman = Some(Setting {
+                                value: v,
+                                at: r.origin(&field, &k.span()),
+                            });
+                        }
+                    }
+                    None => r.missing(&k.span(), &field, "disturbance_noise"),
+                }
+            }
+        }
+        _ => a.observer_poles = poles_setting(r, t, prefix, "observer_poles", OBSERVER_POLES),
+    }
     a.reference_poles = poles_setting(r, t, prefix, "reference_poles", OBSERVER_POLES);
     (a, m0)
 }
@@ -417,8 +444,10 @@ fn read_independent(
         if over.controller.is_some() {
             axis.controller = over.controller;
         }
-        if over.observer_poles.is_some() {
+        // a joint's observer replaces the global one, poles or Kalman
+        if over.observer_poles.is_some() || over.observer_kalman.is_some() {
             axis.observer_poles = over.observer_poles;
+            axis.observer_kalman = over.observer_kalman;
         }
         if over.reference_poles.is_some() {
             axis.reference_poles = over.reference_poles;

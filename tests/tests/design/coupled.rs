@@ -171,6 +171,7 @@ fn default_observer_tolerates_inertia_mismatch() {
             reference: PoleSet::butterworth(6, w).expect("poles"),
             ts: 1e-3,
             delay: 0.0,
+            kalman: None,
         };
         let out = design_axis(&model, &spec).expect("design");
         let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);

@@ -40,6 +40,7 @@ fn controller(model: &AxisModel) -> SampledController {
         reference: PoleSet::from_list(&[[-400.0, 0.0]; 6], 6).expect("poles"),
         ts: TS,
         delay: 0.0,
+        kalman: None,
     };
     let out = design_axis(model, &spec).expect("design");
     SampledController {

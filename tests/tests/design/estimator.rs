@@ -2,24 +2,9 @@
 //! of the filter Riccati equation against the plain Riccati recursion, and
 //! the gain's shape for the declared sensors.
 
-use jointgen::design::{
-    AxisModel, AxisParams, EstimatorNoise, Lu, Mat, estimator_gain, filter_riccati, zoh,
-};
+use jointgen::design::{EstimatorNoise, Lu, Mat, estimator_gain, filter_riccati, zoh};
 use jointgen::robot::{Measured, Sensor, Sensors};
-
-fn planar2_shoulder(measured: Measured) -> AxisModel {
-    AxisModel {
-        params: AxisParams {
-            m0: 0.6448,
-            k: 200.0,
-            j: 0.08,
-            d: 0.2,
-            t: 0.005,
-            g: 2.0,
-        },
-        measured,
-    }
-}
+use jointgen_tests::design::planar2_shoulder;
 
 /// `P <- Phi (P - P C' (C P C' + R)^-1 C P) Phi' + Q` until it stops moving.
 fn riccati_recursion(phi: &Mat, c: &Mat, q: &Mat, r: &Mat) -> Mat {
@@ -124,4 +109,73 @@ fn the_gain_has_a_column_per_declared_signal() {
         fast.gain,
         g.gain
     );
+}
+
+#[test]
+fn a_kalman_pi_observer_has_the_filter_riccati_gain() {
+    use jointgen::design::{
+        AxisSpec, KalmanObserver, KxDesign, PoleSet, design_axis, extended_plant, spectral_radius,
+    };
+    let ts = 1e-3;
+    let model = planar2_shoulder(Measured::Motor);
+    // the motor encoder of the shipped planar2: 3.835e-6 rad per count
+    let variance = 3.835e-6f64.powi(2) / 12.0;
+    let kalman = KalmanObserver {
+        disturbance_noise: 30.0,
+        variance,
+    };
+    let spec = AxisSpec {
+        kx: KxDesign::Place(PoleSet::from_list(&[[-20.0, 0.0]; 5], 5).expect("poles")),
+        observer: PoleSet::butterworth(6, 400.0).expect("poles"),
+        reference: PoleSet::butterworth(6, 50.0).expect("poles"),
+        ts,
+        delay: ts,
+        kalman: Some(kalman),
+    };
+    let out = design_axis(&model, &spec).expect("design");
+    let le = out.discrete.le.clone().expect("Le");
+    // the same gain computed here: a-priori P of the filter Riccati equation
+    let (ae, be, ce) = extended_plant(&model);
+    let z = zoh(&ae, &be, ts);
+    let q = Mat::from_fn(6, 6, |i, j| {
+        if i == 5 && j == 5 {
+            30.0 * 30.0 * ts
+        } else {
+            0.0
+        }
+    });
+    let p = filter_riccati(&z.phi, &ce, &q, &Mat::row(&[variance])).expect("P");
+    let s = ce.mul(&p).mul(&ce.t())[(0, 0)] + variance;
+    let expected = p.mul(&ce.t()).scale(1.0 / s);
+    assert!(
+        le.sub(&expected).max_abs() <= 1e-12 * expected.max_abs(),
+        "{le:?} {expected:?}"
+    );
+    // the estimation error decays, the continuous gain is stabilising too,
+    // and there is no reverse-linearization variant
+    let err = Mat::identity(6).sub(&le.mul(&ce)).mul(&z.phi);
+    assert!(spectral_radius(&err).expect("radius") < 1.0);
+    let l = out.l.clone().expect("continuous L");
+    let cont = ae.sub(&l.mul(&ce));
+    assert!(
+        jointgen::design::eigenvalues(&cont)
+            .expect("eigenvalues")
+            .iter()
+            .all(|z| z.re < 0.0)
+    );
+    assert!(out.reverse.is_none());
+    // a larger disturbance intensity: a faster observer, a larger gain
+    let faster = design_axis(
+        &model,
+        &AxisSpec {
+            kalman: Some(KalmanObserver {
+                disturbance_noise: 300.0,
+                variance,
+            }),
+            ..spec.clone()
+        },
+    )
+    .expect("design");
+    let lf = faster.discrete.le.expect("Le");
+    assert!(lf[(5, 0)].abs() > le[(5, 0)].abs(), "{lf:?} {le:?}");
 }

@@ -3,11 +3,10 @@
 //! against a Monte Carlo run of the same sampled loop fed white noise.
 
 use jointgen::design::{
-    AxisModel, AxisParams, Lu, MAX_DOUBLINGS, Mat, SampledPlant, Sampling, discrete_lyapunov,
-    spectral_radius, u_noise_rms,
+    Lu, MAX_DOUBLINGS, Mat, SampledPlant, Sampling, discrete_lyapunov, spectral_radius, u_noise_rms,
 };
 use jointgen::robot::Measured;
-use jointgen_tests::design::sampled_controller;
+use jointgen_tests::design::{planar2_shoulder, sampled_controller};
 
 /// A deterministic non-normal matrix scaled to spectral radius 0.97.
 fn stable_matrix(n: usize) -> Mat {
@@ -93,17 +92,7 @@ impl Normal {
 /// the RMS over `steps` periods of a simulation of `z+ = M z + Bn n`.
 fn predicted_and_simulated(delay: f64, sigma: f64, steps: usize) -> (f64, f64) {
     let ts = 1e-3;
-    let model = AxisModel {
-        params: AxisParams {
-            m0: 0.6448,
-            k: 200.0,
-            j: 0.08,
-            d: 0.2,
-            t: 0.005,
-            g: 2.0,
-        },
-        measured: Measured::Link,
-    };
+    let model = planar2_shoulder(Measured::Link);
     let ctrl = sampled_controller(&model, 30.0, 250.0, ts, delay);
     let plant = SampledPlant::new(&model.a(), &model.b(), Sampling { ts, delay });
     let ctrls = [ctrl];

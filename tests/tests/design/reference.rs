@@ -18,6 +18,7 @@ fn spec(kx: KxDesign) -> AxisSpec {
         reference: PoleSet::butterworth(6, 50.0).expect("poles"),
         ts: 1e-3,
         delay: 0.0,
+        kalman: None,
     }
 }
 

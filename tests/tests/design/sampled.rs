@@ -27,6 +27,7 @@ fn designed(model: &AxisModel) -> AxisOutcome {
         reference: PoleSet::butterworth(6, 50.0).expect("poles"),
         ts: TS,
         delay: 0.0,
+        kalman: None,
     };
     design_axis(model, &spec).expect("design")
 }

@@ -41,7 +41,8 @@ fn bad_tuning() -> Vec<AxisSettings> {
 
 fn spec(shape: Shape, order: usize, radius: f64) -> PoleSpec {
     match shape {
-        Shape::Butterworth => PoleSpec::Butterworth { radius },
+        // the Kalman observer's reference observer is Butterworth
+        Shape::Butterworth | Shape::Kalman => PoleSpec::Butterworth { radius },
         Shape::Real => PoleSpec::List(vec![[-radius, 0.0]; order]),
     }
 }
@@ -59,6 +60,10 @@ fn settings_of(t: &Tuning) -> Vec<AxisSettings> {
             );
             if !a.m0_given {
                 s.m0 = None;
+            }
+            if a.shape[1] == Shape::Kalman {
+                s.observer_poles = None;
+                s.observer_kalman = Some(setting(a.observer, "design.independent.observer_kalman"));
             }
             s
         })
@@ -334,4 +339,53 @@ fn a_plant_variant_of_another_robot_is_refused() {
         Err(e) => assert!(e.to_string().contains("not a changed copy"), "{e}"),
         Ok(_) => panic!("a variant of another robot was accepted"),
     }
+}
+
+#[test]
+fn kalman_observers_make_planar2_stable_on_the_link_side() {
+    // planar2 measured on the link side at delay = Ts within the 2 % noise
+    // bound: no pole placement is stable (best radius 1.002797, the reason
+    // it ships on the motor side), the Kalman PI observers of the link
+    // encoders are (measured 0.998296)
+    let path = workspace_dir().join("robots/planar2.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("measured = \"motor\"", "measured = \"link\"");
+    let robot =
+        robot::parse(Path::new("robots/planar2.toml"), text.as_bytes(), &FsFiles).expect("parses");
+    let facts = jointgen::dynamics::workspace_facts(&robot).expect("facts");
+    let t = tune(&robot, &facts).expect("tunes");
+    eprintln!("{}", t.summary());
+    assert!(t.stable, "{}", t.summary());
+    assert!(
+        t.axes.iter().all(|a| a.shape[1] == Shape::Kalman),
+        "{:?}",
+        t.axes
+    );
+    let printed = t.to_toml();
+    assert!(
+        printed.contains("observer_kalman = { disturbance_noise = "),
+        "{printed}"
+    );
+    // within the bound on every joint
+    let rms = t.u_noise_rms.clone().expect("sensors declared");
+    for (u, j) in rms.iter().zip(&robot.joints) {
+        let limit = j.drive.voltage_limit.expect("limit");
+        assert!(
+            *u <= robot.design.independent.max_u_noise * limit,
+            "{u} of {limit}"
+        );
+    }
+    // pasting the printed tables gives the design `tune` verified
+    let i = text.find("# Sensing.").expect("the tuning's comment block");
+    let pasted = format!("{}{printed}", &text[..i]);
+    let pasted_robot = robot::parse(
+        Path::new("robots/planar2.toml"),
+        pasted.as_bytes(),
+        &FsFiles,
+    )
+    .expect("parses");
+    let d = design(&pasted_robot, &facts).expect("valid input");
+    assert!(d.fatal().is_none(), "{:?}", d.fatal());
+    assert_eq!(d.coupled.spectral_radius, Some(t.spectral_radius));
 }

@@ -88,6 +88,25 @@ pub(super) fn experiment_radius(
     let Some(plants) = Plants::new(models, facts, sampling) else {
         return f64::INFINITY;
     };
+    // the experiments change the models, not the sensors: a Kalman
+    // observer's point is searched as Butterworth radii from the starts
+    let (shape, x) = if shape[1] == Shape::Kalman {
+        return experiment_radius(
+            models,
+            facts,
+            sampling,
+            [shape[0], Shape::Butterworth],
+            order,
+            // the controllers kept, the observers at 5x them
+            &x[..models.len()]
+                .iter()
+                .copied()
+                .chain(x[..models.len()].iter().map(|v| v + libm::log(5.0)))
+                .collect::<Vec<_>>(),
+        );
+    } else {
+        (shape, x)
+    };
     let counters = Counters::default();
     let problems = [Problem::new(models, &plants, sampling.ts, shape, &counters)];
     let mut searches: Vec<Search> = problems.iter().map(Search::new).collect();

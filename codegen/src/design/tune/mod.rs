@@ -5,7 +5,13 @@
 //! Per joint i two numbers on a logarithmic scale: the radius `rc_i` of the
 //! 5 K_x poles and the radius `ro_i` of the 6 PI-observer poles; and, for
 //! the whole robot, the pole pattern of each set ([`Shape`]: Butterworth or
-//! all poles real at -R). The reference observer (55) is tied to the
+//! all poles real at -R). Where every joint declares a sensor for the
+//! position it measures, two more combinations have Kalman PI observers
+//! ([`Shape::Kalman`]): the observer's coordinate is then the intensity of
+//! the coupling torque's random walk, searched in [`KALMAN_RANGE`], with no
+//! order against the controller; their starts are every joint at 1, 30 and
+//! 1000 N m / sqrt(s) and the Halton points, their reference observers
+//! Butterworth. The reference observer (55) is tied to the
 //! controller, `rr_i = min(2.5 rc_i, 0.8/Ts)` with the observer's pattern:
 //! it is driven by r alone, a cascade in front of the loop, so it changes
 //! none of the eigenvalues the coupled check measures. M0 is the
@@ -104,13 +110,25 @@ pub enum Shape {
     Butterworth,
     /// All poles at -R (printed as an explicit list).
     Real,
+    /// Observers only: the Kalman PI observer of the measured sensor
+    /// (`observer_kalman = { disturbance_noise = R }`: R is the intensity,
+    /// N m / sqrt(s), not a radius); its reference observer is Butterworth.
+    Kalman,
 }
 
 impl Shape {
     pub(super) fn poles(self, order: usize, radius: f64) -> Option<PoleSet> {
         match self {
-            Shape::Butterworth => PoleSet::butterworth(order, radius).ok(),
+            Shape::Butterworth | Shape::Kalman => PoleSet::butterworth(order, radius).ok(),
             Shape::Real => PoleSet::from_list(&vec![[-radius, 0.0]; order], order).ok(),
+        }
+    }
+
+    /// The pattern of the reference observer tied to this observer pattern.
+    pub(super) fn reference(self) -> Shape {
+        match self {
+            Shape::Kalman => Shape::Butterworth,
+            other => other,
         }
     }
 
@@ -119,12 +137,13 @@ impl Shape {
         match self {
             Shape::Butterworth => "butterworth",
             Shape::Real => "real",
+            Shape::Kalman => "kalman",
         }
     }
 
     pub(super) fn spec(self, order: usize, radius: f64) -> PoleSpec {
         match self {
-            Shape::Butterworth => PoleSpec::Butterworth { radius },
+            Shape::Butterworth | Shape::Kalman => PoleSpec::Butterworth { radius },
             Shape::Real => PoleSpec::List(vec![[-radius, 0.0]; order]),
         }
     }
@@ -132,6 +151,7 @@ impl Shape {
     pub(super) fn toml(self, order: usize, radius: f64) -> String {
         match self {
             Shape::Butterworth => format!("{{ butterworth = {} }}", toml_float(radius)),
+            Shape::Kalman => format!("{{ disturbance_noise = {} }}", toml_float(radius)),
             Shape::Real => {
                 let p = format!("[{}, 0.0]", toml_float(-radius));
                 format!("[{}]", vec![p; order].join(", "))
@@ -147,6 +167,15 @@ pub(super) const SHAPES: [[Shape; 2]; 4] = [
     [Shape::Real, Shape::Butterworth],
     [Shape::Real, Shape::Real],
 ];
+/// The Kalman-observer combinations, searched besides [`SHAPES`] where
+/// every joint declares a sensor for the position it measures.
+pub(super) const KALMAN_SHAPES: [[Shape; 2]; 2] = [
+    [Shape::Butterworth, Shape::Kalman],
+    [Shape::Real, Shape::Kalman],
+];
+/// The range of `disturbance_noise` a Kalman observer is searched in
+/// (N m / sqrt(s)).
+pub const KALMAN_RANGE: (f64, f64) = (1e-2, 1e5);
 
 /// The tuned speeds of one axis (rad/s, as printed).
 #[derive(Clone, Debug, PartialEq)]
@@ -237,6 +266,9 @@ pub struct Tuning {
     pub max_u_noise: Option<f64>,
     /// rho of the description's own settings (`Err`: why there is none).
     pub baseline: Result<f64, String>,
+    /// Pole-pattern combinations searched: 4, and 6 with the Kalman
+    /// observers where every joint declares its measured sensor.
+    pub patterns: usize,
     /// Every start.
     pub starts: Vec<StartReport>,
     /// The start that was refined (index into `starts`).
@@ -333,13 +365,36 @@ pub fn tune_robust(
     let (models, given) = axis_models(robot, facts)?;
     let (plants, ranges) = all_plants(robot, facts, &models, variants)?;
     let counters = Counters::default();
+    let kalman = plants.variances.iter().all(Option::is_some);
     let problems: Vec<Problem> = SHAPES
         .iter()
+        .chain(KALMAN_SHAPES.iter().filter(|_| kalman))
         .map(|&shape| Problem::new(&models, &plants, ts, shape, &counters))
         .collect();
+    let patterns = problems.len();
     let mut searches: Vec<Search> = problems.iter().map(Search::new).collect();
 
-    let found = minimise(&mut searches, &MAIN_EFFORT, None);
+    // The pole patterns are searched as without sensors; the Kalman ones
+    // separately (their starts must not crowd the poles' out of the
+    // screening), and they win only with a smaller radius.
+    let (poles, kalmans) = searches.split_at_mut(SHAPES.len());
+    let mut found = minimise(poles, &MAIN_EFFORT, None);
+    if !kalmans.is_empty() {
+        let other = minimise(kalmans, &MAIN_EFFORT, None);
+        let offset = found.starts.len();
+        if other.full.0 < found.full.0 - IMPROVEMENT {
+            let mut starts = std::mem::take(&mut found.starts);
+            starts.extend(other.starts);
+            found = search::Found {
+                search: SHAPES.len() + other.search,
+                best_start: offset + other.best_start,
+                starts,
+                ..other
+            };
+        } else {
+            found.starts.extend(other.starts);
+        }
+    }
     let (best_start, starts, best, full) = (found.best_start, found.starts, found.best, found.full);
     let search = &mut searches[found.search];
     let problem = search.p;
@@ -401,6 +456,7 @@ pub fn tune_robust(
             (b != crate::robot::DEFAULT_MAX_U_NOISE).then_some(b)
         },
         baseline,
+        patterns,
         starts,
         best_start,
         refined,
@@ -442,6 +498,16 @@ fn all_plants(
         ))
     })?;
     plants.noise = noise_bounds(robot, models, sampling);
+    plants.variances = models
+        .iter()
+        .zip(&robot.joints)
+        .map(|(m, j)| {
+            j.drive.sensors.position(m.measured).map(|s| {
+                s.variance()
+                    .max(super::estimator::POSITION_FLOOR * super::estimator::POSITION_FLOOR)
+            })
+        })
+        .collect();
     let mut ranges = Vec::new();
     for v in variants {
         let same_joints = v.robot.joints.len() == n
@@ -565,7 +631,11 @@ fn rounded_axes(
                 resonance: models[i].resonance(),
                 shape: problem.shape,
                 controller,
-                observer: round3(ro[i], cap),
+                observer: if problem.shape[1] == Shape::Kalman {
+                    round3(ro[i], f64::INFINITY)
+                } else {
+                    round3(ro[i], cap)
+                },
                 reference: round3((REFERENCE_OVER_CONTROLLER * controller).min(cap), cap),
             }
         })
@@ -656,12 +726,21 @@ fn apply(robot: &Robot, axes: &[AxisTuning]) -> Robot {
             value: ControllerSpec::Place(a.shape[0].spec(5, a.controller)),
             at: origin(&a.joint, "controller_poles"),
         });
-        st.observer_poles = Some(Setting {
-            value: a.shape[1].spec(6, a.observer),
-            at: origin(&a.joint, "observer_poles"),
-        });
+        if a.shape[1] == Shape::Kalman {
+            st.observer_poles = None;
+            st.observer_kalman = Some(Setting {
+                value: a.observer,
+                at: origin(&a.joint, "observer_kalman"),
+            });
+        } else {
+            st.observer_kalman = None;
+            st.observer_poles = Some(Setting {
+                value: a.shape[1].spec(6, a.observer),
+                at: origin(&a.joint, "observer_poles"),
+            });
+        }
         st.reference_poles = Some(Setting {
-            value: a.shape[1].spec(6, a.reference),
+            value: a.shape[1].reference().spec(6, a.reference),
             at: origin(&a.joint, "reference_poles"),
         });
     }

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::{COMFORT_DECAY, HALTON_STARTS, SEARCH_SAMPLES, TUNE_MAX_POLE_TS, Tuning};
+use super::{COMFORT_DECAY, HALTON_STARTS, SEARCH_SAMPLES, Shape, TUNE_MAX_POLE_TS, Tuning};
 
 /// `x` rounded to three significant digits, not above `cap`; the value is
 /// exactly what its printed digits say.
@@ -180,19 +180,36 @@ impl Tuning {
         for a in &self.axes {
             let _ = writeln!(s);
             let _ = writeln!(s, "[design.independent.joint.{}]", toml_key(&a.joint));
-            let _ = writeln!(
-                s,
-                "# resonance {:.1} rad/s: controller {:.2}x, observer {:.2}x",
-                a.resonance,
-                a.controller / a.resonance,
-                a.observer / a.resonance
-            );
+            if a.shape[1] == Shape::Kalman {
+                let _ = writeln!(
+                    s,
+                    "# resonance {:.1} rad/s: controller {:.2}x, Kalman observer",
+                    a.resonance,
+                    a.controller / a.resonance,
+                );
+            } else {
+                let _ = writeln!(
+                    s,
+                    "# resonance {:.1} rad/s: controller {:.2}x, observer {:.2}x",
+                    a.resonance,
+                    a.controller / a.resonance,
+                    a.observer / a.resonance
+                );
+            }
             if a.m0_given {
                 let _ = writeln!(s, "m0 = {}", toml_float(a.m0));
             }
             let _ = writeln!(s, "controller_poles = {}", a.shape[0].toml(5, a.controller));
-            let _ = writeln!(s, "observer_poles = {}", a.shape[1].toml(6, a.observer));
-            let _ = writeln!(s, "reference_poles = {}", a.shape[1].toml(6, a.reference));
+            if a.shape[1] == Shape::Kalman {
+                let _ = writeln!(s, "observer_kalman = {}", a.shape[1].toml(6, a.observer));
+            } else {
+                let _ = writeln!(s, "observer_poles = {}", a.shape[1].toml(6, a.observer));
+            }
+            let _ = writeln!(
+                s,
+                "reference_poles = {}",
+                a.shape[1].reference().toml(6, a.reference)
+            );
         }
         s
     }
@@ -258,8 +275,14 @@ impl Tuning {
         );
         let _ = writeln!(
             s,
-            "screened {} starts (4 pole patterns x the defaults, staggered observer speeds, {HALTON_STARTS} Halton points); the best:",
-            self.starts.len()
+            "screened {} starts ({} pole patterns{} x the defaults, staggered observer speeds, {HALTON_STARTS} Halton points); the best:",
+            self.starts.len(),
+            self.patterns,
+            if self.patterns > 4 {
+                " (2 of them Kalman observers of the declared sensors)"
+            } else {
+                ""
+            }
         );
         for (k, st) in self.starts.iter().enumerate() {
             let Some(first) = st.first else {
@@ -307,15 +330,20 @@ impl Tuning {
             "joint              resonance  controller          observer            reference"
         );
         for a in &self.axes {
+            // a Kalman observer's number is its disturbance intensity
+            let ratio = if a.shape[1] == Shape::Kalman {
+                "(N m/s^.5)".to_string()
+            } else {
+                format!("({:.2}x)", a.observer / a.resonance)
+            };
             let _ = writeln!(
                 s,
-                "{:<18} {:<10.2} {:<8} ({:.2}x)    {:<8} ({:.2}x)  {} ({}/{})",
+                "{:<18} {:<10.2} {:<8} ({:.2}x)    {:<8} {ratio}  {} ({}/{})",
                 a.joint,
                 a.resonance,
                 toml_float(a.controller),
                 a.controller / a.resonance,
                 toml_float(a.observer),
-                a.observer / a.resonance,
                 toml_float(a.reference),
                 a.shape[0].name(),
                 a.shape[1].name()

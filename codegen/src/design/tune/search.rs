@@ -7,14 +7,16 @@ use std::cell::{Cell, RefCell};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::super::axis::{AxisModel, AxisSpec, KxDesign, SampledController, design_axis};
+use super::super::axis::{
+    AxisModel, AxisSpec, KalmanObserver, KxDesign, SampledController, design_axis,
+};
 use super::super::coupled::{JointDrive, SampledPlant, Sampling, linearised_model};
 use super::super::dense::Mat;
 use super::super::noise::u_noise_rms;
 use super::super::{independent_controller, spectral};
 use super::{
-    ADD_PER_ROUND, COARSE, CONTROLLER_RANGE, FINE, HALTON_STARTS, IMPROVEMENT, KEEP, LN2,
-    MAX_ROUNDS, MAX_SWEEPS, MAX_THREADS, OBSERVER_MIN, PERFORMANCE, REFERENCE_OVER_CONTROLLER,
+    ADD_PER_ROUND, COARSE, CONTROLLER_RANGE, FINE, HALTON_STARTS, IMPROVEMENT, KALMAN_RANGE, KEEP,
+    LN2, MAX_ROUNDS, MAX_SWEEPS, MAX_THREADS, OBSERVER_MIN, PERFORMANCE, REFERENCE_OVER_CONTROLLER,
     SCREEN_KEEP, SEARCH_SAMPLES, Shape, StartReport, TUNE_MAX_POLE_TS,
 };
 use crate::dynamics::WorkspaceFacts;
@@ -181,6 +183,9 @@ pub(super) struct Plants {
     /// joint declares no voltage limit or no sensor for its measured
     /// position, or the sensor is ideal).
     pub(super) noise: Vec<Option<NoiseBound>>,
+    /// Per axis, the variance of its measured position's sensor (floored;
+    /// `None`: no sensor): what a Kalman observer is designed for.
+    pub(super) variances: Vec<Option<f64>>,
 }
 
 /// The command-noise constraint of one axis: the per-axis loop (plant at
@@ -247,6 +252,7 @@ impl Plants {
             per_plant,
             sampling,
             noise: Vec::new(),
+            variances: Vec::new(),
         })
     }
 }
@@ -287,8 +293,14 @@ impl<'a> Problem<'a> {
             let w = libm::log(m.resonance());
             hi[i] = (w + libm::log(CONTROLLER_RANGE.1)).min(cap);
             lo[i] = (w + libm::log(CONTROLLER_RANGE.0)).min(hi[i]);
-            hi[n + i] = cap;
-            lo[n + i] = (w + libm::log(OBSERVER_MIN)).min(cap);
+            if shape[1] == Shape::Kalman {
+                // the Kalman observer's intensity, not a radius
+                hi[n + i] = libm::log(KALMAN_RANGE.1);
+                lo[n + i] = libm::log(KALMAN_RANGE.0);
+            } else {
+                hi[n + i] = cap;
+                lo[n + i] = (w + libm::log(OBSERVER_MIN)).min(cap);
+            }
         }
         let threads = if n >= 4 {
             std::thread::available_parallelism()
@@ -331,17 +343,20 @@ impl<'a> Problem<'a> {
             .enumerate()
             .map(|(k, v)| v.clamp(self.lo[k], self.hi[k]))
             .collect();
-        for i in 0..n {
-            y[n + i] = y[n + i].max(y[i]).min(self.hi[n + i]);
+        if self.shape[1] != Shape::Kalman {
+            for i in 0..n {
+                y[n + i] = y[n + i].max(y[i]).min(self.hi[n + i]);
+            }
         }
         y
     }
 
-    /// Inside the box, every observer at least as fast as its controller.
+    /// Inside the box, every observer at least as fast as its controller
+    /// (a Kalman observer's coordinate is its intensity: no such order).
     pub(super) fn feasible(&self, x: &[f64]) -> bool {
         let n = self.n();
         (0..2 * n).all(|k| x[k] >= self.lo[k] && x[k] <= self.hi[k])
-            && (0..n).all(|i| x[n + i] >= x[i])
+            && (self.shape[1] == Shape::Kalman || (0..n).all(|i| x[n + i] >= x[i]))
     }
 
     /// The starts: the design defaults, staggered observer speeds and
@@ -360,6 +375,20 @@ impl<'a> Problem<'a> {
             x.extend(ro.iter().map(|r| libm::log(*r)));
             self.clamp(x)
         };
+        if self.shape[1] == Shape::Kalman {
+            // intensities: every joint alike at three levels, then Halton
+            let mut out: Vec<(String, Vec<f64>)> = [1.0, 30.0, 1000.0]
+                .iter()
+                .map(|&sw| {
+                    (
+                        format!("Kalman observers at {sw} N m/s^0.5"),
+                        point(vec![sw; n]),
+                    )
+                })
+                .collect();
+            out.extend(self.halton_points(halton, &w));
+            return out;
+        }
         let mut out = vec![(
             "design defaults".to_string(),
             point(
@@ -391,22 +420,30 @@ impl<'a> Problem<'a> {
                 out.push(("observers alternating fast/slow".into(), point(alternating)));
             }
         }
-        // Halton: controllers log-uniform in 0.1 .. 1 w_i, observers in their range
-        let bases = primes(2 * n);
-        for k in 1..=halton as u64 {
-            let x: Vec<f64> = (0..2 * n)
-                .map(|d| {
-                    let u = radical_inverse(k, bases[d]);
-                    if d < n {
-                        libm::log(w[d]) + libm::log(0.1) + u * libm::log(10.0)
-                    } else {
-                        self.lo[d] + u * (self.hi[d] - self.lo[d])
-                    }
-                })
-                .collect();
-            out.push((format!("Halton point {k}"), self.clamp(x)));
-        }
+        out.extend(self.halton_points(halton, &w));
         out
+    }
+
+    /// Halton points: controllers log-uniform in 0.1 .. 1 w_i, observers in
+    /// their range.
+    fn halton_points(&self, halton: usize, w: &[f64]) -> Vec<(String, Vec<f64>)> {
+        let n = self.n();
+        let bases = primes(2 * n);
+        (1..=halton as u64)
+            .map(|k| {
+                let x: Vec<f64> = (0..2 * n)
+                    .map(|d| {
+                        let u = radical_inverse(k, bases[d]);
+                        if d < n {
+                            libm::log(w[d]) + libm::log(0.1) + u * libm::log(10.0)
+                        } else {
+                            self.lo[d] + u * (self.hi[d] - self.lo[d])
+                        }
+                    })
+                    .collect();
+                (format!("Halton point {k}"), self.clamp(x))
+            })
+            .collect()
     }
 
     /// The sampled controllers of a point, `None` if an axis has none.
@@ -427,13 +464,24 @@ impl<'a> Problem<'a> {
     pub(super) fn controller(&self, i: usize, rc: f64, ro: f64) -> Option<SampledController> {
         let cap = TUNE_MAX_POLE_TS / self.ts;
         let [sc, so] = self.shape;
+        let kalman = match so {
+            Shape::Kalman => Some(KalmanObserver {
+                disturbance_noise: ro,
+                variance: (*self.plants.variances.get(i)?)?,
+            }),
+            _ => None,
+        };
         let spec = AxisSpec {
             kx: KxDesign::Place(sc.poles(5, rc)?),
-            observer: so.poles(6, ro)?,
-            reference: so.poles(6, (REFERENCE_OVER_CONTROLLER * rc).min(cap))?,
+            // a Kalman observer's poles are its own: this set is not used
+            observer: so.poles(6, if kalman.is_some() { cap } else { ro })?,
+            reference: so
+                .reference()
+                .poles(6, (REFERENCE_OVER_CONTROLLER * rc).min(cap))?,
             ts: self.ts,
             // the controllers compensate the delay the plants are sampled with
             delay: self.plants.sampling.delay,
+            kalman,
         };
         let out = design_axis(&self.models[i], &spec).ok()?;
         let ctrl = independent_controller(&out)?;
