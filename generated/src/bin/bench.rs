@@ -193,11 +193,11 @@ impl RobotVisitor for Bench {
                 .map_or(0.0, |d| sum(&d.qd) + sum(&d.m))
         });
         acc += a;
-        // the state estimator of exact linearization (2 RK4 steps per period,
+        // the state estimator of exact linearization (1 RK4 step per period,
         // as the simulation runs it): one step from a pool state (an
         // estimator left to run on unrelated measurements drifts into
         // subnormal and non-finite territory and times that instead)
-        let mut est = StateEstimator::<N, R>::new(at(0).0, at(0).1, 2);
+        let mut est = StateEstimator::<N, R>::new(at(0).0, at(0).1, 1);
         let (estimator_step_ns, a) = time_calls(self.target, |k| {
             let (x, v) = at(k);
             est.reset(*x, *v);

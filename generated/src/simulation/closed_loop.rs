@@ -333,9 +333,9 @@ enum Law<C, E> {
 }
 
 /// RK4 steps per period of the state estimator's prediction: what a real
-/// loop can afford (panda: 8 plant evaluations, ~3 us; docs/design.md,
-/// "State estimator").
-pub const ESTIMATOR_STEPS: usize = 2;
+/// loop can afford (panda: 4 plant evaluations, ~1.5 us; with 2 steps the
+/// closed-loop figures agree to 4 %: docs/design.md, "State estimator").
+pub const ESTIMATOR_STEPS: usize = 1;
 
 /// Every signal the state estimator may read at t_k: link and motor
 /// encoders (quantised, plus the noise), the joint torque K (p - q)

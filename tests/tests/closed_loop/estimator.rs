@@ -12,8 +12,8 @@ use jointgen_runtime::{Error, Measurements, RobotModel, State, StateEstimator, v
 use jointgen_tests::workspace_dir;
 
 /// RK4 steps per period of the estimator's prediction (what the simulation
-/// uses, `closed_loop::ESTIMATOR_STEPS`).
-const STEPS: usize = 2;
+/// uses).
+const STEPS: usize = jointgen_generated::simulation::closed_loop::ESTIMATOR_STEPS;
 /// Plant sub-steps per period.
 const SUBSTEPS: usize = 20;
 
