@@ -556,26 +556,35 @@ pub fn design_axis(model: &AxisModel, spec: &AxisSpec) -> Result<AxisOutcome, Ax
         _ => None,
     };
 
-    // PI observer (continuous) where (26) holds: placed, or Kalman.
-    let kalman = match (&spec.kalman, checks.observability.holds()) {
-        (Some(k), true) => k.gains(&ae, &ce, &zoh(&ae, &be, ts).phi, ts),
-        _ => None,
-    };
-    let l = match (&spec.kalman, checks.observability.holds()) {
-        (_, false) => None,
-        (Some(_), true) => kalman.as_ref().map(|g| g.0.clone()),
-        (None, true) => place_observer(&ae, &ce, &spec.observer).ok(),
+    // PI observer where (26) holds: placed poles (continuous L, sampled
+    // Le through the delta operator), or the Kalman filter of the sensor.
+    let observable = checks.observability.holds();
+    let (l, phi_e, gamma_e, pi_gains) = match &spec.kalman {
+        Some(k) => {
+            let z = zoh(&ae, &be, ts);
+            let gains = if observable {
+                k.gains(&ae, &ce, &z.phi, ts)
+            } else {
+                None
+            };
+            let l = gains.as_ref().map(|g| g.0.clone());
+            let pi_gains = gains.map(|(_, le)| (z.phi.mul(&le), le));
+            (l, z.phi, z.gamma, pi_gains)
+        }
+        None => {
+            let l = if observable {
+                place_observer(&ae, &ce, &spec.observer).ok()
+            } else {
+                None
+            };
+            let (phi_e, gamma_e, gains) = discrete_observer(&ae, &be, &ce, &spec.observer, ts);
+            (l, phi_e, gamma_e, gains.filter(|_| observable))
+        }
     };
     // Reference observer: (W2, H2) is always observable.
     let lw2 = place_observer(&w2(), &h2(), &spec.reference).unwrap_or_else(|_| Mat::zeros(6, 1));
 
     // Sampled time.
-    let (phi_e, gamma_e, pi_gains) = discrete_observer(&ae, &be, &ce, &spec.observer, ts);
-    let pi_gains = match (&spec.kalman, checks.observability.holds()) {
-        (_, false) => None,
-        (Some(_), true) => kalman.map(|(_, le)| (phi_e.mul(&le), le)),
-        (None, true) => pi_gains,
-    };
     let phi = phi_e.block(0, 0, 5, 5);
     let gamma = gamma_e.block(0, 0, 5, 1);
     let pi_delay = (spec.delay > 0.0).then(|| AxisDelay::new(&ae, &be, ts, spec.delay));

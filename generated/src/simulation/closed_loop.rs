@@ -332,6 +332,15 @@ enum Law<C, E> {
     Sampled(C),
 }
 
+/// `value` as an encoder of `resolution` counts it (0: not quantised).
+fn quantise(value: f64, resolution: f64) -> f64 {
+    if resolution > 0.0 {
+        (value / resolution).round() * resolution
+    } else {
+        value
+    }
+}
+
 /// RK4 steps per period of the state estimator's prediction: what a real
 /// loop can afford (panda: 4 plant evaluations, ~1.5 us; with 2 steps the
 /// closed-loop figures agree to 4 %: docs/design.md, "State estimator").
@@ -345,14 +354,13 @@ fn measure_all<const N: usize>(
     x: &State<N>,
     noise: &mut Gaussian,
 ) -> Measurements<N> {
-    let count = |v: f64, r: f64| if r > 0.0 { (v / r).round() * r } else { v };
     let k = fitted.params.stiffness;
     let mut y = Measurements::positions(x.q, x.p);
     y.motor_torque = x.m;
     for (i, ki) in k.iter().enumerate() {
-        y.link[i] = count(x.q[i], fitted.link_resolution[i]) + fitted.noise * noise.sample();
-        y.motor[i] = count(x.p[i], fitted.motor_resolution[i]) + fitted.noise * noise.sample();
-        y.torque[i] = count(ki * (x.p[i] - x.q[i]), fitted.torque_resolution[i]);
+        y.link[i] = quantise(x.q[i], fitted.link_resolution[i]) + fitted.noise * noise.sample();
+        y.motor[i] = quantise(x.p[i], fitted.motor_resolution[i]) + fitted.noise * noise.sample();
+        y.torque[i] = quantise(ki * (x.p[i] - x.q[i]), fitted.torque_resolution[i]);
     }
     y
 }
@@ -370,12 +378,7 @@ fn measure<const N: usize, R: RobotModel<N>>(
         } else {
             (x.q[i], fitted.link_resolution[i])
         };
-        let counted = if resolution > 0.0 {
-            (value / resolution).round() * resolution
-        } else {
-            value
-        };
-        counted + fitted.noise * noise.sample()
+        quantise(value, resolution) + fitted.noise * noise.sample()
     })
 }
 

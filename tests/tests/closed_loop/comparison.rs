@@ -186,7 +186,8 @@ fn panda_section_5_comparison() {
             e.diverged || (e.saturated_fraction > 0.3 && p.max_error * 3.0 < e.max_error),
             "{name}: {e:?} {p:?}"
         );
-        assert!(p.saturated_fraction == 0.0, "{name}: {p:?}");
+        // no period at a limit (a fraction of ~5000 periods)
+        assert!(p.saturated_fraction < 1e-9, "{name}: {p:?}");
         assert_pi_bounded(&r, 0.05, 1e-2);
     }
 
@@ -214,7 +215,7 @@ fn panda_section_5_comparison() {
     assert!(p.saturated_fraction > 0.5 && p.max_error < 1.0, "{p:?}");
     let r = run("panda", "sensors");
     assert_pi_bounded(&r, 0.05, 1e-3);
-    assert!(pi(&r).saturated_fraction == 0.0, "{:?}", pi(&r));
+    assert!(pi(&r).saturated_fraction < 1e-9, "{:?}", pi(&r));
 }
 
 #[test]
