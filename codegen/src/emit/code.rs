@@ -1,8 +1,10 @@
-//! Graph outputs to straight-line Rust: one `let` per live operation in
-//! dependency order, temporaries numbered in emission order, sin and cos of
-//! the same argument computed by one `libm::sincos`, constants as shortest
-//! round-trip literals, phase labels of the graph as comments, and guards
-//! (the LDL^T pivots) checked as soon as their values exist.
+//! Graph outputs to straight-line code: [`program`] lays out one
+//! instruction per live operation in dependency order (temporaries
+//! numbered in emission order, sin and cos of the same argument as one
+//! sincos, single-use products fused into their sums, phase labels of the
+//! graph, guards on the LDL^T pivots as soon as their values exist), a
+//! [`Program`] no language has touched yet; [`straight_line`] writes it as
+//! Rust (constants as shortest round-trip literals), `emit::c` as C99.
 
 use proc_macro2::{Ident, Literal, TokenStream};
 
@@ -28,11 +30,144 @@ pub struct Guard {
     pub pivot: Id,
     /// Its scale (M_jj).
     pub scale: Id,
-    /// The statement returning the error.
-    pub on_fail: TokenStream,
+    /// The joint whose pivot it is (the error names it).
+    pub joint: usize,
 }
 
-/// The emitted body of one function.
+/// What an instruction reads: a temporary, a constant, or a variable of
+/// the graph (bound to a name by each backend).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Operand {
+    /// Temporary `tK`.
+    Temp(usize),
+    /// A finite constant.
+    Const(f64),
+    /// Graph variable (by variable index).
+    Var(u32),
+}
+
+/// The value of one `let`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Value {
+    /// a + b.
+    Add(Operand, Operand),
+    /// a - b.
+    Sub(Operand, Operand),
+    /// a b.
+    Mul(Operand, Operand),
+    /// a / b.
+    Div(Operand, Operand),
+    /// -a.
+    Neg(Operand),
+    /// A function of one argument.
+    Call(Fun, Operand),
+    /// x y + c (one FMA where the target has it).
+    MulAdd(Operand, Operand, Operand),
+    /// c - x y.
+    NegMulAdd(Operand, Operand, Operand),
+    /// x y - c.
+    MulSub(Operand, Operand, Operand),
+}
+
+/// The elementary functions of the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fun {
+    /// sin.
+    Sin,
+    /// cos.
+    Cos,
+    /// tanh.
+    Tanh,
+    /// sqrt.
+    Sqrt,
+}
+
+impl Value {
+    /// The operands it reads.
+    pub fn operands(&self) -> Vec<Operand> {
+        match *self {
+            Value::Add(a, b) | Value::Sub(a, b) | Value::Mul(a, b) | Value::Div(a, b) => {
+                vec![a, b]
+            }
+            Value::Neg(a) | Value::Call(_, a) => vec![a],
+            Value::MulAdd(x, y, c) | Value::NegMulAdd(x, y, c) | Value::MulSub(x, y, c) => {
+                vec![x, y, c]
+            }
+        }
+    }
+}
+
+/// One instruction of straight-line code, independent of the language it
+/// is written in (the Rust module and the C backend render the same list).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Instr {
+    /// `tK = value`.
+    Let {
+        /// The temporary defined.
+        temp: usize,
+        /// Its value.
+        value: Value,
+    },
+    /// `(tS, tC) = sincos(arg)`.
+    SinCos {
+        /// The temporary holding the sine.
+        sin: usize,
+        /// The temporary holding the cosine.
+        cos: usize,
+        /// The argument.
+        arg: Operand,
+    },
+    /// Return the singular-mass-matrix error of `joint` when
+    /// `pivot <= PIVOT_TOLERANCE * scale`.
+    Guard {
+        /// The LDL^T pivot.
+        pivot: Operand,
+        /// Its scale (M_jj).
+        scale: Operand,
+        /// The joint named by the error.
+        joint: usize,
+    },
+    /// Phase comment: label K of the module's table (a good place to
+    /// start a block).
+    Phase(usize),
+}
+
+impl Instr {
+    /// The temporaries it defines.
+    pub fn defines(&self) -> Vec<usize> {
+        match *self {
+            Instr::Let { temp, .. } => vec![temp],
+            Instr::SinCos { sin, cos, .. } => vec![sin, cos],
+            Instr::Guard { .. } | Instr::Phase(_) => Vec::new(),
+        }
+    }
+
+    /// The operands it reads.
+    pub fn operands(&self) -> Vec<Operand> {
+        match self {
+            Instr::Let { value, .. } => value.operands(),
+            Instr::SinCos { arg, .. } => vec![*arg],
+            Instr::Guard { pivot, scale, .. } => vec![*pivot, *scale],
+            Instr::Phase(_) => Vec::new(),
+        }
+    }
+}
+
+/// The straight-line code of one function, before it is written in a
+/// language.
+#[derive(Debug, Clone)]
+pub struct Program {
+    /// The instructions in emission order.
+    pub instrs: Vec<Instr>,
+    /// One operand per requested output.
+    pub outputs: Vec<Operand>,
+    /// Operations emitted (CasADi's count: sincos counts 2).
+    pub ops: usize,
+    /// Temporaries defined (`t0 .. t{temps-1}`).
+    pub temps: usize,
+}
+
+/// The emitted Rust body of one function.
 #[derive(Debug, Clone)]
 pub struct Body {
     /// The `let` statements and guards.
@@ -64,10 +199,10 @@ fn temp(k: usize) -> Ident {
     ident(&format!("t{k}"))
 }
 
-/// Emit the cone of `outputs`. `bindings[v]` is the expression reading
-/// variable v (by variable index), `None` for a variable that must not occur.
-/// Label k of the graph is written as comment marker `label_base + k` (an
-/// index into the module's table of labels).
+/// Emit the cone of `outputs` as Rust. `bindings[v]` is the expression
+/// reading variable v (by variable index), `None` for a variable that must
+/// not occur. Label k of the graph is written as comment marker
+/// `label_base + k` (an index into the module's table of labels).
 pub fn straight_line(
     graph: &Graph,
     bindings: &[Option<TokenStream>],
@@ -75,6 +210,21 @@ pub fn straight_line(
     guards: &[Guard],
     label_base: usize,
 ) -> Result<Body> {
+    let program = program(graph, outputs, guards, label_base)?;
+    rust_body(graph, &program, bindings)
+}
+
+/// The straight-line program of the cone of `outputs`: one instruction
+/// per live operation in dependency order, temporaries numbered in
+/// emission order, sin and cos of the same argument as one sincos, single
+/// use products fused into their sums, guards placed as soon as their
+/// operands exist, label k of the graph as phase `label_base + k`.
+pub fn program(
+    graph: &Graph,
+    outputs: &[Id],
+    guards: &[Guard],
+    label_base: usize,
+) -> Result<Program> {
     if let Some(x) = graph.non_finite_constant() {
         return Err(Error::Internal(format!(
             "the graph holds a non-finite constant ({x}): nothing is emitted"
@@ -85,10 +235,8 @@ pub fn straight_line(
     let (sin_of, cos_of) = sincos_pairs(nodes, &live);
     let fusion = plan_fusion(nodes, &live, outputs, guards);
     let mut e = Emission {
-        expr: vec![None; live.len()],
-        temp_of: vec![None; live.len()],
-        done: vec![false; live.len()],
-        statements: Vec::new(),
+        operand: vec![None; live.len()],
+        instrs: Vec::new(),
         next_temp: 0,
         ops: 0,
     };
@@ -106,20 +254,20 @@ pub fn straight_line(
         let node = nodes[i];
         match node {
             Node::Const(c) => {
-                e.expr[i] = Some(float_literal(c.get())?);
-                e.done[i] = true;
+                let x = c.get();
+                if !x.is_finite() {
+                    return Err(Error::Internal(format!("non-finite constant {x}")));
+                }
+                e.operand[i] = Some(Operand::Const(x));
                 continue;
             }
             Node::Var(v) => {
-                e.expr[i] = Some(bindings.get(v as usize).cloned().flatten().ok_or_else(|| {
-                    Error::Internal(format!("unbound variable {}", graph.var_name(v)))
-                })?);
-                e.done[i] = true;
+                e.operand[i] = Some(Operand::Var(v));
                 continue;
             }
             _ => {}
         }
-        if e.done[i] || fusion.fused[i] {
+        if e.operand[i].is_some() || fusion.fused[i] {
             continue;
         }
         // phase comments
@@ -132,7 +280,7 @@ pub fn straight_line(
             }
         }
         if let Some(k) = comment {
-            e.phase_comment(label_base + k);
+            e.instrs.push(Instr::Phase(label_base + k));
         }
         match node {
             Node::Sin(a) | Node::Cos(a) if sin_of.contains_key(&a) && cos_of.contains_key(&a) => {
@@ -140,33 +288,151 @@ pub fn straight_line(
             }
             _ => {
                 let value = op_value(nodes, node, fusion.of[i], &e)?;
-                let mut reads: Vec<Id> = node.children().collect();
-                if let Some(f) = fusion.of[i] {
-                    reads.extend(nodes[f.product.index()].children());
+                if fusion.of[i].is_some() {
                     e.ops += 1; // the product emitted inside the fusion
                 }
-                e.define(i, value, &reads);
+                e.define(i, value);
             }
         }
         // guards whose operands now exist
         pending_guards.retain(|g| !e.guard_ready(graph, g));
     }
-    let output_temps: Vec<usize> = outputs
-        .iter()
-        .filter_map(|o| e.temp_of[o.index()])
-        .collect();
     let outputs = outputs
         .iter()
-        .map(|o| {
-            e.expr[o.index()]
-                .clone()
-                .ok_or_else(|| Error::Internal("output not emitted".into()))
-        })
+        .map(|o| e.operand[o.index()].ok_or_else(|| Error::Internal("output not emitted".into())))
         .collect::<Result<Vec<_>>>()?;
-    Ok(Body {
-        statements: blocks(e.statements, &output_temps, e.next_temp),
+    Ok(Program {
+        instrs: e.instrs,
         outputs,
         ops: e.ops,
+        temps: e.next_temp,
+    })
+}
+
+/// The Rust rendering of `program`: one `let` per instruction, long bodies
+/// grouped into blocks (see [`blocks`]).
+fn rust_body(graph: &Graph, program: &Program, bindings: &[Option<TokenStream>]) -> Result<Body> {
+    let operand = |o: Operand| -> Result<TokenStream> {
+        Ok(match o {
+            Operand::Temp(k) => {
+                let t = temp(k);
+                quote!(#t)
+            }
+            Operand::Const(x) => float_literal(x)?,
+            Operand::Var(v) => bindings.get(v as usize).cloned().flatten().ok_or_else(|| {
+                Error::Internal(format!("unbound variable {}", graph.var_name(v)))
+            })?,
+        })
+    };
+    let mut statements = Vec::with_capacity(program.instrs.len());
+    for instr in &program.instrs {
+        let tokens = match *instr {
+            Instr::Phase(k) => {
+                let m = ident(COMMENT_MARKER);
+                let lit = Literal::usize_unsuffixed(k);
+                quote!(#m!(#lit);)
+            }
+            Instr::SinCos { sin, cos, arg } => {
+                let (ts, tc, x) = (temp(sin), temp(cos), operand(arg)?);
+                quote!(let (#ts, #tc) = libm::sincos(#x);)
+            }
+            Instr::Let { temp: k, value } => {
+                let t = temp(k);
+                let v = rust_value(value, &operand)?;
+                quote!(let #t = #v;)
+            }
+            Instr::Guard {
+                pivot,
+                scale,
+                joint,
+            } => {
+                let (p, s) = (operand(pivot)?, operand(scale)?);
+                let j = Literal::usize_unsuffixed(joint);
+                quote!(if #p <= PIVOT_TOLERANCE * #s { return Err(Error::SingularMassMatrix { joint: #j }); })
+            }
+        };
+        statements.push(Stmt {
+            tokens,
+            defines: instr.defines(),
+            uses: instr
+                .operands()
+                .into_iter()
+                .filter_map(|o| match o {
+                    Operand::Temp(k) => Some(k),
+                    _ => None,
+                })
+                .collect(),
+            phase: matches!(instr, Instr::Phase(_)),
+        });
+    }
+    let output_temps: Vec<usize> = program
+        .outputs
+        .iter()
+        .filter_map(|o| match o {
+            Operand::Temp(k) => Some(*k),
+            _ => None,
+        })
+        .collect();
+    let outputs = program
+        .outputs
+        .iter()
+        .map(|&o| operand(o))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Body {
+        statements: blocks(statements, &output_temps, program.temps),
+        outputs,
+        ops: program.ops,
+    })
+}
+
+/// The Rust expression of one value.
+fn rust_value(
+    value: Value,
+    operand: &dyn Fn(Operand) -> Result<TokenStream>,
+) -> Result<TokenStream> {
+    Ok(match value {
+        Value::Add(a, b) => {
+            let (a, b) = (operand(a)?, operand(b)?);
+            quote!(#a + #b)
+        }
+        Value::Sub(a, b) => {
+            let (a, b) = (operand(a)?, operand(b)?);
+            quote!(#a - #b)
+        }
+        Value::Mul(a, b) => {
+            let (a, b) = (operand(a)?, operand(b)?);
+            quote!(#a * #b)
+        }
+        Value::Div(a, b) => {
+            let (a, b) = (operand(a)?, operand(b)?);
+            quote!(#a / #b)
+        }
+        Value::Neg(a) => {
+            let a = operand(a)?;
+            quote!(-#a)
+        }
+        Value::Call(f, a) => {
+            let a = operand(a)?;
+            let name = ident(match f {
+                Fun::Sin => "sin",
+                Fun::Cos => "cos",
+                Fun::Tanh => "tanh",
+                Fun::Sqrt => "sqrt",
+            });
+            quote!(libm::#name(#a))
+        }
+        Value::MulAdd(x, y, c) => {
+            let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
+            quote!(mul_add(#x, #y, #c))
+        }
+        Value::NegMulAdd(x, y, c) => {
+            let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
+            quote!(neg_mul_add(#x, #y, #c))
+        }
+        Value::MulSub(x, y, c) => {
+            let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
+            quote!(mul_sub(#x, #y, #c))
+        }
     })
 }
 
@@ -266,77 +532,41 @@ fn plan_fusion(nodes: &[Node], live: &[bool], outputs: &[Id], guards: &[Guard]) 
 
 /// What has been emitted so far.
 struct Emission {
-    /// The expression of each node (a temporary, a literal or an input).
-    expr: Vec<Option<TokenStream>>,
-    /// The temporary each node is held in, if any.
-    temp_of: Vec<Option<usize>>,
-    /// Whether a node has its expression.
-    done: Vec<bool>,
-    statements: Vec<Stmt>,
+    /// The operand that reads each node, once it exists.
+    operand: Vec<Option<Operand>>,
+    instrs: Vec<Instr>,
     next_temp: usize,
     ops: usize,
 }
 
 impl Emission {
-    fn expr_of(&self, id: Id) -> Result<TokenStream> {
-        self.expr[id.index()]
-            .clone()
+    fn operand_of(&self, id: Id) -> Result<Operand> {
+        self.operand[id.index()]
             .ok_or_else(|| Error::Internal(format!("node {} used before definition", id.0)))
     }
 
-    /// The marker statement of label `k` of the module's table: only the
-    /// index travels through the pretty-printer (a short token never
-    /// wraps); `restore_comments` puts the text back.
-    fn phase_comment(&mut self, k: usize) {
-        let m = ident(COMMENT_MARKER);
-        let lit = Literal::usize_unsuffixed(k);
-        self.statements.push(Stmt {
-            tokens: quote!(#m!(#lit);),
-            defines: Vec::new(),
-            uses: Vec::new(),
-            phase: true,
-        });
-    }
-
-    /// `let (ts, tc) = libm::sincos(a);` for nodes `si`, `ci`.
+    /// `(ts, tc) = sincos(a)` for nodes `si`, `ci`.
     fn sincos(&mut self, a: Id, si: usize, ci: usize) -> Result<()> {
         let (s, c) = (self.next_temp, self.next_temp + 1);
         self.next_temp += 2;
-        let (ts, tc) = (temp(s), temp(c));
-        let x = self.expr_of(a)?;
-        self.statements.push(Stmt {
-            tokens: quote!(let (#ts, #tc) = libm::sincos(#x);),
-            defines: vec![s, c],
-            uses: self.temp_of[a.index()].into_iter().collect(),
-            phase: false,
+        let arg = self.operand_of(a)?;
+        self.instrs.push(Instr::SinCos {
+            sin: s,
+            cos: c,
+            arg,
         });
-        self.expr[si] = Some(quote!(#ts));
-        self.expr[ci] = Some(quote!(#tc));
-        self.temp_of[si] = Some(s);
-        self.temp_of[ci] = Some(c);
-        self.done[si] = true;
-        self.done[ci] = true;
+        self.operand[si] = Some(Operand::Temp(s));
+        self.operand[ci] = Some(Operand::Temp(c));
         self.ops += 2;
         Ok(())
     }
 
-    /// `let tN = value;` for node i, which reads `reads`.
-    fn define(&mut self, i: usize, value: TokenStream, reads: &[Id]) {
+    /// `tN = value` for node i.
+    fn define(&mut self, i: usize, value: Value) {
         let k = self.next_temp;
-        let t = temp(k);
-        self.statements.push(Stmt {
-            tokens: quote!(let #t = #value;),
-            defines: vec![k],
-            uses: reads
-                .iter()
-                .filter_map(|c| self.temp_of[c.index()])
-                .collect(),
-            phase: false,
-        });
-        self.temp_of[i] = Some(k);
+        self.instrs.push(Instr::Let { temp: k, value });
+        self.operand[i] = Some(Operand::Temp(k));
         self.next_temp += 1;
-        self.expr[i] = Some(quote!(#t));
-        self.done[i] = true;
         self.ops += 1;
     }
 
@@ -347,33 +577,25 @@ impl Emission {
         if graph.as_const(g.pivot).is_some() {
             return true;
         }
-        let ready = self.done.get(g.pivot.index()).copied().unwrap_or(false)
-            && self.done.get(g.scale.index()).copied().unwrap_or(false);
-        if ready
-            && let (Some(p), Some(s)) = (&self.expr[g.pivot.index()], &self.expr[g.scale.index()])
-        {
-            let fail = &g.on_fail;
-            self.statements.push(Stmt {
-                tokens: quote!(if #p <= PIVOT_TOLERANCE * #s { #fail }),
-                defines: Vec::new(),
-                uses: [g.pivot, g.scale]
-                    .iter()
-                    .filter_map(|n| self.temp_of[n.index()])
-                    .collect(),
-                phase: false,
+        let (p, s) = (
+            self.operand.get(g.pivot.index()).copied().flatten(),
+            self.operand.get(g.scale.index()).copied().flatten(),
+        );
+        if let (Some(pivot), Some(scale)) = (p, s) {
+            self.instrs.push(Instr::Guard {
+                pivot,
+                scale,
+                joint: g.joint,
             });
+            true
+        } else {
+            false
         }
-        ready
     }
 }
 
-/// The expression of one operation (its fused product included).
-fn op_value(
-    nodes: &[Node],
-    node: Node,
-    fusion: Option<Fusion>,
-    e: &Emission,
-) -> Result<TokenStream> {
+/// The value of one operation (its fused product included).
+fn op_value(nodes: &[Node], node: Node, fusion: Option<Fusion>, e: &Emission) -> Result<Value> {
     if let Some(Fusion {
         product,
         other,
@@ -383,52 +605,24 @@ fn op_value(
         let Node::Mul(x, y) = nodes[product.index()] else {
             return Err(Error::Internal("fused node is not a product".into()));
         };
-        let (x, y, c) = (e.expr_of(x)?, e.expr_of(y)?, e.expr_of(other)?);
+        let (x, y, c) = (e.operand_of(x)?, e.operand_of(y)?, e.operand_of(other)?);
         return Ok(match kind {
-            FusionKind::Add => quote!(mul_add(#x, #y, #c)),
-            FusionKind::SubProduct => quote!(neg_mul_add(#x, #y, #c)),
-            FusionKind::ProductSub => quote!(mul_sub(#x, #y, #c)),
+            FusionKind::Add => Value::MulAdd(x, y, c),
+            FusionKind::SubProduct => Value::NegMulAdd(x, y, c),
+            FusionKind::ProductSub => Value::MulSub(x, y, c),
         });
     }
-    let binary =
-        |a: Id, b: Id| -> Result<(TokenStream, TokenStream)> { Ok((e.expr_of(a)?, e.expr_of(b)?)) };
+    let o = |a: Id| e.operand_of(a);
     Ok(match node {
-        Node::Add(a, b) => {
-            let (a, b) = binary(a, b)?;
-            quote!(#a + #b)
-        }
-        Node::Sub(a, b) => {
-            let (a, b) = binary(a, b)?;
-            quote!(#a - #b)
-        }
-        Node::Mul(a, b) => {
-            let (a, b) = binary(a, b)?;
-            quote!(#a * #b)
-        }
-        Node::Div(a, b) => {
-            let (a, b) = binary(a, b)?;
-            quote!(#a / #b)
-        }
-        Node::Neg(a) => {
-            let a = e.expr_of(a)?;
-            quote!(-#a)
-        }
-        Node::Sin(a) => {
-            let a = e.expr_of(a)?;
-            quote!(libm::sin(#a))
-        }
-        Node::Cos(a) => {
-            let a = e.expr_of(a)?;
-            quote!(libm::cos(#a))
-        }
-        Node::Tanh(a) => {
-            let a = e.expr_of(a)?;
-            quote!(libm::tanh(#a))
-        }
-        Node::Sqrt(a) => {
-            let a = e.expr_of(a)?;
-            quote!(libm::sqrt(#a))
-        }
+        Node::Add(a, b) => Value::Add(o(a)?, o(b)?),
+        Node::Sub(a, b) => Value::Sub(o(a)?, o(b)?),
+        Node::Mul(a, b) => Value::Mul(o(a)?, o(b)?),
+        Node::Div(a, b) => Value::Div(o(a)?, o(b)?),
+        Node::Neg(a) => Value::Neg(o(a)?),
+        Node::Sin(a) => Value::Call(Fun::Sin, o(a)?),
+        Node::Cos(a) => Value::Call(Fun::Cos, o(a)?),
+        Node::Tanh(a) => Value::Call(Fun::Tanh, o(a)?),
+        Node::Sqrt(a) => Value::Call(Fun::Sqrt, o(a)?),
         Node::Const(_) | Node::Var(_) => {
             return Err(Error::Internal("an input is not an operation".into()));
         }
@@ -453,7 +647,7 @@ struct Fusion {
     kind: FusionKind,
 }
 
-/// One emitted statement and the temporaries it defines and reads.
+/// One emitted Rust statement and the temporaries it defines and reads.
 struct Stmt {
     tokens: TokenStream,
     defines: Vec<usize>,

@@ -171,10 +171,7 @@ pub(super) fn ldl_guards(ldl: &Ldl, m: &[Vec<Id>]) -> Vec<Guard> {
         .map(|(j, &d)| Guard {
             pivot: d,
             scale: m[j][j],
-            on_fail: {
-                let j = Literal::usize_unsuffixed(j);
-                quote!(return Err(Error::SingularMassMatrix { joint: #j });)
-            },
+            joint: j,
         })
         .collect()
 }
