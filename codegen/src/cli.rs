@@ -13,6 +13,7 @@ use serde_json::{Value, json};
 
 use crate::design::{self, plant_variants, variant_flags};
 use crate::diagnostic::Diagnostic;
+use crate::emit::Float;
 use crate::error::{Error, Result};
 use crate::frontend::{
     FsFiles, display_path, generate_folder, read_text, render_error, write_if_changed,
@@ -59,9 +60,17 @@ enum Command {
     Generate {
         /// The robot description (TOML).
         robot: PathBuf,
-        /// Output file (stdout without it).
+        /// Output file (stdout without it); with `--lang c` the folder
+        /// that receives NAME.h and NAME.c (required then).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// The language of the module: rust (DESIGN.md §6) or c (C99).
+        #[arg(long, value_enum, default_value_t = Lang::Rust)]
+        lang: Lang,
+        /// Floating-point precision of the emitted code (default: the
+        /// description's `[emit] float`, else f64).
+        #[arg(long, value_enum)]
+        float: Option<FloatArg>,
     },
     /// Regenerate every module of a folder of descriptions and the index module.
     GenerateAll {
@@ -86,6 +95,33 @@ enum Command {
         #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
         stiffness: Option<f64>,
     },
+}
+
+/// The languages `generate` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Lang {
+    /// A Rust module (DESIGN.md §6).
+    Rust,
+    /// A C99 header and source.
+    C,
+}
+
+/// `--float`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FloatArg {
+    /// Double precision.
+    F64,
+    /// Single precision.
+    F32,
+}
+
+impl From<FloatArg> for Float {
+    fn from(f: FloatArg) -> Float {
+        match f {
+            FloatArg::F64 => Float::F64,
+            FloatArg::F32 => Float::F32,
+        }
+    }
 }
 
 /// Run the CLI on the process arguments; returns the exit code.
@@ -123,7 +159,7 @@ where
         Ok(()) => 0,
         Err(e) => {
             let _ = writeln!(io.err, "error: {}", render_error(&e));
-            1
+            if matches!(e, Error::Usage(_)) { 2 } else { 1 }
         }
     }
 }
@@ -167,7 +203,18 @@ fn run(command: Command, io: &mut Io) -> Result<()> {
         Command::Check { robot, json } => check(&robot, json, io),
         Command::Eval { robot, state } => eval(&robot, &state, io),
         Command::Design { robot, json } => design(&robot, json, io),
-        Command::Generate { robot, output } => generate(&robot, output.as_deref(), io),
+        Command::Generate {
+            robot,
+            output,
+            lang,
+            float,
+        } => {
+            let float = float.map(Float::from);
+            match lang {
+                Lang::Rust => generate(&robot, output.as_deref(), float, io),
+                Lang::C => generate_c(&robot, output.as_deref(), float, io),
+            }
+        }
         Command::GenerateAll { robots, out } => generate_all(&robots, &out, io),
         Command::Tune {
             robot,
@@ -346,22 +393,78 @@ fn eval(path: &Path, state: &Path, io: &mut Io) -> Result<()> {
 
 // ---------------------------------------------------------------- generate
 
-fn generate(path: &Path, output: Option<&Path>, io: &mut Io) -> Result<()> {
+fn generate(path: &Path, output: Option<&Path>, float: Option<Float>, io: &mut Io) -> Result<()> {
     let robot = load(path, io)?;
     let shown = display_path(path);
-    let regenerate = match output {
-        Some(o) => format!("jointgen generate {shown} -o {}", display_path(o)),
-        None => format!("jointgen generate {shown}"),
+    let flag = match float {
+        Some(Float::F32) => " --float f32",
+        Some(Float::F64) => " --float f64",
+        None => "",
     };
-    let options = GenerateOptions::new()
+    let regenerate = match output {
+        Some(o) => format!("jointgen generate{flag} {shown} -o {}", display_path(o)),
+        None => format!("jointgen generate{flag} {shown}"),
+    };
+    let mut options = GenerateOptions::new()
         .header_path(shown)
         .regenerate(regenerate);
+    if let Some(f) = float {
+        options = options.float(f);
+    }
     let generated = pipeline::generate(&robot, &options)?;
     io.warn(&generated.design.warnings);
+    io.warn(&generated.warnings);
     match output {
         None => io.print(&generated.module.source),
         Some(file) => write_if_changed(file, &generated.module.source).map(|_| ()),
     }
+}
+
+/// `generate --lang c -o DIR`: DIR/NAME.h and DIR/NAME.c, both generated
+/// before either is written.
+fn generate_c(path: &Path, output: Option<&Path>, float: Option<Float>, io: &mut Io) -> Result<()> {
+    let Some(dir) = output else {
+        return Err(Error::Usage(
+            "`--lang c` writes two files: give the folder with -o DIR".into(),
+        ));
+    };
+    if dir.is_file() {
+        return Err(Error::Usage(format!(
+            "`--lang c`: -o names a folder, and {} is a file",
+            display_path(dir)
+        )));
+    }
+    let robot = load(path, io)?;
+    let shown = display_path(path);
+    let flag = match float {
+        Some(Float::F32) => " --float f32",
+        Some(Float::F64) => " --float f64",
+        None => "",
+    };
+    let options = GenerateOptions::new()
+        .header_path(shown.clone())
+        .regenerate(format!(
+            "jointgen generate --lang c{flag} {shown} -o {}",
+            display_path(dir)
+        ));
+    let float = float.unwrap_or(robot.emit.float);
+    let generated = pipeline::generate_c(&robot, &options, float)?;
+    io.warn(&generated.design.warnings);
+    let m = &generated.module;
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io {
+        path: dir.to_path_buf(),
+        source: e,
+    })?;
+    let stem = m.prefix.trim_end_matches('_');
+    for (file, text) in [
+        (dir.join(format!("{stem}.h")), &m.header),
+        (dir.join(format!("{stem}.c")), &m.source),
+    ] {
+        if write_if_changed(&file, text)? {
+            io.note(&format!("wrote {}", display_path(&file)));
+        }
+    }
+    Ok(())
 }
 
 fn generate_all(robots_dir: &Path, out: &Path, io: &mut Io) -> Result<()> {

@@ -23,6 +23,10 @@ pub enum Error {
     /// A design condition of the paper fails fatally for this robot (exit 1).
     #[error("{0}")]
     Design(Diagnostics),
+    /// The command line asks for something that cannot be done (exit 2),
+    /// e.g. `generate --lang c` without an output folder.
+    #[error("{0}")]
+    Usage(String),
     /// The generator produced something it must not emit (a bug or an
     /// extreme description: e.g. a non-finite constant).
     #[error("internal generator error: {0}")]

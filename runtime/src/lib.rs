@@ -29,6 +29,7 @@ pub use nalgebra;
 mod error;
 mod estimator;
 mod model;
+mod real;
 pub mod sim;
 mod state;
 pub mod trajectory;
@@ -36,32 +37,33 @@ pub mod trajectory;
 pub use error::Error;
 pub use estimator::{Measurements, StateEstimator};
 pub use model::{IndependentController, Ops, RobotModel, RobotVisitor, Variant};
+pub use real::Real;
 pub use state::{PlantParams, Reference, State, Terms};
 
 use nalgebra::{ArrayStorage, SMatrix, SVector};
 
 /// A vector from an array (no copy checks, cannot fail).
 #[inline(always)]
-pub const fn vector<const N: usize>(a: [f64; N]) -> SVector<f64, N> {
+pub const fn vector<T, const N: usize>(a: [T; N]) -> SVector<T, N> {
     SVector::from_array_storage(ArrayStorage([a]))
 }
 
 /// A matrix from its rows.
 #[inline(always)]
-pub fn matrix<const N: usize>(rows: [[f64; N]; N]) -> SMatrix<f64, N, N> {
+pub fn matrix<T: Real, const N: usize>(rows: [[T; N]; N]) -> SMatrix<T, N, N> {
     SMatrix::from_array_storage(ArrayStorage(rows)).transpose()
 }
 
 /// The entries of a vector as an array (cannot fail).
 #[inline(always)]
-pub const fn array<const N: usize>(v: &SVector<f64, N>) -> [f64; N] {
+pub fn array<T: Real, const N: usize>(v: &SVector<T, N>) -> [T; N] {
     let [a] = v.data.0;
     a
 }
 
 /// Whether every entry is finite.
 #[inline]
-pub fn all_finite<const N: usize>(a: &[f64; N]) -> bool {
+pub fn all_finite<T: Real, const N: usize>(a: &[T; N]) -> bool {
     a.iter().all(|x| x.is_finite())
 }
 
@@ -69,7 +71,7 @@ pub fn all_finite<const N: usize>(a: &[f64; N]) -> bool {
 /// caller's finite check reports it. Never panics (unlike `f64::clamp` with
 /// bad bounds).
 #[inline(always)]
-pub fn saturate(u: f64, limit: f64) -> f64 {
+pub fn saturate<T: Real>(u: T, limit: T) -> T {
     if u > limit {
         limit
     } else if u < -limit {
@@ -113,46 +115,40 @@ macro_rules! include_robot {
 
 /// `a * b + c` as one fused multiply-add where that is a single instruction:
 /// with the `std` feature on a target with FMA enabled at compile time
-/// (e.g. `-C target-cpu=native` on x86-64-v3) it is `f64::mul_add`,
-/// otherwise the two operations (std's `mul_add` without hardware FMA calls
-/// a slow software routine, and `core` has no `mul_add`). gcc contracts
-/// `a * b + c` this way under `-march=native`; rustc never contracts on its
-/// own, so the emitter writes the fusion out. Results differ from the
-/// unfused form in the last bit, never more.
+/// (e.g. `-C target-cpu=native` on x86-64-v3) it is `f64::mul_add` (or
+/// `f32::mul_add`), otherwise the two operations (std's `mul_add` without
+/// hardware FMA calls a slow software routine, and `core` has no
+/// `mul_add`). gcc contracts `a * b + c` this way under `-march=native`;
+/// rustc never contracts on its own, so the emitter writes the fusion out.
+/// Results differ from the unfused form in the last bit, never more.
 #[inline(always)]
-pub fn mul_add(a: f64, b: f64, c: f64) -> f64 {
-    #[cfg(all(feature = "std", target_feature = "fma"))]
-    {
-        a.mul_add(b, c)
-    }
-    #[cfg(not(all(feature = "std", target_feature = "fma")))]
-    {
-        a * b + c
-    }
+pub fn mul_add<T: Real>(a: T, b: T, c: T) -> T {
+    a.mul_add(b, c)
 }
 
 /// `c - a * b`, fused like [`mul_add`] (`vfnmadd` with FMA).
 #[inline(always)]
-pub fn neg_mul_add(a: f64, b: f64, c: f64) -> f64 {
-    #[cfg(all(feature = "std", target_feature = "fma"))]
-    {
-        (-a).mul_add(b, c)
-    }
-    #[cfg(not(all(feature = "std", target_feature = "fma")))]
-    {
-        c - a * b
-    }
+pub fn neg_mul_add<T: Real>(a: T, b: T, c: T) -> T {
+    (-a).mul_add(b, c)
 }
 
 /// `a * b - c`, fused like [`mul_add`] (`vfmsub` with FMA).
 #[inline(always)]
-pub fn mul_sub(a: f64, b: f64, c: f64) -> f64 {
-    #[cfg(all(feature = "std", target_feature = "fma"))]
-    {
-        a.mul_add(b, -c)
-    }
-    #[cfg(not(all(feature = "std", target_feature = "fma")))]
-    {
-        a * b - c
-    }
+pub fn mul_sub<T: Real>(a: T, b: T, c: T) -> T {
+    a.mul_add(b, -c)
+}
+
+/// The single-precision forms of the API types, for modules generated with
+/// `[emit] float = "f32"` (`jointgen generate --float f32`): the same
+/// structs with `f32` entries. The helpers of the crate root
+/// ([`vector`], [`array`], [`mul_add`], ...) are generic and serve both.
+pub mod single {
+    /// [`crate::State`] with `f32` entries.
+    pub type State<const N: usize> = crate::State<N, f32>;
+    /// [`crate::Reference`] with `f32` entries.
+    pub type Reference<const N: usize> = crate::Reference<N, f32>;
+    /// [`crate::PlantParams`] with `f32` entries.
+    pub type PlantParams<const N: usize> = crate::PlantParams<N, f32>;
+    /// [`crate::Terms`] with `f32` entries.
+    pub type Terms<const N: usize> = crate::Terms<N, f32>;
 }

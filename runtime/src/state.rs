@@ -3,19 +3,30 @@
 
 use nalgebra::SVector;
 
+use crate::Real;
+
 /// State of the full model (1)-(3): x = (q, q', p, p', m), joint order.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct State<const N: usize> {
+pub struct State<const N: usize, T = f64> {
     /// Link positions q.
-    pub q: SVector<f64, N>,
+    pub q: SVector<T, N>,
     /// Link velocities q'.
-    pub qd: SVector<f64, N>,
+    pub qd: SVector<T, N>,
     /// Motor positions p (through the gear).
-    pub p: SVector<f64, N>,
+    pub p: SVector<T, N>,
     /// Motor velocities p'.
-    pub pd: SVector<f64, N>,
+    pub pd: SVector<T, N>,
     /// Motor torques m.
-    pub m: SVector<f64, N>,
+    pub m: SVector<T, N>,
+}
+
+impl<const N: usize, T: Real> State<N, T> {
+    /// Whether every entry is finite.
+    pub fn is_finite(&self) -> bool {
+        [&self.q, &self.qd, &self.p, &self.pd, &self.m]
+            .iter()
+            .all(|v| v.iter().all(|x| x.is_finite()))
+    }
 }
 
 impl<const N: usize> State<N> {
@@ -29,13 +40,6 @@ impl<const N: usize> State<N> {
             pd: z,
             m: z,
         }
-    }
-
-    /// Whether every entry is finite.
-    pub fn is_finite(&self) -> bool {
-        [&self.q, &self.qd, &self.p, &self.pd, &self.m]
-            .iter()
-            .all(|v| v.iter().all(|x| x.is_finite()))
     }
 
     /// self + h * d, entry by entry (for integrators).
@@ -53,9 +57,9 @@ impl<const N: usize> State<N> {
 /// The desired trajectory r(t) and its derivatives r' .. r^(5) at one
 /// instant, joint order: `r[d]` is the d-th derivative.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reference<const N: usize> {
+pub struct Reference<const N: usize, T = f64> {
     /// r, r', r'', r''', r'''', r^(5).
-    pub r: [SVector<f64, N>; 6],
+    pub r: [SVector<T, N>; 6],
 }
 
 impl<const N: usize> Reference<N> {
@@ -72,48 +76,48 @@ impl<const N: usize> Reference<N> {
 /// without regenerating: per joint the mass properties of the body it moves
 /// (after fixed-joint merging), its drive, and its link-side friction.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantParams<const N: usize> {
+pub struct PlantParams<const N: usize, T = f64> {
     /// Body mass (kg).
-    pub mass: [f64; N],
+    pub mass: [T; N],
     /// Body centre of mass in the joint frame (m).
-    pub com: [[f64; 3]; N],
+    pub com: [[T; 3]; N],
     /// Inertia about the COM in the joint frame: [ixx, iyy, izz, ixy, ixz, iyz].
-    pub inertia: [[f64; 6]; N],
+    pub inertia: [[T; 6]; N],
     /// K.
-    pub stiffness: [f64; N],
+    pub stiffness: [T; N],
     /// J.
-    pub motor_inertia: [f64; N],
+    pub motor_inertia: [T; N],
     /// D.
-    pub motor_damping: [f64; N],
+    pub motor_damping: [T; N],
     /// T.
-    pub time_constant: [f64; N],
+    pub time_constant: [T; N],
     /// G.
-    pub gain: [f64; N],
+    pub gain: [T; N],
     /// Viscous link friction.
-    pub viscous: [f64; N],
+    pub viscous: [T; N],
     /// Coulomb link friction level: torque `coulomb * tanh(q' / coulomb_velocity)`.
-    pub coulomb: [f64; N],
+    pub coulomb: [T; N],
     /// Velocity scale of the Coulomb smoothing (m/s or rad/s, > 0).
-    pub coulomb_velocity: f64,
+    pub coulomb_velocity: T,
     /// Gravity in base coordinates.
-    pub gravity: [f64; 3],
+    pub gravity: [T; 3],
 }
 
 /// The exact-linearization terms of Section 3 at one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Terms<const N: usize> {
+pub struct Terms<const N: usize, T = f64> {
     /// z3 = q''.
-    pub qdd: SVector<f64, N>,
+    pub qdd: SVector<T, N>,
     /// z4 = q'''.
-    pub q3: SVector<f64, N>,
+    pub q3: SVector<T, N>,
     /// z5 = q''''.
-    pub q4: SVector<f64, N>,
+    pub q4: SVector<T, N>,
     /// a4 = q''' - M^-1 K p'.
-    pub a4: SVector<f64, N>,
+    pub a4: SVector<T, N>,
     /// a5 = q'''' - M^-1 K J^-1 m.
-    pub a5: SVector<f64, N>,
+    pub a5: SVector<T, N>,
     /// a6 = q^(5) at u = 0.
-    pub a6: SVector<f64, N>,
+    pub a6: SVector<T, N>,
     /// Bd = M^-1 K J^-1 T^-1 G (`bd[(i, j)]`).
-    pub bd: nalgebra::SMatrix<f64, N, N>,
+    pub bd: nalgebra::SMatrix<T, N, N>,
 }

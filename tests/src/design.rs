@@ -352,6 +352,7 @@ pub fn two_joint_robot(
             joint("shoulder", None, drives[0]),
             joint("elbow", Some(0), drives[1]),
         ],
+        emit: Default::default(),
         design: DesignSettings {
             sample_time: ts,
             sample_time_at: None,

@@ -51,6 +51,7 @@ fn planar(name: &str, links: &[(f64, f64, f64, f64, f64)], drives: &[[f64; 5]]) 
         inputs: vec![],
         gravity: [0.0, -9.81, 0.0],
         joints,
+        emit: Default::default(),
         design: DesignSettings {
             sample_time: 0.001,
             sample_time_at: None,

@@ -195,6 +195,22 @@ pub fn float_literal(x: f64) -> Result<TokenStream> {
     })
 }
 
+/// A finite, non-negative value rounded to f32, as a literal in shortest
+/// round-trip form (the f32 module's constants); a value that is not
+/// finite in f32 is an error.
+pub fn f32_literal(x: f64) -> Result<Literal> {
+    #[allow(clippy::cast_possible_truncation)]
+    let y = x as f32;
+    if !y.is_finite() {
+        return Err(Error::Internal(format!(
+            "constant {x} is not finite in single precision"
+        )));
+    }
+    format!("{y:?}")
+        .parse()
+        .map_err(|_| Error::Internal(format!("cannot write {y} as a literal")))
+}
+
 fn temp(k: usize) -> Ident {
     ident(&format!("t{k}"))
 }

@@ -13,13 +13,14 @@ use std::collections::BTreeMap;
 use crate::design::axis::AxisModel;
 use crate::design::dense::{Lu, Mat};
 use crate::design::{self, Design};
+use crate::diagnostic::Diagnostic;
 use crate::dynamics::elin::coulomb_model;
 use crate::dynamics::jets::CoulombModel;
 use crate::dynamics::plant::Plant;
 use crate::dynamics::tree::CanonicalTree;
 use crate::dynamics::workspace;
 use crate::dynamics::{ExactLinearization, WorkspaceFacts};
-use crate::emit::{self, AxisConstants, AxisLaw, Module, Prepared};
+use crate::emit::{self, AxisConstants, AxisLaw, CModule, Float, Module, Prepared};
 use crate::error::{Error, Result};
 use crate::robot::{Measured, Robot};
 use crate::sym::Id;
@@ -52,6 +53,9 @@ pub struct GenerateOptions {
     /// How the file is regenerated, for line 2 of the module; default:
     /// `jointgen generate <description>`.
     pub regenerate: Option<String>,
+    /// The scalar of the module; default: the description's `[emit]
+    /// float`.
+    pub float: Option<Float>,
 }
 
 impl GenerateOptions {
@@ -71,6 +75,12 @@ impl GenerateOptions {
         self.regenerate = Some(command.into());
         self
     }
+
+    /// Emit in `float` precision whatever the description says.
+    pub fn float(mut self, float: Float) -> Self {
+        self.float = Some(float);
+        self
+    }
 }
 
 /// A generated module and what was learnt on the way.
@@ -80,6 +90,8 @@ pub struct Generated {
     pub module: Module,
     /// The design it embeds.
     pub design: Design,
+    /// What the emitter warns about (an f32 module's left-out functions).
+    pub warnings: Vec<Diagnostic>,
 }
 
 /// The discrete per-axis laws in the emitter's form.
@@ -189,8 +201,9 @@ fn reverse_equilibrium(model: &AxisModel, joint: &str) -> Result<[f64; 6]> {
     Ok(out)
 }
 
-/// Generate the module of one robot.
-pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
+/// The design and everything the emitters need, for a robot whose design
+/// passes.
+fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
     // the exact-linearization model first: `coulomb = "refuse"` stops here
     let mut elin = ExactLinearization::new(robot)?;
     let Analysis { design, .. } = analyse(robot)?;
@@ -219,6 +232,15 @@ pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
             .map(|e| e.gain.clone())
             .collect(),
     };
+    Ok((prepared, design))
+}
+
+/// Line 1's description path and line 2's regeneration command.
+fn header_lines(
+    robot: &Robot,
+    options: &GenerateOptions,
+    default_command: &str,
+) -> (String, String) {
     let header = options
         .header_path
         .clone()
@@ -226,9 +248,58 @@ pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
     let regenerate = options
         .regenerate
         .clone()
-        .unwrap_or_else(|| format!("jointgen generate {header}"));
-    let module = emit::module(robot, &prepared, &header, &regenerate)?;
-    Ok(Generated { module, design })
+        .unwrap_or_else(|| format!("{default_command} {header}"));
+    (header, regenerate)
+}
+
+/// Generate the module of one robot.
+pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
+    let (prepared, design) = prepare(robot)?;
+    let (header, regenerate) = header_lines(robot, options, "jointgen generate");
+    let float = options.float.unwrap_or(robot.emit.float);
+    let module = emit::module(robot, &prepared, &header, &regenerate, float)?;
+    let warnings = module
+        .f32_measurements
+        .iter()
+        .filter(|m| !m.offered)
+        .filter_map(|m| {
+            let e = m.error?;
+            Some(Diagnostic::new(
+                &robot.description,
+                "emit.float",
+                format!(
+                    "`{}` is left out of the f32 module: its f32 result differs from f64 by \
+                     {e:.1e} (normwise relative, worst of {} states; at most {:e} is offered)",
+                    m.function,
+                    emit::precision::F32_POOL,
+                    emit::precision::F32_FIT_TOLERANCE
+                ),
+            ))
+        })
+        .collect();
+    Ok(Generated {
+        module,
+        design,
+        warnings,
+    })
+}
+
+/// A generated C module (header and source) and the design it embeds.
+#[derive(Debug, Clone)]
+pub struct GeneratedC {
+    /// `NAME.h` and `NAME.c`.
+    pub module: CModule,
+    /// The design it embeds.
+    pub design: Design,
+}
+
+/// Generate the C99 module of one robot in `float` precision (the C
+/// backend, docs/c-backend.md).
+pub fn generate_c(robot: &Robot, options: &GenerateOptions, float: Float) -> Result<GeneratedC> {
+    let (prepared, design) = prepare(robot)?;
+    let (header, regenerate) = header_lines(robot, options, "jointgen generate --lang c");
+    let module = emit::c_module(robot, &prepared, &header, &regenerate, float)?;
+    Ok(GeneratedC { module, design })
 }
 
 /// The generated tree of DESIGN.md §6 for a set of robots: `mod.rs` (the

@@ -318,6 +318,7 @@ impl<'r, 's> Build<'r, 's> {
             gravity: desc.gravity.unwrap_or_default(),
             joints,
             design,
+            emit: desc.emit,
             warnings: self
                 .warnings
                 .finish()

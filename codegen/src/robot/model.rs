@@ -377,6 +377,34 @@ pub struct DesignSettings {
     pub independent: IndependentSettings,
 }
 
+/// `[emit] float`: the floating-point type of the emitted code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Float {
+    /// Double precision (the default).
+    #[default]
+    F64,
+    /// Single precision (microcontrollers with a single-precision FPU).
+    F32,
+}
+
+impl Float {
+    /// The description's spelling (`"f64"`, `"f32"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Float::F64 => "f64",
+            Float::F32 => "f32",
+        }
+    }
+}
+
+/// `[emit]`: how the module is written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EmitSettings {
+    /// The floating-point type (`float = "f64" | "f32"`, default f64).
+    pub float: Float,
+}
+
 /// A validated, reduced robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Robot {
@@ -393,6 +421,8 @@ pub struct Robot {
     pub joints: Vec<Joint>,
     /// `[design]` settings.
     pub design: DesignSettings,
+    /// `[emit]` settings.
+    pub emit: EmitSettings,
     /// Things the importer did not use (never silently dropped).
     pub warnings: Vec<Diagnostic>,
 }

@@ -13,7 +13,9 @@ use std::ops::Range;
 
 use toml::de::DeTable;
 
-use super::model::{Drive, Inertia, Limits, Measured, Placement, Sensor, Sensors, Vec3};
+use super::model::{
+    Drive, EmitSettings, Float, Inertia, Limits, Measured, Placement, Sensor, Sensors, Vec3,
+};
 use super::schema::{Reader, Value, join};
 use super::spatial;
 use super::tree::{At, JointSpec, KindSpec, LinkSpec, Tree};
@@ -22,6 +24,7 @@ use crate::diagnostic::Diagnostic;
 /// The keys allowed at the top level.
 const TOP_KEYS: &[&str] = &[
     "name", "gravity", "urdf", "link", "joint", "actuated", "lock", "drive", "friction", "design",
+    "emit",
 ];
 const LINK_KEYS: &[&str] = &["name", "mass", "com", "inertia"];
 const INERTIA_KEYS: &[&str] = &["ixx", "iyy", "izz", "ixy", "ixz", "iyz"];
@@ -80,6 +83,8 @@ pub(crate) struct Description<'v, 'i> {
     pub frictions: Vec<(At<String>, FrictionOverride)>,
     /// `[design]`, read later.
     pub design: Option<&'v Value<'i>>,
+    /// `[emit]`.
+    pub emit: EmitSettings,
 }
 
 /// Reads the top level of a description.
@@ -133,7 +138,26 @@ pub(crate) fn read<'v, 'i>(r: &mut Reader<'_>, root: &'v DeTable<'i>) -> Descrip
         drives,
         frictions,
         design: root.get("design"),
+        emit: root
+            .get("emit")
+            .map(|v| read_emit(r, v))
+            .unwrap_or_default(),
     }
+}
+
+/// `[emit] float = "f64" | "f32"`.
+fn read_emit(r: &mut Reader<'_>, v: &Value<'_>) -> EmitSettings {
+    let mut out = EmitSettings::default();
+    let Some(t) = r.table(v, "emit") else {
+        return out;
+    };
+    r.check_keys(t, &["float"], "emit");
+    if let Some(f) = t.get("float")
+        && let Some(i) = r.choice(f, "emit.float", &["f64", "f32"])
+    {
+        out.float = if i == 1 { Float::F32 } else { Float::F64 };
+    }
+    out
 }
 
 fn read_tree_source(r: &mut Reader<'_>, root: &DeTable<'_>) -> TreeSource {

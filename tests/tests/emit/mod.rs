@@ -1,4 +1,5 @@
-//! The emitter: snapshots of generated source and hostile names.
+//! The emitter: snapshots of generated source, hostile names, the C backend.
 
+mod c_backend;
 mod hostile;
 mod source;

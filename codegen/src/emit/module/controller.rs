@@ -24,7 +24,7 @@ use crate::sym::{Graph, Id};
 
 /// The two controller variants an axis may offer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Which {
+pub(in crate::emit) enum Which {
     /// Control (56) with the PI observer (25) and the reference observer (55).
     Independent,
     /// Reverse linearization (Section 4.1).
@@ -41,14 +41,14 @@ impl Which {
     }
 
     /// The prefix of the step's coefficient variables.
-    fn var_prefix(self) -> &'static str {
+    pub(in crate::emit) fn var_prefix(self) -> &'static str {
         match self {
             Which::Independent => "",
             Which::Reverse => "rev_",
         }
     }
 
-    fn law(self, a: &AxisConstants) -> Option<&AxisLaw> {
+    pub(in crate::emit) fn law(self, a: &AxisConstants) -> Option<&AxisLaw> {
         match self {
             Which::Independent => Some(&a.independent),
             Which::Reverse => a.reverse.as_ref(),
@@ -269,7 +269,11 @@ impl Coefficients<'_> {
 
 /// The step graph of one variant: per axis predict, correct, the reference
 /// observer and control (56); outputs `[xi.., rho.., u..]`.
-fn step_graph(prep: &Prepared, which: Which, laws: &[&AxisLaw]) -> (Graph, Vec<Id>) {
+pub(in crate::emit) fn step_graph(
+    prep: &Prepared,
+    which: Which,
+    laws: &[&AxisLaw],
+) -> (Graph, Vec<Id>) {
     let n = laws.len();
     let mut g = Graph::new();
     let xi: Vec<[Id; 6]> = (0..n)
@@ -763,19 +767,5 @@ fn controller_struct(
             #(#fns)*
         }
 
-        impl IndependentController<N> for Controller {
-            fn reset(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<(), Error> {
-                Controller::reset(self, y, r)
-            }
-            fn step(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
-                Controller::step(self, y, r)
-            }
-            fn set_applied(&mut self, u: &SVector<f64, N>) -> Result<(), Error> {
-                Controller::set_applied(self, u)
-            }
-            fn lost_cycle(&mut self) -> Result<(), Error> {
-                Controller::lost_cycle(self)
-            }
-        }
     })
 }

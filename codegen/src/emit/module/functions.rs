@@ -11,11 +11,12 @@ use std::collections::BTreeSet;
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
-use super::{Ops, Prepared, docs};
+use super::{F32Measurement, Ops, Prepared, docs};
 use crate::dynamics::ldl::Ldl;
 use crate::dynamics::plant::{JOINT_PARAMS, Plant};
-use crate::emit::code::{Body, Guard, straight_line};
+use crate::emit::code::{Body, Guard, program, straight_line};
 use crate::emit::names::{ident, quoted};
+use crate::emit::precision::{self, F32_FIT_TOLERANCE};
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use crate::sym::{Graph, Id, Node};
@@ -483,10 +484,16 @@ fn gravity_fn(prep: &Prepared) -> GraphFn<'static> {
 
 /// The functions of the exact-linearization graph, in module order, with
 /// the op counts they fill in.
+///
+/// With `f32` (an f32 module), each function's program is measured in
+/// single precision first ([`crate::emit::precision`]); a function whose
+/// error exceeds [`F32_FIT_TOLERANCE`] is left out, `gravity` never (the
+/// controller's reset needs it; it has no cancellation to speak of).
 pub(super) fn exact_linearization_functions(
     robot: &Robot,
     prep: &Prepared,
     ops: &mut Ops,
+    mut f32: Option<&mut Vec<F32Measurement>>,
 ) -> Result<TokenStream> {
     let n = robot.dof();
     let el = &prep.elin;
@@ -506,10 +513,32 @@ pub(super) fn exact_linearization_functions(
         (terms_fn(prep, &guards), |_, _| {}),
         (gravity_fn(prep), |_, _| {}),
     ];
+    let pool = f32.as_ref().map(|_| precision::pool(g, n));
     let mut out = TokenStream::new();
     for (spec, record) in table {
         let (tokens, k) = emit_graph_fn(g, &spec, n, 0)?;
         record(ops, k);
+        if let (Some(list), Some(pool)) = (f32.as_deref_mut(), &pool) {
+            let prog = program(g, &spec.outputs, spec.guards, 0)?;
+            let parts: Vec<usize> = spec
+                .parts
+                .iter()
+                .map(|p| match p {
+                    Part::Vector => n,
+                    Part::Matrix => n * n,
+                })
+                .collect();
+            let error = precision::f32_error(&prog, pool, &parts);
+            let offered = error <= F32_FIT_TOLERANCE || spec.name == "gravity";
+            list.push(F32Measurement {
+                function: spec.name.into(),
+                error: Some(error),
+                offered,
+            });
+            if !offered {
+                continue;
+            }
+        }
         out.extend(tokens);
     }
     Ok(out)

@@ -6,7 +6,7 @@
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
-use super::{Ops, Prepared, docs, lit_array};
+use super::{F32Measurement, Ops, Prepared, docs, lit_array};
 use crate::emit::code::{COMMENT_MARKER, float_literal};
 use crate::emit::names::{quoted, string_literal};
 use crate::error::Result;
@@ -47,7 +47,12 @@ pub(super) fn restore_comments(text: &str, labels: &[String]) -> String {
     out
 }
 
-pub(super) fn module_docs(robot: &Robot, prep: &Prepared, ops: &Ops) -> TokenStream {
+pub(super) fn module_docs(
+    robot: &Robot,
+    prep: &Prepared,
+    ops: &Ops,
+    f32: &[F32Measurement],
+) -> TokenStream {
     let n = robot.dof();
     let mut lines = vec![
         format!(
@@ -96,7 +101,45 @@ pub(super) fn module_docs(robot: &Robot, prep: &Prepared, ops: &Ops) -> TokenStr
         ),
         format!("independent-controller step {}.", ops.independent_step),
     ]);
+    if !f32.is_empty() {
+        lines.extend(f32_docs(f32));
+    }
     docs(&lines)
+}
+
+/// The f32 section of the module docs: what each function measured.
+fn f32_docs(f32: &[F32Measurement]) -> Vec<String> {
+    let mut lines = vec![
+        String::new(),
+        "# Single precision".into(),
+        String::new(),
+        "Every number of this module is `f32` (`[emit] float = \"f32\"`); the API types are".into(),
+        "`jointgen_runtime::single`'s, the helpers the generic ones of `jointgen_runtime`.".into(),
+        "The module implements neither `RobotModel` nor `IndependentController` (their".into(),
+        "scalar is f64). Each function was run in f32 and in f64 at 64 states of the".into(),
+        "anchor's distribution; per output the largest |y32 - y64| relative to the largest |y64|"
+            .into(),
+        format!(
+            "(at least {:e} of the largest of its vector or matrix), worst output; offered where",
+            crate::emit::precision::F32_SCALE_FLOOR
+        ),
+        format!("at most {:e}:", crate::emit::precision::F32_FIT_TOLERANCE),
+        String::new(),
+    ];
+    for m in f32 {
+        lines.push(match (m.error, m.offered) {
+            (Some(e), true) => format!("- `{}`: {e:.1e}, offered", m.function),
+            (Some(e), false) => format!(
+                "- `{}`: {e:.1e}, left out (use the f64 module for it)",
+                m.function
+            ),
+            (None, _) => format!(
+                "- `{}`: left out: the simulation plant runs on the host, in the f64 module",
+                m.function
+            ),
+        });
+    }
+    lines
 }
 
 pub(super) fn nominal_params(robot: &Robot) -> Result<TokenStream> {

@@ -11,7 +11,7 @@
 //! temporaries are numbered in emission order and floats are written in
 //! shortest round-trip form.
 
-mod controller;
+pub(super) mod controller;
 mod functions;
 mod hold;
 mod items;
@@ -24,7 +24,7 @@ use super::names::{comment_text, doc_literal};
 use crate::dynamics::ExactLinearization;
 use crate::dynamics::plant::Plant;
 use crate::error::{Error, Result};
-use crate::robot::Robot;
+use crate::robot::{Float, Robot};
 use crate::sym::Id;
 
 /// The discrete per-axis controller of one joint, as emitted: the estimator
@@ -114,6 +114,24 @@ pub struct Module {
     pub source: String,
     /// Op counts (CasADi's way).
     pub ops: Ops,
+    /// Its floating-point type.
+    pub float: Float,
+    /// For an f32 module: each graph function's measured f32 error and
+    /// whether the module offers it (empty for f64).
+    pub f32_measurements: Vec<F32Measurement>,
+}
+
+/// How one function fares in single precision (see
+/// [`crate::emit::precision`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct F32Measurement {
+    /// The function.
+    pub function: String,
+    /// Worst normwise relative difference from f64 over the pool; `None`
+    /// for a function not measured (the simulation plant, host-only).
+    pub error: Option<f64>,
+    /// Whether the f32 module offers it.
+    pub offered: bool,
 }
 
 /// Op counts of the emitted functions.
@@ -178,15 +196,24 @@ pub(super) fn lit_array(xs: &[f64]) -> Result<TokenStream> {
 
 /// The whole module.
 /// `header_path` is the description as line 1 names it; `regenerate` is the
-/// command line 2 gives for regenerating the file.
+/// command line 2 gives for regenerating the file; `float` its scalar (an
+/// f32 module offers the functions fit for it, see
+/// [`crate::emit::precision`]).
 pub fn module(
     robot: &Robot,
     prep: &Prepared,
     header_path: &str,
     regenerate: &str,
+    float: Float,
 ) -> Result<Module> {
     let mut ops = Ops::default();
-    let functions = functions::exact_linearization_functions(robot, prep, &mut ops)?;
+    let mut f32_measurements = Vec::new();
+    let functions = functions::exact_linearization_functions(
+        robot,
+        prep,
+        &mut ops,
+        (float == Float::F32).then_some(&mut f32_measurements),
+    )?;
     let mut labels: Vec<String> = prep
         .elin
         .graph
@@ -194,25 +221,42 @@ pub fn module(
         .iter()
         .map(|(_, t)| t.clone())
         .collect();
-    let plant_fn = functions::plant_function(robot, &prep.plant, &mut labels)?;
+    let plant_fn = match float {
+        Float::F64 => functions::plant_function(robot, &prep.plant, &mut labels)?,
+        Float::F32 => {
+            f32_measurements.push(F32Measurement {
+                function: "plant".into(),
+                error: None,
+                offered: false,
+            });
+            TokenStream::new()
+        }
+    };
     let nominal = items::nominal_params(robot)?;
     let (controller, step_ops) = controller::controller_items(robot, prep, &mut labels)?;
     ops.independent_step = step_ops;
     let consts = items::constants(robot, prep)?;
-    let marker_doc = items::module_docs(robot, prep, &ops);
+    let marker_doc = items::module_docs(robot, prep, &ops, &f32_measurements);
     let ops_items = {
         let [c, cf, a, d] =
             [ops.control, ops.control_full, ops.a6, ops.dynamics].map(Literal::usize_unsuffixed);
         quote!(Ops { control: #c, control_full: #cf, a6: #a, dynamics: #d })
     };
+    let scalar = |t: TokenStream| -> Result<String> {
+        Ok(match float {
+            Float::F64 => t.to_string(),
+            Float::F32 => super::precision::to_f32(t)?.to_string(),
+        })
+    };
     let mut ctx = tera::Context::new();
+    ctx.insert("f64", &(float == Float::F64));
     ctx.insert("marker_doc", &marker_doc.to_string());
     ctx.insert("type_name", &type_name(&robot.name));
-    ctx.insert("consts", &consts.to_string());
-    ctx.insert("functions", &functions.to_string());
-    ctx.insert("plant", &plant_fn.to_string());
-    ctx.insert("nominal", &nominal.to_string());
-    ctx.insert("controller", &controller.to_string());
+    ctx.insert("consts", &scalar(consts)?);
+    ctx.insert("functions", &scalar(functions)?);
+    ctx.insert("plant", &scalar(plant_fn)?);
+    ctx.insert("nominal", &scalar(nominal)?);
+    ctx.insert("controller", &scalar(controller)?);
     ctx.insert("ops", &ops_items.to_string());
     let text = tera::Tera::one_off(FRAME, &ctx, false)
         .map_err(|e| Error::Internal(format!("module frame: {e}")))?;
@@ -229,5 +273,7 @@ pub fn module(
         name: robot.name.clone(),
         source: header + &body,
         ops,
+        float,
+        f32_measurements,
     })
 }

@@ -1,0 +1,332 @@
+//! Single precision: the f32 module is the f64 module's tokens with the
+//! scalar changed (`f64` -> `f32`, every float literal rounded to its
+//! nearest f32 and written in shortest round-trip form, `libm::sin` ->
+//! `libm::sinf` and so on; the runtime's helpers are generic, the API types
+//! come from `jointgen_runtime::single`), and the measurement that decides
+//! which functions it offers: each function's straight-line
+//! [`Program`] is run in f32 and in f64 at a fixed pool of states and the
+//! worst normwise relative difference of its outputs is compared with
+//! [`F32_FIT_TOLERANCE`].
+
+use proc_macro2::{Group, Literal, TokenStream, TokenTree};
+
+use super::code::{Fun, Instr, Operand, Program, Value, f32_literal};
+use super::names::ident;
+use crate::error::Result;
+use crate::sym::Graph;
+
+/// A function is offered in f32 where its outputs at the pool of states
+/// differ from f64 by at most this ([`f32_error`]: per output, the largest
+/// difference over the pool relative to its largest magnitude): 1e-4 is
+/// ~1000 units in the last place of f32 (2^-24 ~ 6e-8), the loss a
+/// straight-line program of thousands of well-conditioned operations
+/// stays well inside, and 10x below the 0.1 % at which a torque or
+/// command error is comparable to the drive data's own uncertainty
+/// (+-10 %, two orders of magnitude further).
+pub const F32_FIT_TOLERANCE: f64 = 1e-4;
+
+/// States of the measurement pool.
+pub const F32_POOL: usize = 64;
+
+/// The f32 form of emitted tokens (see the module docs). A float literal
+/// that is not finite in f32 is an error.
+pub fn to_f32(tokens: TokenStream) -> Result<TokenStream> {
+    let trees: Vec<TokenTree> = tokens.into_iter().collect();
+    let mut out = Vec::with_capacity(trees.len());
+    for (k, t) in trees.iter().enumerate() {
+        out.push(match t {
+            TokenTree::Group(g) => {
+                let mut ng = Group::new(g.delimiter(), to_f32(g.stream())?);
+                ng.set_span(g.span());
+                TokenTree::Group(ng)
+            }
+            TokenTree::Ident(i) => {
+                let name = i.to_string();
+                // `libm :: NAME`: the tokens before are `libm`, `:`, `:`
+                let after_libm = k >= 3
+                    && matches!(&trees[k - 1], TokenTree::Punct(p) if p.as_char() == ':')
+                    && matches!(&trees[k - 2], TokenTree::Punct(p) if p.as_char() == ':')
+                    && matches!(&trees[k - 3], TokenTree::Ident(l) if *l == "libm");
+                if name == "f64" {
+                    TokenTree::Ident(ident("f32"))
+                } else if after_libm {
+                    TokenTree::Ident(ident(&format!("{name}f")))
+                } else {
+                    t.clone()
+                }
+            }
+            TokenTree::Literal(l) => match float_value(l) {
+                Some(x) => TokenTree::Literal(f32_literal(x)?),
+                None => t.clone(),
+            },
+            TokenTree::Punct(_) => t.clone(),
+        });
+    }
+    Ok(out.into_iter().collect())
+}
+
+/// The value of a float literal token (`1.5`, `1e-9`), `None` for any
+/// other literal (integers, strings).
+fn float_value(l: &Literal) -> Option<f64> {
+    let text = l.to_string();
+    if !text.starts_with(|c: char| c.is_ascii_digit()) {
+        return None;
+    }
+    if !(text.contains('.') || text.contains('e') || text.contains('E')) {
+        return None;
+    }
+    text.parse::<f64>().ok()
+}
+
+/// A scalar the interpreter runs in.
+trait Scalar: Copy {
+    fn from_f64(x: f64) -> Self;
+    fn to_f64(self) -> f64;
+    fn add(self, b: Self) -> Self;
+    fn sub(self, b: Self) -> Self;
+    fn mul(self, b: Self) -> Self;
+    fn div(self, b: Self) -> Self;
+    fn neg(self) -> Self;
+    fn call(self, f: Fun) -> Self;
+}
+
+impl Scalar for f64 {
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+    fn add(self, b: Self) -> Self {
+        self + b
+    }
+    fn sub(self, b: Self) -> Self {
+        self - b
+    }
+    fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    fn div(self, b: Self) -> Self {
+        self / b
+    }
+    fn neg(self) -> Self {
+        -self
+    }
+    fn call(self, f: Fun) -> Self {
+        match f {
+            Fun::Sin => libm::sin(self),
+            Fun::Cos => libm::cos(self),
+            Fun::Tanh => libm::tanh(self),
+            Fun::Sqrt => libm::sqrt(self),
+        }
+    }
+}
+
+impl Scalar for f32 {
+    #[allow(clippy::cast_possible_truncation)]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+    fn add(self, b: Self) -> Self {
+        self + b
+    }
+    fn sub(self, b: Self) -> Self {
+        self - b
+    }
+    fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    fn div(self, b: Self) -> Self {
+        self / b
+    }
+    fn neg(self) -> Self {
+        -self
+    }
+    fn call(self, f: Fun) -> Self {
+        match f {
+            Fun::Sin => libm::sinf(self),
+            Fun::Cos => libm::cosf(self),
+            Fun::Tanh => libm::tanhf(self),
+            Fun::Sqrt => libm::sqrtf(self),
+        }
+    }
+}
+
+/// The outputs of `program` with variable values `vars` (by variable
+/// index) in scalar `S` (fused products as a multiply and an add, as the
+/// portable build runs them); `None` where a guard fails.
+fn run<S: Scalar>(program: &Program, vars: &[f64]) -> Option<Vec<f64>> {
+    let mut t: Vec<S> = vec![S::from_f64(0.0); program.temps];
+    let get = |t: &[S], o: Operand| -> S {
+        match o {
+            Operand::Temp(k) => t.get(k).copied().unwrap_or(S::from_f64(f64::NAN)),
+            Operand::Const(x) => S::from_f64(x),
+            Operand::Var(v) => S::from_f64(vars.get(v as usize).copied().unwrap_or(f64::NAN)),
+        }
+    };
+    for instr in &program.instrs {
+        match *instr {
+            Instr::Phase(_) => {}
+            Instr::SinCos { sin, cos, arg } => {
+                let a = get(&t, arg);
+                t[sin] = a.call(Fun::Sin);
+                t[cos] = a.call(Fun::Cos);
+            }
+            Instr::Let { temp, value } => {
+                let o = |x| get(&t, x);
+                t[temp] = match value {
+                    Value::Add(a, b) => o(a).add(o(b)),
+                    Value::Sub(a, b) => o(a).sub(o(b)),
+                    Value::Mul(a, b) => o(a).mul(o(b)),
+                    Value::Div(a, b) => o(a).div(o(b)),
+                    Value::Neg(a) => o(a).neg(),
+                    Value::Call(f, a) => o(a).call(f),
+                    Value::MulAdd(x, y, c) => o(x).mul(o(y)).add(o(c)),
+                    Value::NegMulAdd(x, y, c) => o(c).sub(o(x).mul(o(y))),
+                    Value::MulSub(x, y, c) => o(x).mul(o(y)).sub(o(c)),
+                };
+            }
+            Instr::Guard { pivot, scale, .. } => {
+                let (p, s) = (get(&t, pivot).to_f64(), get(&t, scale).to_f64());
+                if p <= crate::dynamics::workspace::PIVOT_TOLERANCE * s {
+                    return None;
+                }
+            }
+        }
+    }
+    Some(
+        program
+            .outputs
+            .iter()
+            .map(|&o| get(&t, o).to_f64())
+            .collect(),
+    )
+}
+
+/// Entries smaller than this fraction of their part's largest are judged
+/// at this fraction of it (see [`f32_error`]).
+pub const F32_SCALE_FLOOR: f64 = 1e-2;
+
+/// How far `program` run in f32 is from f64 over the states of `pool`
+/// (each a value per variable index). The outputs come in parts (`parts`:
+/// their lengths, e.g. n for a vector, n^2 for a matrix); for each output,
+/// the largest difference over the pool relative to its own largest
+/// magnitude over the pool, floored at [`F32_SCALE_FLOOR`] times its
+/// part's largest; the worst output. Per output rather than per call, so
+/// that a wrist's a6 is judged at its own scale beside a shoulder's; the
+/// floor keeps an entry that is zero up to rounding (a torque about a
+/// vertical axis) from being judged at the scale of its rounding noise.
+/// Calls where f64 fails a guard or gives a non-finite result are
+/// skipped; an f32 call that fails where f64 succeeds counts as infinite.
+pub fn f32_error(program: &Program, pool: &[Vec<f64>], parts: &[usize]) -> f64 {
+    let k = program.outputs.len();
+    let (mut diff, mut scale) = (vec![0.0f64; k], vec![0.0f64; k]);
+    for vars in pool {
+        let Some(y64) = run::<f64>(program, vars) else {
+            continue;
+        };
+        if !y64.iter().all(|y| y.is_finite()) {
+            continue;
+        }
+        let Some(y32) = run::<f32>(program, vars) else {
+            return f64::INFINITY;
+        };
+        for (j, (a, b)) in y32.iter().zip(&y64).enumerate() {
+            let d = (a - b).abs();
+            diff[j] = diff[j].max(if d.is_nan() { f64::INFINITY } else { d });
+            scale[j] = scale[j].max(b.abs());
+        }
+    }
+    let mut worst = 0.0f64;
+    let mut at = 0;
+    for &len in parts
+        .iter()
+        .chain(std::iter::once(&k.saturating_sub(parts.iter().sum())))
+    {
+        let end = (at + len).min(k);
+        let part_scale = scale[at..end].iter().fold(0.0f64, |m, &x| m.max(x));
+        for j in at..end {
+            let s = scale[j].max(F32_SCALE_FLOOR * part_scale);
+            worst = worst.max(if s > 0.0 { diff[j] / s } else { diff[j] });
+        }
+        at = end;
+    }
+    worst
+}
+
+/// The measurement pool for a graph of the exact-linearization model: the
+/// anchor's state distribution (docs/c-backend.md: per joint q ~ U(-1.5,
+/// 1.5), q' ~ U(-1, 1), p = q + U(-0.01, 0.01), p' ~ U(-1, 1), m ~ U(-10,
+/// 10), v ~ U(-5, 5)), the reference r = q + U(-0.01, 0.01) with
+/// derivatives ~ U(-1, 1), from the anchor's LCG; values by variable index
+/// of `graph` (names q0, qd0, p0, pd0, m0, v0, r0_0 .. r5_0).
+pub fn pool(graph: &Graph, n: usize) -> Vec<Vec<f64>> {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut draw = |lo: f64, hi: f64| {
+        s = s
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        #[allow(clippy::cast_precision_loss)]
+        let r = (s >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0);
+        lo + (hi - lo) * r
+    };
+    let mut out = Vec::with_capacity(F32_POOL);
+    for _ in 0..F32_POOL {
+        let mut named = std::collections::HashMap::new();
+        for i in 0..n {
+            let q = draw(-1.5, 1.5);
+            named.insert(format!("q{i}"), q);
+            named.insert(format!("qd{i}"), draw(-1.0, 1.0));
+            named.insert(format!("p{i}"), q + draw(-0.01, 0.01));
+            named.insert(format!("pd{i}"), draw(-1.0, 1.0));
+            named.insert(format!("m{i}"), draw(-10.0, 10.0));
+            named.insert(format!("v{i}"), draw(-5.0, 5.0));
+            named.insert(format!("r0_{i}"), q + draw(-0.01, 0.01));
+            for d in 1..6 {
+                named.insert(format!("r{d}_{i}"), draw(-1.0, 1.0));
+            }
+        }
+        out.push(
+            (0..graph.var_count() as u32)
+                .map(|v| named.get(graph.var_name(v)).copied().unwrap_or(f64::NAN))
+                .collect(),
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quote::quote;
+
+    #[test]
+    fn scalars_literals_and_libm_calls_become_f32() -> Result<()> {
+        let t = to_f32(quote!(let a: f64 = libm::sin(0.1) * 2.5e-3 + x[3]; let s = "1.5";))?;
+        let text = t.to_string();
+        assert!(text.contains("f32"), "{text}");
+        assert!(text.contains("libm :: sinf"), "{text}");
+        assert!(text.contains("x [3]"), "{text}");
+        assert!(text.contains("\"1.5\""), "{text}");
+        assert!(!text.contains("f64"), "{text}");
+        assert!(to_f32(quote!(1e300)).is_err());
+        Ok(())
+    }
+
+    #[test]
+    fn the_interpreter_sees_f32_cancellation() {
+        // (1 + 1e-9) - 1 is 1e-9 in f64 and 0 in f32: relative error 1
+        let mut g = Graph::new();
+        let x = g.var("x");
+        let one = g.constant(1.0);
+        let y = g.add(x, one);
+        let z = g.sub(y, one);
+        let p = crate::emit::code::program(&g, &[z], &[], 0);
+        let p = p.ok();
+        let e = p.map(|p| f32_error(&p, &[vec![1e-9]], &[1]));
+        assert!(e.is_some_and(|e| (e - 1.0).abs() < 1e-12), "{e:?}");
+    }
+}
