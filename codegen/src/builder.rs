@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::frontend::{FsFiles, display_path, render_error, write_if_changed};
 use crate::pipeline::{self, GenerateOptions};
-use crate::robot;
+use crate::robot::{self, Float};
 
 /// Generates one module per robot description, for use in `build.rs`.
 ///
@@ -26,6 +26,7 @@ pub struct Builder {
     robots: Vec<PathBuf>,
     out_dir: Option<PathBuf>,
     emit_rerun: bool,
+    float: Option<Float>,
 }
 
 /// What [`Builder::generate`] produced for one robot.
@@ -56,7 +57,17 @@ impl Builder {
             robots: Vec::new(),
             out_dir: None,
             emit_rerun: true,
+            float: None,
         }
+    }
+
+    /// Emit every module in `float` precision, whatever the descriptions'
+    /// `[emit] float` says (default: theirs). An f32 module is reached like
+    /// any other (`include_robot!`); its API types are
+    /// `jointgen_runtime::single`'s (docs/firmware.md).
+    pub fn float(mut self, float: Float) -> Self {
+        self.float = Some(float);
+        self
     }
 
     /// Add a robot description (a path relative to the crate's manifest
@@ -107,11 +118,14 @@ impl Builder {
                 println!("cargo:warning={w}");
             }
             let header = header_path(path, manifest.as_deref());
-            let options = GenerateOptions::new()
+            let mut options = GenerateOptions::new()
                 .header_path(header)
                 .regenerate("cargo build (jointgen::Builder in build.rs)");
+            if let Some(f) = self.float {
+                options = options.float(f);
+            }
             let g = pipeline::generate(&robot, &options)?;
-            for w in &g.design.warnings {
+            for w in g.design.warnings.iter().chain(&g.warnings) {
                 println!("cargo:warning={w}");
             }
             generated.push((robot, g));

@@ -471,15 +471,23 @@ fn generate_all(robots_dir: &Path, out: &Path, io: &mut Io) -> Result<()> {
     // everything is generated before anything is written: bad input writes nothing
     let tree = generate_folder(robots_dir, GENERATE_ALL)?;
     io.warn(&tree.warnings);
-    let files = tree.files;
-    let dir = out.join("robots");
-    for (name, contents) in &files {
+    write_tree(&out.join("robots"), &tree.files, io)?;
+    write_tree(&out.join("single"), &tree.single_files, io)
+}
+
+/// The files of a generated tree into `dir`; `*.rs` files there that the
+/// tree does not have (a removed description) are removed.
+fn write_tree(
+    dir: &Path,
+    files: &std::collections::BTreeMap<String, String>,
+    io: &mut Io,
+) -> Result<()> {
+    for (name, contents) in files {
         if write_if_changed(&dir.join(name), contents)? {
             io.note(&format!("wrote {}", display_path(&dir.join(name))));
         }
     }
-    // stale modules: *.rs in the tree without a description
-    if let Ok(rd) = std::fs::read_dir(&dir) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
         for e in rd.flatten() {
             let p = e.path();
             let Some(name) = p.file_name().and_then(|n| n.to_str()) else {

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use crate::diagnostic::{Diagnostic, Diagnostics};
 use crate::error::{Error, Result};
 use crate::pipeline::{self, GenerateOptions};
-use crate::robot::{self, Files};
+use crate::robot::{self, Files, Float};
 
 pub use crate::diagnostic::display_path;
 
@@ -86,6 +86,9 @@ pub fn descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
 pub struct GeneratedFolder {
     /// File name -> contents of the tree under `robots/` (DESIGN.md §6).
     pub files: BTreeMap<String, String>,
+    /// File name -> contents of the f32 tree under `single/` (the same
+    /// robots with `[emit] float = "f32"`, docs/firmware.md).
+    pub single_files: BTreeMap<String, String>,
     /// The warnings of every description and design, in file order.
     pub warnings: Vec<Diagnostic>,
 }
@@ -97,6 +100,7 @@ pub struct GeneratedFolder {
 pub fn generate_folder(robots_dir: &Path, regenerate: &str) -> Result<GeneratedFolder> {
     let mut warnings = Vec::new();
     let mut modules = Vec::new();
+    let mut single_modules = Vec::new();
     let mut errors = Vec::new();
     // line 1 names the description relative to the folder holding robots/
     // (the workspace root): `robots/NAME.toml`, whatever the working directory
@@ -113,13 +117,17 @@ pub fn generate_folder(robots_dir: &Path, regenerate: &str) -> Result<GeneratedF
             let options = GenerateOptions::new()
                 .header_path(display_path(&shown))
                 .regenerate(regenerate);
-            pipeline::generate(&robot, &options).map(|g| (robot, g))
+            let f64 = pipeline::generate(&robot, &options.clone().float(Float::F64))?;
+            let f32 = pipeline::generate(&robot, &options.float(Float::F32))?;
+            Ok((robot, f64, f32))
         });
         match result {
-            Ok((robot, g)) => {
+            Ok((robot, g, single)) => {
                 warnings.extend(robot.warnings.iter().cloned());
                 warnings.extend(g.design.warnings.iter().cloned());
+                warnings.extend(single.warnings.iter().cloned());
                 modules.push(g.module);
+                single_modules.push(single.module);
             }
             Err(e) => errors.push(render_error(&e)),
         }
@@ -133,5 +141,17 @@ pub fn generate_folder(robots_dir: &Path, regenerate: &str) -> Result<GeneratedF
         )));
     }
     let files = pipeline::generate_tree(&modules, regenerate)?;
-    Ok(GeneratedFolder { files, warnings })
+    let mut single_files: BTreeMap<String, String> = single_modules
+        .iter()
+        .map(|m| (format!("{}.rs", m.name), m.source.clone()))
+        .collect();
+    single_files.insert(
+        "mod.rs".into(),
+        crate::emit::single_index(&single_modules, regenerate)?,
+    );
+    Ok(GeneratedFolder {
+        files,
+        single_files,
+        warnings,
+    })
 }

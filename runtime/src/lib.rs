@@ -151,4 +151,24 @@ pub mod single {
     pub type PlantParams<const N: usize> = crate::PlantParams<N, f32>;
     /// [`crate::Terms`] with `f32` entries.
     pub type Terms<const N: usize> = crate::Terms<N, f32>;
+
+    /// An f32 module's tracking law (control (6) with (8)).
+    pub type TrackingControl<const N: usize> =
+        fn(&State<N>, &Reference<N>) -> Result<nalgebra::SVector<f32, N>, crate::Error>;
+
+    /// What the dispatch of a generated f32 tree (`single::dispatch`)
+    /// calls with a robot's f32 parts.
+    pub trait Visitor {
+        /// What the visit returns.
+        type Output;
+        /// `new` makes the robot's f32 controller of a variant (offering
+        /// reverse linearization where `reverse_offered`); `tracking` is
+        /// its f32 tracking law where the module offers it.
+        fn visit<const N: usize, C: crate::IndependentController<N, f32> + 'static>(
+            self,
+            new: fn(crate::Variant) -> C,
+            reverse_offered: bool,
+            tracking: Option<TrackingControl<N>>,
+        ) -> Self::Output;
+    }
 }

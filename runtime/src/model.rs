@@ -16,18 +16,19 @@ pub enum Variant {
     ReverseLinearization,
 }
 
-/// A sampled controller that sees only the measurement.
-pub trait IndependentController<const N: usize> {
+/// A sampled controller that sees only the measurement, in scalar `T`
+/// (f64; f32 for the modules generated with `[emit] float = "f32"`).
+pub trait IndependentController<const N: usize, T = f64> {
     /// Start from a measurement `y` with the reference at `r`, at the
     /// nominal static equilibrium the module documents.
-    fn reset(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<(), Error>;
+    fn reset(&mut self, y: &SVector<T, N>, r: &SVector<T, N>) -> Result<(), Error>;
     /// One control period: the measurement at step k and the reference
     /// position r(k) in, the (saturated) command u(k) out. The observers are
     /// fed the applied u.
-    fn step(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<SVector<f64, N>, Error>;
+    fn step(&mut self, y: &SVector<T, N>, r: &SVector<T, N>) -> Result<SVector<T, N>, Error>;
     /// The command the drive actually applied in the last period (after a
     /// limiter outside the controller); the next step predicts with it.
-    fn set_applied(&mut self, u: &SVector<f64, N>) -> Result<(), Error>;
+    fn set_applied(&mut self, u: &SVector<T, N>) -> Result<(), Error>;
     /// A lost period: the drive held the last command and `step` did not
     /// run; the estimators predict one period ahead with the held command.
     fn lost_cycle(&mut self) -> Result<(), Error>;

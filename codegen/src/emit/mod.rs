@@ -10,7 +10,7 @@ pub mod names;
 pub mod precision;
 
 pub use c::{CModule, Float, c_module};
-pub use index::{ALLOWED_LINTS, DENIED_LINTS, index, module_attributes};
+pub use index::{ALLOWED_LINTS, DENIED_LINTS, index, module_attributes, single_index};
 pub use module::{
     AxisConstants, AxisLaw, F32Measurement, Module, Ops, Prepared, module, type_name,
 };

@@ -241,6 +241,8 @@ fn main() {
     let mut json = false;
     let mut target = 0.3;
     let mut anchor: Option<String> = None;
+    let mut c_bench: Option<String> = None;
+    let mut portable: Option<String> = None;
     let mut names: Vec<String> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -254,6 +256,8 @@ fn main() {
                     std::process::exit(2);
                 }
             },
+            "--c" => c_bench = args.next(),
+            "--portable" => portable = args.next(),
             "--target" => match args.next().and_then(|t| t.parse().ok()) {
                 Some(t) => target = t,
                 None => {
@@ -263,9 +267,14 @@ fn main() {
             },
             "-h" | "--help" => {
                 println!(
-                    "usage: bench [--json] [--target SECONDS_PER_REPEAT] [--anchor ANCHOR.json] [ROBOT ...]\n\n\
+                    "usage: bench [--json] [--target SECONDS_PER_REPEAT] [--anchor ANCHOR.json]\n\
+                     \x20            [--c C.json] [--portable BENCH.json] [ROBOT ...]\n\n\
                      --anchor: also print a markdown table beside the CasADi C anchor's\n\
-                     results (stdout of ../shared/reference/anchor/run.sh) on stderr"
+                     results (stdout of ../shared/reference/anchor/run.sh) on stderr\n\
+                     --c: with --anchor, a table of the generated C (scripts/c-bench.c's\n\
+                     JSON per robot) beside the anchor's C\n\
+                     --portable: the JSON of this binary built without target-cpu, for a\n\
+                     table of portable against this (native) build"
                 );
                 return;
             }
@@ -314,17 +323,27 @@ fn main() {
         );
     }
     let v = serde_json::Value::Object(out);
-    if let Some(file) = anchor {
-        match std::fs::read_to_string(&file)
+    let read = |file: &str| -> serde_json::Value {
+        match std::fs::read_to_string(file)
             .map_err(|e| e.to_string())
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| e.to_string()))
         {
-            Ok(a) => eprint!("{}", side_by_side(&names, &v, &a)),
+            Ok(a) => a,
             Err(e) => {
                 eprintln!("{file}: {e}");
                 std::process::exit(2);
             }
         }
+    };
+    if let Some(file) = &anchor {
+        let a = read(file);
+        eprint!("{}", side_by_side(&names, &v, &a));
+        if let Some(c) = &c_bench {
+            eprint!("\n{}", c_beside_casadi(&names, &read(c), &a));
+        }
+    }
+    if let Some(file) = &portable {
+        eprint!("\n{}", portable_beside_native(&names, &read(file), &v));
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
@@ -368,6 +387,81 @@ fn side_by_side(names: &[String], ours: &serde_json::Value, anchor: &serde_json:
             cell(aa),
             ratio(oa, aa),
             cell(num(o, "independent_step_ns")),
+        );
+    }
+    t
+}
+
+fn cell(x: Option<f64>) -> String {
+    x.map_or("-".to_string(), |x| format!("{x:.1}"))
+}
+
+fn ratio(a: Option<f64>, b: Option<f64>) -> String {
+    match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}x", a / b),
+        _ => "-".to_string(),
+    }
+}
+
+fn num(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
+    path.iter()
+        .try_fold(v, |v, k| v.get(*k))
+        .and_then(serde_json::Value::as_f64)
+}
+
+/// The generated C (scripts/c-bench.c, `gcc -O3 -march=native`) beside the
+/// anchor's CasADi C, same protocol, same flags.
+fn c_beside_casadi(names: &[String], c: &serde_json::Value, anchor: &serde_json::Value) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "| robot | u(x, v) ns: jointgen C | CasADi C | jointgen C / CasADi | (a6, Bd)(x) ns: jointgen C | CasADi C | jointgen C / CasADi | independent step ns (C) |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+    for name in names {
+        let (o, a) = (&c[name.as_str()], &anchor[name.as_str()]);
+        let (ou, au) = (num(o, &["control_ns", "median"]), num(a, &["u_ns_median"]));
+        let (oa, aa) = (num(o, &["a6_bd_ns", "median"]), num(a, &["a6Bd_ns_median"]));
+        let _ = writeln!(
+            t,
+            "| {name} | {} | {} | {} | {} | {} | {} | {} |",
+            cell(ou),
+            cell(au),
+            ratio(ou, au),
+            cell(oa),
+            cell(aa),
+            ratio(oa, aa),
+            cell(num(o, &["step_ns", "median"])),
+        );
+    }
+    t
+}
+
+/// The portable build (no target-cpu) beside this one.
+fn portable_beside_native(
+    names: &[String],
+    portable: &serde_json::Value,
+    native: &serde_json::Value,
+) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "| robot | control (6) ns: portable | native | portable / native | independent step ns: portable | native |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|");
+    for name in names {
+        let (p, n) = (&portable[name.as_str()], &native[name.as_str()]);
+        let (pu, nu) = (num(p, &["control_ns"]), num(n, &["control_ns"]));
+        let _ = writeln!(
+            t,
+            "| {name} | {} | {} | {} | {} | {} |",
+            cell(pu),
+            cell(nu),
+            ratio(pu, nu),
+            cell(num(p, &["independent_step_ns"])),
+            cell(num(n, &["independent_step_ns"])),
         );
     }
     t

@@ -19,8 +19,11 @@ use std::process::ExitCode;
 use jointgen_generated::robots;
 use jointgen_generated::simulation::{self, Options, SimError, plot, table};
 
-const USAGE: &str = "usage: simulate ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N]
-       simulate --table DIR [--robots NAME,NAME] [--update FILE.md]";
+const USAGE: &str = "usage: simulate ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N] [--f32]
+       simulate --table DIR [--robots NAME,NAME] [--update FILE.md] [--f32]
+
+--f32: run the robots' f32 controllers (generated/src/single); with --table,
+       the table of every run in f64 beside f32";
 
 enum Command {
     Run {
@@ -28,11 +31,13 @@ enum Command {
         scenario: PathBuf,
         plot: Option<PathBuf>,
         substeps: Option<usize>,
+        single: bool,
     },
     Table {
         dir: PathBuf,
         update: Option<PathBuf>,
         robots: Option<Vec<String>>,
+        single: bool,
     },
 }
 
@@ -43,11 +48,13 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
     let mut table = None;
     let mut update = None;
     let mut only = None;
+    let mut single = false;
     let mut it = args.into_iter();
     while let Some(a) = it.next() {
         let mut value = |flag: &str| it.next().ok_or_else(|| format!("{flag} needs a value"));
         match a.as_str() {
             "--plot" => plot = Some(PathBuf::from(value("--plot")?)),
+            "--f32" => single = true,
             "--table" => table = Some(PathBuf::from(value("--table")?)),
             "--update" => update = Some(PathBuf::from(value("--update")?)),
             "--robots" => {
@@ -76,6 +83,7 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
             dir,
             update,
             robots: only,
+            single,
         }),
         (Some(_), _) => Err("--table takes a directory, --robots and --update only".into()),
         (None, [robot, scenario]) if update.is_none() && only.is_none() => Ok(Command::Run {
@@ -83,6 +91,7 @@ fn parse(args: Vec<String>) -> Result<Command, String> {
             scenario: PathBuf::from(scenario),
             plot,
             substeps,
+            single,
         }),
         _ => Err("expected ROBOT SCENARIO.toml, or --table DIR".into()),
     }
@@ -115,10 +124,12 @@ fn main() -> ExitCode {
             scenario,
             plot: plot_path,
             substeps,
+            single,
         } => {
             let options = Options {
                 substeps,
                 trace: plot_path.is_some(),
+                single,
             };
             let report = match simulation::simulate_file(&robot, &scenario, options) {
                 Ok(r) => r,
@@ -145,6 +156,7 @@ fn main() -> ExitCode {
             dir,
             update,
             robots: only,
+            single,
         } => {
             let mut reports = match table::run_tree(&dir) {
                 Ok(r) => r,
@@ -153,7 +165,22 @@ fn main() -> ExitCode {
             if let Some(only) = &only {
                 reports.retain(|r| only.contains(&r.robot));
             }
-            let text = table::markdown(&reports);
+            let text = if single {
+                let options = Options {
+                    single: true,
+                    ..Options::default()
+                };
+                let mut f32_reports = match table::run_tree_with(&dir, &options) {
+                    Ok(r) => r,
+                    Err(e) => return fail(&e),
+                };
+                if let Some(only) = &only {
+                    f32_reports.retain(|r| only.contains(&r.robot));
+                }
+                table::f32_markdown(&reports, &f32_reports)
+            } else {
+                table::markdown(&reports)
+            };
             match update {
                 None => {
                     let _ = write!(std::io::stdout(), "{text}");

@@ -26,6 +26,7 @@
 //! first measurement. The errors e = r(t) - q(t) are taken at every RK4
 //! sub-step. Nothing here models the controllers: it only calls generated code.
 
+use std::boxed::Box;
 use std::string::{String, ToString};
 use std::vec::Vec;
 use std::{format, vec};
@@ -40,6 +41,7 @@ use crate::runtime::{Measurements, StateEstimator};
 
 use super::noise::Gaussian;
 use super::scenario::Fitted;
+use super::single::SingleParts;
 use super::{ControllerKind, ControllerRun, Integration, Metrics, Trace};
 
 /// Largest `h * lambda` the step rule allows, with lambda the fastest rate
@@ -417,15 +419,36 @@ fn plant_period<const N: usize, R: RobotModel<N>>(
     Ok(())
 }
 
+/// A tracking law (6)+(8), f64 or an f32 module's behind the f64 interface.
+type Tracking<const N: usize> =
+    dyn Fn(&State<N>, &jointgen_runtime::Reference<N>) -> Result<SVector<f64, N>, Error>;
+
 /// One closed-loop run of `kind` from `x0`; `None` when `R` does not
-/// generate that variant.
+/// generate that variant. With `single`, the controllers of the robot's
+/// f32 module run instead of the f64 ones (`None` where the f32 module
+/// leaves the function out).
 pub fn run_controller<const N: usize, R: RobotModel<N>>(
     fitted: &Fitted<N>,
     x0: &State<N>,
     integ: &Integration,
     kind: ControllerKind,
     keep_trace: bool,
+    single: Option<&SingleParts<N>>,
 ) -> Option<ControllerRun> {
+    let f64_tracking = |x: &State<N>, r: &jointgen_runtime::Reference<N>| R::tracking_control(x, r);
+    let tracking: &Tracking<N> = match single {
+        None => &f64_tracking,
+        Some(s) => match kind {
+            ControllerKind::ExactLinearization => s.tracking.as_deref()?,
+            _ => &f64_tracking,
+        },
+    };
+    let sampled = |variant: Variant| -> Option<Box<dyn IndependentController<N>>> {
+        match single {
+            None => Some(Box::new(R::controller(variant)?)),
+            Some(s) => (s.controller)(variant),
+        }
+    };
     // before the start the drive held the equilibrium command m / G
     let u_rest =
         x0.m.component_div(&SVector::<f64, N>::from(fitted.params.gain));
@@ -442,9 +465,9 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
             Law::Estimated(StateEstimator::<N, R>::new(start, u0, ESTIMATOR_STEPS))
         }
         ControllerKind::ExactLinearization => Law::Exact,
-        ControllerKind::Independent => Law::Sampled(R::controller(Variant::Independent)?),
+        ControllerKind::Independent => Law::Sampled(sampled(Variant::Independent)?),
         ControllerKind::ReverseLinearization => {
-            Law::Sampled(R::controller(Variant::ReverseLinearization)?)
+            Law::Sampled(sampled(Variant::ReverseLinearization)?)
         }
     };
     let ts = integ.sample_time;
@@ -459,6 +482,12 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
         trace.r.push(r.iter().copied().collect());
         trace.q.push(x.q.iter().copied().collect());
         trace.u.push(u.to_vec());
+        trace.x.push(
+            [&x.q, &x.qd, &x.p, &x.pd, &x.m]
+                .iter()
+                .flat_map(|v| v.iter().copied())
+                .collect(),
+        );
     };
     stats.add_error(&(reference(&fitted.moves, 0.0).r[0] - x.q));
     let mut u_prev = u_rest;
@@ -475,14 +504,14 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
             // the command acts from t_k + DELAY: control the state predicted
             // to then (u(k-1) acting meanwhile) against the reference then
             Law::Exact => predict::<N, R>(&x, &u_prev, R::DELAY, predict_steps)
-                .and_then(|xp| R::tracking_control(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
+                .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
                 .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))),
             Law::Estimated(e) if lost => e.predict_only().map(|_| u_prev),
             Law::Estimated(e) => {
                 let y = measure_all::<N>(fitted, &x, &mut noise);
                 e.step(&y)
                     .and_then(|xe| predict::<N, R>(&xe, &u_prev, R::DELAY, predict_steps))
-                    .and_then(|xp| R::tracking_control(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
+                    .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
                     .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i])))
             }
             Law::Sampled(c) if lost => c.lost_cycle().map(|()| u_prev),

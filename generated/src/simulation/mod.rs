@@ -18,6 +18,7 @@ pub mod closed_loop;
 pub mod noise;
 pub mod plot;
 pub mod scenario;
+pub mod single;
 pub mod table;
 
 use std::fmt;
@@ -177,6 +178,8 @@ pub struct Trace {
     pub q: Vec<Vec<f64>>,
     /// u(k) per joint (the last entry repeats the last command).
     pub u: Vec<Vec<f64>>,
+    /// The plant's state x(t_k) = (q, q', p, p', m), stacked by kind.
+    pub x: Vec<Vec<f64>>,
 }
 
 /// One controller's run.
@@ -308,6 +311,9 @@ pub struct Options {
     pub substeps: Option<usize>,
     /// Keep the signals for plotting.
     pub trace: bool,
+    /// Run the robot's f32 controllers (`crate::single`) instead of the
+    /// f64 ones (the plant stays f64).
+    pub single: bool,
 }
 
 struct Visit<'a> {
@@ -339,6 +345,16 @@ impl RobotVisitor for Visit<'_> {
         let integration = closed_loop::integration::<N, R>(&fitted, self.options.substeps)
             .map_err(|e| setup(std::format!("the plant fails along the reference: {e}")))?;
         let x0 = closed_loop::initial_state::<N, R>(&fitted).map_err(setup)?;
+        let single = if self.options.single {
+            Some(single::parts::<N>(R::NAME).ok_or_else(|| {
+                setup(std::format!(
+                    "no f32 module of `{}` in crate::single",
+                    R::NAME
+                ))
+            })?)
+        } else {
+            None
+        };
         let mut runs: Vec<ControllerRun> = ControllerKind::ALL
             .iter()
             .filter_map(|&kind| {
@@ -348,6 +364,7 @@ impl RobotVisitor for Visit<'_> {
                     &integration,
                     kind,
                     self.options.trace,
+                    single.as_ref(),
                 )
             })
             .collect();
@@ -361,8 +378,14 @@ impl RobotVisitor for Visit<'_> {
             ideal.link_resolution = [0.0; N];
             ideal.motor_resolution = [0.0; N];
             for run in &mut runs {
-                let clean =
-                    closed_loop::run_controller::<N, R>(&ideal, &x0, &integration, run.kind, false);
+                let clean = closed_loop::run_controller::<N, R>(
+                    &ideal,
+                    &x0,
+                    &integration,
+                    run.kind,
+                    false,
+                    single.as_ref(),
+                );
                 let per_joint = clean.map(|c| command_noise_rms(&run.commands, &c.commands));
                 run.metrics.u_noise_rms = per_joint
                     .as_ref()

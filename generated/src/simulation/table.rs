@@ -69,10 +69,56 @@ pub fn scenario_files(dir: &Path) -> Result<Vec<(String, PathBuf)>, SimError> {
 
 /// Run every scenario of the tree (no traces).
 pub fn run_tree(dir: &Path) -> Result<Vec<Report>, SimError> {
+    run_tree_with(dir, &Options::default())
+}
+
+/// Run every scenario of the tree with `options`.
+pub fn run_tree_with(dir: &Path, options: &Options) -> Result<Vec<Report>, SimError> {
     scenario_files(dir)?
         .iter()
-        .map(|(robot, path)| simulate_file(robot, path, Options::default()))
+        .map(|(robot, path)| simulate_file(robot, path, *options))
         .collect()
+}
+
+/// The f32 table: every run of `f64` beside the same run with the f32
+/// controllers (`f32`, the same scenarios in the same order): max error,
+/// peak |u|, and whether it diverged.
+pub fn f32_markdown(f64: &[Report], f32: &[Report]) -> String {
+    let mut s = String::new();
+    s += "| robot | scenario | controller | max error f64 | max error f32 | f32 / f64 | peak \\|u\\| f64 | peak \\|u\\| f32 | diverged (f32) |\n";
+    s += "|---|---|---|---:|---:|---:|---:|---:|---|\n";
+    for (a, b) in f64.iter().zip(f32) {
+        for run in &a.runs {
+            let Some(other) = b.runs.iter().find(|r| r.kind == run.kind) else {
+                s += &format!(
+                    "| {} | {} | {} | {} | not in the f32 module | - | - | - | - |\n",
+                    a.robot,
+                    a.scenario,
+                    run.kind.label(),
+                    sci(run.metrics.max_error)
+                );
+                continue;
+            };
+            let (m, o) = (&run.metrics, &other.metrics);
+            let peak = |m: &super::Metrics| m.peak_u.iter().copied().fold(0.0, f64::max);
+            let diverged = match o.diverged_at {
+                Some(t) => format!("at {t:.3} s"),
+                None => "no".to_string(),
+            };
+            s += &format!(
+                "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {diverged} |\n",
+                a.robot,
+                a.scenario,
+                run.kind.label(),
+                sci(m.max_error),
+                sci(o.max_error),
+                ratio_text(o.max_error / m.max_error),
+                peak(m),
+                peak(o),
+            );
+        }
+    }
+    s
 }
 
 fn sci(x: f64) -> String {

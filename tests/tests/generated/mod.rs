@@ -1,5 +1,7 @@
-//! The checked-in generated tree: fresh, right, allocation-free.
+//! The checked-in generated tree: fresh, right, allocation-free, and its f32
+//! forms close to it.
 
 mod allocation;
 mod fresh;
 mod reference;
+mod single;

@@ -250,6 +250,7 @@ pub fn module(
     };
     let mut ctx = tera::Context::new();
     ctx.insert("f64", &(float == Float::F64));
+    ctx.insert("scalar", float.as_str());
     ctx.insert("marker_doc", &marker_doc.to_string());
     ctx.insert("type_name", &type_name(&robot.name));
     ctx.insert("consts", &scalar(consts)?);
