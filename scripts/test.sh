@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # The whole test suite, as CI runs it (README: "Run the tests").
-# Needs only the Rust toolchain of rust-toolchain.toml; installs nothing else.
+# Needs the Rust toolchain of rust-toolchain.toml and gcc (the C backend's
+# tests compile the generated C; .ci/run installs it where it is missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 export CARGO_TERM_COLOR=never
 export INSTA_UPDATE=no       # snapshots are compared, never written, under CI
 export CI="${CI:-1}"
+
+command -v gcc > /dev/null 2>&1 || { echo "gcc is needed (the C backend's tests)" >&2; exit 1; }
 
 echo "== format and lints"
 cargo fmt --all -- --check

@@ -229,3 +229,78 @@ fn tune_with_changed_plants() {
         assert!(r.stdout.is_empty());
     }
 }
+
+#[test]
+fn generate_lang_c_writes_a_header_and_a_source_into_a_folder() {
+    let r = robot("planar2");
+    // -o is required and names a folder
+    let no_out = jointgen(&["generate", "--lang", "c", &r]);
+    assert_eq!(no_out.code, 2, "{}", no_out.stderr);
+    assert!(no_out.stderr.contains("-o DIR"), "{}", no_out.stderr);
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_lang_c");
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = dir.with_extension("txt");
+    std::fs::write(&file, "x").unwrap();
+    let on_file = jointgen(&["generate", "--lang", "c", &r, "-o", file.to_str().unwrap()]);
+    assert_eq!(on_file.code, 2, "{}", on_file.stderr);
+    let ok = jointgen(&["generate", "--lang", "c", &r, "-o", dir.to_str().unwrap()]);
+    assert_eq!(ok.code, 0, "{}", ok.stderr);
+    let header = std::fs::read_to_string(dir.join("planar2.h")).unwrap();
+    let source = std::fs::read_to_string(dir.join("planar2.c")).unwrap();
+    for contract in [
+        "#define PLANAR2_N 2",
+        "#define PLANAR2_OK 0",
+        "#define PLANAR2_NON_FINITE_INPUT 1",
+        "#define PLANAR2_NON_FINITE_RESULT 2",
+        "#define PLANAR2_SINGULAR_MASS_MATRIX 3",
+        "#define PLANAR2_NOT_OFFERED 4",
+        "int planar2_control(const double x[5 * PLANAR2_N], const double v[PLANAR2_N], double u[PLANAR2_N]);",
+        "int planar2_dynamics(const double q[PLANAR2_N], const double qd[PLANAR2_N], double M[PLANAR2_N * PLANAR2_N], double h[PLANAR2_N]);",
+        "int planar2_a6_bd(const double x[5 * PLANAR2_N], double a6[PLANAR2_N], double Bd[PLANAR2_N * PLANAR2_N]);",
+        "int planar2_controller_step(planar2_controller *c,",
+    ] {
+        assert!(header.contains(contract), "planar2.h lacks `{contract}`");
+    }
+    assert!(source.contains("#include \"planar2.h\""));
+    for include in source.lines().filter(|l| l.starts_with("#include <")) {
+        assert!(
+            ["#include <math.h>"].contains(&include),
+            "only <math.h> besides the header's <stdint.h> and <stddef.h>: {include}"
+        );
+    }
+    // bad input writes nothing
+    let bad = tests_dir().join("data/bad/emit_float.toml");
+    let empty = dir.join("bad");
+    let b = jointgen(&[
+        "generate",
+        "--lang",
+        "c",
+        bad.to_str().unwrap(),
+        "-o",
+        empty.to_str().unwrap(),
+    ]);
+    assert_eq!(b.code, 1, "{}", b.stderr);
+    assert!(b.stderr.contains("emit.float"), "{}", b.stderr);
+    assert!(!empty.exists(), "nothing is written for bad input");
+}
+
+#[test]
+fn generate_float_f32_emits_a_single_precision_module() {
+    let out = jointgen(&["generate", "--float", "f32", &robot("planar2")]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("# Single precision"));
+    assert!(out.stdout.contains("use jointgen_runtime::single::"));
+    let code_f64: Vec<&str> = out
+        .stdout
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//") && l.contains("f64"))
+        .collect();
+    assert!(
+        code_f64.is_empty(),
+        "f64 in the f32 module's code: {code_f64:?}"
+    );
+    assert!(
+        out.stdout
+            .contains("Regenerate: jointgen generate --float f32")
+    );
+}

@@ -263,12 +263,7 @@ pub fn program(
         .enumerate()
         .peekable();
     let mut pending_guards: Vec<&Guard> = guards.iter().collect();
-    let order: Vec<usize> = if std::env::var("JOINTGEN_SCHEDULE").is_ok() {
-        depth_first(nodes, outputs, &live)
-    } else {
-        (0..live.len()).collect()
-    };
-    for &i in &order {
+    for i in 0..live.len() {
         if !live[i] {
             continue;
         }
@@ -455,37 +450,6 @@ fn rust_value(
             quote!(mul_sub(#x, #y, #c))
         }
     })
-}
-
-/// The live nodes in depth-first post-order from the outputs (each
-/// output's cone right before it, operands before their users, children in
-/// operand order): values are used soon after they are made.
-fn depth_first(nodes: &[Node], outputs: &[Id], live: &[bool]) -> Vec<usize> {
-    let mut seen = vec![false; live.len()];
-    let mut order = Vec::with_capacity(live.len());
-    let mut stack: Vec<(usize, bool)> = Vec::new();
-    for o in outputs.iter().rev() {
-        stack.push((o.index(), false));
-    }
-    // the outputs are visited in order: the stack holds them reversed
-    while let Some((i, expanded)) = stack.pop() {
-        if expanded {
-            order.push(i);
-            continue;
-        }
-        if seen[i] {
-            continue;
-        }
-        seen[i] = true;
-        stack.push((i, true));
-        let kids: Vec<Id> = nodes[i].children().collect();
-        for c in kids.iter().rev() {
-            if !seen[c.index()] {
-                stack.push((c.index(), false));
-            }
-        }
-    }
-    order
 }
 
 /// For each argument whose sin and cos are both live: the indices of its

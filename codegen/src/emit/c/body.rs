@@ -1,6 +1,7 @@
 //! A [`Program`] written as C99: one `const` declaration per instruction,
-//! `sin` and `cos` of a sincos pair as two calls (gcc merges them into one
-//! `sincos` where the C library has it), products fused in the program as
+//! sin and cos of a sincos pair by the module's `jg_sincos` (f64; f32: two
+//! `<math.h>` calls, which gcc merges into one `sincosf` where the C
+//! library has it), products fused in the program as
 //! `x * y + c` (contracted to an FMA where the compiler is allowed to:
 //! gnu mode with `-march=native`, never under `-std=c99`), guards as an
 //! early `return`.
@@ -42,9 +43,18 @@ pub(super) fn c_body(
             }
             Instr::SinCos { sin, cos, arg } => {
                 let a = operand(arg)?;
-                let (s, c) = (float.call("sin"), float.call("cos"));
-                let _ = writeln!(out, "    const {ty} t{sin} = {s}({a});");
-                let _ = writeln!(out, "    const {ty} t{cos} = {c}({a});");
+                match float {
+                    // the module's own sincos (one reduction, inlined)
+                    Float::F64 => {
+                        let _ = writeln!(out, "    {ty} t{sin}, t{cos};");
+                        let _ = writeln!(out, "    jg_sincos({a}, &t{sin}, &t{cos});");
+                    }
+                    Float::F32 => {
+                        let (s, c) = (float.call("sin"), float.call("cos"));
+                        let _ = writeln!(out, "    const {ty} t{sin} = {s}({a});");
+                        let _ = writeln!(out, "    const {ty} t{cos} = {c}({a});");
+                    }
+                }
             }
             Instr::Let { temp, value } => {
                 let v = c_value(value, &operand, float)?;
