@@ -420,6 +420,81 @@ impl RobotVisitor for Agree {
     }
 }
 
+/// The f32 C module against the f64 Rust module at the same states: codes
+/// equal, values within `F32_C_TOLERANCE` norm-wise (absolute floor 1).
+struct AgreeF32 {
+    dir: PathBuf,
+}
+
+/// The f32 C modules' agreement with f64: the generator offers a function
+/// in f32 within 1e-4 per output at its own scale (emit::precision); the
+/// norm-wise measure with an absolute floor of 1 is looser per entry and
+/// tighter for small outputs, so it is held to the same 1e-4.
+const F32_C_TOLERANCE: f64 = 1e-4;
+
+impl RobotVisitor for AgreeF32 {
+    type Output = Vec<String>;
+
+    fn visit<const N: usize, R: RobotModel<N>>(self) -> Vec<String> {
+        let exe = harness(R::NAME, &self.dir, Float::F32, &[]);
+        let cases: Vec<Case> = cases::<N, R>()
+            .into_iter()
+            .filter(|c| !c.command.starts_with("plant"))
+            .collect();
+        let script: String = cases.iter().map(|c| format!("{}\n", c.command)).collect();
+        let got = run(&exe, &script);
+        let mut failures = Vec::new();
+        let mut worst = 0.0f64;
+        for (case, (rc, vals)) in cases.iter().zip(&got) {
+            let head = case.command.split(' ').next().unwrap_or("");
+            match &case.want {
+                Ok(want) if *rc == 0 => {
+                    let ratio = normwise_ratio(vals, want, F32_C_TOLERANCE);
+                    worst = worst.max(ratio);
+                    if ratio > 1.0 {
+                        failures.push(format!(
+                            "{} f32 {head}: {ratio:.2} x the f32 tolerance",
+                            R::NAME
+                        ));
+                    }
+                }
+                Ok(_) => failures.push(format!("{} f32 {head}: C returned {rc}", R::NAME)),
+                Err(code) if rc != code => failures.push(format!(
+                    "{} f32 {head}: C returned {rc}, Rust error code {code}",
+                    R::NAME
+                )),
+                Err(_) => {}
+            }
+        }
+        eprintln!(
+            "{}: f32 C against f64 Rust, worst error / 1e-4 {worst:.3}",
+            R::NAME
+        );
+        failures
+    }
+}
+
+#[test]
+fn f32_c_modules_compile_warnings_clean_and_stay_within_the_f32_bound() {
+    let failures: Vec<String> = std::thread::scope(|s| {
+        let handles: Vec<_> = ROBOTS
+            .iter()
+            .map(|&name| {
+                s.spawn(move || {
+                    let dir = out_dir(&format!("f32/{name}"));
+                    write_c(name, &dir, Float::F32);
+                    robots::dispatch(name, AgreeF32 { dir }).unwrap_or_else(|| panic!("no {name}"))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
 fn out_dir(what: &str) -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("c_backend/{what}"))
 }
