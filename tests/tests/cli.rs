@@ -304,3 +304,21 @@ fn generate_float_f32_emits_a_single_precision_module() {
             .contains("Regenerate: jointgen generate --float f32")
     );
 }
+
+#[test]
+fn builder_float_f32_writes_the_f32_module() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("builder_f32");
+    let _ = std::fs::remove_dir_all(&dir);
+    let outputs = jointgen::Builder::new()
+        .robot(robot("planar2"))
+        .out_dir(&dir)
+        .rerun_if_changed(false)
+        .float(jointgen::emit::Float::F32)
+        .generate()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(outputs.len(), 1);
+    let text = std::fs::read_to_string(&outputs[0].file).unwrap();
+    assert!(text.contains("# Single precision"));
+    assert!(text.contains("use jointgen_runtime::single::"));
+    assert!(text.contains("impl IndependentController<N, f32> for Controller"));
+}

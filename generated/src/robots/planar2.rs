@@ -53,7 +53,7 @@ pub const SAMPLE_TIME: f64 = 0.001;
 /// u(k) reaches the drive this long after y(k) was sampled.
 pub const DELAY: f64 = 0.001;
 
-/// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
+/// |u| bounds of the drives (infinite where the description gives none).
 pub const VOLTAGE_LIMIT: [f64; N] = [45.0, 10.0];
 
 /// Whether each joint is measured on the motor side (y = p).

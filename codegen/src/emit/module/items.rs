@@ -257,7 +257,7 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
         /// The computation delay (s) the design was checked for (`[design] delay`):
         /// u(k) reaches the drive this long after y(k) was sampled.
         pub const DELAY: f64 = #delay;
-        /// |u| bounds of the drives (`f64::INFINITY` where the description gives none).
+        /// |u| bounds of the drives (infinite where the description gives none).
         pub const VOLTAGE_LIMIT: [f64; N] = [#(#limits),*];
         /// Whether each joint is measured on the motor side (y = p).
         pub const MEASURED_MOTOR: [bool; N] = [#(#motor),*];
