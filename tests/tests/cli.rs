@@ -322,3 +322,44 @@ fn builder_float_f32_writes_the_f32_module() {
     assert!(text.contains("use jointgen_runtime::single::"));
     assert!(text.contains("impl IndependentController<N, f32> for Controller"));
 }
+
+#[test]
+fn an_f32_module_leaves_out_what_measured_unfit_and_says_why() {
+    // micro: millimetre links and gram masses; its terms lose ~1.6e-2 in f32
+    let micro = tests_dir().join("data/unusual/micro.toml");
+    let path = micro.to_str().unwrap();
+    let out = jointgen(&["generate", "--float", "f32", path]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("`terms` is left out of the f32 module"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stdout.contains("- `terms`: "),
+        "the module docs give the figure"
+    );
+    assert!(out.stdout.contains("left out (use the f64 module for it)"));
+    assert!(!out.stdout.contains("pub fn terms("));
+    assert!(out.stdout.contains("pub fn control("));
+    // the f64 module keeps it
+    let f64 = jointgen(&["generate", path]);
+    assert!(f64.stdout.contains("pub fn terms("));
+    // the C f32 module leaves out the same function
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_micro_f32");
+    let c = jointgen(&[
+        "generate",
+        "--lang",
+        "c",
+        "--float",
+        "f32",
+        path,
+        "-o",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(c.code, 0, "{}", c.stderr);
+    let header = std::fs::read_to_string(dir.join("micro.h")).unwrap();
+    assert!(header.contains("micro_terms: left out"), "{header}");
+    assert!(!header.contains("int micro_terms("));
+    assert!(header.contains("int micro_control("));
+}

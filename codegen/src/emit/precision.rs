@@ -25,6 +25,10 @@ use crate::sym::Graph;
 /// (+-10 %, two orders of magnitude further).
 pub const F32_FIT_TOLERANCE: f64 = 1e-4;
 
+/// A part whose largest magnitude is below this fraction of the
+/// function's largest part is zero up to f64 rounding (see [`f32_error`]).
+pub const ZERO_PART: f64 = 1e-12;
+
 /// States of the measurement pool.
 pub const F32_POOL: usize = 64;
 
@@ -218,7 +222,9 @@ pub const F32_SCALE_FLOOR: f64 = 1e-2;
 /// part's largest; the worst output. Per output rather than per call, so
 /// that a wrist's a6 is judged at its own scale beside a shoulder's; the
 /// floor keeps an entry that is zero up to rounding (a torque about a
-/// vertical axis) from being judged at the scale of its rounding noise.
+/// vertical axis) from being judged at the scale of its rounding noise, and a
+/// whole part that is zero up to rounding ([`ZERO_PART`]) is judged at the
+/// function's largest part's scale.
 /// Calls where f64 fails a guard or gives a non-finite result are
 /// skipped; an f32 call that fails where f64 succeeds counts as infinite.
 pub fn f32_error(program: &Program, pool: &[Vec<f64>], parts: &[usize]) -> f64 {
@@ -240,25 +246,39 @@ pub fn f32_error(program: &Program, pool: &[Vec<f64>], parts: &[usize]) -> f64 {
             scale[j] = scale[j].max(b.abs());
         }
     }
-    let mut worst = 0.0f64;
+    let mut bounds = Vec::new();
     let mut at = 0;
     for &len in parts
         .iter()
         .chain(std::iter::once(&k.saturating_sub(parts.iter().sum())))
     {
         let end = (at + len).min(k);
-        let part_scale = scale[at..end].iter().fold(0.0f64, |m, &x| m.max(x));
-        for j in at..end {
-            let s = scale[j].max(F32_SCALE_FLOOR * part_scale);
+        bounds.push((at, end));
+        at = end;
+    }
+    let part_scale = |&(a, b): &(usize, usize)| scale[a..b].iter().fold(0.0f64, |m, &x| m.max(x));
+    let function_scale = bounds.iter().map(part_scale).fold(0.0f64, f64::max);
+    let mut worst = 0.0f64;
+    for range in &bounds {
+        // a part that is zero up to f64 rounding beside the function's
+        // other parts (h of an arm whose joints gravity cannot load and
+        // whose Coriolis terms cancel) is judged at the largest part's scale
+        let own = part_scale(range);
+        let part = if own < ZERO_PART * function_scale {
+            function_scale
+        } else {
+            own
+        };
+        for j in range.0..range.1 {
+            let s = scale[j].max(F32_SCALE_FLOOR * part);
             worst = worst.max(if s > 0.0 { diff[j] / s } else { diff[j] });
         }
-        at = end;
     }
     worst
 }
 
 /// The measurement pool for a graph of the exact-linearization model: the
-/// anchor's state distribution (docs/c-backend.md: per joint q ~ U(-1.5,
+/// anchor's state distribution (docs/firmware.md: per joint q ~ U(-1.5,
 /// 1.5), q' ~ U(-1, 1), p = q + U(-0.01, 0.01), p' ~ U(-1, 1), m ~ U(-10,
 /// 10), v ~ U(-5, 5)), the reference r = q + U(-0.01, 0.01) with
 /// derivatives ~ U(-1, 1), from the anchor's LCG; values by variable index

@@ -269,7 +269,7 @@ pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
                 "emit.float",
                 format!(
                     "`{}` is left out of the f32 module: its f32 result differs from f64 by \
-                     {e:.1e} (normwise relative, worst of {} states; at most {:e} is offered)",
+                     {e:.1e} (relative per output, worst of {} states; at most {:e} is offered)",
                     m.function,
                     emit::precision::F32_POOL,
                     emit::precision::F32_FIT_TOLERANCE

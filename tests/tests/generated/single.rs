@@ -9,7 +9,7 @@
 //! independent controller tracks every shipped scenario within 10 % (plus
 //! 1e-4 rad) of the f64 one's max error and diverges where f64 does.
 
-use jointgen::emit::precision::{F32_FIT_TOLERANCE, F32_SCALE_FLOOR};
+use jointgen::emit::precision::{F32_FIT_TOLERANCE, F32_SCALE_FLOOR, ZERO_PART};
 use jointgen_generated::simulation::{self, ControllerKind, Options, table};
 use jointgen_runtime::{State, single};
 use jointgen_tests::{read_json, reference_path, state, workspace_dir};
@@ -68,6 +68,10 @@ fn error(pairs: &[Pair]) -> f64 {
     let Some((first, _)) = pairs.first() else {
         return 0.0;
     };
+    let function_scale = pairs
+        .iter()
+        .flat_map(|(a, _)| a.iter().flatten())
+        .fold(0.0f64, |m, x| m.max(x.abs()));
     let mut worst = 0.0f64;
     for (p, part) in first.iter().enumerate() {
         let k = part.len();
@@ -78,7 +82,13 @@ fn error(pairs: &[Pair]) -> f64 {
                 scale[j] = scale[j].max(a[p][j].abs());
             }
         }
-        let part_scale = scale.iter().copied().fold(0.0, f64::max);
+        let own = scale.iter().copied().fold(0.0, f64::max);
+        // a part zero up to rounding is judged at the largest part's scale
+        let part_scale = if own < ZERO_PART * function_scale {
+            function_scale
+        } else {
+            own
+        };
         for j in 0..k {
             let s = scale[j].max(F32_SCALE_FLOOR * part_scale);
             worst = worst.max(if s > 0.0 { diff[j] / s } else { diff[j] });
