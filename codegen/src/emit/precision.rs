@@ -25,6 +25,14 @@ use crate::sym::Graph;
 /// (+-10 %, two orders of magnitude further).
 pub const F32_FIT_TOLERANCE: f64 = 1e-4;
 
+/// Whether an f32 module offers `function`, whose measured error is
+/// `error` ([`f32_error`]): within [`F32_FIT_TOLERANCE`], and `gravity`
+/// always (the controller's reset needs it; a sum of products without
+/// cancellation to speak of). The Rust and the C emitter both ask here.
+pub fn offered_in_f32(function: &str, error: f64) -> bool {
+    error <= F32_FIT_TOLERANCE || function == "gravity"
+}
+
 /// A part whose largest magnitude is below this fraction of the
 /// function's largest part is zero up to f64 rounding (see [`f32_error`]).
 pub const ZERO_PART: f64 = 1e-12;

@@ -358,12 +358,7 @@ fn main() {
 /// and `ops_u`.
 fn side_by_side(names: &[String], ours: &serde_json::Value, anchor: &serde_json::Value) -> String {
     use std::fmt::Write;
-    let num = |v: &serde_json::Value, k: &str| v.get(k).and_then(serde_json::Value::as_f64);
-    let cell = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.1}"));
-    let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
-        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}x", a / b),
-        _ => "-".to_string(),
-    };
+    let get = |v: &serde_json::Value, k: &str| num(v, &[k]);
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -373,20 +368,20 @@ fn side_by_side(names: &[String], ours: &serde_json::Value, anchor: &serde_json:
     for name in names {
         let o = &ours[name.as_str()];
         let a = anchor.get(name.as_str()).cloned().unwrap_or_default();
-        let (ou, au) = (num(o, "control_ns"), num(&a, "u_ns_median"));
-        let (oa, aa) = (num(o, "a6_ns"), num(&a, "a6Bd_ns_median"));
+        let (ou, au) = (get(o, "control_ns"), get(&a, "u_ns_median"));
+        let (oa, aa) = (get(o, "a6_ns"), get(&a, "a6Bd_ns_median"));
         let _ = writeln!(
             t,
             "| {name} | {} / {} | {} | {} | {} | {} | {} | {} | {} |",
-            num(o, "ops_control").map_or("-".into(), |x| format!("{x:.0}")),
-            num(&a, "ops_u").map_or("-".into(), |x| format!("{x:.0}")),
+            get(o, "ops_control").map_or("-".into(), |x| format!("{x:.0}")),
+            get(&a, "ops_u").map_or("-".into(), |x| format!("{x:.0}")),
             cell(ou),
             cell(au),
             ratio(ou, au),
             cell(oa),
             cell(aa),
             ratio(oa, aa),
-            cell(num(o, "independent_step_ns")),
+            cell(get(o, "independent_step_ns")),
         );
     }
     t

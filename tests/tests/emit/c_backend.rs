@@ -368,6 +368,8 @@ impl RobotVisitor for Agree {
                             R::NAME
                         ));
                     }
+                    // the harness pre-fills 1234.5 (exact in binary, printed
+                    // with 17 digits): anything else was written
                     if vals.iter().any(|&v| v != 1234.5) {
                         failures.push(format!("{} {head}: outputs written on error", R::NAME));
                     }

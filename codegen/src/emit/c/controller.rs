@@ -19,10 +19,9 @@ use crate::error::{Error, Result};
 pub(super) struct Controller {
     /// The `static const` tables.
     pub tables: String,
-    /// Static helpers (the variants' steps), defined before `functions`.
+    /// Static helpers (the variants' steps), defined before the public
+    /// controller functions of `source.c.tera`.
     pub helpers: Vec<CFunction>,
-    /// The public functions.
-    pub functions: Vec<CFunction>,
     /// Whether the reverse-linearization variant is offered.
     pub reverse_offered: bool,
     /// Whether the design compensates a computation delay.
@@ -423,7 +422,6 @@ pub(super) fn controller(ctx: &mut Ctx, prep: &Prepared) -> Result<Controller> {
     Ok(Controller {
         tables,
         helpers,
-        functions: Vec::new(),
         reverse_offered,
         delayed,
     })

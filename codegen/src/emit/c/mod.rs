@@ -118,17 +118,17 @@ impl Ctx {
         format!("{}{what}", self.upper)
     }
 
-    /// A graph function: declarations of the used inputs, the finite check,
-    /// the straight-line program, the finite check of the outputs, then the
-    /// copy into the output arrays.
+    /// A graph function: the finite check of the inputs (read in place,
+    /// `x[3]`), the straight-line program, the finite check of the outputs,
+    /// then the copy into the output arrays. In f32, `None` for a function
+    /// the measurement leaves out (`emit::precision`).
     fn graph_fn(&mut self, g: &Graph, spec: &GraphSpec<'_>) -> Result<Option<CFunction>> {
-        if let Some(pool) = &self.pool
-            && spec.name != "gravity"
-        {
-            let prog = program(g, &spec.outputs, spec.guards, 0)?;
+        let base = self.labels.len();
+        let prog = program(g, &spec.outputs, spec.guards, base)?;
+        if let Some(pool) = &self.pool {
             let parts: Vec<usize> = spec.out_arrays.iter().map(|(_, len)| *len).collect();
             let e = precision::f32_error(&prog, pool, &parts);
-            if e > precision::F32_FIT_TOLERANCE {
+            if !precision::offered_in_f32(spec.name, e) {
                 self.left_out.push(format!(
                     "{}{}: left out, its f32 result differs from f64 by {e:.1e}",
                     self.prefix, spec.name
@@ -136,10 +136,8 @@ impl Ctx {
                 return Ok(None);
             }
         }
-        let base = self.labels.len();
         self.labels
             .extend(g.labels().iter().map(|(_, t)| t.clone()));
-        let prog = program(g, &spec.outputs, spec.guards, base)?;
         let bind = |v: u32| spec.bindings.get(g.var_name(v)).cloned();
         let singular = self.code("SINGULAR_MASS_MATRIX");
         let (stmts, outs) = c_body(&prog, &bind, &self.labels, &singular, self.float)?;
@@ -165,7 +163,6 @@ impl Ctx {
             );
         }
         let _ = writeln!(b, "    {{");
-        // inputs are read through their array expressions directly
         b.push_str(&stmts);
         for (k, o) in outs.iter().enumerate() {
             let _ = writeln!(b, "    out[{k}] = {o};");
@@ -227,10 +224,9 @@ pub fn c_module(
         left_out: Vec::new(),
         pool: (float == Float::F32).then(|| precision::pool(&prep.elin.graph, n)),
     };
-    let mut functions = graph_functions(&mut ctx, robot, prep)?;
+    let functions = graph_functions(&mut ctx, robot, prep)?;
     let left_out = std::mem::take(&mut ctx.left_out);
     let ctrl = controller::controller(&mut ctx, prep)?;
-    functions.extend(ctrl.functions);
     let u = ctx.upper.clone();
     let ty = ctx.ty();
     let joints: Vec<String> = robot.joints.iter().map(|j| c_string(&j.name)).collect();

@@ -16,7 +16,7 @@ use crate::dynamics::ldl::Ldl;
 use crate::dynamics::plant::{JOINT_PARAMS, Plant};
 use crate::emit::code::{Body, Guard, program, straight_line};
 use crate::emit::names::{ident, quoted};
-use crate::emit::precision::{self, F32_FIT_TOLERANCE};
+use crate::emit::precision;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use crate::sym::{Graph, Id, Node};
@@ -487,7 +487,7 @@ fn gravity_fn(prep: &Prepared) -> GraphFn<'static> {
 ///
 /// With `f32` (an f32 module), each function's program is measured in
 /// single precision first ([`crate::emit::precision`]); a function whose
-/// error exceeds [`F32_FIT_TOLERANCE`] is left out, `gravity` never (the
+/// error exceeds [`precision::F32_FIT_TOLERANCE`] is left out, `gravity` never (the
 /// controller's reset needs it; it has no cancellation to speak of).
 pub(super) fn exact_linearization_functions(
     robot: &Robot,
@@ -529,7 +529,7 @@ pub(super) fn exact_linearization_functions(
                 })
                 .collect();
             let error = precision::f32_error(&prog, pool, &parts);
-            let offered = error <= F32_FIT_TOLERANCE || spec.name == "gravity";
+            let offered = precision::offered_in_f32(spec.name, error);
             list.push(F32Measurement {
                 function: spec.name.into(),
                 error: Some(error),
