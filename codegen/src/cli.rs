@@ -20,6 +20,7 @@ use crate::frontend::{
 };
 use crate::pipeline::{self, GenerateOptions};
 use crate::robot::{self, JointKind, Robot};
+use crate::timings;
 
 /// jointgen: build-time symbolic control synthesis for robots with elastic joints.
 #[derive(Debug, Parser)]
@@ -39,6 +40,9 @@ enum Command {
         /// Print JSON instead of the readable report.
         #[arg(long)]
         json: bool,
+        /// Print the wall-clock time of each pipeline phase on stderr.
+        #[arg(long)]
+        timings: bool,
     },
     /// Evaluate the derived quantities at the states of a JSON file.
     Eval {
@@ -71,6 +75,9 @@ enum Command {
         /// description's `[emit] float`, else f64).
         #[arg(long, value_enum)]
         float: Option<FloatArg>,
+        /// Print the wall-clock time of each pipeline phase on stderr.
+        #[arg(long)]
+        timings: bool,
     },
     /// Regenerate every module of a folder of descriptions and the index module.
     GenerateAll {
@@ -199,8 +206,21 @@ fn load(path: &Path, io: &mut Io) -> Result<Robot> {
 }
 
 fn run(command: Command, io: &mut Io) -> Result<()> {
+    let timed = matches!(
+        command,
+        Command::Check { timings: true, .. } | Command::Generate { timings: true, .. }
+    );
+    if !timed {
+        return dispatch(command, io);
+    }
+    let (result, figures) = timings::record(|| dispatch(command, io));
+    io.note(&figures.table());
+    result
+}
+
+fn dispatch(command: Command, io: &mut Io) -> Result<()> {
     match command {
-        Command::Check { robot, json } => check(&robot, json, io),
+        Command::Check { robot, json, .. } => check(&robot, json, io),
         Command::Eval { robot, state } => eval(&robot, &state, io),
         Command::Design { robot, json } => design(&robot, json, io),
         Command::Generate {
@@ -208,6 +228,7 @@ fn run(command: Command, io: &mut Io) -> Result<()> {
             output,
             lang,
             float,
+            ..
         } => {
             let float = float.map(Float::from);
             match lang {

@@ -75,6 +75,7 @@
 #![allow(clippy::needless_doctest_main)]
 
 pub mod builder;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod design;
 pub mod diagnostic;
@@ -85,6 +86,7 @@ pub mod frontend;
 pub mod pipeline;
 pub mod robot;
 pub mod sym;
+pub mod timings;
 
 pub use builder::Builder;
 pub use diagnostic::{Diagnostic, Diagnostics};

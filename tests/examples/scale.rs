@@ -6,9 +6,13 @@
 //!
 //! ```text
 //! cargo run --release -p jointgen-tests --example scale [N ...]
+//! cargo run --release -p jointgen-tests --example scale -- --write DIR N ...
 //! ```
 //!
-//! The figures are in docs/reliability.md ("Large robots").
+//! With `--write DIR` it times nothing and writes `DIR/chainN.toml` and
+//! `DIR/chainN.urdf` per N (3 N + 1 links), for `jointgen check --timings`.
+//! The figures are in docs/reliability.md ("Large robots") and
+//! docs/scale.md.
 
 use std::path::Path;
 use std::time::Instant;
@@ -18,10 +22,16 @@ use jointgen::robot::{self, MemFiles};
 use jointgen_tests::scale_tree;
 
 fn main() {
-    let mut ns: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut ns: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    if let Some(at) = args.iter().position(|a| a == "--write") {
+        let Some(dir) = args.get(at + 1) else {
+            eprintln!("--write needs a folder");
+            std::process::exit(2);
+        };
+        write_chains(Path::new(dir), &ns);
+        return;
+    }
     if ns.is_empty() {
         ns = vec![4, 8, 12, 16, 24, 32];
     }
@@ -59,5 +69,24 @@ fn main() {
             (Err(e), _) => eprintln!("n = {n}: design: {e}"),
             (_, Err(e)) => eprintln!("n = {n}: generate: {e}"),
         }
+    }
+}
+
+/// The descriptions of the chains, for the CLI.
+fn write_chains(dir: &Path, ns: &[usize]) {
+    let write = |file: &str, text: &str| {
+        if let Err(e) =
+            std::fs::create_dir_all(dir).and_then(|()| std::fs::write(dir.join(file), text))
+        {
+            eprintln!("{}: {e}", dir.join(file).display());
+            std::process::exit(1);
+        }
+    };
+    for &n in ns {
+        let name = format!("chain{n}");
+        let (toml, urdf) = scale_tree(&name, n, 3 * n + 1, true);
+        write(&format!("{name}.toml"), &toml);
+        write(&format!("{name}.urdf"), &urdf);
+        println!("{}", dir.join(format!("{name}.toml")).display());
     }
 }

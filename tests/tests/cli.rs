@@ -363,3 +363,54 @@ fn an_f32_module_leaves_out_what_measured_unfit_and_says_why() {
     assert!(!header.contains("int micro_terms("));
     assert!(header.contains("int micro_control("));
 }
+
+/// `--timings` (docs/scale.md): the phase table on stderr, stdout exactly
+/// what it is without the flag, and the phases add up to at most the total.
+#[test]
+fn timings_print_the_phase_table_on_stderr() {
+    let plain = jointgen(&["check", &robot("planar2"), "--json"]);
+    let timed = jointgen(&["check", &robot("planar2"), "--json", "--timings"]);
+    assert_eq!(timed.code, 0, "{}", timed.stderr);
+    assert_eq!(plain.stdout, timed.stdout, "--timings changed stdout");
+    let seconds = |r: &Run, phase: &str| -> f64 {
+        let line = r
+            .stderr
+            .lines()
+            .find(|l| l.starts_with(phase))
+            .unwrap_or_else(|| panic!("no `{phase}` row in:\n{}", r.stderr));
+        line[phase.len()..]
+            .split_whitespace()
+            .next()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("no seconds in `{line}`"))
+    };
+    let phases = [
+        "import",
+        "graph construction",
+        "jets",
+        "workspace facts",
+        "per-axis design",
+        "coupled check",
+        "emission",
+        "formatting",
+        "other",
+    ];
+    let sum: f64 = phases.iter().map(|p| seconds(&timed, p)).sum();
+    let total = seconds(&timed, "total");
+    // each row is rounded to 0.1 ms
+    assert!(sum <= total + 1e-3, "phases {sum} s > total {total} s");
+    assert!(seconds(&timed, "coupled check") > 0.0, "{}", timed.stderr);
+    assert!(seconds(&timed, "emission") < 1e-4, "check emits nothing");
+    let generated = jointgen(&["generate", &robot("spong1"), "--timings"]);
+    assert_eq!(generated.code, 0, "{}", generated.stderr);
+    assert!(
+        seconds(&generated, "formatting") > 0.0,
+        "{}",
+        generated.stderr
+    );
+    assert!(generated.stdout.starts_with("// @generated"));
+    assert!(
+        !plain.stderr.contains("timings"),
+        "no table without the flag"
+    );
+}

@@ -495,13 +495,21 @@ pub fn sampled_loop(phi: &Mat, gamma: &Mat, cy: &Mat, ctrls: &[SampledController
         let gk = gamma.block(0, j, nx, 1).mul(&cj.ke);
         m.set_block(0, offsets[j], &gk.scale(-1.0));
     }
+    // Le_i Cy_i Phi and Le_i Cy_i Gamma_j through Cy Phi and Cy Gamma
+    // (Cy selects one state per axis, so these products skip its zeros:
+    // O(n nx) instead of O(n nx^2), the same sums)
+    let cy_phi = cy.mul(phi);
+    let cy_gamma = cy.mul(gamma);
     for (i, ci) in ctrls.iter().enumerate() {
         let ne = ci.phi_e.rows();
         let p = Mat::identity(ne).sub(&ci.le.mul(&ci.ce));
-        let lcy = ci.le.mul(&cy.block(i, 0, 1, nx));
-        m.set_block(offsets[i], 0, &lcy.mul(phi));
+        m.set_block(offsets[i], 0, &ci.le.mul(&cy_phi.block(i, 0, 1, nx)));
         for (j, cj) in ctrls.iter().enumerate() {
-            let mut blk = lcy.mul(&gamma.block(0, j, nx, 1)).mul(&cj.ke).scale(-1.0);
+            let mut blk = ci
+                .le
+                .mul(&cy_gamma.block(i, j, 1, 1))
+                .mul(&cj.ke)
+                .scale(-1.0);
             if i == j {
                 blk = blk.add(&p.mul(&ci.phi_e.sub(&ci.gamma_e.mul(&ci.ke))));
             }

@@ -34,9 +34,9 @@
 //! controller variant at opt-level 3.
 
 use super::axis::{AxisModel, SampledController, sampled_loop};
-use super::dense::{Lu, Mat};
+use super::dense::{Lu, Mat, balance};
 use super::spectral;
-use super::zoh::expm;
+use super::zoh::{Kernels, expm_with};
 use crate::dynamics::WorkspaceFacts;
 use crate::robot::Measured;
 
@@ -165,19 +165,24 @@ pub struct SampledPlant {
 }
 
 impl SampledPlant {
-    /// ZOH of (A, B) at `sampling`.
+    /// ZOH of (A, B) at `sampling`, on the deterministic kernels.
     pub fn new(a: &Mat, b: &Mat, sampling: Sampling) -> SampledPlant {
+        SampledPlant::with_kernels(a, b, sampling, Kernels::Deterministic)
+    }
+
+    /// ZOH of (A, B) at `sampling` on the given kernels.
+    pub fn with_kernels(a: &Mat, b: &Mat, sampling: Sampling, k: Kernels) -> SampledPlant {
         let Sampling { ts, delay } = sampling;
         if delay <= 0.0 {
-            let (phi, gamma) = zoh_phi_gamma(a, b, ts);
+            let (phi, gamma) = zoh_phi_gamma_with(a, b, ts, k);
             return SampledPlant {
                 phi,
                 gamma,
                 gamma_held: None,
             };
         }
-        let (phi_late, gamma) = zoh_phi_gamma(a, b, ts - delay);
-        let (phi_early, gamma_early) = zoh_phi_gamma(a, b, delay);
+        let (phi_late, gamma) = zoh_phi_gamma_with(a, b, ts - delay, k);
+        let (phi_early, gamma_early) = zoh_phi_gamma_with(a, b, delay, k);
         SampledPlant {
             phi: phi_late.mul(&phi_early),
             gamma,
@@ -231,16 +236,26 @@ impl SampledPlant {
             })
             .collect();
         let mut m = Mat::zeros(at, at);
-        // x+ = Phi x + Gamma_1 u(k-1) + Gamma_0 u(k)
+        // x+ = Phi x + Gamma_1 u(k-1) + Gamma_0 u(k); u_j(k) reaches only
+        // controller j's block and u_j(k-1), so each entry gets one product
         let mut x_next = Mat::zeros(nx, at);
         x_next.set_block(0, 0, &self.phi);
         if let Some(held) = &self.gamma_held {
             x_next.set_block(0, nx, held);
         }
         for (j, row) in u_rows.iter().enumerate() {
-            x_next = x_next.add(&self.gamma.block(0, j, nx, 1).mul(row));
+            let ne = ctrls[j].phi_e.rows();
+            let cols = (offsets[j]..offsets[j] + ne).chain([nx + j]);
+            for c in cols {
+                let rc = row[(0, c)];
+                for r in 0..nx {
+                    x_next[(r, c)] += self.gamma[(r, j)] * rc;
+                }
+            }
         }
         m.set_block(0, 0, &x_next);
+        // Le_i Cy_i x+ through Cy x+ (Cy selects one state per axis)
+        let cy_next = cy.mul(&x_next);
         for (i, ci) in ctrls.iter().enumerate() {
             // the held input of the next period is this period's u_i
             m.set_block(nx + i, 0, &u_rows[i]);
@@ -259,21 +274,42 @@ impl SampledPlant {
                 predicted = predicted.add(&hold);
             }
             let p = Mat::identity(ne).sub(&ci.le.mul(&ci.ce));
-            let lcy = ci.le.mul(&cy.block(i, 0, 1, nx));
-            let rows = p.mul(&predicted).add(&lcy.mul(&x_next));
+            let rows = p
+                .mul(&predicted)
+                .add(&ci.le.mul(&cy_next.block(i, 0, 1, at)));
             m.set_block(offsets[i], 0, &rows);
         }
         m
     }
 }
 
-/// ZOH of (A, B) without the delta-operator block: (Phi, Gamma).
+/// ZOH of (A, B) without the delta-operator block: (Phi, Gamma), on the
+/// deterministic kernels.
 pub fn zoh_phi_gamma(a: &Mat, b: &Mat, ts: f64) -> (Mat, Mat) {
+    zoh_phi_gamma_with(a, b, ts, Kernels::Deterministic)
+}
+
+/// [`zoh_phi_gamma`] on the given kernels. On [`Kernels::Fast`] the block
+/// matrix is balanced first (`e^X = D e^(D^-1 X D) D^-1`, D a diagonal of
+/// powers of two, exact): the full model's `M^-1 K Ts` entries make the
+/// 1-norm of X far larger than its eigenvalues, and scaling and squaring
+/// costs one squaring per doubling of the norm. Balanced, the exponential
+/// is also more accurate on stiff models (docs/scale.md: 5e-15 against
+/// 5e-7 unbalanced on a 48 000 rad/s drive).
+pub fn zoh_phi_gamma_with(a: &Mat, b: &Mat, ts: f64, k: Kernels) -> (Mat, Mat) {
     let (n, m) = (a.rows(), b.cols());
     let mut big = Mat::zeros(n + m, n + m);
     big.set_block(0, 0, &a.scale(ts));
     big.set_block(0, n, &b.scale(ts));
-    let e = expm(&big);
+    let e = match k {
+        Kernels::Deterministic => expm_with(&big, k),
+        Kernels::Fast => {
+            let d = balance(&big);
+            let scaled = Mat::from_fn(n + m, n + m, |i, j| big[(i, j)] * d[j] / d[i]);
+            let e = expm_with(&scaled, k);
+            Mat::from_fn(n + m, n + m, |i, j| e[(i, j)] * d[i] / d[j])
+        }
+    };
     (e.block(0, 0, n, n), e.block(0, n, n, m))
 }
 
@@ -286,28 +322,57 @@ pub fn sample_radius(
     ctrls: &[SampledController],
     sampling: Sampling,
 ) -> Option<f64> {
-    let (a, b, cy) = linearised_model(mass, gravity_stiffness, damping, drives)?;
-    let plant = SampledPlant::new(&a, &b, sampling);
-    spectral::spectral_radius(&plant.closed_loop(&cy, ctrls))
+    sample_radii_of_variants(mass, gravity_stiffness, damping, drives, &[ctrls], sampling)
+        .pop()
+        .flatten()
 }
 
-/// The spectral radius at every sample, in sample order. The samples are
-/// independent, so they are spread over the available cores in contiguous
-/// chunks; each radius is computed by the same sequential code whatever the
-/// thread count, and the caller reduces them in sample order, so the result
-/// does not depend on it.
+/// The spectral radius of every variant's sampled closed loop at one
+/// sample: the sampled plant (the exponential, most of the cost besides the
+/// eigenvalues) is computed once for all of them, on the fast kernels (the
+/// radii come from faer's eigenvalues, CPU-dependent in their last bits
+/// already; docs/design.md, "Determinism").
+pub fn sample_radii_of_variants(
+    mass: &[Vec<f64>],
+    gravity_stiffness: &[Vec<f64>],
+    damping: &[Vec<f64>],
+    drives: &[JointDrive],
+    variants: &[&[SampledController]],
+    sampling: Sampling,
+) -> Vec<Option<f64>> {
+    let Some((a, b, cy)) = linearised_model(mass, gravity_stiffness, damping, drives) else {
+        return vec![None; variants.len()];
+    };
+    let plant = SampledPlant::with_kernels(&a, &b, sampling, Kernels::Fast);
+    variants
+        .iter()
+        .map(|ctrls| spectral::spectral_radius(&plant.closed_loop(&cy, ctrls)))
+        .collect()
+}
+
+/// The spectral radius of every variant at every sample: `[sample][variant]`.
+/// The samples are independent, so they are spread over the available
+/// cores in contiguous chunks; each radius is computed by the same
+/// sequential code whatever the thread count, and the caller reduces them
+/// in sample order, so the result does not depend on it.
 fn sample_radii(
     facts: &WorkspaceFacts,
     drives: &[JointDrive],
-    ctrls: &[SampledController],
+    variants: &[&[SampledController]],
     sampling: Sampling,
-) -> Vec<Option<f64>> {
+) -> Vec<Vec<Option<f64>>> {
     let count = facts.mass_matrices.len();
-    let one = |s: usize| -> Option<f64> {
-        let mass = facts.mass_matrices.get(s)?;
-        let kg = facts.gravity_stiffness.get(s)?;
-        let dv = facts.velocity_damping.get(s)?;
-        sample_radius(mass, kg, dv, drives, ctrls, sampling)
+    let one = |s: usize| -> Vec<Option<f64>> {
+        match (
+            facts.mass_matrices.get(s),
+            facts.gravity_stiffness.get(s),
+            facts.velocity_damping.get(s),
+        ) {
+            (Some(mass), Some(kg), Some(dv)) => {
+                sample_radii_of_variants(mass, kg, dv, drives, variants, sampling)
+            }
+            _ => vec![None; variants.len()],
+        }
     };
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
@@ -316,7 +381,7 @@ fn sample_radii(
         return (0..count).map(one).collect();
     }
     let chunk = count.div_ceil(threads);
-    let mut out = vec![None; count];
+    let mut out = vec![Vec::new(); count];
     std::thread::scope(|scope| {
         let one = &one;
         for (k, part) in out.chunks_mut(chunk).enumerate() {
@@ -328,6 +393,160 @@ fn sample_radii(
         }
     });
     out
+}
+
+/// Relative tolerance of [`same_feedback`] on Markov parameters (the
+/// largest difference over the largest parameter). The two variants'
+/// sampled control sequences agree to ~4e-13 of max |u| (docs/design.md,
+/// "Reverse linearization"); their Markov parameters, powers of F up to
+/// k = 15 spanning 1e5 .. 3e20, agree to 1e-8 at worst (measured on the
+/// 7-joint scale chain, 6e-12 on spong1): 1e-6 leaves that rounding two
+/// decades, and a different controller differs in its leading digits. A
+/// false "same" would still have to pass the radius test of
+/// [`coupled_check_variants`].
+pub const SAME_FEEDBACK_TOLERANCE: f64 = 1e-6;
+
+/// A sampled controller as a system from its measurement to its command:
+/// state `s = [xi^, u(k-1)]`, `s(k+1) = F s(k) + E y(k+1)`, `u(k) = H s(k)`
+/// ([`SampledPlant::closed_loop`]'s equations; without a delay `u(k-1)` is
+/// a state nothing reads).
+fn realization(c: &SampledController) -> (Mat, Mat, Mat) {
+    let ne = c.phi_e.rows();
+    let (kp, ku, now, held) = match &c.delay {
+        Some(d) => (&d.kp, d.ku, &d.gamma_now, Some(&d.gamma_held)),
+        None => (&c.ke, 0.0, &c.gamma_e, None),
+    };
+    let p = Mat::identity(ne).sub(&c.le.mul(&c.ce));
+    let mut h = Mat::zeros(1, ne + 1);
+    h.set_block(0, 0, &kp.scale(-1.0));
+    h[(0, ne)] = -ku;
+    let mut f = Mat::zeros(ne + 1, ne + 1);
+    f.set_block(0, 0, &p.mul(&c.phi_e));
+    if let Some(g) = held {
+        f.set_block(0, ne, &p.mul(g));
+    }
+    let mut input = Mat::zeros(ne + 1, 1);
+    input.set_block(0, 0, &p.mul(now));
+    input[(ne, 0)] = 1.0;
+    let f = f.add(&input.mul(&h));
+    let mut e = Mat::zeros(ne + 1, 1);
+    e.set_block(0, 0, &c.le);
+    (f, e, h)
+}
+
+/// True where two sets of per-axis controllers have the same transfer
+/// function y_i -> u_i on every axis: equal Markov parameters `H F^k E`, k =
+/// 0 .. 2 dim + 1, within [`SAME_FEEDBACK_TOLERANCE`] of their largest.
+///
+/// Why it matters: the closed loop of a plant with controllers has the
+/// eigenvalues of the loop closed with minimal realizations, plus the
+/// hidden (uncontrollable or unobservable) modes of each realization, which
+/// do not depend on the plant. Two realizations of one transfer function
+/// share the first part at every sample, so their coupled loops can differ
+/// only by a fixed set of hidden modes ([`coupled_check_variants`] uses
+/// this; the PI-observer and reverse-linearization variants are one
+/// controller, docs/design.md).
+pub fn same_feedback(a: &[SampledController], b: &[SampledController]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    for (ca, cb) in a.iter().zip(b) {
+        let (fa, ea, ha) = realization(ca);
+        let (fb, eb, hb) = realization(cb);
+        let count = 2 * fa.rows().max(fb.rows()) + 2;
+        let (mut xa, mut xb) = (ea, eb);
+        let (mut scale, mut diff) = (0.0f64, 0.0f64);
+        for _ in 0..count {
+            let (ma, mb) = (ha.mul(&xa)[(0, 0)], hb.mul(&xb)[(0, 0)]);
+            scale = scale.max(ma.abs());
+            diff = diff.max((ma - mb).abs());
+            xa = fa.mul(&xa);
+            xb = fb.mul(&xb);
+        }
+        if !(scale.is_finite() && diff <= SAME_FEEDBACK_TOLERANCE * scale) {
+            return false;
+        }
+    }
+    true
+}
+
+/// Relative tolerance on the spectral radius of [`coupled_check_variants`]:
+/// two realizations of the same controllers give the same radius up to the
+/// rounding of two eigenvalue computations (~1e-13 measured on spong1); a
+/// hidden mode that matters moves it by far more.
+pub const SAME_RADIUS_TOLERANCE: f64 = 1e-9;
+
+/// The coupled check of the independent controllers and, where every axis
+/// has one, of the reverse-linearization controllers: (independent,
+/// reverse).
+///
+/// Where the two are the same controller on every axis
+/// ([`same_feedback`]), their loops differ at most by hidden modes that do
+/// not depend on the sample: rho_ind(s) = max(rho_c(s), h_ind) and
+/// rho_rev(s) = max(rho_c(s), h_rev). Then if the reverse loop's radius at
+/// the independent loop's worst sample s* equals rho_ind(s*), it is the
+/// reverse loop's largest radius too (h_rev <= rho_rev(s*) = max_s
+/// rho_ind(s) >= max_s rho_c(s)), and s* is where it occurs: one sample
+/// instead of every sample (half the check's cost). Otherwise, and where
+/// the controllers differ, the reverse loop is evaluated at every sample
+/// (both variants in one pass where possible).
+pub fn coupled_check_variants(
+    facts: &WorkspaceFacts,
+    drives: &[JointDrive],
+    independent: Option<(&[SampledController], &[f64])>,
+    reverse: Option<&[SampledController]>,
+    sampling: Sampling,
+) -> (Option<CoupledResult>, Option<CoupledResult>) {
+    if let (Some((ind, variances)), Some(rev)) = (independent, reverse)
+        && same_feedback(ind, rev)
+    {
+        let ind_result = coupled_check(facts, drives, ind, sampling, variances);
+        let shared = ind_result.as_ref().and_then(|r| {
+            let _coupled = crate::timings::span(crate::timings::Phase::CoupledCheck);
+            let s = r.worst_index;
+            let at = sample_radius(
+                facts.mass_matrices.get(s)?,
+                facts.gravity_stiffness.get(s)?,
+                facts.velocity_damping.get(s)?,
+                drives,
+                rev,
+                sampling,
+            )?;
+            let same = (at - r.spectral_radius).abs() <= SAME_RADIUS_TOLERANCE * r.spectral_radius;
+            same.then(|| CoupledResult {
+                spectral_radius: at,
+                u_noise_rms: None,
+                ..r.clone()
+            })
+        });
+        let rev_result = shared.or_else(|| coupled_check(facts, drives, rev, sampling, &[]));
+        return (ind_result, rev_result);
+    }
+    let mut variants = Vec::new();
+    if let Some((ctrls, variances)) = independent {
+        variants.push(LoopVariant { ctrls, variances });
+    }
+    if let Some(ctrls) = reverse {
+        variants.push(LoopVariant {
+            ctrls,
+            variances: &[],
+        });
+    }
+    let mut results = coupled_checks(facts, drives, &variants, sampling).into_iter();
+    let ind_result = independent.and_then(|_| results.next().flatten());
+    let rev_result = reverse.and_then(|_| results.next().flatten());
+    (ind_result, rev_result)
+}
+
+/// One controller variant of [`coupled_checks`]: a controller per axis and
+/// the noise variance of every axis's measured position (0: ideal; empty:
+/// no command-noise evaluation).
+#[derive(Clone, Copy, Debug)]
+pub struct LoopVariant<'a> {
+    /// The sampled controllers, joint order.
+    pub ctrls: &'a [SampledController],
+    /// The measured positions' noise variances.
+    pub variances: &'a [f64],
 }
 
 /// The coupled check over all samples; `None` without samples or when a
@@ -342,9 +561,43 @@ pub fn coupled_check(
     sampling: Sampling,
     variances: &[f64],
 ) -> Option<CoupledResult> {
-    let radii = sample_radii(facts, drives, ctrls, sampling);
+    coupled_checks(facts, drives, &[LoopVariant { ctrls, variances }], sampling)
+        .pop()
+        .flatten()
+}
+
+/// [`coupled_check`] of several controller variants on the same plant:
+/// every sample's sampled plant is computed once for all of them.
+pub fn coupled_checks(
+    facts: &WorkspaceFacts,
+    drives: &[JointDrive],
+    variants: &[LoopVariant<'_>],
+    sampling: Sampling,
+) -> Vec<Option<CoupledResult>> {
+    let _coupled = crate::timings::span(crate::timings::Phase::CoupledCheck);
+    let ctrls: Vec<&[SampledController]> = variants.iter().map(|v| v.ctrls).collect();
+    let radii = sample_radii(facts, drives, &ctrls, sampling);
+    variants
+        .iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let column = radii.iter().map(|at| at.get(k).copied().flatten());
+            variant_result(facts, drives, v, sampling, column)
+        })
+        .collect()
+}
+
+/// One variant's result from its radius at every sample.
+fn variant_result(
+    facts: &WorkspaceFacts,
+    drives: &[JointDrive],
+    variant: &LoopVariant<'_>,
+    sampling: Sampling,
+    radii: impl Iterator<Item = Option<f64>>,
+) -> Option<CoupledResult> {
+    let LoopVariant { ctrls, variances } = *variant;
     let mut worst: Option<(f64, usize)> = None;
-    for (s, r) in radii.into_iter().enumerate() {
+    for (s, r) in radii.enumerate() {
         let r = r?;
         if worst.is_none_or(|(w, _)| r > w) {
             worst = Some((r, s));

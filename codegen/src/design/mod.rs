@@ -71,8 +71,10 @@ pub use checks::{
     reverse_linearization_condition, structural_ranks, transfer_normal_rank,
 };
 pub use coupled::{
-    CoupledResult, JointDrive, SampledPlant, Sampling, coupled_check, linearised_model,
-    mass_matrix_check, sample_radius, zoh_phi_gamma,
+    CoupledResult, JointDrive, LoopVariant, SAME_FEEDBACK_TOLERANCE, SAME_RADIUS_TOLERANCE,
+    SampledPlant, Sampling, coupled_check, coupled_check_variants, coupled_checks,
+    linearised_model, mass_matrix_check, same_feedback, sample_radii_of_variants, sample_radius,
+    zoh_phi_gamma, zoh_phi_gamma_with,
 };
 pub use dense::{Lu, Mat, balance};
 pub use estimator::{EstimatorGain, EstimatorNoise, estimator_gain, filter_riccati};
@@ -93,7 +95,7 @@ pub use tune::{
     AxisAlone, AxisTuning, Experiment, PlantVariant, Shape, StartReport, TUNE_MAX_POLE_TS, Tuning,
     VariantRadius, plant_variants, tune, tune_robust, variant_flags,
 };
-pub use zoh::{Zoh, expm, zoh};
+pub use zoh::{Kernels, Zoh, expm, expm_with, zoh};
 
 use self::gains::{axis_gains, axis_report};
 use self::rows::{
@@ -126,6 +128,7 @@ pub const MAX_POLE_TS: f64 = FRAC_PI_2;
 /// is not physical); failed design conditions are rows of
 /// [`Design::checks`], and [`Design::fatal`] turns them into an error.
 pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
+    let _design = crate::timings::span(crate::timings::Phase::AxisDesign);
     let file = robot.description.clone();
     let ts = robot.design.sample_time;
     let Resolved {
@@ -300,9 +303,24 @@ fn coupled_rows(
         fatal,
         detail,
     };
+    let complete = |c: &Option<Vec<SampledController>>| {
+        c.as_ref()
+            .is_some_and(|c| c.len() == robot.dof() && !facts.mass_matrices.is_empty())
+    };
+    let reverse: Option<Vec<SampledController>> = outcomes.iter().map(reverse_controller).collect();
+    let (independent_result, reverse_result) = coupled_check_variants(
+        facts,
+        &drives,
+        independent
+            .as_deref()
+            .filter(|_| complete(&independent))
+            .map(|c| (c, variances.as_slice())),
+        reverse.as_deref().filter(|_| complete(&reverse)),
+        sampling,
+    );
     match independent {
         Some(ctrls) if !facts.mass_matrices.is_empty() && ctrls.len() == robot.dof() => {
-            match coupled_check(facts, &drives, &ctrls, sampling, &variances) {
+            match independent_result {
                 Some(res) => {
                     let stable = res.spectral_radius < 1.0;
                     let detail = coupled_detail(&res, stable, &names, &hint());
@@ -345,12 +363,7 @@ fn coupled_rows(
         )),
     }
     // The reverse-linearization variant's coupled stability (informational).
-    let reverse: Option<Vec<SampledController>> = outcomes.iter().map(reverse_controller).collect();
-    if let Some(ctrls) = reverse
-        && ctrls.len() == robot.dof()
-        && !facts.mass_matrices.is_empty()
-        && let Some(res) = coupled_check(facts, &drives, &ctrls, sampling, &[])
-    {
+    if let Some(res) = reverse_result {
         let stable = res.spectral_radius < 1.0;
         checks.push(Check {
             axis: None,
@@ -478,3 +491,6 @@ fn reverse_controller(out: &AxisOutcome) -> Option<SampledController> {
         ke,
     })
 }
+
+#[cfg(test)]
+mod variants_tests;

@@ -1,5 +1,7 @@
-//! The faer side of the design stage: singular values, SVD, eigenvalues and
-//! generalized eigenvalues, always sequential (`Par::Seq`).
+//! The faer side of the design stage: singular values, SVD, eigenvalues,
+//! generalized eigenvalues and the blocked products and LU of the coupled
+//! check's exponentials ([`fast_mul`], [`fast_solve`]), always sequential
+//! (`Par::Seq`).
 //!
 //! Results from here decide rank tests and are reported (eig41, spectral
 //! radii, invariant zeros); they are never emitted as constants. faer picks
@@ -20,6 +22,34 @@ pub type C64 = faer::c64;
 
 fn to_faer(m: &Mat) -> FMat<f64> {
     FMat::from_fn(m.rows(), m.cols(), |i, j| m[(i, j)])
+}
+
+fn from_faer(m: faer::MatRef<'_, f64>) -> Mat {
+    Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)])
+}
+
+/// `a * b` by faer's blocked SIMD product: 10-20 times the speed of
+/// [`Mat::mul`] on the coupled check's 6n x 6n matrices (n >= 30), the last
+/// bits CPU-dependent.
+///
+/// # Panics
+/// On a dimension mismatch (a programming error).
+pub fn fast_mul(a: &Mat, b: &Mat) -> Mat {
+    assert_eq!(a.cols(), b.rows(), "dimension mismatch in fast_mul");
+    let lhs = faer::MatRef::from_row_major_slice(a.as_slice(), a.rows(), a.cols());
+    let rhs = faer::MatRef::from_row_major_slice(b.as_slice(), b.rows(), b.cols());
+    let mut out = FMat::<f64>::zeros(a.rows(), b.cols());
+    faer::linalg::matmul::matmul(out.as_mut(), faer::Accum::Replace, lhs, rhs, 1.0, Par::Seq);
+    from_faer(out.as_ref())
+}
+
+/// `x` with `a x = b` by faer's partially pivoted LU (sequential: the
+/// crate is built without its thread pool).
+pub fn fast_solve(a: &Mat, b: &Mat) -> Mat {
+    use faer::linalg::solvers::Solve;
+    let lu = faer::MatRef::from_row_major_slice(a.as_slice(), a.rows(), a.cols()).partial_piv_lu();
+    let rhs = faer::MatRef::from_row_major_slice(b.as_slice(), b.rows(), b.cols());
+    from_faer(lu.solve(rhs).as_ref())
 }
 
 /// Eigenvalues of a real square matrix; `None` if the QR iteration failed

@@ -5,7 +5,8 @@
 //! J. Matrix Anal. Appl. 26 (2005), Algorithm 2.3: Padé degree 3, 5, 7, 9 or
 //! 13 chosen from the 1-norm with the theta_m of Table 2.3, scaling by 2^-s
 //! only for degree 13. It runs on the deterministic kernels of
-//! [`dense`](super::dense).
+//! [`dense`](super::dense); [`expm_with`] can run it on faer's
+//! ([`Kernels::Fast`]) where the result only feeds eigenvalues.
 //!
 //! [`zoh`] returns Phi = e^{A Ts}, Gamma = int_0^Ts e^{A s} ds B and the
 //! delta-operator matrix (Phi - I)/Ts = A int_0^Ts e^{A s} ds / Ts, all
@@ -14,6 +15,37 @@
 //! from a matrix close to I.
 
 use super::dense::{Lu, Mat};
+use super::spectral;
+
+/// The matrix kernels an exponential runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernels {
+    /// [`dense`](super::dense)'s fixed-order loops: the same bits on every
+    /// CPU. Everything emitted is computed this way.
+    Deterministic,
+    /// faer's blocked products and LU ([`spectral::fast_mul`],
+    /// [`spectral::fast_solve`]): 10-20 times faster on the coupled check's
+    /// 6n x 6n matrices, the last bits CPU-dependent. Only for results that
+    /// go through faer's eigenvalues anyway (the coupled check's radii).
+    Fast,
+}
+
+impl Kernels {
+    fn mul(self, a: &Mat, b: &Mat) -> Mat {
+        match self {
+            Kernels::Deterministic => a.mul(b),
+            Kernels::Fast => spectral::fast_mul(a, b),
+        }
+    }
+
+    /// (V - U) R = (V + U); V - U is well conditioned for ||A|| <= theta_m.
+    fn pade_solve(self, u: &Mat, v: &Mat) -> Mat {
+        match self {
+            Kernels::Deterministic => Lu::new(&v.sub(u)).solve(&v.add(u)),
+            Kernels::Fast => spectral::fast_solve(&v.sub(u), &v.add(u)),
+        }
+    }
+}
 
 // The theta_m of Higham (2005), Table 2.3, as printed.
 #[allow(clippy::excessive_precision)]
@@ -72,11 +104,20 @@ fn lin(terms: &[(f64, &Mat)], n: usize) -> Mat {
     out
 }
 
-/// e^A by scaling and squaring with Padé approximants (Higham 2005).
+/// e^A by scaling and squaring with Padé approximants (Higham 2005), on the
+/// deterministic kernels.
 ///
 /// # Panics
 /// When `a` is not square.
 pub fn expm(a: &Mat) -> Mat {
+    expm_with(a, Kernels::Deterministic)
+}
+
+/// [`expm`] on the given kernels.
+///
+/// # Panics
+/// When `a` is not square.
+pub fn expm_with(a: &Mat, k: Kernels) -> Mat {
     let n = a.rows();
     assert_eq!(n, a.cols(), "expm of a non-square matrix");
     let norm = a.norm1();
@@ -87,26 +128,26 @@ pub fn expm(a: &Mat) -> Mat {
         return Mat::from_fn(n, n, |_, _| f64::NAN);
     }
     let id = Mat::identity(n);
-    let a2 = a.mul(a);
+    let a2 = k.mul(a, a);
     for &(m, theta) in &THETA {
         if norm <= theta {
             let b = pade_coefficients(m);
             // Powers A^0, A^2, A^4, ...
             let mut pows = vec![id.clone(), a2.clone()];
             while pows.len() <= m / 2 {
-                let next = pows[pows.len() - 1].mul(&a2);
+                let next = k.mul(&pows[pows.len() - 1], &a2);
                 pows.push(next);
             }
             let mut u = Mat::zeros(n, n);
             let mut v = Mat::zeros(n, n);
-            for (k, p) in pows.iter().enumerate() {
-                if 2 * k < m {
-                    u = u.add(&p.scale(b[2 * k + 1]));
+            for (i, p) in pows.iter().enumerate() {
+                if 2 * i < m {
+                    u = u.add(&p.scale(b[2 * i + 1]));
                 }
-                v = v.add(&p.scale(b[2 * k]));
+                v = v.add(&p.scale(b[2 * i]));
             }
-            let u = a.mul(&u);
-            return pade_solve(&u, &v);
+            let u = k.mul(a, &u);
+            return k.pade_solve(&u, &v);
         }
     }
     // Degree 13 with scaling.
@@ -122,29 +163,27 @@ pub fn expm(a: &Mat) -> Mat {
     }
     let a1 = a.scale(f);
     let b = pade_coefficients(13);
-    let a2 = a1.mul(&a1);
-    let a4 = a2.mul(&a2);
-    let a6 = a4.mul(&a2);
-    let u_inner = a6.mul(&lin(&[(b[13], &a6), (b[11], &a4), (b[9], &a2)], n));
-    let u = a1.mul(&u_inner.add(&lin(
-        &[(b[7], &a6), (b[5], &a4), (b[3], &a2), (b[1], &id)],
-        n,
-    )));
-    let v_inner = a6.mul(&lin(&[(b[12], &a6), (b[10], &a4), (b[8], &a2)], n));
+    let a2 = k.mul(&a1, &a1);
+    let a4 = k.mul(&a2, &a2);
+    let a6 = k.mul(&a4, &a2);
+    let u_inner = k.mul(&a6, &lin(&[(b[13], &a6), (b[11], &a4), (b[9], &a2)], n));
+    let u = k.mul(
+        &a1,
+        &u_inner.add(&lin(
+            &[(b[7], &a6), (b[5], &a4), (b[3], &a2), (b[1], &id)],
+            n,
+        )),
+    );
+    let v_inner = k.mul(&a6, &lin(&[(b[12], &a6), (b[10], &a4), (b[8], &a2)], n));
     let v = v_inner.add(&lin(
         &[(b[6], &a6), (b[4], &a4), (b[2], &a2), (b[0], &id)],
         n,
     ));
-    let mut r = pade_solve(&u, &v);
+    let mut r = k.pade_solve(&u, &v);
     for _ in 0..s {
-        r = r.mul(&r);
+        r = k.mul(&r, &r);
     }
     r
-}
-
-fn pade_solve(u: &Mat, v: &Mat) -> Mat {
-    // (V - U) R = (V + U); V - U is well conditioned for ||A|| <= theta_m.
-    Lu::new(&v.sub(u)).solve(&v.add(u))
 }
 
 /// The ZOH model of `x' = A x + B u` at sample time Ts.

@@ -19,6 +19,7 @@ use crate::diagnostic::Diagnostic;
 use crate::error::{Error, Result};
 use crate::robot::{CoulombMode, Robot};
 use crate::sym::{Graph, Id};
+use crate::timings::{self, Phase};
 
 use super::crba::mass_matrix;
 use super::jets::{CoulombModel, JetRnea};
@@ -161,6 +162,7 @@ impl ExactLinearization {
 
     /// Build the graph from the canonical tree with the given friction model.
     pub fn from_tree(robot: &Robot, tree: &CanonicalTree, coulomb: CoulombModel) -> Self {
+        let graph_phase = timings::span(Phase::Graph);
         let n = tree.dof();
         let mut g = Graph::new();
         let vars = |g: &mut Graph, prefix: &str| -> Vec<Id> {
@@ -188,6 +190,8 @@ impl ExactLinearization {
         g.label("LDL^T factorisation of M(q)");
         let ldl = Ldl::factor(&mut g, &mm);
         let mut jets = JetRnea::new(&mut g, &st, &inputs.q, &inputs.qd, coulomb);
+        drop(graph_phase);
+        let _jets = timings::span(Phase::Jets);
         let Inputs { q, qd, p, pd, m, v } = inputs.clone();
 
         // K (a - b) per joint

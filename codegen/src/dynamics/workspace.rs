@@ -71,6 +71,7 @@ pub fn samples(robot: &Robot) -> Vec<Vec<f64>> {
 /// M(q), dh/dq and dh/dq' at rest at every workspace sample; an error naming
 /// the joints whose columns degenerate where M(q) is not positive definite.
 pub fn facts(robot: &Robot) -> Result<WorkspaceFacts> {
+    let _facts = crate::timings::span(crate::timings::Phase::WorkspaceFacts);
     let tree = CanonicalTree::new(robot);
     let n = tree.dof();
     let mut g = Graph::new();

@@ -24,6 +24,7 @@ use crate::emit::{self, AxisConstants, AxisLaw, CModule, Float, Module, Prepared
 use crate::error::{Error, Result};
 use crate::robot::{Measured, Robot};
 use crate::sym::Id;
+use crate::timings::{self, Phase};
 
 /// What `check` and `design` report: the workspace facts and the design.
 #[derive(Debug, Clone)]
@@ -210,10 +211,15 @@ fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
     if let Some(e) = design.fatal() {
         return Err(e);
     }
+    let jets = timings::span(Phase::Jets);
     let reference = elin.reference_inputs();
     let (tracking_v, tracking_u) = elin.tracking(&design.exact_linearization.k, &reference);
     let gravity = elin.gravity();
-    let plant = Plant::new(robot);
+    drop(jets);
+    let plant = {
+        let _graph = timings::span(Phase::Graph);
+        Plant::new(robot)
+    };
     let axes = axis_constants(robot, &design)?;
     let prepared = Prepared {
         elin,

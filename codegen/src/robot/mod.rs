@@ -130,6 +130,7 @@ impl Files for MemFiles {
 /// [`Error::Io`] when the description cannot be read; [`Error::Invalid`]
 /// with every problem found, located, when it (or its URDF) is invalid.
 pub fn load(description: &Path, files: &dyn Files) -> Result<Robot, Error> {
+    let _import = crate::timings::span(crate::timings::Phase::Import);
     let bytes = files.read(description).map_err(|source| Error::Io {
         path: description.to_path_buf(),
         source,
@@ -143,6 +144,7 @@ pub fn load(description: &Path, files: &dyn Files) -> Result<Robot, Error> {
 /// # Errors
 /// [`Error::Invalid`] with every problem found, located.
 pub fn parse(description: &Path, bytes: &[u8], files: &dyn Files) -> Result<Robot, Error> {
+    let _import = crate::timings::span(crate::timings::Phase::Import);
     let src = Source::decode(description, bytes).map_err(Error::invalid)?;
     let root = toml::de::DeTable::parse(&src.text).map_err(|e| {
         let offset = e.span().map(|s| s.start).unwrap_or(0);

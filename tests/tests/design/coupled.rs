@@ -243,3 +243,65 @@ fn one_joint_at_nominal_inertia_reproduces_the_axis_loop() {
     // separately): agreement to rounding of the eigenvalues.
     assert!((nominal - coupled).abs() < 1e-12, "{nominal} vs {coupled}");
 }
+
+/// The coupled check samples the full plant on faer's kernels with the
+/// block matrix balanced (`Kernels::Fast`); the deterministic kernels
+/// (unbalanced) are the reference. At every workspace sample of panda
+/// (delayed: both parts of the period) and of the 9-joint tree of 117
+/// links the two Phi and Gamma agree to 1e-10 of their largest entry
+/// (measured worst 1.9e-12, panda). The bound leaves room because the
+/// unbalanced reference loses digits with stiffness: on the bad corpus's
+/// 48 000 rad/s drive it is 4.9e-7 off a 60-digit mpmath exponential, the
+/// balanced one 5.4e-15 (docs/scale.md).
+#[test]
+fn fast_kernels_sample_the_full_plant_like_the_deterministic_ones() {
+    use jointgen::design::{JointDrive, Kernels, Sampling, linearised_model, zoh_phi_gamma_with};
+    use jointgen::robot::{self, FsFiles};
+    for path in ["robots/panda.toml", "tests/data/unusual/big_tree.toml"] {
+        let full = jointgen_tests::workspace_dir().join(path);
+        let robot = robot::load(&full, &FsFiles).unwrap_or_else(|e| panic!("{e}"));
+        let facts = jointgen::dynamics::workspace_facts(&robot).expect("facts");
+        let drives: Vec<JointDrive> = robot
+            .joints
+            .iter()
+            .map(|j| JointDrive {
+                k: j.drive.stiffness,
+                j: j.drive.motor_inertia,
+                d: j.drive.motor_damping,
+                t: j.drive.time_constant,
+                g: j.drive.gain,
+                measured: j.drive.measured,
+            })
+            .collect();
+        let sampling = Sampling {
+            ts: robot.design.sample_time,
+            delay: robot.design.delay,
+        };
+        let mut worst = 0.0f64;
+        for s in 0..facts.mass_matrices.len() {
+            let (a, b, _) = linearised_model(
+                &facts.mass_matrices[s],
+                &facts.gravity_stiffness[s],
+                &facts.velocity_damping[s],
+                &drives,
+            )
+            .expect("model");
+            let steps = [sampling.ts, sampling.ts - sampling.delay, sampling.delay];
+            for ts in steps.into_iter().filter(|t| *t > 0.0) {
+                let (p0, g0) = zoh_phi_gamma_with(&a, &b, ts, Kernels::Deterministic);
+                let (p1, g1) = zoh_phi_gamma_with(&a, &b, ts, Kernels::Fast);
+                for (x, y) in [(&p0, &p1), (&g0, &g1)] {
+                    let scale = x.as_slice().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    let diff = x
+                        .as_slice()
+                        .iter()
+                        .zip(y.as_slice())
+                        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    worst = worst.max(diff / scale);
+                }
+            }
+        }
+        eprintln!("{path}: fast vs deterministic ZOH, worst {worst:.1e} of the largest entry");
+        assert!(worst < 1e-10, "{path}: {worst:e}");
+    }
+}

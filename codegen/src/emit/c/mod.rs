@@ -213,6 +213,7 @@ pub fn c_module(
     regenerate: &str,
     float: Float,
 ) -> Result<CModule> {
+    let _emission = crate::timings::span(crate::timings::Phase::Emission);
     let n = robot.dof();
     let base = c_ident(&robot.name);
     let mut ctx = Ctx {
