@@ -8,6 +8,7 @@
 # (~0.1 s: most of spong1's figure).
 #
 #   bash scripts/compile-time.sh [ROBOT ...]     (default: every generated robot)
+#   bash scripts/compile-time.sh path/to/module.rs   (any generated module, e.g. romeo_small's)
 #   RUSTFLAGS="-C target-cpu=native" bash scripts/compile-time.sh panda
 set -euo pipefail
 export LC_ALL=C   # printf %.1f with a decimal point
@@ -41,6 +42,10 @@ if [ ${#robots[@]} -eq 0 ]; then
 fi
 for name in "${robots[@]}"; do
     module="$root/generated/src/robots/$name.rs"
+    if [[ "$name" == *.rs ]]; then
+        module="$(realpath "$name")"
+        name="$(basename "$name" .rs)"
+    fi
     [ -f "$module" ] || { echo "no generated module $module" >&2; exit 2; }
     printf '#![no_std]\n#[path = "%s"]\npub mod %s;\n' "$module" "$name" > "$crate/src/lib.rs"
     start=$(date +%s.%N)

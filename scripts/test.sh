@@ -23,6 +23,10 @@ echo "== no_std fixture: every generated module links without std"
 cp Cargo.lock tests/fixtures/nostd/Cargo.lock
 cargo build --manifest-path tests/fixtures/nostd/Cargo.toml --target-dir target/nostd
 
+echo "== a user's crate (own workspace, README's build.rs settings) generates panda in build.rs"
+cp Cargo.lock tests/fixtures/usercrate/Cargo.lock
+cargo test --manifest-path tests/fixtures/usercrate/Cargo.toml --target-dir target/usercrate
+
 echo "== fuzz targets (own workspace) type-check on stable"
 # `cargo fuzz run` needs nightly (docs/reliability.md); checking the targets
 # here keeps them compiling. libfuzzer-sys's build script compiles libFuzzer

@@ -11,6 +11,9 @@
 //!
 //! With `--write DIR` it times nothing and writes `DIR/chainN.toml` and
 //! `DIR/chainN.urdf` per N (3 N + 1 links), for `jointgen check --timings`.
+//! With `--eig DIM ...` it times the coupled check's eigenvalue step alone:
+//! `jointgen::design::spectral_radius` of a dense DIM x DIM matrix
+//! (entries uniform in [-1, 1], fixed seed), median of 5.
 //! The figures are in docs/reliability.md ("Large robots") and
 //! docs/scale.md.
 
@@ -24,6 +27,10 @@ use jointgen_tests::scale_tree;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut ns: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    if args.iter().any(|a| a == "--eig") {
+        eigenvalue_cost(&ns);
+        return;
+    }
     if let Some(at) = args.iter().position(|a| a == "--write") {
         let Some(dir) = args.get(at + 1) else {
             eprintln!("--write needs a folder");
@@ -88,5 +95,27 @@ fn write_chains(dir: &Path, ns: &[usize]) {
         write(&format!("{name}.toml"), &toml);
         write(&format!("{name}.urdf"), &urdf);
         println!("{}", dir.join(format!("{name}.toml")).display());
+    }
+}
+
+/// The time of one spectral radius of a dense matrix per size.
+fn eigenvalue_cost(dims: &[usize]) {
+    let mut rng = jointgen_tests::SplitMix64(7);
+    for &dim in dims {
+        let m = jointgen::design::Mat::from_fn(dim, dim, |_, _| 2.0 * rng.unit() - 1.0);
+        let mut times: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                let r = jointgen::design::spectral_radius(&m);
+                let dt = t.elapsed().as_secs_f64();
+                assert!(r.is_some(), "no eigenvalues at {dim}");
+                dt
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        println!(
+            "eigenvalues of {dim} x {dim}: median {:.3} s (5 runs, one thread)",
+            times[2]
+        );
     }
 }

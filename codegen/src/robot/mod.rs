@@ -14,6 +14,7 @@
 pub mod model;
 
 mod reduce;
+mod repair;
 mod schema;
 mod settings;
 mod source;
@@ -235,8 +236,11 @@ impl<'r, 's> Build<'r, 's> {
         let tree = self.tree(desc.tree, files);
         // Without a tree, checks that refer to it would only add noise.
         let tree_ok = tree.is_some();
-        let (tree, tree_loc) =
+        let (mut tree, tree_loc) =
             tree.unwrap_or_else(|| (Tree::default(), Loc::file(&self.description)));
+        if let Some(list) = &desc.repair_inertia {
+            repair::repair_inertias(&mut tree, list, &mut self.r.diags, &mut self.warnings);
+        }
         validate::physics(&tree, &mut self.r.diags);
         let topo = if tree_ok {
             validate::structure(&tree, &tree_loc, &mut self.r.diags)

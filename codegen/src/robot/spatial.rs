@@ -153,7 +153,16 @@ pub(crate) fn combine(bodies: &[Inertia]) -> Inertia {
 
 /// Eigenvalues of a symmetric 3x3 matrix, ascending (cyclic Jacobi).
 pub(crate) fn symmetric_eigenvalues(m: &Mat3) -> [f64; 3] {
+    let (mut e, _) = symmetric_eigen(m);
+    e.sort_by(f64::total_cmp);
+    e
+}
+
+/// Eigenvalues (unordered) and eigenvectors (the columns of V, `m = V
+/// diag(e) V^T`) of a symmetric 3x3 matrix, by cyclic Jacobi.
+pub(crate) fn symmetric_eigen(m: &Mat3) -> ([f64; 3], Mat3) {
     let mut a = *m;
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     for _sweep in 0..64 {
         let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
         let diag = a[0][0] * a[0][0] + a[1][1] * a[1][1] + a[2][2] * a[2][2];
@@ -179,11 +188,112 @@ pub(crate) fn symmetric_eigenvalues(m: &Mat3) -> [f64; 3] {
             let (rp, rq) = (a[p], a[q]);
             a[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
             a[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
+            // V <- V G
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
         }
     }
-    let mut e = [a[0][0], a[1][1], a[2][2]];
-    e.sort_by(f64::total_cmp);
-    e
+    ([a[0][0], a[1][1], a[2][2]], v)
+}
+
+/// The physically valid inertia tensor nearest to `i` (about the COM) in
+/// the Frobenius norm. An inertia is physical exactly when its principal
+/// moments obey the triangle inequalities `l_a <= l_b + l_c` (which imply
+/// `l >= 0`); that set of moments is permutation-invariant and convex, so
+/// the nearest tensor keeps the principal axes (von Neumann's trace
+/// inequality) and its moments are the Euclidean projection of `i`'s onto
+/// the set ([`nearest_physical_moments`]). A physical tensor comes back
+/// unchanged up to rounding.
+pub(crate) fn nearest_physical_inertia(i: &Mat3) -> Mat3 {
+    let (l, v) = symmetric_eigen(i);
+    let repaired = nearest_physical_moments(l);
+    let mut out = [[0.0; 3]; 3];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = (0..3).map(|k| v[r][k] * repaired[k] * v[c][k]).sum();
+        }
+    }
+    // exactly symmetric
+    for (r, c) in [(1, 0), (2, 0), (2, 1)] {
+        let m = 0.5 * (out[r][c] + out[c][r]);
+        out[r][c] = m;
+        out[c][r] = m;
+    }
+    out
+}
+
+/// The Euclidean projection of principal moments onto the physical set
+/// `{l : l_a <= l_b + l_c for every a}`. The set is the image of `s >= 0`
+/// under `l_k = s_1 + s_2 + s_3 - s_k` (s: the second moments of the mass
+/// along the principal axes), so the projection is a non-negative least
+/// squares problem in s with three unknowns, solved exactly over its eight
+/// active sets.
+pub(crate) fn nearest_physical_moments(l: [f64; 3]) -> [f64; 3] {
+    let physical = (0..3).all(|a| l[a] <= l[(a + 1) % 3] + l[(a + 2) % 3]);
+    if physical {
+        return l;
+    }
+    // column k of T (l = T s): ones except a 0 at k
+    let col = |k: usize| -> [f64; 3] { std::array::from_fn(|r| if r == k { 0.0 } else { 1.0 }) };
+    let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let mut best = ([0.0; 3], dot(&l, &l));
+    for mask in 1u32..8 {
+        let free: Vec<usize> = (0..3).filter(|k| mask & (1 << k) != 0).collect();
+        let cols: Vec<[f64; 3]> = free.iter().map(|&k| col(k)).collect();
+        // normal equations on the free columns (at most 3 x 3, well
+        // conditioned: T has eigenvalues 2, -1, -1)
+        let m = cols.len();
+        let mut a: Vec<Vec<f64>> = (0..m)
+            .map(|i| {
+                let mut row: Vec<f64> = (0..m).map(|j| dot(&cols[i], &cols[j])).collect();
+                row.push(dot(&cols[i], &l));
+                row
+            })
+            .collect();
+        let Some(s) = solve_small(&mut a) else {
+            continue;
+        };
+        if s.iter().any(|&x| x < 0.0) {
+            continue;
+        }
+        let fit: [f64; 3] = std::array::from_fn(|r| (0..m).map(|i| cols[i][r] * s[i]).sum::<f64>());
+        let d: [f64; 3] = std::array::from_fn(|r| fit[r] - l[r]);
+        let err = dot(&d, &d);
+        if err < best.1 {
+            best = (fit, err);
+        }
+    }
+    best.0
+}
+
+/// Gaussian elimination with partial pivoting on an augmented m x (m + 1)
+/// system; `None` if singular.
+fn solve_small(a: &mut [Vec<f64>]) -> Option<Vec<f64>> {
+    let m = a.len();
+    for c in 0..m {
+        let p = (c..m).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        if a[p][c].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(c, p);
+        let (top, rest) = a.split_at_mut(c + 1);
+        let pivot = &top[c];
+        for row in rest.iter_mut() {
+            let f = row[c] / pivot[c];
+            for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *x -= f * p;
+            }
+        }
+    }
+    let mut x = vec![0.0; m];
+    for r in (0..m).rev() {
+        let s: f64 = (r + 1..m).map(|k| a[r][k] * x[k]).sum();
+        x[r] = (a[r][m] - s) / a[r][r];
+    }
+    Some(x)
 }
 
 #[cfg(test)]
@@ -192,6 +302,62 @@ mod tests {
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
+    }
+
+    #[test]
+    fn the_nearest_physical_inertia_repairs_only_what_is_impossible() {
+        use crate::robot::validate::inertia_problem;
+        // romeo_small's RShoulderYawLink as written: iyy exceeds ixx + izz
+        let bad = [
+            [0.000742356, 0.000617202, 5.98521e-06],
+            [0.000617202, 0.00649989, -1.07417e-06],
+            [5.98521e-06, -1.07417e-06, 0.000664209],
+        ];
+        assert!(inertia_problem(&bad).is_some());
+        let fixed = nearest_physical_inertia(&bad);
+        assert!(inertia_problem(&fixed).is_none(), "{fixed:?}");
+        let [a, b, c] = symmetric_eigenvalues(&fixed);
+        // on the boundary: the largest moment is the sum of the others,
+        // reached by moving each moment by a third of the excess g = c - a
+        // - b (the Euclidean projection onto the plane c = a + b)
+        assert!(close(c, a + b), "{a} {b} {c}");
+        let [a0, b0, c0] = symmetric_eigenvalues(&bad);
+        let g = c0 - a0 - b0;
+        for (got, want) in [(a, a0 + g / 3.0), (b, b0 + g / 3.0), (c, c0 - g / 3.0)] {
+            assert!((got - want).abs() <= 1e-12 * c0, "{got} vs {want}");
+        }
+        // a negative moment as well: (-1, 1, 1) -> the nearest physical
+        // moments, checked by brute force over a grid of the boundary
+        let p = nearest_physical_moments([-1.0, 1.0, 1.0]);
+        assert!(
+            (0..3).all(|k| p[k] <= p[(k + 1) % 3] + p[(k + 2) % 3] + 1e-12),
+            "{p:?}"
+        );
+        let dist = |q: [f64; 3]| {
+            ((q[0] + 1.0).powi(2) + (q[1] - 1.0).powi(2) + (q[2] - 1.0).powi(2)).sqrt()
+        };
+        for i in 0..=40 {
+            for j in 0..=40 {
+                let (s1, s2) = (i as f64 / 20.0, j as f64 / 20.0);
+                for s3 in [0.0, 0.5, 1.0] {
+                    let q = [s2 + s3, s1 + s3, s1 + s2];
+                    assert!(dist(p) <= dist(q) + 1e-12, "{p:?} is farther than {q:?}");
+                }
+            }
+        }
+        // a second repair changes nothing, nor does a repair of a valid one
+        let valid = [[0.06, 0.001, 0.0], [0.001, 0.06, 0.002], [0.0, 0.002, 0.1]];
+        for m in [fixed, valid] {
+            let again = nearest_physical_inertia(&m);
+            for r in 0..3 {
+                for k in 0..3 {
+                    assert!(
+                        (again[r][k] - m[r][k]).abs() <= 1e-13 * 0.1,
+                        "{again:?} vs {m:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -23,7 +23,17 @@ use crate::diagnostic::Diagnostic;
 
 /// The keys allowed at the top level.
 const TOP_KEYS: &[&str] = &[
-    "name", "gravity", "urdf", "link", "joint", "actuated", "lock", "drive", "friction", "design",
+    "name",
+    "gravity",
+    "urdf",
+    "link",
+    "joint",
+    "actuated",
+    "lock",
+    "repair_inertia",
+    "drive",
+    "friction",
+    "design",
     "emit",
 ];
 const LINK_KEYS: &[&str] = &["name", "mass", "com", "inertia"];
@@ -76,6 +86,9 @@ pub(crate) struct Description<'v, 'i> {
     pub actuated: Option<At<Vec<At<String>>>>,
     /// `lock` entries: joint (at the key) and value.
     pub lock: Vec<(At<String>, f64)>,
+    /// `repair_inertia`, when given: links whose impossible inertia is
+    /// replaced by the nearest physical one.
+    pub repair_inertia: Option<At<Vec<At<String>>>>,
     /// `[drive.NAME]` tables: joint (at the key) and the drive, `None` when
     /// it could not be read (already reported).
     pub drives: Vec<(At<String>, Option<Drive>)>,
@@ -109,7 +122,12 @@ pub(crate) fn read<'v, 'i>(r: &mut Reader<'_>, root: &'v DeTable<'i>) -> Descrip
     };
 
     let tree = read_tree_source(r, root);
-    let actuated = root.get("actuated").and_then(|v| read_actuated(r, v));
+    let actuated = root
+        .get("actuated")
+        .and_then(|v| read_names(r, v, "actuated"));
+    let repair_inertia = root
+        .get("repair_inertia")
+        .and_then(|v| read_names(r, v, "repair_inertia"));
     let lock = root
         .get("lock")
         .map(|v| read_lock(r, v))
@@ -135,6 +153,7 @@ pub(crate) fn read<'v, 'i>(r: &mut Reader<'_>, root: &'v DeTable<'i>) -> Descrip
         tree,
         actuated,
         lock,
+        repair_inertia,
         drives,
         frictions,
         design: root.get("design"),
@@ -481,11 +500,12 @@ fn read_limits(r: &mut Reader<'_>, v: &Value<'_>, field: &str) -> Option<At<Limi
     })
 }
 
-fn read_actuated(r: &mut Reader<'_>, v: &Value<'_>) -> Option<At<Vec<At<String>>>> {
-    let items = r.array(v, "actuated")?;
+/// A list of names (`actuated`, `repair_inertia`).
+fn read_names(r: &mut Reader<'_>, v: &Value<'_>, key: &str) -> Option<At<Vec<At<String>>>> {
+    let items = r.array(v, key)?;
     let mut out = Vec::new();
     for (i, item) in items.iter().enumerate() {
-        if let Some(n) = r.name(item, &format!("actuated[{i}]")) {
+        if let Some(n) = r.name(item, &format!("{key}[{i}]")) {
             out.push(At {
                 value: n,
                 at: r.loc(&item.span()),
