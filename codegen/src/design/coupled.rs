@@ -472,7 +472,7 @@ pub fn same_feedback(a: &[SampledController], b: &[SampledController]) -> bool {
 
 /// Relative tolerance on the spectral radius of [`coupled_check_variants`]:
 /// two realizations of the same controllers give the same radius up to the
-/// rounding of two eigenvalue computations (~1e-13 measured on spong1); a
+/// rounding of two eigenvalue computations (6e-13 measured on spong1); a
 /// hidden mode that matters moves it by far more.
 pub const SAME_RADIUS_TOLERANCE: f64 = 1e-9;
 
