@@ -52,6 +52,53 @@ pub fn fast_solve(a: &Mat, b: &Mat) -> Mat {
     from_faer(lu.solve(rhs).as_ref())
 }
 
+/// Below this dimension [`eigenvalues`] runs faer's default multishift QR
+/// parameters (every shipped robot's loop and every per-axis matrix is
+/// smaller: panda's delayed loop is 84 x 84), from it on fewer shifts and a
+/// smaller aggressive-early-deflation window ([`evd_params`]).
+pub const TUNED_QR_FROM: usize = 150;
+
+/// faer's eigenvalue parameters for an n x n matrix. faer's defaults are
+/// LAPACK's `iparmq` (32 shifts and a window of n / log2 n for 150 <= n <
+/// 590, 64 and 96 up to 3000), chosen for matrices whose eigenvalues
+/// converge at a typical rate. The coupled check's loops cluster tens to
+/// hundreds of eigenvalues near |z| = 1 (romeo_small: 22-30 of 341 above
+/// 0.999; the 120-joint chain: 411-427 of 1320), and on them small bulge
+/// chains deflate sooner: 12 shifts and a window of 16 take 0.0231 s
+/// instead of 0.0314 s (mean over 8 of romeo's loops, 341 x 341, median of
+/// 5 each), 24 shifts and a window of 32 0.671 s instead of 0.774 s on the
+/// chain's 1320 x 1320 loop; neither changes the radius beyond its 11th
+/// digit (the QR's own rounding). Measured grid and figures in
+/// docs/scale.md, "The eigenvalue step".
+fn evd_params(n: usize) -> faer::linalg::evd::EvdParams {
+    use faer::Auto;
+    // faer calls these for the whole matrix and for the windows it
+    // recurses into; below 150 they are faer's own values
+    extern "C" fn shifts(n: usize, _active: usize) -> usize {
+        match n {
+            0..30 => 2,
+            30..60 => 4,
+            60..590 => 12,
+            _ => 24,
+        }
+    }
+    extern "C" fn window(n: usize, _active: usize) -> usize {
+        match n {
+            0..30 => 2,
+            30..60 => 4,
+            60..150 => 10,
+            150..590 => 16,
+            _ => 32,
+        }
+    }
+    let mut params: faer::linalg::evd::EvdParams = Auto::<f64>::auto();
+    if n >= TUNED_QR_FROM {
+        params.schur.recommended_shift_count = shifts;
+        params.schur.recommended_deflation_window = window;
+    }
+    params
+}
+
 /// Eigenvalues of a real square matrix; `None` if the QR iteration failed
 /// to converge or the input is not finite. The matrix is balanced first
 /// (diagonal similarity by powers of two, exact): observer and loop
@@ -71,12 +118,13 @@ pub fn eigenvalues(m: &Mat) -> Option<Vec<C64>> {
     let mut re = Diag::<f64>::zeros(n);
     let mut im = Diag::<f64>::zeros(n);
     let par = Par::Seq;
+    let params = evd_params(n);
     let scratch = faer::linalg::evd::evd_scratch::<f64>(
         n,
         ComputeEigenvectors::No,
         ComputeEigenvectors::No,
         par,
-        Default::default(),
+        params.into(),
     );
     faer::linalg::evd::evd_real(
         a.as_ref(),
@@ -86,7 +134,7 @@ pub fn eigenvalues(m: &Mat) -> Option<Vec<C64>> {
         None,
         par,
         MemStack::new(&mut MemBuffer::new(scratch)),
-        Default::default(),
+        params.into(),
     )
     .ok()?;
     Some(
@@ -199,6 +247,48 @@ pub fn sort_eigenvalues(ev: &mut [C64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Q D Q^T` with D block diagonal of 2 x 2 rotations scaled by moduli
+    /// in a cluster below 1 (as the coupled check's loops have them) and Q
+    /// an orthogonal product of Householder reflectors: normal, so its
+    /// eigenvalues are D's to rounding.
+    fn clustered(n: usize) -> (Mat, f64) {
+        let mut d = Mat::zeros(n, n);
+        let mut largest = 0.0f64;
+        for b in 0..n / 2 {
+            let r = 0.99 + 0.009 * ((b * 37 % 101) as f64 / 100.0);
+            let th = 0.001 + 0.3 * (b as f64 / n as f64);
+            largest = largest.max(r);
+            let (i, j) = (2 * b, 2 * b + 1);
+            d[(i, i)] = r * th.cos();
+            d[(i, j)] = -r * th.sin();
+            d[(j, i)] = r * th.sin();
+            d[(j, j)] = r * th.cos();
+        }
+        let mut q = Mat::identity(n);
+        for k in 0..4 {
+            let v: Vec<f64> = (0..n).map(|i| ((i * (k + 3) % 17) as f64) - 8.0).collect();
+            let vv: f64 = v.iter().map(|x| x * x).sum();
+            let h = Mat::from_fn(n, n, |i, j| {
+                f64::from(u8::from(i == j)) - 2.0 * v[i] * v[j] / vv
+            });
+            q = q.mul(&h);
+        }
+        let qt = Mat::from_fn(n, n, |i, j| q[(j, i)]);
+        (q.mul(&d).mul(&qt), largest)
+    }
+
+    #[test]
+    fn tuned_qr_finds_the_radius_of_a_clustered_spectrum() {
+        // below, at and far above the tuned range's start (both tuned
+        // parameter sets); normal matrices: 1e-12 is ~50 eps
+        for n in [TUNED_QR_FROM - 2, TUNED_QR_FROM, 600] {
+            let (m, largest) = clustered(n);
+            let r = spectral_radius(&m).unwrap();
+            assert!((r - largest).abs() <= 1e-12, "n = {n}: {r} vs {largest}");
+            assert_eq!(eigenvalues(&m).unwrap().len(), n);
+        }
+    }
 
     #[test]
     fn eigenvalues_of_companion() {

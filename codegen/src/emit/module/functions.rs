@@ -482,8 +482,8 @@ fn gravity_fn(prep: &Prepared) -> GraphFn<'static> {
     }
 }
 
-/// The functions of the exact-linearization graph, in module order, with
-/// the op counts they fill in.
+/// The functions of the exact-linearization graph, in module order, one
+/// item each, with the op counts they fill in.
 ///
 /// With `f32` (an f32 module), each function's program is measured in
 /// single precision first ([`crate::emit::precision`]); a function whose
@@ -494,7 +494,7 @@ pub(super) fn exact_linearization_functions(
     prep: &Prepared,
     ops: &mut Ops,
     mut f32: Option<&mut Vec<F32Measurement>>,
-) -> Result<TokenStream> {
+) -> Result<Vec<TokenStream>> {
     let n = robot.dof();
     let el = &prep.elin;
     let g = &el.graph;
@@ -514,7 +514,7 @@ pub(super) fn exact_linearization_functions(
         (gravity_fn(prep), |_, _| {}),
     ];
     let pool = f32.as_ref().map(|_| precision::pool(g, n));
-    let mut out = TokenStream::new();
+    let mut out = Vec::with_capacity(table.len());
     for (spec, record) in table {
         let (tokens, k) = emit_graph_fn(g, &spec, n, 0)?;
         record(ops, k);
@@ -539,7 +539,7 @@ pub(super) fn exact_linearization_functions(
                 continue;
             }
         }
-        out.extend(tokens);
+        out.push(tokens);
     }
     Ok(out)
 }

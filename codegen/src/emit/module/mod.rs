@@ -12,6 +12,7 @@
 //! shortest round-trip form.
 
 pub(super) mod controller;
+mod format;
 mod functions;
 mod hold;
 mod items;
@@ -256,17 +257,30 @@ pub fn module(
     ctx.insert("marker_doc", &marker_doc.to_string());
     ctx.insert("type_name", &type_name(&robot.name));
     ctx.insert("consts", &scalar(consts)?);
-    ctx.insert("functions", &scalar(functions)?);
-    ctx.insert("plant", &scalar(plant_fn)?);
+    // the graph functions and the plant, most of the text, are printed
+    // apart (format.rs); the frame holds a marker where each goes
+    let mut pieces = Vec::with_capacity(functions.len() + 1);
+    for f in functions {
+        pieces.push(scalar(f)?);
+    }
+    let fn_markers: Vec<String> = (0..pieces.len()).map(format::marker).collect();
+    let plant = scalar(plant_fn)?;
+    // an f32 module has no plant
+    let plant_marker = if plant.trim().is_empty() {
+        String::new()
+    } else {
+        pieces.push(plant);
+        format::marker(pieces.len() - 1)
+    };
+    ctx.insert("functions", &fn_markers.join("\n"));
+    ctx.insert("plant", &plant_marker);
     ctx.insert("nominal", &scalar(nominal)?);
     ctx.insert("controller", &scalar(controller)?);
     ctx.insert("ops", &ops_items.to_string());
     let text = tera::Tera::one_off(FRAME, &ctx, false)
         .map_err(|e| Error::Internal(format!("module frame: {e}")))?;
     let formatting = timings::span(Phase::Formatting);
-    let file = syn::parse_file(&text)
-        .map_err(|e| Error::Internal(format!("emitted code does not parse: {e}")))?;
-    let pretty = prettyplease::unparse(&file);
+    let pretty = format::format_pieces(&text, &pieces)?;
     drop(formatting);
     let body = items::restore_comments(&pretty, &labels);
     let header = format!(
