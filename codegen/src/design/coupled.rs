@@ -352,9 +352,10 @@ pub fn sample_radii_of_variants(
 
 /// The spectral radius of every variant at every sample: `[sample][variant]`.
 /// The samples are independent, so they are spread over the available
-/// cores in contiguous chunks; each radius is computed by the same
-/// sequential code whatever the thread count, and the caller reduces them
-/// in sample order, so the result does not depend on it.
+/// cores, each worker taking the next untaken sample; each radius is
+/// computed by the same sequential code whatever the thread count or
+/// order, and the caller reduces them in sample order, so the result does
+/// not depend on either.
 fn sample_radii(
     facts: &WorkspaceFacts,
     drives: &[JointDrive],
@@ -380,16 +381,33 @@ fn sample_radii(
     if threads == 1 || count < 16 {
         return (0..count).map(one).collect();
     }
-    let chunk = count.div_ceil(threads);
+    // each worker takes the next sample not yet taken: the samples' cost
+    // varies (QR sweeps to convergence), and contiguous halves left one
+    // core idle for a third of the 120-joint chain's check
+    let next = std::sync::atomic::AtomicUsize::new(0);
     let mut out = vec![Vec::new(); count];
     std::thread::scope(|scope| {
-        let one = &one;
-        for (k, part) in out.chunks_mut(chunk).enumerate() {
-            scope.spawn(move || {
-                for (j, slot) in part.iter_mut().enumerate() {
-                    *slot = one(k * chunk + j);
-                }
-            });
+        let (one, next) = (&one, &next);
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(move || {
+                    let mut done = Vec::new();
+                    loop {
+                        let s = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if s >= count {
+                            return done;
+                        }
+                        done.push((s, one(s)));
+                    }
+                })
+            })
+            .collect();
+        for w in workers {
+            // a worker's panic is the sample code's panic: re-raise it
+            let done = w.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            for (s, radii) in done {
+                out[s] = radii;
+            }
         }
     });
     out

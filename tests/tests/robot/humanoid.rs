@@ -1,4 +1,4 @@
-//! The humanoid (tests/data/humanoid/romeo_small.toml, docs/scale.md):
+//! The humanoid (robots/humanoid/romeo_small.toml, docs/scale.md):
 //! Romeo's URDF with two physically impossible inertias, loaded through
 //! the opt-in `repair_inertia`; `check` and `generate` run on it (warn
 //! mode: its default tuning is unstable on the coupled model, and the file
@@ -18,7 +18,7 @@ fn load(path: &str) -> Robot {
 /// and a listed link that needs nothing gets a "nothing to repair" warning.
 #[test]
 fn impossible_inertias_are_repaired_only_where_asked() {
-    let r = load("data/humanoid/romeo_small.toml");
+    let r = load("../robots/humanoid/romeo_small.toml");
     assert_eq!(r.dof(), 31);
     let warnings: Vec<String> = r.warnings.iter().map(|w| w.to_string()).collect();
     for link in ["RShoulderYawLink", "RElbowYawLink"] {
@@ -29,8 +29,8 @@ fn impossible_inertias_are_repaired_only_where_asked() {
             "{link}: {warnings:#?}"
         );
     }
-    let text = std::fs::read_to_string("data/humanoid/romeo_small.toml").expect("read");
-    let urdf = std::fs::read("data/humanoid/romeo_small.urdf").expect("read");
+    let text = std::fs::read_to_string("../robots/humanoid/romeo_small.toml").expect("read");
+    let urdf = std::fs::read("../robots/humanoid/romeo_small.urdf").expect("read");
     let strict = text.replace(
         "repair_inertia = [\"RShoulderYawLink\", \"RElbowYawLink\"]",
         "",
@@ -63,7 +63,7 @@ fn impossible_inertias_are_repaired_only_where_asked() {
 /// parses, with the repaired inertias' warnings on stderr.
 #[test]
 fn the_humanoid_checks_and_generates_in_warn_mode() {
-    let path = "data/humanoid/romeo_small.toml";
+    let path = "../robots/humanoid/romeo_small.toml";
     let run = |args: &[&str]| {
         let (mut out, mut err) = (Vec::new(), Vec::new());
         let argv = std::iter::once("jointgen").chain(args.iter().copied());
