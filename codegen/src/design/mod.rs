@@ -34,6 +34,7 @@
 //! design); the observers are discrete current estimators with poles
 //! `exp(s Ts)`.
 
+mod advice;
 pub(crate) mod axis;
 pub(crate) mod care;
 pub(crate) mod checks;
@@ -128,6 +129,24 @@ pub const MAX_POLE_TS: f64 = FRAC_PI_2;
 /// is not physical); failed design conditions are rows of
 /// [`Design::checks`], and [`Design::fatal`] turns them into an error.
 pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
+    design_with(robot, facts, Advice::Computed)
+}
+
+/// When a failed coupled check computes its advice ([`advice`]: every axis
+/// redesigned with a few changes, each loop closed at the worst sample).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Advice {
+    /// Always (`check`, `design`).
+    Computed,
+    /// Only where the failure is fatal: `generate` of a description with
+    /// `coupled_check = "warn"` writes its module anyway, and its warning
+    /// points to `jointgen check` for the computed changes instead of
+    /// spending their cost (romeo_small: 0.13 s) on every build.
+    WhereFatal,
+}
+
+/// [`design`] with the choice of [`Advice`].
+pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Result<Design, Error> {
     let _design = crate::timings::span(crate::timings::Phase::AxisDesign);
     let file = robot.description.clone();
     let ts = robot.design.sample_time;
@@ -154,7 +173,14 @@ pub fn design(robot: &Robot, facts: &WorkspaceFacts) -> Result<Design, Error> {
     }
     checks.push(mass_matrix_row(facts, &names));
     let mut warnings = Vec::new();
-    let coupled = coupled_rows(robot, facts, &models, &outcomes, &mut checks, &mut warnings);
+    let coupled = coupled_rows(
+        robot,
+        facts,
+        (&models, &specs),
+        &outcomes,
+        (&mut checks, &mut warnings),
+        advice,
+    );
 
     // Exact linearization gains.
     let el: Vec<PoleSet> = el_poles.into_iter().flatten().collect();
@@ -263,10 +289,10 @@ fn design_axes(
 fn coupled_rows(
     robot: &Robot,
     facts: &WorkspaceFacts,
-    models: &[(usize, AxisModel)],
+    (models, specs): (&[(usize, AxisModel)], &[AxisSpec]),
     outcomes: &[AxisOutcome],
-    checks: &mut Vec<Check>,
-    warnings: &mut Vec<Diagnostic>,
+    (checks, warnings): (&mut Vec<Check>, &mut Vec<Diagnostic>),
+    advice: Advice,
 ) -> CoupledReport {
     let ts = robot.design.sample_time;
     let sampling = Sampling {
@@ -278,7 +304,28 @@ fn coupled_rows(
     let independent: Option<Vec<SampledController>> =
         outcomes.iter().map(independent_controller).collect();
     let mode = robot.design.independent.coupled_check;
-    let hint = || coupled_hint(models, ts, &names);
+    // what to change, computed at the worst sample when the check fails
+    let hint = |res: &coupled::CoupledResult| {
+        if advice == Advice::WhereFatal && mode == CoupledCheckMode::Warn {
+            let skipped = "`jointgen check` computes which changes of the axes' speeds help";
+            return coupled_hint(models, ts, &names, skipped);
+        }
+        let results = advice::evaluate(
+            models,
+            specs,
+            &names,
+            facts,
+            &drives,
+            sampling,
+            res.worst_index,
+        );
+        coupled_hint(
+            models,
+            ts,
+            &names,
+            &advice::sentence(res.spectral_radius, &results),
+        )
+    };
     let variances: Vec<f64> = models
         .iter()
         .map(|(j, m)| {
@@ -323,7 +370,8 @@ fn coupled_rows(
             match independent_result {
                 Some(res) => {
                     let stable = res.spectral_radius < 1.0;
-                    let detail = coupled_detail(&res, stable, &names, &hint());
+                    let hint = if stable { String::new() } else { hint(&res) };
+                    let detail = coupled_detail(&res, stable, &names, &hint);
                     if !stable && mode == CoupledCheckMode::Warn {
                         warnings.push(Diagnostic::new(
                             &robot.description,
@@ -371,7 +419,9 @@ fn coupled_rows(
             condition: "coupled".into(),
             holds: stable,
             fatal: false,
-            detail: coupled_detail(&res, stable, &names, &hint()),
+            // the computed advice is the independent loop's; this row
+            // names the resonance limits and tune only
+            detail: coupled_detail(&res, stable, &names, &coupled_hint(models, ts, &names, "")),
         });
     }
     report

@@ -329,28 +329,32 @@ pub(super) fn axis_check_rows(name: &str, out: &AxisOutcome) -> Vec<Check> {
     rows
 }
 
-/// What to change when the coupled check fails: observer speeds that
-/// differ between joints (several joints), a slower observer (one joint),
-/// and a shorter sample time where a joint's resonance is beyond what the
-/// defaults can follow (they are capped at |s| Ts = 0.5).
-pub(super) fn coupled_hint(models: &[(usize, AxisModel)], ts: f64, names: &[&str]) -> String {
-    let mut hint = if models.len() > 1 {
-        "make the observer speeds differ between joints (2.5-10x) or slow them down".to_string()
-    } else {
-        "with one joint the coupling is the linearised gravity and friction of h(q, q'): slow the PI observer down (`observer_poles`) or make K_x faster (`controller_poles`)".to_string()
-    };
+/// What to change when the coupled check fails: `advice`, the changes
+/// computed at the worst sample ([`super::advice`]), then a shorter sample
+/// time where a joint's resonance is beyond what the defaults can follow
+/// (they are capped at |s| Ts = 0.5), and `tune`.
+pub(super) fn coupled_hint(
+    models: &[(usize, AxisModel)],
+    ts: f64,
+    names: &[&str],
+    advice: &str,
+) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    if !advice.is_empty() {
+        parts.push(advice.to_string());
+    }
     for (i, m) in models {
         let w = m.resonance();
         if w * ts > DEFAULT_MAX_POLE_TS {
-            hint.push_str(&format!(
-                "; joint `{}` resonates at sqrt(K (1/M0 + 1/J)) = {w:.1} rad/s, too fast for Ts = {ts} s (w Ts = {:.3} > {DEFAULT_MAX_POLE_TS}): shorten `design.sample_time` or check its stiffness and inertias",
+            parts.push(format!(
+                "joint `{}` resonates at sqrt(K (1/M0 + 1/J)) = {w:.1} rad/s, too fast for Ts = {ts} s (w Ts = {:.3} > {DEFAULT_MAX_POLE_TS}): shorten `design.sample_time` or check its stiffness and inertias",
                 names.get(*i).copied().unwrap_or("?"),
                 w * ts
             ));
         }
     }
-    hint.push_str("; `jointgen tune` searches for a stable tuning");
-    hint
+    parts.push("`jointgen tune` searches for a stable tuning".into());
+    parts.join("; ")
 }
 
 pub(super) fn coupled_detail(

@@ -39,8 +39,13 @@ pub struct Analysis {
 /// design of every axis. Failed checks are rows of `design.checks`; only
 /// input errors are `Err`.
 pub fn analyse(robot: &Robot) -> Result<Analysis> {
+    analyse_with(robot, design::Advice::Computed)
+}
+
+/// [`analyse`] with the choice of the coupled check's [`design::Advice`].
+fn analyse_with(robot: &Robot, advice: design::Advice) -> Result<Analysis> {
     let facts = workspace::facts(robot)?;
-    let design = design::design(robot, &facts)?;
+    let design = design::design_with(robot, &facts, advice)?;
     Ok(Analysis { facts, design })
 }
 
@@ -207,7 +212,8 @@ fn reverse_equilibrium(model: &AxisModel, joint: &str) -> Result<[f64; 6]> {
 fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
     // the exact-linearization model first: `coulomb = "refuse"` stops here
     let mut elin = ExactLinearization::new(robot)?;
-    let Analysis { design, .. } = analyse(robot)?;
+    // a module is written for a warn-mode failure: no advice computed
+    let Analysis { design, .. } = analyse_with(robot, design::Advice::WhereFatal)?;
     if let Some(e) = design.fatal() {
         return Err(e);
     }

@@ -81,6 +81,12 @@ pub struct Plant {
     pub stiffness_scale: Option<Vec<f64>>,
     /// Per joint: the motor inertia J is multiplied by this.
     pub motor_inertia_scale: Option<Vec<f64>>,
+    /// Per joint: the motor-side damping D is multiplied by this (>= 0).
+    pub motor_damping_scale: Option<Vec<f64>>,
+    /// Per joint: the drive's time constant T is multiplied by this.
+    pub time_constant_scale: Option<Vec<f64>>,
+    /// Per joint: the drive's gain G (torque per volt) is multiplied by this.
+    pub gain_scale: Option<Vec<f64>>,
     /// Per joint: link-side Coulomb friction level (N m, or N for prismatic
     /// joints), replacing the description's; the torque is
     /// `coulomb * tanh(q' / coulomb_velocity)`.
@@ -93,6 +99,10 @@ pub struct Plant {
     /// the description's.
     pub viscous: Option<Vec<f64>>,
 }
+
+/// One `[plant]` drive-data scale as [`Scenario::fit`] applies it: the key,
+/// the scenario's values, whether zero is allowed, the parameters scaled.
+type DriveScale<'a, const N: usize> = (&'static str, &'a Option<Vec<f64>>, bool, &'a mut [f64; N]);
 
 /// `[noise]`: Gaussian noise on the measurement y (q, or p on motor-side
 /// joints) of the independent-joint controllers.
@@ -316,11 +326,38 @@ impl Scenario {
                 *k *= f;
             }
         }
-        if let Some(s) = &pl.motor_inertia_scale {
-            let s = array("plant.motor_inertia_scale", s)?;
-            positive("plant.motor_inertia_scale", &s, false)?;
-            for (j, f) in params.motor_inertia.iter_mut().zip(s) {
-                *j *= f;
+        // the drive data a real arm knows to about +-10 %: each scale
+        // multiplies that joint's nominal value (zero allowed for damping
+        // alone: an undamped motor is a plant, a zero inertia, time
+        // constant or gain is not)
+        let drive_scales: [DriveScale<'_, N>; 4] = [
+            (
+                "plant.motor_inertia_scale",
+                &pl.motor_inertia_scale,
+                false,
+                &mut params.motor_inertia,
+            ),
+            (
+                "plant.motor_damping_scale",
+                &pl.motor_damping_scale,
+                true,
+                &mut params.motor_damping,
+            ),
+            (
+                "plant.time_constant_scale",
+                &pl.time_constant_scale,
+                false,
+                &mut params.time_constant,
+            ),
+            ("plant.gain_scale", &pl.gain_scale, false, &mut params.gain),
+        ];
+        for (key, scale, zero_ok, values) in drive_scales {
+            if let Some(s) = scale {
+                let s = array(key, s)?;
+                positive(key, &s, zero_ok)?;
+                for (v, f) in values.iter_mut().zip(s) {
+                    *v *= f;
+                }
             }
         }
         if let Some(c) = &pl.coulomb {

@@ -37,6 +37,9 @@ struct FitSummary {
     coulomb: Vec<f64>,
     nominal_mass: Vec<f64>,
     nominal_stiffness: Vec<f64>,
+    /// (J, D, T, G) per joint, fitted and nominal.
+    drive: Vec<[f64; 4]>,
+    nominal_drive: Vec<[f64; 4]>,
 }
 
 impl RobotVisitor for Fit<'_> {
@@ -55,8 +58,23 @@ impl RobotVisitor for Fit<'_> {
             coulomb: f.params.coulomb.to_vec(),
             nominal_mass: nominal.mass.to_vec(),
             nominal_stiffness: nominal.stiffness.to_vec(),
+            drive: drive_data(&f.params),
+            nominal_drive: drive_data(&nominal),
         })
     }
+}
+
+fn drive_data<const N: usize>(p: &jointgen_runtime::PlantParams<N>) -> Vec<[f64; 4]> {
+    (0..N)
+        .map(|i| {
+            [
+                p.motor_inertia[i],
+                p.motor_damping[i],
+                p.time_constant[i],
+                p.gain[i],
+            ]
+        })
+        .collect()
 }
 
 fn fit(robot: &str, s: &Scenario) -> Result<FitSummary, SimError> {
@@ -95,6 +113,52 @@ fn perturbations_reach_the_plant_parameters() {
     let f = fit("panda", &load("panda", "stiffness")).unwrap();
     for (k, k0) in f.stiffness.iter().zip(&f.nominal_stiffness) {
         assert!((k - 0.8 * k0).abs() < 1e-9 * k0, "{f:?}");
+    }
+}
+
+/// The drive-data scales (docs/scenarios.md, `[plant]`): each multiplies
+/// its joint's nominal J, D, T or G and nothing else; zero is refused
+/// except for the damping.
+#[test]
+fn drive_scales_reach_the_plant_parameters() {
+    let good = std::fs::read_to_string(scenarios_dir().join("planar2/exact.toml")).unwrap();
+    let with = |plant: &str| {
+        let text = format!("{good}\n[plant]\n{plant}\n");
+        let s = Scenario::parse(&text, "s.toml").unwrap_or_else(|e| panic!("{e}"));
+        fit("planar2", &s)
+    };
+    let f = with(
+        "motor_inertia_scale = [0.9, 1.1]\nmotor_damping_scale = [0.0, 2.0]\n\
+         time_constant_scale = [0.5, 2.0]\ngain_scale = [1.1, 0.9]",
+    )
+    .unwrap();
+    let factors = [[0.9, 0.0, 0.5, 1.1], [1.1, 2.0, 2.0, 0.9]];
+    for (joint, (got, nominal)) in f.drive.iter().zip(&f.nominal_drive).enumerate() {
+        for (k, what) in ["J", "D", "T", "G"].iter().enumerate() {
+            let want = factors[joint][k] * nominal[k];
+            assert!(
+                (got[k] - want).abs() <= 1e-12 * nominal[k].abs(),
+                "joint {joint} {what}: {} vs {want}",
+                got[k]
+            );
+        }
+    }
+    assert_eq!(f.stiffness, f.nominal_stiffness, "K untouched");
+    assert_eq!(f.mass, f.nominal_mass, "masses untouched");
+    for bad in [
+        "time_constant_scale = [0.0, 1.0]",
+        "gain_scale = [1.0, -1.0]",
+        "motor_damping_scale = [-0.5, 1.0]",
+        "motor_inertia_scale = [1.0, 0.0]",
+    ] {
+        let key = bad.split(' ').next().unwrap();
+        match with(bad) {
+            Err(e @ SimError::Invalid { .. }) => {
+                let e = e.to_string();
+                assert!(e.contains(&format!("plant.{key}")), "{bad}: {e}");
+            }
+            other => panic!("{bad}: expected an invalid-scenario error, got {other:?}"),
+        }
     }
 }
 

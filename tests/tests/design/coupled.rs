@@ -305,3 +305,109 @@ fn fast_kernels_sample_the_full_plant_like_the_deterministic_ones() {
         assert!(worst < 1e-10, "{path}: {worst:e}");
     }
 }
+
+/// The number after `label -> ` in a coupled check's advice.
+fn advised(detail: &str, label: &str) -> f64 {
+    let at = detail
+        .find(&format!("{label} -> "))
+        .unwrap_or_else(|| panic!("no `{label}` in: {detail}"));
+    let rest = &detail[at + label.len() + 4..];
+    let end = rest
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(rest.len());
+    rest[..end].parse().expect("a radius")
+}
+
+/// planar2's design with every PI observer pole at `o`, K_x (s - c)^5, on
+/// `facts`.
+fn planar2_design(o: f64, c: f64, facts: &jointgen::dynamics::WorkspaceFacts) -> Design {
+    let axes = [0.6448, 0.0600]
+        .map(|m0| {
+            axis_settings(
+                Some(m0),
+                repeated(c, 5),
+                repeated(o, 6),
+                repeated(-400.0, 6),
+            )
+        })
+        .to_vec();
+    let robot = two_joint_robot(planar2_drives(), axes, 1e-3, CoupledCheckMode::Warn);
+    design(&robot, facts).expect("valid input")
+}
+
+/// A failed check's advice (docs/design.md, "Coupled check"): each change
+/// it lists is the loop radius of the changed design at the worst sample.
+/// Independent evidence: the changed tunings designed again from their
+/// settings, their loops closed on facts holding only that sample.
+#[test]
+fn the_advice_gives_each_change_its_radius_at_the_worst_sample() {
+    let grid = PLANAR2.facts(16);
+    let d = planar2_tuning(-150.0, -150.0, CoupledCheckMode::Warn);
+    let base = d.coupled.spectral_radius.expect("radius");
+    assert!(base > 1.0, "the symmetric tuning is unstable: {base}");
+    let worst = d.coupled.worst_sample.clone().expect("a worst sample");
+    let s = grid
+        .samples
+        .iter()
+        .position(|q| q == &worst)
+        .expect("the worst sample is a grid point");
+    let mut one = grid.clone();
+    one.samples = vec![grid.samples[s].clone()];
+    one.mass_matrices = vec![grid.mass_matrices[s].clone()];
+    one.gravity_stiffness = vec![grid.gravity_stiffness[s].clone()];
+    one.velocity_damping = vec![grid.velocity_damping[s].clone()];
+    let detail = &coupled_row(&d, Variant::Independent).detail;
+    assert!(detail.contains("computed at the worst sample"), "{detail}");
+    for (label, o, c) in [
+        ("observer poles x2", -300.0, -40.0),
+        ("observer poles x0.5", -75.0, -40.0),
+        ("K_x poles x2", -150.0, -80.0),
+        ("K_x poles x0.5", -150.0, -20.0),
+    ] {
+        let want = planar2_design(o, c, &one)
+            .coupled
+            .spectral_radius
+            .expect("radius");
+        let got = advised(detail, label);
+        // printed with 6 decimals
+        assert!(
+            (got - want).abs() <= 5.1e-7,
+            "{label}: advice {got}, the changed design at that sample {want}"
+        );
+    }
+}
+
+/// The case that refutes a fixed sentence: spong1 (one joint, its
+/// one-period delay) with K_x Butterworth 25 rad/s and the PI observer at
+/// 35 rad/s is unstable hanging (radius 1.00275); the old advice for one
+/// joint said to slow the observer down, which makes it worse (17.5 rad/s:
+/// 1.0168 at that sample), while a faster one stabilises it (70 rad/s:
+/// 0.9903 there, 0.99408 over all samples). The advice must rank what it
+/// computed, the faster observer first.
+#[test]
+fn one_joint_advice_follows_the_computation_not_a_rule() {
+    let text = std::fs::read_to_string("../robots/spong1.toml")
+        .expect("spong1")
+        .replace(
+            "delay = 0.001\n",
+            "delay = 0.001\n\n[design.independent]\ncontroller_poles = { butterworth = 25.0 }\nobserver_poles = { butterworth = 35.0 }\ncoupled_check = \"warn\"\n",
+        );
+    let robot = jointgen::robot::parse(
+        std::path::Path::new("spong1.toml"),
+        text.as_bytes(),
+        &jointgen::robot::MemFiles::new(),
+    )
+    .expect("spong1 with a slow observer");
+    let a = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let base = a.design.coupled.spectral_radius.expect("radius");
+    assert!(base > 1.0, "{base}");
+    let detail = &coupled_row(&a.design, Variant::Independent).detail;
+    let faster = advised(detail, "observer poles x2");
+    let slower = advised(detail, "observer poles x0.5");
+    assert!(faster < 1.0 && slower > base, "{detail}");
+    assert!(
+        detail.contains("observer poles x2 is stable at this sample"),
+        "{detail}"
+    );
+    assert!(!detail.contains("slow the PI observer down"), "{detail}");
+}
