@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 
-use crate::design::{self, plant_variants, variant_flags};
+use crate::design::{self, Vary, plant_variants, variant_flags, vary_variants};
 use crate::diagnostic::Diagnostic;
 use crate::emit::Float;
 use crate::error::{Error, Result};
@@ -101,6 +101,14 @@ enum Command {
         /// --payload: both changes alone and together).
         #[arg(long, value_name = "SCALE", value_parser = positive_scale)]
         stiffness: Option<f64>,
+        /// Also stabilise every corner of a box of plant factors, e.g.
+        /// J=0.9..1.1,G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2: each
+        /// factor scales that quantity on every joint at once (motor
+        /// inertia, drive gain, time constant, stiffness; payload the last
+        /// body's mass and inertia), NAME=VALUE a single value (factors
+        /// 0.001 .. 1000; not with --payload or --stiffness)
+        #[arg(long, value_name = "BOX", value_parser = vary_box, conflicts_with_all = ["payload", "stiffness"])]
+        vary: Option<Vary>,
     },
 }
 
@@ -241,7 +249,8 @@ fn dispatch(command: Command, io: &mut Io) -> Result<()> {
             robot,
             payload,
             stiffness,
-        } => tune(&robot, payload, stiffness, io),
+            vary,
+        } => tune(&robot, (payload, stiffness), vary.as_ref(), io),
     }
 }
 
@@ -378,13 +387,27 @@ fn positive_scale(text: &str) -> std::result::Result<f64, String> {
     }
 }
 
-fn tune(path: &Path, payload: Option<f64>, stiffness: Option<f64>, io: &mut Io) -> Result<()> {
+/// The box of `tune --vary` ([`Vary::parse`], factors within
+/// [`SCALE_RANGE`]).
+fn vary_box(text: &str) -> std::result::Result<Vary, String> {
+    Vary::parse(text, SCALE_RANGE)
+}
+
+fn tune(
+    path: &Path,
+    (payload, stiffness): (Option<f64>, Option<f64>),
+    vary: Option<&Vary>,
+    io: &mut Io,
+) -> Result<()> {
     let robot = load(path, io)?;
     let facts = crate::dynamics::workspace::facts(&robot)?;
     let started = std::time::Instant::now();
-    let variants = plant_variants(&robot, payload, stiffness)?;
+    let mut variants = plant_variants(&robot, payload, stiffness)?;
+    if let Some(v) = vary {
+        variants.extend(vary_variants(&robot, v)?);
+    }
     let mut tuning = design::tune_robust(&robot, &facts, &variants)?;
-    tuning.flags = variant_flags(payload, stiffness);
+    tuning.flags = variant_flags(payload, stiffness) + &vary.map(Vary::flag).unwrap_or_default();
     io.print(&tuning.to_toml())?;
     io.note(tuning.summary().trim_end());
     io.note(&format!(

@@ -231,6 +231,57 @@ fn tune_with_changed_plants() {
 }
 
 #[test]
+fn tune_with_a_box_of_drive_factors() {
+    // every corner of the box is a plant of its own, reported by its
+    // factors; the printed command carries the box
+    let r = jointgen(&[
+        "tune",
+        &robot("spong1"),
+        "--vary",
+        "J=0.9..1.1,G=0.9..1.1,T=0.5",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stdout
+            .contains("--vary J=0.9..1.1,G=0.9..1.1,T=0.5` (rerun it"),
+        "{}",
+        r.stdout
+    );
+    for corner in [
+        "J x0.9, G x0.9, T x0.5",
+        "J x0.9, G x1.1, T x0.5",
+        "J x1.1, G x0.9, T x0.5",
+        "J x1.1, G x1.1, T x0.5",
+    ] {
+        assert!(
+            r.stderr
+                .contains(&format!("plant with {corner}: spectral radius")),
+            "{corner}: {}",
+            r.stderr
+        );
+    }
+    assert_eq!(r.stderr.matches("plant with ").count(), 4, "{}", r.stderr);
+    // a bad box, or a box with --payload, is a usage error naming the part
+    for (args, says) in [
+        (vec!["--vary", "J=1.1..0.9"], "runs backwards"),
+        (vec!["--vary", "M=1..2"], "not a factor"),
+        (vec!["--vary", "T=0..2"], "not within"),
+        (
+            vec!["--vary", "K=0.8..1.2", "--payload", "1.5"],
+            "cannot be used with",
+        ),
+    ] {
+        let path = robot("spong1");
+        let mut argv = vec!["tune", path.as_str()];
+        argv.extend(args.iter().copied());
+        let r = jointgen(&argv);
+        assert_eq!(r.code, 2, "{args:?}: {}", r.stderr);
+        assert!(r.stderr.contains(says), "{args:?}: {}", r.stderr);
+        assert!(r.stdout.is_empty());
+    }
+}
+
+#[test]
 fn generate_lang_c_writes_a_header_and_a_source_into_a_folder() {
     let r = robot("planar2");
     // -o is required and names a folder

@@ -94,7 +94,8 @@ pub use report::{
 pub use spectral::{C64, eigenvalues, sort_eigenvalues, spectral_radius};
 pub use tune::{
     AxisAlone, AxisTuning, Experiment, PlantVariant, Shape, StartReport, TUNE_MAX_POLE_TS, Tuning,
-    VariantRadius, plant_variants, tune, tune_robust, variant_flags,
+    VariantRadius, Vary, VaryFactor, plant_variants, tune, tune_robust, variant_flags,
+    vary_variants,
 };
 pub use zoh::{Kernels, Zoh, expm, expm_with, zoh};
 

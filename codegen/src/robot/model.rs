@@ -427,6 +427,35 @@ pub struct Robot {
     pub warnings: Vec<Diagnostic>,
 }
 
+/// Factors a changed plant multiplies the nominal one by (1 = unchanged):
+/// the last joint's body (mass and inertia about the COM), and on every
+/// joint the drive stiffness K, motor inertia J, gain G and time constant
+/// T.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantChange {
+    /// The last body's mass and inertia.
+    pub payload: f64,
+    /// K.
+    pub stiffness: f64,
+    /// J.
+    pub motor_inertia: f64,
+    /// G.
+    pub gain: f64,
+    /// T.
+    pub time_constant: f64,
+}
+
+impl PlantChange {
+    /// No change.
+    pub const NONE: PlantChange = PlantChange {
+        payload: 1.0,
+        stiffness: 1.0,
+        motor_inertia: 1.0,
+        gain: 1.0,
+        time_constant: 1.0,
+    };
+}
+
 impl Robot {
     /// Number of actuated joints n.
     pub fn dof(&self) -> usize {
@@ -441,17 +470,31 @@ impl Robot {
     /// tune for plants other than the nominal one; the design settings are
     /// kept.
     pub fn with_changed_plant(&self, payload_scale: f64, stiffness_scale: f64) -> Robot {
+        self.with_plant_change(&PlantChange {
+            payload: payload_scale,
+            stiffness: stiffness_scale,
+            ..PlantChange::NONE
+        })
+    }
+
+    /// The same robot with every factor of `change` applied: the payload
+    /// as [`Robot::with_changed_plant`] applies it, each drive factor to
+    /// that quantity of every joint at once (`jointgen tune --vary`).
+    pub fn with_plant_change(&self, change: &PlantChange) -> Robot {
         let mut r = self.clone();
         if let Some(last) = r.joints.last_mut() {
-            last.body.mass *= payload_scale;
+            last.body.mass *= change.payload;
             for row in &mut last.body.inertia {
                 for x in row {
-                    *x *= payload_scale;
+                    *x *= change.payload;
                 }
             }
         }
         for j in &mut r.joints {
-            j.drive.stiffness *= stiffness_scale;
+            j.drive.stiffness *= change.stiffness;
+            j.drive.motor_inertia *= change.motor_inertia;
+            j.drive.gain *= change.gain;
+            j.drive.time_constant *= change.time_constant;
         }
         r
     }

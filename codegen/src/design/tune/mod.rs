@@ -55,7 +55,7 @@ mod render;
 mod search;
 mod variants;
 
-pub use variants::{plant_variants, variant_flags};
+pub use variants::{Vary, VaryFactor, plant_variants, variant_flags, vary_variants};
 
 use super::axis::AxisModel;
 use super::coupled::{SampledPlant, Sampling};

@@ -1,6 +1,7 @@
 //! The changed plants `jointgen tune` stabilises besides the nominal one
-//! (`--payload`, `--stiffness`: each change alone and, with both, together)
-//! and the error a tuning that is not stable on every plant ends in.
+//! (`--payload`, `--stiffness`: each change alone and, with both, together;
+//! `--vary`: every corner of a box of drive-data and payload factors) and
+//! the error a tuning that is not stable on every plant ends in.
 
 use std::path::Path;
 
@@ -8,7 +9,7 @@ use super::{PlantVariant, Tuning};
 use crate::diagnostic::Diagnostic;
 use crate::dynamics::workspace;
 use crate::error::Error;
-use crate::robot::Robot;
+use crate::robot::{PlantChange, Robot};
 
 /// The plant variants of `--payload SCALE` (the body of the last joint in
 /// joint order, mass and inertia about the COM, scaled) and `--stiffness
@@ -33,21 +34,194 @@ pub fn plant_variants(
     changes
         .into_iter()
         .map(|(p, k, label)| {
-            let changed = robot.with_changed_plant(p, k);
-            let facts = workspace::facts(&changed).map_err(|e| match e {
-                Error::Invalid(mut ds) => {
-                    for d in &mut ds.0 {
-                        d.message = format!("on the plant with {label}: {}", d.message);
-                    }
-                    Error::Invalid(ds)
+            let change = PlantChange {
+                payload: p,
+                stiffness: k,
+                ..PlantChange::NONE
+            };
+            changed_plant(robot, &change, label)
+        })
+        .collect()
+}
+
+/// The robot with `change` and its workspace facts, labelled; a changed
+/// M(q) that is not positive definite is an input error naming the change.
+fn changed_plant(
+    robot: &Robot,
+    change: &PlantChange,
+    label: String,
+) -> Result<PlantVariant, Error> {
+    let changed = robot.with_plant_change(change);
+    let facts = workspace::facts(&changed).map_err(|e| match e {
+        Error::Invalid(mut ds) => {
+            for d in &mut ds.0 {
+                d.message = format!("on the plant with {label}: {}", d.message);
+            }
+            Error::Invalid(ds)
+        }
+        other => other,
+    })?;
+    Ok(PlantVariant {
+        label,
+        robot: changed,
+        facts,
+    })
+}
+
+/// A factor of `--vary`: what it scales, by its name on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VaryFactor {
+    /// `J`: every motor inertia.
+    MotorInertia,
+    /// `G`: every drive gain.
+    Gain,
+    /// `T`: every drive time constant.
+    TimeConstant,
+    /// `K`: every joint stiffness.
+    Stiffness,
+    /// `payload`: the last body's mass and inertia.
+    Payload,
+}
+
+impl VaryFactor {
+    const ALL: [VaryFactor; 5] = [
+        VaryFactor::MotorInertia,
+        VaryFactor::Gain,
+        VaryFactor::TimeConstant,
+        VaryFactor::Stiffness,
+        VaryFactor::Payload,
+    ];
+
+    /// The name `--vary` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            VaryFactor::MotorInertia => "J",
+            VaryFactor::Gain => "G",
+            VaryFactor::TimeConstant => "T",
+            VaryFactor::Stiffness => "K",
+            VaryFactor::Payload => "payload",
+        }
+    }
+
+    fn apply(self, change: &mut PlantChange, value: f64) {
+        match self {
+            VaryFactor::MotorInertia => change.motor_inertia = value,
+            VaryFactor::Gain => change.gain = value,
+            VaryFactor::TimeConstant => change.time_constant = value,
+            VaryFactor::Stiffness => change.stiffness = value,
+            VaryFactor::Payload => change.payload = value,
+        }
+    }
+}
+
+/// The box of `--vary J=0.9..1.1,G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2`:
+/// per factor its range `lo ..= hi` (a single value `NAME=V` is the range
+/// `V..V`), in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vary {
+    /// (factor, lo, hi).
+    pub factors: Vec<(VaryFactor, f64, f64)>,
+}
+
+impl Vary {
+    /// Parses the `--vary` text; each value finite within `range`, `lo <=
+    /// hi`, each factor at most once. The error says which part is wrong.
+    pub fn parse(text: &str, range: (f64, f64)) -> Result<Vary, String> {
+        let names = VaryFactor::ALL.map(VaryFactor::name).join(", ");
+        let mut factors: Vec<(VaryFactor, f64, f64)> = Vec::new();
+        for part in text.split(',').map(str::trim) {
+            let Some((name, value)) = part.split_once('=') else {
+                return Err(format!(
+                    "`{part}`: expected NAME=LO..HI or NAME=VALUE (NAME one of {names})"
+                ));
+            };
+            let name = name.trim();
+            let Some(factor) = VaryFactor::ALL.into_iter().find(|f| f.name() == name) else {
+                return Err(format!(
+                    "`{name}` is not a factor `--vary` knows: one of {names}"
+                ));
+            };
+            if factors.iter().any(|(f, _, _)| *f == factor) {
+                return Err(format!("`{name}` is given twice"));
+            }
+            let number = |t: &str| -> Result<f64, String> {
+                let (lo, hi) = range;
+                match t.trim().parse::<f64>() {
+                    Ok(v) if v.is_finite() && (lo..=hi).contains(&v) => Ok(v),
+                    Ok(v) => Err(format!("`{part}`: {v} is not within {lo} .. {hi}")),
+                    Err(_) => Err(format!("`{part}`: `{}` is not a number", t.trim())),
                 }
-                other => other,
-            })?;
-            Ok(PlantVariant {
-                label,
-                robot: changed,
-                facts,
+            };
+            let (lo, hi) = match value.split_once("..") {
+                Some((a, b)) => (number(a)?, number(b)?),
+                None => {
+                    let v = number(value)?;
+                    (v, v)
+                }
+            };
+            if lo > hi {
+                return Err(format!("`{part}`: the range runs backwards ({lo} > {hi})"));
+            }
+            factors.push((factor, lo, hi));
+        }
+        Ok(Vary { factors })
+    }
+
+    /// Every corner of the box: each factor at its low and its high end
+    /// (once where they are equal), the first factor varying slowest.
+    pub fn corners(&self) -> Vec<Vec<(VaryFactor, f64)>> {
+        let mut out: Vec<Vec<(VaryFactor, f64)>> = vec![Vec::new()];
+        for &(f, lo, hi) in &self.factors {
+            let ends: &[f64] = if lo == hi { &[lo] } else { &[lo, hi] };
+            out = out
+                .into_iter()
+                .flat_map(|c| {
+                    ends.iter().map(move |&v| {
+                        let mut c = c.clone();
+                        c.push((f, v));
+                        c
+                    })
+                })
+                .collect();
+        }
+        out
+    }
+
+    /// The text `--vary` was given, normalised (` --vary J=0.9..1.1,...`).
+    pub fn flag(&self) -> String {
+        let parts: Vec<String> = self
+            .factors
+            .iter()
+            .map(|&(f, lo, hi)| {
+                if lo == hi {
+                    format!("{}={lo}", f.name())
+                } else {
+                    format!("{}={lo}..{hi}", f.name())
+                }
             })
+            .collect();
+        format!(" --vary {}", parts.join(","))
+    }
+}
+
+/// The plant variants of `--vary`: every corner of the box that is not
+/// the nominal plant, labelled `J x0.9, G x1.1, ...`, with their
+/// workspace facts.
+pub fn vary_variants(robot: &Robot, vary: &Vary) -> Result<Vec<PlantVariant>, Error> {
+    vary.corners()
+        .into_iter()
+        .filter(|c| c.iter().any(|&(_, v)| v != 1.0))
+        .map(|corner| {
+            let mut change = PlantChange::NONE;
+            for &(f, v) in &corner {
+                f.apply(&mut change, v);
+            }
+            let label = corner
+                .iter()
+                .map(|&(f, v)| format!("{} x{v}", f.name()))
+                .collect::<Vec<_>>()
+                .join(", ");
+            changed_plant(robot, &change, label)
         })
         .collect()
 }
@@ -86,5 +260,56 @@ impl Tuning {
         Err(Error::Design(
             Diagnostic::new(description, "design.independent", message).into(),
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RANGE: (f64, f64) = (1e-3, 1e3);
+
+    #[test]
+    fn the_box_parses_and_has_every_corner() {
+        let v = Vary::parse(
+            "J=0.9..1.1, G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2",
+            RANGE,
+        )
+        .unwrap();
+        assert_eq!(v.factors.len(), 5);
+        let corners = v.corners();
+        assert_eq!(corners.len(), 32);
+        // every corner distinct, each factor at one of its ends
+        for (k, c) in corners.iter().enumerate() {
+            assert_eq!(c.len(), 5);
+            for (&(f, x), &(g, lo, hi)) in c.iter().zip(&v.factors) {
+                assert_eq!(f, g);
+                assert!(x == lo || x == hi, "{f:?} = {x}");
+            }
+            assert!(!corners[..k].contains(c), "corner {k} repeated");
+        }
+        assert_eq!(
+            v.flag(),
+            " --vary J=0.9..1.1,G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2"
+        );
+        // a single value is one end
+        let one = Vary::parse("payload=1.5", RANGE).unwrap();
+        assert_eq!(one.corners(), vec![vec![(VaryFactor::Payload, 1.5)]]);
+    }
+
+    #[test]
+    fn bad_boxes_say_what_is_wrong() {
+        for (text, says) in [
+            ("J", "expected NAME=LO..HI"),
+            ("M=0.9..1.1", "`M` is not a factor"),
+            ("J=0.9..1.1,J=1..2", "given twice"),
+            ("J=1.1..0.9", "runs backwards"),
+            ("T=0..2", "not within"),
+            ("G=x..1", "is not a number"),
+            ("K=1..inf", "not within"),
+        ] {
+            let e = Vary::parse(text, RANGE).unwrap_err();
+            assert!(e.contains(says), "{text}: {e}");
+        }
     }
 }
