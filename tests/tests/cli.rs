@@ -261,6 +261,29 @@ fn tune_with_a_box_of_drive_factors() {
         );
     }
     assert_eq!(r.stderr.matches("plant with ").count(), 4, "{}", r.stderr);
+    // the corners are different plants: their radii differ
+    let radii: Vec<f64> = r
+        .stderr
+        .lines()
+        .filter(|l| l.contains("plant with J x"))
+        .filter_map(|l| {
+            l.split("spectral radius ")
+                .nth(1)?
+                .split(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(radii.len(), 4, "{}", r.stderr);
+    for (a, ra) in radii.iter().enumerate() {
+        for rb in &radii[a + 1..] {
+            assert!(
+                (ra - rb).abs() > 1e-7,
+                "two corners with the same radius: {radii:?}"
+            );
+        }
+    }
     // a bad box, or a box with --payload, is a usage error naming the part
     for (args, says) in [
         (vec!["--vary", "J=1.1..0.9"], "runs backwards"),

@@ -41,6 +41,9 @@ pub(super) enum Outcome {
     NotRealisable(String),
     /// The loop could not be evaluated.
     NotEvaluated,
+    /// The change changes no axis: every axis has an LQR K_x (for a K_x
+    /// change) or a Kalman observer (for an observer change).
+    NotApplicable,
 }
 
 /// The candidate changes for n axes.
@@ -136,12 +139,15 @@ pub(super) fn evaluate(
     let candidates = changes(models.len());
     let one = |c: &Change| -> Outcome {
         let mut ctrls = Vec::with_capacity(models.len());
+        let mut changed = false;
         for (k, ((i, model), spec)) in models.iter().zip(specs).enumerate() {
             let name = names.get(*i).copied().unwrap_or("?");
-            let spec = match scaled_spec(spec, c.observer[k], c.controller[k]) {
+            let scaled = match scaled_spec(spec, c.observer[k], c.controller[k]) {
                 Ok(s) => s,
                 Err(why) => return Outcome::NotRealisable(format!("joint `{name}`: {why}")),
             };
+            changed |= scaled != *spec;
+            let spec = scaled;
             match design_axis(model, &spec)
                 .ok()
                 .as_ref()
@@ -154,6 +160,9 @@ pub(super) fn evaluate(
                     ));
                 }
             }
+        }
+        if !changed {
+            return Outcome::NotApplicable;
         }
         match (
             facts.mass_matrices.get(worst),
@@ -200,6 +209,17 @@ pub(super) fn evaluate(
         .collect()
 }
 
+/// A radius with 6 decimals, or 9 where 6 would round it across 1 (so a
+/// stable 0.9999996 does not read 1.000000).
+fn radius_text(r: f64) -> String {
+    let six = format!("{r:.6}");
+    if (r < 1.0) != (six.parse::<f64>().unwrap_or(r) < 1.0) {
+        format!("{r:.9}")
+    } else {
+        six
+    }
+}
+
 /// The advice sentence: the evaluated changes from the lowest radius up
 /// (those that could not be evaluated last), the best named, and what the
 /// radius at one sample does and does not show.
@@ -214,18 +234,22 @@ pub(super) fn sentence(base: f64, results: &[(String, Outcome)]) -> String {
     rated.sort_by(|a, b| a.1.total_cmp(&b.1));
     let mut parts: Vec<String> = rated
         .iter()
-        .map(|(w, r)| format!("{w} -> {r:.6}"))
+        .map(|(w, r)| format!("{w} -> {}", radius_text(*r)))
         .collect();
     for (w, o) in results {
         match o {
             Outcome::NotRealisable(why) => parts.push(format!("{w}: not realisable ({why})")),
             Outcome::NotEvaluated => parts.push(format!("{w}: not evaluated")),
+            Outcome::NotApplicable => parts.push(format!(
+                "{w}: not applicable (LQR K_x or Kalman observers are not scaled)"
+            )),
             Outcome::Radius(_) => {}
         }
     }
     let verdict = match rated.first() {
         Some((w, r)) if *r < 1.0 => format!(
-            "{w} is stable at this sample ({r:.6}); other samples may still fail: run `jointgen check` after the change"
+            "{w} is stable at this sample ({}); other samples may still fail: run `jointgen check` after the change",
+            radius_text(*r)
         ),
         Some((w, r)) if *r < base => format!(
             "none is stable at this sample; {w} lowers the radius most ({base:.6} -> {r:.6})"
@@ -280,6 +304,29 @@ mod tests {
         assert!(
             (s[0] - 2.0).abs() < 1e-15 && (s[1] - 1.0).abs() < 1e-15 && (s[2] - 0.5).abs() < 1e-15
         );
+        let r = &c[5].observer;
+        assert!(
+            (r[0] - 0.5).abs() < 1e-15 && (r[1] - 1.0).abs() < 1e-15 && (r[2] - 2.0).abs() < 1e-15
+        );
         assert_eq!(changes(1).len(), 4, "no staggering on one joint");
+    }
+
+    #[test]
+    fn a_radius_never_rounds_across_one() {
+        assert_eq!(radius_text(0.9999996), "0.999999600");
+        assert_eq!(
+            radius_text(1.0000004),
+            "1.000000",
+            "at or above 1 reads as such"
+        );
+        assert_eq!(radius_text(0.99), "0.990000");
+        let s = sentence(1.2, &[("x".to_string(), Outcome::Radius(0.9999996))]);
+        assert!(
+            s.contains("x is stable at this sample (0.999999600)"),
+            "{s}"
+        );
+        let na = sentence(1.2, &[("K_x poles x2".to_string(), Outcome::NotApplicable)]);
+        assert!(na.contains("K_x poles x2: not applicable"), "{na}");
+        assert!(na.contains("none of these lowers"), "{na}");
     }
 }

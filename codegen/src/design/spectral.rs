@@ -53,8 +53,8 @@ pub fn fast_solve(a: &Mat, b: &Mat) -> Mat {
 }
 
 /// Below this dimension [`eigenvalues`] runs faer's default multishift QR
-/// parameters (every shipped robot's loop and every per-axis matrix is
-/// smaller: panda's delayed loop is 84 x 84), from it on fewer shifts and a
+/// parameters (the loop of every robot with a checked-in module and every
+/// per-axis matrix is smaller: panda's delayed loop is 84 x 84), from it on fewer shifts and a
 /// smaller aggressive-early-deflation window ([`evd_params`]).
 pub const TUNED_QR_FROM: usize = 150;
 
@@ -67,8 +67,8 @@ pub const TUNED_QR_FROM: usize = 150;
 /// chains deflate sooner: 12 shifts and a window of 16 take 0.0231 s
 /// instead of 0.0314 s (mean over 8 of romeo's loops, 341 x 341, median of
 /// 5 each), 24 shifts and a window of 32 0.671 s instead of 0.774 s on the
-/// chain's 1320 x 1320 loop; neither changes the radius beyond its 11th
-/// digit (the QR's own rounding). Measured grid and figures in
+/// chain's 1320 x 1320 loop; the radius moved by 1e-11 relative at most
+/// (the QR's own rounding; 1e-15 on romeo's reported radius). Measured grid and figures in
 /// docs/scale.md, "The eigenvalue step".
 fn evd_params(n: usize) -> faer::linalg::evd::EvdParams {
     use faer::Auto;
@@ -276,6 +276,31 @@ mod tests {
         }
         let qt = Mat::from_fn(n, n, |i, j| q[(j, i)]);
         (q.mul(&d).mul(&qt), largest)
+    }
+
+    #[test]
+    fn the_tuned_parameters_apply_from_150_on_and_only_there() {
+        use faer::Auto;
+        let default: faer::linalg::evd::EvdParams = Auto::<f64>::auto();
+        let shifts = |p: &faer::linalg::evd::EvdParams, n: usize| {
+            (
+                (p.schur.recommended_shift_count)(n, n),
+                (p.schur.recommended_deflation_window)(n, n),
+            )
+        };
+        for n in [10, 40, 84, 149] {
+            assert_eq!(shifts(&evd_params(n), n), shifts(&default, n), "n = {n}");
+        }
+        assert_eq!(shifts(&evd_params(341), 341), (12, 16));
+        assert_eq!(
+            shifts(&default, 341),
+            (32, 40),
+            "faer's own, for comparison"
+        );
+        assert_eq!(shifts(&evd_params(1320), 1320), (24, 32));
+        // inside a tuned problem, the windows faer recurses into keep its
+        // values below 150
+        assert_eq!(shifts(&evd_params(341), 100), shifts(&default, 100));
     }
 
     #[test]

@@ -318,11 +318,11 @@ fn advised(detail: &str, label: &str) -> f64 {
     rest[..end].parse().expect("a radius")
 }
 
-/// planar2's design with every PI observer pole at `o`, K_x (s - c)^5, on
-/// `facts`.
-fn planar2_design(o: f64, c: f64, facts: &jointgen::dynamics::WorkspaceFacts) -> Design {
-    let axes = [0.6448, 0.0600]
-        .map(|m0| {
+/// planar2's design with the PI observer poles of joint i at `o[i]`, K_x
+/// (s - c)^5, on `facts`.
+fn planar2_design(o: [f64; 2], c: f64, facts: &jointgen::dynamics::WorkspaceFacts) -> Design {
+    let axes = [(0.6448, o[0]), (0.0600, o[1])]
+        .map(|(m0, o)| {
             axis_settings(
                 Some(m0),
                 repeated(c, 5),
@@ -359,10 +359,20 @@ fn the_advice_gives_each_change_its_radius_at_the_worst_sample() {
     let detail = &coupled_row(&d, Variant::Independent).detail;
     assert!(detail.contains("computed at the worst sample"), "{detail}");
     for (label, o, c) in [
-        ("observer poles x2", -300.0, -40.0),
-        ("observer poles x0.5", -75.0, -40.0),
-        ("K_x poles x2", -150.0, -80.0),
-        ("K_x poles x0.5", -150.0, -20.0),
+        ("observer poles x2", [-300.0, -300.0], -40.0),
+        ("observer poles x0.5", [-75.0, -75.0], -40.0),
+        ("K_x poles x2", [-150.0, -150.0], -80.0),
+        ("K_x poles x0.5", [-150.0, -150.0], -20.0),
+        (
+            "observer poles staggered x2 (first joint) .. x0.5 (last)",
+            [-300.0, -75.0],
+            -40.0,
+        ),
+        (
+            "observer poles staggered x0.5 (first joint) .. x2 (last)",
+            [-75.0, -300.0],
+            -40.0,
+        ),
     ] {
         let want = planar2_design(o, c, &one)
             .coupled

@@ -298,6 +298,49 @@ mod tests {
     }
 
     #[test]
+    fn every_corner_scales_its_quantities_and_nothing_else() {
+        let text = include_str!("../../../../robots/spong1.toml");
+        let robot = crate::robot::parse(
+            Path::new("spong1.toml"),
+            text.as_bytes(),
+            &crate::robot::MemFiles::new(),
+        )
+        .unwrap();
+        let vary = Vary::parse("J=0.9..1.1,G=0.8,T=2,K=0.5..1,payload=3", RANGE).unwrap();
+        let variants = vary_variants(&robot, &vary).unwrap();
+        assert_eq!(
+            variants.len(),
+            4,
+            "J and K ranged, the others single values"
+        );
+        let (d0, b0) = (&robot.joints[0].drive, &robot.joints[0].body);
+        for v in &variants {
+            let (d, b) = (&v.robot.joints[0].drive, &v.robot.joints[0].body);
+            let j = d.motor_inertia / d0.motor_inertia;
+            let k = d.stiffness / d0.stiffness;
+            assert!((j - 0.9).abs() < 1e-12 || (j - 1.1).abs() < 1e-12, "J x{j}");
+            assert!((k - 0.5).abs() < 1e-12 || (k - 1.0).abs() < 1e-12, "K x{k}");
+            assert!((d.gain / d0.gain - 0.8).abs() < 1e-12);
+            assert!((d.time_constant / d0.time_constant - 2.0).abs() < 1e-12);
+            assert!(
+                (b.mass / b0.mass - 3.0).abs() < 1e-12,
+                "payload on the last body"
+            );
+            assert_eq!(d.motor_damping, d0.motor_damping, "D is not a factor");
+            assert!(v.label.contains(&format!(
+                "J x{}",
+                if (j - 0.9).abs() < 1e-12 { 0.9 } else { 1.1 }
+            )));
+            // the payload changes M(q), so the facts are the changed plant's
+            assert!(v.facts.mass_matrices[0][0][0] > robot_facts_m00(&robot));
+        }
+    }
+
+    fn robot_facts_m00(robot: &Robot) -> f64 {
+        workspace::facts(robot).unwrap().mass_matrices[0][0][0]
+    }
+
+    #[test]
     fn bad_boxes_say_what_is_wrong() {
         for (text, says) in [
             ("J", "expected NAME=LO..HI"),
