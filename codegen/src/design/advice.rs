@@ -18,7 +18,7 @@
 //! measured figures.
 
 use super::axis::{AxisModel, AxisSpec, KxDesign, design_axis};
-use super::coupled::{JointDrive, Sampling, sample_radius};
+use super::coupled::{JointDrive, Sampling, map_on_cores, sample_radius};
 use super::poles::PoleSet;
 use super::{MAX_POLE_TS, independent_controller};
 use crate::dynamics::WorkspaceFacts;
@@ -174,38 +174,11 @@ pub(super) fn evaluate(
             _ => Outcome::NotEvaluated,
         }
     };
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .clamp(1, candidates.len().max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut out: Vec<Option<Outcome>> = vec![None; candidates.len()];
-    std::thread::scope(|scope| {
-        let (one, next, candidates) = (&one, &next, &candidates);
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(move || {
-                    let mut done = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(c) = candidates.get(k) else {
-                            return done;
-                        };
-                        done.push((k, one(c)));
-                    }
-                })
-            })
-            .collect();
-        for w in workers {
-            let done = w.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-            for (k, o) in done {
-                out[k] = Some(o);
-            }
-        }
-    });
+    let outcomes = map_on_cores(candidates.len(), 2, |k| one(&candidates[k]));
     candidates
         .into_iter()
-        .zip(out)
-        .map(|(c, o)| (c.what, o.unwrap_or(Outcome::NotEvaluated)))
+        .zip(outcomes)
+        .map(|(c, o)| (c.what, o))
         .collect()
 }
 

@@ -375,42 +375,54 @@ fn sample_radii(
             _ => vec![None; variants.len()],
         }
     };
+    map_on_cores(count, 16, one)
+}
+
+/// `(0..count).map(f)` on the available cores (up to 8), each worker taking
+/// the next index not yet taken (work of uneven cost, as the samples' QR
+/// sweeps to convergence are, keeps every core busy; contiguous halves had
+/// kept 1.5 of 2 cores busy on the 120-joint chain's check). Sequential
+/// below `min_parallel` items or on one core. The results are in index
+/// order whatever the schedule; a worker's panic is re-raised.
+pub(crate) fn map_on_cores<T: Send>(
+    count: usize,
+    min_parallel: usize,
+    f: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
-        .clamp(1, 8);
-    if threads == 1 || count < 16 {
-        return (0..count).map(one).collect();
+        .clamp(1, 8)
+        .min(count.max(1));
+    if threads == 1 || count < min_parallel {
+        return (0..count).map(f).collect();
     }
-    // each worker takes the next sample not yet taken: the samples' cost
-    // varies (QR sweeps to convergence), and contiguous halves left one
-    // core idle for a third of the 120-joint chain's check
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut out = vec![Vec::new(); count];
+    let mut out: Vec<Option<T>> = (0..count).map(|_| None).collect();
     std::thread::scope(|scope| {
-        let (one, next) = (&one, &next);
+        let (f, next) = (&f, &next);
         let workers: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(move || {
                     let mut done = Vec::new();
                     loop {
-                        let s = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if s >= count {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if k >= count {
                             return done;
                         }
-                        done.push((s, one(s)));
+                        done.push((k, f(k)));
                     }
                 })
             })
             .collect();
         for w in workers {
-            // a worker's panic is the sample code's panic: re-raise it
             let done = w.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-            for (s, radii) in done {
-                out[s] = radii;
+            for (k, v) in done {
+                out[k] = Some(v);
             }
         }
     });
-    out
+    // every index below `count` was taken by exactly one worker
+    out.into_iter().flatten().collect()
 }
 
 /// Relative tolerance of [`same_feedback`] on Markov parameters (the
@@ -677,4 +689,29 @@ pub fn mass_matrix_check(facts: &WorkspaceFacts) -> Result<(), (usize, Vec<usize
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::map_on_cores;
+
+    #[test]
+    fn work_on_cores_comes_back_in_index_order() {
+        // uneven cost, so workers interleave; the result is (0..n).map(f)
+        let f = |k: usize| -> u64 {
+            let spin = if k.is_multiple_of(7) { 20_000 } else { 10 };
+            (0..spin).fold(k as u64, |a, i| a.wrapping_mul(31).wrapping_add(i)) % 1000
+                + 1000 * k as u64
+        };
+        let want: Vec<u64> = (0..257).map(f).collect();
+        assert_eq!(map_on_cores(257, 2, f), want);
+        assert_eq!(map_on_cores(5, 16, f), (0..5).map(f).collect::<Vec<_>>());
+        assert!(map_on_cores(0, 1, f).is_empty());
+    }
+
+    #[test]
+    #[should_panic(expected = "boom")]
+    fn a_workers_panic_is_raised() {
+        map_on_cores(64, 2, |k| if k == 40 { panic!("boom") } else { k });
+    }
 }

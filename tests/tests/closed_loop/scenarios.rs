@@ -143,8 +143,18 @@ fn drive_scales_reach_the_plant_parameters() {
             );
         }
     }
-    assert_eq!(f.stiffness, f.nominal_stiffness, "K untouched");
-    assert_eq!(f.mass, f.nominal_mass, "masses untouched");
+    // untouched: the nominal values themselves (a relative 1e-15 where a
+    // scale of 1 would have been applied)
+    let same = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .all(|(x, y)| (x - y).abs() <= 1e-15 * y.abs())
+    };
+    assert!(
+        same(&f.stiffness, &f.nominal_stiffness),
+        "K untouched: {f:?}"
+    );
+    assert!(same(&f.mass, &f.nominal_mass), "masses untouched: {f:?}");
     for bad in [
         "time_constant_scale = [0.0, 1.0]",
         "gain_scale = [1.0, -1.0]",

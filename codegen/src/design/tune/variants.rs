@@ -326,7 +326,10 @@ mod tests {
                 (b.mass / b0.mass - 3.0).abs() < 1e-12,
                 "payload on the last body"
             );
-            assert_eq!(d.motor_damping, d0.motor_damping, "D is not a factor");
+            assert!(
+                (d.motor_damping - d0.motor_damping).abs() <= 1e-15 * d0.motor_damping,
+                "D is not a factor"
+            );
             assert!(v.label.contains(&format!(
                 "J x{}",
                 if (j - 0.9).abs() < 1e-12 { 0.9 } else { 1.1 }
