@@ -386,6 +386,7 @@ pub fn sampled_controller(
         ts,
         delay,
         kalman: None,
+        domain: jointgen::robot::ControllerDomain::Continuous,
     };
     let out = design_axis(model, &spec).expect("design");
     let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);

@@ -8,7 +8,7 @@
 //! state of the PI observer `[x, w1]`, the reference model state
 //! `w2 = [r r' r'' r''' r'''' r^(5)]`.
 
-use crate::robot::{Drive, Measured};
+use crate::robot::{ControllerDomain, Drive, Measured};
 
 use super::care::{CareError, CareSolution, solve_care};
 use super::checks::{self, Condition22, RankPair, Ranks11, Staircase};
@@ -18,7 +18,7 @@ use super::place::{PlaceError, place_observer, place_observer_discrete, place_po
 use super::poles::PoleSet;
 use super::regulator::{AxisParams, RegulatorProblem, RegulatorSolution};
 use super::spectral::{self, C64};
-use super::zoh::{expm, zoh};
+use super::zoh::{Zoh, expm, zoh};
 
 /// One axis of model (49) with its sensor side.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -131,6 +131,10 @@ pub struct AxisSpec {
     /// Kalman filter of the measured sensor (then `observer` is not used
     /// and there is no reverse-linearization variant).
     pub kalman: Option<KalmanObserver>,
+    /// Where K_x and the regulator equations are solved: on (49) or on
+    /// its zero-order-hold model at `ts` ([`design_kx_discrete`],
+    /// [`axis_regulator_discrete`]).
+    pub domain: ControllerDomain,
 }
 
 /// The noise model of a Kalman PI observer: the coupling torque's internal
@@ -176,6 +180,9 @@ pub enum AxisError {
     Lqr(CareError),
     /// Pole placement failed although (33) held (should not happen).
     Place(PlaceError),
+    /// The discrete Riccati equation of a `controller_domain = "discrete"`
+    /// LQR design did not converge to a stabilizing solution.
+    DiscreteLqr,
 }
 
 /// The structural checks of one axis.
@@ -396,6 +403,88 @@ pub fn design_kx(
     }
 }
 
+/// K_x on the zero-order-hold model of the axis at `ts`.
+///
+/// Placement: `eig(Phi - Gamma K) = exp(s_i Ts)` for the requested `s_i`,
+/// placed through the delta operator as the observers are
+/// ([`place_observer_discrete`]): `Phi - Gamma K = I + Ts (delta - (Gamma /
+/// Ts) K)`, so `K` places `eig(delta - (Gamma/Ts) K) = (exp(s_i Ts) - 1) /
+/// Ts` on data as well scaled as the continuous problem, and tends to the
+/// continuous K_x as Ts -> 0.
+///
+/// LQR: the discrete Riccati equation of `(Phi, Gamma)` with the weights
+/// `Q Ts`, `R Ts` (the continuous cost integrated over one period with x
+/// and u held), `K = (R Ts + Gamma' S Gamma)^-1 Gamma' S Phi`. No CARE
+/// solution is returned.
+pub fn design_kx_discrete(model: &AxisModel, kx: &KxDesign, ts: f64) -> Result<Mat, AxisError> {
+    let z = zoh(&model.a(), &model.b(), ts);
+    match kx {
+        KxDesign::Place(p) => place_poles(&z.delta, &z.gamma.scale(1.0 / ts), &p.to_delta(ts))
+            .map_err(AxisError::Place),
+        KxDesign::Lqr { q, r } => {
+            discrete_lqr(&z, &Mat::diag(q).scale(ts), r * ts).ok_or(AxisError::DiscreteLqr)
+        }
+    }
+}
+
+/// The discrete LQR gain of `(z.phi, z.gamma)` with weights `q` and `r`,
+/// through the doubling solver of the filter Riccati equation (its dual).
+fn discrete_lqr(z: &Zoh, q: &Mat, r: f64) -> Option<Mat> {
+    let rr = Mat::row(&[r]);
+    let s = super::estimator::filter_riccati(&z.phi.t(), &z.gamma.t(), q, &rr)?;
+    let gs = z.gamma.t().mul(&s);
+    let denom = r + gs.mul(&z.gamma)[(0, 0)];
+    let k = gs.mul(&z.phi).scale(1.0 / denom);
+    (k.is_finite() && denom > 0.0).then_some(k)
+}
+
+/// The regulator equations of the axis on its zero-order-hold model at
+/// `ts`, with the exosystem (w1 constant, w2 = [r .. r^(5)] the chain W2)
+/// sampled exactly: `x(k+1) = Phi x + Gamma u + Phi_xw w(k)`, `w(k+1) =
+/// Phi_w w(k)`. The steady state `x = X w` at the sampling instants then
+/// solves `(Phi - Gamma Kx) X - X Phi_w - Gamma Kw = -Phi_xw`, solved in
+/// its delta form (subtract `X - X`, divide by Ts) `(delta - (Gamma/Ts)
+/// Kx) X - X delta_w - (Gamma/Ts) Kw = -Phi_xw / Ts`: the continuous
+/// problem's form with every matrix replaced by its sampled one, so
+/// [`RegulatorProblem`] solves it and it tends to (36)-(37) as Ts -> 0.
+/// The error equation `F X + Ez = 0` is unchanged. For the constant w1
+/// (Kw1) both forms agree (the ZOH model has the continuous equilibria).
+pub fn axis_regulator_discrete(
+    model: &AxisModel,
+    kx: &Mat,
+    ts: f64,
+) -> Result<RegulatorSolution, super::regulator::RegulatorError> {
+    let mut w = Mat::zeros(7, 7);
+    w.set_block(1, 1, &w2());
+    let mut ex = Mat::zeros(5, 7);
+    ex.set_block(0, 0, &model.n());
+    let mut big = Mat::zeros(12, 12);
+    big.set_block(0, 0, &model.a());
+    big.set_block(0, 5, &ex);
+    big.set_block(5, 5, &w);
+    let mut bb = Mat::zeros(12, 1);
+    bb.set_block(0, 0, &model.b());
+    let z = zoh(&big, &bb, ts);
+    let delta = z.delta.block(0, 0, 5, 5);
+    let gamma = z.gamma.block(0, 0, 5, 1).scale(1.0 / ts);
+    let ex_d = z.delta.block(0, 5, 5, 7);
+    let w_d = z.delta.block(5, 5, 7, 7);
+    let mut ez = Mat::zeros(1, 7);
+    ez.set_block(0, 1, &h2());
+    let (f, gz) = (model.f(), Mat::row(&[0.0]));
+    RegulatorProblem {
+        a: &delta,
+        b: &gamma,
+        kx,
+        f: &f,
+        gz: &gz,
+        w: &w_d,
+        ex: &ex_d,
+        ez: &ez,
+    }
+    .solve()
+}
+
 /// The regulator equations of the axis: W = blkdiag(0, W2),
 /// Ex = [N H1, 0], Ez = [0, R H2], Gz = 0.
 pub fn axis_regulator(
@@ -553,14 +642,19 @@ pub fn design_axis(model: &AxisModel, spec: &AxisSpec) -> Result<AxisOutcome, Ax
     let (ae, be, ce) = extended_plant(model);
 
     // K_x and the regulator equations.
-    let (kx, care) = if checks.controllability.holds() {
-        let (k, c) = design_kx(model, &spec.kx)?;
-        (Some(k), c)
-    } else {
-        (None, None)
+    let (kx, care) = match (checks.controllability.holds(), spec.domain) {
+        (false, _) => (None, None),
+        (true, ControllerDomain::Continuous) => {
+            let (k, c) = design_kx(model, &spec.kx)?;
+            (Some(k), c)
+        }
+        (true, ControllerDomain::Discrete) => {
+            (Some(design_kx_discrete(model, &spec.kx, ts)?), None)
+        }
     };
-    let regulator = match (&kx, checks.compensability.holds()) {
-        (Some(k), true) => axis_regulator(model, k).ok(),
+    let regulator = match (&kx, checks.compensability.holds(), spec.domain) {
+        (Some(k), true, ControllerDomain::Continuous) => axis_regulator(model, k).ok(),
+        (Some(k), true, ControllerDomain::Discrete) => axis_regulator_discrete(model, k, ts).ok(),
         _ => None,
     };
 

@@ -5,11 +5,11 @@
 use super::axis::{AxisDelay, AxisOutcome, AxisSpec, KxDesign};
 use super::dense::Mat;
 use super::report::{
-    AxisGains, AxisReport, ControllerKind, DelayGains, DiscreteReport, MeasuredSide, ReverseGains,
-    ReverseReport,
+    AxisGains, AxisReport, ControllerDomainReport, ControllerKind, DelayGains, DiscreteReport,
+    MeasuredSide, ReverseGains, ReverseReport,
 };
 use super::spectral::C64;
-use crate::robot::Measured;
+use crate::robot::{ControllerDomain, Measured};
 
 fn pairs(v: &[C64]) -> Vec<[f64; 2]> {
     v.iter().map(|z| [z.re, z.im]).collect()
@@ -32,6 +32,10 @@ pub(super) fn axis_report(name: &str, out: &AxisOutcome, spec: &AxisSpec) -> Axi
         controller: match spec.kx {
             KxDesign::Place(_) => ControllerKind::Place,
             KxDesign::Lqr { .. } => ControllerKind::Lqr,
+        },
+        controller_domain: match spec.domain {
+            ControllerDomain::Continuous => ControllerDomainReport::Continuous,
+            ControllerDomain::Discrete => ControllerDomainReport::Discrete,
         },
         Kx: out.kx.as_ref().map(Mat::to_rows),
         Lx: out.l.as_ref().map(|l| l.block(0, 0, 5, 1).to_rows()),

@@ -62,8 +62,8 @@ use std::f64::consts::FRAC_PI_2;
 pub use axis::{
     AxisChecks, AxisDelay, AxisDiscrete, AxisError, AxisModel, AxisOutcome, AxisSpec,
     ControllerDelay, KalmanObserver, KxDesign, ReverseLinearization, SampledController,
-    axis_checks, axis_regulator, closed_loop_41, design_axis, extended_plant, h2, reverse_plant,
-    sampled_loop, w2,
+    axis_checks, axis_regulator, axis_regulator_discrete, closed_loop_41, design_axis, design_kx,
+    design_kx_discrete, extended_plant, h2, reverse_plant, sampled_loop, w2,
 };
 pub use care::{CareError, CareSolution, care_residual, solve_care, solve_lyapunov};
 pub use checks::{
@@ -87,9 +87,9 @@ pub use regulator::{
     closed_form_57_printed,
 };
 pub use report::{
-    AxisGains, AxisReport, Check, ControllerKind, CoupledReport, DelayGains, Design,
-    DiscreteReport, ESTIMATOR_SIGNALS, EstimatorReport, ExactLinearizationReport, MeasuredSide,
-    ReverseGains, ReverseReport, Variant, render_checks,
+    AxisGains, AxisReport, Check, ControllerDomainReport, ControllerKind, CoupledReport,
+    DelayGains, Design, DiscreteReport, ESTIMATOR_SIGNALS, EstimatorReport,
+    ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant, render_checks,
 };
 pub use spectral::{C64, eigenvalues, sort_eigenvalues, spectral_radius};
 pub use tune::{
@@ -108,7 +108,7 @@ use self::settings::{Resolved, at, resolve_settings};
 use crate::diagnostic::{Diagnostic, Diagnostics};
 use crate::dynamics::WorkspaceFacts;
 use crate::error::Error;
-use crate::robot::{AxisSettings, CoupledCheckMode, Robot};
+use crate::robot::{AxisSettings, ControllerDomain, CoupledCheckMode, Robot};
 
 /// Default K_x Butterworth radius over the axis resonance.
 pub const DEFAULT_CONTROLLER_FACTOR: f64 = 0.4;
@@ -241,10 +241,7 @@ fn design_axes(
                 if let (Some(c), Some(kx)) = (&st.controller, &out.kx)
                     && matches!(spec.kx, KxDesign::Lqr { .. })
                 {
-                    let fastest = spectral::eigenvalues(&model.a().sub(&model.b().mul(kx)))
-                        .unwrap_or_default()
-                        .iter()
-                        .fold(0.0f64, |m, z| m.max(libm::hypot(z.re, z.im)));
+                    let fastest = lqr_fastest_pole(model, kx, spec);
                     if fastest * ts > MAX_POLE_TS {
                         errs.push(at(
                             &c.at,
@@ -261,6 +258,11 @@ fn design_axes(
             Err(e) => {
                 let msg = match e {
                     axis::AxisError::Lqr(c) => format!("joint `{}`: {c}", joint.name),
+                    axis::AxisError::DiscreteLqr => format!(
+                        "joint `{}`: the discrete Riccati equation of the lqr design (controller_domain = \"discrete\") has no stabilizing solution within {} doublings; check the weights",
+                        joint.name,
+                        estimator::MAX_DOUBLINGS
+                    ),
                     axis::AxisError::Place(p) => format!(
                         "joint `{}`: K_x pole placement failed: {p}; (A, B) is controllable for every axis with finite positive drive data, so this failure is numerical: {}",
                         joint.name,
@@ -467,6 +469,31 @@ fn estimator_reports(
 
 /// One `u_noise` row per joint that declares a voltage limit and a sensor
 /// for its measured position: the command noise the coupled loop predicts
+/// The largest |s| (rad/s) of an LQR design's closed loop: of `A - B K`,
+/// or, designed on the ZOH model, `|ln z| / Ts` of `Phi - Gamma K` (the
+/// continuous pole that sampling maps to z).
+fn lqr_fastest_pole(model: &AxisModel, kx: &Mat, spec: &AxisSpec) -> f64 {
+    let largest = |m: &Mat, f: &dyn Fn(spectral::C64) -> f64| {
+        spectral::eigenvalues(m)
+            .unwrap_or_default()
+            .into_iter()
+            .fold(0.0f64, |acc, z| acc.max(f(z)))
+    };
+    match spec.domain {
+        ControllerDomain::Continuous => largest(&model.a().sub(&model.b().mul(kx)), &|z| {
+            libm::hypot(z.re, z.im)
+        }),
+        ControllerDomain::Discrete => {
+            let z = zoh::zoh(&model.a(), &model.b(), spec.ts);
+            let ts = spec.ts;
+            largest(&z.phi.sub(&z.gamma.mul(kx)), &|z| {
+                // ln z = ln|z| + i arg z
+                libm::hypot(libm::log(libm::hypot(z.re, z.im)), libm::atan2(z.im, z.re)) / ts
+            })
+        }
+    }
+}
+
 /// at its worst sample against `max_u_noise` of the limit (informational:
 /// a design over the bound still works, its drives just see the noise).
 fn noise_rows(robot: &Robot, models: &[(usize, AxisModel)], rms: &[f64], checks: &mut Vec<Check>) {

@@ -60,6 +60,16 @@ pub enum ControllerKind {
     Lqr,
 }
 
+/// Where K_x was designed, in the JSON report.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerDomainReport {
+    /// On (49).
+    Continuous,
+    /// On the zero-order-hold model.
+    Discrete,
+}
+
 /// One axis of `design --json`.
 #[derive(Clone, Debug, Serialize)]
 #[allow(non_snake_case)]
@@ -80,6 +90,9 @@ pub struct AxisReport {
     pub C: Rows,
     /// "place" or "lqr".
     pub controller: ControllerKind,
+    /// "continuous" or "discrete": where K_x and the regulator equations
+    /// were solved (`controller_domain`).
+    pub controller_domain: ControllerDomainReport,
     /// K_x (1x5).
     pub Kx: Option<Rows>,
     /// L_x (5x1).

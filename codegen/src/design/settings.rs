@@ -229,6 +229,7 @@ fn axis_spec(
         ts,
         delay: robot.design.delay,
         kalman,
+        domain: robot.design.independent.controller_domain,
     })
 }
 

@@ -329,11 +329,27 @@ impl Default for EstimatorSettings {
     }
 }
 
+/// Where K_x and the regulator equations (36)-(40) are solved
+/// (`[design.independent] controller_domain`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ControllerDomain {
+    /// On the continuous model (49), as in the paper; the sampled
+    /// controller then runs the continuous gains at Ts (the default).
+    #[default]
+    Continuous,
+    /// On the zero-order-hold model of (49) at the sample time: the
+    /// sampled loop has exactly the requested poles `exp(s Ts)` and the
+    /// regulator equations hold at the sampling instants.
+    Discrete,
+}
+
 /// `[design.independent]`, resolved per joint.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IndependentSettings {
     /// Per joint (joint order): global settings with the joint's overrides applied.
     pub axes: Vec<AxisSettings>,
+    /// Where every axis's K_x and regulator equations are solved.
+    pub controller_domain: ControllerDomain,
     /// Error or warning on an unstable coupled loop.
     pub coupled_check: CoupledCheckMode,
     /// The largest RMS of u_i caused by the declared sensor noise, as a
@@ -352,6 +368,7 @@ impl Default for IndependentSettings {
     fn default() -> Self {
         IndependentSettings {
             axes: Vec::new(),
+            controller_domain: ControllerDomain::Continuous,
             coupled_check: CoupledCheckMode::Error,
             max_u_noise: DEFAULT_MAX_U_NOISE,
         }

@@ -11,8 +11,9 @@
 use toml::de::{DeTable, DeValue};
 
 use super::model::{
-    AxisSettings, ControllerSpec, CoulombMode, CoupledCheckMode, DEFAULT_MAX_U_NOISE,
-    DesignSettings, ExactLinearizationSettings, IndependentSettings, PoleSpec, Setting,
+    AxisSettings, ControllerDomain, ControllerSpec, CoulombMode, CoupledCheckMode,
+    DEFAULT_MAX_U_NOISE, DesignSettings, ExactLinearizationSettings, IndependentSettings, PoleSpec,
+    Setting,
 };
 use super::schema::{Reader, Value, join, num};
 
@@ -39,6 +40,7 @@ const INDEPENDENT_KEYS: &[&str] = &[
     "reference_poles",
     "coupled_check",
     "max_u_noise",
+    "controller_domain",
     "joint",
 ];
 const INDEPENDENT_JOINT_KEYS: &[&str] = &[
@@ -65,6 +67,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
         },
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
+            controller_domain: ControllerDomain::Continuous,
             coupled_check: CoupledCheckMode::Error,
             max_u_noise: DEFAULT_MAX_U_NOISE,
         },
@@ -424,6 +427,16 @@ fn read_independent(
                 CoupledCheckMode::Error
             } else {
                 CoupledCheckMode::Warn
+            };
+        }
+    }
+    if let Some(c) = t.get("controller_domain") {
+        let field = join(prefix, "controller_domain");
+        if let Some(i) = r.choice(c, &field, &["continuous", "discrete"]) {
+            out.controller_domain = if i == 0 {
+                ControllerDomain::Continuous
+            } else {
+                ControllerDomain::Discrete
             };
         }
     }

@@ -172,6 +172,7 @@ fn default_observer_tolerates_inertia_mismatch() {
             ts: 1e-3,
             delay: 0.0,
             kalman: None,
+            domain: jointgen::robot::ControllerDomain::Continuous,
         };
         let out = design_axis(&model, &spec).expect("design");
         let ke = Mat::blocks(&[&[out.kx.as_ref(), Some(&Mat::row(&[out.kw1().expect("kw1")]))]]);

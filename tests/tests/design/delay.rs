@@ -41,6 +41,7 @@ fn controller(model: &AxisModel) -> SampledController {
         ts: TS,
         delay: 0.0,
         kalman: None,
+        domain: jointgen::robot::ControllerDomain::Continuous,
     };
     let out = design_axis(model, &spec).expect("design");
     SampledController {

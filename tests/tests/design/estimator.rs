@@ -131,6 +131,7 @@ fn a_kalman_pi_observer_has_the_filter_riccati_gain() {
         ts,
         delay: ts,
         kalman: Some(kalman),
+        domain: jointgen::robot::ControllerDomain::Continuous,
     };
     let out = design_axis(&model, &spec).expect("design");
     let le = out.discrete.le.clone().expect("Le");

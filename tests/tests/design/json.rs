@@ -103,6 +103,7 @@ fn keys_and_shapes_follow_the_contract() {
         "N",
         "C",
         "controller",
+        "controller_domain",
         "Kx",
         "Lx",
         "Lw",
@@ -117,6 +118,8 @@ fn keys_and_shapes_follow_the_contract() {
     ];
     for (i, a) in j["axes"].as_array().expect("axes").iter().enumerate() {
         assert_eq!(keys(a), set(&axis_keys), "axis {i}");
+        // an extension of DESIGN.md §5: where K_x was designed (default)
+        assert_eq!(a["controller_domain"], "continuous", "axis {i}");
         assert_eq!(
             keys(&a["discrete"]),
             set(&[

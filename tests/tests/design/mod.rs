@@ -3,6 +3,7 @@
 mod checks;
 mod coupled;
 mod delay;
+mod discrete;
 mod estimator;
 mod json;
 mod noise;

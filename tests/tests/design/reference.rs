@@ -19,6 +19,7 @@ fn spec(kx: KxDesign) -> AxisSpec {
         ts: 1e-3,
         delay: 0.0,
         kalman: None,
+        domain: jointgen::robot::ControllerDomain::Continuous,
     }
 }
 

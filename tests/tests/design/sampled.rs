@@ -3,15 +3,18 @@
 //! ZOH matrices): current estimators, no computation delay, `u_k` from the
 //! corrected estimates of step k. Shows that constant couplings and
 //! constant references are rejected exactly, measures the tracking error
-//! the continuous-time K_x, K_w leave in the sampled loop, and checks that
-//! the reverse-linearization variant produces the same control sequence.
+//! the continuous-time K_x, K_w leave in the sampled loop, that the
+//! design on the ZOH model (`controller_domain = "discrete"`) tracks
+//! polynomial references exactly at the samples and has the requested
+//! sampled poles, and checks that the reverse-linearization variant
+//! produces the same control sequence.
 
 use jointgen::design::Mat;
 use jointgen::design::PoleSet;
 use jointgen::design::{
     AxisModel, AxisOutcome, AxisSpec, KxDesign, design_axis, extended_plant, h2, reverse_plant,
 };
-use jointgen::robot::Measured;
+use jointgen::robot::{ControllerDomain, Measured};
 use jointgen_tests::design::axis_a;
 
 const TS: f64 = 1e-3;
@@ -21,6 +24,10 @@ fn axis() -> AxisModel {
 }
 
 fn designed(model: &AxisModel) -> AxisOutcome {
+    designed_in(model, ControllerDomain::Continuous)
+}
+
+fn designed_in(model: &AxisModel, domain: ControllerDomain) -> AxisOutcome {
     let spec = AxisSpec {
         kx: KxDesign::Place(PoleSet::butterworth(5, 20.0).expect("poles")),
         observer: PoleSet::butterworth(6, 60.0).expect("poles"),
@@ -28,6 +35,7 @@ fn designed(model: &AxisModel) -> AxisOutcome {
         ts: TS,
         delay: 0.0,
         kalman: None,
+        domain,
     };
     design_axis(model, &spec).expect("design")
 }
@@ -184,6 +192,117 @@ fn tracking_error_left_by_the_continuous_design() {
         // continuous K_w2 assumes a continuous u. Bounds: ~3-5x these.
         assert!(e < bound, "{name}: {e:e}");
     }
+}
+
+#[test]
+fn discrete_design_tracks_polynomial_references_exactly_at_the_samples() {
+    // K_x and K_w solved on the ZOH model: the steady state x = X w holds
+    // at every sampling instant for references of degree <= 5 (the
+    // reference model W2), so what is left after the transient is the
+    // RK4 error of the simulated plant; the continuous design's errors of
+    // the test above are first order in Ts.
+    let model = axis();
+    let continuous = designed(&model);
+    let discrete = designed_in(&model, ControllerDomain::Discrete);
+    type Case = (&'static str, fn(f64) -> f64);
+    let cases: [Case; 3] = [
+        ("ramp 1 rad/s", |t| t),
+        ("parabola 1 rad/s^2", |t| 0.5 * t * t),
+        ("quintic 0.1 t^5", |t| 0.1 * t.powi(5)),
+    ];
+    for (name, r) in cases {
+        let e_d = max_error(
+            &simulate(&model, &discrete, Variant::Independent, 4.0, |_| 0.7, r),
+            3.0,
+        );
+        let e_c = max_error(
+            &simulate(&model, &continuous, Variant::Independent, 4.0, |_| 0.7, r),
+            3.0,
+        );
+        let scale = r(4.0).abs();
+        eprintln!(
+            "{name}: max |q - r| over [3, 4] s: discrete {e_d:.3e}, continuous {e_c:.3e} rad (|r(4)| = {scale})"
+        );
+        // What remains: the transient (slowest designed |z| = exp(-6.2
+        // Ts), e^-18.5 = 9e-9 of the initial error after 3 s) and RK4's
+        // error, relative to the size of r.
+        assert!(e_d < 1e-7 * (1.0 + scale), "{name}: {e_d:e}");
+    }
+    // The quintic shows the difference: the continuous K_w2 misses by
+    // a first-order-in-Ts error on r'' .. r^(5).
+    let quintic = |t: f64| 0.1 * t.powi(5);
+    let e_c = max_error(
+        &simulate(
+            &model,
+            &continuous,
+            Variant::Independent,
+            4.0,
+            |_| 0.7,
+            quintic,
+        ),
+        3.0,
+    );
+    let e_d = max_error(
+        &simulate(
+            &model,
+            &discrete,
+            Variant::Independent,
+            4.0,
+            |_| 0.7,
+            quintic,
+        ),
+        3.0,
+    );
+    assert!(e_d < 1e-3 * e_c, "discrete {e_d:e} vs continuous {e_c:e}");
+}
+
+#[test]
+fn discrete_design_has_the_requested_sampled_poles() {
+    // The sampled loop of one exact axis is block triangular (separation):
+    // its eigenvalues are eig(Phi - Gamma Kx) and the observer's. On the
+    // ZOH model the controller's are exactly exp(s_i Ts); the continuous
+    // K_x run at Ts moves them.
+    let model = axis();
+    let wanted: Vec<(f64, f64)> = {
+        let p = PoleSet::butterworth(5, 20.0).expect("poles");
+        let mut v: Vec<(f64, f64)> = p.real.iter().map(|&s| (s, 0.0)).collect();
+        for &(re, im) in &p.pairs {
+            v.push((re, im));
+            v.push((re, -im));
+        }
+        v
+    };
+    let z_of = |(re, im): (f64, f64)| {
+        let m = (re * TS).exp();
+        (m * (im * TS).cos(), m * (im * TS).sin())
+    };
+    let nearest = |out: &AxisOutcome, z: (f64, f64)| {
+        out.eig41_discrete
+            .as_ref()
+            .expect("sampled eigenvalues")
+            .iter()
+            .map(|e| (e.re - z.0).hypot(e.im - z.1))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let discrete = designed_in(&model, ControllerDomain::Discrete);
+    let continuous = designed(&model);
+    let mut worst_c: f64 = 0.0;
+    for &s in &wanted {
+        let z = z_of(s);
+        let d = nearest(&discrete, z);
+        worst_c = worst_c.max(nearest(&continuous, z));
+        // distinct poles of a 5th-order placement: rounding of the
+        // placement and of the 11 x 11 eigenvalue problem, ~1e-13
+        assert!(
+            d < 1e-10,
+            "pole {s:?}: nearest sampled eigenvalue {d:e} away"
+        );
+    }
+    eprintln!("continuous K_x at Ts: a requested exp(s Ts) is up to {worst_c:.3e} from the loop's");
+    assert!(
+        worst_c > 1e-6,
+        "the continuous design should differ: {worst_c:e}"
+    );
 }
 
 #[test]

@@ -10,7 +10,9 @@ use std::path::Path;
 use jointgen::design::{PlantVariant, design, tune, tune_robust};
 use jointgen::design::{Shape, TUNE_MAX_POLE_TS, Tuning};
 use jointgen::dynamics::WorkspaceFacts;
-use jointgen::robot::{self, AxisSettings, CoupledCheckMode, Drive, FsFiles, PoleSpec, Robot};
+use jointgen::robot::{
+    self, AxisSettings, ControllerDomain, CoupledCheckMode, Drive, FsFiles, PoleSpec, Robot,
+};
 use jointgen_tests::design::*;
 use jointgen_tests::workspace_dir;
 
@@ -193,6 +195,43 @@ fn printed_toml_round_trips_through_the_parser() {
     // pasting and tuning again reproduces the same tables
     let again = tune(&pasted, &facts).expect("tunes");
     assert_eq!(again.to_toml(), printed);
+}
+
+#[test]
+fn a_discrete_domain_is_searched_and_printed_again() {
+    // With controller_domain = "discrete" every candidate's K_x and K_w
+    // are designed on the ZOH model; the printed tables keep the key, so
+    // pasting them reproduces the radius, and it is the discrete
+    // design's (not the continuous one's).
+    let path = Path::new("robots/planar2.toml");
+    let base = planar2_without_independent();
+    let mut robot = robot::parse(path, base.as_bytes(), &FsFiles).expect("parses");
+    robot.design.independent.controller_domain = ControllerDomain::Discrete;
+    let facts = jointgen::dynamics::workspace_facts(&robot).expect("facts");
+    let t = tune(&robot, &facts).expect("tunes");
+    let printed = t.to_toml();
+    assert!(t.stable, "{}", t.summary());
+    assert!(
+        printed.contains("\ncontroller_domain = \"discrete\"\n"),
+        "{printed}"
+    );
+    let pasted = robot::parse(path, (base + &printed).as_bytes(), &FsFiles)
+        .unwrap_or_else(|e| panic!("printed TOML is not valid input: {e}\n{printed}"));
+    assert_eq!(
+        pasted.design.independent.controller_domain,
+        ControllerDomain::Discrete
+    );
+    let d = design(&pasted, &facts).expect("valid input");
+    assert_eq!(d.coupled.spectral_radius, Some(t.spectral_radius));
+    // the same tables designed in continuous time give another radius
+    let mut continuous = pasted.clone();
+    continuous.design.independent.controller_domain = ControllerDomain::Continuous;
+    let other = coupled_radius(&continuous, &facts);
+    eprintln!(
+        "planar2 tuned in discrete time: {:.6}; the same tables designed in continuous time: {other:.6}",
+        t.spectral_radius
+    );
+    assert!((other - t.spectral_radius).abs() > 1e-9, "{other}");
 }
 
 #[test]

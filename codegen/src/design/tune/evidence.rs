@@ -10,7 +10,7 @@ use super::{AxisAlone, Experiment, SHAPES, Shape};
 use crate::design::axis::AxisModel;
 use crate::design::coupled::Sampling;
 use crate::dynamics::WorkspaceFacts;
-use crate::robot::Robot;
+use crate::robot::{ControllerDomain, Robot};
 
 /// The strength of the couplings, one line per joint.
 pub(super) fn coupling_lines(
@@ -81,11 +81,12 @@ pub(super) fn experiment_radius(
     models: &[AxisModel],
     facts: &WorkspaceFacts,
     sampling: Sampling,
+    domain: ControllerDomain,
     shape: [Shape; 2],
     order: &[usize],
     x: &[f64],
 ) -> f64 {
-    let Some(plants) = Plants::new(models, facts, sampling) else {
+    let Some(plants) = Plants::new(models, facts, sampling, domain) else {
         return f64::INFINITY;
     };
     // the experiments change the models, not the sensors: a Kalman
@@ -95,6 +96,7 @@ pub(super) fn experiment_radius(
             models,
             facts,
             sampling,
+            domain,
             [shape[0], Shape::Butterworth],
             order,
             // the controllers kept, the observers at 5x them
@@ -117,8 +119,13 @@ pub(super) fn experiment_radius(
 }
 
 /// The best rho of one axis alone on `facts` (evidence).
-pub(super) fn alone_radius(model: AxisModel, facts: &WorkspaceFacts, sampling: Sampling) -> f64 {
-    let Some(plants) = Plants::new(&[model], facts, sampling) else {
+pub(super) fn alone_radius(
+    model: AxisModel,
+    facts: &WorkspaceFacts,
+    sampling: Sampling,
+    domain: ControllerDomain,
+) -> f64 {
+    let Some(plants) = Plants::new(&[model], facts, sampling, domain) else {
         return f64::INFINITY;
     };
     let counters = Counters::default();
@@ -146,12 +153,13 @@ pub(super) fn alone(
                 ts,
                 delay: robot.design.delay,
             };
-            let radius = alone_radius(*model, &f, sampling);
+            let domain = robot.design.independent.controller_domain;
+            let radius = alone_radius(*model, &f, sampling, domain);
             let range = diagonal_range(facts, i);
             let radius_mid = (radius >= 1.0).then(|| {
                 let mut m = *model;
                 m.params.m0 = libm::sqrt(range.0 * range.1);
-                alone_radius(m, &f, sampling)
+                alone_radius(m, &f, sampling, domain)
             });
             AxisAlone {
                 joint: robot.joints[i].name.clone(),
@@ -238,6 +246,7 @@ pub(super) fn experiments(
                     ts: t,
                     delay: robot.design.delay * t / ts,
                 },
+                robot.design.independent.controller_domain,
                 shape,
                 order,
                 x,

@@ -63,7 +63,9 @@ use super::poles::PoleSet;
 use crate::diagnostic::{Diagnostic, display_path};
 use crate::dynamics::WorkspaceFacts;
 use crate::error::Error;
-use crate::robot::{ControllerSpec, CoupledCheckMode, Origin, PoleSpec, Robot, Setting};
+use crate::robot::{
+    ControllerDomain, ControllerSpec, CoupledCheckMode, Origin, PoleSpec, Robot, Setting,
+};
 use evidence::{alone, coupling_lines, experiments};
 use render::{round3, toml_float};
 use search::{Counters, MAIN_EFFORT, NoiseBound, Plants, Problem, Search, minimise};
@@ -264,6 +266,9 @@ pub struct Tuning {
     /// The description's `max_u_noise` where it is not the default (printed
     /// again: the search kept to it).
     pub max_u_noise: Option<f64>,
+    /// The description sets `controller_domain = "discrete"` (printed
+    /// again: the search designed K_x on the ZOH model).
+    pub discrete: bool,
     /// rho of the description's own settings (`Err`: why there is none).
     pub baseline: Result<f64, String>,
     /// Pole-pattern combinations searched: 4, and 6 with the Kalman
@@ -455,6 +460,7 @@ pub fn tune_robust(
             let b = robot.design.independent.max_u_noise;
             (b != crate::robot::DEFAULT_MAX_U_NOISE).then_some(b)
         },
+        discrete: robot.design.independent.controller_domain == ControllerDomain::Discrete,
         baseline,
         patterns,
         starts,
@@ -490,7 +496,8 @@ fn all_plants(
         ts,
         delay: robot.design.delay,
     };
-    let mut plants = Plants::new(models, facts, sampling).ok_or_else(|| {
+    let domain = robot.design.independent.controller_domain;
+    let mut plants = Plants::new(models, facts, sampling, domain).ok_or_else(|| {
         Error::invalid(Diagnostic::new(
             file,
             "design.independent",
@@ -527,7 +534,7 @@ fn all_plants(
             .zip(&v.robot.joints)
             .map(|(m, j)| AxisModel::from_drive(m.params.m0, &j.drive))
             .collect();
-        let more = Plants::new(&changed, &v.facts, sampling).ok_or_else(|| {
+        let more = Plants::new(&changed, &v.facts, sampling, domain).ok_or_else(|| {
             Error::invalid(Diagnostic::new(
                 file,
                 "design.independent",

@@ -143,6 +143,10 @@ impl Tuning {
             );
         }
         let _ = writeln!(s, "[design.independent]");
+        if self.discrete {
+            // kept from the description: the domain the search designed in
+            let _ = writeln!(s, "controller_domain = \"discrete\"");
+        }
         if let Some(bound) = self.max_u_noise {
             // kept from the description: the bound the search kept to
             let _ = writeln!(s, "max_u_noise = {}", toml_float(bound));

@@ -21,6 +21,7 @@ use super::{
 };
 use crate::dynamics::WorkspaceFacts;
 use crate::dynamics::workspace::{primes, radical_inverse};
+use crate::robot::ControllerDomain;
 
 /// How hard [`minimise`] tries.
 pub(super) struct Effort {
@@ -186,6 +187,9 @@ pub(super) struct Plants {
     /// Per axis, the variance of its measured position's sensor (floored;
     /// `None`: no sensor): what a Kalman observer is designed for.
     pub(super) variances: Vec<Option<f64>>,
+    /// Where the candidates' K_x and regulator equations are solved (the
+    /// description's `controller_domain`).
+    pub(super) domain: ControllerDomain,
 }
 
 /// The command-noise constraint of one axis: the per-axis loop (plant at
@@ -231,6 +235,7 @@ impl Plants {
         models: &[AxisModel],
         facts: &WorkspaceFacts,
         sampling: Sampling,
+        domain: ControllerDomain,
     ) -> Option<Plants> {
         let drives: Vec<JointDrive> = models.iter().map(JointDrive::from).collect();
         let mut plants = Vec::new();
@@ -253,6 +258,7 @@ impl Plants {
             sampling,
             noise: Vec::new(),
             variances: Vec::new(),
+            domain,
         })
     }
 }
@@ -482,6 +488,7 @@ impl<'a> Problem<'a> {
             // the controllers compensate the delay the plants are sampled with
             delay: self.plants.sampling.delay,
             kalman,
+            domain: self.plants.domain,
         };
         let out = design_axis(&self.models[i], &spec).ok()?;
         let ctrl = independent_controller(&out)?;

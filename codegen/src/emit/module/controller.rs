@@ -19,7 +19,7 @@ use super::{AxisConstants, AxisLaw, Prepared, doc, lit_array};
 use crate::emit::code::{Body, float_literal, straight_line};
 use crate::emit::names::{Unique, ident, quoted, screaming, string_literal};
 use crate::error::Result;
-use crate::robot::Robot;
+use crate::robot::{ControllerDomain, Robot};
 use crate::sym::{Graph, Id};
 
 /// The two controller variants an axis may offer.
@@ -124,8 +124,16 @@ impl ConstNames {
 
 /// The gain constants of every axis and variant, each followed by its
 /// deprecated index-named alias.
-fn gain_consts(prep: &Prepared, ids: &[String]) -> Result<TokenStream> {
+fn gain_consts(prep: &Prepared, ids: &[String], domain: ControllerDomain) -> Result<TokenStream> {
     let mut items = TokenStream::new();
+    // `controller_domain`: where K_x and the regulator equations were solved
+    let (kx_how, kw_how) = match domain {
+        ControllerDomain::Continuous => ("", "regulator equations (36), (37)"),
+        ControllerDomain::Discrete => (
+            ", designed on the ZOH model (sampled poles exp(s Ts))",
+            "regulator equations (36), (37) on the ZOH model",
+        ),
+    };
     for (i, (a, id)) in prep.axes.iter().zip(ids).enumerate() {
         let joint = quoted(&a.joint);
         for which in [Which::Independent, Which::Reverse] {
@@ -143,17 +151,17 @@ fn gain_consts(prep: &Prepared, ids: &[String]) -> Result<TokenStream> {
                 (
                     quote!([f64; 5]),
                     lit_array(&law.kx)?,
-                    "state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^".into(),
+                    format!("state-feedback gain K_x of u = -K_x x^ - K_w1 w1^ - K_w2 w2^{kx_how}"),
                 ),
                 (
                     quote!(f64),
                     float_literal(law.kw1)?,
-                    "K_w1 (regulator equations (36), (37))".into(),
+                    format!("K_w1 ({kw_how})"),
                 ),
                 (
                     quote!([f64; 6]),
                     lit_array(&law.kw2)?,
-                    "K_w2 (regulator equations (36), (37))".into(),
+                    format!("K_w2 ({kw_how})"),
                 ),
                 (
                     quote!([[f64; 6]; 6]),
@@ -619,7 +627,7 @@ pub(super) fn controller_items(
         }
         fns.push(f);
     }
-    let mut items = gain_consts(prep, &ids)?;
+    let mut items = gain_consts(prep, &ids, robot.design.independent.controller_domain)?;
     let rows = reset_rows(prep, has_reverse)?;
     let delayed = prep.axes.iter().any(|a| a.independent.delay.is_some());
     let lost = lost_cycle_fn(&ids, has_reverse, delayed);
