@@ -21,7 +21,7 @@ esac
 out=target/perf
 mkdir -p "$out"
 robots=("$@")
-[ ${#robots[@]} -gt 0 ] || robots=(spong1 planar2 planar3 panda)
+[ ${#robots[@]} -gt 0 ] || robots=(spong1 planar2 planar3 panda kinova)
 RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR=target/native \
     cargo build --release -p jointgen-generated --bin bench
 # the portable build: what `cargo build --release` gives a user

@@ -12,7 +12,7 @@ fn main() {
     divan::main();
 }
 
-#[divan::bench(args = ["spong1", "planar2", "planar3", "panda"], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = ["spong1", "planar2", "planar3", "panda", "kinova"], sample_count = 5, sample_size = 1)]
 fn generate_robot(bencher: divan::Bencher, name: &str) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../robots/{name}.toml"));
     let robot = load(&path, &FsFiles).expect("the shipped robots load");
@@ -24,7 +24,7 @@ fn generate_robot(bencher: divan::Bencher, name: &str) {
 /// and the exact-linearization chain (a4, a5, a6, Bd, control (6)), the
 /// part sympy's generation time in ../shared/reference/README.md compares
 /// with.
-#[divan::bench(args = ["spong1", "planar2", "planar3", "panda"], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = ["spong1", "planar2", "planar3", "panda", "kinova"], sample_count = 5, sample_size = 1)]
 fn derive_exact_linearization(bencher: divan::Bencher, name: &str) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../robots/{name}.toml"));
     let robot = load(&path, &FsFiles).expect("the shipped robots load");
@@ -35,7 +35,7 @@ fn derive_exact_linearization(bencher: divan::Bencher, name: &str) {
 
 /// Workspace facts and the whole design with its checks (the coupled check
 /// of every controller variant included): the numeric part of `generate`.
-#[divan::bench(args = ["spong1", "planar2", "planar3", "panda"], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = ["spong1", "planar2", "planar3", "panda", "kinova"], sample_count = 5, sample_size = 1)]
 fn analyse_robot(bencher: divan::Bencher, name: &str) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../robots/{name}.toml"));
     let robot = load(&path, &FsFiles).expect("the shipped robots load");

@@ -13,7 +13,11 @@ use proc_macro2::{Group, Literal, TokenStream, TokenTree};
 use super::code::{Fun, Instr, Operand, Program, Value, f32_literal};
 use super::names::ident;
 use crate::error::Result;
-use crate::sym::Graph;
+use std::collections::HashMap;
+
+use crate::dynamics::ExactLinearization;
+use crate::robot::Robot;
+use crate::sym::{Graph, Id, Tape};
 
 /// A function is offered in f32 where its outputs at the pool of states
 /// differ from f64 by at most this ([`f32_error`]: per output, the largest
@@ -37,8 +41,13 @@ pub fn offered_in_f32(function: &str, error: f64) -> bool {
 /// function's largest part is zero up to f64 rounding (see [`f32_error`]).
 pub const ZERO_PART: f64 = 1e-12;
 
-/// States of the measurement pool.
+/// States of each group of the measurement pool ([`pool`]).
 pub const F32_POOL: usize = 64;
+
+/// The trajectory group's moves: their duration (s) ...
+const MOVE_TIME: f64 = 1.5;
+/// ... and the instants sampled in each ([`F32_POOL`] / this moves).
+const MOVE_SAMPLES: usize = 16;
 
 /// The f32 form of emitted tokens (see the module docs). A float literal
 /// that is not finite in f32 is an error.
@@ -285,13 +294,58 @@ pub fn f32_error(program: &Program, pool: &[Vec<f64>], parts: &[usize]) -> f64 {
     worst
 }
 
-/// The measurement pool for a graph of the exact-linearization model: the
-/// anchor's state distribution (docs/firmware.md: per joint q ~ U(-1.5,
-/// 1.5), q' ~ U(-1, 1), p = q + U(-0.01, 0.01), p' ~ U(-1, 1), m ~ U(-10,
-/// 10), v ~ U(-5, 5)), the reference r = q + U(-0.01, 0.01) with
-/// derivatives ~ U(-1, 1), from the anchor's LCG; values by variable index
-/// of `graph` (names q0, qd0, p0, pd0, m0, v0, r0_0 .. r5_0).
-pub fn pool(graph: &Graph, n: usize) -> Vec<Vec<f64>> {
+/// The flat-output map of the exact-linearization graph, for the
+/// trajectory states of [`pool`]: the graph's M(q), h(q, q'), q'''(x) and
+/// q''''(x) outputs and each joint's K and J.
+pub struct FlatMap<'a> {
+    /// M(q), row-major (n^2 outputs).
+    pub mass: Vec<Id>,
+    /// h(q, q').
+    pub bias: &'a [Id],
+    /// q'''(x).
+    pub q3: &'a [Id],
+    /// q''''(x).
+    pub q4: &'a [Id],
+    /// K per joint.
+    pub stiffness: Vec<f64>,
+    /// J per joint.
+    pub motor_inertia: Vec<f64>,
+}
+
+/// The [`FlatMap`] of `robot`'s exact-linearization graph `el`.
+pub fn flat_map<'a>(robot: &Robot, el: &'a ExactLinearization) -> FlatMap<'a> {
+    FlatMap {
+        mass: el.mass_matrix.iter().flatten().copied().collect(),
+        bias: &el.bias,
+        q3: &el.q3,
+        q4: &el.q4,
+        stiffness: robot.joints.iter().map(|j| j.drive.stiffness).collect(),
+        motor_inertia: robot.joints.iter().map(|j| j.drive.motor_inertia).collect(),
+    }
+}
+
+/// The measurement pool for a graph of the exact-linearization model,
+/// values by variable index of `graph` (names q0, qd0, p0, pd0, m0, v0,
+/// r0_0 .. r5_0), from the anchor's LCG, in two groups of [`F32_POOL`]:
+///
+/// - the anchor's distribution (docs/firmware.md: per joint q ~ U(-1.5,
+///   1.5), q' ~ U(-1, 1), p = q + U(-0.01, 0.01), p' ~ U(-1, 1), m ~
+///   U(-10, 10), v ~ U(-5, 5));
+/// - with `flat`, **trajectory states**: the state of a smooth motion with
+///   q ~ U(-1.5, 1.5) and q', q'', q''', q'''' ~ U(-1, 1), mapped to x by
+///   the model itself: `p = q + K^-1 (M q'' + h)`, then p' and m from
+///   q''' and q'''' (q''' is affine in p' with slope M^-1 K, q'''' in m
+///   with slope M^-1 K J^-1, so each is one evaluation at p' = q', m = 0
+///   and a product with M). The anchor's deflections of 0.01 rad make a4
+///   .. a6 of a light link behind a stiff drive (kinova's wrist) so large
+///   that f32 looks fit there, while along a real motion they are small
+///   differences of large terms.
+///
+/// Both groups have v ~ U(-5, 5) and the reference r = q + U(-0.01, 0.01)
+/// with derivatives ~ U(-1, 1). The groups are judged apart
+/// ([`pool_error`]): each output's scale is its largest magnitude within
+/// its group.
+pub fn pool(graph: &Graph, n: usize, flat: Option<&FlatMap<'_>>) -> Vec<Vec<Vec<f64>>> {
     let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
     let mut draw = |lo: f64, hi: f64| {
         s = s
@@ -301,9 +355,14 @@ pub fn pool(graph: &Graph, n: usize) -> Vec<Vec<f64>> {
         let r = (s >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0);
         lo + (hi - lo) * r
     };
-    let mut out = Vec::with_capacity(F32_POOL);
+    let index = |named: &HashMap<String, f64>| -> Vec<f64> {
+        (0..graph.var_count() as u32)
+            .map(|v| named.get(graph.var_name(v)).copied().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let mut anchor = Vec::with_capacity(F32_POOL);
     for _ in 0..F32_POOL {
-        let mut named = std::collections::HashMap::new();
+        let mut named = HashMap::new();
         for i in 0..n {
             let q = draw(-1.5, 1.5);
             named.insert(format!("q{i}"), q);
@@ -317,13 +376,104 @@ pub fn pool(graph: &Graph, n: usize) -> Vec<Vec<f64>> {
                 named.insert(format!("r{d}_{i}"), draw(-1.0, 1.0));
             }
         }
-        out.push(
-            (0..graph.var_count() as u32)
-                .map(|v| named.get(graph.var_name(v)).copied().unwrap_or(f64::NAN))
-                .collect(),
-        );
+        anchor.push(index(&named));
     }
-    out
+    let Some(f) = flat.filter(|f| {
+        f.mass.len() == n * n
+            && [f.bias.len(), f.q3.len(), f.q4.len(), f.stiffness.len()] == [n; 4]
+            && f.motor_inertia.len() == n
+    }) else {
+        return vec![anchor];
+    };
+    let mh = Tape::new(graph, &[f.mass.as_slice(), f.bias].concat());
+    let (q3, q4) = (Tape::new(graph, f.q3), Tape::new(graph, f.q4));
+    // M y for a row-major M
+    let mul = |m: &[f64], y: &[f64]| -> Vec<f64> {
+        (0..n)
+            .map(|i| (0..n).map(|j| m[i * n + j] * y[j]).sum())
+            .collect()
+    };
+    // rest-to-rest moves with the C^4 smoothstep s(t) = 126 t^5 - 420 t^6
+    // + 540 t^7 - 315 t^8 + 70 t^9 over MOVE_TIME, sampled at
+    // MOVE_SAMPLES instants each: derivatives of realistic size and
+    // consistent with each other, as along a shipped scenario
+    const SMOOTHSTEP: [f64; 10] = [0.0, 0.0, 0.0, 0.0, 0.0, 126.0, -420.0, 540.0, -315.0, 70.0];
+    let derivative = |k: usize, t: f64| -> f64 {
+        // d^k/dt^k of the smoothstep at t
+        let mut sum = 0.0;
+        for (e, &c) in SMOOTHSTEP.iter().enumerate() {
+            if e >= k && c != 0.0 {
+                let falling: f64 = (0..k).map(|j| (e - j) as f64).product();
+                #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+                let power = t.powi((e - k) as i32);
+                sum += c * falling * power;
+            }
+        }
+        sum
+    };
+    let moves = F32_POOL / MOVE_SAMPLES;
+    let mut trajectory = Vec::with_capacity(F32_POOL);
+    for _ in 0..moves {
+        let start: Vec<f64> = (0..n).map(|_| draw(-1.5, 1.5)).collect();
+        let travel: Vec<f64> = (0..n).map(|_| draw(-0.8, 0.8)).collect();
+        for sample in 0..MOVE_SAMPLES {
+            #[allow(clippy::cast_precision_loss)]
+            let t = (sample as f64 + 0.5) / MOVE_SAMPLES as f64;
+            let mut named = HashMap::new();
+            let (mut q, mut qd) = (vec![0.0; n], vec![0.0; n]);
+            let (mut qdd, mut want3, mut want4) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            for i in 0..n {
+                let d = |k: usize| travel[i] * derivative(k, t) / MOVE_TIME.powi(k as i32);
+                q[i] = start[i] + d(0);
+                qd[i] = d(1);
+                qdd[i] = d(2);
+                want3[i] = d(3);
+                want4[i] = d(4);
+                named.insert(format!("q{i}"), q[i]);
+                named.insert(format!("qd{i}"), qd[i]);
+                named.insert(format!("v{i}"), d(5));
+                named.insert(format!("r0_{i}"), q[i] + draw(-0.01, 0.01));
+                for k in 1..6 {
+                    named.insert(format!("r{k}_{i}"), d(k));
+                }
+                // the steps below replace these
+                named.insert(format!("p{i}"), q[i]);
+                named.insert(format!("pd{i}"), qd[i]);
+                named.insert(format!("m{i}"), 0.0);
+            }
+            // p from q'' (M and h depend on q and q' only)
+            let out = mh.eval(&index(&named));
+            let (m, h) = out.split_at(n * n);
+            let tau = mul(m, &qdd);
+            for i in 0..n {
+                named.insert(format!("p{i}"), q[i] + (tau[i] + h[i]) / f.stiffness[i]);
+            }
+            // p' from q''': q''' = q'''|_(p' = q') + M^-1 K (p' - q')
+            let base = q3.eval(&index(&named));
+            let d3: Vec<f64> = want3.iter().zip(&base).map(|(w, b)| w - b).collect();
+            let md = mul(m, &d3);
+            for i in 0..n {
+                named.insert(format!("pd{i}"), qd[i] + md[i] / f.stiffness[i]);
+            }
+            // m from q'''': q'''' = q''''|_(m = 0) + M^-1 K J^-1 m
+            let base = q4.eval(&index(&named));
+            let d4: Vec<f64> = want4.iter().zip(&base).map(|(w, b)| w - b).collect();
+            let md = mul(m, &d4);
+            for (i, mdi) in md.iter().enumerate() {
+                named.insert(format!("m{i}"), f.motor_inertia[i] * mdi / f.stiffness[i]);
+            }
+            trajectory.push(index(&named));
+        }
+    }
+    vec![anchor, trajectory]
+}
+
+/// [`f32_error`] of `program` over each group of states of a [`pool`],
+/// the worst group.
+pub fn pool_error(program: &Program, pool: &[Vec<Vec<f64>>], parts: &[usize]) -> f64 {
+    pool.iter()
+        .map(|group| f32_error(program, group, parts))
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]

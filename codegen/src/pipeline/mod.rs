@@ -281,7 +281,8 @@ pub fn generate(robot: &Robot, options: &GenerateOptions) -> Result<Generated> {
                 "emit.float",
                 format!(
                     "`{}` is left out of the f32 module: its f32 result differs from f64 by \
-                     {e:.1e} (relative per output, worst of {} states; at most {:e} is offered)",
+                     {e:.1e} (relative per output, worst of two groups of {} states, the \
+                     anchor's and along smooth moves; at most {:e} is offered)",
                     m.function,
                     emit::precision::F32_POOL,
                     emit::precision::F32_FIT_TOLERANCE

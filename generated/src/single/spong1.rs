@@ -28,16 +28,18 @@
 /// Every number of this module is `f32` (`[emit] float = "f32"`); the API types are
 /// `jointgen_runtime::single`'s, the helpers the generic ones of `jointgen_runtime`.
 /// The module implements neither `RobotModel` nor `IndependentController` (their
-/// scalar is f64). Each function was run in f32 and in f64 at 64 states of the
-/// anchor's distribution; per output the largest |y32 - y64| relative to the largest |y64|
-/// (at least 1e-2 of the largest of its vector or matrix), worst output; offered where
+/// scalar is f64). Each function was run in f32 and in f64 at two groups of 64 states:
+/// the anchor's distribution, and states along smooth rest-to-rest moves (x from q .. q''''
+/// through the model); per output and group the largest |y32 - y64| relative to the largest
+/// |y64| (at least 1e-2 of the largest of its vector or matrix), worst output and group;
+/// offered where
 /// at most 1e-4:
 ///
 /// - `dynamics`: 1.1e-7, offered
-/// - `control`: 1.4e-7, offered
-/// - `tracking_control`: 7.5e-7, offered
-/// - `a6_bd`: 1.4e-7, offered
-/// - `terms`: 5.8e-6, offered
+/// - `control`: 2.0e-7, offered
+/// - `tracking_control`: 2.1e-6, offered
+/// - `a6_bd`: 1.8e-7, offered
+/// - `terms`: 1.4e-3, left out (use the f64 module for it)
 /// - `gravity`: 1.1e-7, offered
 /// - `plant`: left out: the simulation plant runs on the host, in the f64 module
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -399,103 +401,6 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
         return Err(Error::NonFiniteResult);
     }
     Ok((vector([out[0]]), matrix([[out[1]]])))
-}
-
-/// All exact-linearization terms of Section 3 at x: z3 = q'' (4c), z4 = q''' (4d),
-/// z5 = q'''' (4e), a4, a5, a6 and Bd (5).
-///
-/// # Errors
-/// [`Error::SingularMassMatrix`] when an LDL^T pivot of M(q) falls below
-/// [`PIVOT_TOLERANCE`] times its diagonal entry, [`Error::NonFiniteInput`] for NaN or
-/// infinite inputs, [`Error::NonFiniteResult`] when a result overflows.
-pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
-    let [q0] = array(&x.q);
-    let [qd0] = array(&x.qd);
-    let [p0] = array(&x.p);
-    let [pd0] = array(&x.pd);
-    let [m0] = array(&x.m);
-    if !(x.is_finite()) {
-        return Err(Error::NonFiniteInput);
-    }
-    // joint angles: sin q and cos q
-    let (t0, t1) = libm::sincosf(q0);
-    // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
-    let t2 = 9.81 * t0;
-    let t3 = 9.81 * t1;
-    // q'' = M^-1 (K (p - q) - h)
-    let t4 = p0 - q0;
-    let t5 = 100.0 * t4;
-    let t6 = neg_mul_add(4.905, t1, t5);
-    let t7 = 2.857143 * t6;
-    let t8 = 1.4285715 * t6;
-    // body velocity jets, order 2 (q[3] taken as 0)
-    let t9 = qd0 * qd0;
-    let t10 = -0.5 * t9;
-    let t11 = qd0 * t3;
-    let t12 = qd0 * t2;
-    // q''' = M^-1 (K (p' - q') - R_1)
-    let t13 = pd0 - qd0;
-    let t14 = 100.0 * t13;
-    let t15 = neg_mul_add(-0.5, t12, t14);
-    let t16 = 2.857143 * t15;
-    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-    let t17 = 1.4285715 * t15;
-    // forces, order 1: contribution of q[3] (backward pass)
-    let t18 = q0 - p0;
-    let t19 = neg_mul_add(0.1, pd0, m0);
-    let t20 = mul_add(100.0, t18, t19);
-    // body velocity jets, order 3 (q[4] taken as 0)
-    let t21 = qd0 * t8;
-    let t22 = mul_add(qd0, t10, t17);
-    let t23 = mul_add(qd0, t7, t21);
-    let t24 = 0.33333334 * t22;
-    let t25 = -0.33333334 * t23;
-    let t26 = t2 * t10;
-    let t27 = t3 * t10;
-    let t28 = mul_add(t3, t8, t26);
-    let t29 = neg_mul_add(t2, t8, t27);
-    // body forces about the COM, order 2
-    let t30 = 3.0 * t29;
-    let t31 = mul_add(qd0, t11, t30);
-    let t32 = mul_add(t2, t7, t31);
-    // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t33 = mul_sub(20.0, t20, t7);
-    let t34 = mul_sub(100.0, t33, t32);
-    let t35 = 2.857143 * t34;
-    // body velocity jets, order 4 (q[5] taken as 0)
-    let t36 = t3 * t25;
-    let t37 = neg_mul_add(t2, t24, t36);
-    // body forces about the COM, order 3
-    let t38 = 4.0 * t37;
-    let t39 = t7 * t11;
-    let t40 = mul_add(qd0, t28, t38);
-    let t41 = mul_add(t2, t17, t39);
-    let t42 = t40 + t41;
-    // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-    let t43 = qd0 - pd0;
-    let t44 = -100.0 * m0;
-    let t45 = neg_mul_add(2.0, t20, t44);
-    let t46 = mul_add(100.0, t43, t45);
-    let t47 = mul_sub(20.0, t46, t16);
-    let t48 = 100.0 * t47;
-    let t49 = neg_mul_add(3.0, t42, t48);
-    let t50 = 2.857143 * t49;
-    // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-    let t51 = neg_mul_add(285.7143, pd0, t16);
-    let t52 = neg_mul_add(5714.2856, m0, t35);
-    let out = [t7, t16, t35, t51, t52, t50, 571428.56];
-    if !all_finite(&out) {
-        return Err(Error::NonFiniteResult);
-    }
-    Ok(Terms {
-        qdd: vector([out[0]]),
-        q3: vector([out[1]]),
-        q4: vector([out[2]]),
-        a4: vector([out[3]]),
-        a5: vector([out[4]]),
-        a6: vector([out[5]]),
-        bd: matrix([[out[6]]]),
-    })
 }
 
 /// h(q, 0): the static torques of the controllers' model (gravity), used by

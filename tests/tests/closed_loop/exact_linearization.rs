@@ -115,8 +115,8 @@ impl RobotVisitor for QuinticChain {
 }
 
 #[test]
-fn control_6_makes_q5_equal_v_on_planar2_and_panda() {
-    for name in ["planar2", "panda"] {
+fn control_6_makes_q5_equal_v_on_planar2_panda_and_kinova() {
+    for name in ["planar2", "panda", "kinova"] {
         let run = |step| {
             robots::dispatch(
                 name,
@@ -156,10 +156,22 @@ fn control_6_makes_q5_equal_v_on_planar2_and_panda() {
                 coarse.local,
                 fine.local
             );
-        } else {
+        } else if name == "panda" {
             assert!(
                 fine.local < 5e-5,
                 "{name}: q^(5) - v = {:e} |v|",
+                fine.local
+            );
+        } else {
+            // kinova: the same rounding floor, higher by the wrist's
+            // sensitivity K^2 / (J M_66) = 1e6 / (0.054 x 0.00078) ~ 2.4e10
+            // (panda's light joints ~1e9): measured 5.1e-4 |v| at h = 5e-4
+            // and 1.07e-3 at h = 2.5e-4 (a floor grows as 1/h); bound 4x.
+            // A wrong a6 or Bd leaves an O(1) error.
+            assert!(
+                fine.local < 4e-3 && coarse.local < 2e-3,
+                "{name}: q^(5) - v = {:e}, {:e} |v|",
+                coarse.local,
                 fine.local
             );
         }
@@ -185,9 +197,17 @@ fn control_6_makes_q5_equal_v_on_planar2_and_panda() {
                 "{name}: |q - z1| = {:e}",
                 fine.global
             );
-        } else {
+        } else if name == "panda" {
             assert!(
                 fine.global < 2e-6 * fine.travel,
+                "{name}: |q - z1| = {:e}",
+                fine.global
+            );
+        } else {
+            // kinova: measured 4.8e-6 rad over 0.483 rad (1.0e-5 of the
+            // travel) at h = 2.5e-4, 1.1e-5 at 5e-4; bound 4x the finer
+            assert!(
+                fine.global < 4e-5 * fine.travel,
                 "{name}: |q - z1| = {:e}",
                 fine.global
             );

@@ -30,8 +30,8 @@ use jointgen_runtime::{
 };
 use jointgen_tests::{SplitMix64, normwise_ratio, read_json, reference_path, reference_rtol, rows};
 
-/// The shipped robots.
-const ROBOTS: [&str; 4] = ["spong1", "planar2", "planar3", "panda"];
+/// The shipped robots: every module of `generated/` (robots/*.toml).
+const ROBOTS: &[&str] = robots::ROBOTS;
 
 fn gcc() -> String {
     std::env::var("JOINTGEN_CC").unwrap_or_else(|_| "gcc".into())
@@ -83,6 +83,10 @@ fn harness(name: &str, dir: &Path, float: Float, extra: &[&str]) -> PathBuf {
     .arg(&exe);
     if float == Float::F32 {
         cmd.arg("-DJG_NO_PLANT");
+        let header = std::fs::read_to_string(dir.join(format!("{name}.h"))).unwrap();
+        for f in absent_functions(name, &header) {
+            cmd.arg(format!("-DJG_NO_{}", f.to_ascii_uppercase()));
+        }
     }
     let out = cmd
         .output()
@@ -93,6 +97,24 @@ fn harness(name: &str, dir: &Path, float: Float, extra: &[&str]) -> PathBuf {
         String::from_utf8_lossy(&out.stderr)
     );
     exe
+}
+
+/// The harness's functions that the module `name` (header text `header`)
+/// does not declare: an f32 module leaves out what measured unfit.
+fn absent_functions(name: &str, header: &str) -> Vec<&'static str> {
+    ["control", "tracking_control", "a6_bd", "terms"]
+        .into_iter()
+        .filter(|f| !header.contains(&format!("int {name}_{f}(")))
+        .collect()
+}
+
+/// The harness command of each function.
+fn command_of(function: &str) -> &str {
+    match function {
+        "tracking_control" => "tracking",
+        "a6_bd" => "a6bd",
+        other => other,
+    }
 }
 
 /// Runs the harness on `script`; one parsed line per command.
@@ -235,22 +257,28 @@ fn cases_at<const N: usize, R: RobotModel<N>>(
     ]
 }
 
-/// The states: every reference sample, 24 random ones of the anchor's
-/// distribution, and one with a NaN entry of each input in turn.
+/// The states: every reference sample (robots the reference data cover),
+/// 24 random ones of the anchor's distribution, and one with a NaN entry
+/// of each input in turn.
 fn cases<const N: usize, R: RobotModel<N>>() -> Vec<Case> {
     let mut out = Vec::new();
     let mut rng = SplitMix64(0xC99);
     let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.unit();
-    let data = read_json(&reference_path(&format!("dynamics/ref_{}.json", R::NAME)));
-    let mut states: Vec<(State<N>, [f64; N])> = data["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| {
-            let v = jointgen_tests::svec::<N>(&s["v"]);
-            (jointgen_tests::state::<N>(s), jointgen_runtime::array(&v))
-        })
-        .collect();
+    let path = reference_path(&format!("dynamics/ref_{}.json", R::NAME));
+    let mut states: Vec<(State<N>, [f64; N])> = if path.is_file() {
+        read_json(&path)["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| {
+                let v = jointgen_tests::svec::<N>(&s["v"]);
+                (jointgen_tests::state::<N>(s), jointgen_runtime::array(&v))
+            })
+            .collect()
+    } else {
+        // kinova: no reference data; the random states below only
+        Vec::new()
+    };
     for _ in 0..24 {
         let mut x = State::<N>::zeros();
         let mut v = [0.0; N];
@@ -439,9 +467,25 @@ impl RobotVisitor for AgreeF32 {
 
     fn visit<const N: usize, R: RobotModel<N>>(self) -> Vec<String> {
         let exe = harness(R::NAME, &self.dir, Float::F32, &[]);
+        let header = std::fs::read_to_string(self.dir.join(format!("{}.h", R::NAME))).unwrap();
+        let absent: Vec<&str> = absent_functions(R::NAME, &header)
+            .into_iter()
+            .map(command_of)
+            .collect();
+        // the f32 module's docs name every function it left out and why
+        for f in absent_functions(R::NAME, &header) {
+            assert!(
+                header.contains(&format!("{}_{f}: left out", R::NAME)),
+                "{}: {f} is absent without its reason",
+                R::NAME
+            );
+        }
         let cases: Vec<Case> = cases::<N, R>()
             .into_iter()
-            .filter(|c| !c.command.starts_with("plant"))
+            .filter(|c| {
+                let head = c.command.split(' ').next().unwrap_or("");
+                head != "plant" && !absent.contains(&head)
+            })
             .collect();
         let script: String = cases.iter().map(|c| format!("{}\n", c.command)).collect();
         let got = run(&exe, &script);

@@ -7,7 +7,10 @@
 //! states relative to the output's largest magnitude, floored at 1 % of
 //! its vector's or matrix's largest. And in closed loop, the f32
 //! independent controller tracks every shipped scenario within 10 % (plus
-//! 1e-4 rad) of the f64 one's max error and diverges where f64 does.
+//! 1e-4 rad) of the f64 one's max error and diverges where f64 does, on
+//! every robot whose coupled loop is stable (a robot in warn mode with a
+//! radius >= 1, kinova today, grows f32's and f64's rounding apart by
+//! design; it is named and skipped).
 
 use jointgen::emit::precision::{F32_FIT_TOLERANCE, F32_SCALE_FLOOR, ZERO_PART};
 use jointgen_generated::simulation::{self, ControllerKind, Options, table};
@@ -16,13 +19,18 @@ use jointgen_tests::{read_json, reference_path, state, workspace_dir};
 
 /// The states: reference samples and the `exact` scenario's trace.
 fn states<const N: usize>(robot: &str) -> Vec<State<N>> {
-    let data = read_json(&reference_path(&format!("dynamics/ref_{robot}.json")));
-    let mut out: Vec<State<N>> = data["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(state::<N>)
-        .collect();
+    let path = reference_path(&format!("dynamics/ref_{robot}.json"));
+    // kinova has no reference data: its scenario's states only
+    let mut out: Vec<State<N>> = if path.is_file() {
+        read_json(&path)["samples"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(state::<N>)
+            .collect()
+    } else {
+        Vec::new()
+    };
     let path = workspace_dir().join(format!("robots/scenarios/{robot}/exact.toml"));
     let report = simulation::simulate_file(
         robot,
@@ -98,7 +106,7 @@ fn error(pairs: &[Pair]) -> f64 {
 }
 
 macro_rules! compare {
-    ($robot:ident) => {{
+    ($robot:ident: $($f:ident),*) => {{
         use jointgen_generated::robots::$robot as d;
         use jointgen_generated::single::$robot as s;
         const N: usize = d::N;
@@ -115,82 +123,88 @@ macro_rules! compare {
         let m32 = |m: &jointgen_runtime::nalgebra::SMatrix<f32, N, N>| {
             m.iter().map(|&a| f64::from(a)).collect::<Vec<f64>>()
         };
-        let mut rows: Vec<(&str, f64)> = Vec::new();
         let pairs = |f: &dyn Fn(&State<N>) -> Option<Pair>| {
             error(&xs.iter().filter_map(|x| f(x)).collect::<Vec<_>>())
         };
-        rows.push((
-            "dynamics",
-            pairs(&|x| {
-                let (m, h) = d::dynamics(&x.q, &x.qd).ok()?;
-                let y = narrow(x);
-                let (mf, hf) = s::dynamics(&y.q, &y.qd).ok()?;
-                Some((vec![m64(&m), v64(&h)], vec![m32(&mf), v32(&hf)]))
-            }),
-        ));
+        // control's input (unused where the module offers no control)
         let v = jointgen_runtime::nalgebra::SVector::<f64, N>::from_fn(|i, _| 0.5 - 0.1 * i as f64);
-        rows.push((
-            "control",
-            pairs(&|x| {
-                let u = d::control(x, &v).ok()?;
-                let uf = s::control(&narrow(x), &v.map(|a| a as f32)).ok()?;
-                Some((vec![v64(&u)], vec![v32(&uf)]))
-            }),
-        ));
-        rows.push((
-            "a6_bd",
-            pairs(&|x| {
-                let (a6, bd) = d::a6_bd(x).ok()?;
-                let (a6f, bdf) = s::a6_bd(&narrow(x)).ok()?;
-                Some((vec![v64(&a6), m64(&bd)], vec![v32(&a6f), m32(&bdf)]))
-            }),
-        ));
-        rows.push((
-            "terms",
-            pairs(&|x| {
-                let t = d::terms(x).ok()?;
-                let tf = s::terms(&narrow(x)).ok()?;
-                Some((
-                    vec![
-                        v64(&t.qdd),
-                        v64(&t.q3),
-                        v64(&t.q4),
-                        v64(&t.a4),
-                        v64(&t.a5),
-                        v64(&t.a6),
-                        m64(&t.bd),
-                    ],
-                    vec![
-                        v32(&tf.qdd),
-                        v32(&tf.q3),
-                        v32(&tf.q4),
-                        v32(&tf.a4),
-                        v32(&tf.a5),
-                        v32(&tf.a6),
-                        m32(&tf.bd),
-                    ],
-                ))
-            }),
-        ));
-        rows.push((
-            "gravity",
-            pairs(&|x| {
-                let g = d::gravity(&x.q).ok()?;
-                let gf = s::gravity(&narrow(x).q).ok()?;
-                Some((vec![v64(&g)], vec![v32(&gf)]))
-            }),
-        ));
+        let _ = &v;
+        let mut rows: Vec<(&str, f64)> = Vec::new();
+        $(
+            rows.push((stringify!($f), compare!(@ $f, pairs, v64, v32, m64, m32, v)));
+        )*
         (stringify!($robot), xs.len(), rows)
     }};
+    (@ dynamics, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            let (m, h) = d::dynamics(&x.q, &x.qd).ok()?;
+            let y = narrow(x);
+            let (mf, hf) = s::dynamics(&y.q, &y.qd).ok()?;
+            Some((vec![$m64(&m), $v64(&h)], vec![$m32(&mf), $v32(&hf)]))
+        })
+    };
+    (@ control, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            let u = d::control(x, &$v).ok()?;
+            let uf = s::control(&narrow(x), &$v.map(|a| a as f32)).ok()?;
+            Some((vec![$v64(&u)], vec![$v32(&uf)]))
+        })
+    };
+    (@ a6_bd, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            let (a6, bd) = d::a6_bd(x).ok()?;
+            let (a6f, bdf) = s::a6_bd(&narrow(x)).ok()?;
+            Some((vec![$v64(&a6), $m64(&bd)], vec![$v32(&a6f), $m32(&bdf)]))
+        })
+    };
+    (@ terms, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            let t = d::terms(x).ok()?;
+            let tf = s::terms(&narrow(x)).ok()?;
+            Some((
+                vec![
+                    $v64(&t.qdd),
+                    $v64(&t.q3),
+                    $v64(&t.q4),
+                    $v64(&t.a4),
+                    $v64(&t.a5),
+                    $v64(&t.a6),
+                    $m64(&t.bd),
+                ],
+                vec![
+                    $v32(&tf.qdd),
+                    $v32(&tf.q3),
+                    $v32(&tf.q4),
+                    $v32(&tf.a4),
+                    $v32(&tf.a5),
+                    $v32(&tf.a6),
+                    $m32(&tf.bd),
+                ],
+            ))
+        })
+    };
+    (@ gravity, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            let g = d::gravity(&x.q).ok()?;
+            let gf = s::gravity(&narrow(x).q).ok()?;
+            Some((vec![$v64(&g)], vec![$v32(&gf)]))
+        })
+    };
 }
 
 #[test]
 fn f32_functions_stay_within_the_fitness_bound_at_reference_and_scenario_states() {
+    // the functions each f32 module offers (the generator's measurement,
+    // the modules' docs): `terms` nowhere (its q'''' loses ~1e-3 along
+    // smooth moves: f32 positions carry the spring deflection to ~1e-7
+    // rad, times K / (M J)), panda's tracking law neither, kinova's
+    // exact-linearization functions neither (its light wrist)
     let results = [
-        compare!(spong1),
-        compare!(planar2),
-        compare!(planar3),
-        compare!(panda),
+        compare!(spong1: dynamics, control, a6_bd, gravity),
+        compare!(planar2: dynamics, control, a6_bd, gravity),
+        compare!(planar3: dynamics, control, a6_bd, gravity),
+        compare!(panda: dynamics, control, a6_bd, gravity),
+        compare!(kinova: dynamics, gravity),
     ];
     let mut failures = Vec::new();
     for (robot, count, rows) in &results {
@@ -206,8 +220,34 @@ fn f32_functions_stay_within_the_fitness_bound_at_reference_and_scenario_states(
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// The shipped robots whose independent controllers fail the coupled
+/// check (`coupled_check = "warn"`, radius >= 1): their closed loop is
+/// unstable on the linearised model, so f32 and f64 rounding grow apart
+/// at that rate by design and their errors say nothing about precision.
+fn coupled_unstable() -> Vec<String> {
+    let mut out = Vec::new();
+    for name in jointgen_generated::robots::ROBOTS {
+        let path = workspace_dir().join(format!("robots/{name}.toml"));
+        let robot = jointgen::robot::load(&path, &jointgen::FsFiles).unwrap();
+        let facts = jointgen::dynamics::workspace_facts(&robot).unwrap();
+        let d = jointgen::design::design(&robot, &facts).unwrap();
+        let radius = d.coupled.spectral_radius.unwrap_or(f64::INFINITY);
+        let warn =
+            robot.design.independent.coupled_check == jointgen::robot::CoupledCheckMode::Warn;
+        // only a description that says so may ship an unstable loop
+        assert_eq!(radius >= 1.0, warn, "{name}: radius {radius}, warn {warn}");
+        if radius >= 1.0 {
+            out.push(name.to_string());
+        }
+    }
+    out
+}
+
 #[test]
 fn f32_controllers_track_like_the_f64_ones_on_every_shipped_scenario() {
+    let unstable = coupled_unstable();
+    // today: kinova (radius 1.001805, robots/kinova.toml)
+    assert!(unstable.len() < jointgen_generated::robots::ROBOTS.len());
     let dir = workspace_dir().join("robots/scenarios");
     let f64_runs = table::run_tree(&dir).unwrap();
     let f32_runs = table::run_tree_with(
@@ -221,6 +261,13 @@ fn f32_controllers_track_like_the_f64_ones_on_every_shipped_scenario() {
     let mut failures = Vec::new();
     for (a, b) in f64_runs.iter().zip(&f32_runs) {
         assert_eq!((&a.robot, &a.scenario), (&b.robot, &b.scenario));
+        if unstable.contains(&a.robot) {
+            eprintln!(
+                "{} {}: independent controllers not compared (coupled check failed, warn mode)",
+                a.robot, a.scenario
+            );
+            continue;
+        }
         for kind in [
             ControllerKind::Independent,
             ControllerKind::ReverseLinearization,

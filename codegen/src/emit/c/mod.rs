@@ -106,7 +106,7 @@ struct Ctx {
     /// f32: the functions left out and why (docs of the header).
     left_out: Vec<String>,
     /// f32: the measurement pool of the exact-linearization graph.
-    pool: Option<Vec<Vec<f64>>>,
+    pool: Option<Vec<Vec<Vec<f64>>>>,
 }
 
 impl Ctx {
@@ -127,7 +127,7 @@ impl Ctx {
         let prog = program(g, &spec.outputs, spec.guards, base)?;
         if let Some(pool) = &self.pool {
             let parts: Vec<usize> = spec.out_arrays.iter().map(|(_, len)| *len).collect();
-            let e = precision::f32_error(&prog, pool, &parts);
+            let e = precision::pool_error(&prog, pool, &parts);
             if !precision::offered_in_f32(spec.name, e) {
                 self.left_out.push(format!(
                     "{}{}: left out, its f32 result differs from f64 by {e:.1e}",
@@ -223,7 +223,13 @@ pub fn c_module(
         float,
         labels: Vec::new(),
         left_out: Vec::new(),
-        pool: (float == Float::F32).then(|| precision::pool(&prep.elin.graph, n)),
+        pool: (float == Float::F32).then(|| {
+            precision::pool(
+                &prep.elin.graph,
+                n,
+                Some(&precision::flat_map(robot, &prep.elin)),
+            )
+        }),
     };
     let functions = graph_functions(&mut ctx, robot, prep)?;
     let left_out = std::mem::take(&mut ctx.left_out);

@@ -513,7 +513,9 @@ pub(super) fn exact_linearization_functions(
         (terms_fn(prep, &guards), |_, _| {}),
         (gravity_fn(prep), |_, _| {}),
     ];
-    let pool = f32.as_ref().map(|_| precision::pool(g, n));
+    let pool = f32
+        .as_ref()
+        .map(|_| precision::pool(g, n, Some(&precision::flat_map(robot, el))));
     let mut out = Vec::with_capacity(table.len());
     for (spec, record) in table {
         let (tokens, k) = emit_graph_fn(g, &spec, n, 0)?;
@@ -528,7 +530,7 @@ pub(super) fn exact_linearization_functions(
                     Part::Matrix => n * n,
                 })
                 .collect();
-            let error = precision::f32_error(&prog, pool, &parts);
+            let error = precision::pool_error(&prog, pool, &parts);
             let offered = precision::offered_in_f32(spec.name, error);
             list.push(F32Measurement {
                 function: spec.name.into(),

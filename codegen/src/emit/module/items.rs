@@ -116,13 +116,17 @@ fn f32_docs(f32: &[F32Measurement]) -> Vec<String> {
         "Every number of this module is `f32` (`[emit] float = \"f32\"`); the API types are".into(),
         "`jointgen_runtime::single`'s, the helpers the generic ones of `jointgen_runtime`.".into(),
         "The module implements neither `RobotModel` nor `IndependentController` (their".into(),
-        "scalar is f64). Each function was run in f32 and in f64 at 64 states of the".into(),
-        "anchor's distribution; per output the largest |y32 - y64| relative to the largest |y64|"
+        "scalar is f64). Each function was run in f32 and in f64 at two groups of 64 states:"
+            .into(),
+        "the anchor's distribution, and states along smooth rest-to-rest moves (x from q .. q''''"
+            .into(),
+        "through the model); per output and group the largest |y32 - y64| relative to the largest"
             .into(),
         format!(
-            "(at least {:e} of the largest of its vector or matrix), worst output; offered where",
+            "|y64| (at least {:e} of the largest of its vector or matrix), worst output and group;",
             crate::emit::precision::F32_SCALE_FLOOR
         ),
+        "offered where".into(),
         format!("at most {:e}:", crate::emit::precision::F32_FIT_TOLERANCE),
         String::new(),
     ];
