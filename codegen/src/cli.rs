@@ -403,7 +403,18 @@ fn tune(
     let facts = crate::dynamics::workspace::facts(&robot)?;
     let started = std::time::Instant::now();
     let mut variants = plant_variants(&robot, payload, stiffness)?;
-    if let Some(v) = vary {
+    // the description's `robust` box joins the search where the command
+    // line names no changed plant of its own
+    let declared = robot
+        .design
+        .independent
+        .robust
+        .as_ref()
+        .filter(|_| vary.is_none() && payload.is_none() && stiffness.is_none())
+        .map(|s| Vary {
+            factors: s.value.clone(),
+        });
+    if let Some(v) = vary.or(declared.as_ref()) {
         variants.extend(vary_variants(&robot, v)?);
     }
     let mut tuning = design::tune_robust(&robot, &facts, &variants)?;

@@ -231,6 +231,67 @@ fn tune_with_changed_plants() {
 }
 
 #[test]
+fn tune_searches_the_box_a_description_declares() {
+    // spong1 with another `robust` box than the shipped one: tune without
+    // flags searches every corner and prints the box again; a flag of the
+    // command line takes its place; check --json reports every corner
+    let text = std::fs::read_to_string(robot("spong1")).unwrap();
+    let shipped = "\nrobust = { J = [0.9, 1.1], G = [0.9, 1.1] }\n";
+    assert!(text.contains(shipped), "spong1 ships a box");
+    let text = text.replacen(shipped, "\nrobust = { J = [0.9, 1.1], T = 0.5 }\n", 1);
+    let dir = std::env::temp_dir().join("jointgen-cli-robust");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("spong1.toml");
+    std::fs::write(&path, &text).unwrap();
+    let p = path.to_str().unwrap();
+    let r = jointgen(&["tune", p]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    for corner in ["J x0.9, T x0.5", "J x1.1, T x0.5"] {
+        assert!(
+            r.stderr
+                .contains(&format!("plant with {corner}: spectral radius")),
+            "{corner}: {}",
+            r.stderr
+        );
+    }
+    assert!(
+        r.stdout
+            .contains("\nrobust = { J = [0.9, 1.1], T = [0.5, 0.5] }\n"),
+        "{}",
+        r.stdout
+    );
+    let flagged = jointgen(&["tune", p, "--payload", "1.5"]);
+    assert_eq!(flagged.code, 0, "{}", flagged.stderr);
+    assert!(
+        flagged.stderr.contains("plant with --payload 1.5"),
+        "{}",
+        flagged.stderr
+    );
+    assert!(
+        !flagged.stderr.contains("plant with J x"),
+        "{}",
+        flagged.stderr
+    );
+    let c = jointgen(&["check", "--json", p]);
+    let v: Value = serde_json::from_str(&c.stdout).unwrap();
+    let robust = v["coupled"]["robust"].as_array().expect("coupled.robust");
+    let plants: Vec<&str> = robust
+        .iter()
+        .map(|x| x["plant"].as_str().unwrap())
+        .collect();
+    assert_eq!(plants, ["J x0.9, T x0.5", "J x1.1, T x0.5"]);
+    assert!(
+        robust
+            .iter()
+            .all(|x| x["spectral_radius"].as_f64().is_some())
+    );
+    // without the box the key is absent (DESIGN.md §5's JSON unchanged)
+    let plain = jointgen(&["check", "--json", &robot("planar2")]);
+    let v: Value = serde_json::from_str(&plain.stdout).unwrap();
+    assert!(v["coupled"].get("robust").is_none());
+}
+
+#[test]
 fn tune_with_a_box_of_drive_factors() {
     // every corner of the box is a plant of its own, reported by its
     // factors; the printed command carries the box

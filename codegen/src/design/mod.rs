@@ -47,6 +47,7 @@ pub(crate) mod place;
 pub(crate) mod poles;
 pub(crate) mod regulator;
 mod report;
+mod robust;
 mod rows;
 mod settings;
 pub(crate) mod spectral;
@@ -89,7 +90,8 @@ pub use regulator::{
 pub use report::{
     AxisGains, AxisReport, Check, ControllerDomainReport, ControllerKind, CoupledReport,
     DelayGains, Design, DiscreteReport, ESTIMATOR_SIGNALS, EstimatorReport,
-    ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, Variant, render_checks,
+    ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, RobustRadius, Variant,
+    render_checks,
 };
 pub use spectral::{C64, eigenvalues, sort_eigenvalues, spectral_radius};
 pub use tune::{
@@ -174,7 +176,7 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
     }
     checks.push(mass_matrix_row(facts, &names));
     let mut warnings = Vec::new();
-    let coupled = coupled_rows(
+    let mut coupled = coupled_rows(
         robot,
         facts,
         (&models, &specs),
@@ -182,6 +184,7 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
         (&mut checks, &mut warnings),
         advice,
     );
+    coupled.robust = robust::robust_rows(robot, &models, &outcomes, (&mut checks, &mut warnings))?;
 
     // Exact linearization gains.
     let el: Vec<PoleSet> = el_poles.into_iter().flatten().collect();
@@ -344,6 +347,7 @@ fn coupled_rows(
         worst_sample: None,
         delay: sampling.delay,
         u_noise_rms: None,
+        robust: Vec::new(),
     };
     let row = |holds: bool, fatal: bool, detail: String| Check {
         axis: None,
@@ -393,6 +397,7 @@ fn coupled_rows(
                         worst_sample: Some(res.worst_sample.clone()),
                         delay: sampling.delay,
                         u_noise_rms: res.u_noise_rms.clone(),
+                        robust: Vec::new(),
                     };
                 }
                 None => checks.push(row(

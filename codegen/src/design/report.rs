@@ -203,6 +203,22 @@ pub struct CoupledReport {
     /// Per joint, the RMS of u (V) that the declared noise of the measured
     /// positions causes, at the worst sample; `None` without such sensors.
     pub u_noise_rms: Option<Vec<f64>>,
+    /// With `[design.independent] robust`: the coupled check of the
+    /// nominal controllers on every corner of the declared box (absent
+    /// from the JSON without one).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub robust: Vec<RobustRadius>,
+}
+
+/// The coupled check on one changed plant of `robust`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct RobustRadius {
+    /// The change, e.g. `J x0.9, G x1.1`.
+    pub plant: String,
+    /// Largest |z| over the workspace samples (`None`: not computable).
+    pub spectral_radius: Option<f64>,
+    /// Joint positions where it occurs.
+    pub worst_sample: Option<Vec<f64>>,
 }
 
 /// Which controller a check is about.
@@ -333,11 +349,13 @@ impl Design {
                 let field = match (&c.axis, c.condition.as_str()) {
                     (Some(a), _) => format!("joint `{a}`"),
                     (None, "coupled") => "design.independent".to_string(),
+                    (None, "robust") => "design.independent.robust".to_string(),
                     (None, _) => String::new(),
                 };
                 // "(26) axis ...", but "coupled check: the ..." (not "coupled the ...")
                 let condition = match c.condition.as_str() {
                     "coupled" => "coupled check:",
+                    "robust" => "coupled check on a changed plant:",
                     other => other,
                 };
                 Diagnostic::new(

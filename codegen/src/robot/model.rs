@@ -350,6 +350,10 @@ pub struct IndependentSettings {
     pub axes: Vec<AxisSettings>,
     /// Where every axis's K_x and regulator equations are solved.
     pub controller_domain: ControllerDomain,
+    /// `robust = { J = [0.9, 1.1], payload = [1.0, 1.5], .. }`: the box of
+    /// changed plants (factor, lo, hi) on whose every corner the coupled
+    /// check also closes the nominal controllers; `None`: nominal only.
+    pub robust: Option<Setting<Vec<(VaryFactor, f64, f64)>>>,
     /// Error or warning on an unstable coupled loop.
     pub coupled_check: CoupledCheckMode,
     /// The largest RMS of u_i caused by the declared sensor noise, as a
@@ -369,6 +373,7 @@ impl Default for IndependentSettings {
         IndependentSettings {
             axes: Vec::new(),
             controller_domain: ControllerDomain::Continuous,
+            robust: None,
             coupled_check: CoupledCheckMode::Error,
             max_u_noise: DEFAULT_MAX_U_NOISE,
         }
@@ -471,6 +476,55 @@ impl PlantChange {
         gain: 1.0,
         time_constant: 1.0,
     };
+}
+
+/// A factor of a box of changed plants (`tune --vary`, `[design.independent]
+/// robust`): what it scales, by its name there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VaryFactor {
+    /// `J`: every motor inertia.
+    MotorInertia,
+    /// `G`: every drive gain.
+    Gain,
+    /// `T`: every drive time constant.
+    TimeConstant,
+    /// `K`: every joint stiffness.
+    Stiffness,
+    /// `payload`: the last body's mass and inertia.
+    Payload,
+}
+
+impl VaryFactor {
+    /// Every factor, in the order their names are listed.
+    pub const ALL: [VaryFactor; 5] = [
+        VaryFactor::MotorInertia,
+        VaryFactor::Gain,
+        VaryFactor::TimeConstant,
+        VaryFactor::Stiffness,
+        VaryFactor::Payload,
+    ];
+
+    /// The name `--vary` and `robust` take.
+    pub fn name(self) -> &'static str {
+        match self {
+            VaryFactor::MotorInertia => "J",
+            VaryFactor::Gain => "G",
+            VaryFactor::TimeConstant => "T",
+            VaryFactor::Stiffness => "K",
+            VaryFactor::Payload => "payload",
+        }
+    }
+
+    /// Sets this factor of `change` to `value`.
+    pub fn apply(self, change: &mut PlantChange, value: f64) {
+        match self {
+            VaryFactor::MotorInertia => change.motor_inertia = value,
+            VaryFactor::Gain => change.gain = value,
+            VaryFactor::TimeConstant => change.time_constant = value,
+            VaryFactor::Stiffness => change.stiffness = value,
+            VaryFactor::Payload => change.payload = value,
+        }
+    }
 }
 
 impl Robot {

@@ -13,7 +13,7 @@ use toml::de::{DeTable, DeValue};
 use super::model::{
     AxisSettings, ControllerDomain, ControllerSpec, CoulombMode, CoupledCheckMode,
     DEFAULT_MAX_U_NOISE, DesignSettings, ExactLinearizationSettings, IndependentSettings, PoleSpec,
-    Setting,
+    Setting, VaryFactor,
 };
 use super::schema::{Reader, Value, join, num};
 
@@ -41,6 +41,7 @@ const INDEPENDENT_KEYS: &[&str] = &[
     "coupled_check",
     "max_u_noise",
     "controller_domain",
+    "robust",
     "joint",
 ];
 const INDEPENDENT_JOINT_KEYS: &[&str] = &[
@@ -68,6 +69,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
             controller_domain: ControllerDomain::Continuous,
+            robust: None,
             coupled_check: CoupledCheckMode::Error,
             max_u_noise: DEFAULT_MAX_U_NOISE,
         },
@@ -400,6 +402,71 @@ fn read_lqr(r: &mut Reader<'_>, v: &Value<'_>, field: &str) -> Option<Controller
     Some(ControllerSpec::Lqr { q: q?, r: rr? })
 }
 
+/// The range each factor of `robust` may take: a plant a thousand times
+/// lighter or heavier is not a tolerance (as `tune --vary`).
+const ROBUST_RANGE: (f64, f64) = (1e-3, 1e3);
+
+/// `robust = { J = [0.9, 1.1], G = 1.05, .. }`: per factor `[lo, hi]` or
+/// one value, each within [`ROBUST_RANGE`], `lo <= hi`; at least one.
+fn read_robust(
+    r: &mut Reader<'_>,
+    v: &Value<'_>,
+    field: &str,
+) -> Option<Setting<Vec<(VaryFactor, f64, f64)>>> {
+    let t = r.table(v, field)?;
+    let names: Vec<&str> = VaryFactor::ALL.iter().map(|f| f.name()).collect();
+    r.check_keys(t, &names, field);
+    let (lo_ok, hi_ok) = ROBUST_RANGE;
+    let mut factors = Vec::new();
+    let mut ok = true;
+    for factor in VaryFactor::ALL {
+        let Some(x) = t.get(factor.name()) else {
+            continue;
+        };
+        let key = join(field, factor.name());
+        let rule = format!("within {lo_ok} .. {hi_ok}");
+        let within = |x: f64| (lo_ok..=hi_ok).contains(&x);
+        let range = match x.get_ref() {
+            DeValue::Array(_) => r.numbers_n(x, &key, 2).and_then(|xs| {
+                if xs.iter().any(|&v| !within(v)) {
+                    r.err(
+                        &x.span(),
+                        &key,
+                        format!("both ends must be {rule}, found {xs:?}"),
+                    );
+                    None
+                } else if xs[0] > xs[1] {
+                    r.err(
+                        &x.span(),
+                        &key,
+                        format!("the range runs backwards ({} > {})", num(xs[0]), num(xs[1])),
+                    );
+                    None
+                } else {
+                    Some((xs[0], xs[1]))
+                }
+            }),
+            _ => r.number_where(x, &key, &rule, within).map(|v| (v, v)),
+        };
+        match range {
+            Some((lo, hi)) => factors.push((factor, lo, hi)),
+            None => ok = false,
+        }
+    }
+    if factors.is_empty() && ok {
+        r.err(
+            &v.span(),
+            field,
+            format!("names no factor: give one or more of {}", names.join(", ")),
+        );
+        return None;
+    }
+    ok.then(|| Setting {
+        value: factors,
+        at: r.origin(field, &v.span()),
+    })
+}
+
 fn read_independent(
     r: &mut Reader<'_>,
     v: &Value<'_>,
@@ -439,6 +506,9 @@ fn read_independent(
                 ControllerDomain::Discrete
             };
         }
+    }
+    if let Some(v) = t.get("robust") {
+        out.robust = read_robust(r, v, &join(prefix, "robust"));
     }
     if let Some(v) = t.get("max_u_noise")
         && let Some(x) = r.number_where(v, &join(prefix, "max_u_noise"), "positive", |x| x > 0.0)

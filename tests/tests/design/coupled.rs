@@ -400,9 +400,10 @@ fn one_joint_advice_follows_the_computation_not_a_rule() {
     let text = std::fs::read_to_string("../robots/spong1.toml")
         .expect("spong1")
         .replace(
-            "delay = 0.001\n",
-            "delay = 0.001\n\n[design.independent]\ncontroller_poles = { butterworth = 25.0 }\nobserver_poles = { butterworth = 35.0 }\ncoupled_check = \"warn\"\n",
+            "robust = { J = [0.9, 1.1], G = [0.9, 1.1] }\n",
+            "controller_poles = { butterworth = 25.0 }\nobserver_poles = { butterworth = 35.0 }\ncoupled_check = \"warn\"\n",
         );
+    assert!(text.contains("observer_poles = { butterworth = 35.0 }"));
     let robot = jointgen::robot::parse(
         std::path::Path::new("spong1.toml"),
         text.as_bytes(),

@@ -9,5 +9,6 @@ mod json;
 mod noise;
 mod reference;
 mod regulator;
+mod robust;
 mod sampled;
 mod tune;

@@ -55,7 +55,8 @@ mod render;
 mod search;
 mod variants;
 
-pub use variants::{Vary, VaryFactor, plant_variants, variant_flags, vary_variants};
+pub use crate::robot::VaryFactor;
+pub use variants::{Vary, plant_variants, variant_flags, vary_variants};
 
 use super::axis::AxisModel;
 use super::coupled::{SampledPlant, Sampling};
@@ -269,6 +270,9 @@ pub struct Tuning {
     /// The description sets `controller_domain = "discrete"` (printed
     /// again: the search designed K_x on the ZOH model).
     pub discrete: bool,
+    /// The description's `robust` box (printed again: `check` verifies
+    /// it, and `tune` searched it where no changed plant was given).
+    pub robust_box: Option<Vec<(VaryFactor, f64, f64)>>,
     /// rho of the description's own settings (`Err`: why there is none).
     pub baseline: Result<f64, String>,
     /// Pole-pattern combinations searched: 4, and 6 with the Kalman
@@ -412,9 +416,11 @@ pub fn tune_robust(
     if design
         .checks
         .iter()
-        .any(|c| c.fatal && c.condition != "coupled")
+        .any(|c| c.fatal && !matches!(c.condition.as_str(), "coupled" | "robust"))
     {
-        // an axis the independent controller cannot serve at all
+        // an axis the independent controller cannot serve at all (the
+        // coupled loops, nominal and on the declared box, are what the
+        // search and its changed plants report)
         design.require_stable()?;
     }
     let spectral_radius = design.coupled.spectral_radius.unwrap_or(f64::INFINITY);
@@ -461,6 +467,12 @@ pub fn tune_robust(
             (b != crate::robot::DEFAULT_MAX_U_NOISE).then_some(b)
         },
         discrete: robot.design.independent.controller_domain == ControllerDomain::Discrete,
+        robust_box: robot
+            .design
+            .independent
+            .robust
+            .as_ref()
+            .map(|s| s.value.clone()),
         baseline,
         patterns,
         starts,

@@ -69,6 +69,27 @@ impl Tuning {
         s
     }
 
+    /// The keys of the description's `[design.independent]` the printed
+    /// table keeps: the domain the search designed in, the box `check`
+    /// verifies, the command-noise bound the search kept to.
+    fn kept_keys(&self, s: &mut String) {
+        if self.discrete {
+            let _ = writeln!(s, "controller_domain = \"discrete\"");
+        }
+        if let Some(factors) = &self.robust_box {
+            let parts: Vec<String> = factors
+                .iter()
+                .map(|&(f, lo, hi)| {
+                    format!("{} = [{}, {}]", f.name(), toml_float(lo), toml_float(hi))
+                })
+                .collect();
+            let _ = writeln!(s, "robust = {{ {} }}", parts.join(", "));
+        }
+        if let Some(bound) = self.max_u_noise {
+            let _ = writeln!(s, "max_u_noise = {}", toml_float(bound));
+        }
+    }
+
     /// The `[design.independent]` tables as TOML, commented with the
     /// achieved radius and the command that redoes them: paste them in place
     /// of the description's `[design.independent]` tables.
@@ -143,14 +164,7 @@ impl Tuning {
             );
         }
         let _ = writeln!(s, "[design.independent]");
-        if self.discrete {
-            // kept from the description: the domain the search designed in
-            let _ = writeln!(s, "controller_domain = \"discrete\"");
-        }
-        if let Some(bound) = self.max_u_noise {
-            // kept from the description: the bound the search kept to
-            let _ = writeln!(s, "max_u_noise = {}", toml_float(bound));
-        }
+        self.kept_keys(&mut s);
         match (nominal_stable, self.warn) {
             (true, true) => {
                 let _ = writeln!(

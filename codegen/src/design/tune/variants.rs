@@ -9,7 +9,7 @@ use super::{PlantVariant, Tuning};
 use crate::diagnostic::Diagnostic;
 use crate::dynamics::workspace;
 use crate::error::Error;
-use crate::robot::{PlantChange, Robot};
+use crate::robot::{PlantChange, Robot, VaryFactor};
 
 /// The plant variants of `--payload SCALE` (the body of the last joint in
 /// joint order, mass and inertia about the COM, scaled) and `--stiffness
@@ -66,52 +66,6 @@ fn changed_plant(
         robot: changed,
         facts,
     })
-}
-
-/// A factor of `--vary`: what it scales, by its name on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VaryFactor {
-    /// `J`: every motor inertia.
-    MotorInertia,
-    /// `G`: every drive gain.
-    Gain,
-    /// `T`: every drive time constant.
-    TimeConstant,
-    /// `K`: every joint stiffness.
-    Stiffness,
-    /// `payload`: the last body's mass and inertia.
-    Payload,
-}
-
-impl VaryFactor {
-    const ALL: [VaryFactor; 5] = [
-        VaryFactor::MotorInertia,
-        VaryFactor::Gain,
-        VaryFactor::TimeConstant,
-        VaryFactor::Stiffness,
-        VaryFactor::Payload,
-    ];
-
-    /// The name `--vary` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            VaryFactor::MotorInertia => "J",
-            VaryFactor::Gain => "G",
-            VaryFactor::TimeConstant => "T",
-            VaryFactor::Stiffness => "K",
-            VaryFactor::Payload => "payload",
-        }
-    }
-
-    fn apply(self, change: &mut PlantChange, value: f64) {
-        match self {
-            VaryFactor::MotorInertia => change.motor_inertia = value,
-            VaryFactor::Gain => change.gain = value,
-            VaryFactor::TimeConstant => change.time_constant = value,
-            VaryFactor::Stiffness => change.stiffness = value,
-            VaryFactor::Payload => change.payload = value,
-        }
-    }
 }
 
 /// The box of `--vary J=0.9..1.1,G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2`:

@@ -1,0 +1,121 @@
+//! `[design.independent] robust`: the coupled check repeated on every
+//! corner of a declared box of changed plants (drive data J, G, T, K and
+//! the last body's payload scaled on every joint at once, as `tune
+//! --vary`), with the controllers designed for the nominal plant: what a
+//! description promises about drive data known to +-10 %. A corner with
+//! rho >= 1 fails like the nominal check (fatal, or a warning with
+//! `coupled_check = "warn"`).
+
+use super::axis::{AxisModel, AxisOutcome};
+use super::coupled::{self, JointDrive, Sampling};
+use super::independent_controller;
+use super::report::{Check, RobustRadius, Variant};
+use super::tune::{Vary, vary_variants};
+use crate::diagnostic::Diagnostic;
+use crate::error::Error;
+use crate::robot::{CoupledCheckMode, Robot};
+
+/// One `robust` row per corner (after the nominal coupled row) and what
+/// `design --json` reports of them; nothing without a declared box or
+/// without complete controllers (the nominal row says why).
+pub(super) fn robust_rows(
+    robot: &Robot,
+    models: &[(usize, AxisModel)],
+    outcomes: &[AxisOutcome],
+    (checks, warnings): (&mut Vec<Check>, &mut Vec<Diagnostic>),
+) -> Result<Vec<RobustRadius>, Error> {
+    let Some(setting) = &robot.design.independent.robust else {
+        return Ok(Vec::new());
+    };
+    let Some(ctrls) = outcomes
+        .iter()
+        .map(independent_controller)
+        .collect::<Option<Vec<_>>>()
+        .filter(|c| c.len() == robot.dof())
+    else {
+        return Ok(Vec::new());
+    };
+    let vary = Vary {
+        factors: setting.value.clone(),
+    };
+    let sampling = Sampling {
+        ts: robot.design.sample_time,
+        delay: robot.design.delay,
+    };
+    let mode = robot.design.independent.coupled_check;
+    let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+    let mut out = Vec::new();
+    for v in vary_variants(robot, &vary)? {
+        let drives: Vec<JointDrive> = models
+            .iter()
+            .map(|(i, m)| {
+                JointDrive::from(&AxisModel::from_drive(
+                    m.params.m0,
+                    &v.robot.joints[*i].drive,
+                ))
+            })
+            .collect();
+        let res = coupled::coupled_check(&v.facts, &drives, &ctrls, sampling, &[]);
+        let (holds, detail) = match &res {
+            Some(r) => {
+                let q = r
+                    .worst_sample
+                    .iter()
+                    .zip(&names)
+                    .map(|(x, n)| format!("{n} = {x:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let stable = r.spectral_radius < 1.0;
+                let (verdict, after) = if stable {
+                    (
+                        format!(
+                            "< 1 (slowest decay {:.1} rad/s)",
+                            -libm::log(r.spectral_radius) / sampling.ts
+                        ),
+                        String::new(),
+                    )
+                } else {
+                    (
+                        ">= 1".to_string(),
+                        ": the controllers designed for the nominal plant are UNSTABLE on this plant; `jointgen tune` searches a tuning stable on every corner of the box".to_string(),
+                    )
+                };
+                (
+                    stable,
+                    format!(
+                        "with {}: spectral radius {:.6} {verdict} at {q} (sample {} of {}){after}",
+                        v.label, r.spectral_radius, r.worst_index, r.samples
+                    ),
+                )
+            }
+            None => (
+                false,
+                format!(
+                    "with {}: the linearised full model could not be evaluated at every workspace sample",
+                    v.label
+                ),
+            ),
+        };
+        if !holds && mode == CoupledCheckMode::Warn {
+            warnings.push(Diagnostic::new(
+                &robot.description,
+                "design.independent.robust",
+                format!("WARNING: coupled_check = \"warn\": {detail}"),
+            ));
+        }
+        checks.push(Check {
+            axis: None,
+            variant: Some(Variant::Independent),
+            condition: "robust".into(),
+            holds,
+            fatal: !holds && mode == CoupledCheckMode::Error,
+            detail,
+        });
+        out.push(RobustRadius {
+            plant: v.label.clone(),
+            spectral_radius: res.as_ref().map(|r| r.spectral_radius),
+            worst_sample: res.map(|r| r.worst_sample),
+        });
+    }
+    Ok(out)
+}
