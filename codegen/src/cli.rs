@@ -372,14 +372,9 @@ fn design(path: &Path, json: bool, io: &mut Io) -> Result<()> {
 
 // ---------------------------------------------------------------- tune
 
-/// The range of a plant change factor of `tune`: a payload or stiffness
-/// change of more than three decades is a unit error, not a robustness
-/// question (and would end in a singular linearised model).
-const SCALE_RANGE: (f64, f64) = (1e-3, 1e3);
-
-/// A plant change factor of `tune`: finite, within [`SCALE_RANGE`].
+/// A plant change factor of `tune`: finite, within [`crate::robot::PLANT_FACTOR_RANGE`].
 fn positive_scale(text: &str) -> std::result::Result<f64, String> {
-    let (lo, hi) = SCALE_RANGE;
+    let (lo, hi) = crate::robot::PLANT_FACTOR_RANGE;
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && (lo..=hi).contains(&v) => Ok(v),
         Ok(v) => Err(format!("the scale must be within {lo} .. {hi}, found {v}")),
@@ -388,9 +383,9 @@ fn positive_scale(text: &str) -> std::result::Result<f64, String> {
 }
 
 /// The box of `tune --vary` ([`Vary::parse`], factors within
-/// [`SCALE_RANGE`]).
+/// [`crate::robot::PLANT_FACTOR_RANGE`]).
 fn vary_box(text: &str) -> std::result::Result<Vary, String> {
-    Vary::parse(text, SCALE_RANGE)
+    Vary::parse(text, crate::robot::PLANT_FACTOR_RANGE)
 }
 
 fn tune(

@@ -472,8 +472,6 @@ fn estimator_reports(
         .collect()
 }
 
-/// One `u_noise` row per joint that declares a voltage limit and a sensor
-/// for its measured position: the command noise the coupled loop predicts
 /// The largest |s| (rad/s) of an LQR design's closed loop: of `A - B K`,
 /// or, designed on the ZOH model, `|ln z| / Ts` of `Phi - Gamma K` (the
 /// continuous pole that sampling maps to z).
@@ -499,6 +497,8 @@ fn lqr_fastest_pole(model: &AxisModel, kx: &Mat, spec: &AxisSpec) -> f64 {
     }
 }
 
+/// One `u_noise` row per joint that declares a voltage limit and a sensor
+/// for its measured position: the command noise the coupled loop predicts
 /// at its worst sample against `max_u_noise` of the limit (informational:
 /// a design over the bound still works, its drives just see the noise).
 fn noise_rows(robot: &Robot, models: &[(usize, AxisModel)], rms: &[f64], checks: &mut Vec<Check>) {

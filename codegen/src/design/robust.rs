@@ -10,6 +10,7 @@ use super::axis::{AxisModel, AxisOutcome};
 use super::coupled::{self, JointDrive, Sampling};
 use super::independent_controller;
 use super::report::{Check, RobustRadius, Variant};
+use super::rows::sample_text;
 use super::tune::{Vary, vary_variants};
 use crate::diagnostic::Diagnostic;
 use crate::error::Error;
@@ -58,13 +59,7 @@ pub(super) fn robust_rows(
         let res = coupled::coupled_check(&v.facts, &drives, &ctrls, sampling, &[]);
         let (holds, detail) = match &res {
             Some(r) => {
-                let q = r
-                    .worst_sample
-                    .iter()
-                    .zip(&names)
-                    .map(|(x, n)| format!("{n} = {x:.4}"))
-                    .collect::<Vec<_>>()
-                    .join(", ");
+                let q = sample_text(&r.worst_sample, &names);
                 let stable = r.spectral_radius < 1.0;
                 let (verdict, after) = if stable {
                     (

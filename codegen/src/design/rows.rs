@@ -357,19 +357,23 @@ pub(super) fn coupled_hint(
     parts.join("; ")
 }
 
+/// A workspace sample as `shoulder = 0.1234, elbow = -1.5708`.
+pub(super) fn sample_text(sample: &[f64], names: &[&str]) -> String {
+    sample
+        .iter()
+        .zip(names)
+        .map(|(v, n)| format!("{n} = {v:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 pub(super) fn coupled_detail(
     res: &coupled::CoupledResult,
     stable: bool,
     names: &[&str],
     hint: &str,
 ) -> String {
-    let q = res
-        .worst_sample
-        .iter()
-        .zip(names)
-        .map(|(v, n)| format!("{n} = {v:.4}"))
-        .collect::<Vec<_>>()
-        .join(", ");
+    let q = sample_text(&res.worst_sample, names);
     let delay = if res.delay > 0.0 {
         format!(", computation delay {} s", fmt_num(res.delay))
     } else {

@@ -478,6 +478,11 @@ impl PlantChange {
     };
 }
 
+/// The range a factor of a changed plant may take (`robust`, `tune
+/// --payload`, `--stiffness`, `--vary`): a plant a thousand times lighter
+/// or heavier is not a tolerance.
+pub const PLANT_FACTOR_RANGE: (f64, f64) = (1e-3, 1e3);
+
 /// A factor of a box of changed plants (`tune --vary`, `[design.independent]
 /// robust`): what it scales, by its name there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -12,8 +12,8 @@ use toml::de::{DeTable, DeValue};
 
 use super::model::{
     AxisSettings, ControllerDomain, ControllerSpec, CoulombMode, CoupledCheckMode,
-    DEFAULT_MAX_U_NOISE, DesignSettings, ExactLinearizationSettings, IndependentSettings, PoleSpec,
-    Setting, VaryFactor,
+    DEFAULT_MAX_U_NOISE, DesignSettings, ExactLinearizationSettings, IndependentSettings,
+    PLANT_FACTOR_RANGE, PoleSpec, Setting, VaryFactor,
 };
 use super::schema::{Reader, Value, join, num};
 
@@ -402,12 +402,8 @@ fn read_lqr(r: &mut Reader<'_>, v: &Value<'_>, field: &str) -> Option<Controller
     Some(ControllerSpec::Lqr { q: q?, r: rr? })
 }
 
-/// The range each factor of `robust` may take: a plant a thousand times
-/// lighter or heavier is not a tolerance (as `tune --vary`).
-const ROBUST_RANGE: (f64, f64) = (1e-3, 1e3);
-
 /// `robust = { J = [0.9, 1.1], G = 1.05, .. }`: per factor `[lo, hi]` or
-/// one value, each within [`ROBUST_RANGE`], `lo <= hi`; at least one.
+/// one value, each within [`PLANT_FACTOR_RANGE`], `lo <= hi`; at least one.
 fn read_robust(
     r: &mut Reader<'_>,
     v: &Value<'_>,
@@ -416,7 +412,7 @@ fn read_robust(
     let t = r.table(v, field)?;
     let names: Vec<&str> = VaryFactor::ALL.iter().map(|f| f.name()).collect();
     r.check_keys(t, &names, field);
-    let (lo_ok, hi_ok) = ROBUST_RANGE;
+    let (lo_ok, hi_ok) = PLANT_FACTOR_RANGE;
     let mut factors = Vec::new();
     let mut ok = true;
     for factor in VaryFactor::ALL {
