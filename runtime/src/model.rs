@@ -32,6 +32,31 @@ pub trait IndependentController<const N: usize, T = f64> {
     /// A lost period: the drive held the last command and `step` did not
     /// run; the estimators predict one period ahead with the held command.
     fn lost_cycle(&mut self) -> Result<(), Error>;
+    /// Start in reference mode (feedforward): the controller runs on the
+    /// deviation from the nominal inverse dynamics along `reference`
+    /// (r .. r^(5) at the first sample), from rest on it. Modules without
+    /// the `feedforward` function (an f32 module that leaves it out) keep
+    /// this default: [`Error::NotOffered`].
+    fn reset_reference(
+        &mut self,
+        y: &SVector<T, N>,
+        reference: &Reference<N, T>,
+    ) -> Result<(), Error> {
+        let _ = (y, reference);
+        Err(Error::NotOffered)
+    }
+    /// One control period in reference mode: the measurement y(k) and the
+    /// reference's derivatives r .. r^(5) at t_k in, u(k) = u_ff + the per-axis
+    /// controller's command on the deviation out. Default:
+    /// [`Error::NotOffered`] (see [`reset_reference`](Self::reset_reference)).
+    fn step_reference(
+        &mut self,
+        y: &SVector<T, N>,
+        reference: &Reference<N, T>,
+    ) -> Result<SVector<T, N>, Error> {
+        let _ = (y, reference);
+        Err(Error::NotOffered)
+    }
 }
 
 /// Everything a generated robot module offers, for generic code.
@@ -76,6 +101,8 @@ pub trait RobotModel<const N: usize> {
     fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Error>;
     /// Control (6) with the tracking law (8).
     fn tracking_control(x: &State<N>, reference: &Reference<N>) -> Result<SVector<f64, N>, Error>;
+    /// The nominal state x_ref and command u_ff along a reference r .. r^(5).
+    fn feedforward(reference: &Reference<N>) -> Result<(State<N>, SVector<f64, N>), Error>;
     /// a6 and Bd of (5).
     fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Error>;
     /// All exact-linearization terms: q'', q''', q'''' (4c)-(4e), a4, a5, a6, Bd.

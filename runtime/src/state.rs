@@ -72,6 +72,36 @@ impl<const N: usize> Reference<N> {
     }
 }
 
+macro_rules! advanced {
+    ($t:ty) => {
+        impl<const N: usize> Reference<N, $t> {
+            /// The reference `dt` later by its Taylor polynomial of degree 5:
+            /// `r^(d)(t + dt) = sum_(j >= d) r^(j)(t) dt^(j-d) / (j-d)!`
+            /// (exact for a quintic r; for a smooth one the error is of
+            /// order r^(6) dt^(6-d)). [`Controller::step_reference`]s of
+            /// modules with a computation delay feed forward the command
+            /// for the instant it acts, `advanced(DELAY)`.
+            ///
+            /// [`Controller::step_reference`]: crate::IndependentController::step_reference
+            #[must_use]
+            pub fn advanced(&self, dt: $t) -> Self {
+                let mut r = self.r;
+                for (d, out) in r.iter_mut().enumerate() {
+                    let mut acc = self.r[5];
+                    for (j, rj) in self.r.iter().enumerate().take(5).skip(d).rev() {
+                        acc = *rj + acc * (dt / (j - d + 1) as $t);
+                    }
+                    *out = acc;
+                }
+                Reference { r }
+            }
+        }
+    };
+}
+
+advanced!(f64);
+advanced!(f32);
+
 /// The physical parameters of the simulation plant, perturbable at run time
 /// without regenerating: per joint the mass properties of the body it moves
 /// (after fixed-joint merging), its drive, and its link-side friction.

@@ -12,6 +12,7 @@
 
 pub(crate) mod crba;
 pub(crate) mod elin;
+pub(crate) mod feedforward;
 pub(crate) mod jets;
 pub(crate) mod ldl;
 pub(crate) mod plant;
@@ -20,6 +21,7 @@ pub(crate) mod tree;
 pub(crate) mod workspace;
 
 pub use elin::ExactLinearization;
+pub use feedforward::Feedforward;
 pub use jets::CoulombModel;
 pub use plant::{JOINT_PARAMS, Plant};
 pub use workspace::{

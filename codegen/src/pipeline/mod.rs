@@ -220,6 +220,7 @@ fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
     let jets = timings::span(Phase::Jets);
     let reference = elin.reference_inputs();
     let (tracking_v, tracking_u) = elin.tracking(&design.exact_linearization.k, &reference);
+    let feedforward = elin.feedforward(robot, &reference)?;
     let gravity = elin.gravity();
     drop(jets);
     let plant = {
@@ -232,6 +233,7 @@ fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
         reference,
         tracking_v,
         tracking_u,
+        feedforward,
         gravity,
         plant,
         axes,

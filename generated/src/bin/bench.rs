@@ -137,6 +137,8 @@ struct Report {
     plant_ns: f64,
     estimator_step_ns: f64,
     independent_step_ns: f64,
+    feedforward_ns: f64,
+    reference_step_ns: f64,
     ops_control: usize,
     ops_control_full: usize,
     ops_a6: usize,
@@ -218,6 +220,30 @@ impl RobotVisitor for Bench {
                 .map_or(0.0, |u| sum(&u))
         });
         acc += a;
+        // the reference's nominal state and command: a pool state's q, q'
+        // and its v as r .. r^(5) (q'' .. q'''' of the pool's p', m are
+        // not needed: any jet is a valid reference)
+        let jet = |k: usize| {
+            let (x, v) = at(k);
+            Reference {
+                r: [x.q, x.qd, x.pd, x.qd, x.pd, *v],
+            }
+        };
+        let (feedforward_ns, a) = time_calls(self.target, |k| {
+            R::feedforward(black_box(&jet(k))).map_or(0.0, |(x, u)| sum(&x.m) + sum(&u))
+        });
+        acc += a;
+        // one reference-mode step: feedforward (twice with a delay) and the
+        // per-axis step on the deviation
+        let (reference_step_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            if k % POOL == 0 {
+                let _ = c.reset_reference(&x.q, &jet(k));
+            }
+            c.step_reference(black_box(&x.p), black_box(&jet(k)))
+                .map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
         Report {
             control_ns,
             control_p99_ns,
@@ -228,6 +254,8 @@ impl RobotVisitor for Bench {
             plant_ns,
             estimator_step_ns,
             independent_step_ns,
+            feedforward_ns,
+            reference_step_ns,
             ops_control: R::OPS.control,
             ops_control_full: R::OPS.control_full,
             ops_a6: R::OPS.a6,
@@ -294,13 +322,15 @@ fn main() {
             std::process::exit(2);
         };
         eprintln!(
-            "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, {} ops",
+            "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, feedforward {:.1} ns, reference step {:.1} ns, {} ops",
             r.control_ns,
             r.control_p99_ns,
             r.control_full_ns,
             r.a6_ns,
             r.dynamics_ns,
             r.independent_step_ns,
+            r.feedforward_ns,
+            r.reference_step_ns,
             r.ops_control
         );
         out.insert(
@@ -315,6 +345,8 @@ fn main() {
                 "plant_ns": r.plant_ns,
                 "estimator_step_ns": r.estimator_step_ns,
                 "independent_step_ns": r.independent_step_ns,
+                "feedforward_ns": r.feedforward_ns,
+                "reference_step_ns": r.reference_step_ns,
                 "ops_control": r.ops_control,
                 "ops_control_full": r.ops_control_full,
                 "ops_a6": r.ops_a6,

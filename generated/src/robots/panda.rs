@@ -33341,6 +33341,7508 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     })
 }
 
+/// The nominal inverse dynamics along a reference: the state x_ref and the command
+/// u_ff under which the controllers' model follows q(t) = r(t) exactly, from
+/// `reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its
+/// derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +
+/// K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)
+/// at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds
+/// it forward.
+///
+/// 7356 operations.
+///
+/// # Errors
+/// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
+/// when a result overflows.
+pub fn feedforward(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f64, N>), Error> {
+    let [r0_0, r0_1, r0_2, r0_3, r0_4, r0_5, r0_6] = array(&reference.r[0]);
+    let [r1_0, r1_1, r1_2, r1_3, r1_4, r1_5, r1_6] = array(&reference.r[1]);
+    let [r2_0, r2_1, r2_2, r2_3, r2_4, r2_5, r2_6] = array(&reference.r[2]);
+    let [r3_0, r3_1, r3_2, r3_3, r3_4, r3_5, r3_6] = array(&reference.r[3]);
+    let [r4_0, r4_1, r4_2, r4_3, r4_4, r4_5, r4_6] = array(&reference.r[4]);
+    let [r5_0, r5_1, r5_2, r5_3, r5_4, r5_5, r5_6] = array(&reference.r[5]);
+    if !(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
+    let (
+        t0,
+        t1,
+        t2,
+        t3,
+        t4,
+        t5,
+        t6,
+        t7,
+        t8,
+        t9,
+        t10,
+        t11,
+        t29,
+        t40,
+        t66,
+        t73,
+        t124,
+        t152,
+        t167,
+        t200,
+        t203,
+        t215,
+        t216,
+        t219,
+        t228,
+        t230,
+        t237,
+        t246,
+        t256,
+        t258,
+        t270,
+        t280,
+        t290,
+        t292,
+        t300,
+        t315,
+        t325,
+        t335,
+        t337,
+    ) = {
+        // joint angles: sin q and cos q
+        let (t0, t1) = libm::sincos(r0_1);
+        let (t2, t3) = libm::sincos(r0_2);
+        let (t4, t5) = libm::sincos(r0_3);
+        let (t6, t7) = libm::sincos(r0_4);
+        let (t8, t9) = libm::sincos(r0_5);
+        let (t10, t11) = libm::sincos(r0_6);
+        // feedforward: M(r) (composite rigid body algorithm)
+        let t12 = 0.0025736053713382016 * t11;
+        let t13 = mul_add(-0.002034439958661796, t10, t12);
+        let t14 = 0.0025736053713382016 * t10;
+        let t15 = mul_add(0.002034439958661796, t11, t14);
+        let t16 = t13 + 0.231847552695;
+        let t17 = t11 * t11;
+        let t18 = neg_mul_add(t10, t10, t17);
+        let t19 = t10 * t11;
+        let t20 = 0.0012104718892606177 * t18;
+        let t21 = neg_mul_add(0.000782782563368496, t19, t20);
+        let t22 = 0.030422871301688973 - t21;
+        let t23 = 0.0024209437785212354 * t19;
+        let t24 = mul_add(0.000391391281684248, t18, t23);
+        let t25 = -0.0009653051699191116 * t11;
+        let t26 = -0.0012555365982728983 * t10;
+        let t27 = t25 - t26;
+        let t28 = -0.0009653051699191116 * t10;
+        let t29 = mul_add(-0.0012555365982728983, t11, t28);
+        let t30 = t26 - t25;
+        let t31 = 0.032903331659859765 + t21;
+        let t32 = t30 + 0.014748570382675316;
+        let t33 = neg_mul_add(0.088, t15, t24);
+        let t34 = -0.0001037589172186847 + t33;
+        let t35 = -0.176 * t13;
+        let t36 = -0.011581322367999997 + t35;
+        let t37 = 0.028833240468467896 - t35;
+        let t38 = 9.356909731460494e-5 - t29;
+        let t39 = t22 - t36;
+        let t40 = 0.011794560230238952 + t39;
+        let t41 = t9 * t16;
+        let t42 = mul_add(0.17380470556900002, t8, t41);
+        let t43 = t8 * t16;
+        let t44 = mul_add(-0.17380470556900002, t9, t43);
+        let t45 = -0.014653732538 + t42;
+        let t46 = 0.067870631425 - t15;
+        let t47 = -0.047121686402 + t44;
+        let t48 = t9 * t9;
+        let t49 = neg_mul_add(t8, t8, t48);
+        let t50 = t8 * t9;
+        let t51 = 2.0 * t50;
+        let t52 = t31 + t37;
+        let t53 = 0.5 * t52;
+        let t54 = t31 - t37;
+        let t55 = 0.5 * t54;
+        let t56 = t49 * t55;
+        let t57 = neg_mul_add(t32, t51, t56);
+        let t58 = t53 + t57;
+        let t59 = t53 - t57;
+        let t60 = t51 * t55;
+        let t61 = mul_add(t32, t49, t60);
+        let t62 = t9 * t34;
+        let t63 = t8 * t38;
+        let t64 = t62 - t63;
+        let t65 = t8 * t34;
+        let t66 = mul_add(t9, t38, t65);
+        let t67 = t63 - t62;
+        let t68 = 0.03942757095803552 + t58;
+        let t69 = -0.0015152444733270301 + t67;
+        let t70 = -0.004600245517563105 + t61;
+        let t71 = 0.04325493255549934 + t39;
+        let t72 = 0.0021640520520981297 - t66;
+        let t73 = 0.010869510762828563 + t59;
+        let t74 = t7 * t45;
+        let t75 = t6 * t46;
+        let t76 = t74 - t75;
+        let t77 = t6 * t45;
+        let t78 = mul_add(t7, t46, t77);
+        let t79 = t76 + -0.55278027465;
+        let t80 = t44 + 2.012523553603;
+        let t81 = t7 * t7;
+        let t82 = neg_mul_add(t6, t6, t81);
+        let t83 = t6 * t7;
+        let t84 = 2.0 * t83;
+        let t85 = t68 + t71;
+        let t86 = 0.5 * t85;
+        let t87 = t68 - t71;
+        let t88 = 0.5 * t87;
+        let t89 = t82 * t88;
+        let t90 = neg_mul_add(t69, t84, t89);
+        let t91 = t86 + t90;
+        let t92 = t86 - t90;
+        let t93 = t84 * t88;
+        let t94 = mul_add(t69, t82, t93);
+        let t95 = t7 * t70;
+        let t96 = neg_mul_add(t6, t72, t95);
+        let t97 = t6 * t70;
+        let t98 = mul_add(t7, t72, t97);
+        let t99 = t75 - t74;
+        let t100 = -0.384 * t47;
+        let t101 = 0.384 * t76;
+        let t102 = 0.0825 * t76;
+        let t103 = -0.0825 * t99;
+        let t104 = t100 + t103;
+        let t105 = t100 + t102;
+        let t106 = mul_add(-0.768, t47, -0.6470403194880001);
+        let t107 = t91 - t106;
+        let t108 = 0.0676772702508599 + t107;
+        let t109 = mul_add(-0.0825, t47, t101);
+        let t110 = -0.13901256864 + t109;
+        let t111 = t96 - t110;
+        let t112 = 0.027715843173625843 + t111;
+        let t113 = mul_add(0.0825, t78, t94);
+        let t114 = 0.0039053550262760986 - t113;
+        let t115 = t102 + t103;
+        let t116 = -0.029865981543750007 + t115;
+        let t117 = t73 - t116;
+        let t118 = 0.032399430424451314 + t117;
+        let t119 = mul_add(-0.384, t78, t98);
+        let t120 = -0.0016444875773692687 - t119;
+        let t121 = t104 + t105;
+        let t122 = -0.6769063010317501 + t121;
+        let t123 = t92 - t122;
+        let t124 = 0.07758614905253959 + t123;
+        let t125 = t5 * t79;
+        let t126 = t4 * t80;
+        let t127 = t125 - t126;
+        let t128 = -0.09850206932999998 + t78;
+        let t129 = t4 * t79;
+        let t130 = mul_add(t5, t80, t129);
+        let t131 = t127 + 0.7468579598720001;
+        let t132 = t78 + 0.028227094878000028;
+        let t133 = -0.214708623208 + t130;
+        let t134 = t5 * t5;
+        let t135 = neg_mul_add(t4, t4, t134);
+        let t136 = t4 * t5;
+        let t137 = 2.0 * t136;
+        let t138 = t108 + t118;
+        let t139 = 0.5 * t138;
+        let t140 = t108 - t118;
+        let t141 = 0.5 * t140;
+        let t142 = t135 * t141;
+        let t143 = neg_mul_add(t112, t137, t142);
+        let t144 = t139 + t143;
+        let t145 = t139 - t143;
+        let t146 = t137 * t141;
+        let t147 = mul_add(t112, t135, t146);
+        let t148 = t5 * t114;
+        let t149 = t4 * t120;
+        let t150 = t148 - t149;
+        let t151 = t4 * t114;
+        let t152 = mul_add(t5, t120, t151);
+        let t153 = t149 - t148;
+        let t154 = t126 - t125;
+        let t155 = -0.0825 * t127;
+        let t156 = 0.05649492601407083 + t144;
+        let t157 = neg_mul_add(0.0825, t128, t153);
+        let t158 = -0.008248333140675744 + t157;
+        let t159 = neg_mul_add(0.0825, t130, t147);
+        let t160 = -0.005487648106562256 + t159;
+        let t161 = mul_add(0.0825, t154, t155);
+        let t162 = -0.054286091887500006 + t161;
+        let t163 = t124 - t162;
+        let t164 = 0.05287838199960611 + t163;
+        let t165 = -0.004377257121839581 - t152;
+        let t166 = t145 - t162;
+        let t167 = 0.01824920229252011 + t166;
+        let t168 = t3 * t131;
+        let t169 = neg_mul_add(t2, t132, t168);
+        let t170 = t2 * t131;
+        let t171 = mul_add(t3, t132, t170);
+        let t172 = t3 * t3;
+        let t173 = neg_mul_add(t2, t2, t172);
+        let t174 = t2 * t3;
+        let t175 = 2.0 * t174;
+        let t176 = t156 + t164;
+        let t177 = 0.5 * t176;
+        let t178 = t156 - t164;
+        let t179 = 0.5 * t178;
+        let t180 = t173 * t179;
+        let t181 = neg_mul_add(t158, t175, t180);
+        let t182 = t177 + t181;
+        let t183 = t177 - t181;
+        let t184 = t175 * t179;
+        let t185 = mul_add(t158, t173, t184);
+        let t186 = t3 * t160;
+        let t187 = t2 * t165;
+        let t188 = t186 - t187;
+        let t189 = t2 * t160;
+        let t190 = mul_add(t3, t165, t189);
+        let t191 = t187 - t186;
+        let t192 = -0.316 * t169;
+        let t193 = mul_add(-0.632, t133, -1.1188387488320002);
+        let t194 = t182 - t193;
+        let t195 = 0.00850351162402155 + t194;
+        let t196 = t191 - t192;
+        let t197 = -0.00398335888393552 + t196;
+        let t198 = 0.01026110182100817 + t185;
+        let t199 = 0.04637348700471507 + t166;
+        let t200 = mul_add(-0.316, t171, t190);
+        let t201 = 0.0007689361029463999 - t200;
+        let t202 = t183 - t193;
+        let t203 = 0.026534991901690206 + t202;
+        let t204 = t1 * t1;
+        let t205 = neg_mul_add(t0, t0, t204);
+        let t206 = t0 * t1;
+        let t207 = 2.0 * t206;
+        let t208 = t195 + t199;
+        let t209 = t195 - t199;
+        let t210 = 0.5 * t209;
+        let t211 = t205 * t210;
+        let t212 = neg_mul_add(t197, t207, t211);
+        let t213 = mul_sub(0.5, t208, t212);
+        let t214 = t0 * t198;
+        let t215 = mul_add(t1, t201, t214);
+        let t216 = 0.009213163777211224 + t213;
+        let t217 = t188 + t192;
+        let t218 = t1 * t167;
+        let t219 = neg_mul_add(t0, t217, t218);
+        let t220 = t155 - t124;
+        let t221 = t3 * t130;
+        let t222 = t2 * t130;
+        let t223 = t3 * t150;
+        let t224 = t2 * t150;
+        let t225 = neg_mul_add(t2, t220, t223);
+        let t226 = mul_add(t3, t220, t224);
+        let t227 = mul_add(0.316, t222, t225);
+        let t228 = mul_add(-0.316, t221, t226);
+        let t229 = t1 * t152;
+        let t230 = neg_mul_add(t0, t227, t229);
+        let t231 = -0.067870631425 + t15;
+        let t232 = mul_sub(t7, t231, t77);
+        let t233 = mul_add(t6, t231, t74);
+        let t234 = -0.384 * t232;
+        let t235 = mul_add(-0.384, t233, t96);
+        let t236 = mul_add(-0.0825, t233, t73);
+        let t237 = t234 - t98;
+        let t238 = t5 * t232;
+        let t239 = t4 * t232;
+        let t240 = t5 * t235;
+        let t241 = t4 * t235;
+        let t242 = neg_mul_add(t4, t236, t240);
+        let t243 = mul_add(t5, t236, t241);
+        let t244 = t98 - t234;
+        let t245 = mul_add(-0.0825, t239, t244);
+        let t246 = mul_add(0.0825, t233, t243);
+        let t247 = t3 * t238;
+        let t248 = t2 * t238;
+        let t249 = neg_mul_add(t2, t233, t247);
+        let t250 = mul_add(t3, t233, t248);
+        let t251 = t3 * t242;
+        let t252 = t2 * t242;
+        let t253 = neg_mul_add(t2, t245, t251);
+        let t254 = mul_add(t3, t245, t252);
+        let t255 = mul_add(-0.316, t250, t253);
+        let t256 = mul_add(0.316, t249, t254);
+        let t257 = t1 * t246;
+        let t258 = neg_mul_add(t0, t255, t257);
+        let t259 = mul_sub(0.17380470556900002, t9, t43);
+        let t260 = t7 * t259;
+        let t261 = t6 * t259;
+        let t262 = t7 * t64;
+        let t263 = t7 * t40;
+        let t264 = mul_add(t6, t40, t262);
+        let t265 = neg_mul_add(t6, t64, t263);
+        let t266 = -0.0825 * t42;
+        let t267 = neg_mul_add(0.384, t260, t266);
+        let t268 = mul_add(-0.384, t261, t264);
+        let t269 = mul_add(-0.0825, t261, t66);
+        let t270 = t265 + t267;
+        let t271 = t5 * t260;
+        let t272 = t4 * t260;
+        let t273 = neg_mul_add(t4, t42, t271);
+        let t274 = mul_add(t5, t42, t272);
+        let t275 = t5 * t268;
+        let t276 = t4 * t268;
+        let t277 = neg_mul_add(t4, t269, t275);
+        let t278 = mul_add(t5, t269, t276);
+        let t279 = mul_sub(-0.0825, t274, t270);
+        let t280 = mul_add(0.0825, t261, t278);
+        let t281 = t3 * t273;
+        let t282 = t2 * t273;
+        let t283 = neg_mul_add(t2, t261, t281);
+        let t284 = mul_add(t3, t261, t282);
+        let t285 = t3 * t277;
+        let t286 = t2 * t277;
+        let t287 = neg_mul_add(t2, t279, t285);
+        let t288 = mul_add(t3, t279, t286);
+        let t289 = mul_add(-0.316, t284, t287);
+        let t290 = mul_add(0.316, t283, t288);
+        let t291 = t1 * t280;
+        let t292 = neg_mul_add(t0, t289, t291);
+        let t293 = mul_sub(-0.002034439958661796, t11, t14);
+        let t294 = mul_add(-0.088, t13, -0.006684151967360946);
+        let t295 = t9 * t293;
+        let t296 = t8 * t293;
+        let t297 = t9 * t27;
+        let t298 = t8 * t27;
+        let t299 = neg_mul_add(t8, t294, t297);
+        let t300 = mul_add(t9, t294, t298);
+        let t301 = t7 * t295;
+        let t302 = t6 * t295;
+        let t303 = t7 * t13;
+        let t304 = mul_add(t6, t13, t301);
+        let t305 = t302 - t303;
+        let t306 = t303 - t302;
+        let t307 = t7 * t299;
+        let t308 = t7 * t29;
+        let t309 = mul_add(t6, t29, t307);
+        let t310 = neg_mul_add(t6, t299, t308);
+        let t311 = -0.0825 * t296;
+        let t312 = neg_mul_add(0.384, t304, t311);
+        let t313 = mul_add(0.384, t306, t309);
+        let t314 = mul_add(0.0825, t306, t300);
+        let t315 = t310 + t312;
+        let t316 = t5 * t304;
+        let t317 = t4 * t304;
+        let t318 = neg_mul_add(t4, t296, t316);
+        let t319 = mul_add(t5, t296, t317);
+        let t320 = t5 * t313;
+        let t321 = t4 * t313;
+        let t322 = neg_mul_add(t4, t314, t320);
+        let t323 = mul_add(t5, t314, t321);
+        let t324 = mul_sub(-0.0825, t319, t315);
+        let t325 = mul_add(0.0825, t305, t323);
+        let t326 = t3 * t318;
+        let t327 = t2 * t318;
+        let t328 = neg_mul_add(t2, t305, t326);
+        let t329 = mul_add(t3, t305, t327);
+        let t330 = t3 * t322;
+        let t331 = t2 * t322;
+        let t332 = neg_mul_add(t2, t324, t330);
+        let t333 = mul_add(t3, t324, t331);
+        let t334 = mul_add(-0.316, t329, t332);
+        let t335 = mul_add(0.316, t328, t333);
+        let t336 = t1 * t325;
+        let t337 = neg_mul_add(t0, t334, t336);
+        (
+            t0,
+            t1,
+            t2,
+            t3,
+            t4,
+            t5,
+            t6,
+            t7,
+            t8,
+            t9,
+            t10,
+            t11,
+            t29,
+            t40,
+            t66,
+            t73,
+            t124,
+            t152,
+            t167,
+            t200,
+            t203,
+            t215,
+            t216,
+            t219,
+            t228,
+            t230,
+            t237,
+            t246,
+            t256,
+            t258,
+            t270,
+            t280,
+            t290,
+            t292,
+            t300,
+            t315,
+            t325,
+            t335,
+            t337,
+        )
+    };
+    let (
+        t338,
+        t339,
+        t340,
+        t341,
+        t343,
+        t345,
+        t347,
+        t350,
+        t353,
+        t356,
+        t361,
+        t362,
+        t365,
+        t366,
+        t367,
+        t373,
+        t374,
+        t375,
+        t378,
+        t381,
+        t384,
+        t389,
+        t390,
+        t393,
+        t394,
+        t395,
+        t402,
+        t403,
+        t404,
+        t407,
+        t410,
+        t413,
+        t422,
+        t423,
+        t428,
+        t429,
+        t430,
+        t437,
+        t438,
+        t439,
+        t442,
+        t445,
+        t448,
+        t453,
+        t454,
+        t458,
+        t459,
+        t460,
+        t467,
+        t468,
+        t469,
+        t472,
+        t475,
+        t478,
+        t484,
+        t485,
+        t488,
+        t489,
+        t490,
+        t497,
+        t498,
+        t499,
+        t502,
+        t505,
+        t508,
+    ) = {
+        // body velocity jets, order 0
+        let t338 = -0.002081 * r1_0;
+        let t339 = 0.003875 * r1_0;
+        let t340 = r1_0 * t0;
+        let t341 = r1_0 * t1;
+        let t342 = -0.0034949999999999994 * t341;
+        let t343 = neg_mul_add(-0.028719999999999996, r1_1, t342);
+        let t344 = -0.003141 * r1_1;
+        let t345 = neg_mul_add(-0.0034949999999999994, t340, t344);
+        let t346 = 0.028719999999999996 * t340;
+        let t347 = neg_mul_add(0.003141, t341, t346);
+        let t348 = -0.007962 * t340;
+        let t349 = mul_add(0.003925, t341, t348);
+        let t350 = mul_add(0.010254, r1_1, t349);
+        let t351 = 0.003925 * t340;
+        let t352 = mul_add(-0.02811, t341, t351);
+        let t353 = mul_add(0.000704, r1_1, t352);
+        let t354 = -0.010254 * t340;
+        let t355 = mul_add(-0.000704, t341, t354);
+        let t356 = mul_add(0.025995, r1_1, t355);
+        let t357 = 0.316 * r1_1;
+        let t358 = 0.316 * t340;
+        let t359 = r1_1 * t2;
+        let t360 = t2 * t340;
+        let t361 = neg_mul_add(t3, t340, t359);
+        let t362 = mul_add(r1_1, t3, t360);
+        let t363 = t3 * t357;
+        let t364 = t3 * t358;
+        let t365 = mul_add(t2, t358, t363);
+        let t366 = neg_mul_add(t2, t357, t364);
+        let t367 = r1_2 + t341;
+        let t368 = -0.066502 * t362;
+        let t369 = neg_mul_add(0.03925200000000001, t367, t368);
+        let t370 = 0.027518 * t367;
+        let t371 = neg_mul_add(-0.066502, t361, t370);
+        let t372 = 0.03925200000000001 * t361;
+        let t373 = neg_mul_add(0.027518, t362, t372);
+        let t374 = t365 + t369;
+        let t375 = t366 + t371;
+        let t376 = 0.037242 * t361;
+        let t377 = mul_add(-0.004761, t362, t376);
+        let t378 = mul_add(-0.011396, t367, t377);
+        let t379 = -0.004761 * t361;
+        let t380 = mul_add(0.036155, t362, t379);
+        let t381 = mul_add(-0.012805, t367, t380);
+        let t382 = -0.011396 * t361;
+        let t383 = mul_add(-0.012805, t362, t382);
+        let t384 = mul_add(0.01083, t367, t383);
+        let t385 = -0.0825 * t362;
+        let t386 = mul_add(0.0825, t367, t366);
+        let t387 = t5 * t361;
+        let t388 = t5 * t367;
+        let t389 = mul_add(t4, t367, t387);
+        let t390 = neg_mul_add(t4, t361, t388);
+        let t391 = t5 * t365;
+        let t392 = t5 * t385;
+        let t393 = mul_add(t4, t385, t391);
+        let t394 = neg_mul_add(t4, t365, t392);
+        let t395 = r1_3 - t362;
+        let t396 = 0.027453999999999996 * t390;
+        let t397 = neg_mul_add(0.10441899999999998, t395, t396);
+        let t398 = -0.053169999999999995 * t395;
+        let t399 = neg_mul_add(0.027453999999999996, t389, t398);
+        let t400 = 0.10441899999999998 * t389;
+        let t401 = neg_mul_add(-0.053169999999999995, t390, t400);
+        let t402 = t393 + t397;
+        let t403 = t394 + t399;
+        let t404 = t401 - t386;
+        let t405 = 0.025853 * t389;
+        let t406 = mul_add(0.007796, t390, t405);
+        let t407 = mul_add(-0.001332, t395, t406);
+        let t408 = 0.007796 * t389;
+        let t409 = mul_add(0.019552, t390, t408);
+        let t410 = mul_add(0.008641, t395, t409);
+        let t411 = -0.001332 * t389;
+        let t412 = mul_add(0.008641, t390, t411);
+        let t413 = mul_add(0.028323, t395, t412);
+        let t414 = 0.384 * t389;
+        let t415 = neg_mul_add(-0.0825, t390, t414);
+        let t416 = mul_add(-0.384, t395, t393);
+        let t417 = mul_add(-0.0825, t395, t394);
+        let t418 = t362 - r1_3;
+        let t419 = t7 * t389;
+        let t420 = t6 * t389;
+        let t421 = t7 * t418;
+        let t422 = mul_add(t6, t418, t419);
+        let t423 = t421 - t420;
+        let t424 = t386 - t415;
+        let t425 = t7 * t416;
+        let t426 = t6 * t416;
+        let t427 = t7 * t424;
+        let t428 = mul_add(t6, t424, t425);
+        let t429 = t427 - t426;
+        let t430 = r1_4 + t390;
+        let t431 = -0.038437 * t423;
+        let t432 = neg_mul_add(0.041065, t430, t431);
+        let t433 = -0.011953 * t430;
+        let t434 = neg_mul_add(-0.038437, t422, t433);
+        let t435 = 0.041065 * t422;
+        let t436 = neg_mul_add(-0.011953, t423, t435);
+        let t437 = t428 + t432;
+        let t438 = t429 + t434;
+        let t439 = t417 + t436;
+        let t440 = 0.035549 * t422;
+        let t441 = mul_add(-0.002117, t423, t440);
+        let t442 = mul_add(-0.004037, t430, t441);
+        let t443 = -0.002117 * t422;
+        let t444 = mul_add(0.029474, t423, t443);
+        let t445 = mul_add(0.000229, t430, t444);
+        let t446 = -0.004037 * t422;
+        let t447 = mul_add(0.000229, t423, t446);
+        let t448 = mul_add(0.008627, t430, t447);
+        let t449 = t420 - t421;
+        let t450 = t9 * t422;
+        let t451 = t8 * t422;
+        let t452 = t9 * t430;
+        let t453 = mul_add(t8, t430, t450);
+        let t454 = t452 - t451;
+        let t455 = t426 - t427;
+        let t456 = t9 * t428;
+        let t457 = t9 * t417;
+        let t458 = mul_add(t8, t417, t456);
+        let t459 = neg_mul_add(t8, t428, t457);
+        let t460 = r1_5 + t449;
+        let t461 = -0.010517000000000002 * t454;
+        let t462 = neg_mul_add(-0.014117000000000001, t460, t461);
+        let t463 = 0.06014900000000001 * t460;
+        let t464 = neg_mul_add(-0.010517000000000002, t453, t463);
+        let t465 = -0.014117000000000001 * t453;
+        let t466 = neg_mul_add(0.06014900000000001, t454, t465);
+        let t467 = t458 + t462;
+        let t468 = t459 + t464;
+        let t469 = t455 + t466;
+        let t470 = 0.001964 * t453;
+        let t471 = mul_add(0.000109, t454, t470);
+        let t472 = mul_add(-0.001158, t460, t471);
+        let t473 = 0.000109 * t453;
+        let t474 = mul_add(0.004354, t454, t473);
+        let t475 = mul_add(0.000341, t460, t474);
+        let t476 = -0.001158 * t453;
+        let t477 = mul_add(0.000341, t454, t476);
+        let t478 = mul_add(0.005433, t460, t477);
+        let t479 = mul_add(0.088, t460, t459);
+        let t480 = mul_add(-0.088, t454, t455);
+        let t481 = t451 - t452;
+        let t482 = t11 * t453;
+        let t483 = t11 * t460;
+        let t484 = mul_add(t10, t460, t482);
+        let t485 = neg_mul_add(t10, t453, t483);
+        let t486 = t11 * t458;
+        let t487 = t11 * t480;
+        let t488 = mul_add(t10, t480, t486);
+        let t489 = neg_mul_add(t10, t458, t487);
+        let t490 = r1_6 + t481;
+        let t491 = 0.1004852811486558 * t485;
+        let t492 = neg_mul_add(0.0013603544171612296, t490, t491);
+        let t493 = 0.0017208742976286555 * t490;
+        let t494 = neg_mul_add(0.1004852811486558, t484, t493);
+        let t495 = 0.0013603544171612296 * t484;
+        let t496 = neg_mul_add(0.0017208742976286555, t485, t495);
+        let t497 = t488 + t492;
+        let t498 = t489 + t494;
+        let t499 = t496 - t479;
+        let t500 = 0.01652985371263463 * t484;
+        let t501 = mul_add(0.0003948922971191778, t485, t500);
+        let t502 = mul_add(-0.0007066957106145017, t490, t501);
+        let t503 = 0.0003948922971191778 * t484;
+        let t504 = mul_add(0.014107248642161837, t485, t503);
+        let t505 = mul_add(-0.001051105327046708, t490, t504);
+        let t506 = -0.0007066957106145017 * t484;
+        let t507 = mul_add(-0.001051105327046708, t485, t506);
+        let t508 = mul_add(0.006676955556640956, t490, t507);
+        (
+            t338,
+            t339,
+            t340,
+            t341,
+            t343,
+            t345,
+            t347,
+            t350,
+            t353,
+            t356,
+            t361,
+            t362,
+            t365,
+            t366,
+            t367,
+            t373,
+            t374,
+            t375,
+            t378,
+            t381,
+            t384,
+            t389,
+            t390,
+            t393,
+            t394,
+            t395,
+            t402,
+            t403,
+            t404,
+            t407,
+            t410,
+            t413,
+            t422,
+            t423,
+            t428,
+            t429,
+            t430,
+            t437,
+            t438,
+            t439,
+            t442,
+            t445,
+            t448,
+            t453,
+            t454,
+            t458,
+            t459,
+            t460,
+            t467,
+            t468,
+            t469,
+            t472,
+            t475,
+            t478,
+            t484,
+            t485,
+            t488,
+            t489,
+            t490,
+            t497,
+            t498,
+            t499,
+            t502,
+            t505,
+            t508,
+        )
+    };
+    let (
+        t509,
+        t510,
+        t511,
+        t512,
+        t514,
+        t515,
+        t516,
+        t518,
+        t520,
+        t522,
+        t524,
+        t525,
+        t529,
+        t530,
+        t532,
+        t533,
+        t542,
+        t543,
+        t544,
+        t547,
+        t550,
+        t553,
+        t556,
+        t559,
+        t560,
+        t563,
+        t564,
+        t565,
+        t566,
+        t575,
+        t576,
+        t577,
+        t580,
+        t583,
+        t586,
+        t593,
+        t594,
+        t598,
+        t599,
+        t601,
+        t602,
+        t612,
+        t613,
+        t614,
+        t617,
+        t620,
+        t623,
+        t624,
+        t627,
+        t628,
+        t632,
+        t633,
+        t634,
+        t635,
+        t644,
+        t645,
+        t646,
+        t649,
+        t652,
+        t655,
+        t660,
+        t661,
+        t664,
+        t665,
+        t666,
+        t667,
+        t676,
+        t677,
+        t678,
+        t681,
+        t684,
+        t687,
+    ) = {
+        // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
+        let t509 = -9.81 * t0;
+        let t510 = -9.81 * t1;
+        let t511 = r1_1 * t341;
+        let t512 = r1_1 * t340;
+        let t513 = 0.028719999999999996 * t511;
+        let t514 = neg_mul_add(-0.003141, t512, t513);
+        let t515 = mul_add(0.0034949999999999994, t512, t509);
+        let t516 = mul_add(0.0034949999999999994, t511, t510);
+        let t517 = -0.007962 * t511;
+        let t518 = mul_add(-0.003925, t512, t517);
+        let t519 = 0.003925 * t511;
+        let t520 = mul_add(0.02811, t512, t519);
+        let t521 = -0.010254 * t511;
+        let t522 = mul_add(0.000704, t512, t521);
+        let t523 = 0.316 * t511;
+        let t524 = t3 * t511;
+        let t525 = t2 * t511;
+        let t526 = 9.81 * t1;
+        let t527 = t3 * t509;
+        let t528 = t3 * t523;
+        let t529 = mul_add(t2, t523, t527);
+        let t530 = neg_mul_add(t2, t509, t528);
+        let t531 = r1_2 * t361;
+        let t532 = mul_sub(r1_2, t362, t524);
+        let t533 = t525 - t531;
+        let t534 = mul_add(r1_2, t366, t529);
+        let t535 = neg_mul_add(r1_2, t365, t530);
+        let t536 = -0.066502 * t533;
+        let t537 = neg_mul_add(-0.03925200000000001, t512, t536);
+        let t538 = -0.027518 * t512;
+        let t539 = neg_mul_add(-0.066502, t532, t538);
+        let t540 = 0.03925200000000001 * t532;
+        let t541 = neg_mul_add(0.027518, t533, t540);
+        let t542 = t534 + t537;
+        let t543 = t535 + t539;
+        let t544 = t526 + t541;
+        let t545 = 0.037242 * t532;
+        let t546 = mul_add(-0.004761, t533, t545);
+        let t547 = mul_add(0.011396, t512, t546);
+        let t548 = -0.004761 * t532;
+        let t549 = mul_add(0.036155, t533, t548);
+        let t550 = mul_add(0.012805, t512, t549);
+        let t551 = -0.011396 * t532;
+        let t552 = mul_add(-0.012805, t533, t551);
+        let t553 = mul_add(-0.01083, t512, t552);
+        let t554 = mul_add(-0.0825, t512, t535);
+        let t555 = mul_add(-0.0825, t533, t526);
+        let t556 = t531 - t525;
+        let t557 = t5 * t532;
+        let t558 = t4 * t532;
+        let t559 = neg_mul_add(t4, t512, t557);
+        let t560 = mul_add(t5, t512, t558);
+        let t561 = t5 * t534;
+        let t562 = t5 * t555;
+        let t563 = mul_add(t4, t555, t561);
+        let t564 = neg_mul_add(t4, t534, t562);
+        let t565 = mul_add(r1_3, t390, t559);
+        let t566 = mul_add(r1_3, t389, t560);
+        let t567 = mul_add(r1_3, t394, t563);
+        let t568 = neg_mul_add(r1_3, t393, t564);
+        let t569 = -0.027453999999999996 * t566;
+        let t570 = neg_mul_add(0.10441899999999998, t556, t569);
+        let t571 = -0.053169999999999995 * t556;
+        let t572 = neg_mul_add(0.027453999999999996, t565, t571);
+        let t573 = 0.10441899999999998 * t565;
+        let t574 = neg_mul_add(0.053169999999999995, t566, t573);
+        let t575 = t567 + t570;
+        let t576 = t568 + t572;
+        let t577 = t574 - t554;
+        let t578 = 0.025853 * t565;
+        let t579 = mul_add(-0.007796, t566, t578);
+        let t580 = mul_add(-0.001332, t556, t579);
+        let t581 = 0.007796 * t565;
+        let t582 = mul_add(-0.019552, t566, t581);
+        let t583 = mul_add(0.008641, t556, t582);
+        let t584 = -0.001332 * t565;
+        let t585 = mul_add(-0.008641, t566, t584);
+        let t586 = mul_add(0.028323, t556, t585);
+        let t587 = 0.384 * t565;
+        let t588 = neg_mul_add(0.0825, t566, t587);
+        let t589 = mul_add(-0.384, t556, t567);
+        let t590 = mul_add(-0.0825, t556, t568);
+        let t591 = t7 * t565;
+        let t592 = t7 * t533;
+        let t593 = mul_add(t6, t533, t591);
+        let t594 = neg_mul_add(t6, t565, t592);
+        let t595 = t554 - t588;
+        let t596 = t7 * t589;
+        let t597 = t7 * t595;
+        let t598 = mul_add(t6, t595, t596);
+        let t599 = neg_mul_add(t6, t589, t597);
+        let t600 = r1_4 * t422;
+        let t601 = mul_add(r1_4, t423, t593);
+        let t602 = t594 - t600;
+        let t603 = r1_4 * t428;
+        let t604 = mul_add(r1_4, t429, t598);
+        let t605 = t599 - t603;
+        let t606 = -0.038437 * t602;
+        let t607 = neg_mul_add(-0.041065, t566, t606);
+        let t608 = 0.011953 * t566;
+        let t609 = neg_mul_add(-0.038437, t601, t608);
+        let t610 = 0.041065 * t601;
+        let t611 = neg_mul_add(-0.011953, t602, t610);
+        let t612 = t604 + t607;
+        let t613 = t605 + t609;
+        let t614 = t590 + t611;
+        let t615 = 0.035549 * t601;
+        let t616 = mul_add(-0.002117, t602, t615);
+        let t617 = mul_add(0.004037, t566, t616);
+        let t618 = -0.002117 * t601;
+        let t619 = mul_add(0.029474, t602, t618);
+        let t620 = mul_add(-0.000229, t566, t619);
+        let t621 = -0.004037 * t601;
+        let t622 = mul_add(0.000229, t602, t621);
+        let t623 = mul_add(-0.008627, t566, t622);
+        let t624 = t600 - t594;
+        let t625 = t9 * t601;
+        let t626 = t8 * t601;
+        let t627 = neg_mul_add(t8, t566, t625);
+        let t628 = mul_add(t9, t566, t626);
+        let t629 = t603 - t599;
+        let t630 = t9 * t604;
+        let t631 = t9 * t590;
+        let t632 = mul_add(t8, t590, t630);
+        let t633 = neg_mul_add(t8, t604, t631);
+        let t634 = mul_add(r1_5, t454, t627);
+        let t635 = mul_add(r1_5, t453, t628);
+        let t636 = mul_add(r1_5, t459, t632);
+        let t637 = neg_mul_add(r1_5, t458, t633);
+        let t638 = 0.010517000000000002 * t635;
+        let t639 = neg_mul_add(-0.014117000000000001, t624, t638);
+        let t640 = 0.06014900000000001 * t624;
+        let t641 = neg_mul_add(-0.010517000000000002, t634, t640);
+        let t642 = -0.014117000000000001 * t634;
+        let t643 = neg_mul_add(-0.06014900000000001, t635, t642);
+        let t644 = t636 + t639;
+        let t645 = t637 + t641;
+        let t646 = t629 + t643;
+        let t647 = 0.001964 * t634;
+        let t648 = mul_add(-0.000109, t635, t647);
+        let t649 = mul_add(-0.001158, t624, t648);
+        let t650 = 0.000109 * t634;
+        let t651 = mul_add(-0.004354, t635, t650);
+        let t652 = mul_add(0.000341, t624, t651);
+        let t653 = -0.001158 * t634;
+        let t654 = mul_add(-0.000341, t635, t653);
+        let t655 = mul_add(0.005433, t624, t654);
+        let t656 = mul_add(0.088, t624, t637);
+        let t657 = mul_add(0.088, t635, t629);
+        let t658 = t11 * t634;
+        let t659 = t11 * t624;
+        let t660 = mul_add(t10, t624, t658);
+        let t661 = neg_mul_add(t10, t634, t659);
+        let t662 = t11 * t636;
+        let t663 = t11 * t657;
+        let t664 = mul_add(t10, t657, t662);
+        let t665 = neg_mul_add(t10, t636, t663);
+        let t666 = mul_add(r1_6, t485, t660);
+        let t667 = neg_mul_add(r1_6, t484, t661);
+        let t668 = mul_add(r1_6, t489, t664);
+        let t669 = neg_mul_add(r1_6, t488, t665);
+        let t670 = 0.1004852811486558 * t667;
+        let t671 = neg_mul_add(0.0013603544171612296, t635, t670);
+        let t672 = 0.0017208742976286555 * t635;
+        let t673 = neg_mul_add(0.1004852811486558, t666, t672);
+        let t674 = 0.0013603544171612296 * t666;
+        let t675 = neg_mul_add(0.0017208742976286555, t667, t674);
+        let t676 = t668 + t671;
+        let t677 = t669 + t673;
+        let t678 = t675 - t656;
+        let t679 = 0.01652985371263463 * t666;
+        let t680 = mul_add(0.0003948922971191778, t667, t679);
+        let t681 = mul_add(-0.0007066957106145017, t635, t680);
+        let t682 = 0.0003948922971191778 * t666;
+        let t683 = mul_add(0.014107248642161837, t667, t682);
+        let t684 = mul_add(-0.001051105327046708, t635, t683);
+        let t685 = -0.0007066957106145017 * t666;
+        let t686 = mul_add(-0.001051105327046708, t667, t685);
+        let t687 = mul_add(0.006676955556640956, t635, t686);
+        (
+            t509,
+            t510,
+            t511,
+            t512,
+            t514,
+            t515,
+            t516,
+            t518,
+            t520,
+            t522,
+            t524,
+            t525,
+            t529,
+            t530,
+            t532,
+            t533,
+            t542,
+            t543,
+            t544,
+            t547,
+            t550,
+            t553,
+            t556,
+            t559,
+            t560,
+            t563,
+            t564,
+            t565,
+            t566,
+            t575,
+            t576,
+            t577,
+            t580,
+            t583,
+            t586,
+            t593,
+            t594,
+            t598,
+            t599,
+            t601,
+            t602,
+            t612,
+            t613,
+            t614,
+            t617,
+            t620,
+            t623,
+            t624,
+            t627,
+            t628,
+            t632,
+            t633,
+            t634,
+            t635,
+            t644,
+            t645,
+            t646,
+            t649,
+            t652,
+            t655,
+            t660,
+            t661,
+            t664,
+            t665,
+            t666,
+            t667,
+            t676,
+            t677,
+            t678,
+            t681,
+            t684,
+            t687,
+        )
+    };
+    let (
+        t691,
+        t716,
+        t717,
+        t718,
+        t731,
+        t732,
+        t743,
+        t744,
+        t745,
+        t758,
+        t759,
+        t760,
+        t770,
+        t771,
+        t772,
+        t785,
+        t786,
+        t787,
+        t797,
+        t798,
+        t799,
+        t812,
+        t814,
+        t818,
+        t825,
+        t826,
+        t827,
+        t842,
+        t846,
+        t847,
+        t854,
+        t855,
+        t856,
+    ) = {
+        // body forces about the COM, order 0
+        let t688 = r1_0 * t339;
+        let t689 = r1_0 * t338;
+        let t690 = 0.0192614005 * t689;
+        let t691 = neg_mul_add(-0.010343993404000001, t688, t690);
+        let t692 = t341 * t347;
+        let t693 = mul_add(r1_1, t345, t692);
+        let t694 = r1_1 * t343;
+        let t695 = mul_add(t340, t347, t694);
+        let t696 = t341 * t343;
+        let t697 = neg_mul_add(t340, t345, t696);
+        let t698 = t341 * t356;
+        let t699 = mul_add(r1_1, t353, t698);
+        let t700 = r1_1 * t350;
+        let t701 = mul_add(t340, t356, t700);
+        let t702 = t341 * t350;
+        let t703 = neg_mul_add(t340, t353, t702);
+        let t704 = t515 - t693;
+        let t705 = t516 + t695;
+        let t706 = t514 + t697;
+        let t707 = t518 - t699;
+        let t708 = t520 + t701;
+        let t709 = t522 + t703;
+        let t710 = -0.018579714719999998 * t706;
+        let t711 = neg_mul_add(0.0022610063699999997, t705, t710);
+        let t712 = 0.0022610063699999997 * t704;
+        let t713 = neg_mul_add(-0.002031994566, t706, t712);
+        let t714 = -0.002031994566 * t705;
+        let t715 = neg_mul_add(-0.018579714719999998, t704, t714);
+        let t716 = t707 + t711;
+        let t717 = t708 + t713;
+        let t718 = t709 + t715;
+        let t719 = t362 * t373;
+        let t720 = neg_mul_add(t367, t375, t719);
+        let t721 = t367 * t374;
+        let t722 = neg_mul_add(t361, t373, t721);
+        let t723 = t361 * t375;
+        let t724 = neg_mul_add(t362, t374, t723);
+        let t725 = t362 * t384;
+        let t726 = neg_mul_add(t367, t381, t725);
+        let t727 = t367 * t378;
+        let t728 = neg_mul_add(t361, t384, t727);
+        let t729 = t361 * t381;
+        let t730 = neg_mul_add(t362, t378, t729);
+        let t731 = t542 + t720;
+        let t732 = t543 + t722;
+        let t733 = t544 + t724;
+        let t734 = t547 + t726;
+        let t735 = t550 + t728;
+        let t736 = t553 + t730;
+        let t737 = 0.126729164208 * t733;
+        let t738 = neg_mul_add(-0.214708623208, t732, t737);
+        let t739 = -0.214708623208 * t731;
+        let t740 = neg_mul_add(0.088844724872, t733, t739);
+        let t741 = 0.088844724872 * t732;
+        let t742 = neg_mul_add(0.126729164208, t731, t741);
+        let t743 = t734 + t738;
+        let t744 = t735 + t740;
+        let t745 = t736 + t742;
+        let t746 = t390 * t404;
+        let t747 = neg_mul_add(t395, t403, t746);
+        let t748 = t395 * t402;
+        let t749 = neg_mul_add(t389, t404, t748);
+        let t750 = t389 * t403;
+        let t751 = neg_mul_add(t390, t402, t750);
+        let t752 = t390 * t413;
+        let t753 = neg_mul_add(t395, t410, t752);
+        let t754 = t395 * t407;
+        let t755 = neg_mul_add(t389, t413, t754);
+        let t756 = t389 * t410;
+        let t757 = neg_mul_add(t390, t407, t756);
+        let t758 = t575 + t747;
+        let t759 = t576 + t749;
+        let t760 = t577 + t751;
+        let t761 = t580 + t753;
+        let t762 = t583 + t755;
+        let t763 = t586 + t757;
+        let t764 = 0.37464440800499993 * t760;
+        let t765 = neg_mul_add(0.09850206932999998, t759, t764);
+        let t766 = 0.09850206932999998 * t758;
+        let t767 = neg_mul_add(-0.19076837714999997, t760, t766);
+        let t768 = -0.19076837714999997 * t759;
+        let t769 = neg_mul_add(0.37464440800499993, t758, t768);
+        let t770 = t761 + t765;
+        let t771 = t762 + t767;
+        let t772 = t763 + t769;
+        let t773 = t423 * t439;
+        let t774 = neg_mul_add(t430, t438, t773);
+        let t775 = t430 * t437;
+        let t776 = neg_mul_add(t422, t439, t775);
+        let t777 = t422 * t438;
+        let t778 = neg_mul_add(t423, t437, t777);
+        let t779 = t423 * t448;
+        let t780 = neg_mul_add(t430, t445, t779);
+        let t781 = t430 * t442;
+        let t782 = neg_mul_add(t422, t448, t781);
+        let t783 = t422 * t445;
+        let t784 = neg_mul_add(t423, t442, t783);
+        let t785 = t612 + t774;
+        let t786 = t613 + t776;
+        let t787 = t614 + t778;
+        let t788 = t617 + t780;
+        let t789 = t620 + t782;
+        let t790 = t623 + t784;
+        let t791 = 0.05034347249 * t787;
+        let t792 = neg_mul_add(-0.047121686402, t786, t791);
+        let t793 = -0.047121686402 * t785;
+        let t794 = neg_mul_add(-0.014653732538, t787, t793);
+        let t795 = -0.014653732538 * t786;
+        let t796 = neg_mul_add(0.05034347249, t785, t795);
+        let t797 = t788 + t792;
+        let t798 = t789 + t794;
+        let t799 = t790 + t796;
+        let t800 = t454 * t469;
+        let t801 = neg_mul_add(t460, t468, t800);
+        let t802 = t460 * t467;
+        let t803 = neg_mul_add(t453, t469, t802);
+        let t804 = t453 * t468;
+        let t805 = neg_mul_add(t454, t467, t804);
+        let t806 = t454 * t478;
+        let t807 = neg_mul_add(t460, t475, t806);
+        let t808 = t460 * t472;
+        let t809 = neg_mul_add(t453, t478, t808);
+        let t810 = t453 * t475;
+        let t811 = neg_mul_add(t454, t472, t810);
+        let t812 = t644 + t801;
+        let t813 = t645 + t803;
+        let t814 = t646 + t805;
+        let t815 = t649 + t807;
+        let t816 = t652 + t809;
+        let t817 = t655 + t811;
+        let t818 = 1.666555 * t813;
+        let t819 = -0.023526756935 * t814;
+        let t820 = neg_mul_add(-0.017527158935000002, t813, t819);
+        let t821 = -0.017527158935000002 * t812;
+        let t822 = neg_mul_add(0.10024161669500001, t814, t821);
+        let t823 = 0.10024161669500001 * t813;
+        let t824 = neg_mul_add(-0.023526756935, t812, t823);
+        let t825 = t815 + t820;
+        let t826 = t816 + t822;
+        let t827 = t817 + t824;
+        let t828 = t485 * t499;
+        let t829 = neg_mul_add(t490, t498, t828);
+        let t830 = t490 * t497;
+        let t831 = neg_mul_add(t484, t499, t830);
+        let t832 = t484 * t498;
+        let t833 = neg_mul_add(t485, t497, t832);
+        let t834 = t485 * t508;
+        let t835 = neg_mul_add(t490, t505, t834);
+        let t836 = t490 * t502;
+        let t837 = neg_mul_add(t484, t508, t836);
+        let t838 = t484 * t505;
+        let t839 = neg_mul_add(t485, t502, t838);
+        let t840 = t676 + t829;
+        let t841 = t677 + t831;
+        let t842 = t678 + t833;
+        let t843 = t681 + t835;
+        let t844 = t684 + t837;
+        let t845 = t687 + t839;
+        let t846 = 1.4955219999999998 * t840;
+        let t847 = 1.4955219999999998 * t841;
+        let t848 = 0.002034439958661796 * t842;
+        let t849 = neg_mul_add(0.150277948634, t841, t848);
+        let t850 = 0.150277948634 * t840;
+        let t851 = neg_mul_add(0.0025736053713382016, t842, t850);
+        let t852 = 0.0025736053713382016 * t841;
+        let t853 = neg_mul_add(0.002034439958661796, t840, t852);
+        let t854 = t843 + t849;
+        let t855 = t844 + t851;
+        let t856 = t845 + t853;
+        (
+            t691,
+            t716,
+            t717,
+            t718,
+            t731,
+            t732,
+            t743,
+            t744,
+            t745,
+            t758,
+            t759,
+            t760,
+            t770,
+            t771,
+            t772,
+            t785,
+            t786,
+            t787,
+            t797,
+            t798,
+            t799,
+            t812,
+            t814,
+            t818,
+            t825,
+            t826,
+            t827,
+            t842,
+            t846,
+            t847,
+            t854,
+            t855,
+            t856,
+        )
+    };
+    let (
+        t865,
+        t866,
+        t868,
+        t870,
+        t881,
+        t882,
+        t884,
+        t885,
+        t897,
+        t898,
+        t900,
+        t902,
+        t915,
+        t916,
+        t917,
+        t919,
+        t931,
+        t932,
+        t947,
+        t957,
+        t967,
+        t977,
+        t987,
+        t997,
+        t1007,
+        t1008,
+        t1009,
+        t1010,
+        t1011,
+        t1012,
+        t1013,
+    ) = {
+        // backward pass, order 0: subtree forces and joint torques
+        let t857 = t11 * t846;
+        let t858 = t10 * t846;
+        let t859 = neg_mul_add(t10, t847, t857);
+        let t860 = mul_add(t11, t847, t858);
+        let t861 = t11 * t854;
+        let t862 = t10 * t854;
+        let t863 = neg_mul_add(t10, t855, t861);
+        let t864 = mul_add(t11, t855, t862);
+        let t865 = mul_add(1.666555, t812, t859);
+        let t866 = mul_add(-1.4955219999999998, t842, t818);
+        let t867 = mul_add(1.666555, t814, t860);
+        let t868 = t825 + t863;
+        let t869 = mul_add(-0.088, t860, t826);
+        let t870 = t869 - t856;
+        let t871 = mul_add(-0.13160593599999998, t842, t827);
+        let t872 = t864 + t871;
+        let t873 = t9 * t865;
+        let t874 = t8 * t865;
+        let t875 = neg_mul_add(t8, t866, t873);
+        let t876 = mul_add(t9, t866, t874);
+        let t877 = t9 * t868;
+        let t878 = t8 * t868;
+        let t879 = neg_mul_add(t8, t870, t877);
+        let t880 = mul_add(t9, t870, t878);
+        let t881 = mul_add(1.225946, t785, t875);
+        let t882 = mul_sub(1.225946, t786, t867);
+        let t883 = mul_add(1.225946, t787, t876);
+        let t884 = t797 + t879;
+        let t885 = t798 - t872;
+        let t886 = t799 + t880;
+        let t887 = t7 * t881;
+        let t888 = t6 * t881;
+        let t889 = neg_mul_add(t6, t882, t887);
+        let t890 = mul_add(t7, t882, t888);
+        let t891 = t7 * t884;
+        let t892 = t6 * t884;
+        let t893 = neg_mul_add(t6, t885, t891);
+        let t894 = mul_add(t7, t885, t892);
+        let t895 = -0.0825 * t883;
+        let t896 = neg_mul_add(0.384, t889, t895);
+        let t897 = mul_add(3.587895, t758, t889);
+        let t898 = mul_add(3.587895, t759, t883);
+        let t899 = mul_add(-0.384, t890, t770);
+        let t900 = t893 + t899;
+        let t901 = mul_add(-0.0825, t890, t771);
+        let t902 = t886 + t901;
+        let t903 = t772 + t896;
+        let t904 = t903 - t894;
+        let t905 = t5 * t897;
+        let t906 = t4 * t897;
+        let t907 = neg_mul_add(t4, t898, t905);
+        let t908 = mul_add(t5, t898, t906);
+        let t909 = neg_mul_add(3.587895, t760, t890);
+        let t910 = t5 * t900;
+        let t911 = t4 * t900;
+        let t912 = neg_mul_add(t4, t902, t910);
+        let t913 = mul_add(t5, t902, t911);
+        let t914 = t894 - t903;
+        let t915 = mul_add(3.228604, t731, t907);
+        let t916 = mul_add(3.228604, t732, t909);
+        let t917 = t743 + t912;
+        let t918 = mul_add(-0.0825, t908, t744);
+        let t919 = t914 + t918;
+        let t920 = mul_add(0.0825, t909, t745);
+        let t921 = t913 + t920;
+        let t922 = t3 * t915;
+        let t923 = t2 * t915;
+        let t924 = neg_mul_add(t2, t916, t922);
+        let t925 = mul_add(t3, t916, t923);
+        let t926 = t3 * t917;
+        let t927 = t2 * t917;
+        let t928 = neg_mul_add(t2, t919, t926);
+        let t929 = mul_add(t3, t919, t927);
+        let t930 = mul_add(-0.316, t925, t716);
+        let t931 = t928 + t930;
+        let t932 = t717 - t921;
+        let t933 = mul_add(0.316, t924, t718);
+        let t934 = t929 + t933;
+        let t935 = t0 * t931;
+        let t936 = mul_add(t1, t932, t935);
+        let t937 = t691 - t936;
+        // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
+        let t938 = r2_0 * t216;
+        let t939 = r2_2 * t219;
+        let t940 = r2_4 * t258;
+        let t941 = neg_mul_add(r2_1, t215, t938);
+        let t942 = mul_add(r2_3, t230, t939);
+        let t943 = mul_add(r2_5, t292, t940);
+        let t944 = t941 + t942;
+        let t945 = mul_add(r2_6, t337, t943);
+        let t946 = t944 + t945;
+        let t947 = t937 + t946;
+        let t948 = r2_1 * t203;
+        let t949 = r2_2 * t200;
+        let t950 = r2_4 * t256;
+        let t951 = neg_mul_add(r2_0, t215, t948);
+        let t952 = mul_add(r2_3, t228, t949);
+        let t953 = mul_add(r2_5, t290, t950);
+        let t954 = t951 + t952;
+        let t955 = mul_add(r2_6, t335, t953);
+        let t956 = t954 + t955;
+        let t957 = t934 + t956;
+        let t958 = r2_0 * t219;
+        let t959 = r2_2 * t167;
+        let t960 = r2_4 * t246;
+        let t961 = mul_add(r2_1, t200, t958);
+        let t962 = mul_add(r2_3, t152, t959);
+        let t963 = mul_add(r2_5, t280, t960);
+        let t964 = t961 + t962;
+        let t965 = mul_add(r2_6, t325, t963);
+        let t966 = t964 + t965;
+        let t967 = t921 + t966;
+        let t968 = r2_0 * t230;
+        let t969 = r2_2 * t152;
+        let t970 = r2_4 * t237;
+        let t971 = mul_add(r2_1, t228, t968);
+        let t972 = mul_add(r2_3, t124, t969);
+        let t973 = mul_add(r2_5, t270, t970);
+        let t974 = t971 + t972;
+        let t975 = mul_add(r2_6, t315, t973);
+        let t976 = t974 + t975;
+        let t977 = t904 + t976;
+        let t978 = r2_0 * t258;
+        let t979 = r2_2 * t246;
+        let t980 = r2_4 * t73;
+        let t981 = mul_add(r2_1, t256, t978);
+        let t982 = mul_add(r2_3, t237, t979);
+        let t983 = mul_add(r2_5, t66, t980);
+        let t984 = t981 + t982;
+        let t985 = mul_add(r2_6, t300, t983);
+        let t986 = t984 + t985;
+        let t987 = t886 + t986;
+        let t988 = r2_0 * t292;
+        let t989 = r2_2 * t280;
+        let t990 = r2_4 * t66;
+        let t991 = mul_add(r2_1, t290, t988);
+        let t992 = mul_add(r2_3, t270, t989);
+        let t993 = mul_add(r2_5, t40, t990);
+        let t994 = t991 + t992;
+        let t995 = mul_add(r2_6, t29, t993);
+        let t996 = t994 + t995;
+        let t997 = t872 + t996;
+        let t998 = r2_0 * t337;
+        let t999 = r2_2 * t325;
+        let t1000 = r2_4 * t300;
+        let t1001 = mul_add(r2_1, t335, t998);
+        let t1002 = mul_add(r2_3, t315, t999);
+        let t1003 = mul_add(r2_5, t29, t1000);
+        let t1004 = t1001 + t1002;
+        let t1005 = mul_add(0.006684151967360946, r2_6, t1003);
+        let t1006 = t1004 + t1005;
+        let t1007 = t856 + t1006;
+        let t1008 = 0.5 * r2_1;
+        let t1009 = 0.5 * r2_2;
+        let t1010 = 0.5 * r2_3;
+        let t1011 = 0.5 * r2_4;
+        let t1012 = 0.5 * r2_5;
+        let t1013 = 0.5 * r2_6;
+        (
+            t865,
+            t866,
+            t868,
+            t870,
+            t881,
+            t882,
+            t884,
+            t885,
+            t897,
+            t898,
+            t900,
+            t902,
+            t915,
+            t916,
+            t917,
+            t919,
+            t931,
+            t932,
+            t947,
+            t957,
+            t967,
+            t977,
+            t987,
+            t997,
+            t1007,
+            t1008,
+            t1009,
+            t1010,
+            t1011,
+            t1012,
+            t1013,
+        )
+    };
+    let (
+        t1014,
+        t1015,
+        t1016,
+        t1017,
+        t1018,
+        t1019,
+        t1021,
+        t1023,
+        t1025,
+        t1026,
+        t1027,
+        t1028,
+        t1031,
+        t1034,
+        t1038,
+        t1039,
+        t1040,
+        t1051,
+        t1052,
+        t1053,
+        t1054,
+        t1056,
+        t1057,
+        t1058,
+        t1064,
+        t1065,
+        t1066,
+        t1067,
+        t1068,
+        t1069,
+        t1072,
+        t1075,
+        t1078,
+        t1079,
+        t1080,
+        t1081,
+        t1092,
+        t1093,
+        t1094,
+        t1095,
+        t1097,
+        t1098,
+        t1099,
+        t1106,
+        t1107,
+        t1108,
+        t1109,
+        t1110,
+        t1111,
+        t1114,
+        t1117,
+        t1120,
+        t1121,
+        t1122,
+        t1123,
+        t1140,
+        t1141,
+        t1142,
+        t1143,
+        t1145,
+        t1146,
+        t1147,
+        t1154,
+        t1155,
+        t1156,
+        t1157,
+        t1158,
+        t1159,
+        t1162,
+        t1165,
+        t1168,
+        t1169,
+        t1170,
+        t1171,
+        t1183,
+        t1184,
+        t1185,
+        t1186,
+        t1188,
+        t1189,
+        t1190,
+        t1197,
+        t1198,
+        t1199,
+        t1200,
+        t1201,
+        t1202,
+        t1205,
+        t1208,
+        t1211,
+        t1212,
+        t1213,
+        t1214,
+        t1226,
+        t1227,
+        t1228,
+        t1229,
+        t1231,
+        t1232,
+        t1233,
+        t1240,
+        t1241,
+        t1242,
+        t1243,
+        t1244,
+        t1245,
+        t1248,
+        t1251,
+        t1254,
+        t1255,
+        t1256,
+        t1257,
+    ) = {
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t1014 = -0.002081 * r2_0;
+        let t1015 = 0.003875 * r2_0;
+        let t1016 = r2_0 * t0;
+        let t1017 = r2_0 * t1;
+        let t1018 = t511 + t1016;
+        let t1019 = t512 - t1017;
+        let t1020 = -0.0034949999999999994 * t1017;
+        let t1021 = neg_mul_add(-0.028719999999999996, r2_1, t1020);
+        let t1022 = -0.003141 * r2_1;
+        let t1023 = neg_mul_add(-0.0034949999999999994, t1016, t1022);
+        let t1024 = 0.028719999999999996 * t1016;
+        let t1025 = neg_mul_add(0.003141, t1017, t1024);
+        let t1026 = t515 + t1021;
+        let t1027 = t516 + t1023;
+        let t1028 = t514 + t1025;
+        let t1029 = -0.007962 * t1016;
+        let t1030 = mul_add(0.003925, t1017, t1029);
+        let t1031 = mul_add(0.010254, r2_1, t1030);
+        let t1032 = 0.003925 * t1016;
+        let t1033 = mul_add(-0.02811, t1017, t1032);
+        let t1034 = mul_add(0.000704, r2_1, t1033);
+        let t1035 = -0.010254 * t1016;
+        let t1036 = mul_add(-0.000704, t1017, t1035);
+        let t1037 = mul_add(0.025995, r2_1, t1036);
+        let t1038 = t518 + t1031;
+        let t1039 = t520 + t1034;
+        let t1040 = t522 + t1037;
+        let t1041 = 0.316 * r2_1;
+        let t1042 = 0.316 * t1016;
+        let t1043 = r2_1 * t2;
+        let t1044 = t2 * t1016;
+        let t1045 = neg_mul_add(t3, t1016, t1043);
+        let t1046 = mul_add(r2_1, t3, t1044);
+        let t1047 = t3 * t1041;
+        let t1048 = t3 * t1042;
+        let t1049 = mul_add(t2, t1042, t1047);
+        let t1050 = neg_mul_add(t2, t1041, t1048);
+        let t1051 = t1045 - t524;
+        let t1052 = t525 + t1046;
+        let t1053 = t529 + t1049;
+        let t1054 = t530 + t1050;
+        let t1055 = r2_2 + t1017;
+        let t1056 = t532 + t1045;
+        let t1057 = t533 + t1046;
+        let t1058 = t1055 - t512;
+        let t1059 = -0.066502 * t1046;
+        let t1060 = neg_mul_add(0.03925200000000001, t1055, t1059);
+        let t1061 = 0.027518 * t1055;
+        let t1062 = neg_mul_add(-0.066502, t1045, t1061);
+        let t1063 = 0.03925200000000001 * t1045;
+        let t1064 = neg_mul_add(0.027518, t1046, t1063);
+        let t1065 = t1049 + t1060;
+        let t1066 = t1050 + t1062;
+        let t1067 = t542 + t1065;
+        let t1068 = t543 + t1066;
+        let t1069 = t544 + t1064;
+        let t1070 = 0.037242 * t1045;
+        let t1071 = mul_add(-0.004761, t1046, t1070);
+        let t1072 = mul_add(-0.011396, t1055, t1071);
+        let t1073 = -0.004761 * t1045;
+        let t1074 = mul_add(0.036155, t1046, t1073);
+        let t1075 = mul_add(-0.012805, t1055, t1074);
+        let t1076 = -0.011396 * t1045;
+        let t1077 = mul_add(-0.012805, t1046, t1076);
+        let t1078 = mul_add(0.01083, t1055, t1077);
+        let t1079 = t547 + t1072;
+        let t1080 = t550 + t1075;
+        let t1081 = t553 + t1078;
+        let t1082 = -0.0825 * t1046;
+        let t1083 = mul_add(0.0825, t1055, t1050);
+        let t1084 = t5 * t1045;
+        let t1085 = t5 * t1055;
+        let t1086 = mul_add(t4, t1055, t1084);
+        let t1087 = neg_mul_add(t4, t1045, t1085);
+        let t1088 = t5 * t1049;
+        let t1089 = t5 * t1082;
+        let t1090 = mul_add(t4, t1082, t1088);
+        let t1091 = neg_mul_add(t4, t1049, t1089);
+        let t1092 = t559 + t1086;
+        let t1093 = t1087 - t560;
+        let t1094 = t563 + t1090;
+        let t1095 = t564 + t1091;
+        let t1096 = r2_3 - t1046;
+        let t1097 = t565 + t1086;
+        let t1098 = t1087 - t566;
+        let t1099 = t556 + t1096;
+        let t1100 = 0.027453999999999996 * t1087;
+        let t1101 = neg_mul_add(0.10441899999999998, t1096, t1100);
+        let t1102 = -0.053169999999999995 * t1096;
+        let t1103 = neg_mul_add(0.027453999999999996, t1086, t1102);
+        let t1104 = 0.10441899999999998 * t1086;
+        let t1105 = neg_mul_add(-0.053169999999999995, t1087, t1104);
+        let t1106 = t1090 + t1101;
+        let t1107 = t1091 + t1103;
+        let t1108 = t1105 - t1083;
+        let t1109 = t575 + t1106;
+        let t1110 = t576 + t1107;
+        let t1111 = t577 + t1108;
+        let t1112 = 0.025853 * t1086;
+        let t1113 = mul_add(0.007796, t1087, t1112);
+        let t1114 = mul_add(-0.001332, t1096, t1113);
+        let t1115 = 0.007796 * t1086;
+        let t1116 = mul_add(0.019552, t1087, t1115);
+        let t1117 = mul_add(0.008641, t1096, t1116);
+        let t1118 = -0.001332 * t1086;
+        let t1119 = mul_add(0.008641, t1087, t1118);
+        let t1120 = mul_add(0.028323, t1096, t1119);
+        let t1121 = t580 + t1114;
+        let t1122 = t583 + t1117;
+        let t1123 = t586 + t1120;
+        let t1124 = 0.384 * t1086;
+        let t1125 = neg_mul_add(-0.0825, t1087, t1124);
+        let t1126 = mul_add(-0.384, t1096, t1090);
+        let t1127 = mul_add(-0.0825, t1096, t1091);
+        let t1128 = t1046 - r2_3;
+        let t1129 = t7 * t1086;
+        let t1130 = t6 * t1086;
+        let t1131 = t7 * t1128;
+        let t1132 = mul_add(t6, t1128, t1129);
+        let t1133 = t1131 - t1130;
+        let t1134 = t1083 - t1125;
+        let t1135 = t7 * t1126;
+        let t1136 = t6 * t1126;
+        let t1137 = t7 * t1134;
+        let t1138 = mul_add(t6, t1134, t1135);
+        let t1139 = t1137 - t1136;
+        let t1140 = t593 + t1132;
+        let t1141 = t594 + t1133;
+        let t1142 = t598 + t1138;
+        let t1143 = t599 + t1139;
+        let t1144 = r2_4 + t1087;
+        let t1145 = t601 + t1132;
+        let t1146 = t602 + t1133;
+        let t1147 = t1144 - t566;
+        let t1148 = -0.038437 * t1133;
+        let t1149 = neg_mul_add(0.041065, t1144, t1148);
+        let t1150 = -0.011953 * t1144;
+        let t1151 = neg_mul_add(-0.038437, t1132, t1150);
+        let t1152 = 0.041065 * t1132;
+        let t1153 = neg_mul_add(-0.011953, t1133, t1152);
+        let t1154 = t1138 + t1149;
+        let t1155 = t1139 + t1151;
+        let t1156 = t1127 + t1153;
+        let t1157 = t612 + t1154;
+        let t1158 = t613 + t1155;
+        let t1159 = t614 + t1156;
+        let t1160 = 0.035549 * t1132;
+        let t1161 = mul_add(-0.002117, t1133, t1160);
+        let t1162 = mul_add(-0.004037, t1144, t1161);
+        let t1163 = -0.002117 * t1132;
+        let t1164 = mul_add(0.029474, t1133, t1163);
+        let t1165 = mul_add(0.000229, t1144, t1164);
+        let t1166 = -0.004037 * t1132;
+        let t1167 = mul_add(0.000229, t1133, t1166);
+        let t1168 = mul_add(0.008627, t1144, t1167);
+        let t1169 = t617 + t1162;
+        let t1170 = t620 + t1165;
+        let t1171 = t623 + t1168;
+        let t1172 = t1130 - t1131;
+        let t1173 = t9 * t1132;
+        let t1174 = t8 * t1132;
+        let t1175 = t9 * t1144;
+        let t1176 = mul_add(t8, t1144, t1173);
+        let t1177 = t1175 - t1174;
+        let t1178 = t1136 - t1137;
+        let t1179 = t9 * t1138;
+        let t1180 = t9 * t1127;
+        let t1181 = mul_add(t8, t1127, t1179);
+        let t1182 = neg_mul_add(t8, t1138, t1180);
+        let t1183 = t627 + t1176;
+        let t1184 = t1177 - t628;
+        let t1185 = t632 + t1181;
+        let t1186 = t633 + t1182;
+        let t1187 = r2_5 + t1172;
+        let t1188 = t634 + t1176;
+        let t1189 = t1177 - t635;
+        let t1190 = t624 + t1187;
+        let t1191 = -0.010517000000000002 * t1177;
+        let t1192 = neg_mul_add(-0.014117000000000001, t1187, t1191);
+        let t1193 = 0.06014900000000001 * t1187;
+        let t1194 = neg_mul_add(-0.010517000000000002, t1176, t1193);
+        let t1195 = -0.014117000000000001 * t1176;
+        let t1196 = neg_mul_add(0.06014900000000001, t1177, t1195);
+        let t1197 = t1181 + t1192;
+        let t1198 = t1182 + t1194;
+        let t1199 = t1178 + t1196;
+        let t1200 = t644 + t1197;
+        let t1201 = t645 + t1198;
+        let t1202 = t646 + t1199;
+        let t1203 = 0.001964 * t1176;
+        let t1204 = mul_add(0.000109, t1177, t1203);
+        let t1205 = mul_add(-0.001158, t1187, t1204);
+        let t1206 = 0.000109 * t1176;
+        let t1207 = mul_add(0.004354, t1177, t1206);
+        let t1208 = mul_add(0.000341, t1187, t1207);
+        let t1209 = -0.001158 * t1176;
+        let t1210 = mul_add(0.000341, t1177, t1209);
+        let t1211 = mul_add(0.005433, t1187, t1210);
+        let t1212 = t649 + t1205;
+        let t1213 = t652 + t1208;
+        let t1214 = t655 + t1211;
+        let t1215 = mul_add(0.088, t1187, t1182);
+        let t1216 = mul_add(-0.088, t1177, t1178);
+        let t1217 = t1174 - t1175;
+        let t1218 = t11 * t1176;
+        let t1219 = t11 * t1187;
+        let t1220 = mul_add(t10, t1187, t1218);
+        let t1221 = neg_mul_add(t10, t1176, t1219);
+        let t1222 = t11 * t1181;
+        let t1223 = t11 * t1216;
+        let t1224 = mul_add(t10, t1216, t1222);
+        let t1225 = neg_mul_add(t10, t1181, t1223);
+        let t1226 = t660 + t1220;
+        let t1227 = t661 + t1221;
+        let t1228 = t664 + t1224;
+        let t1229 = t665 + t1225;
+        let t1230 = r2_6 + t1217;
+        let t1231 = t666 + t1220;
+        let t1232 = t667 + t1221;
+        let t1233 = t635 + t1230;
+        let t1234 = 0.1004852811486558 * t1221;
+        let t1235 = neg_mul_add(0.0013603544171612296, t1230, t1234);
+        let t1236 = 0.0017208742976286555 * t1230;
+        let t1237 = neg_mul_add(0.1004852811486558, t1220, t1236);
+        let t1238 = 0.0013603544171612296 * t1220;
+        let t1239 = neg_mul_add(0.0017208742976286555, t1221, t1238);
+        let t1240 = t1224 + t1235;
+        let t1241 = t1225 + t1237;
+        let t1242 = t1239 - t1215;
+        let t1243 = t676 + t1240;
+        let t1244 = t677 + t1241;
+        let t1245 = t678 + t1242;
+        let t1246 = 0.01652985371263463 * t1220;
+        let t1247 = mul_add(0.0003948922971191778, t1221, t1246);
+        let t1248 = mul_add(-0.0007066957106145017, t1230, t1247);
+        let t1249 = 0.0003948922971191778 * t1220;
+        let t1250 = mul_add(0.014107248642161837, t1221, t1249);
+        let t1251 = mul_add(-0.001051105327046708, t1230, t1250);
+        let t1252 = -0.0007066957106145017 * t1220;
+        let t1253 = mul_add(-0.001051105327046708, t1221, t1252);
+        let t1254 = mul_add(0.006676955556640956, t1230, t1253);
+        let t1255 = t681 + t1248;
+        let t1256 = t684 + t1251;
+        let t1257 = t687 + t1254;
+        (
+            t1014,
+            t1015,
+            t1016,
+            t1017,
+            t1018,
+            t1019,
+            t1021,
+            t1023,
+            t1025,
+            t1026,
+            t1027,
+            t1028,
+            t1031,
+            t1034,
+            t1038,
+            t1039,
+            t1040,
+            t1051,
+            t1052,
+            t1053,
+            t1054,
+            t1056,
+            t1057,
+            t1058,
+            t1064,
+            t1065,
+            t1066,
+            t1067,
+            t1068,
+            t1069,
+            t1072,
+            t1075,
+            t1078,
+            t1079,
+            t1080,
+            t1081,
+            t1092,
+            t1093,
+            t1094,
+            t1095,
+            t1097,
+            t1098,
+            t1099,
+            t1106,
+            t1107,
+            t1108,
+            t1109,
+            t1110,
+            t1111,
+            t1114,
+            t1117,
+            t1120,
+            t1121,
+            t1122,
+            t1123,
+            t1140,
+            t1141,
+            t1142,
+            t1143,
+            t1145,
+            t1146,
+            t1147,
+            t1154,
+            t1155,
+            t1156,
+            t1157,
+            t1158,
+            t1159,
+            t1162,
+            t1165,
+            t1168,
+            t1169,
+            t1170,
+            t1171,
+            t1183,
+            t1184,
+            t1185,
+            t1186,
+            t1188,
+            t1189,
+            t1190,
+            t1197,
+            t1198,
+            t1199,
+            t1200,
+            t1201,
+            t1202,
+            t1205,
+            t1208,
+            t1211,
+            t1212,
+            t1213,
+            t1214,
+            t1226,
+            t1227,
+            t1228,
+            t1229,
+            t1231,
+            t1232,
+            t1233,
+            t1240,
+            t1241,
+            t1242,
+            t1243,
+            t1244,
+            t1245,
+            t1248,
+            t1251,
+            t1254,
+            t1255,
+            t1256,
+            t1257,
+        )
+    };
+    let (
+        t1269,
+        t1270,
+        t1271,
+        t1272,
+        t1299,
+        t1300,
+        t1301,
+        t1302,
+        t1326,
+        t1327,
+        t1328,
+        t1329,
+        t1357,
+        t1358,
+        t1359,
+        t1360,
+        t1386,
+        t1387,
+        t1388,
+        t1389,
+        t1403,
+        t1404,
+    ) = {
+        // forces, order 0: contribution of q[2] (backward pass)
+        let t1258 = 1.4955219999999998 * t1240;
+        let t1259 = 1.4955219999999998 * t1241;
+        let t1260 = 0.002034439958661796 * t1242;
+        let t1261 = neg_mul_add(0.150277948634, t1241, t1260);
+        let t1262 = 0.150277948634 * t1240;
+        let t1263 = neg_mul_add(0.0025736053713382016, t1242, t1262);
+        let t1264 = 0.0025736053713382016 * t1241;
+        let t1265 = neg_mul_add(0.002034439958661796, t1240, t1264);
+        let t1266 = t1248 + t1261;
+        let t1267 = t1251 + t1263;
+        let t1268 = t1254 + t1265;
+        let t1269 = t846 + t1258;
+        let t1270 = t847 + t1259;
+        let t1271 = t854 + t1266;
+        let t1272 = t855 + t1267;
+        let t1273 = 1.666555 * t1198;
+        let t1274 = -0.023526756935 * t1199;
+        let t1275 = neg_mul_add(-0.017527158935000002, t1198, t1274);
+        let t1276 = -0.017527158935000002 * t1197;
+        let t1277 = neg_mul_add(0.10024161669500001, t1199, t1276);
+        let t1278 = 0.10024161669500001 * t1198;
+        let t1279 = neg_mul_add(-0.023526756935, t1197, t1278);
+        let t1280 = t1205 + t1275;
+        let t1281 = t1208 + t1277;
+        let t1282 = t1211 + t1279;
+        let t1283 = t11 * t1258;
+        let t1284 = t10 * t1258;
+        let t1285 = neg_mul_add(t10, t1259, t1283);
+        let t1286 = mul_add(t11, t1259, t1284);
+        let t1287 = t11 * t1266;
+        let t1288 = t10 * t1266;
+        let t1289 = neg_mul_add(t10, t1267, t1287);
+        let t1290 = mul_add(t11, t1267, t1288);
+        let t1291 = mul_add(1.666555, t1197, t1285);
+        let t1292 = mul_add(-1.4955219999999998, t1242, t1273);
+        let t1293 = mul_add(1.666555, t1199, t1286);
+        let t1294 = t1280 + t1289;
+        let t1295 = t1281 - t1268;
+        let t1296 = t1282 + t1290;
+        let t1297 = mul_add(-0.088, t1286, t1295);
+        let t1298 = mul_add(-0.13160593599999998, t1242, t1296);
+        let t1299 = t865 + t1291;
+        let t1300 = t866 + t1292;
+        let t1301 = t868 + t1294;
+        let t1302 = t870 + t1297;
+        let t1303 = 0.05034347249 * t1156;
+        let t1304 = neg_mul_add(-0.047121686402, t1155, t1303);
+        let t1305 = -0.047121686402 * t1154;
+        let t1306 = neg_mul_add(-0.014653732538, t1156, t1305);
+        let t1307 = -0.014653732538 * t1155;
+        let t1308 = neg_mul_add(0.05034347249, t1154, t1307);
+        let t1309 = t1162 + t1304;
+        let t1310 = t1165 + t1306;
+        let t1311 = t1168 + t1308;
+        let t1312 = t9 * t1291;
+        let t1313 = t8 * t1291;
+        let t1314 = neg_mul_add(t8, t1292, t1312);
+        let t1315 = mul_add(t9, t1292, t1313);
+        let t1316 = t9 * t1294;
+        let t1317 = t8 * t1294;
+        let t1318 = neg_mul_add(t8, t1297, t1316);
+        let t1319 = mul_add(t9, t1297, t1317);
+        let t1320 = mul_add(1.225946, t1154, t1314);
+        let t1321 = mul_sub(1.225946, t1155, t1293);
+        let t1322 = mul_add(1.225946, t1156, t1315);
+        let t1323 = t1309 + t1318;
+        let t1324 = t1310 - t1298;
+        let t1325 = t1311 + t1319;
+        let t1326 = t881 + t1320;
+        let t1327 = t882 + t1321;
+        let t1328 = t884 + t1323;
+        let t1329 = t885 + t1324;
+        let t1330 = 0.37464440800499993 * t1108;
+        let t1331 = neg_mul_add(0.09850206932999998, t1107, t1330);
+        let t1332 = 0.09850206932999998 * t1106;
+        let t1333 = neg_mul_add(-0.19076837714999997, t1108, t1332);
+        let t1334 = -0.19076837714999997 * t1107;
+        let t1335 = neg_mul_add(0.37464440800499993, t1106, t1334);
+        let t1336 = t1114 + t1331;
+        let t1337 = t1117 + t1333;
+        let t1338 = t1120 + t1335;
+        let t1339 = t7 * t1320;
+        let t1340 = t6 * t1320;
+        let t1341 = neg_mul_add(t6, t1321, t1339);
+        let t1342 = mul_add(t7, t1321, t1340);
+        let t1343 = t7 * t1323;
+        let t1344 = t6 * t1323;
+        let t1345 = neg_mul_add(t6, t1324, t1343);
+        let t1346 = mul_add(t7, t1324, t1344);
+        let t1347 = -0.0825 * t1322;
+        let t1348 = neg_mul_add(0.384, t1341, t1347);
+        let t1349 = mul_add(3.587895, t1106, t1341);
+        let t1350 = mul_add(3.587895, t1107, t1322);
+        let t1351 = t1336 + t1345;
+        let t1352 = t1325 + t1337;
+        let t1353 = t1338 - t1346;
+        let t1354 = mul_add(-0.384, t1342, t1351);
+        let t1355 = mul_add(-0.0825, t1342, t1352);
+        let t1356 = t1348 + t1353;
+        let t1357 = t897 + t1349;
+        let t1358 = t898 + t1350;
+        let t1359 = t900 + t1354;
+        let t1360 = t902 + t1355;
+        let t1361 = 0.126729164208 * t1064;
+        let t1362 = neg_mul_add(-0.214708623208, t1066, t1361);
+        let t1363 = -0.214708623208 * t1065;
+        let t1364 = neg_mul_add(0.088844724872, t1064, t1363);
+        let t1365 = 0.088844724872 * t1066;
+        let t1366 = neg_mul_add(0.126729164208, t1065, t1365);
+        let t1367 = t1072 + t1362;
+        let t1368 = t1075 + t1364;
+        let t1369 = t1078 + t1366;
+        let t1370 = t5 * t1349;
+        let t1371 = t4 * t1349;
+        let t1372 = neg_mul_add(t4, t1350, t1370);
+        let t1373 = mul_add(t5, t1350, t1371);
+        let t1374 = neg_mul_add(3.587895, t1108, t1342);
+        let t1375 = t5 * t1354;
+        let t1376 = t4 * t1354;
+        let t1377 = neg_mul_add(t4, t1355, t1375);
+        let t1378 = mul_add(t5, t1355, t1376);
+        let t1379 = mul_add(3.228604, t1065, t1372);
+        let t1380 = mul_add(3.228604, t1066, t1374);
+        let t1381 = t1367 + t1377;
+        let t1382 = t1368 - t1356;
+        let t1383 = t1369 + t1378;
+        let t1384 = mul_add(-0.0825, t1373, t1382);
+        let t1385 = mul_add(0.0825, t1374, t1383);
+        let t1386 = t915 + t1379;
+        let t1387 = t916 + t1380;
+        let t1388 = t917 + t1381;
+        let t1389 = t919 + t1384;
+        let t1390 = -0.018579714719999998 * t1025;
+        let t1391 = neg_mul_add(0.0022610063699999997, t1023, t1390);
+        let t1392 = 0.0022610063699999997 * t1021;
+        let t1393 = neg_mul_add(-0.002031994566, t1025, t1392);
+        let t1394 = t1031 + t1391;
+        let t1395 = t1034 + t1393;
+        let t1396 = t2 * t1379;
+        let t1397 = mul_add(t3, t1380, t1396);
+        let t1398 = t3 * t1381;
+        let t1399 = neg_mul_add(t2, t1384, t1398);
+        let t1400 = t1394 + t1399;
+        let t1401 = t1395 - t1385;
+        let t1402 = mul_add(-0.316, t1397, t1400);
+        let t1403 = t931 + t1402;
+        let t1404 = t932 + t1401;
+        (
+            t1269,
+            t1270,
+            t1271,
+            t1272,
+            t1299,
+            t1300,
+            t1301,
+            t1302,
+            t1326,
+            t1327,
+            t1328,
+            t1329,
+            t1357,
+            t1358,
+            t1359,
+            t1360,
+            t1386,
+            t1387,
+            t1388,
+            t1389,
+            t1403,
+            t1404,
+        )
+    };
+    let (
+        t1406,
+        t1411,
+        t1412,
+        t1416,
+        t1417,
+        t1418,
+        t1420,
+        t1422,
+        t1424,
+        t1426,
+        t1428,
+        t1429,
+        t1432,
+        t1433,
+        t1439,
+        t1441,
+        t1456,
+        t1457,
+        t1458,
+        t1461,
+        t1464,
+        t1467,
+        t1469,
+        t1474,
+        t1475,
+        t1478,
+        t1479,
+        t1485,
+        t1487,
+        t1502,
+        t1503,
+        t1504,
+        t1507,
+        t1510,
+        t1513,
+        t1515,
+        t1522,
+        t1523,
+        t1527,
+        t1528,
+        t1534,
+        t1536,
+        t1551,
+        t1552,
+        t1553,
+        t1556,
+        t1559,
+        t1562,
+        t1564,
+        t1567,
+        t1568,
+        t1571,
+        t1572,
+        t1578,
+        t1580,
+        t1595,
+        t1596,
+        t1597,
+        t1600,
+        t1603,
+        t1606,
+        t1608,
+        t1613,
+        t1614,
+        t1617,
+        t1618,
+        t1624,
+        t1626,
+        t1641,
+        t1642,
+        t1643,
+        t1646,
+        t1649,
+        t1652,
+    ) = {
+        // body velocity jets, order 2 (q[3] taken as 0)
+        let t1405 = r1_1 * r1_1;
+        let t1406 = -0.5 * t1405;
+        let t1407 = t340 * t1406;
+        let t1408 = t340 * t1008;
+        let t1409 = mul_add(t341, t1008, t1407);
+        let t1410 = neg_mul_add(t341, t1406, t1408);
+        let t1411 = mul_add(r1_1, t1017, t1409);
+        let t1412 = mul_add(r1_1, t1016, t1410);
+        let t1413 = r1_1 * t510;
+        let t1414 = r1_1 * t509;
+        let t1415 = 0.028719999999999996 * t1411;
+        let t1416 = neg_mul_add(-0.003141, t1412, t1415);
+        let t1417 = mul_add(0.0034949999999999994, t1412, t1413);
+        let t1418 = mul_sub(0.0034949999999999994, t1411, t1414);
+        let t1419 = -0.007962 * t1411;
+        let t1420 = mul_add(-0.003925, t1412, t1419);
+        let t1421 = 0.003925 * t1411;
+        let t1422 = mul_add(0.02811, t1412, t1421);
+        let t1423 = -0.010254 * t1411;
+        let t1424 = mul_add(0.000704, t1412, t1423);
+        let t1425 = r1_2 * r1_2;
+        let t1426 = -0.5 * t1425;
+        let t1427 = 0.316 * t1411;
+        let t1428 = t3 * t1411;
+        let t1429 = t2 * t1411;
+        let t1430 = t3 * t1413;
+        let t1431 = t3 * t1427;
+        let t1432 = mul_add(t2, t1427, t1430);
+        let t1433 = neg_mul_add(t2, t1413, t1431);
+        let t1434 = t361 * t1426;
+        let t1435 = t362 * t1426;
+        let t1436 = mul_add(t362, t1009, t1434);
+        let t1437 = neg_mul_add(t361, t1009, t1435);
+        let t1438 = mul_sub(r1_2, t1052, t1428);
+        let t1439 = t1436 + t1438;
+        let t1440 = neg_mul_add(r1_2, t1051, t1429);
+        let t1441 = t1437 + t1440;
+        let t1442 = t365 * t1426;
+        let t1443 = t366 * t1426;
+        let t1444 = mul_add(t366, t1009, t1442);
+        let t1445 = neg_mul_add(t365, t1009, t1443);
+        let t1446 = mul_add(r1_2, t1054, t1432);
+        let t1447 = t1444 + t1446;
+        let t1448 = neg_mul_add(r1_2, t1053, t1433);
+        let t1449 = t1445 + t1448;
+        let t1450 = -0.066502 * t1441;
+        let t1451 = neg_mul_add(-0.03925200000000001, t1412, t1450);
+        let t1452 = -0.027518 * t1412;
+        let t1453 = neg_mul_add(-0.066502, t1439, t1452);
+        let t1454 = 0.03925200000000001 * t1439;
+        let t1455 = neg_mul_add(0.027518, t1441, t1454);
+        let t1456 = t1447 + t1451;
+        let t1457 = t1449 + t1453;
+        let t1458 = t1414 + t1455;
+        let t1459 = 0.037242 * t1439;
+        let t1460 = mul_add(-0.004761, t1441, t1459);
+        let t1461 = mul_add(0.011396, t1412, t1460);
+        let t1462 = -0.004761 * t1439;
+        let t1463 = mul_add(0.036155, t1441, t1462);
+        let t1464 = mul_add(0.012805, t1412, t1463);
+        let t1465 = -0.011396 * t1439;
+        let t1466 = mul_add(-0.012805, t1441, t1465);
+        let t1467 = mul_add(-0.01083, t1412, t1466);
+        let t1468 = r1_3 * r1_3;
+        let t1469 = -0.5 * t1468;
+        let t1470 = mul_add(-0.0825, t1412, t1449);
+        let t1471 = mul_add(-0.0825, t1441, t1414);
+        let t1472 = t5 * t1439;
+        let t1473 = t4 * t1439;
+        let t1474 = neg_mul_add(t4, t1412, t1472);
+        let t1475 = mul_add(t5, t1412, t1473);
+        let t1476 = t5 * t1447;
+        let t1477 = t5 * t1471;
+        let t1478 = mul_add(t4, t1471, t1476);
+        let t1479 = neg_mul_add(t4, t1447, t1477);
+        let t1480 = t389 * t1469;
+        let t1481 = t390 * t1469;
+        let t1482 = mul_add(t390, t1010, t1480);
+        let t1483 = neg_mul_add(t389, t1010, t1481);
+        let t1484 = mul_add(r1_3, t1093, t1474);
+        let t1485 = t1482 + t1484;
+        let t1486 = mul_add(r1_3, t1092, t1475);
+        let t1487 = t1483 - t1486;
+        let t1488 = t393 * t1469;
+        let t1489 = t394 * t1469;
+        let t1490 = mul_add(t394, t1010, t1488);
+        let t1491 = neg_mul_add(t393, t1010, t1489);
+        let t1492 = mul_add(r1_3, t1095, t1478);
+        let t1493 = t1490 + t1492;
+        let t1494 = neg_mul_add(r1_3, t1094, t1479);
+        let t1495 = t1491 + t1494;
+        let t1496 = 0.027453999999999996 * t1487;
+        let t1497 = neg_mul_add(-0.10441899999999998, t1441, t1496);
+        let t1498 = 0.053169999999999995 * t1441;
+        let t1499 = neg_mul_add(0.027453999999999996, t1485, t1498);
+        let t1500 = 0.10441899999999998 * t1485;
+        let t1501 = neg_mul_add(-0.053169999999999995, t1487, t1500);
+        let t1502 = t1493 + t1497;
+        let t1503 = t1495 + t1499;
+        let t1504 = t1501 - t1470;
+        let t1505 = 0.025853 * t1485;
+        let t1506 = mul_add(0.007796, t1487, t1505);
+        let t1507 = mul_add(0.001332, t1441, t1506);
+        let t1508 = 0.007796 * t1485;
+        let t1509 = mul_add(0.019552, t1487, t1508);
+        let t1510 = mul_add(-0.008641, t1441, t1509);
+        let t1511 = -0.001332 * t1485;
+        let t1512 = mul_add(0.008641, t1487, t1511);
+        let t1513 = mul_add(-0.028323, t1441, t1512);
+        let t1514 = r1_4 * r1_4;
+        let t1515 = -0.5 * t1514;
+        let t1516 = 0.384 * t1485;
+        let t1517 = neg_mul_add(-0.0825, t1487, t1516);
+        let t1518 = mul_add(0.384, t1441, t1493);
+        let t1519 = mul_add(0.0825, t1441, t1495);
+        let t1520 = t7 * t1485;
+        let t1521 = t7 * t1441;
+        let t1522 = mul_add(t6, t1441, t1520);
+        let t1523 = neg_mul_add(t6, t1485, t1521);
+        let t1524 = t1470 - t1517;
+        let t1525 = t7 * t1518;
+        let t1526 = t7 * t1524;
+        let t1527 = mul_add(t6, t1524, t1525);
+        let t1528 = neg_mul_add(t6, t1518, t1526);
+        let t1529 = t422 * t1515;
+        let t1530 = t423 * t1515;
+        let t1531 = mul_add(t423, t1011, t1529);
+        let t1532 = neg_mul_add(t422, t1011, t1530);
+        let t1533 = mul_add(r1_4, t1141, t1522);
+        let t1534 = t1531 + t1533;
+        let t1535 = neg_mul_add(r1_4, t1140, t1523);
+        let t1536 = t1532 + t1535;
+        let t1537 = t428 * t1515;
+        let t1538 = t429 * t1515;
+        let t1539 = mul_add(t429, t1011, t1537);
+        let t1540 = neg_mul_add(t428, t1011, t1538);
+        let t1541 = mul_add(r1_4, t1143, t1527);
+        let t1542 = t1539 + t1541;
+        let t1543 = neg_mul_add(r1_4, t1142, t1528);
+        let t1544 = t1540 + t1543;
+        let t1545 = -0.038437 * t1536;
+        let t1546 = neg_mul_add(0.041065, t1487, t1545);
+        let t1547 = -0.011953 * t1487;
+        let t1548 = neg_mul_add(-0.038437, t1534, t1547);
+        let t1549 = 0.041065 * t1534;
+        let t1550 = neg_mul_add(-0.011953, t1536, t1549);
+        let t1551 = t1542 + t1546;
+        let t1552 = t1544 + t1548;
+        let t1553 = t1519 + t1550;
+        let t1554 = 0.035549 * t1534;
+        let t1555 = mul_add(-0.002117, t1536, t1554);
+        let t1556 = mul_add(-0.004037, t1487, t1555);
+        let t1557 = -0.002117 * t1534;
+        let t1558 = mul_add(0.029474, t1536, t1557);
+        let t1559 = mul_add(0.000229, t1487, t1558);
+        let t1560 = -0.004037 * t1534;
+        let t1561 = mul_add(0.000229, t1536, t1560);
+        let t1562 = mul_add(0.008627, t1487, t1561);
+        let t1563 = r1_5 * r1_5;
+        let t1564 = -0.5 * t1563;
+        let t1565 = t9 * t1534;
+        let t1566 = t9 * t1487;
+        let t1567 = mul_add(t8, t1487, t1565);
+        let t1568 = neg_mul_add(t8, t1534, t1566);
+        let t1569 = t9 * t1542;
+        let t1570 = t9 * t1519;
+        let t1571 = mul_add(t8, t1519, t1569);
+        let t1572 = neg_mul_add(t8, t1542, t1570);
+        let t1573 = t453 * t1564;
+        let t1574 = t454 * t1564;
+        let t1575 = mul_add(t454, t1012, t1573);
+        let t1576 = neg_mul_add(t453, t1012, t1574);
+        let t1577 = mul_add(r1_5, t1184, t1567);
+        let t1578 = t1575 + t1577;
+        let t1579 = neg_mul_add(r1_5, t1183, t1568);
+        let t1580 = t1576 + t1579;
+        let t1581 = t458 * t1564;
+        let t1582 = t459 * t1564;
+        let t1583 = mul_add(t459, t1012, t1581);
+        let t1584 = neg_mul_add(t458, t1012, t1582);
+        let t1585 = mul_add(r1_5, t1186, t1571);
+        let t1586 = t1583 + t1585;
+        let t1587 = neg_mul_add(r1_5, t1185, t1572);
+        let t1588 = t1584 + t1587;
+        let t1589 = -0.010517000000000002 * t1580;
+        let t1590 = neg_mul_add(0.014117000000000001, t1536, t1589);
+        let t1591 = -0.06014900000000001 * t1536;
+        let t1592 = neg_mul_add(-0.010517000000000002, t1578, t1591);
+        let t1593 = -0.014117000000000001 * t1578;
+        let t1594 = neg_mul_add(0.06014900000000001, t1580, t1593);
+        let t1595 = t1586 + t1590;
+        let t1596 = t1588 + t1592;
+        let t1597 = t1594 - t1544;
+        let t1598 = 0.001964 * t1578;
+        let t1599 = mul_add(0.000109, t1580, t1598);
+        let t1600 = mul_add(0.001158, t1536, t1599);
+        let t1601 = 0.000109 * t1578;
+        let t1602 = mul_add(0.004354, t1580, t1601);
+        let t1603 = mul_add(-0.000341, t1536, t1602);
+        let t1604 = -0.001158 * t1578;
+        let t1605 = mul_add(0.000341, t1580, t1604);
+        let t1606 = mul_add(-0.005433, t1536, t1605);
+        let t1607 = r1_6 * r1_6;
+        let t1608 = -0.5 * t1607;
+        let t1609 = mul_add(-0.088, t1536, t1588);
+        let t1610 = mul_sub(-0.088, t1580, t1544);
+        let t1611 = t11 * t1578;
+        let t1612 = t10 * t1578;
+        let t1613 = neg_mul_add(t10, t1536, t1611);
+        let t1614 = mul_add(t11, t1536, t1612);
+        let t1615 = t11 * t1586;
+        let t1616 = t11 * t1610;
+        let t1617 = mul_add(t10, t1610, t1615);
+        let t1618 = neg_mul_add(t10, t1586, t1616);
+        let t1619 = t484 * t1608;
+        let t1620 = t485 * t1608;
+        let t1621 = mul_add(t485, t1013, t1619);
+        let t1622 = neg_mul_add(t484, t1013, t1620);
+        let t1623 = mul_add(r1_6, t1227, t1613);
+        let t1624 = t1621 + t1623;
+        let t1625 = mul_add(r1_6, t1226, t1614);
+        let t1626 = t1622 - t1625;
+        let t1627 = t488 * t1608;
+        let t1628 = t489 * t1608;
+        let t1629 = mul_add(t489, t1013, t1627);
+        let t1630 = neg_mul_add(t488, t1013, t1628);
+        let t1631 = mul_add(r1_6, t1229, t1617);
+        let t1632 = t1629 + t1631;
+        let t1633 = neg_mul_add(r1_6, t1228, t1618);
+        let t1634 = t1630 + t1633;
+        let t1635 = 0.1004852811486558 * t1626;
+        let t1636 = neg_mul_add(-0.0013603544171612296, t1580, t1635);
+        let t1637 = -0.0017208742976286555 * t1580;
+        let t1638 = neg_mul_add(0.1004852811486558, t1624, t1637);
+        let t1639 = 0.0013603544171612296 * t1624;
+        let t1640 = neg_mul_add(0.0017208742976286555, t1626, t1639);
+        let t1641 = t1632 + t1636;
+        let t1642 = t1634 + t1638;
+        let t1643 = t1640 - t1609;
+        let t1644 = 0.01652985371263463 * t1624;
+        let t1645 = mul_add(0.0003948922971191778, t1626, t1644);
+        let t1646 = mul_add(0.0007066957106145017, t1580, t1645);
+        let t1647 = 0.0003948922971191778 * t1624;
+        let t1648 = mul_add(0.014107248642161837, t1626, t1647);
+        let t1649 = mul_add(0.001051105327046708, t1580, t1648);
+        let t1650 = -0.0007066957106145017 * t1624;
+        let t1651 = mul_add(-0.001051105327046708, t1626, t1650);
+        let t1652 = mul_add(-0.006676955556640956, t1580, t1651);
+        (
+            t1406,
+            t1411,
+            t1412,
+            t1416,
+            t1417,
+            t1418,
+            t1420,
+            t1422,
+            t1424,
+            t1426,
+            t1428,
+            t1429,
+            t1432,
+            t1433,
+            t1439,
+            t1441,
+            t1456,
+            t1457,
+            t1458,
+            t1461,
+            t1464,
+            t1467,
+            t1469,
+            t1474,
+            t1475,
+            t1478,
+            t1479,
+            t1485,
+            t1487,
+            t1502,
+            t1503,
+            t1504,
+            t1507,
+            t1510,
+            t1513,
+            t1515,
+            t1522,
+            t1523,
+            t1527,
+            t1528,
+            t1534,
+            t1536,
+            t1551,
+            t1552,
+            t1553,
+            t1556,
+            t1559,
+            t1562,
+            t1564,
+            t1567,
+            t1568,
+            t1571,
+            t1572,
+            t1578,
+            t1580,
+            t1595,
+            t1596,
+            t1597,
+            t1600,
+            t1603,
+            t1606,
+            t1608,
+            t1613,
+            t1614,
+            t1617,
+            t1618,
+            t1624,
+            t1626,
+            t1641,
+            t1642,
+            t1643,
+            t1646,
+            t1649,
+            t1652,
+        )
+    };
+    let (
+        t1658,
+        t1701,
+        t1702,
+        t1703,
+        t1729,
+        t1731,
+        t1746,
+        t1747,
+        t1748,
+        t1774,
+        t1776,
+        t1778,
+        t1791,
+        t1792,
+        t1793,
+        t1819,
+        t1821,
+        t1823,
+        t1836,
+        t1837,
+        t1838,
+        t1864,
+        t1868,
+        t1875,
+        t1882,
+        t1883,
+        t1884,
+        t1914,
+        t1921,
+        t1922,
+        t1929,
+        t1930,
+        t1931,
+    ) = {
+        // body forces about the COM, order 1
+        let t1653 = r1_0 * t1015;
+        let t1654 = r1_0 * t1014;
+        let t1655 = mul_add(r2_0, t339, t1653);
+        let t1656 = mul_add(r2_0, t338, t1654);
+        let t1657 = 0.0192614005 * t1656;
+        let t1658 = neg_mul_add(-0.010343993404000001, t1655, t1657);
+        let t1659 = t341 * t1028;
+        let t1660 = mul_add(r1_1, t1027, t1659);
+        let t1661 = r1_1 * t1026;
+        let t1662 = mul_add(t340, t1028, t1661);
+        let t1663 = t341 * t1026;
+        let t1664 = neg_mul_add(t340, t1027, t1663);
+        let t1665 = t341 * t1040;
+        let t1666 = mul_add(r1_1, t1039, t1665);
+        let t1667 = r1_1 * t1038;
+        let t1668 = mul_add(t340, t1040, t1667);
+        let t1669 = t341 * t1038;
+        let t1670 = neg_mul_add(t340, t1039, t1669);
+        let t1671 = t347 * t1019;
+        let t1672 = neg_mul_add(r2_1, t345, t1671);
+        let t1673 = r2_1 * t343;
+        let t1674 = mul_add(t347, t1018, t1673);
+        let t1675 = t345 * t1018;
+        let t1676 = mul_add(t343, t1019, t1675);
+        let t1677 = t356 * t1019;
+        let t1678 = neg_mul_add(r2_1, t353, t1677);
+        let t1679 = r2_1 * t350;
+        let t1680 = mul_add(t356, t1018, t1679);
+        let t1681 = t353 * t1018;
+        let t1682 = mul_add(t350, t1019, t1681);
+        let t1683 = mul_sub(2.0, t1417, t1660);
+        let t1684 = t1672 + t1683;
+        let t1685 = mul_add(2.0, t1418, t1662);
+        let t1686 = t1674 + t1685;
+        let t1687 = mul_add(2.0, t1416, t1664);
+        let t1688 = t1687 - t1676;
+        let t1689 = mul_sub(2.0, t1420, t1666);
+        let t1690 = t1678 + t1689;
+        let t1691 = mul_add(2.0, t1422, t1668);
+        let t1692 = t1680 + t1691;
+        let t1693 = mul_add(2.0, t1424, t1670);
+        let t1694 = t1693 - t1682;
+        let t1695 = -0.018579714719999998 * t1688;
+        let t1696 = neg_mul_add(0.0022610063699999997, t1686, t1695);
+        let t1697 = 0.0022610063699999997 * t1684;
+        let t1698 = neg_mul_add(-0.002031994566, t1688, t1697);
+        let t1699 = -0.002031994566 * t1686;
+        let t1700 = neg_mul_add(-0.018579714719999998, t1684, t1699);
+        let t1701 = t1690 + t1696;
+        let t1702 = t1692 + t1698;
+        let t1703 = t1694 + t1700;
+        let t1704 = t362 * t1069;
+        let t1705 = neg_mul_add(t367, t1068, t1704);
+        let t1706 = t367 * t1067;
+        let t1707 = neg_mul_add(t361, t1069, t1706);
+        let t1708 = t361 * t1068;
+        let t1709 = neg_mul_add(t362, t1067, t1708);
+        let t1710 = t362 * t1081;
+        let t1711 = neg_mul_add(t367, t1080, t1710);
+        let t1712 = t367 * t1079;
+        let t1713 = neg_mul_add(t361, t1081, t1712);
+        let t1714 = t361 * t1080;
+        let t1715 = neg_mul_add(t362, t1079, t1714);
+        let t1716 = t373 * t1057;
+        let t1717 = neg_mul_add(t375, t1058, t1716);
+        let t1718 = t374 * t1058;
+        let t1719 = neg_mul_add(t373, t1056, t1718);
+        let t1720 = t375 * t1056;
+        let t1721 = neg_mul_add(t374, t1057, t1720);
+        let t1722 = t384 * t1057;
+        let t1723 = neg_mul_add(t381, t1058, t1722);
+        let t1724 = t378 * t1058;
+        let t1725 = neg_mul_add(t384, t1056, t1724);
+        let t1726 = t381 * t1056;
+        let t1727 = neg_mul_add(t378, t1057, t1726);
+        let t1728 = mul_add(2.0, t1456, t1705);
+        let t1729 = t1717 + t1728;
+        let t1730 = mul_add(2.0, t1457, t1707);
+        let t1731 = t1719 + t1730;
+        let t1732 = mul_add(2.0, t1458, t1709);
+        let t1733 = t1721 + t1732;
+        let t1734 = mul_add(2.0, t1461, t1711);
+        let t1735 = t1723 + t1734;
+        let t1736 = mul_add(2.0, t1464, t1713);
+        let t1737 = t1725 + t1736;
+        let t1738 = mul_add(2.0, t1467, t1715);
+        let t1739 = t1727 + t1738;
+        let t1740 = 0.126729164208 * t1733;
+        let t1741 = neg_mul_add(-0.214708623208, t1731, t1740);
+        let t1742 = -0.214708623208 * t1729;
+        let t1743 = neg_mul_add(0.088844724872, t1733, t1742);
+        let t1744 = 0.088844724872 * t1731;
+        let t1745 = neg_mul_add(0.126729164208, t1729, t1744);
+        let t1746 = t1735 + t1741;
+        let t1747 = t1737 + t1743;
+        let t1748 = t1739 + t1745;
+        let t1749 = t390 * t1111;
+        let t1750 = neg_mul_add(t395, t1110, t1749);
+        let t1751 = t395 * t1109;
+        let t1752 = neg_mul_add(t389, t1111, t1751);
+        let t1753 = t389 * t1110;
+        let t1754 = neg_mul_add(t390, t1109, t1753);
+        let t1755 = t390 * t1123;
+        let t1756 = neg_mul_add(t395, t1122, t1755);
+        let t1757 = t395 * t1121;
+        let t1758 = neg_mul_add(t389, t1123, t1757);
+        let t1759 = t389 * t1122;
+        let t1760 = neg_mul_add(t390, t1121, t1759);
+        let t1761 = t404 * t1098;
+        let t1762 = neg_mul_add(t403, t1099, t1761);
+        let t1763 = t402 * t1099;
+        let t1764 = neg_mul_add(t404, t1097, t1763);
+        let t1765 = t403 * t1097;
+        let t1766 = neg_mul_add(t402, t1098, t1765);
+        let t1767 = t413 * t1098;
+        let t1768 = neg_mul_add(t410, t1099, t1767);
+        let t1769 = t407 * t1099;
+        let t1770 = neg_mul_add(t413, t1097, t1769);
+        let t1771 = t410 * t1097;
+        let t1772 = neg_mul_add(t407, t1098, t1771);
+        let t1773 = mul_add(2.0, t1502, t1750);
+        let t1774 = t1762 + t1773;
+        let t1775 = mul_add(2.0, t1503, t1752);
+        let t1776 = t1764 + t1775;
+        let t1777 = mul_add(2.0, t1504, t1754);
+        let t1778 = t1766 + t1777;
+        let t1779 = mul_add(2.0, t1507, t1756);
+        let t1780 = t1768 + t1779;
+        let t1781 = mul_add(2.0, t1510, t1758);
+        let t1782 = t1770 + t1781;
+        let t1783 = mul_add(2.0, t1513, t1760);
+        let t1784 = t1772 + t1783;
+        let t1785 = 0.37464440800499993 * t1778;
+        let t1786 = neg_mul_add(0.09850206932999998, t1776, t1785);
+        let t1787 = 0.09850206932999998 * t1774;
+        let t1788 = neg_mul_add(-0.19076837714999997, t1778, t1787);
+        let t1789 = -0.19076837714999997 * t1776;
+        let t1790 = neg_mul_add(0.37464440800499993, t1774, t1789);
+        let t1791 = t1780 + t1786;
+        let t1792 = t1782 + t1788;
+        let t1793 = t1784 + t1790;
+        let t1794 = t423 * t1159;
+        let t1795 = neg_mul_add(t430, t1158, t1794);
+        let t1796 = t430 * t1157;
+        let t1797 = neg_mul_add(t422, t1159, t1796);
+        let t1798 = t422 * t1158;
+        let t1799 = neg_mul_add(t423, t1157, t1798);
+        let t1800 = t423 * t1171;
+        let t1801 = neg_mul_add(t430, t1170, t1800);
+        let t1802 = t430 * t1169;
+        let t1803 = neg_mul_add(t422, t1171, t1802);
+        let t1804 = t422 * t1170;
+        let t1805 = neg_mul_add(t423, t1169, t1804);
+        let t1806 = t439 * t1146;
+        let t1807 = neg_mul_add(t438, t1147, t1806);
+        let t1808 = t437 * t1147;
+        let t1809 = neg_mul_add(t439, t1145, t1808);
+        let t1810 = t438 * t1145;
+        let t1811 = neg_mul_add(t437, t1146, t1810);
+        let t1812 = t448 * t1146;
+        let t1813 = neg_mul_add(t445, t1147, t1812);
+        let t1814 = t442 * t1147;
+        let t1815 = neg_mul_add(t448, t1145, t1814);
+        let t1816 = t445 * t1145;
+        let t1817 = neg_mul_add(t442, t1146, t1816);
+        let t1818 = mul_add(2.0, t1551, t1795);
+        let t1819 = t1807 + t1818;
+        let t1820 = mul_add(2.0, t1552, t1797);
+        let t1821 = t1809 + t1820;
+        let t1822 = mul_add(2.0, t1553, t1799);
+        let t1823 = t1811 + t1822;
+        let t1824 = mul_add(2.0, t1556, t1801);
+        let t1825 = t1813 + t1824;
+        let t1826 = mul_add(2.0, t1559, t1803);
+        let t1827 = t1815 + t1826;
+        let t1828 = mul_add(2.0, t1562, t1805);
+        let t1829 = t1817 + t1828;
+        let t1830 = 0.05034347249 * t1823;
+        let t1831 = neg_mul_add(-0.047121686402, t1821, t1830);
+        let t1832 = -0.047121686402 * t1819;
+        let t1833 = neg_mul_add(-0.014653732538, t1823, t1832);
+        let t1834 = -0.014653732538 * t1821;
+        let t1835 = neg_mul_add(0.05034347249, t1819, t1834);
+        let t1836 = t1825 + t1831;
+        let t1837 = t1827 + t1833;
+        let t1838 = t1829 + t1835;
+        let t1839 = t454 * t1202;
+        let t1840 = neg_mul_add(t460, t1201, t1839);
+        let t1841 = t460 * t1200;
+        let t1842 = neg_mul_add(t453, t1202, t1841);
+        let t1843 = t453 * t1201;
+        let t1844 = neg_mul_add(t454, t1200, t1843);
+        let t1845 = t454 * t1214;
+        let t1846 = neg_mul_add(t460, t1213, t1845);
+        let t1847 = t460 * t1212;
+        let t1848 = neg_mul_add(t453, t1214, t1847);
+        let t1849 = t453 * t1213;
+        let t1850 = neg_mul_add(t454, t1212, t1849);
+        let t1851 = t469 * t1189;
+        let t1852 = neg_mul_add(t468, t1190, t1851);
+        let t1853 = t467 * t1190;
+        let t1854 = neg_mul_add(t469, t1188, t1853);
+        let t1855 = t468 * t1188;
+        let t1856 = neg_mul_add(t467, t1189, t1855);
+        let t1857 = t478 * t1189;
+        let t1858 = neg_mul_add(t475, t1190, t1857);
+        let t1859 = t472 * t1190;
+        let t1860 = neg_mul_add(t478, t1188, t1859);
+        let t1861 = t475 * t1188;
+        let t1862 = neg_mul_add(t472, t1189, t1861);
+        let t1863 = mul_add(2.0, t1595, t1840);
+        let t1864 = t1852 + t1863;
+        let t1865 = mul_add(2.0, t1596, t1842);
+        let t1866 = t1854 + t1865;
+        let t1867 = mul_add(2.0, t1597, t1844);
+        let t1868 = t1856 + t1867;
+        let t1869 = mul_add(2.0, t1600, t1846);
+        let t1870 = t1858 + t1869;
+        let t1871 = mul_add(2.0, t1603, t1848);
+        let t1872 = t1860 + t1871;
+        let t1873 = mul_add(2.0, t1606, t1850);
+        let t1874 = t1862 + t1873;
+        let t1875 = 1.666555 * t1866;
+        let t1876 = -0.023526756935 * t1868;
+        let t1877 = neg_mul_add(-0.017527158935000002, t1866, t1876);
+        let t1878 = -0.017527158935000002 * t1864;
+        let t1879 = neg_mul_add(0.10024161669500001, t1868, t1878);
+        let t1880 = 0.10024161669500001 * t1866;
+        let t1881 = neg_mul_add(-0.023526756935, t1864, t1880);
+        let t1882 = t1870 + t1877;
+        let t1883 = t1872 + t1879;
+        let t1884 = t1874 + t1881;
+        let t1885 = t485 * t1245;
+        let t1886 = neg_mul_add(t490, t1244, t1885);
+        let t1887 = t490 * t1243;
+        let t1888 = neg_mul_add(t484, t1245, t1887);
+        let t1889 = t484 * t1244;
+        let t1890 = neg_mul_add(t485, t1243, t1889);
+        let t1891 = t485 * t1257;
+        let t1892 = neg_mul_add(t490, t1256, t1891);
+        let t1893 = t490 * t1255;
+        let t1894 = neg_mul_add(t484, t1257, t1893);
+        let t1895 = t484 * t1256;
+        let t1896 = neg_mul_add(t485, t1255, t1895);
+        let t1897 = t499 * t1232;
+        let t1898 = neg_mul_add(t498, t1233, t1897);
+        let t1899 = t497 * t1233;
+        let t1900 = neg_mul_add(t499, t1231, t1899);
+        let t1901 = t498 * t1231;
+        let t1902 = neg_mul_add(t497, t1232, t1901);
+        let t1903 = t508 * t1232;
+        let t1904 = neg_mul_add(t505, t1233, t1903);
+        let t1905 = t502 * t1233;
+        let t1906 = neg_mul_add(t508, t1231, t1905);
+        let t1907 = t505 * t1231;
+        let t1908 = neg_mul_add(t502, t1232, t1907);
+        let t1909 = mul_add(2.0, t1641, t1886);
+        let t1910 = t1898 + t1909;
+        let t1911 = mul_add(2.0, t1642, t1888);
+        let t1912 = t1900 + t1911;
+        let t1913 = mul_add(2.0, t1643, t1890);
+        let t1914 = t1902 + t1913;
+        let t1915 = mul_add(2.0, t1646, t1892);
+        let t1916 = t1904 + t1915;
+        let t1917 = mul_add(2.0, t1649, t1894);
+        let t1918 = t1906 + t1917;
+        let t1919 = mul_add(2.0, t1652, t1896);
+        let t1920 = t1908 + t1919;
+        let t1921 = 1.4955219999999998 * t1910;
+        let t1922 = 1.4955219999999998 * t1912;
+        let t1923 = 0.002034439958661796 * t1914;
+        let t1924 = neg_mul_add(0.150277948634, t1912, t1923);
+        let t1925 = 0.150277948634 * t1910;
+        let t1926 = neg_mul_add(0.0025736053713382016, t1914, t1925);
+        let t1927 = 0.0025736053713382016 * t1912;
+        let t1928 = neg_mul_add(0.002034439958661796, t1910, t1927);
+        let t1929 = t1916 + t1924;
+        let t1930 = t1918 + t1926;
+        let t1931 = t1920 + t1928;
+        (
+            t1658,
+            t1701,
+            t1702,
+            t1703,
+            t1729,
+            t1731,
+            t1746,
+            t1747,
+            t1748,
+            t1774,
+            t1776,
+            t1778,
+            t1791,
+            t1792,
+            t1793,
+            t1819,
+            t1821,
+            t1823,
+            t1836,
+            t1837,
+            t1838,
+            t1864,
+            t1868,
+            t1875,
+            t1882,
+            t1883,
+            t1884,
+            t1914,
+            t1921,
+            t1922,
+            t1929,
+            t1930,
+            t1931,
+        )
+    };
+    let (
+        t1944,
+        t1945,
+        t1947,
+        t1949,
+        t1964,
+        t1965,
+        t1967,
+        t1968,
+        t1984,
+        t1985,
+        t1987,
+        t1989,
+        t2006,
+        t2007,
+        t2008,
+        t2010,
+        t2026,
+        t2027,
+        t2044,
+        t2054,
+        t2064,
+        t2074,
+        t2084,
+        t2094,
+        t2104,
+    ) = {
+        // backward pass, order 1: subtree forces and joint torques
+        let t1932 = neg_mul_add(r1_6, t1270, t1921);
+        let t1933 = mul_add(r1_6, t1269, t1922);
+        let t1934 = t11 * t1932;
+        let t1935 = t10 * t1932;
+        let t1936 = neg_mul_add(t10, t1933, t1934);
+        let t1937 = mul_add(t11, t1933, t1935);
+        let t1938 = neg_mul_add(r1_6, t1272, t1929);
+        let t1939 = mul_add(r1_6, t1271, t1930);
+        let t1940 = t11 * t1938;
+        let t1941 = t10 * t1938;
+        let t1942 = neg_mul_add(t10, t1939, t1940);
+        let t1943 = mul_add(t11, t1939, t1941);
+        let t1944 = mul_add(1.666555, t1864, t1936);
+        let t1945 = mul_add(-1.4955219999999998, t1914, t1875);
+        let t1946 = mul_add(1.666555, t1868, t1937);
+        let t1947 = t1882 + t1942;
+        let t1948 = mul_add(-0.088, t1937, t1883);
+        let t1949 = t1948 - t1931;
+        let t1950 = mul_add(-0.13160593599999998, t1914, t1884);
+        let t1951 = t1943 + t1950;
+        let t1952 = neg_mul_add(r1_5, t1300, t1944);
+        let t1953 = mul_add(r1_5, t1299, t1945);
+        let t1954 = t9 * t1952;
+        let t1955 = t8 * t1952;
+        let t1956 = neg_mul_add(t8, t1953, t1954);
+        let t1957 = mul_add(t9, t1953, t1955);
+        let t1958 = neg_mul_add(r1_5, t1302, t1947);
+        let t1959 = mul_add(r1_5, t1301, t1949);
+        let t1960 = t9 * t1958;
+        let t1961 = t8 * t1958;
+        let t1962 = neg_mul_add(t8, t1959, t1960);
+        let t1963 = mul_add(t9, t1959, t1961);
+        let t1964 = mul_add(1.225946, t1819, t1956);
+        let t1965 = mul_sub(1.225946, t1821, t1946);
+        let t1966 = mul_add(1.225946, t1823, t1957);
+        let t1967 = t1836 + t1962;
+        let t1968 = t1837 - t1951;
+        let t1969 = t1838 + t1963;
+        let t1970 = neg_mul_add(r1_4, t1327, t1964);
+        let t1971 = mul_add(r1_4, t1326, t1965);
+        let t1972 = t7 * t1970;
+        let t1973 = t6 * t1970;
+        let t1974 = neg_mul_add(t6, t1971, t1972);
+        let t1975 = mul_add(t7, t1971, t1973);
+        let t1976 = neg_mul_add(r1_4, t1329, t1967);
+        let t1977 = mul_add(r1_4, t1328, t1968);
+        let t1978 = t7 * t1976;
+        let t1979 = t6 * t1976;
+        let t1980 = neg_mul_add(t6, t1977, t1978);
+        let t1981 = mul_add(t7, t1977, t1979);
+        let t1982 = -0.0825 * t1966;
+        let t1983 = neg_mul_add(0.384, t1974, t1982);
+        let t1984 = mul_add(3.587895, t1774, t1974);
+        let t1985 = mul_add(3.587895, t1776, t1966);
+        let t1986 = mul_add(-0.384, t1975, t1791);
+        let t1987 = t1980 + t1986;
+        let t1988 = mul_add(-0.0825, t1975, t1792);
+        let t1989 = t1969 + t1988;
+        let t1990 = t1793 + t1983;
+        let t1991 = t1990 - t1981;
+        let t1992 = neg_mul_add(r1_3, t1358, t1984);
+        let t1993 = mul_add(r1_3, t1357, t1985);
+        let t1994 = t5 * t1992;
+        let t1995 = t4 * t1992;
+        let t1996 = neg_mul_add(t4, t1993, t1994);
+        let t1997 = mul_add(t5, t1993, t1995);
+        let t1998 = neg_mul_add(3.587895, t1778, t1975);
+        let t1999 = neg_mul_add(r1_3, t1360, t1987);
+        let t2000 = mul_add(r1_3, t1359, t1989);
+        let t2001 = t5 * t1999;
+        let t2002 = t4 * t1999;
+        let t2003 = neg_mul_add(t4, t2000, t2001);
+        let t2004 = mul_add(t5, t2000, t2002);
+        let t2005 = t1981 - t1990;
+        let t2006 = mul_add(3.228604, t1729, t1996);
+        let t2007 = mul_add(3.228604, t1731, t1998);
+        let t2008 = t1746 + t2003;
+        let t2009 = mul_add(-0.0825, t1997, t1747);
+        let t2010 = t2005 + t2009;
+        let t2011 = mul_add(0.0825, t1998, t1748);
+        let t2012 = t2004 + t2011;
+        let t2013 = neg_mul_add(r1_2, t1387, t2006);
+        let t2014 = mul_add(r1_2, t1386, t2007);
+        let t2015 = t3 * t2013;
+        let t2016 = t2 * t2013;
+        let t2017 = neg_mul_add(t2, t2014, t2015);
+        let t2018 = mul_add(t3, t2014, t2016);
+        let t2019 = neg_mul_add(r1_2, t1389, t2008);
+        let t2020 = mul_add(r1_2, t1388, t2010);
+        let t2021 = t3 * t2019;
+        let t2022 = t2 * t2019;
+        let t2023 = neg_mul_add(t2, t2020, t2021);
+        let t2024 = mul_add(t3, t2020, t2022);
+        let t2025 = mul_add(-0.316, t2018, t1701);
+        let t2026 = t2023 + t2025;
+        let t2027 = t1702 - t2012;
+        let t2028 = mul_add(0.316, t2017, t1703);
+        let t2029 = t2024 + t2028;
+        let t2030 = neg_mul_add(r1_1, t1404, t2026);
+        let t2031 = mul_add(r1_1, t1403, t2027);
+        let t2032 = t0 * t2030;
+        let t2033 = mul_add(t1, t2031, t2032);
+        let t2034 = t1658 - t2033;
+        // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
+        let t2035 = r3_0 * t216;
+        let t2036 = r3_2 * t219;
+        let t2037 = r3_4 * t258;
+        let t2038 = neg_mul_add(r3_1, t215, t2035);
+        let t2039 = mul_add(r3_3, t230, t2036);
+        let t2040 = mul_add(r3_5, t292, t2037);
+        let t2041 = t2038 + t2039;
+        let t2042 = mul_add(r3_6, t337, t2040);
+        let t2043 = t2041 + t2042;
+        let t2044 = t2034 + t2043;
+        let t2045 = r3_1 * t203;
+        let t2046 = r3_2 * t200;
+        let t2047 = r3_4 * t256;
+        let t2048 = neg_mul_add(r3_0, t215, t2045);
+        let t2049 = mul_add(r3_3, t228, t2046);
+        let t2050 = mul_add(r3_5, t290, t2047);
+        let t2051 = t2048 + t2049;
+        let t2052 = mul_add(r3_6, t335, t2050);
+        let t2053 = t2051 + t2052;
+        let t2054 = t2029 + t2053;
+        let t2055 = r3_0 * t219;
+        let t2056 = r3_2 * t167;
+        let t2057 = r3_4 * t246;
+        let t2058 = mul_add(r3_1, t200, t2055);
+        let t2059 = mul_add(r3_3, t152, t2056);
+        let t2060 = mul_add(r3_5, t280, t2057);
+        let t2061 = t2058 + t2059;
+        let t2062 = mul_add(r3_6, t325, t2060);
+        let t2063 = t2061 + t2062;
+        let t2064 = t2012 + t2063;
+        let t2065 = r3_0 * t230;
+        let t2066 = r3_2 * t152;
+        let t2067 = r3_4 * t237;
+        let t2068 = mul_add(r3_1, t228, t2065);
+        let t2069 = mul_add(r3_3, t124, t2066);
+        let t2070 = mul_add(r3_5, t270, t2067);
+        let t2071 = t2068 + t2069;
+        let t2072 = mul_add(r3_6, t315, t2070);
+        let t2073 = t2071 + t2072;
+        let t2074 = t1991 + t2073;
+        let t2075 = r3_0 * t258;
+        let t2076 = r3_2 * t246;
+        let t2077 = r3_4 * t73;
+        let t2078 = mul_add(r3_1, t256, t2075);
+        let t2079 = mul_add(r3_3, t237, t2076);
+        let t2080 = mul_add(r3_5, t66, t2077);
+        let t2081 = t2078 + t2079;
+        let t2082 = mul_add(r3_6, t300, t2080);
+        let t2083 = t2081 + t2082;
+        let t2084 = t1969 + t2083;
+        let t2085 = r3_0 * t292;
+        let t2086 = r3_2 * t280;
+        let t2087 = r3_4 * t66;
+        let t2088 = mul_add(r3_1, t290, t2085);
+        let t2089 = mul_add(r3_3, t270, t2086);
+        let t2090 = mul_add(r3_5, t40, t2087);
+        let t2091 = t2088 + t2089;
+        let t2092 = mul_add(r3_6, t29, t2090);
+        let t2093 = t2091 + t2092;
+        let t2094 = t1951 + t2093;
+        let t2095 = r3_0 * t337;
+        let t2096 = r3_2 * t325;
+        let t2097 = r3_4 * t300;
+        let t2098 = mul_add(r3_1, t335, t2095);
+        let t2099 = mul_add(r3_3, t315, t2096);
+        let t2100 = mul_add(r3_5, t29, t2097);
+        let t2101 = t2098 + t2099;
+        let t2102 = mul_add(0.006684151967360946, r3_6, t2100);
+        let t2103 = t2101 + t2102;
+        let t2104 = t1931 + t2103;
+        (
+            t1944,
+            t1945,
+            t1947,
+            t1949,
+            t1964,
+            t1965,
+            t1967,
+            t1968,
+            t1984,
+            t1985,
+            t1987,
+            t1989,
+            t2006,
+            t2007,
+            t2008,
+            t2010,
+            t2026,
+            t2027,
+            t2044,
+            t2054,
+            t2064,
+            t2074,
+            t2084,
+            t2094,
+            t2104,
+        )
+    };
+    let (
+        t2105,
+        t2106,
+        t2107,
+        t2108,
+        t2110,
+        t2111,
+        t2112,
+        t2113,
+        t2115,
+        t2117,
+        t2119,
+        t2120,
+        t2121,
+        t2122,
+        t2125,
+        t2128,
+        t2132,
+        t2133,
+        t2134,
+        t2135,
+        t2147,
+        t2148,
+        t2149,
+        t2150,
+        t2152,
+        t2153,
+        t2154,
+        t2160,
+        t2161,
+        t2162,
+        t2163,
+        t2164,
+        t2165,
+        t2168,
+        t2171,
+        t2174,
+        t2175,
+        t2176,
+        t2177,
+        t2178,
+        t2190,
+        t2191,
+        t2192,
+        t2193,
+        t2195,
+        t2196,
+        t2197,
+        t2204,
+        t2205,
+        t2206,
+        t2207,
+        t2208,
+        t2209,
+        t2212,
+        t2215,
+        t2218,
+        t2219,
+        t2220,
+        t2221,
+        t2222,
+        t2237,
+        t2238,
+        t2239,
+        t2240,
+        t2242,
+        t2243,
+        t2244,
+        t2251,
+        t2252,
+        t2253,
+        t2254,
+        t2255,
+        t2256,
+        t2259,
+        t2262,
+        t2265,
+        t2266,
+        t2267,
+        t2268,
+        t2269,
+        t2280,
+        t2281,
+        t2282,
+        t2283,
+        t2285,
+        t2286,
+        t2287,
+        t2294,
+        t2295,
+        t2296,
+        t2297,
+        t2298,
+        t2299,
+        t2302,
+        t2305,
+        t2308,
+        t2309,
+        t2310,
+        t2311,
+        t2312,
+        t2324,
+        t2325,
+        t2326,
+        t2327,
+        t2329,
+        t2330,
+        t2331,
+        t2338,
+        t2339,
+        t2340,
+        t2341,
+        t2342,
+        t2343,
+        t2346,
+        t2349,
+        t2352,
+        t2353,
+        t2354,
+        t2355,
+    ) = {
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t2105 = 0.5 * r3_0;
+        let t2106 = -0.0010405 * r3_0;
+        let t2107 = 0.0019375 * r3_0;
+        let t2108 = 0.5 * r3_1;
+        let t2109 = -0.5 * r3_0;
+        let t2110 = t0 * t2109;
+        let t2111 = t1 * t2109;
+        let t2112 = t2110 - t1411;
+        let t2113 = t1412 + t2111;
+        let t2114 = 0.0034949999999999994 * t2111;
+        let t2115 = neg_mul_add(-0.014359999999999998, r3_1, t2114);
+        let t2116 = -0.0015705 * r3_1;
+        let t2117 = neg_mul_add(0.0034949999999999994, t2110, t2116);
+        let t2118 = -0.028719999999999996 * t2110;
+        let t2119 = neg_mul_add(-0.003141, t2111, t2118);
+        let t2120 = t1417 + t2115;
+        let t2121 = t1418 + t2117;
+        let t2122 = t1416 + t2119;
+        let t2123 = 0.007962 * t2110;
+        let t2124 = mul_add(-0.003925, t2111, t2123);
+        let t2125 = mul_add(0.005127, r3_1, t2124);
+        let t2126 = -0.003925 * t2110;
+        let t2127 = mul_add(0.02811, t2111, t2126);
+        let t2128 = mul_add(0.000352, r3_1, t2127);
+        let t2129 = 0.010254 * t2110;
+        let t2130 = mul_add(0.000704, t2111, t2129);
+        let t2131 = mul_add(0.0129975, r3_1, t2130);
+        let t2132 = t1420 + t2125;
+        let t2133 = t1422 + t2128;
+        let t2134 = t1424 + t2131;
+        let t2135 = 0.5 * r3_2;
+        let t2136 = 0.158 * r3_1;
+        let t2137 = -0.316 * t2110;
+        let t2138 = t3 * t2110;
+        let t2139 = t2 * t2110;
+        let t2140 = t3 * t2108;
+        let t2141 = mul_add(t2, t2108, t2138);
+        let t2142 = t2140 - t2139;
+        let t2143 = t3 * t2136;
+        let t2144 = t3 * t2137;
+        let t2145 = mul_add(t2, t2137, t2143);
+        let t2146 = neg_mul_add(t2, t2136, t2144);
+        let t2147 = t2141 - t1428;
+        let t2148 = t1429 + t2142;
+        let t2149 = t1432 + t2145;
+        let t2150 = t1433 + t2146;
+        let t2151 = t2135 - t2111;
+        let t2152 = t1439 + t2141;
+        let t2153 = t1441 + t2142;
+        let t2154 = t2151 - t1412;
+        let t2155 = -0.066502 * t2142;
+        let t2156 = neg_mul_add(0.03925200000000001, t2151, t2155);
+        let t2157 = 0.027518 * t2151;
+        let t2158 = neg_mul_add(-0.066502, t2141, t2157);
+        let t2159 = 0.03925200000000001 * t2141;
+        let t2160 = neg_mul_add(0.027518, t2142, t2159);
+        let t2161 = t2145 + t2156;
+        let t2162 = t2146 + t2158;
+        let t2163 = t1456 + t2161;
+        let t2164 = t1457 + t2162;
+        let t2165 = t1458 + t2160;
+        let t2166 = 0.037242 * t2141;
+        let t2167 = mul_add(-0.004761, t2142, t2166);
+        let t2168 = mul_add(-0.011396, t2151, t2167);
+        let t2169 = -0.004761 * t2141;
+        let t2170 = mul_add(0.036155, t2142, t2169);
+        let t2171 = mul_add(-0.012805, t2151, t2170);
+        let t2172 = -0.011396 * t2141;
+        let t2173 = mul_add(-0.012805, t2142, t2172);
+        let t2174 = mul_add(0.01083, t2151, t2173);
+        let t2175 = t1461 + t2168;
+        let t2176 = t1464 + t2171;
+        let t2177 = t1467 + t2174;
+        let t2178 = 0.5 * r3_3;
+        let t2179 = -0.0825 * t2142;
+        let t2180 = mul_add(0.0825, t2151, t2146);
+        let t2181 = t2139 - t2140;
+        let t2182 = t5 * t2141;
+        let t2183 = t5 * t2151;
+        let t2184 = mul_add(t4, t2151, t2182);
+        let t2185 = neg_mul_add(t4, t2141, t2183);
+        let t2186 = t5 * t2145;
+        let t2187 = t5 * t2179;
+        let t2188 = mul_add(t4, t2179, t2186);
+        let t2189 = neg_mul_add(t4, t2145, t2187);
+        let t2190 = t1474 + t2184;
+        let t2191 = t2185 - t1475;
+        let t2192 = t1478 + t2188;
+        let t2193 = t1479 + t2189;
+        let t2194 = t2178 + t2181;
+        let t2195 = t1485 + t2184;
+        let t2196 = t1487 + t2185;
+        let t2197 = t2194 - t1441;
+        let t2198 = 0.027453999999999996 * t2185;
+        let t2199 = neg_mul_add(0.10441899999999998, t2194, t2198);
+        let t2200 = -0.053169999999999995 * t2194;
+        let t2201 = neg_mul_add(0.027453999999999996, t2184, t2200);
+        let t2202 = 0.10441899999999998 * t2184;
+        let t2203 = neg_mul_add(-0.053169999999999995, t2185, t2202);
+        let t2204 = t2188 + t2199;
+        let t2205 = t2189 + t2201;
+        let t2206 = t2203 - t2180;
+        let t2207 = t1502 + t2204;
+        let t2208 = t1503 + t2205;
+        let t2209 = t1504 + t2206;
+        let t2210 = 0.025853 * t2184;
+        let t2211 = mul_add(0.007796, t2185, t2210);
+        let t2212 = mul_add(-0.001332, t2194, t2211);
+        let t2213 = 0.007796 * t2184;
+        let t2214 = mul_add(0.019552, t2185, t2213);
+        let t2215 = mul_add(0.008641, t2194, t2214);
+        let t2216 = -0.001332 * t2184;
+        let t2217 = mul_add(0.008641, t2185, t2216);
+        let t2218 = mul_add(0.028323, t2194, t2217);
+        let t2219 = t1507 + t2212;
+        let t2220 = t1510 + t2215;
+        let t2221 = t1513 + t2218;
+        let t2222 = 0.5 * r3_4;
+        let t2223 = 0.384 * t2184;
+        let t2224 = neg_mul_add(-0.0825, t2185, t2223);
+        let t2225 = mul_add(-0.384, t2194, t2188);
+        let t2226 = mul_add(-0.0825, t2194, t2189);
+        let t2227 = t7 * t2184;
+        let t2228 = t6 * t2184;
+        let t2229 = neg_mul_add(t6, t2194, t2227);
+        let t2230 = mul_add(t7, t2194, t2228);
+        let t2231 = t2180 - t2224;
+        let t2232 = t7 * t2225;
+        let t2233 = t6 * t2225;
+        let t2234 = t7 * t2231;
+        let t2235 = mul_add(t6, t2231, t2232);
+        let t2236 = t2234 - t2233;
+        let t2237 = t1522 + t2229;
+        let t2238 = t1523 - t2230;
+        let t2239 = t1527 + t2235;
+        let t2240 = t1528 + t2236;
+        let t2241 = t2185 + t2222;
+        let t2242 = t1534 + t2229;
+        let t2243 = t1536 - t2230;
+        let t2244 = t1487 + t2241;
+        let t2245 = 0.038437 * t2230;
+        let t2246 = neg_mul_add(0.041065, t2241, t2245);
+        let t2247 = -0.011953 * t2241;
+        let t2248 = neg_mul_add(-0.038437, t2229, t2247);
+        let t2249 = 0.041065 * t2229;
+        let t2250 = neg_mul_add(0.011953, t2230, t2249);
+        let t2251 = t2235 + t2246;
+        let t2252 = t2236 + t2248;
+        let t2253 = t2226 + t2250;
+        let t2254 = t1551 + t2251;
+        let t2255 = t1552 + t2252;
+        let t2256 = t1553 + t2253;
+        let t2257 = 0.035549 * t2229;
+        let t2258 = mul_add(0.002117, t2230, t2257);
+        let t2259 = mul_add(-0.004037, t2241, t2258);
+        let t2260 = -0.002117 * t2229;
+        let t2261 = mul_add(-0.029474, t2230, t2260);
+        let t2262 = mul_add(0.000229, t2241, t2261);
+        let t2263 = -0.004037 * t2229;
+        let t2264 = mul_add(-0.000229, t2230, t2263);
+        let t2265 = mul_add(0.008627, t2241, t2264);
+        let t2266 = t1556 + t2259;
+        let t2267 = t1559 + t2262;
+        let t2268 = t1562 + t2265;
+        let t2269 = 0.5 * r3_5;
+        let t2270 = t9 * t2229;
+        let t2271 = t8 * t2229;
+        let t2272 = t9 * t2241;
+        let t2273 = mul_add(t8, t2241, t2270);
+        let t2274 = t2272 - t2271;
+        let t2275 = t2233 - t2234;
+        let t2276 = t9 * t2235;
+        let t2277 = t9 * t2226;
+        let t2278 = mul_add(t8, t2226, t2276);
+        let t2279 = neg_mul_add(t8, t2235, t2277);
+        let t2280 = t1567 + t2273;
+        let t2281 = t1568 + t2274;
+        let t2282 = t1571 + t2278;
+        let t2283 = t1572 + t2279;
+        let t2284 = t2230 + t2269;
+        let t2285 = t1578 + t2273;
+        let t2286 = t1580 + t2274;
+        let t2287 = t2284 - t1536;
+        let t2288 = -0.010517000000000002 * t2274;
+        let t2289 = neg_mul_add(-0.014117000000000001, t2284, t2288);
+        let t2290 = 0.06014900000000001 * t2284;
+        let t2291 = neg_mul_add(-0.010517000000000002, t2273, t2290);
+        let t2292 = -0.014117000000000001 * t2273;
+        let t2293 = neg_mul_add(0.06014900000000001, t2274, t2292);
+        let t2294 = t2278 + t2289;
+        let t2295 = t2279 + t2291;
+        let t2296 = t2275 + t2293;
+        let t2297 = t1595 + t2294;
+        let t2298 = t1596 + t2295;
+        let t2299 = t1597 + t2296;
+        let t2300 = 0.001964 * t2273;
+        let t2301 = mul_add(0.000109, t2274, t2300);
+        let t2302 = mul_add(-0.001158, t2284, t2301);
+        let t2303 = 0.000109 * t2273;
+        let t2304 = mul_add(0.004354, t2274, t2303);
+        let t2305 = mul_add(0.000341, t2284, t2304);
+        let t2306 = -0.001158 * t2273;
+        let t2307 = mul_add(0.000341, t2274, t2306);
+        let t2308 = mul_add(0.005433, t2284, t2307);
+        let t2309 = t1600 + t2302;
+        let t2310 = t1603 + t2305;
+        let t2311 = t1606 + t2308;
+        let t2312 = 0.5 * r3_6;
+        let t2313 = mul_add(0.088, t2284, t2279);
+        let t2314 = mul_add(-0.088, t2274, t2275);
+        let t2315 = t2271 - t2272;
+        let t2316 = t11 * t2273;
+        let t2317 = t11 * t2284;
+        let t2318 = mul_add(t10, t2284, t2316);
+        let t2319 = neg_mul_add(t10, t2273, t2317);
+        let t2320 = t11 * t2278;
+        let t2321 = t11 * t2314;
+        let t2322 = mul_add(t10, t2314, t2320);
+        let t2323 = neg_mul_add(t10, t2278, t2321);
+        let t2324 = t1613 + t2318;
+        let t2325 = t2319 - t1614;
+        let t2326 = t1617 + t2322;
+        let t2327 = t1618 + t2323;
+        let t2328 = t2312 + t2315;
+        let t2329 = t1624 + t2318;
+        let t2330 = t1626 + t2319;
+        let t2331 = t2328 - t1580;
+        let t2332 = 0.1004852811486558 * t2319;
+        let t2333 = neg_mul_add(0.0013603544171612296, t2328, t2332);
+        let t2334 = 0.0017208742976286555 * t2328;
+        let t2335 = neg_mul_add(0.1004852811486558, t2318, t2334);
+        let t2336 = 0.0013603544171612296 * t2318;
+        let t2337 = neg_mul_add(0.0017208742976286555, t2319, t2336);
+        let t2338 = t2322 + t2333;
+        let t2339 = t2323 + t2335;
+        let t2340 = t2337 - t2313;
+        let t2341 = t1641 + t2338;
+        let t2342 = t1642 + t2339;
+        let t2343 = t1643 + t2340;
+        let t2344 = 0.01652985371263463 * t2318;
+        let t2345 = mul_add(0.0003948922971191778, t2319, t2344);
+        let t2346 = mul_add(-0.0007066957106145017, t2328, t2345);
+        let t2347 = 0.0003948922971191778 * t2318;
+        let t2348 = mul_add(0.014107248642161837, t2319, t2347);
+        let t2349 = mul_add(-0.001051105327046708, t2328, t2348);
+        let t2350 = -0.0007066957106145017 * t2318;
+        let t2351 = mul_add(-0.001051105327046708, t2319, t2350);
+        let t2352 = mul_add(0.006676955556640956, t2328, t2351);
+        let t2353 = t1646 + t2346;
+        let t2354 = t1649 + t2349;
+        let t2355 = t1652 + t2352;
+        (
+            t2105,
+            t2106,
+            t2107,
+            t2108,
+            t2110,
+            t2111,
+            t2112,
+            t2113,
+            t2115,
+            t2117,
+            t2119,
+            t2120,
+            t2121,
+            t2122,
+            t2125,
+            t2128,
+            t2132,
+            t2133,
+            t2134,
+            t2135,
+            t2147,
+            t2148,
+            t2149,
+            t2150,
+            t2152,
+            t2153,
+            t2154,
+            t2160,
+            t2161,
+            t2162,
+            t2163,
+            t2164,
+            t2165,
+            t2168,
+            t2171,
+            t2174,
+            t2175,
+            t2176,
+            t2177,
+            t2178,
+            t2190,
+            t2191,
+            t2192,
+            t2193,
+            t2195,
+            t2196,
+            t2197,
+            t2204,
+            t2205,
+            t2206,
+            t2207,
+            t2208,
+            t2209,
+            t2212,
+            t2215,
+            t2218,
+            t2219,
+            t2220,
+            t2221,
+            t2222,
+            t2237,
+            t2238,
+            t2239,
+            t2240,
+            t2242,
+            t2243,
+            t2244,
+            t2251,
+            t2252,
+            t2253,
+            t2254,
+            t2255,
+            t2256,
+            t2259,
+            t2262,
+            t2265,
+            t2266,
+            t2267,
+            t2268,
+            t2269,
+            t2280,
+            t2281,
+            t2282,
+            t2283,
+            t2285,
+            t2286,
+            t2287,
+            t2294,
+            t2295,
+            t2296,
+            t2297,
+            t2298,
+            t2299,
+            t2302,
+            t2305,
+            t2308,
+            t2309,
+            t2310,
+            t2311,
+            t2312,
+            t2324,
+            t2325,
+            t2326,
+            t2327,
+            t2329,
+            t2330,
+            t2331,
+            t2338,
+            t2339,
+            t2340,
+            t2341,
+            t2342,
+            t2343,
+            t2346,
+            t2349,
+            t2352,
+            t2353,
+            t2354,
+            t2355,
+        )
+    };
+    let (
+        t2367,
+        t2368,
+        t2369,
+        t2370,
+        t2397,
+        t2398,
+        t2399,
+        t2400,
+        t2424,
+        t2425,
+        t2426,
+        t2427,
+        t2455,
+        t2456,
+        t2457,
+        t2458,
+        t2484,
+        t2485,
+        t2486,
+        t2487,
+        t2501,
+        t2502,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t2356 = 2.9910439999999996 * t2338;
+        let t2357 = 2.9910439999999996 * t2339;
+        let t2358 = 0.004068879917323592 * t2340;
+        let t2359 = neg_mul_add(0.300555897268, t2339, t2358);
+        let t2360 = 0.300555897268 * t2338;
+        let t2361 = neg_mul_add(0.005147210742676403, t2340, t2360);
+        let t2362 = 0.005147210742676403 * t2339;
+        let t2363 = neg_mul_add(0.004068879917323592, t2338, t2362);
+        let t2364 = mul_add(2.0, t2346, t2359);
+        let t2365 = mul_add(2.0, t2349, t2361);
+        let t2366 = mul_add(2.0, t2352, t2363);
+        let t2367 = t1921 + t2356;
+        let t2368 = t1922 + t2357;
+        let t2369 = t1929 + t2364;
+        let t2370 = t1930 + t2365;
+        let t2371 = 3.33311 * t2295;
+        let t2372 = -0.04705351387 * t2296;
+        let t2373 = neg_mul_add(-0.035054317870000004, t2295, t2372);
+        let t2374 = -0.035054317870000004 * t2294;
+        let t2375 = neg_mul_add(0.20048323339000002, t2296, t2374);
+        let t2376 = 0.20048323339000002 * t2295;
+        let t2377 = neg_mul_add(-0.04705351387, t2294, t2376);
+        let t2378 = mul_add(2.0, t2302, t2373);
+        let t2379 = mul_add(2.0, t2305, t2375);
+        let t2380 = mul_add(2.0, t2308, t2377);
+        let t2381 = t11 * t2356;
+        let t2382 = t10 * t2356;
+        let t2383 = neg_mul_add(t10, t2357, t2381);
+        let t2384 = mul_add(t11, t2357, t2382);
+        let t2385 = t11 * t2364;
+        let t2386 = t10 * t2364;
+        let t2387 = neg_mul_add(t10, t2365, t2385);
+        let t2388 = mul_add(t11, t2365, t2386);
+        let t2389 = mul_add(3.33311, t2294, t2383);
+        let t2390 = mul_add(-2.9910439999999996, t2340, t2371);
+        let t2391 = mul_add(3.33311, t2296, t2384);
+        let t2392 = t2378 + t2387;
+        let t2393 = t2379 - t2366;
+        let t2394 = t2380 + t2388;
+        let t2395 = mul_add(-0.088, t2384, t2393);
+        let t2396 = mul_add(-0.26321187199999996, t2340, t2394);
+        let t2397 = t1944 + t2389;
+        let t2398 = t1945 + t2390;
+        let t2399 = t1947 + t2392;
+        let t2400 = t1949 + t2395;
+        let t2401 = 0.10068694498 * t2253;
+        let t2402 = neg_mul_add(-0.094243372804, t2252, t2401);
+        let t2403 = -0.094243372804 * t2251;
+        let t2404 = neg_mul_add(-0.029307465076, t2253, t2403);
+        let t2405 = -0.029307465076 * t2252;
+        let t2406 = neg_mul_add(0.10068694498, t2251, t2405);
+        let t2407 = mul_add(2.0, t2259, t2402);
+        let t2408 = mul_add(2.0, t2262, t2404);
+        let t2409 = mul_add(2.0, t2265, t2406);
+        let t2410 = t9 * t2389;
+        let t2411 = t8 * t2389;
+        let t2412 = neg_mul_add(t8, t2390, t2410);
+        let t2413 = mul_add(t9, t2390, t2411);
+        let t2414 = t9 * t2392;
+        let t2415 = t8 * t2392;
+        let t2416 = neg_mul_add(t8, t2395, t2414);
+        let t2417 = mul_add(t9, t2395, t2415);
+        let t2418 = mul_add(2.451892, t2251, t2412);
+        let t2419 = mul_sub(2.451892, t2252, t2391);
+        let t2420 = mul_add(2.451892, t2253, t2413);
+        let t2421 = t2407 + t2416;
+        let t2422 = t2408 - t2396;
+        let t2423 = t2409 + t2417;
+        let t2424 = t1964 + t2418;
+        let t2425 = t1965 + t2419;
+        let t2426 = t1967 + t2421;
+        let t2427 = t1968 + t2422;
+        let t2428 = 0.7492888160099999 * t2206;
+        let t2429 = neg_mul_add(0.19700413865999997, t2205, t2428);
+        let t2430 = 0.19700413865999997 * t2204;
+        let t2431 = neg_mul_add(-0.38153675429999995, t2206, t2430);
+        let t2432 = -0.38153675429999995 * t2205;
+        let t2433 = neg_mul_add(0.7492888160099999, t2204, t2432);
+        let t2434 = mul_add(2.0, t2212, t2429);
+        let t2435 = mul_add(2.0, t2215, t2431);
+        let t2436 = mul_add(2.0, t2218, t2433);
+        let t2437 = t7 * t2418;
+        let t2438 = t6 * t2418;
+        let t2439 = neg_mul_add(t6, t2419, t2437);
+        let t2440 = mul_add(t7, t2419, t2438);
+        let t2441 = t7 * t2421;
+        let t2442 = t6 * t2421;
+        let t2443 = neg_mul_add(t6, t2422, t2441);
+        let t2444 = mul_add(t7, t2422, t2442);
+        let t2445 = -0.0825 * t2420;
+        let t2446 = neg_mul_add(0.384, t2439, t2445);
+        let t2447 = mul_add(7.17579, t2204, t2439);
+        let t2448 = mul_add(7.17579, t2205, t2420);
+        let t2449 = t2434 + t2443;
+        let t2450 = t2423 + t2435;
+        let t2451 = t2436 - t2444;
+        let t2452 = mul_add(-0.384, t2440, t2449);
+        let t2453 = mul_add(-0.0825, t2440, t2450);
+        let t2454 = t2446 + t2451;
+        let t2455 = t1984 + t2447;
+        let t2456 = t1985 + t2448;
+        let t2457 = t1987 + t2452;
+        let t2458 = t1989 + t2453;
+        let t2459 = 0.253458328416 * t2160;
+        let t2460 = neg_mul_add(-0.429417246416, t2162, t2459);
+        let t2461 = -0.429417246416 * t2161;
+        let t2462 = neg_mul_add(0.177689449744, t2160, t2461);
+        let t2463 = 0.177689449744 * t2162;
+        let t2464 = neg_mul_add(0.253458328416, t2161, t2463);
+        let t2465 = mul_add(2.0, t2168, t2460);
+        let t2466 = mul_add(2.0, t2171, t2462);
+        let t2467 = mul_add(2.0, t2174, t2464);
+        let t2468 = t5 * t2447;
+        let t2469 = t4 * t2447;
+        let t2470 = neg_mul_add(t4, t2448, t2468);
+        let t2471 = mul_add(t5, t2448, t2469);
+        let t2472 = neg_mul_add(7.17579, t2206, t2440);
+        let t2473 = t5 * t2452;
+        let t2474 = t4 * t2452;
+        let t2475 = neg_mul_add(t4, t2453, t2473);
+        let t2476 = mul_add(t5, t2453, t2474);
+        let t2477 = mul_add(6.457208, t2161, t2470);
+        let t2478 = mul_add(6.457208, t2162, t2472);
+        let t2479 = t2465 + t2475;
+        let t2480 = t2466 - t2454;
+        let t2481 = t2467 + t2476;
+        let t2482 = mul_add(-0.0825, t2471, t2480);
+        let t2483 = mul_add(0.0825, t2472, t2481);
+        let t2484 = t2006 + t2477;
+        let t2485 = t2007 + t2478;
+        let t2486 = t2008 + t2479;
+        let t2487 = t2010 + t2482;
+        let t2488 = -0.037159429439999996 * t2119;
+        let t2489 = neg_mul_add(0.004522012739999999, t2117, t2488);
+        let t2490 = 0.004522012739999999 * t2115;
+        let t2491 = neg_mul_add(-0.004063989132, t2119, t2490);
+        let t2492 = mul_add(2.0, t2125, t2489);
+        let t2493 = mul_add(2.0, t2128, t2491);
+        let t2494 = t2 * t2477;
+        let t2495 = mul_add(t3, t2478, t2494);
+        let t2496 = t3 * t2479;
+        let t2497 = neg_mul_add(t2, t2482, t2496);
+        let t2498 = t2492 + t2497;
+        let t2499 = t2493 - t2483;
+        let t2500 = mul_add(-0.316, t2495, t2498);
+        let t2501 = t2026 + t2500;
+        let t2502 = t2027 + t2499;
+        (
+            t2367,
+            t2368,
+            t2369,
+            t2370,
+            t2397,
+            t2398,
+            t2399,
+            t2400,
+            t2424,
+            t2425,
+            t2426,
+            t2427,
+            t2455,
+            t2456,
+            t2457,
+            t2458,
+            t2484,
+            t2485,
+            t2486,
+            t2487,
+            t2501,
+            t2502,
+        )
+    };
+    let (
+        t2506,
+        t2507,
+        t2517,
+        t2519,
+        t2526,
+        t2527,
+        t2528,
+        t2530,
+        t2532,
+        t2534,
+        t2538,
+        t2539,
+        t2541,
+        t2542,
+        t2546,
+        t2547,
+        t2558,
+        t2561,
+        t2582,
+        t2583,
+        t2584,
+        t2587,
+        t2590,
+        t2593,
+        t2597,
+        t2598,
+        t2601,
+        t2604,
+        t2605,
+        t2608,
+        t2609,
+        t2620,
+        t2623,
+        t2644,
+        t2645,
+        t2646,
+        t2649,
+        t2652,
+        t2655,
+        t2659,
+        t2660,
+        t2667,
+        t2668,
+        t2672,
+        t2673,
+        t2684,
+        t2687,
+        t2708,
+        t2709,
+        t2710,
+        t2713,
+        t2716,
+        t2719,
+        t2723,
+        t2724,
+        t2727,
+        t2728,
+        t2731,
+        t2732,
+        t2743,
+        t2746,
+        t2767,
+        t2768,
+        t2769,
+        t2772,
+        t2775,
+        t2778,
+        t2782,
+        t2783,
+        t2788,
+        t2789,
+        t2792,
+        t2793,
+        t2804,
+        t2807,
+        t2828,
+        t2829,
+        t2830,
+        t2833,
+        t2836,
+        t2839,
+    ) = {
+        // body velocity jets, order 3 (q[4] taken as 0)
+        let t2503 = r1_1 * t1008;
+        let t2504 = mul_add(r1_1, t1406, t2108);
+        let t2505 = mul_add(r1_1, r2_1, t2503);
+        let t2506 = 0.3333333333333333 * t2504;
+        let t2507 = -0.3333333333333333 * t2505;
+        let t2508 = t1016 * t1406;
+        let t2509 = t1008 * t1016;
+        let t2510 = mul_add(t1008, t1017, t2508);
+        let t2511 = neg_mul_add(t1017, t1406, t2509);
+        let t2512 = t340 * t2507;
+        let t2513 = t340 * t2506;
+        let t2514 = mul_add(t341, t2506, t2512);
+        let t2515 = neg_mul_add(t341, t2507, t2513);
+        let t2516 = mul_sub(r1_1, t2111, t2510);
+        let t2517 = t2516 - t2514;
+        let t2518 = neg_mul_add(r1_1, t2110, t2511);
+        let t2519 = t2515 + t2518;
+        let t2520 = t509 * t1406;
+        let t2521 = t509 * t1008;
+        let t2522 = t510 * t1406;
+        let t2523 = mul_add(t510, t1008, t2520);
+        let t2524 = t2522 - t2521;
+        let t2525 = -0.028719999999999996 * t2517;
+        let t2526 = neg_mul_add(-0.003141, t2519, t2525);
+        let t2527 = mul_add(0.0034949999999999994, t2519, t2523);
+        let t2528 = mul_add(-0.0034949999999999994, t2517, t2524);
+        let t2529 = 0.007962 * t2517;
+        let t2530 = mul_add(-0.003925, t2519, t2529);
+        let t2531 = -0.003925 * t2517;
+        let t2532 = mul_add(0.02811, t2519, t2531);
+        let t2533 = 0.010254 * t2517;
+        let t2534 = mul_add(0.000704, t2519, t2533);
+        let t2535 = r1_2 * t1009;
+        let t2536 = mul_add(r1_2, t1426, t2135);
+        let t2537 = mul_add(r1_2, r2_2, t2535);
+        let t2538 = 0.3333333333333333 * t2536;
+        let t2539 = -0.3333333333333333 * t2537;
+        let t2540 = -0.316 * t2517;
+        let t2541 = t3 * t2517;
+        let t2542 = t2 * t2517;
+        let t2543 = t2521 - t2522;
+        let t2544 = t3 * t2523;
+        let t2545 = t3 * t2540;
+        let t2546 = mul_add(t2, t2540, t2544);
+        let t2547 = neg_mul_add(t2, t2523, t2545);
+        let t2548 = t1051 * t1426;
+        let t2549 = t1052 * t1426;
+        let t2550 = mul_add(t1009, t1052, t2548);
+        let t2551 = neg_mul_add(t1009, t1051, t2549);
+        let t2552 = t361 * t2539;
+        let t2553 = t362 * t2539;
+        let t2554 = mul_add(t362, t2538, t2552);
+        let t2555 = neg_mul_add(t361, t2538, t2553);
+        let t2556 = mul_add(r1_2, t2148, t2541);
+        let t2557 = t2550 + t2554;
+        let t2558 = t2556 + t2557;
+        let t2559 = mul_add(r1_2, t2147, t2542);
+        let t2560 = t2551 + t2555;
+        let t2561 = t2560 - t2559;
+        let t2562 = t1053 * t1426;
+        let t2563 = t1054 * t1426;
+        let t2564 = mul_add(t1009, t1054, t2562);
+        let t2565 = neg_mul_add(t1009, t1053, t2563);
+        let t2566 = t365 * t2539;
+        let t2567 = t366 * t2539;
+        let t2568 = mul_add(t366, t2538, t2566);
+        let t2569 = neg_mul_add(t365, t2538, t2567);
+        let t2570 = mul_add(r1_2, t2150, t2546);
+        let t2571 = t2564 + t2568;
+        let t2572 = t2570 + t2571;
+        let t2573 = neg_mul_add(r1_2, t2149, t2547);
+        let t2574 = t2565 + t2569;
+        let t2575 = t2573 + t2574;
+        let t2576 = -0.066502 * t2561;
+        let t2577 = neg_mul_add(-0.03925200000000001, t2519, t2576);
+        let t2578 = -0.027518 * t2519;
+        let t2579 = neg_mul_add(-0.066502, t2558, t2578);
+        let t2580 = 0.03925200000000001 * t2558;
+        let t2581 = neg_mul_add(0.027518, t2561, t2580);
+        let t2582 = t2572 + t2577;
+        let t2583 = t2575 + t2579;
+        let t2584 = t2543 + t2581;
+        let t2585 = 0.037242 * t2558;
+        let t2586 = mul_add(-0.004761, t2561, t2585);
+        let t2587 = mul_add(0.011396, t2519, t2586);
+        let t2588 = -0.004761 * t2558;
+        let t2589 = mul_add(0.036155, t2561, t2588);
+        let t2590 = mul_add(0.012805, t2519, t2589);
+        let t2591 = -0.011396 * t2558;
+        let t2592 = mul_add(-0.012805, t2561, t2591);
+        let t2593 = mul_add(-0.01083, t2519, t2592);
+        let t2594 = r1_3 * t1010;
+        let t2595 = mul_add(r1_3, t1469, t2178);
+        let t2596 = mul_add(r1_3, r2_3, t2594);
+        let t2597 = 0.3333333333333333 * t2595;
+        let t2598 = -0.3333333333333333 * t2596;
+        let t2599 = mul_add(-0.0825, t2519, t2575);
+        let t2600 = mul_add(-0.0825, t2561, t2543);
+        let t2601 = t2559 - t2560;
+        let t2602 = t5 * t2558;
+        let t2603 = t4 * t2558;
+        let t2604 = neg_mul_add(t4, t2519, t2602);
+        let t2605 = mul_add(t5, t2519, t2603);
+        let t2606 = t5 * t2572;
+        let t2607 = t5 * t2600;
+        let t2608 = mul_add(t4, t2600, t2606);
+        let t2609 = neg_mul_add(t4, t2572, t2607);
+        let t2610 = t1092 * t1469;
+        let t2611 = t1093 * t1469;
+        let t2612 = mul_add(t1010, t1093, t2610);
+        let t2613 = neg_mul_add(t1010, t1092, t2611);
+        let t2614 = t389 * t2598;
+        let t2615 = t390 * t2598;
+        let t2616 = mul_add(t390, t2597, t2614);
+        let t2617 = neg_mul_add(t389, t2597, t2615);
+        let t2618 = mul_add(r1_3, t2191, t2604);
+        let t2619 = t2612 + t2616;
+        let t2620 = t2618 + t2619;
+        let t2621 = mul_add(r1_3, t2190, t2605);
+        let t2622 = t2613 + t2617;
+        let t2623 = t2622 - t2621;
+        let t2624 = t1094 * t1469;
+        let t2625 = t1095 * t1469;
+        let t2626 = mul_add(t1010, t1095, t2624);
+        let t2627 = neg_mul_add(t1010, t1094, t2625);
+        let t2628 = t393 * t2598;
+        let t2629 = t394 * t2598;
+        let t2630 = mul_add(t394, t2597, t2628);
+        let t2631 = neg_mul_add(t393, t2597, t2629);
+        let t2632 = mul_add(r1_3, t2193, t2608);
+        let t2633 = t2626 + t2630;
+        let t2634 = t2632 + t2633;
+        let t2635 = neg_mul_add(r1_3, t2192, t2609);
+        let t2636 = t2627 + t2631;
+        let t2637 = t2635 + t2636;
+        let t2638 = 0.027453999999999996 * t2623;
+        let t2639 = neg_mul_add(0.10441899999999998, t2601, t2638);
+        let t2640 = -0.053169999999999995 * t2601;
+        let t2641 = neg_mul_add(0.027453999999999996, t2620, t2640);
+        let t2642 = 0.10441899999999998 * t2620;
+        let t2643 = neg_mul_add(-0.053169999999999995, t2623, t2642);
+        let t2644 = t2634 + t2639;
+        let t2645 = t2637 + t2641;
+        let t2646 = t2643 - t2599;
+        let t2647 = 0.025853 * t2620;
+        let t2648 = mul_add(0.007796, t2623, t2647);
+        let t2649 = mul_add(-0.001332, t2601, t2648);
+        let t2650 = 0.007796 * t2620;
+        let t2651 = mul_add(0.019552, t2623, t2650);
+        let t2652 = mul_add(0.008641, t2601, t2651);
+        let t2653 = -0.001332 * t2620;
+        let t2654 = mul_add(0.008641, t2623, t2653);
+        let t2655 = mul_add(0.028323, t2601, t2654);
+        let t2656 = r1_4 * t1011;
+        let t2657 = mul_add(r1_4, t1515, t2222);
+        let t2658 = mul_add(r1_4, r2_4, t2656);
+        let t2659 = 0.3333333333333333 * t2657;
+        let t2660 = -0.3333333333333333 * t2658;
+        let t2661 = 0.384 * t2620;
+        let t2662 = neg_mul_add(-0.0825, t2623, t2661);
+        let t2663 = mul_add(-0.384, t2601, t2634);
+        let t2664 = mul_add(-0.0825, t2601, t2637);
+        let t2665 = t7 * t2620;
+        let t2666 = t7 * t2561;
+        let t2667 = mul_add(t6, t2561, t2665);
+        let t2668 = neg_mul_add(t6, t2620, t2666);
+        let t2669 = t2599 - t2662;
+        let t2670 = t7 * t2663;
+        let t2671 = t7 * t2669;
+        let t2672 = mul_add(t6, t2669, t2670);
+        let t2673 = neg_mul_add(t6, t2663, t2671);
+        let t2674 = t1140 * t1515;
+        let t2675 = t1141 * t1515;
+        let t2676 = mul_add(t1011, t1141, t2674);
+        let t2677 = neg_mul_add(t1011, t1140, t2675);
+        let t2678 = t422 * t2660;
+        let t2679 = t423 * t2660;
+        let t2680 = mul_add(t423, t2659, t2678);
+        let t2681 = neg_mul_add(t422, t2659, t2679);
+        let t2682 = mul_add(r1_4, t2238, t2667);
+        let t2683 = t2676 + t2680;
+        let t2684 = t2682 + t2683;
+        let t2685 = neg_mul_add(r1_4, t2237, t2668);
+        let t2686 = t2677 + t2681;
+        let t2687 = t2685 + t2686;
+        let t2688 = t1142 * t1515;
+        let t2689 = t1143 * t1515;
+        let t2690 = mul_add(t1011, t1143, t2688);
+        let t2691 = neg_mul_add(t1011, t1142, t2689);
+        let t2692 = t428 * t2660;
+        let t2693 = t429 * t2660;
+        let t2694 = mul_add(t429, t2659, t2692);
+        let t2695 = neg_mul_add(t428, t2659, t2693);
+        let t2696 = mul_add(r1_4, t2240, t2672);
+        let t2697 = t2690 + t2694;
+        let t2698 = t2696 + t2697;
+        let t2699 = neg_mul_add(r1_4, t2239, t2673);
+        let t2700 = t2691 + t2695;
+        let t2701 = t2699 + t2700;
+        let t2702 = -0.038437 * t2687;
+        let t2703 = neg_mul_add(0.041065, t2623, t2702);
+        let t2704 = -0.011953 * t2623;
+        let t2705 = neg_mul_add(-0.038437, t2684, t2704);
+        let t2706 = 0.041065 * t2684;
+        let t2707 = neg_mul_add(-0.011953, t2687, t2706);
+        let t2708 = t2698 + t2703;
+        let t2709 = t2701 + t2705;
+        let t2710 = t2664 + t2707;
+        let t2711 = 0.035549 * t2684;
+        let t2712 = mul_add(-0.002117, t2687, t2711);
+        let t2713 = mul_add(-0.004037, t2623, t2712);
+        let t2714 = -0.002117 * t2684;
+        let t2715 = mul_add(0.029474, t2687, t2714);
+        let t2716 = mul_add(0.000229, t2623, t2715);
+        let t2717 = -0.004037 * t2684;
+        let t2718 = mul_add(0.000229, t2687, t2717);
+        let t2719 = mul_add(0.008627, t2623, t2718);
+        let t2720 = r1_5 * t1012;
+        let t2721 = mul_add(r1_5, t1564, t2269);
+        let t2722 = mul_add(r1_5, r2_5, t2720);
+        let t2723 = 0.3333333333333333 * t2721;
+        let t2724 = -0.3333333333333333 * t2722;
+        let t2725 = t9 * t2684;
+        let t2726 = t9 * t2623;
+        let t2727 = mul_add(t8, t2623, t2725);
+        let t2728 = neg_mul_add(t8, t2684, t2726);
+        let t2729 = t9 * t2698;
+        let t2730 = t9 * t2664;
+        let t2731 = mul_add(t8, t2664, t2729);
+        let t2732 = neg_mul_add(t8, t2698, t2730);
+        let t2733 = t1183 * t1564;
+        let t2734 = t1184 * t1564;
+        let t2735 = mul_add(t1012, t1184, t2733);
+        let t2736 = neg_mul_add(t1012, t1183, t2734);
+        let t2737 = t453 * t2724;
+        let t2738 = t454 * t2724;
+        let t2739 = mul_add(t454, t2723, t2737);
+        let t2740 = neg_mul_add(t453, t2723, t2738);
+        let t2741 = mul_add(r1_5, t2281, t2727);
+        let t2742 = t2735 + t2739;
+        let t2743 = t2741 + t2742;
+        let t2744 = neg_mul_add(r1_5, t2280, t2728);
+        let t2745 = t2736 + t2740;
+        let t2746 = t2744 + t2745;
+        let t2747 = t1185 * t1564;
+        let t2748 = t1186 * t1564;
+        let t2749 = mul_add(t1012, t1186, t2747);
+        let t2750 = neg_mul_add(t1012, t1185, t2748);
+        let t2751 = t458 * t2724;
+        let t2752 = t459 * t2724;
+        let t2753 = mul_add(t459, t2723, t2751);
+        let t2754 = neg_mul_add(t458, t2723, t2752);
+        let t2755 = mul_add(r1_5, t2283, t2731);
+        let t2756 = t2749 + t2753;
+        let t2757 = t2755 + t2756;
+        let t2758 = neg_mul_add(r1_5, t2282, t2732);
+        let t2759 = t2750 + t2754;
+        let t2760 = t2758 + t2759;
+        let t2761 = -0.010517000000000002 * t2746;
+        let t2762 = neg_mul_add(0.014117000000000001, t2687, t2761);
+        let t2763 = -0.06014900000000001 * t2687;
+        let t2764 = neg_mul_add(-0.010517000000000002, t2743, t2763);
+        let t2765 = -0.014117000000000001 * t2743;
+        let t2766 = neg_mul_add(0.06014900000000001, t2746, t2765);
+        let t2767 = t2757 + t2762;
+        let t2768 = t2760 + t2764;
+        let t2769 = t2766 - t2701;
+        let t2770 = 0.001964 * t2743;
+        let t2771 = mul_add(0.000109, t2746, t2770);
+        let t2772 = mul_add(0.001158, t2687, t2771);
+        let t2773 = 0.000109 * t2743;
+        let t2774 = mul_add(0.004354, t2746, t2773);
+        let t2775 = mul_add(-0.000341, t2687, t2774);
+        let t2776 = -0.001158 * t2743;
+        let t2777 = mul_add(0.000341, t2746, t2776);
+        let t2778 = mul_add(-0.005433, t2687, t2777);
+        let t2779 = r1_6 * t1013;
+        let t2780 = mul_add(r1_6, t1608, t2312);
+        let t2781 = mul_add(r1_6, r2_6, t2779);
+        let t2782 = 0.3333333333333333 * t2780;
+        let t2783 = -0.3333333333333333 * t2781;
+        let t2784 = mul_add(-0.088, t2687, t2760);
+        let t2785 = mul_sub(-0.088, t2746, t2701);
+        let t2786 = t11 * t2743;
+        let t2787 = t10 * t2743;
+        let t2788 = neg_mul_add(t10, t2687, t2786);
+        let t2789 = mul_add(t11, t2687, t2787);
+        let t2790 = t11 * t2757;
+        let t2791 = t11 * t2785;
+        let t2792 = mul_add(t10, t2785, t2790);
+        let t2793 = neg_mul_add(t10, t2757, t2791);
+        let t2794 = t1226 * t1608;
+        let t2795 = t1227 * t1608;
+        let t2796 = mul_add(t1013, t1227, t2794);
+        let t2797 = neg_mul_add(t1013, t1226, t2795);
+        let t2798 = t484 * t2783;
+        let t2799 = t485 * t2783;
+        let t2800 = mul_add(t485, t2782, t2798);
+        let t2801 = neg_mul_add(t484, t2782, t2799);
+        let t2802 = mul_add(r1_6, t2325, t2788);
+        let t2803 = t2796 + t2800;
+        let t2804 = t2802 + t2803;
+        let t2805 = mul_add(r1_6, t2324, t2789);
+        let t2806 = t2797 + t2801;
+        let t2807 = t2806 - t2805;
+        let t2808 = t1228 * t1608;
+        let t2809 = t1229 * t1608;
+        let t2810 = mul_add(t1013, t1229, t2808);
+        let t2811 = neg_mul_add(t1013, t1228, t2809);
+        let t2812 = t488 * t2783;
+        let t2813 = t489 * t2783;
+        let t2814 = mul_add(t489, t2782, t2812);
+        let t2815 = neg_mul_add(t488, t2782, t2813);
+        let t2816 = mul_add(r1_6, t2327, t2792);
+        let t2817 = t2810 + t2814;
+        let t2818 = t2816 + t2817;
+        let t2819 = neg_mul_add(r1_6, t2326, t2793);
+        let t2820 = t2811 + t2815;
+        let t2821 = t2819 + t2820;
+        let t2822 = 0.1004852811486558 * t2807;
+        let t2823 = neg_mul_add(-0.0013603544171612296, t2746, t2822);
+        let t2824 = -0.0017208742976286555 * t2746;
+        let t2825 = neg_mul_add(0.1004852811486558, t2804, t2824);
+        let t2826 = 0.0013603544171612296 * t2804;
+        let t2827 = neg_mul_add(0.0017208742976286555, t2807, t2826);
+        let t2828 = t2818 + t2823;
+        let t2829 = t2821 + t2825;
+        let t2830 = t2827 - t2784;
+        let t2831 = 0.01652985371263463 * t2804;
+        let t2832 = mul_add(0.0003948922971191778, t2807, t2831);
+        let t2833 = mul_add(0.0007066957106145017, t2746, t2832);
+        let t2834 = 0.0003948922971191778 * t2804;
+        let t2835 = mul_add(0.014107248642161837, t2807, t2834);
+        let t2836 = mul_add(0.001051105327046708, t2746, t2835);
+        let t2837 = -0.0007066957106145017 * t2804;
+        let t2838 = mul_add(-0.001051105327046708, t2807, t2837);
+        let t2839 = mul_add(-0.006676955556640956, t2746, t2838);
+        (
+            t2506,
+            t2507,
+            t2517,
+            t2519,
+            t2526,
+            t2527,
+            t2528,
+            t2530,
+            t2532,
+            t2534,
+            t2538,
+            t2539,
+            t2541,
+            t2542,
+            t2546,
+            t2547,
+            t2558,
+            t2561,
+            t2582,
+            t2583,
+            t2584,
+            t2587,
+            t2590,
+            t2593,
+            t2597,
+            t2598,
+            t2601,
+            t2604,
+            t2605,
+            t2608,
+            t2609,
+            t2620,
+            t2623,
+            t2644,
+            t2645,
+            t2646,
+            t2649,
+            t2652,
+            t2655,
+            t2659,
+            t2660,
+            t2667,
+            t2668,
+            t2672,
+            t2673,
+            t2684,
+            t2687,
+            t2708,
+            t2709,
+            t2710,
+            t2713,
+            t2716,
+            t2719,
+            t2723,
+            t2724,
+            t2727,
+            t2728,
+            t2731,
+            t2732,
+            t2743,
+            t2746,
+            t2767,
+            t2768,
+            t2769,
+            t2772,
+            t2775,
+            t2778,
+            t2782,
+            t2783,
+            t2788,
+            t2789,
+            t2792,
+            t2793,
+            t2804,
+            t2807,
+            t2828,
+            t2829,
+            t2830,
+            t2833,
+            t2836,
+            t2839,
+        )
+    };
+    let (
+        t2847,
+        t2908,
+        t2909,
+        t2910,
+        t2949,
+        t2952,
+        t2971,
+        t2972,
+        t2973,
+        t3012,
+        t3015,
+        t3018,
+        t3034,
+        t3035,
+        t3036,
+        t3075,
+        t3078,
+        t3081,
+        t3097,
+        t3098,
+        t3099,
+        t3138,
+        t3144,
+        t3154,
+        t3161,
+        t3162,
+        t3163,
+        t3208,
+        t3218,
+        t3219,
+        t3226,
+        t3227,
+        t3228,
+    ) = {
+        // body forces about the COM, order 2
+        let t2840 = r1_0 * t2107;
+        let t2841 = r1_0 * t2106;
+        let t2842 = mul_add(r2_0, t1015, t2840);
+        let t2843 = mul_add(t339, t2105, t2842);
+        let t2844 = mul_add(r2_0, t1014, t2841);
+        let t2845 = mul_add(t338, t2105, t2844);
+        let t2846 = 0.0192614005 * t2845;
+        let t2847 = neg_mul_add(-0.010343993404000001, t2843, t2846);
+        let t2848 = t341 * t2122;
+        let t2849 = mul_add(r1_1, t2121, t2848);
+        let t2850 = r1_1 * t2120;
+        let t2851 = mul_add(t340, t2122, t2850);
+        let t2852 = t341 * t2120;
+        let t2853 = neg_mul_add(t340, t2121, t2852);
+        let t2854 = t341 * t2134;
+        let t2855 = mul_add(r1_1, t2133, t2854);
+        let t2856 = r1_1 * t2132;
+        let t2857 = mul_add(t340, t2134, t2856);
+        let t2858 = t341 * t2132;
+        let t2859 = neg_mul_add(t340, t2133, t2858);
+        let t2860 = t1019 * t1028;
+        let t2861 = neg_mul_add(r2_1, t1027, t2860);
+        let t2862 = r2_1 * t1026;
+        let t2863 = mul_add(t1018, t1028, t2862);
+        let t2864 = t1018 * t1027;
+        let t2865 = mul_add(t1019, t1026, t2864);
+        let t2866 = t1019 * t1040;
+        let t2867 = neg_mul_add(r2_1, t1039, t2866);
+        let t2868 = r2_1 * t1038;
+        let t2869 = mul_add(t1018, t1040, t2868);
+        let t2870 = t1018 * t1039;
+        let t2871 = mul_add(t1019, t1038, t2870);
+        let t2872 = t347 * t2113;
+        let t2873 = neg_mul_add(t345, t2108, t2872);
+        let t2874 = t343 * t2108;
+        let t2875 = neg_mul_add(t347, t2112, t2874);
+        let t2876 = t345 * t2112;
+        let t2877 = neg_mul_add(t343, t2113, t2876);
+        let t2878 = t356 * t2113;
+        let t2879 = neg_mul_add(t353, t2108, t2878);
+        let t2880 = t350 * t2108;
+        let t2881 = neg_mul_add(t356, t2112, t2880);
+        let t2882 = t353 * t2112;
+        let t2883 = neg_mul_add(t350, t2113, t2882);
+        let t2884 = mul_sub(3.0, t2527, t2849);
+        let t2885 = t2861 + t2873;
+        let t2886 = t2884 + t2885;
+        let t2887 = mul_add(3.0, t2528, t2851);
+        let t2888 = t2863 + t2875;
+        let t2889 = t2887 + t2888;
+        let t2890 = mul_add(3.0, t2526, t2853);
+        let t2891 = t2877 - t2865;
+        let t2892 = t2890 + t2891;
+        let t2893 = mul_sub(3.0, t2530, t2855);
+        let t2894 = t2867 + t2879;
+        let t2895 = t2893 + t2894;
+        let t2896 = mul_add(3.0, t2532, t2857);
+        let t2897 = t2869 + t2881;
+        let t2898 = t2896 + t2897;
+        let t2899 = mul_add(3.0, t2534, t2859);
+        let t2900 = t2883 - t2871;
+        let t2901 = t2899 + t2900;
+        let t2902 = -0.018579714719999998 * t2892;
+        let t2903 = neg_mul_add(0.0022610063699999997, t2889, t2902);
+        let t2904 = 0.0022610063699999997 * t2886;
+        let t2905 = neg_mul_add(-0.002031994566, t2892, t2904);
+        let t2906 = -0.002031994566 * t2889;
+        let t2907 = neg_mul_add(-0.018579714719999998, t2886, t2906);
+        let t2908 = t2895 + t2903;
+        let t2909 = t2898 + t2905;
+        let t2910 = t2901 + t2907;
+        let t2911 = t362 * t2165;
+        let t2912 = neg_mul_add(t367, t2164, t2911);
+        let t2913 = t367 * t2163;
+        let t2914 = neg_mul_add(t361, t2165, t2913);
+        let t2915 = t361 * t2164;
+        let t2916 = neg_mul_add(t362, t2163, t2915);
+        let t2917 = t362 * t2177;
+        let t2918 = neg_mul_add(t367, t2176, t2917);
+        let t2919 = t367 * t2175;
+        let t2920 = neg_mul_add(t361, t2177, t2919);
+        let t2921 = t361 * t2176;
+        let t2922 = neg_mul_add(t362, t2175, t2921);
+        let t2923 = t1057 * t1069;
+        let t2924 = neg_mul_add(t1058, t1068, t2923);
+        let t2925 = t1058 * t1067;
+        let t2926 = neg_mul_add(t1056, t1069, t2925);
+        let t2927 = t1056 * t1068;
+        let t2928 = neg_mul_add(t1057, t1067, t2927);
+        let t2929 = t1057 * t1081;
+        let t2930 = neg_mul_add(t1058, t1080, t2929);
+        let t2931 = t1058 * t1079;
+        let t2932 = neg_mul_add(t1056, t1081, t2931);
+        let t2933 = t1056 * t1080;
+        let t2934 = neg_mul_add(t1057, t1079, t2933);
+        let t2935 = t373 * t2153;
+        let t2936 = neg_mul_add(t375, t2154, t2935);
+        let t2937 = t374 * t2154;
+        let t2938 = neg_mul_add(t373, t2152, t2937);
+        let t2939 = t375 * t2152;
+        let t2940 = neg_mul_add(t374, t2153, t2939);
+        let t2941 = t384 * t2153;
+        let t2942 = neg_mul_add(t381, t2154, t2941);
+        let t2943 = t378 * t2154;
+        let t2944 = neg_mul_add(t384, t2152, t2943);
+        let t2945 = t381 * t2152;
+        let t2946 = neg_mul_add(t378, t2153, t2945);
+        let t2947 = mul_add(3.0, t2582, t2912);
+        let t2948 = t2924 + t2936;
+        let t2949 = t2947 + t2948;
+        let t2950 = mul_add(3.0, t2583, t2914);
+        let t2951 = t2926 + t2938;
+        let t2952 = t2950 + t2951;
+        let t2953 = mul_add(3.0, t2584, t2916);
+        let t2954 = t2928 + t2940;
+        let t2955 = t2953 + t2954;
+        let t2956 = mul_add(3.0, t2587, t2918);
+        let t2957 = t2930 + t2942;
+        let t2958 = t2956 + t2957;
+        let t2959 = mul_add(3.0, t2590, t2920);
+        let t2960 = t2932 + t2944;
+        let t2961 = t2959 + t2960;
+        let t2962 = mul_add(3.0, t2593, t2922);
+        let t2963 = t2934 + t2946;
+        let t2964 = t2962 + t2963;
+        let t2965 = 0.126729164208 * t2955;
+        let t2966 = neg_mul_add(-0.214708623208, t2952, t2965);
+        let t2967 = -0.214708623208 * t2949;
+        let t2968 = neg_mul_add(0.088844724872, t2955, t2967);
+        let t2969 = 0.088844724872 * t2952;
+        let t2970 = neg_mul_add(0.126729164208, t2949, t2969);
+        let t2971 = t2958 + t2966;
+        let t2972 = t2961 + t2968;
+        let t2973 = t2964 + t2970;
+        let t2974 = t390 * t2209;
+        let t2975 = neg_mul_add(t395, t2208, t2974);
+        let t2976 = t395 * t2207;
+        let t2977 = neg_mul_add(t389, t2209, t2976);
+        let t2978 = t389 * t2208;
+        let t2979 = neg_mul_add(t390, t2207, t2978);
+        let t2980 = t390 * t2221;
+        let t2981 = neg_mul_add(t395, t2220, t2980);
+        let t2982 = t395 * t2219;
+        let t2983 = neg_mul_add(t389, t2221, t2982);
+        let t2984 = t389 * t2220;
+        let t2985 = neg_mul_add(t390, t2219, t2984);
+        let t2986 = t1098 * t1111;
+        let t2987 = neg_mul_add(t1099, t1110, t2986);
+        let t2988 = t1099 * t1109;
+        let t2989 = neg_mul_add(t1097, t1111, t2988);
+        let t2990 = t1097 * t1110;
+        let t2991 = neg_mul_add(t1098, t1109, t2990);
+        let t2992 = t1098 * t1123;
+        let t2993 = neg_mul_add(t1099, t1122, t2992);
+        let t2994 = t1099 * t1121;
+        let t2995 = neg_mul_add(t1097, t1123, t2994);
+        let t2996 = t1097 * t1122;
+        let t2997 = neg_mul_add(t1098, t1121, t2996);
+        let t2998 = t404 * t2196;
+        let t2999 = neg_mul_add(t403, t2197, t2998);
+        let t3000 = t402 * t2197;
+        let t3001 = neg_mul_add(t404, t2195, t3000);
+        let t3002 = t403 * t2195;
+        let t3003 = neg_mul_add(t402, t2196, t3002);
+        let t3004 = t413 * t2196;
+        let t3005 = neg_mul_add(t410, t2197, t3004);
+        let t3006 = t407 * t2197;
+        let t3007 = neg_mul_add(t413, t2195, t3006);
+        let t3008 = t410 * t2195;
+        let t3009 = neg_mul_add(t407, t2196, t3008);
+        let t3010 = mul_add(3.0, t2644, t2975);
+        let t3011 = t2987 + t2999;
+        let t3012 = t3010 + t3011;
+        let t3013 = mul_add(3.0, t2645, t2977);
+        let t3014 = t2989 + t3001;
+        let t3015 = t3013 + t3014;
+        let t3016 = mul_add(3.0, t2646, t2979);
+        let t3017 = t2991 + t3003;
+        let t3018 = t3016 + t3017;
+        let t3019 = mul_add(3.0, t2649, t2981);
+        let t3020 = t2993 + t3005;
+        let t3021 = t3019 + t3020;
+        let t3022 = mul_add(3.0, t2652, t2983);
+        let t3023 = t2995 + t3007;
+        let t3024 = t3022 + t3023;
+        let t3025 = mul_add(3.0, t2655, t2985);
+        let t3026 = t2997 + t3009;
+        let t3027 = t3025 + t3026;
+        let t3028 = 0.37464440800499993 * t3018;
+        let t3029 = neg_mul_add(0.09850206932999998, t3015, t3028);
+        let t3030 = 0.09850206932999998 * t3012;
+        let t3031 = neg_mul_add(-0.19076837714999997, t3018, t3030);
+        let t3032 = -0.19076837714999997 * t3015;
+        let t3033 = neg_mul_add(0.37464440800499993, t3012, t3032);
+        let t3034 = t3021 + t3029;
+        let t3035 = t3024 + t3031;
+        let t3036 = t3027 + t3033;
+        let t3037 = t423 * t2256;
+        let t3038 = neg_mul_add(t430, t2255, t3037);
+        let t3039 = t430 * t2254;
+        let t3040 = neg_mul_add(t422, t2256, t3039);
+        let t3041 = t422 * t2255;
+        let t3042 = neg_mul_add(t423, t2254, t3041);
+        let t3043 = t423 * t2268;
+        let t3044 = neg_mul_add(t430, t2267, t3043);
+        let t3045 = t430 * t2266;
+        let t3046 = neg_mul_add(t422, t2268, t3045);
+        let t3047 = t422 * t2267;
+        let t3048 = neg_mul_add(t423, t2266, t3047);
+        let t3049 = t1146 * t1159;
+        let t3050 = neg_mul_add(t1147, t1158, t3049);
+        let t3051 = t1147 * t1157;
+        let t3052 = neg_mul_add(t1145, t1159, t3051);
+        let t3053 = t1145 * t1158;
+        let t3054 = neg_mul_add(t1146, t1157, t3053);
+        let t3055 = t1146 * t1171;
+        let t3056 = neg_mul_add(t1147, t1170, t3055);
+        let t3057 = t1147 * t1169;
+        let t3058 = neg_mul_add(t1145, t1171, t3057);
+        let t3059 = t1145 * t1170;
+        let t3060 = neg_mul_add(t1146, t1169, t3059);
+        let t3061 = t439 * t2243;
+        let t3062 = neg_mul_add(t438, t2244, t3061);
+        let t3063 = t437 * t2244;
+        let t3064 = neg_mul_add(t439, t2242, t3063);
+        let t3065 = t438 * t2242;
+        let t3066 = neg_mul_add(t437, t2243, t3065);
+        let t3067 = t448 * t2243;
+        let t3068 = neg_mul_add(t445, t2244, t3067);
+        let t3069 = t442 * t2244;
+        let t3070 = neg_mul_add(t448, t2242, t3069);
+        let t3071 = t445 * t2242;
+        let t3072 = neg_mul_add(t442, t2243, t3071);
+        let t3073 = mul_add(3.0, t2708, t3038);
+        let t3074 = t3050 + t3062;
+        let t3075 = t3073 + t3074;
+        let t3076 = mul_add(3.0, t2709, t3040);
+        let t3077 = t3052 + t3064;
+        let t3078 = t3076 + t3077;
+        let t3079 = mul_add(3.0, t2710, t3042);
+        let t3080 = t3054 + t3066;
+        let t3081 = t3079 + t3080;
+        let t3082 = mul_add(3.0, t2713, t3044);
+        let t3083 = t3056 + t3068;
+        let t3084 = t3082 + t3083;
+        let t3085 = mul_add(3.0, t2716, t3046);
+        let t3086 = t3058 + t3070;
+        let t3087 = t3085 + t3086;
+        let t3088 = mul_add(3.0, t2719, t3048);
+        let t3089 = t3060 + t3072;
+        let t3090 = t3088 + t3089;
+        let t3091 = 0.05034347249 * t3081;
+        let t3092 = neg_mul_add(-0.047121686402, t3078, t3091);
+        let t3093 = -0.047121686402 * t3075;
+        let t3094 = neg_mul_add(-0.014653732538, t3081, t3093);
+        let t3095 = -0.014653732538 * t3078;
+        let t3096 = neg_mul_add(0.05034347249, t3075, t3095);
+        let t3097 = t3084 + t3092;
+        let t3098 = t3087 + t3094;
+        let t3099 = t3090 + t3096;
+        let t3100 = t454 * t2299;
+        let t3101 = neg_mul_add(t460, t2298, t3100);
+        let t3102 = t460 * t2297;
+        let t3103 = neg_mul_add(t453, t2299, t3102);
+        let t3104 = t453 * t2298;
+        let t3105 = neg_mul_add(t454, t2297, t3104);
+        let t3106 = t454 * t2311;
+        let t3107 = neg_mul_add(t460, t2310, t3106);
+        let t3108 = t460 * t2309;
+        let t3109 = neg_mul_add(t453, t2311, t3108);
+        let t3110 = t453 * t2310;
+        let t3111 = neg_mul_add(t454, t2309, t3110);
+        let t3112 = t1189 * t1202;
+        let t3113 = neg_mul_add(t1190, t1201, t3112);
+        let t3114 = t1190 * t1200;
+        let t3115 = neg_mul_add(t1188, t1202, t3114);
+        let t3116 = t1188 * t1201;
+        let t3117 = neg_mul_add(t1189, t1200, t3116);
+        let t3118 = t1189 * t1214;
+        let t3119 = neg_mul_add(t1190, t1213, t3118);
+        let t3120 = t1190 * t1212;
+        let t3121 = neg_mul_add(t1188, t1214, t3120);
+        let t3122 = t1188 * t1213;
+        let t3123 = neg_mul_add(t1189, t1212, t3122);
+        let t3124 = t469 * t2286;
+        let t3125 = neg_mul_add(t468, t2287, t3124);
+        let t3126 = t467 * t2287;
+        let t3127 = neg_mul_add(t469, t2285, t3126);
+        let t3128 = t468 * t2285;
+        let t3129 = neg_mul_add(t467, t2286, t3128);
+        let t3130 = t478 * t2286;
+        let t3131 = neg_mul_add(t475, t2287, t3130);
+        let t3132 = t472 * t2287;
+        let t3133 = neg_mul_add(t478, t2285, t3132);
+        let t3134 = t475 * t2285;
+        let t3135 = neg_mul_add(t472, t2286, t3134);
+        let t3136 = mul_add(3.0, t2767, t3101);
+        let t3137 = t3113 + t3125;
+        let t3138 = t3136 + t3137;
+        let t3139 = mul_add(3.0, t2768, t3103);
+        let t3140 = t3115 + t3127;
+        let t3141 = t3139 + t3140;
+        let t3142 = mul_add(3.0, t2769, t3105);
+        let t3143 = t3117 + t3129;
+        let t3144 = t3142 + t3143;
+        let t3145 = mul_add(3.0, t2772, t3107);
+        let t3146 = t3119 + t3131;
+        let t3147 = t3145 + t3146;
+        let t3148 = mul_add(3.0, t2775, t3109);
+        let t3149 = t3121 + t3133;
+        let t3150 = t3148 + t3149;
+        let t3151 = mul_add(3.0, t2778, t3111);
+        let t3152 = t3123 + t3135;
+        let t3153 = t3151 + t3152;
+        let t3154 = 1.666555 * t3141;
+        let t3155 = -0.023526756935 * t3144;
+        let t3156 = neg_mul_add(-0.017527158935000002, t3141, t3155);
+        let t3157 = -0.017527158935000002 * t3138;
+        let t3158 = neg_mul_add(0.10024161669500001, t3144, t3157);
+        let t3159 = 0.10024161669500001 * t3141;
+        let t3160 = neg_mul_add(-0.023526756935, t3138, t3159);
+        let t3161 = t3147 + t3156;
+        let t3162 = t3150 + t3158;
+        let t3163 = t3153 + t3160;
+        let t3164 = t485 * t2343;
+        let t3165 = neg_mul_add(t490, t2342, t3164);
+        let t3166 = t490 * t2341;
+        let t3167 = neg_mul_add(t484, t2343, t3166);
+        let t3168 = t484 * t2342;
+        let t3169 = neg_mul_add(t485, t2341, t3168);
+        let t3170 = t485 * t2355;
+        let t3171 = neg_mul_add(t490, t2354, t3170);
+        let t3172 = t490 * t2353;
+        let t3173 = neg_mul_add(t484, t2355, t3172);
+        let t3174 = t484 * t2354;
+        let t3175 = neg_mul_add(t485, t2353, t3174);
+        let t3176 = t1232 * t1245;
+        let t3177 = neg_mul_add(t1233, t1244, t3176);
+        let t3178 = t1233 * t1243;
+        let t3179 = neg_mul_add(t1231, t1245, t3178);
+        let t3180 = t1231 * t1244;
+        let t3181 = neg_mul_add(t1232, t1243, t3180);
+        let t3182 = t1232 * t1257;
+        let t3183 = neg_mul_add(t1233, t1256, t3182);
+        let t3184 = t1233 * t1255;
+        let t3185 = neg_mul_add(t1231, t1257, t3184);
+        let t3186 = t1231 * t1256;
+        let t3187 = neg_mul_add(t1232, t1255, t3186);
+        let t3188 = t499 * t2330;
+        let t3189 = neg_mul_add(t498, t2331, t3188);
+        let t3190 = t497 * t2331;
+        let t3191 = neg_mul_add(t499, t2329, t3190);
+        let t3192 = t498 * t2329;
+        let t3193 = neg_mul_add(t497, t2330, t3192);
+        let t3194 = t508 * t2330;
+        let t3195 = neg_mul_add(t505, t2331, t3194);
+        let t3196 = t502 * t2331;
+        let t3197 = neg_mul_add(t508, t2329, t3196);
+        let t3198 = t505 * t2329;
+        let t3199 = neg_mul_add(t502, t2330, t3198);
+        let t3200 = mul_add(3.0, t2828, t3165);
+        let t3201 = t3177 + t3189;
+        let t3202 = t3200 + t3201;
+        let t3203 = mul_add(3.0, t2829, t3167);
+        let t3204 = t3179 + t3191;
+        let t3205 = t3203 + t3204;
+        let t3206 = mul_add(3.0, t2830, t3169);
+        let t3207 = t3181 + t3193;
+        let t3208 = t3206 + t3207;
+        let t3209 = mul_add(3.0, t2833, t3171);
+        let t3210 = t3183 + t3195;
+        let t3211 = t3209 + t3210;
+        let t3212 = mul_add(3.0, t2836, t3173);
+        let t3213 = t3185 + t3197;
+        let t3214 = t3212 + t3213;
+        let t3215 = mul_add(3.0, t2839, t3175);
+        let t3216 = t3187 + t3199;
+        let t3217 = t3215 + t3216;
+        let t3218 = 1.4955219999999998 * t3202;
+        let t3219 = 1.4955219999999998 * t3205;
+        let t3220 = 0.002034439958661796 * t3208;
+        let t3221 = neg_mul_add(0.150277948634, t3205, t3220);
+        let t3222 = 0.150277948634 * t3202;
+        let t3223 = neg_mul_add(0.0025736053713382016, t3208, t3222);
+        let t3224 = 0.0025736053713382016 * t3205;
+        let t3225 = neg_mul_add(0.002034439958661796, t3202, t3224);
+        let t3226 = t3211 + t3221;
+        let t3227 = t3214 + t3223;
+        let t3228 = t3217 + t3225;
+        (
+            t2847,
+            t2908,
+            t2909,
+            t2910,
+            t2949,
+            t2952,
+            t2971,
+            t2972,
+            t2973,
+            t3012,
+            t3015,
+            t3018,
+            t3034,
+            t3035,
+            t3036,
+            t3075,
+            t3078,
+            t3081,
+            t3097,
+            t3098,
+            t3099,
+            t3138,
+            t3144,
+            t3154,
+            t3161,
+            t3162,
+            t3163,
+            t3208,
+            t3218,
+            t3219,
+            t3226,
+            t3227,
+            t3228,
+        )
+    };
+    let (
+        t3253,
+        t3254,
+        t3256,
+        t3258,
+        t3260,
+        t3285,
+        t3286,
+        t3288,
+        t3289,
+        t3290,
+        t3317,
+        t3318,
+        t3320,
+        t3322,
+        t3324,
+        t3351,
+        t3352,
+        t3353,
+        t3355,
+        t3357,
+        t3383,
+        t3384,
+        t3386,
+        t3397,
+    ) = {
+        // backward pass, order 2: subtree forces and joint torques
+        let t3229 = t1269 * t1608;
+        let t3230 = t1013 * t1269;
+        let t3231 = neg_mul_add(t1013, t1270, t3229);
+        let t3232 = mul_add(t1270, t1608, t3230);
+        let t3233 = neg_mul_add(r1_6, t2368, t3218);
+        let t3234 = t3231 + t3233;
+        let t3235 = mul_add(r1_6, t2367, t3219);
+        let t3236 = t3232 + t3235;
+        let t3237 = t11 * t3234;
+        let t3238 = t10 * t3234;
+        let t3239 = neg_mul_add(t10, t3236, t3237);
+        let t3240 = mul_add(t11, t3236, t3238);
+        let t3241 = t1271 * t1608;
+        let t3242 = t1013 * t1271;
+        let t3243 = neg_mul_add(t1013, t1272, t3241);
+        let t3244 = mul_add(t1272, t1608, t3242);
+        let t3245 = neg_mul_add(r1_6, t2370, t3226);
+        let t3246 = t3243 + t3245;
+        let t3247 = mul_add(r1_6, t2369, t3227);
+        let t3248 = t3244 + t3247;
+        let t3249 = t11 * t3246;
+        let t3250 = t10 * t3246;
+        let t3251 = neg_mul_add(t10, t3248, t3249);
+        let t3252 = mul_add(t11, t3248, t3250);
+        let t3253 = mul_add(1.666555, t3138, t3239);
+        let t3254 = mul_add(-1.4955219999999998, t3208, t3154);
+        let t3255 = mul_add(1.666555, t3144, t3240);
+        let t3256 = t3161 + t3251;
+        let t3257 = mul_add(-0.088, t3240, t3162);
+        let t3258 = t3257 - t3228;
+        let t3259 = mul_add(-0.13160593599999998, t3208, t3163);
+        let t3260 = t3252 + t3259;
+        let t3261 = t1299 * t1564;
+        let t3262 = t1012 * t1299;
+        let t3263 = neg_mul_add(t1012, t1300, t3261);
+        let t3264 = mul_add(t1300, t1564, t3262);
+        let t3265 = neg_mul_add(r1_5, t2398, t3253);
+        let t3266 = t3263 + t3265;
+        let t3267 = mul_add(r1_5, t2397, t3254);
+        let t3268 = t3264 + t3267;
+        let t3269 = t9 * t3266;
+        let t3270 = t8 * t3266;
+        let t3271 = neg_mul_add(t8, t3268, t3269);
+        let t3272 = mul_add(t9, t3268, t3270);
+        let t3273 = t1301 * t1564;
+        let t3274 = t1012 * t1301;
+        let t3275 = neg_mul_add(t1012, t1302, t3273);
+        let t3276 = mul_add(t1302, t1564, t3274);
+        let t3277 = neg_mul_add(r1_5, t2400, t3256);
+        let t3278 = t3275 + t3277;
+        let t3279 = mul_add(r1_5, t2399, t3258);
+        let t3280 = t3276 + t3279;
+        let t3281 = t9 * t3278;
+        let t3282 = t8 * t3278;
+        let t3283 = neg_mul_add(t8, t3280, t3281);
+        let t3284 = mul_add(t9, t3280, t3282);
+        let t3285 = mul_add(1.225946, t3075, t3271);
+        let t3286 = mul_sub(1.225946, t3078, t3255);
+        let t3287 = mul_add(1.225946, t3081, t3272);
+        let t3288 = t3097 + t3283;
+        let t3289 = t3098 - t3260;
+        let t3290 = t3099 + t3284;
+        let t3291 = t1326 * t1515;
+        let t3292 = t1011 * t1326;
+        let t3293 = neg_mul_add(t1011, t1327, t3291);
+        let t3294 = mul_add(t1327, t1515, t3292);
+        let t3295 = neg_mul_add(r1_4, t2425, t3285);
+        let t3296 = t3293 + t3295;
+        let t3297 = mul_add(r1_4, t2424, t3286);
+        let t3298 = t3294 + t3297;
+        let t3299 = t7 * t3296;
+        let t3300 = t6 * t3296;
+        let t3301 = neg_mul_add(t6, t3298, t3299);
+        let t3302 = mul_add(t7, t3298, t3300);
+        let t3303 = t1328 * t1515;
+        let t3304 = t1011 * t1328;
+        let t3305 = neg_mul_add(t1011, t1329, t3303);
+        let t3306 = mul_add(t1329, t1515, t3304);
+        let t3307 = neg_mul_add(r1_4, t2427, t3288);
+        let t3308 = t3305 + t3307;
+        let t3309 = mul_add(r1_4, t2426, t3289);
+        let t3310 = t3306 + t3309;
+        let t3311 = t7 * t3308;
+        let t3312 = t6 * t3308;
+        let t3313 = neg_mul_add(t6, t3310, t3311);
+        let t3314 = mul_add(t7, t3310, t3312);
+        let t3315 = -0.0825 * t3287;
+        let t3316 = neg_mul_add(0.384, t3301, t3315);
+        let t3317 = mul_add(3.587895, t3012, t3301);
+        let t3318 = mul_add(3.587895, t3015, t3287);
+        let t3319 = mul_add(-0.384, t3302, t3034);
+        let t3320 = t3313 + t3319;
+        let t3321 = mul_add(-0.0825, t3302, t3035);
+        let t3322 = t3290 + t3321;
+        let t3323 = t3036 + t3316;
+        let t3324 = t3323 - t3314;
+        let t3325 = t1357 * t1469;
+        let t3326 = t1010 * t1357;
+        let t3327 = neg_mul_add(t1010, t1358, t3325);
+        let t3328 = mul_add(t1358, t1469, t3326);
+        let t3329 = neg_mul_add(r1_3, t2456, t3317);
+        let t3330 = t3327 + t3329;
+        let t3331 = mul_add(r1_3, t2455, t3318);
+        let t3332 = t3328 + t3331;
+        let t3333 = t5 * t3330;
+        let t3334 = t4 * t3330;
+        let t3335 = neg_mul_add(t4, t3332, t3333);
+        let t3336 = mul_add(t5, t3332, t3334);
+        let t3337 = neg_mul_add(3.587895, t3018, t3302);
+        let t3338 = t1359 * t1469;
+        let t3339 = t1010 * t1359;
+        let t3340 = neg_mul_add(t1010, t1360, t3338);
+        let t3341 = mul_add(t1360, t1469, t3339);
+        let t3342 = neg_mul_add(r1_3, t2458, t3320);
+        let t3343 = t3340 + t3342;
+        let t3344 = mul_add(r1_3, t2457, t3322);
+        let t3345 = t3341 + t3344;
+        let t3346 = t5 * t3343;
+        let t3347 = t4 * t3343;
+        let t3348 = neg_mul_add(t4, t3345, t3346);
+        let t3349 = mul_add(t5, t3345, t3347);
+        let t3350 = t3314 - t3323;
+        let t3351 = mul_add(3.228604, t2949, t3335);
+        let t3352 = mul_add(3.228604, t2952, t3337);
+        let t3353 = t2971 + t3348;
+        let t3354 = mul_add(-0.0825, t3336, t2972);
+        let t3355 = t3350 + t3354;
+        let t3356 = mul_add(0.0825, t3337, t2973);
+        let t3357 = t3349 + t3356;
+        let t3358 = t1386 * t1426;
+        let t3359 = t1009 * t1386;
+        let t3360 = neg_mul_add(t1009, t1387, t3358);
+        let t3361 = mul_add(t1387, t1426, t3359);
+        let t3362 = neg_mul_add(r1_2, t2485, t3351);
+        let t3363 = t3360 + t3362;
+        let t3364 = mul_add(r1_2, t2484, t3352);
+        let t3365 = t3361 + t3364;
+        let t3366 = t3 * t3363;
+        let t3367 = t2 * t3363;
+        let t3368 = neg_mul_add(t2, t3365, t3366);
+        let t3369 = mul_add(t3, t3365, t3367);
+        let t3370 = t1388 * t1426;
+        let t3371 = t1009 * t1388;
+        let t3372 = neg_mul_add(t1009, t1389, t3370);
+        let t3373 = mul_add(t1389, t1426, t3371);
+        let t3374 = neg_mul_add(r1_2, t2487, t3353);
+        let t3375 = t3372 + t3374;
+        let t3376 = mul_add(r1_2, t2486, t3355);
+        let t3377 = t3373 + t3376;
+        let t3378 = t3 * t3375;
+        let t3379 = t2 * t3375;
+        let t3380 = neg_mul_add(t2, t3377, t3378);
+        let t3381 = mul_add(t3, t3377, t3379);
+        let t3382 = mul_add(-0.316, t3369, t2908);
+        let t3383 = t3380 + t3382;
+        let t3384 = t2909 - t3357;
+        let t3385 = mul_add(0.316, t3368, t2910);
+        let t3386 = t3381 + t3385;
+        let t3387 = t1403 * t1406;
+        let t3388 = t1008 * t1403;
+        let t3389 = neg_mul_add(t1008, t1404, t3387);
+        let t3390 = mul_add(t1404, t1406, t3388);
+        let t3391 = neg_mul_add(r1_1, t2502, t3383);
+        let t3392 = t3389 + t3391;
+        let t3393 = mul_add(r1_1, t2501, t3384);
+        let t3394 = t3390 + t3393;
+        let t3395 = t0 * t3392;
+        let t3396 = mul_add(t1, t3394, t3395);
+        let t3397 = t2847 - t3396;
+        (
+            t3253,
+            t3254,
+            t3256,
+            t3258,
+            t3260,
+            t3285,
+            t3286,
+            t3288,
+            t3289,
+            t3290,
+            t3317,
+            t3318,
+            t3320,
+            t3322,
+            t3324,
+            t3351,
+            t3352,
+            t3353,
+            t3355,
+            t3357,
+            t3383,
+            t3384,
+            t3386,
+            t3397,
+        )
+    };
+    let (
+        t3407,
+        t3417,
+        t3427,
+        t3437,
+        t3447,
+        t3457,
+        t3467,
+        t3468,
+        t3469,
+        t3470,
+        t3471,
+        t3473,
+        t3474,
+        t3475,
+        t3476,
+        t3478,
+        t3480,
+        t3482,
+        t3483,
+        t3484,
+        t3485,
+        t3488,
+        t3491,
+        t3495,
+        t3496,
+        t3497,
+        t3498,
+        t3510,
+        t3511,
+        t3512,
+        t3513,
+        t3515,
+        t3516,
+        t3517,
+        t3523,
+        t3524,
+        t3525,
+        t3526,
+        t3527,
+        t3528,
+        t3531,
+        t3534,
+        t3537,
+        t3538,
+        t3539,
+        t3540,
+        t3541,
+        t3553,
+        t3554,
+        t3555,
+        t3556,
+        t3558,
+        t3559,
+        t3560,
+        t3567,
+        t3568,
+        t3569,
+        t3570,
+        t3571,
+        t3572,
+        t3575,
+        t3578,
+        t3581,
+        t3582,
+        t3583,
+        t3584,
+        t3585,
+        t3600,
+        t3601,
+        t3602,
+        t3603,
+        t3605,
+        t3606,
+        t3607,
+        t3614,
+        t3615,
+        t3616,
+        t3617,
+        t3618,
+        t3619,
+        t3622,
+        t3625,
+        t3628,
+        t3629,
+        t3630,
+        t3631,
+        t3632,
+        t3643,
+        t3644,
+        t3645,
+        t3646,
+        t3648,
+        t3649,
+        t3650,
+        t3657,
+        t3658,
+        t3659,
+        t3660,
+        t3661,
+        t3662,
+        t3665,
+        t3668,
+        t3671,
+        t3672,
+        t3673,
+        t3674,
+        t3675,
+        t3687,
+        t3688,
+        t3689,
+        t3690,
+        t3692,
+        t3693,
+        t3694,
+        t3701,
+        t3702,
+        t3703,
+        t3704,
+        t3705,
+        t3706,
+        t3709,
+        t3712,
+        t3715,
+        t3716,
+        t3717,
+        t3718,
+    ) = {
+        // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
+        let t3398 = r4_0 * t216;
+        let t3399 = r4_2 * t219;
+        let t3400 = r4_4 * t258;
+        let t3401 = neg_mul_add(r4_1, t215, t3398);
+        let t3402 = mul_add(r4_3, t230, t3399);
+        let t3403 = mul_add(r4_5, t292, t3400);
+        let t3404 = t3401 + t3402;
+        let t3405 = mul_add(r4_6, t337, t3403);
+        let t3406 = t3404 + t3405;
+        let t3407 = mul_add(2.0, t3397, t3406);
+        let t3408 = r4_1 * t203;
+        let t3409 = r4_2 * t200;
+        let t3410 = r4_4 * t256;
+        let t3411 = neg_mul_add(r4_0, t215, t3408);
+        let t3412 = mul_add(r4_3, t228, t3409);
+        let t3413 = mul_add(r4_5, t290, t3410);
+        let t3414 = t3411 + t3412;
+        let t3415 = mul_add(r4_6, t335, t3413);
+        let t3416 = t3414 + t3415;
+        let t3417 = mul_add(2.0, t3386, t3416);
+        let t3418 = r4_0 * t219;
+        let t3419 = r4_2 * t167;
+        let t3420 = r4_4 * t246;
+        let t3421 = mul_add(r4_1, t200, t3418);
+        let t3422 = mul_add(r4_3, t152, t3419);
+        let t3423 = mul_add(r4_5, t280, t3420);
+        let t3424 = t3421 + t3422;
+        let t3425 = mul_add(r4_6, t325, t3423);
+        let t3426 = t3424 + t3425;
+        let t3427 = mul_add(2.0, t3357, t3426);
+        let t3428 = r4_0 * t230;
+        let t3429 = r4_2 * t152;
+        let t3430 = r4_4 * t237;
+        let t3431 = mul_add(r4_1, t228, t3428);
+        let t3432 = mul_add(r4_3, t124, t3429);
+        let t3433 = mul_add(r4_5, t270, t3430);
+        let t3434 = t3431 + t3432;
+        let t3435 = mul_add(r4_6, t315, t3433);
+        let t3436 = t3434 + t3435;
+        let t3437 = mul_add(2.0, t3324, t3436);
+        let t3438 = r4_0 * t258;
+        let t3439 = r4_2 * t246;
+        let t3440 = r4_4 * t73;
+        let t3441 = mul_add(r4_1, t256, t3438);
+        let t3442 = mul_add(r4_3, t237, t3439);
+        let t3443 = mul_add(r4_5, t66, t3440);
+        let t3444 = t3441 + t3442;
+        let t3445 = mul_add(r4_6, t300, t3443);
+        let t3446 = t3444 + t3445;
+        let t3447 = mul_add(2.0, t3290, t3446);
+        let t3448 = r4_0 * t292;
+        let t3449 = r4_2 * t280;
+        let t3450 = r4_4 * t66;
+        let t3451 = mul_add(r4_1, t290, t3448);
+        let t3452 = mul_add(r4_3, t270, t3449);
+        let t3453 = mul_add(r4_5, t40, t3450);
+        let t3454 = t3451 + t3452;
+        let t3455 = mul_add(r4_6, t29, t3453);
+        let t3456 = t3454 + t3455;
+        let t3457 = mul_add(2.0, t3260, t3456);
+        let t3458 = r4_0 * t337;
+        let t3459 = r4_2 * t325;
+        let t3460 = r4_4 * t300;
+        let t3461 = mul_add(r4_1, t335, t3458);
+        let t3462 = mul_add(r4_3, t315, t3459);
+        let t3463 = mul_add(r4_5, t29, t3460);
+        let t3464 = t3461 + t3462;
+        let t3465 = mul_add(0.006684151967360946, r4_6, t3463);
+        let t3466 = t3464 + t3465;
+        let t3467 = mul_add(2.0, t3228, t3466);
+        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+        let t3468 = 0.16666666666666666 * r4_0;
+        let t3469 = -0.0003468333333333333 * r4_0;
+        let t3470 = 0.0006458333333333333 * r4_0;
+        let t3471 = 0.16666666666666666 * r4_1;
+        let t3472 = -0.16666666666666666 * r4_0;
+        let t3473 = t0 * t3472;
+        let t3474 = t1 * t3472;
+        let t3475 = t2517 + t3473;
+        let t3476 = t2519 + t3474;
+        let t3477 = 0.0034949999999999994 * t3474;
+        let t3478 = neg_mul_add(-0.004786666666666666, r4_1, t3477);
+        let t3479 = -0.0005235 * r4_1;
+        let t3480 = neg_mul_add(0.0034949999999999994, t3473, t3479);
+        let t3481 = -0.028719999999999996 * t3473;
+        let t3482 = neg_mul_add(-0.003141, t3474, t3481);
+        let t3483 = t2527 + t3478;
+        let t3484 = t2528 + t3480;
+        let t3485 = t2526 + t3482;
+        let t3486 = 0.007962 * t3473;
+        let t3487 = mul_add(-0.003925, t3474, t3486);
+        let t3488 = mul_add(0.0017089999999999998, r4_1, t3487);
+        let t3489 = -0.003925 * t3473;
+        let t3490 = mul_add(0.02811, t3474, t3489);
+        let t3491 = mul_add(0.00011733333333333333, r4_1, t3490);
+        let t3492 = 0.010254 * t3473;
+        let t3493 = mul_add(0.000704, t3474, t3492);
+        let t3494 = mul_add(0.0043324999999999995, r4_1, t3493);
+        let t3495 = t2530 + t3488;
+        let t3496 = t2532 + t3491;
+        let t3497 = t2534 + t3494;
+        let t3498 = 0.16666666666666666 * r4_2;
+        let t3499 = 0.05266666666666667 * r4_1;
+        let t3500 = -0.316 * t3473;
+        let t3501 = t3 * t3473;
+        let t3502 = t2 * t3473;
+        let t3503 = t3 * t3471;
+        let t3504 = mul_add(t2, t3471, t3501);
+        let t3505 = t3503 - t3502;
+        let t3506 = t3 * t3499;
+        let t3507 = t3 * t3500;
+        let t3508 = mul_add(t2, t3500, t3506);
+        let t3509 = neg_mul_add(t2, t3499, t3507);
+        let t3510 = t2541 + t3504;
+        let t3511 = t3505 - t2542;
+        let t3512 = t2546 + t3508;
+        let t3513 = t2547 + t3509;
+        let t3514 = t3498 - t3474;
+        let t3515 = t2558 + t3504;
+        let t3516 = t2561 + t3505;
+        let t3517 = t3514 - t2519;
+        let t3518 = -0.066502 * t3505;
+        let t3519 = neg_mul_add(0.03925200000000001, t3514, t3518);
+        let t3520 = 0.027518 * t3514;
+        let t3521 = neg_mul_add(-0.066502, t3504, t3520);
+        let t3522 = 0.03925200000000001 * t3504;
+        let t3523 = neg_mul_add(0.027518, t3505, t3522);
+        let t3524 = t3508 + t3519;
+        let t3525 = t3509 + t3521;
+        let t3526 = t2582 + t3524;
+        let t3527 = t2583 + t3525;
+        let t3528 = t2584 + t3523;
+        let t3529 = 0.037242 * t3504;
+        let t3530 = mul_add(-0.004761, t3505, t3529);
+        let t3531 = mul_add(-0.011396, t3514, t3530);
+        let t3532 = -0.004761 * t3504;
+        let t3533 = mul_add(0.036155, t3505, t3532);
+        let t3534 = mul_add(-0.012805, t3514, t3533);
+        let t3535 = -0.011396 * t3504;
+        let t3536 = mul_add(-0.012805, t3505, t3535);
+        let t3537 = mul_add(0.01083, t3514, t3536);
+        let t3538 = t2587 + t3531;
+        let t3539 = t2590 + t3534;
+        let t3540 = t2593 + t3537;
+        let t3541 = 0.16666666666666666 * r4_3;
+        let t3542 = -0.0825 * t3505;
+        let t3543 = mul_add(0.0825, t3514, t3509);
+        let t3544 = t3502 - t3503;
+        let t3545 = t5 * t3504;
+        let t3546 = t5 * t3514;
+        let t3547 = mul_add(t4, t3514, t3545);
+        let t3548 = neg_mul_add(t4, t3504, t3546);
+        let t3549 = t5 * t3508;
+        let t3550 = t5 * t3542;
+        let t3551 = mul_add(t4, t3542, t3549);
+        let t3552 = neg_mul_add(t4, t3508, t3550);
+        let t3553 = t2604 + t3547;
+        let t3554 = t3548 - t2605;
+        let t3555 = t2608 + t3551;
+        let t3556 = t2609 + t3552;
+        let t3557 = t3541 + t3544;
+        let t3558 = t2620 + t3547;
+        let t3559 = t2623 + t3548;
+        let t3560 = t2601 + t3557;
+        let t3561 = 0.027453999999999996 * t3548;
+        let t3562 = neg_mul_add(0.10441899999999998, t3557, t3561);
+        let t3563 = -0.053169999999999995 * t3557;
+        let t3564 = neg_mul_add(0.027453999999999996, t3547, t3563);
+        let t3565 = 0.10441899999999998 * t3547;
+        let t3566 = neg_mul_add(-0.053169999999999995, t3548, t3565);
+        let t3567 = t3551 + t3562;
+        let t3568 = t3552 + t3564;
+        let t3569 = t3566 - t3543;
+        let t3570 = t2644 + t3567;
+        let t3571 = t2645 + t3568;
+        let t3572 = t2646 + t3569;
+        let t3573 = 0.025853 * t3547;
+        let t3574 = mul_add(0.007796, t3548, t3573);
+        let t3575 = mul_add(-0.001332, t3557, t3574);
+        let t3576 = 0.007796 * t3547;
+        let t3577 = mul_add(0.019552, t3548, t3576);
+        let t3578 = mul_add(0.008641, t3557, t3577);
+        let t3579 = -0.001332 * t3547;
+        let t3580 = mul_add(0.008641, t3548, t3579);
+        let t3581 = mul_add(0.028323, t3557, t3580);
+        let t3582 = t2649 + t3575;
+        let t3583 = t2652 + t3578;
+        let t3584 = t2655 + t3581;
+        let t3585 = 0.16666666666666666 * r4_4;
+        let t3586 = 0.384 * t3547;
+        let t3587 = neg_mul_add(-0.0825, t3548, t3586);
+        let t3588 = mul_add(-0.384, t3557, t3551);
+        let t3589 = mul_add(-0.0825, t3557, t3552);
+        let t3590 = t7 * t3547;
+        let t3591 = t6 * t3547;
+        let t3592 = neg_mul_add(t6, t3557, t3590);
+        let t3593 = mul_add(t7, t3557, t3591);
+        let t3594 = t3543 - t3587;
+        let t3595 = t7 * t3588;
+        let t3596 = t6 * t3588;
+        let t3597 = t7 * t3594;
+        let t3598 = mul_add(t6, t3594, t3595);
+        let t3599 = t3597 - t3596;
+        let t3600 = t2667 + t3592;
+        let t3601 = t2668 - t3593;
+        let t3602 = t2672 + t3598;
+        let t3603 = t2673 + t3599;
+        let t3604 = t3548 + t3585;
+        let t3605 = t2684 + t3592;
+        let t3606 = t2687 - t3593;
+        let t3607 = t2623 + t3604;
+        let t3608 = 0.038437 * t3593;
+        let t3609 = neg_mul_add(0.041065, t3604, t3608);
+        let t3610 = -0.011953 * t3604;
+        let t3611 = neg_mul_add(-0.038437, t3592, t3610);
+        let t3612 = 0.041065 * t3592;
+        let t3613 = neg_mul_add(0.011953, t3593, t3612);
+        let t3614 = t3598 + t3609;
+        let t3615 = t3599 + t3611;
+        let t3616 = t3589 + t3613;
+        let t3617 = t2708 + t3614;
+        let t3618 = t2709 + t3615;
+        let t3619 = t2710 + t3616;
+        let t3620 = 0.035549 * t3592;
+        let t3621 = mul_add(0.002117, t3593, t3620);
+        let t3622 = mul_add(-0.004037, t3604, t3621);
+        let t3623 = -0.002117 * t3592;
+        let t3624 = mul_add(-0.029474, t3593, t3623);
+        let t3625 = mul_add(0.000229, t3604, t3624);
+        let t3626 = -0.004037 * t3592;
+        let t3627 = mul_add(-0.000229, t3593, t3626);
+        let t3628 = mul_add(0.008627, t3604, t3627);
+        let t3629 = t2713 + t3622;
+        let t3630 = t2716 + t3625;
+        let t3631 = t2719 + t3628;
+        let t3632 = 0.16666666666666666 * r4_5;
+        let t3633 = t9 * t3592;
+        let t3634 = t8 * t3592;
+        let t3635 = t9 * t3604;
+        let t3636 = mul_add(t8, t3604, t3633);
+        let t3637 = t3635 - t3634;
+        let t3638 = t3596 - t3597;
+        let t3639 = t9 * t3598;
+        let t3640 = t9 * t3589;
+        let t3641 = mul_add(t8, t3589, t3639);
+        let t3642 = neg_mul_add(t8, t3598, t3640);
+        let t3643 = t2727 + t3636;
+        let t3644 = t2728 + t3637;
+        let t3645 = t2731 + t3641;
+        let t3646 = t2732 + t3642;
+        let t3647 = t3593 + t3632;
+        let t3648 = t2743 + t3636;
+        let t3649 = t2746 + t3637;
+        let t3650 = t3647 - t2687;
+        let t3651 = -0.010517000000000002 * t3637;
+        let t3652 = neg_mul_add(-0.014117000000000001, t3647, t3651);
+        let t3653 = 0.06014900000000001 * t3647;
+        let t3654 = neg_mul_add(-0.010517000000000002, t3636, t3653);
+        let t3655 = -0.014117000000000001 * t3636;
+        let t3656 = neg_mul_add(0.06014900000000001, t3637, t3655);
+        let t3657 = t3641 + t3652;
+        let t3658 = t3642 + t3654;
+        let t3659 = t3638 + t3656;
+        let t3660 = t2767 + t3657;
+        let t3661 = t2768 + t3658;
+        let t3662 = t2769 + t3659;
+        let t3663 = 0.001964 * t3636;
+        let t3664 = mul_add(0.000109, t3637, t3663);
+        let t3665 = mul_add(-0.001158, t3647, t3664);
+        let t3666 = 0.000109 * t3636;
+        let t3667 = mul_add(0.004354, t3637, t3666);
+        let t3668 = mul_add(0.000341, t3647, t3667);
+        let t3669 = -0.001158 * t3636;
+        let t3670 = mul_add(0.000341, t3637, t3669);
+        let t3671 = mul_add(0.005433, t3647, t3670);
+        let t3672 = t2772 + t3665;
+        let t3673 = t2775 + t3668;
+        let t3674 = t2778 + t3671;
+        let t3675 = 0.16666666666666666 * r4_6;
+        let t3676 = mul_add(0.088, t3647, t3642);
+        let t3677 = mul_add(-0.088, t3637, t3638);
+        let t3678 = t3634 - t3635;
+        let t3679 = t11 * t3636;
+        let t3680 = t11 * t3647;
+        let t3681 = mul_add(t10, t3647, t3679);
+        let t3682 = neg_mul_add(t10, t3636, t3680);
+        let t3683 = t11 * t3641;
+        let t3684 = t11 * t3677;
+        let t3685 = mul_add(t10, t3677, t3683);
+        let t3686 = neg_mul_add(t10, t3641, t3684);
+        let t3687 = t2788 + t3681;
+        let t3688 = t3682 - t2789;
+        let t3689 = t2792 + t3685;
+        let t3690 = t2793 + t3686;
+        let t3691 = t3675 + t3678;
+        let t3692 = t2804 + t3681;
+        let t3693 = t2807 + t3682;
+        let t3694 = t3691 - t2746;
+        let t3695 = 0.1004852811486558 * t3682;
+        let t3696 = neg_mul_add(0.0013603544171612296, t3691, t3695);
+        let t3697 = 0.0017208742976286555 * t3691;
+        let t3698 = neg_mul_add(0.1004852811486558, t3681, t3697);
+        let t3699 = 0.0013603544171612296 * t3681;
+        let t3700 = neg_mul_add(0.0017208742976286555, t3682, t3699);
+        let t3701 = t3685 + t3696;
+        let t3702 = t3686 + t3698;
+        let t3703 = t3700 - t3676;
+        let t3704 = t2828 + t3701;
+        let t3705 = t2829 + t3702;
+        let t3706 = t2830 + t3703;
+        let t3707 = 0.01652985371263463 * t3681;
+        let t3708 = mul_add(0.0003948922971191778, t3682, t3707);
+        let t3709 = mul_add(-0.0007066957106145017, t3691, t3708);
+        let t3710 = 0.0003948922971191778 * t3681;
+        let t3711 = mul_add(0.014107248642161837, t3682, t3710);
+        let t3712 = mul_add(-0.001051105327046708, t3691, t3711);
+        let t3713 = -0.0007066957106145017 * t3681;
+        let t3714 = mul_add(-0.001051105327046708, t3682, t3713);
+        let t3715 = mul_add(0.006676955556640956, t3691, t3714);
+        let t3716 = t2833 + t3709;
+        let t3717 = t2836 + t3712;
+        let t3718 = t2839 + t3715;
+        (
+            t3407,
+            t3417,
+            t3427,
+            t3437,
+            t3447,
+            t3457,
+            t3467,
+            t3468,
+            t3469,
+            t3470,
+            t3471,
+            t3473,
+            t3474,
+            t3475,
+            t3476,
+            t3478,
+            t3480,
+            t3482,
+            t3483,
+            t3484,
+            t3485,
+            t3488,
+            t3491,
+            t3495,
+            t3496,
+            t3497,
+            t3498,
+            t3510,
+            t3511,
+            t3512,
+            t3513,
+            t3515,
+            t3516,
+            t3517,
+            t3523,
+            t3524,
+            t3525,
+            t3526,
+            t3527,
+            t3528,
+            t3531,
+            t3534,
+            t3537,
+            t3538,
+            t3539,
+            t3540,
+            t3541,
+            t3553,
+            t3554,
+            t3555,
+            t3556,
+            t3558,
+            t3559,
+            t3560,
+            t3567,
+            t3568,
+            t3569,
+            t3570,
+            t3571,
+            t3572,
+            t3575,
+            t3578,
+            t3581,
+            t3582,
+            t3583,
+            t3584,
+            t3585,
+            t3600,
+            t3601,
+            t3602,
+            t3603,
+            t3605,
+            t3606,
+            t3607,
+            t3614,
+            t3615,
+            t3616,
+            t3617,
+            t3618,
+            t3619,
+            t3622,
+            t3625,
+            t3628,
+            t3629,
+            t3630,
+            t3631,
+            t3632,
+            t3643,
+            t3644,
+            t3645,
+            t3646,
+            t3648,
+            t3649,
+            t3650,
+            t3657,
+            t3658,
+            t3659,
+            t3660,
+            t3661,
+            t3662,
+            t3665,
+            t3668,
+            t3671,
+            t3672,
+            t3673,
+            t3674,
+            t3675,
+            t3687,
+            t3688,
+            t3689,
+            t3690,
+            t3692,
+            t3693,
+            t3694,
+            t3701,
+            t3702,
+            t3703,
+            t3704,
+            t3705,
+            t3706,
+            t3709,
+            t3712,
+            t3715,
+            t3716,
+            t3717,
+            t3718,
+        )
+    };
+    let (
+        t3730,
+        t3731,
+        t3732,
+        t3733,
+        t3760,
+        t3761,
+        t3762,
+        t3763,
+        t3787,
+        t3788,
+        t3789,
+        t3790,
+        t3818,
+        t3819,
+        t3820,
+        t3821,
+        t3847,
+        t3848,
+        t3849,
+        t3850,
+        t3864,
+        t3865,
+    ) = {
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t3719 = 4.486566 * t3701;
+        let t3720 = 4.486566 * t3702;
+        let t3721 = 0.0061033198759853895 * t3703;
+        let t3722 = neg_mul_add(0.45083384590200004, t3702, t3721);
+        let t3723 = 0.45083384590200004 * t3701;
+        let t3724 = neg_mul_add(0.007720816114014606, t3703, t3723);
+        let t3725 = 0.007720816114014606 * t3702;
+        let t3726 = neg_mul_add(0.0061033198759853895, t3701, t3725);
+        let t3727 = mul_add(3.0, t3709, t3722);
+        let t3728 = mul_add(3.0, t3712, t3724);
+        let t3729 = mul_add(3.0, t3715, t3726);
+        let t3730 = t3218 + t3719;
+        let t3731 = t3219 + t3720;
+        let t3732 = t3226 + t3727;
+        let t3733 = t3227 + t3728;
+        let t3734 = 4.999665 * t3658;
+        let t3735 = -0.07058027080500001 * t3659;
+        let t3736 = neg_mul_add(-0.05258147680500001, t3658, t3735);
+        let t3737 = -0.05258147680500001 * t3657;
+        let t3738 = neg_mul_add(0.30072485008500005, t3659, t3737);
+        let t3739 = 0.30072485008500005 * t3658;
+        let t3740 = neg_mul_add(-0.07058027080500001, t3657, t3739);
+        let t3741 = mul_add(3.0, t3665, t3736);
+        let t3742 = mul_add(3.0, t3668, t3738);
+        let t3743 = mul_add(3.0, t3671, t3740);
+        let t3744 = t11 * t3719;
+        let t3745 = t10 * t3719;
+        let t3746 = neg_mul_add(t10, t3720, t3744);
+        let t3747 = mul_add(t11, t3720, t3745);
+        let t3748 = t11 * t3727;
+        let t3749 = t10 * t3727;
+        let t3750 = neg_mul_add(t10, t3728, t3748);
+        let t3751 = mul_add(t11, t3728, t3749);
+        let t3752 = mul_add(4.999665, t3657, t3746);
+        let t3753 = mul_add(-4.486566, t3703, t3734);
+        let t3754 = mul_add(4.999665, t3659, t3747);
+        let t3755 = t3741 + t3750;
+        let t3756 = t3742 - t3729;
+        let t3757 = t3743 + t3751;
+        let t3758 = mul_add(-0.088, t3747, t3756);
+        let t3759 = mul_add(-0.39481780799999994, t3703, t3757);
+        let t3760 = t3253 + t3752;
+        let t3761 = t3254 + t3753;
+        let t3762 = t3256 + t3755;
+        let t3763 = t3258 + t3758;
+        let t3764 = 0.15103041746999998 * t3616;
+        let t3765 = neg_mul_add(-0.14136505920599998, t3615, t3764);
+        let t3766 = -0.14136505920599998 * t3614;
+        let t3767 = neg_mul_add(-0.043961197614, t3616, t3766);
+        let t3768 = -0.043961197614 * t3615;
+        let t3769 = neg_mul_add(0.15103041746999998, t3614, t3768);
+        let t3770 = mul_add(3.0, t3622, t3765);
+        let t3771 = mul_add(3.0, t3625, t3767);
+        let t3772 = mul_add(3.0, t3628, t3769);
+        let t3773 = t9 * t3752;
+        let t3774 = t8 * t3752;
+        let t3775 = neg_mul_add(t8, t3753, t3773);
+        let t3776 = mul_add(t9, t3753, t3774);
+        let t3777 = t9 * t3755;
+        let t3778 = t8 * t3755;
+        let t3779 = neg_mul_add(t8, t3758, t3777);
+        let t3780 = mul_add(t9, t3758, t3778);
+        let t3781 = mul_add(3.677838, t3614, t3775);
+        let t3782 = mul_sub(3.677838, t3615, t3754);
+        let t3783 = mul_add(3.677838, t3616, t3776);
+        let t3784 = t3770 + t3779;
+        let t3785 = t3771 - t3759;
+        let t3786 = t3772 + t3780;
+        let t3787 = t3285 + t3781;
+        let t3788 = t3286 + t3782;
+        let t3789 = t3288 + t3784;
+        let t3790 = t3289 + t3785;
+        let t3791 = 1.123933224015 * t3569;
+        let t3792 = neg_mul_add(0.29550620799, t3568, t3791);
+        let t3793 = 0.29550620799 * t3567;
+        let t3794 = neg_mul_add(-0.57230513145, t3569, t3793);
+        let t3795 = -0.57230513145 * t3568;
+        let t3796 = neg_mul_add(1.123933224015, t3567, t3795);
+        let t3797 = mul_add(3.0, t3575, t3792);
+        let t3798 = mul_add(3.0, t3578, t3794);
+        let t3799 = mul_add(3.0, t3581, t3796);
+        let t3800 = t7 * t3781;
+        let t3801 = t6 * t3781;
+        let t3802 = neg_mul_add(t6, t3782, t3800);
+        let t3803 = mul_add(t7, t3782, t3801);
+        let t3804 = t7 * t3784;
+        let t3805 = t6 * t3784;
+        let t3806 = neg_mul_add(t6, t3785, t3804);
+        let t3807 = mul_add(t7, t3785, t3805);
+        let t3808 = -0.0825 * t3783;
+        let t3809 = neg_mul_add(0.384, t3802, t3808);
+        let t3810 = mul_add(10.763685, t3567, t3802);
+        let t3811 = mul_add(10.763685, t3568, t3783);
+        let t3812 = t3797 + t3806;
+        let t3813 = t3786 + t3798;
+        let t3814 = t3799 - t3807;
+        let t3815 = mul_add(-0.384, t3803, t3812);
+        let t3816 = mul_add(-0.0825, t3803, t3813);
+        let t3817 = t3809 + t3814;
+        let t3818 = t3317 + t3810;
+        let t3819 = t3318 + t3811;
+        let t3820 = t3320 + t3815;
+        let t3821 = t3322 + t3816;
+        let t3822 = 0.38018749262400003 * t3523;
+        let t3823 = neg_mul_add(-0.644125869624, t3525, t3822);
+        let t3824 = -0.644125869624 * t3524;
+        let t3825 = neg_mul_add(0.266534174616, t3523, t3824);
+        let t3826 = 0.266534174616 * t3525;
+        let t3827 = neg_mul_add(0.38018749262400003, t3524, t3826);
+        let t3828 = mul_add(3.0, t3531, t3823);
+        let t3829 = mul_add(3.0, t3534, t3825);
+        let t3830 = mul_add(3.0, t3537, t3827);
+        let t3831 = t5 * t3810;
+        let t3832 = t4 * t3810;
+        let t3833 = neg_mul_add(t4, t3811, t3831);
+        let t3834 = mul_add(t5, t3811, t3832);
+        let t3835 = neg_mul_add(10.763685, t3569, t3803);
+        let t3836 = t5 * t3815;
+        let t3837 = t4 * t3815;
+        let t3838 = neg_mul_add(t4, t3816, t3836);
+        let t3839 = mul_add(t5, t3816, t3837);
+        let t3840 = mul_add(9.685811999999999, t3524, t3833);
+        let t3841 = mul_add(9.685811999999999, t3525, t3835);
+        let t3842 = t3828 + t3838;
+        let t3843 = t3829 - t3817;
+        let t3844 = t3830 + t3839;
+        let t3845 = mul_add(-0.0825, t3834, t3843);
+        let t3846 = mul_add(0.0825, t3835, t3844);
+        let t3847 = t3351 + t3840;
+        let t3848 = t3352 + t3841;
+        let t3849 = t3353 + t3842;
+        let t3850 = t3355 + t3845;
+        let t3851 = -0.05573914415999999 * t3482;
+        let t3852 = neg_mul_add(0.006783019109999998, t3480, t3851);
+        let t3853 = 0.006783019109999998 * t3478;
+        let t3854 = neg_mul_add(-0.006095983698, t3482, t3853);
+        let t3855 = mul_add(3.0, t3488, t3852);
+        let t3856 = mul_add(3.0, t3491, t3854);
+        let t3857 = t2 * t3840;
+        let t3858 = mul_add(t3, t3841, t3857);
+        let t3859 = t3 * t3842;
+        let t3860 = neg_mul_add(t2, t3845, t3859);
+        let t3861 = t3855 + t3860;
+        let t3862 = t3856 - t3846;
+        let t3863 = mul_add(-0.316, t3858, t3861);
+        let t3864 = t3383 + t3863;
+        let t3865 = t3384 + t3862;
+        (
+            t3730,
+            t3731,
+            t3732,
+            t3733,
+            t3760,
+            t3761,
+            t3762,
+            t3763,
+            t3787,
+            t3788,
+            t3789,
+            t3790,
+            t3818,
+            t3819,
+            t3820,
+            t3821,
+            t3847,
+            t3848,
+            t3849,
+            t3850,
+            t3864,
+            t3865,
+        )
+    };
+    let (
+        t3898,
+        t3899,
+        t3900,
+        t3902,
+        t3904,
+        t3906,
+        t3969,
+        t3970,
+        t3971,
+        t3974,
+        t3977,
+        t3980,
+        t4045,
+        t4046,
+        t4047,
+        t4050,
+        t4053,
+        t4056,
+        t4124,
+        t4125,
+        t4126,
+        t4129,
+        t4132,
+        t4135,
+        t4171,
+        t4198,
+        t4199,
+        t4200,
+        t4203,
+        t4206,
+        t4209,
+        t4218,
+        t4243,
+        t4247,
+        t4251,
+        t4255,
+        t4259,
+        t4263,
+        t4264,
+    ) = {
+        // body velocity jets, order 4 (q[5] taken as 0)
+        let t3866 = r1_1 * t2507;
+        let t3867 = r1_1 * t2506;
+        let t3868 = mul_add(r2_1, t1406, t3866);
+        let t3869 = t3471 + t3868;
+        let t3870 = mul_add(r2_1, t1008, t3867);
+        let t3871 = mul_add(r1_1, t2108, t3870);
+        let t3872 = 0.25 * t3869;
+        let t3873 = -0.25 * t3871;
+        let t3874 = t1406 * t2110;
+        let t3875 = t1406 * t2111;
+        let t3876 = mul_add(t1008, t2111, t3874);
+        let t3877 = neg_mul_add(t1008, t2110, t3875);
+        let t3878 = t1016 * t2507;
+        let t3879 = t1016 * t2506;
+        let t3880 = mul_add(t1017, t2506, t3878);
+        let t3881 = neg_mul_add(t1017, t2507, t3879);
+        let t3882 = t340 * t3873;
+        let t3883 = t340 * t3872;
+        let t3884 = mul_add(t341, t3872, t3882);
+        let t3885 = neg_mul_add(t341, t3873, t3883);
+        let t3886 = mul_add(r1_1, t3474, t3876);
+        let t3887 = t3880 + t3884;
+        let t3888 = t3886 - t3887;
+        let t3889 = neg_mul_add(r1_1, t3473, t3877);
+        let t3890 = t3881 + t3885;
+        let t3891 = t3889 + t3890;
+        let t3892 = t509 * t2507;
+        let t3893 = t509 * t2506;
+        let t3894 = t510 * t2507;
+        let t3895 = mul_add(t510, t2506, t3892);
+        let t3896 = t3894 - t3893;
+        let t3897 = -0.028719999999999996 * t3888;
+        let t3898 = neg_mul_add(-0.003141, t3891, t3897);
+        let t3899 = mul_add(0.0034949999999999994, t3891, t3895);
+        let t3900 = mul_add(-0.0034949999999999994, t3888, t3896);
+        let t3901 = 0.007962 * t3888;
+        let t3902 = mul_add(-0.003925, t3891, t3901);
+        let t3903 = -0.003925 * t3888;
+        let t3904 = mul_add(0.02811, t3891, t3903);
+        let t3905 = 0.010254 * t3888;
+        let t3906 = mul_add(0.000704, t3891, t3905);
+        let t3907 = r1_2 * t2539;
+        let t3908 = r1_2 * t2538;
+        let t3909 = mul_add(r2_2, t1426, t3907);
+        let t3910 = t3498 + t3909;
+        let t3911 = mul_add(r2_2, t1009, t3908);
+        let t3912 = mul_add(r1_2, t2135, t3911);
+        let t3913 = 0.25 * t3910;
+        let t3914 = -0.25 * t3912;
+        let t3915 = -0.316 * t3888;
+        let t3916 = t3 * t3888;
+        let t3917 = t2 * t3888;
+        let t3918 = t3893 - t3894;
+        let t3919 = t3 * t3895;
+        let t3920 = t3 * t3915;
+        let t3921 = mul_add(t2, t3915, t3919);
+        let t3922 = neg_mul_add(t2, t3895, t3920);
+        let t3923 = t1426 * t2147;
+        let t3924 = t1426 * t2148;
+        let t3925 = mul_add(t1009, t2148, t3923);
+        let t3926 = neg_mul_add(t1009, t2147, t3924);
+        let t3927 = t1051 * t2539;
+        let t3928 = t1052 * t2539;
+        let t3929 = mul_add(t1052, t2538, t3927);
+        let t3930 = neg_mul_add(t1051, t2538, t3928);
+        let t3931 = t361 * t3914;
+        let t3932 = t362 * t3914;
+        let t3933 = mul_add(t362, t3913, t3931);
+        let t3934 = neg_mul_add(t361, t3913, t3932);
+        let t3935 = mul_add(r1_2, t3511, t3916);
+        let t3936 = t3925 + t3929;
+        let t3937 = t3935 + t3936;
+        let t3938 = t3933 + t3937;
+        let t3939 = mul_add(r1_2, t3510, t3917);
+        let t3940 = t3926 + t3930;
+        let t3941 = t3940 - t3939;
+        let t3942 = t3934 + t3941;
+        let t3943 = t1426 * t2149;
+        let t3944 = t1426 * t2150;
+        let t3945 = mul_add(t1009, t2150, t3943);
+        let t3946 = neg_mul_add(t1009, t2149, t3944);
+        let t3947 = t1053 * t2539;
+        let t3948 = t1054 * t2539;
+        let t3949 = mul_add(t1054, t2538, t3947);
+        let t3950 = neg_mul_add(t1053, t2538, t3948);
+        let t3951 = t365 * t3914;
+        let t3952 = t366 * t3914;
+        let t3953 = mul_add(t366, t3913, t3951);
+        let t3954 = neg_mul_add(t365, t3913, t3952);
+        let t3955 = mul_add(r1_2, t3513, t3921);
+        let t3956 = t3945 + t3949;
+        let t3957 = t3955 + t3956;
+        let t3958 = t3953 + t3957;
+        let t3959 = neg_mul_add(r1_2, t3512, t3922);
+        let t3960 = t3946 + t3950;
+        let t3961 = t3959 + t3960;
+        let t3962 = t3954 + t3961;
+        let t3963 = -0.066502 * t3942;
+        let t3964 = neg_mul_add(-0.03925200000000001, t3891, t3963);
+        let t3965 = -0.027518 * t3891;
+        let t3966 = neg_mul_add(-0.066502, t3938, t3965);
+        let t3967 = 0.03925200000000001 * t3938;
+        let t3968 = neg_mul_add(0.027518, t3942, t3967);
+        let t3969 = t3958 + t3964;
+        let t3970 = t3962 + t3966;
+        let t3971 = t3918 + t3968;
+        let t3972 = 0.037242 * t3938;
+        let t3973 = mul_add(-0.004761, t3942, t3972);
+        let t3974 = mul_add(0.011396, t3891, t3973);
+        let t3975 = -0.004761 * t3938;
+        let t3976 = mul_add(0.036155, t3942, t3975);
+        let t3977 = mul_add(0.012805, t3891, t3976);
+        let t3978 = -0.011396 * t3938;
+        let t3979 = mul_add(-0.012805, t3942, t3978);
+        let t3980 = mul_add(-0.01083, t3891, t3979);
+        let t3981 = r1_3 * t2598;
+        let t3982 = r1_3 * t2597;
+        let t3983 = mul_add(r2_3, t1469, t3981);
+        let t3984 = t3541 + t3983;
+        let t3985 = mul_add(r2_3, t1010, t3982);
+        let t3986 = mul_add(r1_3, t2178, t3985);
+        let t3987 = 0.25 * t3984;
+        let t3988 = -0.25 * t3986;
+        let t3989 = mul_add(-0.0825, t3891, t3962);
+        let t3990 = mul_add(-0.0825, t3942, t3918);
+        let t3991 = t5 * t3938;
+        let t3992 = t4 * t3938;
+        let t3993 = neg_mul_add(t4, t3891, t3991);
+        let t3994 = mul_add(t5, t3891, t3992);
+        let t3995 = t5 * t3958;
+        let t3996 = t5 * t3990;
+        let t3997 = mul_add(t4, t3990, t3995);
+        let t3998 = neg_mul_add(t4, t3958, t3996);
+        let t3999 = t1469 * t2190;
+        let t4000 = t1469 * t2191;
+        let t4001 = mul_add(t1010, t2191, t3999);
+        let t4002 = neg_mul_add(t1010, t2190, t4000);
+        let t4003 = t1092 * t2598;
+        let t4004 = t1093 * t2598;
+        let t4005 = mul_add(t1093, t2597, t4003);
+        let t4006 = neg_mul_add(t1092, t2597, t4004);
+        let t4007 = t389 * t3988;
+        let t4008 = t390 * t3988;
+        let t4009 = mul_add(t390, t3987, t4007);
+        let t4010 = neg_mul_add(t389, t3987, t4008);
+        let t4011 = mul_add(r1_3, t3554, t3993);
+        let t4012 = t4001 + t4005;
+        let t4013 = t4011 + t4012;
+        let t4014 = t4009 + t4013;
+        let t4015 = mul_add(r1_3, t3553, t3994);
+        let t4016 = t4002 + t4006;
+        let t4017 = t4016 - t4015;
+        let t4018 = t4010 + t4017;
+        let t4019 = t1469 * t2192;
+        let t4020 = t1469 * t2193;
+        let t4021 = mul_add(t1010, t2193, t4019);
+        let t4022 = neg_mul_add(t1010, t2192, t4020);
+        let t4023 = t1094 * t2598;
+        let t4024 = t1095 * t2598;
+        let t4025 = mul_add(t1095, t2597, t4023);
+        let t4026 = neg_mul_add(t1094, t2597, t4024);
+        let t4027 = t393 * t3988;
+        let t4028 = t394 * t3988;
+        let t4029 = mul_add(t394, t3987, t4027);
+        let t4030 = neg_mul_add(t393, t3987, t4028);
+        let t4031 = mul_add(r1_3, t3556, t3997);
+        let t4032 = t4021 + t4025;
+        let t4033 = t4031 + t4032;
+        let t4034 = t4029 + t4033;
+        let t4035 = neg_mul_add(r1_3, t3555, t3998);
+        let t4036 = t4022 + t4026;
+        let t4037 = t4035 + t4036;
+        let t4038 = t4030 + t4037;
+        let t4039 = 0.027453999999999996 * t4018;
+        let t4040 = neg_mul_add(-0.10441899999999998, t3942, t4039);
+        let t4041 = 0.053169999999999995 * t3942;
+        let t4042 = neg_mul_add(0.027453999999999996, t4014, t4041);
+        let t4043 = 0.10441899999999998 * t4014;
+        let t4044 = neg_mul_add(-0.053169999999999995, t4018, t4043);
+        let t4045 = t4034 + t4040;
+        let t4046 = t4038 + t4042;
+        let t4047 = t4044 - t3989;
+        let t4048 = 0.025853 * t4014;
+        let t4049 = mul_add(0.007796, t4018, t4048);
+        let t4050 = mul_add(0.001332, t3942, t4049);
+        let t4051 = 0.007796 * t4014;
+        let t4052 = mul_add(0.019552, t4018, t4051);
+        let t4053 = mul_add(-0.008641, t3942, t4052);
+        let t4054 = -0.001332 * t4014;
+        let t4055 = mul_add(0.008641, t4018, t4054);
+        let t4056 = mul_add(-0.028323, t3942, t4055);
+        let t4057 = r1_4 * t2660;
+        let t4058 = r1_4 * t2659;
+        let t4059 = mul_add(r2_4, t1515, t4057);
+        let t4060 = t3585 + t4059;
+        let t4061 = mul_add(r2_4, t1011, t4058);
+        let t4062 = mul_add(r1_4, t2222, t4061);
+        let t4063 = 0.25 * t4060;
+        let t4064 = -0.25 * t4062;
+        let t4065 = 0.384 * t4014;
+        let t4066 = neg_mul_add(-0.0825, t4018, t4065);
+        let t4067 = mul_add(0.384, t3942, t4034);
+        let t4068 = mul_add(0.0825, t3942, t4038);
+        let t4069 = t7 * t4014;
+        let t4070 = t7 * t3942;
+        let t4071 = mul_add(t6, t3942, t4069);
+        let t4072 = neg_mul_add(t6, t4014, t4070);
+        let t4073 = t3989 - t4066;
+        let t4074 = t7 * t4067;
+        let t4075 = t7 * t4073;
+        let t4076 = mul_add(t6, t4073, t4074);
+        let t4077 = neg_mul_add(t6, t4067, t4075);
+        let t4078 = t1515 * t2237;
+        let t4079 = t1515 * t2238;
+        let t4080 = mul_add(t1011, t2238, t4078);
+        let t4081 = neg_mul_add(t1011, t2237, t4079);
+        let t4082 = t1140 * t2660;
+        let t4083 = t1141 * t2660;
+        let t4084 = mul_add(t1141, t2659, t4082);
+        let t4085 = neg_mul_add(t1140, t2659, t4083);
+        let t4086 = t422 * t4064;
+        let t4087 = t423 * t4064;
+        let t4088 = mul_add(t423, t4063, t4086);
+        let t4089 = neg_mul_add(t422, t4063, t4087);
+        let t4090 = mul_add(r1_4, t3601, t4071);
+        let t4091 = t4080 + t4084;
+        let t4092 = t4090 + t4091;
+        let t4093 = t4088 + t4092;
+        let t4094 = neg_mul_add(r1_4, t3600, t4072);
+        let t4095 = t4081 + t4085;
+        let t4096 = t4094 + t4095;
+        let t4097 = t4089 + t4096;
+        let t4098 = t1515 * t2239;
+        let t4099 = t1515 * t2240;
+        let t4100 = mul_add(t1011, t2240, t4098);
+        let t4101 = neg_mul_add(t1011, t2239, t4099);
+        let t4102 = t1142 * t2660;
+        let t4103 = t1143 * t2660;
+        let t4104 = mul_add(t1143, t2659, t4102);
+        let t4105 = neg_mul_add(t1142, t2659, t4103);
+        let t4106 = t428 * t4064;
+        let t4107 = t429 * t4064;
+        let t4108 = mul_add(t429, t4063, t4106);
+        let t4109 = neg_mul_add(t428, t4063, t4107);
+        let t4110 = mul_add(r1_4, t3603, t4076);
+        let t4111 = t4100 + t4104;
+        let t4112 = t4110 + t4111;
+        let t4113 = t4108 + t4112;
+        let t4114 = neg_mul_add(r1_4, t3602, t4077);
+        let t4115 = t4101 + t4105;
+        let t4116 = t4114 + t4115;
+        let t4117 = t4109 + t4116;
+        let t4118 = -0.038437 * t4097;
+        let t4119 = neg_mul_add(0.041065, t4018, t4118);
+        let t4120 = -0.011953 * t4018;
+        let t4121 = neg_mul_add(-0.038437, t4093, t4120);
+        let t4122 = 0.041065 * t4093;
+        let t4123 = neg_mul_add(-0.011953, t4097, t4122);
+        let t4124 = t4113 + t4119;
+        let t4125 = t4117 + t4121;
+        let t4126 = t4068 + t4123;
+        let t4127 = 0.035549 * t4093;
+        let t4128 = mul_add(-0.002117, t4097, t4127);
+        let t4129 = mul_add(-0.004037, t4018, t4128);
+        let t4130 = -0.002117 * t4093;
+        let t4131 = mul_add(0.029474, t4097, t4130);
+        let t4132 = mul_add(0.000229, t4018, t4131);
+        let t4133 = -0.004037 * t4093;
+        let t4134 = mul_add(0.000229, t4097, t4133);
+        let t4135 = mul_add(0.008627, t4018, t4134);
+        let t4136 = r1_5 * t2724;
+        let t4137 = r1_5 * t2723;
+        let t4138 = mul_add(r2_5, t1564, t4136);
+        let t4139 = t3632 + t4138;
+        let t4140 = mul_add(r2_5, t1012, t4137);
+        let t4141 = mul_add(r1_5, t2269, t4140);
+        let t4142 = 0.25 * t4139;
+        let t4143 = -0.25 * t4141;
+        let t4144 = t9 * t4093;
+        let t4145 = t9 * t4018;
+        let t4146 = mul_add(t8, t4018, t4144);
+        let t4147 = neg_mul_add(t8, t4093, t4145);
+        let t4148 = t9 * t4113;
+        let t4149 = t9 * t4068;
+        let t4150 = mul_add(t8, t4068, t4148);
+        let t4151 = neg_mul_add(t8, t4113, t4149);
+        let t4152 = t1564 * t2280;
+        let t4153 = t1564 * t2281;
+        let t4154 = mul_add(t1012, t2281, t4152);
+        let t4155 = neg_mul_add(t1012, t2280, t4153);
+        let t4156 = t1183 * t2724;
+        let t4157 = t1184 * t2724;
+        let t4158 = mul_add(t1184, t2723, t4156);
+        let t4159 = neg_mul_add(t1183, t2723, t4157);
+        let t4160 = t453 * t4143;
+        let t4161 = t454 * t4143;
+        let t4162 = mul_add(t454, t4142, t4160);
+        let t4163 = neg_mul_add(t453, t4142, t4161);
+        let t4164 = mul_add(r1_5, t3644, t4146);
+        let t4165 = t4154 + t4158;
+        let t4166 = t4164 + t4165;
+        let t4167 = t4162 + t4166;
+        let t4168 = neg_mul_add(r1_5, t3643, t4147);
+        let t4169 = t4155 + t4159;
+        let t4170 = t4168 + t4169;
+        let t4171 = t4163 + t4170;
+        let t4172 = t1564 * t2282;
+        let t4173 = t1564 * t2283;
+        let t4174 = mul_add(t1012, t2283, t4172);
+        let t4175 = neg_mul_add(t1012, t2282, t4173);
+        let t4176 = t1185 * t2724;
+        let t4177 = t1186 * t2724;
+        let t4178 = mul_add(t1186, t2723, t4176);
+        let t4179 = neg_mul_add(t1185, t2723, t4177);
+        let t4180 = t458 * t4143;
+        let t4181 = t459 * t4143;
+        let t4182 = mul_add(t459, t4142, t4180);
+        let t4183 = neg_mul_add(t458, t4142, t4181);
+        let t4184 = mul_add(r1_5, t3646, t4150);
+        let t4185 = t4174 + t4178;
+        let t4186 = t4184 + t4185;
+        let t4187 = t4182 + t4186;
+        let t4188 = neg_mul_add(r1_5, t3645, t4151);
+        let t4189 = t4175 + t4179;
+        let t4190 = t4188 + t4189;
+        let t4191 = t4183 + t4190;
+        let t4192 = -0.010517000000000002 * t4171;
+        let t4193 = neg_mul_add(0.014117000000000001, t4097, t4192);
+        let t4194 = -0.06014900000000001 * t4097;
+        let t4195 = neg_mul_add(-0.010517000000000002, t4167, t4194);
+        let t4196 = -0.014117000000000001 * t4167;
+        let t4197 = neg_mul_add(0.06014900000000001, t4171, t4196);
+        let t4198 = t4187 + t4193;
+        let t4199 = t4191 + t4195;
+        let t4200 = t4197 - t4117;
+        let t4201 = 0.001964 * t4167;
+        let t4202 = mul_add(0.000109, t4171, t4201);
+        let t4203 = mul_add(0.001158, t4097, t4202);
+        let t4204 = 0.000109 * t4167;
+        let t4205 = mul_add(0.004354, t4171, t4204);
+        let t4206 = mul_add(-0.000341, t4097, t4205);
+        let t4207 = -0.001158 * t4167;
+        let t4208 = mul_add(0.000341, t4171, t4207);
+        let t4209 = mul_add(-0.005433, t4097, t4208);
+        let t4210 = r1_6 * t2783;
+        let t4211 = r1_6 * t2782;
+        let t4212 = mul_add(r2_6, t1608, t4210);
+        let t4213 = t3675 + t4212;
+        let t4214 = mul_add(r2_6, t1013, t4211);
+        let t4215 = mul_add(r1_6, t2312, t4214);
+        let t4216 = 0.25 * t4213;
+        let t4217 = -0.25 * t4215;
+        let t4218 = mul_add(-0.088, t4097, t4191);
+        let t4219 = mul_sub(-0.088, t4171, t4117);
+        let t4220 = t11 * t4167;
+        let t4221 = t10 * t4167;
+        let t4222 = neg_mul_add(t10, t4097, t4220);
+        let t4223 = mul_add(t11, t4097, t4221);
+        let t4224 = t11 * t4187;
+        let t4225 = t11 * t4219;
+        let t4226 = mul_add(t10, t4219, t4224);
+        let t4227 = neg_mul_add(t10, t4187, t4225);
+        let t4228 = t1608 * t2324;
+        let t4229 = t1608 * t2325;
+        let t4230 = mul_add(t1013, t2325, t4228);
+        let t4231 = neg_mul_add(t1013, t2324, t4229);
+        let t4232 = t1226 * t2783;
+        let t4233 = t1227 * t2783;
+        let t4234 = mul_add(t1227, t2782, t4232);
+        let t4235 = neg_mul_add(t1226, t2782, t4233);
+        let t4236 = t484 * t4217;
+        let t4237 = t485 * t4217;
+        let t4238 = mul_add(t485, t4216, t4236);
+        let t4239 = neg_mul_add(t484, t4216, t4237);
+        let t4240 = mul_add(r1_6, t3688, t4222);
+        let t4241 = t4230 + t4234;
+        let t4242 = t4240 + t4241;
+        let t4243 = t4238 + t4242;
+        let t4244 = mul_add(r1_6, t3687, t4223);
+        let t4245 = t4231 + t4235;
+        let t4246 = t4245 - t4244;
+        let t4247 = t4239 + t4246;
+        let t4248 = t1608 * t2326;
+        let t4249 = t1608 * t2327;
+        let t4250 = mul_add(t1013, t2327, t4248);
+        let t4251 = neg_mul_add(t1013, t2326, t4249);
+        let t4252 = t1228 * t2783;
+        let t4253 = t1229 * t2783;
+        let t4254 = mul_add(t1229, t2782, t4252);
+        let t4255 = neg_mul_add(t1228, t2782, t4253);
+        let t4256 = t488 * t4217;
+        let t4257 = t489 * t4217;
+        let t4258 = mul_add(t489, t4216, t4256);
+        let t4259 = neg_mul_add(t488, t4216, t4257);
+        let t4260 = mul_add(r1_6, t3690, t4226);
+        let t4261 = t4250 + t4254;
+        let t4262 = t4260 + t4261;
+        let t4263 = t4258 + t4262;
+        let t4264 = neg_mul_add(r1_6, t3689, t4227);
+        (
+            t3898,
+            t3899,
+            t3900,
+            t3902,
+            t3904,
+            t3906,
+            t3969,
+            t3970,
+            t3971,
+            t3974,
+            t3977,
+            t3980,
+            t4045,
+            t4046,
+            t4047,
+            t4050,
+            t4053,
+            t4056,
+            t4124,
+            t4125,
+            t4126,
+            t4129,
+            t4132,
+            t4135,
+            t4171,
+            t4198,
+            t4199,
+            t4200,
+            t4203,
+            t4206,
+            t4209,
+            t4218,
+            t4243,
+            t4247,
+            t4251,
+            t4255,
+            t4259,
+            t4263,
+            t4264,
+        )
+    };
+    let (
+        t4274,
+        t4275,
+        t4276,
+        t4279,
+        t4282,
+        t4285,
+        t4297,
+        t4376,
+        t4377,
+        t4378,
+        t4430,
+        t4434,
+        t4457,
+        t4458,
+        t4459,
+        t4511,
+        t4515,
+        t4519,
+        t4538,
+        t4539,
+        t4540,
+        t4592,
+        t4596,
+        t4600,
+        t4619,
+        t4620,
+        t4621,
+        t4623,
+        t4625,
+        t4627,
+        t4629,
+        t4631,
+        t4633,
+        t4635,
+        t4637,
+        t4639,
+        t4641,
+        t4643,
+        t4645,
+        t4647,
+        t4649,
+        t4651,
+        t4653,
+        t4655,
+        t4657,
+        t4659,
+        t4661,
+        t4663,
+    ) = {
+        let t4265 = t4251 + t4255;
+        let t4266 = t4264 + t4265;
+        let t4267 = t4259 + t4266;
+        let t4268 = 0.1004852811486558 * t4247;
+        let t4269 = neg_mul_add(-0.0013603544171612296, t4171, t4268);
+        let t4270 = -0.0017208742976286555 * t4171;
+        let t4271 = neg_mul_add(0.1004852811486558, t4243, t4270);
+        let t4272 = 0.0013603544171612296 * t4243;
+        let t4273 = neg_mul_add(0.0017208742976286555, t4247, t4272);
+        let t4274 = t4263 + t4269;
+        let t4275 = t4267 + t4271;
+        let t4276 = t4273 - t4218;
+        let t4277 = 0.01652985371263463 * t4243;
+        let t4278 = mul_add(0.0003948922971191778, t4247, t4277);
+        let t4279 = mul_add(0.0007066957106145017, t4171, t4278);
+        let t4280 = 0.0003948922971191778 * t4243;
+        let t4281 = mul_add(0.014107248642161837, t4247, t4280);
+        let t4282 = mul_add(0.001051105327046708, t4171, t4281);
+        let t4283 = -0.0007066957106145017 * t4243;
+        let t4284 = mul_add(-0.001051105327046708, t4247, t4283);
+        let t4285 = mul_add(-0.006676955556640956, t4171, t4284);
+        // body forces about the COM, order 3
+        let t4286 = r1_0 * t3470;
+        let t4287 = r1_0 * t3469;
+        let t4288 = t1015 * t2105;
+        let t4289 = t1014 * t2105;
+        let t4290 = mul_add(r2_0, t2107, t4286);
+        let t4291 = mul_add(t339, t3468, t4288);
+        let t4292 = t4290 + t4291;
+        let t4293 = mul_add(r2_0, t2106, t4287);
+        let t4294 = mul_add(t338, t3468, t4289);
+        let t4295 = t4293 + t4294;
+        let t4296 = 0.0192614005 * t4295;
+        let t4297 = neg_mul_add(-0.010343993404000001, t4292, t4296);
+        let t4298 = t341 * t3485;
+        let t4299 = mul_add(r1_1, t3484, t4298);
+        let t4300 = r1_1 * t3483;
+        let t4301 = mul_add(t340, t3485, t4300);
+        let t4302 = t341 * t3483;
+        let t4303 = neg_mul_add(t340, t3484, t4302);
+        let t4304 = t341 * t3497;
+        let t4305 = mul_add(r1_1, t3496, t4304);
+        let t4306 = r1_1 * t3495;
+        let t4307 = mul_add(t340, t3497, t4306);
+        let t4308 = t341 * t3495;
+        let t4309 = neg_mul_add(t340, t3496, t4308);
+        let t4310 = t1019 * t2122;
+        let t4311 = neg_mul_add(r2_1, t2121, t4310);
+        let t4312 = r2_1 * t2120;
+        let t4313 = mul_add(t1018, t2122, t4312);
+        let t4314 = t1018 * t2121;
+        let t4315 = mul_add(t1019, t2120, t4314);
+        let t4316 = t1019 * t2134;
+        let t4317 = neg_mul_add(r2_1, t2133, t4316);
+        let t4318 = r2_1 * t2132;
+        let t4319 = mul_add(t1018, t2134, t4318);
+        let t4320 = t1018 * t2133;
+        let t4321 = mul_add(t1019, t2132, t4320);
+        let t4322 = t1028 * t2113;
+        let t4323 = neg_mul_add(t1027, t2108, t4322);
+        let t4324 = t1026 * t2108;
+        let t4325 = neg_mul_add(t1028, t2112, t4324);
+        let t4326 = t1027 * t2112;
+        let t4327 = neg_mul_add(t1026, t2113, t4326);
+        let t4328 = t1040 * t2113;
+        let t4329 = neg_mul_add(t1039, t2108, t4328);
+        let t4330 = t1038 * t2108;
+        let t4331 = neg_mul_add(t1040, t2112, t4330);
+        let t4332 = t1039 * t2112;
+        let t4333 = neg_mul_add(t1038, t2113, t4332);
+        let t4334 = t347 * t3476;
+        let t4335 = neg_mul_add(t345, t3471, t4334);
+        let t4336 = t343 * t3471;
+        let t4337 = neg_mul_add(t347, t3475, t4336);
+        let t4338 = t345 * t3475;
+        let t4339 = neg_mul_add(t343, t3476, t4338);
+        let t4340 = t356 * t3476;
+        let t4341 = neg_mul_add(t353, t3471, t4340);
+        let t4342 = t350 * t3471;
+        let t4343 = neg_mul_add(t356, t3475, t4342);
+        let t4344 = t353 * t3475;
+        let t4345 = neg_mul_add(t350, t3476, t4344);
+        let t4346 = mul_sub(4.0, t3899, t4299);
+        let t4347 = t4311 + t4323;
+        let t4348 = t4346 + t4347;
+        let t4349 = t4335 + t4348;
+        let t4350 = mul_add(4.0, t3900, t4301);
+        let t4351 = t4313 + t4325;
+        let t4352 = t4350 + t4351;
+        let t4353 = t4337 + t4352;
+        let t4354 = mul_add(4.0, t3898, t4303);
+        let t4355 = t4327 - t4315;
+        let t4356 = t4354 + t4355;
+        let t4357 = t4339 + t4356;
+        let t4358 = mul_sub(4.0, t3902, t4305);
+        let t4359 = t4317 + t4329;
+        let t4360 = t4358 + t4359;
+        let t4361 = t4341 + t4360;
+        let t4362 = mul_add(4.0, t3904, t4307);
+        let t4363 = t4319 + t4331;
+        let t4364 = t4362 + t4363;
+        let t4365 = t4343 + t4364;
+        let t4366 = mul_add(4.0, t3906, t4309);
+        let t4367 = t4333 - t4321;
+        let t4368 = t4366 + t4367;
+        let t4369 = t4345 + t4368;
+        let t4370 = -0.018579714719999998 * t4357;
+        let t4371 = neg_mul_add(0.0022610063699999997, t4353, t4370);
+        let t4372 = 0.0022610063699999997 * t4349;
+        let t4373 = neg_mul_add(-0.002031994566, t4357, t4372);
+        let t4374 = -0.002031994566 * t4353;
+        let t4375 = neg_mul_add(-0.018579714719999998, t4349, t4374);
+        let t4376 = t4361 + t4371;
+        let t4377 = t4365 + t4373;
+        let t4378 = t4369 + t4375;
+        let t4379 = t362 * t3528;
+        let t4380 = neg_mul_add(t367, t3527, t4379);
+        let t4381 = t367 * t3526;
+        let t4382 = neg_mul_add(t361, t3528, t4381);
+        let t4383 = t361 * t3527;
+        let t4384 = neg_mul_add(t362, t3526, t4383);
+        let t4385 = t362 * t3540;
+        let t4386 = neg_mul_add(t367, t3539, t4385);
+        let t4387 = t367 * t3538;
+        let t4388 = neg_mul_add(t361, t3540, t4387);
+        let t4389 = t361 * t3539;
+        let t4390 = neg_mul_add(t362, t3538, t4389);
+        let t4391 = t1057 * t2165;
+        let t4392 = neg_mul_add(t1058, t2164, t4391);
+        let t4393 = t1058 * t2163;
+        let t4394 = neg_mul_add(t1056, t2165, t4393);
+        let t4395 = t1056 * t2164;
+        let t4396 = neg_mul_add(t1057, t2163, t4395);
+        let t4397 = t1057 * t2177;
+        let t4398 = neg_mul_add(t1058, t2176, t4397);
+        let t4399 = t1058 * t2175;
+        let t4400 = neg_mul_add(t1056, t2177, t4399);
+        let t4401 = t1056 * t2176;
+        let t4402 = neg_mul_add(t1057, t2175, t4401);
+        let t4403 = t1069 * t2153;
+        let t4404 = neg_mul_add(t1068, t2154, t4403);
+        let t4405 = t1067 * t2154;
+        let t4406 = neg_mul_add(t1069, t2152, t4405);
+        let t4407 = t1068 * t2152;
+        let t4408 = neg_mul_add(t1067, t2153, t4407);
+        let t4409 = t1081 * t2153;
+        let t4410 = neg_mul_add(t1080, t2154, t4409);
+        let t4411 = t1079 * t2154;
+        let t4412 = neg_mul_add(t1081, t2152, t4411);
+        let t4413 = t1080 * t2152;
+        let t4414 = neg_mul_add(t1079, t2153, t4413);
+        let t4415 = t373 * t3516;
+        let t4416 = neg_mul_add(t375, t3517, t4415);
+        let t4417 = t374 * t3517;
+        let t4418 = neg_mul_add(t373, t3515, t4417);
+        let t4419 = t375 * t3515;
+        let t4420 = neg_mul_add(t374, t3516, t4419);
+        let t4421 = t384 * t3516;
+        let t4422 = neg_mul_add(t381, t3517, t4421);
+        let t4423 = t378 * t3517;
+        let t4424 = neg_mul_add(t384, t3515, t4423);
+        let t4425 = t381 * t3515;
+        let t4426 = neg_mul_add(t378, t3516, t4425);
+        let t4427 = mul_add(4.0, t3969, t4380);
+        let t4428 = t4392 + t4404;
+        let t4429 = t4427 + t4428;
+        let t4430 = t4416 + t4429;
+        let t4431 = mul_add(4.0, t3970, t4382);
+        let t4432 = t4394 + t4406;
+        let t4433 = t4431 + t4432;
+        let t4434 = t4418 + t4433;
+        let t4435 = mul_add(4.0, t3971, t4384);
+        let t4436 = t4396 + t4408;
+        let t4437 = t4435 + t4436;
+        let t4438 = t4420 + t4437;
+        let t4439 = mul_add(4.0, t3974, t4386);
+        let t4440 = t4398 + t4410;
+        let t4441 = t4439 + t4440;
+        let t4442 = t4422 + t4441;
+        let t4443 = mul_add(4.0, t3977, t4388);
+        let t4444 = t4400 + t4412;
+        let t4445 = t4443 + t4444;
+        let t4446 = t4424 + t4445;
+        let t4447 = mul_add(4.0, t3980, t4390);
+        let t4448 = t4402 + t4414;
+        let t4449 = t4447 + t4448;
+        let t4450 = t4426 + t4449;
+        let t4451 = 0.126729164208 * t4438;
+        let t4452 = neg_mul_add(-0.214708623208, t4434, t4451);
+        let t4453 = -0.214708623208 * t4430;
+        let t4454 = neg_mul_add(0.088844724872, t4438, t4453);
+        let t4455 = 0.088844724872 * t4434;
+        let t4456 = neg_mul_add(0.126729164208, t4430, t4455);
+        let t4457 = t4442 + t4452;
+        let t4458 = t4446 + t4454;
+        let t4459 = t4450 + t4456;
+        let t4460 = t390 * t3572;
+        let t4461 = neg_mul_add(t395, t3571, t4460);
+        let t4462 = t395 * t3570;
+        let t4463 = neg_mul_add(t389, t3572, t4462);
+        let t4464 = t389 * t3571;
+        let t4465 = neg_mul_add(t390, t3570, t4464);
+        let t4466 = t390 * t3584;
+        let t4467 = neg_mul_add(t395, t3583, t4466);
+        let t4468 = t395 * t3582;
+        let t4469 = neg_mul_add(t389, t3584, t4468);
+        let t4470 = t389 * t3583;
+        let t4471 = neg_mul_add(t390, t3582, t4470);
+        let t4472 = t1098 * t2209;
+        let t4473 = neg_mul_add(t1099, t2208, t4472);
+        let t4474 = t1099 * t2207;
+        let t4475 = neg_mul_add(t1097, t2209, t4474);
+        let t4476 = t1097 * t2208;
+        let t4477 = neg_mul_add(t1098, t2207, t4476);
+        let t4478 = t1098 * t2221;
+        let t4479 = neg_mul_add(t1099, t2220, t4478);
+        let t4480 = t1099 * t2219;
+        let t4481 = neg_mul_add(t1097, t2221, t4480);
+        let t4482 = t1097 * t2220;
+        let t4483 = neg_mul_add(t1098, t2219, t4482);
+        let t4484 = t1111 * t2196;
+        let t4485 = neg_mul_add(t1110, t2197, t4484);
+        let t4486 = t1109 * t2197;
+        let t4487 = neg_mul_add(t1111, t2195, t4486);
+        let t4488 = t1110 * t2195;
+        let t4489 = neg_mul_add(t1109, t2196, t4488);
+        let t4490 = t1123 * t2196;
+        let t4491 = neg_mul_add(t1122, t2197, t4490);
+        let t4492 = t1121 * t2197;
+        let t4493 = neg_mul_add(t1123, t2195, t4492);
+        let t4494 = t1122 * t2195;
+        let t4495 = neg_mul_add(t1121, t2196, t4494);
+        let t4496 = t404 * t3559;
+        let t4497 = neg_mul_add(t403, t3560, t4496);
+        let t4498 = t402 * t3560;
+        let t4499 = neg_mul_add(t404, t3558, t4498);
+        let t4500 = t403 * t3558;
+        let t4501 = neg_mul_add(t402, t3559, t4500);
+        let t4502 = t413 * t3559;
+        let t4503 = neg_mul_add(t410, t3560, t4502);
+        let t4504 = t407 * t3560;
+        let t4505 = neg_mul_add(t413, t3558, t4504);
+        let t4506 = t410 * t3558;
+        let t4507 = neg_mul_add(t407, t3559, t4506);
+        let t4508 = mul_add(4.0, t4045, t4461);
+        let t4509 = t4473 + t4485;
+        let t4510 = t4508 + t4509;
+        let t4511 = t4497 + t4510;
+        let t4512 = mul_add(4.0, t4046, t4463);
+        let t4513 = t4475 + t4487;
+        let t4514 = t4512 + t4513;
+        let t4515 = t4499 + t4514;
+        let t4516 = mul_add(4.0, t4047, t4465);
+        let t4517 = t4477 + t4489;
+        let t4518 = t4516 + t4517;
+        let t4519 = t4501 + t4518;
+        let t4520 = mul_add(4.0, t4050, t4467);
+        let t4521 = t4479 + t4491;
+        let t4522 = t4520 + t4521;
+        let t4523 = t4503 + t4522;
+        let t4524 = mul_add(4.0, t4053, t4469);
+        let t4525 = t4481 + t4493;
+        let t4526 = t4524 + t4525;
+        let t4527 = t4505 + t4526;
+        let t4528 = mul_add(4.0, t4056, t4471);
+        let t4529 = t4483 + t4495;
+        let t4530 = t4528 + t4529;
+        let t4531 = t4507 + t4530;
+        let t4532 = 0.37464440800499993 * t4519;
+        let t4533 = neg_mul_add(0.09850206932999998, t4515, t4532);
+        let t4534 = 0.09850206932999998 * t4511;
+        let t4535 = neg_mul_add(-0.19076837714999997, t4519, t4534);
+        let t4536 = -0.19076837714999997 * t4515;
+        let t4537 = neg_mul_add(0.37464440800499993, t4511, t4536);
+        let t4538 = t4523 + t4533;
+        let t4539 = t4527 + t4535;
+        let t4540 = t4531 + t4537;
+        let t4541 = t423 * t3619;
+        let t4542 = neg_mul_add(t430, t3618, t4541);
+        let t4543 = t430 * t3617;
+        let t4544 = neg_mul_add(t422, t3619, t4543);
+        let t4545 = t422 * t3618;
+        let t4546 = neg_mul_add(t423, t3617, t4545);
+        let t4547 = t423 * t3631;
+        let t4548 = neg_mul_add(t430, t3630, t4547);
+        let t4549 = t430 * t3629;
+        let t4550 = neg_mul_add(t422, t3631, t4549);
+        let t4551 = t422 * t3630;
+        let t4552 = neg_mul_add(t423, t3629, t4551);
+        let t4553 = t1146 * t2256;
+        let t4554 = neg_mul_add(t1147, t2255, t4553);
+        let t4555 = t1147 * t2254;
+        let t4556 = neg_mul_add(t1145, t2256, t4555);
+        let t4557 = t1145 * t2255;
+        let t4558 = neg_mul_add(t1146, t2254, t4557);
+        let t4559 = t1146 * t2268;
+        let t4560 = neg_mul_add(t1147, t2267, t4559);
+        let t4561 = t1147 * t2266;
+        let t4562 = neg_mul_add(t1145, t2268, t4561);
+        let t4563 = t1145 * t2267;
+        let t4564 = neg_mul_add(t1146, t2266, t4563);
+        let t4565 = t1159 * t2243;
+        let t4566 = neg_mul_add(t1158, t2244, t4565);
+        let t4567 = t1157 * t2244;
+        let t4568 = neg_mul_add(t1159, t2242, t4567);
+        let t4569 = t1158 * t2242;
+        let t4570 = neg_mul_add(t1157, t2243, t4569);
+        let t4571 = t1171 * t2243;
+        let t4572 = neg_mul_add(t1170, t2244, t4571);
+        let t4573 = t1169 * t2244;
+        let t4574 = neg_mul_add(t1171, t2242, t4573);
+        let t4575 = t1170 * t2242;
+        let t4576 = neg_mul_add(t1169, t2243, t4575);
+        let t4577 = t439 * t3606;
+        let t4578 = neg_mul_add(t438, t3607, t4577);
+        let t4579 = t437 * t3607;
+        let t4580 = neg_mul_add(t439, t3605, t4579);
+        let t4581 = t438 * t3605;
+        let t4582 = neg_mul_add(t437, t3606, t4581);
+        let t4583 = t448 * t3606;
+        let t4584 = neg_mul_add(t445, t3607, t4583);
+        let t4585 = t442 * t3607;
+        let t4586 = neg_mul_add(t448, t3605, t4585);
+        let t4587 = t445 * t3605;
+        let t4588 = neg_mul_add(t442, t3606, t4587);
+        let t4589 = mul_add(4.0, t4124, t4542);
+        let t4590 = t4554 + t4566;
+        let t4591 = t4589 + t4590;
+        let t4592 = t4578 + t4591;
+        let t4593 = mul_add(4.0, t4125, t4544);
+        let t4594 = t4556 + t4568;
+        let t4595 = t4593 + t4594;
+        let t4596 = t4580 + t4595;
+        let t4597 = mul_add(4.0, t4126, t4546);
+        let t4598 = t4558 + t4570;
+        let t4599 = t4597 + t4598;
+        let t4600 = t4582 + t4599;
+        let t4601 = mul_add(4.0, t4129, t4548);
+        let t4602 = t4560 + t4572;
+        let t4603 = t4601 + t4602;
+        let t4604 = t4584 + t4603;
+        let t4605 = mul_add(4.0, t4132, t4550);
+        let t4606 = t4562 + t4574;
+        let t4607 = t4605 + t4606;
+        let t4608 = t4586 + t4607;
+        let t4609 = mul_add(4.0, t4135, t4552);
+        let t4610 = t4564 + t4576;
+        let t4611 = t4609 + t4610;
+        let t4612 = t4588 + t4611;
+        let t4613 = 0.05034347249 * t4600;
+        let t4614 = neg_mul_add(-0.047121686402, t4596, t4613);
+        let t4615 = -0.047121686402 * t4592;
+        let t4616 = neg_mul_add(-0.014653732538, t4600, t4615);
+        let t4617 = -0.014653732538 * t4596;
+        let t4618 = neg_mul_add(0.05034347249, t4592, t4617);
+        let t4619 = t4604 + t4614;
+        let t4620 = t4608 + t4616;
+        let t4621 = t4612 + t4618;
+        let t4622 = t454 * t3662;
+        let t4623 = neg_mul_add(t460, t3661, t4622);
+        let t4624 = t460 * t3660;
+        let t4625 = neg_mul_add(t453, t3662, t4624);
+        let t4626 = t453 * t3661;
+        let t4627 = neg_mul_add(t454, t3660, t4626);
+        let t4628 = t454 * t3674;
+        let t4629 = neg_mul_add(t460, t3673, t4628);
+        let t4630 = t460 * t3672;
+        let t4631 = neg_mul_add(t453, t3674, t4630);
+        let t4632 = t453 * t3673;
+        let t4633 = neg_mul_add(t454, t3672, t4632);
+        let t4634 = t1189 * t2299;
+        let t4635 = neg_mul_add(t1190, t2298, t4634);
+        let t4636 = t1190 * t2297;
+        let t4637 = neg_mul_add(t1188, t2299, t4636);
+        let t4638 = t1188 * t2298;
+        let t4639 = neg_mul_add(t1189, t2297, t4638);
+        let t4640 = t1189 * t2311;
+        let t4641 = neg_mul_add(t1190, t2310, t4640);
+        let t4642 = t1190 * t2309;
+        let t4643 = neg_mul_add(t1188, t2311, t4642);
+        let t4644 = t1188 * t2310;
+        let t4645 = neg_mul_add(t1189, t2309, t4644);
+        let t4646 = t1202 * t2286;
+        let t4647 = neg_mul_add(t1201, t2287, t4646);
+        let t4648 = t1200 * t2287;
+        let t4649 = neg_mul_add(t1202, t2285, t4648);
+        let t4650 = t1201 * t2285;
+        let t4651 = neg_mul_add(t1200, t2286, t4650);
+        let t4652 = t1214 * t2286;
+        let t4653 = neg_mul_add(t1213, t2287, t4652);
+        let t4654 = t1212 * t2287;
+        let t4655 = neg_mul_add(t1214, t2285, t4654);
+        let t4656 = t1213 * t2285;
+        let t4657 = neg_mul_add(t1212, t2286, t4656);
+        let t4658 = t469 * t3649;
+        let t4659 = neg_mul_add(t468, t3650, t4658);
+        let t4660 = t467 * t3650;
+        let t4661 = neg_mul_add(t469, t3648, t4660);
+        let t4662 = t468 * t3648;
+        let t4663 = neg_mul_add(t467, t3649, t4662);
+        (
+            t4274,
+            t4275,
+            t4276,
+            t4279,
+            t4282,
+            t4285,
+            t4297,
+            t4376,
+            t4377,
+            t4378,
+            t4430,
+            t4434,
+            t4457,
+            t4458,
+            t4459,
+            t4511,
+            t4515,
+            t4519,
+            t4538,
+            t4539,
+            t4540,
+            t4592,
+            t4596,
+            t4600,
+            t4619,
+            t4620,
+            t4621,
+            t4623,
+            t4625,
+            t4627,
+            t4629,
+            t4631,
+            t4633,
+            t4635,
+            t4637,
+            t4639,
+            t4641,
+            t4643,
+            t4645,
+            t4647,
+            t4649,
+            t4651,
+            t4653,
+            t4655,
+            t4657,
+            t4659,
+            t4661,
+            t4663,
+        )
+    };
+    let (
+        t4673,
+        t4681,
+        t4694,
+        t4701,
+        t4702,
+        t4703,
+        t4763,
+        t4776,
+        t4777,
+        t4784,
+        t4785,
+        t4786,
+    ) = {
+        let t4664 = t478 * t3649;
+        let t4665 = neg_mul_add(t475, t3650, t4664);
+        let t4666 = t472 * t3650;
+        let t4667 = neg_mul_add(t478, t3648, t4666);
+        let t4668 = t475 * t3648;
+        let t4669 = neg_mul_add(t472, t3649, t4668);
+        let t4670 = mul_add(4.0, t4198, t4623);
+        let t4671 = t4635 + t4647;
+        let t4672 = t4670 + t4671;
+        let t4673 = t4659 + t4672;
+        let t4674 = mul_add(4.0, t4199, t4625);
+        let t4675 = t4637 + t4649;
+        let t4676 = t4674 + t4675;
+        let t4677 = t4661 + t4676;
+        let t4678 = mul_add(4.0, t4200, t4627);
+        let t4679 = t4639 + t4651;
+        let t4680 = t4678 + t4679;
+        let t4681 = t4663 + t4680;
+        let t4682 = mul_add(4.0, t4203, t4629);
+        let t4683 = t4641 + t4653;
+        let t4684 = t4682 + t4683;
+        let t4685 = t4665 + t4684;
+        let t4686 = mul_add(4.0, t4206, t4631);
+        let t4687 = t4643 + t4655;
+        let t4688 = t4686 + t4687;
+        let t4689 = t4667 + t4688;
+        let t4690 = mul_add(4.0, t4209, t4633);
+        let t4691 = t4645 + t4657;
+        let t4692 = t4690 + t4691;
+        let t4693 = t4669 + t4692;
+        let t4694 = 1.666555 * t4677;
+        let t4695 = -0.023526756935 * t4681;
+        let t4696 = neg_mul_add(-0.017527158935000002, t4677, t4695);
+        let t4697 = -0.017527158935000002 * t4673;
+        let t4698 = neg_mul_add(0.10024161669500001, t4681, t4697);
+        let t4699 = 0.10024161669500001 * t4677;
+        let t4700 = neg_mul_add(-0.023526756935, t4673, t4699);
+        let t4701 = t4685 + t4696;
+        let t4702 = t4689 + t4698;
+        let t4703 = t4693 + t4700;
+        let t4704 = t485 * t3706;
+        let t4705 = neg_mul_add(t490, t3705, t4704);
+        let t4706 = t490 * t3704;
+        let t4707 = neg_mul_add(t484, t3706, t4706);
+        let t4708 = t484 * t3705;
+        let t4709 = neg_mul_add(t485, t3704, t4708);
+        let t4710 = t485 * t3718;
+        let t4711 = neg_mul_add(t490, t3717, t4710);
+        let t4712 = t490 * t3716;
+        let t4713 = neg_mul_add(t484, t3718, t4712);
+        let t4714 = t484 * t3717;
+        let t4715 = neg_mul_add(t485, t3716, t4714);
+        let t4716 = t1232 * t2343;
+        let t4717 = neg_mul_add(t1233, t2342, t4716);
+        let t4718 = t1233 * t2341;
+        let t4719 = neg_mul_add(t1231, t2343, t4718);
+        let t4720 = t1231 * t2342;
+        let t4721 = neg_mul_add(t1232, t2341, t4720);
+        let t4722 = t1232 * t2355;
+        let t4723 = neg_mul_add(t1233, t2354, t4722);
+        let t4724 = t1233 * t2353;
+        let t4725 = neg_mul_add(t1231, t2355, t4724);
+        let t4726 = t1231 * t2354;
+        let t4727 = neg_mul_add(t1232, t2353, t4726);
+        let t4728 = t1245 * t2330;
+        let t4729 = neg_mul_add(t1244, t2331, t4728);
+        let t4730 = t1243 * t2331;
+        let t4731 = neg_mul_add(t1245, t2329, t4730);
+        let t4732 = t1244 * t2329;
+        let t4733 = neg_mul_add(t1243, t2330, t4732);
+        let t4734 = t1257 * t2330;
+        let t4735 = neg_mul_add(t1256, t2331, t4734);
+        let t4736 = t1255 * t2331;
+        let t4737 = neg_mul_add(t1257, t2329, t4736);
+        let t4738 = t1256 * t2329;
+        let t4739 = neg_mul_add(t1255, t2330, t4738);
+        let t4740 = t499 * t3693;
+        let t4741 = neg_mul_add(t498, t3694, t4740);
+        let t4742 = t497 * t3694;
+        let t4743 = neg_mul_add(t499, t3692, t4742);
+        let t4744 = t498 * t3692;
+        let t4745 = neg_mul_add(t497, t3693, t4744);
+        let t4746 = t508 * t3693;
+        let t4747 = neg_mul_add(t505, t3694, t4746);
+        let t4748 = t502 * t3694;
+        let t4749 = neg_mul_add(t508, t3692, t4748);
+        let t4750 = t505 * t3692;
+        let t4751 = neg_mul_add(t502, t3693, t4750);
+        let t4752 = mul_add(4.0, t4274, t4705);
+        let t4753 = t4717 + t4729;
+        let t4754 = t4752 + t4753;
+        let t4755 = t4741 + t4754;
+        let t4756 = mul_add(4.0, t4275, t4707);
+        let t4757 = t4719 + t4731;
+        let t4758 = t4756 + t4757;
+        let t4759 = t4743 + t4758;
+        let t4760 = mul_add(4.0, t4276, t4709);
+        let t4761 = t4721 + t4733;
+        let t4762 = t4760 + t4761;
+        let t4763 = t4745 + t4762;
+        let t4764 = mul_add(4.0, t4279, t4711);
+        let t4765 = t4723 + t4735;
+        let t4766 = t4764 + t4765;
+        let t4767 = t4747 + t4766;
+        let t4768 = mul_add(4.0, t4282, t4713);
+        let t4769 = t4725 + t4737;
+        let t4770 = t4768 + t4769;
+        let t4771 = t4749 + t4770;
+        let t4772 = mul_add(4.0, t4285, t4715);
+        let t4773 = t4727 + t4739;
+        let t4774 = t4772 + t4773;
+        let t4775 = t4751 + t4774;
+        let t4776 = 1.4955219999999998 * t4755;
+        let t4777 = 1.4955219999999998 * t4759;
+        let t4778 = 0.002034439958661796 * t4763;
+        let t4779 = neg_mul_add(0.150277948634, t4759, t4778);
+        let t4780 = 0.150277948634 * t4755;
+        let t4781 = neg_mul_add(0.0025736053713382016, t4763, t4780);
+        let t4782 = 0.0025736053713382016 * t4759;
+        let t4783 = neg_mul_add(0.002034439958661796, t4755, t4782);
+        let t4784 = t4767 + t4779;
+        let t4785 = t4771 + t4781;
+        let t4786 = t4775 + t4783;
+        (
+            t4673,
+            t4681,
+            t4694,
+            t4701,
+            t4702,
+            t4703,
+            t4763,
+            t4776,
+            t4777,
+            t4784,
+            t4785,
+            t4786,
+        )
+    };
+    let (t4830, t4872, t4918, t4963, t5004, t5021) = {
+        // backward pass, order 3: subtree forces and joint torques
+        let t4787 = t1608 * t2367;
+        let t4788 = t1013 * t2367;
+        let t4789 = neg_mul_add(t1013, t2368, t4787);
+        let t4790 = mul_add(t1608, t2368, t4788);
+        let t4791 = t1269 * t2783;
+        let t4792 = t1269 * t2782;
+        let t4793 = neg_mul_add(t1270, t2782, t4791);
+        let t4794 = mul_add(t1270, t2783, t4792);
+        let t4795 = neg_mul_add(r1_6, t3731, t4776);
+        let t4796 = t4789 + t4793;
+        let t4797 = t4795 + t4796;
+        let t4798 = mul_add(r1_6, t3730, t4777);
+        let t4799 = t4790 + t4794;
+        let t4800 = t4798 + t4799;
+        let t4801 = t11 * t4797;
+        let t4802 = t10 * t4797;
+        let t4803 = neg_mul_add(t10, t4800, t4801);
+        let t4804 = mul_add(t11, t4800, t4802);
+        let t4805 = t1608 * t2369;
+        let t4806 = t1013 * t2369;
+        let t4807 = neg_mul_add(t1013, t2370, t4805);
+        let t4808 = mul_add(t1608, t2370, t4806);
+        let t4809 = t1271 * t2783;
+        let t4810 = t1271 * t2782;
+        let t4811 = neg_mul_add(t1272, t2782, t4809);
+        let t4812 = mul_add(t1272, t2783, t4810);
+        let t4813 = neg_mul_add(r1_6, t3733, t4784);
+        let t4814 = t4807 + t4811;
+        let t4815 = t4813 + t4814;
+        let t4816 = mul_add(r1_6, t3732, t4785);
+        let t4817 = t4808 + t4812;
+        let t4818 = t4816 + t4817;
+        let t4819 = t11 * t4815;
+        let t4820 = t10 * t4815;
+        let t4821 = neg_mul_add(t10, t4818, t4819);
+        let t4822 = mul_add(t11, t4818, t4820);
+        let t4823 = mul_add(1.666555, t4673, t4803);
+        let t4824 = mul_add(-1.4955219999999998, t4763, t4694);
+        let t4825 = mul_add(1.666555, t4681, t4804);
+        let t4826 = t4701 + t4821;
+        let t4827 = mul_add(-0.088, t4804, t4702);
+        let t4828 = t4827 - t4786;
+        let t4829 = mul_add(-0.13160593599999998, t4763, t4703);
+        let t4830 = t4822 + t4829;
+        let t4831 = t1564 * t2397;
+        let t4832 = t1012 * t2397;
+        let t4833 = neg_mul_add(t1012, t2398, t4831);
+        let t4834 = mul_add(t1564, t2398, t4832);
+        let t4835 = t1299 * t2724;
+        let t4836 = t1299 * t2723;
+        let t4837 = neg_mul_add(t1300, t2723, t4835);
+        let t4838 = mul_add(t1300, t2724, t4836);
+        let t4839 = neg_mul_add(r1_5, t3761, t4823);
+        let t4840 = t4833 + t4837;
+        let t4841 = t4839 + t4840;
+        let t4842 = mul_add(r1_5, t3760, t4824);
+        let t4843 = t4834 + t4838;
+        let t4844 = t4842 + t4843;
+        let t4845 = t9 * t4841;
+        let t4846 = t8 * t4841;
+        let t4847 = neg_mul_add(t8, t4844, t4845);
+        let t4848 = mul_add(t9, t4844, t4846);
+        let t4849 = t1564 * t2399;
+        let t4850 = t1012 * t2399;
+        let t4851 = neg_mul_add(t1012, t2400, t4849);
+        let t4852 = mul_add(t1564, t2400, t4850);
+        let t4853 = t1301 * t2724;
+        let t4854 = t1301 * t2723;
+        let t4855 = neg_mul_add(t1302, t2723, t4853);
+        let t4856 = mul_add(t1302, t2724, t4854);
+        let t4857 = neg_mul_add(r1_5, t3763, t4826);
+        let t4858 = t4851 + t4855;
+        let t4859 = t4857 + t4858;
+        let t4860 = mul_add(r1_5, t3762, t4828);
+        let t4861 = t4852 + t4856;
+        let t4862 = t4860 + t4861;
+        let t4863 = t9 * t4859;
+        let t4864 = t8 * t4859;
+        let t4865 = neg_mul_add(t8, t4862, t4863);
+        let t4866 = mul_add(t9, t4862, t4864);
+        let t4867 = mul_add(1.225946, t4592, t4847);
+        let t4868 = mul_sub(1.225946, t4596, t4825);
+        let t4869 = mul_add(1.225946, t4600, t4848);
+        let t4870 = t4619 + t4865;
+        let t4871 = t4620 - t4830;
+        let t4872 = t4621 + t4866;
+        let t4873 = t1515 * t2424;
+        let t4874 = t1011 * t2424;
+        let t4875 = neg_mul_add(t1011, t2425, t4873);
+        let t4876 = mul_add(t1515, t2425, t4874);
+        let t4877 = t1326 * t2660;
+        let t4878 = t1326 * t2659;
+        let t4879 = neg_mul_add(t1327, t2659, t4877);
+        let t4880 = mul_add(t1327, t2660, t4878);
+        let t4881 = neg_mul_add(r1_4, t3788, t4867);
+        let t4882 = t4875 + t4879;
+        let t4883 = t4881 + t4882;
+        let t4884 = mul_add(r1_4, t3787, t4868);
+        let t4885 = t4876 + t4880;
+        let t4886 = t4884 + t4885;
+        let t4887 = t7 * t4883;
+        let t4888 = t6 * t4883;
+        let t4889 = neg_mul_add(t6, t4886, t4887);
+        let t4890 = mul_add(t7, t4886, t4888);
+        let t4891 = t1515 * t2426;
+        let t4892 = t1011 * t2426;
+        let t4893 = neg_mul_add(t1011, t2427, t4891);
+        let t4894 = mul_add(t1515, t2427, t4892);
+        let t4895 = t1328 * t2660;
+        let t4896 = t1328 * t2659;
+        let t4897 = neg_mul_add(t1329, t2659, t4895);
+        let t4898 = mul_add(t1329, t2660, t4896);
+        let t4899 = neg_mul_add(r1_4, t3790, t4870);
+        let t4900 = t4893 + t4897;
+        let t4901 = t4899 + t4900;
+        let t4902 = mul_add(r1_4, t3789, t4871);
+        let t4903 = t4894 + t4898;
+        let t4904 = t4902 + t4903;
+        let t4905 = t7 * t4901;
+        let t4906 = t6 * t4901;
+        let t4907 = neg_mul_add(t6, t4904, t4905);
+        let t4908 = mul_add(t7, t4904, t4906);
+        let t4909 = -0.0825 * t4869;
+        let t4910 = neg_mul_add(0.384, t4889, t4909);
+        let t4911 = mul_add(3.587895, t4511, t4889);
+        let t4912 = mul_add(3.587895, t4515, t4869);
+        let t4913 = mul_add(-0.384, t4890, t4538);
+        let t4914 = t4907 + t4913;
+        let t4915 = mul_add(-0.0825, t4890, t4539);
+        let t4916 = t4872 + t4915;
+        let t4917 = t4540 + t4910;
+        let t4918 = t4917 - t4908;
+        let t4919 = t1469 * t2455;
+        let t4920 = t1010 * t2455;
+        let t4921 = neg_mul_add(t1010, t2456, t4919);
+        let t4922 = mul_add(t1469, t2456, t4920);
+        let t4923 = t1357 * t2598;
+        let t4924 = t1357 * t2597;
+        let t4925 = neg_mul_add(t1358, t2597, t4923);
+        let t4926 = mul_add(t1358, t2598, t4924);
+        let t4927 = neg_mul_add(r1_3, t3819, t4911);
+        let t4928 = t4921 + t4925;
+        let t4929 = t4927 + t4928;
+        let t4930 = mul_add(r1_3, t3818, t4912);
+        let t4931 = t4922 + t4926;
+        let t4932 = t4930 + t4931;
+        let t4933 = t5 * t4929;
+        let t4934 = t4 * t4929;
+        let t4935 = neg_mul_add(t4, t4932, t4933);
+        let t4936 = mul_add(t5, t4932, t4934);
+        let t4937 = neg_mul_add(3.587895, t4519, t4890);
+        let t4938 = t1469 * t2457;
+        let t4939 = t1010 * t2457;
+        let t4940 = neg_mul_add(t1010, t2458, t4938);
+        let t4941 = mul_add(t1469, t2458, t4939);
+        let t4942 = t1359 * t2598;
+        let t4943 = t1359 * t2597;
+        let t4944 = neg_mul_add(t1360, t2597, t4942);
+        let t4945 = mul_add(t1360, t2598, t4943);
+        let t4946 = neg_mul_add(r1_3, t3821, t4914);
+        let t4947 = t4940 + t4944;
+        let t4948 = t4946 + t4947;
+        let t4949 = mul_add(r1_3, t3820, t4916);
+        let t4950 = t4941 + t4945;
+        let t4951 = t4949 + t4950;
+        let t4952 = t5 * t4948;
+        let t4953 = t4 * t4948;
+        let t4954 = neg_mul_add(t4, t4951, t4952);
+        let t4955 = mul_add(t5, t4951, t4953);
+        let t4956 = t4908 - t4917;
+        let t4957 = mul_add(3.228604, t4430, t4935);
+        let t4958 = mul_add(3.228604, t4434, t4937);
+        let t4959 = t4457 + t4954;
+        let t4960 = mul_add(-0.0825, t4936, t4458);
+        let t4961 = t4956 + t4960;
+        let t4962 = mul_add(0.0825, t4937, t4459);
+        let t4963 = t4955 + t4962;
+        let t4964 = t1426 * t2484;
+        let t4965 = t1009 * t2484;
+        let t4966 = neg_mul_add(t1009, t2485, t4964);
+        let t4967 = mul_add(t1426, t2485, t4965);
+        let t4968 = t1386 * t2539;
+        let t4969 = t1386 * t2538;
+        let t4970 = neg_mul_add(t1387, t2538, t4968);
+        let t4971 = mul_add(t1387, t2539, t4969);
+        let t4972 = neg_mul_add(r1_2, t3848, t4957);
+        let t4973 = t4966 + t4970;
+        let t4974 = t4972 + t4973;
+        let t4975 = mul_add(r1_2, t3847, t4958);
+        let t4976 = t4967 + t4971;
+        let t4977 = t4975 + t4976;
+        let t4978 = t3 * t4974;
+        let t4979 = t2 * t4974;
+        let t4980 = neg_mul_add(t2, t4977, t4978);
+        let t4981 = mul_add(t3, t4977, t4979);
+        let t4982 = t1426 * t2486;
+        let t4983 = t1009 * t2486;
+        let t4984 = neg_mul_add(t1009, t2487, t4982);
+        let t4985 = mul_add(t1426, t2487, t4983);
+        let t4986 = t1388 * t2539;
+        let t4987 = t1388 * t2538;
+        let t4988 = neg_mul_add(t1389, t2538, t4986);
+        let t4989 = mul_add(t1389, t2539, t4987);
+        let t4990 = neg_mul_add(r1_2, t3850, t4959);
+        let t4991 = t4984 + t4988;
+        let t4992 = t4990 + t4991;
+        let t4993 = mul_add(r1_2, t3849, t4961);
+        let t4994 = t4985 + t4989;
+        let t4995 = t4993 + t4994;
+        let t4996 = t3 * t4992;
+        let t4997 = t2 * t4992;
+        let t4998 = neg_mul_add(t2, t4995, t4996);
+        let t4999 = mul_add(t3, t4995, t4997);
+        let t5000 = mul_add(-0.316, t4981, t4376);
+        let t5001 = t4998 + t5000;
+        let t5002 = t4377 - t4963;
+        let t5003 = mul_add(0.316, t4980, t4378);
+        let t5004 = t4999 + t5003;
+        let t5005 = t1406 * t2501;
+        let t5006 = t1008 * t2501;
+        let t5007 = neg_mul_add(t1008, t2502, t5005);
+        let t5008 = mul_add(t1406, t2502, t5006);
+        let t5009 = t1403 * t2507;
+        let t5010 = t1403 * t2506;
+        let t5011 = neg_mul_add(t1404, t2506, t5009);
+        let t5012 = mul_add(t1404, t2507, t5010);
+        let t5013 = neg_mul_add(r1_1, t3865, t5001);
+        let t5014 = t5007 + t5011;
+        let t5015 = t5013 + t5014;
+        let t5016 = mul_add(r1_1, t3864, t5002);
+        let t5017 = t5008 + t5012;
+        let t5018 = t5016 + t5017;
+        let t5019 = t0 * t5015;
+        let t5020 = mul_add(t1, t5018, t5019);
+        let t5021 = t4297 - t5020;
+        (t4830, t4872, t4918, t4963, t5004, t5021)
+    };
+    let (
+        t5092,
+        t5093,
+        t5098,
+        t5103,
+        t5104,
+        t5105,
+        t5110,
+        t5115,
+        t5116,
+        t5117,
+        t5122,
+        t5127,
+        t5128,
+        t5129,
+        t5134,
+        t5139,
+        t5140,
+        t5141,
+        t5145,
+        t5149,
+        t5150,
+        t5151,
+        t5155,
+        t5159,
+        t5160,
+        t5161,
+        t5165,
+        t5169,
+    ) = {
+        // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
+        let t5022 = r5_0 * t216;
+        let t5023 = r5_2 * t219;
+        let t5024 = r5_4 * t258;
+        let t5025 = neg_mul_add(r5_1, t215, t5022);
+        let t5026 = mul_add(r5_3, t230, t5023);
+        let t5027 = mul_add(r5_5, t292, t5024);
+        let t5028 = t5025 + t5026;
+        let t5029 = mul_add(r5_6, t337, t5027);
+        let t5030 = t5028 + t5029;
+        let t5031 = mul_add(6.0, t5021, t5030);
+        let t5032 = r5_1 * t203;
+        let t5033 = r5_2 * t200;
+        let t5034 = r5_4 * t256;
+        let t5035 = neg_mul_add(r5_0, t215, t5032);
+        let t5036 = mul_add(r5_3, t228, t5033);
+        let t5037 = mul_add(r5_5, t290, t5034);
+        let t5038 = t5035 + t5036;
+        let t5039 = mul_add(r5_6, t335, t5037);
+        let t5040 = t5038 + t5039;
+        let t5041 = mul_add(6.0, t5004, t5040);
+        let t5042 = r5_0 * t219;
+        let t5043 = r5_2 * t167;
+        let t5044 = r5_4 * t246;
+        let t5045 = mul_add(r5_1, t200, t5042);
+        let t5046 = mul_add(r5_3, t152, t5043);
+        let t5047 = mul_add(r5_5, t280, t5044);
+        let t5048 = t5045 + t5046;
+        let t5049 = mul_add(r5_6, t325, t5047);
+        let t5050 = t5048 + t5049;
+        let t5051 = mul_add(6.0, t4963, t5050);
+        let t5052 = r5_0 * t230;
+        let t5053 = r5_2 * t152;
+        let t5054 = r5_4 * t237;
+        let t5055 = mul_add(r5_1, t228, t5052);
+        let t5056 = mul_add(r5_3, t124, t5053);
+        let t5057 = mul_add(r5_5, t270, t5054);
+        let t5058 = t5055 + t5056;
+        let t5059 = mul_add(r5_6, t315, t5057);
+        let t5060 = t5058 + t5059;
+        let t5061 = mul_add(6.0, t4918, t5060);
+        let t5062 = r5_0 * t258;
+        let t5063 = r5_2 * t246;
+        let t5064 = r5_4 * t73;
+        let t5065 = mul_add(r5_1, t256, t5062);
+        let t5066 = mul_add(r5_3, t237, t5063);
+        let t5067 = mul_add(r5_5, t66, t5064);
+        let t5068 = t5065 + t5066;
+        let t5069 = mul_add(r5_6, t300, t5067);
+        let t5070 = t5068 + t5069;
+        let t5071 = mul_add(6.0, t4872, t5070);
+        let t5072 = r5_0 * t292;
+        let t5073 = r5_2 * t280;
+        let t5074 = r5_4 * t66;
+        let t5075 = mul_add(r5_1, t290, t5072);
+        let t5076 = mul_add(r5_3, t270, t5073);
+        let t5077 = mul_add(r5_5, t40, t5074);
+        let t5078 = t5075 + t5076;
+        let t5079 = mul_add(r5_6, t29, t5077);
+        let t5080 = t5078 + t5079;
+        let t5081 = mul_add(6.0, t4830, t5080);
+        let t5082 = r5_0 * t337;
+        let t5083 = r5_2 * t325;
+        let t5084 = r5_4 * t300;
+        let t5085 = mul_add(r5_1, t335, t5082);
+        let t5086 = mul_add(r5_3, t315, t5083);
+        let t5087 = mul_add(r5_5, t29, t5084);
+        let t5088 = t5085 + t5086;
+        let t5089 = mul_add(0.006684151967360946, r5_6, t5087);
+        let t5090 = t5088 + t5089;
+        let t5091 = mul_add(6.0, t4786, t5090);
+        // feedforward: p, p', m and u_ff of the drives
+        let t5092 = mul_add(0.00025, t947, r0_0);
+        let t5093 = mul_add(0.00025, t2044, r1_0);
+        let t5094 = mul_add(0.00025, t3407, r2_0);
+        let t5095 = mul_add(0.00025, t5031, r3_0);
+        let t5096 = 0.6 * t5094;
+        let t5097 = mul_add(3.0, t5093, t5096);
+        let t5098 = t947 + t5097;
+        let t5099 = 0.6 * t5095;
+        let t5100 = mul_add(3.0, t5094, t5099);
+        let t5101 = t2044 + t5100;
+        let t5102 = mul_add(0.002, t5101, t5098);
+        let t5103 = 0.05 * t5102;
+        let t5104 = mul_add(0.00025, t957, r0_1);
+        let t5105 = mul_add(0.00025, t2054, r1_1);
+        let t5106 = mul_add(0.00025, t3417, r2_1);
+        let t5107 = mul_add(0.00025, t5041, r3_1);
+        let t5108 = 0.6 * t5106;
+        let t5109 = mul_add(3.0, t5105, t5108);
+        let t5110 = t957 + t5109;
+        let t5111 = 0.6 * t5107;
+        let t5112 = mul_add(3.0, t5106, t5111);
+        let t5113 = t2054 + t5112;
+        let t5114 = mul_add(0.002, t5113, t5110);
+        let t5115 = 0.05 * t5114;
+        let t5116 = mul_add(0.00025, t967, r0_2);
+        let t5117 = mul_add(0.00025, t2064, r1_2);
+        let t5118 = mul_add(0.00025, t3427, r2_2);
+        let t5119 = mul_add(0.00025, t5051, r3_2);
+        let t5120 = 0.5 * t5118;
+        let t5121 = mul_add(2.5, t5117, t5120);
+        let t5122 = t967 + t5121;
+        let t5123 = 0.5 * t5119;
+        let t5124 = mul_add(2.5, t5118, t5123);
+        let t5125 = t2064 + t5124;
+        let t5126 = mul_add(0.002, t5125, t5122);
+        let t5127 = 0.05 * t5126;
+        let t5128 = mul_add(0.00025, t977, r0_3);
+        let t5129 = mul_add(0.00025, t2074, r1_3);
+        let t5130 = mul_add(0.00025, t3437, r2_3);
+        let t5131 = mul_add(0.00025, t5061, r3_3);
+        let t5132 = 0.5 * t5130;
+        let t5133 = mul_add(2.5, t5129, t5132);
+        let t5134 = t977 + t5133;
+        let t5135 = 0.5 * t5131;
+        let t5136 = mul_add(2.5, t5130, t5135);
+        let t5137 = t2074 + t5136;
+        let t5138 = mul_add(0.002, t5137, t5134);
+        let t5139 = 0.05 * t5138;
+        let t5140 = mul_add(0.0006666666666666666, t987, r0_4);
+        let t5141 = mul_add(0.0006666666666666666, t2084, r1_4);
+        let t5142 = mul_add(0.0006666666666666666, t3447, r2_4);
+        let t5143 = mul_add(0.0006666666666666666, t5071, r3_4);
+        let t5144 = mul_add(0.2, t5142, t5141);
+        let t5145 = t987 + t5144;
+        let t5146 = mul_add(0.2, t5143, t5142);
+        let t5147 = t2084 + t5146;
+        let t5148 = mul_add(0.002, t5147, t5145);
+        let t5149 = 0.125 * t5148;
+        let t5150 = mul_add(0.0006666666666666666, t997, r0_5);
+        let t5151 = mul_add(0.0006666666666666666, t2094, r1_5);
+        let t5152 = mul_add(0.0006666666666666666, t3457, r2_5);
+        let t5153 = mul_add(0.0006666666666666666, t5081, r3_5);
+        let t5154 = mul_add(0.2, t5152, t5151);
+        let t5155 = t997 + t5154;
+        let t5156 = mul_add(0.2, t5153, t5152);
+        let t5157 = t2094 + t5156;
+        let t5158 = mul_add(0.002, t5157, t5155);
+        let t5159 = 0.125 * t5158;
+        let t5160 = mul_add(0.0006666666666666666, t1007, r0_6);
+        let t5161 = mul_add(0.0006666666666666666, t2104, r1_6);
+        let t5162 = mul_add(0.0006666666666666666, t3467, r2_6);
+        let t5163 = mul_add(0.0006666666666666666, t5091, r3_6);
+        let t5164 = mul_add(0.2, t5162, t5161);
+        let t5165 = t1007 + t5164;
+        let t5166 = mul_add(0.2, t5163, t5162);
+        let t5167 = t2104 + t5166;
+        let t5168 = mul_add(0.002, t5167, t5165);
+        let t5169 = 0.125 * t5168;
+        (
+            t5092,
+            t5093,
+            t5098,
+            t5103,
+            t5104,
+            t5105,
+            t5110,
+            t5115,
+            t5116,
+            t5117,
+            t5122,
+            t5127,
+            t5128,
+            t5129,
+            t5134,
+            t5139,
+            t5140,
+            t5141,
+            t5145,
+            t5149,
+            t5150,
+            t5151,
+            t5155,
+            t5159,
+            t5160,
+            t5161,
+            t5165,
+            t5169,
+        )
+    };
+    let out = [
+        r0_0,
+        r0_1,
+        r0_2,
+        r0_3,
+        r0_4,
+        r0_5,
+        r0_6,
+        r1_0,
+        r1_1,
+        r1_2,
+        r1_3,
+        r1_4,
+        r1_5,
+        r1_6,
+        t5092,
+        t5104,
+        t5116,
+        t5128,
+        t5140,
+        t5150,
+        t5160,
+        t5093,
+        t5105,
+        t5117,
+        t5129,
+        t5141,
+        t5151,
+        t5161,
+        t5098,
+        t5110,
+        t5122,
+        t5134,
+        t5145,
+        t5155,
+        t5165,
+        t5103,
+        t5115,
+        t5127,
+        t5139,
+        t5149,
+        t5159,
+        t5169,
+    ];
+    if !all_finite(&out) {
+        return Err(Error::NonFiniteResult);
+    }
+    Ok((
+        State {
+            q: vector([out[0], out[1], out[2], out[3], out[4], out[5], out[6]]),
+            qd: vector([out[7], out[8], out[9], out[10], out[11], out[12], out[13]]),
+            p: vector([out[14], out[15], out[16], out[17], out[18], out[19], out[20]]),
+            pd: vector([out[21], out[22], out[23], out[24], out[25], out[26], out[27]]),
+            m: vector([out[28], out[29], out[30], out[31], out[32], out[33], out[34]]),
+        },
+        vector([out[35], out[36], out[37], out[38], out[39], out[40], out[41]]),
+    ))
+}
+
 /// h(q, 0): the static torques of the controllers' model (gravity), used by
 /// [`Controller::reset`] for the nominal static equilibrium.
 ///
@@ -36844,6 +44346,8 @@ pub struct Controller {
     rho: [[f64; 6]; N],
     u: [f64; N],
     u_held: [f64; N],
+    reference_mode: bool,
+    u_ff: [f64; N],
 }
 
 impl Controller {
@@ -36859,6 +44363,8 @@ impl Controller {
             rho: [[0.0; 6]; N],
             u: [0.0; N],
             u_held: [0.0; N],
+            reference_mode: false,
+            u_ff: [0.0; N],
         }
     }
 
@@ -36869,7 +44375,13 @@ impl Controller {
 
     /// The last applied command.
     pub fn last_command(&self) -> SVector<f64, N> {
-        vector(self.u)
+        let mut u = self.u;
+        if self.reference_mode {
+            for (a, &f) in u.iter_mut().zip(self.u_ff.iter()) {
+                *a += f;
+            }
+        }
+        vector(u)
     }
 
     /// The command the drive actually applied in the last period,
@@ -36886,7 +44398,13 @@ impl Controller {
         if !u.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        self.u = array(u);
+        let mut applied = array(u);
+        if self.reference_mode {
+            for (a, &f) in applied.iter_mut().zip(self.u_ff.iter()) {
+                *a -= f;
+            }
+        }
+        self.u = applied;
         Ok(())
     }
 
@@ -37123,6 +44641,8 @@ impl Controller {
             self.u[6] = per_u * n_i;
         }
         self.u_held = self.u;
+        self.reference_mode = false;
+        self.u_ff = [0.0; N];
         Ok(())
     }
 
@@ -37138,10 +44658,109 @@ impl Controller {
         y: &SVector<f64, N>,
         r: &SVector<f64, N>,
     ) -> Result<SVector<f64, N>, Error> {
+        if self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        self.step_variant(y, r)
+    }
+    fn step_variant(
+        &mut self,
+        y: &SVector<f64, N>,
+        r: &SVector<f64, N>,
+    ) -> Result<SVector<f64, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
             Variant::ReverseLinearization => Err(Error::NotOffered),
         }
+    }
+
+    /// y minus the measured signal of `x` (q, or p on motor-side joints).
+    fn deviation(y: &SVector<f64, N>, x: &State<N>) -> SVector<f64, N> {
+        let mut d = array(y);
+        for ((di, (&q, &p)), &motor) in d
+            .iter_mut()
+            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(MEASURED_MOTOR.iter())
+        {
+            *di -= if motor { p } else { q };
+        }
+        vector(d)
+    }
+
+    /// Start in reference mode on the reference's nominal state: the
+    /// estimates of the deviation at rest (the measured deviation
+    /// y - y_ref on q^ and p^ alike, everything else 0), the last
+    /// command u_ff.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+    /// state is left unchanged then.
+    pub fn reset_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        if !y.iter().all(|a| a.is_finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let dy = Self::deviation(y, &x_ref);
+        for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+            *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+        }
+        self.rho = [[0.0; 6]; N];
+        self.u = [0.0; N];
+        self.u_held = [0.0; N];
+        self.u_ff = array(&u_ff);
+        self.reference_mode = true;
+        Ok(())
+    }
+
+    /// One control period in reference mode: the measurement y(k) and
+    /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+    /// per-axis controller's step runs on the deviation y - y_ref from
+    /// the nominal state [`feedforward`] gives (the reference's own part
+    /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+    /// command for t_k + DELAY, from the reference advanced by its Taylor
+    /// polynomial); the sum is saturated and the observers see the
+    /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+    /// predicts with the held deviation.
+    ///
+    /// # Errors
+    /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+    /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+    /// of [`feedforward`]; the state is left unchanged then.
+    pub fn step_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f64, N>, Error> {
+        if !self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let before = self.clone();
+        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let mut u = [0.0; N];
+        let mut applied = [0.0; N];
+        for (((ui, ai), (&d, &f)), &limit) in u
+            .iter_mut()
+            .zip(applied.iter_mut())
+            .zip(du.iter().zip(u_ff.iter()))
+            .zip(VOLTAGE_LIMIT.iter())
+        {
+            *ui = jointgen_runtime::saturate(f + d, limit);
+            *ai = *ui - f;
+        }
+        if !all_finite(&u) {
+            *self = before;
+            return Err(Error::NonFiniteResult);
+        }
+        self.u = applied;
+        self.u_ff = array(&u_ff);
+        Ok(vector(u))
     }
 
     /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 952 operations.
@@ -38191,6 +45810,20 @@ impl IndependentController<N> for Controller {
     fn lost_cycle(&mut self) -> Result<(), Error> {
         Controller::lost_cycle(self)
     }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        Controller::reset_reference(self, y, reference)
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f64, N>, Error> {
+        Controller::step_reference(self, y, reference)
+    }
 }
 
 impl RobotModel<N> for Panda {
@@ -38233,6 +45866,11 @@ impl RobotModel<N> for Panda {
         reference: &Reference<N>,
     ) -> Result<SVector<f64, N>, Error> {
         tracking_control(x, reference)
+    }
+    fn feedforward(
+        reference: &Reference<N>,
+    ) -> Result<(State<N>, SVector<f64, N>), Error> {
+        feedforward(reference)
     }
     fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Error> {
         a6_bd(x)

@@ -331,7 +331,8 @@ enum Law<C, E> {
     Exact,
     /// Exact linearization on the state estimator's estimate.
     Estimated(E),
-    Sampled(C),
+    /// A sampled controller; `true`: in reference mode (`step_reference`).
+    Sampled(C, bool),
 }
 
 /// `value` as an encoder of `resolution` counts it (0: not quantised).
@@ -465,9 +466,12 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
             Law::Estimated(StateEstimator::<N, R>::new(start, u0, ESTIMATOR_STEPS))
         }
         ControllerKind::ExactLinearization => Law::Exact,
-        ControllerKind::Independent => Law::Sampled(sampled(Variant::Independent)?),
+        ControllerKind::Independent => Law::Sampled(sampled(Variant::Independent)?, false),
         ControllerKind::ReverseLinearization => {
-            Law::Sampled(sampled(Variant::ReverseLinearization)?)
+            Law::Sampled(sampled(Variant::ReverseLinearization)?, false)
+        }
+        ControllerKind::IndependentFeedforward => {
+            Law::Sampled(sampled(Variant::Independent)?, true)
         }
     };
     let ts = integ.sample_time;
@@ -514,8 +518,8 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
                     .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
                     .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i])))
             }
-            Law::Sampled(c) if lost => c.lost_cycle().map(|()| u_prev),
-            Law::Sampled(c) => {
+            Law::Sampled(c, _) if lost => c.lost_cycle().map(|()| u_prev),
+            Law::Sampled(c, false) => {
                 let y = measure::<N, R>(fitted, &x, &mut noise);
                 let started = if k == 0 {
                     c.reset(&y, &jet.r[0])
@@ -523,6 +527,15 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
                     Ok(())
                 };
                 started.and_then(|()| c.step(&y, &jet.r[0]))
+            }
+            Law::Sampled(c, true) => {
+                let y = measure::<N, R>(fitted, &x, &mut noise);
+                let started = if k == 0 {
+                    c.reset_reference(&y, &jet)
+                } else {
+                    Ok(())
+                };
+                started.and_then(|()| c.step_reference(&y, &jet))
             }
         };
         let u = match u {
@@ -576,7 +589,7 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
     let measurement = match law {
         Law::Exact => "exact_state",
         Law::Estimated(_) => "estimator",
-        Law::Sampled(_) => "sensors",
+        Law::Sampled(..) => "sensors",
     };
     Some(ControllerRun {
         measurement,

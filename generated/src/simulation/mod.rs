@@ -98,14 +98,19 @@ pub enum ControllerKind {
     Independent,
     /// Section 4.1: reverse linearization, measurement only (where generated).
     ReverseLinearization,
+    /// Control (56) in reference mode: the model's feedforward u_ff along
+    /// r .. r^(5) plus the PI observer's control of the deviation
+    /// (`step_reference`), measurement only.
+    IndependentFeedforward,
 }
 
 impl ControllerKind {
     /// Every kind, in report order.
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
         ControllerKind::ExactLinearization,
         ControllerKind::Independent,
         ControllerKind::ReverseLinearization,
+        ControllerKind::IndependentFeedforward,
     ];
 
     /// The JSON key.
@@ -114,6 +119,7 @@ impl ControllerKind {
             ControllerKind::ExactLinearization => "exact_linearization",
             ControllerKind::Independent => "independent",
             ControllerKind::ReverseLinearization => "reverse_linearization",
+            ControllerKind::IndependentFeedforward => "independent_feedforward",
         }
     }
 
@@ -123,6 +129,7 @@ impl ControllerKind {
             ControllerKind::ExactLinearization => "exact linearization (6)+(8)",
             ControllerKind::Independent => "PI observer (56)",
             ControllerKind::ReverseLinearization => "reverse linearization",
+            ControllerKind::IndependentFeedforward => "PI observer (56) + feedforward",
         }
     }
 }

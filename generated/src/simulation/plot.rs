@@ -32,6 +32,7 @@ fn color(kind: ControllerKind) -> RGBColor {
         ControllerKind::ExactLinearization => RGBColor(31, 119, 180),
         ControllerKind::Independent => RGBColor(214, 39, 40),
         ControllerKind::ReverseLinearization => RGBColor(150, 210, 150),
+        ControllerKind::IndependentFeedforward => RGBColor(148, 103, 189),
     }
 }
 

@@ -34,6 +34,29 @@ impl<const N: usize, C: IndependentController<N, f32>> IndependentController<N> 
     fn lost_cycle(&mut self) -> Result<(), Error> {
         self.0.lost_cycle()
     }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        self.0
+            .reset_reference(&narrow(y), &narrow_reference(reference))
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f64, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f64, N>, Error> {
+        self.0
+            .step_reference(&narrow(y), &narrow_reference(reference))
+            .map(|u| widen(&u))
+    }
+}
+
+fn narrow_reference<const N: usize>(reference: &Reference<N>) -> single::Reference<N> {
+    single::Reference {
+        r: reference.r.map(|v| narrow(&v)),
+    }
 }
 
 /// A controller behind the f64 interface.

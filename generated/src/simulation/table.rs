@@ -186,25 +186,40 @@ pub fn markdown(reports: &[Report]) -> String {
         }
         s += "\n";
     }
-    s += "Ratios exact linearization / PI observer (> 1: the PI observer tracks better):\n\n";
+    for (other, name) in [
+        (ControllerKind::Independent, "PI observer"),
+        (
+            ControllerKind::IndependentFeedforward,
+            "PI observer + feedforward",
+        ),
+    ] {
+        s += &ratio_table(reports, other, name);
+        s += "\n";
+    }
+    s
+}
+
+/// Exact linearization's errors over `other`'s, per robot and scenario.
+fn ratio_table(reports: &[Report], other: ControllerKind, name: &str) -> String {
+    let mut s = format!("Ratios exact linearization / {name} (> 1: the {name} tracks better):\n\n");
     s += "| robot | scenario | RMS ratio | max ratio | final ratio | better (RMS) |\n";
     s += "|---|---|---:|---:|---:|---|\n";
     for r in reports {
         let (Some(el), Some(pi)) = (
             r.metrics(ControllerKind::ExactLinearization),
-            r.metrics(ControllerKind::Independent),
+            r.metrics(other),
         ) else {
             continue;
         };
         let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::INFINITY };
         let better = if el.diverged && !pi.diverged {
-            "PI observer (EL diverged)"
+            format!("{name} (EL diverged)")
         } else if pi.diverged && !el.diverged {
-            "exact linearization (PI diverged)"
+            format!("exact linearization ({name} diverged)")
         } else if el.rms_error < pi.rms_error {
-            "exact linearization"
+            "exact linearization".to_string()
         } else {
-            "PI observer"
+            name.to_string()
         };
         let fin = match (el.final_error, pi.final_error) {
             (Some(a), Some(b)) => ratio_text(ratio(a, b)),

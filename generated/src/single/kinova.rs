@@ -45,6 +45,7 @@
 /// - `tracking_control`: 1.7e-2, left out (use the f64 module for it)
 /// - `a6_bd`: 1.1e-3, left out (use the f64 module for it)
 /// - `terms`: 4.7e4, left out (use the f64 module for it)
+/// - `feedforward`: 4.9e-7, offered
 /// - `gravity`: 4.0e-6, offered
 /// - `plant`: left out: the simulation plant runs on the host, in the f64 module
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -1533,6 +1534,6750 @@ pub fn dynamics(
     ))
 }
 
+/// The nominal inverse dynamics along a reference: the state x_ref and the command
+/// u_ff under which the controllers' model follows q(t) = r(t) exactly, from
+/// `reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its
+/// derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +
+/// K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)
+/// at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds
+/// it forward.
+///
+/// 6887 operations.
+///
+/// # Errors
+/// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
+/// when a result overflows.
+pub fn feedforward(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f32, N>), Error> {
+    let [r0_0, r0_1, r0_2, r0_3, r0_4, r0_5] = array(&reference.r[0]);
+    let [r1_0, r1_1, r1_2, r1_3, r1_4, r1_5] = array(&reference.r[1]);
+    let [r2_0, r2_1, r2_2, r2_3, r2_4, r2_5] = array(&reference.r[2]);
+    let [r3_0, r3_1, r3_2, r3_3, r3_4, r3_5] = array(&reference.r[3]);
+    let [r4_0, r4_1, r4_2, r4_3, r4_4, r4_5] = array(&reference.r[4]);
+    let [r5_0, r5_1, r5_2, r5_3, r5_4, r5_5] = array(&reference.r[5]);
+    if !(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
+    let (
+        t0,
+        t1,
+        t2,
+        t3,
+        t4,
+        t5,
+        t6,
+        t7,
+        t8,
+        t9,
+        t10,
+        t11,
+        t14,
+        t37,
+        t47,
+        t50,
+        t71,
+        t121,
+        t142,
+        t237,
+        t292,
+        t322,
+        t323,
+        t326,
+        t333,
+        t341,
+        t359,
+        t366,
+        t376,
+        t381,
+        t382,
+        t383,
+        t397,
+        t398,
+        t399,
+        t400,
+        t401,
+        t402,
+        t403,
+    ) = {
+        // joint angles: sin q and cos q
+        let (t0, t1) = libm::sincosf(r0_0);
+        let (t2, t3) = libm::sincosf(r0_1);
+        let (t4, t5) = libm::sincosf(r0_2);
+        let (t6, t7) = libm::sincosf(r0_3);
+        let (t8, t9) = libm::sincosf(r0_4);
+        let (t10, t11) = libm::sincosf(r0_5);
+        // feedforward: M(r) (composite rigid body algorithm)
+        let t12 = -2.0682311e-13 * t11;
+        let t13 = mul_add(-4.8965888e-12, t10, t12);
+        let t14 = 0.0001 * t11;
+        let t15 = -1.3445384e-14 + t14;
+        let t16 = -0.0001 * t13;
+        let t17 = 0.0650091 + t16;
+        let t18 = 0.0001 * t10;
+        let t19 = -3.1832284e-13 + t18;
+        let t20 = t16 + 0.1718716;
+        let t21 = 0.02302077 + t20;
+        let t22 = t18 + -0.001322456;
+        let t23 = t11 * t11;
+        let t24 = neg_mul_add(t10, t10, t23);
+        let t25 = t10 * t11;
+        let t26 = 9.477219e-5 * t24;
+        let t27 = neg_mul_add(1.3959467e-15, t25, t26);
+        let t28 = 0.004799919 + t27;
+        let t29 = 0.004799919 - t27;
+        let t30 = 0.00018954439 * t25;
+        let t31 = mul_add(6.9797336e-16, t24, t30);
+        let t32 = -2.90023e-18 * t11;
+        let t33 = t32 - t28;
+        let t34 = -2.90023e-18 * t10;
+        let t35 = t34 - t31;
+        let t36 = 1.4022757e-5 * t11;
+        let t37 = 1.6083483e-16 + t36;
+        let t38 = -2.0682311e-13 * t28;
+        let t39 = mul_add(-4.8965888e-12, t31, t38);
+        let t40 = t36 + t39;
+        let t41 = -2.0682311e-13 * t31;
+        let t42 = 1.4022757e-5 * t10;
+        let t43 = mul_add(-4.8965888e-12, t29, t41);
+        let t44 = t42 + t43;
+        let t45 = 2.90023e-18 * t11;
+        let t46 = mul_add(6.8663674e-17, t10, t45);
+        let t47 = -0.00077764434 + t46;
+        let t48 = -0.004799919 + t27;
+        let t49 = mul_add(-6.8663674e-17, t10, t48);
+        let t50 = 3.807805e-15 + t42;
+        let t51 = t28 - t32;
+        let t52 = mul_add(2.0682311e-13, t37, t51);
+        let t53 = -2.0682311e-13 * t33;
+        let t54 = mul_add(-4.8965888e-12, t35, t53);
+        let t55 = t54 - t37;
+        let t56 = t31 - t34;
+        let t57 = mul_add(4.8965888e-12, t37, t56);
+        let t58 = -2.0682311e-13 * t40;
+        let t59 = mul_add(-4.8965888e-12, t44, t58);
+        let t60 = t59 - t47;
+        let t61 = mul_sub(4.8965888e-12, t47, t44);
+        let t62 = mul_sub(4.8965888e-12, t50, t49);
+        let t63 = mul_add(-0.2075, t17, -0.011086985);
+        let t64 = t52 - t63;
+        let t65 = 0.0015805219 + t64;
+        let t66 = neg_mul_add(0.10375, t15, t55);
+        let t67 = 9.63773e-5 + t60;
+        let t68 = neg_mul_add(0.10375, t19, t61);
+        let t69 = 6.575369e-5 + t68;
+        let t70 = t62 - t63;
+        let t71 = 0.0015767447 + t70;
+        let t72 = -2.0682311e-13 * t9;
+        let t73 = mul_add(-4.8965888e-12, t8, t72);
+        let t74 = 2.0682311e-13 * t8;
+        let t75 = mul_add(-4.8965888e-12, t9, t74);
+        let t76 = t9 * t15;
+        let t77 = t8 * t21;
+        let t78 = t77 - t76;
+        let t79 = mul_add(-2.0682311e-13, t22, t78);
+        let t80 = t15 * t73;
+        let t81 = mul_add(t21, t75, t80);
+        let t82 = t22 + t81;
+        let t83 = t8 * t15;
+        let t84 = mul_add(t9, t21, t83);
+        let t85 = mul_add(4.8965888e-12, t22, t84);
+        let t86 = 0.001335706 + t82;
+        let t87 = t85 + -0.17999023;
+        let t88 = t9 * t9;
+        let t89 = neg_mul_add(t8, t8, t88);
+        let t90 = t8 * t9;
+        let t91 = 2.0 * t90;
+        let t92 = t65 + t67;
+        let t93 = 0.5 * t92;
+        let t94 = t65 - t67;
+        let t95 = 0.5 * t94;
+        let t96 = t89 * t95;
+        let t97 = neg_mul_add(t66, t91, t96);
+        let t98 = t93 + t97;
+        let t99 = t93 - t97;
+        let t100 = t91 * t95;
+        let t101 = mul_add(t66, t89, t100);
+        let t102 = t9 * t57;
+        let t103 = t8 * t69;
+        let t104 = t102 - t103;
+        let t105 = t8 * t57;
+        let t106 = mul_add(t9, t69, t105);
+        let t107 = -2.0682311e-13 * t104;
+        let t108 = t107 - t98;
+        let t109 = mul_sub(-2.0682311e-13, t106, t101);
+        let t110 = t103 - t102;
+        let t111 = mul_add(-2.0682311e-13, t71, t110);
+        let t112 = -2.0682311e-13 * t98;
+        let t113 = mul_add(-4.8965888e-12, t101, t112);
+        let t114 = t104 + t113;
+        let t115 = -2.0682311e-13 * t101;
+        let t116 = mul_add(-4.8965888e-12, t99, t115);
+        let t117 = t106 + t116;
+        let t118 = mul_add(-4.8965888e-12, t106, t107);
+        let t119 = t71 + t118;
+        let t120 = mul_add(4.8965888e-12, t106, t99);
+        let t121 = mul_add(4.8965888e-12, t71, t106);
+        let t122 = t98 - t107;
+        let t123 = mul_add(-2.0682311e-13, t111, t122);
+        let t124 = -2.0682311e-13 * t108;
+        let t125 = mul_add(-4.8965888e-12, t109, t124);
+        let t126 = t111 + t125;
+        let t127 = mul_add(4.8965888e-12, t111, t109);
+        let t128 = -2.0682311e-13 * t114;
+        let t129 = mul_add(-4.8965888e-12, t117, t128);
+        let t130 = t119 + t129;
+        let t131 = mul_add(4.8965888e-12, t119, t117);
+        let t132 = 4.8965888e-12 * t121;
+        let t133 = t120 + t132;
+        let t134 = mul_add(0.2075, t85, -0.016070746);
+        let t135 = t123 - t134;
+        let t136 = 0.0017957741 + t135;
+        let t137 = neg_mul_add(-0.10375, t79, t127);
+        let t138 = t130 - t134;
+        let t139 = 0.0017919207 + t138;
+        let t140 = neg_mul_add(-0.10375, t82, t131);
+        let t141 = 7.238627e-5 + t140;
+        let t142 = 9.645337e-5 + t133;
+        let t143 = -2.0682311e-13 * t7;
+        let t144 = mul_add(-4.8965888e-12, t6, t143);
+        let t145 = 2.0682311e-13 * t6;
+        let t146 = mul_add(-4.8965888e-12, t7, t145);
+        let t147 = t7 * t79;
+        let t148 = t6 * t86;
+        let t149 = t148 - t147;
+        let t150 = mul_add(2.0682311e-13, t87, t149);
+        let t151 = t79 * t144;
+        let t152 = mul_add(t86, t146, t151);
+        let t153 = t152 - t87;
+        let t154 = t6 * t79;
+        let t155 = 4.8965888e-12 * t87;
+        let t156 = mul_add(t7, t86, t154);
+        let t157 = t155 - t156;
+        let t158 = t153 + 0.4602591;
+        let t159 = t157 + -0.02811458;
+        let t160 = t7 * t7;
+        let t161 = neg_mul_add(t6, t6, t160);
+        let t162 = t6 * t7;
+        let t163 = 2.0 * t162;
+        let t164 = t136 + t139;
+        let t165 = 0.5 * t164;
+        let t166 = t136 - t139;
+        let t167 = 0.5 * t166;
+        let t168 = t161 * t167;
+        let t169 = neg_mul_add(t126, t163, t168);
+        let t170 = t165 + t169;
+        let t171 = t165 - t169;
+        let t172 = t163 * t167;
+        let t173 = mul_add(t126, t161, t172);
+        let t174 = t7 * t137;
+        let t175 = t6 * t141;
+        let t176 = t174 - t175;
+        let t177 = t6 * t137;
+        let t178 = mul_add(t7, t141, t177);
+        let t179 = 2.0682311e-13 * t176;
+        let t180 = t179 - t170;
+        let t181 = 2.0682311e-13 * t178;
+        let t182 = t181 - t173;
+        let t183 = t175 - t174;
+        let t184 = mul_add(2.0682311e-13, t142, t183);
+        let t185 = -2.0682311e-13 * t170;
+        let t186 = mul_add(-4.8965888e-12, t173, t185);
+        let t187 = t183 + t186;
+        let t188 = -2.0682311e-13 * t173;
+        let t189 = mul_add(-4.8965888e-12, t171, t188);
+        let t190 = t189 - t178;
+        let t191 = -2.0682311e-13 * t176;
+        let t192 = mul_add(-4.8965888e-12, t178, t191);
+        let t193 = t192 - t142;
+        let t194 = t169 - t165;
+        let t195 = mul_add(4.8965888e-12, t178, t194);
+        let t196 = mul_sub(4.8965888e-12, t142, t178);
+        let t197 = t170 - t179;
+        let t198 = mul_add(2.0682311e-13, t184, t197);
+        let t199 = -2.0682311e-13 * t180;
+        let t200 = mul_add(-4.8965888e-12, t182, t199);
+        let t201 = t200 - t184;
+        let t202 = t173 - t181;
+        let t203 = mul_add(4.8965888e-12, t184, t202);
+        let t204 = -2.0682311e-13 * t187;
+        let t205 = t142 - t192;
+        let t206 = mul_add(-4.8965888e-12, t190, t204);
+        let t207 = t205 + t206;
+        let t208 = t178 - t189;
+        let t209 = mul_add(4.8965888e-12, t193, t208);
+        let t210 = mul_sub(4.8965888e-12, t196, t195);
+        let t211 = t87 - t152;
+        let t212 = t156 - t155;
+        let t213 = 0.0114 * t157;
+        let t214 = 0.2073 * t211;
+        let t215 = t213 + t214;
+        let t216 = -0.0114 * t212;
+        let t217 = -0.0114 * t153;
+        let t218 = -0.2073 * t153;
+        let t219 = t216 + t218;
+        let t220 = t215 + t219;
+        let t221 = -0.08430996 + t220;
+        let t222 = t198 - t221;
+        let t223 = 0.0059074475 + t222;
+        let t224 = neg_mul_add(0.2073, t150, t201);
+        let t225 = neg_mul_add(-0.0114, t150, t203);
+        let t226 = t213 + t216;
+        let t227 = -0.00025420176 + t226;
+        let t228 = t207 - t227;
+        let t229 = 0.00035435415 + t228;
+        let t230 = mul_add(0.2073, t157, t217);
+        let t231 = -0.0046224585 + t230;
+        let t232 = t209 - t231;
+        let t233 = 0.00047111057 + t232;
+        let t234 = t214 + t218;
+        let t235 = -0.08405575 + t234;
+        let t236 = t210 - t235;
+        let t237 = 0.0058574285 + t236;
+        let t238 = 2.0682311e-13 * t5;
+        let t239 = -2.0682311e-13 * t4;
+        let t240 = t5 * t150;
+        let t241 = t4 * t158;
+        let t242 = t241 - t240;
+        let t243 = mul_add(-2.0682311e-13, t159, t242);
+        let t244 = t4 * t150;
+        let t245 = mul_add(t5, t158, t244);
+        let t246 = t150 * t238;
+        let t247 = mul_add(t158, t239, t246);
+        let t248 = t247 - t159;
+        let t249 = t245 + -1.283678;
+        let t250 = -0.0099 + t248;
+        let t251 = t5 * t5;
+        let t252 = neg_mul_add(t4, t4, t251);
+        let t253 = t4 * t5;
+        let t254 = 2.0 * t253;
+        let t255 = t223 + t229;
+        let t256 = 0.5 * t255;
+        let t257 = t223 - t229;
+        let t258 = 0.5 * t257;
+        let t259 = t252 * t258;
+        let t260 = neg_mul_add(t224, t254, t259);
+        let t261 = t256 + t260;
+        let t262 = t256 - t260;
+        let t263 = t254 * t258;
+        let t264 = mul_add(t224, t252, t263);
+        let t265 = t5 * t225;
+        let t266 = t4 * t233;
+        let t267 = t265 - t266;
+        let t268 = t4 * t225;
+        let t269 = mul_add(t5, t233, t268);
+        let t270 = -2.0682311e-13 * t267;
+        let t271 = t270 - t261;
+        let t272 = mul_sub(-2.0682311e-13, t269, t264);
+        let t273 = t266 - t265;
+        let t274 = mul_add(-2.0682311e-13, t237, t273);
+        let t275 = mul_add(2.0682311e-13, t261, t273);
+        let t276 = mul_sub(2.0682311e-13, t264, t269);
+        let t277 = 2.0682311e-13 * t267;
+        let t278 = t277 - t237;
+        let t279 = t261 - t270;
+        let t280 = mul_add(-2.0682311e-13, t274, t279);
+        let t281 = mul_sub(2.0682311e-13, t271, t274);
+        let t282 = t237 - t277;
+        let t283 = mul_add(2.0682311e-13, t275, t282);
+        let t284 = mul_add(0.82, t245, -0.44248962);
+        let t285 = t280 - t284;
+        let t286 = 0.052817035 + t285;
+        let t287 = neg_mul_add(-0.41, t243, t272);
+        let t288 = 0.000891 + t262;
+        let t289 = neg_mul_add(-0.41, t248, t276);
+        let t290 = -0.00204435 + t289;
+        let t291 = t283 - t284;
+        let t292 = 0.052718036 + t291;
+        let t293 = -2.0682311e-13 * t3;
+        let t294 = mul_add(-4.8965888e-12, t2, t293);
+        let t295 = 2.0682311e-13 * t2;
+        let t296 = mul_add(-4.8965888e-12, t3, t295);
+        let t297 = t243 * t294;
+        let t298 = mul_add(t249, t296, t297);
+        let t299 = t298 - t250;
+        let t300 = t2 * t243;
+        let t301 = mul_add(t3, t249, t300);
+        let t302 = t3 * t3;
+        let t303 = neg_mul_add(t2, t2, t302);
+        let t304 = t2 * t3;
+        let t305 = 2.0 * t304;
+        let t306 = t286 + t288;
+        let t307 = t286 - t288;
+        let t308 = 0.5 * t307;
+        let t309 = t303 * t308;
+        let t310 = neg_mul_add(t287, t305, t309);
+        let t311 = t2 * t281;
+        let t312 = mul_add(t3, t290, t311);
+        let t313 = neg_mul_add(0.5, t306, t310);
+        let t314 = mul_add(4.8965888e-12, t312, t313);
+        let t315 = mul_sub(4.8965888e-12, t292, t312);
+        let t316 = mul_sub(4.8965888e-12, t315, t314);
+        let t317 = t250 - t298;
+        let t318 = 0.0016 * t317;
+        let t319 = mul_add(-0.0016, t299, t318);
+        let t320 = -9.273088e-6 + t319;
+        let t321 = t316 - t320;
+        let t322 = 0.0006011508 + t321;
+        let t323 = mul_add(-0.0016, t301, t315);
+        let t324 = t240 - t241;
+        let t325 = mul_add(8.479747e-14, t245, t274);
+        let t326 = mul_add(0.41, t245, t278);
+        let t327 = t2 * t324;
+        let t328 = neg_mul_add(t3, t245, t327);
+        let t329 = mul_add(-4.2775798e-26, t245, t328);
+        let t330 = t2 * t325;
+        let t331 = mul_add(t3, t269, t330);
+        let t332 = mul_sub(4.8965888e-12, t326, t331);
+        let t333 = mul_add(-0.0016, t329, t332);
+        let t334 = t147 - t148;
+        let t335 = 2.0682311e-13 * t156;
+        let t336 = mul_add(-4.8965888e-12, t334, t335);
+        let t337 = 0.2073 * t149;
+        let t338 = neg_mul_add(-0.0114, t336, t337);
+        let t339 = t184 + t338;
+        let t340 = mul_add(-0.0114, t156, t193);
+        let t341 = mul_add(-0.2073, t156, t196);
+        let t342 = t5 * t156;
+        let t343 = t4 * t336;
+        let t344 = t4 * t156;
+        let t345 = t342 - t343;
+        let t346 = mul_add(t5, t336, t344);
+        let t347 = t343 - t342;
+        let t348 = mul_add(-2.0682311e-13, t149, t347);
+        let t349 = mul_add(2.0682311e-13, t345, t334);
+        let t350 = t5 * t339;
+        let t351 = t4 * t340;
+        let t352 = t4 * t339;
+        let t353 = t350 - t351;
+        let t354 = mul_add(t5, t340, t352);
+        let t355 = t351 - t350;
+        let t356 = mul_add(-2.0682311e-13, t341, t355);
+        let t357 = mul_sub(2.0682311e-13, t353, t341);
+        let t358 = mul_add(-0.41, t349, t356);
+        let t359 = mul_add(0.41, t348, t357);
+        let t360 = t2 * t346;
+        let t361 = neg_mul_add(t3, t348, t360);
+        let t362 = mul_add(2.0682311e-13, t349, t361);
+        let t363 = t2 * t358;
+        let t364 = mul_add(t3, t354, t363);
+        let t365 = mul_sub(4.8965888e-12, t359, t364);
+        let t366 = mul_add(-0.0016, t362, t365);
+        let t367 = t76 - t77;
+        let t368 = 2.0682311e-13 * t84;
+        let t369 = mul_add(-4.8965888e-12, t367, t368);
+        let t370 = mul_add(0.10375, t369, t111);
+        let t371 = mul_add(-0.10375, t84, t119);
+        let t372 = t7 * t84;
+        let t373 = t6 * t369;
+        let t374 = t6 * t84;
+        let t375 = t372 - t373;
+        let t376 = mul_add(t7, t369, t374);
+        let t377 = t373 - t372;
+        let t378 = mul_add(2.0682311e-13, t367, t377);
+        let t379 = -2.0682311e-13 * t375;
+        let t380 = mul_add(-4.8965888e-12, t376, t379);
+        let t381 = t78 + t380;
+        let t382 = 4.8965888e-12 * t367;
+        let t383 = t382 - t376;
+        let t384 = t7 * t370;
+        let t385 = t6 * t371;
+        let t386 = t6 * t370;
+        let t387 = t384 - t385;
+        let t388 = mul_add(t7, t371, t386);
+        let t389 = t385 - t384;
+        let t390 = mul_add(2.0682311e-13, t121, t389);
+        let t391 = -2.0682311e-13 * t387;
+        let t392 = mul_add(-4.8965888e-12, t388, t391);
+        let t393 = t392 - t121;
+        let t394 = t132 - t388;
+        let t395 = 0.2073 * t383;
+        let t396 = neg_mul_add(-0.0114, t381, t395);
+        let t397 = t390 + t396;
+        let t398 = mul_add(-0.0114, t378, t393);
+        let t399 = mul_add(-0.2073, t378, t394);
+        let t400 = t5 * t378;
+        let t401 = t4 * t381;
+        let t402 = t4 * t378;
+        let t403 = t400 - t401;
+        (
+            t0,
+            t1,
+            t2,
+            t3,
+            t4,
+            t5,
+            t6,
+            t7,
+            t8,
+            t9,
+            t10,
+            t11,
+            t14,
+            t37,
+            t47,
+            t50,
+            t71,
+            t121,
+            t142,
+            t237,
+            t292,
+            t322,
+            t323,
+            t326,
+            t333,
+            t341,
+            t359,
+            t366,
+            t376,
+            t381,
+            t382,
+            t383,
+            t397,
+            t398,
+            t399,
+            t400,
+            t401,
+            t402,
+            t403,
+        )
+    };
+    let (
+        t418,
+        t425,
+        t430,
+        t452,
+        t482,
+        t501,
+        t508,
+        t510,
+        t511,
+        t513,
+        t514,
+        t515,
+        t518,
+        t519,
+        t520,
+        t521,
+        t522,
+        t523,
+        t531,
+        t532,
+        t537,
+        t538,
+        t539,
+        t542,
+        t543,
+        t544,
+        t545,
+        t546,
+        t547,
+        t561,
+        t562,
+        t570,
+        t571,
+        t572,
+        t575,
+        t576,
+        t577,
+        t578,
+        t579,
+        t580,
+        t590,
+        t591,
+        t599,
+        t600,
+        t601,
+        t604,
+        t605,
+        t606,
+        t607,
+        t608,
+        t609,
+        t619,
+        t620,
+        t628,
+        t629,
+        t630,
+        t633,
+        t634,
+        t635,
+        t638,
+        t640,
+        t642,
+    ) = {
+        let t404 = mul_add(t5, t381, t402);
+        let t405 = t401 - t400;
+        let t406 = mul_add(-2.0682311e-13, t383, t405);
+        let t407 = t376 - t382;
+        let t408 = mul_add(2.0682311e-13, t403, t407);
+        let t409 = t5 * t397;
+        let t410 = t4 * t398;
+        let t411 = t4 * t397;
+        let t412 = t409 - t410;
+        let t413 = mul_add(t5, t398, t411);
+        let t414 = t410 - t409;
+        let t415 = mul_add(-2.0682311e-13, t399, t414);
+        let t416 = mul_sub(2.0682311e-13, t412, t399);
+        let t417 = mul_add(-0.41, t408, t415);
+        let t418 = mul_add(0.41, t406, t416);
+        let t419 = t2 * t404;
+        let t420 = neg_mul_add(t3, t406, t419);
+        let t421 = mul_add(2.0682311e-13, t408, t420);
+        let t422 = t2 * t417;
+        let t423 = mul_add(t3, t413, t422);
+        let t424 = mul_sub(4.8965888e-12, t418, t423);
+        let t425 = mul_add(-0.0016, t421, t424);
+        let t426 = -0.0001 * t10;
+        let t427 = 4.896589e-16 * t11;
+        let t428 = mul_add(-2.0682311e-17, t10, t427);
+        let t429 = mul_add(1.0375e-5, t11, t37);
+        let t430 = mul_add(1.0375e-5, t10, t50);
+        let t431 = t9 * t426;
+        let t432 = t8 * t428;
+        let t433 = t8 * t426;
+        let t434 = t431 - t432;
+        let t435 = mul_add(t9, t428, t433);
+        let t436 = t432 - t431;
+        let t437 = mul_add(-2.0682311e-17, t11, t436);
+        let t438 = -2.0682311e-13 * t434;
+        let t439 = mul_add(-4.8965888e-12, t435, t438);
+        let t440 = t14 + t439;
+        let t441 = t427 + t435;
+        let t442 = t9 * t429;
+        let t443 = t8 * t47;
+        let t444 = t8 * t429;
+        let t445 = t442 - t443;
+        let t446 = mul_add(t9, t47, t444);
+        let t447 = t443 - t442;
+        let t448 = mul_add(-2.0682311e-13, t430, t447);
+        let t449 = -2.0682311e-13 * t445;
+        let t450 = mul_add(-4.8965888e-12, t446, t449);
+        let t451 = t430 + t450;
+        let t452 = mul_add(4.8965888e-12, t430, t446);
+        let t453 = mul_add(0.10375, t440, t448);
+        let t454 = mul_add(-0.10375, t437, t451);
+        let t455 = t7 * t437;
+        let t456 = t6 * t440;
+        let t457 = t6 * t437;
+        let t458 = t455 - t456;
+        let t459 = mul_add(t7, t440, t457);
+        let t460 = t456 - t455;
+        let t461 = mul_add(2.0682311e-13, t441, t460);
+        let t462 = -2.0682311e-13 * t458;
+        let t463 = mul_add(-4.8965888e-12, t459, t462);
+        let t464 = t463 - t441;
+        let t465 = 4.8965888e-12 * t441;
+        let t466 = t465 - t459;
+        let t467 = t7 * t453;
+        let t468 = t6 * t454;
+        let t469 = t6 * t453;
+        let t470 = t467 - t468;
+        let t471 = mul_add(t7, t454, t469);
+        let t472 = t468 - t467;
+        let t473 = mul_add(2.0682311e-13, t452, t472);
+        let t474 = -2.0682311e-13 * t470;
+        let t475 = mul_add(-4.8965888e-12, t471, t474);
+        let t476 = t475 - t452;
+        let t477 = mul_sub(4.8965888e-12, t452, t471);
+        let t478 = 0.2073 * t466;
+        let t479 = neg_mul_add(-0.0114, t464, t478);
+        let t480 = t473 + t479;
+        let t481 = mul_add(-0.0114, t461, t476);
+        let t482 = mul_add(-0.2073, t461, t477);
+        let t483 = t5 * t461;
+        let t484 = t4 * t464;
+        let t485 = t4 * t461;
+        let t486 = t483 - t484;
+        let t487 = mul_add(t5, t464, t485);
+        let t488 = t484 - t483;
+        let t489 = mul_add(-2.0682311e-13, t466, t488);
+        let t490 = t459 - t465;
+        let t491 = mul_add(2.0682311e-13, t486, t490);
+        let t492 = t5 * t480;
+        let t493 = t4 * t481;
+        let t494 = t4 * t480;
+        let t495 = t492 - t493;
+        let t496 = mul_add(t5, t481, t494);
+        let t497 = t493 - t492;
+        let t498 = mul_add(-2.0682311e-13, t482, t497);
+        let t499 = mul_sub(2.0682311e-13, t495, t482);
+        let t500 = mul_add(-0.41, t491, t498);
+        let t501 = mul_add(0.41, t489, t499);
+        let t502 = t2 * t487;
+        let t503 = neg_mul_add(t3, t489, t502);
+        let t504 = mul_add(2.0682311e-13, t491, t503);
+        let t505 = t2 * t500;
+        let t506 = mul_add(t3, t496, t505);
+        let t507 = mul_sub(4.8965888e-12, t501, t506);
+        let t508 = mul_add(-0.0016, t504, t507);
+        // body velocity jets, order 0
+        let t509 = 0.0016 * r1_0;
+        let t510 = r1_0 * t2;
+        let t511 = r1_0 * t3;
+        let t512 = -3.3091698e-16 * r1_0;
+        let t513 = t3 * t509;
+        let t514 = t2 * t509;
+        let t515 = mul_add(4.8965888e-12, r1_0, r1_1);
+        let t516 = 0.01 * t511;
+        let t517 = neg_mul_add(-0.2065, t515, t516);
+        let t518 = t513 + t517;
+        let t519 = mul_sub(-0.01, t510, t514);
+        let t520 = mul_add(0.2065, t510, t512);
+        let t521 = -0.010502208 * t510;
+        let t522 = -0.000792 * t511;
+        let t523 = 0.010502208 * t515;
+        let t524 = mul_add(0.41, t515, t513);
+        let t525 = mul_add(0.41, t510, t512);
+        let t526 = mul_add(2.0682311e-13, t515, t510);
+        let t527 = mul_sub(2.0682311e-13, t510, t515);
+        let t528 = t5 * t526;
+        let t529 = t4 * t511;
+        let t530 = t4 * t526;
+        let t531 = t528 - t529;
+        let t532 = mul_add(t5, t511, t530);
+        let t533 = mul_sub(2.0682311e-13, t525, t524);
+        let t534 = mul_sub(-2.0682311e-13, t524, t525);
+        let t535 = t5 * t533;
+        let t536 = t4 * t533;
+        let t537 = neg_mul_add(t4, t514, t535);
+        let t538 = mul_add(t5, t514, t536);
+        let t539 = r1_2 + t527;
+        let t540 = 0.0086 * t532;
+        let t541 = neg_mul_add(0.081, t539, t540);
+        let t542 = t537 + t541;
+        let t543 = mul_sub(0.0086, t531, t538);
+        let t544 = mul_add(0.081, t531, t534);
+        let t545 = 0.0014202243 * t531;
+        let t546 = -0.000304335 * t532;
+        let t547 = 0.0014202243 * t539;
+        let t548 = 0.0114 * t532;
+        let t549 = neg_mul_add(0.2073, t539, t548);
+        let t550 = 0.0114 * t531;
+        let t551 = t537 + t549;
+        let t552 = t550 - t538;
+        let t553 = mul_add(0.2073, t531, t534);
+        let t554 = t529 - t528;
+        let t555 = mul_add(2.0682311e-13, t532, t554);
+        let t556 = mul_sub(4.8965888e-12, t532, t539);
+        let t557 = mul_add(2.0682311e-13, t531, t532);
+        let t558 = mul_add(4.8965888e-12, t539, t557);
+        let t559 = t7 * t555;
+        let t560 = t7 * t556;
+        let t561 = mul_add(t6, t556, t559);
+        let t562 = neg_mul_add(t6, t555, t560);
+        let t563 = mul_sub(-2.0682311e-13, t552, t551);
+        let t564 = mul_sub(-4.8965888e-12, t552, t553);
+        let t565 = t538 - t550;
+        let t566 = mul_add(2.0682311e-13, t551, t565);
+        let t567 = mul_add(4.8965888e-12, t553, t566);
+        let t568 = t7 * t563;
+        let t569 = t7 * t564;
+        let t570 = mul_add(t6, t564, t568);
+        let t571 = neg_mul_add(t6, t563, t569);
+        let t572 = r1_3 + t558;
+        let t573 = -0.054193262 * t562;
+        let t574 = neg_mul_add(0.0028848941, t572, t573);
+        let t575 = t570 + t574;
+        let t576 = mul_add(0.054193262, t561, t571);
+        let t577 = mul_add(0.0028848941, t561, t567);
+        let t578 = 0.0004321316 * t561;
+        let t579 = 0.0004321316 * t562;
+        let t580 = 9.26e-5 * t572;
+        let t581 = mul_add(-0.10375, t562, t570);
+        let t582 = mul_add(0.10375, t561, t571);
+        let t583 = mul_sub(-2.0682311e-13, t562, t561);
+        let t584 = mul_add(-4.8965888e-12, t562, t572);
+        let t585 = mul_add(-2.0682311e-13, t561, t562);
+        let t586 = mul_add(4.8965888e-12, t572, t585);
+        let t587 = t9 * t583;
+        let t588 = t8 * t583;
+        let t589 = t9 * t584;
+        let t590 = mul_add(t8, t584, t587);
+        let t591 = t589 - t588;
+        let t592 = mul_sub(-2.0682311e-13, t582, t581);
+        let t593 = mul_add(-4.8965888e-12, t582, t567);
+        let t594 = mul_add(-2.0682311e-13, t581, t582);
+        let t595 = mul_add(4.8965888e-12, t567, t594);
+        let t596 = t9 * t592;
+        let t597 = t8 * t592;
+        let t598 = t9 * t593;
+        let t599 = mul_add(t8, t593, t596);
+        let t600 = t598 - t597;
+        let t601 = r1_4 + t586;
+        let t602 = -0.0028562765 * t591;
+        let t603 = neg_mul_add(0.049720887, t601, t602);
+        let t604 = t599 + t603;
+        let t605 = mul_add(0.0028562765, t590, t600);
+        let t606 = mul_add(0.049720887, t590, t595);
+        let t607 = 0.0004321316 * t590;
+        let t608 = 9.26e-5 * t591;
+        let t609 = 0.0004321316 * t601;
+        let t610 = mul_add(-0.10375, t601, t599);
+        let t611 = mul_add(0.10375, t590, t595);
+        let t612 = mul_sub(-2.0682311e-13, t591, t590);
+        let t613 = mul_sub(-4.8965888e-12, t591, t601);
+        let t614 = t588 - t589;
+        let t615 = mul_add(2.0682311e-13, t590, t614);
+        let t616 = mul_add(4.8965888e-12, t601, t615);
+        let t617 = t11 * t612;
+        let t618 = t11 * t613;
+        let t619 = mul_add(t10, t613, t617);
+        let t620 = neg_mul_add(t10, t612, t618);
+        let t621 = mul_sub(-2.0682311e-13, t600, t610);
+        let t622 = mul_sub(-4.8965888e-12, t600, t611);
+        let t623 = t597 - t598;
+        let t624 = mul_add(2.0682311e-13, t610, t623);
+        let t625 = mul_add(4.8965888e-12, t611, t624);
+        let t626 = t11 * t621;
+        let t627 = t11 * t622;
+        let t628 = mul_add(t10, t622, t626);
+        let t629 = neg_mul_add(t10, t621, t627);
+        let t630 = r1_5 + t616;
+        let t631 = -9.708738e-5 * t630;
+        let t632 = neg_mul_add(-0.063115634, t619, t631);
+        let t633 = mul_add(-0.063115634, t620, t628);
+        let t634 = t629 + t632;
+        let t635 = mul_add(9.708738e-5, t620, t625);
+        let t636 = 0.0007916007 * t619;
+        let t637 = mul_add(6.9797336e-16, t620, t636);
+        let t638 = mul_add(-7.711194e-6, t630, t637);
+        let t639 = 6.9797336e-16 * t619;
+        let t640 = mul_add(0.0006020466, t620, t639);
+        let t641 = -7.711194e-6 * t619;
+        let t642 = mul_add(0.0007776347, t630, t641);
+        (
+            t418,
+            t425,
+            t430,
+            t452,
+            t482,
+            t501,
+            t508,
+            t510,
+            t511,
+            t513,
+            t514,
+            t515,
+            t518,
+            t519,
+            t520,
+            t521,
+            t522,
+            t523,
+            t531,
+            t532,
+            t537,
+            t538,
+            t539,
+            t542,
+            t543,
+            t544,
+            t545,
+            t546,
+            t547,
+            t561,
+            t562,
+            t570,
+            t571,
+            t572,
+            t575,
+            t576,
+            t577,
+            t578,
+            t579,
+            t580,
+            t590,
+            t591,
+            t599,
+            t600,
+            t601,
+            t604,
+            t605,
+            t606,
+            t607,
+            t608,
+            t609,
+            t619,
+            t620,
+            t628,
+            t629,
+            t630,
+            t633,
+            t634,
+            t635,
+            t638,
+            t640,
+            t642,
+        )
+    };
+    let (
+        t643,
+        t645,
+        t653,
+        t654,
+        t655,
+        t656,
+        t660,
+        t661,
+        t662,
+        t663,
+        t664,
+        t668,
+        t669,
+        t675,
+        t676,
+        t679,
+        t680,
+        t685,
+        t686,
+        t687,
+        t688,
+        t689,
+        t690,
+        t702,
+        t705,
+        t706,
+        t713,
+        t714,
+        t715,
+        t716,
+        t721,
+        t722,
+        t723,
+        t724,
+        t725,
+        t726,
+        t732,
+        t735,
+        t736,
+        t743,
+        t744,
+        t746,
+        t747,
+        t753,
+        t754,
+        t755,
+        t756,
+        t757,
+        t758,
+        t765,
+        t768,
+        t769,
+        t777,
+        t778,
+        t779,
+        t780,
+        t785,
+        t786,
+        t787,
+        t790,
+        t792,
+        t794,
+    ) = {
+        // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
+        let t643 = 2.0289347e-12 * t1;
+        let t644 = 2.0289347e-12 * t0;
+        let t645 = -2.0289347e-12 * t0;
+        let t646 = -2.0289347e-12 * t1;
+        let t647 = mul_add(4.1963056e-25, t0, t646);
+        let t648 = mul_add(9.934859e-24, t0, 9.81);
+        let t649 = mul_add(4.1963056e-25, t1, t644);
+        let t650 = -4.8035537e-11 + t649;
+        let t651 = t3 * t647;
+        let t652 = t3 * t648;
+        let t653 = mul_add(t2, t648, t651);
+        let t654 = neg_mul_add(t2, t647, t652);
+        let t655 = r1_1 * t511;
+        let t656 = r1_1 * t510;
+        let t657 = r1_1 * t514;
+        let t658 = t653 - t657;
+        let t659 = neg_mul_add(r1_1, t513, t654);
+        let t660 = mul_add(-0.01, t656, t658);
+        let t661 = mul_add(-0.01, t655, t659);
+        let t662 = mul_add(0.2065, t655, t650);
+        let t663 = -0.010502208 * t655;
+        let t664 = 0.000792 * t656;
+        let t665 = mul_add(0.41, t655, t650);
+        let t666 = t5 * t655;
+        let t667 = t5 * t656;
+        let t668 = mul_add(t4, t656, t666);
+        let t669 = neg_mul_add(t4, t655, t667);
+        let t670 = t657 - t653;
+        let t671 = mul_add(2.0682311e-13, t665, t670);
+        let t672 = mul_sub(-2.0682311e-13, t658, t665);
+        let t673 = t5 * t671;
+        let t674 = t5 * t659;
+        let t675 = mul_add(t4, t659, t673);
+        let t676 = neg_mul_add(t4, t671, t674);
+        let t677 = r1_2 * t532;
+        let t678 = r1_2 * t531;
+        let t679 = t668 - t677;
+        let t680 = t669 - t678;
+        let t681 = neg_mul_add(r1_2, t538, t675);
+        let t682 = neg_mul_add(r1_2, t537, t676);
+        let t683 = -0.0086 * t680;
+        let t684 = neg_mul_add(1.6752672e-14, t655, t683);
+        let t685 = t681 + t684;
+        let t686 = mul_add(0.0086, t679, t682);
+        let t687 = mul_add(0.081, t679, t672);
+        let t688 = 0.0014202243 * t679;
+        let t689 = 0.000304335 * t680;
+        let t690 = 2.937352e-16 * t655;
+        let t691 = -0.0114 * t680;
+        let t692 = neg_mul_add(4.287443e-14, t655, t691);
+        let t693 = t681 + t692;
+        let t694 = mul_add(0.0114, t679, t682);
+        let t695 = mul_add(0.2073, t679, t672);
+        let t696 = t677 - t668;
+        let t697 = mul_add(-2.0682311e-13, t680, t696);
+        let t698 = -4.8965888e-12 * t680;
+        let t699 = mul_add(-2.0682311e-13, t655, t698);
+        let t700 = t678 - t669;
+        let t701 = mul_add(2.0682311e-13, t679, t700);
+        let t702 = mul_add(1.0127277e-24, t655, t701);
+        let t703 = t7 * t697;
+        let t704 = t7 * t699;
+        let t705 = mul_add(t6, t699, t703);
+        let t706 = neg_mul_add(t6, t697, t704);
+        let t707 = mul_sub(-2.0682311e-13, t694, t693);
+        let t708 = mul_sub(-4.8965888e-12, t694, t695);
+        let t709 = mul_sub(2.0682311e-13, t693, t694);
+        let t710 = mul_add(4.8965888e-12, t695, t709);
+        let t711 = t7 * t707;
+        let t712 = t7 * t708;
+        let t713 = mul_add(t6, t708, t711);
+        let t714 = neg_mul_add(t6, t707, t712);
+        let t715 = mul_add(r1_3, t562, t705);
+        let t716 = neg_mul_add(r1_3, t561, t706);
+        let t717 = mul_add(r1_3, t571, t713);
+        let t718 = neg_mul_add(r1_3, t570, t714);
+        let t719 = -0.054193262 * t716;
+        let t720 = neg_mul_add(0.0028848941, t702, t719);
+        let t721 = t717 + t720;
+        let t722 = mul_add(0.054193262, t715, t718);
+        let t723 = mul_add(0.0028848941, t715, t710);
+        let t724 = 0.0004321316 * t715;
+        let t725 = 0.0004321316 * t716;
+        let t726 = 9.26e-5 * t702;
+        let t727 = mul_add(-0.10375, t716, t717);
+        let t728 = mul_add(0.10375, t715, t718);
+        let t729 = mul_sub(-2.0682311e-13, t716, t715);
+        let t730 = mul_add(-4.8965888e-12, t716, t702);
+        let t731 = mul_add(-2.0682311e-13, t715, t716);
+        let t732 = mul_add(4.8965888e-12, t702, t731);
+        let t733 = t9 * t729;
+        let t734 = t9 * t730;
+        let t735 = mul_add(t8, t730, t733);
+        let t736 = neg_mul_add(t8, t729, t734);
+        let t737 = mul_sub(-2.0682311e-13, t728, t727);
+        let t738 = mul_add(-4.8965888e-12, t728, t710);
+        let t739 = mul_add(-2.0682311e-13, t727, t728);
+        let t740 = mul_add(4.8965888e-12, t710, t739);
+        let t741 = t9 * t737;
+        let t742 = t9 * t738;
+        let t743 = mul_add(t8, t738, t741);
+        let t744 = neg_mul_add(t8, t737, t742);
+        let t745 = r1_4 * t590;
+        let t746 = mul_add(r1_4, t591, t735);
+        let t747 = t736 - t745;
+        let t748 = r1_4 * t599;
+        let t749 = mul_add(r1_4, t600, t743);
+        let t750 = t744 - t748;
+        let t751 = -0.0028562765 * t747;
+        let t752 = neg_mul_add(0.049720887, t732, t751);
+        let t753 = t749 + t752;
+        let t754 = mul_add(0.0028562765, t746, t750);
+        let t755 = mul_add(0.049720887, t746, t740);
+        let t756 = 0.0004321316 * t746;
+        let t757 = 9.26e-5 * t747;
+        let t758 = 0.0004321316 * t732;
+        let t759 = mul_add(-0.10375, t732, t749);
+        let t760 = mul_add(0.10375, t746, t740);
+        let t761 = mul_sub(-2.0682311e-13, t747, t746);
+        let t762 = mul_sub(-4.8965888e-12, t747, t732);
+        let t763 = t745 - t736;
+        let t764 = mul_add(2.0682311e-13, t746, t763);
+        let t765 = mul_add(4.8965888e-12, t732, t764);
+        let t766 = t11 * t761;
+        let t767 = t11 * t762;
+        let t768 = mul_add(t10, t762, t766);
+        let t769 = neg_mul_add(t10, t761, t767);
+        let t770 = mul_sub(-2.0682311e-13, t750, t759);
+        let t771 = mul_sub(-4.8965888e-12, t750, t760);
+        let t772 = t748 - t744;
+        let t773 = mul_add(2.0682311e-13, t759, t772);
+        let t774 = mul_add(4.8965888e-12, t760, t773);
+        let t775 = t11 * t770;
+        let t776 = t11 * t771;
+        let t777 = mul_add(t10, t771, t775);
+        let t778 = neg_mul_add(t10, t770, t776);
+        let t779 = mul_add(r1_5, t620, t768);
+        let t780 = neg_mul_add(r1_5, t619, t769);
+        let t781 = mul_add(r1_5, t629, t777);
+        let t782 = neg_mul_add(r1_5, t628, t778);
+        let t783 = -9.708738e-5 * t765;
+        let t784 = neg_mul_add(-0.063115634, t779, t783);
+        let t785 = mul_add(-0.063115634, t780, t781);
+        let t786 = t782 + t784;
+        let t787 = mul_add(9.708738e-5, t780, t774);
+        let t788 = 0.0007916007 * t779;
+        let t789 = mul_add(6.9797336e-16, t780, t788);
+        let t790 = mul_add(-7.711194e-6, t765, t789);
+        let t791 = 6.9797336e-16 * t779;
+        let t792 = mul_add(0.0006020466, t780, t791);
+        let t793 = -7.711194e-6 * t779;
+        let t794 = mul_add(0.0007776347, t765, t793);
+        (
+            t643,
+            t645,
+            t653,
+            t654,
+            t655,
+            t656,
+            t660,
+            t661,
+            t662,
+            t663,
+            t664,
+            t668,
+            t669,
+            t675,
+            t676,
+            t679,
+            t680,
+            t685,
+            t686,
+            t687,
+            t688,
+            t689,
+            t690,
+            t702,
+            t705,
+            t706,
+            t713,
+            t714,
+            t715,
+            t716,
+            t721,
+            t722,
+            t723,
+            t724,
+            t725,
+            t726,
+            t732,
+            t735,
+            t736,
+            t743,
+            t744,
+            t746,
+            t747,
+            t753,
+            t754,
+            t755,
+            t756,
+            t757,
+            t758,
+            t765,
+            t768,
+            t769,
+            t777,
+            t778,
+            t779,
+            t780,
+            t785,
+            t786,
+            t787,
+            t790,
+            t792,
+            t794,
+        )
+    };
+    let (
+        t905,
+        t906,
+        t909,
+        t910,
+        t911,
+        t934,
+        t935,
+        t938,
+        t939,
+        t941,
+        t964,
+        t965,
+        t968,
+        t970,
+        t971,
+        t996,
+        t997,
+        t1000,
+        t1002,
+        t1004,
+        t1021,
+        t1022,
+        t1025,
+        t1026,
+        t1028,
+        t1036,
+    ) = {
+        // body forces about the COM, order 0
+        let t795 = 3.0340688e-15 * t1;
+        let t796 = t511 * t520;
+        let t797 = mul_add(t515, t519, t796);
+        let t798 = t515 * t518;
+        let t799 = mul_add(t510, t520, t798);
+        let t800 = t511 * t518;
+        let t801 = neg_mul_add(t510, t519, t800);
+        let t802 = t511 * t523;
+        let t803 = mul_add(t515, t522, t802);
+        let t804 = t515 * t521;
+        let t805 = mul_add(t510, t523, t804);
+        let t806 = t511 * t521;
+        let t807 = neg_mul_add(t510, t522, t806);
+        let t808 = t660 - t797;
+        let t809 = t661 + t799;
+        let t810 = t662 + t801;
+        let t811 = t663 - t803;
+        let t812 = t664 + t805;
+        let t813 = -0.204435 * t810;
+        let t814 = neg_mul_add(-0.0099, t809, t813);
+        let t815 = t811 + t814;
+        let t816 = mul_add(-0.0099, t808, t812);
+        let t817 = mul_add(0.204435, t808, t807);
+        let t818 = t532 * t544;
+        let t819 = mul_add(t539, t543, t818);
+        let t820 = t539 * t542;
+        let t821 = neg_mul_add(t531, t544, t820);
+        let t822 = t531 * t543;
+        let t823 = mul_add(t532, t542, t822);
+        let t824 = t532 * t547;
+        let t825 = mul_add(t539, t546, t824);
+        let t826 = t539 * t545;
+        let t827 = neg_mul_add(t531, t547, t826);
+        let t828 = t531 * t546;
+        let t829 = mul_add(t532, t545, t828);
+        let t830 = t685 - t819;
+        let t831 = t686 + t821;
+        let t832 = t687 + t823;
+        let t833 = t688 - t825;
+        let t834 = t689 + t827;
+        let t835 = t690 + t829;
+        let t836 = 0.0547803 * t832;
+        let t837 = neg_mul_add(-0.00581618, t831, t836);
+        let t838 = t833 + t837;
+        let t839 = mul_add(-0.00581618, t830, t834);
+        let t840 = mul_add(-0.0547803, t830, t835);
+        let t841 = t562 * t577;
+        let t842 = neg_mul_add(t572, t576, t841);
+        let t843 = t572 * t575;
+        let t844 = neg_mul_add(t561, t577, t843);
+        let t845 = t561 * t576;
+        let t846 = neg_mul_add(t562, t575, t845);
+        let t847 = t562 * t580;
+        let t848 = neg_mul_add(t572, t579, t847);
+        let t849 = t572 * t578;
+        let t850 = neg_mul_add(t561, t580, t849);
+        let t851 = t561 * t579;
+        let t852 = neg_mul_add(t562, t578, t851);
+        let t853 = t721 + t842;
+        let t854 = t722 + t844;
+        let t855 = t723 + t846;
+        let t856 = t724 + t848;
+        let t857 = t725 + t850;
+        let t858 = t726 + t852;
+        let t859 = 0.001335706 * t855;
+        let t860 = neg_mul_add(-0.02509148, t854, t859);
+        let t861 = t856 + t860;
+        let t862 = mul_add(-0.02509148, t853, t857);
+        let t863 = mul_add(-0.001335706, t853, t858);
+        let t864 = t591 * t606;
+        let t865 = neg_mul_add(t601, t605, t864);
+        let t866 = t601 * t604;
+        let t867 = neg_mul_add(t590, t606, t866);
+        let t868 = t590 * t605;
+        let t869 = neg_mul_add(t591, t604, t868);
+        let t870 = t591 * t609;
+        let t871 = neg_mul_add(t601, t608, t870);
+        let t872 = t601 * t607;
+        let t873 = neg_mul_add(t590, t609, t872);
+        let t874 = t590 * t608;
+        let t875 = neg_mul_add(t591, t607, t874);
+        let t876 = t753 + t865;
+        let t877 = t754 + t867;
+        let t878 = t755 + t869;
+        let t879 = t756 + t871;
+        let t880 = t757 + t873;
+        let t881 = t758 + t875;
+        let t882 = 0.02302077 * t878;
+        let t883 = neg_mul_add(-0.001322456, t877, t882);
+        let t884 = t879 + t883;
+        let t885 = mul_add(-0.001322456, t876, t880);
+        let t886 = mul_add(-0.02302077, t876, t881);
+        let t887 = t620 * t635;
+        let t888 = neg_mul_add(t630, t634, t887);
+        let t889 = t630 * t633;
+        let t890 = neg_mul_add(t619, t635, t889);
+        let t891 = t619 * t634;
+        let t892 = neg_mul_add(t620, t633, t891);
+        let t893 = t620 * t642;
+        let t894 = neg_mul_add(t630, t640, t893);
+        let t895 = t630 * t638;
+        let t896 = neg_mul_add(t619, t642, t895);
+        let t897 = t619 * t640;
+        let t898 = neg_mul_add(t620, t638, t897);
+        let t899 = t785 + t888;
+        let t900 = t786 + t890;
+        let t901 = t787 + t892;
+        let t902 = t790 + t894;
+        let t903 = t792 + t896;
+        let t904 = t794 + t898;
+        let t905 = 1.03 * t899;
+        let t906 = 1.03 * t900;
+        let t907 = -0.0650091 * t899;
+        let t908 = neg_mul_add(-0.0001, t901, t907);
+        let t909 = mul_add(0.0650091, t900, t902);
+        let t910 = t903 + t908;
+        let t911 = mul_add(-0.0001, t900, t904);
+        // backward pass, order 0: subtree forces and joint torques
+        let t912 = t11 * t905;
+        let t913 = t10 * t906;
+        let t914 = t10 * t905;
+        let t915 = t912 - t913;
+        let t916 = mul_add(t11, t906, t914);
+        let t917 = t913 - t912;
+        let t918 = mul_add(2.130278e-13, t901, t917);
+        let t919 = -2.0682311e-13 * t915;
+        let t920 = mul_add(-4.8965888e-12, t916, t919);
+        let t921 = mul_add(-1.03, t901, t920);
+        let t922 = mul_sub(5.0434865e-12, t901, t916);
+        let t923 = t11 * t909;
+        let t924 = t10 * t910;
+        let t925 = t10 * t909;
+        let t926 = t923 - t924;
+        let t927 = mul_add(t11, t910, t925);
+        let t928 = t924 - t923;
+        let t929 = mul_add(2.0682311e-13, t911, t928);
+        let t930 = -2.0682311e-13 * t926;
+        let t931 = mul_add(-4.8965888e-12, t927, t930);
+        let t932 = t931 - t911;
+        let t933 = mul_sub(4.8965888e-12, t911, t927);
+        let t934 = mul_add(0.463, t876, t918);
+        let t935 = mul_add(0.463, t877, t921);
+        let t936 = mul_add(0.463, t878, t922);
+        let t937 = mul_add(0.10375, t922, t884);
+        let t938 = t929 + t937;
+        let t939 = t885 + t932;
+        let t940 = mul_add(-0.10375, t918, t886);
+        let t941 = t933 + t940;
+        let t942 = t9 * t934;
+        let t943 = t8 * t935;
+        let t944 = t8 * t934;
+        let t945 = t942 - t943;
+        let t946 = mul_add(t9, t935, t944);
+        let t947 = t943 - t942;
+        let t948 = mul_add(-2.0682311e-13, t936, t947);
+        let t949 = -2.0682311e-13 * t945;
+        let t950 = mul_add(-4.8965888e-12, t946, t949);
+        let t951 = t936 + t950;
+        let t952 = mul_add(4.8965888e-12, t936, t946);
+        let t953 = t9 * t938;
+        let t954 = t8 * t939;
+        let t955 = t8 * t938;
+        let t956 = t953 - t954;
+        let t957 = mul_add(t9, t939, t955);
+        let t958 = t954 - t953;
+        let t959 = mul_add(-2.0682311e-13, t941, t958);
+        let t960 = -2.0682311e-13 * t956;
+        let t961 = mul_add(-4.8965888e-12, t957, t960);
+        let t962 = t941 + t961;
+        let t963 = mul_add(4.8965888e-12, t941, t957);
+        let t964 = mul_add(0.463, t853, t948);
+        let t965 = mul_add(0.463, t854, t951);
+        let t966 = mul_add(0.463, t855, t952);
+        let t967 = mul_add(0.10375, t951, t861);
+        let t968 = t959 + t967;
+        let t969 = mul_add(-0.10375, t948, t862);
+        let t970 = t962 + t969;
+        let t971 = t863 + t963;
+        let t972 = t7 * t964;
+        let t973 = t6 * t965;
+        let t974 = t6 * t964;
+        let t975 = t972 - t973;
+        let t976 = mul_add(t7, t965, t974);
+        let t977 = t973 - t972;
+        let t978 = mul_add(2.0682311e-13, t966, t977);
+        let t979 = -2.0682311e-13 * t975;
+        let t980 = mul_add(-4.8965888e-12, t976, t979);
+        let t981 = t980 - t966;
+        let t982 = mul_sub(4.8965888e-12, t966, t976);
+        let t983 = t7 * t968;
+        let t984 = t6 * t970;
+        let t985 = t6 * t968;
+        let t986 = t983 - t984;
+        let t987 = mul_add(t7, t970, t985);
+        let t988 = t984 - t983;
+        let t989 = mul_add(2.0682311e-13, t971, t988);
+        let t990 = -2.0682311e-13 * t986;
+        let t991 = mul_add(-4.8965888e-12, t987, t990);
+        let t992 = t991 - t971;
+        let t993 = mul_sub(4.8965888e-12, t971, t987);
+        let t994 = 0.2073 * t982;
+        let t995 = neg_mul_add(-0.0114, t981, t994);
+        let t996 = mul_add(0.6763, t830, t978);
+        let t997 = mul_add(0.6763, t831, t981);
+        let t998 = mul_add(0.6763, t832, t982);
+        let t999 = t838 + t995;
+        let t1000 = t989 + t999;
+        let t1001 = mul_add(-0.0114, t978, t839);
+        let t1002 = t992 + t1001;
+        let t1003 = mul_add(-0.2073, t978, t840);
+        let t1004 = t993 + t1003;
+        let t1005 = t5 * t996;
+        let t1006 = t4 * t997;
+        let t1007 = t4 * t996;
+        let t1008 = t1005 - t1006;
+        let t1009 = mul_add(t5, t997, t1007);
+        let t1010 = t1006 - t1005;
+        let t1011 = mul_add(-2.0682311e-13, t998, t1010);
+        let t1012 = mul_sub(2.0682311e-13, t1008, t998);
+        let t1013 = t5 * t1000;
+        let t1014 = t4 * t1002;
+        let t1015 = t4 * t1000;
+        let t1016 = t1013 - t1014;
+        let t1017 = mul_add(t5, t1002, t1015);
+        let t1018 = t1014 - t1013;
+        let t1019 = mul_add(-2.0682311e-13, t1004, t1018);
+        let t1020 = mul_sub(2.0682311e-13, t1016, t1004);
+        let t1021 = mul_add(0.99, t808, t1011);
+        let t1022 = mul_add(0.99, t809, t1009);
+        let t1023 = mul_add(0.99, t810, t1012);
+        let t1024 = mul_add(-0.41, t1012, t815);
+        let t1025 = t1019 + t1024;
+        let t1026 = t816 + t1017;
+        let t1027 = mul_add(0.41, t1011, t817);
+        let t1028 = t1020 + t1027;
+        let t1029 = t2 * t1022;
+        let t1030 = neg_mul_add(t3, t1021, t1029);
+        let t1031 = mul_add(2.0682311e-13, t1023, t1030);
+        let t1032 = t2 * t1025;
+        let t1033 = mul_add(t3, t1026, t1032);
+        let t1034 = mul_sub(4.8965888e-12, t1028, t1033);
+        let t1035 = mul_add(-0.0016, t1031, t795);
+        let t1036 = t1034 + t1035;
+        (
+            t905,
+            t906,
+            t909,
+            t910,
+            t911,
+            t934,
+            t935,
+            t938,
+            t939,
+            t941,
+            t964,
+            t965,
+            t968,
+            t970,
+            t971,
+            t996,
+            t997,
+            t1000,
+            t1002,
+            t1004,
+            t1021,
+            t1022,
+            t1025,
+            t1026,
+            t1028,
+            t1036,
+        )
+    };
+    let (
+        t1045,
+        t1054,
+        t1063,
+        t1072,
+        t1081,
+        t1090,
+        t1091,
+        t1092,
+        t1093,
+        t1094,
+        t1095,
+        t1096,
+        t1098,
+        t1099,
+        t1103,
+        t1104,
+        t1105,
+        t1106,
+        t1107,
+        t1110,
+        t1111,
+        t1112,
+        t1113,
+        t1114,
+        t1115,
+        t1116,
+        t1117,
+        t1118,
+        t1119,
+        t1120,
+        t1136,
+        t1137,
+        t1138,
+        t1139,
+        t1141,
+        t1142,
+        t1143,
+        t1146,
+        t1147,
+        t1148,
+        t1149,
+        t1150,
+        t1151,
+        t1152,
+        t1153,
+        t1154,
+        t1155,
+        t1156,
+        t1157,
+        t1182,
+        t1183,
+        t1184,
+        t1185,
+        t1187,
+        t1188,
+        t1189,
+        t1192,
+        t1193,
+        t1194,
+        t1195,
+        t1196,
+        t1197,
+        t1198,
+        t1199,
+        t1200,
+        t1201,
+        t1202,
+        t1203,
+        t1224,
+        t1225,
+        t1226,
+        t1227,
+        t1229,
+        t1230,
+        t1231,
+        t1234,
+        t1235,
+        t1236,
+        t1237,
+        t1238,
+        t1239,
+        t1240,
+        t1241,
+        t1242,
+        t1243,
+        t1244,
+        t1245,
+        t1266,
+        t1267,
+        t1268,
+        t1269,
+        t1271,
+        t1272,
+        t1273,
+        t1276,
+        t1277,
+        t1278,
+        t1279,
+        t1280,
+        t1281,
+        t1284,
+        t1286,
+        t1288,
+        t1289,
+        t1290,
+        t1291,
+    ) = {
+        // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
+        let t1037 = r2_0 * t322;
+        let t1038 = r2_2 * t333;
+        let t1039 = r2_4 * t425;
+        let t1040 = mul_add(r2_1, t323, t1037);
+        let t1041 = mul_add(r2_3, t366, t1038);
+        let t1042 = mul_add(r2_5, t508, t1039);
+        let t1043 = t1040 + t1041;
+        let t1044 = t1042 + t1043;
+        let t1045 = t1036 + t1044;
+        let t1046 = r2_0 * t323;
+        let t1047 = r2_2 * t326;
+        let t1048 = r2_4 * t418;
+        let t1049 = mul_add(r2_1, t292, t1046);
+        let t1050 = mul_add(r2_3, t359, t1047);
+        let t1051 = mul_add(r2_5, t501, t1048);
+        let t1052 = t1049 + t1050;
+        let t1053 = t1051 + t1052;
+        let t1054 = t1028 + t1053;
+        let t1055 = r2_0 * t333;
+        let t1056 = r2_2 * t237;
+        let t1057 = r2_4 * t399;
+        let t1058 = mul_add(r2_1, t326, t1055);
+        let t1059 = mul_add(r2_3, t341, t1056);
+        let t1060 = mul_add(r2_5, t482, t1057);
+        let t1061 = t1058 + t1059;
+        let t1062 = t1060 + t1061;
+        let t1063 = t1004 + t1062;
+        let t1064 = r2_0 * t366;
+        let t1065 = r2_2 * t341;
+        let t1066 = r2_4 * t121;
+        let t1067 = mul_add(r2_1, t359, t1064);
+        let t1068 = mul_add(r2_3, t142, t1065);
+        let t1069 = mul_add(r2_5, t452, t1066);
+        let t1070 = t1067 + t1068;
+        let t1071 = t1069 + t1070;
+        let t1072 = t971 + t1071;
+        let t1073 = r2_0 * t425;
+        let t1074 = r2_2 * t399;
+        let t1075 = r2_4 * t71;
+        let t1076 = mul_add(r2_1, t418, t1073);
+        let t1077 = mul_add(r2_3, t121, t1074);
+        let t1078 = mul_add(r2_5, t430, t1075);
+        let t1079 = t1076 + t1077;
+        let t1080 = t1078 + t1079;
+        let t1081 = t941 + t1080;
+        let t1082 = r2_0 * t508;
+        let t1083 = r2_2 * t482;
+        let t1084 = r2_4 * t430;
+        let t1085 = mul_add(r2_1, t501, t1082);
+        let t1086 = mul_add(r2_3, t452, t1083);
+        let t1087 = mul_add(0.00077764434, r2_5, t1084);
+        let t1088 = t1085 + t1086;
+        let t1089 = t1087 + t1088;
+        let t1090 = t911 + t1089;
+        let t1091 = 0.5 * r2_0;
+        let t1092 = 0.5 * r2_1;
+        let t1093 = 0.5 * r2_2;
+        let t1094 = 0.5 * r2_3;
+        let t1095 = 0.5 * r2_4;
+        let t1096 = 0.5 * r2_5;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t1097 = 0.0016 * r2_0;
+        let t1098 = r2_0 * t2;
+        let t1099 = r2_0 * t3;
+        let t1100 = -3.3091698e-16 * r2_0;
+        let t1101 = t3 * t1097;
+        let t1102 = t2 * t1097;
+        let t1103 = t653 + t1101;
+        let t1104 = t654 - t1102;
+        let t1105 = mul_add(4.8965888e-12, r2_0, r2_1);
+        let t1106 = t655 + t1098;
+        let t1107 = t656 - t1099;
+        let t1108 = 0.01 * t1099;
+        let t1109 = neg_mul_add(-0.2065, t1105, t1108);
+        let t1110 = t1101 + t1109;
+        let t1111 = mul_sub(-0.01, t1098, t1102);
+        let t1112 = mul_add(0.2065, t1098, t1100);
+        let t1113 = t660 + t1110;
+        let t1114 = t661 + t1111;
+        let t1115 = t662 + t1112;
+        let t1116 = -0.010502208 * t1098;
+        let t1117 = -0.000792 * t1099;
+        let t1118 = 0.010502208 * t1105;
+        let t1119 = t663 + t1116;
+        let t1120 = t664 + t1117;
+        let t1121 = mul_add(0.41, t1105, t1101);
+        let t1122 = mul_add(0.41, t1098, t1100);
+        let t1123 = mul_add(2.0682311e-13, t1105, t1098);
+        let t1124 = mul_sub(2.0682311e-13, t1098, t1105);
+        let t1125 = t5 * t1123;
+        let t1126 = t4 * t1099;
+        let t1127 = t4 * t1123;
+        let t1128 = t1125 - t1126;
+        let t1129 = mul_add(t5, t1099, t1127);
+        let t1130 = mul_sub(2.0682311e-13, t1122, t1121);
+        let t1131 = mul_sub(-2.0682311e-13, t1121, t1122);
+        let t1132 = t5 * t1130;
+        let t1133 = t4 * t1130;
+        let t1134 = neg_mul_add(t4, t1102, t1132);
+        let t1135 = mul_add(t5, t1102, t1133);
+        let t1136 = t668 + t1128;
+        let t1137 = t669 - t1129;
+        let t1138 = t675 + t1134;
+        let t1139 = t676 - t1135;
+        let t1140 = r2_2 + t1124;
+        let t1141 = t679 + t1128;
+        let t1142 = t680 - t1129;
+        let t1143 = mul_add(2.0682311e-13, t655, t1140);
+        let t1144 = 0.0086 * t1129;
+        let t1145 = neg_mul_add(0.081, t1140, t1144);
+        let t1146 = t1134 + t1145;
+        let t1147 = mul_sub(0.0086, t1128, t1135);
+        let t1148 = mul_add(0.081, t1128, t1131);
+        let t1149 = t685 + t1146;
+        let t1150 = t686 + t1147;
+        let t1151 = t687 + t1148;
+        let t1152 = 0.0014202243 * t1128;
+        let t1153 = -0.000304335 * t1129;
+        let t1154 = 0.0014202243 * t1140;
+        let t1155 = t688 + t1152;
+        let t1156 = t689 + t1153;
+        let t1157 = t690 + t1154;
+        let t1158 = 0.0114 * t1129;
+        let t1159 = neg_mul_add(0.2073, t1140, t1158);
+        let t1160 = 0.0114 * t1128;
+        let t1161 = t1134 + t1159;
+        let t1162 = t1160 - t1135;
+        let t1163 = mul_add(0.2073, t1128, t1131);
+        let t1164 = t1126 - t1125;
+        let t1165 = mul_add(2.0682311e-13, t1129, t1164);
+        let t1166 = mul_sub(4.8965888e-12, t1129, t1140);
+        let t1167 = mul_add(2.0682311e-13, t1128, t1129);
+        let t1168 = mul_add(4.8965888e-12, t1140, t1167);
+        let t1169 = t7 * t1165;
+        let t1170 = t7 * t1166;
+        let t1171 = mul_add(t6, t1166, t1169);
+        let t1172 = neg_mul_add(t6, t1165, t1170);
+        let t1173 = mul_sub(-2.0682311e-13, t1162, t1161);
+        let t1174 = mul_sub(-4.8965888e-12, t1162, t1163);
+        let t1175 = t1135 - t1160;
+        let t1176 = mul_add(2.0682311e-13, t1161, t1175);
+        let t1177 = mul_add(4.8965888e-12, t1163, t1176);
+        let t1178 = t7 * t1173;
+        let t1179 = t7 * t1174;
+        let t1180 = mul_add(t6, t1174, t1178);
+        let t1181 = neg_mul_add(t6, t1173, t1179);
+        let t1182 = t705 + t1171;
+        let t1183 = t706 + t1172;
+        let t1184 = t713 + t1180;
+        let t1185 = t714 + t1181;
+        let t1186 = r2_3 + t1168;
+        let t1187 = t715 + t1171;
+        let t1188 = t716 + t1172;
+        let t1189 = t702 + t1186;
+        let t1190 = -0.054193262 * t1172;
+        let t1191 = neg_mul_add(0.0028848941, t1186, t1190);
+        let t1192 = t1180 + t1191;
+        let t1193 = mul_add(0.054193262, t1171, t1181);
+        let t1194 = mul_add(0.0028848941, t1171, t1177);
+        let t1195 = t721 + t1192;
+        let t1196 = t722 + t1193;
+        let t1197 = t723 + t1194;
+        let t1198 = 0.0004321316 * t1171;
+        let t1199 = 0.0004321316 * t1172;
+        let t1200 = 9.26e-5 * t1186;
+        let t1201 = t724 + t1198;
+        let t1202 = t725 + t1199;
+        let t1203 = t726 + t1200;
+        let t1204 = mul_add(-0.10375, t1172, t1180);
+        let t1205 = mul_add(0.10375, t1171, t1181);
+        let t1206 = mul_sub(-2.0682311e-13, t1172, t1171);
+        let t1207 = mul_add(-4.8965888e-12, t1172, t1186);
+        let t1208 = mul_add(-2.0682311e-13, t1171, t1172);
+        let t1209 = mul_add(4.8965888e-12, t1186, t1208);
+        let t1210 = t9 * t1206;
+        let t1211 = t8 * t1206;
+        let t1212 = t9 * t1207;
+        let t1213 = mul_add(t8, t1207, t1210);
+        let t1214 = t1212 - t1211;
+        let t1215 = mul_sub(-2.0682311e-13, t1205, t1204);
+        let t1216 = mul_add(-4.8965888e-12, t1205, t1177);
+        let t1217 = mul_add(-2.0682311e-13, t1204, t1205);
+        let t1218 = mul_add(4.8965888e-12, t1177, t1217);
+        let t1219 = t9 * t1215;
+        let t1220 = t8 * t1215;
+        let t1221 = t9 * t1216;
+        let t1222 = mul_add(t8, t1216, t1219);
+        let t1223 = t1221 - t1220;
+        let t1224 = t735 + t1213;
+        let t1225 = t736 + t1214;
+        let t1226 = t743 + t1222;
+        let t1227 = t744 + t1223;
+        let t1228 = r2_4 + t1209;
+        let t1229 = t746 + t1213;
+        let t1230 = t747 + t1214;
+        let t1231 = t732 + t1228;
+        let t1232 = -0.0028562765 * t1214;
+        let t1233 = neg_mul_add(0.049720887, t1228, t1232);
+        let t1234 = t1222 + t1233;
+        let t1235 = mul_add(0.0028562765, t1213, t1223);
+        let t1236 = mul_add(0.049720887, t1213, t1218);
+        let t1237 = t753 + t1234;
+        let t1238 = t754 + t1235;
+        let t1239 = t755 + t1236;
+        let t1240 = 0.0004321316 * t1213;
+        let t1241 = 9.26e-5 * t1214;
+        let t1242 = 0.0004321316 * t1228;
+        let t1243 = t756 + t1240;
+        let t1244 = t757 + t1241;
+        let t1245 = t758 + t1242;
+        let t1246 = mul_add(-0.10375, t1228, t1222);
+        let t1247 = mul_add(0.10375, t1213, t1218);
+        let t1248 = mul_sub(-2.0682311e-13, t1214, t1213);
+        let t1249 = mul_sub(-4.8965888e-12, t1214, t1228);
+        let t1250 = t1211 - t1212;
+        let t1251 = mul_add(2.0682311e-13, t1213, t1250);
+        let t1252 = mul_add(4.8965888e-12, t1228, t1251);
+        let t1253 = t11 * t1248;
+        let t1254 = t11 * t1249;
+        let t1255 = mul_add(t10, t1249, t1253);
+        let t1256 = neg_mul_add(t10, t1248, t1254);
+        let t1257 = mul_sub(-2.0682311e-13, t1223, t1246);
+        let t1258 = mul_sub(-4.8965888e-12, t1223, t1247);
+        let t1259 = t1220 - t1221;
+        let t1260 = mul_add(2.0682311e-13, t1246, t1259);
+        let t1261 = mul_add(4.8965888e-12, t1247, t1260);
+        let t1262 = t11 * t1257;
+        let t1263 = t11 * t1258;
+        let t1264 = mul_add(t10, t1258, t1262);
+        let t1265 = neg_mul_add(t10, t1257, t1263);
+        let t1266 = t768 + t1255;
+        let t1267 = t769 + t1256;
+        let t1268 = t777 + t1264;
+        let t1269 = t778 + t1265;
+        let t1270 = r2_5 + t1252;
+        let t1271 = t779 + t1255;
+        let t1272 = t780 + t1256;
+        let t1273 = t765 + t1270;
+        let t1274 = -9.708738e-5 * t1270;
+        let t1275 = neg_mul_add(-0.063115634, t1255, t1274);
+        let t1276 = mul_add(-0.063115634, t1256, t1264);
+        let t1277 = t1265 + t1275;
+        let t1278 = mul_add(9.708738e-5, t1256, t1261);
+        let t1279 = t785 + t1276;
+        let t1280 = t786 + t1277;
+        let t1281 = t787 + t1278;
+        let t1282 = 0.0007916007 * t1255;
+        let t1283 = mul_add(6.9797336e-16, t1256, t1282);
+        let t1284 = mul_add(-7.711194e-6, t1270, t1283);
+        let t1285 = 6.9797336e-16 * t1255;
+        let t1286 = mul_add(0.0006020466, t1256, t1285);
+        let t1287 = -7.711194e-6 * t1255;
+        let t1288 = mul_add(0.0007776347, t1270, t1287);
+        let t1289 = t790 + t1284;
+        let t1290 = t792 + t1286;
+        let t1291 = t794 + t1288;
+        (
+            t1045,
+            t1054,
+            t1063,
+            t1072,
+            t1081,
+            t1090,
+            t1091,
+            t1092,
+            t1093,
+            t1094,
+            t1095,
+            t1096,
+            t1098,
+            t1099,
+            t1103,
+            t1104,
+            t1105,
+            t1106,
+            t1107,
+            t1110,
+            t1111,
+            t1112,
+            t1113,
+            t1114,
+            t1115,
+            t1116,
+            t1117,
+            t1118,
+            t1119,
+            t1120,
+            t1136,
+            t1137,
+            t1138,
+            t1139,
+            t1141,
+            t1142,
+            t1143,
+            t1146,
+            t1147,
+            t1148,
+            t1149,
+            t1150,
+            t1151,
+            t1152,
+            t1153,
+            t1154,
+            t1155,
+            t1156,
+            t1157,
+            t1182,
+            t1183,
+            t1184,
+            t1185,
+            t1187,
+            t1188,
+            t1189,
+            t1192,
+            t1193,
+            t1194,
+            t1195,
+            t1196,
+            t1197,
+            t1198,
+            t1199,
+            t1200,
+            t1201,
+            t1202,
+            t1203,
+            t1224,
+            t1225,
+            t1226,
+            t1227,
+            t1229,
+            t1230,
+            t1231,
+            t1234,
+            t1235,
+            t1236,
+            t1237,
+            t1238,
+            t1239,
+            t1240,
+            t1241,
+            t1242,
+            t1243,
+            t1244,
+            t1245,
+            t1266,
+            t1267,
+            t1268,
+            t1269,
+            t1271,
+            t1272,
+            t1273,
+            t1276,
+            t1277,
+            t1278,
+            t1279,
+            t1280,
+            t1281,
+            t1284,
+            t1286,
+            t1288,
+            t1289,
+            t1290,
+            t1291,
+        )
+    };
+    let (
+        t1299,
+        t1300,
+        t1301,
+        t1302,
+        t1338,
+        t1339,
+        t1340,
+        t1341,
+        t1377,
+        t1378,
+        t1379,
+        t1380,
+        t1419,
+        t1420,
+        t1421,
+        t1422,
+        t1445,
+        t1446,
+        t1447,
+        t1448,
+    ) = {
+        // forces, order 0: contribution of q[2] (backward pass)
+        let t1292 = 1.03 * t1276;
+        let t1293 = 1.03 * t1277;
+        let t1294 = -0.0650091 * t1276;
+        let t1295 = neg_mul_add(-0.0001, t1278, t1294);
+        let t1296 = mul_add(0.0650091, t1277, t1284);
+        let t1297 = t1286 + t1295;
+        let t1298 = mul_add(-0.0001, t1277, t1288);
+        let t1299 = t905 + t1292;
+        let t1300 = t906 + t1293;
+        let t1301 = t909 + t1296;
+        let t1302 = t910 + t1297;
+        let t1303 = 0.02302077 * t1236;
+        let t1304 = neg_mul_add(-0.001322456, t1235, t1303);
+        let t1305 = t1240 + t1304;
+        let t1306 = mul_add(-0.001322456, t1234, t1241);
+        let t1307 = mul_add(-0.02302077, t1234, t1242);
+        let t1308 = t11 * t1292;
+        let t1309 = t10 * t1293;
+        let t1310 = t10 * t1292;
+        let t1311 = t1308 - t1309;
+        let t1312 = mul_add(t11, t1293, t1310);
+        let t1313 = t1309 - t1308;
+        let t1314 = mul_add(2.130278e-13, t1278, t1313);
+        let t1315 = -2.0682311e-13 * t1311;
+        let t1316 = mul_add(-4.8965888e-12, t1312, t1315);
+        let t1317 = mul_add(-1.03, t1278, t1316);
+        let t1318 = mul_sub(5.0434865e-12, t1278, t1312);
+        let t1319 = t11 * t1296;
+        let t1320 = t10 * t1297;
+        let t1321 = t10 * t1296;
+        let t1322 = t1319 - t1320;
+        let t1323 = mul_add(t11, t1297, t1321);
+        let t1324 = t1320 - t1319;
+        let t1325 = mul_add(2.0682311e-13, t1298, t1324);
+        let t1326 = -2.0682311e-13 * t1322;
+        let t1327 = mul_add(-4.8965888e-12, t1323, t1326);
+        let t1328 = t1327 - t1298;
+        let t1329 = mul_sub(4.8965888e-12, t1298, t1323);
+        let t1330 = mul_add(0.463, t1234, t1314);
+        let t1331 = mul_add(0.463, t1235, t1317);
+        let t1332 = mul_add(0.463, t1236, t1318);
+        let t1333 = t1305 + t1325;
+        let t1334 = t1306 + t1328;
+        let t1335 = t1307 + t1329;
+        let t1336 = mul_add(0.10375, t1318, t1333);
+        let t1337 = mul_add(-0.10375, t1314, t1335);
+        let t1338 = t934 + t1330;
+        let t1339 = t935 + t1331;
+        let t1340 = t938 + t1336;
+        let t1341 = t939 + t1334;
+        let t1342 = 0.001335706 * t1194;
+        let t1343 = neg_mul_add(-0.02509148, t1193, t1342);
+        let t1344 = t1198 + t1343;
+        let t1345 = mul_add(-0.02509148, t1192, t1199);
+        let t1346 = mul_add(-0.001335706, t1192, t1200);
+        let t1347 = t9 * t1330;
+        let t1348 = t8 * t1331;
+        let t1349 = t8 * t1330;
+        let t1350 = t1347 - t1348;
+        let t1351 = mul_add(t9, t1331, t1349);
+        let t1352 = t1348 - t1347;
+        let t1353 = mul_add(-2.0682311e-13, t1332, t1352);
+        let t1354 = -2.0682311e-13 * t1350;
+        let t1355 = mul_add(-4.8965888e-12, t1351, t1354);
+        let t1356 = t1332 + t1355;
+        let t1357 = mul_add(4.8965888e-12, t1332, t1351);
+        let t1358 = t9 * t1336;
+        let t1359 = t8 * t1334;
+        let t1360 = t8 * t1336;
+        let t1361 = t1358 - t1359;
+        let t1362 = mul_add(t9, t1334, t1360);
+        let t1363 = t1359 - t1358;
+        let t1364 = mul_add(-2.0682311e-13, t1337, t1363);
+        let t1365 = -2.0682311e-13 * t1361;
+        let t1366 = mul_add(-4.8965888e-12, t1362, t1365);
+        let t1367 = t1337 + t1366;
+        let t1368 = mul_add(4.8965888e-12, t1337, t1362);
+        let t1369 = mul_add(0.463, t1192, t1353);
+        let t1370 = mul_add(0.463, t1193, t1356);
+        let t1371 = mul_add(0.463, t1194, t1357);
+        let t1372 = t1344 + t1364;
+        let t1373 = t1345 + t1367;
+        let t1374 = t1346 + t1368;
+        let t1375 = mul_add(0.10375, t1356, t1372);
+        let t1376 = mul_add(-0.10375, t1353, t1373);
+        let t1377 = t964 + t1369;
+        let t1378 = t965 + t1370;
+        let t1379 = t968 + t1375;
+        let t1380 = t970 + t1376;
+        let t1381 = 0.0547803 * t1148;
+        let t1382 = neg_mul_add(-0.00581618, t1147, t1381);
+        let t1383 = t1152 + t1382;
+        let t1384 = mul_add(-0.00581618, t1146, t1153);
+        let t1385 = mul_add(-0.0547803, t1146, t1154);
+        let t1386 = t7 * t1369;
+        let t1387 = t6 * t1370;
+        let t1388 = t6 * t1369;
+        let t1389 = t1386 - t1387;
+        let t1390 = mul_add(t7, t1370, t1388);
+        let t1391 = t1387 - t1386;
+        let t1392 = mul_add(2.0682311e-13, t1371, t1391);
+        let t1393 = -2.0682311e-13 * t1389;
+        let t1394 = mul_add(-4.8965888e-12, t1390, t1393);
+        let t1395 = t1394 - t1371;
+        let t1396 = mul_sub(4.8965888e-12, t1371, t1390);
+        let t1397 = t7 * t1375;
+        let t1398 = t6 * t1376;
+        let t1399 = t6 * t1375;
+        let t1400 = t1397 - t1398;
+        let t1401 = mul_add(t7, t1376, t1399);
+        let t1402 = t1398 - t1397;
+        let t1403 = mul_add(2.0682311e-13, t1374, t1402);
+        let t1404 = -2.0682311e-13 * t1400;
+        let t1405 = mul_add(-4.8965888e-12, t1401, t1404);
+        let t1406 = t1405 - t1374;
+        let t1407 = mul_sub(4.8965888e-12, t1374, t1401);
+        let t1408 = 0.2073 * t1396;
+        let t1409 = neg_mul_add(-0.0114, t1395, t1408);
+        let t1410 = mul_add(0.6763, t1146, t1392);
+        let t1411 = mul_add(0.6763, t1147, t1395);
+        let t1412 = mul_add(0.6763, t1148, t1396);
+        let t1413 = t1383 + t1403;
+        let t1414 = t1384 + t1406;
+        let t1415 = t1385 + t1407;
+        let t1416 = t1409 + t1413;
+        let t1417 = mul_add(-0.0114, t1392, t1414);
+        let t1418 = mul_add(-0.2073, t1392, t1415);
+        let t1419 = t996 + t1410;
+        let t1420 = t997 + t1411;
+        let t1421 = t1000 + t1416;
+        let t1422 = t1002 + t1417;
+        let t1423 = -0.204435 * t1112;
+        let t1424 = neg_mul_add(-0.0099, t1111, t1423);
+        let t1425 = t1116 + t1424;
+        let t1426 = mul_add(-0.0099, t1110, t1117);
+        let t1427 = t5 * t1410;
+        let t1428 = t4 * t1411;
+        let t1429 = t4 * t1410;
+        let t1430 = t1427 - t1428;
+        let t1431 = mul_add(t5, t1411, t1429);
+        let t1432 = t1428 - t1427;
+        let t1433 = mul_add(-2.0682311e-13, t1412, t1432);
+        let t1434 = mul_sub(2.0682311e-13, t1430, t1412);
+        let t1435 = t4 * t1417;
+        let t1436 = t4 * t1416;
+        let t1437 = mul_add(t5, t1417, t1436);
+        let t1438 = neg_mul_add(t5, t1416, t1435);
+        let t1439 = mul_add(-2.0682311e-13, t1418, t1438);
+        let t1440 = mul_add(0.99, t1110, t1433);
+        let t1441 = mul_add(0.99, t1111, t1431);
+        let t1442 = t1425 + t1439;
+        let t1443 = t1426 + t1437;
+        let t1444 = mul_add(-0.41, t1434, t1442);
+        let t1445 = t1021 + t1440;
+        let t1446 = t1022 + t1441;
+        let t1447 = t1025 + t1444;
+        let t1448 = t1026 + t1443;
+        (
+            t1299,
+            t1300,
+            t1301,
+            t1302,
+            t1338,
+            t1339,
+            t1340,
+            t1341,
+            t1377,
+            t1378,
+            t1379,
+            t1380,
+            t1419,
+            t1420,
+            t1421,
+            t1422,
+            t1445,
+            t1446,
+            t1447,
+            t1448,
+        )
+    };
+    let (
+        t1450,
+        t1451,
+        t1452,
+        t1454,
+        t1460,
+        t1461,
+        t1466,
+        t1467,
+        t1476,
+        t1477,
+        t1478,
+        t1479,
+        t1480,
+        t1482,
+        t1486,
+        t1487,
+        t1492,
+        t1493,
+        t1499,
+        t1501,
+        t1512,
+        t1513,
+        t1514,
+        t1515,
+        t1516,
+        t1517,
+        t1519,
+        t1530,
+        t1533,
+        t1534,
+        t1541,
+        t1542,
+        t1548,
+        t1550,
+        t1561,
+        t1562,
+        t1563,
+        t1564,
+        t1565,
+        t1566,
+        t1568,
+        t1574,
+        t1577,
+        t1578,
+        t1585,
+        t1586,
+        t1592,
+        t1594,
+        t1605,
+        t1606,
+        t1607,
+        t1608,
+        t1609,
+        t1610,
+        t1612,
+        t1618,
+        t1621,
+        t1622,
+        t1629,
+        t1630,
+        t1636,
+        t1638,
+        t1649,
+        t1650,
+        t1651,
+        t1654,
+        t1656,
+        t1658,
+    ) = {
+        // body velocity jets, order 2 (q[3] taken as 0)
+        let t1449 = r1_0 * r1_0;
+        let t1450 = -0.5 * t1449;
+        let t1451 = r1_0 * t645;
+        let t1452 = r1_0 * t643;
+        let t1453 = r1_1 * r1_1;
+        let t1454 = -0.5 * t1453;
+        let t1455 = mul_sub(2.0682311e-13, t1452, t1451);
+        let t1456 = 4.8965888e-12 * t1452;
+        let t1457 = mul_add(2.0682311e-13, t1451, t1452);
+        let t1458 = t3 * t1455;
+        let t1459 = t3 * t1456;
+        let t1460 = mul_add(t2, t1456, t1458);
+        let t1461 = neg_mul_add(t2, t1455, t1459);
+        let t1462 = t510 * t1454;
+        let t1463 = t510 * t1092;
+        let t1464 = mul_add(t511, t1092, t1462);
+        let t1465 = neg_mul_add(t511, t1454, t1463);
+        let t1466 = mul_add(r1_1, t1099, t1464);
+        let t1467 = mul_add(r1_1, t1098, t1465);
+        let t1468 = t513 * t1454;
+        let t1469 = t513 * t1092;
+        let t1470 = neg_mul_add(t514, t1092, t1468);
+        let t1471 = mul_add(t514, t1454, t1469);
+        let t1472 = mul_add(r1_1, t1104, t1460);
+        let t1473 = t1470 + t1472;
+        let t1474 = neg_mul_add(r1_1, t1103, t1461);
+        let t1475 = t1474 - t1471;
+        let t1476 = mul_add(-0.01, t1467, t1473);
+        let t1477 = mul_add(-0.01, t1466, t1475);
+        let t1478 = mul_add(0.2065, t1466, t1457);
+        let t1479 = -0.010502208 * t1466;
+        let t1480 = 0.000792 * t1467;
+        let t1481 = r1_2 * r1_2;
+        let t1482 = -0.5 * t1481;
+        let t1483 = mul_add(0.41, t1466, t1457);
+        let t1484 = t5 * t1466;
+        let t1485 = t5 * t1467;
+        let t1486 = mul_add(t4, t1467, t1484);
+        let t1487 = neg_mul_add(t4, t1466, t1485);
+        let t1488 = mul_sub(2.0682311e-13, t1483, t1473);
+        let t1489 = mul_sub(-2.0682311e-13, t1473, t1483);
+        let t1490 = t5 * t1488;
+        let t1491 = t5 * t1475;
+        let t1492 = mul_add(t4, t1475, t1490);
+        let t1493 = neg_mul_add(t4, t1488, t1491);
+        let t1494 = t531 * t1482;
+        let t1495 = t531 * t1093;
+        let t1496 = neg_mul_add(t532, t1093, t1494);
+        let t1497 = mul_add(t532, t1482, t1495);
+        let t1498 = mul_add(r1_2, t1137, t1486);
+        let t1499 = t1496 + t1498;
+        let t1500 = neg_mul_add(r1_2, t1136, t1487);
+        let t1501 = t1500 - t1497;
+        let t1502 = t537 * t1482;
+        let t1503 = t537 * t1093;
+        let t1504 = neg_mul_add(t538, t1093, t1502);
+        let t1505 = mul_add(t538, t1482, t1503);
+        let t1506 = mul_add(r1_2, t1139, t1492);
+        let t1507 = t1504 + t1506;
+        let t1508 = neg_mul_add(r1_2, t1138, t1493);
+        let t1509 = t1508 - t1505;
+        let t1510 = -0.0086 * t1501;
+        let t1511 = neg_mul_add(1.6752672e-14, t1466, t1510);
+        let t1512 = t1507 + t1511;
+        let t1513 = mul_add(0.0086, t1499, t1509);
+        let t1514 = mul_add(0.081, t1499, t1489);
+        let t1515 = 0.0014202243 * t1499;
+        let t1516 = 0.000304335 * t1501;
+        let t1517 = 2.937352e-16 * t1466;
+        let t1518 = r1_3 * r1_3;
+        let t1519 = -0.5 * t1518;
+        let t1520 = -0.0114 * t1501;
+        let t1521 = neg_mul_add(4.287443e-14, t1466, t1520);
+        let t1522 = t1507 + t1521;
+        let t1523 = mul_add(0.0114, t1499, t1509);
+        let t1524 = mul_add(0.2073, t1499, t1489);
+        let t1525 = mul_sub(-2.0682311e-13, t1501, t1499);
+        let t1526 = -4.8965888e-12 * t1501;
+        let t1527 = mul_add(-2.0682311e-13, t1466, t1526);
+        let t1528 = t1497 - t1500;
+        let t1529 = mul_add(2.0682311e-13, t1499, t1528);
+        let t1530 = mul_add(1.0127277e-24, t1466, t1529);
+        let t1531 = t7 * t1525;
+        let t1532 = t7 * t1527;
+        let t1533 = mul_add(t6, t1527, t1531);
+        let t1534 = neg_mul_add(t6, t1525, t1532);
+        let t1535 = mul_sub(-2.0682311e-13, t1523, t1522);
+        let t1536 = mul_sub(-4.8965888e-12, t1523, t1524);
+        let t1537 = mul_sub(2.0682311e-13, t1522, t1523);
+        let t1538 = mul_add(4.8965888e-12, t1524, t1537);
+        let t1539 = t7 * t1535;
+        let t1540 = t7 * t1536;
+        let t1541 = mul_add(t6, t1536, t1539);
+        let t1542 = neg_mul_add(t6, t1535, t1540);
+        let t1543 = t561 * t1519;
+        let t1544 = t562 * t1519;
+        let t1545 = mul_add(t562, t1094, t1543);
+        let t1546 = neg_mul_add(t561, t1094, t1544);
+        let t1547 = mul_add(r1_3, t1183, t1533);
+        let t1548 = t1545 + t1547;
+        let t1549 = neg_mul_add(r1_3, t1182, t1534);
+        let t1550 = t1546 + t1549;
+        let t1551 = t570 * t1519;
+        let t1552 = t571 * t1519;
+        let t1553 = mul_add(t571, t1094, t1551);
+        let t1554 = neg_mul_add(t570, t1094, t1552);
+        let t1555 = mul_add(r1_3, t1185, t1541);
+        let t1556 = t1553 + t1555;
+        let t1557 = neg_mul_add(r1_3, t1184, t1542);
+        let t1558 = t1554 + t1557;
+        let t1559 = -0.054193262 * t1550;
+        let t1560 = neg_mul_add(0.0028848941, t1530, t1559);
+        let t1561 = t1556 + t1560;
+        let t1562 = mul_add(0.054193262, t1548, t1558);
+        let t1563 = mul_add(0.0028848941, t1548, t1538);
+        let t1564 = 0.0004321316 * t1548;
+        let t1565 = 0.0004321316 * t1550;
+        let t1566 = 9.26e-5 * t1530;
+        let t1567 = r1_4 * r1_4;
+        let t1568 = -0.5 * t1567;
+        let t1569 = mul_add(-0.10375, t1550, t1556);
+        let t1570 = mul_add(0.10375, t1548, t1558);
+        let t1571 = mul_sub(-2.0682311e-13, t1550, t1548);
+        let t1572 = mul_add(-4.8965888e-12, t1550, t1530);
+        let t1573 = mul_add(-2.0682311e-13, t1548, t1550);
+        let t1574 = mul_add(4.8965888e-12, t1530, t1573);
+        let t1575 = t9 * t1571;
+        let t1576 = t9 * t1572;
+        let t1577 = mul_add(t8, t1572, t1575);
+        let t1578 = neg_mul_add(t8, t1571, t1576);
+        let t1579 = mul_sub(-2.0682311e-13, t1570, t1569);
+        let t1580 = mul_add(-4.8965888e-12, t1570, t1538);
+        let t1581 = mul_add(-2.0682311e-13, t1569, t1570);
+        let t1582 = mul_add(4.8965888e-12, t1538, t1581);
+        let t1583 = t9 * t1579;
+        let t1584 = t9 * t1580;
+        let t1585 = mul_add(t8, t1580, t1583);
+        let t1586 = neg_mul_add(t8, t1579, t1584);
+        let t1587 = t590 * t1568;
+        let t1588 = t591 * t1568;
+        let t1589 = mul_add(t591, t1095, t1587);
+        let t1590 = neg_mul_add(t590, t1095, t1588);
+        let t1591 = mul_add(r1_4, t1225, t1577);
+        let t1592 = t1589 + t1591;
+        let t1593 = neg_mul_add(r1_4, t1224, t1578);
+        let t1594 = t1590 + t1593;
+        let t1595 = t599 * t1568;
+        let t1596 = t600 * t1568;
+        let t1597 = mul_add(t600, t1095, t1595);
+        let t1598 = neg_mul_add(t599, t1095, t1596);
+        let t1599 = mul_add(r1_4, t1227, t1585);
+        let t1600 = t1597 + t1599;
+        let t1601 = neg_mul_add(r1_4, t1226, t1586);
+        let t1602 = t1598 + t1601;
+        let t1603 = -0.0028562765 * t1594;
+        let t1604 = neg_mul_add(0.049720887, t1574, t1603);
+        let t1605 = t1600 + t1604;
+        let t1606 = mul_add(0.0028562765, t1592, t1602);
+        let t1607 = mul_add(0.049720887, t1592, t1582);
+        let t1608 = 0.0004321316 * t1592;
+        let t1609 = 9.26e-5 * t1594;
+        let t1610 = 0.0004321316 * t1574;
+        let t1611 = r1_5 * r1_5;
+        let t1612 = -0.5 * t1611;
+        let t1613 = mul_add(-0.10375, t1574, t1600);
+        let t1614 = mul_add(0.10375, t1592, t1582);
+        let t1615 = mul_sub(-2.0682311e-13, t1594, t1592);
+        let t1616 = mul_sub(-4.8965888e-12, t1594, t1574);
+        let t1617 = mul_sub(2.0682311e-13, t1592, t1594);
+        let t1618 = mul_add(4.8965888e-12, t1574, t1617);
+        let t1619 = t11 * t1615;
+        let t1620 = t11 * t1616;
+        let t1621 = mul_add(t10, t1616, t1619);
+        let t1622 = neg_mul_add(t10, t1615, t1620);
+        let t1623 = mul_sub(-2.0682311e-13, t1602, t1613);
+        let t1624 = mul_sub(-4.8965888e-12, t1602, t1614);
+        let t1625 = mul_sub(2.0682311e-13, t1613, t1602);
+        let t1626 = mul_add(4.8965888e-12, t1614, t1625);
+        let t1627 = t11 * t1623;
+        let t1628 = t11 * t1624;
+        let t1629 = mul_add(t10, t1624, t1627);
+        let t1630 = neg_mul_add(t10, t1623, t1628);
+        let t1631 = t619 * t1612;
+        let t1632 = t620 * t1612;
+        let t1633 = mul_add(t620, t1096, t1631);
+        let t1634 = neg_mul_add(t619, t1096, t1632);
+        let t1635 = mul_add(r1_5, t1267, t1621);
+        let t1636 = t1633 + t1635;
+        let t1637 = neg_mul_add(r1_5, t1266, t1622);
+        let t1638 = t1634 + t1637;
+        let t1639 = t628 * t1612;
+        let t1640 = t629 * t1612;
+        let t1641 = mul_add(t629, t1096, t1639);
+        let t1642 = neg_mul_add(t628, t1096, t1640);
+        let t1643 = mul_add(r1_5, t1269, t1629);
+        let t1644 = t1641 + t1643;
+        let t1645 = neg_mul_add(r1_5, t1268, t1630);
+        let t1646 = t1642 + t1645;
+        let t1647 = -9.708738e-5 * t1618;
+        let t1648 = neg_mul_add(-0.063115634, t1636, t1647);
+        let t1649 = mul_add(-0.063115634, t1638, t1644);
+        let t1650 = t1646 + t1648;
+        let t1651 = mul_add(9.708738e-5, t1638, t1626);
+        let t1652 = 0.0007916007 * t1636;
+        let t1653 = mul_add(6.9797336e-16, t1638, t1652);
+        let t1654 = mul_add(-7.711194e-6, t1618, t1653);
+        let t1655 = 6.9797336e-16 * t1636;
+        let t1656 = mul_add(0.0006020466, t1638, t1655);
+        let t1657 = -7.711194e-6 * t1636;
+        let t1658 = mul_add(0.0007776347, t1618, t1657);
+        (
+            t1450,
+            t1451,
+            t1452,
+            t1454,
+            t1460,
+            t1461,
+            t1466,
+            t1467,
+            t1476,
+            t1477,
+            t1478,
+            t1479,
+            t1480,
+            t1482,
+            t1486,
+            t1487,
+            t1492,
+            t1493,
+            t1499,
+            t1501,
+            t1512,
+            t1513,
+            t1514,
+            t1515,
+            t1516,
+            t1517,
+            t1519,
+            t1530,
+            t1533,
+            t1534,
+            t1541,
+            t1542,
+            t1548,
+            t1550,
+            t1561,
+            t1562,
+            t1563,
+            t1564,
+            t1565,
+            t1566,
+            t1568,
+            t1574,
+            t1577,
+            t1578,
+            t1585,
+            t1586,
+            t1592,
+            t1594,
+            t1605,
+            t1606,
+            t1607,
+            t1608,
+            t1609,
+            t1610,
+            t1612,
+            t1618,
+            t1621,
+            t1622,
+            t1629,
+            t1630,
+            t1636,
+            t1638,
+            t1649,
+            t1650,
+            t1651,
+            t1654,
+            t1656,
+            t1658,
+        )
+    };
+    let (
+        t1659,
+        t1685,
+        t1687,
+        t1689,
+        t1697,
+        t1698,
+        t1699,
+        t1725,
+        t1727,
+        t1729,
+        t1738,
+        t1739,
+        t1740,
+        t1766,
+        t1768,
+        t1770,
+        t1779,
+        t1780,
+        t1781,
+        t1807,
+        t1809,
+        t1811,
+        t1820,
+        t1821,
+        t1822,
+        t1852,
+        t1859,
+        t1860,
+        t1863,
+        t1864,
+        t1865,
+    ) = {
+        // body forces about the COM, order 1
+        let t1659 = 0.0014954 * t1451;
+        let t1660 = t511 * t1115;
+        let t1661 = mul_add(t515, t1114, t1660);
+        let t1662 = t515 * t1113;
+        let t1663 = mul_add(t510, t1115, t1662);
+        let t1664 = t511 * t1113;
+        let t1665 = neg_mul_add(t510, t1114, t1664);
+        let t1666 = t511 * t1118;
+        let t1667 = mul_add(t515, t1120, t1666);
+        let t1668 = t515 * t1119;
+        let t1669 = mul_add(t510, t1118, t1668);
+        let t1670 = t511 * t1119;
+        let t1671 = neg_mul_add(t510, t1120, t1670);
+        let t1672 = t520 * t1107;
+        let t1673 = neg_mul_add(t519, t1105, t1672);
+        let t1674 = t518 * t1105;
+        let t1675 = mul_add(t520, t1106, t1674);
+        let t1676 = t519 * t1106;
+        let t1677 = mul_add(t518, t1107, t1676);
+        let t1678 = t523 * t1107;
+        let t1679 = neg_mul_add(t522, t1105, t1678);
+        let t1680 = t521 * t1105;
+        let t1681 = mul_add(t523, t1106, t1680);
+        let t1682 = t522 * t1106;
+        let t1683 = mul_add(t521, t1107, t1682);
+        let t1684 = mul_sub(2.0, t1476, t1661);
+        let t1685 = t1673 + t1684;
+        let t1686 = mul_add(2.0, t1477, t1663);
+        let t1687 = t1675 + t1686;
+        let t1688 = mul_add(2.0, t1478, t1665);
+        let t1689 = t1688 - t1677;
+        let t1690 = mul_sub(-0.021004416, t1466, t1667);
+        let t1691 = t1679 + t1690;
+        let t1692 = mul_add(0.001584, t1467, t1669);
+        let t1693 = t1681 + t1692;
+        let t1694 = t1671 - t1683;
+        let t1695 = -0.204435 * t1689;
+        let t1696 = neg_mul_add(-0.0099, t1687, t1695);
+        let t1697 = t1691 + t1696;
+        let t1698 = mul_add(-0.0099, t1685, t1693);
+        let t1699 = mul_add(0.204435, t1685, t1694);
+        let t1700 = t532 * t1151;
+        let t1701 = mul_add(t539, t1150, t1700);
+        let t1702 = t539 * t1149;
+        let t1703 = neg_mul_add(t531, t1151, t1702);
+        let t1704 = t531 * t1150;
+        let t1705 = mul_add(t532, t1149, t1704);
+        let t1706 = t532 * t1157;
+        let t1707 = mul_add(t539, t1156, t1706);
+        let t1708 = t539 * t1155;
+        let t1709 = neg_mul_add(t531, t1157, t1708);
+        let t1710 = t531 * t1156;
+        let t1711 = mul_add(t532, t1155, t1710);
+        let t1712 = t544 * t1142;
+        let t1713 = neg_mul_add(t543, t1143, t1712);
+        let t1714 = t542 * t1143;
+        let t1715 = neg_mul_add(t544, t1141, t1714);
+        let t1716 = t543 * t1141;
+        let t1717 = neg_mul_add(t542, t1142, t1716);
+        let t1718 = t547 * t1142;
+        let t1719 = neg_mul_add(t546, t1143, t1718);
+        let t1720 = t545 * t1143;
+        let t1721 = neg_mul_add(t547, t1141, t1720);
+        let t1722 = t546 * t1141;
+        let t1723 = neg_mul_add(t545, t1142, t1722);
+        let t1724 = mul_sub(2.0, t1512, t1701);
+        let t1725 = t1713 + t1724;
+        let t1726 = mul_add(2.0, t1513, t1703);
+        let t1727 = t1715 + t1726;
+        let t1728 = mul_add(2.0, t1514, t1705);
+        let t1729 = t1717 + t1728;
+        let t1730 = mul_sub(0.0028404486, t1499, t1707);
+        let t1731 = t1719 + t1730;
+        let t1732 = mul_add(0.00060867, t1501, t1709);
+        let t1733 = t1721 + t1732;
+        let t1734 = mul_add(5.874704e-16, t1466, t1711);
+        let t1735 = t1723 + t1734;
+        let t1736 = 0.0547803 * t1729;
+        let t1737 = neg_mul_add(-0.00581618, t1727, t1736);
+        let t1738 = t1731 + t1737;
+        let t1739 = mul_add(-0.00581618, t1725, t1733);
+        let t1740 = mul_add(-0.0547803, t1725, t1735);
+        let t1741 = t562 * t1197;
+        let t1742 = neg_mul_add(t572, t1196, t1741);
+        let t1743 = t572 * t1195;
+        let t1744 = neg_mul_add(t561, t1197, t1743);
+        let t1745 = t561 * t1196;
+        let t1746 = neg_mul_add(t562, t1195, t1745);
+        let t1747 = t562 * t1203;
+        let t1748 = neg_mul_add(t572, t1202, t1747);
+        let t1749 = t572 * t1201;
+        let t1750 = neg_mul_add(t561, t1203, t1749);
+        let t1751 = t561 * t1202;
+        let t1752 = neg_mul_add(t562, t1201, t1751);
+        let t1753 = t577 * t1188;
+        let t1754 = neg_mul_add(t576, t1189, t1753);
+        let t1755 = t575 * t1189;
+        let t1756 = neg_mul_add(t577, t1187, t1755);
+        let t1757 = t576 * t1187;
+        let t1758 = neg_mul_add(t575, t1188, t1757);
+        let t1759 = t580 * t1188;
+        let t1760 = neg_mul_add(t579, t1189, t1759);
+        let t1761 = t578 * t1189;
+        let t1762 = neg_mul_add(t580, t1187, t1761);
+        let t1763 = t579 * t1187;
+        let t1764 = neg_mul_add(t578, t1188, t1763);
+        let t1765 = mul_add(2.0, t1561, t1742);
+        let t1766 = t1754 + t1765;
+        let t1767 = mul_add(2.0, t1562, t1744);
+        let t1768 = t1756 + t1767;
+        let t1769 = mul_add(2.0, t1563, t1746);
+        let t1770 = t1758 + t1769;
+        let t1771 = mul_add(0.0008642632, t1548, t1748);
+        let t1772 = t1760 + t1771;
+        let t1773 = mul_add(0.0008642632, t1550, t1750);
+        let t1774 = t1762 + t1773;
+        let t1775 = mul_add(0.0001852, t1530, t1752);
+        let t1776 = t1764 + t1775;
+        let t1777 = 0.001335706 * t1770;
+        let t1778 = neg_mul_add(-0.02509148, t1768, t1777);
+        let t1779 = t1772 + t1778;
+        let t1780 = mul_add(-0.02509148, t1766, t1774);
+        let t1781 = mul_add(-0.001335706, t1766, t1776);
+        let t1782 = t591 * t1239;
+        let t1783 = neg_mul_add(t601, t1238, t1782);
+        let t1784 = t601 * t1237;
+        let t1785 = neg_mul_add(t590, t1239, t1784);
+        let t1786 = t590 * t1238;
+        let t1787 = neg_mul_add(t591, t1237, t1786);
+        let t1788 = t591 * t1245;
+        let t1789 = neg_mul_add(t601, t1244, t1788);
+        let t1790 = t601 * t1243;
+        let t1791 = neg_mul_add(t590, t1245, t1790);
+        let t1792 = t590 * t1244;
+        let t1793 = neg_mul_add(t591, t1243, t1792);
+        let t1794 = t606 * t1230;
+        let t1795 = neg_mul_add(t605, t1231, t1794);
+        let t1796 = t604 * t1231;
+        let t1797 = neg_mul_add(t606, t1229, t1796);
+        let t1798 = t605 * t1229;
+        let t1799 = neg_mul_add(t604, t1230, t1798);
+        let t1800 = t609 * t1230;
+        let t1801 = neg_mul_add(t608, t1231, t1800);
+        let t1802 = t607 * t1231;
+        let t1803 = neg_mul_add(t609, t1229, t1802);
+        let t1804 = t608 * t1229;
+        let t1805 = neg_mul_add(t607, t1230, t1804);
+        let t1806 = mul_add(2.0, t1605, t1783);
+        let t1807 = t1795 + t1806;
+        let t1808 = mul_add(2.0, t1606, t1785);
+        let t1809 = t1797 + t1808;
+        let t1810 = mul_add(2.0, t1607, t1787);
+        let t1811 = t1799 + t1810;
+        let t1812 = mul_add(0.0008642632, t1592, t1789);
+        let t1813 = t1801 + t1812;
+        let t1814 = mul_add(0.0001852, t1594, t1791);
+        let t1815 = t1803 + t1814;
+        let t1816 = mul_add(0.0008642632, t1574, t1793);
+        let t1817 = t1805 + t1816;
+        let t1818 = 0.02302077 * t1811;
+        let t1819 = neg_mul_add(-0.001322456, t1809, t1818);
+        let t1820 = t1813 + t1819;
+        let t1821 = mul_add(-0.001322456, t1807, t1815);
+        let t1822 = mul_add(-0.02302077, t1807, t1817);
+        let t1823 = t620 * t1281;
+        let t1824 = neg_mul_add(t630, t1280, t1823);
+        let t1825 = t630 * t1279;
+        let t1826 = neg_mul_add(t619, t1281, t1825);
+        let t1827 = t619 * t1280;
+        let t1828 = neg_mul_add(t620, t1279, t1827);
+        let t1829 = t620 * t1291;
+        let t1830 = neg_mul_add(t630, t1290, t1829);
+        let t1831 = t630 * t1289;
+        let t1832 = neg_mul_add(t619, t1291, t1831);
+        let t1833 = t619 * t1290;
+        let t1834 = neg_mul_add(t620, t1289, t1833);
+        let t1835 = t635 * t1272;
+        let t1836 = neg_mul_add(t634, t1273, t1835);
+        let t1837 = t633 * t1273;
+        let t1838 = neg_mul_add(t635, t1271, t1837);
+        let t1839 = t634 * t1271;
+        let t1840 = neg_mul_add(t633, t1272, t1839);
+        let t1841 = t642 * t1272;
+        let t1842 = neg_mul_add(t640, t1273, t1841);
+        let t1843 = t638 * t1273;
+        let t1844 = neg_mul_add(t642, t1271, t1843);
+        let t1845 = t640 * t1271;
+        let t1846 = neg_mul_add(t638, t1272, t1845);
+        let t1847 = mul_add(2.0, t1649, t1824);
+        let t1848 = t1836 + t1847;
+        let t1849 = mul_add(2.0, t1650, t1826);
+        let t1850 = t1838 + t1849;
+        let t1851 = mul_add(2.0, t1651, t1828);
+        let t1852 = t1840 + t1851;
+        let t1853 = mul_add(2.0, t1654, t1830);
+        let t1854 = t1842 + t1853;
+        let t1855 = mul_add(2.0, t1656, t1832);
+        let t1856 = t1844 + t1855;
+        let t1857 = mul_add(2.0, t1658, t1834);
+        let t1858 = t1846 + t1857;
+        let t1859 = 1.03 * t1848;
+        let t1860 = 1.03 * t1850;
+        let t1861 = -0.0650091 * t1848;
+        let t1862 = neg_mul_add(-0.0001, t1852, t1861);
+        let t1863 = mul_add(0.0650091, t1850, t1854);
+        let t1864 = t1856 + t1862;
+        let t1865 = mul_add(-0.0001, t1850, t1858);
+        (
+            t1659,
+            t1685,
+            t1687,
+            t1689,
+            t1697,
+            t1698,
+            t1699,
+            t1725,
+            t1727,
+            t1729,
+            t1738,
+            t1739,
+            t1740,
+            t1766,
+            t1768,
+            t1770,
+            t1779,
+            t1780,
+            t1781,
+            t1807,
+            t1809,
+            t1811,
+            t1820,
+            t1821,
+            t1822,
+            t1852,
+            t1859,
+            t1860,
+            t1863,
+            t1864,
+            t1865,
+        )
+    };
+    let (
+        t1892,
+        t1893,
+        t1896,
+        t1897,
+        t1899,
+        t1926,
+        t1927,
+        t1930,
+        t1932,
+        t1933,
+        t1962,
+        t1963,
+        t1966,
+        t1968,
+        t1970,
+        t1991,
+        t1992,
+        t1995,
+        t1996,
+        t1998,
+        t2010,
+    ) = {
+        // backward pass, order 1: subtree forces and joint torques
+        let t1866 = neg_mul_add(r1_5, t1300, t1859);
+        let t1867 = mul_add(r1_5, t1299, t1860);
+        let t1868 = t11 * t1866;
+        let t1869 = t10 * t1867;
+        let t1870 = t10 * t1866;
+        let t1871 = t1868 - t1869;
+        let t1872 = mul_add(t11, t1867, t1870);
+        let t1873 = t1869 - t1868;
+        let t1874 = mul_add(2.130278e-13, t1852, t1873);
+        let t1875 = -2.0682311e-13 * t1871;
+        let t1876 = mul_add(-4.8965888e-12, t1872, t1875);
+        let t1877 = mul_add(-1.03, t1852, t1876);
+        let t1878 = mul_sub(5.0434865e-12, t1852, t1872);
+        let t1879 = neg_mul_add(r1_5, t1302, t1863);
+        let t1880 = mul_add(r1_5, t1301, t1864);
+        let t1881 = t11 * t1879;
+        let t1882 = t10 * t1880;
+        let t1883 = t10 * t1879;
+        let t1884 = t1881 - t1882;
+        let t1885 = mul_add(t11, t1880, t1883);
+        let t1886 = t1882 - t1881;
+        let t1887 = mul_add(2.0682311e-13, t1865, t1886);
+        let t1888 = -2.0682311e-13 * t1884;
+        let t1889 = mul_add(-4.8965888e-12, t1885, t1888);
+        let t1890 = t1889 - t1865;
+        let t1891 = mul_sub(4.8965888e-12, t1865, t1885);
+        let t1892 = mul_add(0.463, t1807, t1874);
+        let t1893 = mul_add(0.463, t1809, t1877);
+        let t1894 = mul_add(0.463, t1811, t1878);
+        let t1895 = mul_add(0.10375, t1878, t1820);
+        let t1896 = t1887 + t1895;
+        let t1897 = t1821 + t1890;
+        let t1898 = mul_add(-0.10375, t1874, t1822);
+        let t1899 = t1891 + t1898;
+        let t1900 = neg_mul_add(r1_4, t1339, t1892);
+        let t1901 = mul_add(r1_4, t1338, t1893);
+        let t1902 = t9 * t1900;
+        let t1903 = t8 * t1901;
+        let t1904 = t8 * t1900;
+        let t1905 = t1902 - t1903;
+        let t1906 = mul_add(t9, t1901, t1904);
+        let t1907 = t1903 - t1902;
+        let t1908 = mul_add(-2.0682311e-13, t1894, t1907);
+        let t1909 = -2.0682311e-13 * t1905;
+        let t1910 = mul_add(-4.8965888e-12, t1906, t1909);
+        let t1911 = t1894 + t1910;
+        let t1912 = mul_add(4.8965888e-12, t1894, t1906);
+        let t1913 = neg_mul_add(r1_4, t1341, t1896);
+        let t1914 = mul_add(r1_4, t1340, t1897);
+        let t1915 = t9 * t1913;
+        let t1916 = t8 * t1914;
+        let t1917 = t8 * t1913;
+        let t1918 = t1915 - t1916;
+        let t1919 = mul_add(t9, t1914, t1917);
+        let t1920 = t1916 - t1915;
+        let t1921 = mul_add(-2.0682311e-13, t1899, t1920);
+        let t1922 = -2.0682311e-13 * t1918;
+        let t1923 = mul_add(-4.8965888e-12, t1919, t1922);
+        let t1924 = t1899 + t1923;
+        let t1925 = mul_add(4.8965888e-12, t1899, t1919);
+        let t1926 = mul_add(0.463, t1766, t1908);
+        let t1927 = mul_add(0.463, t1768, t1911);
+        let t1928 = mul_add(0.463, t1770, t1912);
+        let t1929 = mul_add(0.10375, t1911, t1779);
+        let t1930 = t1921 + t1929;
+        let t1931 = mul_add(-0.10375, t1908, t1780);
+        let t1932 = t1924 + t1931;
+        let t1933 = t1781 + t1925;
+        let t1934 = neg_mul_add(r1_3, t1378, t1926);
+        let t1935 = mul_add(r1_3, t1377, t1927);
+        let t1936 = t7 * t1934;
+        let t1937 = t6 * t1935;
+        let t1938 = t6 * t1934;
+        let t1939 = t1936 - t1937;
+        let t1940 = mul_add(t7, t1935, t1938);
+        let t1941 = t1937 - t1936;
+        let t1942 = mul_add(2.0682311e-13, t1928, t1941);
+        let t1943 = -2.0682311e-13 * t1939;
+        let t1944 = mul_add(-4.8965888e-12, t1940, t1943);
+        let t1945 = t1944 - t1928;
+        let t1946 = mul_sub(4.8965888e-12, t1928, t1940);
+        let t1947 = neg_mul_add(r1_3, t1380, t1930);
+        let t1948 = mul_add(r1_3, t1379, t1932);
+        let t1949 = t7 * t1947;
+        let t1950 = t6 * t1948;
+        let t1951 = t6 * t1947;
+        let t1952 = t1949 - t1950;
+        let t1953 = mul_add(t7, t1948, t1951);
+        let t1954 = t1950 - t1949;
+        let t1955 = mul_add(2.0682311e-13, t1933, t1954);
+        let t1956 = -2.0682311e-13 * t1952;
+        let t1957 = mul_add(-4.8965888e-12, t1953, t1956);
+        let t1958 = t1957 - t1933;
+        let t1959 = mul_sub(4.8965888e-12, t1933, t1953);
+        let t1960 = 0.2073 * t1946;
+        let t1961 = neg_mul_add(-0.0114, t1945, t1960);
+        let t1962 = mul_add(0.6763, t1725, t1942);
+        let t1963 = mul_add(0.6763, t1727, t1945);
+        let t1964 = mul_add(0.6763, t1729, t1946);
+        let t1965 = t1738 + t1961;
+        let t1966 = t1955 + t1965;
+        let t1967 = mul_add(-0.0114, t1942, t1739);
+        let t1968 = t1958 + t1967;
+        let t1969 = mul_add(-0.2073, t1942, t1740);
+        let t1970 = t1959 + t1969;
+        let t1971 = neg_mul_add(r1_2, t1420, t1962);
+        let t1972 = mul_add(r1_2, t1419, t1963);
+        let t1973 = t5 * t1971;
+        let t1974 = t4 * t1972;
+        let t1975 = t4 * t1971;
+        let t1976 = t1973 - t1974;
+        let t1977 = mul_add(t5, t1972, t1975);
+        let t1978 = t1974 - t1973;
+        let t1979 = mul_add(-2.0682311e-13, t1964, t1978);
+        let t1980 = mul_sub(2.0682311e-13, t1976, t1964);
+        let t1981 = neg_mul_add(r1_2, t1422, t1966);
+        let t1982 = mul_add(r1_2, t1421, t1968);
+        let t1983 = t5 * t1981;
+        let t1984 = t4 * t1982;
+        let t1985 = t4 * t1981;
+        let t1986 = t1983 - t1984;
+        let t1987 = mul_add(t5, t1982, t1985);
+        let t1988 = t1984 - t1983;
+        let t1989 = mul_add(-2.0682311e-13, t1970, t1988);
+        let t1990 = mul_sub(2.0682311e-13, t1986, t1970);
+        let t1991 = mul_add(0.99, t1685, t1979);
+        let t1992 = mul_add(0.99, t1687, t1977);
+        let t1993 = mul_add(0.99, t1689, t1980);
+        let t1994 = mul_add(-0.41, t1980, t1697);
+        let t1995 = t1989 + t1994;
+        let t1996 = t1698 + t1987;
+        let t1997 = mul_add(0.41, t1979, t1699);
+        let t1998 = t1990 + t1997;
+        let t1999 = neg_mul_add(r1_1, t1446, t1991);
+        let t2000 = mul_add(r1_1, t1445, t1992);
+        let t2001 = t2 * t2000;
+        let t2002 = neg_mul_add(t3, t1999, t2001);
+        let t2003 = mul_add(2.0682311e-13, t1993, t2002);
+        let t2004 = neg_mul_add(r1_1, t1448, t1995);
+        let t2005 = mul_add(r1_1, t1447, t1996);
+        let t2006 = t2 * t2004;
+        let t2007 = mul_add(t3, t2005, t2006);
+        let t2008 = mul_sub(4.8965888e-12, t1998, t2007);
+        let t2009 = mul_add(-0.0016, t2003, t1659);
+        let t2010 = t2008 + t2009;
+        (
+            t1892,
+            t1893,
+            t1896,
+            t1897,
+            t1899,
+            t1926,
+            t1927,
+            t1930,
+            t1932,
+            t1933,
+            t1962,
+            t1963,
+            t1966,
+            t1968,
+            t1970,
+            t1991,
+            t1992,
+            t1995,
+            t1996,
+            t1998,
+            t2010,
+        )
+    };
+    let (
+        t2019,
+        t2028,
+        t2037,
+        t2046,
+        t2055,
+        t2064,
+        t2065,
+        t2066,
+        t2069,
+        t2070,
+        t2074,
+        t2075,
+        t2076,
+        t2077,
+        t2078,
+        t2081,
+        t2082,
+        t2083,
+        t2084,
+        t2085,
+        t2086,
+        t2087,
+        t2088,
+        t2089,
+        t2090,
+        t2098,
+        t2099,
+        t2106,
+        t2107,
+        t2108,
+        t2109,
+        t2110,
+        t2111,
+        t2112,
+        t2113,
+        t2116,
+        t2117,
+        t2118,
+        t2119,
+        t2120,
+        t2121,
+        t2122,
+        t2123,
+        t2124,
+        t2125,
+        t2139,
+        t2140,
+        t2150,
+        t2151,
+        t2152,
+        t2153,
+        t2154,
+        t2155,
+        t2156,
+        t2157,
+        t2160,
+        t2161,
+        t2162,
+        t2163,
+        t2164,
+        t2165,
+        t2166,
+        t2167,
+        t2168,
+        t2169,
+        t2179,
+        t2180,
+        t2190,
+        t2191,
+        t2192,
+        t2193,
+        t2194,
+        t2195,
+        t2196,
+        t2197,
+        t2200,
+        t2201,
+        t2202,
+        t2203,
+        t2204,
+        t2205,
+        t2206,
+        t2207,
+        t2208,
+        t2209,
+        t2230,
+        t2231,
+        t2232,
+        t2233,
+        t2235,
+        t2236,
+        t2237,
+        t2240,
+        t2241,
+        t2242,
+        t2243,
+        t2244,
+        t2245,
+        t2248,
+        t2250,
+        t2252,
+        t2253,
+        t2254,
+        t2255,
+    ) = {
+        // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
+        let t2011 = r3_0 * t322;
+        let t2012 = r3_2 * t333;
+        let t2013 = r3_4 * t425;
+        let t2014 = mul_add(r3_1, t323, t2011);
+        let t2015 = mul_add(r3_3, t366, t2012);
+        let t2016 = mul_add(r3_5, t508, t2013);
+        let t2017 = t2014 + t2015;
+        let t2018 = t2016 + t2017;
+        let t2019 = t2010 + t2018;
+        let t2020 = r3_0 * t323;
+        let t2021 = r3_2 * t326;
+        let t2022 = r3_4 * t418;
+        let t2023 = mul_add(r3_1, t292, t2020);
+        let t2024 = mul_add(r3_3, t359, t2021);
+        let t2025 = mul_add(r3_5, t501, t2022);
+        let t2026 = t2023 + t2024;
+        let t2027 = t2025 + t2026;
+        let t2028 = t1998 + t2027;
+        let t2029 = r3_0 * t333;
+        let t2030 = r3_2 * t237;
+        let t2031 = r3_4 * t399;
+        let t2032 = mul_add(r3_1, t326, t2029);
+        let t2033 = mul_add(r3_3, t341, t2030);
+        let t2034 = mul_add(r3_5, t482, t2031);
+        let t2035 = t2032 + t2033;
+        let t2036 = t2034 + t2035;
+        let t2037 = t1970 + t2036;
+        let t2038 = r3_0 * t366;
+        let t2039 = r3_2 * t341;
+        let t2040 = r3_4 * t121;
+        let t2041 = mul_add(r3_1, t359, t2038);
+        let t2042 = mul_add(r3_3, t142, t2039);
+        let t2043 = mul_add(r3_5, t452, t2040);
+        let t2044 = t2041 + t2042;
+        let t2045 = t2043 + t2044;
+        let t2046 = t1933 + t2045;
+        let t2047 = r3_0 * t425;
+        let t2048 = r3_2 * t399;
+        let t2049 = r3_4 * t71;
+        let t2050 = mul_add(r3_1, t418, t2047);
+        let t2051 = mul_add(r3_3, t121, t2048);
+        let t2052 = mul_add(r3_5, t430, t2049);
+        let t2053 = t2050 + t2051;
+        let t2054 = t2052 + t2053;
+        let t2055 = t1899 + t2054;
+        let t2056 = r3_0 * t508;
+        let t2057 = r3_2 * t482;
+        let t2058 = r3_4 * t430;
+        let t2059 = mul_add(r3_1, t501, t2056);
+        let t2060 = mul_add(r3_3, t452, t2057);
+        let t2061 = mul_add(0.00077764434, r3_5, t2058);
+        let t2062 = t2059 + t2060;
+        let t2063 = t2061 + t2062;
+        let t2064 = t1865 + t2063;
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t2065 = 0.5 * r3_0;
+        let t2066 = 0.5 * r3_1;
+        let t2067 = 0.0008 * r3_0;
+        let t2068 = -0.5 * r3_0;
+        let t2069 = t2 * t2068;
+        let t2070 = t3 * t2068;
+        let t2071 = -1.6545849e-16 * r3_0;
+        let t2072 = t3 * t2067;
+        let t2073 = t2 * t2067;
+        let t2074 = t1460 + t2072;
+        let t2075 = t1461 - t2073;
+        let t2076 = mul_add(2.4482944e-12, r3_0, t2066);
+        let t2077 = t2069 - t1466;
+        let t2078 = t1467 + t2070;
+        let t2079 = -0.01 * t2070;
+        let t2080 = neg_mul_add(-0.2065, t2076, t2079);
+        let t2081 = t2072 + t2080;
+        let t2082 = mul_sub(0.01, t2069, t2073);
+        let t2083 = mul_add(-0.2065, t2069, t2071);
+        let t2084 = t1476 + t2081;
+        let t2085 = t1477 + t2082;
+        let t2086 = t1478 + t2083;
+        let t2087 = 0.010502208 * t2076;
+        let t2088 = mul_add(0.010502208, t2069, t1479);
+        let t2089 = mul_add(0.000792, t2070, t1480);
+        let t2090 = 0.5 * r3_2;
+        let t2091 = mul_add(0.41, t2076, t2072);
+        let t2092 = mul_add(-0.41, t2069, t2071);
+        let t2093 = mul_sub(2.0682311e-13, t2076, t2069);
+        let t2094 = mul_sub(-2.0682311e-13, t2069, t2076);
+        let t2095 = t5 * t2093;
+        let t2096 = t4 * t2093;
+        let t2097 = t5 * t2070;
+        let t2098 = mul_add(t4, t2070, t2095);
+        let t2099 = t2097 - t2096;
+        let t2100 = mul_sub(2.0682311e-13, t2092, t2091);
+        let t2101 = mul_sub(-2.0682311e-13, t2091, t2092);
+        let t2102 = t5 * t2100;
+        let t2103 = t4 * t2100;
+        let t2104 = neg_mul_add(t4, t2073, t2102);
+        let t2105 = mul_add(t5, t2073, t2103);
+        let t2106 = t1486 + t2098;
+        let t2107 = t1487 + t2099;
+        let t2108 = t1492 + t2104;
+        let t2109 = t1493 - t2105;
+        let t2110 = t2090 + t2094;
+        let t2111 = t1499 + t2098;
+        let t2112 = t1501 + t2099;
+        let t2113 = mul_add(2.0682311e-13, t1466, t2110);
+        let t2114 = -0.0086 * t2099;
+        let t2115 = neg_mul_add(0.081, t2110, t2114);
+        let t2116 = t2104 + t2115;
+        let t2117 = mul_sub(0.0086, t2098, t2105);
+        let t2118 = mul_add(0.081, t2098, t2101);
+        let t2119 = t1512 + t2116;
+        let t2120 = t1513 + t2117;
+        let t2121 = t1514 + t2118;
+        let t2122 = mul_add(0.0014202243, t2098, t1515);
+        let t2123 = mul_add(0.000304335, t2099, t1516);
+        let t2124 = mul_add(0.0014202243, t2110, t1517);
+        let t2125 = 0.5 * r3_3;
+        let t2126 = -0.0114 * t2099;
+        let t2127 = neg_mul_add(0.2073, t2110, t2126);
+        let t2128 = 0.0114 * t2098;
+        let t2129 = t2104 + t2127;
+        let t2130 = t2128 - t2105;
+        let t2131 = mul_add(0.2073, t2098, t2101);
+        let t2132 = mul_sub(-2.0682311e-13, t2099, t2098);
+        let t2133 = mul_sub(-4.8965888e-12, t2099, t2110);
+        let t2134 = t2096 - t2097;
+        let t2135 = mul_add(2.0682311e-13, t2098, t2134);
+        let t2136 = mul_add(4.8965888e-12, t2110, t2135);
+        let t2137 = t7 * t2132;
+        let t2138 = t7 * t2133;
+        let t2139 = mul_add(t6, t2133, t2137);
+        let t2140 = neg_mul_add(t6, t2132, t2138);
+        let t2141 = mul_sub(-2.0682311e-13, t2130, t2129);
+        let t2142 = mul_sub(-4.8965888e-12, t2130, t2131);
+        let t2143 = t2105 - t2128;
+        let t2144 = mul_add(2.0682311e-13, t2129, t2143);
+        let t2145 = mul_add(4.8965888e-12, t2131, t2144);
+        let t2146 = t7 * t2141;
+        let t2147 = t7 * t2142;
+        let t2148 = mul_add(t6, t2142, t2146);
+        let t2149 = neg_mul_add(t6, t2141, t2147);
+        let t2150 = t1533 + t2139;
+        let t2151 = t1534 + t2140;
+        let t2152 = t1541 + t2148;
+        let t2153 = t1542 + t2149;
+        let t2154 = t2125 + t2136;
+        let t2155 = t1548 + t2139;
+        let t2156 = t1550 + t2140;
+        let t2157 = t1530 + t2154;
+        let t2158 = -0.054193262 * t2140;
+        let t2159 = neg_mul_add(0.0028848941, t2154, t2158);
+        let t2160 = t2148 + t2159;
+        let t2161 = mul_add(0.054193262, t2139, t2149);
+        let t2162 = mul_add(0.0028848941, t2139, t2145);
+        let t2163 = t1561 + t2160;
+        let t2164 = t1562 + t2161;
+        let t2165 = t1563 + t2162;
+        let t2166 = mul_add(0.0004321316, t2139, t1564);
+        let t2167 = mul_add(0.0004321316, t2140, t1565);
+        let t2168 = mul_add(9.26e-5, t2154, t1566);
+        let t2169 = 0.5 * r3_4;
+        let t2170 = mul_add(-0.10375, t2140, t2148);
+        let t2171 = mul_add(0.10375, t2139, t2149);
+        let t2172 = mul_sub(-2.0682311e-13, t2140, t2139);
+        let t2173 = mul_add(-4.8965888e-12, t2140, t2154);
+        let t2174 = mul_add(-2.0682311e-13, t2139, t2140);
+        let t2175 = mul_add(4.8965888e-12, t2154, t2174);
+        let t2176 = t9 * t2172;
+        let t2177 = t8 * t2172;
+        let t2178 = t9 * t2173;
+        let t2179 = mul_add(t8, t2173, t2176);
+        let t2180 = t2178 - t2177;
+        let t2181 = mul_sub(-2.0682311e-13, t2171, t2170);
+        let t2182 = mul_add(-4.8965888e-12, t2171, t2145);
+        let t2183 = mul_add(-2.0682311e-13, t2170, t2171);
+        let t2184 = mul_add(4.8965888e-12, t2145, t2183);
+        let t2185 = t9 * t2181;
+        let t2186 = t8 * t2181;
+        let t2187 = t9 * t2182;
+        let t2188 = mul_add(t8, t2182, t2185);
+        let t2189 = t2187 - t2186;
+        let t2190 = t1577 + t2179;
+        let t2191 = t1578 + t2180;
+        let t2192 = t1585 + t2188;
+        let t2193 = t1586 + t2189;
+        let t2194 = t2169 + t2175;
+        let t2195 = t1592 + t2179;
+        let t2196 = t1594 + t2180;
+        let t2197 = t1574 + t2194;
+        let t2198 = -0.0028562765 * t2180;
+        let t2199 = neg_mul_add(0.049720887, t2194, t2198);
+        let t2200 = t2188 + t2199;
+        let t2201 = mul_add(0.0028562765, t2179, t2189);
+        let t2202 = mul_add(0.049720887, t2179, t2184);
+        let t2203 = t1605 + t2200;
+        let t2204 = t1606 + t2201;
+        let t2205 = t1607 + t2202;
+        let t2206 = mul_add(0.0004321316, t2179, t1608);
+        let t2207 = mul_add(9.26e-5, t2180, t1609);
+        let t2208 = mul_add(0.0004321316, t2194, t1610);
+        let t2209 = 0.5 * r3_5;
+        let t2210 = mul_add(-0.10375, t2194, t2188);
+        let t2211 = mul_add(0.10375, t2179, t2184);
+        let t2212 = mul_sub(-2.0682311e-13, t2180, t2179);
+        let t2213 = mul_sub(-4.8965888e-12, t2180, t2194);
+        let t2214 = t2177 - t2178;
+        let t2215 = mul_add(2.0682311e-13, t2179, t2214);
+        let t2216 = mul_add(4.8965888e-12, t2194, t2215);
+        let t2217 = t11 * t2212;
+        let t2218 = t11 * t2213;
+        let t2219 = mul_add(t10, t2213, t2217);
+        let t2220 = neg_mul_add(t10, t2212, t2218);
+        let t2221 = mul_sub(-2.0682311e-13, t2189, t2210);
+        let t2222 = mul_sub(-4.8965888e-12, t2189, t2211);
+        let t2223 = t2186 - t2187;
+        let t2224 = mul_add(2.0682311e-13, t2210, t2223);
+        let t2225 = mul_add(4.8965888e-12, t2211, t2224);
+        let t2226 = t11 * t2221;
+        let t2227 = t11 * t2222;
+        let t2228 = mul_add(t10, t2222, t2226);
+        let t2229 = neg_mul_add(t10, t2221, t2227);
+        let t2230 = t1621 + t2219;
+        let t2231 = t1622 + t2220;
+        let t2232 = t1629 + t2228;
+        let t2233 = t1630 + t2229;
+        let t2234 = t2209 + t2216;
+        let t2235 = t1636 + t2219;
+        let t2236 = t1638 + t2220;
+        let t2237 = t1618 + t2234;
+        let t2238 = -9.708738e-5 * t2234;
+        let t2239 = neg_mul_add(-0.063115634, t2219, t2238);
+        let t2240 = mul_add(-0.063115634, t2220, t2228);
+        let t2241 = t2229 + t2239;
+        let t2242 = mul_add(9.708738e-5, t2220, t2225);
+        let t2243 = t1649 + t2240;
+        let t2244 = t1650 + t2241;
+        let t2245 = t1651 + t2242;
+        let t2246 = 0.0007916007 * t2219;
+        let t2247 = mul_add(6.9797336e-16, t2220, t2246);
+        let t2248 = mul_add(-7.711194e-6, t2234, t2247);
+        let t2249 = 6.9797336e-16 * t2219;
+        let t2250 = mul_add(0.0006020466, t2220, t2249);
+        let t2251 = -7.711194e-6 * t2219;
+        let t2252 = mul_add(0.0007776347, t2234, t2251);
+        let t2253 = t1654 + t2248;
+        let t2254 = t1656 + t2250;
+        let t2255 = t1658 + t2252;
+        (
+            t2019,
+            t2028,
+            t2037,
+            t2046,
+            t2055,
+            t2064,
+            t2065,
+            t2066,
+            t2069,
+            t2070,
+            t2074,
+            t2075,
+            t2076,
+            t2077,
+            t2078,
+            t2081,
+            t2082,
+            t2083,
+            t2084,
+            t2085,
+            t2086,
+            t2087,
+            t2088,
+            t2089,
+            t2090,
+            t2098,
+            t2099,
+            t2106,
+            t2107,
+            t2108,
+            t2109,
+            t2110,
+            t2111,
+            t2112,
+            t2113,
+            t2116,
+            t2117,
+            t2118,
+            t2119,
+            t2120,
+            t2121,
+            t2122,
+            t2123,
+            t2124,
+            t2125,
+            t2139,
+            t2140,
+            t2150,
+            t2151,
+            t2152,
+            t2153,
+            t2154,
+            t2155,
+            t2156,
+            t2157,
+            t2160,
+            t2161,
+            t2162,
+            t2163,
+            t2164,
+            t2165,
+            t2166,
+            t2167,
+            t2168,
+            t2169,
+            t2179,
+            t2180,
+            t2190,
+            t2191,
+            t2192,
+            t2193,
+            t2194,
+            t2195,
+            t2196,
+            t2197,
+            t2200,
+            t2201,
+            t2202,
+            t2203,
+            t2204,
+            t2205,
+            t2206,
+            t2207,
+            t2208,
+            t2209,
+            t2230,
+            t2231,
+            t2232,
+            t2233,
+            t2235,
+            t2236,
+            t2237,
+            t2240,
+            t2241,
+            t2242,
+            t2243,
+            t2244,
+            t2245,
+            t2248,
+            t2250,
+            t2252,
+            t2253,
+            t2254,
+            t2255,
+        )
+    };
+    let (
+        t2265,
+        t2266,
+        t2267,
+        t2268,
+        t2306,
+        t2307,
+        t2308,
+        t2309,
+        t2347,
+        t2348,
+        t2349,
+        t2350,
+        t2391,
+        t2392,
+        t2393,
+        t2394,
+        t2418,
+        t2419,
+        t2420,
+        t2421,
+    ) = {
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t2256 = 2.06 * t2240;
+        let t2257 = 2.06 * t2241;
+        let t2258 = 2.0 * t2248;
+        let t2259 = 2.0 * t2252;
+        let t2260 = -0.1300182 * t2240;
+        let t2261 = neg_mul_add(-0.0002, t2242, t2260);
+        let t2262 = mul_add(0.1300182, t2241, t2258);
+        let t2263 = mul_add(2.0, t2250, t2261);
+        let t2264 = mul_add(-0.0002, t2241, t2259);
+        let t2265 = t1859 + t2256;
+        let t2266 = t1860 + t2257;
+        let t2267 = t1863 + t2262;
+        let t2268 = t1864 + t2263;
+        let t2269 = 0.0001852 * t2180;
+        let t2270 = 0.0008642632 * t2194;
+        let t2271 = 0.04604154 * t2202;
+        let t2272 = neg_mul_add(-0.002644912, t2201, t2271);
+        let t2273 = mul_add(0.0008642632, t2179, t2272);
+        let t2274 = mul_add(-0.002644912, t2200, t2269);
+        let t2275 = mul_add(-0.04604154, t2200, t2270);
+        let t2276 = t11 * t2256;
+        let t2277 = t10 * t2257;
+        let t2278 = t10 * t2256;
+        let t2279 = t2276 - t2277;
+        let t2280 = mul_add(t11, t2257, t2278);
+        let t2281 = t2277 - t2276;
+        let t2282 = mul_add(4.260556e-13, t2242, t2281);
+        let t2283 = -2.0682311e-13 * t2279;
+        let t2284 = mul_add(-4.8965888e-12, t2280, t2283);
+        let t2285 = mul_add(-2.06, t2242, t2284);
+        let t2286 = mul_sub(1.0086973e-11, t2242, t2280);
+        let t2287 = t11 * t2262;
+        let t2288 = t10 * t2263;
+        let t2289 = t10 * t2262;
+        let t2290 = t2287 - t2288;
+        let t2291 = mul_add(t11, t2263, t2289);
+        let t2292 = t2288 - t2287;
+        let t2293 = mul_add(2.0682311e-13, t2264, t2292);
+        let t2294 = -2.0682311e-13 * t2290;
+        let t2295 = mul_add(-4.8965888e-12, t2291, t2294);
+        let t2296 = t2295 - t2264;
+        let t2297 = mul_sub(4.8965888e-12, t2264, t2291);
+        let t2298 = mul_add(0.926, t2200, t2282);
+        let t2299 = mul_add(0.926, t2201, t2285);
+        let t2300 = mul_add(0.926, t2202, t2286);
+        let t2301 = t2273 + t2293;
+        let t2302 = t2274 + t2296;
+        let t2303 = t2275 + t2297;
+        let t2304 = mul_add(0.10375, t2286, t2301);
+        let t2305 = mul_add(-0.10375, t2282, t2303);
+        let t2306 = t1892 + t2298;
+        let t2307 = t1893 + t2299;
+        let t2308 = t1896 + t2304;
+        let t2309 = t1897 + t2302;
+        let t2310 = 0.0008642632 * t2140;
+        let t2311 = 0.0001852 * t2154;
+        let t2312 = 0.002671412 * t2162;
+        let t2313 = neg_mul_add(-0.05018296, t2161, t2312);
+        let t2314 = mul_add(0.0008642632, t2139, t2313);
+        let t2315 = mul_add(-0.05018296, t2160, t2310);
+        let t2316 = mul_add(-0.002671412, t2160, t2311);
+        let t2317 = t9 * t2298;
+        let t2318 = t8 * t2299;
+        let t2319 = t8 * t2298;
+        let t2320 = t2317 - t2318;
+        let t2321 = mul_add(t9, t2299, t2319);
+        let t2322 = t2318 - t2317;
+        let t2323 = mul_add(-2.0682311e-13, t2300, t2322);
+        let t2324 = -2.0682311e-13 * t2320;
+        let t2325 = mul_add(-4.8965888e-12, t2321, t2324);
+        let t2326 = t2300 + t2325;
+        let t2327 = mul_add(4.8965888e-12, t2300, t2321);
+        let t2328 = t9 * t2304;
+        let t2329 = t8 * t2302;
+        let t2330 = t8 * t2304;
+        let t2331 = t2328 - t2329;
+        let t2332 = mul_add(t9, t2302, t2330);
+        let t2333 = t2329 - t2328;
+        let t2334 = mul_add(-2.0682311e-13, t2305, t2333);
+        let t2335 = -2.0682311e-13 * t2331;
+        let t2336 = mul_add(-4.8965888e-12, t2332, t2335);
+        let t2337 = t2305 + t2336;
+        let t2338 = mul_add(4.8965888e-12, t2305, t2332);
+        let t2339 = mul_add(0.926, t2160, t2323);
+        let t2340 = mul_add(0.926, t2161, t2326);
+        let t2341 = mul_add(0.926, t2162, t2327);
+        let t2342 = t2314 + t2334;
+        let t2343 = t2315 + t2337;
+        let t2344 = t2316 + t2338;
+        let t2345 = mul_add(0.10375, t2326, t2342);
+        let t2346 = mul_add(-0.10375, t2323, t2343);
+        let t2347 = t1926 + t2339;
+        let t2348 = t1927 + t2340;
+        let t2349 = t1930 + t2345;
+        let t2350 = t1932 + t2346;
+        let t2351 = 0.00060867 * t2099;
+        let t2352 = 0.0028404486 * t2110;
+        let t2353 = 0.1095606 * t2118;
+        let t2354 = neg_mul_add(-0.01163236, t2117, t2353);
+        let t2355 = mul_add(0.0028404486, t2098, t2354);
+        let t2356 = mul_add(-0.01163236, t2116, t2351);
+        let t2357 = mul_add(-0.1095606, t2116, t2352);
+        let t2358 = t7 * t2339;
+        let t2359 = t6 * t2340;
+        let t2360 = t6 * t2339;
+        let t2361 = t2358 - t2359;
+        let t2362 = mul_add(t7, t2340, t2360);
+        let t2363 = t2359 - t2358;
+        let t2364 = mul_add(2.0682311e-13, t2341, t2363);
+        let t2365 = -2.0682311e-13 * t2361;
+        let t2366 = mul_add(-4.8965888e-12, t2362, t2365);
+        let t2367 = t2366 - t2341;
+        let t2368 = mul_sub(4.8965888e-12, t2341, t2362);
+        let t2369 = t7 * t2345;
+        let t2370 = t6 * t2346;
+        let t2371 = t6 * t2345;
+        let t2372 = t2369 - t2370;
+        let t2373 = mul_add(t7, t2346, t2371);
+        let t2374 = t2370 - t2369;
+        let t2375 = mul_add(2.0682311e-13, t2344, t2374);
+        let t2376 = -2.0682311e-13 * t2372;
+        let t2377 = mul_add(-4.8965888e-12, t2373, t2376);
+        let t2378 = t2377 - t2344;
+        let t2379 = mul_sub(4.8965888e-12, t2344, t2373);
+        let t2380 = 0.2073 * t2368;
+        let t2381 = neg_mul_add(-0.0114, t2367, t2380);
+        let t2382 = mul_add(1.3526, t2116, t2364);
+        let t2383 = mul_add(1.3526, t2117, t2367);
+        let t2384 = mul_add(1.3526, t2118, t2368);
+        let t2385 = t2355 + t2375;
+        let t2386 = t2356 + t2378;
+        let t2387 = t2357 + t2379;
+        let t2388 = t2381 + t2385;
+        let t2389 = mul_add(-0.0114, t2364, t2386);
+        let t2390 = mul_add(-0.2073, t2364, t2387);
+        let t2391 = t1962 + t2382;
+        let t2392 = t1963 + t2383;
+        let t2393 = t1966 + t2388;
+        let t2394 = t1968 + t2389;
+        let t2395 = 0.001584 * t2070;
+        let t2396 = -0.40887 * t2083;
+        let t2397 = neg_mul_add(-0.0198, t2082, t2396);
+        let t2398 = mul_add(0.021004416, t2069, t2397);
+        let t2399 = mul_add(-0.0198, t2081, t2395);
+        let t2400 = t5 * t2382;
+        let t2401 = t4 * t2383;
+        let t2402 = t4 * t2382;
+        let t2403 = t2400 - t2401;
+        let t2404 = mul_add(t5, t2383, t2402);
+        let t2405 = t2401 - t2400;
+        let t2406 = mul_add(-2.0682311e-13, t2384, t2405);
+        let t2407 = mul_sub(2.0682311e-13, t2403, t2384);
+        let t2408 = t4 * t2389;
+        let t2409 = t4 * t2388;
+        let t2410 = mul_add(t5, t2389, t2409);
+        let t2411 = neg_mul_add(t5, t2388, t2408);
+        let t2412 = mul_add(-2.0682311e-13, t2390, t2411);
+        let t2413 = mul_add(1.98, t2081, t2406);
+        let t2414 = mul_add(1.98, t2082, t2404);
+        let t2415 = t2398 + t2412;
+        let t2416 = t2399 + t2410;
+        let t2417 = mul_add(-0.41, t2407, t2415);
+        let t2418 = t1991 + t2413;
+        let t2419 = t1992 + t2414;
+        let t2420 = t1995 + t2417;
+        let t2421 = t1996 + t2416;
+        (
+            t2265,
+            t2266,
+            t2267,
+            t2268,
+            t2306,
+            t2307,
+            t2308,
+            t2309,
+            t2347,
+            t2348,
+            t2349,
+            t2350,
+            t2391,
+            t2392,
+            t2393,
+            t2394,
+            t2418,
+            t2419,
+            t2420,
+            t2421,
+        )
+    };
+    let (
+        t2425,
+        t2426,
+        t2430,
+        t2431,
+        t2435,
+        t2436,
+        t2443,
+        t2444,
+        t2454,
+        t2456,
+        t2471,
+        t2472,
+        t2473,
+        t2474,
+        t2475,
+        t2479,
+        t2480,
+        t2485,
+        t2486,
+        t2491,
+        t2492,
+        t2503,
+        t2506,
+        t2523,
+        t2524,
+        t2525,
+        t2526,
+        t2527,
+        t2528,
+        t2532,
+        t2533,
+        t2543,
+        t2546,
+        t2547,
+        t2554,
+        t2555,
+        t2566,
+        t2569,
+        t2586,
+        t2587,
+        t2588,
+        t2589,
+        t2590,
+        t2591,
+        t2595,
+        t2596,
+        t2602,
+        t2605,
+        t2606,
+        t2613,
+        t2614,
+        t2625,
+        t2628,
+        t2645,
+        t2646,
+        t2647,
+        t2648,
+        t2649,
+        t2650,
+        t2654,
+        t2655,
+        t2661,
+        t2664,
+        t2665,
+        t2672,
+        t2673,
+        t2684,
+        t2687,
+        t2704,
+        t2705,
+        t2706,
+        t2709,
+        t2711,
+        t2713,
+    ) = {
+        // body velocity jets, order 3 (q[4] taken as 0)
+        let t2422 = r1_0 * t1091;
+        let t2423 = mul_add(r1_0, t1450, t2065);
+        let t2424 = mul_add(r1_0, r2_0, t2422);
+        let t2425 = 0.33333334 * t2423;
+        let t2426 = -0.33333334 * t2424;
+        let t2427 = t643 * t1450;
+        let t2428 = t643 * t1091;
+        let t2429 = t645 * t1450;
+        let t2430 = mul_add(t645, t1091, t2427);
+        let t2431 = t2429 - t2428;
+        let t2432 = r1_1 * t1092;
+        let t2433 = mul_add(r1_1, t1454, t2066);
+        let t2434 = mul_add(r1_1, r2_1, t2432);
+        let t2435 = 0.33333334 * t2433;
+        let t2436 = -0.33333334 * t2434;
+        let t2437 = mul_sub(-2.0682311e-13, t2431, t2430);
+        let t2438 = -4.8965888e-12 * t2431;
+        let t2439 = t2428 - t2429;
+        let t2440 = mul_add(2.0682311e-13, t2430, t2439);
+        let t2441 = t3 * t2437;
+        let t2442 = t3 * t2438;
+        let t2443 = mul_add(t2, t2438, t2441);
+        let t2444 = neg_mul_add(t2, t2437, t2442);
+        let t2445 = t1098 * t1454;
+        let t2446 = t1092 * t1098;
+        let t2447 = mul_add(t1092, t1099, t2445);
+        let t2448 = neg_mul_add(t1099, t1454, t2446);
+        let t2449 = t510 * t2436;
+        let t2450 = t510 * t2435;
+        let t2451 = mul_add(t511, t2435, t2449);
+        let t2452 = neg_mul_add(t511, t2436, t2450);
+        let t2453 = mul_sub(r1_1, t2070, t2447);
+        let t2454 = t2453 - t2451;
+        let t2455 = neg_mul_add(r1_1, t2069, t2448);
+        let t2456 = t2452 + t2455;
+        let t2457 = t1103 * t1454;
+        let t2458 = t1104 * t1454;
+        let t2459 = mul_add(t1092, t1104, t2457);
+        let t2460 = neg_mul_add(t1092, t1103, t2458);
+        let t2461 = t513 * t2436;
+        let t2462 = t513 * t2435;
+        let t2463 = neg_mul_add(t514, t2435, t2461);
+        let t2464 = mul_add(t514, t2436, t2462);
+        let t2465 = mul_add(r1_1, t2075, t2443);
+        let t2466 = t2459 + t2463;
+        let t2467 = t2465 + t2466;
+        let t2468 = neg_mul_add(r1_1, t2074, t2444);
+        let t2469 = t2460 - t2464;
+        let t2470 = t2468 + t2469;
+        let t2471 = mul_add(-0.01, t2456, t2467);
+        let t2472 = mul_add(0.01, t2454, t2470);
+        let t2473 = mul_add(-0.2065, t2454, t2440);
+        let t2474 = 0.010502208 * t2454;
+        let t2475 = 0.000792 * t2456;
+        let t2476 = r1_2 * t1093;
+        let t2477 = mul_add(r1_2, t1482, t2090);
+        let t2478 = mul_add(r1_2, r2_2, t2476);
+        let t2479 = 0.33333334 * t2477;
+        let t2480 = -0.33333334 * t2478;
+        let t2481 = mul_add(-0.41, t2454, t2440);
+        let t2482 = t2451 - t2453;
+        let t2483 = t5 * t2482;
+        let t2484 = t5 * t2456;
+        let t2485 = mul_add(t4, t2456, t2483);
+        let t2486 = neg_mul_add(t4, t2482, t2484);
+        let t2487 = mul_sub(2.0682311e-13, t2481, t2467);
+        let t2488 = mul_sub(-2.0682311e-13, t2467, t2481);
+        let t2489 = t5 * t2487;
+        let t2490 = t5 * t2470;
+        let t2491 = mul_add(t4, t2470, t2489);
+        let t2492 = neg_mul_add(t4, t2487, t2490);
+        let t2493 = t1136 * t1482;
+        let t2494 = t1137 * t1482;
+        let t2495 = mul_add(t1093, t1137, t2493);
+        let t2496 = neg_mul_add(t1093, t1136, t2494);
+        let t2497 = t531 * t2480;
+        let t2498 = t531 * t2479;
+        let t2499 = neg_mul_add(t532, t2479, t2497);
+        let t2500 = mul_add(t532, t2480, t2498);
+        let t2501 = mul_add(r1_2, t2107, t2485);
+        let t2502 = t2495 + t2499;
+        let t2503 = t2501 + t2502;
+        let t2504 = neg_mul_add(r1_2, t2106, t2486);
+        let t2505 = t2496 - t2500;
+        let t2506 = t2504 + t2505;
+        let t2507 = t1138 * t1482;
+        let t2508 = t1139 * t1482;
+        let t2509 = mul_add(t1093, t1139, t2507);
+        let t2510 = neg_mul_add(t1093, t1138, t2508);
+        let t2511 = t537 * t2480;
+        let t2512 = t537 * t2479;
+        let t2513 = neg_mul_add(t538, t2479, t2511);
+        let t2514 = mul_add(t538, t2480, t2512);
+        let t2515 = mul_add(r1_2, t2109, t2491);
+        let t2516 = t2509 + t2513;
+        let t2517 = t2515 + t2516;
+        let t2518 = neg_mul_add(r1_2, t2108, t2492);
+        let t2519 = t2510 - t2514;
+        let t2520 = t2518 + t2519;
+        let t2521 = -0.0086 * t2506;
+        let t2522 = neg_mul_add(-1.6752672e-14, t2454, t2521);
+        let t2523 = t2517 + t2522;
+        let t2524 = mul_add(0.0086, t2503, t2520);
+        let t2525 = mul_add(0.081, t2503, t2488);
+        let t2526 = 0.0014202243 * t2503;
+        let t2527 = 0.000304335 * t2506;
+        let t2528 = -2.937352e-16 * t2454;
+        let t2529 = r1_3 * t1094;
+        let t2530 = mul_add(r1_3, t1519, t2125);
+        let t2531 = mul_add(r1_3, r2_3, t2529);
+        let t2532 = 0.33333334 * t2530;
+        let t2533 = -0.33333334 * t2531;
+        let t2534 = -0.0114 * t2506;
+        let t2535 = neg_mul_add(-4.287443e-14, t2454, t2534);
+        let t2536 = t2517 + t2535;
+        let t2537 = mul_add(0.0114, t2503, t2520);
+        let t2538 = mul_add(0.2073, t2503, t2488);
+        let t2539 = mul_sub(-2.0682311e-13, t2506, t2503);
+        let t2540 = -4.8965888e-12 * t2506;
+        let t2541 = mul_add(2.0682311e-13, t2454, t2540);
+        let t2542 = mul_sub(2.0682311e-13, t2503, t2506);
+        let t2543 = mul_add(-1.0127277e-24, t2454, t2542);
+        let t2544 = t7 * t2539;
+        let t2545 = t7 * t2541;
+        let t2546 = mul_add(t6, t2541, t2544);
+        let t2547 = neg_mul_add(t6, t2539, t2545);
+        let t2548 = mul_sub(-2.0682311e-13, t2537, t2536);
+        let t2549 = mul_sub(-4.8965888e-12, t2537, t2538);
+        let t2550 = mul_sub(2.0682311e-13, t2536, t2537);
+        let t2551 = mul_add(4.8965888e-12, t2538, t2550);
+        let t2552 = t7 * t2548;
+        let t2553 = t7 * t2549;
+        let t2554 = mul_add(t6, t2549, t2552);
+        let t2555 = neg_mul_add(t6, t2548, t2553);
+        let t2556 = t1182 * t1519;
+        let t2557 = t1183 * t1519;
+        let t2558 = mul_add(t1094, t1183, t2556);
+        let t2559 = neg_mul_add(t1094, t1182, t2557);
+        let t2560 = t561 * t2533;
+        let t2561 = t562 * t2533;
+        let t2562 = mul_add(t562, t2532, t2560);
+        let t2563 = neg_mul_add(t561, t2532, t2561);
+        let t2564 = mul_add(r1_3, t2151, t2546);
+        let t2565 = t2558 + t2562;
+        let t2566 = t2564 + t2565;
+        let t2567 = neg_mul_add(r1_3, t2150, t2547);
+        let t2568 = t2559 + t2563;
+        let t2569 = t2567 + t2568;
+        let t2570 = t1184 * t1519;
+        let t2571 = t1185 * t1519;
+        let t2572 = mul_add(t1094, t1185, t2570);
+        let t2573 = neg_mul_add(t1094, t1184, t2571);
+        let t2574 = t570 * t2533;
+        let t2575 = t571 * t2533;
+        let t2576 = mul_add(t571, t2532, t2574);
+        let t2577 = neg_mul_add(t570, t2532, t2575);
+        let t2578 = mul_add(r1_3, t2153, t2554);
+        let t2579 = t2572 + t2576;
+        let t2580 = t2578 + t2579;
+        let t2581 = neg_mul_add(r1_3, t2152, t2555);
+        let t2582 = t2573 + t2577;
+        let t2583 = t2581 + t2582;
+        let t2584 = -0.054193262 * t2569;
+        let t2585 = neg_mul_add(0.0028848941, t2543, t2584);
+        let t2586 = t2580 + t2585;
+        let t2587 = mul_add(0.054193262, t2566, t2583);
+        let t2588 = mul_add(0.0028848941, t2566, t2551);
+        let t2589 = 0.0004321316 * t2566;
+        let t2590 = 0.0004321316 * t2569;
+        let t2591 = 9.26e-5 * t2543;
+        let t2592 = r1_4 * t1095;
+        let t2593 = mul_add(r1_4, t1568, t2169);
+        let t2594 = mul_add(r1_4, r2_4, t2592);
+        let t2595 = 0.33333334 * t2593;
+        let t2596 = -0.33333334 * t2594;
+        let t2597 = mul_add(-0.10375, t2569, t2580);
+        let t2598 = mul_add(0.10375, t2566, t2583);
+        let t2599 = mul_sub(-2.0682311e-13, t2569, t2566);
+        let t2600 = mul_add(-4.8965888e-12, t2569, t2543);
+        let t2601 = mul_add(-2.0682311e-13, t2566, t2569);
+        let t2602 = mul_add(4.8965888e-12, t2543, t2601);
+        let t2603 = t9 * t2599;
+        let t2604 = t9 * t2600;
+        let t2605 = mul_add(t8, t2600, t2603);
+        let t2606 = neg_mul_add(t8, t2599, t2604);
+        let t2607 = mul_sub(-2.0682311e-13, t2598, t2597);
+        let t2608 = mul_add(-4.8965888e-12, t2598, t2551);
+        let t2609 = mul_add(-2.0682311e-13, t2597, t2598);
+        let t2610 = mul_add(4.8965888e-12, t2551, t2609);
+        let t2611 = t9 * t2607;
+        let t2612 = t9 * t2608;
+        let t2613 = mul_add(t8, t2608, t2611);
+        let t2614 = neg_mul_add(t8, t2607, t2612);
+        let t2615 = t1224 * t1568;
+        let t2616 = t1225 * t1568;
+        let t2617 = mul_add(t1095, t1225, t2615);
+        let t2618 = neg_mul_add(t1095, t1224, t2616);
+        let t2619 = t590 * t2596;
+        let t2620 = t591 * t2596;
+        let t2621 = mul_add(t591, t2595, t2619);
+        let t2622 = neg_mul_add(t590, t2595, t2620);
+        let t2623 = mul_add(r1_4, t2191, t2605);
+        let t2624 = t2617 + t2621;
+        let t2625 = t2623 + t2624;
+        let t2626 = neg_mul_add(r1_4, t2190, t2606);
+        let t2627 = t2618 + t2622;
+        let t2628 = t2626 + t2627;
+        let t2629 = t1226 * t1568;
+        let t2630 = t1227 * t1568;
+        let t2631 = mul_add(t1095, t1227, t2629);
+        let t2632 = neg_mul_add(t1095, t1226, t2630);
+        let t2633 = t599 * t2596;
+        let t2634 = t600 * t2596;
+        let t2635 = mul_add(t600, t2595, t2633);
+        let t2636 = neg_mul_add(t599, t2595, t2634);
+        let t2637 = mul_add(r1_4, t2193, t2613);
+        let t2638 = t2631 + t2635;
+        let t2639 = t2637 + t2638;
+        let t2640 = neg_mul_add(r1_4, t2192, t2614);
+        let t2641 = t2632 + t2636;
+        let t2642 = t2640 + t2641;
+        let t2643 = -0.0028562765 * t2628;
+        let t2644 = neg_mul_add(0.049720887, t2602, t2643);
+        let t2645 = t2639 + t2644;
+        let t2646 = mul_add(0.0028562765, t2625, t2642);
+        let t2647 = mul_add(0.049720887, t2625, t2610);
+        let t2648 = 0.0004321316 * t2625;
+        let t2649 = 9.26e-5 * t2628;
+        let t2650 = 0.0004321316 * t2602;
+        let t2651 = r1_5 * t1096;
+        let t2652 = mul_add(r1_5, t1612, t2209);
+        let t2653 = mul_add(r1_5, r2_5, t2651);
+        let t2654 = 0.33333334 * t2652;
+        let t2655 = -0.33333334 * t2653;
+        let t2656 = mul_add(-0.10375, t2602, t2639);
+        let t2657 = mul_add(0.10375, t2625, t2610);
+        let t2658 = mul_sub(-2.0682311e-13, t2628, t2625);
+        let t2659 = mul_sub(-4.8965888e-12, t2628, t2602);
+        let t2660 = mul_sub(2.0682311e-13, t2625, t2628);
+        let t2661 = mul_add(4.8965888e-12, t2602, t2660);
+        let t2662 = t11 * t2658;
+        let t2663 = t11 * t2659;
+        let t2664 = mul_add(t10, t2659, t2662);
+        let t2665 = neg_mul_add(t10, t2658, t2663);
+        let t2666 = mul_sub(-2.0682311e-13, t2642, t2656);
+        let t2667 = mul_sub(-4.8965888e-12, t2642, t2657);
+        let t2668 = mul_sub(2.0682311e-13, t2656, t2642);
+        let t2669 = mul_add(4.8965888e-12, t2657, t2668);
+        let t2670 = t11 * t2666;
+        let t2671 = t11 * t2667;
+        let t2672 = mul_add(t10, t2667, t2670);
+        let t2673 = neg_mul_add(t10, t2666, t2671);
+        let t2674 = t1266 * t1612;
+        let t2675 = t1267 * t1612;
+        let t2676 = mul_add(t1096, t1267, t2674);
+        let t2677 = neg_mul_add(t1096, t1266, t2675);
+        let t2678 = t619 * t2655;
+        let t2679 = t620 * t2655;
+        let t2680 = mul_add(t620, t2654, t2678);
+        let t2681 = neg_mul_add(t619, t2654, t2679);
+        let t2682 = mul_add(r1_5, t2231, t2664);
+        let t2683 = t2676 + t2680;
+        let t2684 = t2682 + t2683;
+        let t2685 = neg_mul_add(r1_5, t2230, t2665);
+        let t2686 = t2677 + t2681;
+        let t2687 = t2685 + t2686;
+        let t2688 = t1268 * t1612;
+        let t2689 = t1269 * t1612;
+        let t2690 = mul_add(t1096, t1269, t2688);
+        let t2691 = neg_mul_add(t1096, t1268, t2689);
+        let t2692 = t628 * t2655;
+        let t2693 = t629 * t2655;
+        let t2694 = mul_add(t629, t2654, t2692);
+        let t2695 = neg_mul_add(t628, t2654, t2693);
+        let t2696 = mul_add(r1_5, t2233, t2672);
+        let t2697 = t2690 + t2694;
+        let t2698 = t2696 + t2697;
+        let t2699 = neg_mul_add(r1_5, t2232, t2673);
+        let t2700 = t2691 + t2695;
+        let t2701 = t2699 + t2700;
+        let t2702 = -9.708738e-5 * t2661;
+        let t2703 = neg_mul_add(-0.063115634, t2684, t2702);
+        let t2704 = mul_add(-0.063115634, t2687, t2698);
+        let t2705 = t2701 + t2703;
+        let t2706 = mul_add(9.708738e-5, t2687, t2669);
+        let t2707 = 0.0007916007 * t2684;
+        let t2708 = mul_add(6.9797336e-16, t2687, t2707);
+        let t2709 = mul_add(-7.711194e-6, t2661, t2708);
+        let t2710 = 6.9797336e-16 * t2684;
+        let t2711 = mul_add(0.0006020466, t2687, t2710);
+        let t2712 = -7.711194e-6 * t2684;
+        let t2713 = mul_add(0.0007776347, t2661, t2712);
+        (
+            t2425,
+            t2426,
+            t2430,
+            t2431,
+            t2435,
+            t2436,
+            t2443,
+            t2444,
+            t2454,
+            t2456,
+            t2471,
+            t2472,
+            t2473,
+            t2474,
+            t2475,
+            t2479,
+            t2480,
+            t2485,
+            t2486,
+            t2491,
+            t2492,
+            t2503,
+            t2506,
+            t2523,
+            t2524,
+            t2525,
+            t2526,
+            t2527,
+            t2528,
+            t2532,
+            t2533,
+            t2543,
+            t2546,
+            t2547,
+            t2554,
+            t2555,
+            t2566,
+            t2569,
+            t2586,
+            t2587,
+            t2588,
+            t2589,
+            t2590,
+            t2591,
+            t2595,
+            t2596,
+            t2602,
+            t2605,
+            t2606,
+            t2613,
+            t2614,
+            t2625,
+            t2628,
+            t2645,
+            t2646,
+            t2647,
+            t2648,
+            t2649,
+            t2650,
+            t2654,
+            t2655,
+            t2661,
+            t2664,
+            t2665,
+            t2672,
+            t2673,
+            t2684,
+            t2687,
+            t2704,
+            t2705,
+            t2706,
+            t2709,
+            t2711,
+            t2713,
+        )
+    };
+    let (
+        t2717,
+        t2756,
+        t2759,
+        t2762,
+        t2773,
+        t2774,
+        t2775,
+        t2814,
+        t2817,
+        t2820,
+        t2832,
+        t2833,
+        t2834,
+        t2873,
+        t2876,
+        t2879,
+        t2891,
+        t2892,
+        t2893,
+        t2932,
+        t2935,
+        t2938,
+        t2950,
+        t2951,
+        t2952,
+        t2997,
+        t3007,
+        t3008,
+        t3011,
+        t3012,
+        t3013,
+    ) = {
+        // body forces about the COM, order 2
+        let t2714 = 3.0 * t2430;
+        let t2715 = mul_add(r1_0, t1452, t2714);
+        let t2716 = neg_mul_add(r2_0, t645, t2715);
+        let t2717 = 0.0014954 * t2716;
+        let t2718 = t511 * t2086;
+        let t2719 = mul_add(t515, t2085, t2718);
+        let t2720 = t515 * t2084;
+        let t2721 = mul_add(t510, t2086, t2720);
+        let t2722 = t511 * t2084;
+        let t2723 = neg_mul_add(t510, t2085, t2722);
+        let t2724 = t511 * t2087;
+        let t2725 = mul_add(t515, t2089, t2724);
+        let t2726 = t515 * t2088;
+        let t2727 = mul_add(t510, t2087, t2726);
+        let t2728 = t511 * t2088;
+        let t2729 = neg_mul_add(t510, t2089, t2728);
+        let t2730 = t1107 * t1115;
+        let t2731 = neg_mul_add(t1105, t1114, t2730);
+        let t2732 = t1105 * t1113;
+        let t2733 = mul_add(t1106, t1115, t2732);
+        let t2734 = t1106 * t1114;
+        let t2735 = mul_add(t1107, t1113, t2734);
+        let t2736 = t1107 * t1118;
+        let t2737 = neg_mul_add(t1105, t1120, t2736);
+        let t2738 = t1105 * t1119;
+        let t2739 = mul_add(t1106, t1118, t2738);
+        let t2740 = t1106 * t1120;
+        let t2741 = mul_add(t1107, t1119, t2740);
+        let t2742 = t520 * t2078;
+        let t2743 = neg_mul_add(t519, t2076, t2742);
+        let t2744 = t518 * t2076;
+        let t2745 = neg_mul_add(t520, t2077, t2744);
+        let t2746 = t519 * t2077;
+        let t2747 = neg_mul_add(t518, t2078, t2746);
+        let t2748 = t523 * t2078;
+        let t2749 = neg_mul_add(t522, t2076, t2748);
+        let t2750 = t521 * t2076;
+        let t2751 = neg_mul_add(t523, t2077, t2750);
+        let t2752 = t522 * t2077;
+        let t2753 = neg_mul_add(t521, t2078, t2752);
+        let t2754 = mul_sub(3.0, t2471, t2719);
+        let t2755 = t2731 + t2743;
+        let t2756 = t2754 + t2755;
+        let t2757 = mul_add(3.0, t2472, t2721);
+        let t2758 = t2733 + t2745;
+        let t2759 = t2757 + t2758;
+        let t2760 = mul_add(3.0, t2473, t2723);
+        let t2761 = t2747 - t2735;
+        let t2762 = t2760 + t2761;
+        let t2763 = mul_sub(0.031506624, t2454, t2725);
+        let t2764 = t2737 + t2749;
+        let t2765 = t2763 + t2764;
+        let t2766 = mul_add(0.002376, t2456, t2727);
+        let t2767 = t2739 + t2751;
+        let t2768 = t2766 + t2767;
+        let t2769 = t2729 - t2741;
+        let t2770 = t2753 + t2769;
+        let t2771 = -0.204435 * t2762;
+        let t2772 = neg_mul_add(-0.0099, t2759, t2771);
+        let t2773 = t2765 + t2772;
+        let t2774 = mul_add(-0.0099, t2756, t2768);
+        let t2775 = mul_add(0.204435, t2756, t2770);
+        let t2776 = t532 * t2121;
+        let t2777 = mul_add(t539, t2120, t2776);
+        let t2778 = t539 * t2119;
+        let t2779 = neg_mul_add(t531, t2121, t2778);
+        let t2780 = t531 * t2120;
+        let t2781 = mul_add(t532, t2119, t2780);
+        let t2782 = t532 * t2124;
+        let t2783 = mul_add(t539, t2123, t2782);
+        let t2784 = t539 * t2122;
+        let t2785 = neg_mul_add(t531, t2124, t2784);
+        let t2786 = t531 * t2123;
+        let t2787 = mul_add(t532, t2122, t2786);
+        let t2788 = t1142 * t1151;
+        let t2789 = neg_mul_add(t1143, t1150, t2788);
+        let t2790 = t1143 * t1149;
+        let t2791 = neg_mul_add(t1141, t1151, t2790);
+        let t2792 = t1141 * t1150;
+        let t2793 = neg_mul_add(t1142, t1149, t2792);
+        let t2794 = t1142 * t1157;
+        let t2795 = neg_mul_add(t1143, t1156, t2794);
+        let t2796 = t1143 * t1155;
+        let t2797 = neg_mul_add(t1141, t1157, t2796);
+        let t2798 = t1141 * t1156;
+        let t2799 = neg_mul_add(t1142, t1155, t2798);
+        let t2800 = t544 * t2112;
+        let t2801 = neg_mul_add(t543, t2113, t2800);
+        let t2802 = t542 * t2113;
+        let t2803 = neg_mul_add(t544, t2111, t2802);
+        let t2804 = t543 * t2111;
+        let t2805 = neg_mul_add(t542, t2112, t2804);
+        let t2806 = t547 * t2112;
+        let t2807 = neg_mul_add(t546, t2113, t2806);
+        let t2808 = t545 * t2113;
+        let t2809 = neg_mul_add(t547, t2111, t2808);
+        let t2810 = t546 * t2111;
+        let t2811 = neg_mul_add(t545, t2112, t2810);
+        let t2812 = mul_sub(3.0, t2523, t2777);
+        let t2813 = t2789 + t2801;
+        let t2814 = t2812 + t2813;
+        let t2815 = mul_add(3.0, t2524, t2779);
+        let t2816 = t2791 + t2803;
+        let t2817 = t2815 + t2816;
+        let t2818 = mul_add(3.0, t2525, t2781);
+        let t2819 = t2793 + t2805;
+        let t2820 = t2818 + t2819;
+        let t2821 = mul_sub(0.004260673, t2503, t2783);
+        let t2822 = t2795 + t2807;
+        let t2823 = t2821 + t2822;
+        let t2824 = mul_add(0.000913005, t2506, t2785);
+        let t2825 = t2797 + t2809;
+        let t2826 = t2824 + t2825;
+        let t2827 = mul_add(-8.8120564e-16, t2454, t2787);
+        let t2828 = t2799 + t2811;
+        let t2829 = t2827 + t2828;
+        let t2830 = 0.0547803 * t2820;
+        let t2831 = neg_mul_add(-0.00581618, t2817, t2830);
+        let t2832 = t2823 + t2831;
+        let t2833 = mul_add(-0.00581618, t2814, t2826);
+        let t2834 = mul_add(-0.0547803, t2814, t2829);
+        let t2835 = t562 * t2165;
+        let t2836 = neg_mul_add(t572, t2164, t2835);
+        let t2837 = t572 * t2163;
+        let t2838 = neg_mul_add(t561, t2165, t2837);
+        let t2839 = t561 * t2164;
+        let t2840 = neg_mul_add(t562, t2163, t2839);
+        let t2841 = t562 * t2168;
+        let t2842 = neg_mul_add(t572, t2167, t2841);
+        let t2843 = t572 * t2166;
+        let t2844 = neg_mul_add(t561, t2168, t2843);
+        let t2845 = t561 * t2167;
+        let t2846 = neg_mul_add(t562, t2166, t2845);
+        let t2847 = t1188 * t1197;
+        let t2848 = neg_mul_add(t1189, t1196, t2847);
+        let t2849 = t1189 * t1195;
+        let t2850 = neg_mul_add(t1187, t1197, t2849);
+        let t2851 = t1187 * t1196;
+        let t2852 = neg_mul_add(t1188, t1195, t2851);
+        let t2853 = t1188 * t1203;
+        let t2854 = neg_mul_add(t1189, t1202, t2853);
+        let t2855 = t1189 * t1201;
+        let t2856 = neg_mul_add(t1187, t1203, t2855);
+        let t2857 = t1187 * t1202;
+        let t2858 = neg_mul_add(t1188, t1201, t2857);
+        let t2859 = t577 * t2156;
+        let t2860 = neg_mul_add(t576, t2157, t2859);
+        let t2861 = t575 * t2157;
+        let t2862 = neg_mul_add(t577, t2155, t2861);
+        let t2863 = t576 * t2155;
+        let t2864 = neg_mul_add(t575, t2156, t2863);
+        let t2865 = t580 * t2156;
+        let t2866 = neg_mul_add(t579, t2157, t2865);
+        let t2867 = t578 * t2157;
+        let t2868 = neg_mul_add(t580, t2155, t2867);
+        let t2869 = t579 * t2155;
+        let t2870 = neg_mul_add(t578, t2156, t2869);
+        let t2871 = mul_add(3.0, t2586, t2836);
+        let t2872 = t2848 + t2860;
+        let t2873 = t2871 + t2872;
+        let t2874 = mul_add(3.0, t2587, t2838);
+        let t2875 = t2850 + t2862;
+        let t2876 = t2874 + t2875;
+        let t2877 = mul_add(3.0, t2588, t2840);
+        let t2878 = t2852 + t2864;
+        let t2879 = t2877 + t2878;
+        let t2880 = mul_add(0.0012963949, t2566, t2842);
+        let t2881 = t2854 + t2866;
+        let t2882 = t2880 + t2881;
+        let t2883 = mul_add(0.0012963949, t2569, t2844);
+        let t2884 = t2856 + t2868;
+        let t2885 = t2883 + t2884;
+        let t2886 = mul_add(0.0002778, t2543, t2846);
+        let t2887 = t2858 + t2870;
+        let t2888 = t2886 + t2887;
+        let t2889 = 0.001335706 * t2879;
+        let t2890 = neg_mul_add(-0.02509148, t2876, t2889);
+        let t2891 = t2882 + t2890;
+        let t2892 = mul_add(-0.02509148, t2873, t2885);
+        let t2893 = mul_add(-0.001335706, t2873, t2888);
+        let t2894 = t591 * t2205;
+        let t2895 = neg_mul_add(t601, t2204, t2894);
+        let t2896 = t601 * t2203;
+        let t2897 = neg_mul_add(t590, t2205, t2896);
+        let t2898 = t590 * t2204;
+        let t2899 = neg_mul_add(t591, t2203, t2898);
+        let t2900 = t591 * t2208;
+        let t2901 = neg_mul_add(t601, t2207, t2900);
+        let t2902 = t601 * t2206;
+        let t2903 = neg_mul_add(t590, t2208, t2902);
+        let t2904 = t590 * t2207;
+        let t2905 = neg_mul_add(t591, t2206, t2904);
+        let t2906 = t1230 * t1239;
+        let t2907 = neg_mul_add(t1231, t1238, t2906);
+        let t2908 = t1231 * t1237;
+        let t2909 = neg_mul_add(t1229, t1239, t2908);
+        let t2910 = t1229 * t1238;
+        let t2911 = neg_mul_add(t1230, t1237, t2910);
+        let t2912 = t1230 * t1245;
+        let t2913 = neg_mul_add(t1231, t1244, t2912);
+        let t2914 = t1231 * t1243;
+        let t2915 = neg_mul_add(t1229, t1245, t2914);
+        let t2916 = t1229 * t1244;
+        let t2917 = neg_mul_add(t1230, t1243, t2916);
+        let t2918 = t606 * t2196;
+        let t2919 = neg_mul_add(t605, t2197, t2918);
+        let t2920 = t604 * t2197;
+        let t2921 = neg_mul_add(t606, t2195, t2920);
+        let t2922 = t605 * t2195;
+        let t2923 = neg_mul_add(t604, t2196, t2922);
+        let t2924 = t609 * t2196;
+        let t2925 = neg_mul_add(t608, t2197, t2924);
+        let t2926 = t607 * t2197;
+        let t2927 = neg_mul_add(t609, t2195, t2926);
+        let t2928 = t608 * t2195;
+        let t2929 = neg_mul_add(t607, t2196, t2928);
+        let t2930 = mul_add(3.0, t2645, t2895);
+        let t2931 = t2907 + t2919;
+        let t2932 = t2930 + t2931;
+        let t2933 = mul_add(3.0, t2646, t2897);
+        let t2934 = t2909 + t2921;
+        let t2935 = t2933 + t2934;
+        let t2936 = mul_add(3.0, t2647, t2899);
+        let t2937 = t2911 + t2923;
+        let t2938 = t2936 + t2937;
+        let t2939 = mul_add(0.0012963949, t2625, t2901);
+        let t2940 = t2913 + t2925;
+        let t2941 = t2939 + t2940;
+        let t2942 = mul_add(0.0002778, t2628, t2903);
+        let t2943 = t2915 + t2927;
+        let t2944 = t2942 + t2943;
+        let t2945 = mul_add(0.0012963949, t2602, t2905);
+        let t2946 = t2917 + t2929;
+        let t2947 = t2945 + t2946;
+        let t2948 = 0.02302077 * t2938;
+        let t2949 = neg_mul_add(-0.001322456, t2935, t2948);
+        let t2950 = t2941 + t2949;
+        let t2951 = mul_add(-0.001322456, t2932, t2944);
+        let t2952 = mul_add(-0.02302077, t2932, t2947);
+        let t2953 = t620 * t2245;
+        let t2954 = neg_mul_add(t630, t2244, t2953);
+        let t2955 = t630 * t2243;
+        let t2956 = neg_mul_add(t619, t2245, t2955);
+        let t2957 = t619 * t2244;
+        let t2958 = neg_mul_add(t620, t2243, t2957);
+        let t2959 = t620 * t2255;
+        let t2960 = neg_mul_add(t630, t2254, t2959);
+        let t2961 = t630 * t2253;
+        let t2962 = neg_mul_add(t619, t2255, t2961);
+        let t2963 = t619 * t2254;
+        let t2964 = neg_mul_add(t620, t2253, t2963);
+        let t2965 = t1272 * t1281;
+        let t2966 = neg_mul_add(t1273, t1280, t2965);
+        let t2967 = t1273 * t1279;
+        let t2968 = neg_mul_add(t1271, t1281, t2967);
+        let t2969 = t1271 * t1280;
+        let t2970 = neg_mul_add(t1272, t1279, t2969);
+        let t2971 = t1272 * t1291;
+        let t2972 = neg_mul_add(t1273, t1290, t2971);
+        let t2973 = t1273 * t1289;
+        let t2974 = neg_mul_add(t1271, t1291, t2973);
+        let t2975 = t1271 * t1290;
+        let t2976 = neg_mul_add(t1272, t1289, t2975);
+        let t2977 = t635 * t2236;
+        let t2978 = neg_mul_add(t634, t2237, t2977);
+        let t2979 = t633 * t2237;
+        let t2980 = neg_mul_add(t635, t2235, t2979);
+        let t2981 = t634 * t2235;
+        let t2982 = neg_mul_add(t633, t2236, t2981);
+        let t2983 = t642 * t2236;
+        let t2984 = neg_mul_add(t640, t2237, t2983);
+        let t2985 = t638 * t2237;
+        let t2986 = neg_mul_add(t642, t2235, t2985);
+        let t2987 = t640 * t2235;
+        let t2988 = neg_mul_add(t638, t2236, t2987);
+        let t2989 = mul_add(3.0, t2704, t2954);
+        let t2990 = t2966 + t2978;
+        let t2991 = t2989 + t2990;
+        let t2992 = mul_add(3.0, t2705, t2956);
+        let t2993 = t2968 + t2980;
+        let t2994 = t2992 + t2993;
+        let t2995 = mul_add(3.0, t2706, t2958);
+        let t2996 = t2970 + t2982;
+        let t2997 = t2995 + t2996;
+        let t2998 = mul_add(3.0, t2709, t2960);
+        let t2999 = t2972 + t2984;
+        let t3000 = t2998 + t2999;
+        let t3001 = mul_add(3.0, t2711, t2962);
+        let t3002 = t2974 + t2986;
+        let t3003 = t3001 + t3002;
+        let t3004 = mul_add(3.0, t2713, t2964);
+        let t3005 = t2976 + t2988;
+        let t3006 = t3004 + t3005;
+        let t3007 = 1.03 * t2991;
+        let t3008 = 1.03 * t2994;
+        let t3009 = -0.0650091 * t2991;
+        let t3010 = neg_mul_add(-0.0001, t2997, t3009);
+        let t3011 = mul_add(0.0650091, t2994, t3000);
+        let t3012 = t3003 + t3010;
+        let t3013 = mul_add(-0.0001, t2994, t3006);
+        (
+            t2717,
+            t2756,
+            t2759,
+            t2762,
+            t2773,
+            t2774,
+            t2775,
+            t2814,
+            t2817,
+            t2820,
+            t2832,
+            t2833,
+            t2834,
+            t2873,
+            t2876,
+            t2879,
+            t2891,
+            t2892,
+            t2893,
+            t2932,
+            t2935,
+            t2938,
+            t2950,
+            t2951,
+            t2952,
+            t2997,
+            t3007,
+            t3008,
+            t3011,
+            t3012,
+            t3013,
+        )
+    };
+    let (
+        t3052,
+        t3053,
+        t3056,
+        t3057,
+        t3059,
+        t3098,
+        t3099,
+        t3102,
+        t3104,
+        t3105,
+        t3146,
+        t3147,
+        t3150,
+        t3152,
+        t3154,
+        t3187,
+        t3188,
+        t3191,
+        t3192,
+        t3194,
+        t3218,
+    ) = {
+        // backward pass, order 2: subtree forces and joint torques
+        let t3014 = t1299 * t1612;
+        let t3015 = t1096 * t1299;
+        let t3016 = neg_mul_add(t1096, t1300, t3014);
+        let t3017 = mul_add(t1300, t1612, t3015);
+        let t3018 = neg_mul_add(r1_5, t2266, t3007);
+        let t3019 = t3016 + t3018;
+        let t3020 = mul_add(r1_5, t2265, t3008);
+        let t3021 = t3017 + t3020;
+        let t3022 = t11 * t3019;
+        let t3023 = t10 * t3021;
+        let t3024 = t10 * t3019;
+        let t3025 = t3022 - t3023;
+        let t3026 = mul_add(t11, t3021, t3024);
+        let t3027 = t3023 - t3022;
+        let t3028 = mul_add(2.130278e-13, t2997, t3027);
+        let t3029 = -2.0682311e-13 * t3025;
+        let t3030 = mul_add(-4.8965888e-12, t3026, t3029);
+        let t3031 = mul_add(-1.03, t2997, t3030);
+        let t3032 = mul_sub(5.0434865e-12, t2997, t3026);
+        let t3033 = t1301 * t1612;
+        let t3034 = t1096 * t1301;
+        let t3035 = neg_mul_add(t1096, t1302, t3033);
+        let t3036 = mul_add(t1302, t1612, t3034);
+        let t3037 = neg_mul_add(r1_5, t2268, t3011);
+        let t3038 = t3035 + t3037;
+        let t3039 = mul_add(r1_5, t2267, t3012);
+        let t3040 = t3036 + t3039;
+        let t3041 = t11 * t3038;
+        let t3042 = t10 * t3040;
+        let t3043 = t10 * t3038;
+        let t3044 = t3041 - t3042;
+        let t3045 = mul_add(t11, t3040, t3043);
+        let t3046 = t3042 - t3041;
+        let t3047 = mul_add(2.0682311e-13, t3013, t3046);
+        let t3048 = -2.0682311e-13 * t3044;
+        let t3049 = mul_add(-4.8965888e-12, t3045, t3048);
+        let t3050 = t3049 - t3013;
+        let t3051 = mul_sub(4.8965888e-12, t3013, t3045);
+        let t3052 = mul_add(0.463, t2932, t3028);
+        let t3053 = mul_add(0.463, t2935, t3031);
+        let t3054 = mul_add(0.463, t2938, t3032);
+        let t3055 = mul_add(0.10375, t3032, t2950);
+        let t3056 = t3047 + t3055;
+        let t3057 = t2951 + t3050;
+        let t3058 = mul_add(-0.10375, t3028, t2952);
+        let t3059 = t3051 + t3058;
+        let t3060 = t1338 * t1568;
+        let t3061 = t1095 * t1338;
+        let t3062 = neg_mul_add(t1095, t1339, t3060);
+        let t3063 = mul_add(t1339, t1568, t3061);
+        let t3064 = neg_mul_add(r1_4, t2307, t3052);
+        let t3065 = t3062 + t3064;
+        let t3066 = mul_add(r1_4, t2306, t3053);
+        let t3067 = t3063 + t3066;
+        let t3068 = t9 * t3065;
+        let t3069 = t8 * t3067;
+        let t3070 = t8 * t3065;
+        let t3071 = t3068 - t3069;
+        let t3072 = mul_add(t9, t3067, t3070);
+        let t3073 = t3069 - t3068;
+        let t3074 = mul_add(-2.0682311e-13, t3054, t3073);
+        let t3075 = -2.0682311e-13 * t3071;
+        let t3076 = mul_add(-4.8965888e-12, t3072, t3075);
+        let t3077 = t3054 + t3076;
+        let t3078 = mul_add(4.8965888e-12, t3054, t3072);
+        let t3079 = t1340 * t1568;
+        let t3080 = t1095 * t1340;
+        let t3081 = neg_mul_add(t1095, t1341, t3079);
+        let t3082 = mul_add(t1341, t1568, t3080);
+        let t3083 = neg_mul_add(r1_4, t2309, t3056);
+        let t3084 = t3081 + t3083;
+        let t3085 = mul_add(r1_4, t2308, t3057);
+        let t3086 = t3082 + t3085;
+        let t3087 = t9 * t3084;
+        let t3088 = t8 * t3086;
+        let t3089 = t8 * t3084;
+        let t3090 = t3087 - t3088;
+        let t3091 = mul_add(t9, t3086, t3089);
+        let t3092 = t3088 - t3087;
+        let t3093 = mul_add(-2.0682311e-13, t3059, t3092);
+        let t3094 = -2.0682311e-13 * t3090;
+        let t3095 = mul_add(-4.8965888e-12, t3091, t3094);
+        let t3096 = t3059 + t3095;
+        let t3097 = mul_add(4.8965888e-12, t3059, t3091);
+        let t3098 = mul_add(0.463, t2873, t3074);
+        let t3099 = mul_add(0.463, t2876, t3077);
+        let t3100 = mul_add(0.463, t2879, t3078);
+        let t3101 = mul_add(0.10375, t3077, t2891);
+        let t3102 = t3093 + t3101;
+        let t3103 = mul_add(-0.10375, t3074, t2892);
+        let t3104 = t3096 + t3103;
+        let t3105 = t2893 + t3097;
+        let t3106 = t1377 * t1519;
+        let t3107 = t1094 * t1377;
+        let t3108 = neg_mul_add(t1094, t1378, t3106);
+        let t3109 = mul_add(t1378, t1519, t3107);
+        let t3110 = neg_mul_add(r1_3, t2348, t3098);
+        let t3111 = t3108 + t3110;
+        let t3112 = mul_add(r1_3, t2347, t3099);
+        let t3113 = t3109 + t3112;
+        let t3114 = t7 * t3111;
+        let t3115 = t6 * t3113;
+        let t3116 = t6 * t3111;
+        let t3117 = t3114 - t3115;
+        let t3118 = mul_add(t7, t3113, t3116);
+        let t3119 = t3115 - t3114;
+        let t3120 = mul_add(2.0682311e-13, t3100, t3119);
+        let t3121 = -2.0682311e-13 * t3117;
+        let t3122 = mul_add(-4.8965888e-12, t3118, t3121);
+        let t3123 = t3122 - t3100;
+        let t3124 = mul_sub(4.8965888e-12, t3100, t3118);
+        let t3125 = t1379 * t1519;
+        let t3126 = t1094 * t1379;
+        let t3127 = neg_mul_add(t1094, t1380, t3125);
+        let t3128 = mul_add(t1380, t1519, t3126);
+        let t3129 = neg_mul_add(r1_3, t2350, t3102);
+        let t3130 = t3127 + t3129;
+        let t3131 = mul_add(r1_3, t2349, t3104);
+        let t3132 = t3128 + t3131;
+        let t3133 = t7 * t3130;
+        let t3134 = t6 * t3132;
+        let t3135 = t6 * t3130;
+        let t3136 = t3133 - t3134;
+        let t3137 = mul_add(t7, t3132, t3135);
+        let t3138 = t3134 - t3133;
+        let t3139 = mul_add(2.0682311e-13, t3105, t3138);
+        let t3140 = -2.0682311e-13 * t3136;
+        let t3141 = mul_add(-4.8965888e-12, t3137, t3140);
+        let t3142 = t3141 - t3105;
+        let t3143 = mul_sub(4.8965888e-12, t3105, t3137);
+        let t3144 = 0.2073 * t3124;
+        let t3145 = neg_mul_add(-0.0114, t3123, t3144);
+        let t3146 = mul_add(0.6763, t2814, t3120);
+        let t3147 = mul_add(0.6763, t2817, t3123);
+        let t3148 = mul_add(0.6763, t2820, t3124);
+        let t3149 = t2832 + t3145;
+        let t3150 = t3139 + t3149;
+        let t3151 = mul_add(-0.0114, t3120, t2833);
+        let t3152 = t3142 + t3151;
+        let t3153 = mul_add(-0.2073, t3120, t2834);
+        let t3154 = t3143 + t3153;
+        let t3155 = t1419 * t1482;
+        let t3156 = t1093 * t1419;
+        let t3157 = neg_mul_add(t1093, t1420, t3155);
+        let t3158 = mul_add(t1420, t1482, t3156);
+        let t3159 = neg_mul_add(r1_2, t2392, t3146);
+        let t3160 = t3157 + t3159;
+        let t3161 = mul_add(r1_2, t2391, t3147);
+        let t3162 = t3158 + t3161;
+        let t3163 = t5 * t3160;
+        let t3164 = t4 * t3162;
+        let t3165 = t4 * t3160;
+        let t3166 = t3163 - t3164;
+        let t3167 = mul_add(t5, t3162, t3165);
+        let t3168 = t3164 - t3163;
+        let t3169 = mul_add(-2.0682311e-13, t3148, t3168);
+        let t3170 = mul_sub(2.0682311e-13, t3166, t3148);
+        let t3171 = t1421 * t1482;
+        let t3172 = t1093 * t1421;
+        let t3173 = neg_mul_add(t1093, t1422, t3171);
+        let t3174 = mul_add(t1422, t1482, t3172);
+        let t3175 = neg_mul_add(r1_2, t2394, t3150);
+        let t3176 = t3173 + t3175;
+        let t3177 = mul_add(r1_2, t2393, t3152);
+        let t3178 = t3174 + t3177;
+        let t3179 = t5 * t3176;
+        let t3180 = t4 * t3178;
+        let t3181 = t4 * t3176;
+        let t3182 = t3179 - t3180;
+        let t3183 = mul_add(t5, t3178, t3181);
+        let t3184 = t3180 - t3179;
+        let t3185 = mul_add(-2.0682311e-13, t3154, t3184);
+        let t3186 = mul_sub(2.0682311e-13, t3182, t3154);
+        let t3187 = mul_add(0.99, t2756, t3169);
+        let t3188 = mul_add(0.99, t2759, t3167);
+        let t3189 = mul_add(0.99, t2762, t3170);
+        let t3190 = mul_add(-0.41, t3170, t2773);
+        let t3191 = t3185 + t3190;
+        let t3192 = t2774 + t3183;
+        let t3193 = mul_add(0.41, t3169, t2775);
+        let t3194 = t3186 + t3193;
+        let t3195 = t1445 * t1454;
+        let t3196 = t1092 * t1445;
+        let t3197 = neg_mul_add(t1092, t1446, t3195);
+        let t3198 = mul_add(t1446, t1454, t3196);
+        let t3199 = neg_mul_add(r1_1, t2419, t3187);
+        let t3200 = t3197 + t3199;
+        let t3201 = mul_add(r1_1, t2418, t3188);
+        let t3202 = t3198 + t3201;
+        let t3203 = t2 * t3202;
+        let t3204 = neg_mul_add(t3, t3200, t3203);
+        let t3205 = mul_add(2.0682311e-13, t3189, t3204);
+        let t3206 = t1447 * t1454;
+        let t3207 = t1092 * t1447;
+        let t3208 = neg_mul_add(t1092, t1448, t3206);
+        let t3209 = mul_add(t1448, t1454, t3207);
+        let t3210 = neg_mul_add(r1_1, t2421, t3191);
+        let t3211 = t3208 + t3210;
+        let t3212 = mul_add(r1_1, t2420, t3192);
+        let t3213 = t3209 + t3212;
+        let t3214 = t2 * t3211;
+        let t3215 = mul_add(t3, t3213, t3214);
+        let t3216 = mul_sub(4.8965888e-12, t3194, t3215);
+        let t3217 = mul_add(-0.0016, t3205, t2717);
+        let t3218 = t3216 + t3217;
+        (
+            t3052,
+            t3053,
+            t3056,
+            t3057,
+            t3059,
+            t3098,
+            t3099,
+            t3102,
+            t3104,
+            t3105,
+            t3146,
+            t3147,
+            t3150,
+            t3152,
+            t3154,
+            t3187,
+            t3188,
+            t3191,
+            t3192,
+            t3194,
+            t3218,
+        )
+    };
+    let (
+        t3227,
+        t3236,
+        t3245,
+        t3254,
+        t3263,
+        t3272,
+        t3273,
+        t3276,
+        t3277,
+        t3281,
+        t3282,
+        t3283,
+        t3284,
+        t3285,
+        t3288,
+        t3289,
+        t3290,
+        t3291,
+        t3292,
+        t3293,
+        t3294,
+        t3295,
+        t3296,
+        t3297,
+        t3305,
+        t3306,
+        t3313,
+        t3314,
+        t3315,
+        t3316,
+        t3317,
+        t3318,
+        t3319,
+        t3320,
+        t3323,
+        t3324,
+        t3325,
+        t3326,
+        t3327,
+        t3328,
+        t3329,
+        t3330,
+        t3331,
+        t3332,
+        t3346,
+        t3347,
+        t3357,
+        t3358,
+        t3359,
+        t3360,
+        t3361,
+        t3362,
+        t3363,
+        t3364,
+        t3367,
+        t3368,
+        t3369,
+        t3370,
+        t3371,
+        t3372,
+        t3373,
+        t3374,
+        t3375,
+        t3376,
+        t3386,
+        t3387,
+        t3397,
+        t3398,
+        t3399,
+        t3400,
+        t3401,
+        t3402,
+        t3403,
+        t3404,
+        t3407,
+        t3408,
+        t3409,
+        t3410,
+        t3411,
+        t3412,
+        t3413,
+        t3414,
+        t3415,
+        t3416,
+        t3437,
+        t3438,
+        t3439,
+        t3440,
+        t3442,
+        t3443,
+        t3444,
+        t3447,
+        t3448,
+        t3449,
+        t3450,
+        t3451,
+        t3452,
+        t3455,
+        t3457,
+        t3459,
+        t3460,
+        t3461,
+        t3462,
+    ) = {
+        // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
+        let t3219 = r4_0 * t322;
+        let t3220 = r4_2 * t333;
+        let t3221 = r4_4 * t425;
+        let t3222 = mul_add(r4_1, t323, t3219);
+        let t3223 = mul_add(r4_3, t366, t3220);
+        let t3224 = mul_add(r4_5, t508, t3221);
+        let t3225 = t3222 + t3223;
+        let t3226 = t3224 + t3225;
+        let t3227 = mul_add(2.0, t3218, t3226);
+        let t3228 = r4_0 * t323;
+        let t3229 = r4_2 * t326;
+        let t3230 = r4_4 * t418;
+        let t3231 = mul_add(r4_1, t292, t3228);
+        let t3232 = mul_add(r4_3, t359, t3229);
+        let t3233 = mul_add(r4_5, t501, t3230);
+        let t3234 = t3231 + t3232;
+        let t3235 = t3233 + t3234;
+        let t3236 = mul_add(2.0, t3194, t3235);
+        let t3237 = r4_0 * t333;
+        let t3238 = r4_2 * t237;
+        let t3239 = r4_4 * t399;
+        let t3240 = mul_add(r4_1, t326, t3237);
+        let t3241 = mul_add(r4_3, t341, t3238);
+        let t3242 = mul_add(r4_5, t482, t3239);
+        let t3243 = t3240 + t3241;
+        let t3244 = t3242 + t3243;
+        let t3245 = mul_add(2.0, t3154, t3244);
+        let t3246 = r4_0 * t366;
+        let t3247 = r4_2 * t341;
+        let t3248 = r4_4 * t121;
+        let t3249 = mul_add(r4_1, t359, t3246);
+        let t3250 = mul_add(r4_3, t142, t3247);
+        let t3251 = mul_add(r4_5, t452, t3248);
+        let t3252 = t3249 + t3250;
+        let t3253 = t3251 + t3252;
+        let t3254 = mul_add(2.0, t3105, t3253);
+        let t3255 = r4_0 * t425;
+        let t3256 = r4_2 * t399;
+        let t3257 = r4_4 * t71;
+        let t3258 = mul_add(r4_1, t418, t3255);
+        let t3259 = mul_add(r4_3, t121, t3256);
+        let t3260 = mul_add(r4_5, t430, t3257);
+        let t3261 = t3258 + t3259;
+        let t3262 = t3260 + t3261;
+        let t3263 = mul_add(2.0, t3059, t3262);
+        let t3264 = r4_0 * t508;
+        let t3265 = r4_2 * t482;
+        let t3266 = r4_4 * t430;
+        let t3267 = mul_add(r4_1, t501, t3264);
+        let t3268 = mul_add(r4_3, t452, t3265);
+        let t3269 = mul_add(0.00077764434, r4_5, t3266);
+        let t3270 = t3267 + t3268;
+        let t3271 = t3269 + t3270;
+        let t3272 = mul_add(2.0, t3013, t3271);
+        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+        let t3273 = 0.16666667 * r4_1;
+        let t3274 = 0.00026666667 * r4_0;
+        let t3275 = -0.16666667 * r4_0;
+        let t3276 = t2 * t3275;
+        let t3277 = t3 * t3275;
+        let t3278 = -5.515283e-17 * r4_0;
+        let t3279 = t3 * t3274;
+        let t3280 = t2 * t3274;
+        let t3281 = t2443 + t3279;
+        let t3282 = t2444 - t3280;
+        let t3283 = mul_add(8.1609817e-13, r4_0, t3273);
+        let t3284 = t2454 + t3276;
+        let t3285 = t2456 + t3277;
+        let t3286 = -0.01 * t3277;
+        let t3287 = neg_mul_add(-0.2065, t3283, t3286);
+        let t3288 = t3279 + t3287;
+        let t3289 = mul_sub(0.01, t3276, t3280);
+        let t3290 = mul_add(-0.2065, t3276, t3278);
+        let t3291 = t2471 + t3288;
+        let t3292 = t2472 + t3289;
+        let t3293 = t2473 + t3290;
+        let t3294 = 0.010502208 * t3283;
+        let t3295 = mul_add(0.010502208, t3276, t2474);
+        let t3296 = mul_add(0.000792, t3277, t2475);
+        let t3297 = 0.16666667 * r4_2;
+        let t3298 = mul_add(0.41, t3283, t3279);
+        let t3299 = mul_add(-0.41, t3276, t3278);
+        let t3300 = mul_sub(2.0682311e-13, t3283, t3276);
+        let t3301 = mul_sub(-2.0682311e-13, t3276, t3283);
+        let t3302 = t5 * t3300;
+        let t3303 = t4 * t3300;
+        let t3304 = t5 * t3277;
+        let t3305 = mul_add(t4, t3277, t3302);
+        let t3306 = t3304 - t3303;
+        let t3307 = mul_sub(2.0682311e-13, t3299, t3298);
+        let t3308 = mul_sub(-2.0682311e-13, t3298, t3299);
+        let t3309 = t5 * t3307;
+        let t3310 = t4 * t3307;
+        let t3311 = neg_mul_add(t4, t3280, t3309);
+        let t3312 = mul_add(t5, t3280, t3310);
+        let t3313 = t2485 + t3305;
+        let t3314 = t2486 + t3306;
+        let t3315 = t2491 + t3311;
+        let t3316 = t2492 - t3312;
+        let t3317 = t3297 + t3301;
+        let t3318 = t2503 + t3305;
+        let t3319 = t2506 + t3306;
+        let t3320 = mul_add(-2.0682311e-13, t2454, t3317);
+        let t3321 = -0.0086 * t3306;
+        let t3322 = neg_mul_add(0.081, t3317, t3321);
+        let t3323 = t3311 + t3322;
+        let t3324 = mul_sub(0.0086, t3305, t3312);
+        let t3325 = mul_add(0.081, t3305, t3308);
+        let t3326 = t2523 + t3323;
+        let t3327 = t2524 + t3324;
+        let t3328 = t2525 + t3325;
+        let t3329 = mul_add(0.0014202243, t3305, t2526);
+        let t3330 = mul_add(0.000304335, t3306, t2527);
+        let t3331 = mul_add(0.0014202243, t3317, t2528);
+        let t3332 = 0.16666667 * r4_3;
+        let t3333 = -0.0114 * t3306;
+        let t3334 = neg_mul_add(0.2073, t3317, t3333);
+        let t3335 = 0.0114 * t3305;
+        let t3336 = t3311 + t3334;
+        let t3337 = t3335 - t3312;
+        let t3338 = mul_add(0.2073, t3305, t3308);
+        let t3339 = mul_sub(-2.0682311e-13, t3306, t3305);
+        let t3340 = mul_sub(-4.8965888e-12, t3306, t3317);
+        let t3341 = t3303 - t3304;
+        let t3342 = mul_add(2.0682311e-13, t3305, t3341);
+        let t3343 = mul_add(4.8965888e-12, t3317, t3342);
+        let t3344 = t7 * t3339;
+        let t3345 = t7 * t3340;
+        let t3346 = mul_add(t6, t3340, t3344);
+        let t3347 = neg_mul_add(t6, t3339, t3345);
+        let t3348 = mul_sub(-2.0682311e-13, t3337, t3336);
+        let t3349 = mul_sub(-4.8965888e-12, t3337, t3338);
+        let t3350 = t3312 - t3335;
+        let t3351 = mul_add(2.0682311e-13, t3336, t3350);
+        let t3352 = mul_add(4.8965888e-12, t3338, t3351);
+        let t3353 = t7 * t3348;
+        let t3354 = t7 * t3349;
+        let t3355 = mul_add(t6, t3349, t3353);
+        let t3356 = neg_mul_add(t6, t3348, t3354);
+        let t3357 = t2546 + t3346;
+        let t3358 = t2547 + t3347;
+        let t3359 = t2554 + t3355;
+        let t3360 = t2555 + t3356;
+        let t3361 = t3332 + t3343;
+        let t3362 = t2566 + t3346;
+        let t3363 = t2569 + t3347;
+        let t3364 = t2543 + t3361;
+        let t3365 = -0.054193262 * t3347;
+        let t3366 = neg_mul_add(0.0028848941, t3361, t3365);
+        let t3367 = t3355 + t3366;
+        let t3368 = mul_add(0.054193262, t3346, t3356);
+        let t3369 = mul_add(0.0028848941, t3346, t3352);
+        let t3370 = t2586 + t3367;
+        let t3371 = t2587 + t3368;
+        let t3372 = t2588 + t3369;
+        let t3373 = mul_add(0.0004321316, t3346, t2589);
+        let t3374 = mul_add(0.0004321316, t3347, t2590);
+        let t3375 = mul_add(9.26e-5, t3361, t2591);
+        let t3376 = 0.16666667 * r4_4;
+        let t3377 = mul_add(-0.10375, t3347, t3355);
+        let t3378 = mul_add(0.10375, t3346, t3356);
+        let t3379 = mul_sub(-2.0682311e-13, t3347, t3346);
+        let t3380 = mul_add(-4.8965888e-12, t3347, t3361);
+        let t3381 = mul_add(-2.0682311e-13, t3346, t3347);
+        let t3382 = mul_add(4.8965888e-12, t3361, t3381);
+        let t3383 = t9 * t3379;
+        let t3384 = t8 * t3379;
+        let t3385 = t9 * t3380;
+        let t3386 = mul_add(t8, t3380, t3383);
+        let t3387 = t3385 - t3384;
+        let t3388 = mul_sub(-2.0682311e-13, t3378, t3377);
+        let t3389 = mul_add(-4.8965888e-12, t3378, t3352);
+        let t3390 = mul_add(-2.0682311e-13, t3377, t3378);
+        let t3391 = mul_add(4.8965888e-12, t3352, t3390);
+        let t3392 = t9 * t3388;
+        let t3393 = t8 * t3388;
+        let t3394 = t9 * t3389;
+        let t3395 = mul_add(t8, t3389, t3392);
+        let t3396 = t3394 - t3393;
+        let t3397 = t2605 + t3386;
+        let t3398 = t2606 + t3387;
+        let t3399 = t2613 + t3395;
+        let t3400 = t2614 + t3396;
+        let t3401 = t3376 + t3382;
+        let t3402 = t2625 + t3386;
+        let t3403 = t2628 + t3387;
+        let t3404 = t2602 + t3401;
+        let t3405 = -0.0028562765 * t3387;
+        let t3406 = neg_mul_add(0.049720887, t3401, t3405);
+        let t3407 = t3395 + t3406;
+        let t3408 = mul_add(0.0028562765, t3386, t3396);
+        let t3409 = mul_add(0.049720887, t3386, t3391);
+        let t3410 = t2645 + t3407;
+        let t3411 = t2646 + t3408;
+        let t3412 = t2647 + t3409;
+        let t3413 = mul_add(0.0004321316, t3386, t2648);
+        let t3414 = mul_add(9.26e-5, t3387, t2649);
+        let t3415 = mul_add(0.0004321316, t3401, t2650);
+        let t3416 = 0.16666667 * r4_5;
+        let t3417 = mul_add(-0.10375, t3401, t3395);
+        let t3418 = mul_add(0.10375, t3386, t3391);
+        let t3419 = mul_sub(-2.0682311e-13, t3387, t3386);
+        let t3420 = mul_sub(-4.8965888e-12, t3387, t3401);
+        let t3421 = t3384 - t3385;
+        let t3422 = mul_add(2.0682311e-13, t3386, t3421);
+        let t3423 = mul_add(4.8965888e-12, t3401, t3422);
+        let t3424 = t11 * t3419;
+        let t3425 = t11 * t3420;
+        let t3426 = mul_add(t10, t3420, t3424);
+        let t3427 = neg_mul_add(t10, t3419, t3425);
+        let t3428 = mul_sub(-2.0682311e-13, t3396, t3417);
+        let t3429 = mul_sub(-4.8965888e-12, t3396, t3418);
+        let t3430 = t3393 - t3394;
+        let t3431 = mul_add(2.0682311e-13, t3417, t3430);
+        let t3432 = mul_add(4.8965888e-12, t3418, t3431);
+        let t3433 = t11 * t3428;
+        let t3434 = t11 * t3429;
+        let t3435 = mul_add(t10, t3429, t3433);
+        let t3436 = neg_mul_add(t10, t3428, t3434);
+        let t3437 = t2664 + t3426;
+        let t3438 = t2665 + t3427;
+        let t3439 = t2672 + t3435;
+        let t3440 = t2673 + t3436;
+        let t3441 = t3416 + t3423;
+        let t3442 = t2684 + t3426;
+        let t3443 = t2687 + t3427;
+        let t3444 = t2661 + t3441;
+        let t3445 = -9.708738e-5 * t3441;
+        let t3446 = neg_mul_add(-0.063115634, t3426, t3445);
+        let t3447 = mul_add(-0.063115634, t3427, t3435);
+        let t3448 = t3436 + t3446;
+        let t3449 = mul_add(9.708738e-5, t3427, t3432);
+        let t3450 = t2704 + t3447;
+        let t3451 = t2705 + t3448;
+        let t3452 = t2706 + t3449;
+        let t3453 = 0.0007916007 * t3426;
+        let t3454 = mul_add(6.9797336e-16, t3427, t3453);
+        let t3455 = mul_add(-7.711194e-6, t3441, t3454);
+        let t3456 = 6.9797336e-16 * t3426;
+        let t3457 = mul_add(0.0006020466, t3427, t3456);
+        let t3458 = -7.711194e-6 * t3426;
+        let t3459 = mul_add(0.0007776347, t3441, t3458);
+        let t3460 = t2709 + t3455;
+        let t3461 = t2711 + t3457;
+        let t3462 = t2713 + t3459;
+        (
+            t3227,
+            t3236,
+            t3245,
+            t3254,
+            t3263,
+            t3272,
+            t3273,
+            t3276,
+            t3277,
+            t3281,
+            t3282,
+            t3283,
+            t3284,
+            t3285,
+            t3288,
+            t3289,
+            t3290,
+            t3291,
+            t3292,
+            t3293,
+            t3294,
+            t3295,
+            t3296,
+            t3297,
+            t3305,
+            t3306,
+            t3313,
+            t3314,
+            t3315,
+            t3316,
+            t3317,
+            t3318,
+            t3319,
+            t3320,
+            t3323,
+            t3324,
+            t3325,
+            t3326,
+            t3327,
+            t3328,
+            t3329,
+            t3330,
+            t3331,
+            t3332,
+            t3346,
+            t3347,
+            t3357,
+            t3358,
+            t3359,
+            t3360,
+            t3361,
+            t3362,
+            t3363,
+            t3364,
+            t3367,
+            t3368,
+            t3369,
+            t3370,
+            t3371,
+            t3372,
+            t3373,
+            t3374,
+            t3375,
+            t3376,
+            t3386,
+            t3387,
+            t3397,
+            t3398,
+            t3399,
+            t3400,
+            t3401,
+            t3402,
+            t3403,
+            t3404,
+            t3407,
+            t3408,
+            t3409,
+            t3410,
+            t3411,
+            t3412,
+            t3413,
+            t3414,
+            t3415,
+            t3416,
+            t3437,
+            t3438,
+            t3439,
+            t3440,
+            t3442,
+            t3443,
+            t3444,
+            t3447,
+            t3448,
+            t3449,
+            t3450,
+            t3451,
+            t3452,
+            t3455,
+            t3457,
+            t3459,
+            t3460,
+            t3461,
+            t3462,
+        )
+    };
+    let (
+        t3472,
+        t3473,
+        t3474,
+        t3475,
+        t3513,
+        t3514,
+        t3515,
+        t3516,
+        t3554,
+        t3555,
+        t3556,
+        t3557,
+        t3598,
+        t3599,
+        t3600,
+        t3601,
+        t3625,
+        t3626,
+        t3627,
+        t3628,
+    ) = {
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t3463 = 3.09 * t3447;
+        let t3464 = 3.09 * t3448;
+        let t3465 = 3.0 * t3455;
+        let t3466 = 3.0 * t3459;
+        let t3467 = -0.1950273 * t3447;
+        let t3468 = neg_mul_add(-0.0003, t3449, t3467);
+        let t3469 = mul_add(0.1950273, t3448, t3465);
+        let t3470 = mul_add(3.0, t3457, t3468);
+        let t3471 = mul_add(-0.0003, t3448, t3466);
+        let t3472 = t3007 + t3463;
+        let t3473 = t3008 + t3464;
+        let t3474 = t3011 + t3469;
+        let t3475 = t3012 + t3470;
+        let t3476 = 0.0002778 * t3387;
+        let t3477 = 0.0012963949 * t3401;
+        let t3478 = 0.06906231 * t3409;
+        let t3479 = neg_mul_add(-0.003967368, t3408, t3478);
+        let t3480 = mul_add(0.0012963949, t3386, t3479);
+        let t3481 = mul_add(-0.003967368, t3407, t3476);
+        let t3482 = mul_add(-0.06906231, t3407, t3477);
+        let t3483 = t11 * t3463;
+        let t3484 = t10 * t3464;
+        let t3485 = t10 * t3463;
+        let t3486 = t3483 - t3484;
+        let t3487 = mul_add(t11, t3464, t3485);
+        let t3488 = t3484 - t3483;
+        let t3489 = mul_add(6.390834e-13, t3449, t3488);
+        let t3490 = -2.0682311e-13 * t3486;
+        let t3491 = mul_add(-4.8965888e-12, t3487, t3490);
+        let t3492 = mul_add(-3.09, t3449, t3491);
+        let t3493 = mul_sub(1.513046e-11, t3449, t3487);
+        let t3494 = t11 * t3469;
+        let t3495 = t10 * t3470;
+        let t3496 = t10 * t3469;
+        let t3497 = t3494 - t3495;
+        let t3498 = mul_add(t11, t3470, t3496);
+        let t3499 = t3495 - t3494;
+        let t3500 = mul_add(2.0682311e-13, t3471, t3499);
+        let t3501 = -2.0682311e-13 * t3497;
+        let t3502 = mul_add(-4.8965888e-12, t3498, t3501);
+        let t3503 = t3502 - t3471;
+        let t3504 = mul_sub(4.8965888e-12, t3471, t3498);
+        let t3505 = mul_add(1.389, t3407, t3489);
+        let t3506 = mul_add(1.389, t3408, t3492);
+        let t3507 = mul_add(1.389, t3409, t3493);
+        let t3508 = t3480 + t3500;
+        let t3509 = t3481 + t3503;
+        let t3510 = t3482 + t3504;
+        let t3511 = mul_add(0.10375, t3493, t3508);
+        let t3512 = mul_add(-0.10375, t3489, t3510);
+        let t3513 = t3052 + t3505;
+        let t3514 = t3053 + t3506;
+        let t3515 = t3056 + t3511;
+        let t3516 = t3057 + t3509;
+        let t3517 = 0.0012963949 * t3347;
+        let t3518 = 0.0002778 * t3361;
+        let t3519 = 0.004007118 * t3369;
+        let t3520 = neg_mul_add(-0.07527444, t3368, t3519);
+        let t3521 = mul_add(0.0012963949, t3346, t3520);
+        let t3522 = mul_add(-0.07527444, t3367, t3517);
+        let t3523 = mul_add(-0.004007118, t3367, t3518);
+        let t3524 = t9 * t3505;
+        let t3525 = t8 * t3506;
+        let t3526 = t8 * t3505;
+        let t3527 = t3524 - t3525;
+        let t3528 = mul_add(t9, t3506, t3526);
+        let t3529 = t3525 - t3524;
+        let t3530 = mul_add(-2.0682311e-13, t3507, t3529);
+        let t3531 = -2.0682311e-13 * t3527;
+        let t3532 = mul_add(-4.8965888e-12, t3528, t3531);
+        let t3533 = t3507 + t3532;
+        let t3534 = mul_add(4.8965888e-12, t3507, t3528);
+        let t3535 = t9 * t3511;
+        let t3536 = t8 * t3509;
+        let t3537 = t8 * t3511;
+        let t3538 = t3535 - t3536;
+        let t3539 = mul_add(t9, t3509, t3537);
+        let t3540 = t3536 - t3535;
+        let t3541 = mul_add(-2.0682311e-13, t3512, t3540);
+        let t3542 = -2.0682311e-13 * t3538;
+        let t3543 = mul_add(-4.8965888e-12, t3539, t3542);
+        let t3544 = t3512 + t3543;
+        let t3545 = mul_add(4.8965888e-12, t3512, t3539);
+        let t3546 = mul_add(1.389, t3367, t3530);
+        let t3547 = mul_add(1.389, t3368, t3533);
+        let t3548 = mul_add(1.389, t3369, t3534);
+        let t3549 = t3521 + t3541;
+        let t3550 = t3522 + t3544;
+        let t3551 = t3523 + t3545;
+        let t3552 = mul_add(0.10375, t3533, t3549);
+        let t3553 = mul_add(-0.10375, t3530, t3550);
+        let t3554 = t3098 + t3546;
+        let t3555 = t3099 + t3547;
+        let t3556 = t3102 + t3552;
+        let t3557 = t3104 + t3553;
+        let t3558 = 0.000913005 * t3306;
+        let t3559 = 0.004260673 * t3317;
+        let t3560 = 0.1643409 * t3325;
+        let t3561 = neg_mul_add(-0.01744854, t3324, t3560);
+        let t3562 = mul_add(0.004260673, t3305, t3561);
+        let t3563 = mul_add(-0.01744854, t3323, t3558);
+        let t3564 = mul_add(-0.1643409, t3323, t3559);
+        let t3565 = t7 * t3546;
+        let t3566 = t6 * t3547;
+        let t3567 = t6 * t3546;
+        let t3568 = t3565 - t3566;
+        let t3569 = mul_add(t7, t3547, t3567);
+        let t3570 = t3566 - t3565;
+        let t3571 = mul_add(2.0682311e-13, t3548, t3570);
+        let t3572 = -2.0682311e-13 * t3568;
+        let t3573 = mul_add(-4.8965888e-12, t3569, t3572);
+        let t3574 = t3573 - t3548;
+        let t3575 = mul_sub(4.8965888e-12, t3548, t3569);
+        let t3576 = t7 * t3552;
+        let t3577 = t6 * t3553;
+        let t3578 = t6 * t3552;
+        let t3579 = t3576 - t3577;
+        let t3580 = mul_add(t7, t3553, t3578);
+        let t3581 = t3577 - t3576;
+        let t3582 = mul_add(2.0682311e-13, t3551, t3581);
+        let t3583 = -2.0682311e-13 * t3579;
+        let t3584 = mul_add(-4.8965888e-12, t3580, t3583);
+        let t3585 = t3584 - t3551;
+        let t3586 = mul_sub(4.8965888e-12, t3551, t3580);
+        let t3587 = 0.2073 * t3575;
+        let t3588 = neg_mul_add(-0.0114, t3574, t3587);
+        let t3589 = mul_add(2.0289, t3323, t3571);
+        let t3590 = mul_add(2.0289, t3324, t3574);
+        let t3591 = mul_add(2.0289, t3325, t3575);
+        let t3592 = t3562 + t3582;
+        let t3593 = t3563 + t3585;
+        let t3594 = t3564 + t3586;
+        let t3595 = t3588 + t3592;
+        let t3596 = mul_add(-0.0114, t3571, t3593);
+        let t3597 = mul_add(-0.2073, t3571, t3594);
+        let t3598 = t3146 + t3589;
+        let t3599 = t3147 + t3590;
+        let t3600 = t3150 + t3595;
+        let t3601 = t3152 + t3596;
+        let t3602 = 0.002376 * t3277;
+        let t3603 = -0.613305 * t3290;
+        let t3604 = neg_mul_add(-0.0297, t3289, t3603);
+        let t3605 = mul_add(0.031506624, t3276, t3604);
+        let t3606 = mul_add(-0.0297, t3288, t3602);
+        let t3607 = t5 * t3589;
+        let t3608 = t4 * t3590;
+        let t3609 = t4 * t3589;
+        let t3610 = t3607 - t3608;
+        let t3611 = mul_add(t5, t3590, t3609);
+        let t3612 = t3608 - t3607;
+        let t3613 = mul_add(-2.0682311e-13, t3591, t3612);
+        let t3614 = mul_sub(2.0682311e-13, t3610, t3591);
+        let t3615 = t4 * t3596;
+        let t3616 = t4 * t3595;
+        let t3617 = mul_add(t5, t3596, t3616);
+        let t3618 = neg_mul_add(t5, t3595, t3615);
+        let t3619 = mul_add(-2.0682311e-13, t3597, t3618);
+        let t3620 = mul_add(2.97, t3288, t3613);
+        let t3621 = mul_add(2.97, t3289, t3611);
+        let t3622 = t3605 + t3619;
+        let t3623 = t3606 + t3617;
+        let t3624 = mul_add(-0.41, t3614, t3622);
+        let t3625 = t3187 + t3620;
+        let t3626 = t3188 + t3621;
+        let t3627 = t3191 + t3624;
+        let t3628 = t3192 + t3623;
+        (
+            t3472,
+            t3473,
+            t3474,
+            t3475,
+            t3513,
+            t3514,
+            t3515,
+            t3516,
+            t3554,
+            t3555,
+            t3556,
+            t3557,
+            t3598,
+            t3599,
+            t3600,
+            t3601,
+            t3625,
+            t3626,
+            t3627,
+            t3628,
+        )
+    };
+    let (
+        t3632,
+        t3664,
+        t3667,
+        t3688,
+        t3689,
+        t3690,
+        t3726,
+        t3730,
+        t3753,
+        t3754,
+        t3755,
+        t3774,
+        t3802,
+        t3806,
+        t3829,
+        t3830,
+        t3831,
+        t3845,
+        t3873,
+        t3877,
+        t3900,
+        t3901,
+        t3902,
+        t3971,
+        t3972,
+        t3973,
+        t3976,
+        t3978,
+        t3980,
+    ) = {
+        // body velocity jets, order 4 (q[5] taken as 0)
+        let t3629 = t643 * t2426;
+        let t3630 = t643 * t2425;
+        let t3631 = t645 * t2426;
+        let t3632 = mul_add(t645, t2425, t3629);
+        let t3633 = t3631 - t3630;
+        let t3634 = r1_1 * t2436;
+        let t3635 = r1_1 * t2435;
+        let t3636 = mul_add(r2_1, t1454, t3634);
+        let t3637 = t3273 + t3636;
+        let t3638 = mul_add(r2_1, t1092, t3635);
+        let t3639 = mul_add(r1_1, t2066, t3638);
+        let t3640 = 0.25 * t3637;
+        let t3641 = -0.25 * t3639;
+        let t3642 = mul_sub(-2.0682311e-13, t3633, t3632);
+        let t3643 = -4.8965888e-12 * t3633;
+        let t3644 = t3630 - t3631;
+        let t3645 = mul_add(2.0682311e-13, t3632, t3644);
+        let t3646 = t3 * t3642;
+        let t3647 = t3 * t3643;
+        let t3648 = mul_add(t2, t3643, t3646);
+        let t3649 = neg_mul_add(t2, t3642, t3647);
+        let t3650 = t1454 * t2069;
+        let t3651 = t1454 * t2070;
+        let t3652 = mul_add(t1092, t2070, t3650);
+        let t3653 = neg_mul_add(t1092, t2069, t3651);
+        let t3654 = t1098 * t2436;
+        let t3655 = t1098 * t2435;
+        let t3656 = mul_add(t1099, t2435, t3654);
+        let t3657 = neg_mul_add(t1099, t2436, t3655);
+        let t3658 = t510 * t3641;
+        let t3659 = t510 * t3640;
+        let t3660 = mul_add(t511, t3640, t3658);
+        let t3661 = neg_mul_add(t511, t3641, t3659);
+        let t3662 = mul_add(r1_1, t3277, t3652);
+        let t3663 = t3656 + t3660;
+        let t3664 = t3662 - t3663;
+        let t3665 = neg_mul_add(r1_1, t3276, t3653);
+        let t3666 = t3657 + t3661;
+        let t3667 = t3665 + t3666;
+        let t3668 = t1454 * t2074;
+        let t3669 = t1454 * t2075;
+        let t3670 = mul_add(t1092, t2075, t3668);
+        let t3671 = neg_mul_add(t1092, t2074, t3669);
+        let t3672 = t1103 * t2436;
+        let t3673 = t1104 * t2436;
+        let t3674 = mul_add(t1104, t2435, t3672);
+        let t3675 = neg_mul_add(t1103, t2435, t3673);
+        let t3676 = t513 * t3641;
+        let t3677 = t513 * t3640;
+        let t3678 = neg_mul_add(t514, t3640, t3676);
+        let t3679 = mul_add(t514, t3641, t3677);
+        let t3680 = mul_add(r1_1, t3282, t3648);
+        let t3681 = t3670 + t3674;
+        let t3682 = t3680 + t3681;
+        let t3683 = t3678 + t3682;
+        let t3684 = neg_mul_add(r1_1, t3281, t3649);
+        let t3685 = t3671 + t3675;
+        let t3686 = t3684 + t3685;
+        let t3687 = t3686 - t3679;
+        let t3688 = mul_add(-0.01, t3667, t3683);
+        let t3689 = mul_add(0.01, t3664, t3687);
+        let t3690 = mul_add(-0.2065, t3664, t3645);
+        let t3691 = r1_2 * t2480;
+        let t3692 = r1_2 * t2479;
+        let t3693 = mul_add(r2_2, t1482, t3691);
+        let t3694 = t3297 + t3693;
+        let t3695 = mul_add(r2_2, t1093, t3692);
+        let t3696 = mul_add(r1_2, t2090, t3695);
+        let t3697 = 0.25 * t3694;
+        let t3698 = -0.25 * t3696;
+        let t3699 = mul_add(-0.41, t3664, t3645);
+        let t3700 = t3663 - t3662;
+        let t3701 = t5 * t3700;
+        let t3702 = t5 * t3667;
+        let t3703 = mul_add(t4, t3667, t3701);
+        let t3704 = neg_mul_add(t4, t3700, t3702);
+        let t3705 = mul_sub(2.0682311e-13, t3699, t3683);
+        let t3706 = mul_sub(-2.0682311e-13, t3683, t3699);
+        let t3707 = t5 * t3705;
+        let t3708 = t5 * t3687;
+        let t3709 = mul_add(t4, t3687, t3707);
+        let t3710 = neg_mul_add(t4, t3705, t3708);
+        let t3711 = t1482 * t2106;
+        let t3712 = t1482 * t2107;
+        let t3713 = mul_add(t1093, t2107, t3711);
+        let t3714 = neg_mul_add(t1093, t2106, t3712);
+        let t3715 = t1136 * t2480;
+        let t3716 = t1137 * t2480;
+        let t3717 = mul_add(t1137, t2479, t3715);
+        let t3718 = neg_mul_add(t1136, t2479, t3716);
+        let t3719 = t531 * t3698;
+        let t3720 = t531 * t3697;
+        let t3721 = neg_mul_add(t532, t3697, t3719);
+        let t3722 = mul_add(t532, t3698, t3720);
+        let t3723 = mul_add(r1_2, t3314, t3703);
+        let t3724 = t3713 + t3717;
+        let t3725 = t3723 + t3724;
+        let t3726 = t3721 + t3725;
+        let t3727 = neg_mul_add(r1_2, t3313, t3704);
+        let t3728 = t3714 + t3718;
+        let t3729 = t3727 + t3728;
+        let t3730 = t3729 - t3722;
+        let t3731 = t1482 * t2108;
+        let t3732 = t1482 * t2109;
+        let t3733 = mul_add(t1093, t2109, t3731);
+        let t3734 = neg_mul_add(t1093, t2108, t3732);
+        let t3735 = t1138 * t2480;
+        let t3736 = t1139 * t2480;
+        let t3737 = mul_add(t1139, t2479, t3735);
+        let t3738 = neg_mul_add(t1138, t2479, t3736);
+        let t3739 = t537 * t3698;
+        let t3740 = t537 * t3697;
+        let t3741 = neg_mul_add(t538, t3697, t3739);
+        let t3742 = mul_add(t538, t3698, t3740);
+        let t3743 = mul_add(r1_2, t3316, t3709);
+        let t3744 = t3733 + t3737;
+        let t3745 = t3743 + t3744;
+        let t3746 = t3741 + t3745;
+        let t3747 = neg_mul_add(r1_2, t3315, t3710);
+        let t3748 = t3734 + t3738;
+        let t3749 = t3747 + t3748;
+        let t3750 = t3749 - t3742;
+        let t3751 = -0.0086 * t3730;
+        let t3752 = neg_mul_add(-1.6752672e-14, t3664, t3751);
+        let t3753 = t3746 + t3752;
+        let t3754 = mul_add(0.0086, t3726, t3750);
+        let t3755 = mul_add(0.081, t3726, t3706);
+        let t3756 = r1_3 * t2533;
+        let t3757 = r1_3 * t2532;
+        let t3758 = mul_add(r2_3, t1519, t3756);
+        let t3759 = t3332 + t3758;
+        let t3760 = mul_add(r2_3, t1094, t3757);
+        let t3761 = mul_add(r1_3, t2125, t3760);
+        let t3762 = 0.25 * t3759;
+        let t3763 = -0.25 * t3761;
+        let t3764 = -0.0114 * t3730;
+        let t3765 = neg_mul_add(-4.287443e-14, t3664, t3764);
+        let t3766 = t3746 + t3765;
+        let t3767 = mul_add(0.0114, t3726, t3750);
+        let t3768 = mul_add(0.2073, t3726, t3706);
+        let t3769 = mul_sub(-2.0682311e-13, t3730, t3726);
+        let t3770 = -4.8965888e-12 * t3730;
+        let t3771 = mul_add(2.0682311e-13, t3664, t3770);
+        let t3772 = t3722 - t3729;
+        let t3773 = mul_add(2.0682311e-13, t3726, t3772);
+        let t3774 = mul_add(-1.0127277e-24, t3664, t3773);
+        let t3775 = t7 * t3769;
+        let t3776 = t7 * t3771;
+        let t3777 = mul_add(t6, t3771, t3775);
+        let t3778 = neg_mul_add(t6, t3769, t3776);
+        let t3779 = mul_sub(-2.0682311e-13, t3767, t3766);
+        let t3780 = mul_sub(-4.8965888e-12, t3767, t3768);
+        let t3781 = mul_sub(2.0682311e-13, t3766, t3767);
+        let t3782 = mul_add(4.8965888e-12, t3768, t3781);
+        let t3783 = t7 * t3779;
+        let t3784 = t7 * t3780;
+        let t3785 = mul_add(t6, t3780, t3783);
+        let t3786 = neg_mul_add(t6, t3779, t3784);
+        let t3787 = t1519 * t2150;
+        let t3788 = t1519 * t2151;
+        let t3789 = mul_add(t1094, t2151, t3787);
+        let t3790 = neg_mul_add(t1094, t2150, t3788);
+        let t3791 = t1182 * t2533;
+        let t3792 = t1183 * t2533;
+        let t3793 = mul_add(t1183, t2532, t3791);
+        let t3794 = neg_mul_add(t1182, t2532, t3792);
+        let t3795 = t561 * t3763;
+        let t3796 = t562 * t3763;
+        let t3797 = mul_add(t562, t3762, t3795);
+        let t3798 = neg_mul_add(t561, t3762, t3796);
+        let t3799 = mul_add(r1_3, t3358, t3777);
+        let t3800 = t3789 + t3793;
+        let t3801 = t3799 + t3800;
+        let t3802 = t3797 + t3801;
+        let t3803 = neg_mul_add(r1_3, t3357, t3778);
+        let t3804 = t3790 + t3794;
+        let t3805 = t3803 + t3804;
+        let t3806 = t3798 + t3805;
+        let t3807 = t1519 * t2152;
+        let t3808 = t1519 * t2153;
+        let t3809 = mul_add(t1094, t2153, t3807);
+        let t3810 = neg_mul_add(t1094, t2152, t3808);
+        let t3811 = t1184 * t2533;
+        let t3812 = t1185 * t2533;
+        let t3813 = mul_add(t1185, t2532, t3811);
+        let t3814 = neg_mul_add(t1184, t2532, t3812);
+        let t3815 = t570 * t3763;
+        let t3816 = t571 * t3763;
+        let t3817 = mul_add(t571, t3762, t3815);
+        let t3818 = neg_mul_add(t570, t3762, t3816);
+        let t3819 = mul_add(r1_3, t3360, t3785);
+        let t3820 = t3809 + t3813;
+        let t3821 = t3819 + t3820;
+        let t3822 = t3817 + t3821;
+        let t3823 = neg_mul_add(r1_3, t3359, t3786);
+        let t3824 = t3810 + t3814;
+        let t3825 = t3823 + t3824;
+        let t3826 = t3818 + t3825;
+        let t3827 = -0.054193262 * t3806;
+        let t3828 = neg_mul_add(0.0028848941, t3774, t3827);
+        let t3829 = t3822 + t3828;
+        let t3830 = mul_add(0.054193262, t3802, t3826);
+        let t3831 = mul_add(0.0028848941, t3802, t3782);
+        let t3832 = r1_4 * t2596;
+        let t3833 = r1_4 * t2595;
+        let t3834 = mul_add(r2_4, t1568, t3832);
+        let t3835 = t3376 + t3834;
+        let t3836 = mul_add(r2_4, t1095, t3833);
+        let t3837 = mul_add(r1_4, t2169, t3836);
+        let t3838 = 0.25 * t3835;
+        let t3839 = -0.25 * t3837;
+        let t3840 = mul_add(-0.10375, t3806, t3822);
+        let t3841 = mul_add(0.10375, t3802, t3826);
+        let t3842 = mul_sub(-2.0682311e-13, t3806, t3802);
+        let t3843 = mul_add(-4.8965888e-12, t3806, t3774);
+        let t3844 = mul_add(-2.0682311e-13, t3802, t3806);
+        let t3845 = mul_add(4.8965888e-12, t3774, t3844);
+        let t3846 = t9 * t3842;
+        let t3847 = t9 * t3843;
+        let t3848 = mul_add(t8, t3843, t3846);
+        let t3849 = neg_mul_add(t8, t3842, t3847);
+        let t3850 = mul_sub(-2.0682311e-13, t3841, t3840);
+        let t3851 = mul_add(-4.8965888e-12, t3841, t3782);
+        let t3852 = mul_add(-2.0682311e-13, t3840, t3841);
+        let t3853 = mul_add(4.8965888e-12, t3782, t3852);
+        let t3854 = t9 * t3850;
+        let t3855 = t9 * t3851;
+        let t3856 = mul_add(t8, t3851, t3854);
+        let t3857 = neg_mul_add(t8, t3850, t3855);
+        let t3858 = t1568 * t2190;
+        let t3859 = t1568 * t2191;
+        let t3860 = mul_add(t1095, t2191, t3858);
+        let t3861 = neg_mul_add(t1095, t2190, t3859);
+        let t3862 = t1224 * t2596;
+        let t3863 = t1225 * t2596;
+        let t3864 = mul_add(t1225, t2595, t3862);
+        let t3865 = neg_mul_add(t1224, t2595, t3863);
+        let t3866 = t590 * t3839;
+        let t3867 = t591 * t3839;
+        let t3868 = mul_add(t591, t3838, t3866);
+        let t3869 = neg_mul_add(t590, t3838, t3867);
+        let t3870 = mul_add(r1_4, t3398, t3848);
+        let t3871 = t3860 + t3864;
+        let t3872 = t3870 + t3871;
+        let t3873 = t3868 + t3872;
+        let t3874 = neg_mul_add(r1_4, t3397, t3849);
+        let t3875 = t3861 + t3865;
+        let t3876 = t3874 + t3875;
+        let t3877 = t3869 + t3876;
+        let t3878 = t1568 * t2192;
+        let t3879 = t1568 * t2193;
+        let t3880 = mul_add(t1095, t2193, t3878);
+        let t3881 = neg_mul_add(t1095, t2192, t3879);
+        let t3882 = t1226 * t2596;
+        let t3883 = t1227 * t2596;
+        let t3884 = mul_add(t1227, t2595, t3882);
+        let t3885 = neg_mul_add(t1226, t2595, t3883);
+        let t3886 = t599 * t3839;
+        let t3887 = t600 * t3839;
+        let t3888 = mul_add(t600, t3838, t3886);
+        let t3889 = neg_mul_add(t599, t3838, t3887);
+        let t3890 = mul_add(r1_4, t3400, t3856);
+        let t3891 = t3880 + t3884;
+        let t3892 = t3890 + t3891;
+        let t3893 = t3888 + t3892;
+        let t3894 = neg_mul_add(r1_4, t3399, t3857);
+        let t3895 = t3881 + t3885;
+        let t3896 = t3894 + t3895;
+        let t3897 = t3889 + t3896;
+        let t3898 = -0.0028562765 * t3877;
+        let t3899 = neg_mul_add(0.049720887, t3845, t3898);
+        let t3900 = t3893 + t3899;
+        let t3901 = mul_add(0.0028562765, t3873, t3897);
+        let t3902 = mul_add(0.049720887, t3873, t3853);
+        let t3903 = r1_5 * t2655;
+        let t3904 = r1_5 * t2654;
+        let t3905 = mul_add(r2_5, t1612, t3903);
+        let t3906 = t3416 + t3905;
+        let t3907 = mul_add(r2_5, t1096, t3904);
+        let t3908 = mul_add(r1_5, t2209, t3907);
+        let t3909 = 0.25 * t3906;
+        let t3910 = -0.25 * t3908;
+        let t3911 = mul_add(-0.10375, t3845, t3893);
+        let t3912 = mul_add(0.10375, t3873, t3853);
+        let t3913 = mul_sub(-2.0682311e-13, t3877, t3873);
+        let t3914 = mul_sub(-4.8965888e-12, t3877, t3845);
+        let t3915 = mul_sub(2.0682311e-13, t3873, t3877);
+        let t3916 = mul_add(4.8965888e-12, t3845, t3915);
+        let t3917 = t11 * t3913;
+        let t3918 = t11 * t3914;
+        let t3919 = mul_add(t10, t3914, t3917);
+        let t3920 = neg_mul_add(t10, t3913, t3918);
+        let t3921 = mul_sub(-2.0682311e-13, t3897, t3911);
+        let t3922 = mul_sub(-4.8965888e-12, t3897, t3912);
+        let t3923 = mul_sub(2.0682311e-13, t3911, t3897);
+        let t3924 = mul_add(4.8965888e-12, t3912, t3923);
+        let t3925 = t11 * t3921;
+        let t3926 = t11 * t3922;
+        let t3927 = mul_add(t10, t3922, t3925);
+        let t3928 = neg_mul_add(t10, t3921, t3926);
+        let t3929 = t1612 * t2230;
+        let t3930 = t1612 * t2231;
+        let t3931 = mul_add(t1096, t2231, t3929);
+        let t3932 = neg_mul_add(t1096, t2230, t3930);
+        let t3933 = t1266 * t2655;
+        let t3934 = t1267 * t2655;
+        let t3935 = mul_add(t1267, t2654, t3933);
+        let t3936 = neg_mul_add(t1266, t2654, t3934);
+        let t3937 = t619 * t3910;
+        let t3938 = t620 * t3910;
+        let t3939 = mul_add(t620, t3909, t3937);
+        let t3940 = neg_mul_add(t619, t3909, t3938);
+        let t3941 = mul_add(r1_5, t3438, t3919);
+        let t3942 = t3931 + t3935;
+        let t3943 = t3941 + t3942;
+        let t3944 = t3939 + t3943;
+        let t3945 = neg_mul_add(r1_5, t3437, t3920);
+        let t3946 = t3932 + t3936;
+        let t3947 = t3945 + t3946;
+        let t3948 = t3940 + t3947;
+        let t3949 = t1612 * t2232;
+        let t3950 = t1612 * t2233;
+        let t3951 = mul_add(t1096, t2233, t3949);
+        let t3952 = neg_mul_add(t1096, t2232, t3950);
+        let t3953 = t1268 * t2655;
+        let t3954 = t1269 * t2655;
+        let t3955 = mul_add(t1269, t2654, t3953);
+        let t3956 = neg_mul_add(t1268, t2654, t3954);
+        let t3957 = t628 * t3910;
+        let t3958 = t629 * t3910;
+        let t3959 = mul_add(t629, t3909, t3957);
+        let t3960 = neg_mul_add(t628, t3909, t3958);
+        let t3961 = mul_add(r1_5, t3440, t3927);
+        let t3962 = t3951 + t3955;
+        let t3963 = t3961 + t3962;
+        let t3964 = t3959 + t3963;
+        let t3965 = neg_mul_add(r1_5, t3439, t3928);
+        let t3966 = t3952 + t3956;
+        let t3967 = t3965 + t3966;
+        let t3968 = t3960 + t3967;
+        let t3969 = -9.708738e-5 * t3916;
+        let t3970 = neg_mul_add(-0.063115634, t3944, t3969);
+        let t3971 = mul_add(-0.063115634, t3948, t3964);
+        let t3972 = t3968 + t3970;
+        let t3973 = mul_add(9.708738e-5, t3948, t3924);
+        let t3974 = 0.0007916007 * t3944;
+        let t3975 = mul_add(6.9797336e-16, t3948, t3974);
+        let t3976 = mul_add(-7.711194e-6, t3916, t3975);
+        let t3977 = 6.9797336e-16 * t3944;
+        let t3978 = mul_add(0.0006020466, t3948, t3977);
+        let t3979 = -7.711194e-6 * t3944;
+        let t3980 = mul_add(0.0007776347, t3916, t3979);
+        (
+            t3632,
+            t3664,
+            t3667,
+            t3688,
+            t3689,
+            t3690,
+            t3726,
+            t3730,
+            t3753,
+            t3754,
+            t3755,
+            t3774,
+            t3802,
+            t3806,
+            t3829,
+            t3830,
+            t3831,
+            t3845,
+            t3873,
+            t3877,
+            t3900,
+            t3901,
+            t3902,
+            t3971,
+            t3972,
+            t3973,
+            t3976,
+            t3978,
+            t3980,
+        )
+    };
+    let (
+        t3986,
+        t4038,
+        t4042,
+        t4046,
+        t4060,
+        t4061,
+        t4062,
+        t4114,
+        t4118,
+        t4122,
+        t4137,
+        t4138,
+        t4139,
+        t4191,
+        t4195,
+        t4199,
+        t4214,
+        t4215,
+        t4216,
+        t4268,
+        t4272,
+        t4276,
+        t4291,
+        t4292,
+        t4293,
+        t4353,
+        t4366,
+        t4367,
+        t4370,
+        t4371,
+        t4372,
+    ) = {
+        // body forces about the COM, order 3
+        let t3981 = 4.0 * t3632;
+        let t3982 = r2_0 * t1452;
+        let t3983 = neg_mul_add(r1_0, t2431, t3981);
+        let t3984 = neg_mul_add(t645, t2065, t3982);
+        let t3985 = t3983 + t3984;
+        let t3986 = 0.0014954 * t3985;
+        let t3987 = t511 * t3293;
+        let t3988 = mul_add(t515, t3292, t3987);
+        let t3989 = t515 * t3291;
+        let t3990 = mul_add(t510, t3293, t3989);
+        let t3991 = t511 * t3291;
+        let t3992 = neg_mul_add(t510, t3292, t3991);
+        let t3993 = t511 * t3294;
+        let t3994 = mul_add(t515, t3296, t3993);
+        let t3995 = t515 * t3295;
+        let t3996 = mul_add(t510, t3294, t3995);
+        let t3997 = t511 * t3295;
+        let t3998 = neg_mul_add(t510, t3296, t3997);
+        let t3999 = t1107 * t2086;
+        let t4000 = neg_mul_add(t1105, t2085, t3999);
+        let t4001 = t1105 * t2084;
+        let t4002 = mul_add(t1106, t2086, t4001);
+        let t4003 = t1106 * t2085;
+        let t4004 = mul_add(t1107, t2084, t4003);
+        let t4005 = t1107 * t2087;
+        let t4006 = neg_mul_add(t1105, t2089, t4005);
+        let t4007 = t1105 * t2088;
+        let t4008 = mul_add(t1106, t2087, t4007);
+        let t4009 = t1106 * t2089;
+        let t4010 = mul_add(t1107, t2088, t4009);
+        let t4011 = t1115 * t2078;
+        let t4012 = neg_mul_add(t1114, t2076, t4011);
+        let t4013 = t1113 * t2076;
+        let t4014 = neg_mul_add(t1115, t2077, t4013);
+        let t4015 = t1114 * t2077;
+        let t4016 = neg_mul_add(t1113, t2078, t4015);
+        let t4017 = t1118 * t2078;
+        let t4018 = neg_mul_add(t1120, t2076, t4017);
+        let t4019 = t1119 * t2076;
+        let t4020 = neg_mul_add(t1118, t2077, t4019);
+        let t4021 = t1120 * t2077;
+        let t4022 = neg_mul_add(t1119, t2078, t4021);
+        let t4023 = t520 * t3285;
+        let t4024 = neg_mul_add(t519, t3283, t4023);
+        let t4025 = t518 * t3283;
+        let t4026 = neg_mul_add(t520, t3284, t4025);
+        let t4027 = t519 * t3284;
+        let t4028 = neg_mul_add(t518, t3285, t4027);
+        let t4029 = t523 * t3285;
+        let t4030 = neg_mul_add(t522, t3283, t4029);
+        let t4031 = t521 * t3283;
+        let t4032 = neg_mul_add(t523, t3284, t4031);
+        let t4033 = t522 * t3284;
+        let t4034 = neg_mul_add(t521, t3285, t4033);
+        let t4035 = mul_sub(4.0, t3688, t3988);
+        let t4036 = t4000 + t4012;
+        let t4037 = t4035 + t4036;
+        let t4038 = t4024 + t4037;
+        let t4039 = mul_add(4.0, t3689, t3990);
+        let t4040 = t4002 + t4014;
+        let t4041 = t4039 + t4040;
+        let t4042 = t4026 + t4041;
+        let t4043 = mul_add(4.0, t3690, t3992);
+        let t4044 = t4016 - t4004;
+        let t4045 = t4043 + t4044;
+        let t4046 = t4028 + t4045;
+        let t4047 = mul_sub(0.042008832, t3664, t3994);
+        let t4048 = t4006 + t4018;
+        let t4049 = t4047 + t4048;
+        let t4050 = t4030 + t4049;
+        let t4051 = mul_add(0.003168, t3667, t3996);
+        let t4052 = t4008 + t4020;
+        let t4053 = t4051 + t4052;
+        let t4054 = t4032 + t4053;
+        let t4055 = t3998 - t4010;
+        let t4056 = t4022 + t4034;
+        let t4057 = t4055 + t4056;
+        let t4058 = -0.204435 * t4046;
+        let t4059 = neg_mul_add(-0.0099, t4042, t4058);
+        let t4060 = t4050 + t4059;
+        let t4061 = mul_add(-0.0099, t4038, t4054);
+        let t4062 = mul_add(0.204435, t4038, t4057);
+        let t4063 = t532 * t3328;
+        let t4064 = mul_add(t539, t3327, t4063);
+        let t4065 = t539 * t3326;
+        let t4066 = neg_mul_add(t531, t3328, t4065);
+        let t4067 = t531 * t3327;
+        let t4068 = mul_add(t532, t3326, t4067);
+        let t4069 = t532 * t3331;
+        let t4070 = mul_add(t539, t3330, t4069);
+        let t4071 = t539 * t3329;
+        let t4072 = neg_mul_add(t531, t3331, t4071);
+        let t4073 = t531 * t3330;
+        let t4074 = mul_add(t532, t3329, t4073);
+        let t4075 = t1142 * t2121;
+        let t4076 = neg_mul_add(t1143, t2120, t4075);
+        let t4077 = t1143 * t2119;
+        let t4078 = neg_mul_add(t1141, t2121, t4077);
+        let t4079 = t1141 * t2120;
+        let t4080 = neg_mul_add(t1142, t2119, t4079);
+        let t4081 = t1142 * t2124;
+        let t4082 = neg_mul_add(t1143, t2123, t4081);
+        let t4083 = t1143 * t2122;
+        let t4084 = neg_mul_add(t1141, t2124, t4083);
+        let t4085 = t1141 * t2123;
+        let t4086 = neg_mul_add(t1142, t2122, t4085);
+        let t4087 = t1151 * t2112;
+        let t4088 = neg_mul_add(t1150, t2113, t4087);
+        let t4089 = t1149 * t2113;
+        let t4090 = neg_mul_add(t1151, t2111, t4089);
+        let t4091 = t1150 * t2111;
+        let t4092 = neg_mul_add(t1149, t2112, t4091);
+        let t4093 = t1157 * t2112;
+        let t4094 = neg_mul_add(t1156, t2113, t4093);
+        let t4095 = t1155 * t2113;
+        let t4096 = neg_mul_add(t1157, t2111, t4095);
+        let t4097 = t1156 * t2111;
+        let t4098 = neg_mul_add(t1155, t2112, t4097);
+        let t4099 = t544 * t3319;
+        let t4100 = neg_mul_add(t543, t3320, t4099);
+        let t4101 = t542 * t3320;
+        let t4102 = neg_mul_add(t544, t3318, t4101);
+        let t4103 = t543 * t3318;
+        let t4104 = neg_mul_add(t542, t3319, t4103);
+        let t4105 = t547 * t3319;
+        let t4106 = neg_mul_add(t546, t3320, t4105);
+        let t4107 = t545 * t3320;
+        let t4108 = neg_mul_add(t547, t3318, t4107);
+        let t4109 = t546 * t3318;
+        let t4110 = neg_mul_add(t545, t3319, t4109);
+        let t4111 = mul_sub(4.0, t3753, t4064);
+        let t4112 = t4076 + t4088;
+        let t4113 = t4111 + t4112;
+        let t4114 = t4100 + t4113;
+        let t4115 = mul_add(4.0, t3754, t4066);
+        let t4116 = t4078 + t4090;
+        let t4117 = t4115 + t4116;
+        let t4118 = t4102 + t4117;
+        let t4119 = mul_add(4.0, t3755, t4068);
+        let t4120 = t4080 + t4092;
+        let t4121 = t4119 + t4120;
+        let t4122 = t4104 + t4121;
+        let t4123 = mul_sub(0.0056808973, t3726, t4070);
+        let t4124 = t4082 + t4094;
+        let t4125 = t4123 + t4124;
+        let t4126 = t4106 + t4125;
+        let t4127 = mul_add(0.00121734, t3730, t4072);
+        let t4128 = t4084 + t4096;
+        let t4129 = t4127 + t4128;
+        let t4130 = t4108 + t4129;
+        let t4131 = mul_add(-1.1749408e-15, t3664, t4074);
+        let t4132 = t4086 + t4098;
+        let t4133 = t4131 + t4132;
+        let t4134 = t4110 + t4133;
+        let t4135 = 0.0547803 * t4122;
+        let t4136 = neg_mul_add(-0.00581618, t4118, t4135);
+        let t4137 = t4126 + t4136;
+        let t4138 = mul_add(-0.00581618, t4114, t4130);
+        let t4139 = mul_add(-0.0547803, t4114, t4134);
+        let t4140 = t562 * t3372;
+        let t4141 = neg_mul_add(t572, t3371, t4140);
+        let t4142 = t572 * t3370;
+        let t4143 = neg_mul_add(t561, t3372, t4142);
+        let t4144 = t561 * t3371;
+        let t4145 = neg_mul_add(t562, t3370, t4144);
+        let t4146 = t562 * t3375;
+        let t4147 = neg_mul_add(t572, t3374, t4146);
+        let t4148 = t572 * t3373;
+        let t4149 = neg_mul_add(t561, t3375, t4148);
+        let t4150 = t561 * t3374;
+        let t4151 = neg_mul_add(t562, t3373, t4150);
+        let t4152 = t1188 * t2165;
+        let t4153 = neg_mul_add(t1189, t2164, t4152);
+        let t4154 = t1189 * t2163;
+        let t4155 = neg_mul_add(t1187, t2165, t4154);
+        let t4156 = t1187 * t2164;
+        let t4157 = neg_mul_add(t1188, t2163, t4156);
+        let t4158 = t1188 * t2168;
+        let t4159 = neg_mul_add(t1189, t2167, t4158);
+        let t4160 = t1189 * t2166;
+        let t4161 = neg_mul_add(t1187, t2168, t4160);
+        let t4162 = t1187 * t2167;
+        let t4163 = neg_mul_add(t1188, t2166, t4162);
+        let t4164 = t1197 * t2156;
+        let t4165 = neg_mul_add(t1196, t2157, t4164);
+        let t4166 = t1195 * t2157;
+        let t4167 = neg_mul_add(t1197, t2155, t4166);
+        let t4168 = t1196 * t2155;
+        let t4169 = neg_mul_add(t1195, t2156, t4168);
+        let t4170 = t1203 * t2156;
+        let t4171 = neg_mul_add(t1202, t2157, t4170);
+        let t4172 = t1201 * t2157;
+        let t4173 = neg_mul_add(t1203, t2155, t4172);
+        let t4174 = t1202 * t2155;
+        let t4175 = neg_mul_add(t1201, t2156, t4174);
+        let t4176 = t577 * t3363;
+        let t4177 = neg_mul_add(t576, t3364, t4176);
+        let t4178 = t575 * t3364;
+        let t4179 = neg_mul_add(t577, t3362, t4178);
+        let t4180 = t576 * t3362;
+        let t4181 = neg_mul_add(t575, t3363, t4180);
+        let t4182 = t580 * t3363;
+        let t4183 = neg_mul_add(t579, t3364, t4182);
+        let t4184 = t578 * t3364;
+        let t4185 = neg_mul_add(t580, t3362, t4184);
+        let t4186 = t579 * t3362;
+        let t4187 = neg_mul_add(t578, t3363, t4186);
+        let t4188 = mul_add(4.0, t3829, t4141);
+        let t4189 = t4153 + t4165;
+        let t4190 = t4188 + t4189;
+        let t4191 = t4177 + t4190;
+        let t4192 = mul_add(4.0, t3830, t4143);
+        let t4193 = t4155 + t4167;
+        let t4194 = t4192 + t4193;
+        let t4195 = t4179 + t4194;
+        let t4196 = mul_add(4.0, t3831, t4145);
+        let t4197 = t4157 + t4169;
+        let t4198 = t4196 + t4197;
+        let t4199 = t4181 + t4198;
+        let t4200 = mul_add(0.0017285264, t3802, t4147);
+        let t4201 = t4159 + t4171;
+        let t4202 = t4200 + t4201;
+        let t4203 = t4183 + t4202;
+        let t4204 = mul_add(0.0017285264, t3806, t4149);
+        let t4205 = t4161 + t4173;
+        let t4206 = t4204 + t4205;
+        let t4207 = t4185 + t4206;
+        let t4208 = mul_add(0.0003704, t3774, t4151);
+        let t4209 = t4163 + t4175;
+        let t4210 = t4208 + t4209;
+        let t4211 = t4187 + t4210;
+        let t4212 = 0.001335706 * t4199;
+        let t4213 = neg_mul_add(-0.02509148, t4195, t4212);
+        let t4214 = t4203 + t4213;
+        let t4215 = mul_add(-0.02509148, t4191, t4207);
+        let t4216 = mul_add(-0.001335706, t4191, t4211);
+        let t4217 = t591 * t3412;
+        let t4218 = neg_mul_add(t601, t3411, t4217);
+        let t4219 = t601 * t3410;
+        let t4220 = neg_mul_add(t590, t3412, t4219);
+        let t4221 = t590 * t3411;
+        let t4222 = neg_mul_add(t591, t3410, t4221);
+        let t4223 = t591 * t3415;
+        let t4224 = neg_mul_add(t601, t3414, t4223);
+        let t4225 = t601 * t3413;
+        let t4226 = neg_mul_add(t590, t3415, t4225);
+        let t4227 = t590 * t3414;
+        let t4228 = neg_mul_add(t591, t3413, t4227);
+        let t4229 = t1230 * t2205;
+        let t4230 = neg_mul_add(t1231, t2204, t4229);
+        let t4231 = t1231 * t2203;
+        let t4232 = neg_mul_add(t1229, t2205, t4231);
+        let t4233 = t1229 * t2204;
+        let t4234 = neg_mul_add(t1230, t2203, t4233);
+        let t4235 = t1230 * t2208;
+        let t4236 = neg_mul_add(t1231, t2207, t4235);
+        let t4237 = t1231 * t2206;
+        let t4238 = neg_mul_add(t1229, t2208, t4237);
+        let t4239 = t1229 * t2207;
+        let t4240 = neg_mul_add(t1230, t2206, t4239);
+        let t4241 = t1239 * t2196;
+        let t4242 = neg_mul_add(t1238, t2197, t4241);
+        let t4243 = t1237 * t2197;
+        let t4244 = neg_mul_add(t1239, t2195, t4243);
+        let t4245 = t1238 * t2195;
+        let t4246 = neg_mul_add(t1237, t2196, t4245);
+        let t4247 = t1245 * t2196;
+        let t4248 = neg_mul_add(t1244, t2197, t4247);
+        let t4249 = t1243 * t2197;
+        let t4250 = neg_mul_add(t1245, t2195, t4249);
+        let t4251 = t1244 * t2195;
+        let t4252 = neg_mul_add(t1243, t2196, t4251);
+        let t4253 = t606 * t3403;
+        let t4254 = neg_mul_add(t605, t3404, t4253);
+        let t4255 = t604 * t3404;
+        let t4256 = neg_mul_add(t606, t3402, t4255);
+        let t4257 = t605 * t3402;
+        let t4258 = neg_mul_add(t604, t3403, t4257);
+        let t4259 = t609 * t3403;
+        let t4260 = neg_mul_add(t608, t3404, t4259);
+        let t4261 = t607 * t3404;
+        let t4262 = neg_mul_add(t609, t3402, t4261);
+        let t4263 = t608 * t3402;
+        let t4264 = neg_mul_add(t607, t3403, t4263);
+        let t4265 = mul_add(4.0, t3900, t4218);
+        let t4266 = t4230 + t4242;
+        let t4267 = t4265 + t4266;
+        let t4268 = t4254 + t4267;
+        let t4269 = mul_add(4.0, t3901, t4220);
+        let t4270 = t4232 + t4244;
+        let t4271 = t4269 + t4270;
+        let t4272 = t4256 + t4271;
+        let t4273 = mul_add(4.0, t3902, t4222);
+        let t4274 = t4234 + t4246;
+        let t4275 = t4273 + t4274;
+        let t4276 = t4258 + t4275;
+        let t4277 = mul_add(0.0017285264, t3873, t4224);
+        let t4278 = t4236 + t4248;
+        let t4279 = t4277 + t4278;
+        let t4280 = t4260 + t4279;
+        let t4281 = mul_add(0.0003704, t3877, t4226);
+        let t4282 = t4238 + t4250;
+        let t4283 = t4281 + t4282;
+        let t4284 = t4262 + t4283;
+        let t4285 = mul_add(0.0017285264, t3845, t4228);
+        let t4286 = t4240 + t4252;
+        let t4287 = t4285 + t4286;
+        let t4288 = t4264 + t4287;
+        let t4289 = 0.02302077 * t4276;
+        let t4290 = neg_mul_add(-0.001322456, t4272, t4289);
+        let t4291 = t4280 + t4290;
+        let t4292 = mul_add(-0.001322456, t4268, t4284);
+        let t4293 = mul_add(-0.02302077, t4268, t4288);
+        let t4294 = t620 * t3452;
+        let t4295 = neg_mul_add(t630, t3451, t4294);
+        let t4296 = t630 * t3450;
+        let t4297 = neg_mul_add(t619, t3452, t4296);
+        let t4298 = t619 * t3451;
+        let t4299 = neg_mul_add(t620, t3450, t4298);
+        let t4300 = t620 * t3462;
+        let t4301 = neg_mul_add(t630, t3461, t4300);
+        let t4302 = t630 * t3460;
+        let t4303 = neg_mul_add(t619, t3462, t4302);
+        let t4304 = t619 * t3461;
+        let t4305 = neg_mul_add(t620, t3460, t4304);
+        let t4306 = t1272 * t2245;
+        let t4307 = neg_mul_add(t1273, t2244, t4306);
+        let t4308 = t1273 * t2243;
+        let t4309 = neg_mul_add(t1271, t2245, t4308);
+        let t4310 = t1271 * t2244;
+        let t4311 = neg_mul_add(t1272, t2243, t4310);
+        let t4312 = t1272 * t2255;
+        let t4313 = neg_mul_add(t1273, t2254, t4312);
+        let t4314 = t1273 * t2253;
+        let t4315 = neg_mul_add(t1271, t2255, t4314);
+        let t4316 = t1271 * t2254;
+        let t4317 = neg_mul_add(t1272, t2253, t4316);
+        let t4318 = t1281 * t2236;
+        let t4319 = neg_mul_add(t1280, t2237, t4318);
+        let t4320 = t1279 * t2237;
+        let t4321 = neg_mul_add(t1281, t2235, t4320);
+        let t4322 = t1280 * t2235;
+        let t4323 = neg_mul_add(t1279, t2236, t4322);
+        let t4324 = t1291 * t2236;
+        let t4325 = neg_mul_add(t1290, t2237, t4324);
+        let t4326 = t1289 * t2237;
+        let t4327 = neg_mul_add(t1291, t2235, t4326);
+        let t4328 = t1290 * t2235;
+        let t4329 = neg_mul_add(t1289, t2236, t4328);
+        let t4330 = t635 * t3443;
+        let t4331 = neg_mul_add(t634, t3444, t4330);
+        let t4332 = t633 * t3444;
+        let t4333 = neg_mul_add(t635, t3442, t4332);
+        let t4334 = t634 * t3442;
+        let t4335 = neg_mul_add(t633, t3443, t4334);
+        let t4336 = t642 * t3443;
+        let t4337 = neg_mul_add(t640, t3444, t4336);
+        let t4338 = t638 * t3444;
+        let t4339 = neg_mul_add(t642, t3442, t4338);
+        let t4340 = t640 * t3442;
+        let t4341 = neg_mul_add(t638, t3443, t4340);
+        let t4342 = mul_add(4.0, t3971, t4295);
+        let t4343 = t4307 + t4319;
+        let t4344 = t4342 + t4343;
+        let t4345 = t4331 + t4344;
+        let t4346 = mul_add(4.0, t3972, t4297);
+        let t4347 = t4309 + t4321;
+        let t4348 = t4346 + t4347;
+        let t4349 = t4333 + t4348;
+        let t4350 = mul_add(4.0, t3973, t4299);
+        let t4351 = t4311 + t4323;
+        let t4352 = t4350 + t4351;
+        let t4353 = t4335 + t4352;
+        let t4354 = mul_add(4.0, t3976, t4301);
+        let t4355 = t4313 + t4325;
+        let t4356 = t4354 + t4355;
+        let t4357 = t4337 + t4356;
+        let t4358 = mul_add(4.0, t3978, t4303);
+        let t4359 = t4315 + t4327;
+        let t4360 = t4358 + t4359;
+        let t4361 = t4339 + t4360;
+        let t4362 = mul_add(4.0, t3980, t4305);
+        let t4363 = t4317 + t4329;
+        let t4364 = t4362 + t4363;
+        let t4365 = t4341 + t4364;
+        let t4366 = 1.03 * t4345;
+        let t4367 = 1.03 * t4349;
+        let t4368 = -0.0650091 * t4345;
+        let t4369 = neg_mul_add(-0.0001, t4353, t4368);
+        let t4370 = mul_add(0.0650091, t4349, t4357);
+        let t4371 = t4361 + t4369;
+        let t4372 = mul_add(-0.0001, t4349, t4365);
+        (
+            t3986,
+            t4038,
+            t4042,
+            t4046,
+            t4060,
+            t4061,
+            t4062,
+            t4114,
+            t4118,
+            t4122,
+            t4137,
+            t4138,
+            t4139,
+            t4191,
+            t4195,
+            t4199,
+            t4214,
+            t4215,
+            t4216,
+            t4268,
+            t4272,
+            t4276,
+            t4291,
+            t4292,
+            t4293,
+            t4353,
+            t4366,
+            t4367,
+            t4370,
+            t4371,
+            t4372,
+        )
+    };
+    let (t4430, t4488, t4549, t4601, t4637) = {
+        // backward pass, order 3: subtree forces and joint torques
+        let t4373 = t1612 * t2265;
+        let t4374 = t1096 * t2265;
+        let t4375 = neg_mul_add(t1096, t2266, t4373);
+        let t4376 = mul_add(t1612, t2266, t4374);
+        let t4377 = t1299 * t2655;
+        let t4378 = t1299 * t2654;
+        let t4379 = neg_mul_add(t1300, t2654, t4377);
+        let t4380 = mul_add(t1300, t2655, t4378);
+        let t4381 = neg_mul_add(r1_5, t3473, t4366);
+        let t4382 = t4375 + t4379;
+        let t4383 = t4381 + t4382;
+        let t4384 = mul_add(r1_5, t3472, t4367);
+        let t4385 = t4376 + t4380;
+        let t4386 = t4384 + t4385;
+        let t4387 = t11 * t4383;
+        let t4388 = t10 * t4386;
+        let t4389 = t10 * t4383;
+        let t4390 = t4387 - t4388;
+        let t4391 = mul_add(t11, t4386, t4389);
+        let t4392 = t4388 - t4387;
+        let t4393 = mul_add(2.130278e-13, t4353, t4392);
+        let t4394 = -2.0682311e-13 * t4390;
+        let t4395 = mul_add(-4.8965888e-12, t4391, t4394);
+        let t4396 = mul_add(-1.03, t4353, t4395);
+        let t4397 = mul_sub(5.0434865e-12, t4353, t4391);
+        let t4398 = t1612 * t2267;
+        let t4399 = t1096 * t2267;
+        let t4400 = neg_mul_add(t1096, t2268, t4398);
+        let t4401 = mul_add(t1612, t2268, t4399);
+        let t4402 = t1301 * t2655;
+        let t4403 = t1301 * t2654;
+        let t4404 = neg_mul_add(t1302, t2654, t4402);
+        let t4405 = mul_add(t1302, t2655, t4403);
+        let t4406 = neg_mul_add(r1_5, t3475, t4370);
+        let t4407 = t4400 + t4404;
+        let t4408 = t4406 + t4407;
+        let t4409 = mul_add(r1_5, t3474, t4371);
+        let t4410 = t4401 + t4405;
+        let t4411 = t4409 + t4410;
+        let t4412 = t11 * t4408;
+        let t4413 = t10 * t4411;
+        let t4414 = t10 * t4408;
+        let t4415 = t4412 - t4413;
+        let t4416 = mul_add(t11, t4411, t4414);
+        let t4417 = t4413 - t4412;
+        let t4418 = mul_add(2.0682311e-13, t4372, t4417);
+        let t4419 = -2.0682311e-13 * t4415;
+        let t4420 = mul_add(-4.8965888e-12, t4416, t4419);
+        let t4421 = t4420 - t4372;
+        let t4422 = mul_sub(4.8965888e-12, t4372, t4416);
+        let t4423 = mul_add(0.463, t4268, t4393);
+        let t4424 = mul_add(0.463, t4272, t4396);
+        let t4425 = mul_add(0.463, t4276, t4397);
+        let t4426 = mul_add(0.10375, t4397, t4291);
+        let t4427 = t4418 + t4426;
+        let t4428 = t4292 + t4421;
+        let t4429 = mul_add(-0.10375, t4393, t4293);
+        let t4430 = t4422 + t4429;
+        let t4431 = t1568 * t2306;
+        let t4432 = t1095 * t2306;
+        let t4433 = neg_mul_add(t1095, t2307, t4431);
+        let t4434 = mul_add(t1568, t2307, t4432);
+        let t4435 = t1338 * t2596;
+        let t4436 = t1338 * t2595;
+        let t4437 = neg_mul_add(t1339, t2595, t4435);
+        let t4438 = mul_add(t1339, t2596, t4436);
+        let t4439 = neg_mul_add(r1_4, t3514, t4423);
+        let t4440 = t4433 + t4437;
+        let t4441 = t4439 + t4440;
+        let t4442 = mul_add(r1_4, t3513, t4424);
+        let t4443 = t4434 + t4438;
+        let t4444 = t4442 + t4443;
+        let t4445 = t9 * t4441;
+        let t4446 = t8 * t4444;
+        let t4447 = t8 * t4441;
+        let t4448 = t4445 - t4446;
+        let t4449 = mul_add(t9, t4444, t4447);
+        let t4450 = t4446 - t4445;
+        let t4451 = mul_add(-2.0682311e-13, t4425, t4450);
+        let t4452 = -2.0682311e-13 * t4448;
+        let t4453 = mul_add(-4.8965888e-12, t4449, t4452);
+        let t4454 = t4425 + t4453;
+        let t4455 = mul_add(4.8965888e-12, t4425, t4449);
+        let t4456 = t1568 * t2308;
+        let t4457 = t1095 * t2308;
+        let t4458 = neg_mul_add(t1095, t2309, t4456);
+        let t4459 = mul_add(t1568, t2309, t4457);
+        let t4460 = t1340 * t2596;
+        let t4461 = t1340 * t2595;
+        let t4462 = neg_mul_add(t1341, t2595, t4460);
+        let t4463 = mul_add(t1341, t2596, t4461);
+        let t4464 = neg_mul_add(r1_4, t3516, t4427);
+        let t4465 = t4458 + t4462;
+        let t4466 = t4464 + t4465;
+        let t4467 = mul_add(r1_4, t3515, t4428);
+        let t4468 = t4459 + t4463;
+        let t4469 = t4467 + t4468;
+        let t4470 = t9 * t4466;
+        let t4471 = t8 * t4469;
+        let t4472 = t8 * t4466;
+        let t4473 = t4470 - t4471;
+        let t4474 = mul_add(t9, t4469, t4472);
+        let t4475 = t4471 - t4470;
+        let t4476 = mul_add(-2.0682311e-13, t4430, t4475);
+        let t4477 = -2.0682311e-13 * t4473;
+        let t4478 = mul_add(-4.8965888e-12, t4474, t4477);
+        let t4479 = t4430 + t4478;
+        let t4480 = mul_add(4.8965888e-12, t4430, t4474);
+        let t4481 = mul_add(0.463, t4191, t4451);
+        let t4482 = mul_add(0.463, t4195, t4454);
+        let t4483 = mul_add(0.463, t4199, t4455);
+        let t4484 = mul_add(0.10375, t4454, t4214);
+        let t4485 = t4476 + t4484;
+        let t4486 = mul_add(-0.10375, t4451, t4215);
+        let t4487 = t4479 + t4486;
+        let t4488 = t4216 + t4480;
+        let t4489 = t1519 * t2347;
+        let t4490 = t1094 * t2347;
+        let t4491 = neg_mul_add(t1094, t2348, t4489);
+        let t4492 = mul_add(t1519, t2348, t4490);
+        let t4493 = t1377 * t2533;
+        let t4494 = t1377 * t2532;
+        let t4495 = neg_mul_add(t1378, t2532, t4493);
+        let t4496 = mul_add(t1378, t2533, t4494);
+        let t4497 = neg_mul_add(r1_3, t3555, t4481);
+        let t4498 = t4491 + t4495;
+        let t4499 = t4497 + t4498;
+        let t4500 = mul_add(r1_3, t3554, t4482);
+        let t4501 = t4492 + t4496;
+        let t4502 = t4500 + t4501;
+        let t4503 = t7 * t4499;
+        let t4504 = t6 * t4502;
+        let t4505 = t6 * t4499;
+        let t4506 = t4503 - t4504;
+        let t4507 = mul_add(t7, t4502, t4505);
+        let t4508 = t4504 - t4503;
+        let t4509 = mul_add(2.0682311e-13, t4483, t4508);
+        let t4510 = -2.0682311e-13 * t4506;
+        let t4511 = mul_add(-4.8965888e-12, t4507, t4510);
+        let t4512 = t4511 - t4483;
+        let t4513 = mul_sub(4.8965888e-12, t4483, t4507);
+        let t4514 = t1519 * t2349;
+        let t4515 = t1094 * t2349;
+        let t4516 = neg_mul_add(t1094, t2350, t4514);
+        let t4517 = mul_add(t1519, t2350, t4515);
+        let t4518 = t1379 * t2533;
+        let t4519 = t1379 * t2532;
+        let t4520 = neg_mul_add(t1380, t2532, t4518);
+        let t4521 = mul_add(t1380, t2533, t4519);
+        let t4522 = neg_mul_add(r1_3, t3557, t4485);
+        let t4523 = t4516 + t4520;
+        let t4524 = t4522 + t4523;
+        let t4525 = mul_add(r1_3, t3556, t4487);
+        let t4526 = t4517 + t4521;
+        let t4527 = t4525 + t4526;
+        let t4528 = t7 * t4524;
+        let t4529 = t6 * t4527;
+        let t4530 = t6 * t4524;
+        let t4531 = t4528 - t4529;
+        let t4532 = mul_add(t7, t4527, t4530);
+        let t4533 = t4529 - t4528;
+        let t4534 = mul_add(2.0682311e-13, t4488, t4533);
+        let t4535 = -2.0682311e-13 * t4531;
+        let t4536 = mul_add(-4.8965888e-12, t4532, t4535);
+        let t4537 = t4536 - t4488;
+        let t4538 = mul_sub(4.8965888e-12, t4488, t4532);
+        let t4539 = 0.2073 * t4513;
+        let t4540 = neg_mul_add(-0.0114, t4512, t4539);
+        let t4541 = mul_add(0.6763, t4114, t4509);
+        let t4542 = mul_add(0.6763, t4118, t4512);
+        let t4543 = mul_add(0.6763, t4122, t4513);
+        let t4544 = t4137 + t4540;
+        let t4545 = t4534 + t4544;
+        let t4546 = mul_add(-0.0114, t4509, t4138);
+        let t4547 = t4537 + t4546;
+        let t4548 = mul_add(-0.2073, t4509, t4139);
+        let t4549 = t4538 + t4548;
+        let t4550 = t1482 * t2391;
+        let t4551 = t1093 * t2391;
+        let t4552 = neg_mul_add(t1093, t2392, t4550);
+        let t4553 = mul_add(t1482, t2392, t4551);
+        let t4554 = t1419 * t2480;
+        let t4555 = t1419 * t2479;
+        let t4556 = neg_mul_add(t1420, t2479, t4554);
+        let t4557 = mul_add(t1420, t2480, t4555);
+        let t4558 = neg_mul_add(r1_2, t3599, t4541);
+        let t4559 = t4552 + t4556;
+        let t4560 = t4558 + t4559;
+        let t4561 = mul_add(r1_2, t3598, t4542);
+        let t4562 = t4553 + t4557;
+        let t4563 = t4561 + t4562;
+        let t4564 = t5 * t4560;
+        let t4565 = t4 * t4563;
+        let t4566 = t4 * t4560;
+        let t4567 = t4564 - t4565;
+        let t4568 = mul_add(t5, t4563, t4566);
+        let t4569 = t4565 - t4564;
+        let t4570 = mul_add(-2.0682311e-13, t4543, t4569);
+        let t4571 = mul_sub(2.0682311e-13, t4567, t4543);
+        let t4572 = t1482 * t2393;
+        let t4573 = t1093 * t2393;
+        let t4574 = neg_mul_add(t1093, t2394, t4572);
+        let t4575 = mul_add(t1482, t2394, t4573);
+        let t4576 = t1421 * t2480;
+        let t4577 = t1421 * t2479;
+        let t4578 = neg_mul_add(t1422, t2479, t4576);
+        let t4579 = mul_add(t1422, t2480, t4577);
+        let t4580 = neg_mul_add(r1_2, t3601, t4545);
+        let t4581 = t4574 + t4578;
+        let t4582 = t4580 + t4581;
+        let t4583 = mul_add(r1_2, t3600, t4547);
+        let t4584 = t4575 + t4579;
+        let t4585 = t4583 + t4584;
+        let t4586 = t5 * t4582;
+        let t4587 = t4 * t4585;
+        let t4588 = t4 * t4582;
+        let t4589 = t4586 - t4587;
+        let t4590 = mul_add(t5, t4585, t4588);
+        let t4591 = t4587 - t4586;
+        let t4592 = mul_add(-2.0682311e-13, t4549, t4591);
+        let t4593 = mul_sub(2.0682311e-13, t4589, t4549);
+        let t4594 = mul_add(0.99, t4038, t4570);
+        let t4595 = mul_add(0.99, t4042, t4568);
+        let t4596 = mul_add(0.99, t4046, t4571);
+        let t4597 = mul_add(-0.41, t4571, t4060);
+        let t4598 = t4592 + t4597;
+        let t4599 = t4061 + t4590;
+        let t4600 = mul_add(0.41, t4570, t4062);
+        let t4601 = t4593 + t4600;
+        let t4602 = t1454 * t2418;
+        let t4603 = t1092 * t2418;
+        let t4604 = neg_mul_add(t1092, t2419, t4602);
+        let t4605 = mul_add(t1454, t2419, t4603);
+        let t4606 = t1445 * t2436;
+        let t4607 = t1445 * t2435;
+        let t4608 = neg_mul_add(t1446, t2435, t4606);
+        let t4609 = mul_add(t1446, t2436, t4607);
+        let t4610 = neg_mul_add(r1_1, t3626, t4594);
+        let t4611 = t4604 + t4608;
+        let t4612 = t4610 + t4611;
+        let t4613 = mul_add(r1_1, t3625, t4595);
+        let t4614 = t4605 + t4609;
+        let t4615 = t4613 + t4614;
+        let t4616 = t2 * t4615;
+        let t4617 = neg_mul_add(t3, t4612, t4616);
+        let t4618 = mul_add(2.0682311e-13, t4596, t4617);
+        let t4619 = t1454 * t2420;
+        let t4620 = t1092 * t2420;
+        let t4621 = neg_mul_add(t1092, t2421, t4619);
+        let t4622 = mul_add(t1454, t2421, t4620);
+        let t4623 = t1447 * t2436;
+        let t4624 = t1447 * t2435;
+        let t4625 = neg_mul_add(t1448, t2435, t4623);
+        let t4626 = mul_add(t1448, t2436, t4624);
+        let t4627 = neg_mul_add(r1_1, t3628, t4598);
+        let t4628 = t4621 + t4625;
+        let t4629 = t4627 + t4628;
+        let t4630 = mul_add(r1_1, t3627, t4599);
+        let t4631 = t4622 + t4626;
+        let t4632 = t4630 + t4631;
+        let t4633 = t2 * t4629;
+        let t4634 = mul_add(t3, t4632, t4633);
+        let t4635 = mul_sub(4.8965888e-12, t4601, t4634);
+        let t4636 = mul_add(-0.0016, t4618, t3986);
+        let t4637 = t4635 + t4636;
+        (t4430, t4488, t4549, t4601, t4637)
+    };
+    let (
+        t4692,
+        t4693,
+        t4698,
+        t4703,
+        t4704,
+        t4705,
+        t4710,
+        t4715,
+        t4716,
+        t4717,
+        t4722,
+        t4727,
+        t4728,
+        t4729,
+        t4734,
+        t4739,
+        t4740,
+        t4741,
+        t4746,
+        t4751,
+        t4752,
+        t4753,
+        t4758,
+        t4763,
+    ) = {
+        // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
+        let t4638 = r5_0 * t322;
+        let t4639 = r5_2 * t333;
+        let t4640 = r5_4 * t425;
+        let t4641 = mul_add(r5_1, t323, t4638);
+        let t4642 = mul_add(r5_3, t366, t4639);
+        let t4643 = mul_add(r5_5, t508, t4640);
+        let t4644 = t4641 + t4642;
+        let t4645 = t4643 + t4644;
+        let t4646 = mul_add(6.0, t4637, t4645);
+        let t4647 = r5_0 * t323;
+        let t4648 = r5_2 * t326;
+        let t4649 = r5_4 * t418;
+        let t4650 = mul_add(r5_1, t292, t4647);
+        let t4651 = mul_add(r5_3, t359, t4648);
+        let t4652 = mul_add(r5_5, t501, t4649);
+        let t4653 = t4650 + t4651;
+        let t4654 = t4652 + t4653;
+        let t4655 = mul_add(6.0, t4601, t4654);
+        let t4656 = r5_0 * t333;
+        let t4657 = r5_2 * t237;
+        let t4658 = r5_4 * t399;
+        let t4659 = mul_add(r5_1, t326, t4656);
+        let t4660 = mul_add(r5_3, t341, t4657);
+        let t4661 = mul_add(r5_5, t482, t4658);
+        let t4662 = t4659 + t4660;
+        let t4663 = t4661 + t4662;
+        let t4664 = mul_add(6.0, t4549, t4663);
+        let t4665 = r5_0 * t366;
+        let t4666 = r5_2 * t341;
+        let t4667 = r5_4 * t121;
+        let t4668 = mul_add(r5_1, t359, t4665);
+        let t4669 = mul_add(r5_3, t142, t4666);
+        let t4670 = mul_add(r5_5, t452, t4667);
+        let t4671 = t4668 + t4669;
+        let t4672 = t4670 + t4671;
+        let t4673 = mul_add(6.0, t4488, t4672);
+        let t4674 = r5_0 * t425;
+        let t4675 = r5_2 * t399;
+        let t4676 = r5_4 * t71;
+        let t4677 = mul_add(r5_1, t418, t4674);
+        let t4678 = mul_add(r5_3, t121, t4675);
+        let t4679 = mul_add(r5_5, t430, t4676);
+        let t4680 = t4677 + t4678;
+        let t4681 = t4679 + t4680;
+        let t4682 = mul_add(6.0, t4430, t4681);
+        let t4683 = r5_0 * t508;
+        let t4684 = r5_2 * t482;
+        let t4685 = r5_4 * t430;
+        let t4686 = mul_add(r5_1, t501, t4683);
+        let t4687 = mul_add(r5_3, t452, t4684);
+        let t4688 = mul_add(0.00077764434, r5_5, t4685);
+        let t4689 = t4686 + t4687;
+        let t4690 = t4688 + t4689;
+        let t4691 = mul_add(6.0, t4372, t4690);
+        // feedforward: p, p', m and u_ff of the drives
+        let t4692 = mul_add(0.0001, t1045, r0_0);
+        let t4693 = mul_add(0.0001, t2019, r1_0);
+        let t4694 = mul_add(0.0001, t3227, r2_0);
+        let t4695 = mul_add(0.0001, t4646, r3_0);
+        let t4696 = 0.24 * t4694;
+        let t4697 = mul_add(0.5, t4693, t4696);
+        let t4698 = t1045 + t4697;
+        let t4699 = 0.24 * t4695;
+        let t4700 = mul_add(0.5, t4694, t4699);
+        let t4701 = t2019 + t4700;
+        let t4702 = mul_add(0.001, t4701, t4698);
+        let t4703 = 0.5999988 * t4702;
+        let t4704 = mul_add(0.0001, t1054, r0_1);
+        let t4705 = mul_add(0.0001, t2028, r1_1);
+        let t4706 = mul_add(0.0001, t3236, r2_1);
+        let t4707 = mul_add(0.0001, t4655, r3_1);
+        let t4708 = 0.24 * t4706;
+        let t4709 = mul_add(0.5, t4705, t4708);
+        let t4710 = t1054 + t4709;
+        let t4711 = 0.24 * t4707;
+        let t4712 = mul_add(0.5, t4706, t4711);
+        let t4713 = t2028 + t4712;
+        let t4714 = mul_add(0.001, t4713, t4710);
+        let t4715 = 0.3000003 * t4714;
+        let t4716 = mul_add(0.0001, t1063, r0_2);
+        let t4717 = mul_add(0.0001, t2037, r1_2);
+        let t4718 = mul_add(0.0001, t3245, r2_2);
+        let t4719 = mul_add(0.0001, t4664, r3_2);
+        let t4720 = 0.24 * t4718;
+        let t4721 = mul_add(0.5, t4717, t4720);
+        let t4722 = t1063 + t4721;
+        let t4723 = 0.24 * t4719;
+        let t4724 = mul_add(0.5, t4718, t4723);
+        let t4725 = t2037 + t4724;
+        let t4726 = mul_add(0.001, t4725, t4722);
+        let t4727 = 0.5999988 * t4726;
+        let t4728 = mul_add(0.001, t1072, r0_3);
+        let t4729 = mul_add(0.001, t2046, r1_3);
+        let t4730 = mul_add(0.001, t3254, r2_3);
+        let t4731 = mul_add(0.001, t4673, r3_3);
+        let t4732 = 0.054 * t4730;
+        let t4733 = mul_add(0.1, t4729, t4732);
+        let t4734 = t1072 + t4733;
+        let t4735 = 0.054 * t4731;
+        let t4736 = mul_add(0.1, t4730, t4735);
+        let t4737 = t2046 + t4736;
+        let t4738 = mul_add(0.0005, t4737, t4734);
+        let t4739 = 1.2000005 * t4738;
+        let t4740 = mul_add(0.001, t1081, r0_4);
+        let t4741 = mul_add(0.001, t2055, r1_4);
+        let t4742 = mul_add(0.001, t3263, r2_4);
+        let t4743 = mul_add(0.001, t4682, r3_4);
+        let t4744 = 0.054 * t4742;
+        let t4745 = mul_add(0.1, t4741, t4744);
+        let t4746 = t1081 + t4745;
+        let t4747 = 0.054 * t4743;
+        let t4748 = mul_add(0.1, t4742, t4747);
+        let t4749 = t2055 + t4748;
+        let t4750 = mul_add(0.0005, t4749, t4746);
+        let t4751 = 1.2000005 * t4750;
+        let t4752 = mul_add(0.001, t1090, r0_5);
+        let t4753 = mul_add(0.001, t2064, r1_5);
+        let t4754 = mul_add(0.001, t3272, r2_5);
+        let t4755 = mul_add(0.001, t4691, r3_5);
+        let t4756 = 0.054 * t4754;
+        let t4757 = mul_add(0.1, t4753, t4756);
+        let t4758 = t1090 + t4757;
+        let t4759 = 0.054 * t4755;
+        let t4760 = mul_add(0.1, t4754, t4759);
+        let t4761 = t2064 + t4760;
+        let t4762 = mul_add(0.0005, t4761, t4758);
+        let t4763 = 1.2000005 * t4762;
+        (
+            t4692,
+            t4693,
+            t4698,
+            t4703,
+            t4704,
+            t4705,
+            t4710,
+            t4715,
+            t4716,
+            t4717,
+            t4722,
+            t4727,
+            t4728,
+            t4729,
+            t4734,
+            t4739,
+            t4740,
+            t4741,
+            t4746,
+            t4751,
+            t4752,
+            t4753,
+            t4758,
+            t4763,
+        )
+    };
+    let out = [
+        r0_0,
+        r0_1,
+        r0_2,
+        r0_3,
+        r0_4,
+        r0_5,
+        r1_0,
+        r1_1,
+        r1_2,
+        r1_3,
+        r1_4,
+        r1_5,
+        t4692,
+        t4704,
+        t4716,
+        t4728,
+        t4740,
+        t4752,
+        t4693,
+        t4705,
+        t4717,
+        t4729,
+        t4741,
+        t4753,
+        t4698,
+        t4710,
+        t4722,
+        t4734,
+        t4746,
+        t4758,
+        t4703,
+        t4715,
+        t4727,
+        t4739,
+        t4751,
+        t4763,
+    ];
+    if !all_finite(&out) {
+        return Err(Error::NonFiniteResult);
+    }
+    Ok((
+        State {
+            q: vector([out[0], out[1], out[2], out[3], out[4], out[5]]),
+            qd: vector([out[6], out[7], out[8], out[9], out[10], out[11]]),
+            p: vector([out[12], out[13], out[14], out[15], out[16], out[17]]),
+            pd: vector([out[18], out[19], out[20], out[21], out[22], out[23]]),
+            m: vector([out[24], out[25], out[26], out[27], out[28], out[29]]),
+        },
+        vector([out[30], out[31], out[32], out[33], out[34], out[35]]),
+    ))
+}
+
 /// h(q, 0): the static torques of the controllers' model (gravity), used by
 /// [`Controller::reset`] for the nominal static equilibrium.
 ///
@@ -2741,6 +9486,8 @@ pub struct Controller {
     rho: [[f32; 6]; N],
     u: [f32; N],
     u_held: [f32; N],
+    reference_mode: bool,
+    u_ff: [f32; N],
 }
 
 impl Controller {
@@ -2756,6 +9503,8 @@ impl Controller {
             rho: [[0.0; 6]; N],
             u: [0.0; N],
             u_held: [0.0; N],
+            reference_mode: false,
+            u_ff: [0.0; N],
         }
     }
 
@@ -2766,7 +9515,13 @@ impl Controller {
 
     /// The last applied command.
     pub fn last_command(&self) -> SVector<f32, N> {
-        vector(self.u)
+        let mut u = self.u;
+        if self.reference_mode {
+            for (a, &f) in u.iter_mut().zip(self.u_ff.iter()) {
+                *a += f;
+            }
+        }
+        vector(u)
     }
 
     /// The command the drive actually applied in the last period,
@@ -2783,7 +9538,13 @@ impl Controller {
         if !u.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        self.u = array(u);
+        let mut applied = array(u);
+        if self.reference_mode {
+            for (a, &f) in applied.iter_mut().zip(self.u_ff.iter()) {
+                *a -= f;
+            }
+        }
+        self.u = applied;
         Ok(())
     }
 
@@ -2994,6 +9755,8 @@ impl Controller {
             self.u[5] = per_u * n_i;
         }
         self.u_held = self.u;
+        self.reference_mode = false;
+        self.u_ff = [0.0; N];
         Ok(())
     }
 
@@ -3009,10 +9772,109 @@ impl Controller {
         y: &SVector<f32, N>,
         r: &SVector<f32, N>,
     ) -> Result<SVector<f32, N>, Error> {
+        if self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        self.step_variant(y, r)
+    }
+    fn step_variant(
+        &mut self,
+        y: &SVector<f32, N>,
+        r: &SVector<f32, N>,
+    ) -> Result<SVector<f32, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
             Variant::ReverseLinearization => Err(Error::NotOffered),
         }
+    }
+
+    /// y minus the measured signal of `x` (q, or p on motor-side joints).
+    fn deviation(y: &SVector<f32, N>, x: &State<N>) -> SVector<f32, N> {
+        let mut d = array(y);
+        for ((di, (&q, &p)), &motor) in d
+            .iter_mut()
+            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(MEASURED_MOTOR.iter())
+        {
+            *di -= if motor { p } else { q };
+        }
+        vector(d)
+    }
+
+    /// Start in reference mode on the reference's nominal state: the
+    /// estimates of the deviation at rest (the measured deviation
+    /// y - y_ref on q^ and p^ alike, everything else 0), the last
+    /// command u_ff.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+    /// state is left unchanged then.
+    pub fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        if !y.iter().all(|a| a.is_finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let dy = Self::deviation(y, &x_ref);
+        for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+            *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+        }
+        self.rho = [[0.0; 6]; N];
+        self.u = [0.0; N];
+        self.u_held = [0.0; N];
+        self.u_ff = array(&u_ff);
+        self.reference_mode = true;
+        Ok(())
+    }
+
+    /// One control period in reference mode: the measurement y(k) and
+    /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+    /// per-axis controller's step runs on the deviation y - y_ref from
+    /// the nominal state [`feedforward`] gives (the reference's own part
+    /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+    /// command for t_k + DELAY, from the reference advanced by its Taylor
+    /// polynomial); the sum is saturated and the observers see the
+    /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+    /// predicts with the held deviation.
+    ///
+    /// # Errors
+    /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+    /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+    /// of [`feedforward`]; the state is left unchanged then.
+    pub fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        if !self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let before = self.clone();
+        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let mut u = [0.0; N];
+        let mut applied = [0.0; N];
+        for (((ui, ai), (&d, &f)), &limit) in u
+            .iter_mut()
+            .zip(applied.iter_mut())
+            .zip(du.iter().zip(u_ff.iter()))
+            .zip(VOLTAGE_LIMIT.iter())
+        {
+            *ui = jointgen_runtime::saturate(f + d, limit);
+            *ai = *ui - f;
+        }
+        if !all_finite(&u) {
+            *self = before;
+            return Err(Error::NonFiniteResult);
+        }
+        self.u = applied;
+        self.u_ff = array(&u_ff);
+        Ok(vector(u))
     }
 
     /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 804 operations.
@@ -3911,5 +10773,19 @@ impl IndependentController<N, f32> for Controller {
     }
     fn lost_cycle(&mut self) -> Result<(), Error> {
         Controller::lost_cycle(self)
+    }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        Controller::reset_reference(self, y, reference)
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        Controller::step_reference(self, y, reference)
     }
 }

@@ -41,6 +41,7 @@
 /// - `tracking_control`: 4.3e-6, offered
 /// - `a6_bd`: 4.2e-7, offered
 /// - `terms`: 3.8e-2, left out (use the f64 module for it)
+/// - `feedforward`: 2.8e-7, offered
 /// - `gravity`: 1.8e-7, offered
 /// - `plant`: left out: the simulation plant runs on the host, in the f64 module
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -1239,6 +1240,345 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     Ok((vector([out[0], out[1]]), matrix([[out[2], out[3]], [out[4], out[5]]])))
 }
 
+/// The nominal inverse dynamics along a reference: the state x_ref and the command
+/// u_ff under which the controllers' model follows q(t) = r(t) exactly, from
+/// `reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its
+/// derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +
+/// K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)
+/// at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds
+/// it forward.
+///
+/// 392 operations.
+///
+/// # Errors
+/// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
+/// when a result overflows.
+pub fn feedforward(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f32, N>), Error> {
+    let [r0_0, r0_1] = array(&reference.r[0]);
+    let [r1_0, r1_1] = array(&reference.r[1]);
+    let [r2_0, r2_1] = array(&reference.r[2]);
+    let [r3_0, r3_1] = array(&reference.r[3]);
+    let [r4_0, r4_1] = array(&reference.r[4]);
+    let [r5_0, r5_1] = array(&reference.r[5]);
+    if !(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
+    // joint angles: sin q and cos q
+    let (t0, t1) = libm::sincosf(r0_0);
+    let (t2, t3) = libm::sincosf(r0_1);
+    // feedforward: M(r) (composite rigid body algorithm)
+    let t4 = neg_mul_add(-0.2, t3, 0.485);
+    let t5 = mul_add(0.1, t3, 0.06);
+    // body velocity jets, order 0
+    let t6 = 0.5 * r1_0;
+    let t7 = t2 * t6;
+    let t8 = t3 * t6;
+    let t9 = r1_0 + r1_1;
+    let t10 = mul_add(0.2, t9, t8);
+    // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
+    let t11 = 9.81 * t0;
+    let t12 = 9.81 * t1;
+    let t13 = t3 * t11;
+    let t14 = t3 * t12;
+    let t15 = mul_add(t2, t12, t13);
+    let t16 = neg_mul_add(t2, t11, t14);
+    let t17 = mul_add(r1_1, t8, t15);
+    let t18 = neg_mul_add(r1_1, t7, t16);
+    // body forces about the COM, order 0
+    let t19 = 4.905 * t1;
+    let t20 = neg_mul_add(t9, t10, t17);
+    let t21 = mul_add(t7, t9, t18);
+    let t22 = 0.2 * t21;
+    // backward pass, order 0: subtree forces and joint torques
+    let t23 = t2 * t20;
+    let t24 = mul_add(t3, t21, t23);
+    let t25 = mul_add(0.5, t24, t19);
+    let t26 = t22 + t25;
+    // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
+    let t27 = r2_0 * t4;
+    let t28 = mul_add(r2_1, t5, t27);
+    let t29 = t26 + t28;
+    let t30 = r2_0 * t5;
+    let t31 = mul_add(0.06, r2_1, t30);
+    let t32 = t22 + t31;
+    let t33 = 0.5 * r2_0;
+    let t34 = 0.5 * r2_1;
+    // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+    let t35 = t2 * t33;
+    let t36 = t3 * t33;
+    let t37 = t15 + t35;
+    let t38 = t16 + t36;
+    let t39 = r2_0 + r2_1;
+    let t40 = t17 + t35;
+    let t41 = mul_add(0.2, t39, t36);
+    let t42 = t18 + t41;
+    // forces, order 0: contribution of q[2] (backward pass)
+    let t43 = t20 + t35;
+    let t44 = t21 + t41;
+    // body velocity jets, order 2 (q[3] taken as 0)
+    let t45 = r1_0 * r1_0;
+    let t46 = -0.5 * t45;
+    let t47 = r1_0 * t12;
+    let t48 = r1_0 * t11;
+    let t49 = r1_1 * r1_1;
+    let t50 = -0.5 * t49;
+    let t51 = t3 * t47;
+    let t52 = t2 * t47;
+    let t53 = neg_mul_add(t2, t48, t51);
+    let t54 = mul_add(t3, t48, t52);
+    let t55 = t7 * t50;
+    let t56 = t8 * t50;
+    let t57 = mul_add(t8, t34, t55);
+    let t58 = neg_mul_add(t7, t34, t56);
+    let t59 = mul_add(r1_1, t38, t53);
+    let t60 = t57 + t59;
+    let t61 = mul_add(r1_1, t37, t54);
+    let t62 = t58 - t61;
+    // body forces about the COM, order 1
+    let t63 = -0.5 * t48;
+    let t64 = 2.0 * t60;
+    let t65 = 2.0 * t62;
+    let t66 = neg_mul_add(t9, t42, t64);
+    let t67 = neg_mul_add(t10, t39, t66);
+    let t68 = mul_add(t9, t40, t65);
+    let t69 = mul_add(t7, t39, t68);
+    let t70 = 0.2 * t69;
+    // backward pass, order 1: subtree forces and joint torques
+    let t71 = neg_mul_add(r1_1, t44, t67);
+    let t72 = mul_add(r1_1, t43, t69);
+    let t73 = t2 * t71;
+    let t74 = mul_add(t3, t72, t73);
+    let t75 = mul_add(0.5, t74, t63);
+    let t76 = t70 + t75;
+    // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
+    let t77 = r3_0 * t4;
+    let t78 = mul_add(r3_1, t5, t77);
+    let t79 = t76 + t78;
+    let t80 = r3_0 * t5;
+    let t81 = mul_add(0.06, r3_1, t80);
+    let t82 = t70 + t81;
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t83 = 0.5 * r3_0;
+    let t84 = 0.5 * r3_1;
+    let t85 = 0.25 * r3_0;
+    let t86 = t2 * t85;
+    let t87 = t3 * t85;
+    let t88 = t53 + t86;
+    let t89 = t87 - t54;
+    let t90 = t83 + t84;
+    let t91 = t60 + t86;
+    let t92 = mul_add(0.2, t90, t87);
+    let t93 = t62 + t92;
+    // forces, order 1: contribution of q[3] (backward pass)
+    let t94 = mul_add(2.0, t86, t67);
+    let t95 = mul_add(2.0, t92, t69);
+    // body velocity jets, order 3 (q[4] taken as 0)
+    let t96 = r1_0 * t33;
+    let t97 = mul_add(r1_0, t46, t83);
+    let t98 = mul_add(r1_0, r2_0, t96);
+    let t99 = 0.33333334 * t97;
+    let t100 = -0.33333334 * t98;
+    let t101 = t11 * t46;
+    let t102 = t12 * t46;
+    let t103 = mul_add(t12, t33, t101);
+    let t104 = neg_mul_add(t11, t33, t102);
+    let t105 = r1_1 * t34;
+    let t106 = mul_add(r1_1, t50, t84);
+    let t107 = mul_add(r1_1, r2_1, t105);
+    let t108 = 0.33333334 * t106;
+    let t109 = -0.33333334 * t107;
+    let t110 = t3 * t103;
+    let t111 = t3 * t104;
+    let t112 = mul_add(t2, t104, t110);
+    let t113 = neg_mul_add(t2, t103, t111);
+    let t114 = t37 * t50;
+    let t115 = t38 * t50;
+    let t116 = mul_add(t34, t38, t114);
+    let t117 = neg_mul_add(t34, t37, t115);
+    let t118 = t7 * t109;
+    let t119 = t8 * t109;
+    let t120 = mul_add(t8, t108, t118);
+    let t121 = neg_mul_add(t7, t108, t119);
+    let t122 = mul_add(r1_1, t89, t112);
+    let t123 = t116 + t120;
+    let t124 = t122 + t123;
+    let t125 = neg_mul_add(r1_1, t88, t113);
+    let t126 = t117 + t121;
+    let t127 = t125 + t126;
+    // body forces about the COM, order 2
+    let t128 = 3.0 * t104;
+    let t129 = mul_add(r1_0, t47, t128);
+    let t130 = mul_add(r2_0, t11, t129);
+    let t131 = 0.5 * t130;
+    let t132 = 3.0 * t124;
+    let t133 = 3.0 * t127;
+    let t134 = t39 * t42;
+    let t135 = t39 * t40;
+    let t136 = neg_mul_add(t9, t93, t132);
+    let t137 = mul_add(t10, t90, t134);
+    let t138 = t136 - t137;
+    let t139 = mul_add(t9, t91, t133);
+    let t140 = mul_add(t7, t90, t135);
+    let t141 = t139 + t140;
+    // backward pass, order 2: subtree forces and joint torques
+    let t142 = t43 * t50;
+    let t143 = t34 * t43;
+    let t144 = neg_mul_add(t34, t44, t142);
+    let t145 = mul_add(t44, t50, t143);
+    let t146 = neg_mul_add(r1_1, t95, t138);
+    let t147 = t144 + t146;
+    let t148 = mul_add(r1_1, t94, t141);
+    let t149 = t145 + t148;
+    let t150 = t2 * t147;
+    let t151 = mul_add(t3, t149, t150);
+    let t152 = mul_add(0.5, t151, t131);
+    let t153 = mul_add(0.2, t141, t152);
+    // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
+    let t154 = r4_0 * t4;
+    let t155 = mul_add(r4_1, t5, t154);
+    let t156 = mul_add(2.0, t153, t155);
+    let t157 = r4_0 * t5;
+    let t158 = mul_add(0.06, r4_1, t157);
+    let t159 = mul_add(0.4, t141, t158);
+    // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+    let t160 = 0.16666667 * r4_1;
+    let t161 = 0.083333336 * r4_0;
+    let t162 = t2 * t161;
+    let t163 = t3 * t161;
+    let t164 = t112 + t162;
+    let t165 = t113 + t163;
+    let t166 = mul_add(0.16666667, r4_0, t160);
+    let t167 = t124 + t162;
+    let t168 = mul_add(0.2, t166, t163);
+    let t169 = t127 + t168;
+    // forces, order 2: contribution of q[4] (backward pass)
+    let t170 = mul_add(3.0, t162, t138);
+    let t171 = mul_add(3.0, t168, t141);
+    // body velocity jets, order 4 (q[5] taken as 0)
+    let t172 = t11 * t100;
+    let t173 = t12 * t100;
+    let t174 = mul_add(t12, t99, t172);
+    let t175 = neg_mul_add(t11, t99, t173);
+    let t176 = r1_1 * t109;
+    let t177 = r1_1 * t108;
+    let t178 = mul_add(r2_1, t50, t176);
+    let t179 = t160 + t178;
+    let t180 = mul_add(r2_1, t34, t177);
+    let t181 = mul_add(r1_1, t84, t180);
+    let t182 = 0.25 * t179;
+    let t183 = -0.25 * t181;
+    let t184 = t3 * t174;
+    let t185 = t3 * t175;
+    let t186 = mul_add(t2, t175, t184);
+    let t187 = neg_mul_add(t2, t174, t185);
+    let t188 = t50 * t88;
+    let t189 = t50 * t89;
+    let t190 = mul_add(t34, t89, t188);
+    let t191 = neg_mul_add(t34, t88, t189);
+    let t192 = t37 * t109;
+    let t193 = t38 * t109;
+    let t194 = mul_add(t38, t108, t192);
+    let t195 = neg_mul_add(t37, t108, t193);
+    let t196 = t7 * t183;
+    let t197 = t8 * t183;
+    let t198 = mul_add(t8, t182, t196);
+    let t199 = neg_mul_add(t7, t182, t197);
+    let t200 = mul_add(r1_1, t165, t186);
+    let t201 = t190 + t194;
+    let t202 = t200 + t201;
+    let t203 = t198 + t202;
+    let t204 = neg_mul_add(r1_1, t164, t187);
+    let t205 = t191 + t195;
+    let t206 = t204 + t205;
+    let t207 = t199 + t206;
+    // body forces about the COM, order 3
+    let t208 = 4.0 * t175;
+    let t209 = r2_0 * t47;
+    let t210 = mul_add(r1_0, t103, t208);
+    let t211 = mul_add(t11, t83, t209);
+    let t212 = t210 + t211;
+    let t213 = 0.5 * t212;
+    let t214 = 4.0 * t203;
+    let t215 = 4.0 * t207;
+    let t216 = t39 * t93;
+    let t217 = t39 * t91;
+    let t218 = neg_mul_add(t9, t169, t214);
+    let t219 = mul_add(t42, t90, t216);
+    let t220 = t218 - t219;
+    let t221 = neg_mul_add(t10, t166, t220);
+    let t222 = mul_add(t9, t167, t215);
+    let t223 = mul_add(t40, t90, t217);
+    let t224 = t222 + t223;
+    let t225 = mul_add(t7, t166, t224);
+    // backward pass, order 3: subtree forces and joint torques
+    let t226 = t50 * t94;
+    let t227 = t34 * t94;
+    let t228 = neg_mul_add(t34, t95, t226);
+    let t229 = mul_add(t50, t95, t227);
+    let t230 = t43 * t109;
+    let t231 = t43 * t108;
+    let t232 = neg_mul_add(t44, t108, t230);
+    let t233 = mul_add(t44, t109, t231);
+    let t234 = neg_mul_add(r1_1, t171, t221);
+    let t235 = t228 + t232;
+    let t236 = t234 + t235;
+    let t237 = mul_add(r1_1, t170, t225);
+    let t238 = t229 + t233;
+    let t239 = t237 + t238;
+    let t240 = t2 * t236;
+    let t241 = mul_add(t3, t239, t240);
+    let t242 = mul_add(0.5, t241, t213);
+    let t243 = mul_add(0.2, t225, t242);
+    // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
+    let t244 = r5_0 * t4;
+    let t245 = mul_add(r5_1, t5, t244);
+    let t246 = mul_add(6.0, t243, t245);
+    let t247 = r5_0 * t5;
+    let t248 = mul_add(0.06, r5_1, t247);
+    let t249 = mul_add(1.2, t225, t248);
+    // feedforward: p, p', m and u_ff of the drives
+    let t250 = mul_add(0.005, t29, r0_0);
+    let t251 = mul_add(0.005, t79, r1_0);
+    let t252 = mul_add(0.005, t156, r2_0);
+    let t253 = mul_add(0.005, t246, r3_0);
+    let t254 = 0.08 * t252;
+    let t255 = mul_add(0.2, t251, t254);
+    let t256 = t29 + t255;
+    let t257 = 0.08 * t253;
+    let t258 = mul_add(0.2, t252, t257);
+    let t259 = t79 + t258;
+    let t260 = mul_add(0.005, t259, t256);
+    let t261 = 0.5 * t260;
+    let t262 = mul_add(0.006666667, t32, r0_1);
+    let t263 = mul_add(0.006666667, t82, r1_1);
+    let t264 = mul_add(0.006666667, t159, r2_1);
+    let t265 = mul_add(0.006666667, t249, r3_1);
+    let t266 = 0.04 * t264;
+    let t267 = mul_add(0.1, t263, t266);
+    let t268 = t32 + t267;
+    let t269 = 0.04 * t265;
+    let t270 = mul_add(0.1, t264, t269);
+    let t271 = t82 + t270;
+    let t272 = mul_add(0.005, t271, t268);
+    let t273 = 0.6666667 * t272;
+    let out = [r0_0, r0_1, r1_0, r1_1, t250, t262, t251, t263, t256, t268, t261, t273];
+    if !all_finite(&out) {
+        return Err(Error::NonFiniteResult);
+    }
+    Ok((
+        State {
+            q: vector([out[0], out[1]]),
+            qd: vector([out[2], out[3]]),
+            p: vector([out[4], out[5]]),
+            pd: vector([out[6], out[7]]),
+            m: vector([out[8], out[9]]),
+        },
+        vector([out[10], out[11]]),
+    ))
+}
+
 /// h(q, 0): the static torques of the controllers' model (gravity), used by
 /// [`Controller::reset`] for the nominal static equilibrium.
 ///
@@ -1610,6 +1950,8 @@ pub struct Controller {
     rho: [[f32; 6]; N],
     u: [f32; N],
     u_held: [f32; N],
+    reference_mode: bool,
+    u_ff: [f32; N],
 }
 
 impl Controller {
@@ -1625,6 +1967,8 @@ impl Controller {
             rho: [[0.0; 6]; N],
             u: [0.0; N],
             u_held: [0.0; N],
+            reference_mode: false,
+            u_ff: [0.0; N],
         }
     }
 
@@ -1635,7 +1979,13 @@ impl Controller {
 
     /// The last applied command.
     pub fn last_command(&self) -> SVector<f32, N> {
-        vector(self.u)
+        let mut u = self.u;
+        if self.reference_mode {
+            for (a, &f) in u.iter_mut().zip(self.u_ff.iter()) {
+                *a += f;
+            }
+        }
+        vector(u)
     }
 
     /// The command the drive actually applied in the last period,
@@ -1652,7 +2002,13 @@ impl Controller {
         if !u.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        self.u = array(u);
+        let mut applied = array(u);
+        if self.reference_mode {
+            for (a, &f) in applied.iter_mut().zip(self.u_ff.iter()) {
+                *a -= f;
+            }
+        }
+        self.u = applied;
         Ok(())
     }
 
@@ -1779,6 +2135,8 @@ impl Controller {
             self.u[1] = per_u * n_i;
         }
         self.u_held = self.u;
+        self.reference_mode = false;
+        self.u_ff = [0.0; N];
         Ok(())
     }
 
@@ -1794,10 +2152,109 @@ impl Controller {
         y: &SVector<f32, N>,
         r: &SVector<f32, N>,
     ) -> Result<SVector<f32, N>, Error> {
+        if self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        self.step_variant(y, r)
+    }
+    fn step_variant(
+        &mut self,
+        y: &SVector<f32, N>,
+        r: &SVector<f32, N>,
+    ) -> Result<SVector<f32, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
             Variant::ReverseLinearization => Err(Error::NotOffered),
         }
+    }
+
+    /// y minus the measured signal of `x` (q, or p on motor-side joints).
+    fn deviation(y: &SVector<f32, N>, x: &State<N>) -> SVector<f32, N> {
+        let mut d = array(y);
+        for ((di, (&q, &p)), &motor) in d
+            .iter_mut()
+            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(MEASURED_MOTOR.iter())
+        {
+            *di -= if motor { p } else { q };
+        }
+        vector(d)
+    }
+
+    /// Start in reference mode on the reference's nominal state: the
+    /// estimates of the deviation at rest (the measured deviation
+    /// y - y_ref on q^ and p^ alike, everything else 0), the last
+    /// command u_ff.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+    /// state is left unchanged then.
+    pub fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        if !y.iter().all(|a| a.is_finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let dy = Self::deviation(y, &x_ref);
+        for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+            *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+        }
+        self.rho = [[0.0; 6]; N];
+        self.u = [0.0; N];
+        self.u_held = [0.0; N];
+        self.u_ff = array(&u_ff);
+        self.reference_mode = true;
+        Ok(())
+    }
+
+    /// One control period in reference mode: the measurement y(k) and
+    /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+    /// per-axis controller's step runs on the deviation y - y_ref from
+    /// the nominal state [`feedforward`] gives (the reference's own part
+    /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+    /// command for t_k + DELAY, from the reference advanced by its Taylor
+    /// polynomial); the sum is saturated and the observers see the
+    /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+    /// predicts with the held deviation.
+    ///
+    /// # Errors
+    /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+    /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+    /// of [`feedforward`]; the state is left unchanged then.
+    pub fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        if !self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let before = self.clone();
+        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let mut u = [0.0; N];
+        let mut applied = [0.0; N];
+        for (((ui, ai), (&d, &f)), &limit) in u
+            .iter_mut()
+            .zip(applied.iter_mut())
+            .zip(du.iter().zip(u_ff.iter()))
+            .zip(VOLTAGE_LIMIT.iter())
+        {
+            *ui = jointgen_runtime::saturate(f + d, limit);
+            *ai = *ui - f;
+        }
+        if !all_finite(&u) {
+            *self = before;
+            return Err(Error::NonFiniteResult);
+        }
+        self.u = applied;
+        self.u_ff = array(&u_ff);
+        Ok(vector(u))
     }
 
     /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 272 operations.
@@ -2071,5 +2528,19 @@ impl IndependentController<N, f32> for Controller {
     }
     fn lost_cycle(&mut self) -> Result<(), Error> {
         Controller::lost_cycle(self)
+    }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        Controller::reset_reference(self, y, reference)
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        Controller::step_reference(self, y, reference)
     }
 }

@@ -42,6 +42,7 @@
 /// - `tracking_control`: 7.3e-6, offered
 /// - `a6_bd`: 9.5e-7, offered
 /// - `terms`: 1.4e-1, left out (use the f64 module for it)
+/// - `feedforward`: 2.5e-7, offered
 /// - `gravity`: 2.8e-7, offered
 /// - `plant`: left out: the simulation plant runs on the host, in the f64 module
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -3101,6 +3102,872 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     ))
 }
 
+/// The nominal inverse dynamics along a reference: the state x_ref and the command
+/// u_ff under which the controllers' model follows q(t) = r(t) exactly, from
+/// `reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its
+/// derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +
+/// K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)
+/// at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds
+/// it forward.
+///
+/// 815 operations.
+///
+/// # Errors
+/// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
+/// when a result overflows.
+pub fn feedforward(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f32, N>), Error> {
+    let [r0_0, r0_1, r0_2] = array(&reference.r[0]);
+    let [r1_0, r1_1, r1_2] = array(&reference.r[1]);
+    let [r2_0, r2_1, r2_2] = array(&reference.r[2]);
+    let [r3_0, r3_1, r3_2] = array(&reference.r[3]);
+    let [r4_0, r4_1, r4_2] = array(&reference.r[4]);
+    let [r5_0, r5_1, r5_2] = array(&reference.r[5]);
+    if !(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
+    let (
+        t2,
+        t3,
+        t4,
+        t5,
+        t10,
+        t19,
+        t22,
+        t23,
+        t25,
+        t27,
+        t28,
+        t29,
+        t30,
+        t34,
+        t35,
+        t36,
+        t37,
+        t38,
+        t39,
+        t76,
+        t80,
+        t84,
+        t85,
+        t86,
+        t87,
+        t90,
+        t91,
+        t92,
+        t93,
+        t95,
+        t101,
+        t102,
+        t103,
+        t104,
+        t106,
+        t109,
+        t110,
+        t117,
+        t118,
+    ) = {
+        // joint angles: sin q and cos q
+        let (t0, t1) = libm::sincosf(r0_0);
+        let (t2, t3) = libm::sincosf(r0_1);
+        let (t4, t5) = libm::sincosf(r0_2);
+        // feedforward: M(r) (composite rigid body algorithm)
+        let t6 = 0.075 * t5;
+        let t7 = 0.075 * t4;
+        let t8 = 0.4 + t6;
+        let t9 = -0.075 * t4;
+        let t10 = neg_mul_add(-0.06, t5, 0.16125);
+        let t11 = t3 * t8;
+        let t12 = t2 * t7;
+        let t13 = t11 - t12;
+        let t14 = t12 - t11;
+        let t15 = -0.5 * t13;
+        let t16 = mul_add(0.5, t14, t15);
+        let t17 = -0.375 + t16;
+        let t18 = t10 - t17;
+        let t19 = 0.175 + t18;
+        let t20 = t2 * t9;
+        let t21 = t11 + t20;
+        let t22 = mul_add(0.5, t21, t10);
+        let t23 = mul_add(0.03, t5, 0.02125);
+        let t24 = mul_add(t3, t6, t20);
+        let t25 = mul_add(0.5, t24, t23);
+        // body velocity jets, order 0
+        let t26 = 0.5 * r1_0;
+        let t27 = t2 * t26;
+        let t28 = t3 * t26;
+        let t29 = r1_0 + r1_1;
+        let t30 = mul_add(0.2, t29, t28);
+        let t31 = mul_add(0.4, t29, t28);
+        let t32 = t5 * t27;
+        let t33 = t5 * t31;
+        let t34 = mul_add(t4, t31, t32);
+        let t35 = neg_mul_add(t4, t27, t33);
+        let t36 = r1_2 + t29;
+        let t37 = mul_add(0.15, t36, t35);
+        // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
+        let t38 = 9.81 * t0;
+        let t39 = 9.81 * t1;
+        let t40 = t3 * t38;
+        let t41 = t3 * t39;
+        let t42 = mul_add(t2, t39, t40);
+        let t43 = neg_mul_add(t2, t38, t41);
+        let t44 = mul_add(r1_1, t28, t42);
+        let t45 = neg_mul_add(r1_1, t27, t43);
+        let t46 = t5 * t44;
+        let t47 = t5 * t45;
+        let t48 = mul_add(t4, t45, t46);
+        let t49 = neg_mul_add(t4, t44, t47);
+        let t50 = mul_add(r1_2, t35, t48);
+        let t51 = neg_mul_add(r1_2, t34, t49);
+        // body forces about the COM, order 0
+        let t52 = 4.905 * t1;
+        let t53 = neg_mul_add(t29, t30, t44);
+        let t54 = mul_add(t27, t29, t45);
+        let t55 = 0.2 * t54;
+        let t56 = neg_mul_add(t36, t37, t50);
+        let t57 = mul_add(t34, t36, t51);
+        let t58 = 0.5 * t56;
+        let t59 = 0.5 * t57;
+        let t60 = 0.075 * t57;
+        // backward pass, order 0: subtree forces and joint torques
+        let t61 = t5 * t58;
+        let t62 = t4 * t58;
+        let t63 = neg_mul_add(t4, t59, t61);
+        let t64 = mul_add(t5, t59, t62);
+        let t65 = t53 + t63;
+        let t66 = t54 + t64;
+        let t67 = mul_add(0.4, t64, t55);
+        let t68 = t60 + t67;
+        let t69 = t2 * t65;
+        let t70 = mul_add(t3, t66, t69);
+        let t71 = mul_add(0.5, t70, t52);
+        let t72 = t68 + t71;
+        // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
+        let t73 = r2_0 * t19;
+        let t74 = mul_add(r2_1, t22, t73);
+        let t75 = mul_add(r2_2, t25, t74);
+        let t76 = t72 + t75;
+        let t77 = r2_0 * t22;
+        let t78 = mul_add(r2_1, t10, t77);
+        let t79 = mul_add(r2_2, t23, t78);
+        let t80 = t68 + t79;
+        let t81 = r2_0 * t25;
+        let t82 = mul_add(r2_1, t23, t81);
+        let t83 = mul_add(0.02125, r2_2, t82);
+        let t84 = t60 + t83;
+        let t85 = 0.5 * r2_0;
+        let t86 = 0.5 * r2_1;
+        let t87 = 0.5 * r2_2;
+        // velocity jets, order 1: contribution of q[2] (Jacobian pass)
+        let t88 = t2 * t85;
+        let t89 = t3 * t85;
+        let t90 = t42 + t88;
+        let t91 = t43 + t89;
+        let t92 = r2_0 + r2_1;
+        let t93 = t44 + t88;
+        let t94 = mul_add(0.2, t92, t89);
+        let t95 = t45 + t94;
+        let t96 = mul_add(0.4, t92, t89);
+        let t97 = t5 * t88;
+        let t98 = t5 * t96;
+        let t99 = mul_add(t4, t96, t97);
+        let t100 = neg_mul_add(t4, t88, t98);
+        let t101 = t48 + t99;
+        let t102 = t49 + t100;
+        let t103 = r2_2 + t92;
+        let t104 = t50 + t99;
+        let t105 = mul_add(0.15, t103, t100);
+        let t106 = t51 + t105;
+        // forces, order 0: contribution of q[2] (backward pass)
+        let t107 = 0.5 * t99;
+        let t108 = 0.5 * t105;
+        let t109 = t58 + t107;
+        let t110 = t59 + t108;
+        let t111 = t5 * t107;
+        let t112 = t4 * t107;
+        let t113 = neg_mul_add(t4, t108, t111);
+        let t114 = mul_add(t5, t108, t112);
+        let t115 = t88 + t113;
+        let t116 = t94 + t114;
+        let t117 = t65 + t115;
+        let t118 = t66 + t116;
+        (
+            t2,
+            t3,
+            t4,
+            t5,
+            t10,
+            t19,
+            t22,
+            t23,
+            t25,
+            t27,
+            t28,
+            t29,
+            t30,
+            t34,
+            t35,
+            t36,
+            t37,
+            t38,
+            t39,
+            t76,
+            t80,
+            t84,
+            t85,
+            t86,
+            t87,
+            t90,
+            t91,
+            t92,
+            t93,
+            t95,
+            t101,
+            t102,
+            t103,
+            t104,
+            t106,
+            t109,
+            t110,
+            t117,
+            t118,
+        )
+    };
+    let (
+        t121,
+        t124,
+        t138,
+        t187,
+        t191,
+        t195,
+        t196,
+        t197,
+        t201,
+        t202,
+        t203,
+        t204,
+        t206,
+        t207,
+        t213,
+        t214,
+        t215,
+        t216,
+        t218,
+        t219,
+        t220,
+        t227,
+        t228,
+        t232,
+        t233,
+        t236,
+        t237,
+        t241,
+        t242,
+        t245,
+        t246,
+        t257,
+        t260,
+        t264,
+        t265,
+        t268,
+        t269,
+        t280,
+        t283,
+    ) = {
+        // body velocity jets, order 2 (q[3] taken as 0)
+        let t119 = r1_0 * r1_0;
+        let t120 = -0.5 * t119;
+        let t121 = r1_0 * t39;
+        let t122 = r1_0 * t38;
+        let t123 = r1_1 * r1_1;
+        let t124 = -0.5 * t123;
+        let t125 = t3 * t121;
+        let t126 = t2 * t121;
+        let t127 = neg_mul_add(t2, t122, t125);
+        let t128 = mul_add(t3, t122, t126);
+        let t129 = t27 * t124;
+        let t130 = t28 * t124;
+        let t131 = mul_add(t28, t86, t129);
+        let t132 = neg_mul_add(t27, t86, t130);
+        let t133 = mul_add(r1_1, t91, t127);
+        let t134 = t131 + t133;
+        let t135 = mul_add(r1_1, t90, t128);
+        let t136 = t132 - t135;
+        let t137 = r1_2 * r1_2;
+        let t138 = -0.5 * t137;
+        let t139 = t5 * t134;
+        let t140 = t5 * t136;
+        let t141 = mul_add(t4, t136, t139);
+        let t142 = neg_mul_add(t4, t134, t140);
+        let t143 = t34 * t138;
+        let t144 = t35 * t138;
+        let t145 = mul_add(t35, t87, t143);
+        let t146 = neg_mul_add(t34, t87, t144);
+        let t147 = mul_add(r1_2, t102, t141);
+        let t148 = t145 + t147;
+        let t149 = neg_mul_add(r1_2, t101, t142);
+        let t150 = t146 + t149;
+        // body forces about the COM, order 1
+        let t151 = -0.5 * t122;
+        let t152 = 2.0 * t134;
+        let t153 = 2.0 * t136;
+        let t154 = neg_mul_add(t29, t95, t152);
+        let t155 = neg_mul_add(t30, t92, t154);
+        let t156 = mul_add(t29, t93, t153);
+        let t157 = mul_add(t27, t92, t156);
+        let t158 = 0.2 * t157;
+        let t159 = 2.0 * t148;
+        let t160 = 2.0 * t150;
+        let t161 = neg_mul_add(t36, t106, t159);
+        let t162 = neg_mul_add(t37, t103, t161);
+        let t163 = mul_add(t36, t104, t160);
+        let t164 = mul_add(t34, t103, t163);
+        let t165 = 0.5 * t162;
+        let t166 = 0.5 * t164;
+        let t167 = 0.075 * t164;
+        // backward pass, order 1: subtree forces and joint torques
+        let t168 = neg_mul_add(r1_2, t110, t165);
+        let t169 = mul_add(r1_2, t109, t166);
+        let t170 = t5 * t168;
+        let t171 = t4 * t168;
+        let t172 = neg_mul_add(t4, t169, t170);
+        let t173 = mul_add(t5, t169, t171);
+        let t174 = t155 + t172;
+        let t175 = t157 + t173;
+        let t176 = mul_add(0.4, t173, t158);
+        let t177 = t167 + t176;
+        let t178 = neg_mul_add(r1_1, t118, t174);
+        let t179 = mul_add(r1_1, t117, t175);
+        let t180 = t2 * t178;
+        let t181 = mul_add(t3, t179, t180);
+        let t182 = mul_add(0.5, t181, t151);
+        let t183 = t177 + t182;
+        // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
+        let t184 = r3_0 * t19;
+        let t185 = mul_add(r3_1, t22, t184);
+        let t186 = mul_add(r3_2, t25, t185);
+        let t187 = t183 + t186;
+        let t188 = r3_0 * t22;
+        let t189 = mul_add(r3_1, t10, t188);
+        let t190 = mul_add(r3_2, t23, t189);
+        let t191 = t177 + t190;
+        let t192 = r3_0 * t25;
+        let t193 = mul_add(r3_1, t23, t192);
+        let t194 = mul_add(0.02125, r3_2, t193);
+        let t195 = t167 + t194;
+        // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+        let t196 = 0.5 * r3_0;
+        let t197 = 0.5 * r3_1;
+        let t198 = 0.25 * r3_0;
+        let t199 = t2 * t198;
+        let t200 = t3 * t198;
+        let t201 = t127 + t199;
+        let t202 = t200 - t128;
+        let t203 = t196 + t197;
+        let t204 = t134 + t199;
+        let t205 = mul_add(0.2, t203, t200);
+        let t206 = t136 + t205;
+        let t207 = 0.5 * r3_2;
+        let t208 = mul_add(0.4, t203, t200);
+        let t209 = t5 * t199;
+        let t210 = t5 * t208;
+        let t211 = mul_add(t4, t208, t209);
+        let t212 = neg_mul_add(t4, t199, t210);
+        let t213 = t141 + t211;
+        let t214 = t142 + t212;
+        let t215 = t203 + t207;
+        let t216 = t148 + t211;
+        let t217 = mul_add(0.15, t215, t212);
+        let t218 = t150 + t217;
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t219 = t165 + t211;
+        let t220 = t166 + t217;
+        let t221 = t5 * t211;
+        let t222 = t4 * t211;
+        let t223 = neg_mul_add(t4, t217, t221);
+        let t224 = mul_add(t5, t217, t222);
+        let t225 = mul_add(2.0, t199, t223);
+        let t226 = mul_add(2.0, t205, t224);
+        let t227 = t174 + t225;
+        let t228 = t175 + t226;
+        // body velocity jets, order 3 (q[4] taken as 0)
+        let t229 = r1_0 * t85;
+        let t230 = mul_add(r1_0, t120, t196);
+        let t231 = mul_add(r1_0, r2_0, t229);
+        let t232 = 0.33333334 * t230;
+        let t233 = -0.33333334 * t231;
+        let t234 = t38 * t120;
+        let t235 = t39 * t120;
+        let t236 = mul_add(t39, t85, t234);
+        let t237 = neg_mul_add(t38, t85, t235);
+        let t238 = r1_1 * t86;
+        let t239 = mul_add(r1_1, t124, t197);
+        let t240 = mul_add(r1_1, r2_1, t238);
+        let t241 = 0.33333334 * t239;
+        let t242 = -0.33333334 * t240;
+        let t243 = t3 * t236;
+        let t244 = t3 * t237;
+        let t245 = mul_add(t2, t237, t243);
+        let t246 = neg_mul_add(t2, t236, t244);
+        let t247 = t90 * t124;
+        let t248 = t91 * t124;
+        let t249 = mul_add(t86, t91, t247);
+        let t250 = neg_mul_add(t86, t90, t248);
+        let t251 = t27 * t242;
+        let t252 = t28 * t242;
+        let t253 = mul_add(t28, t241, t251);
+        let t254 = neg_mul_add(t27, t241, t252);
+        let t255 = mul_add(r1_1, t202, t245);
+        let t256 = t249 + t253;
+        let t257 = t255 + t256;
+        let t258 = neg_mul_add(r1_1, t201, t246);
+        let t259 = t250 + t254;
+        let t260 = t258 + t259;
+        let t261 = r1_2 * t87;
+        let t262 = mul_add(r1_2, t138, t207);
+        let t263 = mul_add(r1_2, r2_2, t261);
+        let t264 = 0.33333334 * t262;
+        let t265 = -0.33333334 * t263;
+        let t266 = t5 * t257;
+        let t267 = t5 * t260;
+        let t268 = mul_add(t4, t260, t266);
+        let t269 = neg_mul_add(t4, t257, t267);
+        let t270 = t101 * t138;
+        let t271 = t102 * t138;
+        let t272 = mul_add(t87, t102, t270);
+        let t273 = neg_mul_add(t87, t101, t271);
+        let t274 = t34 * t265;
+        let t275 = t35 * t265;
+        let t276 = mul_add(t35, t264, t274);
+        let t277 = neg_mul_add(t34, t264, t275);
+        let t278 = mul_add(r1_2, t214, t268);
+        let t279 = t272 + t276;
+        let t280 = t278 + t279;
+        let t281 = neg_mul_add(r1_2, t213, t269);
+        let t282 = t273 + t277;
+        let t283 = t281 + t282;
+        (
+            t121,
+            t124,
+            t138,
+            t187,
+            t191,
+            t195,
+            t196,
+            t197,
+            t201,
+            t202,
+            t203,
+            t204,
+            t206,
+            t207,
+            t213,
+            t214,
+            t215,
+            t216,
+            t218,
+            t219,
+            t220,
+            t227,
+            t228,
+            t232,
+            t233,
+            t236,
+            t237,
+            t241,
+            t242,
+            t245,
+            t246,
+            t257,
+            t260,
+            t264,
+            t265,
+            t268,
+            t269,
+            t280,
+            t283,
+        )
+    };
+    let (
+        t342,
+        t346,
+        t350,
+        t357,
+        t358,
+        t360,
+        t369,
+        t370,
+        t372,
+        t375,
+        t376,
+        t383,
+        t384,
+        t388,
+        t416,
+        t420,
+        t448,
+        t452,
+    ) = {
+        // body forces about the COM, order 2
+        let t284 = 3.0 * t237;
+        let t285 = mul_add(r1_0, t121, t284);
+        let t286 = mul_add(r2_0, t38, t285);
+        let t287 = 0.5 * t286;
+        let t288 = 3.0 * t257;
+        let t289 = 3.0 * t260;
+        let t290 = t92 * t95;
+        let t291 = t92 * t93;
+        let t292 = neg_mul_add(t29, t206, t288);
+        let t293 = mul_add(t30, t203, t290);
+        let t294 = t292 - t293;
+        let t295 = mul_add(t29, t204, t289);
+        let t296 = mul_add(t27, t203, t291);
+        let t297 = t295 + t296;
+        let t298 = 0.2 * t297;
+        let t299 = 3.0 * t280;
+        let t300 = 3.0 * t283;
+        let t301 = t103 * t106;
+        let t302 = t103 * t104;
+        let t303 = neg_mul_add(t36, t218, t299);
+        let t304 = mul_add(t37, t215, t301);
+        let t305 = t303 - t304;
+        let t306 = mul_add(t36, t216, t300);
+        let t307 = mul_add(t34, t215, t302);
+        let t308 = t306 + t307;
+        let t309 = 0.5 * t305;
+        let t310 = 0.5 * t308;
+        // backward pass, order 2: subtree forces and joint torques
+        let t311 = t109 * t138;
+        let t312 = t87 * t109;
+        let t313 = neg_mul_add(t87, t110, t311);
+        let t314 = mul_add(t110, t138, t312);
+        let t315 = neg_mul_add(r1_2, t220, t309);
+        let t316 = t313 + t315;
+        let t317 = mul_add(r1_2, t219, t310);
+        let t318 = t314 + t317;
+        let t319 = t5 * t316;
+        let t320 = t4 * t316;
+        let t321 = neg_mul_add(t4, t318, t319);
+        let t322 = mul_add(t5, t318, t320);
+        let t323 = t294 + t321;
+        let t324 = t297 + t322;
+        let t325 = mul_add(0.4, t322, t298);
+        let t326 = mul_add(0.075, t308, t325);
+        let t327 = t117 * t124;
+        let t328 = t86 * t117;
+        let t329 = neg_mul_add(t86, t118, t327);
+        let t330 = mul_add(t118, t124, t328);
+        let t331 = neg_mul_add(r1_1, t228, t323);
+        let t332 = t329 + t331;
+        let t333 = mul_add(r1_1, t227, t324);
+        let t334 = t330 + t333;
+        let t335 = t2 * t332;
+        let t336 = mul_add(t3, t334, t335);
+        let t337 = mul_add(0.5, t336, t287);
+        let t338 = t326 + t337;
+        // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
+        let t339 = r4_0 * t19;
+        let t340 = mul_add(r4_1, t22, t339);
+        let t341 = mul_add(r4_2, t25, t340);
+        let t342 = mul_add(2.0, t338, t341);
+        let t343 = r4_0 * t22;
+        let t344 = mul_add(r4_1, t10, t343);
+        let t345 = mul_add(r4_2, t23, t344);
+        let t346 = mul_add(2.0, t326, t345);
+        let t347 = r4_0 * t25;
+        let t348 = mul_add(r4_1, t23, t347);
+        let t349 = mul_add(0.02125, r4_2, t348);
+        let t350 = mul_add(0.15, t308, t349);
+        // velocity jets, order 3: contribution of q[4] (Jacobian pass)
+        let t351 = 0.16666667 * r4_1;
+        let t352 = 0.083333336 * r4_0;
+        let t353 = t2 * t352;
+        let t354 = t3 * t352;
+        let t355 = t245 + t353;
+        let t356 = t246 + t354;
+        let t357 = mul_add(0.16666667, r4_0, t351);
+        let t358 = t257 + t353;
+        let t359 = mul_add(0.2, t357, t354);
+        let t360 = t260 + t359;
+        let t361 = 0.16666667 * r4_2;
+        let t362 = mul_add(0.4, t357, t354);
+        let t363 = t5 * t353;
+        let t364 = t5 * t362;
+        let t365 = mul_add(t4, t362, t363);
+        let t366 = neg_mul_add(t4, t353, t364);
+        let t367 = t268 + t365;
+        let t368 = t269 + t366;
+        let t369 = t357 + t361;
+        let t370 = t280 + t365;
+        let t371 = mul_add(0.15, t369, t366);
+        let t372 = t283 + t371;
+        // forces, order 2: contribution of q[4] (backward pass)
+        let t373 = 1.5 * t365;
+        let t374 = 1.5 * t371;
+        let t375 = t309 + t373;
+        let t376 = t310 + t374;
+        let t377 = t5 * t373;
+        let t378 = t4 * t373;
+        let t379 = neg_mul_add(t4, t374, t377);
+        let t380 = mul_add(t5, t374, t378);
+        let t381 = mul_add(3.0, t353, t379);
+        let t382 = mul_add(3.0, t359, t380);
+        let t383 = t323 + t381;
+        let t384 = t324 + t382;
+        // body velocity jets, order 4 (q[5] taken as 0)
+        let t385 = t38 * t233;
+        let t386 = t39 * t233;
+        let t387 = mul_add(t39, t232, t385);
+        let t388 = neg_mul_add(t38, t232, t386);
+        let t389 = r1_1 * t242;
+        let t390 = r1_1 * t241;
+        let t391 = mul_add(r2_1, t124, t389);
+        let t392 = t351 + t391;
+        let t393 = mul_add(r2_1, t86, t390);
+        let t394 = mul_add(r1_1, t197, t393);
+        let t395 = 0.25 * t392;
+        let t396 = -0.25 * t394;
+        let t397 = t3 * t387;
+        let t398 = t3 * t388;
+        let t399 = mul_add(t2, t388, t397);
+        let t400 = neg_mul_add(t2, t387, t398);
+        let t401 = t124 * t201;
+        let t402 = t124 * t202;
+        let t403 = mul_add(t86, t202, t401);
+        let t404 = neg_mul_add(t86, t201, t402);
+        let t405 = t90 * t242;
+        let t406 = t91 * t242;
+        let t407 = mul_add(t91, t241, t405);
+        let t408 = neg_mul_add(t90, t241, t406);
+        let t409 = t27 * t396;
+        let t410 = t28 * t396;
+        let t411 = mul_add(t28, t395, t409);
+        let t412 = neg_mul_add(t27, t395, t410);
+        let t413 = mul_add(r1_1, t356, t399);
+        let t414 = t403 + t407;
+        let t415 = t413 + t414;
+        let t416 = t411 + t415;
+        let t417 = neg_mul_add(r1_1, t355, t400);
+        let t418 = t404 + t408;
+        let t419 = t417 + t418;
+        let t420 = t412 + t419;
+        let t421 = r1_2 * t265;
+        let t422 = r1_2 * t264;
+        let t423 = mul_add(r2_2, t138, t421);
+        let t424 = t361 + t423;
+        let t425 = mul_add(r2_2, t87, t422);
+        let t426 = mul_add(r1_2, t207, t425);
+        let t427 = 0.25 * t424;
+        let t428 = -0.25 * t426;
+        let t429 = t5 * t416;
+        let t430 = t5 * t420;
+        let t431 = mul_add(t4, t420, t429);
+        let t432 = neg_mul_add(t4, t416, t430);
+        let t433 = t138 * t213;
+        let t434 = t138 * t214;
+        let t435 = mul_add(t87, t214, t433);
+        let t436 = neg_mul_add(t87, t213, t434);
+        let t437 = t101 * t265;
+        let t438 = t102 * t265;
+        let t439 = mul_add(t102, t264, t437);
+        let t440 = neg_mul_add(t101, t264, t438);
+        let t441 = t34 * t428;
+        let t442 = t35 * t428;
+        let t443 = mul_add(t35, t427, t441);
+        let t444 = neg_mul_add(t34, t427, t442);
+        let t445 = mul_add(r1_2, t368, t431);
+        let t446 = t435 + t439;
+        let t447 = t445 + t446;
+        let t448 = t443 + t447;
+        let t449 = neg_mul_add(r1_2, t367, t432);
+        let t450 = t436 + t440;
+        let t451 = t449 + t450;
+        let t452 = t444 + t451;
+        (
+            t342,
+            t346,
+            t350,
+            t357,
+            t358,
+            t360,
+            t369,
+            t370,
+            t372,
+            t375,
+            t376,
+            t383,
+            t384,
+            t388,
+            t416,
+            t420,
+            t448,
+            t452,
+        )
+    };
+    let (t538, t539, t544, t549, t550, t551, t556, t561, t562, t563, t568, t572) = {
+        // body forces about the COM, order 3
+        let t453 = 4.0 * t388;
+        let t454 = r2_0 * t121;
+        let t455 = mul_add(r1_0, t236, t453);
+        let t456 = mul_add(t38, t196, t454);
+        let t457 = t455 + t456;
+        let t458 = 0.5 * t457;
+        let t459 = 4.0 * t416;
+        let t460 = 4.0 * t420;
+        let t461 = t92 * t206;
+        let t462 = t92 * t204;
+        let t463 = neg_mul_add(t29, t360, t459);
+        let t464 = mul_add(t95, t203, t461);
+        let t465 = t463 - t464;
+        let t466 = neg_mul_add(t30, t357, t465);
+        let t467 = mul_add(t29, t358, t460);
+        let t468 = mul_add(t93, t203, t462);
+        let t469 = t467 + t468;
+        let t470 = mul_add(t27, t357, t469);
+        let t471 = 0.2 * t470;
+        let t472 = 4.0 * t448;
+        let t473 = 4.0 * t452;
+        let t474 = t103 * t218;
+        let t475 = t103 * t216;
+        let t476 = neg_mul_add(t36, t372, t472);
+        let t477 = mul_add(t106, t215, t474);
+        let t478 = t476 - t477;
+        let t479 = neg_mul_add(t37, t369, t478);
+        let t480 = mul_add(t36, t370, t473);
+        let t481 = mul_add(t104, t215, t475);
+        let t482 = t480 + t481;
+        let t483 = mul_add(t34, t369, t482);
+        let t484 = 0.5 * t479;
+        let t485 = 0.5 * t483;
+        // backward pass, order 3: subtree forces and joint torques
+        let t486 = t138 * t219;
+        let t487 = t87 * t219;
+        let t488 = neg_mul_add(t87, t220, t486);
+        let t489 = mul_add(t138, t220, t487);
+        let t490 = t109 * t265;
+        let t491 = t109 * t264;
+        let t492 = neg_mul_add(t110, t264, t490);
+        let t493 = mul_add(t110, t265, t491);
+        let t494 = neg_mul_add(r1_2, t376, t484);
+        let t495 = t488 + t492;
+        let t496 = t494 + t495;
+        let t497 = mul_add(r1_2, t375, t485);
+        let t498 = t489 + t493;
+        let t499 = t497 + t498;
+        let t500 = t5 * t496;
+        let t501 = t4 * t496;
+        let t502 = neg_mul_add(t4, t499, t500);
+        let t503 = mul_add(t5, t499, t501);
+        let t504 = t466 + t502;
+        let t505 = t470 + t503;
+        let t506 = mul_add(0.4, t503, t471);
+        let t507 = mul_add(0.075, t483, t506);
+        let t508 = t124 * t227;
+        let t509 = t86 * t227;
+        let t510 = neg_mul_add(t86, t228, t508);
+        let t511 = mul_add(t124, t228, t509);
+        let t512 = t117 * t242;
+        let t513 = t117 * t241;
+        let t514 = neg_mul_add(t118, t241, t512);
+        let t515 = mul_add(t118, t242, t513);
+        let t516 = neg_mul_add(r1_1, t384, t504);
+        let t517 = t510 + t514;
+        let t518 = t516 + t517;
+        let t519 = mul_add(r1_1, t383, t505);
+        let t520 = t511 + t515;
+        let t521 = t519 + t520;
+        let t522 = t2 * t518;
+        let t523 = mul_add(t3, t521, t522);
+        let t524 = mul_add(0.5, t523, t458);
+        let t525 = t507 + t524;
+        // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
+        let t526 = r5_0 * t19;
+        let t527 = mul_add(r5_1, t22, t526);
+        let t528 = mul_add(r5_2, t25, t527);
+        let t529 = mul_add(6.0, t525, t528);
+        let t530 = r5_0 * t22;
+        let t531 = mul_add(r5_1, t10, t530);
+        let t532 = mul_add(r5_2, t23, t531);
+        let t533 = mul_add(6.0, t507, t532);
+        let t534 = r5_0 * t25;
+        let t535 = mul_add(r5_1, t23, t534);
+        let t536 = mul_add(0.02125, r5_2, t535);
+        let t537 = mul_add(0.45, t483, t536);
+        // feedforward: p, p', m and u_ff of the drives
+        let t538 = mul_add(0.005, t76, r0_0);
+        let t539 = mul_add(0.005, t187, r1_0);
+        let t540 = mul_add(0.005, t342, r2_0);
+        let t541 = mul_add(0.005, t529, r3_0);
+        let t542 = 0.08 * t540;
+        let t543 = mul_add(0.2, t539, t542);
+        let t544 = t76 + t543;
+        let t545 = 0.08 * t541;
+        let t546 = mul_add(0.2, t540, t545);
+        let t547 = t187 + t546;
+        let t548 = mul_add(0.005, t547, t544);
+        let t549 = 0.5 * t548;
+        let t550 = mul_add(0.006666667, t80, r0_1);
+        let t551 = mul_add(0.006666667, t191, r1_1);
+        let t552 = mul_add(0.006666667, t346, r2_1);
+        let t553 = mul_add(0.006666667, t533, r3_1);
+        let t554 = 0.04 * t552;
+        let t555 = mul_add(0.1, t551, t554);
+        let t556 = t80 + t555;
+        let t557 = 0.04 * t553;
+        let t558 = mul_add(0.1, t552, t557);
+        let t559 = t191 + t558;
+        let t560 = mul_add(0.005, t559, t556);
+        let t561 = 0.6666667 * t560;
+        let t562 = mul_add(0.01, t84, r0_2);
+        let t563 = mul_add(0.01, t195, r1_2);
+        let t564 = mul_add(0.01, t350, r2_2);
+        let t565 = mul_add(0.01, t537, r3_2);
+        let t566 = 0.02 * t564;
+        let t567 = mul_add(0.05, t563, t566);
+        let t568 = t84 + t567;
+        let t569 = 0.02 * t565;
+        let t570 = mul_add(0.05, t564, t569);
+        let t571 = t195 + t570;
+        let t572 = mul_add(0.005, t571, t568);
+        (t538, t539, t544, t549, t550, t551, t556, t561, t562, t563, t568, t572)
+    };
+    let out = [
+        r0_0,
+        r0_1,
+        r0_2,
+        r1_0,
+        r1_1,
+        r1_2,
+        t538,
+        t550,
+        t562,
+        t539,
+        t551,
+        t563,
+        t544,
+        t556,
+        t568,
+        t549,
+        t561,
+        t572,
+    ];
+    if !all_finite(&out) {
+        return Err(Error::NonFiniteResult);
+    }
+    Ok((
+        State {
+            q: vector([out[0], out[1], out[2]]),
+            qd: vector([out[3], out[4], out[5]]),
+            p: vector([out[6], out[7], out[8]]),
+            pd: vector([out[9], out[10], out[11]]),
+            m: vector([out[12], out[13], out[14]]),
+        },
+        vector([out[15], out[16], out[17]]),
+    ))
+}
+
 /// h(q, 0): the static torques of the controllers' model (gravity), used by
 /// [`Controller::reset`] for the nominal static equilibrium.
 ///
@@ -3642,6 +4509,8 @@ pub struct Controller {
     rho: [[f32; 6]; N],
     u: [f32; N],
     u_held: [f32; N],
+    reference_mode: bool,
+    u_ff: [f32; N],
 }
 
 impl Controller {
@@ -3657,6 +4526,8 @@ impl Controller {
             rho: [[0.0; 6]; N],
             u: [0.0; N],
             u_held: [0.0; N],
+            reference_mode: false,
+            u_ff: [0.0; N],
         }
     }
 
@@ -3667,7 +4538,13 @@ impl Controller {
 
     /// The last applied command.
     pub fn last_command(&self) -> SVector<f32, N> {
-        vector(self.u)
+        let mut u = self.u;
+        if self.reference_mode {
+            for (a, &f) in u.iter_mut().zip(self.u_ff.iter()) {
+                *a += f;
+            }
+        }
+        vector(u)
     }
 
     /// The command the drive actually applied in the last period,
@@ -3684,7 +4561,13 @@ impl Controller {
         if !u.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        self.u = array(u);
+        let mut applied = array(u);
+        if self.reference_mode {
+            for (a, &f) in applied.iter_mut().zip(self.u_ff.iter()) {
+                *a -= f;
+            }
+        }
+        self.u = applied;
         Ok(())
     }
 
@@ -3825,6 +4708,8 @@ impl Controller {
             self.u[2] = per_u * n_i;
         }
         self.u_held = self.u;
+        self.reference_mode = false;
+        self.u_ff = [0.0; N];
         Ok(())
     }
 
@@ -3840,10 +4725,109 @@ impl Controller {
         y: &SVector<f32, N>,
         r: &SVector<f32, N>,
     ) -> Result<SVector<f32, N>, Error> {
+        if self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        self.step_variant(y, r)
+    }
+    fn step_variant(
+        &mut self,
+        y: &SVector<f32, N>,
+        r: &SVector<f32, N>,
+    ) -> Result<SVector<f32, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
             Variant::ReverseLinearization => Err(Error::NotOffered),
         }
+    }
+
+    /// y minus the measured signal of `x` (q, or p on motor-side joints).
+    fn deviation(y: &SVector<f32, N>, x: &State<N>) -> SVector<f32, N> {
+        let mut d = array(y);
+        for ((di, (&q, &p)), &motor) in d
+            .iter_mut()
+            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(MEASURED_MOTOR.iter())
+        {
+            *di -= if motor { p } else { q };
+        }
+        vector(d)
+    }
+
+    /// Start in reference mode on the reference's nominal state: the
+    /// estimates of the deviation at rest (the measured deviation
+    /// y - y_ref on q^ and p^ alike, everything else 0), the last
+    /// command u_ff.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+    /// state is left unchanged then.
+    pub fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        if !y.iter().all(|a| a.is_finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let dy = Self::deviation(y, &x_ref);
+        for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+            *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+        }
+        self.rho = [[0.0; 6]; N];
+        self.u = [0.0; N];
+        self.u_held = [0.0; N];
+        self.u_ff = array(&u_ff);
+        self.reference_mode = true;
+        Ok(())
+    }
+
+    /// One control period in reference mode: the measurement y(k) and
+    /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+    /// per-axis controller's step runs on the deviation y - y_ref from
+    /// the nominal state [`feedforward`] gives (the reference's own part
+    /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+    /// command for t_k + DELAY, from the reference advanced by its Taylor
+    /// polynomial); the sum is saturated and the observers see the
+    /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+    /// predicts with the held deviation.
+    ///
+    /// # Errors
+    /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+    /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+    /// of [`feedforward`]; the state is left unchanged then.
+    pub fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        if !self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let before = self.clone();
+        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let mut u = [0.0; N];
+        let mut applied = [0.0; N];
+        for (((ui, ai), (&d, &f)), &limit) in u
+            .iter_mut()
+            .zip(applied.iter_mut())
+            .zip(du.iter().zip(u_ff.iter()))
+            .zip(VOLTAGE_LIMIT.iter())
+        {
+            *ui = jointgen_runtime::saturate(f + d, limit);
+            *ai = *ui - f;
+        }
+        if !all_finite(&u) {
+            *self = before;
+            return Err(Error::NonFiniteResult);
+        }
+        self.u = applied;
+        self.u_ff = array(&u_ff);
+        Ok(vector(u))
     }
 
     /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 408 operations.
@@ -4236,5 +5220,19 @@ impl IndependentController<N, f32> for Controller {
     }
     fn lost_cycle(&mut self) -> Result<(), Error> {
         Controller::lost_cycle(self)
+    }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        Controller::reset_reference(self, y, reference)
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        Controller::step_reference(self, y, reference)
     }
 }

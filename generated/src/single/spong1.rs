@@ -40,6 +40,7 @@
 /// - `tracking_control`: 2.1e-6, offered
 /// - `a6_bd`: 1.8e-7, offered
 /// - `terms`: 1.4e-3, left out (use the f64 module for it)
+/// - `feedforward`: 1.8e-7, offered
 /// - `gravity`: 1.1e-7, offered
 /// - `plant`: left out: the simulation plant runs on the host, in the f64 module
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -401,6 +402,108 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
         return Err(Error::NonFiniteResult);
     }
     Ok((vector([out[0]]), matrix([[out[1]]])))
+}
+
+/// The nominal inverse dynamics along a reference: the state x_ref and the command
+/// u_ff under which the controllers' model follows q(t) = r(t) exactly, from
+/// `reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its
+/// derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +
+/// K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)
+/// at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds
+/// it forward.
+///
+/// 67 operations.
+///
+/// # Errors
+/// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
+/// when a result overflows.
+pub fn feedforward(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f32, N>), Error> {
+    let [r0_0] = array(&reference.r[0]);
+    let [r1_0] = array(&reference.r[1]);
+    let [r2_0] = array(&reference.r[2]);
+    let [r3_0] = array(&reference.r[3]);
+    let [r4_0] = array(&reference.r[4]);
+    let [r5_0] = array(&reference.r[5]);
+    if !(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))) {
+        return Err(Error::NonFiniteInput);
+    }
+    // joint angles: sin q and cos q
+    let (t0, t1) = libm::sincosf(r0_0);
+    // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
+    let t2 = 9.81 * t0;
+    let t3 = 9.81 * t1;
+    // body forces about the COM, order 0
+    let t4 = 4.905 * t1;
+    // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
+    let t5 = mul_add(0.35, r2_0, t4);
+    let t6 = 0.5 * r2_0;
+    // body velocity jets, order 2 (q[3] taken as 0)
+    let t7 = r1_0 * r1_0;
+    let t8 = -0.5 * t7;
+    let t9 = r1_0 * t3;
+    let t10 = r1_0 * t2;
+    // body forces about the COM, order 1
+    let t11 = -0.5 * t10;
+    // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
+    let t12 = mul_add(0.35, r3_0, t11);
+    // velocity jets, order 2: contribution of q[3] (Jacobian pass)
+    let t13 = 0.5 * r3_0;
+    // body velocity jets, order 3 (q[4] taken as 0)
+    let t14 = r1_0 * t6;
+    let t15 = mul_add(r1_0, t8, t13);
+    let t16 = mul_add(r1_0, r2_0, t14);
+    let t17 = 0.33333334 * t15;
+    let t18 = -0.33333334 * t16;
+    let t19 = t2 * t8;
+    let t20 = t3 * t8;
+    let t21 = mul_add(t3, t6, t19);
+    let t22 = neg_mul_add(t2, t6, t20);
+    // body forces about the COM, order 2
+    let t23 = 3.0 * t22;
+    let t24 = mul_add(r1_0, t9, t23);
+    let t25 = mul_add(r2_0, t2, t24);
+    // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
+    let t26 = mul_add(0.35, r4_0, t25);
+    // body velocity jets, order 4 (q[5] taken as 0)
+    let t27 = t3 * t18;
+    let t28 = neg_mul_add(t2, t17, t27);
+    // body forces about the COM, order 3
+    let t29 = 4.0 * t28;
+    let t30 = r2_0 * t9;
+    let t31 = mul_add(r1_0, t21, t29);
+    let t32 = mul_add(t2, t13, t30);
+    let t33 = t31 + t32;
+    // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
+    let t34 = 0.35 * r5_0;
+    let t35 = mul_add(3.0, t33, t34);
+    // feedforward: p, p', m and u_ff of the drives
+    let t36 = mul_add(0.01, t5, r0_0);
+    let t37 = mul_add(0.01, t12, r1_0);
+    let t38 = mul_add(0.01, t26, r2_0);
+    let t39 = mul_add(0.01, t35, r3_0);
+    let t40 = 0.05 * t38;
+    let t41 = mul_add(0.1, t37, t40);
+    let t42 = t5 + t41;
+    let t43 = 0.05 * t39;
+    let t44 = mul_add(0.1, t38, t43);
+    let t45 = t12 + t44;
+    let t46 = mul_add(0.01, t45, t42);
+    let out = [r0_0, r1_0, t36, t37, t42, t46];
+    if !all_finite(&out) {
+        return Err(Error::NonFiniteResult);
+    }
+    Ok((
+        State {
+            q: vector([out[0]]),
+            qd: vector([out[1]]),
+            p: vector([out[2]]),
+            pd: vector([out[3]]),
+            m: vector([out[4]]),
+        },
+        vector([out[5]]),
+    ))
 }
 
 /// h(q, 0): the static torques of the controllers' model (gravity), used by
@@ -766,6 +869,8 @@ pub struct Controller {
     rho: [[f32; 6]; N],
     u: [f32; N],
     u_held: [f32; N],
+    reference_mode: bool,
+    u_ff: [f32; N],
 }
 
 impl Controller {
@@ -781,6 +886,8 @@ impl Controller {
             rho: [[0.0; 6]; N],
             u: [0.0; N],
             u_held: [0.0; N],
+            reference_mode: false,
+            u_ff: [0.0; N],
         }
     }
 
@@ -791,7 +898,13 @@ impl Controller {
 
     /// The last applied command.
     pub fn last_command(&self) -> SVector<f32, N> {
-        vector(self.u)
+        let mut u = self.u;
+        if self.reference_mode {
+            for (a, &f) in u.iter_mut().zip(self.u_ff.iter()) {
+                *a += f;
+            }
+        }
+        vector(u)
     }
 
     /// The command the drive actually applied in the last period,
@@ -808,7 +921,13 @@ impl Controller {
         if !u.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        self.u = array(u);
+        let mut applied = array(u);
+        if self.reference_mode {
+            for (a, &f) in applied.iter_mut().zip(self.u_ff.iter()) {
+                *a -= f;
+            }
+        }
+        self.u = applied;
         Ok(())
     }
 
@@ -932,6 +1051,8 @@ impl Controller {
             self.u[0] = per_u * n_i;
         }
         self.u_held = self.u;
+        self.reference_mode = false;
+        self.u_ff = [0.0; N];
         Ok(())
     }
 
@@ -947,10 +1068,109 @@ impl Controller {
         y: &SVector<f32, N>,
         r: &SVector<f32, N>,
     ) -> Result<SVector<f32, N>, Error> {
+        if self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        self.step_variant(y, r)
+    }
+    fn step_variant(
+        &mut self,
+        y: &SVector<f32, N>,
+        r: &SVector<f32, N>,
+    ) -> Result<SVector<f32, N>, Error> {
         match self.variant {
             Variant::Independent => self.step_independent(y, r),
             Variant::ReverseLinearization => self.step_reverse_linearization(y, r),
         }
+    }
+
+    /// y minus the measured signal of `x` (q, or p on motor-side joints).
+    fn deviation(y: &SVector<f32, N>, x: &State<N>) -> SVector<f32, N> {
+        let mut d = array(y);
+        for ((di, (&q, &p)), &motor) in d
+            .iter_mut()
+            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(MEASURED_MOTOR.iter())
+        {
+            *di -= if motor { p } else { q };
+        }
+        vector(d)
+    }
+
+    /// Start in reference mode on the reference's nominal state: the
+    /// estimates of the deviation at rest (the measured deviation
+    /// y - y_ref on q^ and p^ alike, everything else 0), the last
+    /// command u_ff.
+    ///
+    /// # Errors
+    /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+    /// state is left unchanged then.
+    pub fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        if !y.iter().all(|a| a.is_finite()) {
+            return Err(Error::NonFiniteInput);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let dy = Self::deviation(y, &x_ref);
+        for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+            *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+        }
+        self.rho = [[0.0; 6]; N];
+        self.u = [0.0; N];
+        self.u_held = [0.0; N];
+        self.u_ff = array(&u_ff);
+        self.reference_mode = true;
+        Ok(())
+    }
+
+    /// One control period in reference mode: the measurement y(k) and
+    /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+    /// per-axis controller's step runs on the deviation y - y_ref from
+    /// the nominal state [`feedforward`] gives (the reference's own part
+    /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+    /// command for t_k + DELAY, from the reference advanced by its Taylor
+    /// polynomial); the sum is saturated and the observers see the
+    /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+    /// predicts with the held deviation.
+    ///
+    /// # Errors
+    /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+    /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+    /// of [`feedforward`]; the state is left unchanged then.
+    pub fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        if !self.reference_mode {
+            return Err(Error::NotOffered);
+        }
+        let (x_ref, _) = feedforward(reference)?;
+        let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let before = self.clone();
+        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let mut u = [0.0; N];
+        let mut applied = [0.0; N];
+        for (((ui, ai), (&d, &f)), &limit) in u
+            .iter_mut()
+            .zip(applied.iter_mut())
+            .zip(du.iter().zip(u_ff.iter()))
+            .zip(VOLTAGE_LIMIT.iter())
+        {
+            *ui = jointgen_runtime::saturate(f + d, limit);
+            *ai = *ui - f;
+        }
+        if !all_finite(&u) {
+            *self = before;
+            return Err(Error::NonFiniteResult);
+        }
+        self.u = applied;
+        self.u_ff = array(&u_ff);
+        Ok(vector(u))
     }
 
     /// One sampled step of the control (56) with the PI observer (25) and the reference observer (55); 136 operations.
@@ -1253,5 +1473,19 @@ impl IndependentController<N, f32> for Controller {
     }
     fn lost_cycle(&mut self) -> Result<(), Error> {
         Controller::lost_cycle(self)
+    }
+    fn reset_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<(), Error> {
+        Controller::reset_reference(self, y, reference)
+    }
+    fn step_reference(
+        &mut self,
+        y: &SVector<f32, N>,
+        reference: &Reference<N>,
+    ) -> Result<SVector<f32, N>, Error> {
+        Controller::step_reference(self, y, reference)
     }
 }

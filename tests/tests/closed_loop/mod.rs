@@ -4,5 +4,6 @@
 mod comparison;
 mod estimator;
 mod exact_linearization;
+mod feedforward;
 mod real_loop;
 mod scenarios;

@@ -102,10 +102,16 @@ fn harness(name: &str, dir: &Path, float: Float, extra: &[&str]) -> PathBuf {
 /// The harness's functions that the module `name` (header text `header`)
 /// does not declare: an f32 module leaves out what measured unfit.
 fn absent_functions(name: &str, header: &str) -> Vec<&'static str> {
-    ["control", "tracking_control", "a6_bd", "terms"]
-        .into_iter()
-        .filter(|f| !header.contains(&format!("int {name}_{f}(")))
-        .collect()
+    [
+        "control",
+        "tracking_control",
+        "a6_bd",
+        "terms",
+        "feedforward",
+    ]
+    .into_iter()
+    .filter(|f| !header.contains(&format!("int {name}_{f}(")))
+    .collect()
 }
 
 /// The harness command of each function.
@@ -245,6 +251,15 @@ fn cases_at<const N: usize, R: RobotModel<N>>(
             })),
         },
         Case {
+            command: format!("feedforward {}", text(r.iter().flatten().copied())),
+            key: "u",
+            want: ok(R::feedforward(&reference).map(|(x, u)| {
+                let mut o = x_flat(&x);
+                o.extend(u.iter());
+                o
+            })),
+        },
+        Case {
             command: format!("gravity {}", text(x.q.iter().copied())),
             key: "h",
             want: ok(R::gravity(&x.q).map(|g| g.iter().copied().collect())),
@@ -316,37 +331,70 @@ fn cases<const N: usize, R: RobotModel<N>>() -> Vec<Case> {
 
 /// A controller run: reset, 300 steps along a moving reference and a
 /// measurement near it, a lost cycle at step 100, an applied command 10 %
-/// below the computed one at step 200; the commands at every step.
+/// below the computed one at step 200; the commands at every step. With
+/// `reference_mode` the same run through `reset_reference` and
+/// `step_reference`, the reference's derivatives given.
 fn controller_script<const N: usize, R: RobotModel<N>>(
     variant: Variant,
+    reference_mode: bool,
 ) -> Option<(String, Vec<Vec<f64>>)> {
     let mut c = R::controller(variant)?;
     let y0: [f64; N] = std::array::from_fn(|i| 0.1 * (i as f64 + 1.0));
+    // r = y0 + 0.2 (1 - cos 3t) and its derivatives
+    let jet = |t: f64| -> Reference<N> {
+        let (s, co) = (3.0 * t).sin_cos();
+        let d = [
+            0.2 * (1.0 - co),
+            0.6 * s,
+            1.8 * co,
+            -5.4 * s,
+            -16.2 * co,
+            48.6 * s,
+        ];
+        let mut j = Reference::hold(jointgen_runtime::vector(y0));
+        for (k, dk) in d.iter().enumerate() {
+            j.r[k] = jointgen_runtime::vector(std::array::from_fn(|i| {
+                if k == 0 { y0[i] + dk } else { *dk }
+            }));
+        }
+        j
+    };
+    let jet_text = |j: &Reference<N>| text(j.r.iter().flat_map(|v| v.iter().copied()));
     let mut script = format!(
-        "init {}\nreset {} {}\n",
+        "init {}\n",
         match variant {
             Variant::Independent => 0,
             Variant::ReverseLinearization => 1,
-        },
-        text(y0),
-        text(y0)
+        }
     );
-    c.reset(&jointgen_runtime::vector(y0), &jointgen_runtime::vector(y0))
-        .unwrap();
+    if reference_mode {
+        script.push_str(&format!("resetref {} {}\n", text(y0), jet_text(&jet(0.0))));
+        c.reset_reference(&jointgen_runtime::vector(y0), &jet(0.0))
+            .unwrap();
+    } else {
+        script.push_str(&format!("reset {} {}\n", text(y0), text(y0)));
+        c.reset(&jointgen_runtime::vector(y0), &jointgen_runtime::vector(y0))
+            .unwrap();
+    }
     let mut want = Vec::new();
     for k in 0..300 {
         let t = k as f64 * R::SAMPLE_TIME;
-        let r: [f64; N] = std::array::from_fn(|i| y0[i] + 0.2 * (1.0 - (3.0 * t).cos()));
+        let j = jet(t);
+        let r: [f64; N] = jointgen_runtime::array(&j.r[0]);
         let y: [f64; N] = std::array::from_fn(|i| r[i] - 0.01 * (20.0 * t + i as f64).sin());
         if k == 100 {
             script.push_str("lost\n");
             c.lost_cycle().unwrap();
             continue;
         }
-        script.push_str(&format!("step {} {}\n", text(y), text(r)));
-        let u = c
-            .step(&jointgen_runtime::vector(y), &jointgen_runtime::vector(r))
-            .unwrap();
+        let u = if reference_mode {
+            script.push_str(&format!("stepref {} {}\n", text(y), jet_text(&j)));
+            c.step_reference(&jointgen_runtime::vector(y), &j).unwrap()
+        } else {
+            script.push_str(&format!("step {} {}\n", text(y), text(r)));
+            c.step(&jointgen_runtime::vector(y), &jointgen_runtime::vector(r))
+                .unwrap()
+        };
         want.push(u.iter().copied().collect());
         if k == 200 {
             let applied: [f64; N] = std::array::from_fn(|i| 0.9 * u[i]);
@@ -404,8 +452,12 @@ impl RobotVisitor for Agree {
                 }
             }
         }
-        for variant in [Variant::Independent, Variant::ReverseLinearization] {
-            let Some((script, want)) = controller_script::<N, R>(variant) else {
+        for (variant, reference_mode) in [
+            (Variant::Independent, false),
+            (Variant::ReverseLinearization, false),
+            (Variant::Independent, true),
+        ] {
+            let Some((script, want)) = controller_script::<N, R>(variant, reference_mode) else {
                 // not offered: C refuses it with NOT_OFFERED
                 let got = run(&exe, "init 1\n");
                 if got[0].0 != 4 {

@@ -2,6 +2,7 @@
 //! forms close to it.
 
 mod allocation;
+mod feedforward;
 mod fresh;
 mod reference;
 mod single;

@@ -183,6 +183,24 @@ macro_rules! compare {
             ))
         })
     };
+    (@ feedforward, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
+        $pairs(&|x| {
+            // the motion through x: its q'' .. q'''' (f64), and v as r^(5)
+            let t = d::terms(x).ok()?;
+            let jet = jointgen_runtime::Reference {
+                r: [x.q, x.qd, t.qdd, t.q3, t.q4, $v],
+            };
+            let (xr, u) = d::feedforward(&jet).ok()?;
+            let narrow_jet = single::Reference::<N> {
+                r: jet.r.map(|r| r.map(|a| a as f32)),
+            };
+            let (xf, uf) = s::feedforward(&narrow_jet).ok()?;
+            Some((
+                vec![$v64(&xr.q), $v64(&xr.qd), $v64(&xr.p), $v64(&xr.pd), $v64(&xr.m), $v64(&u)],
+                vec![$v32(&xf.q), $v32(&xf.qd), $v32(&xf.p), $v32(&xf.pd), $v32(&xf.m), $v32(&uf)],
+            ))
+        })
+    };
     (@ gravity, $pairs:ident, $v64:ident, $v32:ident, $m64:ident, $m32:ident, $v:ident) => {
         $pairs(&|x| {
             let g = d::gravity(&x.q).ok()?;
@@ -198,13 +216,14 @@ fn f32_functions_stay_within_the_fitness_bound_at_reference_and_scenario_states(
     // the modules' docs): `terms` nowhere (its q'''' loses ~1e-3 along
     // smooth moves: f32 positions carry the spring deflection to ~1e-7
     // rad, times K / (M J)), panda's tracking law neither, kinova's
-    // exact-linearization functions neither (its light wrist)
+    // exact-linearization functions neither (its light wrist); the
+    // feedforward everywhere (no solve: it multiplies by M)
     let results = [
-        compare!(spong1: dynamics, control, a6_bd, gravity),
-        compare!(planar2: dynamics, control, a6_bd, gravity),
-        compare!(planar3: dynamics, control, a6_bd, gravity),
-        compare!(panda: dynamics, control, a6_bd, gravity),
-        compare!(kinova: dynamics, gravity),
+        compare!(spong1: dynamics, control, a6_bd, feedforward, gravity),
+        compare!(planar2: dynamics, control, a6_bd, feedforward, gravity),
+        compare!(planar3: dynamics, control, a6_bd, feedforward, gravity),
+        compare!(panda: dynamics, control, a6_bd, feedforward, gravity),
+        compare!(kinova: dynamics, feedforward, gravity),
     ];
     let mut failures = Vec::new();
     for (robot, count, rows) in &results {

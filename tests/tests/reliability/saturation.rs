@@ -100,7 +100,9 @@ fn the_generated_step_saturates_every_axis_and_stores_the_applied_u() {
             "{f}: prediction input"
         );
     }
-    // everything else is the `duo` module
+    // everything else is the `duo` module (whose reference-mode step
+    // saturates at its VOLTAGE_LIMIT, infinite there, as every module's does)
+    let (plain, _) = strip_saturation(&plain);
     let (stripped, _) = strip_saturation(&limited);
     let stripped = stripped
         .replace("[12.0, 6.0]", "[f64::INFINITY, f64::INFINITY]")

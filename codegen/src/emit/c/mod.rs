@@ -303,6 +303,13 @@ pub fn c_module(
     tera_ctx.insert("helpers", &ctrl.helpers);
     tera_ctx.insert("delayed", &ctrl.delayed);
     tera_ctx.insert(
+        "feedforward",
+        &functions.iter().any(|f| {
+            f.signature
+                .starts_with(&format!("int {}feedforward(", ctx.prefix))
+        }),
+    );
+    tera_ctx.insert(
         "left_out",
         &left_out.iter().map(|l| c_comment(l)).collect::<Vec<_>>(),
     );
@@ -561,6 +568,37 @@ fn terms_specs<'a>(d: &Decls, prep: &Prepared, guards: &'a [Guard]) -> Vec<Graph
     ]
 }
 
+/// The nominal inverse dynamics along a reference r[d * N + i].
+fn feedforward_spec<'a>(d: &Decls, prep: &Prepared) -> GraphSpec<'a> {
+    let n = d.n;
+    let mut b = HashMap::new();
+    for k in 0..6 {
+        bind_vec(&mut b, &format!("r{k}_"), "r", k * n, n);
+    }
+    let ff = &prep.feedforward;
+    let mut outputs: Vec<Id> = ff.state.iter().flatten().copied().collect();
+    outputs.extend(&ff.u);
+    GraphSpec {
+        name: "feedforward",
+        docs: vec![
+            "The nominal inverse dynamics along a reference (the Rust feedforward):".into(),
+            "the state x_ref (stacked like x) and the command u_ff under which the".into(),
+            "controllers' model follows q = r; r[d * N + i] is the d-th derivative".into(),
+            "(d = 0..5) of joint i's reference.".into(),
+        ],
+        params: vec![
+            d.param("const {ty} r[6 * {N}]", "r"),
+            d.param("{ty} x[5 * {N}]", "x"),
+            d.param("{ty} u[{N}]", "u"),
+        ],
+        checked: vec![("r".into(), format!("6 * {}", d.nn))],
+        bindings: b,
+        outputs,
+        out_arrays: vec![("x".into(), 5 * n), ("u".into(), n)],
+        guards: &[],
+    }
+}
+
 /// The functions of the exact-linearization graph and the plant, in the
 /// Rust module's order.
 fn graph_functions(ctx: &mut Ctx, robot: &Robot, prep: &Prepared) -> Result<Vec<CFunction>> {
@@ -586,6 +624,7 @@ fn graph_functions(ctx: &mut Ctx, robot: &Robot, prep: &Prepared) -> Result<Vec<
     let specs: Vec<GraphSpec> = joint
         .chain(control_specs(&d, prep, &guards))
         .chain(terms_specs(&d, prep, &guards))
+        .chain([feedforward_spec(&d, prep)])
         .chain(gravity)
         .collect();
     let mut out = Vec::new();

@@ -15,6 +15,7 @@ use quote::quote;
 
 use super::functions::{bindings, destructure, destructure2, names, used_vars};
 use super::hold::{held_command, lost_cycle_fn};
+use super::reference::{ReferenceMode, reference_mode};
 use super::{AxisConstants, AxisLaw, Prepared, doc, lit_array};
 use crate::emit::code::{Body, float_literal, straight_line};
 use crate::emit::names::{Unique, ident, quoted, screaming, string_literal};
@@ -608,10 +609,13 @@ fn reset_rows(prep: &Prepared, has_reverse: bool) -> Result<Vec<TokenStream>> {
 
 /// The per-axis controller: gain consts, the state struct, `reset`, `step`;
 /// and the op count of one step of control (56).
+/// `feedforward`: whether the module offers the `feedforward` function
+/// (then the controller has its reference mode).
 pub(super) fn controller_items(
     robot: &Robot,
     prep: &Prepared,
     labels: &mut Vec<String>,
+    feedforward: bool,
 ) -> Result<(TokenStream, usize)> {
     let ids = joint_ids(robot);
     let mut step_ops = 0;
@@ -631,6 +635,7 @@ pub(super) fn controller_items(
     let rows = reset_rows(prep, has_reverse)?;
     let delayed = prep.axes.iter().any(|a| a.independent.delay.is_some());
     let lost = lost_cycle_fn(&ids, has_reverse, delayed);
+    let mode = reference_mode(feedforward, delayed);
     items.extend(controller_struct(
         prep,
         has_reverse,
@@ -638,6 +643,7 @@ pub(super) fn controller_items(
         &rows,
         &fns,
         &lost,
+        &mode,
     )?);
     Ok((items, step_ops))
 }
@@ -650,6 +656,7 @@ fn controller_struct(
     reset_rows: &[TokenStream],
     fns: &[TokenStream],
     lost_cycle: &TokenStream,
+    mode: &ReferenceMode,
 ) -> Result<TokenStream> {
     let k_arr = lit_array(&prep.axes.iter().map(|a| a.drive[0]).collect::<Vec<_>>())?;
     let reverse_flag = if has_reverse {
@@ -668,112 +675,111 @@ fn controller_struct(
         quote!(false)
     };
     let (held_field, held_init, held_reset) = held_command(delayed);
+    let ReferenceMode {
+        field: mode_field,
+        init: mode_init,
+        reset: mode_reset,
+        step_guard,
+        set_applied,
+        last_command,
+        methods: mode_methods,
+    } = mode;
     Ok(quote! {
-        /// The per-axis sampled controller of Section 5 for every joint, fed only by the
-        /// measurement: discrete current estimators (predict with the applied u, correct
-        /// with the measurement of step k) and control (56) from the corrected estimates,
-        /// saturated at the drives' voltage limits; the observers see the applied
-        /// (saturated) u, so the disturbance estimate does not wind up.
-        #[derive(Debug, Clone, PartialEq)]
-        pub struct Controller {
-            variant: Variant,
-            xi: [[f64; 6]; N],
-            rho: [[f64; 6]; N],
-            u: [f64; N],
-            #held_field
-        }
-
-        impl Controller {
-            /// Whether the reverse-linearization variant is offered for every axis.
-            pub const REVERSE_LINEARIZATION_OFFERED: bool = #offered;
-
-            /// A controller of `variant` at rest at the origin; call
-            /// [`reset`](Self::reset) before the first step.
-            pub const fn new(variant: Variant) -> Self {
-                Controller { variant, xi: [[0.0; 6]; N], rho: [[0.0; 6]; N], u: [0.0; N], #held_init }
+            /// The per-axis sampled controller of Section 5 for every joint, fed only by the
+            /// measurement: discrete current estimators (predict with the applied u, correct
+            /// with the measurement of step k) and control (56) from the corrected estimates,
+            /// saturated at the drives' voltage limits; the observers see the applied
+            /// (saturated) u, so the disturbance estimate does not wind up.
+            #[derive(Debug, Clone, PartialEq)]
+            pub struct Controller {
+                variant: Variant,
+                xi: [[f64; 6]; N],
+                rho: [[f64; 6]; N],
+                u: [f64; N],
+                #held_field
+                #mode_field
             }
 
-            /// The estimates [q^, q'^, p^, p'^, m^, w1^] per axis.
-            pub fn estimates(&self) -> [[f64; 6]; N] {
-                self.xi
-            }
+            impl Controller {
+                /// Whether the reverse-linearization variant is offered for every axis.
+                pub const REVERSE_LINEARIZATION_OFFERED: bool = #offered;
 
-            /// The last applied command.
-            pub fn last_command(&self) -> SVector<f64, N> {
-                vector(self.u)
-            }
-
-            /// The command the drive actually applied in the last period,
-            /// where it differs from what [`step`](Self::step) returned (a
-            /// limiter outside the module, a current limit, a command
-            /// filtered by the drive): the next step predicts with it, so the
-            /// observers stay consistent with the plant. Call it between two
-            /// steps; the module's own saturation stays in the step.
-            ///
-            /// # Errors
-            /// [`Error::NonFiniteInput`] for a NaN or infinite entry (the
-            /// state is left unchanged then).
-            pub fn set_applied(&mut self, u: &SVector<f64, N>) -> Result<(), Error> {
-                if !u.iter().all(|a| a.is_finite()) {
-                    return Err(Error::NonFiniteInput);
+                /// A controller of `variant` at rest at the origin; call
+                /// [`reset`](Self::reset) before the first step.
+                pub const fn new(variant: Variant) -> Self {
+                    Controller { variant, xi: [[0.0; 6]; N], rho: [[0.0; 6]; N], u: [0.0; N], #held_init #mode_init }
                 }
-                self.u = array(u);
-                Ok(())
-            }
 
-            #lost_cycle
-
-            /// Start at the nominal static equilibrium of the measured pose: link
-            /// positions from `y` (motor-side joints: solved from p = q + K^-1 h(q, 0)
-            /// by fixed-point iteration), w1^ = h(q, 0) the model's static torque,
-            /// p^ = q + w1^ / K, m^ = w1^, u = m^ / G, and the reference observer at
-            /// rest at `r`.
-            ///
-            /// # Errors
-            /// [`Error::NonFiniteInput`] and the errors of [`gravity`].
-            pub fn reset(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<(), Error> {
-                if !(y.iter().all(|a| a.is_finite()) && r.iter().all(|a| a.is_finite())) {
-                    return Err(Error::NonFiniteInput);
+                /// The estimates [q^, q'^, p^, p'^, m^, w1^] per axis.
+                pub fn estimates(&self) -> [[f64; 6]; N] {
+                    self.xi
                 }
-                let stiffness: [f64; N] = #k_arr;
-                #reverse_flag
-                let yv = array(y);
-                let mut q = yv;
-                let mut nq = array(&gravity(&vector(q))?);
-                for _ in 0..8 {
-                    for ((qi, (&yi, &motor)), (&ni, &k)) in q
-                        .iter_mut()
-                        .zip(yv.iter().zip(MEASURED_MOTOR.iter()))
-                        .zip(nq.iter().zip(stiffness.iter()))
-                    {
-                        if motor {
-                            *qi = yi - ni / k;
-                        }
+
+    #last_command
+
+                #set_applied
+
+                #lost_cycle
+
+                /// Start at the nominal static equilibrium of the measured pose: link
+                /// positions from `y` (motor-side joints: solved from p = q + K^-1 h(q, 0)
+                /// by fixed-point iteration), w1^ = h(q, 0) the model's static torque,
+                /// p^ = q + w1^ / K, m^ = w1^, u = m^ / G, and the reference observer at
+                /// rest at `r`.
+                ///
+                /// # Errors
+                /// [`Error::NonFiniteInput`] and the errors of [`gravity`].
+                pub fn reset(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<(), Error> {
+                    if !(y.iter().all(|a| a.is_finite()) && r.iter().all(|a| a.is_finite())) {
+                        return Err(Error::NonFiniteInput);
                     }
-                    nq = array(&gravity(&vector(q))?);
+                    let stiffness: [f64; N] = #k_arr;
+                    #reverse_flag
+                    let yv = array(y);
+                    let mut q = yv;
+                    let mut nq = array(&gravity(&vector(q))?);
+                    for _ in 0..8 {
+                        for ((qi, (&yi, &motor)), (&ni, &k)) in q
+                            .iter_mut()
+                            .zip(yv.iter().zip(MEASURED_MOTOR.iter()))
+                            .zip(nq.iter().zip(stiffness.iter()))
+                        {
+                            if motor {
+                                *qi = yi - ni / k;
+                            }
+                        }
+                        nq = array(&gravity(&vector(q))?);
+                    }
+                    let r = array(r);
+                    #(#reset_rows)*
+                    #held_reset
+                    #mode_reset
+                    Ok(())
                 }
-                let r = array(r);
-                #(#reset_rows)*
-                #held_reset
-                Ok(())
+
+                /// One control period: the measurement y(k) (q or p per joint) and the
+                /// reference position r(k) in, the applied command u(k) out.
+                ///
+                /// # Errors
+                /// [`Error::NonFiniteInput`] for NaN or infinite inputs,
+                /// [`Error::NonFiniteResult`] when the estimates overflow; the state is
+                /// left unchanged then.
+                pub fn step(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
+                    #step_guard
+                    self.step_variant(y, r)
+                }
+
+                fn step_variant(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
+                    match self.variant {
+                        Variant::Independent => self.step_independent(y, r),
+                        #rev_case
+                    }
+                }
+
+                #mode_methods
+
+                #(#fns)*
             }
 
-            /// One control period: the measurement y(k) (q or p per joint) and the
-            /// reference position r(k) in, the applied command u(k) out.
-            ///
-            /// # Errors
-            /// [`Error::NonFiniteInput`] for NaN or infinite inputs,
-            /// [`Error::NonFiniteResult`] when the estimates overflow; the state is
-            /// left unchanged then.
-            pub fn step(&mut self, y: &SVector<f64, N>, r: &SVector<f64, N>) -> Result<SVector<f64, N>, Error> {
-                match self.variant {
-                    Variant::Independent => self.step_independent(y, r),
-                    #rev_case
-                }
-            }
-
-            #(#fns)*
-        }
-
-    })
+        })
 }

@@ -43,6 +43,8 @@ pub(super) enum Inputs {
     XV,
     /// `x` and the reference jets `reference.r[d]`.
     XReference,
+    /// The reference jets `reference.r[d]` alone.
+    Reference,
     /// `params`, `x`, `u` (the simulation plant).
     Plant,
 }
@@ -58,6 +60,8 @@ pub(super) enum Assemble {
     Terms,
     /// `State { q: x.qd, qd, p: x.pd, pd, m }` from (q'', p'', m').
     StateDerivative,
+    /// `(State { q, qd, p, pd, m }, u)`.
+    StateAndCommand,
 }
 
 /// The doc line that stands for the op count.
@@ -202,8 +206,12 @@ fn read_inputs(inputs: Inputs, used: &BTreeSet<String>, n: usize) -> TokenStream
             t.extend(destructure(used, &names("v", n), quote!(array(v))));
             t
         }
-        Inputs::XReference => {
-            let mut t = read_state(used, n);
+        Inputs::XReference | Inputs::Reference => {
+            let mut t = if inputs == Inputs::XReference {
+                read_state(used, n)
+            } else {
+                TokenStream::new()
+            };
             for d in 0..6 {
                 let lit = Literal::usize_unsuffixed(d);
                 t.extend(destructure(
@@ -234,6 +242,10 @@ fn assemble(how: Assemble, p: &[TokenStream]) -> Result<TokenStream> {
         },
         Assemble::StateDerivative => match p {
             [qdd, pdd, md] => quote!(State { q: x.qd, qd: #qdd, p: x.pd, pd: #pdd, m: #md }),
+            _ => return Err(wrong()),
+        },
+        Assemble::StateAndCommand => match p {
+            [q, qd, p, pd, m, u] => quote!((State { q: #q, qd: #qd, p: #p, pd: #pd, m: #m }, #u)),
             _ => return Err(wrong()),
         },
     })
@@ -462,6 +474,35 @@ fn terms_fn<'a>(prep: &Prepared, guards: &'a [Guard]) -> GraphFn<'a> {
     }
 }
 
+fn feedforward_fn(prep: &Prepared) -> GraphFn<'static> {
+    let ff = &prep.feedforward;
+    let mut outputs: Vec<Id> = ff.state.iter().flatten().copied().collect();
+    outputs.extend(&ff.u);
+    let mut docs = lines(&[
+        "The nominal inverse dynamics along a reference: the state x_ref and the command",
+        "u_ff under which the controllers' model follows q(t) = r(t) exactly, from",
+        "`reference.r[0..6]` = r .. r^(5). With tau = M(r) r'' + h(r, r') (and its",
+        "derivatives up to tau''' by Newton-Euler jets along r): p = r + K^-1 tau, p' = r' +",
+        "K^-1 tau', m = J p'' + D p' + tau, u_ff = G^-1 (m + T m'). No solve; control (6)",
+        "at x_ref with v = r^(5) gives the same u_ff. [`Controller::step_reference`] feeds",
+        "it forward.",
+        "",
+        OPS_LINE,
+    ]);
+    docs.extend(lines(&PLAIN_ERRORS));
+    GraphFn {
+        name: "feedforward",
+        docs,
+        signature: quote!((reference: &Reference<N>) -> Result<(State<N>, SVector<f64, N>), Error>),
+        inputs: Inputs::Reference,
+        finite: quote!(reference.r.iter().all(|v| v.iter().all(|a| a.is_finite()))),
+        outputs,
+        guards: &[],
+        parts: vec![Part::Vector; 6],
+        assemble: Assemble::StateAndCommand,
+    }
+}
+
 fn gravity_fn(prep: &Prepared) -> GraphFn<'static> {
     GraphFn {
         name: "gravity",
@@ -503,7 +544,7 @@ pub(super) fn exact_linearization_functions(
     ops.mass_matrix = g.count_ops(&m_flat).total();
     ops.bias = g.count_ops(&el.bias).total();
     ops.a6 = g.count_ops(&el.a6).total();
-    let table: [(GraphFn, RecordOps); 6] = [
+    let table: [(GraphFn, RecordOps); 7] = [
         (dynamics_fn(prep), |o, k| o.dynamics = k),
         (control_fn(prep, &guards), |o, k| o.control = k),
         (tracking_control_fn(robot, prep, &guards), |o, k| {
@@ -511,6 +552,7 @@ pub(super) fn exact_linearization_functions(
         }),
         (a6_bd_fn(prep, &guards, ops.a6), |o, k| o.a6_bd = k),
         (terms_fn(prep, &guards), |_, _| {}),
+        (feedforward_fn(prep), |o, k| o.feedforward = k),
         (gravity_fn(prep), |_, _| {}),
     ];
     let pool = f32

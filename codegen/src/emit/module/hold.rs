@@ -15,7 +15,7 @@ pub(super) fn held_command(delayed: bool) -> (TokenStream, TokenStream, TokenStr
     if delayed {
         (
             quote!(u_held: [f64; N],),
-            quote!(u_held: [0.0; N]),
+            quote!(u_held: [0.0; N],),
             quote!(self.u_held = self.u;),
         )
     } else {

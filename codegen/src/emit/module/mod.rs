@@ -16,14 +16,15 @@ mod format;
 mod functions;
 mod hold;
 mod items;
+mod reference;
 
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
 use super::code::float_literal;
 use super::names::{comment_text, doc_literal};
-use crate::dynamics::ExactLinearization;
 use crate::dynamics::plant::Plant;
+use crate::dynamics::{ExactLinearization, Feedforward};
 use crate::error::{Error, Result};
 use crate::robot::{Float, Robot};
 use crate::sym::Id;
@@ -92,6 +93,8 @@ pub struct Prepared {
     pub tracking_v: Vec<Id>,
     /// u of (6)+(8).
     pub tracking_u: Vec<Id>,
+    /// x_ref and u_ff along the reference (the nominal inverse dynamics).
+    pub feedforward: Feedforward,
     /// h(q, 0).
     pub gravity: Vec<Id>,
     /// The simulation plant.
@@ -155,6 +158,8 @@ pub struct Ops {
     pub bias: usize,
     /// One step of the independent controller (all axes).
     pub independent_step: usize,
+    /// The feedforward x_ref, u_ff along a reference.
+    pub feedforward: usize,
 }
 
 const FRAME: &str = include_str!("frame.rs.tera");
@@ -236,7 +241,12 @@ pub fn module(
         }
     };
     let nominal = items::nominal_params(robot)?;
-    let (controller, step_ops) = controller::controller_items(robot, prep, &mut labels)?;
+    let feedforward = float == Float::F64
+        || f32_measurements
+            .iter()
+            .any(|m| m.function == "feedforward" && m.offered);
+    let (controller, step_ops) =
+        controller::controller_items(robot, prep, &mut labels, feedforward)?;
     ops.independent_step = step_ops;
     let consts = items::constants(robot, prep)?;
     let marker_doc = items::module_docs(robot, prep, &ops, &f32_measurements);
@@ -253,6 +263,7 @@ pub fn module(
     };
     let mut ctx = tera::Context::new();
     ctx.insert("f64", &(float == Float::F64));
+    ctx.insert("feedforward", &feedforward);
     ctx.insert("scalar", float.as_str());
     ctx.insert("marker_doc", &marker_doc.to_string());
     ctx.insert("type_name", &type_name(&robot.name));
