@@ -44674,17 +44674,30 @@ impl Controller {
         }
     }
 
-    /// y minus the measured signal of `x` (q, or p on motor-side joints).
-    fn deviation(y: &SVector<f64, N>, x: &State<N>) -> SVector<f64, N> {
-        let mut d = array(y);
-        for ((di, (&q, &p)), &motor) in d
+    /// The measured signal of the nominal state with link positions `q`
+    /// and elastic torques `tau`: q, or p = q + K^-1 tau on motor-side
+    /// joints.
+    fn measured(q: &SVector<f64, N>, tau: &SVector<f64, N>) -> SVector<f64, N> {
+        const STIFFNESS: [f64; N] = [
+            4000.0,
+            4000.0,
+            4000.0,
+            4000.0,
+            1500.0,
+            1500.0,
+            1500.0,
+        ];
+        let mut y = array(q);
+        for ((yi, (&t, &k)), &motor) in y
             .iter_mut()
-            .zip(x.q.iter().zip(x.p.iter()))
+            .zip(tau.iter().zip(STIFFNESS.iter()))
             .zip(MEASURED_MOTOR.iter())
         {
-            *di -= if motor { p } else { q };
+            if motor {
+                *yi += t / k;
+            }
         }
-        vector(d)
+        vector(y)
     }
 
     /// Start in reference mode on the reference's nominal state: the
@@ -44703,9 +44716,10 @@ impl Controller {
         if !y.iter().all(|a| a.is_finite()) {
             return Err(Error::NonFiniteInput);
         }
-        let (x_ref, _) = feedforward(reference)?;
         let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
-        let dy = Self::deviation(y, &x_ref);
+        let (mass, bias) = dynamics(&reference.r[0], &reference.r[1])?;
+        let y_ref = Self::measured(&reference.r[0], &(mass * reference.r[2] + bias));
+        let dy = y - y_ref;
         for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
             *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
         }
@@ -44739,10 +44753,11 @@ impl Controller {
         if !self.reference_mode {
             return Err(Error::NotOffered);
         }
-        let (x_ref, _) = feedforward(reference)?;
         let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+        let (mass, bias) = dynamics(&reference.r[0], &reference.r[1])?;
+        let y_ref = Self::measured(&reference.r[0], &(mass * reference.r[2] + bias));
         let before = self.clone();
-        let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+        let du = self.step_variant(&(y - y_ref), &SVector::zeros())?;
         let mut u = [0.0; N];
         let mut applied = [0.0; N];
         for (((ui, ai), (&d, &f)), &limit) in u

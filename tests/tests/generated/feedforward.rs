@@ -166,3 +166,40 @@ fn advanced_reference_is_exact_for_a_quintic() {
         assert!(err <= 1.0, "f32 derivative {d}: {err:.3} x 1e-6");
     }
 }
+
+struct PositionsFromDynamics;
+
+impl RobotVisitor for PositionsFromDynamics {
+    type Output = f64;
+
+    /// The worst relative difference over 32 states between feedforward's
+    /// p and q + K^-1 (M(q) q'' + h(q, q')) from `dynamics`, which the
+    /// reference step uses for y_ref across a delay.
+    fn visit<const N: usize, R: RobotModel<N>>(self) -> f64 {
+        let mut seed = 11;
+        let mut worst = 0.0f64;
+        let k = R::nominal_params().stiffness;
+        for _ in 0..32 {
+            let (x, v) = state_and_v::<N>(&mut seed);
+            let t = R::terms(&x).unwrap();
+            let jet = Reference {
+                r: [x.q, x.qd, t.qdd, t.q3, t.q4, v],
+            };
+            let (x_ref, _) = R::feedforward(&jet).unwrap();
+            let (m, h) = R::dynamics(&jet.r[0], &jet.r[1]).unwrap();
+            let tau = m * jet.r[2] + h;
+            let p: Vec<f64> = (0..N).map(|i| jet.r[0][i] + tau[i] / k[i]).collect();
+            worst = worst.max(normwise_ratio(&p, x_ref.p.as_slice(), 1.0));
+        }
+        worst
+    }
+}
+
+#[test]
+fn the_measured_reference_from_dynamics_is_feedforwards() {
+    for &name in robots::ROBOTS {
+        let worst = robots::dispatch(name, PositionsFromDynamics).unwrap();
+        eprintln!("{name}: worst relative difference {worst:.3e}");
+        assert!(worst <= 1e-12, "{name}: {worst:e}");
+    }
+}

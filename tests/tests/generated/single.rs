@@ -299,7 +299,7 @@ fn f32_controllers_track_like_the_f64_ones_on_every_shipped_scenario() {
             // is unstable (radius 1.025531 / 1.020386, docs/scenarios.md) and
             // the feedforward runs a limit cycle at joint 7's voltage limit
             // (14.9 % / 27.0 % of the periods) whose amplitude f32's rounding
-            // changes: f32 / f64 measured 1.204 / 3.317
+            // changes: f32 / f64 measured 1.193 / 3.315
             if kind == ControllerKind::IndependentFeedforward
                 && a.robot == "panda"
                 && a.scenario.starts_with("motor_inertia_")

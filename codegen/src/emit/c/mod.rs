@@ -302,13 +302,13 @@ pub fn c_module(
     tera_ctx.insert("functions", &functions);
     tera_ctx.insert("helpers", &ctrl.helpers);
     tera_ctx.insert("delayed", &ctrl.delayed);
-    tera_ctx.insert(
-        "feedforward",
-        &functions.iter().any(|f| {
-            f.signature
-                .starts_with(&format!("int {}feedforward(", ctx.prefix))
-        }),
-    );
+    // the reference mode needs feedforward and (y_ref across a delay) dynamics
+    let has = |f: &str| {
+        functions
+            .iter()
+            .any(|c| c.signature.starts_with(&format!("int {}{f}(", ctx.prefix)))
+    };
+    tera_ctx.insert("feedforward", &(has("feedforward") && has("dynamics")));
     tera_ctx.insert(
         "left_out",
         &left_out.iter().map(|l| c_comment(l)).collect::<Vec<_>>(),

@@ -635,7 +635,8 @@ pub(super) fn controller_items(
     let rows = reset_rows(prep, has_reverse)?;
     let delayed = prep.axes.iter().any(|a| a.independent.delay.is_some());
     let lost = lost_cycle_fn(&ids, has_reverse, delayed);
-    let mode = reference_mode(feedforward, delayed);
+    let stiffness = lit_array(&prep.axes.iter().map(|a| a.drive[0]).collect::<Vec<_>>())?;
+    let mode = reference_mode(feedforward, delayed, &stiffness);
     items.extend(controller_struct(
         prep,
         has_reverse,

@@ -241,10 +241,14 @@ pub fn module(
         }
     };
     let nominal = items::nominal_params(robot)?;
-    let feedforward = float == Float::F64
-        || f32_measurements
+    // the reference mode needs `feedforward` and (for y_ref across a delay)
+    // `dynamics`
+    let offered = |f: &str| {
+        f32_measurements
             .iter()
-            .any(|m| m.function == "feedforward" && m.offered);
+            .any(|m| m.function == f && m.offered)
+    };
+    let feedforward = float == Float::F64 || (offered("feedforward") && offered("dynamics"));
     let (controller, step_ops) =
         controller::controller_items(robot, prep, &mut labels, feedforward)?;
     ops.independent_step = step_ops;

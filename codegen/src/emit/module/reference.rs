@@ -29,8 +29,12 @@ pub(super) struct ReferenceMode {
 
 /// The reference mode; `offered`: the module has `feedforward`, `delayed`:
 /// it compensates a computation delay (u_ff is then the command for
-/// t_k + DELAY).
-pub(super) fn reference_mode(offered: bool, delayed: bool) -> ReferenceMode {
+/// t_k + DELAY), `stiffness`: the joints' K as an array literal.
+pub(super) fn reference_mode(
+    offered: bool,
+    delayed: bool,
+    stiffness: &TokenStream,
+) -> ReferenceMode {
     if !offered {
         return ReferenceMode {
             field: TokenStream::new(),
@@ -42,32 +46,56 @@ pub(super) fn reference_mode(offered: bool, delayed: bool) -> ReferenceMode {
             methods: TokenStream::new(),
         };
     }
-    let u_ff = if delayed {
+    // y_ref at t_k and u_ff for the instant the command acts: with a delay
+    // two instants, so y_ref from M(r) r'' + h(r, r') alone (`dynamics`,
+    // a fraction of `feedforward`'s cost) and u_ff from the advanced jet
+    let point = if delayed {
         quote! {
-            let (x_ref, _) = feedforward(reference)?;
             let (_, u_ff) = feedforward(&reference.advanced(DELAY))?;
+            let (mass, bias) = dynamics(&reference.r[0], &reference.r[1])?;
+            let y_ref = Self::measured(&reference.r[0], &(mass * reference.r[2] + bias));
         }
     } else {
-        quote!(let (x_ref, u_ff) = feedforward(reference)?;)
+        quote! {
+            let (x_ref, u_ff) = feedforward(reference)?;
+            let mut y_ref = x_ref.q;
+            for ((yi, &p), &motor) in y_ref.iter_mut().zip(x_ref.p.iter()).zip(MEASURED_MOTOR.iter()) {
+                if motor {
+                    *yi = p;
+                }
+            }
+        }
     };
     let held_reset = if delayed {
         quote!(self.u_held = [0.0; N];)
     } else {
         TokenStream::new()
     };
-    let methods = quote! {
-        /// y minus the measured signal of `x` (q, or p on motor-side joints).
-        fn deviation(y: &SVector<f64, N>, x: &State<N>) -> SVector<f64, N> {
-            let mut d = array(y);
-            for ((di, (&q, &p)), &motor) in d
-                .iter_mut()
-                .zip(x.q.iter().zip(x.p.iter()))
-                .zip(MEASURED_MOTOR.iter())
-            {
-                *di -= if motor { p } else { q };
+    let measured = if delayed {
+        quote! {
+            /// The measured signal of the nominal state with link positions `q`
+            /// and elastic torques `tau`: q, or p = q + K^-1 tau on motor-side
+            /// joints.
+            fn measured(q: &SVector<f64, N>, tau: &SVector<f64, N>) -> SVector<f64, N> {
+                const STIFFNESS: [f64; N] = #stiffness;
+                let mut y = array(q);
+                for ((yi, (&t, &k)), &motor) in y
+                    .iter_mut()
+                    .zip(tau.iter().zip(STIFFNESS.iter()))
+                    .zip(MEASURED_MOTOR.iter())
+                {
+                    if motor {
+                        *yi += t / k;
+                    }
+                }
+                vector(y)
             }
-            vector(d)
         }
+    } else {
+        TokenStream::new()
+    };
+    let methods = quote! {
+        #measured
 
         /// Start in reference mode on the reference's nominal state: the
         /// estimates of the deviation at rest (the measured deviation
@@ -81,8 +109,8 @@ pub(super) fn reference_mode(offered: bool, delayed: bool) -> ReferenceMode {
             if !y.iter().all(|a| a.is_finite()) {
                 return Err(Error::NonFiniteInput);
             }
-            #u_ff
-            let dy = Self::deviation(y, &x_ref);
+            #point
+            let dy = y - y_ref;
             for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
                 *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
             }
@@ -112,9 +140,9 @@ pub(super) fn reference_mode(offered: bool, delayed: bool) -> ReferenceMode {
             if !self.reference_mode {
                 return Err(Error::NotOffered);
             }
-            #u_ff
+            #point
             let before = self.clone();
-            let du = self.step_variant(&Self::deviation(y, &x_ref), &SVector::zeros())?;
+            let du = self.step_variant(&(y - y_ref), &SVector::zeros())?;
             let mut u = [0.0; N];
             let mut applied = [0.0; N];
             for (((ui, ai), (&d, &f)), &limit) in u
