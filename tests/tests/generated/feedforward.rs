@@ -14,7 +14,7 @@
 use jointgen_generated::robots;
 use jointgen_runtime::nalgebra::SVector;
 use jointgen_runtime::{Reference, RobotModel, RobotVisitor, State};
-use jointgen_tests::{normwise_ratio, read_json, reference_path, state, svec};
+use jointgen_tests::{SplitMix64, normwise_ratio, read_json, reference_path, state, svec};
 
 fn flat<const N: usize>(parts: &[SVector<f64, N>]) -> Vec<f64> {
     parts.iter().flat_map(|v| v.iter().copied()).collect()
@@ -71,13 +71,8 @@ fn feedforward_gives_the_reference_states_and_commands() {
 
 /// A deterministic state and v: q ~ U(-1.5, 1.5), p = q + U(-0.01,
 /// 0.01), velocities ~ U(-1, 1), m ~ U(-5, 5), v ~ U(-5, 5).
-fn state_and_v<const N: usize>(seed: &mut u64) -> (State<N>, SVector<f64, N>) {
-    let mut draw = |lo: f64, hi: f64| {
-        *seed = seed
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        lo + (hi - lo) * ((*seed >> 11) as f64 / 9_007_199_254_740_992.0)
-    };
+fn state_and_v<const N: usize>(rng: &mut SplitMix64) -> (State<N>, SVector<f64, N>) {
+    let mut draw = |lo: f64, hi: f64| lo + (hi - lo) * rng.unit();
     let q = SVector::<f64, N>::from_fn(|_, _| draw(-1.5, 1.5));
     let x = State {
         q,
@@ -101,10 +96,10 @@ impl RobotVisitor for AgainstForwardMap {
     /// loses 5 digits of q'''' at random poses), the inverse map
     /// multiplies by M and so maps those errors back to rounding size.
     fn visit<const N: usize, R: RobotModel<N>>(self) -> f64 {
-        let mut seed = 7;
+        let mut rng = SplitMix64(7);
         let mut worst = 0.0f64;
         for _ in 0..32 {
-            let (x, v) = state_and_v::<N>(&mut seed);
+            let (x, v) = state_and_v::<N>(&mut rng);
             let t = R::terms(&x).unwrap();
             let jet = Reference {
                 r: [x.q, x.qd, t.qdd, t.q3, t.q4, v],
@@ -176,11 +171,11 @@ impl RobotVisitor for PositionsFromDynamics {
     /// p and q + K^-1 (M(q) q'' + h(q, q')) from `dynamics`, which the
     /// reference step uses for y_ref across a delay.
     fn visit<const N: usize, R: RobotModel<N>>(self) -> f64 {
-        let mut seed = 11;
+        let mut rng = SplitMix64(11);
         let mut worst = 0.0f64;
         let k = R::nominal_params().stiffness;
         for _ in 0..32 {
-            let (x, v) = state_and_v::<N>(&mut seed);
+            let (x, v) = state_and_v::<N>(&mut rng);
             let t = R::terms(&x).unwrap();
             let jet = Reference {
                 r: [x.q, x.qd, t.qdd, t.q3, t.q4, v],

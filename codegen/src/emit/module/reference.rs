@@ -94,75 +94,7 @@ pub(super) fn reference_mode(
     } else {
         TokenStream::new()
     };
-    let methods = quote! {
-        #measured
-
-        /// Start in reference mode on the reference's nominal state: the
-        /// estimates of the deviation at rest (the measured deviation
-        /// y - y_ref on q^ and p^ alike, everything else 0), the last
-        /// command u_ff.
-        ///
-        /// # Errors
-        /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
-        /// state is left unchanged then.
-        pub fn reset_reference(&mut self, y: &SVector<f64, N>, reference: &Reference<N>) -> Result<(), Error> {
-            if !y.iter().all(|a| a.is_finite()) {
-                return Err(Error::NonFiniteInput);
-            }
-            #point
-            let dy = y - y_ref;
-            for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
-                *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
-            }
-            self.rho = [[0.0; 6]; N];
-            self.u = [0.0; N];
-            #held_reset
-            self.u_ff = array(&u_ff);
-            self.reference_mode = true;
-            Ok(())
-        }
-
-        /// One control period in reference mode: the measurement y(k) and
-        /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
-        /// per-axis controller's step runs on the deviation y - y_ref from
-        /// the nominal state [`feedforward`] gives (the reference's own part
-        /// at rest: r = 0), and its command adds to u_ff (with a delay, the
-        /// command for t_k + DELAY, from the reference advanced by its Taylor
-        /// polynomial); the sum is saturated and the observers see the
-        /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
-        /// predicts with the held deviation.
-        ///
-        /// # Errors
-        /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
-        /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
-        /// of [`feedforward`]; the state is left unchanged then.
-        pub fn step_reference(&mut self, y: &SVector<f64, N>, reference: &Reference<N>) -> Result<SVector<f64, N>, Error> {
-            if !self.reference_mode {
-                return Err(Error::NotOffered);
-            }
-            #point
-            let before = self.clone();
-            let du = self.step_variant(&(y - y_ref), &SVector::zeros())?;
-            let mut u = [0.0; N];
-            let mut applied = [0.0; N];
-            for (((ui, ai), (&d, &f)), &limit) in u
-                .iter_mut()
-                .zip(applied.iter_mut())
-                .zip(du.iter().zip(u_ff.iter()))
-                .zip(VOLTAGE_LIMIT.iter())
-            {
-                *ui = jointgen_runtime::saturate(f + d, limit);
-                *ai = *ui - f;
-            }
-            if !all_finite(&u) {
-                *self = before;
-                return Err(Error::NonFiniteResult);
-            }
-            self.u = applied;
-            self.u_ff = array(&u_ff);
-            Ok(vector(u))
-        }
-    };
+    let methods = methods(&point, &held_reset, &measured);
     ReferenceMode {
         field: quote!(reference_mode: bool, u_ff: [f64; N],),
         init: quote!(reference_mode: false, u_ff: [0.0; N],),
@@ -191,6 +123,80 @@ pub(super) fn reference_mode(
             vector(u)
         }),
         methods,
+    }
+}
+
+/// `reset_reference` and `step_reference` (and `measured`, with a delay)
+/// around `point`, the statements that give y_ref and u_ff.
+fn methods(point: &TokenStream, held_reset: &TokenStream, measured: &TokenStream) -> TokenStream {
+    quote! {
+            #measured
+
+            /// Start in reference mode on the reference's nominal state: the
+            /// estimates of the deviation at rest (the measured deviation
+            /// y - y_ref on q^ and p^ alike, everything else 0), the last
+            /// command u_ff.
+            ///
+            /// # Errors
+            /// [`Error::NonFiniteInput`] and the errors of [`feedforward`]; the
+            /// state is left unchanged then.
+            pub fn reset_reference(&mut self, y: &SVector<f64, N>, reference: &Reference<N>) -> Result<(), Error> {
+                if !y.iter().all(|a| a.is_finite()) {
+                    return Err(Error::NonFiniteInput);
+                }
+                #point
+                let dy = y - y_ref;
+                for (xi, &d) in self.xi.iter_mut().zip(dy.iter()) {
+                    *xi = [d, 0.0, d, 0.0, 0.0, 0.0];
+                }
+                self.rho = [[0.0; 6]; N];
+                self.u = [0.0; N];
+                #held_reset
+                self.u_ff = array(&u_ff);
+                self.reference_mode = true;
+                Ok(())
+            }
+
+            /// One control period in reference mode: the measurement y(k) and
+            /// the reference's derivatives r .. r^(5) at t_k in, u(k) out. The
+            /// per-axis controller's step runs on the deviation y - y_ref from
+            /// the nominal state [`feedforward`] gives (the reference's own part
+            /// at rest: r = 0), and its command adds to u_ff (with a delay, the
+            /// command for t_k + DELAY, from the reference advanced by its Taylor
+            /// polynomial); the sum is saturated and the observers see the
+            /// applied deviation. A lost period ([`lost_cycle`](Self::lost_cycle))
+            /// predicts with the held deviation.
+            ///
+            /// # Errors
+            /// [`Error::NotOffered`] after [`reset`](Self::reset) (absolute mode),
+            /// [`Error::NonFiniteInput`], [`Error::NonFiniteResult`] and the errors
+            /// of [`feedforward`]; the state is left unchanged then.
+            pub fn step_reference(&mut self, y: &SVector<f64, N>, reference: &Reference<N>) -> Result<SVector<f64, N>, Error> {
+                if !self.reference_mode {
+                    return Err(Error::NotOffered);
+                }
+                #point
+                let before = self.clone();
+                let du = self.step_variant(&(y - y_ref), &SVector::zeros())?;
+                let mut u = [0.0; N];
+                let mut applied = [0.0; N];
+                for (((ui, ai), (&d, &f)), &limit) in u
+                    .iter_mut()
+                    .zip(applied.iter_mut())
+                    .zip(du.iter().zip(u_ff.iter()))
+                    .zip(VOLTAGE_LIMIT.iter())
+                {
+                    *ui = jointgen_runtime::saturate(f + d, limit);
+                    *ai = *ui - f;
+                }
+                if !all_finite(&u) {
+                    *self = before;
+                    return Err(Error::NonFiniteResult);
+                }
+                self.u = applied;
+                self.u_ff = array(&u_ff);
+                Ok(vector(u))
+            }
     }
 }
 
