@@ -233,7 +233,8 @@ impl RobotVisitor for Bench {
             R::feedforward(black_box(&jet(k))).map_or(0.0, |(x, u)| sum(&x.m) + sum(&u))
         });
         acc += a;
-        // one reference-mode step: feedforward (twice with a delay) and the
+        // one reference-mode step: feedforward (and, with a delay, dynamics
+        // for y_ref) and the
         // per-axis step on the deviation
         let (reference_step_ns, a) = time_calls(self.target, |k| {
             let (x, _) = at(k);
