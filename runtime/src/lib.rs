@@ -11,8 +11,10 @@
 //! plant lives in [`sim`].
 //!
 //! It deliberately holds no robot-specific code and nothing generated.
+//! Its one `unsafe` block is [`isa::dispatch`]'s call into the AVX2 + FMA
+//! copy of a graph function, after the CPU was asked whether it has both.
 #![no_std]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![deny(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -28,6 +30,7 @@ pub use nalgebra;
 
 mod error;
 mod estimator;
+pub mod isa;
 mod model;
 mod real;
 pub mod sim;

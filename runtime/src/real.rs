@@ -26,10 +26,15 @@ pub trait Real:
     /// `self * b + c`, one fused multiply-add where that is a single
     /// instruction (see [`mul_add`](crate::mul_add)).
     fn mul_add(self, b: Self, c: Self) -> Self;
+    /// `self * b + c` rounded once, on every target: std's `mul_add` (one
+    /// instruction where the code is compiled with FMA, as in
+    /// [`isa::dispatch`](crate::isa::dispatch)'s fast copy), `libm::fma`
+    /// without std.
+    fn fused_mul_add(self, b: Self, c: Self) -> Self;
 }
 
 macro_rules! real {
-    ($t:ty) => {
+    ($t:ty, $fma:path) => {
         impl Real for $t {
             #[inline(always)]
             fn is_finite(self) -> bool {
@@ -47,9 +52,21 @@ macro_rules! real {
                     self * b + c
                 }
             }
+
+            #[inline(always)]
+            fn fused_mul_add(self, b: Self, c: Self) -> Self {
+                #[cfg(feature = "std")]
+                {
+                    <$t>::mul_add(self, b, c)
+                }
+                #[cfg(not(feature = "std"))]
+                {
+                    $fma(self, b, c)
+                }
+            }
         }
     };
 }
 
-real!(f64);
-real!(f32);
+real!(f64, libm::fma);
+real!(f32, libm::fmaf);

@@ -218,16 +218,20 @@ fn temp(k: usize) -> Ident {
 /// Emit the cone of `outputs` as Rust. `bindings[v]` is the expression
 /// reading variable v (by variable index), `None` for a variable that must
 /// not occur. Label k of the graph is written as comment marker
-/// `label_base + k` (an index into the module's table of labels).
+/// `label_base + k` (an index into the module's table of labels). Fused
+/// products are `A::mul_add(..)` where `arith` names the body's
+/// `A: jointgen_runtime::isa::Arith` parameter, the imported `mul_add(..)`
+/// otherwise.
 pub fn straight_line(
     graph: &Graph,
     bindings: &[Option<TokenStream>],
     outputs: &[Id],
     guards: &[Guard],
     label_base: usize,
+    arith: Option<&Ident>,
 ) -> Result<Body> {
     let program = program(graph, outputs, guards, label_base)?;
-    rust_body(graph, &program, bindings)
+    rust_body(graph, &program, bindings, arith)
 }
 
 /// The straight-line program of the cone of `outputs`: one instruction
@@ -327,7 +331,12 @@ pub fn program(
 
 /// The Rust rendering of `program`: one `let` per instruction, long bodies
 /// grouped into blocks (see [`blocks`]).
-fn rust_body(graph: &Graph, program: &Program, bindings: &[Option<TokenStream>]) -> Result<Body> {
+fn rust_body(
+    graph: &Graph,
+    program: &Program,
+    bindings: &[Option<TokenStream>],
+    arith: Option<&Ident>,
+) -> Result<Body> {
     let operand = |o: Operand| -> Result<TokenStream> {
         Ok(match o {
             Operand::Temp(k) => {
@@ -354,7 +363,7 @@ fn rust_body(graph: &Graph, program: &Program, bindings: &[Option<TokenStream>])
             }
             Instr::Let { temp: k, value } => {
                 let t = temp(k);
-                let v = rust_value(value, &operand)?;
+                let v = rust_value(value, &operand, arith)?;
                 quote!(let #t = #v;)
             }
             Instr::Guard {
@@ -405,7 +414,9 @@ fn rust_body(graph: &Graph, program: &Program, bindings: &[Option<TokenStream>])
 fn rust_value(
     value: Value,
     operand: &dyn Fn(Operand) -> Result<TokenStream>,
+    arith: Option<&Ident>,
 ) -> Result<TokenStream> {
+    let path = arith.map(|a| quote!(#a::));
     Ok(match value {
         Value::Add(a, b) => {
             let (a, b) = (operand(a)?, operand(b)?);
@@ -439,15 +450,15 @@ fn rust_value(
         }
         Value::MulAdd(x, y, c) => {
             let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
-            quote!(mul_add(#x, #y, #c))
+            quote!(#path mul_add(#x, #y, #c))
         }
         Value::NegMulAdd(x, y, c) => {
             let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
-            quote!(neg_mul_add(#x, #y, #c))
+            quote!(#path neg_mul_add(#x, #y, #c))
         }
         Value::MulSub(x, y, c) => {
             let (x, y, c) = (operand(x)?, operand(y)?, operand(c)?);
-            quote!(mul_sub(#x, #y, #c))
+            quote!(#path mul_sub(#x, #y, #c))
         }
     })
 }
@@ -746,7 +757,7 @@ mod tests {
         let bad = g.constant(f64::INFINITY);
         let y = g.mul(x, bad);
         let bindings = vec![Some(quote!(x))];
-        match straight_line(&g, &bindings, &[y], &[], 0) {
+        match straight_line(&g, &bindings, &[y], &[], 0, None) {
             Err(Error::Internal(m)) => assert!(m.contains("non-finite constant"), "{m}"),
             other => panic!("expected an internal error, got {other:?}"),
         }

@@ -180,6 +180,22 @@ pub fn dynamics(
 /// [`PIVOT_TOLERANCE`] times its diagonal entry, [`Error::NonFiniteInput`] for NaN or
 /// infinite inputs, [`Error::NonFiniteResult`] when a result overflows.
 pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Error> {
+    jointgen_runtime::isa::dispatch(
+        #[inline(always)]
+        || control_with::<jointgen_runtime::isa::Fused>(x, v),
+        #[inline(always)]
+        || control_with::<jointgen_runtime::isa::Split>(x, v),
+    )
+}
+
+/// [`control`] for one instruction set: `A` computes the fused products
+/// (`isa::dispatch` runs `Fused` compiled for AVX2 + FMA where the CPU has them,
+/// `Split` otherwise).
+#[inline(always)]
+fn control_with<A: jointgen_runtime::isa::Arith>(
+    x: &State<N>,
+    v: &SVector<f32, N>,
+) -> Result<SVector<f32, N>, Error> {
     let [q0, q1] = array(&x.q);
     let [qd0, qd1] = array(&x.qd);
     let [p0, p1] = array(&x.p);
@@ -193,17 +209,17 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let (t0, t1) = libm::sincosf(q0);
     let (t2, t3) = libm::sincosf(q1);
     // M(q): composite rigid body algorithm
-    let t4 = neg_mul_add(-0.2, t3, 0.485);
+    let t4 = A::neg_mul_add(-0.2, t3, 0.485);
     if t4 <= PIVOT_TOLERANCE * t4 {
         return Err(Error::SingularMassMatrix {
             joint: 0,
         });
     }
-    let t5 = mul_add(0.1, t3, 0.06);
+    let t5 = A::mul_add(0.1, t3, 0.06);
     // LDL^T factorisation of M(q)
     let t6 = 1.0 / t4;
     let t7 = t5 * t6;
-    let t8 = neg_mul_add(t5, t7, 0.06);
+    let t8 = A::neg_mul_add(t5, t7, 0.06);
     if t8 <= PIVOT_TOLERANCE * 0.06 {
         return Err(Error::SingularMassMatrix {
             joint: 1,
@@ -215,35 +231,35 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let t11 = t2 * t10;
     let t12 = t3 * t10;
     let t13 = qd0 + qd1;
-    let t14 = mul_add(0.2, t13, t12);
+    let t14 = A::mul_add(0.2, t13, t12);
     // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
     let t15 = 9.81 * t0;
     let t16 = 9.81 * t1;
     let t17 = t3 * t15;
     let t18 = t3 * t16;
-    let t19 = mul_add(t2, t16, t17);
-    let t20 = neg_mul_add(t2, t15, t18);
-    let t21 = mul_add(qd1, t12, t19);
-    let t22 = neg_mul_add(qd1, t11, t20);
+    let t19 = A::mul_add(t2, t16, t17);
+    let t20 = A::neg_mul_add(t2, t15, t18);
+    let t21 = A::mul_add(qd1, t12, t19);
+    let t22 = A::neg_mul_add(qd1, t11, t20);
     // body forces about the COM, order 0
     let t23 = 4.905 * t1;
-    let t24 = neg_mul_add(t13, t14, t21);
-    let t25 = mul_add(t11, t13, t22);
+    let t24 = A::neg_mul_add(t13, t14, t21);
+    let t25 = A::mul_add(t11, t13, t22);
     let t26 = 0.2 * t25;
     // backward pass, order 0: subtree forces and joint torques
     let t27 = t2 * t24;
-    let t28 = mul_add(t3, t25, t27);
-    let t29 = mul_add(0.5, t28, t23);
+    let t28 = A::mul_add(t3, t25, t27);
+    let t29 = A::mul_add(0.5, t28, t23);
     let t30 = t26 + t29;
     // q'' = M^-1 (K (p - q) - h)
     let t31 = p0 - q0;
     let t32 = p1 - q1;
-    let t33 = mul_sub(200.0, t31, t30);
-    let t34 = mul_sub(150.0, t32, t26);
-    let t35 = neg_mul_add(t7, t33, t34);
+    let t33 = A::mul_sub(200.0, t31, t30);
+    let t34 = A::mul_sub(150.0, t32, t26);
+    let t35 = A::neg_mul_add(t7, t33, t34);
     let t36 = t6 * t33;
     let t37 = t9 * t35;
-    let t38 = neg_mul_add(t7, t37, t36);
+    let t38 = A::neg_mul_add(t7, t37, t36);
     let t39 = 0.5 * t38;
     let t40 = 0.5 * t37;
     // velocity jets, order 1: contribution of q[2] (Jacobian pass)
@@ -253,7 +269,7 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let t44 = t20 + t42;
     let t45 = t37 + t38;
     let t46 = t21 + t41;
-    let t47 = mul_add(0.2, t45, t42);
+    let t47 = A::mul_add(0.2, t45, t42);
     let t48 = t22 + t47;
     // forces, order 0: contribution of q[2] (backward pass)
     let t49 = t24 + t41;
@@ -267,41 +283,41 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let t56 = -0.5 * t55;
     let t57 = t3 * t53;
     let t58 = t2 * t53;
-    let t59 = neg_mul_add(t2, t54, t57);
-    let t60 = mul_add(t3, t54, t58);
+    let t59 = A::neg_mul_add(t2, t54, t57);
+    let t60 = A::mul_add(t3, t54, t58);
     let t61 = t11 * t56;
     let t62 = t12 * t56;
-    let t63 = mul_add(t12, t40, t61);
-    let t64 = neg_mul_add(t11, t40, t62);
-    let t65 = mul_add(qd1, t44, t59);
+    let t63 = A::mul_add(t12, t40, t61);
+    let t64 = A::neg_mul_add(t11, t40, t62);
+    let t65 = A::mul_add(qd1, t44, t59);
     let t66 = t63 + t65;
-    let t67 = mul_add(qd1, t43, t60);
+    let t67 = A::mul_add(qd1, t43, t60);
     let t68 = t64 - t67;
     // body forces about the COM, order 1
     let t69 = -0.5 * t54;
     let t70 = 2.0 * t66;
     let t71 = 2.0 * t68;
-    let t72 = neg_mul_add(t13, t48, t70);
-    let t73 = neg_mul_add(t14, t45, t72);
-    let t74 = mul_add(t13, t46, t71);
-    let t75 = mul_add(t11, t45, t74);
+    let t72 = A::neg_mul_add(t13, t48, t70);
+    let t73 = A::neg_mul_add(t14, t45, t72);
+    let t74 = A::mul_add(t13, t46, t71);
+    let t75 = A::mul_add(t11, t45, t74);
     let t76 = 0.2 * t75;
     // backward pass, order 1: subtree forces and joint torques
-    let t77 = neg_mul_add(qd1, t50, t73);
-    let t78 = mul_add(qd1, t49, t75);
+    let t77 = A::neg_mul_add(qd1, t50, t73);
+    let t78 = A::mul_add(qd1, t49, t75);
     let t79 = t2 * t77;
-    let t80 = mul_add(t3, t78, t79);
-    let t81 = mul_add(0.5, t80, t69);
+    let t80 = A::mul_add(t3, t78, t79);
+    let t81 = A::mul_add(0.5, t80, t69);
     let t82 = t76 + t81;
     // q''' = M^-1 (K (p' - q') - R_1)
     let t83 = pd0 - qd0;
     let t84 = pd1 - qd1;
-    let t85 = mul_sub(200.0, t83, t82);
-    let t86 = mul_sub(150.0, t84, t76);
-    let t87 = neg_mul_add(t7, t85, t86);
+    let t85 = A::mul_sub(200.0, t83, t82);
+    let t86 = A::mul_sub(150.0, t84, t76);
+    let t87 = A::neg_mul_add(t7, t85, t86);
     let t88 = t6 * t85;
     let t89 = t9 * t87;
-    let t90 = neg_mul_add(t7, t89, t88);
+    let t90 = A::neg_mul_add(t7, t89, t88);
     // velocity jets, order 2: contribution of q[3] (Jacobian pass)
     let t91 = 0.5 * t90;
     let t92 = 0.5 * t89;
@@ -312,89 +328,89 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let t97 = t95 - t60;
     let t98 = t91 + t92;
     let t99 = t66 + t94;
-    let t100 = mul_add(0.2, t98, t95);
+    let t100 = A::mul_add(0.2, t98, t95);
     let t101 = t68 + t100;
     // forces, order 1: contribution of q[3] (backward pass)
-    let t102 = mul_add(2.0, t94, t73);
-    let t103 = mul_add(2.0, t100, t75);
+    let t102 = A::mul_add(2.0, t94, t73);
+    let t103 = A::mul_add(2.0, t100, t75);
     let t104 = q0 - p0;
     let t105 = q1 - p1;
-    let t106 = neg_mul_add(0.2, pd0, m0);
-    let t107 = mul_add(200.0, t104, t106);
-    let t108 = neg_mul_add(0.1, pd1, m1);
-    let t109 = mul_add(150.0, t105, t108);
+    let t106 = A::neg_mul_add(0.2, pd0, m0);
+    let t107 = A::mul_add(200.0, t104, t106);
+    let t108 = A::neg_mul_add(0.1, pd1, m1);
+    let t109 = A::mul_add(150.0, t105, t108);
     // body velocity jets, order 3 (q[4] taken as 0)
     let t110 = qd0 * t39;
-    let t111 = mul_add(qd0, t52, t91);
-    let t112 = mul_add(qd0, t38, t110);
+    let t111 = A::mul_add(qd0, t52, t91);
+    let t112 = A::mul_add(qd0, t38, t110);
     let t113 = 0.33333334 * t111;
     let t114 = -0.33333334 * t112;
     let t115 = t15 * t52;
     let t116 = t16 * t52;
-    let t117 = mul_add(t16, t39, t115);
-    let t118 = neg_mul_add(t15, t39, t116);
+    let t117 = A::mul_add(t16, t39, t115);
+    let t118 = A::neg_mul_add(t15, t39, t116);
     let t119 = qd1 * t40;
-    let t120 = mul_add(qd1, t56, t92);
-    let t121 = mul_add(qd1, t37, t119);
+    let t120 = A::mul_add(qd1, t56, t92);
+    let t121 = A::mul_add(qd1, t37, t119);
     let t122 = 0.33333334 * t120;
     let t123 = -0.33333334 * t121;
     let t124 = t3 * t117;
     let t125 = t3 * t118;
-    let t126 = mul_add(t2, t118, t124);
-    let t127 = neg_mul_add(t2, t117, t125);
+    let t126 = A::mul_add(t2, t118, t124);
+    let t127 = A::neg_mul_add(t2, t117, t125);
     let t128 = t43 * t56;
     let t129 = t44 * t56;
-    let t130 = mul_add(t40, t44, t128);
-    let t131 = neg_mul_add(t40, t43, t129);
+    let t130 = A::mul_add(t40, t44, t128);
+    let t131 = A::neg_mul_add(t40, t43, t129);
     let t132 = t11 * t123;
     let t133 = t12 * t123;
-    let t134 = mul_add(t12, t122, t132);
-    let t135 = neg_mul_add(t11, t122, t133);
-    let t136 = mul_add(qd1, t97, t126);
+    let t134 = A::mul_add(t12, t122, t132);
+    let t135 = A::neg_mul_add(t11, t122, t133);
+    let t136 = A::mul_add(qd1, t97, t126);
     let t137 = t130 + t134;
     let t138 = t136 + t137;
-    let t139 = neg_mul_add(qd1, t96, t127);
+    let t139 = A::neg_mul_add(qd1, t96, t127);
     let t140 = t131 + t135;
     let t141 = t139 + t140;
     // body forces about the COM, order 2
     let t142 = 3.0 * t118;
-    let t143 = mul_add(qd0, t53, t142);
-    let t144 = mul_add(t15, t38, t143);
+    let t143 = A::mul_add(qd0, t53, t142);
+    let t144 = A::mul_add(t15, t38, t143);
     let t145 = 0.5 * t144;
     let t146 = 3.0 * t138;
     let t147 = 3.0 * t141;
     let t148 = t45 * t48;
     let t149 = t45 * t46;
-    let t150 = neg_mul_add(t13, t101, t146);
-    let t151 = mul_add(t14, t98, t148);
+    let t150 = A::neg_mul_add(t13, t101, t146);
+    let t151 = A::mul_add(t14, t98, t148);
     let t152 = t150 - t151;
-    let t153 = mul_add(t13, t99, t147);
-    let t154 = mul_add(t11, t98, t149);
+    let t153 = A::mul_add(t13, t99, t147);
+    let t154 = A::mul_add(t11, t98, t149);
     let t155 = t153 + t154;
     // backward pass, order 2: subtree forces and joint torques
     let t156 = t49 * t56;
     let t157 = t40 * t49;
-    let t158 = neg_mul_add(t40, t50, t156);
-    let t159 = mul_add(t50, t56, t157);
-    let t160 = neg_mul_add(qd1, t103, t152);
+    let t158 = A::neg_mul_add(t40, t50, t156);
+    let t159 = A::mul_add(t50, t56, t157);
+    let t160 = A::neg_mul_add(qd1, t103, t152);
     let t161 = t158 + t160;
-    let t162 = mul_add(qd1, t102, t155);
+    let t162 = A::mul_add(qd1, t102, t155);
     let t163 = t159 + t162;
     let t164 = t2 * t161;
-    let t165 = mul_add(t3, t163, t164);
-    let t166 = mul_add(0.5, t165, t145);
-    let t167 = mul_add(0.2, t155, t166);
+    let t165 = A::mul_add(t3, t163, t164);
+    let t166 = A::mul_add(0.5, t165, t145);
+    let t167 = A::mul_add(0.2, t155, t166);
     // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t168 = mul_sub(12.5, t107, t38);
+    let t168 = A::mul_sub(12.5, t107, t38);
     let t169 = 200.0 * t168;
-    let t170 = mul_sub(25.0, t109, t37);
+    let t170 = A::mul_sub(25.0, t109, t37);
     let t171 = 150.0 * t170;
-    let t172 = neg_mul_add(2.0, t167, t169);
-    let t173 = neg_mul_add(0.4, t155, t171);
-    let t174 = neg_mul_add(t7, t172, t173);
+    let t172 = A::neg_mul_add(2.0, t167, t169);
+    let t173 = A::neg_mul_add(0.4, t155, t171);
+    let t174 = A::neg_mul_add(t7, t172, t173);
     let t175 = t6 * t172;
     let t176 = t9 * t174;
-    let t177 = neg_mul_add(t7, t176, t175);
+    let t177 = A::neg_mul_add(t7, t176, t175);
     // velocity jets, order 3: contribution of q[4] (Jacobian pass)
     let t178 = 0.16666667 * t176;
     let t179 = 0.083333336 * t177;
@@ -402,110 +418,110 @@ pub fn control(x: &State<N>, v: &SVector<f32, N>) -> Result<SVector<f32, N>, Err
     let t181 = t3 * t179;
     let t182 = t126 + t180;
     let t183 = t127 + t181;
-    let t184 = mul_add(0.16666667, t177, t178);
+    let t184 = A::mul_add(0.16666667, t177, t178);
     let t185 = t138 + t180;
-    let t186 = mul_add(0.2, t184, t181);
+    let t186 = A::mul_add(0.2, t184, t181);
     let t187 = t141 + t186;
     // forces, order 2: contribution of q[4] (backward pass)
-    let t188 = mul_add(3.0, t180, t152);
-    let t189 = mul_add(3.0, t186, t155);
+    let t188 = A::mul_add(3.0, t180, t152);
+    let t189 = A::mul_add(3.0, t186, t155);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t190 = t15 * t114;
     let t191 = t16 * t114;
-    let t192 = mul_add(t16, t113, t190);
-    let t193 = neg_mul_add(t15, t113, t191);
+    let t192 = A::mul_add(t16, t113, t190);
+    let t193 = A::neg_mul_add(t15, t113, t191);
     let t194 = qd1 * t123;
     let t195 = qd1 * t122;
-    let t196 = mul_add(t37, t56, t194);
+    let t196 = A::mul_add(t37, t56, t194);
     let t197 = t178 + t196;
-    let t198 = mul_add(t37, t40, t195);
-    let t199 = mul_add(qd1, t92, t198);
+    let t198 = A::mul_add(t37, t40, t195);
+    let t199 = A::mul_add(qd1, t92, t198);
     let t200 = 0.25 * t197;
     let t201 = -0.25 * t199;
     let t202 = t3 * t192;
     let t203 = t3 * t193;
-    let t204 = mul_add(t2, t193, t202);
-    let t205 = neg_mul_add(t2, t192, t203);
+    let t204 = A::mul_add(t2, t193, t202);
+    let t205 = A::neg_mul_add(t2, t192, t203);
     let t206 = t56 * t96;
     let t207 = t56 * t97;
-    let t208 = mul_add(t40, t97, t206);
-    let t209 = neg_mul_add(t40, t96, t207);
+    let t208 = A::mul_add(t40, t97, t206);
+    let t209 = A::neg_mul_add(t40, t96, t207);
     let t210 = t43 * t123;
     let t211 = t44 * t123;
-    let t212 = mul_add(t44, t122, t210);
-    let t213 = neg_mul_add(t43, t122, t211);
+    let t212 = A::mul_add(t44, t122, t210);
+    let t213 = A::neg_mul_add(t43, t122, t211);
     let t214 = t11 * t201;
     let t215 = t12 * t201;
-    let t216 = mul_add(t12, t200, t214);
-    let t217 = neg_mul_add(t11, t200, t215);
-    let t218 = mul_add(qd1, t183, t204);
+    let t216 = A::mul_add(t12, t200, t214);
+    let t217 = A::neg_mul_add(t11, t200, t215);
+    let t218 = A::mul_add(qd1, t183, t204);
     let t219 = t208 + t212;
     let t220 = t218 + t219;
     let t221 = t216 + t220;
-    let t222 = neg_mul_add(qd1, t182, t205);
+    let t222 = A::neg_mul_add(qd1, t182, t205);
     let t223 = t209 + t213;
     let t224 = t222 + t223;
     let t225 = t217 + t224;
     // body forces about the COM, order 3
     let t226 = 4.0 * t193;
     let t227 = t38 * t53;
-    let t228 = mul_add(qd0, t117, t226);
-    let t229 = mul_add(t15, t91, t227);
+    let t228 = A::mul_add(qd0, t117, t226);
+    let t229 = A::mul_add(t15, t91, t227);
     let t230 = t228 + t229;
     let t231 = 0.5 * t230;
     let t232 = 4.0 * t221;
     let t233 = 4.0 * t225;
     let t234 = t45 * t101;
     let t235 = t45 * t99;
-    let t236 = neg_mul_add(t13, t187, t232);
-    let t237 = mul_add(t48, t98, t234);
+    let t236 = A::neg_mul_add(t13, t187, t232);
+    let t237 = A::mul_add(t48, t98, t234);
     let t238 = t236 - t237;
-    let t239 = neg_mul_add(t14, t184, t238);
-    let t240 = mul_add(t13, t185, t233);
-    let t241 = mul_add(t46, t98, t235);
+    let t239 = A::neg_mul_add(t14, t184, t238);
+    let t240 = A::mul_add(t13, t185, t233);
+    let t241 = A::mul_add(t46, t98, t235);
     let t242 = t240 + t241;
-    let t243 = mul_add(t11, t184, t242);
+    let t243 = A::mul_add(t11, t184, t242);
     // backward pass, order 3: subtree forces and joint torques
     let t244 = t56 * t102;
     let t245 = t40 * t102;
-    let t246 = neg_mul_add(t40, t103, t244);
-    let t247 = mul_add(t56, t103, t245);
+    let t246 = A::neg_mul_add(t40, t103, t244);
+    let t247 = A::mul_add(t56, t103, t245);
     let t248 = t49 * t123;
     let t249 = t49 * t122;
-    let t250 = neg_mul_add(t50, t122, t248);
-    let t251 = mul_add(t50, t123, t249);
-    let t252 = neg_mul_add(qd1, t189, t239);
+    let t250 = A::neg_mul_add(t50, t122, t248);
+    let t251 = A::mul_add(t50, t123, t249);
+    let t252 = A::neg_mul_add(qd1, t189, t239);
     let t253 = t246 + t250;
     let t254 = t252 + t253;
-    let t255 = mul_add(qd1, t188, t243);
+    let t255 = A::mul_add(qd1, t188, t243);
     let t256 = t247 + t251;
     let t257 = t255 + t256;
     let t258 = t2 * t254;
-    let t259 = mul_add(t3, t257, t258);
-    let t260 = mul_add(0.5, t259, t231);
-    let t261 = mul_add(0.2, t243, t260);
+    let t259 = A::mul_add(t3, t257, t258);
+    let t260 = A::mul_add(0.5, t259, t231);
+    let t261 = A::mul_add(0.2, t243, t260);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
     let t262 = qd0 - pd0;
     let t263 = qd1 - pd1;
     let t264 = -200.0 * m0;
-    let t265 = neg_mul_add(2.5, t107, t264);
-    let t266 = mul_add(200.0, t262, t265);
+    let t265 = A::neg_mul_add(2.5, t107, t264);
+    let t266 = A::mul_add(200.0, t262, t265);
     let t267 = -200.0 * m1;
-    let t268 = neg_mul_add(2.5, t109, t267);
-    let t269 = mul_add(150.0, t263, t268);
-    let t270 = mul_sub(12.5, t266, t90);
+    let t268 = A::neg_mul_add(2.5, t109, t267);
+    let t269 = A::mul_add(150.0, t263, t268);
+    let t270 = A::mul_sub(12.5, t266, t90);
     let t271 = 200.0 * t270;
-    let t272 = mul_sub(25.0, t269, t89);
+    let t272 = A::mul_sub(25.0, t269, t89);
     let t273 = 150.0 * t272;
-    let t274 = neg_mul_add(6.0, t261, t271);
-    let t275 = neg_mul_add(1.2, t243, t273);
+    let t274 = A::neg_mul_add(6.0, t261, t271);
+    let t275 = A::neg_mul_add(1.2, t243, t273);
     // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
     let t276 = v0 * t4;
-    let t277 = mul_add(v1, t5, t276);
+    let t277 = A::mul_add(v1, t5, t276);
     let t278 = t277 - t274;
     let t279 = 1e-6 * t278;
     let t280 = v0 * t5;
-    let t281 = mul_add(0.06, v1, t280);
+    let t281 = A::mul_add(0.06, v1, t280);
     let t282 = t281 - t275;
     let t283 = 8.888889e-7 * t282;
     let out = [t279, t283];
@@ -532,6 +548,22 @@ pub fn tracking_control(
     x: &State<N>,
     reference: &Reference<N>,
 ) -> Result<SVector<f32, N>, Error> {
+    jointgen_runtime::isa::dispatch(
+        #[inline(always)]
+        || tracking_control_with::<jointgen_runtime::isa::Fused>(x, reference),
+        #[inline(always)]
+        || tracking_control_with::<jointgen_runtime::isa::Split>(x, reference),
+    )
+}
+
+/// [`tracking_control`] for one instruction set: `A` computes the fused products
+/// (`isa::dispatch` runs `Fused` compiled for AVX2 + FMA where the CPU has them,
+/// `Split` otherwise).
+#[inline(always)]
+fn tracking_control_with<A: jointgen_runtime::isa::Arith>(
+    x: &State<N>,
+    reference: &Reference<N>,
+) -> Result<SVector<f32, N>, Error> {
     let [q0, q1] = array(&x.q);
     let [qd0, qd1] = array(&x.qd);
     let [p0, p1] = array(&x.p);
@@ -550,17 +582,17 @@ pub fn tracking_control(
     let (t0, t1) = libm::sincosf(q0);
     let (t2, t3) = libm::sincosf(q1);
     // M(q): composite rigid body algorithm
-    let t4 = neg_mul_add(-0.2, t3, 0.485);
+    let t4 = A::neg_mul_add(-0.2, t3, 0.485);
     if t4 <= PIVOT_TOLERANCE * t4 {
         return Err(Error::SingularMassMatrix {
             joint: 0,
         });
     }
-    let t5 = mul_add(0.1, t3, 0.06);
+    let t5 = A::mul_add(0.1, t3, 0.06);
     // LDL^T factorisation of M(q)
     let t6 = 1.0 / t4;
     let t7 = t5 * t6;
-    let t8 = neg_mul_add(t5, t7, 0.06);
+    let t8 = A::neg_mul_add(t5, t7, 0.06);
     if t8 <= PIVOT_TOLERANCE * 0.06 {
         return Err(Error::SingularMassMatrix {
             joint: 1,
@@ -572,35 +604,35 @@ pub fn tracking_control(
     let t11 = t2 * t10;
     let t12 = t3 * t10;
     let t13 = qd0 + qd1;
-    let t14 = mul_add(0.2, t13, t12);
+    let t14 = A::mul_add(0.2, t13, t12);
     // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
     let t15 = 9.81 * t0;
     let t16 = 9.81 * t1;
     let t17 = t3 * t15;
     let t18 = t3 * t16;
-    let t19 = mul_add(t2, t16, t17);
-    let t20 = neg_mul_add(t2, t15, t18);
-    let t21 = mul_add(qd1, t12, t19);
-    let t22 = neg_mul_add(qd1, t11, t20);
+    let t19 = A::mul_add(t2, t16, t17);
+    let t20 = A::neg_mul_add(t2, t15, t18);
+    let t21 = A::mul_add(qd1, t12, t19);
+    let t22 = A::neg_mul_add(qd1, t11, t20);
     // body forces about the COM, order 0
     let t23 = 4.905 * t1;
-    let t24 = neg_mul_add(t13, t14, t21);
-    let t25 = mul_add(t11, t13, t22);
+    let t24 = A::neg_mul_add(t13, t14, t21);
+    let t25 = A::mul_add(t11, t13, t22);
     let t26 = 0.2 * t25;
     // backward pass, order 0: subtree forces and joint torques
     let t27 = t2 * t24;
-    let t28 = mul_add(t3, t25, t27);
-    let t29 = mul_add(0.5, t28, t23);
+    let t28 = A::mul_add(t3, t25, t27);
+    let t29 = A::mul_add(0.5, t28, t23);
     let t30 = t26 + t29;
     // q'' = M^-1 (K (p - q) - h)
     let t31 = p0 - q0;
     let t32 = p1 - q1;
-    let t33 = mul_sub(200.0, t31, t30);
-    let t34 = mul_sub(150.0, t32, t26);
-    let t35 = neg_mul_add(t7, t33, t34);
+    let t33 = A::mul_sub(200.0, t31, t30);
+    let t34 = A::mul_sub(150.0, t32, t26);
+    let t35 = A::neg_mul_add(t7, t33, t34);
     let t36 = t6 * t33;
     let t37 = t9 * t35;
-    let t38 = neg_mul_add(t7, t37, t36);
+    let t38 = A::neg_mul_add(t7, t37, t36);
     let t39 = 0.5 * t38;
     let t40 = 0.5 * t37;
     // velocity jets, order 1: contribution of q[2] (Jacobian pass)
@@ -610,7 +642,7 @@ pub fn tracking_control(
     let t44 = t20 + t42;
     let t45 = t37 + t38;
     let t46 = t21 + t41;
-    let t47 = mul_add(0.2, t45, t42);
+    let t47 = A::mul_add(0.2, t45, t42);
     let t48 = t22 + t47;
     // forces, order 0: contribution of q[2] (backward pass)
     let t49 = t24 + t41;
@@ -624,41 +656,41 @@ pub fn tracking_control(
     let t56 = -0.5 * t55;
     let t57 = t3 * t53;
     let t58 = t2 * t53;
-    let t59 = neg_mul_add(t2, t54, t57);
-    let t60 = mul_add(t3, t54, t58);
+    let t59 = A::neg_mul_add(t2, t54, t57);
+    let t60 = A::mul_add(t3, t54, t58);
     let t61 = t11 * t56;
     let t62 = t12 * t56;
-    let t63 = mul_add(t12, t40, t61);
-    let t64 = neg_mul_add(t11, t40, t62);
-    let t65 = mul_add(qd1, t44, t59);
+    let t63 = A::mul_add(t12, t40, t61);
+    let t64 = A::neg_mul_add(t11, t40, t62);
+    let t65 = A::mul_add(qd1, t44, t59);
     let t66 = t63 + t65;
-    let t67 = mul_add(qd1, t43, t60);
+    let t67 = A::mul_add(qd1, t43, t60);
     let t68 = t64 - t67;
     // body forces about the COM, order 1
     let t69 = -0.5 * t54;
     let t70 = 2.0 * t66;
     let t71 = 2.0 * t68;
-    let t72 = neg_mul_add(t13, t48, t70);
-    let t73 = neg_mul_add(t14, t45, t72);
-    let t74 = mul_add(t13, t46, t71);
-    let t75 = mul_add(t11, t45, t74);
+    let t72 = A::neg_mul_add(t13, t48, t70);
+    let t73 = A::neg_mul_add(t14, t45, t72);
+    let t74 = A::mul_add(t13, t46, t71);
+    let t75 = A::mul_add(t11, t45, t74);
     let t76 = 0.2 * t75;
     // backward pass, order 1: subtree forces and joint torques
-    let t77 = neg_mul_add(qd1, t50, t73);
-    let t78 = mul_add(qd1, t49, t75);
+    let t77 = A::neg_mul_add(qd1, t50, t73);
+    let t78 = A::mul_add(qd1, t49, t75);
     let t79 = t2 * t77;
-    let t80 = mul_add(t3, t78, t79);
-    let t81 = mul_add(0.5, t80, t69);
+    let t80 = A::mul_add(t3, t78, t79);
+    let t81 = A::mul_add(0.5, t80, t69);
     let t82 = t76 + t81;
     // q''' = M^-1 (K (p' - q') - R_1)
     let t83 = pd0 - qd0;
     let t84 = pd1 - qd1;
-    let t85 = mul_sub(200.0, t83, t82);
-    let t86 = mul_sub(150.0, t84, t76);
-    let t87 = neg_mul_add(t7, t85, t86);
+    let t85 = A::mul_sub(200.0, t83, t82);
+    let t86 = A::mul_sub(150.0, t84, t76);
+    let t87 = A::neg_mul_add(t7, t85, t86);
     let t88 = t6 * t85;
     let t89 = t9 * t87;
-    let t90 = neg_mul_add(t7, t89, t88);
+    let t90 = A::neg_mul_add(t7, t89, t88);
     // velocity jets, order 2: contribution of q[3] (Jacobian pass)
     let t91 = 0.5 * t90;
     let t92 = 0.5 * t89;
@@ -669,89 +701,89 @@ pub fn tracking_control(
     let t97 = t95 - t60;
     let t98 = t91 + t92;
     let t99 = t66 + t94;
-    let t100 = mul_add(0.2, t98, t95);
+    let t100 = A::mul_add(0.2, t98, t95);
     let t101 = t68 + t100;
     // forces, order 1: contribution of q[3] (backward pass)
-    let t102 = mul_add(2.0, t94, t73);
-    let t103 = mul_add(2.0, t100, t75);
+    let t102 = A::mul_add(2.0, t94, t73);
+    let t103 = A::mul_add(2.0, t100, t75);
     let t104 = q0 - p0;
     let t105 = q1 - p1;
-    let t106 = neg_mul_add(0.2, pd0, m0);
-    let t107 = mul_add(200.0, t104, t106);
-    let t108 = neg_mul_add(0.1, pd1, m1);
-    let t109 = mul_add(150.0, t105, t108);
+    let t106 = A::neg_mul_add(0.2, pd0, m0);
+    let t107 = A::mul_add(200.0, t104, t106);
+    let t108 = A::neg_mul_add(0.1, pd1, m1);
+    let t109 = A::mul_add(150.0, t105, t108);
     // body velocity jets, order 3 (q[4] taken as 0)
     let t110 = qd0 * t39;
-    let t111 = mul_add(qd0, t52, t91);
-    let t112 = mul_add(qd0, t38, t110);
+    let t111 = A::mul_add(qd0, t52, t91);
+    let t112 = A::mul_add(qd0, t38, t110);
     let t113 = 0.33333334 * t111;
     let t114 = -0.33333334 * t112;
     let t115 = t15 * t52;
     let t116 = t16 * t52;
-    let t117 = mul_add(t16, t39, t115);
-    let t118 = neg_mul_add(t15, t39, t116);
+    let t117 = A::mul_add(t16, t39, t115);
+    let t118 = A::neg_mul_add(t15, t39, t116);
     let t119 = qd1 * t40;
-    let t120 = mul_add(qd1, t56, t92);
-    let t121 = mul_add(qd1, t37, t119);
+    let t120 = A::mul_add(qd1, t56, t92);
+    let t121 = A::mul_add(qd1, t37, t119);
     let t122 = 0.33333334 * t120;
     let t123 = -0.33333334 * t121;
     let t124 = t3 * t117;
     let t125 = t3 * t118;
-    let t126 = mul_add(t2, t118, t124);
-    let t127 = neg_mul_add(t2, t117, t125);
+    let t126 = A::mul_add(t2, t118, t124);
+    let t127 = A::neg_mul_add(t2, t117, t125);
     let t128 = t43 * t56;
     let t129 = t44 * t56;
-    let t130 = mul_add(t40, t44, t128);
-    let t131 = neg_mul_add(t40, t43, t129);
+    let t130 = A::mul_add(t40, t44, t128);
+    let t131 = A::neg_mul_add(t40, t43, t129);
     let t132 = t11 * t123;
     let t133 = t12 * t123;
-    let t134 = mul_add(t12, t122, t132);
-    let t135 = neg_mul_add(t11, t122, t133);
-    let t136 = mul_add(qd1, t97, t126);
+    let t134 = A::mul_add(t12, t122, t132);
+    let t135 = A::neg_mul_add(t11, t122, t133);
+    let t136 = A::mul_add(qd1, t97, t126);
     let t137 = t130 + t134;
     let t138 = t136 + t137;
-    let t139 = neg_mul_add(qd1, t96, t127);
+    let t139 = A::neg_mul_add(qd1, t96, t127);
     let t140 = t131 + t135;
     let t141 = t139 + t140;
     // body forces about the COM, order 2
     let t142 = 3.0 * t118;
-    let t143 = mul_add(qd0, t53, t142);
-    let t144 = mul_add(t15, t38, t143);
+    let t143 = A::mul_add(qd0, t53, t142);
+    let t144 = A::mul_add(t15, t38, t143);
     let t145 = 0.5 * t144;
     let t146 = 3.0 * t138;
     let t147 = 3.0 * t141;
     let t148 = t45 * t48;
     let t149 = t45 * t46;
-    let t150 = neg_mul_add(t13, t101, t146);
-    let t151 = mul_add(t14, t98, t148);
+    let t150 = A::neg_mul_add(t13, t101, t146);
+    let t151 = A::mul_add(t14, t98, t148);
     let t152 = t150 - t151;
-    let t153 = mul_add(t13, t99, t147);
-    let t154 = mul_add(t11, t98, t149);
+    let t153 = A::mul_add(t13, t99, t147);
+    let t154 = A::mul_add(t11, t98, t149);
     let t155 = t153 + t154;
     // backward pass, order 2: subtree forces and joint torques
     let t156 = t49 * t56;
     let t157 = t40 * t49;
-    let t158 = neg_mul_add(t40, t50, t156);
-    let t159 = mul_add(t50, t56, t157);
-    let t160 = neg_mul_add(qd1, t103, t152);
+    let t158 = A::neg_mul_add(t40, t50, t156);
+    let t159 = A::mul_add(t50, t56, t157);
+    let t160 = A::neg_mul_add(qd1, t103, t152);
     let t161 = t158 + t160;
-    let t162 = mul_add(qd1, t102, t155);
+    let t162 = A::mul_add(qd1, t102, t155);
     let t163 = t159 + t162;
     let t164 = t2 * t161;
-    let t165 = mul_add(t3, t163, t164);
-    let t166 = mul_add(0.5, t165, t145);
-    let t167 = mul_add(0.2, t155, t166);
+    let t165 = A::mul_add(t3, t163, t164);
+    let t166 = A::mul_add(0.5, t165, t145);
+    let t167 = A::mul_add(0.2, t155, t166);
     // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t168 = mul_sub(12.5, t107, t38);
+    let t168 = A::mul_sub(12.5, t107, t38);
     let t169 = 200.0 * t168;
-    let t170 = mul_sub(25.0, t109, t37);
+    let t170 = A::mul_sub(25.0, t109, t37);
     let t171 = 150.0 * t170;
-    let t172 = neg_mul_add(2.0, t167, t169);
-    let t173 = neg_mul_add(0.4, t155, t171);
-    let t174 = neg_mul_add(t7, t172, t173);
+    let t172 = A::neg_mul_add(2.0, t167, t169);
+    let t173 = A::neg_mul_add(0.4, t155, t171);
+    let t174 = A::neg_mul_add(t7, t172, t173);
     let t175 = t6 * t172;
     let t176 = t9 * t174;
-    let t177 = neg_mul_add(t7, t176, t175);
+    let t177 = A::neg_mul_add(t7, t176, t175);
     // velocity jets, order 3: contribution of q[4] (Jacobian pass)
     let t178 = 0.16666667 * t176;
     let t179 = 0.083333336 * t177;
@@ -759,131 +791,131 @@ pub fn tracking_control(
     let t181 = t3 * t179;
     let t182 = t126 + t180;
     let t183 = t127 + t181;
-    let t184 = mul_add(0.16666667, t177, t178);
+    let t184 = A::mul_add(0.16666667, t177, t178);
     let t185 = t138 + t180;
-    let t186 = mul_add(0.2, t184, t181);
+    let t186 = A::mul_add(0.2, t184, t181);
     let t187 = t141 + t186;
     // forces, order 2: contribution of q[4] (backward pass)
-    let t188 = mul_add(3.0, t180, t152);
-    let t189 = mul_add(3.0, t186, t155);
+    let t188 = A::mul_add(3.0, t180, t152);
+    let t189 = A::mul_add(3.0, t186, t155);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t190 = t15 * t114;
     let t191 = t16 * t114;
-    let t192 = mul_add(t16, t113, t190);
-    let t193 = neg_mul_add(t15, t113, t191);
+    let t192 = A::mul_add(t16, t113, t190);
+    let t193 = A::neg_mul_add(t15, t113, t191);
     let t194 = qd1 * t123;
     let t195 = qd1 * t122;
-    let t196 = mul_add(t37, t56, t194);
+    let t196 = A::mul_add(t37, t56, t194);
     let t197 = t178 + t196;
-    let t198 = mul_add(t37, t40, t195);
-    let t199 = mul_add(qd1, t92, t198);
+    let t198 = A::mul_add(t37, t40, t195);
+    let t199 = A::mul_add(qd1, t92, t198);
     let t200 = 0.25 * t197;
     let t201 = -0.25 * t199;
     let t202 = t3 * t192;
     let t203 = t3 * t193;
-    let t204 = mul_add(t2, t193, t202);
-    let t205 = neg_mul_add(t2, t192, t203);
+    let t204 = A::mul_add(t2, t193, t202);
+    let t205 = A::neg_mul_add(t2, t192, t203);
     let t206 = t56 * t96;
     let t207 = t56 * t97;
-    let t208 = mul_add(t40, t97, t206);
-    let t209 = neg_mul_add(t40, t96, t207);
+    let t208 = A::mul_add(t40, t97, t206);
+    let t209 = A::neg_mul_add(t40, t96, t207);
     let t210 = t43 * t123;
     let t211 = t44 * t123;
-    let t212 = mul_add(t44, t122, t210);
-    let t213 = neg_mul_add(t43, t122, t211);
+    let t212 = A::mul_add(t44, t122, t210);
+    let t213 = A::neg_mul_add(t43, t122, t211);
     let t214 = t11 * t201;
     let t215 = t12 * t201;
-    let t216 = mul_add(t12, t200, t214);
-    let t217 = neg_mul_add(t11, t200, t215);
-    let t218 = mul_add(qd1, t183, t204);
+    let t216 = A::mul_add(t12, t200, t214);
+    let t217 = A::neg_mul_add(t11, t200, t215);
+    let t218 = A::mul_add(qd1, t183, t204);
     let t219 = t208 + t212;
     let t220 = t218 + t219;
     let t221 = t216 + t220;
-    let t222 = neg_mul_add(qd1, t182, t205);
+    let t222 = A::neg_mul_add(qd1, t182, t205);
     let t223 = t209 + t213;
     let t224 = t222 + t223;
     let t225 = t217 + t224;
     // body forces about the COM, order 3
     let t226 = 4.0 * t193;
     let t227 = t38 * t53;
-    let t228 = mul_add(qd0, t117, t226);
-    let t229 = mul_add(t15, t91, t227);
+    let t228 = A::mul_add(qd0, t117, t226);
+    let t229 = A::mul_add(t15, t91, t227);
     let t230 = t228 + t229;
     let t231 = 0.5 * t230;
     let t232 = 4.0 * t221;
     let t233 = 4.0 * t225;
     let t234 = t45 * t101;
     let t235 = t45 * t99;
-    let t236 = neg_mul_add(t13, t187, t232);
-    let t237 = mul_add(t48, t98, t234);
+    let t236 = A::neg_mul_add(t13, t187, t232);
+    let t237 = A::mul_add(t48, t98, t234);
     let t238 = t236 - t237;
-    let t239 = neg_mul_add(t14, t184, t238);
-    let t240 = mul_add(t13, t185, t233);
-    let t241 = mul_add(t46, t98, t235);
+    let t239 = A::neg_mul_add(t14, t184, t238);
+    let t240 = A::mul_add(t13, t185, t233);
+    let t241 = A::mul_add(t46, t98, t235);
     let t242 = t240 + t241;
-    let t243 = mul_add(t11, t184, t242);
+    let t243 = A::mul_add(t11, t184, t242);
     // backward pass, order 3: subtree forces and joint torques
     let t244 = t56 * t102;
     let t245 = t40 * t102;
-    let t246 = neg_mul_add(t40, t103, t244);
-    let t247 = mul_add(t56, t103, t245);
+    let t246 = A::neg_mul_add(t40, t103, t244);
+    let t247 = A::mul_add(t56, t103, t245);
     let t248 = t49 * t123;
     let t249 = t49 * t122;
-    let t250 = neg_mul_add(t50, t122, t248);
-    let t251 = mul_add(t50, t123, t249);
-    let t252 = neg_mul_add(qd1, t189, t239);
+    let t250 = A::neg_mul_add(t50, t122, t248);
+    let t251 = A::mul_add(t50, t123, t249);
+    let t252 = A::neg_mul_add(qd1, t189, t239);
     let t253 = t246 + t250;
     let t254 = t252 + t253;
-    let t255 = mul_add(qd1, t188, t243);
+    let t255 = A::mul_add(qd1, t188, t243);
     let t256 = t247 + t251;
     let t257 = t255 + t256;
     let t258 = t2 * t254;
-    let t259 = mul_add(t3, t257, t258);
-    let t260 = mul_add(0.5, t259, t231);
-    let t261 = mul_add(0.2, t243, t260);
+    let t259 = A::mul_add(t3, t257, t258);
+    let t260 = A::mul_add(0.5, t259, t231);
+    let t261 = A::mul_add(0.2, t243, t260);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
     let t262 = qd0 - pd0;
     let t263 = qd1 - pd1;
     let t264 = -200.0 * m0;
-    let t265 = neg_mul_add(2.5, t107, t264);
-    let t266 = mul_add(200.0, t262, t265);
+    let t265 = A::neg_mul_add(2.5, t107, t264);
+    let t266 = A::mul_add(200.0, t262, t265);
     let t267 = -200.0 * m1;
-    let t268 = neg_mul_add(2.5, t109, t267);
-    let t269 = mul_add(150.0, t263, t268);
-    let t270 = mul_sub(12.5, t266, t90);
+    let t268 = A::neg_mul_add(2.5, t109, t267);
+    let t269 = A::mul_add(150.0, t263, t268);
+    let t270 = A::mul_sub(12.5, t266, t90);
     let t271 = 200.0 * t270;
-    let t272 = mul_sub(25.0, t269, t89);
+    let t272 = A::mul_sub(25.0, t269, t89);
     let t273 = 150.0 * t272;
-    let t274 = neg_mul_add(6.0, t261, t271);
-    let t275 = neg_mul_add(1.2, t243, t273);
+    let t274 = A::neg_mul_add(6.0, t261, t271);
+    let t275 = A::neg_mul_add(1.2, t243, t273);
     // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
     let t276 = r4_0 - t177;
-    let t277 = mul_add(300.0, t276, r5_0);
+    let t277 = A::mul_add(300.0, t276, r5_0);
     let t278 = r3_0 - t90;
-    let t279 = mul_add(36000.0, t278, t277);
+    let t279 = A::mul_add(36000.0, t278, t277);
     let t280 = r2_0 - t38;
-    let t281 = mul_add(2160000.0, t280, t279);
+    let t281 = A::mul_add(2160000.0, t280, t279);
     let t282 = r1_0 - qd0;
-    let t283 = mul_add(64800000.0, t282, t281);
+    let t283 = A::mul_add(64800000.0, t282, t281);
     let t284 = r0_0 - q0;
-    let t285 = mul_add(777600000.0, t284, t283);
+    let t285 = A::mul_add(777600000.0, t284, t283);
     let t286 = r4_1 - t176;
-    let t287 = mul_add(300.0, t286, r5_1);
+    let t287 = A::mul_add(300.0, t286, r5_1);
     let t288 = r3_1 - t89;
-    let t289 = mul_add(36000.0, t288, t287);
+    let t289 = A::mul_add(36000.0, t288, t287);
     let t290 = r2_1 - t37;
-    let t291 = mul_add(2160000.0, t290, t289);
+    let t291 = A::mul_add(2160000.0, t290, t289);
     let t292 = r1_1 - qd1;
-    let t293 = mul_add(64800000.0, t292, t291);
+    let t293 = A::mul_add(64800000.0, t292, t291);
     let t294 = r0_1 - q1;
-    let t295 = mul_add(777600000.0, t294, t293);
+    let t295 = A::mul_add(777600000.0, t294, t293);
     // control (6): u = G^-1 T J K^-1 M (v - a6)
     let t296 = t4 * t285;
-    let t297 = mul_add(t5, t295, t296);
+    let t297 = A::mul_add(t5, t295, t296);
     let t298 = t297 - t274;
     let t299 = 1e-6 * t298;
     let t300 = t5 * t285;
-    let t301 = mul_add(0.06, t295, t300);
+    let t301 = A::mul_add(0.06, t295, t300);
     let t302 = t301 - t275;
     let t303 = 8.888889e-7 * t302;
     let out = [t299, t303];
@@ -903,6 +935,21 @@ pub fn tracking_control(
 /// [`PIVOT_TOLERANCE`] times its diagonal entry, [`Error::NonFiniteInput`] for NaN or
 /// infinite inputs, [`Error::NonFiniteResult`] when a result overflows.
 pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Error> {
+    jointgen_runtime::isa::dispatch(
+        #[inline(always)]
+        || a6_bd_with::<jointgen_runtime::isa::Fused>(x),
+        #[inline(always)]
+        || a6_bd_with::<jointgen_runtime::isa::Split>(x),
+    )
+}
+
+/// [`a6_bd`] for one instruction set: `A` computes the fused products
+/// (`isa::dispatch` runs `Fused` compiled for AVX2 + FMA where the CPU has them,
+/// `Split` otherwise).
+#[inline(always)]
+fn a6_bd_with<A: jointgen_runtime::isa::Arith>(
+    x: &State<N>,
+) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Error> {
     let [q0, q1] = array(&x.q);
     let [qd0, qd1] = array(&x.qd);
     let [p0, p1] = array(&x.p);
@@ -915,17 +962,17 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let (t0, t1) = libm::sincosf(q0);
     let (t2, t3) = libm::sincosf(q1);
     // M(q): composite rigid body algorithm
-    let t4 = neg_mul_add(-0.2, t3, 0.485);
+    let t4 = A::neg_mul_add(-0.2, t3, 0.485);
     if t4 <= PIVOT_TOLERANCE * t4 {
         return Err(Error::SingularMassMatrix {
             joint: 0,
         });
     }
-    let t5 = mul_add(0.1, t3, 0.06);
+    let t5 = A::mul_add(0.1, t3, 0.06);
     // LDL^T factorisation of M(q)
     let t6 = 1.0 / t4;
     let t7 = t5 * t6;
-    let t8 = neg_mul_add(t5, t7, 0.06);
+    let t8 = A::neg_mul_add(t5, t7, 0.06);
     if t8 <= PIVOT_TOLERANCE * 0.06 {
         return Err(Error::SingularMassMatrix {
             joint: 1,
@@ -937,35 +984,35 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let t11 = t2 * t10;
     let t12 = t3 * t10;
     let t13 = qd0 + qd1;
-    let t14 = mul_add(0.2, t13, t12);
+    let t14 = A::mul_add(0.2, t13, t12);
     // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
     let t15 = 9.81 * t0;
     let t16 = 9.81 * t1;
     let t17 = t3 * t15;
     let t18 = t3 * t16;
-    let t19 = mul_add(t2, t16, t17);
-    let t20 = neg_mul_add(t2, t15, t18);
-    let t21 = mul_add(qd1, t12, t19);
-    let t22 = neg_mul_add(qd1, t11, t20);
+    let t19 = A::mul_add(t2, t16, t17);
+    let t20 = A::neg_mul_add(t2, t15, t18);
+    let t21 = A::mul_add(qd1, t12, t19);
+    let t22 = A::neg_mul_add(qd1, t11, t20);
     // body forces about the COM, order 0
     let t23 = 4.905 * t1;
-    let t24 = neg_mul_add(t13, t14, t21);
-    let t25 = mul_add(t11, t13, t22);
+    let t24 = A::neg_mul_add(t13, t14, t21);
+    let t25 = A::mul_add(t11, t13, t22);
     let t26 = 0.2 * t25;
     // backward pass, order 0: subtree forces and joint torques
     let t27 = t2 * t24;
-    let t28 = mul_add(t3, t25, t27);
-    let t29 = mul_add(0.5, t28, t23);
+    let t28 = A::mul_add(t3, t25, t27);
+    let t29 = A::mul_add(0.5, t28, t23);
     let t30 = t26 + t29;
     // q'' = M^-1 (K (p - q) - h)
     let t31 = p0 - q0;
     let t32 = p1 - q1;
-    let t33 = mul_sub(200.0, t31, t30);
-    let t34 = mul_sub(150.0, t32, t26);
-    let t35 = neg_mul_add(t7, t33, t34);
+    let t33 = A::mul_sub(200.0, t31, t30);
+    let t34 = A::mul_sub(150.0, t32, t26);
+    let t35 = A::neg_mul_add(t7, t33, t34);
     let t36 = t6 * t33;
     let t37 = t9 * t35;
-    let t38 = neg_mul_add(t7, t37, t36);
+    let t38 = A::neg_mul_add(t7, t37, t36);
     let t39 = 0.5 * t38;
     let t40 = 0.5 * t37;
     // velocity jets, order 1: contribution of q[2] (Jacobian pass)
@@ -975,7 +1022,7 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let t44 = t20 + t42;
     let t45 = t37 + t38;
     let t46 = t21 + t41;
-    let t47 = mul_add(0.2, t45, t42);
+    let t47 = A::mul_add(0.2, t45, t42);
     let t48 = t22 + t47;
     // forces, order 0: contribution of q[2] (backward pass)
     let t49 = t24 + t41;
@@ -989,41 +1036,41 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let t56 = -0.5 * t55;
     let t57 = t3 * t53;
     let t58 = t2 * t53;
-    let t59 = neg_mul_add(t2, t54, t57);
-    let t60 = mul_add(t3, t54, t58);
+    let t59 = A::neg_mul_add(t2, t54, t57);
+    let t60 = A::mul_add(t3, t54, t58);
     let t61 = t11 * t56;
     let t62 = t12 * t56;
-    let t63 = mul_add(t12, t40, t61);
-    let t64 = neg_mul_add(t11, t40, t62);
-    let t65 = mul_add(qd1, t44, t59);
+    let t63 = A::mul_add(t12, t40, t61);
+    let t64 = A::neg_mul_add(t11, t40, t62);
+    let t65 = A::mul_add(qd1, t44, t59);
     let t66 = t63 + t65;
-    let t67 = mul_add(qd1, t43, t60);
+    let t67 = A::mul_add(qd1, t43, t60);
     let t68 = t64 - t67;
     // body forces about the COM, order 1
     let t69 = -0.5 * t54;
     let t70 = 2.0 * t66;
     let t71 = 2.0 * t68;
-    let t72 = neg_mul_add(t13, t48, t70);
-    let t73 = neg_mul_add(t14, t45, t72);
-    let t74 = mul_add(t13, t46, t71);
-    let t75 = mul_add(t11, t45, t74);
+    let t72 = A::neg_mul_add(t13, t48, t70);
+    let t73 = A::neg_mul_add(t14, t45, t72);
+    let t74 = A::mul_add(t13, t46, t71);
+    let t75 = A::mul_add(t11, t45, t74);
     let t76 = 0.2 * t75;
     // backward pass, order 1: subtree forces and joint torques
-    let t77 = neg_mul_add(qd1, t50, t73);
-    let t78 = mul_add(qd1, t49, t75);
+    let t77 = A::neg_mul_add(qd1, t50, t73);
+    let t78 = A::mul_add(qd1, t49, t75);
     let t79 = t2 * t77;
-    let t80 = mul_add(t3, t78, t79);
-    let t81 = mul_add(0.5, t80, t69);
+    let t80 = A::mul_add(t3, t78, t79);
+    let t81 = A::mul_add(0.5, t80, t69);
     let t82 = t76 + t81;
     // q''' = M^-1 (K (p' - q') - R_1)
     let t83 = pd0 - qd0;
     let t84 = pd1 - qd1;
-    let t85 = mul_sub(200.0, t83, t82);
-    let t86 = mul_sub(150.0, t84, t76);
-    let t87 = neg_mul_add(t7, t85, t86);
+    let t85 = A::mul_sub(200.0, t83, t82);
+    let t86 = A::mul_sub(150.0, t84, t76);
+    let t87 = A::neg_mul_add(t7, t85, t86);
     let t88 = t6 * t85;
     let t89 = t9 * t87;
-    let t90 = neg_mul_add(t7, t89, t88);
+    let t90 = A::neg_mul_add(t7, t89, t88);
     // velocity jets, order 2: contribution of q[3] (Jacobian pass)
     let t91 = 0.5 * t90;
     let t92 = 0.5 * t89;
@@ -1034,89 +1081,89 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let t97 = t95 - t60;
     let t98 = t91 + t92;
     let t99 = t66 + t94;
-    let t100 = mul_add(0.2, t98, t95);
+    let t100 = A::mul_add(0.2, t98, t95);
     let t101 = t68 + t100;
     // forces, order 1: contribution of q[3] (backward pass)
-    let t102 = mul_add(2.0, t94, t73);
-    let t103 = mul_add(2.0, t100, t75);
+    let t102 = A::mul_add(2.0, t94, t73);
+    let t103 = A::mul_add(2.0, t100, t75);
     let t104 = q0 - p0;
     let t105 = q1 - p1;
-    let t106 = neg_mul_add(0.2, pd0, m0);
-    let t107 = mul_add(200.0, t104, t106);
-    let t108 = neg_mul_add(0.1, pd1, m1);
-    let t109 = mul_add(150.0, t105, t108);
+    let t106 = A::neg_mul_add(0.2, pd0, m0);
+    let t107 = A::mul_add(200.0, t104, t106);
+    let t108 = A::neg_mul_add(0.1, pd1, m1);
+    let t109 = A::mul_add(150.0, t105, t108);
     // body velocity jets, order 3 (q[4] taken as 0)
     let t110 = qd0 * t39;
-    let t111 = mul_add(qd0, t52, t91);
-    let t112 = mul_add(qd0, t38, t110);
+    let t111 = A::mul_add(qd0, t52, t91);
+    let t112 = A::mul_add(qd0, t38, t110);
     let t113 = 0.33333334 * t111;
     let t114 = -0.33333334 * t112;
     let t115 = t15 * t52;
     let t116 = t16 * t52;
-    let t117 = mul_add(t16, t39, t115);
-    let t118 = neg_mul_add(t15, t39, t116);
+    let t117 = A::mul_add(t16, t39, t115);
+    let t118 = A::neg_mul_add(t15, t39, t116);
     let t119 = qd1 * t40;
-    let t120 = mul_add(qd1, t56, t92);
-    let t121 = mul_add(qd1, t37, t119);
+    let t120 = A::mul_add(qd1, t56, t92);
+    let t121 = A::mul_add(qd1, t37, t119);
     let t122 = 0.33333334 * t120;
     let t123 = -0.33333334 * t121;
     let t124 = t3 * t117;
     let t125 = t3 * t118;
-    let t126 = mul_add(t2, t118, t124);
-    let t127 = neg_mul_add(t2, t117, t125);
+    let t126 = A::mul_add(t2, t118, t124);
+    let t127 = A::neg_mul_add(t2, t117, t125);
     let t128 = t43 * t56;
     let t129 = t44 * t56;
-    let t130 = mul_add(t40, t44, t128);
-    let t131 = neg_mul_add(t40, t43, t129);
+    let t130 = A::mul_add(t40, t44, t128);
+    let t131 = A::neg_mul_add(t40, t43, t129);
     let t132 = t11 * t123;
     let t133 = t12 * t123;
-    let t134 = mul_add(t12, t122, t132);
-    let t135 = neg_mul_add(t11, t122, t133);
-    let t136 = mul_add(qd1, t97, t126);
+    let t134 = A::mul_add(t12, t122, t132);
+    let t135 = A::neg_mul_add(t11, t122, t133);
+    let t136 = A::mul_add(qd1, t97, t126);
     let t137 = t130 + t134;
     let t138 = t136 + t137;
-    let t139 = neg_mul_add(qd1, t96, t127);
+    let t139 = A::neg_mul_add(qd1, t96, t127);
     let t140 = t131 + t135;
     let t141 = t139 + t140;
     // body forces about the COM, order 2
     let t142 = 3.0 * t118;
-    let t143 = mul_add(qd0, t53, t142);
-    let t144 = mul_add(t15, t38, t143);
+    let t143 = A::mul_add(qd0, t53, t142);
+    let t144 = A::mul_add(t15, t38, t143);
     let t145 = 0.5 * t144;
     let t146 = 3.0 * t138;
     let t147 = 3.0 * t141;
     let t148 = t45 * t48;
     let t149 = t45 * t46;
-    let t150 = neg_mul_add(t13, t101, t146);
-    let t151 = mul_add(t14, t98, t148);
+    let t150 = A::neg_mul_add(t13, t101, t146);
+    let t151 = A::mul_add(t14, t98, t148);
     let t152 = t150 - t151;
-    let t153 = mul_add(t13, t99, t147);
-    let t154 = mul_add(t11, t98, t149);
+    let t153 = A::mul_add(t13, t99, t147);
+    let t154 = A::mul_add(t11, t98, t149);
     let t155 = t153 + t154;
     // backward pass, order 2: subtree forces and joint torques
     let t156 = t49 * t56;
     let t157 = t40 * t49;
-    let t158 = neg_mul_add(t40, t50, t156);
-    let t159 = mul_add(t50, t56, t157);
-    let t160 = neg_mul_add(qd1, t103, t152);
+    let t158 = A::neg_mul_add(t40, t50, t156);
+    let t159 = A::mul_add(t50, t56, t157);
+    let t160 = A::neg_mul_add(qd1, t103, t152);
     let t161 = t158 + t160;
-    let t162 = mul_add(qd1, t102, t155);
+    let t162 = A::mul_add(qd1, t102, t155);
     let t163 = t159 + t162;
     let t164 = t2 * t161;
-    let t165 = mul_add(t3, t163, t164);
-    let t166 = mul_add(0.5, t165, t145);
-    let t167 = mul_add(0.2, t155, t166);
+    let t165 = A::mul_add(t3, t163, t164);
+    let t166 = A::mul_add(0.5, t165, t145);
+    let t167 = A::mul_add(0.2, t155, t166);
     // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t168 = mul_sub(12.5, t107, t38);
+    let t168 = A::mul_sub(12.5, t107, t38);
     let t169 = 200.0 * t168;
-    let t170 = mul_sub(25.0, t109, t37);
+    let t170 = A::mul_sub(25.0, t109, t37);
     let t171 = 150.0 * t170;
-    let t172 = neg_mul_add(2.0, t167, t169);
-    let t173 = neg_mul_add(0.4, t155, t171);
-    let t174 = neg_mul_add(t7, t172, t173);
+    let t172 = A::neg_mul_add(2.0, t167, t169);
+    let t173 = A::neg_mul_add(0.4, t155, t171);
+    let t174 = A::neg_mul_add(t7, t172, t173);
     let t175 = t6 * t172;
     let t176 = t9 * t174;
-    let t177 = neg_mul_add(t7, t176, t175);
+    let t177 = A::neg_mul_add(t7, t176, t175);
     // velocity jets, order 3: contribution of q[4] (Jacobian pass)
     let t178 = 0.16666667 * t176;
     let t179 = 0.083333336 * t177;
@@ -1124,112 +1171,112 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
     let t181 = t3 * t179;
     let t182 = t126 + t180;
     let t183 = t127 + t181;
-    let t184 = mul_add(0.16666667, t177, t178);
+    let t184 = A::mul_add(0.16666667, t177, t178);
     let t185 = t138 + t180;
-    let t186 = mul_add(0.2, t184, t181);
+    let t186 = A::mul_add(0.2, t184, t181);
     let t187 = t141 + t186;
     // forces, order 2: contribution of q[4] (backward pass)
-    let t188 = mul_add(3.0, t180, t152);
-    let t189 = mul_add(3.0, t186, t155);
+    let t188 = A::mul_add(3.0, t180, t152);
+    let t189 = A::mul_add(3.0, t186, t155);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t190 = t15 * t114;
     let t191 = t16 * t114;
-    let t192 = mul_add(t16, t113, t190);
-    let t193 = neg_mul_add(t15, t113, t191);
+    let t192 = A::mul_add(t16, t113, t190);
+    let t193 = A::neg_mul_add(t15, t113, t191);
     let t194 = qd1 * t123;
     let t195 = qd1 * t122;
-    let t196 = mul_add(t37, t56, t194);
+    let t196 = A::mul_add(t37, t56, t194);
     let t197 = t178 + t196;
-    let t198 = mul_add(t37, t40, t195);
-    let t199 = mul_add(qd1, t92, t198);
+    let t198 = A::mul_add(t37, t40, t195);
+    let t199 = A::mul_add(qd1, t92, t198);
     let t200 = 0.25 * t197;
     let t201 = -0.25 * t199;
     let t202 = t3 * t192;
     let t203 = t3 * t193;
-    let t204 = mul_add(t2, t193, t202);
-    let t205 = neg_mul_add(t2, t192, t203);
+    let t204 = A::mul_add(t2, t193, t202);
+    let t205 = A::neg_mul_add(t2, t192, t203);
     let t206 = t56 * t96;
     let t207 = t56 * t97;
-    let t208 = mul_add(t40, t97, t206);
-    let t209 = neg_mul_add(t40, t96, t207);
+    let t208 = A::mul_add(t40, t97, t206);
+    let t209 = A::neg_mul_add(t40, t96, t207);
     let t210 = t43 * t123;
     let t211 = t44 * t123;
-    let t212 = mul_add(t44, t122, t210);
-    let t213 = neg_mul_add(t43, t122, t211);
+    let t212 = A::mul_add(t44, t122, t210);
+    let t213 = A::neg_mul_add(t43, t122, t211);
     let t214 = t11 * t201;
     let t215 = t12 * t201;
-    let t216 = mul_add(t12, t200, t214);
-    let t217 = neg_mul_add(t11, t200, t215);
-    let t218 = mul_add(qd1, t183, t204);
+    let t216 = A::mul_add(t12, t200, t214);
+    let t217 = A::neg_mul_add(t11, t200, t215);
+    let t218 = A::mul_add(qd1, t183, t204);
     let t219 = t208 + t212;
     let t220 = t218 + t219;
     let t221 = t216 + t220;
-    let t222 = neg_mul_add(qd1, t182, t205);
+    let t222 = A::neg_mul_add(qd1, t182, t205);
     let t223 = t209 + t213;
     let t224 = t222 + t223;
     let t225 = t217 + t224;
     // body forces about the COM, order 3
     let t226 = 4.0 * t193;
     let t227 = t38 * t53;
-    let t228 = mul_add(qd0, t117, t226);
-    let t229 = mul_add(t15, t91, t227);
+    let t228 = A::mul_add(qd0, t117, t226);
+    let t229 = A::mul_add(t15, t91, t227);
     let t230 = t228 + t229;
     let t231 = 0.5 * t230;
     let t232 = 4.0 * t221;
     let t233 = 4.0 * t225;
     let t234 = t45 * t101;
     let t235 = t45 * t99;
-    let t236 = neg_mul_add(t13, t187, t232);
-    let t237 = mul_add(t48, t98, t234);
+    let t236 = A::neg_mul_add(t13, t187, t232);
+    let t237 = A::mul_add(t48, t98, t234);
     let t238 = t236 - t237;
-    let t239 = neg_mul_add(t14, t184, t238);
-    let t240 = mul_add(t13, t185, t233);
-    let t241 = mul_add(t46, t98, t235);
+    let t239 = A::neg_mul_add(t14, t184, t238);
+    let t240 = A::mul_add(t13, t185, t233);
+    let t241 = A::mul_add(t46, t98, t235);
     let t242 = t240 + t241;
-    let t243 = mul_add(t11, t184, t242);
+    let t243 = A::mul_add(t11, t184, t242);
     // backward pass, order 3: subtree forces and joint torques
     let t244 = t56 * t102;
     let t245 = t40 * t102;
-    let t246 = neg_mul_add(t40, t103, t244);
-    let t247 = mul_add(t56, t103, t245);
+    let t246 = A::neg_mul_add(t40, t103, t244);
+    let t247 = A::mul_add(t56, t103, t245);
     let t248 = t49 * t123;
     let t249 = t49 * t122;
-    let t250 = neg_mul_add(t50, t122, t248);
-    let t251 = mul_add(t50, t123, t249);
-    let t252 = neg_mul_add(qd1, t189, t239);
+    let t250 = A::neg_mul_add(t50, t122, t248);
+    let t251 = A::mul_add(t50, t123, t249);
+    let t252 = A::neg_mul_add(qd1, t189, t239);
     let t253 = t246 + t250;
     let t254 = t252 + t253;
-    let t255 = mul_add(qd1, t188, t243);
+    let t255 = A::mul_add(qd1, t188, t243);
     let t256 = t247 + t251;
     let t257 = t255 + t256;
     let t258 = t2 * t254;
-    let t259 = mul_add(t3, t257, t258);
-    let t260 = mul_add(0.5, t259, t231);
-    let t261 = mul_add(0.2, t243, t260);
+    let t259 = A::mul_add(t3, t257, t258);
+    let t260 = A::mul_add(0.5, t259, t231);
+    let t261 = A::mul_add(0.2, t243, t260);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
     let t262 = qd0 - pd0;
     let t263 = qd1 - pd1;
     let t264 = -200.0 * m0;
-    let t265 = neg_mul_add(2.5, t107, t264);
-    let t266 = mul_add(200.0, t262, t265);
+    let t265 = A::neg_mul_add(2.5, t107, t264);
+    let t266 = A::mul_add(200.0, t262, t265);
     let t267 = -200.0 * m1;
-    let t268 = neg_mul_add(2.5, t109, t267);
-    let t269 = mul_add(150.0, t263, t268);
-    let t270 = mul_sub(12.5, t266, t90);
+    let t268 = A::neg_mul_add(2.5, t109, t267);
+    let t269 = A::mul_add(150.0, t263, t268);
+    let t270 = A::mul_sub(12.5, t266, t90);
     let t271 = 200.0 * t270;
-    let t272 = mul_sub(25.0, t269, t89);
+    let t272 = A::mul_sub(25.0, t269, t89);
     let t273 = 150.0 * t272;
-    let t274 = neg_mul_add(6.0, t261, t271);
-    let t275 = neg_mul_add(1.2, t243, t273);
-    let t276 = neg_mul_add(t7, t274, t275);
+    let t274 = A::neg_mul_add(6.0, t261, t271);
+    let t275 = A::neg_mul_add(1.2, t243, t273);
+    let t276 = A::neg_mul_add(t7, t274, t275);
     let t277 = t6 * t274;
     let t278 = t9 * t276;
-    let t279 = neg_mul_add(t7, t278, t277);
+    let t279 = A::neg_mul_add(t7, t278, t277);
     // Bd = M^-1 K J^-1 T^-1 G
     let t280 = -1000000.0 * t7;
     let t281 = 1000000.0 * t6;
     let t282 = t9 * t280;
-    let t283 = neg_mul_add(t7, t282, t281);
+    let t283 = A::neg_mul_add(t7, t282, t281);
     let t284 = 1125000.0 * t9;
     let t285 = t7 * t284;
     let t286 = -t285;
@@ -1256,6 +1303,21 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f32, N>, SMatrix<f32, N, N>), Erro
 pub fn feedforward(
     reference: &Reference<N>,
 ) -> Result<(State<N>, SVector<f32, N>), Error> {
+    jointgen_runtime::isa::dispatch(
+        #[inline(always)]
+        || feedforward_with::<jointgen_runtime::isa::Fused>(reference),
+        #[inline(always)]
+        || feedforward_with::<jointgen_runtime::isa::Split>(reference),
+    )
+}
+
+/// [`feedforward`] for one instruction set: `A` computes the fused products
+/// (`isa::dispatch` runs `Fused` compiled for AVX2 + FMA where the CPU has them,
+/// `Split` otherwise).
+#[inline(always)]
+fn feedforward_with<A: jointgen_runtime::isa::Arith>(
+    reference: &Reference<N>,
+) -> Result<(State<N>, SVector<f32, N>), Error> {
     let [r0_0, r0_1] = array(&reference.r[0]);
     let [r1_0, r1_1] = array(&reference.r[1]);
     let [r2_0, r2_1] = array(&reference.r[2]);
@@ -1269,39 +1331,39 @@ pub fn feedforward(
     let (t0, t1) = libm::sincosf(r0_0);
     let (t2, t3) = libm::sincosf(r0_1);
     // feedforward: M(r) (composite rigid body algorithm)
-    let t4 = neg_mul_add(-0.2, t3, 0.485);
-    let t5 = mul_add(0.1, t3, 0.06);
+    let t4 = A::neg_mul_add(-0.2, t3, 0.485);
+    let t5 = A::mul_add(0.1, t3, 0.06);
     // body velocity jets, order 0
     let t6 = 0.5 * r1_0;
     let t7 = t2 * t6;
     let t8 = t3 * t6;
     let t9 = r1_0 + r1_1;
-    let t10 = mul_add(0.2, t9, t8);
+    let t10 = A::mul_add(0.2, t9, t8);
     // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
     let t11 = 9.81 * t0;
     let t12 = 9.81 * t1;
     let t13 = t3 * t11;
     let t14 = t3 * t12;
-    let t15 = mul_add(t2, t12, t13);
-    let t16 = neg_mul_add(t2, t11, t14);
-    let t17 = mul_add(r1_1, t8, t15);
-    let t18 = neg_mul_add(r1_1, t7, t16);
+    let t15 = A::mul_add(t2, t12, t13);
+    let t16 = A::neg_mul_add(t2, t11, t14);
+    let t17 = A::mul_add(r1_1, t8, t15);
+    let t18 = A::neg_mul_add(r1_1, t7, t16);
     // body forces about the COM, order 0
     let t19 = 4.905 * t1;
-    let t20 = neg_mul_add(t9, t10, t17);
-    let t21 = mul_add(t7, t9, t18);
+    let t20 = A::neg_mul_add(t9, t10, t17);
+    let t21 = A::mul_add(t7, t9, t18);
     let t22 = 0.2 * t21;
     // backward pass, order 0: subtree forces and joint torques
     let t23 = t2 * t20;
-    let t24 = mul_add(t3, t21, t23);
-    let t25 = mul_add(0.5, t24, t19);
+    let t24 = A::mul_add(t3, t21, t23);
+    let t25 = A::mul_add(0.5, t24, t19);
     let t26 = t22 + t25;
     // feedforward: elastic torque, derivative 0: M(r) r^(2) + 1 R_0
     let t27 = r2_0 * t4;
-    let t28 = mul_add(r2_1, t5, t27);
+    let t28 = A::mul_add(r2_1, t5, t27);
     let t29 = t26 + t28;
     let t30 = r2_0 * t5;
-    let t31 = mul_add(0.06, r2_1, t30);
+    let t31 = A::mul_add(0.06, r2_1, t30);
     let t32 = t22 + t31;
     let t33 = 0.5 * r2_0;
     let t34 = 0.5 * r2_1;
@@ -1312,7 +1374,7 @@ pub fn feedforward(
     let t38 = t16 + t36;
     let t39 = r2_0 + r2_1;
     let t40 = t17 + t35;
-    let t41 = mul_add(0.2, t39, t36);
+    let t41 = A::mul_add(0.2, t39, t36);
     let t42 = t18 + t41;
     // forces, order 0: contribution of q[2] (backward pass)
     let t43 = t20 + t35;
@@ -1326,38 +1388,38 @@ pub fn feedforward(
     let t50 = -0.5 * t49;
     let t51 = t3 * t47;
     let t52 = t2 * t47;
-    let t53 = neg_mul_add(t2, t48, t51);
-    let t54 = mul_add(t3, t48, t52);
+    let t53 = A::neg_mul_add(t2, t48, t51);
+    let t54 = A::mul_add(t3, t48, t52);
     let t55 = t7 * t50;
     let t56 = t8 * t50;
-    let t57 = mul_add(t8, t34, t55);
-    let t58 = neg_mul_add(t7, t34, t56);
-    let t59 = mul_add(r1_1, t38, t53);
+    let t57 = A::mul_add(t8, t34, t55);
+    let t58 = A::neg_mul_add(t7, t34, t56);
+    let t59 = A::mul_add(r1_1, t38, t53);
     let t60 = t57 + t59;
-    let t61 = mul_add(r1_1, t37, t54);
+    let t61 = A::mul_add(r1_1, t37, t54);
     let t62 = t58 - t61;
     // body forces about the COM, order 1
     let t63 = -0.5 * t48;
     let t64 = 2.0 * t60;
     let t65 = 2.0 * t62;
-    let t66 = neg_mul_add(t9, t42, t64);
-    let t67 = neg_mul_add(t10, t39, t66);
-    let t68 = mul_add(t9, t40, t65);
-    let t69 = mul_add(t7, t39, t68);
+    let t66 = A::neg_mul_add(t9, t42, t64);
+    let t67 = A::neg_mul_add(t10, t39, t66);
+    let t68 = A::mul_add(t9, t40, t65);
+    let t69 = A::mul_add(t7, t39, t68);
     let t70 = 0.2 * t69;
     // backward pass, order 1: subtree forces and joint torques
-    let t71 = neg_mul_add(r1_1, t44, t67);
-    let t72 = mul_add(r1_1, t43, t69);
+    let t71 = A::neg_mul_add(r1_1, t44, t67);
+    let t72 = A::mul_add(r1_1, t43, t69);
     let t73 = t2 * t71;
-    let t74 = mul_add(t3, t72, t73);
-    let t75 = mul_add(0.5, t74, t63);
+    let t74 = A::mul_add(t3, t72, t73);
+    let t75 = A::mul_add(0.5, t74, t63);
     let t76 = t70 + t75;
     // feedforward: elastic torque, derivative 1: M(r) r^(3) + 1 R_1
     let t77 = r3_0 * t4;
-    let t78 = mul_add(r3_1, t5, t77);
+    let t78 = A::mul_add(r3_1, t5, t77);
     let t79 = t76 + t78;
     let t80 = r3_0 * t5;
-    let t81 = mul_add(0.06, r3_1, t80);
+    let t81 = A::mul_add(0.06, r3_1, t80);
     let t82 = t70 + t81;
     // velocity jets, order 2: contribution of q[3] (Jacobian pass)
     let t83 = 0.5 * r3_0;
@@ -1369,79 +1431,79 @@ pub fn feedforward(
     let t89 = t87 - t54;
     let t90 = t83 + t84;
     let t91 = t60 + t86;
-    let t92 = mul_add(0.2, t90, t87);
+    let t92 = A::mul_add(0.2, t90, t87);
     let t93 = t62 + t92;
     // forces, order 1: contribution of q[3] (backward pass)
-    let t94 = mul_add(2.0, t86, t67);
-    let t95 = mul_add(2.0, t92, t69);
+    let t94 = A::mul_add(2.0, t86, t67);
+    let t95 = A::mul_add(2.0, t92, t69);
     // body velocity jets, order 3 (q[4] taken as 0)
     let t96 = r1_0 * t33;
-    let t97 = mul_add(r1_0, t46, t83);
-    let t98 = mul_add(r1_0, r2_0, t96);
+    let t97 = A::mul_add(r1_0, t46, t83);
+    let t98 = A::mul_add(r1_0, r2_0, t96);
     let t99 = 0.33333334 * t97;
     let t100 = -0.33333334 * t98;
     let t101 = t11 * t46;
     let t102 = t12 * t46;
-    let t103 = mul_add(t12, t33, t101);
-    let t104 = neg_mul_add(t11, t33, t102);
+    let t103 = A::mul_add(t12, t33, t101);
+    let t104 = A::neg_mul_add(t11, t33, t102);
     let t105 = r1_1 * t34;
-    let t106 = mul_add(r1_1, t50, t84);
-    let t107 = mul_add(r1_1, r2_1, t105);
+    let t106 = A::mul_add(r1_1, t50, t84);
+    let t107 = A::mul_add(r1_1, r2_1, t105);
     let t108 = 0.33333334 * t106;
     let t109 = -0.33333334 * t107;
     let t110 = t3 * t103;
     let t111 = t3 * t104;
-    let t112 = mul_add(t2, t104, t110);
-    let t113 = neg_mul_add(t2, t103, t111);
+    let t112 = A::mul_add(t2, t104, t110);
+    let t113 = A::neg_mul_add(t2, t103, t111);
     let t114 = t37 * t50;
     let t115 = t38 * t50;
-    let t116 = mul_add(t34, t38, t114);
-    let t117 = neg_mul_add(t34, t37, t115);
+    let t116 = A::mul_add(t34, t38, t114);
+    let t117 = A::neg_mul_add(t34, t37, t115);
     let t118 = t7 * t109;
     let t119 = t8 * t109;
-    let t120 = mul_add(t8, t108, t118);
-    let t121 = neg_mul_add(t7, t108, t119);
-    let t122 = mul_add(r1_1, t89, t112);
+    let t120 = A::mul_add(t8, t108, t118);
+    let t121 = A::neg_mul_add(t7, t108, t119);
+    let t122 = A::mul_add(r1_1, t89, t112);
     let t123 = t116 + t120;
     let t124 = t122 + t123;
-    let t125 = neg_mul_add(r1_1, t88, t113);
+    let t125 = A::neg_mul_add(r1_1, t88, t113);
     let t126 = t117 + t121;
     let t127 = t125 + t126;
     // body forces about the COM, order 2
     let t128 = 3.0 * t104;
-    let t129 = mul_add(r1_0, t47, t128);
-    let t130 = mul_add(r2_0, t11, t129);
+    let t129 = A::mul_add(r1_0, t47, t128);
+    let t130 = A::mul_add(r2_0, t11, t129);
     let t131 = 0.5 * t130;
     let t132 = 3.0 * t124;
     let t133 = 3.0 * t127;
     let t134 = t39 * t42;
     let t135 = t39 * t40;
-    let t136 = neg_mul_add(t9, t93, t132);
-    let t137 = mul_add(t10, t90, t134);
+    let t136 = A::neg_mul_add(t9, t93, t132);
+    let t137 = A::mul_add(t10, t90, t134);
     let t138 = t136 - t137;
-    let t139 = mul_add(t9, t91, t133);
-    let t140 = mul_add(t7, t90, t135);
+    let t139 = A::mul_add(t9, t91, t133);
+    let t140 = A::mul_add(t7, t90, t135);
     let t141 = t139 + t140;
     // backward pass, order 2: subtree forces and joint torques
     let t142 = t43 * t50;
     let t143 = t34 * t43;
-    let t144 = neg_mul_add(t34, t44, t142);
-    let t145 = mul_add(t44, t50, t143);
-    let t146 = neg_mul_add(r1_1, t95, t138);
+    let t144 = A::neg_mul_add(t34, t44, t142);
+    let t145 = A::mul_add(t44, t50, t143);
+    let t146 = A::neg_mul_add(r1_1, t95, t138);
     let t147 = t144 + t146;
-    let t148 = mul_add(r1_1, t94, t141);
+    let t148 = A::mul_add(r1_1, t94, t141);
     let t149 = t145 + t148;
     let t150 = t2 * t147;
-    let t151 = mul_add(t3, t149, t150);
-    let t152 = mul_add(0.5, t151, t131);
-    let t153 = mul_add(0.2, t141, t152);
+    let t151 = A::mul_add(t3, t149, t150);
+    let t152 = A::mul_add(0.5, t151, t131);
+    let t153 = A::mul_add(0.2, t141, t152);
     // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
     let t154 = r4_0 * t4;
-    let t155 = mul_add(r4_1, t5, t154);
-    let t156 = mul_add(2.0, t153, t155);
+    let t155 = A::mul_add(r4_1, t5, t154);
+    let t156 = A::mul_add(2.0, t153, t155);
     let t157 = r4_0 * t5;
-    let t158 = mul_add(0.06, r4_1, t157);
-    let t159 = mul_add(0.4, t141, t158);
+    let t158 = A::mul_add(0.06, r4_1, t157);
+    let t159 = A::mul_add(0.4, t141, t158);
     // velocity jets, order 3: contribution of q[4] (Jacobian pass)
     let t160 = 0.16666667 * r4_1;
     let t161 = 0.083333336 * r4_0;
@@ -1449,119 +1511,119 @@ pub fn feedforward(
     let t163 = t3 * t161;
     let t164 = t112 + t162;
     let t165 = t113 + t163;
-    let t166 = mul_add(0.16666667, r4_0, t160);
+    let t166 = A::mul_add(0.16666667, r4_0, t160);
     let t167 = t124 + t162;
-    let t168 = mul_add(0.2, t166, t163);
+    let t168 = A::mul_add(0.2, t166, t163);
     let t169 = t127 + t168;
     // forces, order 2: contribution of q[4] (backward pass)
-    let t170 = mul_add(3.0, t162, t138);
-    let t171 = mul_add(3.0, t168, t141);
+    let t170 = A::mul_add(3.0, t162, t138);
+    let t171 = A::mul_add(3.0, t168, t141);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t172 = t11 * t100;
     let t173 = t12 * t100;
-    let t174 = mul_add(t12, t99, t172);
-    let t175 = neg_mul_add(t11, t99, t173);
+    let t174 = A::mul_add(t12, t99, t172);
+    let t175 = A::neg_mul_add(t11, t99, t173);
     let t176 = r1_1 * t109;
     let t177 = r1_1 * t108;
-    let t178 = mul_add(r2_1, t50, t176);
+    let t178 = A::mul_add(r2_1, t50, t176);
     let t179 = t160 + t178;
-    let t180 = mul_add(r2_1, t34, t177);
-    let t181 = mul_add(r1_1, t84, t180);
+    let t180 = A::mul_add(r2_1, t34, t177);
+    let t181 = A::mul_add(r1_1, t84, t180);
     let t182 = 0.25 * t179;
     let t183 = -0.25 * t181;
     let t184 = t3 * t174;
     let t185 = t3 * t175;
-    let t186 = mul_add(t2, t175, t184);
-    let t187 = neg_mul_add(t2, t174, t185);
+    let t186 = A::mul_add(t2, t175, t184);
+    let t187 = A::neg_mul_add(t2, t174, t185);
     let t188 = t50 * t88;
     let t189 = t50 * t89;
-    let t190 = mul_add(t34, t89, t188);
-    let t191 = neg_mul_add(t34, t88, t189);
+    let t190 = A::mul_add(t34, t89, t188);
+    let t191 = A::neg_mul_add(t34, t88, t189);
     let t192 = t37 * t109;
     let t193 = t38 * t109;
-    let t194 = mul_add(t38, t108, t192);
-    let t195 = neg_mul_add(t37, t108, t193);
+    let t194 = A::mul_add(t38, t108, t192);
+    let t195 = A::neg_mul_add(t37, t108, t193);
     let t196 = t7 * t183;
     let t197 = t8 * t183;
-    let t198 = mul_add(t8, t182, t196);
-    let t199 = neg_mul_add(t7, t182, t197);
-    let t200 = mul_add(r1_1, t165, t186);
+    let t198 = A::mul_add(t8, t182, t196);
+    let t199 = A::neg_mul_add(t7, t182, t197);
+    let t200 = A::mul_add(r1_1, t165, t186);
     let t201 = t190 + t194;
     let t202 = t200 + t201;
     let t203 = t198 + t202;
-    let t204 = neg_mul_add(r1_1, t164, t187);
+    let t204 = A::neg_mul_add(r1_1, t164, t187);
     let t205 = t191 + t195;
     let t206 = t204 + t205;
     let t207 = t199 + t206;
     // body forces about the COM, order 3
     let t208 = 4.0 * t175;
     let t209 = r2_0 * t47;
-    let t210 = mul_add(r1_0, t103, t208);
-    let t211 = mul_add(t11, t83, t209);
+    let t210 = A::mul_add(r1_0, t103, t208);
+    let t211 = A::mul_add(t11, t83, t209);
     let t212 = t210 + t211;
     let t213 = 0.5 * t212;
     let t214 = 4.0 * t203;
     let t215 = 4.0 * t207;
     let t216 = t39 * t93;
     let t217 = t39 * t91;
-    let t218 = neg_mul_add(t9, t169, t214);
-    let t219 = mul_add(t42, t90, t216);
+    let t218 = A::neg_mul_add(t9, t169, t214);
+    let t219 = A::mul_add(t42, t90, t216);
     let t220 = t218 - t219;
-    let t221 = neg_mul_add(t10, t166, t220);
-    let t222 = mul_add(t9, t167, t215);
-    let t223 = mul_add(t40, t90, t217);
+    let t221 = A::neg_mul_add(t10, t166, t220);
+    let t222 = A::mul_add(t9, t167, t215);
+    let t223 = A::mul_add(t40, t90, t217);
     let t224 = t222 + t223;
-    let t225 = mul_add(t7, t166, t224);
+    let t225 = A::mul_add(t7, t166, t224);
     // backward pass, order 3: subtree forces and joint torques
     let t226 = t50 * t94;
     let t227 = t34 * t94;
-    let t228 = neg_mul_add(t34, t95, t226);
-    let t229 = mul_add(t50, t95, t227);
+    let t228 = A::neg_mul_add(t34, t95, t226);
+    let t229 = A::mul_add(t50, t95, t227);
     let t230 = t43 * t109;
     let t231 = t43 * t108;
-    let t232 = neg_mul_add(t44, t108, t230);
-    let t233 = mul_add(t44, t109, t231);
-    let t234 = neg_mul_add(r1_1, t171, t221);
+    let t232 = A::neg_mul_add(t44, t108, t230);
+    let t233 = A::mul_add(t44, t109, t231);
+    let t234 = A::neg_mul_add(r1_1, t171, t221);
     let t235 = t228 + t232;
     let t236 = t234 + t235;
-    let t237 = mul_add(r1_1, t170, t225);
+    let t237 = A::mul_add(r1_1, t170, t225);
     let t238 = t229 + t233;
     let t239 = t237 + t238;
     let t240 = t2 * t236;
-    let t241 = mul_add(t3, t239, t240);
-    let t242 = mul_add(0.5, t241, t213);
-    let t243 = mul_add(0.2, t225, t242);
+    let t241 = A::mul_add(t3, t239, t240);
+    let t242 = A::mul_add(0.5, t241, t213);
+    let t243 = A::mul_add(0.2, t225, t242);
     // feedforward: elastic torque, derivative 3: M(r) r^(5) + 6 R_3
     let t244 = r5_0 * t4;
-    let t245 = mul_add(r5_1, t5, t244);
-    let t246 = mul_add(6.0, t243, t245);
+    let t245 = A::mul_add(r5_1, t5, t244);
+    let t246 = A::mul_add(6.0, t243, t245);
     let t247 = r5_0 * t5;
-    let t248 = mul_add(0.06, r5_1, t247);
-    let t249 = mul_add(1.2, t225, t248);
+    let t248 = A::mul_add(0.06, r5_1, t247);
+    let t249 = A::mul_add(1.2, t225, t248);
     // feedforward: p, p', m and u_ff of the drives
-    let t250 = mul_add(0.005, t29, r0_0);
-    let t251 = mul_add(0.005, t79, r1_0);
-    let t252 = mul_add(0.005, t156, r2_0);
-    let t253 = mul_add(0.005, t246, r3_0);
+    let t250 = A::mul_add(0.005, t29, r0_0);
+    let t251 = A::mul_add(0.005, t79, r1_0);
+    let t252 = A::mul_add(0.005, t156, r2_0);
+    let t253 = A::mul_add(0.005, t246, r3_0);
     let t254 = 0.08 * t252;
-    let t255 = mul_add(0.2, t251, t254);
+    let t255 = A::mul_add(0.2, t251, t254);
     let t256 = t29 + t255;
     let t257 = 0.08 * t253;
-    let t258 = mul_add(0.2, t252, t257);
+    let t258 = A::mul_add(0.2, t252, t257);
     let t259 = t79 + t258;
-    let t260 = mul_add(0.005, t259, t256);
+    let t260 = A::mul_add(0.005, t259, t256);
     let t261 = 0.5 * t260;
-    let t262 = mul_add(0.006666667, t32, r0_1);
-    let t263 = mul_add(0.006666667, t82, r1_1);
-    let t264 = mul_add(0.006666667, t159, r2_1);
-    let t265 = mul_add(0.006666667, t249, r3_1);
+    let t262 = A::mul_add(0.006666667, t32, r0_1);
+    let t263 = A::mul_add(0.006666667, t82, r1_1);
+    let t264 = A::mul_add(0.006666667, t159, r2_1);
+    let t265 = A::mul_add(0.006666667, t249, r3_1);
     let t266 = 0.04 * t264;
-    let t267 = mul_add(0.1, t263, t266);
+    let t267 = A::mul_add(0.1, t263, t266);
     let t268 = t32 + t267;
     let t269 = 0.04 * t265;
-    let t270 = mul_add(0.1, t264, t269);
+    let t270 = A::mul_add(0.1, t264, t269);
     let t271 = t82 + t270;
-    let t272 = mul_add(0.005, t271, t268);
+    let t272 = A::mul_add(0.005, t271, t268);
     let t273 = 0.6666667 * t272;
     let out = [r0_0, r0_1, r1_0, r1_1, t250, t262, t251, t263, t256, t268, t261, t273];
     if !all_finite(&out) {

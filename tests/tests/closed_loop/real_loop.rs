@@ -373,10 +373,14 @@ fn panda_holds_with_real_encoders() {
     // robots/panda.toml). Under friction, joint 7's 0.1 N m Coulomb level
     // makes the quantised and the ideal runs stick and slip at different
     // instants: the command difference is 0.45 V RMS (30 % of its 1.5 V;
-    // 0.19 V, 12.6 %, with the payload), not the linear loop's noise
-    // (0.13 V in the other scenarios, as `jointgen check` predicts)
+    // with the payload 0.189 V, 12.6 %, where the graph functions run
+    // their baseline copy and 0.558 V, 37.2 %, where they run the AVX2 + FMA
+    // copy (jointgen_runtime::isa): the last-bit difference moves one slip
+    // of joint 7; without the payload 0.449 / 0.438 V), not the linear
+    // loop's noise (0.13 V in the other scenarios, as `jointgen check`
+    // predicts). The bounds cover both copies.
     real_encoders_hold(
         "panda",
-        &[("friction", 6, 0.35), ("payload_friction", 6, 0.15)],
+        &[("friction", 6, 0.35), ("payload_friction", 6, 0.40)],
     );
 }

@@ -310,12 +310,26 @@ fn f32_controllers_track_like_the_f64_ones_on_every_shipped_scenario() {
                 );
                 continue;
             }
+            // panda's sensors scenario (quantised encoders, one lost period
+            // in 200) with the feedforward touches joint 7's 1.5 V limit, and
+            // its max error moves with the last bits alone: f64 2.15e-3 where
+            // the graph functions run their baseline copy, 1.27e-3 with the
+            // AVX2 + FMA copy (jointgen_runtime::isa; f32 1.50e-3 / 1.89e-3).
+            // Compared within that measured spread of f64 itself (1.7x).
+            let factor = if kind == ControllerKind::IndependentFeedforward
+                && a.robot == "panda"
+                && a.scenario == "sensors"
+            {
+                1.7
+            } else {
+                1.1
+            };
             if m.diverged_at.is_some() != o.diverged_at.is_some() {
                 failures.push(format!(
                     "{} {} {kind:?}: f64 diverged {:?}, f32 {:?}",
                     a.robot, a.scenario, m.diverged_at, o.diverged_at
                 ));
-            } else if o.max_error > 1.1 * m.max_error + 1e-4 {
+            } else if o.max_error > factor * m.max_error + 1e-4 {
                 failures.push(format!(
                     "{} {} {kind:?}: f32 max error {:.3e} against f64 {:.3e}",
                     a.robot, a.scenario, o.max_error, m.max_error

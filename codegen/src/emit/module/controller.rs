@@ -484,7 +484,7 @@ fn step_fn(
         statements,
         outputs,
         ops,
-    } = straight_line(&g, &bindings(&g), &outs, &[], base)?;
+    } = straight_line(&g, &bindings(&g), &outs, &[], base, None)?;
     let used = used_vars(&g, &outs);
     let xi_names: Vec<Vec<String>> = (0..n)
         .map(|i| (0..6).map(|k| format!("xi{i}_{k}")).collect())

@@ -4,7 +4,12 @@
 //! [`GraphFn`], plain data (name, docs, signature, which inputs it reads,
 //! which graph outputs it returns and how they are assembled), emitted by
 //! one [`emit_graph_fn`]: inputs checked on entry, straight-line body with
-//! the LDL^T pivot guards, outputs checked at the end.
+//! the LDL^T pivot guards, outputs checked at the end. From
+//! [`DISPATCH_MIN_OPS`] operations on, the body is a private
+//! `NAME_with<A: Arith>` and the public function hands its two
+//! instantiations to `jointgen_runtime::isa::dispatch` (the AVX2 + FMA copy
+//! where the CPU has them, in a portable build); below, the function is
+//! written once.
 
 use std::collections::BTreeSet;
 
@@ -49,6 +54,21 @@ pub(super) enum Inputs {
     Plant,
 }
 
+impl Inputs {
+    /// The function's parameters, in signature order.
+    fn arguments(self) -> TokenStream {
+        match self {
+            Inputs::Q => quote!(q),
+            Inputs::QQd => quote!(q, qd),
+            Inputs::X => quote!(x),
+            Inputs::XV => quote!(x, v),
+            Inputs::XReference => quote!(x, reference),
+            Inputs::Reference => quote!(reference),
+            Inputs::Plant => quote!(params, x, u),
+        }
+    }
+}
+
 /// How the parts become the `Ok(..)` value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Assemble {
@@ -63,6 +83,13 @@ pub(super) enum Assemble {
     /// `(State { q, qd, p, pd, m }, u)`.
     StateAndCommand,
 }
+
+/// The op count from which a graph function gets its AVX2 + FMA copy
+/// (`isa::dispatch`); smaller ones run the baseline copy alone. Measured
+/// (portable build, medians of 3 runs, AMD EPYC with AVX-512): planar2's
+/// control (6), 405 ops, 106.5 -> 80.4 ns with the dispatch; spong1's, 59
+/// ops, 19.1 -> 28.6 ns.
+const DISPATCH_MIN_OPS: usize = 200;
 
 /// The doc line that stands for the op count.
 const OPS_LINE: &str = "{ops} operations.";
@@ -267,7 +294,14 @@ pub(super) fn emit_graph_fn(
         statements,
         outputs,
         ops,
-    } = straight_line(g, &bindings(g), &f.outputs, f.guards, label_base)?;
+    } = straight_line(
+        g,
+        &bindings(g),
+        &f.outputs,
+        f.guards,
+        label_base,
+        Some(&ident("A")),
+    )?;
     let used = used_vars(g, &f.outputs);
     let read = read_inputs(f.inputs, &used, n);
     let finite = &f.finite;
@@ -292,28 +326,61 @@ pub(super) fn emit_graph_fn(
         at += len;
     }
     let value = assemble(f.assemble, &parts)?;
-    let lines: Vec<String> = f
+    let doc_lines: Vec<String> = f
         .docs
         .iter()
         .map(|l| l.replace("{ops}", &ops.to_string()))
         .collect();
-    let doc = docs(&lines);
+    let doc = docs(&doc_lines);
     let name = ident(f.name);
     let signature = &f.signature;
+    let checked = |statements: &TokenStream| {
+        quote! {
+            #read
+            if !(#finite) {
+                return Err(Error::NonFiniteInput);
+            }
+            #statements
+            let out = [#(#outputs),*];
+            if !all_finite(&out) {
+                return Err(Error::NonFiniteResult);
+            }
+            Ok(#value)
+        }
+    };
+    if ops < DISPATCH_MIN_OPS {
+        // one copy: the imported mul_add (fused where the build has FMA)
+        let plain = straight_line(g, &bindings(g), &f.outputs, f.guards, label_base, None)?;
+        let body = checked(&plain.statements);
+        return Ok((quote! { #doc pub fn #name #signature { #body } }, ops));
+    }
+    let with = ident(&format!("{}_with", f.name));
+    let arguments = f.inputs.arguments();
+    let with_doc = docs(&lines(&[
+        &format!(
+            "[`{}`] for one instruction set: `A` computes the fused products",
+            f.name
+        ),
+        "(`isa::dispatch` runs `Fused` compiled for AVX2 + FMA where the CPU has them,",
+        "`Split` otherwise).",
+    ]));
+    let body = checked(&statements);
     Ok((
         quote! {
             #doc
             pub fn #name #signature {
-                #read
-                if !(#finite) {
-                    return Err(Error::NonFiniteInput);
-                }
-                #statements
-                let out = [#(#outputs),*];
-                if !all_finite(&out) {
-                    return Err(Error::NonFiniteResult);
-                }
-                Ok(#value)
+                jointgen_runtime::isa::dispatch(
+                    #[inline(always)]
+                    || #with::<jointgen_runtime::isa::Fused>(#arguments),
+                    #[inline(always)]
+                    || #with::<jointgen_runtime::isa::Split>(#arguments),
+                )
+            }
+
+            #with_doc
+            #[inline(always)]
+            fn #with<A: jointgen_runtime::isa::Arith> #signature {
+                #body
             }
         },
         ops,
