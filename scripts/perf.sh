@@ -38,11 +38,17 @@ for r in "${robots[@]}"; do
     gcc "${cflags[@]}" -I "$out/c" -DJG_HEADER="\"$r.h\"" -D"JG(x)=${r}_##x" \
         -D"JG_CODE(x)=${upper}_##x" scripts/c-bench.c "$out/c/$r.o" -lm -o "$out/c/bench_$r"
 done
+# the robots the anchor knows (run.sh's usage line); the others are timed
+# without a CasADi column
+anchor_robots=()
+for r in "${robots[@]}"; do
+    case "$r" in spong1 | planar2 | planar3 | panda) anchor_robots+=("$r") ;; esac
+done
 echo "== load before: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 with_anchor=()
 if [ ! -f "$anchor" ]; then
     echo "no anchor at $anchor (set ANCHOR=): timing jointgen only" >&2
-elif bash "$anchor" "${robots[@]}" > "$out/anchor.json"; then
+elif [ ${#anchor_robots[@]} -gt 0 ] && bash "$anchor" "${anchor_robots[@]}" > "$out/anchor.json"; then
     with_anchor=(--anchor "$out/anchor.json")
 else
     echo "the anchor failed (python3-venv, gcc, PyPI?): timing jointgen only" >&2

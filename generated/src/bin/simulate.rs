@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! cargo run --release -p jointgen-generated --bin simulate -- ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N]
-//! cargo run --release -p jointgen-generated --bin simulate -- --table robots/scenarios [--update docs/scenarios.md]
+//! cargo run --release -p jointgen-generated --bin simulate -- --baseline --table robots/scenarios [--update docs/scenarios.md]
 //! ```
 //!
 //! Exit status: 0 when the runs completed (a diverged run is a result), 1
@@ -19,11 +19,15 @@ use std::process::ExitCode;
 use jointgen_generated::robots;
 use jointgen_generated::simulation::{self, Options, SimError, plot, table};
 
-const USAGE: &str = "usage: simulate ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N] [--f32]
-       simulate --table DIR [--robots NAME,NAME] [--update FILE.md] [--f32]
+const USAGE: &str =
+    "usage: simulate ROBOT SCENARIO.toml [--plot FILE.svg] [--substeps N] [--f32] [--baseline]
+       simulate --table DIR [--robots NAME,NAME] [--update FILE.md] [--f32] [--baseline]
 
 --f32: run the robots' f32 controllers (generated/src/single); with --table,
-       the table of every run in f64 beside f32";
+       the table of every run in f64 beside f32
+--baseline: the graph functions' baseline copy on every CPU
+       (jointgen_runtime::isa::force_baseline): results that do not depend
+       on the machine; the tables of the docs are made with it";
 
 enum Command {
     Run {
@@ -106,10 +110,14 @@ fn fail(e: &SimError) -> ExitCode {
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
     if args.iter().any(|a| a == "-h" || a == "--help") {
         println!("{USAGE}\n\nrobots: {}", robots::ROBOTS.join(" "));
         return ExitCode::SUCCESS;
+    }
+    if args.iter().any(|a| a == "--baseline") {
+        args.retain(|a| a != "--baseline");
+        jointgen_runtime::isa::force_baseline(true);
     }
     let command = match parse(args) {
         Ok(c) => c,
