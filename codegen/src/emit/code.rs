@@ -330,8 +330,8 @@ pub fn program(
 }
 
 /// The Rust rendering of `program`: one `let` per instruction, long bodies
-/// grouped into blocks (see [`blocks`]).
-fn rust_body(
+/// grouped into blocks (see [`blocks`]); `arith` as in [`straight_line`].
+pub fn rust_body(
     graph: &Graph,
     program: &Program,
     bindings: &[Option<TokenStream>],

@@ -19,7 +19,7 @@ use quote::quote;
 use super::{F32Measurement, Ops, Prepared, docs};
 use crate::dynamics::ldl::Ldl;
 use crate::dynamics::plant::{JOINT_PARAMS, Plant};
-use crate::emit::code::{Body, Guard, program, straight_line};
+use crate::emit::code::{Body, Guard, program, rust_body};
 use crate::emit::names::{ident, quoted};
 use crate::emit::precision;
 use crate::error::{Error, Result};
@@ -290,18 +290,15 @@ pub(super) fn emit_graph_fn(
     n: usize,
     label_base: usize,
 ) -> Result<(TokenStream, usize)> {
+    let program = program(g, &f.outputs, f.guards, label_base)?;
+    // from DISPATCH_MIN_OPS on, a body generic over `A: isa::Arith`
+    let dispatched = program.ops >= DISPATCH_MIN_OPS;
+    let arith = ident("A");
     let Body {
         statements,
         outputs,
         ops,
-    } = straight_line(
-        g,
-        &bindings(g),
-        &f.outputs,
-        f.guards,
-        label_base,
-        Some(&ident("A")),
-    )?;
+    } = rust_body(g, &program, &bindings(g), dispatched.then_some(&arith))?;
     let used = used_vars(g, &f.outputs);
     let read = read_inputs(f.inputs, &used, n);
     let finite = &f.finite;
@@ -348,10 +345,9 @@ pub(super) fn emit_graph_fn(
             Ok(#value)
         }
     };
-    if ops < DISPATCH_MIN_OPS {
+    if !dispatched {
         // one copy: the imported mul_add (fused where the build has FMA)
-        let plain = straight_line(g, &bindings(g), &f.outputs, f.guards, label_base, None)?;
-        let body = checked(&plain.statements);
+        let body = checked(&statements);
         return Ok((quote! { #doc pub fn #name #signature { #body } }, ops));
     }
     let with = ident(&format!("{}_with", f.name));
