@@ -615,7 +615,7 @@ fn sorted(mut ev: Vec<C64>) -> Vec<C64> {
 
 /// The sampled current-estimator gain on an extended plant: (Phi, Gamma,
 /// Ld, Le) through the delta operator.
-fn discrete_observer(
+pub(crate) fn discrete_observer(
     ae: &Mat,
     be: &Mat,
     ce: &Mat,

@@ -39,7 +39,12 @@ pub(crate) mod axis;
 pub(crate) mod care;
 pub(crate) mod checks;
 pub(crate) mod coupled;
+#[cfg(test)]
+mod coupling_study;
 pub(crate) mod dense;
+pub(crate) mod el_loop;
+#[cfg(test)]
+mod el_study;
 pub(crate) mod estimator;
 mod gains;
 pub(crate) mod noise;
@@ -89,7 +94,7 @@ pub use regulator::{
 };
 pub use report::{
     AxisGains, AxisReport, Check, ControllerDomainReport, ControllerKind, CoupledReport,
-    DelayGains, Design, DiscreteReport, ESTIMATOR_SIGNALS, EstimatorReport,
+    DelayGains, Design, DiscreteReport, ESTIMATOR_SIGNALS, EstimatedLoopReport, EstimatorReport,
     ExactLinearizationReport, MeasuredSide, ReverseGains, ReverseReport, RobustRadius, Variant,
     render_checks,
 };
@@ -198,7 +203,13 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
             .collect(),
         poles: el.iter().map(PoleSet::to_list).collect(),
         estimator: estimator_reports(robot, &models, &mut checks),
+        coupled: None,
     };
+    let mut exact_linearization = exact_linearization;
+    if advice == Advice::Computed && el.len() == robot.dof() && models.len() == robot.dof() {
+        exact_linearization.coupled =
+            estimated_loop_row(robot, facts, &models, &exact_linearization, &mut checks);
+    }
 
     let axes = outcomes
         .iter()
@@ -433,6 +444,78 @@ fn coupled_rows(
         });
     }
     report
+}
+
+/// The coupled check of exact linearization on the state estimator
+/// ([`el_loop`]): an informational row and the report's
+/// `exact_linearization.coupled`.
+fn estimated_loop_row(
+    robot: &Robot,
+    facts: &WorkspaceFacts,
+    models: &[(usize, AxisModel)],
+    el: &ExactLinearizationReport,
+    checks: &mut Vec<Check>,
+) -> Option<EstimatedLoopReport> {
+    let ts = robot.design.sample_time;
+    let sampling = Sampling {
+        ts,
+        delay: robot.design.delay,
+    };
+    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
+    let gain = el
+        .estimator
+        .iter()
+        .map(|e| {
+            let mut g = [[0.0; 4]; 5];
+            for (row, r) in g.iter_mut().zip(&e.gain) {
+                for (v, x) in row.iter_mut().zip(r) {
+                    *v = if x.is_finite() { *x } else { 0.0 };
+                }
+            }
+            g
+        })
+        .collect();
+    let law = el_loop::EstimatedLaw {
+        k: el.k.clone(),
+        gain,
+        steps: el_loop::ESTIMATOR_STEPS,
+    };
+    let res = el_loop::coupled_check(facts, &drives, &law, sampling)?;
+    let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+    let decay = -res.spectral_radius.ln() / ts;
+    if !decay.is_finite() {
+        // a radius of 0 (a dead-beat loop): nothing to report as a rate
+        return None;
+    }
+    let stable = res.spectral_radius < 1.0;
+    let q = rows::sample_text(&res.worst_sample, &names);
+    checks.push(Check {
+        axis: None,
+        variant: Some(Variant::ExactLinearization),
+        condition: "coupled".into(),
+        holds: stable,
+        fatal: false,
+        detail: format!(
+            "exact linearization on the state estimator ({} RK4 step per period), linearised at every workspace sample: largest spectral radius {:.6} at {q} (sample {} of {}), slowest mode {} at {:.2} rad/s{}",
+            law.steps,
+            res.spectral_radius,
+            res.worst_index,
+            res.samples,
+            if stable { "decaying" } else { "growing" },
+            decay.abs(),
+            if stable {
+                ""
+            } else {
+                "; the sampled, delayed loop does not hold the decoupling the model gives in continuous time (docs/design.md, \"Exact linearization in the coupled check\"): a shorter sample time helps"
+            }
+        ),
+    });
+    Some(EstimatedLoopReport {
+        spectral_radius: res.spectral_radius,
+        worst_sample: res.worst_sample,
+        slowest_decay: decay,
+        estimator_steps: law.steps,
+    })
 }
 
 /// The state estimator of exact linearization, per joint ([`estimator`]):

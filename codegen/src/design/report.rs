@@ -159,6 +159,28 @@ pub struct ExactLinearizationReport {
     pub poles: Vec<Vec<[f64; 2]>>,
     /// The state estimator per joint (docs/design.md, "State estimator").
     pub estimator: Vec<EstimatorReport>,
+    /// The coupled check of (6)+(8) on the estimator's estimate (`check`
+    /// and `design` compute it; absent from `generate`'s design and where
+    /// an axis has no exact-linearization gains).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupled: Option<EstimatedLoopReport>,
+}
+
+/// `exact_linearization.coupled`: the loop of exact linearization on the
+/// state estimator, closed on the linearised arm at every workspace sample
+/// (docs/design.md, "Exact linearization in the coupled check").
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct EstimatedLoopReport {
+    /// Largest |z| over the samples.
+    pub spectral_radius: f64,
+    /// Joint positions where it occurs.
+    pub worst_sample: Vec<f64>,
+    /// The slowest mode's decay rate -ln(radius) / Ts (rad/s; negative:
+    /// it grows).
+    pub slowest_decay: f64,
+    /// RK4 steps per period assumed for the estimator's prediction and
+    /// `sim::predict`.
+    pub estimator_steps: usize,
 }
 
 /// `exact_linearization.estimator[i]`: one joint's estimator gain.

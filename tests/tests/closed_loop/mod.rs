@@ -2,6 +2,7 @@
 //! comparison of Section 5.
 
 mod comparison;
+mod el_coupled;
 mod estimator;
 mod exact_linearization;
 mod feedforward;

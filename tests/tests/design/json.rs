@@ -77,8 +77,29 @@ fn keys_and_shapes_follow_the_contract() {
     assert!(j["coupled"]["u_noise_rms"].is_null());
     assert_eq!(
         keys(&j["exact_linearization"]),
-        set(&["k", "poles", "estimator"])
+        set(&["k", "poles", "estimator", "coupled"])
     );
+    // exact linearization on the estimator, closed at every sample
+    let el = &j["exact_linearization"]["coupled"];
+    assert_eq!(
+        keys(el),
+        set(&[
+            "spectral_radius",
+            "worst_sample",
+            "slowest_decay",
+            "estimator_steps"
+        ])
+    );
+    let rho = el["spectral_radius"].as_f64().expect("radius");
+    let decay = el["slowest_decay"].as_f64().expect("decay");
+    let ts = robot.design.sample_time;
+    assert!(rho > 0.0 && rho < 1.0, "{rho}");
+    assert!(
+        (decay + rho.ln() / ts).abs() <= 1e-12 * decay.abs(),
+        "{decay} vs {rho}"
+    );
+    assert_eq!(el["worst_sample"].as_array().map(Vec::len), Some(2));
+    assert_eq!(el["estimator_steps"].as_u64(), Some(1));
     // the state estimator: per joint a 5 x 4 gain, the signals, the radius
     let est = j["exact_linearization"]["estimator"]
         .as_array()
