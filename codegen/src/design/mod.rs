@@ -193,7 +193,7 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
 
     // Exact linearization gains.
     let el: Vec<PoleSet> = el_poles.into_iter().flatten().collect();
-    let exact_linearization = ExactLinearizationReport {
+    let mut exact_linearization = ExactLinearizationReport {
         k: el
             .iter()
             .map(|p| {
@@ -205,7 +205,6 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
         estimator: estimator_reports(robot, &models, &mut checks),
         coupled: None,
     };
-    let mut exact_linearization = exact_linearization;
     if advice == Advice::Computed && el.len() == robot.dof() && models.len() == robot.dof() {
         exact_linearization.coupled =
             estimated_loop_row(robot, facts, &models, &exact_linearization, &mut checks);
@@ -488,6 +487,11 @@ fn estimated_loop_row(
         return None;
     }
     let stable = res.spectral_radius < 1.0;
+    let hint = if stable {
+        String::new()
+    } else {
+        halved_period_hint(robot, facts, models, &law, sampling, res.worst_index)
+    };
     let q = rows::sample_text(&res.worst_sample, &names);
     checks.push(Check {
         axis: None,
@@ -496,18 +500,13 @@ fn estimated_loop_row(
         holds: stable,
         fatal: false,
         detail: format!(
-            "exact linearization on the state estimator ({} RK4 step per period), linearised at every workspace sample: largest spectral radius {:.6} at {q} (sample {} of {}), slowest mode {} at {:.2} rad/s{}",
+            "exact linearization on the state estimator ({} RK4 step per period), linearised at every workspace sample: largest spectral radius {:.6} at {q} (sample {} of {}), slowest mode {} at {:.2} rad/s{hint}",
             law.steps,
             res.spectral_radius,
             res.worst_index,
             res.samples,
             if stable { "decaying" } else { "growing" },
             decay.abs(),
-            if stable {
-                ""
-            } else {
-                "; the sampled, delayed loop does not hold the decoupling the model gives in continuous time (docs/design.md, \"Exact linearization in the coupled check\"): a shorter sample time helps"
-            }
         ),
     });
     Some(EstimatedLoopReport {
@@ -516,6 +515,62 @@ fn estimated_loop_row(
         slowest_decay: decay,
         estimator_steps: law.steps,
     })
+}
+
+/// What half the sample time (and half the delay: the computation in one
+/// period) does to the failed exact-linearization loop at its worst sample,
+/// computed with the estimator's gains redesigned for it and the same (8)
+/// (on panda and kinova the failure is the held command's: docs/design.md,
+/// "Exact linearization in the coupled check").
+fn halved_period_hint(
+    robot: &Robot,
+    facts: &WorkspaceFacts,
+    models: &[(usize, AxisModel)],
+    law: &el_loop::EstimatedLaw,
+    sampling: Sampling,
+    sample: usize,
+) -> String {
+    let half = Sampling {
+        ts: sampling.ts / 2.0,
+        delay: sampling.delay / 2.0,
+    };
+    let noise = robot.design.exact_linearization.estimator.into();
+    let gain: Option<Vec<_>> = models
+        .iter()
+        .map(|(j, m)| {
+            estimator::estimator_gain(m, &robot.joints[*j].drive.sensors, half.ts, noise)
+                .ok()
+                .map(|g| g.gain)
+        })
+        .collect();
+    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
+    let at = (
+        facts.mass_matrices.get(sample),
+        facts.gravity_stiffness.get(sample),
+        facts.velocity_damping.get(sample),
+    );
+    let radius = match (gain, at) {
+        (Some(gain), (Some(m), Some(kg), Some(dv))) => {
+            let halved = el_loop::EstimatedLaw {
+                gain,
+                ..law.clone()
+            };
+            let at = [m.as_slice(), kg.as_slice(), dv.as_slice()];
+            el_loop::loop_matrix(at, at, (&drives, &drives), &halved, half)
+                .and_then(|l| spectral::spectral_radius(&l))
+        }
+        _ => None,
+    };
+    match radius {
+        Some(r) => format!(
+            "; at that sample, Ts = {} s and delay {} s (estimator redesigned) give radius {r:.6} (slowest mode {} at {:.2} rad/s)",
+            rows::fmt_num(half.ts),
+            rows::fmt_num(half.delay),
+            if r < 1.0 { "decaying" } else { "growing" },
+            (r.ln() / half.ts).abs()
+        ),
+        None => String::new(),
+    }
 }
 
 /// The state estimator of exact linearization, per joint ([`estimator`]):

@@ -19,11 +19,24 @@ use jointgen_tests::workspace_dir;
 /// that its RK4 is the exact flow to far below the envelope's tolerance).
 const SUBSTEPS: usize = 20;
 
-/// The check's worst sample and predicted rate for `robots/NAME.toml`.
+/// The check's worst sample and predicted rate for `robots/NAME.toml`;
+/// where the loop is unstable its row names the computed change (half the
+/// sample time and delay) with its radius.
 fn predicted(name: &str) -> (Vec<f64>, f64) {
     let path = workspace_dir().join(format!("robots/{name}.toml"));
     let robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
     let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let row = analysis
+        .design
+        .checks
+        .iter()
+        .find(|c| {
+            c.condition == "coupled"
+                && c.variant == Some(jointgen::design::Variant::ExactLinearization)
+        })
+        .expect("the exact-linearization coupled row");
+    let half = format!("Ts = {} s", robot.design.sample_time / 2.0);
+    assert_eq!(row.detail.contains(&half), !row.holds, "{}", row.detail);
     let c = analysis
         .design
         .exact_linearization
