@@ -81,6 +81,14 @@ pub trait RobotModel<const N: usize> {
     /// q', p, p', m; signals as [`crate::Measurements`]; zero columns where
     /// a signal is not measured): see [`crate::StateEstimator`].
     const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N];
+    /// Gains k0..k4 of the tracking law (8) per joint.
+    const TRACKING_GAINS: [[f64; 5]; N];
+    /// How far past the instant u acts control (6) is evaluated (s): see
+    /// [`crate::sim::lookahead_control`].
+    const LOOKAHEAD: f64;
+    /// Per joint, the flow of (8)'s error dynamics `e^(5) = -k e` over
+    /// `LOOKAHEAD`, on (e, e', .., e^(4)).
+    const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N];
     /// Operation counts (CasADi's way) of control (6), of (6)+(8), and of a6 alone.
     const OPS: Ops;
     /// The generated per-axis controller.

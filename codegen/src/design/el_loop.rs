@@ -126,6 +126,57 @@ pub struct EstimatedLaw {
     pub gain: Vec<[[f64; 4]; 5]>,
     /// RK4 steps per period of the predictions.
     pub steps: usize,
+    /// How far past the instant u acts the flat state is carried along
+    /// the designed chain `z^(5) = -k z` before control (6) (s; 0: at the
+    /// instant).
+    pub lookahead: f64,
+}
+
+/// The flow of the designed chains `z_i^(5) = -k_i z_i` over `len`, on z
+/// stacked by order (5n x 5n; the identity for `len` = 0).
+pub fn chain_flow(k: &[[f64; 5]], len: f64) -> Mat {
+    let n = k.len();
+    let mut flow = Mat::identity(5 * n);
+    for (i, k) in k.iter().enumerate() {
+        let e = joint_chain_flow(k, len);
+        for (r, row) in e.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                flow[(r * n + i, j * n + i)] = *x;
+            }
+        }
+    }
+    flow
+}
+
+/// One joint's flow of `e^(5) = -k e` over `len` on (e, e', .., e^(4)):
+/// the exponential of the companion matrix, computed on `e_j / w^j` with
+/// w = k0^(1/5) (the poles' geometric mean radius), where its entries are
+/// of order w (the companion itself spans k0 ~ w^5 to 1); the identity for
+/// `len` <= 0.
+pub fn joint_chain_flow(k: &[f64; 5], len: f64) -> [[f64; 5]; 5] {
+    let mut out = [[0.0; 5]; 5];
+    for (i, row) in out.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    if len <= 0.0 || k[0] <= 0.0 {
+        return out;
+    }
+    let w = k[0].powf(0.2);
+    // s_j = e_j / w^j: s_j' = w s_(j+1), s_4' = -sum k_j w^(j-4) s_j
+    let mut c = Mat::zeros(5, 5);
+    for r in 0..4 {
+        c[(r, r + 1)] = w;
+    }
+    for (j, kj) in k.iter().enumerate() {
+        c[(4, j)] = -kj * w.powi(j as i32 - 4);
+    }
+    let (e, _) = super::coupled::zoh_phi_gamma(&c, &Mat::zeros(5, 1), len);
+    for (r, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = e[(r, j)] * w.powi(r as i32 - j as i32);
+        }
+    }
+    out
 }
 
 /// The sampled loop at one sample: `(design model, plant)` facts, the
@@ -158,7 +209,8 @@ pub fn loop_matrix(
             k_el[(i, order * n + i)] = *c;
         }
     }
-    let feedback = inv.fz.sub(&inv.fv.mul(&k_el)).mul(&z_of_x);
+    let chain = chain_flow(&law.k, law.lookahead);
+    let feedback = inv.fz.sub(&inv.fv.mul(&k_el)).mul(&chain).mul(&z_of_x);
     // the correction x^ = x^- + G (x - x^-), per joint from its signals
     let mut g = Mat::zeros(nx, nx);
     for (i, (gain, d)) in law.gain.iter().zip(drives).enumerate() {
@@ -358,5 +410,66 @@ mod tests {
         // one step is not exact: RK4 is what the runtime runs, not the ZOH
         let (r1, _) = rk4_linear(&a, &b, 1e-3, 1);
         assert!(r1.sub(&phi).max_abs() / phi.max_abs() > 1e-6);
+    }
+
+    /// The chain's flow is the solution of `e^(5) = -k e`: against 2000
+    /// RK4 steps of the chain itself (error ~ (|s| h)^5 / 120 per step,
+    /// ~1e-17 here) for five-fold poles at 30 and 400 rad/s and a
+    /// Butterworth set at 1000 rad/s, over 0.5 ms, to 1e-11 of the largest
+    /// entry of each column (the entries span w^-4 .. w^4).
+    #[test]
+    fn the_chain_flow_solves_the_error_dynamics() {
+        let len = 5e-4;
+        let fivefold = |w: f64| {
+            [
+                w.powi(5),
+                5.0 * w.powi(4),
+                10.0 * w.powi(3),
+                10.0 * w * w,
+                5.0 * w,
+            ]
+        };
+        let butterworth = {
+            let p = super::super::poles::PoleSet::butterworth(5, 1000.0).expect("poles");
+            let c = p.char_poly();
+            [c[0], c[1], c[2], c[3], c[4]]
+        };
+        for k in [fivefold(30.0), fivefold(400.0), butterworth] {
+            let flow = joint_chain_flow(&k, len);
+            for col in 0..5 {
+                let mut e = [0.0; 5];
+                e[col] = 1.0;
+                let f = |e: &[f64; 5]| {
+                    let top = -(0..5).map(|j| k[j] * e[j]).sum::<f64>();
+                    [e[1], e[2], e[3], e[4], top]
+                };
+                let steps = 2000;
+                let h = len / steps as f64;
+                for _ in 0..steps {
+                    let add = |a: &[f64; 5], b: &[f64; 5], s: f64| {
+                        core::array::from_fn::<f64, 5, _>(|i| a[i] + s * b[i])
+                    };
+                    let k1 = f(&e);
+                    let k2 = f(&add(&e, &k1, h / 2.0));
+                    let k3 = f(&add(&e, &k2, h / 2.0));
+                    let k4 = f(&add(&e, &k3, h));
+                    e = core::array::from_fn(|i| {
+                        e[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                    });
+                }
+                let scale = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for (r, er) in e.iter().enumerate() {
+                    let err = (flow[r][col] - er).abs() / scale;
+                    assert!(err < 1e-11, "k {k:?} entry ({r}, {col}): {err:e}");
+                }
+            }
+        }
+        // no lookahead: the identity
+        let id = joint_chain_flow(&butterworth, 0.0);
+        let off = (0..5)
+            .flat_map(|r| (0..5).map(move |c| (r, c)))
+            .map(|(r, c)| (id[r][c] - if r == c { 1.0 } else { 0.0 }).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-15, "{off}");
     }
 }

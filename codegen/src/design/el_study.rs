@@ -86,6 +86,7 @@ fn exact_linearization_on_the_estimator_radii() {
                 k,
                 gain: gain.clone(),
                 steps: super::el_loop::ESTIMATOR_STEPS,
+                lookahead: 0.0,
             };
             let r = worst(&st, |s| {
                 let at = [
@@ -109,7 +110,7 @@ fn exact_linearization_on_the_estimator_radii() {
 #[test]
 #[ignore]
 fn exact_linearization_on_changed_plants() {
-    for timing in [None, Some((5e-4, 5e-4))] {
+    for (timing, frac) in [(None, 0.0), (Some((5e-4, 5e-4)), 0.0), (None, 0.5)] {
         let st = setup("panda", None, timing);
         let drives: Vec<_> = st
             .models
@@ -137,6 +138,7 @@ fn exact_linearization_on_changed_plants() {
                 })
                 .collect(),
             steps: 1,
+            lookahead: frac * st.sampling.ts,
         };
         for text in [
             "J=0.9",
@@ -185,8 +187,76 @@ fn exact_linearization_on_changed_plants() {
                         .expect("loop"),
                     )
                 });
-                eprintln!("panda Ts {} {}: {r}", st.sampling.ts, v.label);
+                eprintln!(
+                    "panda Ts {} lookahead {frac} Ts {}: {r}",
+                    st.sampling.ts, v.label
+                );
             }
+        }
+    }
+}
+
+/// Control (6) at the flat state carried along the designed chain past the
+/// instant u acts (`EstimatedLaw::lookahead`, `[design.exact_linearization]
+/// lookahead`), the sampled-data correction of the held command: worst
+/// radius against the lookahead in periods, every robot as described
+/// otherwise (planar2's own lookahead replaced).
+#[test]
+#[ignore]
+fn exact_linearization_with_lookahead() {
+    let all: &[f64] = &[0.0, 0.25, 0.4, 0.5, 0.6, 0.75, 1.0];
+    let fracs: [(&str, &[f64]); 5] = [
+        ("spong1", all),
+        ("planar2", all),
+        ("planar3", all),
+        ("panda", all),
+        ("kinova", &[0.0, 0.1, 0.25, 0.4, 0.5, 0.6, 0.75, 1.0]),
+    ];
+    for (name, fr) in fracs {
+        let st = setup(name, None, None);
+        let drives: Vec<_> = st
+            .models
+            .iter()
+            .map(super::coupled::JointDrive::from)
+            .collect();
+        let noise = st.robot.design.exact_linearization.estimator.into();
+        let gain: Vec<_> = st
+            .models
+            .iter()
+            .zip(&st.robot.joints)
+            .map(|(m, j)| {
+                super::estimator::estimator_gain(m, &j.drive.sensors, st.sampling.ts, noise)
+                    .expect("estimator gain")
+                    .gain
+            })
+            .collect();
+        let k: Vec<[f64; 5]> = st
+            .el_poles
+            .iter()
+            .map(|p| {
+                let c = p.as_ref().expect("poles").char_poly();
+                [c[0], c[1], c[2], c[3], c[4]]
+            })
+            .collect();
+        for &frac in fr {
+            let law = super::el_loop::EstimatedLaw {
+                k: k.clone(),
+                gain: gain.clone(),
+                steps: super::el_loop::ESTIMATOR_STEPS,
+                lookahead: frac * st.sampling.ts,
+            };
+            let r = worst(&st, |s| {
+                let at = [
+                    st.facts.mass_matrices[s].as_slice(),
+                    st.facts.gravity_stiffness[s].as_slice(),
+                    st.facts.velocity_damping[s].as_slice(),
+                ];
+                radius(
+                    &super::el_loop::loop_matrix(at, at, (&drives, &drives), &law, st.sampling)
+                        .expect("loop"),
+                )
+            });
+            eprintln!("{name} lookahead {frac} Ts: {r}");
         }
     }
 }

@@ -42,6 +42,8 @@ pub(crate) mod coupled;
 #[cfg(test)]
 mod coupling_study;
 pub(crate) mod dense;
+#[cfg(test)]
+mod el_disturbance_study;
 pub(crate) mod el_loop;
 #[cfg(test)]
 mod el_study;
@@ -193,16 +195,23 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
 
     // Exact linearization gains.
     let el: Vec<PoleSet> = el_poles.into_iter().flatten().collect();
+    let k: Vec<[f64; 5]> = el
+        .iter()
+        .map(|p| {
+            let c = p.char_poly();
+            [c[0], c[1], c[2], c[3], c[4]]
+        })
+        .collect();
+    let lookahead = robot.design.exact_linearization.lookahead * ts;
     let mut exact_linearization = ExactLinearizationReport {
-        k: el
+        lookahead_flow: k
             .iter()
-            .map(|p| {
-                let c = p.char_poly();
-                [c[0], c[1], c[2], c[3], c[4]]
-            })
+            .map(|k| el_loop::joint_chain_flow(k, lookahead))
             .collect(),
+        k,
         poles: el.iter().map(PoleSet::to_list).collect(),
         estimator: estimator_reports(robot, &models, &mut checks),
+        lookahead,
         coupled: None,
     };
     if advice == Advice::Computed && el.len() == robot.dof() && models.len() == robot.dof() {
@@ -478,6 +487,7 @@ fn estimated_loop_row(
         k: el.k.clone(),
         gain,
         steps: el_loop::ESTIMATOR_STEPS,
+        lookahead: el.lookahead,
     };
     let res = el_loop::coupled_check(facts, &drives, &law, sampling)?;
     let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
@@ -553,6 +563,7 @@ fn halved_period_hint(
         (Some(gain), (Some(m), Some(kg), Some(dv))) => {
             let halved = el_loop::EstimatedLaw {
                 gain,
+                lookahead: law.lookahead / 2.0,
                 ..law.clone()
             };
             let at = [m.as_slice(), kg.as_slice(), dv.as_slice()];

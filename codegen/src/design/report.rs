@@ -159,6 +159,15 @@ pub struct ExactLinearizationReport {
     pub poles: Vec<Vec<[f64; 2]>>,
     /// The state estimator per joint (docs/design.md, "State estimator").
     pub estimator: Vec<EstimatorReport>,
+    /// `[design.exact_linearization] lookahead` in seconds: control (6) is
+    /// evaluated at the flat state this long past the instant u acts
+    /// (docs/design.md, "Lookahead").
+    pub lookahead: f64,
+    /// Per joint, the flow of the designed error dynamics `e^(5) = -k e`
+    /// over `lookahead` (5 x 5): the module's `LOOKAHEAD_FLOW`. Not in
+    /// the JSON.
+    #[serde(skip)]
+    pub lookahead_flow: Vec<[[f64; 5]; 5]>,
     /// The coupled check of (6)+(8) on the estimator's estimate (`check`
     /// and `design` compute it; absent from `generate`'s design and where
     /// an axis has no exact-linearization gains).

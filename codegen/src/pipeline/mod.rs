@@ -238,6 +238,8 @@ fn prepare(robot: &Robot) -> Result<(Prepared, Design)> {
         plant,
         axes,
         elin_gains: design.exact_linearization.k.clone(),
+        lookahead: design.exact_linearization.lookahead,
+        lookahead_flow: design.exact_linearization.lookahead_flow.clone(),
         elin_poles: design.exact_linearization.poles.clone(),
         estimator_gains: design
             .exact_linearization

@@ -300,6 +300,11 @@ pub struct ExactLinearizationSettings {
     pub coulomb_at: Option<Origin>,
     /// `estimator`: the process noise of the state estimator.
     pub estimator: EstimatorSettings,
+    /// `lookahead`: how far past the instant the command acts control (6)
+    /// is evaluated, as a fraction of the sample time (0 ..= 1; default
+    /// 0): the flat state carried along the designed error dynamics
+    /// (docs/design.md, "Lookahead").
+    pub lookahead: f64,
 }
 
 /// `[design.exact_linearization] estimator = { .. }`: the intensities of

@@ -28,7 +28,7 @@ const OBSERVER_POLES: usize = 6;
 const CONJUGATE_TOLERANCE: f64 = 1e-9;
 
 const DESIGN_KEYS: &[&str] = &["sample_time", "delay", "exact_linearization", "independent"];
-const EXACT_KEYS: &[&str] = &["poles", "coulomb", "estimator", "joint"];
+const EXACT_KEYS: &[&str] = &["poles", "coulomb", "estimator", "lookahead", "joint"];
 const ESTIMATOR_KEYS: &[&str] = &["link_torque_noise", "motor_torque_noise"];
 const EXACT_JOINT_KEYS: &[&str] = &["poles"];
 const INDEPENDENT_KEYS: &[&str] = &[
@@ -65,6 +65,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
             coulomb: CoulombMode::Refuse,
             coulomb_at: None,
             estimator: Default::default(),
+            lookahead: 0.0,
         },
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
@@ -203,6 +204,16 @@ fn read_exact(
                 }
             }
         }
+    }
+    if let Some(x) = t.get("lookahead").and_then(|x| {
+        r.number_where(
+            x,
+            &join(prefix, "lookahead"),
+            "between 0 and 1 (a fraction of sample_time)",
+            |x| (0.0..=1.0).contains(&x),
+        )
+    }) {
+        out.lookahead = x;
     }
     for (i, field, jt) in joint_tables(r, t, prefix, joints, not_actuated) {
         r.check_keys(jt, EXACT_JOINT_KEYS, &field);

@@ -139,6 +139,7 @@ struct Report {
     independent_step_ns: f64,
     feedforward_ns: f64,
     reference_step_ns: f64,
+    lookahead_ns: f64,
     ops_control: usize,
     ops_control_full: usize,
     ops_a6: usize,
@@ -172,6 +173,18 @@ impl RobotVisitor for Bench {
         let (control_full_ns, a) = time_calls(self.target, |k| {
             let (x, _) = at(k);
             R::tracking_control(black_box(x), black_box(&refs[k % POOL])).map_or(0.0, |u| sum(&u))
+        });
+        acc += a;
+        // control (6)+(8) with the module's lookahead (`sim::lookahead_control`:
+        // terms and feedforward; where LOOKAHEAD is 0 it is tracking_control)
+        let (lookahead_ns, a) = time_calls(self.target, |k| {
+            let (x, _) = at(k);
+            jointgen_runtime::sim::lookahead_control::<N, R>(
+                black_box(x),
+                black_box(&refs[k % POOL]),
+                black_box(&refs[(k + 1) % POOL]),
+            )
+            .map_or(0.0, |u| sum(&u))
         });
         acc += a;
         let (a6_ns, a) = time_calls(self.target, |k| {
@@ -250,6 +263,7 @@ impl RobotVisitor for Bench {
             control_p99_ns,
             clock_overhead_ns: clock,
             control_full_ns,
+            lookahead_ns,
             a6_ns,
             dynamics_ns,
             plant_ns,
@@ -323,10 +337,11 @@ fn main() {
             std::process::exit(2);
         };
         eprintln!(
-            "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, feedforward {:.1} ns, reference step {:.1} ns, {} ops",
+            "{name}: control {:.1} ns (p99 {:.1}), control+tracking {:.1} ns, with lookahead {:.1} ns, a6+Bd {:.1} ns, M+h {:.1} ns, independent step {:.1} ns, feedforward {:.1} ns, reference step {:.1} ns, {} ops",
             r.control_ns,
             r.control_p99_ns,
             r.control_full_ns,
+            r.lookahead_ns,
             r.a6_ns,
             r.dynamics_ns,
             r.independent_step_ns,
@@ -341,6 +356,7 @@ fn main() {
                 "control_p99_ns": r.control_p99_ns,
                 "clock_overhead_ns": r.clock_overhead_ns,
                 "control_full_ns": r.control_full_ns,
+                "lookahead_ns": r.lookahead_ns,
                 "a6_ns": r.a6_ns,
                 "dynamics_ns": r.dynamics_ns,
                 "plant_ns": r.plant_ns,

@@ -125,6 +125,65 @@ pub const TRACKING_GAINS: [[f64; 5]; N] = [
     ],
 ];
 
+/// How far past the instant u acts control (6) is evaluated (s:
+/// `[design.exact_linearization] lookahead` times Ts; see
+/// `jointgen_runtime::sim::lookahead_control`).
+pub const LOOKAHEAD: f64 = 0.0;
+
+/// Per joint, the flow of the tracking error dynamics `e^(5) = -k e` of
+/// (8) over `LOOKAHEAD`, on (e, e', .., e^(4)).
+pub const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N] = [
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+];
+
 /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
 /// p', m; signals link position, motor position, joint torque K (p - q),
 /// motor torque m (zero columns: not measured). See
@@ -45973,6 +46032,9 @@ impl RobotModel<N> for Panda {
     const VOLTAGE_LIMIT: [f64; N] = VOLTAGE_LIMIT;
     const MEASURED_MOTOR: [bool; N] = MEASURED_MOTOR;
     const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = ESTIMATOR_GAIN;
+    const TRACKING_GAINS: [[f64; 5]; N] = TRACKING_GAINS;
+    const LOOKAHEAD: f64 = LOOKAHEAD;
+    const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N] = LOOKAHEAD_FLOW;
     const OPS: Ops = Ops {
         control: 7531,
         control_full: 7636,

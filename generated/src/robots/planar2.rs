@@ -65,6 +65,90 @@ pub const TRACKING_GAINS: [[f64; 5]; N] = [
     [777600000.0, 64800000.0, 2160000.0, 36000.0, 300.0],
 ];
 
+/// How far past the instant u acts control (6) is evaluated (s:
+/// `[design.exact_linearization] lookahead` times Ts; see
+/// `jointgen_runtime::sim::lookahead_control`).
+pub const LOOKAHEAD: f64 = 0.0005;
+
+/// Per joint, the flow of the tracking error dynamics `e^(5) = -k e` of
+/// (8) over `LOOKAHEAD`, on (e, e', .., e^(4)).
+pub const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N] = [
+    [
+        [
+            0.9999999998024978,
+            0.0004999999835249807,
+            1.2499945000563254e-7,
+            2.082414374072841e-11,
+            2.527201910282576e-15,
+        ],
+        [
+            -1.965152205435729e-6,
+            0.9999998360398145,
+            0.0004999945247688546,
+            1.249084707368624e-7,
+            2.0065983167643644e-11,
+        ],
+        [
+            -0.015603308511159684,
+            -0.001302240861468743,
+            0.9999564935161723,
+            0.0004992721493748194,
+            1.1888867578656927e-7,
+        ],
+        [
+            -92.44783429163623,
+            -7.719589499480848,
+            -0.2581017805604583,
+            0.9956765011878556,
+            0.00046360554663884835,
+        ],
+        [
+            -360499.6730663685,
+            -30134.087256489023,
+            -1009.1075702393938,
+            -16.947901459559006,
+            0.856594837196201,
+        ],
+    ],
+    [
+        [
+            0.9999999998024978,
+            0.0004999999835249807,
+            1.2499945000563254e-7,
+            2.082414374072841e-11,
+            2.527201910282576e-15,
+        ],
+        [
+            -1.965152205435729e-6,
+            0.9999998360398145,
+            0.0004999945247688546,
+            1.249084707368624e-7,
+            2.0065983167643644e-11,
+        ],
+        [
+            -0.015603308511159684,
+            -0.001302240861468743,
+            0.9999564935161723,
+            0.0004992721493748194,
+            1.1888867578656927e-7,
+        ],
+        [
+            -92.44783429163623,
+            -7.719589499480848,
+            -0.2581017805604583,
+            0.9956765011878556,
+            0.00046360554663884835,
+        ],
+        [
+            -360499.6730663685,
+            -30134.087256489023,
+            -1009.1075702393938,
+            -16.947901459559006,
+            0.856594837196201,
+        ],
+    ],
+];
+
 /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
 /// p', m; signals link position, motor position, joint torque K (p - q),
 /// motor torque m (zero columns: not measured). See
@@ -3231,6 +3315,9 @@ impl RobotModel<N> for Planar2 {
     const VOLTAGE_LIMIT: [f64; N] = VOLTAGE_LIMIT;
     const MEASURED_MOTOR: [bool; N] = MEASURED_MOTOR;
     const ESTIMATOR_GAIN: [[[f64; 4]; 5]; N] = ESTIMATOR_GAIN;
+    const TRACKING_GAINS: [[f64; 5]; N] = TRACKING_GAINS;
+    const LOOKAHEAD: f64 = LOOKAHEAD;
+    const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N] = LOOKAHEAD_FLOW;
     const OPS: Ops = Ops {
         control: 405,
         control_full: 435,

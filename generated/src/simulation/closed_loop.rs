@@ -420,9 +420,15 @@ fn plant_period<const N: usize, R: RobotModel<N>>(
     Ok(())
 }
 
-/// A tracking law (6)+(8), f64 or an f32 module's behind the f64 interface.
-type Tracking<const N: usize> =
-    dyn Fn(&State<N>, &jointgen_runtime::Reference<N>) -> Result<SVector<f64, N>, Error>;
+/// A tracking law (6)+(8) for the state at the instant u acts, the
+/// reference then and `LOOKAHEAD` later: f64 (`sim::lookahead_control`) or
+/// an f32 module's behind the f64 interface (control (6) at the instant:
+/// the f32 module has no lookahead).
+type Tracking<const N: usize> = dyn Fn(
+    &State<N>,
+    &jointgen_runtime::Reference<N>,
+    &jointgen_runtime::Reference<N>,
+) -> Result<SVector<f64, N>, Error>;
 
 /// One closed-loop run of `kind` from `x0`; `None` when `R` does not
 /// generate that variant. With `single`, the controllers of the robot's
@@ -436,7 +442,11 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
     keep_trace: bool,
     single: Option<&SingleParts<N>>,
 ) -> Option<ControllerRun> {
-    let f64_tracking = |x: &State<N>, r: &jointgen_runtime::Reference<N>| R::tracking_control(x, r);
+    let f64_tracking = |x: &State<N>,
+                        at: &jointgen_runtime::Reference<N>,
+                        ahead: &jointgen_runtime::Reference<N>| {
+        jointgen_runtime::sim::lookahead_control::<N, R>(x, at, ahead)
+    };
     let tracking: &Tracking<N> = match single {
         None => &f64_tracking,
         Some(s) => match kind {
@@ -503,19 +513,21 @@ pub fn run_controller<const N: usize, R: RobotModel<N>>(
         let jet = reference(&fitted.moves, tk);
         let lost = fitted.drop_every.is_some_and(|d| k > 0 && (k + 1) % d == 0);
         let jet_at_delay = (R::DELAY > 0.0).then(|| reference(&fitted.moves, tk + R::DELAY));
+        // control (6) is evaluated R::LOOKAHEAD past the instant u acts
+        let jet_ahead = reference(&fitted.moves, tk + R::DELAY + R::LOOKAHEAD);
         let u = match &mut law {
             Law::Exact if lost => Ok(u_prev),
             // the command acts from t_k + DELAY: control the state predicted
             // to then (u(k-1) acting meanwhile) against the reference then
             Law::Exact => predict::<N, R>(&x, &u_prev, R::DELAY, predict_steps)
-                .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
+                .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet), &jet_ahead))
                 .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i]))),
             Law::Estimated(e) if lost => e.predict_only().map(|_| u_prev),
             Law::Estimated(e) => {
                 let y = measure_all::<N>(fitted, &x, &mut noise);
                 e.step(&y)
                     .and_then(|xe| predict::<N, R>(&xe, &u_prev, R::DELAY, predict_steps))
-                    .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet)))
+                    .and_then(|xp| tracking(&xp, jet_at_delay.as_ref().unwrap_or(&jet), &jet_ahead))
                     .map(|u| SVector::<f64, N>::from_fn(|i, _| saturate(u[i], R::VOLTAGE_LIMIT[i])))
             }
             Law::Sampled(c, _) if lost => c.lost_cycle().map(|()| u_prev),

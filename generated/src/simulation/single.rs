@@ -62,9 +62,11 @@ fn narrow_reference<const N: usize>(reference: &Reference<N>) -> single::Referen
 /// A controller behind the f64 interface.
 pub type BoxedController<const N: usize> = Box<dyn IndependentController<N>>;
 
-/// A tracking law (6)+(8) behind the f64 interface.
+/// A tracking law (6)+(8) behind the f64 interface: state, reference at
+/// its instant, reference `LOOKAHEAD` later (unused: the f32 module
+/// evaluates control (6) at the instant).
 pub type TrackingFn<const N: usize> =
-    Box<dyn Fn(&State<N>, &Reference<N>) -> Result<SVector<f64, N>, Error>>;
+    Box<dyn Fn(&State<N>, &Reference<N>, &Reference<N>) -> Result<SVector<f64, N>, Error>>;
 
 /// A robot's f32 parts for a simulation of N joints.
 pub struct SingleParts<const N: usize> {
@@ -92,19 +94,21 @@ impl single::Visitor for Parts {
             Some(Box::new(Widened(new(v))))
         };
         let tracking = tracking.map(|f| {
-            Box::new(move |x: &State<M>, r: &Reference<M>| {
-                let xs = single::State::<M> {
-                    q: narrow(&x.q),
-                    qd: narrow(&x.qd),
-                    p: narrow(&x.p),
-                    pd: narrow(&x.pd),
-                    m: narrow(&x.m),
-                };
-                let rs = single::Reference::<M> {
-                    r: r.r.map(|d| narrow(&d)),
-                };
-                f(&xs, &rs).map(|u| widen(&u))
-            }) as TrackingFn<M>
+            Box::new(
+                move |x: &State<M>, r: &Reference<M>, _ahead: &Reference<M>| {
+                    let xs = single::State::<M> {
+                        q: narrow(&x.q),
+                        qd: narrow(&x.qd),
+                        p: narrow(&x.p),
+                        pd: narrow(&x.pd),
+                        m: narrow(&x.m),
+                    };
+                    let rs = single::Reference::<M> {
+                        r: r.r.map(|d| narrow(&d)),
+                    };
+                    f(&xs, &rs).map(|u| widen(&u))
+                },
+            ) as TrackingFn<M>
         });
         Box::new(SingleParts::<M> {
             controller: Box::new(controller),

@@ -88,6 +88,30 @@ pub const TRACKING_GAINS: [[f32; 5]; N] = [
     [777600000.0, 64800000.0, 2160000.0, 36000.0, 300.0],
 ];
 
+/// How far past the instant u acts control (6) is evaluated (s:
+/// `[design.exact_linearization] lookahead` times Ts; see
+/// `jointgen_runtime::sim::lookahead_control`).
+pub const LOOKAHEAD: f32 = 0.0005;
+
+/// Per joint, the flow of the tracking error dynamics `e^(5) = -k e` of
+/// (8) over `LOOKAHEAD`, on (e, e', .., e^(4)).
+pub const LOOKAHEAD_FLOW: [[[f32; 5]; 5]; N] = [
+    [
+        [1.0, 0.00049999997, 1.2499945e-7, 2.0824144e-11, 2.527202e-15],
+        [-1.9651523e-6, 0.9999998, 0.00049999455, 1.2490847e-7, 2.0065984e-11],
+        [-0.015603309, -0.0013022409, 0.9999565, 0.00049927214, 1.1888868e-7],
+        [-92.44784, -7.7195897, -0.2581018, 0.9956765, 0.00046360554],
+        [-360499.7, -30134.088, -1009.10754, -16.9479, 0.85659486],
+    ],
+    [
+        [1.0, 0.00049999997, 1.2499945e-7, 2.0824144e-11, 2.527202e-15],
+        [-1.9651523e-6, 0.9999998, 0.00049999455, 1.2490847e-7, 2.0065984e-11],
+        [-0.015603309, -0.0013022409, 0.9999565, 0.00049927214, 1.1888868e-7],
+        [-92.44784, -7.7195897, -0.2581018, 0.9956765, 0.00046360554],
+        [-360499.7, -30134.088, -1009.10754, -16.9479, 0.85659486],
+    ],
+];
+
 /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
 /// p', m; signals link position, motor position, joint torque K (p - q),
 /// motor torque m (zero columns: not measured). See

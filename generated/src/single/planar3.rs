@@ -90,6 +90,37 @@ pub const TRACKING_GAINS: [[f32; 5]; N] = [
     [9280846000.0, 304851040.0, 5006772.0, 50820.66, 318.81235],
 ];
 
+/// How far past the instant u acts control (6) is evaluated (s:
+/// `[design.exact_linearization] lookahead` times Ts; see
+/// `jointgen_runtime::sim::lookahead_control`).
+pub const LOOKAHEAD: f32 = 0.0;
+
+/// Per joint, the flow of the tracking error dynamics `e^(5) = -k e` of
+/// (8) over `LOOKAHEAD`, on (e, e', .., e^(4)).
+pub const LOOKAHEAD_FLOW: [[[f32; 5]; 5]; N] = [
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+    [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ],
+];
+
 /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
 /// p', m; signals link position, motor position, joint torque K (p - q),
 /// motor torque m (zero columns: not measured). See

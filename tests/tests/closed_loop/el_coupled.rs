@@ -2,16 +2,17 @@
 //! (`exact_linearization.coupled`, docs/design.md "Exact linearization in
 //! the coupled check") against the generated loop itself: the plant held
 //! at rest at the check's worst sample, started a little off, closed with
-//! the generated `tracking_control` on the runtime's `StateEstimator` and
+//! the generated control (6)+(8) (`sim::lookahead_control`: at the instant
+//! u acts, or `LOOKAHEAD` past it) on the runtime's `StateEstimator` and
 //! `sim::predict` across the delay, integrated with fine RK4 sub-steps.
 //! The deviation's late envelope must grow or decay at the rate the check
 //! predicts, -ln(rho) / Ts: the linear check and the nonlinear loop are
 //! computed independently (the check never runs the generated code).
 
-use jointgen_generated::robots::{kinova, spong1};
+use jointgen_generated::robots::{kinova, planar2, spong1};
 use jointgen_generated::simulation::closed_loop::static_equilibrium;
 use jointgen_runtime::nalgebra::SVector;
-use jointgen_runtime::sim::{predict, rk4_step};
+use jointgen_runtime::sim::{lookahead_control, predict, rk4_step};
 use jointgen_runtime::{Measurements, Reference, RobotModel, StateEstimator};
 use jointgen_tests::workspace_dir;
 
@@ -77,7 +78,7 @@ fn envelope<const N: usize, R: RobotModel<N>>(
         let xe = est.step(&y).expect("estimator");
         let x_act = predict::<N, R>(&xe, &u, delay, 1).expect("prediction");
         let u_prev = u;
-        u = R::tracking_control(&x_act, &reference).expect("control (6)");
+        u = lookahead_control::<N, R>(&x_act, &reference, &reference).expect("control (6)");
         est.set_applied(&u).expect("finite");
         // the plant over [t_k, t_k+1): u_prev until the delay, then u
         for s in 0..SUBSTEPS {
@@ -108,14 +109,12 @@ fn rate(env: &[f64], window_s: f64, from: usize) -> f64 {
 
 /// spong1: the check says decaying at 15.3 rad/s (a pair at 45 rad/s; the
 /// next mode decays at 39.8 rad/s, so after 0.3 s the pair is what is
-/// left); kinova (the shipped 4 kHz, one period of delay): growing at
-/// 14.3 rad/s (a pair at 101 rad/s). Measured: 15.23 / 14.17 rad/s (check
-/// 15.31 / 14.28).
+/// left); kinova (the shipped 4 kHz, one period of delay, half a period of
+/// lookahead): decaying at 37.76 rad/s. Measured: 15.23 / 38.29 rad/s
+/// (check 15.31 / 37.76).
 /// Tolerance 5 % of the rate: a window's peak samples the pair's
 /// oscillation at a phase that moves from window to window (one period
-/// per window). planar2's slowest mode (29.8 rad/s) is not used: modes at
-/// 33.8 and 34.5 rad/s are so close that 0.6 s of decay (to 1e-13 of the
-/// kick, near the rounding floor) does not separate them (35.1 rad/s).
+/// per window). planar2: below.
 #[test]
 fn the_loop_of_the_generated_code_decays_or_grows_as_the_check_says() {
     let (q, want) = predicted("spong1");
@@ -128,12 +127,68 @@ fn the_loop_of_the_generated_code_decays_or_grows_as_the_check_says() {
     );
 
     let (q, want) = predicted("kinova");
-    assert!(want < 0.0, "kinova's loop is unstable at 4 kHz: {want}");
-    // 0.5 s at 4 kHz in windows of 62.5 ms (one 101 rad/s period)
-    let env = envelope::<6, kinova::Kinova>(&q, 2000, 250);
-    let got = rate(&env, 0.0625, 3);
+    // 0.35 s at 4 kHz in windows of 25 ms
+    let env = envelope::<6, kinova::Kinova>(&q, 1400, 100);
+    let got = rate(&env, 0.025, 4);
     assert!(
         (got - want).abs() <= 0.05 * want.abs(),
         "kinova: simulated {got:.3} rad/s, check {want:.3}"
+    );
+}
+
+/// planar2 ships `lookahead = 0.5`: control (6) half a period past the
+/// instant u acts. The check says its slowest mode decays at 45.65 rad/s
+/// (29.82 without the lookahead, where this loop's envelope fell at 35.1
+/// rad/s). planar2's slow modes lie close together (see above), so the
+/// envelope over 0.24 .. 0.5 s (windows of 20 ms) mixes the slowest with
+/// faster ones and cannot give the slowest alone: measured 48.17 rad/s
+/// (49.0 .. 51.3 with windows of 20 .. 100 ms over 0.6 s). What it can
+/// show: the generated loop decays no slower than the check says (5 %,
+/// the envelope's phase error) and not at the lookahead-free rate, and not
+/// much faster (15 %: no faster mode than the check's 45.65 may dominate
+/// past 0.24 s unless the check missed the lookahead).
+#[test]
+fn planar2s_lookahead_loop_decays_as_the_check_says() {
+    const { assert!(planar2::LOOKAHEAD > 0.0, "planar2 ships a lookahead") };
+    let (q, want) = predicted("planar2");
+    assert!(want > 40.0, "{want}");
+    let env = envelope::<2, planar2::Planar2>(&q, 500, 20);
+    let got = rate(&env, 0.02, 12);
+    assert!(
+        got >= 0.95 * want && got <= 1.15 * want,
+        "planar2: simulated {got:.3} rad/s, check {want:.3}"
+    );
+}
+
+/// Without its lookahead kinova's loop is unstable (growing at 14.28
+/// rad/s): the failed row names the computed change, the loop at the worst
+/// sample with half the sample time and delay, and its radius there.
+#[test]
+fn a_failed_row_names_the_halved_period_and_its_radius() {
+    let path = workspace_dir().join("robots/kinova.toml");
+    let mut robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
+    robot.design.exact_linearization.lookahead = 0.0;
+    let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let row = analysis
+        .design
+        .checks
+        .iter()
+        .find(|c| {
+            c.condition == "coupled"
+                && c.variant == Some(jointgen::design::Variant::ExactLinearization)
+        })
+        .expect("the exact-linearization coupled row");
+    assert!(!row.holds, "{}", row.detail);
+    assert!(row.detail.contains("Ts = 0.000125 s"), "{}", row.detail);
+    assert!(row.detail.contains("1.000644"), "{}", row.detail);
+    let c = analysis
+        .design
+        .exact_linearization
+        .coupled
+        .expect("computed");
+    assert!(
+        (c.slowest_decay + 14.28).abs() < 0.01,
+        "{}",
+        c.slowest_decay
     );
 }

@@ -77,8 +77,10 @@ fn keys_and_shapes_follow_the_contract() {
     assert!(j["coupled"]["u_noise_rms"].is_null());
     assert_eq!(
         keys(&j["exact_linearization"]),
-        set(&["k", "poles", "estimator", "coupled"])
+        set(&["k", "poles", "estimator", "lookahead", "coupled"])
     );
+    // lookahead in seconds (this description sets none)
+    assert_eq!(j["exact_linearization"]["lookahead"].as_f64(), Some(0.0));
     // exact linearization on the estimator, closed at every sample
     let el = &j["exact_linearization"]["coupled"];
     assert_eq!(

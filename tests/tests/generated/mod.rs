@@ -4,5 +4,6 @@
 mod allocation;
 mod feedforward;
 mod fresh;
+mod lookahead;
 mod reference;
 mod single;

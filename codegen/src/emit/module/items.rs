@@ -247,6 +247,18 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
         .collect::<Result<Vec<_>>>()?;
     let tol = float_literal(crate::dynamics::workspace::PIVOT_TOLERANCE)?;
     let delay = float_literal(robot.design.delay)?;
+    let lookahead = float_literal(prep.lookahead)?;
+    let flow = prep
+        .lookahead_flow
+        .iter()
+        .map(|rows| {
+            let rows = rows
+                .iter()
+                .map(|r| lit_array(r))
+                .collect::<Result<Vec<_>>>()?;
+            Ok(quote!([#(#rows),*]))
+        })
+        .collect::<Result<Vec<_>>>()?;
     Ok(quote! {
         /// Degrees of freedom.
         pub const N: usize = #n_lit;
@@ -267,6 +279,13 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
         pub const MEASURED_MOTOR: [bool; N] = [#(#motor),*];
         /// Gains k0..k4 of the tracking law (8) per joint.
         pub const TRACKING_GAINS: [[f64; 5]; N] = [#(#gains),*];
+        /// How far past the instant u acts control (6) is evaluated (s:
+        /// `[design.exact_linearization] lookahead` times Ts; see
+        /// `jointgen_runtime::sim::lookahead_control`).
+        pub const LOOKAHEAD: f64 = #lookahead;
+        /// Per joint, the flow of the tracking error dynamics `e^(5) = -k e` of
+        /// (8) over `LOOKAHEAD`, on (e, e', .., e^(4)).
+        pub const LOOKAHEAD_FLOW: [[[f64; 5]; 5]; N] = [#(#flow),*];
         /// The state estimator's gain per joint, `[state][signal]`: states q, q', p,
         /// p', m; signals link position, motor position, joint torque K (p - q),
         /// motor torque m (zero columns: not measured). See

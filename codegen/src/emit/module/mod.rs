@@ -103,6 +103,10 @@ pub struct Prepared {
     pub axes: Vec<AxisConstants>,
     /// k0..k4 of (8) per joint.
     pub elin_gains: Vec<[f64; 5]>,
+    /// Exact linearization's lookahead (s).
+    pub lookahead: f64,
+    /// Per joint, the error dynamics' flow over `lookahead`.
+    pub lookahead_flow: Vec<[[f64; 5]; 5]>,
     /// The poles they come from, per joint, [re, im].
     pub elin_poles: Vec<Vec<[f64; 2]>>,
     /// The state estimator's gain per joint: 5 rows (q, q', p, p', m) of

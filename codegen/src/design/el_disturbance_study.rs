@@ -1,0 +1,339 @@
+//! A study, not a feature (compiled only in tests): exact linearization on
+//! a state estimator that also estimates disturbances per joint, an input
+//! disturbance (u + d_u) and/or a link torque d_l (M q'' + h + K (q - p) =
+//! d_l), each a random walk, the command corrected for them. Does it give
+//! the model-based loop the robustness to drive data that it lacks
+//! (docs/design.md, "Lookahead")? `cargo test --release -p jointgen --lib
+//! el_disturbance_study -- --ignored --nocapture` prints the radii.
+//!
+//! The correction: with p_e = p + d_l / K and m_e = m + d_l the disturbed
+//! arm is the nominal model in (q, q', p_e, p_e', m_e) driven by u + d_u +
+//! d_l / G (constant d), so u = control(x_e) - d_u - d_l / G.
+
+use super::axis::AxisModel;
+use super::coupled::{JointDrive, SampledPlant, Sampling, linearised_model};
+use super::coupling_study::{Setup, radius, setup, worst};
+use super::dense::{Mat, inverse};
+use super::el_loop::{InverseDynamics, chain_flow, rk4_linear};
+use super::estimator::{EstimatorNoise, filter_riccati};
+
+/// Which disturbances the estimator carries (random-walk intensities, V /
+/// sqrt(s) for the input, N m / sqrt(s) for the link; `None`: not
+/// estimated).
+#[derive(Clone, Copy, Debug)]
+struct Disturbances {
+    input: Option<f64>,
+    link: Option<f64>,
+}
+
+impl Disturbances {
+    fn count(self) -> usize {
+        usize::from(self.input.is_some()) + usize::from(self.link.is_some())
+    }
+}
+
+/// The joint's estimator gain on (q, q', p, p', m, [d_u], [d_l]): rows by
+/// the 4 signals (zero columns where not measured).
+fn gain_with_disturbance(
+    model: &AxisModel,
+    sensors: &crate::robot::Sensors,
+    ts: f64,
+    noise: EstimatorNoise,
+    dist: Disturbances,
+) -> Vec<[f64; 4]> {
+    let p = model.params;
+    let ns = 5 + dist.count();
+    let mut a = Mat::zeros(ns, ns);
+    a.set_block(0, 0, &model.a());
+    let mut col = 5;
+    let mut walks = Vec::new();
+    if let Some(s) = dist.input {
+        a.set_block(0, col, &model.b());
+        walks.push((col, s));
+        col += 1;
+    }
+    if let Some(s) = dist.link {
+        a[(1, col)] = 1.0 / p.m0;
+        walks.push((col, s));
+    }
+    let z = super::zoh::zoh(&a, &Mat::zeros(ns, 1), ts);
+    let sig = |s: Option<crate::robot::Sensor>, f: f64| s.map(|s| s.variance().sqrt().max(f));
+    let sigmas = [
+        sig(sensors.link, super::estimator::POSITION_FLOOR),
+        sig(sensors.motor, super::estimator::POSITION_FLOOR),
+        sig(sensors.torque, super::estimator::TORQUE_FLOOR),
+        sig(sensors.motor_torque, super::estimator::TORQUE_FLOOR),
+    ];
+    let rows = |s: usize, c: usize| match (s, c) {
+        (0, 0) | (1, 2) | (3, 4) => 1.0,
+        (2, 0) => -p.k,
+        (2, 2) => p.k,
+        _ => 0.0,
+    };
+    let used: Vec<usize> = (0..4).filter(|&s| sigmas[s].is_some()).collect();
+    let c = Mat::from_fn(used.len(), ns, |r, col| rows(used[r], col));
+    let r = Mat::diag(
+        &used
+            .iter()
+            .map(|&s| sigmas[s].map_or(0.0, |x| x * x))
+            .collect::<Vec<_>>(),
+    );
+    let mut q = Mat::zeros(ns, ns);
+    q[(1, 1)] = (noise.link_torque / p.m0).powi(2);
+    q[(3, 3)] = (noise.motor_torque / p.j).powi(2);
+    for (c, s) in walks {
+        q[(c, c)] = s * s;
+    }
+    let q = q.scale(ts);
+    let pp = filter_riccati(&z.phi, &c, &q, &r).expect("riccati");
+    let s = c.mul(&pp).mul(&c.t()).add(&r);
+    let l = pp.mul(&c.t()).mul(&inverse(&s).expect("innovation"));
+    let mut out = vec![[0.0; 4]; ns];
+    for (k, &sg) in used.iter().enumerate() {
+        for (st, row) in out.iter_mut().enumerate() {
+            row[sg] = l[(st, k)];
+        }
+    }
+    out
+}
+
+/// The loop at one sample: states [x, u(k-1), x^, d^]. The estimator
+/// predicts with the nominal linear model driven by the disturbance
+/// estimates (RK4, one step per period), control (6) at the lookahead on
+/// the equivalent state, corrected (module docs).
+#[allow(clippy::too_many_arguments)]
+fn loop_with_disturbance(
+    design: [&[Vec<f64>]; 3],
+    plant: [&[Vec<f64>]; 3],
+    (drives, plant_drives): (&[JointDrive], &[JointDrive]),
+    k: &[[f64; 5]],
+    gains: &[Vec<[f64; 4]>],
+    dist: Disturbances,
+    lookahead: f64,
+    sampling: Sampling,
+) -> Mat {
+    let n = drives.len();
+    let nx = 5 * n;
+    let na = nx + dist.count() * n;
+    let (a, b, _) = linearised_model(design[0], design[1], design[2], drives).expect("M");
+    let (pa, pb, _) = linearised_model(plant[0], plant[1], plant[2], plant_drives).expect("M");
+    let arm = SampledPlant::new(&pa, &pb, sampling);
+    let inv = InverseDynamics::at_rest(design[0], design[1], design[2], drives);
+    let mut z_of_x = Mat::zeros(nx, nx);
+    let mut power = Mat::identity(nx);
+    for o in 0..5 {
+        z_of_x.set_block(o * n, 0, &power.block(0, 0, n, nx));
+        power = power.mul(&a);
+    }
+    let mut k_el = Mat::zeros(n, nx);
+    for (i, k) in k.iter().enumerate() {
+        for (o, c) in k.iter().enumerate() {
+            k_el[(i, o * n + i)] = *c;
+        }
+    }
+    let f = inv
+        .fz
+        .sub(&inv.fv.mul(&k_el))
+        .mul(&chain_flow(k, lookahead))
+        .mul(&z_of_x);
+    let mut aa = Mat::zeros(na, na);
+    aa.set_block(0, 0, &a);
+    let mut ba = Mat::zeros(na, n);
+    ba.set_block(0, 0, &b);
+    let mut fa = Mat::zeros(n, na);
+    fa.set_block(0, 0, &f);
+    let mut col = nx;
+    if dist.input.is_some() {
+        aa.set_block(0, col, &b);
+        fa.set_block(0, col, &Mat::identity(n).scale(-1.0));
+        col += n;
+    }
+    if dist.link.is_some() {
+        let m = Mat::from_fn(n, n, |i, j| design[0][i][j]);
+        let minv = inverse(&m).expect("regular M");
+        aa.set_block(n, col, &minv);
+        // x_e = x + E d_l: p += d_l / K, m += d_l; u -= d_l / G
+        let mut e = Mat::zeros(nx, n);
+        for (i, d) in drives.iter().enumerate() {
+            e[(2 * n + i, i)] = 1.0 / d.k;
+            e[(4 * n + i, i)] = 1.0;
+        }
+        let g_inv = Mat::diag(&drives.iter().map(|d| 1.0 / d.g).collect::<Vec<_>>());
+        fa.set_block(0, col, &f.mul(&e).sub(&g_inv));
+    }
+    let ns = 5 + dist.count();
+    let mut g = Mat::zeros(na, nx);
+    for (i, (gain, d)) in gains.iter().zip(drives).enumerate() {
+        let signals: [&[(usize, f64)]; 4] = [
+            &[(i, 1.0)],
+            &[(2 * n + i, 1.0)],
+            &[(2 * n + i, d.k), (i, -d.k)],
+            &[(4 * n + i, 1.0)],
+        ];
+        for (state, row) in gain.iter().enumerate().take(ns) {
+            for (l, signal) in row.iter().zip(signals) {
+                for &(c, w) in signal {
+                    g[(state * n + i, c)] += l * w;
+                }
+            }
+        }
+    }
+    let mut cx = Mat::zeros(nx, na);
+    cx.set_block(0, 0, &Mat::identity(nx));
+    let Sampling { ts, delay } = sampling;
+    let seg = |len: f64| {
+        if len <= 0.0 {
+            (Mat::identity(na), Mat::zeros(na, n))
+        } else {
+            rk4_linear(&aa, &ba, len, (len / ts).ceil() as usize)
+        }
+    };
+    let (rd, sd) = seg(delay);
+    let (rr, sr) = seg(ts - delay);
+    let dim = nx + n + na;
+    let (held, est) = (nx, nx + n);
+    let mut u = Mat::zeros(n, dim);
+    u.set_block(0, est, &fa.mul(&rd));
+    u.set_block(0, held, &fa.mul(&sd));
+    let mut x_next = Mat::zeros(nx, dim);
+    x_next.set_block(0, 0, &arm.phi);
+    if let Some(h) = &arm.gamma_held {
+        x_next.set_block(0, held, h);
+    }
+    let x_next = x_next.add(&arm.gamma.mul(&u));
+    let mut prior = Mat::zeros(na, dim);
+    prior.set_block(0, est, &rr.mul(&rd));
+    prior.set_block(0, held, &rr.mul(&sd));
+    let prior = prior.add(&sr.mul(&u));
+    let estimate = prior.add(&g.mul(&x_next.sub(&cx.mul(&prior))));
+    let mut m = Mat::zeros(dim, dim);
+    m.set_block(0, 0, &x_next);
+    m.set_block(held, 0, &u);
+    m.set_block(est, 0, &estimate);
+    m
+}
+
+fn run(
+    st: &Setup,
+    variant: Option<&super::tune::PlantVariant>,
+    dist: Disturbances,
+    frac: f64,
+) -> String {
+    let drives: Vec<JointDrive> = st.models.iter().map(JointDrive::from).collect();
+    let plant_drives: Vec<JointDrive> = match variant {
+        None => drives.clone(),
+        Some(v) => st
+            .models
+            .iter()
+            .zip(&v.robot.joints)
+            .map(|(m, j)| JointDrive::from(&AxisModel::from_drive(m.params.m0, &j.drive)))
+            .collect(),
+    };
+    let noise: EstimatorNoise = st.robot.design.exact_linearization.estimator.into();
+    let gains: Vec<_> = st
+        .models
+        .iter()
+        .zip(&st.robot.joints)
+        .map(|(m, j)| gain_with_disturbance(m, &j.drive.sensors, st.sampling.ts, noise, dist))
+        .collect();
+    let k: Vec<[f64; 5]> = st
+        .el_poles
+        .iter()
+        .map(|p| {
+            let c = p.as_ref().expect("poles").char_poly();
+            [c[0], c[1], c[2], c[3], c[4]]
+        })
+        .collect();
+    let facts = variant.map_or(&st.facts, |v| &v.facts);
+    worst(st, |s| {
+        let at = [
+            st.facts.mass_matrices[s].as_slice(),
+            st.facts.gravity_stiffness[s].as_slice(),
+            st.facts.velocity_damping[s].as_slice(),
+        ];
+        let plant = [
+            facts.mass_matrices[s].as_slice(),
+            facts.gravity_stiffness[s].as_slice(),
+            facts.velocity_damping[s].as_slice(),
+        ];
+        radius(&loop_with_disturbance(
+            at,
+            plant,
+            (&drives, &plant_drives),
+            &k,
+            &gains,
+            dist,
+            frac * st.sampling.ts,
+            st.sampling,
+        ))
+    })
+}
+
+/// The nominal loop and every single change of issue 13's box, panda at
+/// half a period of lookahead and without, for an input disturbance, a
+/// link torque, and both.
+#[test]
+#[ignore]
+fn exact_linearization_with_disturbance_states() {
+    let st = setup("panda", None, None);
+    let mut variants = Vec::new();
+    for text in [
+        "J=0.9",
+        "J=1.1",
+        "G=0.9",
+        "G=1.1",
+        "T=0.5",
+        "T=2",
+        "K=0.8",
+        "K=1.2",
+        "payload=2",
+    ] {
+        let vary = super::tune::Vary::parse(text, (0.01, 100.0)).expect("box");
+        variants.extend(super::tune::vary_variants(&st.robot, &vary).expect("variants"));
+    }
+    let cases = [
+        (
+            "input 1000",
+            Disturbances {
+                input: Some(1000.0),
+                link: None,
+            },
+        ),
+        (
+            "link 10",
+            Disturbances {
+                input: None,
+                link: Some(10.0),
+            },
+        ),
+        (
+            "link 1000",
+            Disturbances {
+                input: None,
+                link: Some(1000.0),
+            },
+        ),
+        (
+            "both 1000",
+            Disturbances {
+                input: Some(1000.0),
+                link: Some(1000.0),
+            },
+        ),
+    ];
+    for frac in [0.0, 0.5] {
+        for (label, dist) in cases {
+            eprintln!(
+                "panda {label} lookahead {frac} nominal: {}",
+                run(&st, None, dist, frac)
+            );
+            for v in &variants {
+                eprintln!(
+                    "panda {label} lookahead {frac} {}: {}",
+                    v.label,
+                    run(&st, Some(v), dist, frac)
+                );
+            }
+        }
+    }
+}
