@@ -24,6 +24,10 @@ use super::estimator::{EstimatorNoise, filter_riccati};
 struct Disturbances {
     input: Option<f64>,
     link: Option<f64>,
+    /// The link torque enters each joint's prediction through 1 / M0 (an
+    /// acceleration per joint, d_l / M0_i, the torque M diag(1/M0) d_l in
+    /// the correction) instead of through M^-1.
+    per_joint: bool,
 }
 
 impl Disturbances {
@@ -107,7 +111,7 @@ fn loop_with_disturbance(
     plant: [&[Vec<f64>]; 3],
     (drives, plant_drives): (&[JointDrive], &[JointDrive]),
     k: &[[f64; 5]],
-    gains: &[Vec<[f64; 4]>],
+    (gains, m0_inv): (&[Vec<[f64; 4]>], Vec<f64>),
     dist: Disturbances,
     lookahead: f64,
     sampling: Sampling,
@@ -151,7 +155,14 @@ fn loop_with_disturbance(
     if dist.link.is_some() {
         let m = Mat::from_fn(n, n, |i, j| design[0][i][j]);
         let minv = inverse(&m).expect("regular M");
-        aa.set_block(n, col, &minv);
+        let m0_inv = Mat::diag(&m0_inv);
+        // the torque the estimate stands for
+        let torque = if dist.per_joint {
+            m.mul(&m0_inv)
+        } else {
+            Mat::identity(n)
+        };
+        aa.set_block(n, col, &minv.mul(&torque));
         // x_e = x + E d_l: p += d_l / K, m += d_l; u -= d_l / G
         let mut e = Mat::zeros(nx, n);
         for (i, d) in drives.iter().enumerate() {
@@ -159,7 +170,7 @@ fn loop_with_disturbance(
             e[(4 * n + i, i)] = 1.0;
         }
         let g_inv = Mat::diag(&drives.iter().map(|d| 1.0 / d.g).collect::<Vec<_>>());
-        fa.set_block(0, col, &f.mul(&e).sub(&g_inv));
+        fa.set_block(0, col, &f.mul(&e).sub(&g_inv).mul(&torque));
     }
     let ns = 5 + dist.count();
     let mut g = Mat::zeros(na, nx);
@@ -261,7 +272,10 @@ fn run(
             plant,
             (&drives, &plant_drives),
             &k,
-            &gains,
+            (
+                &gains,
+                st.models.iter().map(|m| 1.0 / m.params.m0).collect(),
+            ),
             dist,
             frac * st.sampling.ts,
             st.sampling,
@@ -291,35 +305,18 @@ fn exact_linearization_with_disturbance_states() {
         let vary = super::tune::Vary::parse(text, (0.01, 100.0)).expect("box");
         variants.extend(super::tune::vary_variants(&st.robot, &vary).expect("variants"));
     }
+    let d = |input, link, per_joint| Disturbances {
+        input,
+        link,
+        per_joint,
+    };
     let cases = [
-        (
-            "input 1000",
-            Disturbances {
-                input: Some(1000.0),
-                link: None,
-            },
-        ),
-        (
-            "link 10",
-            Disturbances {
-                input: None,
-                link: Some(10.0),
-            },
-        ),
-        (
-            "link 1000",
-            Disturbances {
-                input: None,
-                link: Some(1000.0),
-            },
-        ),
-        (
-            "both 1000",
-            Disturbances {
-                input: Some(1000.0),
-                link: Some(1000.0),
-            },
-        ),
+        ("input 1000", d(Some(1000.0), None, false)),
+        ("link 10", d(None, Some(10.0), false)),
+        ("link 1000", d(None, Some(1000.0), false)),
+        ("link per joint 10", d(None, Some(10.0), true)),
+        ("link per joint 1000", d(None, Some(1000.0), true)),
+        ("both per joint 1000", d(Some(1000.0), Some(1000.0), true)),
     ];
     for frac in [0.0, 0.5] {
         for (label, dist) in cases {
