@@ -73,7 +73,7 @@ pub fn predict<const N: usize, M: RobotModel<N>>(
 /// dynamics only at the instant it is computed; on panda at 1 kHz the
 /// held command leaves the coupled loop of exact linearization on the
 /// state estimator at a slowest decay of 0.54 rad/s, half a period of
-/// lookahead at 28.2 rad/s (`jointgen check`, `exact_linearization.coupled`).
+/// lookahead at 28.52 rad/s (`jointgen check`, `exact_linearization.coupled`).
 pub fn lookahead_control<const N: usize, M: RobotModel<N>>(
     x: &State<N>,
     at: &Reference<N>,

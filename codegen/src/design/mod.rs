@@ -500,7 +500,16 @@ fn estimated_loop_row(
     let hint = if stable {
         String::new()
     } else {
-        halved_period_hint(robot, facts, models, &law, sampling, res.worst_index)
+        let mut hint = lookahead_hint(facts, models, &law, sampling, res.worst_index);
+        hint.push_str(&halved_period_hint(
+            robot,
+            facts,
+            models,
+            &law,
+            sampling,
+            res.worst_index,
+        ));
+        hint
     };
     let q = rows::sample_text(&res.worst_sample, &names);
     checks.push(Check {
@@ -525,6 +534,47 @@ fn estimated_loop_row(
         slowest_decay: decay,
         estimator_steps: law.steps,
     })
+}
+
+/// What half a period of lookahead (docs/design.md, "Lookahead") does to
+/// the failed exact-linearization loop at its worst sample, where the
+/// description has another one: the same estimator and (8).
+fn lookahead_hint(
+    facts: &WorkspaceFacts,
+    models: &[(usize, AxisModel)],
+    law: &el_loop::EstimatedLaw,
+    sampling: Sampling,
+    sample: usize,
+) -> String {
+    const HALF: f64 = 0.5;
+    if (law.lookahead - HALF * sampling.ts).abs() <= 1e-9 * sampling.ts {
+        return String::new();
+    }
+    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
+    let changed = el_loop::EstimatedLaw {
+        lookahead: HALF * sampling.ts,
+        ..law.clone()
+    };
+    let radius = match (
+        facts.mass_matrices.get(sample),
+        facts.gravity_stiffness.get(sample),
+        facts.velocity_damping.get(sample),
+    ) {
+        (Some(m), Some(kg), Some(dv)) => {
+            let at = [m.as_slice(), kg.as_slice(), dv.as_slice()];
+            el_loop::loop_matrix(at, at, (&drives, &drives), &changed, sampling)
+                .and_then(|l| spectral::spectral_radius(&l))
+        }
+        _ => None,
+    };
+    match radius {
+        Some(r) => format!(
+            "; at that sample, `[design.exact_linearization] lookahead = {HALF}` gives radius {r:.6} (slowest mode {} at {:.2} rad/s)",
+            if r < 1.0 { "decaying" } else { "growing" },
+            (r.ln() / sampling.ts).abs()
+        ),
+        None => String::new(),
+    }
 }
 
 /// What half the sample time (and half the delay: the computation in one

@@ -161,8 +161,9 @@ fn planar2s_lookahead_loop_decays_as_the_check_says() {
 }
 
 /// Without its lookahead kinova's loop is unstable (growing at 14.28
-/// rad/s): the failed row names the computed change, the loop at the worst
-/// sample with half the sample time and delay, and its radius there.
+/// rad/s): the failed row names the computed changes, the loop at the
+/// worst sample with half a period of lookahead and with half the sample
+/// time and delay, and their radii there.
 #[test]
 fn a_failed_row_names_the_halved_period_and_its_radius() {
     let path = workspace_dir().join("robots/kinova.toml");
@@ -181,6 +182,13 @@ fn a_failed_row_names_the_halved_period_and_its_radius() {
     assert!(!row.holds, "{}", row.detail);
     assert!(row.detail.contains("Ts = 0.000125 s"), "{}", row.detail);
     assert!(row.detail.contains("1.000644"), "{}", row.detail);
+    // and the computed lookahead change, which the shipped file takes
+    assert!(
+        row.detail
+            .contains("`[design.exact_linearization] lookahead = 0.5` gives radius 0.990604"),
+        "{}",
+        row.detail
+    );
     let c = analysis
         .design
         .exact_linearization
