@@ -106,12 +106,19 @@ fn exact_linearization_on_the_estimator_radii() {
 
 /// Exact linearization on the estimator with the nominal law on changed
 /// plants (issue 13's box: J, G +-10 %, T x0.5 .. x2, K +-20 %, payload x2),
-/// one factor at a time and the four J-G corners, panda at 1 ms and 0.5 ms.
+/// one factor at a time and the four J-G corners: panda at 1 ms and 0.5 ms,
+/// and at 1 ms and kinova at its 0.25 ms with half a period of lookahead.
 #[test]
 #[ignore]
 fn exact_linearization_on_changed_plants() {
-    for (timing, frac) in [(None, 0.0), (Some((5e-4, 5e-4)), 0.0), (None, 0.5)] {
-        let st = setup("panda", None, timing);
+    let cases = [
+        ("panda", None, 0.0),
+        ("panda", Some((5e-4, 5e-4)), 0.0),
+        ("panda", None, 0.5),
+        ("kinova", None, 0.5),
+    ];
+    for (name, timing, frac) in cases {
+        let st = setup(name, None, timing);
         let drives: Vec<_> = st
             .models
             .iter()
@@ -188,7 +195,7 @@ fn exact_linearization_on_changed_plants() {
                     )
                 });
                 eprintln!(
-                    "panda Ts {} lookahead {frac} Ts {}: {r}",
+                    "{name} Ts {} lookahead {frac} Ts {}: {r}",
                     st.sampling.ts, v.label
                 );
             }
