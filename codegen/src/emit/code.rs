@@ -1,5 +1,7 @@
 //! Graph outputs to straight-line code: [`program`] lays out one
-//! instruction per live operation in dependency order (temporaries
+//! instruction per live operation in dependency order, on the graph with
+//! its sums reassociated by ready time where the code is latency-bound
+//! ([`Graph::reassociated`]; the Rust and C renderings share it) (temporaries
 //! numbered in emission order, sin and cos of the same argument as one
 //! sincos, single-use products fused into their sums, phase labels of the
 //! graph, guards on the LDL^T pivots as soon as their values exist), a
@@ -235,7 +237,8 @@ pub fn straight_line(
 }
 
 /// The straight-line program of the cone of `outputs`: one instruction
-/// per live operation in dependency order, temporaries numbered in
+/// per live operation in dependency order (of the graph with its sums
+/// reassociated where that is worth it), temporaries numbered in
 /// emission order, sin and cos of the same argument as one sincos, single
 /// use products fused into their sums, guards placed as soon as their
 /// operands exist, label k of the graph as phase `label_base + k`.
@@ -250,6 +253,11 @@ pub fn program(
             "the graph holds a non-finite constant ({x}): nothing is emitted"
         )));
     }
+    let rebuilt = reassociated(graph, outputs, guards)?;
+    let (graph, outputs, guards) = match &rebuilt {
+        Some((g, o, gu)) => (g, &o[..], &gu[..]),
+        None => (graph, outputs, guards),
+    };
     let live = graph.cone(outputs);
     let nodes = graph.nodes();
     let (sin_of, cos_of) = sincos_pairs(nodes, &live);
@@ -327,6 +335,36 @@ pub fn program(
         ops: e.ops,
         temps: e.next_temp,
     })
+}
+
+/// `graph` with its sums reassociated by ready time
+/// ([`Graph::reassociated`]), and `outputs` and `guards` on the new graph;
+/// `None` where that changes nothing.
+#[allow(clippy::type_complexity)]
+fn reassociated(
+    graph: &Graph,
+    outputs: &[Id],
+    guards: &[Guard],
+) -> Result<Option<(Graph, Vec<Id>, Vec<Guard>)>> {
+    let kept: Vec<Id> = guards.iter().flat_map(|g| [g.pivot, g.scale]).collect();
+    let Some((new, map)) = graph.reassociated(outputs, &kept) else {
+        return Ok(None);
+    };
+    let image = |id: Id| {
+        map[id.index()].ok_or_else(|| Error::Internal("a kept node was not copied".into()))
+    };
+    let outputs = outputs.iter().map(|&o| image(o)).collect::<Result<_>>()?;
+    let guards = guards
+        .iter()
+        .map(|g| {
+            Ok(Guard {
+                pivot: image(g.pivot)?,
+                scale: image(g.scale)?,
+                joint: g.joint,
+            })
+        })
+        .collect::<Result<_>>()?;
+    Ok(Some((new, outputs, guards)))
 }
 
 /// The Rust rendering of `program`: one `let` per instruction, long bodies

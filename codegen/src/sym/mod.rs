@@ -13,6 +13,7 @@ mod count;
 mod deriv;
 mod eval;
 mod graph;
+mod reassociate;
 mod sexpr;
 
 pub use count::OpCount;

@@ -190,24 +190,23 @@ pub fn control(x: &State<N>, v: &SVector<f64, N>) -> Result<SVector<f64, N>, Err
     let t27 = t3 * t24;
     let t28 = neg_mul_add(t2, t23, t27);
     // body forces about the COM, order 3
-    let t29 = 4.0 * t28;
-    let t30 = t7 * t11;
-    let t31 = mul_add(qd0, t26, t29);
-    let t32 = mul_add(t2, t16, t30);
-    let t33 = t31 + t32;
+    let t29 = qd0 * t26;
+    let t30 = mul_add(t7, t11, t29);
+    let t31 = mul_add(t2, t16, t30);
+    let t32 = mul_add(4.0, t28, t31);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-    let t34 = qd0 - pd0;
-    let t35 = -100.0 * m0;
+    let t33 = qd0 - pd0;
+    let t34 = 100.0 * t33;
+    let t35 = mul_add(-100.0, m0, t34);
     let t36 = neg_mul_add(2.0, t19, t35);
-    let t37 = mul_add(100.0, t34, t36);
-    let t38 = 20.0 * t37;
-    let t39 = neg_mul_add(2.857142857142857, t15, t38);
-    let t40 = 100.0 * t39;
-    let t41 = neg_mul_add(3.0, t33, t40);
+    let t37 = 20.0 * t36;
+    let t38 = neg_mul_add(2.857142857142857, t15, t37);
     // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-    let t42 = mul_sub(0.35, v0, t41);
-    let t43 = 5e-6 * t42;
-    let out = [t43];
+    let t39 = 0.35 * v0;
+    let t40 = neg_mul_add(100.0, t38, t39);
+    let t41 = mul_add(3.0, t32, t40);
+    let t42 = 5e-6 * t41;
+    let out = [t42];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -282,44 +281,43 @@ pub fn tracking_control(
     let t28 = mul_add(t3, t8, t26);
     let t29 = neg_mul_add(t2, t8, t27);
     // body forces about the COM, order 2
-    let t30 = 3.0 * t29;
-    let t31 = mul_add(qd0, t11, t30);
-    let t32 = mul_add(t2, t7, t31);
+    let t30 = qd0 * t11;
+    let t31 = mul_add(t2, t7, t30);
     // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t33 = mul_sub(20.0, t20, t7);
-    let t34 = mul_sub(100.0, t33, t32);
+    let t32 = mul_sub(20.0, t20, t7);
+    let t33 = mul_sub(100.0, t32, t31);
+    let t34 = neg_mul_add(3.0, t29, t33);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t35 = t3 * t25;
     let t36 = neg_mul_add(t2, t24, t35);
     // body forces about the COM, order 3
-    let t37 = 4.0 * t36;
-    let t38 = t7 * t11;
-    let t39 = mul_add(qd0, t28, t37);
-    let t40 = mul_add(t2, t17, t38);
-    let t41 = t39 + t40;
+    let t37 = qd0 * t28;
+    let t38 = mul_add(t7, t11, t37);
+    let t39 = mul_add(t2, t17, t38);
+    let t40 = mul_add(4.0, t36, t39);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-    let t42 = qd0 - pd0;
-    let t43 = -100.0 * m0;
+    let t41 = qd0 - pd0;
+    let t42 = 100.0 * t41;
+    let t43 = mul_add(-100.0, m0, t42);
     let t44 = neg_mul_add(2.0, t20, t43);
-    let t45 = mul_add(100.0, t42, t44);
-    let t46 = mul_sub(20.0, t45, t16);
-    let t47 = 100.0 * t46;
-    let t48 = neg_mul_add(3.0, t41, t47);
+    let t45 = mul_sub(20.0, t44, t16);
+    let t46 = 100.0 * t45;
+    let t47 = neg_mul_add(3.0, t40, t46);
     // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
-    let t49 = neg_mul_add(2.857142857142857, t34, r4_0);
-    let t50 = mul_add(154.7136411383455, t49, r5_0);
-    let t51 = r3_0 - t16;
-    let t52 = mul_add(11968.155377142382, t51, t50);
-    let t53 = r2_0 - t7;
-    let t54 = mul_add(572187.2683087935, t53, t52);
-    let t55 = r1_0 - qd0;
-    let t56 = mul_add(16906804.12734586, t55, t54);
-    let t57 = r0_0 - q0;
-    let t58 = mul_add(249778386.93029, t57, t56);
+    let t48 = neg_mul_add(2.857142857142857, t34, r4_0);
+    let t49 = r3_0 - t16;
+    let t50 = r2_0 - t7;
+    let t51 = r1_0 - qd0;
+    let t52 = mul_add(16906804.12734586, t51, r5_0);
+    let t53 = r0_0 - q0;
+    let t54 = mul_add(249778386.93029, t53, t52);
+    let t55 = mul_add(572187.2683087935, t50, t54);
+    let t56 = mul_add(11968.155377142382, t49, t55);
+    let t57 = mul_add(154.7136411383455, t48, t56);
     // control (6): u = G^-1 T J K^-1 M (v - a6)
-    let t59 = mul_sub(0.35, t58, t48);
-    let t60 = 5e-6 * t59;
-    let out = [t60];
+    let t58 = mul_sub(0.35, t57, t47);
+    let t59 = 5e-6 * t58;
+    let out = [t59];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -382,22 +380,21 @@ pub fn a6_bd(x: &State<N>) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), Erro
     let t27 = t3 * t24;
     let t28 = neg_mul_add(t2, t23, t27);
     // body forces about the COM, order 3
-    let t29 = 4.0 * t28;
-    let t30 = t7 * t11;
-    let t31 = mul_add(qd0, t26, t29);
-    let t32 = mul_add(t2, t16, t30);
-    let t33 = t31 + t32;
+    let t29 = qd0 * t26;
+    let t30 = mul_add(t7, t11, t29);
+    let t31 = mul_add(t2, t16, t30);
+    let t32 = mul_add(4.0, t28, t31);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-    let t34 = qd0 - pd0;
-    let t35 = -100.0 * m0;
+    let t33 = qd0 - pd0;
+    let t34 = 100.0 * t33;
+    let t35 = mul_add(-100.0, m0, t34);
     let t36 = neg_mul_add(2.0, t19, t35);
-    let t37 = mul_add(100.0, t34, t36);
-    let t38 = 20.0 * t37;
-    let t39 = neg_mul_add(2.857142857142857, t15, t38);
-    let t40 = 100.0 * t39;
-    let t41 = neg_mul_add(3.0, t33, t40);
-    let t42 = 2.857142857142857 * t41;
-    let out = [t42, 571428.5714285715];
+    let t37 = 20.0 * t36;
+    let t38 = neg_mul_add(2.857142857142857, t15, t37);
+    let t39 = 100.0 * t38;
+    let t40 = neg_mul_add(3.0, t32, t39);
+    let t41 = 2.857142857142857 * t40;
+    let out = [t41, 571428.5714285715];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -458,35 +455,34 @@ pub fn terms(x: &State<N>) -> Result<Terms<N>, Error> {
     let t28 = mul_add(t3, t8, t26);
     let t29 = neg_mul_add(t2, t8, t27);
     // body forces about the COM, order 2
-    let t30 = 3.0 * t29;
-    let t31 = mul_add(qd0, t11, t30);
-    let t32 = mul_add(t2, t7, t31);
+    let t30 = qd0 * t11;
+    let t31 = mul_add(t2, t7, t30);
     // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-    let t33 = mul_sub(20.0, t20, t7);
-    let t34 = mul_sub(100.0, t33, t32);
+    let t32 = mul_sub(20.0, t20, t7);
+    let t33 = mul_sub(100.0, t32, t31);
+    let t34 = neg_mul_add(3.0, t29, t33);
     let t35 = 2.857142857142857 * t34;
     // body velocity jets, order 4 (q[5] taken as 0)
     let t36 = t3 * t25;
     let t37 = neg_mul_add(t2, t24, t36);
     // body forces about the COM, order 3
-    let t38 = 4.0 * t37;
-    let t39 = t7 * t11;
-    let t40 = mul_add(qd0, t28, t38);
-    let t41 = mul_add(t2, t17, t39);
-    let t42 = t40 + t41;
+    let t38 = qd0 * t28;
+    let t39 = mul_add(t7, t11, t38);
+    let t40 = mul_add(t2, t17, t39);
+    let t41 = mul_add(4.0, t37, t40);
     // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-    let t43 = qd0 - pd0;
-    let t44 = -100.0 * m0;
+    let t42 = qd0 - pd0;
+    let t43 = 100.0 * t42;
+    let t44 = mul_add(-100.0, m0, t43);
     let t45 = neg_mul_add(2.0, t20, t44);
-    let t46 = mul_add(100.0, t43, t45);
-    let t47 = mul_sub(20.0, t46, t16);
-    let t48 = 100.0 * t47;
-    let t49 = neg_mul_add(3.0, t42, t48);
-    let t50 = 2.857142857142857 * t49;
+    let t46 = mul_sub(20.0, t45, t16);
+    let t47 = 100.0 * t46;
+    let t48 = neg_mul_add(3.0, t41, t47);
+    let t49 = 2.857142857142857 * t48;
     // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-    let t51 = neg_mul_add(285.7142857142857, pd0, t16);
-    let t52 = neg_mul_add(5714.285714285715, m0, t35);
-    let out = [t7, t16, t35, t51, t52, t50, 571428.5714285715];
+    let t50 = neg_mul_add(285.7142857142857, pd0, t16);
+    let t51 = neg_mul_add(5714.285714285715, m0, t35);
+    let out = [t7, t16, t35, t50, t51, t49, 571428.5714285715];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -558,11 +554,11 @@ pub fn feedforward(
     let t21 = mul_add(t3, t6, t19);
     let t22 = neg_mul_add(t2, t6, t20);
     // body forces about the COM, order 2
-    let t23 = 3.0 * t22;
-    let t24 = mul_add(r1_0, t9, t23);
-    let t25 = mul_add(r2_0, t2, t24);
+    let t23 = r2_0 * t2;
     // feedforward: elastic torque, derivative 2: M(r) r^(4) + 2 R_2
-    let t26 = mul_add(0.35, r4_0, t25);
+    let t24 = mul_add(0.35, r4_0, t23);
+    let t25 = mul_add(r1_0, t9, t24);
+    let t26 = mul_add(3.0, t22, t25);
     // body velocity jets, order 4 (q[5] taken as 0)
     let t27 = t3 * t18;
     let t28 = neg_mul_add(t2, t17, t27);
@@ -580,14 +576,12 @@ pub fn feedforward(
     let t37 = mul_add(0.01, t12, r1_0);
     let t38 = mul_add(0.01, t26, r2_0);
     let t39 = mul_add(0.01, t35, r3_0);
-    let t40 = 0.05 * t38;
-    let t41 = mul_add(0.1, t37, t40);
-    let t42 = t5 + t41;
-    let t43 = 0.05 * t39;
-    let t44 = mul_add(0.1, t38, t43);
-    let t45 = t12 + t44;
-    let t46 = mul_add(0.01, t45, t42);
-    let out = [r0_0, r1_0, t36, t37, t42, t46];
+    let t40 = mul_add(0.1, t37, t5);
+    let t41 = mul_add(0.05, t38, t40);
+    let t42 = mul_add(0.1, t38, t12);
+    let t43 = mul_add(0.05, t39, t42);
+    let t44 = mul_add(0.01, t43, t41);
+    let out = [r0_0, r1_0, t36, t37, t41, t44];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -685,24 +679,22 @@ pub fn plant(
     let t13 = neg_mul_add(qd0, t6, t11);
     let t14 = mass0 * t12;
     let t15 = mass0 * t13;
-    let t16 = com_x0 * t15;
-    let t17 = mul_add(com_y0, t14, t16);
-    // backward pass, order 0: subtree forces and joint torques
-    let t18 = mul_add(qd0, viscous0, t17);
     // drives and q'' = M^-1 (K (p - q) - h - Coulomb)
-    let t19 = qd0 * inv_coulomb_velocity;
-    let t20 = libm::tanh(t19);
-    let t21 = p0 - q0;
-    let t22 = stiffness0 * t21;
-    let t23 = t22 - t18;
-    let t24 = neg_mul_add(coulomb0, t20, t23);
-    let t25 = neg_mul_add(pd0, motor_damping0, m0);
-    let t26 = t25 - t22;
-    let t27 = t26 / motor_inertia0;
-    let t28 = mul_sub(u0, gain0, m0);
-    let t29 = t28 / time_constant0;
-    let t30 = t5 * t24;
-    let out = [t30, t27, t29];
+    let t16 = qd0 * inv_coulomb_velocity;
+    let t17 = libm::tanh(t16);
+    let t18 = p0 - q0;
+    let t19 = stiffness0 * t18;
+    let t20 = neg_mul_add(qd0, viscous0, t19);
+    let t21 = neg_mul_add(coulomb0, t17, t20);
+    let t22 = neg_mul_add(com_x0, t15, t21);
+    let t23 = neg_mul_add(com_y0, t14, t22);
+    let t24 = neg_mul_add(pd0, motor_damping0, m0);
+    let t25 = t24 - t19;
+    let t26 = t25 / motor_inertia0;
+    let t27 = mul_sub(u0, gain0, m0);
+    let t28 = t27 / time_constant0;
+    let t29 = t5 * t23;
+    let out = [t29, t26, t28];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }

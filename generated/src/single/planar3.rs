@@ -22,7 +22,7 @@
 /// which is why declared Coulomb friction is refused, omitted or smoothed by tanh as
 /// the description chooses.
 ///
-/// Operation counts (CasADi's way): control (6) 842, (6)+(8) 887, a6 836, M + h 101, one
+/// Operation counts (CasADi's way): control (6) 841, (6)+(8) 886, a6 836, M + h 100, one
 /// independent-controller step 408.
 ///
 /// # Single precision
@@ -38,9 +38,9 @@
 /// at most 1e-4:
 ///
 /// - `dynamics`: 2.5e-7, offered
-/// - `control`: 6.0e-7, offered
-/// - `tracking_control`: 7.3e-6, offered
-/// - `a6_bd`: 9.5e-7, offered
+/// - `control`: 5.1e-7, offered
+/// - `tracking_control`: 7.4e-6, offered
+/// - `a6_bd`: 1.1e-6, offered
 /// - `terms`: 1.4e-1, left out (use the f64 module for it)
 /// - `feedforward`: 2.5e-7, offered
 /// - `gravity`: 2.8e-7, offered
@@ -157,7 +157,7 @@ pub const PIVOT_TOLERANCE: f32 = 1e-9;
 /// body algorithm) and the Coriolis, centripetal, gravity and viscous friction
 /// terms of the controllers' model (Newton-Euler).
 ///
-/// 101 operations.
+/// 100 operations.
 ///
 /// # Errors
 /// [`Error::NonFiniteInput`] for NaN or infinite inputs, [`Error::NonFiniteResult`]
@@ -180,74 +180,72 @@ pub fn dynamics(
     let t7 = 0.075 * t4;
     let t8 = 0.4 + t6;
     let t9 = -0.075 * t4;
-    let t10 = neg_mul_add(-0.06, t5, 0.16125);
-    let t11 = t3 * t8;
-    let t12 = t2 * t7;
-    let t13 = t11 - t12;
-    let t14 = t12 - t11;
-    let t15 = -0.5 * t13;
-    let t16 = mul_add(0.5, t14, t15);
-    let t17 = -0.375 + t16;
-    let t18 = t10 - t17;
-    let t19 = 0.175 + t18;
-    let t20 = t2 * t9;
-    let t21 = t11 + t20;
-    let t22 = mul_add(0.5, t21, t10);
-    let t23 = mul_add(0.03, t5, 0.02125);
-    let t24 = mul_add(t3, t6, t20);
-    let t25 = mul_add(0.5, t24, t23);
+    let t10 = -0.06 * t5;
+    let t11 = 0.16125 - t10;
+    let t12 = t3 * t8;
+    let t13 = t2 * t7;
+    let t14 = t12 - t13;
+    let t15 = t13 - t12;
+    let t16 = 0.71125 - t10;
+    let t17 = neg_mul_add(-0.5, t14, t16);
+    let t18 = neg_mul_add(0.5, t15, t17);
+    let t19 = t2 * t9;
+    let t20 = t12 + t19;
+    let t21 = mul_add(0.5, t20, t11);
+    let t22 = mul_add(0.03, t5, 0.02125);
+    let t23 = mul_add(t3, t6, t19);
+    let t24 = mul_add(0.5, t23, t22);
     // body velocity jets, order 0
-    let t26 = 0.5 * qd0;
-    let t27 = t2 * t26;
-    let t28 = t3 * t26;
-    let t29 = qd0 + qd1;
-    let t30 = mul_add(0.2, t29, t28);
-    let t31 = mul_add(0.4, t29, t28);
-    let t32 = t5 * t27;
-    let t33 = t5 * t31;
-    let t34 = mul_add(t4, t31, t32);
-    let t35 = neg_mul_add(t4, t27, t33);
-    let t36 = qd2 + t29;
-    let t37 = mul_add(0.15, t36, t35);
+    let t25 = 0.5 * qd0;
+    let t26 = t2 * t25;
+    let t27 = t3 * t25;
+    let t28 = qd0 + qd1;
+    let t29 = mul_add(0.2, t28, t27);
+    let t30 = mul_add(0.4, t28, t27);
+    let t31 = t5 * t26;
+    let t32 = t5 * t30;
+    let t33 = mul_add(t4, t30, t31);
+    let t34 = neg_mul_add(t4, t26, t32);
+    let t35 = qd2 + t28;
+    let t36 = mul_add(0.15, t35, t34);
     // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
-    let t38 = 9.81 * t0;
-    let t39 = 9.81 * t1;
+    let t37 = 9.81 * t0;
+    let t38 = 9.81 * t1;
+    let t39 = t3 * t37;
     let t40 = t3 * t38;
-    let t41 = t3 * t39;
-    let t42 = mul_add(t2, t39, t40);
-    let t43 = neg_mul_add(t2, t38, t41);
-    let t44 = mul_add(qd1, t28, t42);
-    let t45 = neg_mul_add(qd1, t27, t43);
+    let t41 = mul_add(t2, t38, t39);
+    let t42 = neg_mul_add(t2, t37, t40);
+    let t43 = mul_add(qd1, t27, t41);
+    let t44 = neg_mul_add(qd1, t26, t42);
+    let t45 = t5 * t43;
     let t46 = t5 * t44;
-    let t47 = t5 * t45;
-    let t48 = mul_add(t4, t45, t46);
-    let t49 = neg_mul_add(t4, t44, t47);
-    let t50 = mul_add(qd2, t35, t48);
-    let t51 = neg_mul_add(qd2, t34, t49);
+    let t47 = neg_mul_add(t4, t43, t46);
+    let t48 = mul_add(t4, t44, t45);
+    let t49 = mul_add(qd2, t34, t48);
     // body forces about the COM, order 0
-    let t52 = 4.905 * t1;
-    let t53 = neg_mul_add(t29, t30, t44);
-    let t54 = mul_add(t27, t29, t45);
-    let t55 = 0.2 * t54;
-    let t56 = neg_mul_add(t36, t37, t50);
-    let t57 = mul_add(t34, t36, t51);
-    let t58 = 0.5 * t56;
-    let t59 = 0.5 * t57;
-    let t60 = 0.075 * t57;
+    let t50 = neg_mul_add(t28, t29, t43);
+    let t51 = mul_add(t26, t28, t44);
+    let t52 = t33 * t35;
+    let t53 = neg_mul_add(qd2, t33, t52);
+    let t54 = t47 + t53;
+    let t55 = neg_mul_add(t35, t36, t49);
+    let t56 = 0.5 * t55;
+    let t57 = 0.5 * t54;
+    let t58 = 0.075 * t54;
+    let t59 = mul_add(0.2, t51, t58);
     // backward pass, order 0: subtree forces and joint torques
-    let t61 = t5 * t58;
-    let t62 = t4 * t58;
-    let t63 = neg_mul_add(t4, t59, t61);
-    let t64 = mul_add(t5, t59, t62);
-    let t65 = t53 + t63;
-    let t66 = t54 + t64;
-    let t67 = mul_add(0.4, t64, t55);
-    let t68 = t60 + t67;
-    let t69 = t2 * t65;
-    let t70 = mul_add(t3, t66, t69);
-    let t71 = mul_add(0.5, t70, t52);
-    let t72 = t68 + t71;
-    let out = [t19, t22, t25, t22, t10, t23, t25, t23, 0.02125, t72, t68, t60];
+    let t60 = t5 * t56;
+    let t61 = t4 * t56;
+    let t62 = neg_mul_add(t4, t57, t60);
+    let t63 = mul_add(t5, t57, t61);
+    let t64 = mul_add(0.4, t63, t59);
+    let t65 = mul_add(4.905, t1, t64);
+    let t66 = t50 + t62;
+    let t67 = t51 + t63;
+    let t68 = t2 * t66;
+    let t69 = mul_add(t3, t67, t68);
+    let t70 = mul_add(0.5, t69, t65);
+    let out = [t18, t21, t24, t21, t11, t22, t24, t22, 0.02125, t70, t64, t58];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -265,7 +263,7 @@ pub fn dynamics(
 /// q^(5) = v (7) on the exact model. M (v - a6) is formed without a solve; q'', q'''
 /// and q'''' take three solves with one LDL^T factor of M(q).
 ///
-/// 842 operations.
+/// 841 operations.
 ///
 /// # Errors
 /// [`Error::SingularMassMatrix`] when an LDL^T pivot of M(q) falls below
@@ -302,51 +300,49 @@ fn control_with<A: jointgen_runtime::isa::Arith>(
         t3,
         t4,
         t5,
-        t10,
-        t19,
+        t11,
+        t18,
+        t21,
         t22,
-        t23,
+        t24,
         t25,
         t26,
         t27,
-        t28,
-        t30,
-        t32,
+        t29,
+        t31,
+        t34,
         t36,
+        t37,
         t38,
         t39,
-        t40,
-        t41,
+        t43,
+        t44,
         t45,
         t46,
         t47,
         t48,
-        t49,
-        t50,
-        t69,
-        t70,
-        t76,
-        t77,
+        t65,
+        t66,
+        t92,
+        t93,
         t95,
         t96,
-        t99,
+        t97,
+        t98,
         t100,
-        t101,
         t102,
         t103,
+        t104,
         t105,
-        t106,
         t107,
         t108,
-        t109,
-        t110,
+        t112,
         t114,
+        t115,
         t116,
         t117,
         t118,
         t119,
-        t120,
-        t121,
     ) = {
         // joint angles: sin q and cos q
         let (t0, t1) = libm::sincosf(q0);
@@ -357,856 +353,760 @@ fn control_with<A: jointgen_runtime::isa::Arith>(
         let t7 = 0.075 * t4;
         let t8 = 0.4 + t6;
         let t9 = -0.075 * t4;
-        let t10 = A::neg_mul_add(-0.06, t5, 0.16125);
-        let t11 = t3 * t8;
-        let t12 = t2 * t7;
-        let t13 = t11 - t12;
-        let t14 = t12 - t11;
-        let t15 = -0.5 * t13;
-        let t16 = A::mul_add(0.5, t14, t15);
-        let t17 = -0.375 + t16;
-        let t18 = t10 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t10 = -0.06 * t5;
+        let t11 = 0.16125 - t10;
+        let t12 = t3 * t8;
+        let t13 = t2 * t7;
+        let t14 = t12 - t13;
+        let t15 = t13 - t12;
+        let t16 = 0.71125 - t10;
+        let t17 = A::neg_mul_add(-0.5, t14, t16);
+        let t18 = A::neg_mul_add(0.5, t15, t17);
+        if t18 <= PIVOT_TOLERANCE * t18 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t2 * t9;
-        let t21 = t11 + t20;
-        let t22 = A::mul_add(0.5, t21, t10);
-        let t23 = A::mul_add(0.03, t5, 0.02125);
-        let t24 = A::mul_add(t3, t6, t20);
-        let t25 = A::mul_add(0.5, t24, t23);
+        let t19 = t2 * t9;
+        let t20 = t12 + t19;
+        let t21 = A::mul_add(0.5, t20, t11);
+        let t22 = A::mul_add(0.03, t5, 0.02125);
+        let t23 = A::mul_add(t3, t6, t19);
+        let t24 = A::mul_add(0.5, t23, t22);
         // LDL^T factorisation of M(q)
-        let t26 = 1.0 / t19;
-        let t27 = t22 * t26;
-        let t28 = t25 * t26;
-        let t29 = A::neg_mul_add(t22, t27, t10);
-        if t29 <= PIVOT_TOLERANCE * t10 {
+        let t25 = 1.0 / t18;
+        let t26 = t21 * t25;
+        let t27 = t24 * t25;
+        let t28 = A::neg_mul_add(t21, t26, t11);
+        if t28 <= PIVOT_TOLERANCE * t11 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t30 = 1.0 / t29;
-        let t31 = A::neg_mul_add(t22, t28, t23);
-        let t32 = t30 * t31;
-        let t33 = t25 * t28;
-        let t34 = A::mul_add(t31, t32, t33);
-        let t35 = 0.02125 - t34;
-        if t35 <= PIVOT_TOLERANCE * 0.02125 {
+        let t29 = 1.0 / t28;
+        let t30 = A::neg_mul_add(t21, t27, t22);
+        let t31 = t29 * t30;
+        let t32 = A::neg_mul_add(t24, t27, 0.02125);
+        let t33 = A::neg_mul_add(t30, t31, t32);
+        if t33 <= PIVOT_TOLERANCE * 0.02125 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t36 = 1.0 / t35;
+        let t34 = 1.0 / t33;
         // body velocity jets, order 0
-        let t37 = 0.5 * qd0;
-        let t38 = t2 * t37;
-        let t39 = t3 * t37;
-        let t40 = qd0 + qd1;
-        let t41 = A::mul_add(0.2, t40, t39);
-        let t42 = A::mul_add(0.4, t40, t39);
-        let t43 = t5 * t38;
-        let t44 = t5 * t42;
-        let t45 = A::mul_add(t4, t42, t43);
-        let t46 = A::neg_mul_add(t4, t38, t44);
-        let t47 = qd2 + t40;
-        let t48 = A::mul_add(0.15, t47, t46);
+        let t35 = 0.5 * qd0;
+        let t36 = t2 * t35;
+        let t37 = t3 * t35;
+        let t38 = qd0 + qd1;
+        let t39 = A::mul_add(0.2, t38, t37);
+        let t40 = A::mul_add(0.4, t38, t37);
+        let t41 = t5 * t36;
+        let t42 = t5 * t40;
+        let t43 = A::mul_add(t4, t40, t41);
+        let t44 = A::neg_mul_add(t4, t36, t42);
+        let t45 = qd2 + t38;
+        let t46 = A::mul_add(0.15, t45, t44);
         // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
-        let t49 = 9.81 * t0;
-        let t50 = 9.81 * t1;
-        let t51 = t3 * t49;
-        let t52 = t3 * t50;
-        let t53 = A::mul_add(t2, t50, t51);
-        let t54 = A::neg_mul_add(t2, t49, t52);
-        let t55 = A::mul_add(qd1, t39, t53);
-        let t56 = A::neg_mul_add(qd1, t38, t54);
-        let t57 = t5 * t55;
-        let t58 = t5 * t56;
-        let t59 = A::mul_add(t4, t56, t57);
-        let t60 = A::neg_mul_add(t4, t55, t58);
-        let t61 = A::mul_add(qd2, t46, t59);
-        let t62 = A::neg_mul_add(qd2, t45, t60);
+        let t47 = 9.81 * t0;
+        let t48 = 9.81 * t1;
+        let t49 = t3 * t47;
+        let t50 = t3 * t48;
+        let t51 = A::mul_add(t2, t48, t49);
+        let t52 = A::neg_mul_add(t2, t47, t50);
+        let t53 = A::mul_add(qd1, t37, t51);
+        let t54 = A::neg_mul_add(qd1, t36, t52);
+        let t55 = t5 * t53;
+        let t56 = t5 * t54;
+        let t57 = A::mul_add(t4, t54, t55);
+        let t58 = A::neg_mul_add(t4, t53, t56);
+        let t59 = A::mul_add(qd2, t44, t57);
+        let t60 = A::neg_mul_add(qd2, t43, t58);
         // body forces about the COM, order 0
-        let t63 = 4.905 * t1;
-        let t64 = A::neg_mul_add(t40, t41, t55);
-        let t65 = A::mul_add(t38, t40, t56);
-        let t66 = 0.2 * t65;
-        let t67 = A::neg_mul_add(t47, t48, t61);
-        let t68 = A::mul_add(t45, t47, t62);
-        let t69 = 0.5 * t67;
-        let t70 = 0.5 * t68;
-        let t71 = 0.075 * t68;
+        let t61 = A::neg_mul_add(t38, t39, t53);
+        let t62 = A::mul_add(t36, t38, t54);
+        let t63 = A::neg_mul_add(t45, t46, t59);
+        let t64 = A::mul_add(t43, t45, t60);
+        let t65 = 0.5 * t63;
+        let t66 = 0.5 * t64;
+        let t67 = 0.075 * t64;
+        let t68 = A::mul_add(0.2, t62, t67);
         // backward pass, order 0: subtree forces and joint torques
-        let t72 = t5 * t69;
-        let t73 = t4 * t69;
-        let t74 = A::neg_mul_add(t4, t70, t72);
-        let t75 = A::mul_add(t5, t70, t73);
-        let t76 = t64 + t74;
-        let t77 = t65 + t75;
-        let t78 = A::mul_add(0.4, t75, t66);
-        let t79 = t71 + t78;
-        let t80 = t2 * t76;
-        let t81 = A::mul_add(t3, t77, t80);
-        let t82 = A::mul_add(0.5, t81, t63);
-        let t83 = t79 + t82;
+        let t69 = t5 * t65;
+        let t70 = t4 * t65;
+        let t71 = A::neg_mul_add(t4, t66, t69);
+        let t72 = A::mul_add(t5, t66, t70);
+        let t73 = A::mul_add(0.4, t72, t68);
+        let t74 = t61 + t71;
+        let t75 = t62 + t72;
+        let t76 = t2 * t74;
+        let t77 = A::mul_add(t3, t75, t76);
         // q'' = M^-1 (K (p - q) - h)
-        let t84 = p0 - q0;
-        let t85 = p1 - q1;
-        let t86 = p2 - q2;
-        let t87 = A::mul_sub(200.0, t84, t83);
-        let t88 = A::mul_sub(150.0, t85, t79);
-        let t89 = A::mul_sub(100.0, t86, t71);
-        let t90 = A::neg_mul_add(t27, t87, t88);
-        let t91 = t28 * t87;
-        let t92 = A::mul_add(t32, t90, t91);
-        let t93 = t89 - t92;
-        let t94 = t30 * t90;
-        let t95 = t36 * t93;
-        let t96 = A::neg_mul_add(t32, t95, t94);
-        let t97 = t27 * t96;
-        let t98 = A::mul_add(t28, t95, t97);
-        let t99 = A::mul_sub(t26, t87, t98);
-        let t100 = 0.5 * t99;
-        let t101 = 0.5 * t96;
-        let t102 = 0.5 * t95;
+        let t78 = p0 - q0;
+        let t79 = 200.0 * t78;
+        let t80 = A::neg_mul_add(4.905, t1, t79);
+        let t81 = t80 - t73;
+        let t82 = A::neg_mul_add(0.5, t77, t81);
+        let t83 = p1 - q1;
+        let t84 = p2 - q2;
+        let t85 = A::mul_sub(100.0, t84, t67);
+        let t86 = A::mul_sub(150.0, t83, t73);
+        let t87 = A::neg_mul_add(t26, t82, t86);
+        let t88 = A::neg_mul_add(t27, t82, t85);
+        let t89 = A::neg_mul_add(t31, t87, t88);
+        let t90 = t25 * t82;
+        let t91 = t29 * t87;
+        let t92 = t34 * t89;
+        let t93 = A::neg_mul_add(t31, t92, t91);
+        let t94 = A::neg_mul_add(t27, t92, t90);
+        let t95 = A::neg_mul_add(t26, t93, t94);
+        let t96 = 0.5 * t95;
+        let t97 = 0.5 * t93;
+        let t98 = 0.5 * t92;
         // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t103 = t2 * t100;
-        let t104 = t3 * t100;
-        let t105 = t53 + t103;
-        let t106 = t54 + t104;
-        let t107 = t96 + t99;
-        let t108 = t55 + t103;
-        let t109 = A::mul_add(0.2, t107, t104);
-        let t110 = t56 + t109;
-        let t111 = A::mul_add(0.4, t107, t104);
-        let t112 = t5 * t103;
-        let t113 = t5 * t111;
-        let t114 = A::mul_add(t4, t111, t112);
-        let t115 = A::neg_mul_add(t4, t103, t113);
-        let t116 = t59 + t114;
-        let t117 = t60 + t115;
-        let t118 = t95 + t107;
-        let t119 = t61 + t114;
-        let t120 = A::mul_add(0.15, t118, t115);
-        let t121 = t62 + t120;
+        let t99 = t2 * t96;
+        let t100 = t74 + t99;
+        let t101 = t3 * t96;
+        let t102 = t51 + t99;
+        let t103 = t52 + t101;
+        let t104 = t93 + t95;
+        let t105 = t53 + t99;
+        let t106 = A::mul_add(0.2, t104, t101);
+        let t107 = t75 + t106;
+        let t108 = t54 + t106;
+        let t109 = A::mul_add(0.4, t104, t101);
+        let t110 = t5 * t99;
+        let t111 = t5 * t109;
+        let t112 = A::mul_add(t4, t109, t110);
+        let t113 = A::neg_mul_add(t4, t99, t111);
+        let t114 = t57 + t112;
+        let t115 = t58 + t113;
+        let t116 = t92 + t104;
+        let t117 = t59 + t112;
+        let t118 = A::mul_add(0.15, t116, t113);
+        let t119 = t60 + t118;
         (
             t2,
             t3,
             t4,
             t5,
-            t10,
-            t19,
+            t11,
+            t18,
+            t21,
             t22,
-            t23,
+            t24,
             t25,
             t26,
             t27,
-            t28,
-            t30,
-            t32,
+            t29,
+            t31,
+            t34,
             t36,
+            t37,
             t38,
             t39,
-            t40,
-            t41,
+            t43,
+            t44,
             t45,
             t46,
             t47,
             t48,
-            t49,
-            t50,
-            t69,
-            t70,
-            t76,
-            t77,
+            t65,
+            t66,
+            t92,
+            t93,
             t95,
             t96,
-            t99,
+            t97,
+            t98,
             t100,
-            t101,
             t102,
             t103,
+            t104,
             t105,
-            t106,
             t107,
             t108,
-            t109,
-            t110,
+            t112,
             t114,
+            t115,
             t116,
             t117,
             t118,
             t119,
-            t120,
-            t121,
         )
     };
     let (
-        t124,
+        t122,
+        t123,
         t125,
-        t132,
+        t127,
+        t129,
+        t130,
         t133,
-        t135,
-        t136,
-        t139,
-        t153,
-        t180,
-        t181,
-        t189,
-        t190,
+        t145,
+        t201,
+        t202,
+        t204,
+        t205,
+        t206,
         t210,
         t211,
-        t214,
+        t212,
+        t213,
         t215,
         t216,
-        t218,
-        t220,
-        t221,
         t222,
         t223,
         t224,
         t225,
-        t226,
-        t230,
-        t232,
+        t227,
+        t228,
+        t229,
         t233,
-        t234,
         t235,
-        t236,
-        t237,
+        t240,
+        t242,
+        t244,
     ) = {
         // forces, order 0: contribution of q[2] (backward pass)
-        let t122 = 0.5 * t114;
-        let t123 = 0.5 * t120;
-        let t124 = t69 + t122;
-        let t125 = t70 + t123;
-        let t126 = t5 * t122;
-        let t127 = t4 * t122;
-        let t128 = A::neg_mul_add(t4, t123, t126);
-        let t129 = A::mul_add(t5, t123, t127);
-        let t130 = t103 + t128;
-        let t131 = t109 + t129;
-        let t132 = t76 + t130;
-        let t133 = t77 + t131;
+        let t120 = 0.5 * t112;
+        let t121 = 0.5 * t118;
+        let t122 = t65 + t120;
+        let t123 = t66 + t121;
+        let t124 = A::mul_add(t5, t120, t100);
+        let t125 = A::neg_mul_add(t4, t121, t124);
+        let t126 = A::mul_add(t4, t120, t107);
+        let t127 = A::mul_add(t5, t121, t126);
         // body velocity jets, order 2 (q[3] taken as 0)
-        let t134 = qd0 * qd0;
-        let t135 = -0.5 * t134;
-        let t136 = qd0 * t50;
-        let t137 = qd0 * t49;
-        let t138 = qd1 * qd1;
-        let t139 = -0.5 * t138;
-        let t140 = t3 * t136;
-        let t141 = t2 * t136;
-        let t142 = A::neg_mul_add(t2, t137, t140);
-        let t143 = A::mul_add(t3, t137, t141);
-        let t144 = t38 * t139;
-        let t145 = t39 * t139;
-        let t146 = A::mul_add(t39, t101, t144);
-        let t147 = A::neg_mul_add(t38, t101, t145);
-        let t148 = A::mul_add(qd1, t106, t142);
-        let t149 = t146 + t148;
-        let t150 = A::mul_add(qd1, t105, t143);
-        let t151 = t147 - t150;
-        let t152 = qd2 * qd2;
-        let t153 = -0.5 * t152;
-        let t154 = t5 * t149;
-        let t155 = t5 * t151;
-        let t156 = A::mul_add(t4, t151, t154);
-        let t157 = A::neg_mul_add(t4, t149, t155);
-        let t158 = t45 * t153;
-        let t159 = t46 * t153;
-        let t160 = A::mul_add(t46, t102, t158);
-        let t161 = A::neg_mul_add(t45, t102, t159);
-        let t162 = A::mul_add(qd2, t117, t156);
-        let t163 = t160 + t162;
-        let t164 = A::neg_mul_add(qd2, t116, t157);
-        let t165 = t161 + t164;
+        let t128 = qd0 * qd0;
+        let t129 = -0.5 * t128;
+        let t130 = qd0 * t48;
+        let t131 = qd0 * t47;
+        let t132 = qd1 * qd1;
+        let t133 = -0.5 * t132;
+        let t134 = t3 * t130;
+        let t135 = t2 * t130;
+        let t136 = A::neg_mul_add(t2, t131, t134);
+        let t137 = A::mul_add(t3, t131, t135);
+        let t138 = A::mul_add(t36, t133, t136);
+        let t139 = A::mul_add(t37, t97, t138);
+        let t140 = A::mul_add(qd1, t103, t139);
+        let t141 = A::mul_sub(t37, t133, t137);
+        let t142 = A::neg_mul_add(t36, t97, t141);
+        let t143 = A::neg_mul_add(qd1, t102, t142);
+        let t144 = qd2 * qd2;
+        let t145 = -0.5 * t144;
+        let t146 = t5 * t140;
+        let t147 = t5 * t143;
+        let t148 = A::mul_add(t4, t143, t146);
+        let t149 = A::neg_mul_add(t4, t140, t147);
+        let t150 = t43 * t145;
+        let t151 = A::mul_add(t44, t98, t150);
+        let t152 = A::mul_add(qd2, t115, t151);
+        let t153 = t148 + t152;
+        let t154 = t44 * t145;
+        let t155 = A::neg_mul_add(t43, t98, t154);
+        let t156 = A::neg_mul_add(qd2, t114, t155);
+        let t157 = t149 + t156;
         // body forces about the COM, order 1
-        let t166 = -0.5 * t137;
-        let t167 = 2.0 * t149;
-        let t168 = 2.0 * t151;
-        let t169 = A::neg_mul_add(t40, t110, t167);
-        let t170 = A::neg_mul_add(t41, t107, t169);
-        let t171 = A::mul_add(t40, t108, t168);
-        let t172 = A::mul_add(t38, t107, t171);
-        let t173 = 0.2 * t172;
-        let t174 = 2.0 * t163;
-        let t175 = 2.0 * t165;
-        let t176 = A::neg_mul_add(t47, t121, t174);
-        let t177 = A::neg_mul_add(t48, t118, t176);
-        let t178 = A::mul_add(t47, t119, t175);
-        let t179 = A::mul_add(t45, t118, t178);
-        let t180 = 0.5 * t177;
-        let t181 = 0.5 * t179;
-        let t182 = 0.075 * t179;
+        let t158 = 2.0 * t140;
+        let t159 = t38 * t105;
+        let t160 = A::mul_add(t36, t104, t159);
+        let t161 = A::mul_add(2.0, t143, t160);
+        let t162 = A::neg_mul_add(t38, t108, t158);
+        let t163 = A::neg_mul_add(t39, t104, t162);
+        let t164 = t45 * t119;
+        let t165 = t45 * t117;
+        let t166 = A::mul_add(t46, t116, t164);
+        let t167 = A::mul_sub(2.0, t153, t166);
+        let t168 = A::mul_add(t43, t116, t165);
+        let t169 = A::mul_add(2.0, t157, t168);
+        let t170 = 0.5 * t167;
+        let t171 = 0.5 * t169;
+        let t172 = 0.075 * t169;
+        let t173 = A::mul_add(0.2, t161, t172);
         // backward pass, order 1: subtree forces and joint torques
-        let t183 = A::neg_mul_add(qd2, t125, t180);
-        let t184 = A::mul_add(qd2, t124, t181);
-        let t185 = t5 * t183;
-        let t186 = t4 * t183;
-        let t187 = A::neg_mul_add(t4, t184, t185);
-        let t188 = A::mul_add(t5, t184, t186);
-        let t189 = t170 + t187;
-        let t190 = t172 + t188;
-        let t191 = A::mul_add(0.4, t188, t173);
-        let t192 = t182 + t191;
-        let t193 = A::neg_mul_add(qd1, t133, t189);
-        let t194 = A::mul_add(qd1, t132, t190);
-        let t195 = t2 * t193;
-        let t196 = A::mul_add(t3, t194, t195);
-        let t197 = A::mul_add(0.5, t196, t166);
-        let t198 = t192 + t197;
+        let t174 = A::neg_mul_add(qd2, t123, t170);
+        let t175 = A::mul_add(qd2, t122, t171);
+        let t176 = t5 * t174;
+        let t177 = t4 * t174;
+        let t178 = A::neg_mul_add(t4, t175, t176);
+        let t179 = A::mul_add(t5, t175, t177);
+        let t180 = A::mul_add(0.4, t179, t173);
+        let t181 = t163 + t178;
+        let t182 = t161 + t179;
+        let t183 = A::neg_mul_add(qd1, t127, t181);
+        let t184 = A::mul_add(qd1, t125, t182);
+        let t185 = t2 * t183;
+        let t186 = A::mul_add(t3, t184, t185);
         // q''' = M^-1 (K (p' - q') - R_1)
-        let t199 = pd0 - qd0;
-        let t200 = pd1 - qd1;
-        let t201 = pd2 - qd2;
-        let t202 = A::mul_sub(200.0, t199, t198);
-        let t203 = A::mul_sub(150.0, t200, t192);
-        let t204 = A::mul_sub(100.0, t201, t182);
-        let t205 = A::neg_mul_add(t27, t202, t203);
-        let t206 = t28 * t202;
-        let t207 = A::mul_add(t32, t205, t206);
-        let t208 = t204 - t207;
-        let t209 = t30 * t205;
-        let t210 = t36 * t208;
-        let t211 = A::neg_mul_add(t32, t210, t209);
-        let t212 = t27 * t211;
-        let t213 = A::mul_add(t28, t210, t212);
-        let t214 = A::mul_sub(t26, t202, t213);
+        let t187 = pd0 - qd0;
+        let t188 = 200.0 * t187;
+        let t189 = A::neg_mul_add(-0.5, t131, t188);
+        let t190 = t189 - t180;
+        let t191 = A::neg_mul_add(0.5, t186, t190);
+        let t192 = pd1 - qd1;
+        let t193 = pd2 - qd2;
+        let t194 = A::mul_sub(100.0, t193, t172);
+        let t195 = A::mul_sub(150.0, t192, t180);
+        let t196 = A::neg_mul_add(t26, t191, t195);
+        let t197 = A::neg_mul_add(t27, t191, t194);
+        let t198 = A::neg_mul_add(t31, t196, t197);
+        let t199 = t25 * t191;
+        let t200 = t29 * t196;
+        let t201 = t34 * t198;
+        let t202 = A::neg_mul_add(t31, t201, t200);
+        let t203 = A::neg_mul_add(t27, t201, t199);
+        let t204 = A::neg_mul_add(t26, t202, t203);
         // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t215 = 0.5 * t214;
-        let t216 = 0.5 * t211;
-        let t217 = 0.25 * t214;
-        let t218 = t2 * t217;
-        let t219 = t3 * t217;
-        let t220 = t142 + t218;
-        let t221 = t219 - t143;
-        let t222 = t215 + t216;
-        let t223 = t149 + t218;
-        let t224 = A::mul_add(0.2, t222, t219);
-        let t225 = t151 + t224;
-        let t226 = 0.5 * t210;
-        let t227 = A::mul_add(0.4, t222, t219);
-        let t228 = t5 * t218;
-        let t229 = t5 * t227;
-        let t230 = A::mul_add(t4, t227, t228);
-        let t231 = A::neg_mul_add(t4, t218, t229);
-        let t232 = t156 + t230;
-        let t233 = t157 + t231;
-        let t234 = t222 + t226;
-        let t235 = t163 + t230;
-        let t236 = A::mul_add(0.15, t234, t231);
-        let t237 = t165 + t236;
+        let t205 = 0.5 * t204;
+        let t206 = 0.5 * t202;
+        let t207 = 0.25 * t204;
+        let t208 = t2 * t207;
+        let t209 = t3 * t207;
+        let t210 = t136 + t208;
+        let t211 = t209 - t137;
+        let t212 = t205 + t206;
+        let t213 = t140 + t208;
+        let t214 = A::mul_add(0.2, t212, t209);
+        let t215 = t143 + t214;
+        let t216 = 0.5 * t201;
+        let t217 = A::mul_add(0.4, t212, t209);
+        let t218 = t5 * t208;
+        let t219 = t5 * t217;
+        let t220 = A::mul_add(t4, t217, t218);
+        let t221 = A::neg_mul_add(t4, t208, t219);
+        let t222 = t148 + t220;
+        let t223 = t149 + t221;
+        let t224 = t212 + t216;
+        let t225 = t153 + t220;
+        let t226 = A::mul_add(0.15, t224, t221);
+        let t227 = t157 + t226;
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t228 = t170 + t220;
+        let t229 = t171 + t226;
+        let t230 = A::mul_add(2.0, t208, t181);
+        let t231 = A::mul_add(2.0, t214, t182);
+        let t232 = A::mul_add(t5, t220, t230);
+        let t233 = A::neg_mul_add(t4, t226, t232);
+        let t234 = A::mul_add(t4, t220, t231);
+        let t235 = A::mul_add(t5, t226, t234);
+        let t236 = q0 - p0;
+        let t237 = q1 - p1;
+        let t238 = q2 - p2;
+        let t239 = A::neg_mul_add(0.2, pd0, m0);
+        let t240 = A::mul_add(200.0, t236, t239);
+        let t241 = A::neg_mul_add(0.1, pd1, m1);
+        let t242 = A::mul_add(150.0, t237, t241);
+        let t243 = A::neg_mul_add(0.05, pd2, m2);
+        let t244 = A::mul_add(100.0, t238, t243);
         (
-            t124,
+            t122,
+            t123,
             t125,
-            t132,
+            t127,
+            t129,
+            t130,
             t133,
-            t135,
-            t136,
-            t139,
-            t153,
-            t180,
-            t181,
-            t189,
-            t190,
+            t145,
+            t201,
+            t202,
+            t204,
+            t205,
+            t206,
             t210,
             t211,
-            t214,
+            t212,
+            t213,
             t215,
             t216,
-            t218,
-            t220,
-            t221,
             t222,
             t223,
             t224,
             t225,
-            t226,
-            t230,
-            t232,
+            t227,
+            t228,
+            t229,
             t233,
-            t234,
             t235,
-            t236,
-            t237,
+            t240,
+            t242,
+            t244,
         )
     };
     let (
-        t238,
-        t239,
-        t246,
-        t247,
+        t248,
+        t249,
         t252,
-        t254,
-        t256,
-        t260,
+        t257,
+        t258,
         t261,
-        t264,
+        t262,
         t269,
-        t270,
-        t273,
         t274,
-        t285,
-        t288,
-        t292,
-        t293,
-        t296,
+        t278,
+        t279,
+        t282,
+        t283,
+        t294,
         t297,
-        t308,
-        t311,
+        t319,
+        t320,
         t336,
         t337,
-        t338,
-        t351,
-        t352,
-        t354,
+        t363,
+        t364,
         t366,
     ) = {
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t238 = t180 + t230;
-        let t239 = t181 + t236;
-        let t240 = t5 * t230;
-        let t241 = t4 * t230;
-        let t242 = A::neg_mul_add(t4, t236, t240);
-        let t243 = A::mul_add(t5, t236, t241);
-        let t244 = A::mul_add(2.0, t218, t242);
-        let t245 = A::mul_add(2.0, t224, t243);
-        let t246 = t189 + t244;
-        let t247 = t190 + t245;
-        let t248 = q0 - p0;
-        let t249 = q1 - p1;
-        let t250 = q2 - p2;
-        let t251 = A::neg_mul_add(0.2, pd0, m0);
-        let t252 = A::mul_add(200.0, t248, t251);
-        let t253 = A::neg_mul_add(0.1, pd1, m1);
-        let t254 = A::mul_add(150.0, t249, t253);
-        let t255 = A::neg_mul_add(0.05, pd2, m2);
-        let t256 = A::mul_add(100.0, t250, t255);
         // body velocity jets, order 3 (q[4] taken as 0)
-        let t257 = qd0 * t100;
-        let t258 = A::mul_add(qd0, t135, t215);
-        let t259 = A::mul_add(qd0, t99, t257);
-        let t260 = 0.33333334 * t258;
-        let t261 = -0.33333334 * t259;
-        let t262 = t49 * t135;
-        let t263 = t50 * t135;
-        let t264 = A::mul_add(t50, t100, t262);
-        let t265 = A::neg_mul_add(t49, t100, t263);
-        let t266 = qd1 * t101;
-        let t267 = A::mul_add(qd1, t139, t216);
-        let t268 = A::mul_add(qd1, t96, t266);
-        let t269 = 0.33333334 * t267;
-        let t270 = -0.33333334 * t268;
-        let t271 = t3 * t264;
-        let t272 = t3 * t265;
-        let t273 = A::mul_add(t2, t265, t271);
-        let t274 = A::neg_mul_add(t2, t264, t272);
-        let t275 = t105 * t139;
-        let t276 = t106 * t139;
-        let t277 = A::mul_add(t101, t106, t275);
-        let t278 = A::neg_mul_add(t101, t105, t276);
-        let t279 = t38 * t270;
-        let t280 = t39 * t270;
-        let t281 = A::mul_add(t39, t269, t279);
-        let t282 = A::neg_mul_add(t38, t269, t280);
-        let t283 = A::mul_add(qd1, t221, t273);
-        let t284 = t277 + t281;
-        let t285 = t283 + t284;
-        let t286 = A::neg_mul_add(qd1, t220, t274);
-        let t287 = t278 + t282;
-        let t288 = t286 + t287;
-        let t289 = qd2 * t102;
-        let t290 = A::mul_add(qd2, t153, t226);
-        let t291 = A::mul_add(qd2, t95, t289);
-        let t292 = 0.33333334 * t290;
-        let t293 = -0.33333334 * t291;
-        let t294 = t5 * t285;
-        let t295 = t5 * t288;
-        let t296 = A::mul_add(t4, t288, t294);
-        let t297 = A::neg_mul_add(t4, t285, t295);
-        let t298 = t116 * t153;
-        let t299 = t117 * t153;
-        let t300 = A::mul_add(t102, t117, t298);
-        let t301 = A::neg_mul_add(t102, t116, t299);
-        let t302 = t45 * t293;
-        let t303 = t46 * t293;
-        let t304 = A::mul_add(t46, t292, t302);
-        let t305 = A::neg_mul_add(t45, t292, t303);
-        let t306 = A::mul_add(qd2, t233, t296);
-        let t307 = t300 + t304;
-        let t308 = t306 + t307;
-        let t309 = A::neg_mul_add(qd2, t232, t297);
-        let t310 = t301 + t305;
-        let t311 = t309 + t310;
+        let t245 = qd0 * t96;
+        let t246 = A::mul_add(qd0, t129, t205);
+        let t247 = A::mul_add(qd0, t95, t245);
+        let t248 = 0.33333334 * t246;
+        let t249 = -0.33333334 * t247;
+        let t250 = t47 * t129;
+        let t251 = t48 * t129;
+        let t252 = A::mul_add(t48, t96, t250);
+        let t253 = A::neg_mul_add(t47, t96, t251);
+        let t254 = qd1 * t97;
+        let t255 = A::mul_add(qd1, t133, t206);
+        let t256 = A::mul_add(qd1, t93, t254);
+        let t257 = 0.33333334 * t255;
+        let t258 = -0.33333334 * t256;
+        let t259 = t3 * t252;
+        let t260 = t3 * t253;
+        let t261 = A::mul_add(t2, t253, t259);
+        let t262 = A::neg_mul_add(t2, t252, t260);
+        let t263 = t102 * t133;
+        let t264 = t103 * t133;
+        let t265 = A::mul_add(t36, t258, t263);
+        let t266 = A::mul_add(t97, t103, t261);
+        let t267 = t265 + t266;
+        let t268 = A::mul_add(t37, t257, t267);
+        let t269 = A::mul_add(qd1, t211, t268);
+        let t270 = A::mul_add(t37, t258, t264);
+        let t271 = A::neg_mul_add(t97, t102, t262);
+        let t272 = t270 + t271;
+        let t273 = A::neg_mul_add(t36, t257, t272);
+        let t274 = A::neg_mul_add(qd1, t210, t273);
+        let t275 = qd2 * t98;
+        let t276 = A::mul_add(qd2, t145, t216);
+        let t277 = A::mul_add(qd2, t92, t275);
+        let t278 = 0.33333334 * t276;
+        let t279 = -0.33333334 * t277;
+        let t280 = t5 * t269;
+        let t281 = t5 * t274;
+        let t282 = A::mul_add(t4, t274, t280);
+        let t283 = A::neg_mul_add(t4, t269, t281);
+        let t284 = t114 * t145;
+        let t285 = t115 * t145;
+        let t286 = A::mul_add(t98, t115, t284);
+        let t287 = A::neg_mul_add(t98, t114, t285);
+        let t288 = t43 * t279;
+        let t289 = t44 * t279;
+        let t290 = A::mul_add(t44, t278, t288);
+        let t291 = A::neg_mul_add(t43, t278, t289);
+        let t292 = A::mul_add(qd2, t223, t282);
+        let t293 = t286 + t290;
+        let t294 = t292 + t293;
+        let t295 = A::neg_mul_add(qd2, t222, t283);
+        let t296 = t287 + t291;
+        let t297 = t295 + t296;
         // body forces about the COM, order 2
-        let t312 = 3.0 * t265;
-        let t313 = A::mul_add(qd0, t136, t312);
-        let t314 = A::mul_add(t49, t99, t313);
-        let t315 = 0.5 * t314;
-        let t316 = 3.0 * t285;
-        let t317 = 3.0 * t288;
-        let t318 = t107 * t110;
-        let t319 = t107 * t108;
-        let t320 = A::neg_mul_add(t40, t225, t316);
-        let t321 = A::mul_add(t41, t222, t318);
-        let t322 = t320 - t321;
-        let t323 = A::mul_add(t40, t223, t317);
-        let t324 = A::mul_add(t38, t222, t319);
-        let t325 = t323 + t324;
-        let t326 = 0.2 * t325;
-        let t327 = 3.0 * t308;
-        let t328 = 3.0 * t311;
-        let t329 = t118 * t121;
-        let t330 = t118 * t119;
-        let t331 = A::neg_mul_add(t47, t237, t327);
-        let t332 = A::mul_add(t48, t234, t329);
-        let t333 = t331 - t332;
-        let t334 = A::mul_add(t47, t235, t328);
-        let t335 = A::mul_add(t45, t234, t330);
-        let t336 = t334 + t335;
-        let t337 = 0.5 * t333;
-        let t338 = 0.5 * t336;
+        let t298 = qd0 * t130;
+        let t299 = A::mul_add(t47, t95, t298);
+        let t300 = A::mul_add(3.0, t253, t299);
+        let t301 = 3.0 * t269;
+        let t302 = t104 * t108;
+        let t303 = t104 * t105;
+        let t304 = A::mul_add(t36, t212, t303);
+        let t305 = A::mul_add(t38, t213, t304);
+        let t306 = A::mul_add(3.0, t274, t305);
+        let t307 = A::neg_mul_add(t38, t215, t301);
+        let t308 = A::mul_add(t39, t212, t302);
+        let t309 = t307 - t308;
+        let t310 = 0.2 * t306;
+        let t311 = t116 * t119;
+        let t312 = t116 * t117;
+        let t313 = A::mul_add(t46, t224, t311);
+        let t314 = A::mul_add(t45, t227, t313);
+        let t315 = A::mul_sub(3.0, t294, t314);
+        let t316 = A::mul_add(t43, t224, t312);
+        let t317 = A::mul_add(t45, t225, t316);
+        let t318 = A::mul_add(3.0, t297, t317);
+        let t319 = 0.5 * t315;
+        let t320 = 0.5 * t318;
+        let t321 = A::mul_add(0.075, t318, t310);
         // backward pass, order 2: subtree forces and joint torques
-        let t339 = t124 * t153;
-        let t340 = t102 * t124;
-        let t341 = A::neg_mul_add(t102, t125, t339);
-        let t342 = A::mul_add(t125, t153, t340);
-        let t343 = A::neg_mul_add(qd2, t239, t337);
-        let t344 = t341 + t343;
-        let t345 = A::mul_add(qd2, t238, t338);
-        let t346 = t342 + t345;
-        let t347 = t5 * t344;
-        let t348 = t4 * t344;
-        let t349 = A::neg_mul_add(t4, t346, t347);
-        let t350 = A::mul_add(t5, t346, t348);
-        let t351 = t322 + t349;
-        let t352 = t325 + t350;
-        let t353 = A::mul_add(0.4, t350, t326);
-        let t354 = A::mul_add(0.075, t336, t353);
-        let t355 = t132 * t139;
-        let t356 = t101 * t132;
-        let t357 = A::neg_mul_add(t101, t133, t355);
-        let t358 = A::mul_add(t133, t139, t356);
-        let t359 = A::neg_mul_add(qd1, t247, t351);
-        let t360 = t357 + t359;
-        let t361 = A::mul_add(qd1, t246, t352);
-        let t362 = t358 + t361;
-        let t363 = t2 * t360;
-        let t364 = A::mul_add(t3, t362, t363);
-        let t365 = A::mul_add(0.5, t364, t315);
-        let t366 = t354 + t365;
+        let t322 = t122 * t145;
+        let t323 = A::neg_mul_add(t98, t123, t322);
+        let t324 = A::neg_mul_add(qd2, t229, t323);
+        let t325 = t319 + t324;
+        let t326 = t98 * t122;
+        let t327 = A::mul_add(t123, t145, t326);
+        let t328 = A::mul_add(qd2, t228, t327);
+        let t329 = t320 + t328;
+        let t330 = t5 * t325;
+        let t331 = t4 * t325;
+        let t332 = A::neg_mul_add(t4, t329, t330);
+        let t333 = A::mul_add(t5, t329, t331);
+        let t334 = A::mul_add(0.4, t333, t321);
+        let t335 = A::mul_add(0.5, t300, t334);
+        let t336 = t309 + t332;
+        let t337 = t306 + t333;
+        let t338 = t125 * t133;
+        let t339 = A::neg_mul_add(t97, t127, t338);
+        let t340 = A::neg_mul_add(qd1, t235, t339);
+        let t341 = t336 + t340;
+        let t342 = t97 * t125;
+        let t343 = A::mul_add(t127, t133, t342);
+        let t344 = A::mul_add(qd1, t233, t343);
+        let t345 = t337 + t344;
+        let t346 = t2 * t341;
+        let t347 = A::mul_add(t3, t345, t346);
+        let t348 = A::mul_add(0.5, t347, t335);
+        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+        let t349 = A::mul_sub(12.5, t240, t95);
+        let t350 = 200.0 * t349;
+        let t351 = A::mul_sub(25.0, t242, t93);
+        let t352 = 150.0 * t351;
+        let t353 = A::mul_sub(50.0, t244, t92);
+        let t354 = 100.0 * t353;
+        let t355 = A::neg_mul_add(2.0, t348, t350);
+        let t356 = A::neg_mul_add(2.0, t334, t352);
+        let t357 = A::neg_mul_add(0.15, t318, t354);
+        let t358 = A::neg_mul_add(t26, t355, t356);
+        let t359 = A::neg_mul_add(t27, t355, t357);
+        let t360 = A::neg_mul_add(t31, t358, t359);
+        let t361 = t25 * t355;
+        let t362 = t29 * t358;
+        let t363 = t34 * t360;
+        let t364 = A::neg_mul_add(t31, t363, t362);
+        let t365 = A::neg_mul_add(t27, t363, t361);
+        let t366 = A::neg_mul_add(t26, t364, t365);
         (
-            t238,
-            t239,
-            t246,
-            t247,
+            t248,
+            t249,
             t252,
-            t254,
-            t256,
-            t260,
+            t257,
+            t258,
             t261,
-            t264,
+            t262,
             t269,
-            t270,
-            t273,
             t274,
-            t285,
-            t288,
-            t292,
-            t293,
-            t296,
+            t278,
+            t279,
+            t282,
+            t283,
+            t294,
             t297,
-            t308,
-            t311,
+            t319,
+            t320,
             t336,
             t337,
-            t338,
-            t351,
-            t352,
-            t354,
+            t363,
+            t364,
             t366,
         )
     };
-    let (
-        t392,
-        t393,
-        t395,
-        t404,
-        t405,
-        t407,
-        t410,
-        t411,
-        t418,
-        t419,
-        t423,
-        t451,
-        t455,
-        t483,
-        t487,
-    ) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t367 = A::mul_sub(12.5, t252, t99);
-        let t368 = 200.0 * t367;
-        let t369 = A::mul_sub(25.0, t254, t96);
-        let t370 = 150.0 * t369;
-        let t371 = A::mul_sub(50.0, t256, t95);
-        let t372 = 100.0 * t371;
-        let t373 = A::neg_mul_add(2.0, t366, t368);
-        let t374 = A::neg_mul_add(2.0, t354, t370);
-        let t375 = A::neg_mul_add(0.15, t336, t372);
-        let t376 = A::neg_mul_add(t27, t373, t374);
-        let t377 = t28 * t373;
-        let t378 = A::mul_add(t32, t376, t377);
-        let t379 = t375 - t378;
-        let t380 = t30 * t376;
-        let t381 = t36 * t379;
-        let t382 = A::neg_mul_add(t32, t381, t380);
-        let t383 = t27 * t382;
-        let t384 = A::mul_add(t28, t381, t383);
-        let t385 = A::mul_sub(t26, t373, t384);
+    let (t478, t494, t517) = {
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t386 = 0.16666667 * t382;
-        let t387 = 0.083333336 * t385;
-        let t388 = t2 * t387;
-        let t389 = t3 * t387;
-        let t390 = t273 + t388;
-        let t391 = t274 + t389;
-        let t392 = A::mul_add(0.16666667, t385, t386);
-        let t393 = t285 + t388;
-        let t394 = A::mul_add(0.2, t392, t389);
-        let t395 = t288 + t394;
-        let t396 = 0.16666667 * t381;
-        let t397 = A::mul_add(0.4, t392, t389);
-        let t398 = t5 * t388;
-        let t399 = t5 * t397;
-        let t400 = A::mul_add(t4, t397, t398);
-        let t401 = A::neg_mul_add(t4, t388, t399);
-        let t402 = t296 + t400;
-        let t403 = t297 + t401;
-        let t404 = t392 + t396;
-        let t405 = t308 + t400;
-        let t406 = A::mul_add(0.15, t404, t401);
-        let t407 = t311 + t406;
+        let t367 = 0.16666667 * t364;
+        let t368 = 0.083333336 * t366;
+        let t369 = t2 * t368;
+        let t370 = t3 * t368;
+        let t371 = t261 + t369;
+        let t372 = t262 + t370;
+        let t373 = A::mul_add(0.16666667, t366, t367);
+        let t374 = t269 + t369;
+        let t375 = A::mul_add(0.2, t373, t370);
+        let t376 = t274 + t375;
+        let t377 = 0.16666667 * t363;
+        let t378 = A::mul_add(0.4, t373, t370);
+        let t379 = t5 * t369;
+        let t380 = t5 * t378;
+        let t381 = A::mul_add(t4, t378, t379);
+        let t382 = A::neg_mul_add(t4, t369, t380);
+        let t383 = t282 + t381;
+        let t384 = t283 + t382;
+        let t385 = t373 + t377;
+        let t386 = t294 + t381;
+        let t387 = A::mul_add(0.15, t385, t382);
+        let t388 = t297 + t387;
         // forces, order 2: contribution of q[4] (backward pass)
-        let t408 = 1.5 * t400;
-        let t409 = 1.5 * t406;
-        let t410 = t337 + t408;
-        let t411 = t338 + t409;
-        let t412 = t5 * t408;
-        let t413 = t4 * t408;
-        let t414 = A::neg_mul_add(t4, t409, t412);
-        let t415 = A::mul_add(t5, t409, t413);
-        let t416 = A::mul_add(3.0, t388, t414);
-        let t417 = A::mul_add(3.0, t394, t415);
-        let t418 = t351 + t416;
-        let t419 = t352 + t417;
+        let t389 = 1.5 * t381;
+        let t390 = 1.5 * t387;
+        let t391 = t319 + t389;
+        let t392 = t320 + t390;
+        let t393 = A::mul_add(3.0, t369, t336);
+        let t394 = A::mul_add(3.0, t375, t337);
+        let t395 = A::mul_add(t5, t389, t393);
+        let t396 = A::neg_mul_add(t4, t390, t395);
+        let t397 = A::mul_add(t4, t389, t394);
+        let t398 = A::mul_add(t5, t390, t397);
         // body velocity jets, order 4 (q[5] taken as 0)
-        let t420 = t49 * t261;
-        let t421 = t50 * t261;
-        let t422 = A::mul_add(t50, t260, t420);
-        let t423 = A::neg_mul_add(t49, t260, t421);
-        let t424 = qd1 * t270;
-        let t425 = qd1 * t269;
-        let t426 = A::mul_add(t96, t139, t424);
-        let t427 = t386 + t426;
-        let t428 = A::mul_add(t96, t101, t425);
-        let t429 = A::mul_add(qd1, t216, t428);
-        let t430 = 0.25 * t427;
-        let t431 = -0.25 * t429;
-        let t432 = t3 * t422;
-        let t433 = t3 * t423;
-        let t434 = A::mul_add(t2, t423, t432);
-        let t435 = A::neg_mul_add(t2, t422, t433);
-        let t436 = t139 * t220;
-        let t437 = t139 * t221;
-        let t438 = A::mul_add(t101, t221, t436);
-        let t439 = A::neg_mul_add(t101, t220, t437);
-        let t440 = t105 * t270;
-        let t441 = t106 * t270;
-        let t442 = A::mul_add(t106, t269, t440);
-        let t443 = A::neg_mul_add(t105, t269, t441);
-        let t444 = t38 * t431;
-        let t445 = t39 * t431;
-        let t446 = A::mul_add(t39, t430, t444);
-        let t447 = A::neg_mul_add(t38, t430, t445);
-        let t448 = A::mul_add(qd1, t391, t434);
-        let t449 = t438 + t442;
-        let t450 = t448 + t449;
-        let t451 = t446 + t450;
-        let t452 = A::neg_mul_add(qd1, t390, t435);
-        let t453 = t439 + t443;
-        let t454 = t452 + t453;
-        let t455 = t447 + t454;
-        let t456 = qd2 * t293;
-        let t457 = qd2 * t292;
-        let t458 = A::mul_add(t95, t153, t456);
-        let t459 = t396 + t458;
-        let t460 = A::mul_add(t95, t102, t457);
-        let t461 = A::mul_add(qd2, t226, t460);
-        let t462 = 0.25 * t459;
-        let t463 = -0.25 * t461;
-        let t464 = t5 * t451;
-        let t465 = t5 * t455;
-        let t466 = A::mul_add(t4, t455, t464);
-        let t467 = A::neg_mul_add(t4, t451, t465);
-        let t468 = t153 * t232;
-        let t469 = t153 * t233;
-        let t470 = A::mul_add(t102, t233, t468);
-        let t471 = A::neg_mul_add(t102, t232, t469);
-        let t472 = t116 * t293;
-        let t473 = t117 * t293;
-        let t474 = A::mul_add(t117, t292, t472);
-        let t475 = A::neg_mul_add(t116, t292, t473);
-        let t476 = t45 * t463;
-        let t477 = t46 * t463;
-        let t478 = A::mul_add(t46, t462, t476);
-        let t479 = A::neg_mul_add(t45, t462, t477);
-        let t480 = A::mul_add(qd2, t403, t466);
-        let t481 = t470 + t474;
-        let t482 = t480 + t481;
-        let t483 = t478 + t482;
-        let t484 = A::neg_mul_add(qd2, t402, t467);
-        let t485 = t471 + t475;
-        let t486 = t484 + t485;
-        let t487 = t479 + t486;
-        (
-            t392,
-            t393,
-            t395,
-            t404,
-            t405,
-            t407,
-            t410,
-            t411,
-            t418,
-            t419,
-            t423,
-            t451,
-            t455,
-            t483,
-            t487,
-        )
-    };
-    let (t586, t591, t596) = {
+        let t399 = t47 * t249;
+        let t400 = t48 * t249;
+        let t401 = A::mul_add(t48, t248, t399);
+        let t402 = A::neg_mul_add(t47, t248, t400);
+        let t403 = qd1 * t258;
+        let t404 = t93 * t97;
+        let t405 = A::mul_add(qd1, t206, t404);
+        let t406 = A::mul_add(qd1, t257, t405);
+        let t407 = A::mul_add(t93, t133, t403);
+        let t408 = t367 + t407;
+        let t409 = 0.25 * t408;
+        let t410 = -0.25 * t406;
+        let t411 = t97 * t211;
+        let t412 = t102 * t258;
+        let t413 = A::mul_add(t103, t257, t412);
+        let t414 = A::mul_add(t133, t210, t413);
+        let t415 = t103 * t258;
+        let t416 = A::neg_mul_add(t102, t257, t415);
+        let t417 = A::mul_add(t133, t211, t416);
+        let t418 = A::mul_add(t36, t410, t411);
+        let t419 = A::mul_add(t3, t401, t414);
+        let t420 = A::mul_add(t2, t402, t418);
+        let t421 = t419 + t420;
+        let t422 = A::mul_add(t37, t409, t421);
+        let t423 = A::mul_add(qd1, t372, t422);
+        let t424 = t37 * t410;
+        let t425 = A::neg_mul_add(t97, t210, t424);
+        let t426 = A::mul_add(t3, t402, t417);
+        let t427 = A::neg_mul_add(t2, t401, t425);
+        let t428 = t426 + t427;
+        let t429 = A::neg_mul_add(t36, t409, t428);
+        let t430 = A::neg_mul_add(qd1, t371, t429);
+        let t431 = qd2 * t279;
+        let t432 = t92 * t98;
+        let t433 = A::mul_add(qd2, t216, t432);
+        let t434 = A::mul_add(qd2, t278, t433);
+        let t435 = A::mul_add(t92, t145, t431);
+        let t436 = t377 + t435;
+        let t437 = 0.25 * t436;
+        let t438 = -0.25 * t434;
+        let t439 = t4 * t430;
+        let t440 = t4 * t423;
+        let t441 = t114 * t279;
+        let t442 = A::mul_add(t115, t278, t441);
+        let t443 = t115 * t279;
+        let t444 = A::neg_mul_add(t114, t278, t443);
+        let t445 = A::mul_add(t43, t438, t442);
+        let t446 = A::mul_add(t145, t222, t445);
+        let t447 = A::mul_add(t98, t223, t446);
+        let t448 = A::mul_add(t44, t437, t447);
+        let t449 = A::mul_add(t5, t423, t448);
+        let t450 = A::mul_add(qd2, t384, t439);
+        let t451 = t449 + t450;
+        let t452 = A::mul_add(t44, t438, t444);
+        let t453 = A::mul_add(t145, t223, t452);
+        let t454 = A::neg_mul_add(t98, t222, t453);
+        let t455 = A::neg_mul_add(t43, t437, t454);
+        let t456 = A::mul_add(t5, t430, t455);
+        let t457 = A::mul_add(qd2, t383, t440);
+        let t458 = t456 - t457;
         // body forces about the COM, order 3
-        let t488 = 4.0 * t423;
-        let t489 = t99 * t136;
-        let t490 = A::mul_add(qd0, t264, t488);
-        let t491 = A::mul_add(t49, t215, t489);
-        let t492 = t490 + t491;
-        let t493 = 0.5 * t492;
-        let t494 = 4.0 * t451;
-        let t495 = 4.0 * t455;
-        let t496 = t107 * t225;
-        let t497 = t107 * t223;
-        let t498 = A::neg_mul_add(t40, t395, t494);
-        let t499 = A::mul_add(t110, t222, t496);
-        let t500 = t498 - t499;
-        let t501 = A::neg_mul_add(t41, t392, t500);
-        let t502 = A::mul_add(t40, t393, t495);
-        let t503 = A::mul_add(t108, t222, t497);
-        let t504 = t502 + t503;
-        let t505 = A::mul_add(t38, t392, t504);
-        let t506 = 0.2 * t505;
-        let t507 = 4.0 * t483;
-        let t508 = 4.0 * t487;
-        let t509 = t118 * t237;
-        let t510 = t118 * t235;
-        let t511 = A::neg_mul_add(t47, t407, t507);
-        let t512 = A::mul_add(t121, t234, t509);
-        let t513 = t511 - t512;
-        let t514 = A::neg_mul_add(t48, t404, t513);
-        let t515 = A::mul_add(t47, t405, t508);
-        let t516 = A::mul_add(t119, t234, t510);
-        let t517 = t515 + t516;
-        let t518 = A::mul_add(t45, t404, t517);
-        let t519 = 0.5 * t514;
-        let t520 = 0.5 * t518;
+        let t459 = qd0 * t252;
+        let t460 = A::mul_add(t95, t130, t459);
+        let t461 = A::mul_add(t47, t205, t460);
+        let t462 = A::mul_add(4.0, t402, t461);
+        let t463 = t104 * t213;
+        let t464 = A::mul_add(t105, t212, t463);
+        let t465 = A::mul_add(t36, t373, t464);
+        let t466 = A::mul_add(t38, t374, t465);
+        let t467 = A::mul_add(4.0, t430, t466);
+        let t468 = 0.2 * t467;
+        let t469 = t116 * t227;
+        let t470 = t116 * t225;
+        let t471 = A::mul_add(t119, t224, t469);
+        let t472 = A::mul_add(t117, t224, t470);
+        let t473 = A::mul_add(t46, t385, t471);
+        let t474 = A::mul_add(t45, t388, t473);
+        let t475 = A::mul_sub(4.0, t451, t474);
+        let t476 = A::mul_add(t43, t385, t472);
+        let t477 = A::mul_add(t45, t386, t476);
+        let t478 = A::mul_add(4.0, t458, t477);
+        let t479 = A::mul_add(0.075, t478, t468);
         // backward pass, order 3: subtree forces and joint torques
-        let t521 = t153 * t238;
-        let t522 = t102 * t238;
-        let t523 = A::neg_mul_add(t102, t239, t521);
-        let t524 = A::mul_add(t153, t239, t522);
-        let t525 = t124 * t293;
-        let t526 = t124 * t292;
-        let t527 = A::neg_mul_add(t125, t292, t525);
-        let t528 = A::mul_add(t125, t293, t526);
-        let t529 = A::neg_mul_add(qd2, t411, t519);
-        let t530 = t523 + t527;
-        let t531 = t529 + t530;
-        let t532 = A::mul_add(qd2, t410, t520);
-        let t533 = t524 + t528;
-        let t534 = t532 + t533;
-        let t535 = t5 * t531;
-        let t536 = t4 * t531;
-        let t537 = A::neg_mul_add(t4, t534, t535);
-        let t538 = A::mul_add(t5, t534, t536);
-        let t539 = t501 + t537;
-        let t540 = t505 + t538;
-        let t541 = A::mul_add(0.4, t538, t506);
-        let t542 = A::mul_add(0.075, t518, t541);
-        let t543 = t139 * t246;
-        let t544 = t101 * t246;
-        let t545 = A::neg_mul_add(t101, t247, t543);
-        let t546 = A::mul_add(t139, t247, t544);
-        let t547 = t132 * t270;
-        let t548 = t132 * t269;
-        let t549 = A::neg_mul_add(t133, t269, t547);
-        let t550 = A::mul_add(t133, t270, t548);
-        let t551 = A::neg_mul_add(qd1, t419, t539);
-        let t552 = t545 + t549;
-        let t553 = t551 + t552;
-        let t554 = A::mul_add(qd1, t418, t540);
-        let t555 = t546 + t550;
-        let t556 = t554 + t555;
-        let t557 = t2 * t553;
-        let t558 = A::mul_add(t3, t556, t557);
-        let t559 = A::mul_add(0.5, t558, t493);
-        let t560 = t542 + t559;
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t561 = qd0 - pd0;
-        let t562 = qd1 - pd1;
-        let t563 = qd2 - pd2;
-        let t564 = -200.0 * m0;
-        let t565 = A::neg_mul_add(2.5, t252, t564);
-        let t566 = A::mul_add(200.0, t561, t565);
-        let t567 = -200.0 * m1;
-        let t568 = A::neg_mul_add(2.5, t254, t567);
-        let t569 = A::mul_add(150.0, t562, t568);
-        let t570 = -200.0 * m2;
-        let t571 = A::neg_mul_add(2.5, t256, t570);
-        let t572 = A::mul_add(100.0, t563, t571);
-        let t573 = A::mul_sub(12.5, t566, t214);
-        let t574 = 200.0 * t573;
-        let t575 = A::mul_sub(25.0, t569, t211);
-        let t576 = 150.0 * t575;
-        let t577 = A::mul_sub(50.0, t572, t210);
-        let t578 = 100.0 * t577;
-        let t579 = A::neg_mul_add(6.0, t560, t574);
-        let t580 = A::neg_mul_add(6.0, t542, t576);
-        let t581 = A::neg_mul_add(0.45, t518, t578);
-        // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
-        let t582 = v0 * t19;
-        let t583 = A::mul_add(v1, t22, t582);
-        let t584 = A::mul_add(v2, t25, t583);
-        let t585 = t584 - t579;
-        let t586 = 1e-6 * t585;
-        let t587 = v0 * t22;
-        let t588 = A::mul_add(v1, t10, t587);
-        let t589 = A::mul_add(v2, t23, t588);
-        let t590 = t589 - t580;
-        let t591 = 8.888889e-7 * t590;
-        let t592 = v0 * t25;
-        let t593 = A::mul_add(v1, t23, t592);
-        let t594 = A::mul_add(0.02125, v2, t593);
-        let t595 = t594 - t581;
-        let t596 = 1e-6 * t595;
-        (t586, t591, t596)
+        let t480 = t122 * t279;
+        let t481 = A::neg_mul_add(t123, t278, t480);
+        let t482 = A::mul_add(t145, t228, t481);
+        let t483 = A::neg_mul_add(t98, t229, t482);
+        let t484 = A::neg_mul_add(qd2, t392, t483);
+        let t485 = A::mul_add(0.5, t475, t484);
+        let t486 = t122 * t278;
+        let t487 = A::mul_add(t123, t279, t486);
+        let t488 = A::mul_add(t98, t228, t487);
+        let t489 = A::mul_add(t145, t229, t488);
+        let t490 = A::mul_add(qd2, t391, t489);
+        let t491 = A::mul_add(0.5, t478, t490);
+        let t492 = t4 * t485;
+        let t493 = A::mul_add(t5, t491, t492);
+        let t494 = A::mul_add(0.4, t493, t479);
+        let t495 = A::mul_add(0.5, t462, t494);
+        let t496 = t125 * t258;
+        let t497 = A::neg_mul_add(t127, t257, t496);
+        let t498 = A::neg_mul_add(t108, t212, t497);
+        let t499 = A::neg_mul_add(t104, t215, t498);
+        let t500 = A::mul_add(t133, t233, t499);
+        let t501 = A::neg_mul_add(t97, t235, t500);
+        let t502 = A::neg_mul_add(t39, t373, t501);
+        let t503 = A::neg_mul_add(t38, t376, t502);
+        let t504 = A::mul_add(4.0, t423, t503);
+        let t505 = A::neg_mul_add(qd1, t398, t504);
+        let t506 = A::mul_add(t5, t485, t505);
+        let t507 = A::neg_mul_add(t4, t491, t506);
+        let t508 = t125 * t257;
+        let t509 = A::mul_add(t127, t258, t508);
+        let t510 = A::mul_add(t97, t233, t509);
+        let t511 = A::mul_add(t133, t235, t510);
+        let t512 = t467 + t511;
+        let t513 = A::mul_add(qd1, t396, t512);
+        let t514 = t493 + t513;
+        let t515 = t2 * t507;
+        let t516 = A::mul_add(t3, t514, t515);
+        let t517 = A::mul_add(0.5, t516, t495);
+        (t478, t494, t517)
     };
-    let out = [t586, t591, t596];
+    let (t538, t544, t550) = {
+        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+        let t518 = qd0 - pd0;
+        let t519 = 200.0 * t518;
+        let t520 = qd1 - pd1;
+        let t521 = 150.0 * t520;
+        let t522 = qd2 - pd2;
+        let t523 = 100.0 * t522;
+        let t524 = A::mul_add(-200.0, m0, t519);
+        let t525 = A::neg_mul_add(2.5, t240, t524);
+        let t526 = A::mul_add(-200.0, m1, t521);
+        let t527 = A::neg_mul_add(2.5, t242, t526);
+        let t528 = A::mul_add(-200.0, m2, t523);
+        let t529 = A::neg_mul_add(2.5, t244, t528);
+        let t530 = A::mul_sub(12.5, t525, t204);
+        let t531 = A::mul_sub(25.0, t527, t202);
+        let t532 = A::mul_sub(50.0, t529, t201);
+        // a4 = q''' - M^-1 K p', a5 = q'''' - M^-1 K J^-1 m
+        let t533 = v1 * t21;
+        let t534 = A::mul_add(v2, t24, t533);
+        let t535 = A::mul_add(v0, t18, t534);
+        let t536 = A::neg_mul_add(200.0, t530, t535);
+        let t537 = A::mul_add(6.0, t517, t536);
+        let t538 = 1e-6 * t537;
+        let t539 = v1 * t11;
+        let t540 = A::mul_add(v2, t22, t539);
+        let t541 = A::mul_add(v0, t21, t540);
+        let t542 = A::neg_mul_add(150.0, t531, t541);
+        let t543 = A::mul_add(6.0, t494, t542);
+        let t544 = 8.888889e-7 * t543;
+        let t545 = v1 * t22;
+        let t546 = A::mul_add(0.02125, v2, t545);
+        let t547 = A::mul_add(v0, t24, t546);
+        let t548 = A::neg_mul_add(100.0, t532, t547);
+        let t549 = A::mul_add(0.45, t478, t548);
+        let t550 = 1e-6 * t549;
+        (t538, t544, t550)
+    };
+    let out = [t538, t544, t550];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -1221,7 +1121,7 @@ fn control_with<A: jointgen_runtime::isa::Arith>(
 /// - `elbow`: k0..k4 = [1498547443.2869177, 70884949.37935941, 1676515.5054060915, 24506.05901211363, 221.38680634632962]
 /// - `wrist`: k0..k4 = [9280845802.167532, 304851040.44093865, 5006771.949395934, 50820.65978161545, 318.81235792113034]
 ///
-/// 887 operations.
+/// 886 operations.
 ///
 /// # Errors
 /// [`Error::SingularMassMatrix`] when an LDL^T pivot of M(q) falls below
@@ -1266,51 +1166,49 @@ fn tracking_control_with<A: jointgen_runtime::isa::Arith>(
         t3,
         t4,
         t5,
-        t10,
-        t19,
+        t11,
+        t18,
+        t21,
         t22,
-        t23,
+        t24,
         t25,
         t26,
         t27,
-        t28,
-        t30,
-        t32,
+        t29,
+        t31,
+        t34,
         t36,
+        t37,
         t38,
         t39,
-        t40,
-        t41,
+        t43,
+        t44,
         t45,
         t46,
         t47,
         t48,
-        t49,
-        t50,
-        t69,
-        t70,
-        t76,
-        t77,
+        t65,
+        t66,
+        t92,
+        t93,
         t95,
         t96,
-        t99,
+        t97,
+        t98,
         t100,
-        t101,
         t102,
         t103,
+        t104,
         t105,
-        t106,
         t107,
         t108,
-        t109,
-        t110,
+        t112,
         t114,
+        t115,
         t116,
         t117,
         t118,
         t119,
-        t120,
-        t121,
     ) = {
         // joint angles: sin q and cos q
         let (t0, t1) = libm::sincosf(q0);
@@ -1321,896 +1219,791 @@ fn tracking_control_with<A: jointgen_runtime::isa::Arith>(
         let t7 = 0.075 * t4;
         let t8 = 0.4 + t6;
         let t9 = -0.075 * t4;
-        let t10 = A::neg_mul_add(-0.06, t5, 0.16125);
-        let t11 = t3 * t8;
-        let t12 = t2 * t7;
-        let t13 = t11 - t12;
-        let t14 = t12 - t11;
-        let t15 = -0.5 * t13;
-        let t16 = A::mul_add(0.5, t14, t15);
-        let t17 = -0.375 + t16;
-        let t18 = t10 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t10 = -0.06 * t5;
+        let t11 = 0.16125 - t10;
+        let t12 = t3 * t8;
+        let t13 = t2 * t7;
+        let t14 = t12 - t13;
+        let t15 = t13 - t12;
+        let t16 = 0.71125 - t10;
+        let t17 = A::neg_mul_add(-0.5, t14, t16);
+        let t18 = A::neg_mul_add(0.5, t15, t17);
+        if t18 <= PIVOT_TOLERANCE * t18 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t2 * t9;
-        let t21 = t11 + t20;
-        let t22 = A::mul_add(0.5, t21, t10);
-        let t23 = A::mul_add(0.03, t5, 0.02125);
-        let t24 = A::mul_add(t3, t6, t20);
-        let t25 = A::mul_add(0.5, t24, t23);
+        let t19 = t2 * t9;
+        let t20 = t12 + t19;
+        let t21 = A::mul_add(0.5, t20, t11);
+        let t22 = A::mul_add(0.03, t5, 0.02125);
+        let t23 = A::mul_add(t3, t6, t19);
+        let t24 = A::mul_add(0.5, t23, t22);
         // LDL^T factorisation of M(q)
-        let t26 = 1.0 / t19;
-        let t27 = t22 * t26;
-        let t28 = t25 * t26;
-        let t29 = A::neg_mul_add(t22, t27, t10);
-        if t29 <= PIVOT_TOLERANCE * t10 {
+        let t25 = 1.0 / t18;
+        let t26 = t21 * t25;
+        let t27 = t24 * t25;
+        let t28 = A::neg_mul_add(t21, t26, t11);
+        if t28 <= PIVOT_TOLERANCE * t11 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t30 = 1.0 / t29;
-        let t31 = A::neg_mul_add(t22, t28, t23);
-        let t32 = t30 * t31;
-        let t33 = t25 * t28;
-        let t34 = A::mul_add(t31, t32, t33);
-        let t35 = 0.02125 - t34;
-        if t35 <= PIVOT_TOLERANCE * 0.02125 {
+        let t29 = 1.0 / t28;
+        let t30 = A::neg_mul_add(t21, t27, t22);
+        let t31 = t29 * t30;
+        let t32 = A::neg_mul_add(t24, t27, 0.02125);
+        let t33 = A::neg_mul_add(t30, t31, t32);
+        if t33 <= PIVOT_TOLERANCE * 0.02125 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t36 = 1.0 / t35;
+        let t34 = 1.0 / t33;
         // body velocity jets, order 0
-        let t37 = 0.5 * qd0;
-        let t38 = t2 * t37;
-        let t39 = t3 * t37;
-        let t40 = qd0 + qd1;
-        let t41 = A::mul_add(0.2, t40, t39);
-        let t42 = A::mul_add(0.4, t40, t39);
-        let t43 = t5 * t38;
-        let t44 = t5 * t42;
-        let t45 = A::mul_add(t4, t42, t43);
-        let t46 = A::neg_mul_add(t4, t38, t44);
-        let t47 = qd2 + t40;
-        let t48 = A::mul_add(0.15, t47, t46);
+        let t35 = 0.5 * qd0;
+        let t36 = t2 * t35;
+        let t37 = t3 * t35;
+        let t38 = qd0 + qd1;
+        let t39 = A::mul_add(0.2, t38, t37);
+        let t40 = A::mul_add(0.4, t38, t37);
+        let t41 = t5 * t36;
+        let t42 = t5 * t40;
+        let t43 = A::mul_add(t4, t40, t41);
+        let t44 = A::neg_mul_add(t4, t36, t42);
+        let t45 = qd2 + t38;
+        let t46 = A::mul_add(0.15, t45, t44);
         // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
-        let t49 = 9.81 * t0;
-        let t50 = 9.81 * t1;
-        let t51 = t3 * t49;
-        let t52 = t3 * t50;
-        let t53 = A::mul_add(t2, t50, t51);
-        let t54 = A::neg_mul_add(t2, t49, t52);
-        let t55 = A::mul_add(qd1, t39, t53);
-        let t56 = A::neg_mul_add(qd1, t38, t54);
-        let t57 = t5 * t55;
-        let t58 = t5 * t56;
-        let t59 = A::mul_add(t4, t56, t57);
-        let t60 = A::neg_mul_add(t4, t55, t58);
-        let t61 = A::mul_add(qd2, t46, t59);
-        let t62 = A::neg_mul_add(qd2, t45, t60);
+        let t47 = 9.81 * t0;
+        let t48 = 9.81 * t1;
+        let t49 = t3 * t47;
+        let t50 = t3 * t48;
+        let t51 = A::mul_add(t2, t48, t49);
+        let t52 = A::neg_mul_add(t2, t47, t50);
+        let t53 = A::mul_add(qd1, t37, t51);
+        let t54 = A::neg_mul_add(qd1, t36, t52);
+        let t55 = t5 * t53;
+        let t56 = t5 * t54;
+        let t57 = A::mul_add(t4, t54, t55);
+        let t58 = A::neg_mul_add(t4, t53, t56);
+        let t59 = A::mul_add(qd2, t44, t57);
+        let t60 = A::neg_mul_add(qd2, t43, t58);
         // body forces about the COM, order 0
-        let t63 = 4.905 * t1;
-        let t64 = A::neg_mul_add(t40, t41, t55);
-        let t65 = A::mul_add(t38, t40, t56);
-        let t66 = 0.2 * t65;
-        let t67 = A::neg_mul_add(t47, t48, t61);
-        let t68 = A::mul_add(t45, t47, t62);
-        let t69 = 0.5 * t67;
-        let t70 = 0.5 * t68;
-        let t71 = 0.075 * t68;
+        let t61 = A::neg_mul_add(t38, t39, t53);
+        let t62 = A::mul_add(t36, t38, t54);
+        let t63 = A::neg_mul_add(t45, t46, t59);
+        let t64 = A::mul_add(t43, t45, t60);
+        let t65 = 0.5 * t63;
+        let t66 = 0.5 * t64;
+        let t67 = 0.075 * t64;
+        let t68 = A::mul_add(0.2, t62, t67);
         // backward pass, order 0: subtree forces and joint torques
-        let t72 = t5 * t69;
-        let t73 = t4 * t69;
-        let t74 = A::neg_mul_add(t4, t70, t72);
-        let t75 = A::mul_add(t5, t70, t73);
-        let t76 = t64 + t74;
-        let t77 = t65 + t75;
-        let t78 = A::mul_add(0.4, t75, t66);
-        let t79 = t71 + t78;
-        let t80 = t2 * t76;
-        let t81 = A::mul_add(t3, t77, t80);
-        let t82 = A::mul_add(0.5, t81, t63);
-        let t83 = t79 + t82;
+        let t69 = t5 * t65;
+        let t70 = t4 * t65;
+        let t71 = A::neg_mul_add(t4, t66, t69);
+        let t72 = A::mul_add(t5, t66, t70);
+        let t73 = A::mul_add(0.4, t72, t68);
+        let t74 = t61 + t71;
+        let t75 = t62 + t72;
+        let t76 = t2 * t74;
+        let t77 = A::mul_add(t3, t75, t76);
         // q'' = M^-1 (K (p - q) - h)
-        let t84 = p0 - q0;
-        let t85 = p1 - q1;
-        let t86 = p2 - q2;
-        let t87 = A::mul_sub(200.0, t84, t83);
-        let t88 = A::mul_sub(150.0, t85, t79);
-        let t89 = A::mul_sub(100.0, t86, t71);
-        let t90 = A::neg_mul_add(t27, t87, t88);
-        let t91 = t28 * t87;
-        let t92 = A::mul_add(t32, t90, t91);
-        let t93 = t89 - t92;
-        let t94 = t30 * t90;
-        let t95 = t36 * t93;
-        let t96 = A::neg_mul_add(t32, t95, t94);
-        let t97 = t27 * t96;
-        let t98 = A::mul_add(t28, t95, t97);
-        let t99 = A::mul_sub(t26, t87, t98);
-        let t100 = 0.5 * t99;
-        let t101 = 0.5 * t96;
-        let t102 = 0.5 * t95;
+        let t78 = p0 - q0;
+        let t79 = 200.0 * t78;
+        let t80 = A::neg_mul_add(4.905, t1, t79);
+        let t81 = t80 - t73;
+        let t82 = A::neg_mul_add(0.5, t77, t81);
+        let t83 = p1 - q1;
+        let t84 = p2 - q2;
+        let t85 = A::mul_sub(100.0, t84, t67);
+        let t86 = A::mul_sub(150.0, t83, t73);
+        let t87 = A::neg_mul_add(t26, t82, t86);
+        let t88 = A::neg_mul_add(t27, t82, t85);
+        let t89 = A::neg_mul_add(t31, t87, t88);
+        let t90 = t25 * t82;
+        let t91 = t29 * t87;
+        let t92 = t34 * t89;
+        let t93 = A::neg_mul_add(t31, t92, t91);
+        let t94 = A::neg_mul_add(t27, t92, t90);
+        let t95 = A::neg_mul_add(t26, t93, t94);
+        let t96 = 0.5 * t95;
+        let t97 = 0.5 * t93;
+        let t98 = 0.5 * t92;
         // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t103 = t2 * t100;
-        let t104 = t3 * t100;
-        let t105 = t53 + t103;
-        let t106 = t54 + t104;
-        let t107 = t96 + t99;
-        let t108 = t55 + t103;
-        let t109 = A::mul_add(0.2, t107, t104);
-        let t110 = t56 + t109;
-        let t111 = A::mul_add(0.4, t107, t104);
-        let t112 = t5 * t103;
-        let t113 = t5 * t111;
-        let t114 = A::mul_add(t4, t111, t112);
-        let t115 = A::neg_mul_add(t4, t103, t113);
-        let t116 = t59 + t114;
-        let t117 = t60 + t115;
-        let t118 = t95 + t107;
-        let t119 = t61 + t114;
-        let t120 = A::mul_add(0.15, t118, t115);
-        let t121 = t62 + t120;
+        let t99 = t2 * t96;
+        let t100 = t74 + t99;
+        let t101 = t3 * t96;
+        let t102 = t51 + t99;
+        let t103 = t52 + t101;
+        let t104 = t93 + t95;
+        let t105 = t53 + t99;
+        let t106 = A::mul_add(0.2, t104, t101);
+        let t107 = t75 + t106;
+        let t108 = t54 + t106;
+        let t109 = A::mul_add(0.4, t104, t101);
+        let t110 = t5 * t99;
+        let t111 = t5 * t109;
+        let t112 = A::mul_add(t4, t109, t110);
+        let t113 = A::neg_mul_add(t4, t99, t111);
+        let t114 = t57 + t112;
+        let t115 = t58 + t113;
+        let t116 = t92 + t104;
+        let t117 = t59 + t112;
+        let t118 = A::mul_add(0.15, t116, t113);
+        let t119 = t60 + t118;
         (
             t2,
             t3,
             t4,
             t5,
-            t10,
-            t19,
+            t11,
+            t18,
+            t21,
             t22,
-            t23,
+            t24,
             t25,
             t26,
             t27,
-            t28,
-            t30,
-            t32,
+            t29,
+            t31,
+            t34,
             t36,
+            t37,
             t38,
             t39,
-            t40,
-            t41,
+            t43,
+            t44,
             t45,
             t46,
             t47,
             t48,
-            t49,
-            t50,
-            t69,
-            t70,
-            t76,
-            t77,
+            t65,
+            t66,
+            t92,
+            t93,
             t95,
             t96,
-            t99,
+            t97,
+            t98,
             t100,
-            t101,
             t102,
             t103,
+            t104,
             t105,
-            t106,
             t107,
             t108,
-            t109,
-            t110,
+            t112,
             t114,
+            t115,
             t116,
             t117,
             t118,
             t119,
-            t120,
-            t121,
         )
     };
     let (
-        t124,
+        t122,
+        t123,
         t125,
-        t132,
+        t127,
+        t129,
+        t130,
         t133,
-        t135,
-        t136,
-        t139,
-        t153,
-        t180,
-        t181,
-        t189,
-        t190,
+        t145,
+        t201,
+        t202,
+        t204,
+        t205,
+        t206,
         t210,
         t211,
-        t214,
+        t212,
+        t213,
         t215,
         t216,
-        t218,
-        t220,
-        t221,
         t222,
         t223,
         t224,
         t225,
-        t226,
-        t230,
-        t232,
+        t227,
+        t228,
+        t229,
         t233,
-        t234,
         t235,
-        t236,
-        t237,
+        t240,
+        t242,
+        t244,
     ) = {
         // forces, order 0: contribution of q[2] (backward pass)
-        let t122 = 0.5 * t114;
-        let t123 = 0.5 * t120;
-        let t124 = t69 + t122;
-        let t125 = t70 + t123;
-        let t126 = t5 * t122;
-        let t127 = t4 * t122;
-        let t128 = A::neg_mul_add(t4, t123, t126);
-        let t129 = A::mul_add(t5, t123, t127);
-        let t130 = t103 + t128;
-        let t131 = t109 + t129;
-        let t132 = t76 + t130;
-        let t133 = t77 + t131;
+        let t120 = 0.5 * t112;
+        let t121 = 0.5 * t118;
+        let t122 = t65 + t120;
+        let t123 = t66 + t121;
+        let t124 = A::mul_add(t5, t120, t100);
+        let t125 = A::neg_mul_add(t4, t121, t124);
+        let t126 = A::mul_add(t4, t120, t107);
+        let t127 = A::mul_add(t5, t121, t126);
         // body velocity jets, order 2 (q[3] taken as 0)
-        let t134 = qd0 * qd0;
-        let t135 = -0.5 * t134;
-        let t136 = qd0 * t50;
-        let t137 = qd0 * t49;
-        let t138 = qd1 * qd1;
-        let t139 = -0.5 * t138;
-        let t140 = t3 * t136;
-        let t141 = t2 * t136;
-        let t142 = A::neg_mul_add(t2, t137, t140);
-        let t143 = A::mul_add(t3, t137, t141);
-        let t144 = t38 * t139;
-        let t145 = t39 * t139;
-        let t146 = A::mul_add(t39, t101, t144);
-        let t147 = A::neg_mul_add(t38, t101, t145);
-        let t148 = A::mul_add(qd1, t106, t142);
-        let t149 = t146 + t148;
-        let t150 = A::mul_add(qd1, t105, t143);
-        let t151 = t147 - t150;
-        let t152 = qd2 * qd2;
-        let t153 = -0.5 * t152;
-        let t154 = t5 * t149;
-        let t155 = t5 * t151;
-        let t156 = A::mul_add(t4, t151, t154);
-        let t157 = A::neg_mul_add(t4, t149, t155);
-        let t158 = t45 * t153;
-        let t159 = t46 * t153;
-        let t160 = A::mul_add(t46, t102, t158);
-        let t161 = A::neg_mul_add(t45, t102, t159);
-        let t162 = A::mul_add(qd2, t117, t156);
-        let t163 = t160 + t162;
-        let t164 = A::neg_mul_add(qd2, t116, t157);
-        let t165 = t161 + t164;
+        let t128 = qd0 * qd0;
+        let t129 = -0.5 * t128;
+        let t130 = qd0 * t48;
+        let t131 = qd0 * t47;
+        let t132 = qd1 * qd1;
+        let t133 = -0.5 * t132;
+        let t134 = t3 * t130;
+        let t135 = t2 * t130;
+        let t136 = A::neg_mul_add(t2, t131, t134);
+        let t137 = A::mul_add(t3, t131, t135);
+        let t138 = A::mul_add(t36, t133, t136);
+        let t139 = A::mul_add(t37, t97, t138);
+        let t140 = A::mul_add(qd1, t103, t139);
+        let t141 = A::mul_sub(t37, t133, t137);
+        let t142 = A::neg_mul_add(t36, t97, t141);
+        let t143 = A::neg_mul_add(qd1, t102, t142);
+        let t144 = qd2 * qd2;
+        let t145 = -0.5 * t144;
+        let t146 = t5 * t140;
+        let t147 = t5 * t143;
+        let t148 = A::mul_add(t4, t143, t146);
+        let t149 = A::neg_mul_add(t4, t140, t147);
+        let t150 = t43 * t145;
+        let t151 = A::mul_add(t44, t98, t150);
+        let t152 = A::mul_add(qd2, t115, t151);
+        let t153 = t148 + t152;
+        let t154 = t44 * t145;
+        let t155 = A::neg_mul_add(t43, t98, t154);
+        let t156 = A::neg_mul_add(qd2, t114, t155);
+        let t157 = t149 + t156;
         // body forces about the COM, order 1
-        let t166 = -0.5 * t137;
-        let t167 = 2.0 * t149;
-        let t168 = 2.0 * t151;
-        let t169 = A::neg_mul_add(t40, t110, t167);
-        let t170 = A::neg_mul_add(t41, t107, t169);
-        let t171 = A::mul_add(t40, t108, t168);
-        let t172 = A::mul_add(t38, t107, t171);
-        let t173 = 0.2 * t172;
-        let t174 = 2.0 * t163;
-        let t175 = 2.0 * t165;
-        let t176 = A::neg_mul_add(t47, t121, t174);
-        let t177 = A::neg_mul_add(t48, t118, t176);
-        let t178 = A::mul_add(t47, t119, t175);
-        let t179 = A::mul_add(t45, t118, t178);
-        let t180 = 0.5 * t177;
-        let t181 = 0.5 * t179;
-        let t182 = 0.075 * t179;
+        let t158 = 2.0 * t140;
+        let t159 = t38 * t105;
+        let t160 = A::mul_add(t36, t104, t159);
+        let t161 = A::mul_add(2.0, t143, t160);
+        let t162 = A::neg_mul_add(t38, t108, t158);
+        let t163 = A::neg_mul_add(t39, t104, t162);
+        let t164 = t45 * t119;
+        let t165 = t45 * t117;
+        let t166 = A::mul_add(t46, t116, t164);
+        let t167 = A::mul_sub(2.0, t153, t166);
+        let t168 = A::mul_add(t43, t116, t165);
+        let t169 = A::mul_add(2.0, t157, t168);
+        let t170 = 0.5 * t167;
+        let t171 = 0.5 * t169;
+        let t172 = 0.075 * t169;
+        let t173 = A::mul_add(0.2, t161, t172);
         // backward pass, order 1: subtree forces and joint torques
-        let t183 = A::neg_mul_add(qd2, t125, t180);
-        let t184 = A::mul_add(qd2, t124, t181);
-        let t185 = t5 * t183;
-        let t186 = t4 * t183;
-        let t187 = A::neg_mul_add(t4, t184, t185);
-        let t188 = A::mul_add(t5, t184, t186);
-        let t189 = t170 + t187;
-        let t190 = t172 + t188;
-        let t191 = A::mul_add(0.4, t188, t173);
-        let t192 = t182 + t191;
-        let t193 = A::neg_mul_add(qd1, t133, t189);
-        let t194 = A::mul_add(qd1, t132, t190);
-        let t195 = t2 * t193;
-        let t196 = A::mul_add(t3, t194, t195);
-        let t197 = A::mul_add(0.5, t196, t166);
-        let t198 = t192 + t197;
+        let t174 = A::neg_mul_add(qd2, t123, t170);
+        let t175 = A::mul_add(qd2, t122, t171);
+        let t176 = t5 * t174;
+        let t177 = t4 * t174;
+        let t178 = A::neg_mul_add(t4, t175, t176);
+        let t179 = A::mul_add(t5, t175, t177);
+        let t180 = A::mul_add(0.4, t179, t173);
+        let t181 = t163 + t178;
+        let t182 = t161 + t179;
+        let t183 = A::neg_mul_add(qd1, t127, t181);
+        let t184 = A::mul_add(qd1, t125, t182);
+        let t185 = t2 * t183;
+        let t186 = A::mul_add(t3, t184, t185);
         // q''' = M^-1 (K (p' - q') - R_1)
-        let t199 = pd0 - qd0;
-        let t200 = pd1 - qd1;
-        let t201 = pd2 - qd2;
-        let t202 = A::mul_sub(200.0, t199, t198);
-        let t203 = A::mul_sub(150.0, t200, t192);
-        let t204 = A::mul_sub(100.0, t201, t182);
-        let t205 = A::neg_mul_add(t27, t202, t203);
-        let t206 = t28 * t202;
-        let t207 = A::mul_add(t32, t205, t206);
-        let t208 = t204 - t207;
-        let t209 = t30 * t205;
-        let t210 = t36 * t208;
-        let t211 = A::neg_mul_add(t32, t210, t209);
-        let t212 = t27 * t211;
-        let t213 = A::mul_add(t28, t210, t212);
-        let t214 = A::mul_sub(t26, t202, t213);
+        let t187 = pd0 - qd0;
+        let t188 = 200.0 * t187;
+        let t189 = A::neg_mul_add(-0.5, t131, t188);
+        let t190 = t189 - t180;
+        let t191 = A::neg_mul_add(0.5, t186, t190);
+        let t192 = pd1 - qd1;
+        let t193 = pd2 - qd2;
+        let t194 = A::mul_sub(100.0, t193, t172);
+        let t195 = A::mul_sub(150.0, t192, t180);
+        let t196 = A::neg_mul_add(t26, t191, t195);
+        let t197 = A::neg_mul_add(t27, t191, t194);
+        let t198 = A::neg_mul_add(t31, t196, t197);
+        let t199 = t25 * t191;
+        let t200 = t29 * t196;
+        let t201 = t34 * t198;
+        let t202 = A::neg_mul_add(t31, t201, t200);
+        let t203 = A::neg_mul_add(t27, t201, t199);
+        let t204 = A::neg_mul_add(t26, t202, t203);
         // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t215 = 0.5 * t214;
-        let t216 = 0.5 * t211;
-        let t217 = 0.25 * t214;
-        let t218 = t2 * t217;
-        let t219 = t3 * t217;
-        let t220 = t142 + t218;
-        let t221 = t219 - t143;
-        let t222 = t215 + t216;
-        let t223 = t149 + t218;
-        let t224 = A::mul_add(0.2, t222, t219);
-        let t225 = t151 + t224;
-        let t226 = 0.5 * t210;
-        let t227 = A::mul_add(0.4, t222, t219);
-        let t228 = t5 * t218;
-        let t229 = t5 * t227;
-        let t230 = A::mul_add(t4, t227, t228);
-        let t231 = A::neg_mul_add(t4, t218, t229);
-        let t232 = t156 + t230;
-        let t233 = t157 + t231;
-        let t234 = t222 + t226;
-        let t235 = t163 + t230;
-        let t236 = A::mul_add(0.15, t234, t231);
-        let t237 = t165 + t236;
+        let t205 = 0.5 * t204;
+        let t206 = 0.5 * t202;
+        let t207 = 0.25 * t204;
+        let t208 = t2 * t207;
+        let t209 = t3 * t207;
+        let t210 = t136 + t208;
+        let t211 = t209 - t137;
+        let t212 = t205 + t206;
+        let t213 = t140 + t208;
+        let t214 = A::mul_add(0.2, t212, t209);
+        let t215 = t143 + t214;
+        let t216 = 0.5 * t201;
+        let t217 = A::mul_add(0.4, t212, t209);
+        let t218 = t5 * t208;
+        let t219 = t5 * t217;
+        let t220 = A::mul_add(t4, t217, t218);
+        let t221 = A::neg_mul_add(t4, t208, t219);
+        let t222 = t148 + t220;
+        let t223 = t149 + t221;
+        let t224 = t212 + t216;
+        let t225 = t153 + t220;
+        let t226 = A::mul_add(0.15, t224, t221);
+        let t227 = t157 + t226;
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t228 = t170 + t220;
+        let t229 = t171 + t226;
+        let t230 = A::mul_add(2.0, t208, t181);
+        let t231 = A::mul_add(2.0, t214, t182);
+        let t232 = A::mul_add(t5, t220, t230);
+        let t233 = A::neg_mul_add(t4, t226, t232);
+        let t234 = A::mul_add(t4, t220, t231);
+        let t235 = A::mul_add(t5, t226, t234);
+        let t236 = q0 - p0;
+        let t237 = q1 - p1;
+        let t238 = q2 - p2;
+        let t239 = A::neg_mul_add(0.2, pd0, m0);
+        let t240 = A::mul_add(200.0, t236, t239);
+        let t241 = A::neg_mul_add(0.1, pd1, m1);
+        let t242 = A::mul_add(150.0, t237, t241);
+        let t243 = A::neg_mul_add(0.05, pd2, m2);
+        let t244 = A::mul_add(100.0, t238, t243);
         (
-            t124,
+            t122,
+            t123,
             t125,
-            t132,
+            t127,
+            t129,
+            t130,
             t133,
-            t135,
-            t136,
-            t139,
-            t153,
-            t180,
-            t181,
-            t189,
-            t190,
+            t145,
+            t201,
+            t202,
+            t204,
+            t205,
+            t206,
             t210,
             t211,
-            t214,
+            t212,
+            t213,
             t215,
             t216,
-            t218,
-            t220,
-            t221,
             t222,
             t223,
             t224,
             t225,
-            t226,
-            t230,
-            t232,
+            t227,
+            t228,
+            t229,
             t233,
-            t234,
             t235,
-            t236,
-            t237,
+            t240,
+            t242,
+            t244,
         )
     };
     let (
-        t238,
-        t239,
-        t246,
-        t247,
+        t248,
+        t249,
         t252,
-        t254,
-        t256,
-        t260,
+        t257,
+        t258,
         t261,
-        t264,
+        t262,
         t269,
-        t270,
-        t273,
         t274,
-        t285,
-        t288,
-        t292,
-        t293,
-        t296,
+        t278,
+        t279,
+        t282,
+        t283,
+        t294,
         t297,
-        t308,
-        t311,
+        t319,
+        t320,
         t336,
         t337,
-        t338,
-        t351,
-        t352,
-        t354,
+        t363,
+        t364,
         t366,
     ) = {
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t238 = t180 + t230;
-        let t239 = t181 + t236;
-        let t240 = t5 * t230;
-        let t241 = t4 * t230;
-        let t242 = A::neg_mul_add(t4, t236, t240);
-        let t243 = A::mul_add(t5, t236, t241);
-        let t244 = A::mul_add(2.0, t218, t242);
-        let t245 = A::mul_add(2.0, t224, t243);
-        let t246 = t189 + t244;
-        let t247 = t190 + t245;
-        let t248 = q0 - p0;
-        let t249 = q1 - p1;
-        let t250 = q2 - p2;
-        let t251 = A::neg_mul_add(0.2, pd0, m0);
-        let t252 = A::mul_add(200.0, t248, t251);
-        let t253 = A::neg_mul_add(0.1, pd1, m1);
-        let t254 = A::mul_add(150.0, t249, t253);
-        let t255 = A::neg_mul_add(0.05, pd2, m2);
-        let t256 = A::mul_add(100.0, t250, t255);
         // body velocity jets, order 3 (q[4] taken as 0)
-        let t257 = qd0 * t100;
-        let t258 = A::mul_add(qd0, t135, t215);
-        let t259 = A::mul_add(qd0, t99, t257);
-        let t260 = 0.33333334 * t258;
-        let t261 = -0.33333334 * t259;
-        let t262 = t49 * t135;
-        let t263 = t50 * t135;
-        let t264 = A::mul_add(t50, t100, t262);
-        let t265 = A::neg_mul_add(t49, t100, t263);
-        let t266 = qd1 * t101;
-        let t267 = A::mul_add(qd1, t139, t216);
-        let t268 = A::mul_add(qd1, t96, t266);
-        let t269 = 0.33333334 * t267;
-        let t270 = -0.33333334 * t268;
-        let t271 = t3 * t264;
-        let t272 = t3 * t265;
-        let t273 = A::mul_add(t2, t265, t271);
-        let t274 = A::neg_mul_add(t2, t264, t272);
-        let t275 = t105 * t139;
-        let t276 = t106 * t139;
-        let t277 = A::mul_add(t101, t106, t275);
-        let t278 = A::neg_mul_add(t101, t105, t276);
-        let t279 = t38 * t270;
-        let t280 = t39 * t270;
-        let t281 = A::mul_add(t39, t269, t279);
-        let t282 = A::neg_mul_add(t38, t269, t280);
-        let t283 = A::mul_add(qd1, t221, t273);
-        let t284 = t277 + t281;
-        let t285 = t283 + t284;
-        let t286 = A::neg_mul_add(qd1, t220, t274);
-        let t287 = t278 + t282;
-        let t288 = t286 + t287;
-        let t289 = qd2 * t102;
-        let t290 = A::mul_add(qd2, t153, t226);
-        let t291 = A::mul_add(qd2, t95, t289);
-        let t292 = 0.33333334 * t290;
-        let t293 = -0.33333334 * t291;
-        let t294 = t5 * t285;
-        let t295 = t5 * t288;
-        let t296 = A::mul_add(t4, t288, t294);
-        let t297 = A::neg_mul_add(t4, t285, t295);
-        let t298 = t116 * t153;
-        let t299 = t117 * t153;
-        let t300 = A::mul_add(t102, t117, t298);
-        let t301 = A::neg_mul_add(t102, t116, t299);
-        let t302 = t45 * t293;
-        let t303 = t46 * t293;
-        let t304 = A::mul_add(t46, t292, t302);
-        let t305 = A::neg_mul_add(t45, t292, t303);
-        let t306 = A::mul_add(qd2, t233, t296);
-        let t307 = t300 + t304;
-        let t308 = t306 + t307;
-        let t309 = A::neg_mul_add(qd2, t232, t297);
-        let t310 = t301 + t305;
-        let t311 = t309 + t310;
+        let t245 = qd0 * t96;
+        let t246 = A::mul_add(qd0, t129, t205);
+        let t247 = A::mul_add(qd0, t95, t245);
+        let t248 = 0.33333334 * t246;
+        let t249 = -0.33333334 * t247;
+        let t250 = t47 * t129;
+        let t251 = t48 * t129;
+        let t252 = A::mul_add(t48, t96, t250);
+        let t253 = A::neg_mul_add(t47, t96, t251);
+        let t254 = qd1 * t97;
+        let t255 = A::mul_add(qd1, t133, t206);
+        let t256 = A::mul_add(qd1, t93, t254);
+        let t257 = 0.33333334 * t255;
+        let t258 = -0.33333334 * t256;
+        let t259 = t3 * t252;
+        let t260 = t3 * t253;
+        let t261 = A::mul_add(t2, t253, t259);
+        let t262 = A::neg_mul_add(t2, t252, t260);
+        let t263 = t102 * t133;
+        let t264 = t103 * t133;
+        let t265 = A::mul_add(t36, t258, t263);
+        let t266 = A::mul_add(t97, t103, t261);
+        let t267 = t265 + t266;
+        let t268 = A::mul_add(t37, t257, t267);
+        let t269 = A::mul_add(qd1, t211, t268);
+        let t270 = A::mul_add(t37, t258, t264);
+        let t271 = A::neg_mul_add(t97, t102, t262);
+        let t272 = t270 + t271;
+        let t273 = A::neg_mul_add(t36, t257, t272);
+        let t274 = A::neg_mul_add(qd1, t210, t273);
+        let t275 = qd2 * t98;
+        let t276 = A::mul_add(qd2, t145, t216);
+        let t277 = A::mul_add(qd2, t92, t275);
+        let t278 = 0.33333334 * t276;
+        let t279 = -0.33333334 * t277;
+        let t280 = t5 * t269;
+        let t281 = t5 * t274;
+        let t282 = A::mul_add(t4, t274, t280);
+        let t283 = A::neg_mul_add(t4, t269, t281);
+        let t284 = t114 * t145;
+        let t285 = t115 * t145;
+        let t286 = A::mul_add(t98, t115, t284);
+        let t287 = A::neg_mul_add(t98, t114, t285);
+        let t288 = t43 * t279;
+        let t289 = t44 * t279;
+        let t290 = A::mul_add(t44, t278, t288);
+        let t291 = A::neg_mul_add(t43, t278, t289);
+        let t292 = A::mul_add(qd2, t223, t282);
+        let t293 = t286 + t290;
+        let t294 = t292 + t293;
+        let t295 = A::neg_mul_add(qd2, t222, t283);
+        let t296 = t287 + t291;
+        let t297 = t295 + t296;
         // body forces about the COM, order 2
-        let t312 = 3.0 * t265;
-        let t313 = A::mul_add(qd0, t136, t312);
-        let t314 = A::mul_add(t49, t99, t313);
-        let t315 = 0.5 * t314;
-        let t316 = 3.0 * t285;
-        let t317 = 3.0 * t288;
-        let t318 = t107 * t110;
-        let t319 = t107 * t108;
-        let t320 = A::neg_mul_add(t40, t225, t316);
-        let t321 = A::mul_add(t41, t222, t318);
-        let t322 = t320 - t321;
-        let t323 = A::mul_add(t40, t223, t317);
-        let t324 = A::mul_add(t38, t222, t319);
-        let t325 = t323 + t324;
-        let t326 = 0.2 * t325;
-        let t327 = 3.0 * t308;
-        let t328 = 3.0 * t311;
-        let t329 = t118 * t121;
-        let t330 = t118 * t119;
-        let t331 = A::neg_mul_add(t47, t237, t327);
-        let t332 = A::mul_add(t48, t234, t329);
-        let t333 = t331 - t332;
-        let t334 = A::mul_add(t47, t235, t328);
-        let t335 = A::mul_add(t45, t234, t330);
-        let t336 = t334 + t335;
-        let t337 = 0.5 * t333;
-        let t338 = 0.5 * t336;
+        let t298 = qd0 * t130;
+        let t299 = A::mul_add(t47, t95, t298);
+        let t300 = A::mul_add(3.0, t253, t299);
+        let t301 = 3.0 * t269;
+        let t302 = t104 * t108;
+        let t303 = t104 * t105;
+        let t304 = A::mul_add(t36, t212, t303);
+        let t305 = A::mul_add(t38, t213, t304);
+        let t306 = A::mul_add(3.0, t274, t305);
+        let t307 = A::neg_mul_add(t38, t215, t301);
+        let t308 = A::mul_add(t39, t212, t302);
+        let t309 = t307 - t308;
+        let t310 = 0.2 * t306;
+        let t311 = t116 * t119;
+        let t312 = t116 * t117;
+        let t313 = A::mul_add(t46, t224, t311);
+        let t314 = A::mul_add(t45, t227, t313);
+        let t315 = A::mul_sub(3.0, t294, t314);
+        let t316 = A::mul_add(t43, t224, t312);
+        let t317 = A::mul_add(t45, t225, t316);
+        let t318 = A::mul_add(3.0, t297, t317);
+        let t319 = 0.5 * t315;
+        let t320 = 0.5 * t318;
+        let t321 = A::mul_add(0.075, t318, t310);
         // backward pass, order 2: subtree forces and joint torques
-        let t339 = t124 * t153;
-        let t340 = t102 * t124;
-        let t341 = A::neg_mul_add(t102, t125, t339);
-        let t342 = A::mul_add(t125, t153, t340);
-        let t343 = A::neg_mul_add(qd2, t239, t337);
-        let t344 = t341 + t343;
-        let t345 = A::mul_add(qd2, t238, t338);
-        let t346 = t342 + t345;
-        let t347 = t5 * t344;
-        let t348 = t4 * t344;
-        let t349 = A::neg_mul_add(t4, t346, t347);
-        let t350 = A::mul_add(t5, t346, t348);
-        let t351 = t322 + t349;
-        let t352 = t325 + t350;
-        let t353 = A::mul_add(0.4, t350, t326);
-        let t354 = A::mul_add(0.075, t336, t353);
-        let t355 = t132 * t139;
-        let t356 = t101 * t132;
-        let t357 = A::neg_mul_add(t101, t133, t355);
-        let t358 = A::mul_add(t133, t139, t356);
-        let t359 = A::neg_mul_add(qd1, t247, t351);
-        let t360 = t357 + t359;
-        let t361 = A::mul_add(qd1, t246, t352);
-        let t362 = t358 + t361;
-        let t363 = t2 * t360;
-        let t364 = A::mul_add(t3, t362, t363);
-        let t365 = A::mul_add(0.5, t364, t315);
-        let t366 = t354 + t365;
+        let t322 = t122 * t145;
+        let t323 = A::neg_mul_add(t98, t123, t322);
+        let t324 = A::neg_mul_add(qd2, t229, t323);
+        let t325 = t319 + t324;
+        let t326 = t98 * t122;
+        let t327 = A::mul_add(t123, t145, t326);
+        let t328 = A::mul_add(qd2, t228, t327);
+        let t329 = t320 + t328;
+        let t330 = t5 * t325;
+        let t331 = t4 * t325;
+        let t332 = A::neg_mul_add(t4, t329, t330);
+        let t333 = A::mul_add(t5, t329, t331);
+        let t334 = A::mul_add(0.4, t333, t321);
+        let t335 = A::mul_add(0.5, t300, t334);
+        let t336 = t309 + t332;
+        let t337 = t306 + t333;
+        let t338 = t125 * t133;
+        let t339 = A::neg_mul_add(t97, t127, t338);
+        let t340 = A::neg_mul_add(qd1, t235, t339);
+        let t341 = t336 + t340;
+        let t342 = t97 * t125;
+        let t343 = A::mul_add(t127, t133, t342);
+        let t344 = A::mul_add(qd1, t233, t343);
+        let t345 = t337 + t344;
+        let t346 = t2 * t341;
+        let t347 = A::mul_add(t3, t345, t346);
+        let t348 = A::mul_add(0.5, t347, t335);
+        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+        let t349 = A::mul_sub(12.5, t240, t95);
+        let t350 = 200.0 * t349;
+        let t351 = A::mul_sub(25.0, t242, t93);
+        let t352 = 150.0 * t351;
+        let t353 = A::mul_sub(50.0, t244, t92);
+        let t354 = 100.0 * t353;
+        let t355 = A::neg_mul_add(2.0, t348, t350);
+        let t356 = A::neg_mul_add(2.0, t334, t352);
+        let t357 = A::neg_mul_add(0.15, t318, t354);
+        let t358 = A::neg_mul_add(t26, t355, t356);
+        let t359 = A::neg_mul_add(t27, t355, t357);
+        let t360 = A::neg_mul_add(t31, t358, t359);
+        let t361 = t25 * t355;
+        let t362 = t29 * t358;
+        let t363 = t34 * t360;
+        let t364 = A::neg_mul_add(t31, t363, t362);
+        let t365 = A::neg_mul_add(t27, t363, t361);
+        let t366 = A::neg_mul_add(t26, t364, t365);
         (
-            t238,
-            t239,
-            t246,
-            t247,
+            t248,
+            t249,
             t252,
-            t254,
-            t256,
-            t260,
+            t257,
+            t258,
             t261,
-            t264,
+            t262,
             t269,
-            t270,
-            t273,
             t274,
-            t285,
-            t288,
-            t292,
-            t293,
-            t296,
+            t278,
+            t279,
+            t282,
+            t283,
+            t294,
             t297,
-            t308,
-            t311,
+            t319,
+            t320,
             t336,
             t337,
-            t338,
-            t351,
-            t352,
-            t354,
+            t363,
+            t364,
             t366,
         )
     };
-    let (
-        t381,
-        t382,
-        t385,
-        t392,
-        t393,
-        t395,
-        t404,
-        t405,
-        t407,
-        t410,
-        t411,
-        t418,
-        t419,
-        t423,
-        t451,
-        t455,
-        t483,
-        t487,
-    ) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t367 = A::mul_sub(12.5, t252, t99);
-        let t368 = 200.0 * t367;
-        let t369 = A::mul_sub(25.0, t254, t96);
-        let t370 = 150.0 * t369;
-        let t371 = A::mul_sub(50.0, t256, t95);
-        let t372 = 100.0 * t371;
-        let t373 = A::neg_mul_add(2.0, t366, t368);
-        let t374 = A::neg_mul_add(2.0, t354, t370);
-        let t375 = A::neg_mul_add(0.15, t336, t372);
-        let t376 = A::neg_mul_add(t27, t373, t374);
-        let t377 = t28 * t373;
-        let t378 = A::mul_add(t32, t376, t377);
-        let t379 = t375 - t378;
-        let t380 = t30 * t376;
-        let t381 = t36 * t379;
-        let t382 = A::neg_mul_add(t32, t381, t380);
-        let t383 = t27 * t382;
-        let t384 = A::mul_add(t28, t381, t383);
-        let t385 = A::mul_sub(t26, t373, t384);
+    let (t478, t494, t517) = {
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t386 = 0.16666667 * t382;
-        let t387 = 0.083333336 * t385;
-        let t388 = t2 * t387;
-        let t389 = t3 * t387;
-        let t390 = t273 + t388;
-        let t391 = t274 + t389;
-        let t392 = A::mul_add(0.16666667, t385, t386);
-        let t393 = t285 + t388;
-        let t394 = A::mul_add(0.2, t392, t389);
-        let t395 = t288 + t394;
-        let t396 = 0.16666667 * t381;
-        let t397 = A::mul_add(0.4, t392, t389);
-        let t398 = t5 * t388;
-        let t399 = t5 * t397;
-        let t400 = A::mul_add(t4, t397, t398);
-        let t401 = A::neg_mul_add(t4, t388, t399);
-        let t402 = t296 + t400;
-        let t403 = t297 + t401;
-        let t404 = t392 + t396;
-        let t405 = t308 + t400;
-        let t406 = A::mul_add(0.15, t404, t401);
-        let t407 = t311 + t406;
+        let t367 = 0.16666667 * t364;
+        let t368 = 0.083333336 * t366;
+        let t369 = t2 * t368;
+        let t370 = t3 * t368;
+        let t371 = t261 + t369;
+        let t372 = t262 + t370;
+        let t373 = A::mul_add(0.16666667, t366, t367);
+        let t374 = t269 + t369;
+        let t375 = A::mul_add(0.2, t373, t370);
+        let t376 = t274 + t375;
+        let t377 = 0.16666667 * t363;
+        let t378 = A::mul_add(0.4, t373, t370);
+        let t379 = t5 * t369;
+        let t380 = t5 * t378;
+        let t381 = A::mul_add(t4, t378, t379);
+        let t382 = A::neg_mul_add(t4, t369, t380);
+        let t383 = t282 + t381;
+        let t384 = t283 + t382;
+        let t385 = t373 + t377;
+        let t386 = t294 + t381;
+        let t387 = A::mul_add(0.15, t385, t382);
+        let t388 = t297 + t387;
         // forces, order 2: contribution of q[4] (backward pass)
-        let t408 = 1.5 * t400;
-        let t409 = 1.5 * t406;
-        let t410 = t337 + t408;
-        let t411 = t338 + t409;
-        let t412 = t5 * t408;
-        let t413 = t4 * t408;
-        let t414 = A::neg_mul_add(t4, t409, t412);
-        let t415 = A::mul_add(t5, t409, t413);
-        let t416 = A::mul_add(3.0, t388, t414);
-        let t417 = A::mul_add(3.0, t394, t415);
-        let t418 = t351 + t416;
-        let t419 = t352 + t417;
+        let t389 = 1.5 * t381;
+        let t390 = 1.5 * t387;
+        let t391 = t319 + t389;
+        let t392 = t320 + t390;
+        let t393 = A::mul_add(3.0, t369, t336);
+        let t394 = A::mul_add(3.0, t375, t337);
+        let t395 = A::mul_add(t5, t389, t393);
+        let t396 = A::neg_mul_add(t4, t390, t395);
+        let t397 = A::mul_add(t4, t389, t394);
+        let t398 = A::mul_add(t5, t390, t397);
         // body velocity jets, order 4 (q[5] taken as 0)
-        let t420 = t49 * t261;
-        let t421 = t50 * t261;
-        let t422 = A::mul_add(t50, t260, t420);
-        let t423 = A::neg_mul_add(t49, t260, t421);
-        let t424 = qd1 * t270;
-        let t425 = qd1 * t269;
-        let t426 = A::mul_add(t96, t139, t424);
-        let t427 = t386 + t426;
-        let t428 = A::mul_add(t96, t101, t425);
-        let t429 = A::mul_add(qd1, t216, t428);
-        let t430 = 0.25 * t427;
-        let t431 = -0.25 * t429;
-        let t432 = t3 * t422;
-        let t433 = t3 * t423;
-        let t434 = A::mul_add(t2, t423, t432);
-        let t435 = A::neg_mul_add(t2, t422, t433);
-        let t436 = t139 * t220;
-        let t437 = t139 * t221;
-        let t438 = A::mul_add(t101, t221, t436);
-        let t439 = A::neg_mul_add(t101, t220, t437);
-        let t440 = t105 * t270;
-        let t441 = t106 * t270;
-        let t442 = A::mul_add(t106, t269, t440);
-        let t443 = A::neg_mul_add(t105, t269, t441);
-        let t444 = t38 * t431;
-        let t445 = t39 * t431;
-        let t446 = A::mul_add(t39, t430, t444);
-        let t447 = A::neg_mul_add(t38, t430, t445);
-        let t448 = A::mul_add(qd1, t391, t434);
-        let t449 = t438 + t442;
-        let t450 = t448 + t449;
-        let t451 = t446 + t450;
-        let t452 = A::neg_mul_add(qd1, t390, t435);
-        let t453 = t439 + t443;
-        let t454 = t452 + t453;
-        let t455 = t447 + t454;
-        let t456 = qd2 * t293;
-        let t457 = qd2 * t292;
-        let t458 = A::mul_add(t95, t153, t456);
-        let t459 = t396 + t458;
-        let t460 = A::mul_add(t95, t102, t457);
-        let t461 = A::mul_add(qd2, t226, t460);
-        let t462 = 0.25 * t459;
-        let t463 = -0.25 * t461;
-        let t464 = t5 * t451;
-        let t465 = t5 * t455;
-        let t466 = A::mul_add(t4, t455, t464);
-        let t467 = A::neg_mul_add(t4, t451, t465);
-        let t468 = t153 * t232;
-        let t469 = t153 * t233;
-        let t470 = A::mul_add(t102, t233, t468);
-        let t471 = A::neg_mul_add(t102, t232, t469);
-        let t472 = t116 * t293;
-        let t473 = t117 * t293;
-        let t474 = A::mul_add(t117, t292, t472);
-        let t475 = A::neg_mul_add(t116, t292, t473);
-        let t476 = t45 * t463;
-        let t477 = t46 * t463;
-        let t478 = A::mul_add(t46, t462, t476);
-        let t479 = A::neg_mul_add(t45, t462, t477);
-        let t480 = A::mul_add(qd2, t403, t466);
-        let t481 = t470 + t474;
-        let t482 = t480 + t481;
-        let t483 = t478 + t482;
-        let t484 = A::neg_mul_add(qd2, t402, t467);
-        let t485 = t471 + t475;
-        let t486 = t484 + t485;
-        let t487 = t479 + t486;
-        (
-            t381,
-            t382,
-            t385,
-            t392,
-            t393,
-            t395,
-            t404,
-            t405,
-            t407,
-            t410,
-            t411,
-            t418,
-            t419,
-            t423,
-            t451,
-            t455,
-            t483,
-            t487,
-        )
-    };
-    let (t579, t580, t581, t591, t601, t611) = {
+        let t399 = t47 * t249;
+        let t400 = t48 * t249;
+        let t401 = A::mul_add(t48, t248, t399);
+        let t402 = A::neg_mul_add(t47, t248, t400);
+        let t403 = qd1 * t258;
+        let t404 = t93 * t97;
+        let t405 = A::mul_add(qd1, t206, t404);
+        let t406 = A::mul_add(qd1, t257, t405);
+        let t407 = A::mul_add(t93, t133, t403);
+        let t408 = t367 + t407;
+        let t409 = 0.25 * t408;
+        let t410 = -0.25 * t406;
+        let t411 = t97 * t211;
+        let t412 = t102 * t258;
+        let t413 = A::mul_add(t103, t257, t412);
+        let t414 = A::mul_add(t133, t210, t413);
+        let t415 = t103 * t258;
+        let t416 = A::neg_mul_add(t102, t257, t415);
+        let t417 = A::mul_add(t133, t211, t416);
+        let t418 = A::mul_add(t36, t410, t411);
+        let t419 = A::mul_add(t3, t401, t414);
+        let t420 = A::mul_add(t2, t402, t418);
+        let t421 = t419 + t420;
+        let t422 = A::mul_add(t37, t409, t421);
+        let t423 = A::mul_add(qd1, t372, t422);
+        let t424 = t37 * t410;
+        let t425 = A::neg_mul_add(t97, t210, t424);
+        let t426 = A::mul_add(t3, t402, t417);
+        let t427 = A::neg_mul_add(t2, t401, t425);
+        let t428 = t426 + t427;
+        let t429 = A::neg_mul_add(t36, t409, t428);
+        let t430 = A::neg_mul_add(qd1, t371, t429);
+        let t431 = qd2 * t279;
+        let t432 = t92 * t98;
+        let t433 = A::mul_add(qd2, t216, t432);
+        let t434 = A::mul_add(qd2, t278, t433);
+        let t435 = A::mul_add(t92, t145, t431);
+        let t436 = t377 + t435;
+        let t437 = 0.25 * t436;
+        let t438 = -0.25 * t434;
+        let t439 = t4 * t430;
+        let t440 = t4 * t423;
+        let t441 = t114 * t279;
+        let t442 = A::mul_add(t115, t278, t441);
+        let t443 = t115 * t279;
+        let t444 = A::neg_mul_add(t114, t278, t443);
+        let t445 = A::mul_add(t43, t438, t442);
+        let t446 = A::mul_add(t145, t222, t445);
+        let t447 = A::mul_add(t98, t223, t446);
+        let t448 = A::mul_add(t44, t437, t447);
+        let t449 = A::mul_add(t5, t423, t448);
+        let t450 = A::mul_add(qd2, t384, t439);
+        let t451 = t449 + t450;
+        let t452 = A::mul_add(t44, t438, t444);
+        let t453 = A::mul_add(t145, t223, t452);
+        let t454 = A::neg_mul_add(t98, t222, t453);
+        let t455 = A::neg_mul_add(t43, t437, t454);
+        let t456 = A::mul_add(t5, t430, t455);
+        let t457 = A::mul_add(qd2, t383, t440);
+        let t458 = t456 - t457;
         // body forces about the COM, order 3
-        let t488 = 4.0 * t423;
-        let t489 = t99 * t136;
-        let t490 = A::mul_add(qd0, t264, t488);
-        let t491 = A::mul_add(t49, t215, t489);
-        let t492 = t490 + t491;
-        let t493 = 0.5 * t492;
-        let t494 = 4.0 * t451;
-        let t495 = 4.0 * t455;
-        let t496 = t107 * t225;
-        let t497 = t107 * t223;
-        let t498 = A::neg_mul_add(t40, t395, t494);
-        let t499 = A::mul_add(t110, t222, t496);
-        let t500 = t498 - t499;
-        let t501 = A::neg_mul_add(t41, t392, t500);
-        let t502 = A::mul_add(t40, t393, t495);
-        let t503 = A::mul_add(t108, t222, t497);
-        let t504 = t502 + t503;
-        let t505 = A::mul_add(t38, t392, t504);
-        let t506 = 0.2 * t505;
-        let t507 = 4.0 * t483;
-        let t508 = 4.0 * t487;
-        let t509 = t118 * t237;
-        let t510 = t118 * t235;
-        let t511 = A::neg_mul_add(t47, t407, t507);
-        let t512 = A::mul_add(t121, t234, t509);
-        let t513 = t511 - t512;
-        let t514 = A::neg_mul_add(t48, t404, t513);
-        let t515 = A::mul_add(t47, t405, t508);
-        let t516 = A::mul_add(t119, t234, t510);
-        let t517 = t515 + t516;
-        let t518 = A::mul_add(t45, t404, t517);
-        let t519 = 0.5 * t514;
-        let t520 = 0.5 * t518;
+        let t459 = qd0 * t252;
+        let t460 = A::mul_add(t95, t130, t459);
+        let t461 = A::mul_add(t47, t205, t460);
+        let t462 = A::mul_add(4.0, t402, t461);
+        let t463 = t104 * t213;
+        let t464 = A::mul_add(t105, t212, t463);
+        let t465 = A::mul_add(t36, t373, t464);
+        let t466 = A::mul_add(t38, t374, t465);
+        let t467 = A::mul_add(4.0, t430, t466);
+        let t468 = 0.2 * t467;
+        let t469 = t116 * t227;
+        let t470 = t116 * t225;
+        let t471 = A::mul_add(t119, t224, t469);
+        let t472 = A::mul_add(t117, t224, t470);
+        let t473 = A::mul_add(t46, t385, t471);
+        let t474 = A::mul_add(t45, t388, t473);
+        let t475 = A::mul_sub(4.0, t451, t474);
+        let t476 = A::mul_add(t43, t385, t472);
+        let t477 = A::mul_add(t45, t386, t476);
+        let t478 = A::mul_add(4.0, t458, t477);
+        let t479 = A::mul_add(0.075, t478, t468);
         // backward pass, order 3: subtree forces and joint torques
-        let t521 = t153 * t238;
-        let t522 = t102 * t238;
-        let t523 = A::neg_mul_add(t102, t239, t521);
-        let t524 = A::mul_add(t153, t239, t522);
-        let t525 = t124 * t293;
-        let t526 = t124 * t292;
-        let t527 = A::neg_mul_add(t125, t292, t525);
-        let t528 = A::mul_add(t125, t293, t526);
-        let t529 = A::neg_mul_add(qd2, t411, t519);
-        let t530 = t523 + t527;
-        let t531 = t529 + t530;
-        let t532 = A::mul_add(qd2, t410, t520);
-        let t533 = t524 + t528;
-        let t534 = t532 + t533;
-        let t535 = t5 * t531;
-        let t536 = t4 * t531;
-        let t537 = A::neg_mul_add(t4, t534, t535);
-        let t538 = A::mul_add(t5, t534, t536);
-        let t539 = t501 + t537;
-        let t540 = t505 + t538;
-        let t541 = A::mul_add(0.4, t538, t506);
-        let t542 = A::mul_add(0.075, t518, t541);
-        let t543 = t139 * t246;
-        let t544 = t101 * t246;
-        let t545 = A::neg_mul_add(t101, t247, t543);
-        let t546 = A::mul_add(t139, t247, t544);
-        let t547 = t132 * t270;
-        let t548 = t132 * t269;
-        let t549 = A::neg_mul_add(t133, t269, t547);
-        let t550 = A::mul_add(t133, t270, t548);
-        let t551 = A::neg_mul_add(qd1, t419, t539);
-        let t552 = t545 + t549;
-        let t553 = t551 + t552;
-        let t554 = A::mul_add(qd1, t418, t540);
-        let t555 = t546 + t550;
-        let t556 = t554 + t555;
-        let t557 = t2 * t553;
-        let t558 = A::mul_add(t3, t556, t557);
-        let t559 = A::mul_add(0.5, t558, t493);
-        let t560 = t542 + t559;
+        let t480 = t122 * t279;
+        let t481 = A::neg_mul_add(t123, t278, t480);
+        let t482 = A::mul_add(t145, t228, t481);
+        let t483 = A::neg_mul_add(t98, t229, t482);
+        let t484 = A::neg_mul_add(qd2, t392, t483);
+        let t485 = A::mul_add(0.5, t475, t484);
+        let t486 = t122 * t278;
+        let t487 = A::mul_add(t123, t279, t486);
+        let t488 = A::mul_add(t98, t228, t487);
+        let t489 = A::mul_add(t145, t229, t488);
+        let t490 = A::mul_add(qd2, t391, t489);
+        let t491 = A::mul_add(0.5, t478, t490);
+        let t492 = t4 * t485;
+        let t493 = A::mul_add(t5, t491, t492);
+        let t494 = A::mul_add(0.4, t493, t479);
+        let t495 = A::mul_add(0.5, t462, t494);
+        let t496 = t125 * t258;
+        let t497 = A::neg_mul_add(t127, t257, t496);
+        let t498 = A::neg_mul_add(t108, t212, t497);
+        let t499 = A::neg_mul_add(t104, t215, t498);
+        let t500 = A::mul_add(t133, t233, t499);
+        let t501 = A::neg_mul_add(t97, t235, t500);
+        let t502 = A::neg_mul_add(t39, t373, t501);
+        let t503 = A::neg_mul_add(t38, t376, t502);
+        let t504 = A::mul_add(4.0, t423, t503);
+        let t505 = A::neg_mul_add(qd1, t398, t504);
+        let t506 = A::mul_add(t5, t485, t505);
+        let t507 = A::neg_mul_add(t4, t491, t506);
+        let t508 = t125 * t257;
+        let t509 = A::mul_add(t127, t258, t508);
+        let t510 = A::mul_add(t97, t233, t509);
+        let t511 = A::mul_add(t133, t235, t510);
+        let t512 = t467 + t511;
+        let t513 = A::mul_add(qd1, t396, t512);
+        let t514 = t493 + t513;
+        let t515 = t2 * t507;
+        let t516 = A::mul_add(t3, t514, t515);
+        let t517 = A::mul_add(0.5, t516, t495);
+        (t478, t494, t517)
+    };
+    let (t568, t574, t580) = {
         // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t561 = qd0 - pd0;
-        let t562 = qd1 - pd1;
-        let t563 = qd2 - pd2;
-        let t564 = -200.0 * m0;
-        let t565 = A::neg_mul_add(2.5, t252, t564);
-        let t566 = A::mul_add(200.0, t561, t565);
-        let t567 = -200.0 * m1;
-        let t568 = A::neg_mul_add(2.5, t254, t567);
-        let t569 = A::mul_add(150.0, t562, t568);
-        let t570 = -200.0 * m2;
-        let t571 = A::neg_mul_add(2.5, t256, t570);
-        let t572 = A::mul_add(100.0, t563, t571);
-        let t573 = A::mul_sub(12.5, t566, t214);
-        let t574 = 200.0 * t573;
-        let t575 = A::mul_sub(25.0, t569, t211);
-        let t576 = 150.0 * t575;
-        let t577 = A::mul_sub(50.0, t572, t210);
-        let t578 = 100.0 * t577;
-        let t579 = A::neg_mul_add(6.0, t560, t574);
-        let t580 = A::neg_mul_add(6.0, t542, t576);
-        let t581 = A::neg_mul_add(0.45, t518, t578);
+        let t518 = qd0 - pd0;
+        let t519 = 200.0 * t518;
+        let t520 = qd1 - pd1;
+        let t521 = 150.0 * t520;
+        let t522 = qd2 - pd2;
+        let t523 = 100.0 * t522;
+        let t524 = A::mul_add(-200.0, m0, t519);
+        let t525 = A::neg_mul_add(2.5, t240, t524);
+        let t526 = A::mul_add(-200.0, m1, t521);
+        let t527 = A::neg_mul_add(2.5, t242, t526);
+        let t528 = A::mul_add(-200.0, m2, t523);
+        let t529 = A::neg_mul_add(2.5, t244, t528);
+        let t530 = A::mul_sub(12.5, t525, t204);
+        let t531 = A::mul_sub(25.0, t527, t202);
+        let t532 = A::mul_sub(50.0, t529, t201);
         // tracking law (8): v = r^(5) + k4 (r'''' - q'''') + ... + k0 (r - q)
-        let t582 = r4_0 - t385;
-        let t583 = A::mul_add(170.6411, t582, r5_0);
-        let t584 = r3_0 - t214;
-        let t585 = A::mul_add(14559.191, t584, t583);
-        let t586 = r2_0 - t99;
-        let t587 = A::mul_add(767720.7, t586, t585);
-        let t588 = r1_0 - qd0;
-        let t589 = A::mul_add(25019670.0, t588, t587);
-        let t590 = r0_0 - q0;
-        let t591 = A::mul_add(407689900.0, t590, t589);
-        let t592 = r4_1 - t382;
-        let t593 = A::mul_add(221.38681, t592, r5_1);
-        let t594 = r3_1 - t211;
-        let t595 = A::mul_add(24506.059, t594, t593);
-        let t596 = r2_1 - t96;
-        let t597 = A::mul_add(1676515.5, t596, t595);
-        let t598 = r1_1 - qd1;
-        let t599 = A::mul_add(70884950.0, t598, t597);
-        let t600 = r0_1 - q1;
-        let t601 = A::mul_add(1498547500.0, t600, t599);
-        let t602 = r4_2 - t381;
-        let t603 = A::mul_add(318.81235, t602, r5_2);
-        let t604 = r3_2 - t210;
-        let t605 = A::mul_add(50820.66, t604, t603);
-        let t606 = r2_2 - t95;
-        let t607 = A::mul_add(5006772.0, t606, t605);
-        let t608 = r1_2 - qd2;
-        let t609 = A::mul_add(304851040.0, t608, t607);
-        let t610 = r0_2 - q2;
-        let t611 = A::mul_add(9280846000.0, t610, t609);
-        (t579, t580, t581, t591, t601, t611)
-    };
-    let (t616, t621, t626) = {
+        let t533 = r4_0 - t366;
+        let t534 = r3_0 - t204;
+        let t535 = r2_0 - t95;
+        let t536 = r1_0 - qd0;
+        let t537 = A::mul_add(25019670.0, t536, r5_0);
+        let t538 = r0_0 - q0;
+        let t539 = A::mul_add(407689900.0, t538, t537);
+        let t540 = A::mul_add(767720.7, t535, t539);
+        let t541 = A::mul_add(14559.191, t534, t540);
+        let t542 = A::mul_add(170.6411, t533, t541);
+        let t543 = r4_1 - t364;
+        let t544 = r3_1 - t202;
+        let t545 = r2_1 - t93;
+        let t546 = r1_1 - qd1;
+        let t547 = A::mul_add(70884950.0, t546, r5_1);
+        let t548 = r0_1 - q1;
+        let t549 = A::mul_add(1498547500.0, t548, t547);
+        let t550 = A::mul_add(1676515.5, t545, t549);
+        let t551 = A::mul_add(24506.059, t544, t550);
+        let t552 = A::mul_add(221.38681, t543, t551);
+        let t553 = r4_2 - t363;
+        let t554 = r3_2 - t201;
+        let t555 = r2_2 - t92;
+        let t556 = r1_2 - qd2;
+        let t557 = A::mul_add(304851040.0, t556, r5_2);
+        let t558 = r0_2 - q2;
+        let t559 = A::mul_add(9280846000.0, t558, t557);
+        let t560 = A::mul_add(5006772.0, t555, t559);
+        let t561 = A::mul_add(50820.66, t554, t560);
+        let t562 = A::mul_add(318.81235, t553, t561);
         // control (6): u = G^-1 T J K^-1 M (v - a6)
-        let t612 = t19 * t591;
-        let t613 = A::mul_add(t22, t601, t612);
-        let t614 = A::mul_add(t25, t611, t613);
-        let t615 = t614 - t579;
-        let t616 = 1e-6 * t615;
-        let t617 = t22 * t591;
-        let t618 = A::mul_add(t10, t601, t617);
-        let t619 = A::mul_add(t23, t611, t618);
-        let t620 = t619 - t580;
-        let t621 = 8.888889e-7 * t620;
-        let t622 = t25 * t591;
-        let t623 = A::mul_add(t23, t601, t622);
-        let t624 = A::mul_add(0.02125, t611, t623);
-        let t625 = t624 - t581;
-        let t626 = 1e-6 * t625;
-        (t616, t621, t626)
+        let t563 = t24 * t562;
+        let t564 = A::neg_mul_add(200.0, t530, t563);
+        let t565 = A::mul_add(t21, t552, t564);
+        let t566 = A::mul_add(t18, t542, t565);
+        let t567 = A::mul_add(6.0, t517, t566);
+        let t568 = 1e-6 * t567;
+        let t569 = t22 * t562;
+        let t570 = A::neg_mul_add(150.0, t531, t569);
+        let t571 = A::mul_add(t11, t552, t570);
+        let t572 = A::mul_add(t21, t542, t571);
+        let t573 = A::mul_add(6.0, t494, t572);
+        let t574 = 8.888889e-7 * t573;
+        let t575 = 0.02125 * t562;
+        let t576 = A::neg_mul_add(100.0, t532, t575);
+        let t577 = A::mul_add(t22, t552, t576);
+        let t578 = A::mul_add(t24, t542, t577);
+        let t579 = A::mul_add(0.45, t478, t578);
+        let t580 = 1e-6 * t579;
+        (t568, t574, t580)
     };
-    let out = [t616, t621, t626];
+    let out = [t568, t574, t580];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -2220,7 +2013,7 @@ fn tracking_control_with<A: jointgen_runtime::isa::Arith>(
 /// a6(x) and the decoupling matrix Bd = M^-1 K J^-1 T^-1 G of eq. (5):
 /// q^(5) = a6 + Bd u.
 ///
-/// 865 operations (836 for a6 alone).
+/// 864 operations (836 for a6 alone).
 ///
 /// # Errors
 /// [`Error::SingularMassMatrix`] when an LDL^T pivot of M(q) falls below
@@ -2255,46 +2048,44 @@ fn a6_bd_with<A: jointgen_runtime::isa::Arith>(
         t3,
         t4,
         t5,
+        t25,
         t26,
         t27,
-        t28,
-        t30,
-        t32,
+        t29,
+        t31,
+        t34,
         t36,
+        t37,
         t38,
         t39,
-        t40,
-        t41,
+        t43,
+        t44,
         t45,
         t46,
         t47,
         t48,
-        t49,
-        t50,
-        t69,
-        t70,
-        t76,
-        t77,
+        t65,
+        t66,
+        t92,
+        t93,
         t95,
         t96,
-        t99,
+        t97,
+        t98,
         t100,
-        t101,
         t102,
         t103,
+        t104,
         t105,
-        t106,
         t107,
         t108,
-        t109,
-        t110,
+        t112,
         t114,
+        t115,
         t116,
         t117,
         t118,
         t119,
-        t120,
-        t121,
     ) = {
         // joint angles: sin q and cos q
         let (t0, t1) = libm::sincosf(q0);
@@ -2305,868 +2096,774 @@ fn a6_bd_with<A: jointgen_runtime::isa::Arith>(
         let t7 = 0.075 * t4;
         let t8 = 0.4 + t6;
         let t9 = -0.075 * t4;
-        let t10 = A::neg_mul_add(-0.06, t5, 0.16125);
-        let t11 = t3 * t8;
-        let t12 = t2 * t7;
-        let t13 = t11 - t12;
-        let t14 = t12 - t11;
-        let t15 = -0.5 * t13;
-        let t16 = A::mul_add(0.5, t14, t15);
-        let t17 = -0.375 + t16;
-        let t18 = t10 - t17;
-        let t19 = 0.175 + t18;
-        if t19 <= PIVOT_TOLERANCE * t19 {
+        let t10 = -0.06 * t5;
+        let t11 = 0.16125 - t10;
+        let t12 = t3 * t8;
+        let t13 = t2 * t7;
+        let t14 = t12 - t13;
+        let t15 = t13 - t12;
+        let t16 = 0.71125 - t10;
+        let t17 = A::neg_mul_add(-0.5, t14, t16);
+        let t18 = A::neg_mul_add(0.5, t15, t17);
+        if t18 <= PIVOT_TOLERANCE * t18 {
             return Err(Error::SingularMassMatrix {
                 joint: 0,
             });
         }
-        let t20 = t2 * t9;
-        let t21 = t11 + t20;
-        let t22 = A::mul_add(0.5, t21, t10);
-        let t23 = A::mul_add(0.03, t5, 0.02125);
-        let t24 = A::mul_add(t3, t6, t20);
-        let t25 = A::mul_add(0.5, t24, t23);
+        let t19 = t2 * t9;
+        let t20 = t12 + t19;
+        let t21 = A::mul_add(0.5, t20, t11);
+        let t22 = A::mul_add(0.03, t5, 0.02125);
+        let t23 = A::mul_add(t3, t6, t19);
+        let t24 = A::mul_add(0.5, t23, t22);
         // LDL^T factorisation of M(q)
-        let t26 = 1.0 / t19;
-        let t27 = t22 * t26;
-        let t28 = t25 * t26;
-        let t29 = A::neg_mul_add(t22, t27, t10);
-        if t29 <= PIVOT_TOLERANCE * t10 {
+        let t25 = 1.0 / t18;
+        let t26 = t21 * t25;
+        let t27 = t24 * t25;
+        let t28 = A::neg_mul_add(t21, t26, t11);
+        if t28 <= PIVOT_TOLERANCE * t11 {
             return Err(Error::SingularMassMatrix {
                 joint: 1,
             });
         }
-        let t30 = 1.0 / t29;
-        let t31 = A::neg_mul_add(t22, t28, t23);
-        let t32 = t30 * t31;
-        let t33 = t25 * t28;
-        let t34 = A::mul_add(t31, t32, t33);
-        let t35 = 0.02125 - t34;
-        if t35 <= PIVOT_TOLERANCE * 0.02125 {
+        let t29 = 1.0 / t28;
+        let t30 = A::neg_mul_add(t21, t27, t22);
+        let t31 = t29 * t30;
+        let t32 = A::neg_mul_add(t24, t27, 0.02125);
+        let t33 = A::neg_mul_add(t30, t31, t32);
+        if t33 <= PIVOT_TOLERANCE * 0.02125 {
             return Err(Error::SingularMassMatrix {
                 joint: 2,
             });
         }
-        let t36 = 1.0 / t35;
+        let t34 = 1.0 / t33;
         // body velocity jets, order 0
-        let t37 = 0.5 * qd0;
-        let t38 = t2 * t37;
-        let t39 = t3 * t37;
-        let t40 = qd0 + qd1;
-        let t41 = A::mul_add(0.2, t40, t39);
-        let t42 = A::mul_add(0.4, t40, t39);
-        let t43 = t5 * t38;
-        let t44 = t5 * t42;
-        let t45 = A::mul_add(t4, t42, t43);
-        let t46 = A::neg_mul_add(t4, t38, t44);
-        let t47 = qd2 + t40;
-        let t48 = A::mul_add(0.15, t47, t46);
+        let t35 = 0.5 * qd0;
+        let t36 = t2 * t35;
+        let t37 = t3 * t35;
+        let t38 = qd0 + qd1;
+        let t39 = A::mul_add(0.2, t38, t37);
+        let t40 = A::mul_add(0.4, t38, t37);
+        let t41 = t5 * t36;
+        let t42 = t5 * t40;
+        let t43 = A::mul_add(t4, t40, t41);
+        let t44 = A::neg_mul_add(t4, t36, t42);
+        let t45 = qd2 + t38;
+        let t46 = A::mul_add(0.15, t45, t44);
         // body velocity jets, order 1: accelerations, gravity as a base acceleration (q'' taken as 0)
-        let t49 = 9.81 * t0;
-        let t50 = 9.81 * t1;
-        let t51 = t3 * t49;
-        let t52 = t3 * t50;
-        let t53 = A::mul_add(t2, t50, t51);
-        let t54 = A::neg_mul_add(t2, t49, t52);
-        let t55 = A::mul_add(qd1, t39, t53);
-        let t56 = A::neg_mul_add(qd1, t38, t54);
-        let t57 = t5 * t55;
-        let t58 = t5 * t56;
-        let t59 = A::mul_add(t4, t56, t57);
-        let t60 = A::neg_mul_add(t4, t55, t58);
-        let t61 = A::mul_add(qd2, t46, t59);
-        let t62 = A::neg_mul_add(qd2, t45, t60);
+        let t47 = 9.81 * t0;
+        let t48 = 9.81 * t1;
+        let t49 = t3 * t47;
+        let t50 = t3 * t48;
+        let t51 = A::mul_add(t2, t48, t49);
+        let t52 = A::neg_mul_add(t2, t47, t50);
+        let t53 = A::mul_add(qd1, t37, t51);
+        let t54 = A::neg_mul_add(qd1, t36, t52);
+        let t55 = t5 * t53;
+        let t56 = t5 * t54;
+        let t57 = A::mul_add(t4, t54, t55);
+        let t58 = A::neg_mul_add(t4, t53, t56);
+        let t59 = A::mul_add(qd2, t44, t57);
+        let t60 = A::neg_mul_add(qd2, t43, t58);
         // body forces about the COM, order 0
-        let t63 = 4.905 * t1;
-        let t64 = A::neg_mul_add(t40, t41, t55);
-        let t65 = A::mul_add(t38, t40, t56);
-        let t66 = 0.2 * t65;
-        let t67 = A::neg_mul_add(t47, t48, t61);
-        let t68 = A::mul_add(t45, t47, t62);
-        let t69 = 0.5 * t67;
-        let t70 = 0.5 * t68;
-        let t71 = 0.075 * t68;
+        let t61 = A::neg_mul_add(t38, t39, t53);
+        let t62 = A::mul_add(t36, t38, t54);
+        let t63 = A::neg_mul_add(t45, t46, t59);
+        let t64 = A::mul_add(t43, t45, t60);
+        let t65 = 0.5 * t63;
+        let t66 = 0.5 * t64;
+        let t67 = 0.075 * t64;
+        let t68 = A::mul_add(0.2, t62, t67);
         // backward pass, order 0: subtree forces and joint torques
-        let t72 = t5 * t69;
-        let t73 = t4 * t69;
-        let t74 = A::neg_mul_add(t4, t70, t72);
-        let t75 = A::mul_add(t5, t70, t73);
-        let t76 = t64 + t74;
-        let t77 = t65 + t75;
-        let t78 = A::mul_add(0.4, t75, t66);
-        let t79 = t71 + t78;
-        let t80 = t2 * t76;
-        let t81 = A::mul_add(t3, t77, t80);
-        let t82 = A::mul_add(0.5, t81, t63);
-        let t83 = t79 + t82;
+        let t69 = t5 * t65;
+        let t70 = t4 * t65;
+        let t71 = A::neg_mul_add(t4, t66, t69);
+        let t72 = A::mul_add(t5, t66, t70);
+        let t73 = A::mul_add(0.4, t72, t68);
+        let t74 = t61 + t71;
+        let t75 = t62 + t72;
+        let t76 = t2 * t74;
+        let t77 = A::mul_add(t3, t75, t76);
         // q'' = M^-1 (K (p - q) - h)
-        let t84 = p0 - q0;
-        let t85 = p1 - q1;
-        let t86 = p2 - q2;
-        let t87 = A::mul_sub(200.0, t84, t83);
-        let t88 = A::mul_sub(150.0, t85, t79);
-        let t89 = A::mul_sub(100.0, t86, t71);
-        let t90 = A::neg_mul_add(t27, t87, t88);
-        let t91 = t28 * t87;
-        let t92 = A::mul_add(t32, t90, t91);
-        let t93 = t89 - t92;
-        let t94 = t30 * t90;
-        let t95 = t36 * t93;
-        let t96 = A::neg_mul_add(t32, t95, t94);
-        let t97 = t27 * t96;
-        let t98 = A::mul_add(t28, t95, t97);
-        let t99 = A::mul_sub(t26, t87, t98);
-        let t100 = 0.5 * t99;
-        let t101 = 0.5 * t96;
-        let t102 = 0.5 * t95;
+        let t78 = p0 - q0;
+        let t79 = 200.0 * t78;
+        let t80 = A::neg_mul_add(4.905, t1, t79);
+        let t81 = t80 - t73;
+        let t82 = A::neg_mul_add(0.5, t77, t81);
+        let t83 = p1 - q1;
+        let t84 = p2 - q2;
+        let t85 = A::mul_sub(100.0, t84, t67);
+        let t86 = A::mul_sub(150.0, t83, t73);
+        let t87 = A::neg_mul_add(t26, t82, t86);
+        let t88 = A::neg_mul_add(t27, t82, t85);
+        let t89 = A::neg_mul_add(t31, t87, t88);
+        let t90 = t25 * t82;
+        let t91 = t29 * t87;
+        let t92 = t34 * t89;
+        let t93 = A::neg_mul_add(t31, t92, t91);
+        let t94 = A::neg_mul_add(t27, t92, t90);
+        let t95 = A::neg_mul_add(t26, t93, t94);
+        let t96 = 0.5 * t95;
+        let t97 = 0.5 * t93;
+        let t98 = 0.5 * t92;
         // velocity jets, order 1: contribution of q[2] (Jacobian pass)
-        let t103 = t2 * t100;
-        let t104 = t3 * t100;
-        let t105 = t53 + t103;
-        let t106 = t54 + t104;
-        let t107 = t96 + t99;
-        let t108 = t55 + t103;
-        let t109 = A::mul_add(0.2, t107, t104);
-        let t110 = t56 + t109;
-        let t111 = A::mul_add(0.4, t107, t104);
-        let t112 = t5 * t103;
-        let t113 = t5 * t111;
-        let t114 = A::mul_add(t4, t111, t112);
-        let t115 = A::neg_mul_add(t4, t103, t113);
-        let t116 = t59 + t114;
-        let t117 = t60 + t115;
-        let t118 = t95 + t107;
-        let t119 = t61 + t114;
-        let t120 = A::mul_add(0.15, t118, t115);
-        let t121 = t62 + t120;
+        let t99 = t2 * t96;
+        let t100 = t74 + t99;
+        let t101 = t3 * t96;
+        let t102 = t51 + t99;
+        let t103 = t52 + t101;
+        let t104 = t93 + t95;
+        let t105 = t53 + t99;
+        let t106 = A::mul_add(0.2, t104, t101);
+        let t107 = t75 + t106;
+        let t108 = t54 + t106;
+        let t109 = A::mul_add(0.4, t104, t101);
+        let t110 = t5 * t99;
+        let t111 = t5 * t109;
+        let t112 = A::mul_add(t4, t109, t110);
+        let t113 = A::neg_mul_add(t4, t99, t111);
+        let t114 = t57 + t112;
+        let t115 = t58 + t113;
+        let t116 = t92 + t104;
+        let t117 = t59 + t112;
+        let t118 = A::mul_add(0.15, t116, t113);
+        let t119 = t60 + t118;
         (
             t2,
             t3,
             t4,
             t5,
+            t25,
             t26,
             t27,
-            t28,
-            t30,
-            t32,
+            t29,
+            t31,
+            t34,
             t36,
+            t37,
             t38,
             t39,
-            t40,
-            t41,
+            t43,
+            t44,
             t45,
             t46,
             t47,
             t48,
-            t49,
-            t50,
-            t69,
-            t70,
-            t76,
-            t77,
+            t65,
+            t66,
+            t92,
+            t93,
             t95,
             t96,
-            t99,
+            t97,
+            t98,
             t100,
-            t101,
             t102,
             t103,
+            t104,
             t105,
-            t106,
             t107,
             t108,
-            t109,
-            t110,
+            t112,
             t114,
+            t115,
             t116,
             t117,
             t118,
             t119,
-            t120,
-            t121,
         )
     };
     let (
-        t124,
+        t122,
+        t123,
         t125,
-        t132,
+        t127,
+        t129,
+        t130,
         t133,
-        t135,
-        t136,
-        t139,
-        t153,
-        t180,
-        t181,
-        t189,
-        t190,
+        t145,
+        t201,
+        t202,
+        t204,
+        t205,
+        t206,
         t210,
         t211,
-        t214,
+        t212,
+        t213,
         t215,
         t216,
-        t218,
-        t220,
-        t221,
         t222,
         t223,
         t224,
         t225,
-        t226,
-        t230,
-        t232,
+        t227,
+        t228,
+        t229,
         t233,
-        t234,
         t235,
-        t236,
-        t237,
+        t240,
+        t242,
+        t244,
     ) = {
         // forces, order 0: contribution of q[2] (backward pass)
-        let t122 = 0.5 * t114;
-        let t123 = 0.5 * t120;
-        let t124 = t69 + t122;
-        let t125 = t70 + t123;
-        let t126 = t5 * t122;
-        let t127 = t4 * t122;
-        let t128 = A::neg_mul_add(t4, t123, t126);
-        let t129 = A::mul_add(t5, t123, t127);
-        let t130 = t103 + t128;
-        let t131 = t109 + t129;
-        let t132 = t76 + t130;
-        let t133 = t77 + t131;
+        let t120 = 0.5 * t112;
+        let t121 = 0.5 * t118;
+        let t122 = t65 + t120;
+        let t123 = t66 + t121;
+        let t124 = A::mul_add(t5, t120, t100);
+        let t125 = A::neg_mul_add(t4, t121, t124);
+        let t126 = A::mul_add(t4, t120, t107);
+        let t127 = A::mul_add(t5, t121, t126);
         // body velocity jets, order 2 (q[3] taken as 0)
-        let t134 = qd0 * qd0;
-        let t135 = -0.5 * t134;
-        let t136 = qd0 * t50;
-        let t137 = qd0 * t49;
-        let t138 = qd1 * qd1;
-        let t139 = -0.5 * t138;
-        let t140 = t3 * t136;
-        let t141 = t2 * t136;
-        let t142 = A::neg_mul_add(t2, t137, t140);
-        let t143 = A::mul_add(t3, t137, t141);
-        let t144 = t38 * t139;
-        let t145 = t39 * t139;
-        let t146 = A::mul_add(t39, t101, t144);
-        let t147 = A::neg_mul_add(t38, t101, t145);
-        let t148 = A::mul_add(qd1, t106, t142);
-        let t149 = t146 + t148;
-        let t150 = A::mul_add(qd1, t105, t143);
-        let t151 = t147 - t150;
-        let t152 = qd2 * qd2;
-        let t153 = -0.5 * t152;
-        let t154 = t5 * t149;
-        let t155 = t5 * t151;
-        let t156 = A::mul_add(t4, t151, t154);
-        let t157 = A::neg_mul_add(t4, t149, t155);
-        let t158 = t45 * t153;
-        let t159 = t46 * t153;
-        let t160 = A::mul_add(t46, t102, t158);
-        let t161 = A::neg_mul_add(t45, t102, t159);
-        let t162 = A::mul_add(qd2, t117, t156);
-        let t163 = t160 + t162;
-        let t164 = A::neg_mul_add(qd2, t116, t157);
-        let t165 = t161 + t164;
+        let t128 = qd0 * qd0;
+        let t129 = -0.5 * t128;
+        let t130 = qd0 * t48;
+        let t131 = qd0 * t47;
+        let t132 = qd1 * qd1;
+        let t133 = -0.5 * t132;
+        let t134 = t3 * t130;
+        let t135 = t2 * t130;
+        let t136 = A::neg_mul_add(t2, t131, t134);
+        let t137 = A::mul_add(t3, t131, t135);
+        let t138 = A::mul_add(t36, t133, t136);
+        let t139 = A::mul_add(t37, t97, t138);
+        let t140 = A::mul_add(qd1, t103, t139);
+        let t141 = A::mul_sub(t37, t133, t137);
+        let t142 = A::neg_mul_add(t36, t97, t141);
+        let t143 = A::neg_mul_add(qd1, t102, t142);
+        let t144 = qd2 * qd2;
+        let t145 = -0.5 * t144;
+        let t146 = t5 * t140;
+        let t147 = t5 * t143;
+        let t148 = A::mul_add(t4, t143, t146);
+        let t149 = A::neg_mul_add(t4, t140, t147);
+        let t150 = t43 * t145;
+        let t151 = A::mul_add(t44, t98, t150);
+        let t152 = A::mul_add(qd2, t115, t151);
+        let t153 = t148 + t152;
+        let t154 = t44 * t145;
+        let t155 = A::neg_mul_add(t43, t98, t154);
+        let t156 = A::neg_mul_add(qd2, t114, t155);
+        let t157 = t149 + t156;
         // body forces about the COM, order 1
-        let t166 = -0.5 * t137;
-        let t167 = 2.0 * t149;
-        let t168 = 2.0 * t151;
-        let t169 = A::neg_mul_add(t40, t110, t167);
-        let t170 = A::neg_mul_add(t41, t107, t169);
-        let t171 = A::mul_add(t40, t108, t168);
-        let t172 = A::mul_add(t38, t107, t171);
-        let t173 = 0.2 * t172;
-        let t174 = 2.0 * t163;
-        let t175 = 2.0 * t165;
-        let t176 = A::neg_mul_add(t47, t121, t174);
-        let t177 = A::neg_mul_add(t48, t118, t176);
-        let t178 = A::mul_add(t47, t119, t175);
-        let t179 = A::mul_add(t45, t118, t178);
-        let t180 = 0.5 * t177;
-        let t181 = 0.5 * t179;
-        let t182 = 0.075 * t179;
+        let t158 = 2.0 * t140;
+        let t159 = t38 * t105;
+        let t160 = A::mul_add(t36, t104, t159);
+        let t161 = A::mul_add(2.0, t143, t160);
+        let t162 = A::neg_mul_add(t38, t108, t158);
+        let t163 = A::neg_mul_add(t39, t104, t162);
+        let t164 = t45 * t119;
+        let t165 = t45 * t117;
+        let t166 = A::mul_add(t46, t116, t164);
+        let t167 = A::mul_sub(2.0, t153, t166);
+        let t168 = A::mul_add(t43, t116, t165);
+        let t169 = A::mul_add(2.0, t157, t168);
+        let t170 = 0.5 * t167;
+        let t171 = 0.5 * t169;
+        let t172 = 0.075 * t169;
+        let t173 = A::mul_add(0.2, t161, t172);
         // backward pass, order 1: subtree forces and joint torques
-        let t183 = A::neg_mul_add(qd2, t125, t180);
-        let t184 = A::mul_add(qd2, t124, t181);
-        let t185 = t5 * t183;
-        let t186 = t4 * t183;
-        let t187 = A::neg_mul_add(t4, t184, t185);
-        let t188 = A::mul_add(t5, t184, t186);
-        let t189 = t170 + t187;
-        let t190 = t172 + t188;
-        let t191 = A::mul_add(0.4, t188, t173);
-        let t192 = t182 + t191;
-        let t193 = A::neg_mul_add(qd1, t133, t189);
-        let t194 = A::mul_add(qd1, t132, t190);
-        let t195 = t2 * t193;
-        let t196 = A::mul_add(t3, t194, t195);
-        let t197 = A::mul_add(0.5, t196, t166);
-        let t198 = t192 + t197;
+        let t174 = A::neg_mul_add(qd2, t123, t170);
+        let t175 = A::mul_add(qd2, t122, t171);
+        let t176 = t5 * t174;
+        let t177 = t4 * t174;
+        let t178 = A::neg_mul_add(t4, t175, t176);
+        let t179 = A::mul_add(t5, t175, t177);
+        let t180 = A::mul_add(0.4, t179, t173);
+        let t181 = t163 + t178;
+        let t182 = t161 + t179;
+        let t183 = A::neg_mul_add(qd1, t127, t181);
+        let t184 = A::mul_add(qd1, t125, t182);
+        let t185 = t2 * t183;
+        let t186 = A::mul_add(t3, t184, t185);
         // q''' = M^-1 (K (p' - q') - R_1)
-        let t199 = pd0 - qd0;
-        let t200 = pd1 - qd1;
-        let t201 = pd2 - qd2;
-        let t202 = A::mul_sub(200.0, t199, t198);
-        let t203 = A::mul_sub(150.0, t200, t192);
-        let t204 = A::mul_sub(100.0, t201, t182);
-        let t205 = A::neg_mul_add(t27, t202, t203);
-        let t206 = t28 * t202;
-        let t207 = A::mul_add(t32, t205, t206);
-        let t208 = t204 - t207;
-        let t209 = t30 * t205;
-        let t210 = t36 * t208;
-        let t211 = A::neg_mul_add(t32, t210, t209);
-        let t212 = t27 * t211;
-        let t213 = A::mul_add(t28, t210, t212);
-        let t214 = A::mul_sub(t26, t202, t213);
+        let t187 = pd0 - qd0;
+        let t188 = 200.0 * t187;
+        let t189 = A::neg_mul_add(-0.5, t131, t188);
+        let t190 = t189 - t180;
+        let t191 = A::neg_mul_add(0.5, t186, t190);
+        let t192 = pd1 - qd1;
+        let t193 = pd2 - qd2;
+        let t194 = A::mul_sub(100.0, t193, t172);
+        let t195 = A::mul_sub(150.0, t192, t180);
+        let t196 = A::neg_mul_add(t26, t191, t195);
+        let t197 = A::neg_mul_add(t27, t191, t194);
+        let t198 = A::neg_mul_add(t31, t196, t197);
+        let t199 = t25 * t191;
+        let t200 = t29 * t196;
+        let t201 = t34 * t198;
+        let t202 = A::neg_mul_add(t31, t201, t200);
+        let t203 = A::neg_mul_add(t27, t201, t199);
+        let t204 = A::neg_mul_add(t26, t202, t203);
         // velocity jets, order 2: contribution of q[3] (Jacobian pass)
-        let t215 = 0.5 * t214;
-        let t216 = 0.5 * t211;
-        let t217 = 0.25 * t214;
-        let t218 = t2 * t217;
-        let t219 = t3 * t217;
-        let t220 = t142 + t218;
-        let t221 = t219 - t143;
-        let t222 = t215 + t216;
-        let t223 = t149 + t218;
-        let t224 = A::mul_add(0.2, t222, t219);
-        let t225 = t151 + t224;
-        let t226 = 0.5 * t210;
-        let t227 = A::mul_add(0.4, t222, t219);
-        let t228 = t5 * t218;
-        let t229 = t5 * t227;
-        let t230 = A::mul_add(t4, t227, t228);
-        let t231 = A::neg_mul_add(t4, t218, t229);
-        let t232 = t156 + t230;
-        let t233 = t157 + t231;
-        let t234 = t222 + t226;
-        let t235 = t163 + t230;
-        let t236 = A::mul_add(0.15, t234, t231);
-        let t237 = t165 + t236;
+        let t205 = 0.5 * t204;
+        let t206 = 0.5 * t202;
+        let t207 = 0.25 * t204;
+        let t208 = t2 * t207;
+        let t209 = t3 * t207;
+        let t210 = t136 + t208;
+        let t211 = t209 - t137;
+        let t212 = t205 + t206;
+        let t213 = t140 + t208;
+        let t214 = A::mul_add(0.2, t212, t209);
+        let t215 = t143 + t214;
+        let t216 = 0.5 * t201;
+        let t217 = A::mul_add(0.4, t212, t209);
+        let t218 = t5 * t208;
+        let t219 = t5 * t217;
+        let t220 = A::mul_add(t4, t217, t218);
+        let t221 = A::neg_mul_add(t4, t208, t219);
+        let t222 = t148 + t220;
+        let t223 = t149 + t221;
+        let t224 = t212 + t216;
+        let t225 = t153 + t220;
+        let t226 = A::mul_add(0.15, t224, t221);
+        let t227 = t157 + t226;
+        // forces, order 1: contribution of q[3] (backward pass)
+        let t228 = t170 + t220;
+        let t229 = t171 + t226;
+        let t230 = A::mul_add(2.0, t208, t181);
+        let t231 = A::mul_add(2.0, t214, t182);
+        let t232 = A::mul_add(t5, t220, t230);
+        let t233 = A::neg_mul_add(t4, t226, t232);
+        let t234 = A::mul_add(t4, t220, t231);
+        let t235 = A::mul_add(t5, t226, t234);
+        let t236 = q0 - p0;
+        let t237 = q1 - p1;
+        let t238 = q2 - p2;
+        let t239 = A::neg_mul_add(0.2, pd0, m0);
+        let t240 = A::mul_add(200.0, t236, t239);
+        let t241 = A::neg_mul_add(0.1, pd1, m1);
+        let t242 = A::mul_add(150.0, t237, t241);
+        let t243 = A::neg_mul_add(0.05, pd2, m2);
+        let t244 = A::mul_add(100.0, t238, t243);
         (
-            t124,
+            t122,
+            t123,
             t125,
-            t132,
+            t127,
+            t129,
+            t130,
             t133,
-            t135,
-            t136,
-            t139,
-            t153,
-            t180,
-            t181,
-            t189,
-            t190,
+            t145,
+            t201,
+            t202,
+            t204,
+            t205,
+            t206,
             t210,
             t211,
-            t214,
+            t212,
+            t213,
             t215,
             t216,
-            t218,
-            t220,
-            t221,
             t222,
             t223,
             t224,
             t225,
-            t226,
-            t230,
-            t232,
+            t227,
+            t228,
+            t229,
             t233,
-            t234,
             t235,
-            t236,
-            t237,
+            t240,
+            t242,
+            t244,
         )
     };
     let (
-        t238,
-        t239,
-        t246,
-        t247,
+        t248,
+        t249,
         t252,
-        t254,
-        t256,
-        t260,
+        t257,
+        t258,
         t261,
-        t264,
+        t262,
         t269,
-        t270,
-        t273,
         t274,
-        t285,
-        t288,
-        t292,
-        t293,
-        t296,
+        t278,
+        t279,
+        t282,
+        t283,
+        t294,
         t297,
-        t308,
-        t311,
+        t319,
+        t320,
         t336,
         t337,
-        t338,
-        t351,
-        t352,
-        t354,
+        t363,
+        t364,
         t366,
     ) = {
-        // forces, order 1: contribution of q[3] (backward pass)
-        let t238 = t180 + t230;
-        let t239 = t181 + t236;
-        let t240 = t5 * t230;
-        let t241 = t4 * t230;
-        let t242 = A::neg_mul_add(t4, t236, t240);
-        let t243 = A::mul_add(t5, t236, t241);
-        let t244 = A::mul_add(2.0, t218, t242);
-        let t245 = A::mul_add(2.0, t224, t243);
-        let t246 = t189 + t244;
-        let t247 = t190 + t245;
-        let t248 = q0 - p0;
-        let t249 = q1 - p1;
-        let t250 = q2 - p2;
-        let t251 = A::neg_mul_add(0.2, pd0, m0);
-        let t252 = A::mul_add(200.0, t248, t251);
-        let t253 = A::neg_mul_add(0.1, pd1, m1);
-        let t254 = A::mul_add(150.0, t249, t253);
-        let t255 = A::neg_mul_add(0.05, pd2, m2);
-        let t256 = A::mul_add(100.0, t250, t255);
         // body velocity jets, order 3 (q[4] taken as 0)
-        let t257 = qd0 * t100;
-        let t258 = A::mul_add(qd0, t135, t215);
-        let t259 = A::mul_add(qd0, t99, t257);
-        let t260 = 0.33333334 * t258;
-        let t261 = -0.33333334 * t259;
-        let t262 = t49 * t135;
-        let t263 = t50 * t135;
-        let t264 = A::mul_add(t50, t100, t262);
-        let t265 = A::neg_mul_add(t49, t100, t263);
-        let t266 = qd1 * t101;
-        let t267 = A::mul_add(qd1, t139, t216);
-        let t268 = A::mul_add(qd1, t96, t266);
-        let t269 = 0.33333334 * t267;
-        let t270 = -0.33333334 * t268;
-        let t271 = t3 * t264;
-        let t272 = t3 * t265;
-        let t273 = A::mul_add(t2, t265, t271);
-        let t274 = A::neg_mul_add(t2, t264, t272);
-        let t275 = t105 * t139;
-        let t276 = t106 * t139;
-        let t277 = A::mul_add(t101, t106, t275);
-        let t278 = A::neg_mul_add(t101, t105, t276);
-        let t279 = t38 * t270;
-        let t280 = t39 * t270;
-        let t281 = A::mul_add(t39, t269, t279);
-        let t282 = A::neg_mul_add(t38, t269, t280);
-        let t283 = A::mul_add(qd1, t221, t273);
-        let t284 = t277 + t281;
-        let t285 = t283 + t284;
-        let t286 = A::neg_mul_add(qd1, t220, t274);
-        let t287 = t278 + t282;
-        let t288 = t286 + t287;
-        let t289 = qd2 * t102;
-        let t290 = A::mul_add(qd2, t153, t226);
-        let t291 = A::mul_add(qd2, t95, t289);
-        let t292 = 0.33333334 * t290;
-        let t293 = -0.33333334 * t291;
-        let t294 = t5 * t285;
-        let t295 = t5 * t288;
-        let t296 = A::mul_add(t4, t288, t294);
-        let t297 = A::neg_mul_add(t4, t285, t295);
-        let t298 = t116 * t153;
-        let t299 = t117 * t153;
-        let t300 = A::mul_add(t102, t117, t298);
-        let t301 = A::neg_mul_add(t102, t116, t299);
-        let t302 = t45 * t293;
-        let t303 = t46 * t293;
-        let t304 = A::mul_add(t46, t292, t302);
-        let t305 = A::neg_mul_add(t45, t292, t303);
-        let t306 = A::mul_add(qd2, t233, t296);
-        let t307 = t300 + t304;
-        let t308 = t306 + t307;
-        let t309 = A::neg_mul_add(qd2, t232, t297);
-        let t310 = t301 + t305;
-        let t311 = t309 + t310;
+        let t245 = qd0 * t96;
+        let t246 = A::mul_add(qd0, t129, t205);
+        let t247 = A::mul_add(qd0, t95, t245);
+        let t248 = 0.33333334 * t246;
+        let t249 = -0.33333334 * t247;
+        let t250 = t47 * t129;
+        let t251 = t48 * t129;
+        let t252 = A::mul_add(t48, t96, t250);
+        let t253 = A::neg_mul_add(t47, t96, t251);
+        let t254 = qd1 * t97;
+        let t255 = A::mul_add(qd1, t133, t206);
+        let t256 = A::mul_add(qd1, t93, t254);
+        let t257 = 0.33333334 * t255;
+        let t258 = -0.33333334 * t256;
+        let t259 = t3 * t252;
+        let t260 = t3 * t253;
+        let t261 = A::mul_add(t2, t253, t259);
+        let t262 = A::neg_mul_add(t2, t252, t260);
+        let t263 = t102 * t133;
+        let t264 = t103 * t133;
+        let t265 = A::mul_add(t36, t258, t263);
+        let t266 = A::mul_add(t97, t103, t261);
+        let t267 = t265 + t266;
+        let t268 = A::mul_add(t37, t257, t267);
+        let t269 = A::mul_add(qd1, t211, t268);
+        let t270 = A::mul_add(t37, t258, t264);
+        let t271 = A::neg_mul_add(t97, t102, t262);
+        let t272 = t270 + t271;
+        let t273 = A::neg_mul_add(t36, t257, t272);
+        let t274 = A::neg_mul_add(qd1, t210, t273);
+        let t275 = qd2 * t98;
+        let t276 = A::mul_add(qd2, t145, t216);
+        let t277 = A::mul_add(qd2, t92, t275);
+        let t278 = 0.33333334 * t276;
+        let t279 = -0.33333334 * t277;
+        let t280 = t5 * t269;
+        let t281 = t5 * t274;
+        let t282 = A::mul_add(t4, t274, t280);
+        let t283 = A::neg_mul_add(t4, t269, t281);
+        let t284 = t114 * t145;
+        let t285 = t115 * t145;
+        let t286 = A::mul_add(t98, t115, t284);
+        let t287 = A::neg_mul_add(t98, t114, t285);
+        let t288 = t43 * t279;
+        let t289 = t44 * t279;
+        let t290 = A::mul_add(t44, t278, t288);
+        let t291 = A::neg_mul_add(t43, t278, t289);
+        let t292 = A::mul_add(qd2, t223, t282);
+        let t293 = t286 + t290;
+        let t294 = t292 + t293;
+        let t295 = A::neg_mul_add(qd2, t222, t283);
+        let t296 = t287 + t291;
+        let t297 = t295 + t296;
         // body forces about the COM, order 2
-        let t312 = 3.0 * t265;
-        let t313 = A::mul_add(qd0, t136, t312);
-        let t314 = A::mul_add(t49, t99, t313);
-        let t315 = 0.5 * t314;
-        let t316 = 3.0 * t285;
-        let t317 = 3.0 * t288;
-        let t318 = t107 * t110;
-        let t319 = t107 * t108;
-        let t320 = A::neg_mul_add(t40, t225, t316);
-        let t321 = A::mul_add(t41, t222, t318);
-        let t322 = t320 - t321;
-        let t323 = A::mul_add(t40, t223, t317);
-        let t324 = A::mul_add(t38, t222, t319);
-        let t325 = t323 + t324;
-        let t326 = 0.2 * t325;
-        let t327 = 3.0 * t308;
-        let t328 = 3.0 * t311;
-        let t329 = t118 * t121;
-        let t330 = t118 * t119;
-        let t331 = A::neg_mul_add(t47, t237, t327);
-        let t332 = A::mul_add(t48, t234, t329);
-        let t333 = t331 - t332;
-        let t334 = A::mul_add(t47, t235, t328);
-        let t335 = A::mul_add(t45, t234, t330);
-        let t336 = t334 + t335;
-        let t337 = 0.5 * t333;
-        let t338 = 0.5 * t336;
+        let t298 = qd0 * t130;
+        let t299 = A::mul_add(t47, t95, t298);
+        let t300 = A::mul_add(3.0, t253, t299);
+        let t301 = 3.0 * t269;
+        let t302 = t104 * t108;
+        let t303 = t104 * t105;
+        let t304 = A::mul_add(t36, t212, t303);
+        let t305 = A::mul_add(t38, t213, t304);
+        let t306 = A::mul_add(3.0, t274, t305);
+        let t307 = A::neg_mul_add(t38, t215, t301);
+        let t308 = A::mul_add(t39, t212, t302);
+        let t309 = t307 - t308;
+        let t310 = 0.2 * t306;
+        let t311 = t116 * t119;
+        let t312 = t116 * t117;
+        let t313 = A::mul_add(t46, t224, t311);
+        let t314 = A::mul_add(t45, t227, t313);
+        let t315 = A::mul_sub(3.0, t294, t314);
+        let t316 = A::mul_add(t43, t224, t312);
+        let t317 = A::mul_add(t45, t225, t316);
+        let t318 = A::mul_add(3.0, t297, t317);
+        let t319 = 0.5 * t315;
+        let t320 = 0.5 * t318;
+        let t321 = A::mul_add(0.075, t318, t310);
         // backward pass, order 2: subtree forces and joint torques
-        let t339 = t124 * t153;
-        let t340 = t102 * t124;
-        let t341 = A::neg_mul_add(t102, t125, t339);
-        let t342 = A::mul_add(t125, t153, t340);
-        let t343 = A::neg_mul_add(qd2, t239, t337);
-        let t344 = t341 + t343;
-        let t345 = A::mul_add(qd2, t238, t338);
-        let t346 = t342 + t345;
-        let t347 = t5 * t344;
-        let t348 = t4 * t344;
-        let t349 = A::neg_mul_add(t4, t346, t347);
-        let t350 = A::mul_add(t5, t346, t348);
-        let t351 = t322 + t349;
-        let t352 = t325 + t350;
-        let t353 = A::mul_add(0.4, t350, t326);
-        let t354 = A::mul_add(0.075, t336, t353);
-        let t355 = t132 * t139;
-        let t356 = t101 * t132;
-        let t357 = A::neg_mul_add(t101, t133, t355);
-        let t358 = A::mul_add(t133, t139, t356);
-        let t359 = A::neg_mul_add(qd1, t247, t351);
-        let t360 = t357 + t359;
-        let t361 = A::mul_add(qd1, t246, t352);
-        let t362 = t358 + t361;
-        let t363 = t2 * t360;
-        let t364 = A::mul_add(t3, t362, t363);
-        let t365 = A::mul_add(0.5, t364, t315);
-        let t366 = t354 + t365;
+        let t322 = t122 * t145;
+        let t323 = A::neg_mul_add(t98, t123, t322);
+        let t324 = A::neg_mul_add(qd2, t229, t323);
+        let t325 = t319 + t324;
+        let t326 = t98 * t122;
+        let t327 = A::mul_add(t123, t145, t326);
+        let t328 = A::mul_add(qd2, t228, t327);
+        let t329 = t320 + t328;
+        let t330 = t5 * t325;
+        let t331 = t4 * t325;
+        let t332 = A::neg_mul_add(t4, t329, t330);
+        let t333 = A::mul_add(t5, t329, t331);
+        let t334 = A::mul_add(0.4, t333, t321);
+        let t335 = A::mul_add(0.5, t300, t334);
+        let t336 = t309 + t332;
+        let t337 = t306 + t333;
+        let t338 = t125 * t133;
+        let t339 = A::neg_mul_add(t97, t127, t338);
+        let t340 = A::neg_mul_add(qd1, t235, t339);
+        let t341 = t336 + t340;
+        let t342 = t97 * t125;
+        let t343 = A::mul_add(t127, t133, t342);
+        let t344 = A::mul_add(qd1, t233, t343);
+        let t345 = t337 + t344;
+        let t346 = t2 * t341;
+        let t347 = A::mul_add(t3, t345, t346);
+        let t348 = A::mul_add(0.5, t347, t335);
+        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
+        let t349 = A::mul_sub(12.5, t240, t95);
+        let t350 = 200.0 * t349;
+        let t351 = A::mul_sub(25.0, t242, t93);
+        let t352 = 150.0 * t351;
+        let t353 = A::mul_sub(50.0, t244, t92);
+        let t354 = 100.0 * t353;
+        let t355 = A::neg_mul_add(2.0, t348, t350);
+        let t356 = A::neg_mul_add(2.0, t334, t352);
+        let t357 = A::neg_mul_add(0.15, t318, t354);
+        let t358 = A::neg_mul_add(t26, t355, t356);
+        let t359 = A::neg_mul_add(t27, t355, t357);
+        let t360 = A::neg_mul_add(t31, t358, t359);
+        let t361 = t25 * t355;
+        let t362 = t29 * t358;
+        let t363 = t34 * t360;
+        let t364 = A::neg_mul_add(t31, t363, t362);
+        let t365 = A::neg_mul_add(t27, t363, t361);
+        let t366 = A::neg_mul_add(t26, t364, t365);
         (
-            t238,
-            t239,
-            t246,
-            t247,
+            t248,
+            t249,
             t252,
-            t254,
-            t256,
-            t260,
+            t257,
+            t258,
             t261,
-            t264,
+            t262,
             t269,
-            t270,
-            t273,
             t274,
-            t285,
-            t288,
-            t292,
-            t293,
-            t296,
+            t278,
+            t279,
+            t282,
+            t283,
+            t294,
             t297,
-            t308,
-            t311,
+            t319,
+            t320,
             t336,
             t337,
-            t338,
-            t351,
-            t352,
-            t354,
+            t363,
+            t364,
             t366,
         )
     };
-    let (
-        t392,
-        t393,
-        t395,
-        t404,
-        t405,
-        t407,
-        t410,
-        t411,
-        t418,
-        t419,
-        t423,
-        t451,
-        t455,
-        t483,
-        t487,
-    ) = {
-        // q'''' = M^-1 (K (p'' - q'') - 2 R_2)
-        let t367 = A::mul_sub(12.5, t252, t99);
-        let t368 = 200.0 * t367;
-        let t369 = A::mul_sub(25.0, t254, t96);
-        let t370 = 150.0 * t369;
-        let t371 = A::mul_sub(50.0, t256, t95);
-        let t372 = 100.0 * t371;
-        let t373 = A::neg_mul_add(2.0, t366, t368);
-        let t374 = A::neg_mul_add(2.0, t354, t370);
-        let t375 = A::neg_mul_add(0.15, t336, t372);
-        let t376 = A::neg_mul_add(t27, t373, t374);
-        let t377 = t28 * t373;
-        let t378 = A::mul_add(t32, t376, t377);
-        let t379 = t375 - t378;
-        let t380 = t30 * t376;
-        let t381 = t36 * t379;
-        let t382 = A::neg_mul_add(t32, t381, t380);
-        let t383 = t27 * t382;
-        let t384 = A::mul_add(t28, t381, t383);
-        let t385 = A::mul_sub(t26, t373, t384);
+    let (t478, t494, t517) = {
         // velocity jets, order 3: contribution of q[4] (Jacobian pass)
-        let t386 = 0.16666667 * t382;
-        let t387 = 0.083333336 * t385;
-        let t388 = t2 * t387;
-        let t389 = t3 * t387;
-        let t390 = t273 + t388;
-        let t391 = t274 + t389;
-        let t392 = A::mul_add(0.16666667, t385, t386);
-        let t393 = t285 + t388;
-        let t394 = A::mul_add(0.2, t392, t389);
-        let t395 = t288 + t394;
-        let t396 = 0.16666667 * t381;
-        let t397 = A::mul_add(0.4, t392, t389);
-        let t398 = t5 * t388;
-        let t399 = t5 * t397;
-        let t400 = A::mul_add(t4, t397, t398);
-        let t401 = A::neg_mul_add(t4, t388, t399);
-        let t402 = t296 + t400;
-        let t403 = t297 + t401;
-        let t404 = t392 + t396;
-        let t405 = t308 + t400;
-        let t406 = A::mul_add(0.15, t404, t401);
-        let t407 = t311 + t406;
+        let t367 = 0.16666667 * t364;
+        let t368 = 0.083333336 * t366;
+        let t369 = t2 * t368;
+        let t370 = t3 * t368;
+        let t371 = t261 + t369;
+        let t372 = t262 + t370;
+        let t373 = A::mul_add(0.16666667, t366, t367);
+        let t374 = t269 + t369;
+        let t375 = A::mul_add(0.2, t373, t370);
+        let t376 = t274 + t375;
+        let t377 = 0.16666667 * t363;
+        let t378 = A::mul_add(0.4, t373, t370);
+        let t379 = t5 * t369;
+        let t380 = t5 * t378;
+        let t381 = A::mul_add(t4, t378, t379);
+        let t382 = A::neg_mul_add(t4, t369, t380);
+        let t383 = t282 + t381;
+        let t384 = t283 + t382;
+        let t385 = t373 + t377;
+        let t386 = t294 + t381;
+        let t387 = A::mul_add(0.15, t385, t382);
+        let t388 = t297 + t387;
         // forces, order 2: contribution of q[4] (backward pass)
-        let t408 = 1.5 * t400;
-        let t409 = 1.5 * t406;
-        let t410 = t337 + t408;
-        let t411 = t338 + t409;
-        let t412 = t5 * t408;
-        let t413 = t4 * t408;
-        let t414 = A::neg_mul_add(t4, t409, t412);
-        let t415 = A::mul_add(t5, t409, t413);
-        let t416 = A::mul_add(3.0, t388, t414);
-        let t417 = A::mul_add(3.0, t394, t415);
-        let t418 = t351 + t416;
-        let t419 = t352 + t417;
+        let t389 = 1.5 * t381;
+        let t390 = 1.5 * t387;
+        let t391 = t319 + t389;
+        let t392 = t320 + t390;
+        let t393 = A::mul_add(3.0, t369, t336);
+        let t394 = A::mul_add(3.0, t375, t337);
+        let t395 = A::mul_add(t5, t389, t393);
+        let t396 = A::neg_mul_add(t4, t390, t395);
+        let t397 = A::mul_add(t4, t389, t394);
+        let t398 = A::mul_add(t5, t390, t397);
         // body velocity jets, order 4 (q[5] taken as 0)
-        let t420 = t49 * t261;
-        let t421 = t50 * t261;
-        let t422 = A::mul_add(t50, t260, t420);
-        let t423 = A::neg_mul_add(t49, t260, t421);
-        let t424 = qd1 * t270;
-        let t425 = qd1 * t269;
-        let t426 = A::mul_add(t96, t139, t424);
-        let t427 = t386 + t426;
-        let t428 = A::mul_add(t96, t101, t425);
-        let t429 = A::mul_add(qd1, t216, t428);
-        let t430 = 0.25 * t427;
-        let t431 = -0.25 * t429;
-        let t432 = t3 * t422;
-        let t433 = t3 * t423;
-        let t434 = A::mul_add(t2, t423, t432);
-        let t435 = A::neg_mul_add(t2, t422, t433);
-        let t436 = t139 * t220;
-        let t437 = t139 * t221;
-        let t438 = A::mul_add(t101, t221, t436);
-        let t439 = A::neg_mul_add(t101, t220, t437);
-        let t440 = t105 * t270;
-        let t441 = t106 * t270;
-        let t442 = A::mul_add(t106, t269, t440);
-        let t443 = A::neg_mul_add(t105, t269, t441);
-        let t444 = t38 * t431;
-        let t445 = t39 * t431;
-        let t446 = A::mul_add(t39, t430, t444);
-        let t447 = A::neg_mul_add(t38, t430, t445);
-        let t448 = A::mul_add(qd1, t391, t434);
-        let t449 = t438 + t442;
-        let t450 = t448 + t449;
-        let t451 = t446 + t450;
-        let t452 = A::neg_mul_add(qd1, t390, t435);
-        let t453 = t439 + t443;
-        let t454 = t452 + t453;
-        let t455 = t447 + t454;
-        let t456 = qd2 * t293;
-        let t457 = qd2 * t292;
-        let t458 = A::mul_add(t95, t153, t456);
-        let t459 = t396 + t458;
-        let t460 = A::mul_add(t95, t102, t457);
-        let t461 = A::mul_add(qd2, t226, t460);
-        let t462 = 0.25 * t459;
-        let t463 = -0.25 * t461;
-        let t464 = t5 * t451;
-        let t465 = t5 * t455;
-        let t466 = A::mul_add(t4, t455, t464);
-        let t467 = A::neg_mul_add(t4, t451, t465);
-        let t468 = t153 * t232;
-        let t469 = t153 * t233;
-        let t470 = A::mul_add(t102, t233, t468);
-        let t471 = A::neg_mul_add(t102, t232, t469);
-        let t472 = t116 * t293;
-        let t473 = t117 * t293;
-        let t474 = A::mul_add(t117, t292, t472);
-        let t475 = A::neg_mul_add(t116, t292, t473);
-        let t476 = t45 * t463;
-        let t477 = t46 * t463;
-        let t478 = A::mul_add(t46, t462, t476);
-        let t479 = A::neg_mul_add(t45, t462, t477);
-        let t480 = A::mul_add(qd2, t403, t466);
-        let t481 = t470 + t474;
-        let t482 = t480 + t481;
-        let t483 = t478 + t482;
-        let t484 = A::neg_mul_add(qd2, t402, t467);
-        let t485 = t471 + t475;
-        let t486 = t484 + t485;
-        let t487 = t479 + t486;
-        (
-            t392,
-            t393,
-            t395,
-            t404,
-            t405,
-            t407,
-            t410,
-            t411,
-            t418,
-            t419,
-            t423,
-            t451,
-            t455,
-            t483,
-            t487,
-        )
-    };
-    let (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613) = {
+        let t399 = t47 * t249;
+        let t400 = t48 * t249;
+        let t401 = A::mul_add(t48, t248, t399);
+        let t402 = A::neg_mul_add(t47, t248, t400);
+        let t403 = qd1 * t258;
+        let t404 = t93 * t97;
+        let t405 = A::mul_add(qd1, t206, t404);
+        let t406 = A::mul_add(qd1, t257, t405);
+        let t407 = A::mul_add(t93, t133, t403);
+        let t408 = t367 + t407;
+        let t409 = 0.25 * t408;
+        let t410 = -0.25 * t406;
+        let t411 = t97 * t211;
+        let t412 = t102 * t258;
+        let t413 = A::mul_add(t103, t257, t412);
+        let t414 = A::mul_add(t133, t210, t413);
+        let t415 = t103 * t258;
+        let t416 = A::neg_mul_add(t102, t257, t415);
+        let t417 = A::mul_add(t133, t211, t416);
+        let t418 = A::mul_add(t36, t410, t411);
+        let t419 = A::mul_add(t3, t401, t414);
+        let t420 = A::mul_add(t2, t402, t418);
+        let t421 = t419 + t420;
+        let t422 = A::mul_add(t37, t409, t421);
+        let t423 = A::mul_add(qd1, t372, t422);
+        let t424 = t37 * t410;
+        let t425 = A::neg_mul_add(t97, t210, t424);
+        let t426 = A::mul_add(t3, t402, t417);
+        let t427 = A::neg_mul_add(t2, t401, t425);
+        let t428 = t426 + t427;
+        let t429 = A::neg_mul_add(t36, t409, t428);
+        let t430 = A::neg_mul_add(qd1, t371, t429);
+        let t431 = qd2 * t279;
+        let t432 = t92 * t98;
+        let t433 = A::mul_add(qd2, t216, t432);
+        let t434 = A::mul_add(qd2, t278, t433);
+        let t435 = A::mul_add(t92, t145, t431);
+        let t436 = t377 + t435;
+        let t437 = 0.25 * t436;
+        let t438 = -0.25 * t434;
+        let t439 = t4 * t430;
+        let t440 = t4 * t423;
+        let t441 = t114 * t279;
+        let t442 = A::mul_add(t115, t278, t441);
+        let t443 = t115 * t279;
+        let t444 = A::neg_mul_add(t114, t278, t443);
+        let t445 = A::mul_add(t43, t438, t442);
+        let t446 = A::mul_add(t145, t222, t445);
+        let t447 = A::mul_add(t98, t223, t446);
+        let t448 = A::mul_add(t44, t437, t447);
+        let t449 = A::mul_add(t5, t423, t448);
+        let t450 = A::mul_add(qd2, t384, t439);
+        let t451 = t449 + t450;
+        let t452 = A::mul_add(t44, t438, t444);
+        let t453 = A::mul_add(t145, t223, t452);
+        let t454 = A::neg_mul_add(t98, t222, t453);
+        let t455 = A::neg_mul_add(t43, t437, t454);
+        let t456 = A::mul_add(t5, t430, t455);
+        let t457 = A::mul_add(qd2, t383, t440);
+        let t458 = t456 - t457;
         // body forces about the COM, order 3
-        let t488 = 4.0 * t423;
-        let t489 = t99 * t136;
-        let t490 = A::mul_add(qd0, t264, t488);
-        let t491 = A::mul_add(t49, t215, t489);
-        let t492 = t490 + t491;
-        let t493 = 0.5 * t492;
-        let t494 = 4.0 * t451;
-        let t495 = 4.0 * t455;
-        let t496 = t107 * t225;
-        let t497 = t107 * t223;
-        let t498 = A::neg_mul_add(t40, t395, t494);
-        let t499 = A::mul_add(t110, t222, t496);
-        let t500 = t498 - t499;
-        let t501 = A::neg_mul_add(t41, t392, t500);
-        let t502 = A::mul_add(t40, t393, t495);
-        let t503 = A::mul_add(t108, t222, t497);
-        let t504 = t502 + t503;
-        let t505 = A::mul_add(t38, t392, t504);
-        let t506 = 0.2 * t505;
-        let t507 = 4.0 * t483;
-        let t508 = 4.0 * t487;
-        let t509 = t118 * t237;
-        let t510 = t118 * t235;
-        let t511 = A::neg_mul_add(t47, t407, t507);
-        let t512 = A::mul_add(t121, t234, t509);
-        let t513 = t511 - t512;
-        let t514 = A::neg_mul_add(t48, t404, t513);
-        let t515 = A::mul_add(t47, t405, t508);
-        let t516 = A::mul_add(t119, t234, t510);
-        let t517 = t515 + t516;
-        let t518 = A::mul_add(t45, t404, t517);
-        let t519 = 0.5 * t514;
-        let t520 = 0.5 * t518;
+        let t459 = qd0 * t252;
+        let t460 = A::mul_add(t95, t130, t459);
+        let t461 = A::mul_add(t47, t205, t460);
+        let t462 = A::mul_add(4.0, t402, t461);
+        let t463 = t104 * t213;
+        let t464 = A::mul_add(t105, t212, t463);
+        let t465 = A::mul_add(t36, t373, t464);
+        let t466 = A::mul_add(t38, t374, t465);
+        let t467 = A::mul_add(4.0, t430, t466);
+        let t468 = 0.2 * t467;
+        let t469 = t116 * t227;
+        let t470 = t116 * t225;
+        let t471 = A::mul_add(t119, t224, t469);
+        let t472 = A::mul_add(t117, t224, t470);
+        let t473 = A::mul_add(t46, t385, t471);
+        let t474 = A::mul_add(t45, t388, t473);
+        let t475 = A::mul_sub(4.0, t451, t474);
+        let t476 = A::mul_add(t43, t385, t472);
+        let t477 = A::mul_add(t45, t386, t476);
+        let t478 = A::mul_add(4.0, t458, t477);
+        let t479 = A::mul_add(0.075, t478, t468);
         // backward pass, order 3: subtree forces and joint torques
-        let t521 = t153 * t238;
-        let t522 = t102 * t238;
-        let t523 = A::neg_mul_add(t102, t239, t521);
-        let t524 = A::mul_add(t153, t239, t522);
-        let t525 = t124 * t293;
-        let t526 = t124 * t292;
-        let t527 = A::neg_mul_add(t125, t292, t525);
-        let t528 = A::mul_add(t125, t293, t526);
-        let t529 = A::neg_mul_add(qd2, t411, t519);
-        let t530 = t523 + t527;
-        let t531 = t529 + t530;
-        let t532 = A::mul_add(qd2, t410, t520);
-        let t533 = t524 + t528;
-        let t534 = t532 + t533;
-        let t535 = t5 * t531;
-        let t536 = t4 * t531;
-        let t537 = A::neg_mul_add(t4, t534, t535);
-        let t538 = A::mul_add(t5, t534, t536);
-        let t539 = t501 + t537;
-        let t540 = t505 + t538;
-        let t541 = A::mul_add(0.4, t538, t506);
-        let t542 = A::mul_add(0.075, t518, t541);
-        let t543 = t139 * t246;
-        let t544 = t101 * t246;
-        let t545 = A::neg_mul_add(t101, t247, t543);
-        let t546 = A::mul_add(t139, t247, t544);
-        let t547 = t132 * t270;
-        let t548 = t132 * t269;
-        let t549 = A::neg_mul_add(t133, t269, t547);
-        let t550 = A::mul_add(t133, t270, t548);
-        let t551 = A::neg_mul_add(qd1, t419, t539);
-        let t552 = t545 + t549;
-        let t553 = t551 + t552;
-        let t554 = A::mul_add(qd1, t418, t540);
-        let t555 = t546 + t550;
-        let t556 = t554 + t555;
-        let t557 = t2 * t553;
-        let t558 = A::mul_add(t3, t556, t557);
-        let t559 = A::mul_add(0.5, t558, t493);
-        let t560 = t542 + t559;
-        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
-        let t561 = qd0 - pd0;
-        let t562 = qd1 - pd1;
-        let t563 = qd2 - pd2;
-        let t564 = -200.0 * m0;
-        let t565 = A::neg_mul_add(2.5, t252, t564);
-        let t566 = A::mul_add(200.0, t561, t565);
-        let t567 = -200.0 * m1;
-        let t568 = A::neg_mul_add(2.5, t254, t567);
-        let t569 = A::mul_add(150.0, t562, t568);
-        let t570 = -200.0 * m2;
-        let t571 = A::neg_mul_add(2.5, t256, t570);
-        let t572 = A::mul_add(100.0, t563, t571);
-        let t573 = A::mul_sub(12.5, t566, t214);
-        let t574 = 200.0 * t573;
-        let t575 = A::mul_sub(25.0, t569, t211);
-        let t576 = 150.0 * t575;
-        let t577 = A::mul_sub(50.0, t572, t210);
-        let t578 = 100.0 * t577;
-        let t579 = A::neg_mul_add(6.0, t560, t574);
-        let t580 = A::neg_mul_add(6.0, t542, t576);
-        let t581 = A::neg_mul_add(0.45, t518, t578);
-        let t582 = A::neg_mul_add(t27, t579, t580);
-        let t583 = t28 * t579;
-        let t584 = A::mul_add(t32, t582, t583);
-        let t585 = t581 - t584;
-        let t586 = t30 * t582;
-        let t587 = t36 * t585;
-        let t588 = A::neg_mul_add(t32, t587, t586);
-        let t589 = t27 * t588;
-        let t590 = A::mul_add(t28, t587, t589);
-        let t591 = A::mul_sub(t26, t579, t590);
-        // Bd = M^-1 K J^-1 T^-1 G
-        let t592 = -1000000.0 * t27;
-        let t593 = 1000000.0 * t28;
-        let t594 = A::mul_add(t32, t592, t593);
-        let t595 = t30 * t592;
-        let t596 = t36 * t594;
-        let t597 = -t596;
-        let t598 = A::mul_add(t32, t596, t595);
-        let t599 = t27 * t598;
-        let t600 = A::neg_mul_add(t28, t596, t599);
-        let t601 = A::mul_sub(1000000.0, t26, t600);
-        let t602 = -1125000.0 * t32;
-        let t603 = 1125000.0 * t30;
-        let t604 = t36 * t602;
-        let t605 = A::neg_mul_add(t32, t604, t603);
-        let t606 = t27 * t605;
-        let t607 = A::mul_add(t28, t604, t606);
-        let t608 = -t607;
-        let t609 = 1000000.0 * t36;
-        let t610 = t32 * t609;
-        let t611 = -t610;
-        let t612 = t27 * t610;
-        let t613 = A::neg_mul_add(t28, t609, t612);
-        (t587, t588, t591, t597, t598, t601, t604, t605, t608, t609, t611, t613)
+        let t480 = t122 * t279;
+        let t481 = A::neg_mul_add(t123, t278, t480);
+        let t482 = A::mul_add(t145, t228, t481);
+        let t483 = A::neg_mul_add(t98, t229, t482);
+        let t484 = A::neg_mul_add(qd2, t392, t483);
+        let t485 = A::mul_add(0.5, t475, t484);
+        let t486 = t122 * t278;
+        let t487 = A::mul_add(t123, t279, t486);
+        let t488 = A::mul_add(t98, t228, t487);
+        let t489 = A::mul_add(t145, t229, t488);
+        let t490 = A::mul_add(qd2, t391, t489);
+        let t491 = A::mul_add(0.5, t478, t490);
+        let t492 = t4 * t485;
+        let t493 = A::mul_add(t5, t491, t492);
+        let t494 = A::mul_add(0.4, t493, t479);
+        let t495 = A::mul_add(0.5, t462, t494);
+        let t496 = t125 * t258;
+        let t497 = A::neg_mul_add(t127, t257, t496);
+        let t498 = A::neg_mul_add(t108, t212, t497);
+        let t499 = A::neg_mul_add(t104, t215, t498);
+        let t500 = A::mul_add(t133, t233, t499);
+        let t501 = A::neg_mul_add(t97, t235, t500);
+        let t502 = A::neg_mul_add(t39, t373, t501);
+        let t503 = A::neg_mul_add(t38, t376, t502);
+        let t504 = A::mul_add(4.0, t423, t503);
+        let t505 = A::neg_mul_add(qd1, t398, t504);
+        let t506 = A::mul_add(t5, t485, t505);
+        let t507 = A::neg_mul_add(t4, t491, t506);
+        let t508 = t125 * t257;
+        let t509 = A::mul_add(t127, t258, t508);
+        let t510 = A::mul_add(t97, t233, t509);
+        let t511 = A::mul_add(t133, t235, t510);
+        let t512 = t467 + t511;
+        let t513 = A::mul_add(qd1, t396, t512);
+        let t514 = t493 + t513;
+        let t515 = t2 * t507;
+        let t516 = A::mul_add(t3, t514, t515);
+        let t517 = A::mul_add(0.5, t516, t495);
+        (t478, t494, t517)
     };
-    let out = [t591, t588, t587, t601, t608, t613, t598, t605, t611, t597, t604, t609];
+    let (t544, t545, t547, t554, t555, t557, t560, t561, t564, t565, t567, t569) = {
+        // M a6 = K (p'''(u = 0) - q''') - 6 R_3
+        let t518 = qd0 - pd0;
+        let t519 = 200.0 * t518;
+        let t520 = qd1 - pd1;
+        let t521 = 150.0 * t520;
+        let t522 = qd2 - pd2;
+        let t523 = 100.0 * t522;
+        let t524 = A::mul_add(-200.0, m0, t519);
+        let t525 = A::neg_mul_add(2.5, t240, t524);
+        let t526 = A::mul_add(-200.0, m1, t521);
+        let t527 = A::neg_mul_add(2.5, t242, t526);
+        let t528 = A::mul_add(-200.0, m2, t523);
+        let t529 = A::neg_mul_add(2.5, t244, t528);
+        let t530 = A::mul_sub(12.5, t525, t204);
+        let t531 = 200.0 * t530;
+        let t532 = A::mul_sub(25.0, t527, t202);
+        let t533 = 150.0 * t532;
+        let t534 = A::mul_sub(50.0, t529, t201);
+        let t535 = 100.0 * t534;
+        let t536 = A::neg_mul_add(6.0, t517, t531);
+        let t537 = A::neg_mul_add(6.0, t494, t533);
+        let t538 = A::neg_mul_add(0.45, t478, t535);
+        let t539 = A::neg_mul_add(t26, t536, t537);
+        let t540 = A::neg_mul_add(t27, t536, t538);
+        let t541 = A::neg_mul_add(t31, t539, t540);
+        let t542 = t25 * t536;
+        let t543 = t29 * t539;
+        let t544 = t34 * t541;
+        let t545 = A::neg_mul_add(t31, t544, t543);
+        let t546 = A::neg_mul_add(t27, t544, t542);
+        let t547 = A::neg_mul_add(t26, t545, t546);
+        // Bd = M^-1 K J^-1 T^-1 G
+        let t548 = -1000000.0 * t26;
+        let t549 = 1000000.0 * t27;
+        let t550 = A::mul_add(t31, t548, t549);
+        let t551 = 1000000.0 * t25;
+        let t552 = t29 * t548;
+        let t553 = t34 * t550;
+        let t554 = -t553;
+        let t555 = A::mul_add(t31, t553, t552);
+        let t556 = A::mul_add(t27, t553, t551);
+        let t557 = A::neg_mul_add(t26, t555, t556);
+        let t558 = -1125000.0 * t31;
+        let t559 = 1125000.0 * t29;
+        let t560 = t34 * t558;
+        let t561 = A::neg_mul_add(t31, t560, t559);
+        let t562 = t26 * t561;
+        let t563 = A::mul_add(t27, t560, t562);
+        let t564 = -t563;
+        let t565 = 1000000.0 * t34;
+        let t566 = t31 * t565;
+        let t567 = -t566;
+        let t568 = t26 * t566;
+        let t569 = A::neg_mul_add(t27, t565, t568);
+        (t544, t545, t547, t554, t555, t557, t560, t561, t564, t565, t567, t569)
+    };
+    let out = [t547, t545, t544, t557, t564, t569, t555, t561, t567, t554, t560, t565];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
@@ -4082,30 +3779,27 @@ pub fn gravity(q: &SVector<f32, N>) -> Result<SVector<f32, N>, Error> {
     let t9 = t3 * t7;
     let t10 = mul_add(t2, t7, t8);
     let t11 = neg_mul_add(t2, t6, t9);
-    // body forces about the COM, order 0
-    let t12 = 4.905 * t1;
     // gravity torques h(q, 0)
-    let t13 = t5 * t10;
-    let t14 = t5 * t11;
-    let t15 = mul_add(t4, t11, t13);
-    let t16 = neg_mul_add(t4, t10, t14);
-    let t17 = 0.2 * t11;
-    let t18 = 0.5 * t15;
-    let t19 = 0.5 * t16;
-    let t20 = 0.075 * t16;
-    let t21 = t5 * t18;
-    let t22 = t4 * t18;
-    let t23 = neg_mul_add(t4, t19, t21);
-    let t24 = mul_add(t5, t19, t22);
-    let t25 = t10 + t23;
-    let t26 = t11 + t24;
-    let t27 = mul_add(0.4, t24, t17);
-    let t28 = t20 + t27;
-    let t29 = t2 * t25;
-    let t30 = mul_add(t3, t26, t29);
-    let t31 = mul_add(0.5, t30, t12);
-    let t32 = t28 + t31;
-    let out = [t32, t28, t20];
+    let t12 = t5 * t10;
+    let t13 = t5 * t11;
+    let t14 = mul_add(t4, t11, t12);
+    let t15 = neg_mul_add(t4, t10, t13);
+    let t16 = 0.5 * t14;
+    let t17 = 0.5 * t15;
+    let t18 = 0.075 * t15;
+    let t19 = mul_add(0.2, t11, t18);
+    let t20 = t5 * t16;
+    let t21 = t4 * t16;
+    let t22 = neg_mul_add(t4, t17, t20);
+    let t23 = mul_add(t5, t17, t21);
+    let t24 = mul_add(0.4, t23, t19);
+    let t25 = mul_add(4.905, t1, t24);
+    let t26 = t10 + t22;
+    let t27 = t11 + t23;
+    let t28 = t2 * t26;
+    let t29 = mul_add(t3, t27, t28);
+    let t30 = mul_add(0.5, t29, t25);
+    let out = [t30, t24, t18];
     if !all_finite(&out) {
         return Err(Error::NonFiniteResult);
     }
