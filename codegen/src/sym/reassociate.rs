@@ -1,23 +1,27 @@
-//! Sums and products reassociated by when their operands are ready: a
-//! copy of the live part of a graph in which every tree of additions,
-//! subtractions and negations (or of multiplications) whose inner nodes are
-//! used once, so that nothing else reads them, is rebuilt by combining, at
-//! each step, the two operands whose values exist first. The dynamics build
-//! their sums in the order the recursions meet the terms, which often puts
-//! the term computed last (the newest jet, a solve's result) at the bottom
-//! of a chain of five or six additions; rebuilt, that term is added last
-//! and the chain runs while it is still being computed.
+//! Sums reassociated by when their terms are ready: a copy of the live
+//! part of a graph in which every tree of additions, subtractions and
+//! negations whose inner nodes are used once, so that nothing else reads
+//! them, is rebuilt by combining, at each step, the two terms whose values
+//! exist first. The dynamics build their sums in the order the recursions
+//! meet the terms, which often puts the term computed last (the newest
+//! jet, a solve's result) at the bottom of a chain of five or six
+//! additions; rebuilt, that term is added last and the chain runs while it
+//! is still being computed.
 //!
-//! Each rebuilt step is placed where both its operands first exist in the
-//! original order (not at the tree's root), so values are consumed about
-//! where they were before: deferring the steps to the root kept many terms
-//! live at once and made kinova's control (6) ~25 % slower, measured.
+//! Only where it pays: a tree is rebuilt only if its root gets ready
+//! sooner, and a graph only if its critical path is longer than its
+//! operations take to issue at [`ISSUE_WIDTH`] a cycle (where the operation
+//! count is the time, rebuilt sums only cost registers). Each rebuilt step
+//! is placed where both its operands first exist in the original order
+//! (not at the tree's root), so values are consumed about where they were
+//! before: deferring the steps to the root kept many terms live at once
+//! and made kinova's control (6) ~25 % slower, measured.
 //!
 //! This is a scheduling transformation of the emitted code, not algebra:
 //! the same terms with the same signs, at most the same number of
-//! operations (folding may merge constant factors the rebuilt products
-//! bring together), only the order in which a sum or product is rounded
-//! changes (results move by rounding). Measured: docs/firmware.md.
+//! operations (folding on insertion may merge like terms the rebuilt sums
+//! bring together), only the order in which a sum is rounded changes
+//! (results move by rounding). Measured: docs/firmware.md.
 //!
 //! The ready times are a latency model, not a measurement of any CPU:
 //! +, -, * 3 cycles, negation 1, / 13, sqrt 15, sin, cos, tanh 40.
