@@ -15,7 +15,8 @@
 //! is placed where both its operands first exist in the original order
 //! (not at the tree's root), so values are consumed about where they were
 //! before: deferring the steps to the root kept many terms live at once
-//! and made kinova's control (6) ~25 % slower, measured.
+//! and made kinova's control (6) slower, 1.08-1.17 -> 1.36-1.60 us
+//! (Rust, native, 5 runs each).
 //!
 //! This is a scheduling transformation of the emitted code, not algebra:
 //! the same terms with the same signs, at most the same number of

@@ -20,6 +20,18 @@ use jointgen_tests::workspace_dir;
 /// that its RK4 is the exact flow to far below the envelope's tolerance).
 const SUBSTEPS: usize = 20;
 
+/// The coupled-check row of exact linearization in `design`'s checks.
+fn el_coupled_row(design: &jointgen::design::Design) -> &jointgen::design::Check {
+    design
+        .checks
+        .iter()
+        .find(|c| {
+            c.condition == "coupled"
+                && c.variant == Some(jointgen::design::Variant::ExactLinearization)
+        })
+        .expect("the exact-linearization coupled row")
+}
+
 /// The check's worst sample and predicted rate for `robots/NAME.toml`;
 /// where the loop is unstable its row names the computed change (half the
 /// sample time and delay) with its radius.
@@ -27,15 +39,7 @@ fn predicted(name: &str) -> (Vec<f64>, f64) {
     let path = workspace_dir().join(format!("robots/{name}.toml"));
     let robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
     let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
-    let row = analysis
-        .design
-        .checks
-        .iter()
-        .find(|c| {
-            c.condition == "coupled"
-                && c.variant == Some(jointgen::design::Variant::ExactLinearization)
-        })
-        .expect("the exact-linearization coupled row");
+    let row = el_coupled_row(&analysis.design);
     let half = format!("Ts = {} s", robot.design.sample_time / 2.0);
     assert_eq!(row.detail.contains(&half), !row.holds, "{}", row.detail);
     let c = analysis
@@ -170,15 +174,7 @@ fn a_failed_row_names_the_halved_period_and_its_radius() {
     let mut robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
     robot.design.exact_linearization.lookahead = 0.0;
     let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
-    let row = analysis
-        .design
-        .checks
-        .iter()
-        .find(|c| {
-            c.condition == "coupled"
-                && c.variant == Some(jointgen::design::Variant::ExactLinearization)
-        })
-        .expect("the exact-linearization coupled row");
+    let row = el_coupled_row(&analysis.design);
     assert!(!row.holds, "{}", row.detail);
     assert!(row.detail.contains("Ts = 0.000125 s"), "{}", row.detail);
     assert!(row.detail.contains("1.000644"), "{}", row.detail);

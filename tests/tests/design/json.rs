@@ -80,7 +80,8 @@ fn keys_and_shapes_follow_the_contract() {
         set(&["k", "poles", "estimator", "lookahead", "coupled"])
     );
     // lookahead in seconds (this description sets none)
-    assert_eq!(j["exact_linearization"]["lookahead"].as_f64(), Some(0.0));
+    let lookahead = j["exact_linearization"]["lookahead"].as_f64();
+    assert!(lookahead.is_some_and(|s| s.abs() < 1e-300), "{lookahead:?}");
     // exact linearization on the estimator, closed at every sample
     let el = &j["exact_linearization"]["coupled"];
     assert_eq!(

@@ -6,7 +6,7 @@
 use proc_macro2::{Literal, TokenStream};
 use quote::quote;
 
-use super::{F32Measurement, Ops, Prepared, docs, lit_array};
+use super::{F32Measurement, Ops, Prepared, docs, lit_array, lit_matrix};
 use crate::emit::code::{COMMENT_MARKER, float_literal};
 use crate::emit::names::{quoted, string_literal};
 use crate::error::Result;
@@ -237,13 +237,7 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
     let estimator = prep
         .estimator_gains
         .iter()
-        .map(|rows| {
-            let rows = rows
-                .iter()
-                .map(|r| lit_array(r))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(quote!([#(#rows),*]))
-        })
+        .map(|rows| lit_matrix(rows))
         .collect::<Result<Vec<_>>>()?;
     let tol = float_literal(crate::dynamics::workspace::PIVOT_TOLERANCE)?;
     let delay = float_literal(robot.design.delay)?;
@@ -251,13 +245,7 @@ pub(super) fn constants(robot: &Robot, prep: &Prepared) -> Result<TokenStream> {
     let flow = prep
         .lookahead_flow
         .iter()
-        .map(|rows| {
-            let rows = rows
-                .iter()
-                .map(|r| lit_array(r))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(quote!([#(#rows),*]))
-        })
+        .map(|rows| lit_matrix(rows))
         .collect::<Result<Vec<_>>>()?;
     Ok(quote! {
         /// Degrees of freedom.

@@ -205,6 +205,15 @@ pub(super) fn lit_array(xs: &[f64]) -> Result<TokenStream> {
     Ok(quote!([#(#l),*]))
 }
 
+/// Rows of floats as a nested array literal `[[..], ..]`.
+pub(super) fn lit_matrix<R: AsRef<[f64]>>(rows: &[R]) -> Result<TokenStream> {
+    let rows = rows
+        .iter()
+        .map(|r| lit_array(r.as_ref()))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(quote!([#(#rows),*]))
+}
+
 /// The whole module.
 /// `header_path` is the description as line 1 names it; `regenerate` is the
 /// command line 2 gives for regenerating the file; `float` its scalar (an
