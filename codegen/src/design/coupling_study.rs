@@ -34,8 +34,9 @@
 //! `inverse_dynamics_inverts_the_linear_model`).
 
 use super::axis::{AxisModel, SampledController, extended_plant};
-use super::coupled::{SampledPlant, Sampling, zoh_phi_gamma};
+use super::coupled::{JointDrive, SampledPlant, Sampling, zoh_phi_gamma};
 use super::dense::{Lu, Mat};
+use crate::dynamics::WorkspaceFacts;
 use crate::robot::Measured;
 
 /// One axis's flat maps on its extended model `[q q' p p' m w1]`.
@@ -530,6 +531,52 @@ fn independent(st: &Setup, s: usize, uncoupled: bool) -> f64 {
 }
 
 /// Worst radius over the samples, with its sample, and as a decay rate.
+/// M, dh/dq and dh/dq' of `facts` at sample `s` (the linearised arm).
+pub(super) fn arm_at(facts: &WorkspaceFacts, s: usize) -> [&[Vec<f64>]; 3] {
+    [
+        facts.mass_matrices[s].as_slice(),
+        facts.gravity_stiffness[s].as_slice(),
+        facts.velocity_damping[s].as_slice(),
+    ]
+}
+
+/// The drives of a changed plant (`None`: the nominal ones), each axis's
+/// M0 kept.
+pub(super) fn drives_of(st: &Setup, v: Option<&super::tune::PlantVariant>) -> Vec<JointDrive> {
+    match v {
+        None => st.models.iter().map(JointDrive::from).collect(),
+        Some(v) => st
+            .models
+            .iter()
+            .zip(&v.robot.joints)
+            .map(|(m, j)| JointDrive::from(&AxisModel::from_drive(m.params.m0, &j.drive)))
+            .collect(),
+    }
+}
+
+/// Issue 13's drive-data changes one at a time (`tune --vary` syntax).
+pub(super) const SINGLE_CHANGES: [&str; 9] = [
+    "J=0.9",
+    "J=1.1",
+    "G=0.9",
+    "G=1.1",
+    "T=0.5",
+    "T=2",
+    "K=0.8",
+    "K=1.2",
+    "payload=2",
+];
+
+/// Every changed plant of the `tune --vary` boxes `texts`.
+pub(super) fn variants_of(st: &Setup, texts: &[&str]) -> Vec<super::tune::PlantVariant> {
+    let mut variants = Vec::new();
+    for text in texts {
+        let vary = super::tune::Vary::parse(text, (0.01, 100.0)).expect("box");
+        variants.extend(super::tune::vary_variants(&st.robot, &vary).expect("variants"));
+    }
+    variants
+}
+
 pub(super) fn worst(st: &Setup, f: impl Fn(usize) -> f64) -> String {
     let (r, s) = (0..st.facts.mass_matrices.len())
         .map(|s| (f(s), s))

@@ -12,7 +12,9 @@
 
 use super::axis::AxisModel;
 use super::coupled::{JointDrive, SampledPlant, Sampling, linearised_model};
-use super::coupling_study::{Setup, radius, setup, worst};
+use super::coupling_study::{
+    SINGLE_CHANGES, Setup, arm_at, drives_of, radius, setup, variants_of, worst,
+};
 use super::dense::{Mat, inverse};
 use super::el_loop::{InverseDynamics, chain_flow, rk4_linear};
 use super::estimator::{EstimatorNoise, filter_riccati};
@@ -101,6 +103,110 @@ fn gain_with_disturbance(
     out
 }
 
+/// The estimator's correction: per joint (each joint's own axis gain on its
+/// own signals, [`gain_with_disturbance`]) or one Kalman gain on the whole
+/// linearised arm at the sample (every joint's signals correct every state:
+/// the coupled drift and the link torques through M^-1 are in its model).
+#[derive(Clone, Copy)]
+enum EstimatorGain<'a> {
+    PerJoint(&'a [Vec<[f64; 4]>]),
+    Coupled {
+        sensors: &'a [crate::robot::Sensors],
+        noise: EstimatorNoise,
+    },
+}
+
+/// The signals of joint i as (state column, weight) sums: link encoder,
+/// motor encoder, joint torque K (p - q), motor torque m.
+fn signals(n: usize, i: usize, k: f64) -> [Vec<(usize, f64)>; 4] {
+    [
+        vec![(i, 1.0)],
+        vec![(2 * n + i, 1.0)],
+        vec![(2 * n + i, k), (i, -k)],
+        vec![(4 * n + i, 1.0)],
+    ]
+}
+
+/// The per-joint gains as the correction matrix (na x 5n) on the measured
+/// plant state.
+fn per_joint_correction(gains: &[Vec<[f64; 4]>], drives: &[JointDrive], dist: Disturbances) -> Mat {
+    let n = drives.len();
+    let ns = 5 + dist.count();
+    let mut g = Mat::zeros(ns * n, 5 * n);
+    for (i, (gain, d)) in gains.iter().zip(drives).enumerate() {
+        for (state, row) in gain.iter().enumerate().take(ns) {
+            for (l, signal) in row.iter().zip(signals(n, i, d.k)) {
+                for (c, w) in signal {
+                    g[(state * n + i, c)] += l * w;
+                }
+            }
+        }
+    }
+    g
+}
+
+/// The steady Kalman gain of the augmented linear model `aa` (x, then the
+/// disturbances, n each) at one sample, every declared signal of every
+/// joint, as the correction matrix (na x 5n) on the measured plant state.
+/// Process noise as the per-joint design's, coupled: the link torque noise
+/// enters q'' through M^-1, the motor's p'' through 1/J, each disturbance
+/// a random walk of its intensity.
+fn coupled_correction(
+    aa: &Mat,
+    m: &Mat,
+    drives: &[JointDrive],
+    sensors: &[crate::robot::Sensors],
+    noise: EstimatorNoise,
+    dist: Disturbances,
+    ts: f64,
+) -> Mat {
+    let n = drives.len();
+    let (nx, na) = (5 * n, aa.rows());
+    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+    for (i, (d, s)) in drives.iter().zip(sensors).enumerate() {
+        let sig = |s: Option<crate::robot::Sensor>, f: f64| s.map(|s| s.variance().sqrt().max(f));
+        let sigmas = [
+            sig(s.link, super::estimator::POSITION_FLOOR),
+            sig(s.motor, super::estimator::POSITION_FLOOR),
+            sig(s.torque, super::estimator::TORQUE_FLOOR),
+            sig(s.motor_torque, super::estimator::TORQUE_FLOOR),
+        ];
+        for (signal, sigma) in signals(n, i, d.k).into_iter().zip(sigmas) {
+            if let Some(sigma) = sigma {
+                rows.push((signal, sigma));
+            }
+        }
+    }
+    let c = Mat::from_fn(rows.len(), na, |r, col| {
+        rows[r]
+            .0
+            .iter()
+            .filter(|(c, _)| *c == col)
+            .map(|(_, w)| w)
+            .sum()
+    });
+    let r = Mat::diag(&rows.iter().map(|(_, s)| s * s).collect::<Vec<_>>());
+    let minv = inverse(m).expect("regular M");
+    let mut q = Mat::zeros(na, na);
+    let torque_noise = minv.mul(&minv.t()).scale(noise.link_torque.powi(2));
+    q.set_block(n, n, &torque_noise);
+    for (i, d) in drives.iter().enumerate() {
+        q[(3 * n + i, 3 * n + i)] = (noise.motor_torque / d.j).powi(2);
+    }
+    let walks = [dist.input, dist.link].into_iter().flatten();
+    for (w, sigma) in walks.enumerate() {
+        for i in 0..n {
+            let c = nx + w * n + i;
+            q[(c, c)] = sigma * sigma;
+        }
+    }
+    let phi = super::zoh::zoh(aa, &Mat::zeros(na, 1), ts).phi;
+    let pp = filter_riccati(&phi, &c, &q.scale(ts), &r).expect("riccati");
+    let s = c.mul(&pp).mul(&c.t()).add(&r);
+    let l = pp.mul(&c.t()).mul(&inverse(&s).expect("innovation"));
+    l.mul(&c.block(0, 0, rows.len(), nx))
+}
+
 /// The loop at one sample: states [x, u(k-1), x^, d^]. The estimator
 /// predicts with the nominal linear model driven by the disturbance
 /// estimates (RK4, one step per period), control (6) at the lookahead on
@@ -111,7 +217,7 @@ fn loop_with_disturbance(
     plant: [&[Vec<f64>]; 3],
     (drives, plant_drives): (&[JointDrive], &[JointDrive]),
     k: &[[f64; 5]],
-    (gains, m0_inv): (&[Vec<[f64; 4]>], Vec<f64>),
+    (gains, m0_inv): (EstimatorGain, Vec<f64>),
     dist: Disturbances,
     lookahead: f64,
     sampling: Sampling,
@@ -172,23 +278,13 @@ fn loop_with_disturbance(
         let g_inv = Mat::diag(&drives.iter().map(|d| 1.0 / d.g).collect::<Vec<_>>());
         fa.set_block(0, col, &f.mul(&e).sub(&g_inv).mul(&torque));
     }
-    let ns = 5 + dist.count();
-    let mut g = Mat::zeros(na, nx);
-    for (i, (gain, d)) in gains.iter().zip(drives).enumerate() {
-        let signals: [&[(usize, f64)]; 4] = [
-            &[(i, 1.0)],
-            &[(2 * n + i, 1.0)],
-            &[(2 * n + i, d.k), (i, -d.k)],
-            &[(4 * n + i, 1.0)],
-        ];
-        for (state, row) in gain.iter().enumerate().take(ns) {
-            for (l, signal) in row.iter().zip(signals) {
-                for &(c, w) in signal {
-                    g[(state * n + i, c)] += l * w;
-                }
-            }
+    let g = match gains {
+        EstimatorGain::PerJoint(gains) => per_joint_correction(gains, drives, dist),
+        EstimatorGain::Coupled { sensors, noise } => {
+            let m = Mat::from_fn(n, n, |i, j| design[0][i][j]);
+            coupled_correction(&aa, &m, drives, sensors, noise, dist, sampling.ts)
         }
-    }
+    };
     let mut cx = Mat::zeros(nx, na);
     cx.set_block(0, 0, &Mat::identity(nx));
     let Sampling { ts, delay } = sampling;
@@ -229,17 +325,10 @@ fn run(
     variant: Option<&super::tune::PlantVariant>,
     dist: Disturbances,
     frac: f64,
+    coupled: bool,
 ) -> String {
     let drives: Vec<JointDrive> = st.models.iter().map(JointDrive::from).collect();
-    let plant_drives: Vec<JointDrive> = match variant {
-        None => drives.clone(),
-        Some(v) => st
-            .models
-            .iter()
-            .zip(&v.robot.joints)
-            .map(|(m, j)| JointDrive::from(&AxisModel::from_drive(m.params.m0, &j.drive)))
-            .collect(),
-    };
+    let plant_drives = drives_of(st, variant);
     let noise: EstimatorNoise = st.robot.design.exact_linearization.estimator.into();
     let gains: Vec<_> = st
         .models
@@ -255,25 +344,24 @@ fn run(
             [c[0], c[1], c[2], c[3], c[4]]
         })
         .collect();
+    let sensors: Vec<_> = st.robot.joints.iter().map(|j| j.drive.sensors).collect();
     let facts = variant.map_or(&st.facts, |v| &v.facts);
     worst(st, |s| {
-        let at = [
-            st.facts.mass_matrices[s].as_slice(),
-            st.facts.gravity_stiffness[s].as_slice(),
-            st.facts.velocity_damping[s].as_slice(),
-        ];
-        let plant = [
-            facts.mass_matrices[s].as_slice(),
-            facts.gravity_stiffness[s].as_slice(),
-            facts.velocity_damping[s].as_slice(),
-        ];
+        let (at, plant) = (arm_at(&st.facts, s), arm_at(facts, s));
         radius(&loop_with_disturbance(
             at,
             plant,
             (&drives, &plant_drives),
             &k,
             (
-                &gains,
+                if coupled {
+                    EstimatorGain::Coupled {
+                        sensors: &sensors,
+                        noise,
+                    }
+                } else {
+                    EstimatorGain::PerJoint(&gains)
+                },
                 st.models.iter().map(|m| 1.0 / m.params.m0).collect(),
             ),
             dist,
@@ -290,21 +378,7 @@ fn run(
 #[ignore]
 fn exact_linearization_with_disturbance_states() {
     let st = setup("panda", None, None);
-    let mut variants = Vec::new();
-    for text in [
-        "J=0.9",
-        "J=1.1",
-        "G=0.9",
-        "G=1.1",
-        "T=0.5",
-        "T=2",
-        "K=0.8",
-        "K=1.2",
-        "payload=2",
-    ] {
-        let vary = super::tune::Vary::parse(text, (0.01, 100.0)).expect("box");
-        variants.extend(super::tune::vary_variants(&st.robot, &vary).expect("variants"));
-    }
+    let variants = variants_of(&st, &SINGLE_CHANGES);
     let d = |input, link, per_joint| Disturbances {
         input,
         link,
@@ -322,14 +396,56 @@ fn exact_linearization_with_disturbance_states() {
         for (label, dist) in cases {
             eprintln!(
                 "panda {label} lookahead {frac} nominal: {}",
-                run(&st, None, dist, frac)
+                run(&st, None, dist, frac, false)
             );
             for v in &variants {
                 eprintln!(
                     "panda {label} lookahead {frac} {}: {}",
                     v.label,
-                    run(&st, Some(v), dist, frac)
+                    run(&st, Some(v), dist, frac, false)
                 );
+            }
+        }
+    }
+}
+
+/// The same box with one Kalman gain on the whole linearised arm at each
+/// sample (ideal scheduling: the gain of the sample's own model), panda and
+/// kinova, without and with half a period of lookahead.
+#[test]
+#[ignore]
+fn exact_linearization_with_a_coupled_estimator() {
+    let only: Option<String> = std::env::var("JG_STUDY_ROBOT").ok();
+    for robot in ["panda", "kinova"] {
+        if only.as_deref().is_some_and(|o| o != robot) {
+            continue;
+        }
+        let st = setup(robot, None, None);
+        let variants = variants_of(&st, &SINGLE_CHANGES);
+        let d = |input, link| Disturbances {
+            input,
+            link,
+            per_joint: false,
+        };
+        let cases = [
+            ("none", d(None, None)),
+            ("input 1000", d(Some(1000.0), None)),
+            ("link 1000", d(None, Some(1000.0))),
+            ("both 1000", d(Some(1000.0), Some(1000.0))),
+        ];
+        for frac in [0.0, 0.5] {
+            for (label, dist) in cases {
+                eprintln!(
+                    "{robot} coupled {label} lookahead {frac} nominal: {}",
+                    run(&st, None, dist, frac, true)
+                );
+                for v in &variants {
+                    eprintln!(
+                        "{robot} coupled {label} lookahead {frac} {}: {}",
+                        v.label,
+                        run(&st, Some(v), dist, frac, true)
+                    );
+                }
             }
         }
     }

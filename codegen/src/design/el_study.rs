@@ -6,7 +6,7 @@
 //! --ignored --nocapture` prints them again.
 
 use super::axis::AxisModel;
-use super::coupling_study::{radius, setup, worst};
+use super::coupling_study::{SINGLE_CHANGES, arm_at, drives_of, radius, setup, variants_of, worst};
 use super::dense::{Lu, Mat};
 
 /// The exact-linearization gains k (v = -k z) that make the sampled,
@@ -119,86 +119,31 @@ fn exact_linearization_on_changed_plants() {
     ];
     for (name, timing, frac) in cases {
         let st = setup(name, None, timing);
-        let drives: Vec<_> = st
-            .models
-            .iter()
-            .map(super::coupled::JointDrive::from)
-            .collect();
-        let noise = st.robot.design.exact_linearization.estimator.into();
-        let law = super::el_loop::EstimatedLaw {
-            k: st
-                .el_poles
-                .iter()
-                .map(|p| {
-                    let c = p.as_ref().expect("poles").char_poly();
-                    [c[0], c[1], c[2], c[3], c[4]]
-                })
-                .collect(),
-            gain: st
-                .models
-                .iter()
-                .zip(&st.robot.joints)
-                .map(|(m, j)| {
-                    super::estimator::estimator_gain(m, &j.drive.sensors, st.sampling.ts, noise)
-                        .expect("gain")
-                        .gain
-                })
-                .collect(),
-            steps: 1,
-            lookahead: frac * st.sampling.ts,
-        };
-        for text in [
-            "J=0.9",
-            "J=1.1",
-            "G=0.9",
-            "G=1.1",
-            "T=0.5",
-            "T=2",
-            "K=0.8",
-            "K=1.2",
-            "payload=2",
-            "J=0.9..1.1,G=0.9..1.1",
-        ] {
-            let vary = super::tune::Vary::parse(text, (0.01, 100.0)).expect("box");
-            for v in super::tune::vary_variants(&st.robot, &vary).expect("variants") {
-                let plant_drives: Vec<_> = st
-                    .models
-                    .iter()
-                    .zip(&v.robot.joints)
-                    .map(|(m, j)| {
-                        super::coupled::JointDrive::from(&AxisModel::from_drive(
-                            m.params.m0,
-                            &j.drive,
-                        ))
-                    })
-                    .collect();
-                let r = worst(&st, |s| {
-                    let at = [
-                        st.facts.mass_matrices[s].as_slice(),
-                        st.facts.gravity_stiffness[s].as_slice(),
-                        st.facts.velocity_damping[s].as_slice(),
-                    ];
-                    let plant = [
-                        v.facts.mass_matrices[s].as_slice(),
-                        v.facts.gravity_stiffness[s].as_slice(),
-                        v.facts.velocity_damping[s].as_slice(),
-                    ];
-                    radius(
-                        &super::el_loop::loop_matrix(
-                            at,
-                            plant,
-                            (&drives, &plant_drives),
-                            &law,
-                            st.sampling,
-                        )
-                        .expect("loop"),
+        let drives = drives_of(&st, None);
+        let shipped: Vec<_> = st.el_poles.iter().flatten().cloned().collect();
+        let law = law_with(&st, &shipped, frac);
+        let variants = variants_of(
+            &st,
+            &[&SINGLE_CHANGES[..], &["J=0.9..1.1,G=0.9..1.1"]].concat(),
+        );
+        for v in &variants {
+            let plant_drives = drives_of(&st, Some(v));
+            let r = worst(&st, |s| {
+                radius(
+                    &super::el_loop::loop_matrix(
+                        arm_at(&st.facts, s),
+                        arm_at(&v.facts, s),
+                        (&drives, &plant_drives),
+                        &law,
+                        st.sampling,
                     )
-                });
-                eprintln!(
-                    "{name} Ts {} lookahead {frac} Ts {}: {r}",
-                    st.sampling.ts, v.label
-                );
-            }
+                    .expect("loop"),
+                )
+            });
+            eprintln!(
+                "{name} Ts {} lookahead {frac} Ts {}: {r}",
+                st.sampling.ts, v.label
+            );
         }
     }
 }
@@ -264,6 +209,197 @@ fn exact_linearization_with_lookahead() {
                 )
             });
             eprintln!("{name} lookahead {frac} Ts: {r}");
+        }
+    }
+}
+
+/// The worst radius over the samples of exact linearization on the
+/// estimator with `law` on each plant (`None`: the nominal one), the
+/// samples on the available cores.
+fn worst_on_plants(
+    st: &super::coupling_study::Setup,
+    law: &super::el_loop::EstimatedLaw,
+    plants: &[Option<&super::tune::PlantVariant>],
+) -> Vec<f64> {
+    let drives = drives_of(st, None);
+    plants
+        .iter()
+        .map(|v| {
+            let plant_drives = drives_of(st, *v);
+            let facts = v.map_or(&st.facts, |v| &v.facts);
+            let radii = super::coupled::map_on_cores(st.facts.mass_matrices.len(), 16, |s| {
+                let m = super::el_loop::loop_matrix(
+                    arm_at(&st.facts, s),
+                    arm_at(facts, s),
+                    (&drives, &plant_drives),
+                    law,
+                    st.sampling,
+                )
+                .expect("loop");
+                radius(&m)
+            });
+            radii.into_iter().fold(0.0f64, f64::max)
+        })
+        .collect()
+}
+
+/// The law of `st` with (8)'s gains from `poles` (one set per joint) and
+/// the lookahead `frac` periods.
+fn law_with(
+    st: &super::coupling_study::Setup,
+    poles: &[super::poles::PoleSet],
+    frac: f64,
+) -> super::el_loop::EstimatedLaw {
+    let noise = st.robot.design.exact_linearization.estimator.into();
+    super::el_loop::EstimatedLaw {
+        k: poles
+            .iter()
+            .map(|p| {
+                let c = p.char_poly();
+                [c[0], c[1], c[2], c[3], c[4]]
+            })
+            .collect(),
+        gain: st
+            .models
+            .iter()
+            .zip(&st.robot.joints)
+            .map(|(m, j)| {
+                super::estimator::estimator_gain(m, &j.drive.sensors, st.sampling.ts, noise)
+                    .expect("gain")
+                    .gain
+            })
+            .collect(),
+        steps: 1,
+        lookahead: frac * st.sampling.ts,
+    }
+}
+
+/// (8)'s poles against the drive data: Butterworth poles of one radius on
+/// every joint (the default caps them at 0.1 / Ts, below most of panda's
+/// and kinova's axis resonances, so control (6) cancels most of each
+/// axis's own dynamics and a wrong J, G or K leaves a residual of the order
+/// of the designed gains), nominal and on every single change of issue
+/// 13's box and the J-G corners, without and with half a period of
+/// lookahead. `JG_STUDY_ROBOT` picks one robot.
+#[test]
+#[ignore]
+fn exact_linearization_pole_radius_against_drive_data() {
+    let only: Option<String> = std::env::var("JG_STUDY_ROBOT").ok();
+    for name in ["panda", "kinova"] {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
+        let st = setup(name, None, None);
+        let ts = st.sampling.ts;
+        let res: Vec<String> = st
+            .models
+            .iter()
+            .map(|m| format!("{:.0}", m.resonance()))
+            .collect();
+        eprintln!("{name}: axis resonances {} rad/s", res.join(" "));
+        let variants = variants_of(
+            &st,
+            &[&SINGLE_CHANGES[..], &["J=0.9..1.1,G=0.9..1.1"]].concat(),
+        );
+        let plants: Vec<_> = std::iter::once(None)
+            .chain(variants.iter().map(Some))
+            .collect();
+        for radius_ts in [0.05, 0.1, 0.15, 0.2, 0.3, 0.5] {
+            let poles = vec![
+                super::poles::PoleSet::butterworth(5, radius_ts / ts).expect("poles");
+                st.models.len()
+            ];
+            for frac in [0.0, 0.5] {
+                let radii = worst_on_plants(&st, &law_with(&st, &poles, frac), &plants);
+                let worst_all = radii.iter().copied().fold(0.0f64, f64::max);
+                let line: Vec<String> = plants
+                    .iter()
+                    .zip(&radii)
+                    .map(|(v, r)| format!("{} {r:.6}", v.map_or("nominal", |v| v.label.as_str())))
+                    .collect();
+                eprintln!(
+                    "{name} poles {:.0} rad/s lookahead {frac}: worst {worst_all:.6} ({:.2} rad/s); {}",
+                    radius_ts / ts,
+                    -worst_all.ln() / ts,
+                    line.join(", ")
+                );
+            }
+        }
+    }
+}
+
+/// Candidate (8) poles on issue 13's whole box (every corner of J, G +-10
+/// %, T x0.5 .. x2, K +-20 %, payload x1 .. x2, 32 plants) and nominal:
+/// Butterworth (`b`) or five real poles (`r`) per joint at the radius
+/// `min(c w_i, cap / Ts)` (w_i the axis resonance), and the lookahead. `JG_STUDY_ROBOT` picks one robot,
+/// `JG_STUDY_CANDIDATES` = "c:cap:frac;..." the candidates, `JG_STUDY_BOX`
+/// other boxes (`tune --vary` syntax, ';' between boxes).
+#[test]
+#[ignore]
+fn exact_linearization_candidates_on_the_box() {
+    let only: Option<String> = std::env::var("JG_STUDY_ROBOT").ok();
+    let cands: Vec<(String, [f64; 3])> = std::env::var("JG_STUDY_CANDIDATES")
+        .unwrap_or_else(|_| "b:100:0.3:0.5;b:100:0.5:0.5;r:3:0.5:0.5".to_string())
+        .split(';')
+        .map(|c| {
+            let (shape, rest) = c.split_once(':').expect("shape:c:cap:frac");
+            let v: Vec<f64> = rest
+                .split(':')
+                .map(|x| x.parse().expect("number"))
+                .collect();
+            (shape.to_string(), [v[0], v[1], v[2]])
+        })
+        .collect();
+    for name in ["panda", "kinova"] {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
+        let st = setup(name, None, None);
+        let ts = st.sampling.ts;
+        let boxes = std::env::var("JG_STUDY_BOX").unwrap_or_else(|_| {
+            "J=0.9..1.1,G=0.9..1.1,T=0.5..2,K=0.8..1.2,payload=1..2".to_string()
+        });
+        let variants = variants_of(&st, &boxes.split(';').collect::<Vec<_>>());
+        let plants: Vec<_> = std::iter::once(None)
+            .chain(variants.iter().map(Some))
+            .collect();
+        for (shape, [c, cap, frac]) in &cands {
+            let poles: Vec<_> = st
+                .models
+                .iter()
+                .map(|m| {
+                    let r = (c * m.resonance()).min(cap / ts);
+                    match shape.as_str() {
+                        "b" => super::poles::PoleSet::butterworth(5, r),
+                        _ => super::poles::PoleSet::from_list(&[[-r, 0.0]; 5], 5),
+                    }
+                    .expect("poles")
+                })
+                .collect();
+            let radii = worst_on_plants(&st, &law_with(&st, &poles, *frac), &plants);
+            let (wi, worst_all) = radii
+                .iter()
+                .copied()
+                .enumerate()
+                .fold((0, 0.0f64), |a, b| if b.1 > a.1 { b } else { a });
+            let unstable = radii.iter().filter(|r| **r >= 1.0).count();
+            if std::env::var("JG_STUDY_VERBOSE").is_ok() {
+                for (v, r) in plants.iter().zip(&radii) {
+                    eprintln!("  {}: {r:.6}", v.map_or("nominal", |v| v.label.as_str()));
+                }
+            }
+            let radii_txt: Vec<String> = poles
+                .iter()
+                .map(|p| format!("{:.0}", p.max_modulus()))
+                .collect();
+            eprintln!(
+                "{name} {shape} c {c} cap {cap} lookahead {frac} (radii {}): nominal {:.6} ({:.2} rad/s), worst {worst_all:.6} at {}, {unstable} of {} unstable",
+                radii_txt.join(" "),
+                radii[0],
+                -radii[0].ln() / ts,
+                plants[wi].map_or("nominal", |v| v.label.as_str()),
+                plants.len()
+            );
         }
     }
 }
