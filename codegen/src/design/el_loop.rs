@@ -265,12 +265,64 @@ pub fn loop_matrix(
     m.is_finite().then_some(m)
 }
 
+/// The RMS of each joint's command caused by white noise on the signals
+/// the estimator reads, in the loop of [`loop_matrix`] on the nominal arm
+/// at one sample: `variances[i][s]` of joint i's signal s (link q, motor
+/// p, joint torque, motor torque; 0 where not measured). The noise enters
+/// the estimate through the correction (`x^ += G_s n_s`); the loop's
+/// stationary covariance P = M P M^T + B Q B^T (discrete Lyapunov) gives
+/// u = U s its variance U P U^T. `None` where the loop is not stable or not
+/// evaluated.
+pub fn u_noise_rms(
+    at: [&[Vec<f64>]; 3],
+    drives: &[JointDrive],
+    law: &EstimatedLaw,
+    sampling: Sampling,
+    variances: &[[f64; 4]],
+) -> Option<Vec<f64>> {
+    let n = drives.len();
+    let nx = 5 * n;
+    let m = loop_matrix(at, at, (drives, drives), law, sampling)?;
+    let (held, est) = (nx, nx + n);
+    let mut bn = Mat::zeros(m.rows(), 4 * n);
+    let mut q = Mat::zeros(4 * n, 4 * n);
+    for (i, (gain, var)) in law.gain.iter().zip(variances).enumerate() {
+        for (sig, v) in var.iter().enumerate() {
+            q[(4 * i + sig, 4 * i + sig)] = *v;
+            for (state, row) in gain.iter().enumerate() {
+                bn[(est + state * n + i, 4 * i + sig)] = row[sig];
+            }
+        }
+    }
+    let p = super::noise::discrete_lyapunov(&m, &bn.mul(&q).mul(&bn.t()))?;
+    let u = m.block(held, 0, n, m.cols());
+    let var = u.mul(&p).mul(&u.t());
+    (0..n)
+        .map(|i| {
+            let v = var[(i, i)];
+            (v.is_finite() && v >= 0.0).then(|| v.sqrt())
+        })
+        .collect()
+}
+
 /// The largest spectral radius of the loop over the workspace samples on
 /// the nominal arm (`None` without samples or where a loop could not be
 /// evaluated). The samples go to the cores as in the coupled check.
 pub fn coupled_check(
     facts: &WorkspaceFacts,
     drives: &[JointDrive],
+    law: &EstimatedLaw,
+    sampling: Sampling,
+) -> Option<CoupledResult> {
+    coupled_check_on((facts, facts), (drives, drives), law, sampling)
+}
+
+/// [`coupled_check`] with the law and estimator designed on `design`
+/// closed on another plant (its own facts at the same samples and its
+/// drives): a corner of `[design.exact_linearization] robust`.
+pub fn coupled_check_on(
+    (facts, plant_facts): (&WorkspaceFacts, &WorkspaceFacts),
+    (drives, plant_drives): (&[JointDrive], &[JointDrive]),
     law: &EstimatedLaw,
     sampling: Sampling,
 ) -> Option<CoupledResult> {
@@ -282,7 +334,12 @@ pub fn coupled_check(
             facts.gravity_stiffness.get(s)?.as_slice(),
             facts.velocity_damping.get(s)?.as_slice(),
         ];
-        let m = loop_matrix(at, at, (drives, drives), law, sampling)?;
+        let plant = [
+            plant_facts.mass_matrices.get(s)?.as_slice(),
+            plant_facts.gravity_stiffness.get(s)?.as_slice(),
+            plant_facts.velocity_damping.get(s)?.as_slice(),
+        ];
+        let m = loop_matrix(at, plant, (drives, plant_drives), law, sampling)?;
         super::spectral::spectral_radius(&m)
     });
     let mut worst: Option<(f64, usize)> = None;

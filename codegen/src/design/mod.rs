@@ -216,7 +216,7 @@ pub fn design_with(robot: &Robot, facts: &WorkspaceFacts, advice: Advice) -> Res
     };
     if advice == Advice::Computed && el.len() == robot.dof() && models.len() == robot.dof() {
         exact_linearization.coupled =
-            estimated_loop_row(robot, facts, &models, &exact_linearization, &mut checks);
+            estimated_loop_row(robot, facts, &models, &exact_linearization, &mut checks)?;
     }
 
     let axes = outcomes
@@ -463,7 +463,7 @@ fn estimated_loop_row(
     models: &[(usize, AxisModel)],
     el: &ExactLinearizationReport,
     checks: &mut Vec<Check>,
-) -> Option<EstimatedLoopReport> {
+) -> Result<Option<EstimatedLoopReport>, Error> {
     let ts = robot.design.sample_time;
     let sampling = Sampling {
         ts,
@@ -489,12 +489,14 @@ fn estimated_loop_row(
         steps: el_loop::ESTIMATOR_STEPS,
         lookahead: el.lookahead,
     };
-    let res = el_loop::coupled_check(facts, &drives, &law, sampling)?;
+    let Some(res) = el_loop::coupled_check(facts, &drives, &law, sampling) else {
+        return Ok(None);
+    };
     let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
     let decay = -res.spectral_radius.ln() / ts;
     if !decay.is_finite() {
         // a radius of 0 (a dead-beat loop): nothing to report as a rate
-        return None;
+        return Ok(None);
     }
     let stable = res.spectral_radius < 1.0;
     let hint = if stable {
@@ -528,12 +530,84 @@ fn estimated_loop_row(
             decay.abs(),
         ),
     });
-    Some(EstimatedLoopReport {
+    let u_noise_rms = if stable {
+        estimated_loop_noise_rows(robot, facts, models, &law, res.worst_index, checks)
+    } else {
+        None
+    };
+    let robust = robust::estimated_loop_robust_rows(robot, facts, models, &law, checks)?;
+    Ok(Some(EstimatedLoopReport {
         spectral_radius: res.spectral_radius,
         worst_sample: res.worst_sample,
         slowest_decay: decay,
         estimator_steps: law.steps,
-    })
+        u_noise_rms,
+        robust,
+    }))
+}
+
+/// The command noise of exact linearization on the state estimator from
+/// every declared sensor's noise (`el_loop::u_noise_rms`, at the loop's
+/// worst sample): one informational `u_noise` row per joint with a voltage
+/// limit, against `max_u_noise` of it, as the independent controllers'.
+fn estimated_loop_noise_rows(
+    robot: &Robot,
+    facts: &WorkspaceFacts,
+    models: &[(usize, AxisModel)],
+    law: &el_loop::EstimatedLaw,
+    worst: usize,
+    checks: &mut Vec<Check>,
+) -> Option<Vec<f64>> {
+    let variances: Vec<[f64; 4]> = models
+        .iter()
+        .map(|(j, _)| {
+            let s = &robot.joints[*j].drive.sensors;
+            [s.link, s.motor, s.torque, s.motor_torque].map(|x| x.map_or(0.0, |x| x.variance()))
+        })
+        .collect();
+    if variances.iter().flatten().all(|v| *v <= 0.0) {
+        return None;
+    }
+    let at = [
+        facts.mass_matrices.get(worst)?.as_slice(),
+        facts.gravity_stiffness.get(worst)?.as_slice(),
+        facts.velocity_damping.get(worst)?.as_slice(),
+    ];
+    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
+    let sampling = Sampling {
+        ts: robot.design.sample_time,
+        delay: robot.design.delay,
+    };
+    let rms = el_loop::u_noise_rms(at, &drives, law, sampling, &variances)?;
+    let fraction = robot.design.independent.max_u_noise;
+    for ((j, _), u) in models.iter().zip(&rms) {
+        let joint = &robot.joints[*j];
+        let Some(limit) = joint.drive.voltage_limit else {
+            continue;
+        };
+        let bound = fraction * limit;
+        let holds = *u <= bound;
+        checks.push(Check {
+            axis: Some(joint.name.clone()),
+            variant: Some(Variant::ExactLinearization),
+            condition: "u_noise".into(),
+            holds,
+            fatal: false,
+            detail: format!(
+                "RMS of u from the declared sensors' noise through the state estimator (at the coupled check's worst sample) {} V {} {} x voltage_limit = {} V{}",
+                rows::fmt_sig(*u),
+                if holds { "<=" } else { ">" },
+                rows::fmt_sig(fraction),
+                rows::fmt_sig(bound),
+                if holds {
+                    ""
+                } else {
+                    "; slower (8) poles, a slower estimator (`[design.exact_linearization] estimator`) or finer sensors lower it"
+                }
+            ),
+        });
+    }
+    Some(rms)
 }
 
 /// What half a period of lookahead (docs/design.md, "Lookahead") does to

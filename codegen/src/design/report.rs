@@ -190,6 +190,15 @@ pub struct EstimatedLoopReport {
     /// RK4 steps per period assumed for the estimator's prediction and
     /// `sim::predict`.
     pub estimator_steps: usize,
+    /// RMS of each joint's command (V) from the declared sensors' noise
+    /// through the estimator, at the worst sample (absent where the loop is
+    /// unstable or nothing is measured with noise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub u_noise_rms: Option<Vec<f64>>,
+    /// The same loop on every corner of `[design.exact_linearization]
+    /// robust` (the law and estimator designed for the nominal plant).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub robust: Vec<RobustRadius>,
 }
 
 /// `exact_linearization.estimator[i]`: one joint's estimator gain.

@@ -4,7 +4,9 @@
 //! --vary`), with the controllers designed for the nominal plant: what a
 //! description promises about drive data known to +-10 %. A corner with
 //! rho >= 1 fails like the nominal check (fatal, or a warning with
-//! `coupled_check = "warn"`).
+//! `coupled_check = "warn"`). `[design.exact_linearization] robust` does
+//! the same for exact linearization on the state estimator: informational
+//! rows, as its nominal coupled row.
 
 use super::axis::{AxisModel, AxisOutcome};
 use super::coupled::{self, JointDrive, Sampling};
@@ -47,15 +49,7 @@ pub(super) fn robust_rows(
     let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
     let mut out = Vec::new();
     for v in vary_variants(robot, &vary)? {
-        let drives: Vec<JointDrive> = models
-            .iter()
-            .map(|(i, m)| {
-                JointDrive::from(&AxisModel::from_drive(
-                    m.params.m0,
-                    &v.robot.joints[*i].drive,
-                ))
-            })
-            .collect();
+        let drives = changed_drives(models, &v);
         let res = coupled::coupled_check(&v.facts, &drives, &ctrls, sampling, &[]);
         let (holds, detail) = match &res {
             Some(r) => {
@@ -113,4 +107,95 @@ pub(super) fn robust_rows(
         });
     }
     Ok(out)
+}
+
+/// One informational `robust` row of exact linearization on the state
+/// estimator per corner of `[design.exact_linearization] robust` (after
+/// its nominal coupled row): the law, the estimator and its gains designed
+/// for the nominal plant, closed on the changed one (`el_loop`).
+pub(super) fn estimated_loop_robust_rows(
+    robot: &Robot,
+    facts: &crate::dynamics::WorkspaceFacts,
+    models: &[(usize, AxisModel)],
+    law: &super::el_loop::EstimatedLaw,
+    checks: &mut Vec<Check>,
+) -> Result<Vec<RobustRadius>, Error> {
+    let Some(setting) = &robot.design.exact_linearization.robust else {
+        return Ok(Vec::new());
+    };
+    let vary = Vary {
+        factors: setting.value.clone(),
+    };
+    let sampling = Sampling {
+        ts: robot.design.sample_time,
+        delay: robot.design.delay,
+    };
+    let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
+    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
+    let mut out = Vec::new();
+    for v in vary_variants(robot, &vary)? {
+        let plant_drives = changed_drives(models, &v);
+        let res = super::el_loop::coupled_check_on(
+            (facts, &v.facts),
+            (&drives, &plant_drives),
+            law,
+            sampling,
+        );
+        let (holds, detail) = match &res {
+            Some(r) => {
+                let q = sample_text(&r.worst_sample, &names);
+                let stable = r.spectral_radius < 1.0;
+                let rate = -libm::log(r.spectral_radius) / sampling.ts;
+                let verdict = if stable {
+                    format!("< 1 (slowest mode decaying at {rate:.2} rad/s)")
+                } else {
+                    format!(
+                        ">= 1 (growing at {:.2} rad/s): the law and estimator designed for the nominal plant are UNSTABLE on this plant (faster (8) poles trade command noise for margin: docs/design.md, \"Poles against the drive data\")",
+                        -rate
+                    )
+                };
+                (
+                    stable,
+                    format!(
+                        "exact linearization on the state estimator with {}: largest spectral radius {:.6} {verdict} at {q} (sample {} of {})",
+                        v.label, r.spectral_radius, r.worst_index, r.samples
+                    ),
+                )
+            }
+            None => (
+                false,
+                format!(
+                    "exact linearization on the state estimator with {}: the loop could not be evaluated at every workspace sample",
+                    v.label
+                ),
+            ),
+        };
+        checks.push(Check {
+            axis: None,
+            variant: Some(Variant::ExactLinearization),
+            condition: "robust".into(),
+            holds,
+            fatal: false,
+            detail,
+        });
+        out.push(RobustRadius {
+            plant: v.label.clone(),
+            spectral_radius: res.as_ref().map(|r| r.spectral_radius),
+            worst_sample: res.map(|r| r.worst_sample),
+        });
+    }
+    Ok(out)
+}
+
+/// The drives of a changed plant in the axes' order, each axis's M0 kept.
+fn changed_drives(models: &[(usize, AxisModel)], v: &super::tune::PlantVariant) -> Vec<JointDrive> {
+    models
+        .iter()
+        .map(|(i, m)| {
+            JointDrive::from(&AxisModel::from_drive(
+                m.params.m0,
+                &v.robot.joints[*i].drive,
+            ))
+        })
+        .collect()
 }

@@ -305,6 +305,11 @@ pub struct ExactLinearizationSettings {
     /// 0): the flat state carried along the designed error dynamics
     /// (docs/design.md, "Lookahead").
     pub lookahead: f64,
+    /// `robust = { J = [0.9, 1.1], .. }`: the box of changed plants the
+    /// coupled check of exact linearization on the state estimator is
+    /// repeated on (every corner, informational rows as the nominal one;
+    /// the same factors as `[design.independent] robust`).
+    pub robust: Option<Setting<Vec<(VaryFactor, f64, f64)>>>,
 }
 
 /// `[design.exact_linearization] estimator = { .. }`: the intensities of

@@ -28,7 +28,14 @@ const OBSERVER_POLES: usize = 6;
 const CONJUGATE_TOLERANCE: f64 = 1e-9;
 
 const DESIGN_KEYS: &[&str] = &["sample_time", "delay", "exact_linearization", "independent"];
-const EXACT_KEYS: &[&str] = &["poles", "coulomb", "estimator", "lookahead", "joint"];
+const EXACT_KEYS: &[&str] = &[
+    "poles",
+    "coulomb",
+    "estimator",
+    "lookahead",
+    "robust",
+    "joint",
+];
 const ESTIMATOR_KEYS: &[&str] = &["link_torque_noise", "motor_torque_noise"];
 const EXACT_JOINT_KEYS: &[&str] = &["poles"];
 const INDEPENDENT_KEYS: &[&str] = &[
@@ -66,6 +73,7 @@ pub(crate) fn defaults(n: usize) -> DesignSettings {
             coulomb_at: None,
             estimator: Default::default(),
             lookahead: 0.0,
+            robust: None,
         },
         independent: IndependentSettings {
             axes: vec![AxisSettings::default(); n],
@@ -214,6 +222,9 @@ fn read_exact(
         )
     }) {
         out.lookahead = x;
+    }
+    if let Some(v) = t.get("robust") {
+        out.robust = read_robust(r, v, &join(prefix, "robust"));
     }
     for (i, field, jt) in joint_tables(r, t, prefix, joints, not_actuated) {
         r.check_keys(jt, EXACT_JOINT_KEYS, &field);

@@ -262,7 +262,9 @@ fn shipped_planar3_tables_are_what_tune_prints() {
     let rows: Vec<_> = d
         .checks
         .iter()
-        .filter(|c| c.condition == "u_noise")
+        .filter(|c| {
+            c.condition == "u_noise" && c.variant == Some(jointgen::design::Variant::Independent)
+        })
         .collect();
     assert_eq!(rows.len(), 3);
     assert!(rows.iter().all(|c| c.holds && !c.fatal), "{rows:?}");
