@@ -549,3 +549,88 @@ fn timings_print_the_phase_table_on_stderr() {
         "no table without the flag"
     );
 }
+
+#[test]
+fn check_closes_exact_linearization_on_the_declared_box() {
+    // panda declares `[design.exact_linearization] robust` (J, G +-10 %):
+    // design --json reports each corner under exact_linearization.coupled,
+    // check --json one informational row each (the exit code stays 0 with
+    // a growing corner)
+    let c = jointgen(&["check", "--json", &robot("panda")]);
+    assert_eq!(c.code, 0, "{}", c.stderr);
+    let v: Value = serde_json::from_str(&c.stdout).unwrap();
+    let rows: Vec<&Value> = v["checks"]
+        .as_array()
+        .expect("checks")
+        .iter()
+        .filter(|c| c["condition"] == "robust")
+        .collect();
+    assert_eq!(rows.len(), 4);
+    assert!(
+        rows.iter()
+            .all(|c| c["variant"] == "exact_linearization" && c["fatal"] == false)
+    );
+    assert_eq!(
+        rows.iter().filter(|c| c["holds"] == false).count(),
+        1,
+        "{rows:?}"
+    );
+    // the independent controllers' box is another key, absent here
+    assert!(v["coupled"].get("robust").is_none());
+    let d = jointgen(&["design", "--json", &robot("panda")]);
+    assert_eq!(d.code, 0, "{}", d.stderr);
+    let v: Value = serde_json::from_str(&d.stdout).unwrap();
+    let robust = v["exact_linearization"]["coupled"]["robust"]
+        .as_array()
+        .expect("exact_linearization.coupled.robust");
+    let plants: Vec<&str> = robust
+        .iter()
+        .map(|x| x["plant"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        plants,
+        [
+            "J x0.9, G x0.9",
+            "J x0.9, G x1.1",
+            "J x1.1, G x0.9",
+            "J x1.1, G x1.1"
+        ]
+    );
+    let radii: Vec<f64> = robust
+        .iter()
+        .map(|x| x["spectral_radius"].as_f64().unwrap())
+        .collect();
+    // measured 0.934319 / 1.005915 / 0.976660 / 0.934110 (robots/panda.toml)
+    assert!(
+        radii[1] > 1.0 && radii.iter().filter(|r| **r < 1.0).count() == 3,
+        "{radii:?}"
+    );
+    // a malformed box names the file, the field and the line; nothing else
+    let text = std::fs::read_to_string(robot("panda")).unwrap();
+    let shipped = "\nrobust = { J = [0.9, 1.1], G = [0.9, 1.1] }\n";
+    assert!(text.contains(shipped), "panda ships a box");
+    let dir = std::env::temp_dir().join("jointgen-cli-el-robust");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(
+        workspace_dir().join("robots/panda.urdf"),
+        dir.join("panda.urdf"),
+    )
+    .unwrap();
+    let path = dir.join("panda.toml");
+    std::fs::write(
+        &path,
+        text.replacen(shipped, "\nrobust = { J = [1.1, 0.9], W = 2 }\n", 1),
+    )
+    .unwrap();
+    let r = jointgen(&["check", path.to_str().unwrap()]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(r.stdout.is_empty(), "{}", r.stdout);
+    for want in [
+        "panda.toml:",
+        "design.exact_linearization.robust.J",
+        "design.exact_linearization.robust",
+        "unknown key `W`",
+    ] {
+        assert!(r.stderr.contains(want), "{want}: {}", r.stderr);
+    }
+}

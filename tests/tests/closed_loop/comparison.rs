@@ -162,44 +162,53 @@ fn planar2_section_5_comparison() {
 
 #[test]
 fn panda_section_5_comparison() {
-    // exact: EL max 1.96e-4 rad (joint 7, sampling error; the one-period
-    // delay predicted away), PI 1.38e-2; ratio ~70
+    // exact: EL max 6.85e-7 rad (joint 7, sampling error; (s + 150)^5 with
+    // half a period of lookahead, the one-period delay predicted away; 1.96e-4
+    // with the default poles), PI 1.38e-2
     let r = run("panda", "exact");
-    assert_exact_model_ordering(&r, 5e-4, 50.0);
+    assert_exact_model_ordering(&r, 5e-6, 1000.0);
     assert_pi_bounded(&r, 0.05, 1e-4);
     assert!(
         r.metrics(ControllerKind::ReverseLinearization).is_none(),
         "panda generates no reverse-linearization variant"
     );
 
-    // payload (+50 % on link 7 with the hand), payload + friction, K -20 %:
-    // the claim holds. Without voltage limits EL diverged within 0.06-0.15 s
-    // (already at +5 % hand mass or K -5 %); at the drives' limits (effort
-    // / G) it stays bounded but saturated (46 %, 72 %, 69 % of the periods)
-    // with max errors 8.1e-2, 1.6e-1, 4.8e-2 rad, while the PI observer
-    // tracks as on the exact model (1.4e-2, 1.4e-2, 1.3e-2; ratios 5.7, 11,
-    // 3.9)
-    for name in ["payload", "payload_friction", "stiffness"] {
+    // payload (+50 % on link 7 with the hand) and payload + friction: the
+    // claim holds. EL at the drives' limits (effort / G) in 31 % and 50 % of
+    // the periods, max errors 2.71e-2 and 4.70e-2 rad (8.1e-2 and 1.6e-1
+    // with the default poles), the PI observer as on the exact model
+    // (1.43e-2 both; ratios 1.9 and 3.3)
+    for name in ["payload", "payload_friction"] {
         let r = run("panda", name);
         let (e, p) = (el(&r), pi(&r));
         assert!(
-            e.diverged || (e.saturated_fraction > 0.3 && p.max_error * 3.0 < e.max_error),
+            e.diverged || (e.saturated_fraction > 0.2 && p.max_error * 1.5 < e.max_error),
             "{name}: {e:?} {p:?}"
         );
         // no period at a limit (a fraction of ~5000 periods)
         assert!(p.saturated_fraction < 1e-9, "{name}: {p:?}");
         assert_pi_bounded(&r, 0.05, 1e-2);
     }
+    // K -20 %: the claim fails for the RMS and max error since the faster
+    // poles (EL 2.08e-3 / 9.83e-3 rad, 14.5 % saturated; PI 2.24e-3 /
+    // 1.25e-2; with the default poles EL was at 4.8e-2, 69 % saturated)
+    let r = run("panda", "stiffness");
+    let (e, p) = (el(&r), pi(&r));
+    assert!(
+        !e.diverged && e.max_error < p.max_error && e.rms_error < p.rms_error,
+        "stiffness: {e:?} {p:?}"
+    );
+    assert!(p.saturated_fraction < 1e-9, "stiffness: {p:?}");
+    assert_pi_bounded(&r, 0.05, 1e-2);
 
-    // Coulomb friction (1 N m on joints 1-4, 0.1 N m on 5-7): EL falls into
-    // a limit cycle at its limits (37 % saturated); ratios RMS 11, max 5.7,
-    // final 19
+    // Coulomb friction (1 N m on joints 1-4, 0.1 N m on 5-7): EL 4.7 %
+    // saturated; ratios RMS 3.7, max 1.7, final 4.6
     let r = run("panda", "friction");
     let (e, p) = (el(&r), pi(&r));
     assert!(!e.diverged);
-    assert!(p.rms_error * 5.0 < e.rms_error, "friction: {e:?} {p:?}");
-    assert!(p.max_error * 3.0 < e.max_error, "friction: {e:?} {p:?}");
-    assert!(final_error(p, "friction") * 5.0 < final_error(e, "friction"));
+    assert!(p.rms_error * 3.0 < e.rms_error, "friction: {e:?} {p:?}");
+    assert!(p.max_error * 1.3 < e.max_error, "friction: {e:?} {p:?}");
+    assert!(final_error(p, "friction") * 3.0 < final_error(e, "friction"));
     assert_pi_bounded(&r, 0.05, 1e-2);
 
     // measurement noise of 2e-5 rad on every sensed position, ~20x the

@@ -9,11 +9,12 @@
 //! predicts, -ln(rho) / Ts: the linear check and the nonlinear loop are
 //! computed independently (the check never runs the generated code).
 
-use jointgen_generated::robots::{kinova, planar2, spong1};
+use jointgen_generated::robots::{kinova, panda, planar2, spong1};
 use jointgen_generated::simulation::closed_loop::static_equilibrium;
+use jointgen_generated::simulation::noise::Gaussian;
 use jointgen_runtime::nalgebra::SVector;
 use jointgen_runtime::sim::{lookahead_control, predict, rk4_step};
-use jointgen_runtime::{Measurements, Reference, RobotModel, StateEstimator};
+use jointgen_runtime::{Measurements, PlantParams, Reference, RobotModel, StateEstimator};
 use jointgen_tests::workspace_dir;
 
 /// Plant sub-steps per period (the plant, not the controller: fine enough
@@ -57,26 +58,72 @@ fn envelope<const N: usize, R: RobotModel<N>>(
     periods: usize,
     window: usize,
 ) -> Vec<f64> {
-    let params = R::nominal_params();
+    envelope_on::<N, R>(R::nominal_params(), q0, periods, window)
+}
+
+/// [`envelope`] on the plant `params` (the controller and estimator as
+/// generated, for the nominal plant): the deviation between a kicked run
+/// and one left at the plant's rest, so that where the nominal law holds a
+/// changed plant at an offset (exact linearization has no integral
+/// action) the offset, common to both runs, drops out.
+fn envelope_on<const N: usize, R: RobotModel<N>>(
+    params: PlantParams<N>,
+    q0: &[f64],
+    periods: usize,
+    window: usize,
+) -> Vec<f64> {
+    let kicked = run_on::<N, R>(&params, q0, periods, 1.0, None);
+    let still = run_on::<N, R>(&params, q0, periods, 0.0, None);
+    let mut out = Vec::new();
+    let mut peak = 0.0f64;
+    for (k, (a, b)) in kicked.iter().zip(&still).enumerate() {
+        peak = peak.max((a.0 - b.0).amax().max((a.1 - b.1).amax()));
+        if (k + 1) % window == 0 {
+            out.push(peak);
+            peak = 0.0;
+        }
+    }
+    out
+}
+
+/// White noise on the link and motor encoders' readings: the generator
+/// and each joint's standard deviations (rad).
+type EncoderNoise<'a, const N: usize> = (&'a mut Gaussian, [[f64; 2]; N]);
+
+/// (q, p, u) after each period of the generated loop on the plant
+/// `params`, started at its rest at `q0` with `kick` times a small kick,
+/// the encoders read exactly or with `noise`.
+fn run_on<const N: usize, R: RobotModel<N>>(
+    params: &PlantParams<N>,
+    q0: &[f64],
+    periods: usize,
+    kick: f64,
+    mut noise: Option<EncoderNoise<'_, N>>,
+) -> Vec<(SVector<f64, N>, SVector<f64, N>, SVector<f64, N>)> {
     let q0 = SVector::<f64, N>::from_fn(|i, _| q0[i]);
-    let (rest, u_rest) = static_equilibrium::<N, R>(&params, &q0).expect("equilibrium");
+    let (rest, u_rest) = static_equilibrium::<N, R>(params, &q0).expect("equilibrium");
     let mut x = rest;
     for i in 0..N {
         // a small kick on every link and motor: the loop is linear there
-        x.q[i] += 1e-5 * (1.0 + i as f64 * 0.37);
-        x.p[i] -= 2e-5 * (1.0 - i as f64 * 0.29);
-        x.pd[i] -= 1e-4 * (1.0 + i as f64 * 0.21);
+        x.q[i] += kick * 1e-5 * (1.0 + i as f64 * 0.37);
+        x.p[i] -= kick * 2e-5 * (1.0 - i as f64 * 0.29);
+        x.pd[i] -= kick * 1e-4 * (1.0 + i as f64 * 0.21);
     }
     let mut est = StateEstimator::<N, R>::new(rest, u_rest, 1);
     let reference = Reference::hold(q0);
     let (ts, delay) = (R::SAMPLE_TIME, R::DELAY);
     let h = ts / SUBSTEPS as f64;
     let mut u = u_rest;
-    let mut out = Vec::new();
-    let mut peak = 0.0f64;
-    for k in 0..periods {
+    let mut out = Vec::with_capacity(periods);
+    for _ in 0..periods {
         // every signal the estimator may read, exact
         let mut y = Measurements::positions(x.q, x.p);
+        if let Some((g, sigma)) = noise.as_mut() {
+            for (i, [link, motor]) in sigma.iter().enumerate() {
+                y.link[i] += link * g.sample();
+                y.motor[i] += motor * g.sample();
+            }
+        }
         y.torque = (x.p - x.q).component_mul(&SVector::from(params.stiffness));
         y.motor_torque = x.m;
         let xe = est.step(&y).expect("estimator");
@@ -89,18 +136,13 @@ fn envelope<const N: usize, R: RobotModel<N>>(
             let t0 = s as f64 * h;
             let cut = (delay - t0).clamp(0.0, h);
             if cut > 0.0 {
-                x = rk4_step::<N, R>(&params, &x, &u_prev, cut).expect("plant");
+                x = rk4_step::<N, R>(params, &x, &u_prev, cut).expect("plant");
             }
             if h - cut > 0.0 {
-                x = rk4_step::<N, R>(&params, &x, &u, h - cut).expect("plant");
+                x = rk4_step::<N, R>(params, &x, &u, h - cut).expect("plant");
             }
         }
-        let dev = (x.q - rest.q).amax().max((x.p - rest.p).amax());
-        peak = peak.max(dev);
-        if (k + 1) % window == 0 {
-            out.push(peak);
-            peak = 0.0;
-        }
+        out.push((x.q, x.p, u));
     }
     out
 }
@@ -195,4 +237,194 @@ fn a_failed_row_names_the_halved_period_and_its_radius() {
         "{}",
         c.slowest_decay
     );
+}
+
+/// `[design.exact_linearization] robust` on spong1 (J and G +-10 %): each
+/// corner's entry of `coupled.robust` against the generated loop on that
+/// changed plant (the motor inertia and drive gain scaled in the simulated
+/// arm; the controller and estimator as generated, for the nominal plant),
+/// held at rest at the corner's worst sample and kicked: the envelope's
+/// late rate is the entry's -ln(rho) / Ts. Measured: 21.81 / 14.75 / 9.52
+/// / 10.64 rad/s against 22.38 / 14.44 / 9.04 / 10.52 (the rows'); 8 %:
+/// the window's phase error (above) on slower rates.
+#[test]
+fn each_declared_corner_is_the_generated_loop_on_that_plant() {
+    use jointgen::robot::{Origin, Setting, VaryFactor};
+    let path = workspace_dir().join("robots/spong1.toml");
+    let mut robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
+    robot.design.exact_linearization.robust = Some(Setting {
+        value: vec![
+            (VaryFactor::MotorInertia, 0.9, 1.1),
+            (VaryFactor::Gain, 0.9, 1.1),
+        ],
+        at: Origin {
+            file: path.clone(),
+            field: "design.exact_linearization.robust".into(),
+            position: None,
+        },
+    });
+    let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let c = analysis
+        .design
+        .exact_linearization
+        .coupled
+        .expect("computed");
+    let rows: Vec<_> = analysis
+        .design
+        .checks
+        .iter()
+        .filter(|k| {
+            k.condition == "robust"
+                && k.variant == Some(jointgen::design::Variant::ExactLinearization)
+        })
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let ts = robot.design.sample_time;
+    let corners = [(0.9, 0.9), (0.9, 1.1), (1.1, 0.9), (1.1, 1.1)];
+    for ((row, r), (j, g)) in rows.iter().zip(&c.robust).zip(corners) {
+        assert_eq!(r.plant, format!("J x{j}, G x{g}"));
+        let radius = r.spectral_radius.expect("evaluated");
+        assert!(!row.fatal, "{}", row.detail);
+        assert_eq!(row.holds, radius < 1.0, "{}", row.detail);
+        assert!(
+            row.detail.contains(&format!("with {}:", r.plant)),
+            "{}",
+            row.detail
+        );
+        // another loop than the nominal one
+        assert!((radius - c.spectral_radius).abs() > 1e-5, "{radius}");
+        let want = -radius.ln() / ts;
+        let mut params = spong1::Spong1::nominal_params();
+        params.motor_inertia[0] *= j;
+        params.gain[0] *= g;
+        let q = r.worst_sample.as_ref().expect("evaluated");
+        let env = envelope_on::<1, spong1::Spong1>(params, q, 980, 140);
+        let got = rate(&env, 0.14, 2);
+        eprintln!(
+            "spong1 {}: simulated {got:.3} rad/s, check {want:.3}",
+            r.plant
+        );
+        assert!(
+            (got - want).abs() <= 0.08 * want.abs(),
+            "spong1 {}: simulated {got:.3} rad/s, check {want:.3}",
+            r.plant
+        );
+    }
+}
+
+/// panda declares J and G +-10 % (robots/panda.toml): four informational
+/// rows, and the generated loop on each corner's plant, kicked at the
+/// corner's worst sample, decays where the row says stable and grows where
+/// it says unstable (J x0.9, G x1.1), at a rate of the same order.
+/// Measured over 40 .. 200 ms: 65.85 / -4.90 / 32.93 / 69.21 rad/s against
+/// the rows' 67.94 / -5.90 / 23.62 / 68.16. The fast corners agree within
+/// 3 %; panda's slow modes lie close together (and the stable corners
+/// reach the rounding floor, ~1e-13 rad, after ~0.3 s), so the envelope
+/// cannot isolate the slowest mode as on spong1: the growing corner's
+/// envelope grows at 4.9 rad/s here and at 3.9 rad/s over 0.5 .. 1.5 s, and
+/// J x1.1, G x0.9 still carries faster modes (docs/design.md says so).
+#[test]
+fn pandas_declared_corners_decay_or_grow_as_their_rows_say() {
+    let path = workspace_dir().join("robots/panda.toml");
+    let robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
+    let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let c = analysis
+        .design
+        .exact_linearization
+        .coupled
+        .expect("computed");
+    let labels: Vec<&str> = c.robust.iter().map(|r| r.plant.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "J x0.9, G x0.9",
+            "J x0.9, G x1.1",
+            "J x1.1, G x0.9",
+            "J x1.1, G x1.1"
+        ]
+    );
+    let corners = [(0.9, 0.9), (0.9, 1.1), (1.1, 0.9), (1.1, 1.1)];
+    for (r, (j, g)) in c.robust.iter().zip(corners) {
+        let radius = r.spectral_radius.expect("evaluated");
+        let mut params = panda::Panda::nominal_params();
+        for (mj, mg) in params.motor_inertia.iter_mut().zip(&mut params.gain) {
+            *mj *= j;
+            *mg *= g;
+        }
+        let q = r.worst_sample.as_ref().expect("evaluated");
+        // 0.2 s in windows of 20 ms; the rate from 40 ms (above the
+        // rounding floor, ~1e-13 rad, at the stable corners' rates)
+        let env = envelope_on::<7, panda::Panda>(params, q, 200, 20);
+        let got = rate(&env, 0.02, 2);
+        let want = -radius.ln() / robot.design.sample_time;
+        eprintln!(
+            "panda {}: simulated {got:.3} rad/s, check {want:.3}",
+            r.plant
+        );
+        assert_eq!(
+            got > 0.0,
+            radius < 1.0,
+            "{}: {got} rad/s, radius {radius}",
+            r.plant
+        );
+        // and not another order of rate
+        assert!(
+            got / want > 0.5 && got / want < 2.0,
+            "{}: {got} vs {want}",
+            r.plant
+        );
+    }
+}
+
+/// The command noise `check` predicts for exact linearization on the state
+/// estimator (`exact_linearization.coupled.u_noise_rms`, the loop's
+/// discrete Lyapunov equation at its worst sample) against the generated
+/// loop held at rest there with white noise of the declared encoders'
+/// variance (resolution^2 / 12) on every link and motor reading: the RMS of
+/// u - u_rest per joint over 8000 periods after 1000 to settle. Tolerance
+/// 5 %: the sequence is correlated over ~10 periods, so 8000 periods
+/// estimate an RMS to ~2 % (measured within 1.5 % on every joint).
+fn command_noise_as_predicted<const N: usize, R: RobotModel<N>>(name: &str) {
+    let path = workspace_dir().join(format!("robots/{name}.toml"));
+    let robot = jointgen::robot::load(&path, &jointgen::FsFiles).expect("shipped robot");
+    let analysis = jointgen::pipeline::analyse(&robot).expect("analysis");
+    let c = analysis
+        .design
+        .exact_linearization
+        .coupled
+        .expect("computed");
+    let want = c.u_noise_rms.expect("the shipped robots declare encoders");
+    let sigma: [[f64; 2]; N] = std::array::from_fn(|i| {
+        let s = &robot.joints[i].drive.sensors;
+        [s.link, s.motor].map(|x| x.map_or(0.0, |x| x.variance().sqrt()))
+    });
+    let mut g = Gaussian::new(20261225);
+    let params = R::nominal_params();
+    let q0 = SVector::<f64, N>::from_fn(|i, _| c.worst_sample[i]);
+    let (_, u_rest) = static_equilibrium::<N, R>(&params, &q0).expect("equilibrium");
+    let run = run_on::<N, R>(&params, &c.worst_sample, 9000, 0.0, Some((&mut g, sigma)));
+    for i in 0..N {
+        let got = (run[1000..]
+            .iter()
+            .map(|r| (r.2[i] - u_rest[i]).powi(2))
+            .sum::<f64>()
+            / 8000.0)
+            .sqrt();
+        eprintln!(
+            "{name} joint {i}: simulated {got:.4e} V, check {:.4e} V",
+            want[i]
+        );
+        assert!(
+            (got - want[i]).abs() <= 0.05 * want[i],
+            "{name} joint {i}: simulated {got:.4e} V, check {:.4e} V",
+            want[i]
+        );
+    }
+}
+
+#[test]
+fn the_command_noise_of_the_generated_loop_is_the_checks() {
+    command_noise_as_predicted::<1, spong1::Spong1>("spong1");
+    command_noise_as_predicted::<2, planar2::Planar2>("planar2");
+    command_noise_as_predicted::<7, panda::Panda>("panda");
 }

@@ -270,12 +270,14 @@ fn exact_linearization_predicts_the_state_across_the_computation_delay() {
     eprintln!(
         "exact linearization, one period of delay, max |r - q|: panda {p_on:.3e} predicted, {p_off:.3e} not; planar3 {q_on:.3e} predicted, {q_off:.3e} not"
     );
-    // predicted: the sampling error of the undelayed law (measured 3.7e-4
-    // and 2.5e-5 rad)
-    assert!(p_on < 1e-3 && q_on < 1e-4, "{p_on} {q_on}");
-    // not predicted, the same law lags by one period: measured 10x (panda,
-    // 3.8e-3 rad) and 3x (planar3, 7.4e-5 rad) the error
-    assert!(p_off > 5.0 * p_on && q_off > 2.0 * q_on, "{p_off} {q_off}");
+    // predicted: the sampling error of the undelayed law (control (6) at
+    // the instant, without the lookahead panda ships: measured 4.5e-5 and
+    // 2.5e-5 rad; panda 3.7e-4 with the default poles)
+    assert!(p_on < 2e-4 && q_on < 1e-4, "{p_on} {q_on}");
+    // not predicted, the same law lags by one period: measured 3.1x (panda,
+    // 1.39e-4 rad; 10x with the default poles, whose law was slower) and 3x
+    // (planar3, 7.4e-5 rad) the error
+    assert!(p_off > 2.0 * p_on && q_off > 2.0 * q_on, "{p_off} {q_off}");
 }
 
 /// The real-loop acceptance of one shipped robot: each of its scenarios
