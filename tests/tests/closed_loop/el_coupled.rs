@@ -320,9 +320,12 @@ fn each_declared_corner_is_the_generated_loop_on_that_plant() {
 /// the rows' 67.94 / -5.90 / 23.62 / 68.16. The fast corners agree within
 /// 3 %; panda's slow modes lie close together (and the stable corners
 /// reach the rounding floor, ~1e-13 rad, after ~0.3 s), so the envelope
-/// cannot isolate the slowest mode as on spong1: the growing corner's
-/// envelope grows at 4.9 rad/s here and at 3.9 rad/s over 0.5 .. 1.5 s, and
-/// J x1.1, G x0.9 still carries faster modes (docs/design.md says so).
+/// cannot isolate the slowest mode as on spong1: at the growing corner the
+/// check's loop has two growing pairs, 5.90 rad/s (oscillating at 123.7
+/// rad/s) and 3.96 rad/s (at 127.4), and the kick barely excites the first:
+/// the envelope grows at 4.9 rad/s here and at 3.92 rad/s, the second
+/// pair's rate, over 0.5 .. 1.5 s; J x1.1, G x0.9 still carries faster
+/// modes (docs/design.md says so).
 #[test]
 fn pandas_declared_corners_decay_or_grow_as_their_rows_say() {
     let path = workspace_dir().join("robots/panda.toml");
