@@ -530,7 +530,6 @@ fn independent(st: &Setup, s: usize, uncoupled: bool) -> f64 {
     radius(&plant.closed_loop(&cy, &st.ctrls))
 }
 
-/// Worst radius over the samples, with its sample, and as a decay rate.
 /// M, dh/dq and dh/dq' of `facts` at sample `s` (the linearised arm).
 pub(super) fn arm_at(facts: &WorkspaceFacts, s: usize) -> [&[Vec<f64>]; 3] {
     [
@@ -577,6 +576,7 @@ pub(super) fn variants_of(st: &Setup, texts: &[&str]) -> Vec<super::tune::PlantV
     variants
 }
 
+/// Worst radius over the samples, with its sample, and as a decay rate.
 pub(super) fn worst(st: &Setup, f: impl Fn(usize) -> f64) -> String {
     let (r, s) = (0..st.facts.mass_matrices.len())
         .map(|s| (f(s), s))

@@ -327,8 +327,7 @@ fn run(
     frac: f64,
     coupled: bool,
 ) -> String {
-    let drives: Vec<JointDrive> = st.models.iter().map(JointDrive::from).collect();
-    let plant_drives = drives_of(st, variant);
+    let (drives, plant_drives) = (drives_of(st, None), drives_of(st, variant));
     let noise: EstimatorNoise = st.robot.design.exact_linearization.estimator.into();
     let gains: Vec<_> = st
         .models

@@ -166,43 +166,12 @@ fn exact_linearization_with_lookahead() {
     ];
     for (name, fr) in fracs {
         let st = setup(name, None, None);
-        let drives: Vec<_> = st
-            .models
-            .iter()
-            .map(super::coupled::JointDrive::from)
-            .collect();
-        let noise = st.robot.design.exact_linearization.estimator.into();
-        let gain: Vec<_> = st
-            .models
-            .iter()
-            .zip(&st.robot.joints)
-            .map(|(m, j)| {
-                super::estimator::estimator_gain(m, &j.drive.sensors, st.sampling.ts, noise)
-                    .expect("estimator gain")
-                    .gain
-            })
-            .collect();
-        let k: Vec<[f64; 5]> = st
-            .el_poles
-            .iter()
-            .map(|p| {
-                let c = p.as_ref().expect("poles").char_poly();
-                [c[0], c[1], c[2], c[3], c[4]]
-            })
-            .collect();
+        let drives = drives_of(&st, None);
+        let shipped: Vec<_> = st.el_poles.iter().flatten().cloned().collect();
         for &frac in fr {
-            let law = super::el_loop::EstimatedLaw {
-                k: k.clone(),
-                gain: gain.clone(),
-                steps: super::el_loop::ESTIMATOR_STEPS,
-                lookahead: frac * st.sampling.ts,
-            };
+            let law = law_with(&st, &shipped, frac);
             let r = worst(&st, |s| {
-                let at = [
-                    st.facts.mass_matrices[s].as_slice(),
-                    st.facts.gravity_stiffness[s].as_slice(),
-                    st.facts.velocity_damping[s].as_slice(),
-                ];
+                let at = arm_at(&st.facts, s);
                 radius(
                     &super::el_loop::loop_matrix(at, at, (&drives, &drives), &law, st.sampling)
                         .expect("loop"),
@@ -269,7 +238,7 @@ fn law_with(
                     .gain
             })
             .collect(),
-        steps: 1,
+        steps: super::el_loop::ESTIMATOR_STEPS,
         lookahead: frac * st.sampling.ts,
     }
 }
@@ -331,9 +300,11 @@ fn exact_linearization_pole_radius_against_drive_data() {
 /// Candidate (8) poles on issue 13's whole box (every corner of J, G +-10
 /// %, T x0.5 .. x2, K +-20 %, payload x1 .. x2, 32 plants) and nominal:
 /// Butterworth (`b`) or five real poles (`r`) per joint at the radius
-/// `min(c w_i, cap / Ts)` (w_i the axis resonance), and the lookahead. `JG_STUDY_ROBOT` picks one robot,
-/// `JG_STUDY_CANDIDATES` = "c:cap:frac;..." the candidates, `JG_STUDY_BOX`
-/// other boxes (`tune --vary` syntax, ';' between boxes).
+/// `min(c w_i, cap / Ts)` (w_i the axis resonance), and the lookahead.
+/// `JG_STUDY_ROBOT` picks one robot, `JG_STUDY_CANDIDATES` =
+/// "shape:c:cap:frac;..." the candidates, `JG_STUDY_BOX` other boxes (`tune
+/// --vary` syntax, ';' between boxes), `JG_STUDY_VERBOSE` every plant's
+/// radius.
 #[test]
 #[ignore]
 fn exact_linearization_candidates_on_the_box() {

@@ -530,12 +530,13 @@ fn estimated_loop_row(
             decay.abs(),
         ),
     });
+    let loop_ = (&law, drives.as_slice(), sampling);
     let u_noise_rms = if stable {
-        estimated_loop_noise_rows(robot, facts, models, &law, res.worst_index, checks)
+        estimated_loop_noise_rows(robot, facts, models, loop_, res.worst_index, checks)
     } else {
         None
     };
-    let robust = robust::estimated_loop_robust_rows(robot, facts, models, &law, checks)?;
+    let robust = robust::estimated_loop_robust_rows(robot, facts, models, loop_, checks)?;
     Ok(Some(EstimatedLoopReport {
         spectral_radius: res.spectral_radius,
         worst_sample: res.worst_sample,
@@ -554,7 +555,7 @@ fn estimated_loop_noise_rows(
     robot: &Robot,
     facts: &WorkspaceFacts,
     models: &[(usize, AxisModel)],
-    law: &el_loop::EstimatedLaw,
+    (law, drives, sampling): (&el_loop::EstimatedLaw, &[JointDrive], Sampling),
     worst: usize,
     checks: &mut Vec<Check>,
 ) -> Option<Vec<f64>> {
@@ -573,12 +574,7 @@ fn estimated_loop_noise_rows(
         facts.gravity_stiffness.get(worst)?.as_slice(),
         facts.velocity_damping.get(worst)?.as_slice(),
     ];
-    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
-    let sampling = Sampling {
-        ts: robot.design.sample_time,
-        delay: robot.design.delay,
-    };
-    let rms = el_loop::u_noise_rms(at, &drives, law, sampling, &variances)?;
+    let rms = el_loop::u_noise_rms(at, drives, law, sampling, &variances)?;
     let fraction = robot.design.independent.max_u_noise;
     for ((j, _), u) in models.iter().zip(&rms) {
         let joint = &robot.joints[*j];

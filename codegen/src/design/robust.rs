@@ -117,7 +117,7 @@ pub(super) fn estimated_loop_robust_rows(
     robot: &Robot,
     facts: &crate::dynamics::WorkspaceFacts,
     models: &[(usize, AxisModel)],
-    law: &super::el_loop::EstimatedLaw,
+    (law, drives, sampling): (&super::el_loop::EstimatedLaw, &[JointDrive], Sampling),
     checks: &mut Vec<Check>,
 ) -> Result<Vec<RobustRadius>, Error> {
     let Some(setting) = &robot.design.exact_linearization.robust else {
@@ -126,18 +126,13 @@ pub(super) fn estimated_loop_robust_rows(
     let vary = Vary {
         factors: setting.value.clone(),
     };
-    let sampling = Sampling {
-        ts: robot.design.sample_time,
-        delay: robot.design.delay,
-    };
     let names: Vec<&str> = robot.joints.iter().map(|j| j.name.as_str()).collect();
-    let drives: Vec<JointDrive> = models.iter().map(|(_, m)| m.into()).collect();
     let mut out = Vec::new();
     for v in vary_variants(robot, &vary)? {
         let plant_drives = changed_drives(models, &v);
         let res = super::el_loop::coupled_check_on(
             (facts, &v.facts),
-            (&drives, &plant_drives),
+            (drives, &plant_drives),
             law,
             sampling,
         );

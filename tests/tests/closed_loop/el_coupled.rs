@@ -336,6 +336,14 @@ fn pandas_declared_corners_decay_or_grow_as_their_rows_say() {
         .exact_linearization
         .coupled
         .expect("computed");
+    // the shipped (s + 150)^5 with half a period of lookahead: issue 13's
+    // 10 rad/s bound for the model-based loop, measured 94.30 rad/s (0.54
+    // with the default poles)
+    assert!(
+        (c.slowest_decay - 94.30).abs() < 0.01,
+        "{}",
+        c.slowest_decay
+    );
     let labels: Vec<&str> = c.robust.iter().map(|r| r.plant.as_str()).collect();
     assert_eq!(
         labels,
